@@ -1,0 +1,6 @@
+/* Arm MPS2-AN386 (Cortex-M4), as emulated by qemu-system-arm. */
+MEMORY
+{
+  FLASH : ORIGIN = 0x00000000, LENGTH = 4M
+  RAM   : ORIGIN = 0x20000000, LENGTH = 4M
+}

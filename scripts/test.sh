@@ -1,0 +1,52 @@
+#!/usr/bin/env bash
+# Every test, on a fresh machine: sets up what it needs, then runs the lot.
+#   scripts/test.sh
+# Set SERVOEASE_SKIP_QEMU=1 to skip the firmware run under QEMU (the firmware
+# is still built and linked).
+set -euo pipefail
+cd "$(dirname "$0")/.."
+
+step() { printf '\n==> %s\n' "$*"; }
+
+step "toolchain: thumb targets, rustfmt, clippy"
+rustup target add thumbv6m-none-eabi thumbv7em-none-eabihf
+rustup component add rustfmt clippy
+
+if [ "${SERVOEASE_SKIP_QEMU:-0}" != 1 ] && ! command -v qemu-system-arm >/dev/null; then
+  step "apt: qemu-system-arm (runs the firmware example)"
+  if [ "$(id -u)" = 0 ]; then sudo=""; else sudo="sudo"; fi
+  $sudo apt-get update -qq
+  DEBIAN_FRONTEND=noninteractive $sudo apt-get install -y -qq qemu-system-arm
+fi
+
+step "cargo fmt --check"
+cargo fmt --all --check
+(cd examples/firmware && cargo fmt --check)
+
+step "cargo clippy --workspace --all-targets -- -D warnings"
+cargo clippy --workspace --all-targets -- -D warnings
+
+step "cargo test --workspace"
+cargo test --workspace
+
+step "core for the thumb targets"
+cargo build -p servoease --release --target thumbv6m-none-eabi
+cargo build -p servoease --release --target thumbv7em-none-eabihf
+
+step "firmware link check (no_std, no_main, thumbv7em-none-eabihf)"
+(cd examples/firmware && cargo clippy --release -- -D warnings && cargo build --release)
+
+if [ "${SERVOEASE_SKIP_QEMU:-0}" != 1 ]; then
+  step "firmware under QEMU (Cortex-M4, MPS2-AN386)"
+  out=$(cd examples/firmware && timeout 60 cargo run --release 2>&1 | tail -n 1)
+  echo "$out"
+  # The firmware prints its sample count and end position; compare with the
+  # plan the host computes for the same move.
+  want=$(cargo run -q -p servoease --example firmware_expect)
+  [ "$out" = "$want" ] || { echo "firmware said '$out', host expects '$want'" >&2; exit 1; }
+fi
+
+step "cargo doc (warnings denied)"
+RUSTDOCFLAGS="-D warnings" cargo doc --workspace --no-deps
+
+step "all tests passed"
