@@ -397,8 +397,10 @@ fn check_times<F: Float>(keys: &[[F; 2]], min: usize, cap: usize) -> Result<(), 
 /// ```
 #[derive(Debug, Clone, PartialEq)]
 pub struct Keyed<F, const N: usize> {
-    /// `[t, s, ds/dt]` for each key.
-    keys: Vec<[F; 3], N>,
+    /// Per key `[t, s, ds/dt, c2, c3]`: the interval from this key to the
+    /// next is `s + m·τ + c2·τ² + c3·τ³` with `τ = t' − t` (zero for the
+    /// last key), so evaluation needs no division.
+    keys: Vec<[F; 5], N>,
 }
 
 impl<F: Float, const N: usize> Keyed<F, N> {
@@ -415,7 +417,7 @@ impl<F: Float, const N: usize> Keyed<F, N> {
         if keys.iter().any(|&[_, s]| !(F::ZERO..=F::ONE).contains(&s)) {
             return Err(Error::KeyOutOfRange);
         }
-        let mut out: Vec<[F; 3], N> = Vec::new();
+        let mut out: Vec<[F; 5], N> = Vec::new();
         // Secant of the interval starting at key i, if any.
         let secant = |i: usize| -> Option<F> {
             let [t0, s0] = *keys.get(i)?;
@@ -431,12 +433,14 @@ impl<F: Float, const N: usize> Keyed<F, N> {
                 (Some(a), None) | (None, Some(a)) => a,
                 (None, None) => F::ZERO,
             };
-            out.push([t, s, m]).map_err(|_| Error::TooManyKeys)?;
+            out.push([t, s, m, F::ZERO, F::ZERO])
+                .map_err(|_| Error::TooManyKeys)?;
         }
         // Fritsch–Carlson step 5: keep (α, β) inside the circle of radius 3.
         for i in 0..out.len().saturating_sub(1) {
             let Some(delta) = secant(i) else { break };
-            let (Some(&[_, _, m0]), Some(&[_, _, m1])) = (out.get(i), out.get(i + 1)) else {
+            let (Some(&[_, _, m0, ..]), Some(&[_, _, m1, ..])) = (out.get(i), out.get(i + 1))
+            else {
                 break;
             };
             let (m0, m1) = if delta == F::ZERO {
@@ -444,8 +448,7 @@ impl<F: Float, const N: usize> Keyed<F, N> {
             } else {
                 let (alpha, beta) = (m0 / delta, m1 / delta);
                 let r2 = alpha * alpha + beta * beta;
-                let nine = F::from_f64(9.0);
-                if r2 > nine {
+                if r2 > F::from_f64(9.0) {
                     let tau = F::from_f64(3.0) / r2.sqrt();
                     (tau * alpha * delta, tau * beta * delta)
                 } else {
@@ -459,38 +462,28 @@ impl<F: Float, const N: usize> Keyed<F, N> {
                 k[2] = m1;
             }
         }
+        // Power-basis coefficients of each Hermite interval.
+        for i in 0..out.len().saturating_sub(1) {
+            let (Some(&[t0, s0, m0, ..]), Some(&[t1, s1, m1, ..])) = (out.get(i), out.get(i + 1))
+            else {
+                break;
+            };
+            let h = t1 - t0;
+            let delta = (s1 - s0) / h;
+            let c2 = (F::from_f64(3.0) * delta - F::TWO * m0 - m1) / h;
+            let c3 = (m0 + m1 - F::TWO * delta) / (h * h);
+            if let Some(k) = out.get_mut(i) {
+                k[3] = c2;
+                k[4] = c3;
+            }
+        }
         Ok(Keyed { keys: out })
     }
 
-    /// The keys as `[t, s, ds/dt]`, tangents included.
-    pub fn keys(&self) -> &[[F; 3]] {
-        &self.keys
+    /// The keys as `(t, s, ds/dt)`, tangents included.
+    pub fn keys(&self) -> impl Iterator<Item = (F, F, F)> + '_ {
+        self.keys.iter().map(|&[t, s, m, ..]| (t, s, m))
     }
-}
-
-/// Cubic Hermite on one interval: values and tangents at both ends.
-#[inline]
-pub(crate) fn hermite<F: Float>(t: F, a: [F; 3], b: [F; 3]) -> Sample<F> {
-    let [t0, p0, m0] = a;
-    let [t1, p1, m1] = b;
-    let h = t1 - t0;
-    let u = (t - t0) / h;
-    let (u2, u3) = (u * u, u * u * u);
-    let (two, three, four, six) = (F::TWO, F::from_f64(3.0), F::from_f64(4.0), F::from_f64(6.0));
-    let (hm0, hm1) = (h * m0, h * m1);
-    let pos = (two * u3 - three * u2 + F::ONE) * p0
-        + (u3 - two * u2 + u) * hm0
-        + (three * u2 - two * u3) * p1
-        + (u3 - u2) * hm1;
-    let vel = ((six * u2 - six * u) * (p0 - p1)
-        + (three * u2 - four * u + F::ONE) * hm0
-        + (three * u2 - two * u) * hm1)
-        / h;
-    let acc = ((F::from_f64(12.0) * u - six) * (p0 - p1)
-        + (six * u - four) * hm0
-        + (six * u - two) * hm1)
-        / (h * h);
-    Sample::new(pos, vel, acc)
 }
 
 impl<F: Float, const N: usize> Ease<F> for Keyed<F, N> {
@@ -500,10 +493,25 @@ impl<F: Float, const N: usize> Ease<F> for Keyed<F, N> {
         match locate(keys, |k| k[0], t) {
             Span::Before => Sample::at_rest(keys.first().map_or(F::ZERO, |k| k[1])),
             Span::After => Sample::at_rest(keys.last().map_or(F::ONE, |k| k[1])),
-            Span::In(i) => match (keys.get(i), keys.get(i + 1)) {
-                (Some(&a), Some(&b)) => hermite(t, a, b),
-                _ => Sample::at_rest(F::ZERO),
-            },
+            Span::In(i) => {
+                let Some(&[t0, c0, c1, c2, c3]) = keys.get(i) else {
+                    return Sample::at_rest(F::ZERO);
+                };
+                let x = t - t0;
+                let three = F::from_f64(3.0);
+                let mut s = Sample::new(
+                    c0 + x * (c1 + x * (c2 + x * c3)),
+                    c1 + x * (F::TWO * c2 + three * x * c3),
+                    F::TWO * c2 + F::from_f64(6.0) * x * c3,
+                );
+                // A key's own value exactly, not through rounding.
+                if let Some(&[t1, s1, ..]) = keys.get(i + 1)
+                    && t >= t1
+                {
+                    s.pos = s1;
+                }
+                s
+            }
         }
     }
 }

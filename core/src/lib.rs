@@ -13,19 +13,29 @@
 #[cfg(test)]
 extern crate std;
 
+pub mod arclen;
+mod curve;
 mod ease;
 mod error;
 mod float;
+mod path;
 mod profile;
+mod vector;
 
 #[cfg(test)]
 mod testing;
 
+pub use arclen::{ArcLengthTable, Estimate, GaussOrder, Method};
+pub use curve::{
+    B_SPLINE, BEZIER, Basis, CATMULL_ROM, CubicSegment, Curve, CurvePoint, HERMITE, Lagrange,
+    Spline, SplineKind, Tcb,
+};
 pub use ease::{
     AnyEase, ConstAccel, Cubic, Ease, Keyed, Linear, PiecewiseSine, Sample, Sine, VelocityCurve,
 };
 pub use error::Error;
 pub use float::Float;
+pub use path::{Frame, PathMotion, PathSample, frenet, look_along, look_at};
 pub use profile::{
     AccelShape, Limits, Move, Profile, ProfileEase, Samples, Segment, SyncMove, TimeOptimal,
     Timeline,
