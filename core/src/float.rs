@@ -73,6 +73,10 @@ pub trait Float:
     fn floor(self) -> Self;
     /// Exponential.
     fn exp(self) -> Self;
+    /// Error function.
+    fn erf(self) -> Self;
+    /// Smallest integer not less than `self`.
+    fn ceil(self) -> Self;
     /// `true` unless NaN or infinite.
     fn is_finite(self) -> bool;
     /// `true` for NaN.
@@ -130,7 +134,7 @@ pub trait Float:
 }
 
 macro_rules! impl_float {
-    ($t:ty, $c:ident, $sqrt:path, $sin:path, $cos:path, $sincos:path, $acos:path, $atan2:path, $floor:path, $exp:path) => {
+    ($t:ty, $c:ident, $sqrt:path, $sin:path, $cos:path, $sincos:path, $acos:path, $atan2:path, $floor:path, $exp:path, $erf:path, $ceil:path) => {
         impl Float for $t {
             const ZERO: Self = 0.0;
             const ONE: Self = 1.0;
@@ -189,6 +193,14 @@ macro_rules! impl_float {
                 $exp(self)
             }
             #[inline]
+            fn erf(self) -> Self {
+                $erf(self)
+            }
+            #[inline]
+            fn ceil(self) -> Self {
+                $ceil(self)
+            }
+            #[inline]
             fn is_finite(self) -> bool {
                 <$t>::is_finite(self)
             }
@@ -210,7 +222,9 @@ impl_float!(
     libm::acosf,
     libm::atan2f,
     libm::floorf,
-    libm::expf
+    libm::expf,
+    libm::erff,
+    libm::ceilf
 );
 impl_float!(
     f64,
@@ -222,7 +236,9 @@ impl_float!(
     libm::acos,
     libm::atan2,
     libm::floor,
-    libm::exp
+    libm::exp,
+    libm::erf,
+    libm::ceil
 );
 
 #[cfg(test)]

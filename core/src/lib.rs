@@ -20,6 +20,8 @@ mod error;
 mod float;
 mod path;
 mod profile;
+pub mod smooth;
+pub mod terrain;
 mod vector;
 
 #[cfg(test)]
@@ -35,7 +37,7 @@ pub use ease::{
 };
 pub use error::Error;
 pub use float::Float;
-pub use path::{Frame, PathMotion, PathSample, frenet, look_along, look_at};
+pub use path::{Frame, PathMotion, PathSample, frame_along, frenet, look_along, look_at};
 pub use profile::{
     AccelShape, Limits, Move, Profile, ProfileEase, Samples, Segment, SyncMove, TimeOptimal,
     Timeline,

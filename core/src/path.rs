@@ -128,6 +128,24 @@ impl<F: Float, const D: usize, C: Curve<F, D> + ?Sized, E: Ease<F>, const N: usi
     }
 }
 
+impl<F: Float, C: Curve<F, 3> + ?Sized, E: Ease<F>, const N: usize> PathMotion<'_, F, C, E, 3, N> {
+    /// A frame at time `t` looking along the path toward where it will be
+    /// `dt` seconds later, `P(U(S(t + dt)))` (Parent, "Use point P(s+ds) for
+    /// direction"), head up along `up` (default y); see [`look_along`].
+    /// Near the end, where `t + dt` passes the end, it looks back from
+    /// `t − dt` instead. `None` where the path does not move or runs along
+    /// `up`.
+    pub fn look_ahead(&self, t: F, dt: F, up: Option<[F; 3]>) -> Option<Frame<F>> {
+        let here = self.eval(t).pos;
+        let ahead = if t + dt <= self.duration {
+            crate::vector::sub(self.eval(t + dt).pos, here)
+        } else {
+            crate::vector::sub(here, self.eval(t - dt).pos)
+        };
+        look_along(ahead, up)
+    }
+}
+
 /// An orthonormal frame: `tangent` (direction of travel, or of view),
 /// `normal` and `binormal` completing a right-handed set
 /// (`binormal = tangent × normal`).
@@ -182,6 +200,72 @@ pub fn look_along<F: Float>(direction: [F; 3], up: Option<[F; 3]>) -> Option<Fra
         normal,
         binormal: over,
     })
+}
+
+/// A frame along a 3D curve at `u`, defined everywhere the curve is: the
+/// Frenet frame where the curvature is nonzero, and on a span where it
+/// vanishes (a straight stretch, an inflection point), the frames at either
+/// end of the span blended by turning the normal about the tangent in
+/// proportion to `u` (Parent, "Frenet Frame - undefined").
+///
+/// The span is found by probing the curve at `probes` equal steps of `u`.
+/// Also reports whether the binormal flips between the probe before `u` and
+/// the one after (Parent, "Frenet Frame - discontinuity": at an inflection
+/// point the normal swings to the other side).
+///
+/// `None` if the curve has no curvature anywhere it was probed.
+pub fn frame_along<F: Float, C: Curve<F, 3> + ?Sized>(
+    curve: &C,
+    u: F,
+    probes: u32,
+    eps: F,
+) -> Option<(Frame<F>, bool)> {
+    let u = u.clamp(F::ZERO, F::ONE);
+    let probes = probes.max(2);
+    let step = F::ONE / F::from_u32(probes);
+    let k = F::from_u32(probes);
+    let here = (u * k).floor().to_f64() as u32;
+    let at = |i: u32| F::from_u32(i.min(probes)) / k;
+    // Nearest defined frames at or below and above u.
+    let below = (0..=here.min(probes))
+        .rev()
+        .find_map(|i| frenet(curve, at(i), eps).map(|f| (at(i), f)));
+    let above = (here.saturating_add(1)..=probes)
+        .find_map(|i| frenet(curve, at(i), eps).map(|f| (at(i), f)));
+    let flip = match (below, above) {
+        (Some((_, a)), Some((_, b))) => dot(a.binormal, b.binormal) < F::ZERO,
+        _ => false,
+    };
+    if let Some(f) = frenet(curve, u, eps) {
+        return Some((f, flip));
+    }
+    let tangent = normalize(curve.deriv(u), F::ZERO)?;
+    let (ua, a, ub, b) = match (below, above) {
+        (Some((ua, a)), Some((ub, b))) => (ua, a, ub, b),
+        (Some((ua, a)), None) => (ua, a, ua + step, a),
+        (None, Some((ub, b))) => (ub - step, b, ub, b),
+        (None, None) => return None,
+    };
+    let w = if ub > ua {
+        (u - ua) / (ub - ua)
+    } else {
+        F::ZERO
+    };
+    // Normals projected onto the plane normal to this tangent.
+    let project = |n: [F; 3]| normalize(axpy(n, tangent, -dot(n, tangent)), eps);
+    let na = project(a.normal)?;
+    let nb = project(b.normal).unwrap_or(na);
+    let angle = dot(cross(na, nb), tangent).atan2(dot(na, nb));
+    let (sin, cos) = (angle * w).sin_cos();
+    let normal = axpy(scale(na, cos), cross(tangent, na), sin);
+    Some((
+        Frame {
+            tangent,
+            normal,
+            binormal: cross(tangent, normal),
+        },
+        flip,
+    ))
 }
 
 /// A frame at `from` looking at a center of interest `at`; see
@@ -242,6 +326,12 @@ mod tests {
         }
         assert_eq!(m.eval(3.0).pos, c.point(1.0));
         assert!(PathMotion::new(&c, &table, Linear, 0.0).is_err());
+        // Looking ahead points along the velocity.
+        let f = m.look_ahead(1.0, 1e-4, None).unwrap();
+        let v = normalize(m.eval(1.0).vel, 0.0).unwrap();
+        assert!(dot(f.tangent, v) > 1.0 - 1e-6);
+        let f = m.look_ahead(3.0, 1e-4, None).unwrap();
+        assert!(dot(f.tangent, normalize(c.deriv(1.0), 0.0).unwrap()) > 1.0 - 1e-6);
     }
 
     #[test]
@@ -273,6 +363,64 @@ mod tests {
         // A straight segment has no Frenet frame.
         let line = CubicSegment::line([0.0, 0.0, 0.0], [1.0, 2.0, 3.0]).unwrap();
         assert!(frenet(&line, 0.5, 1e-9).is_none());
+    }
+
+    #[test]
+    fn frames_blend_across_a_straight_span_and_report_flips() {
+        // Curve in the plane z=0 bending left, a straight middle, then
+        // bending up out of the plane: the span's frames turn from the one
+        // at its start to the one at its end.
+        let pts = [
+            [0.0, -1.0, 0.0],
+            [1.0, 0.0, 0.0],
+            [2.0, 0.0, 0.0],
+            [3.0, 0.0, 0.0],
+            [4.0, 0.0, 0.0],
+            [5.0, 0.0, 1.0],
+        ];
+        let c = Spline::<f64, 3, 8>::polyline(&pts).unwrap();
+        // Polylines have no curvature anywhere: nothing to go on.
+        assert!(frame_along(&c, 0.5, 64, 1e-9).is_none());
+        let c = Spline::<f64, 3, 8>::b_spline(&[
+            [0.0, -1.0, 0.0],
+            [0.0, 0.0, 0.0],
+            [1.0, 0.0, 0.0],
+            [2.0, 0.0, 0.0],
+            [3.0, 0.0, 0.0],
+            [4.0, 0.0, 0.0],
+            [4.0, 0.0, 1.0],
+        ])
+        .unwrap();
+        // u = 0.5 is inside the straight B-spline span (control points 1..5 collinear).
+        assert!(frenet(&c, 0.5, 1e-9).is_none());
+        let (f, _) = frame_along(&c, 0.5, 64, 1e-9).unwrap();
+        assert!((norm(f.normal) - 1.0).abs() < 1e-12 && dot(f.normal, f.tangent).abs() < 1e-12);
+        assert!((norm(f.binormal) - 1.0).abs() < 1e-12);
+        // It lies between the frames at the ends of the span (u = 1/4, 3/4),
+        // halfway round at the middle.
+        let angle = |a: [f64; 3], b: [f64; 3]| dot(a, b).clamp(-1.0, 1.0).acos();
+        let na = frenet(&c, 0.25 - 1e-3, 1e-9).unwrap().normal;
+        let nb = frenet(&c, 0.75 + 1e-3, 1e-9).unwrap().normal;
+        let (x, y, z) = (angle(f.normal, na), angle(f.normal, nb), angle(na, nb));
+        assert!(
+            z > 1.0 && (x + y - z).abs() < 0.05 && (x - y).abs() < 0.1,
+            "{x} {y} {z}"
+        );
+        // Defined frames are returned as they are.
+        let (g, _) = frame_along(&c, 0.1, 64, 1e-9).unwrap();
+        assert_eq!(g, frenet(&c, 0.1, 1e-9).unwrap());
+        // An S curve in the plane: the binormal flips at the inflection.
+        let s = CubicSegment::bezier([
+            [0.0, 0.0, 0.0],
+            [1.0, 1.0, 0.0],
+            [2.0, -1.0, 0.0],
+            [3.0, 0.0, 0.0],
+        ])
+        .unwrap();
+        let (_, flip) = frame_along(&s, 0.5, 16, 1e-9).unwrap();
+        assert!(flip);
+        let (_, flip) = frame_along(&s, 0.2, 16, 1e-9).unwrap();
+        assert!(!flip);
     }
 
     #[test]
