@@ -20,6 +20,7 @@ mod error;
 mod float;
 mod path;
 mod profile;
+mod quat;
 pub mod smooth;
 pub mod terrain;
 mod vector;
@@ -42,6 +43,7 @@ pub use profile::{
     AccelShape, Limits, Move, Profile, ProfileEase, Samples, Segment, SyncMove, TimeOptimal,
     Timeline,
 };
+pub use quat::{OrientationMotion, OrientationSpline, PanTilt, Quat};
 
 /// The workspace README's examples, compiled and run as doctests.
 #[cfg(doctest)]

@@ -1,0 +1,986 @@
+//! Orientation: unit quaternions, slerp, smooth orientation splines by the
+//! notes' Bezier construction, equal angular steps, and pan/tilt angles.
+//!
+//! Parent, "Orientation interpolation" through "Bezier construction using
+//! quaternion operators". Quaternions are `w + xi + yj + zk`; a unit
+//! quaternion `(cos(φ/2), sin(φ/2)·axis)` rotates by `φ` about `axis`, and
+//! `q` and `−q` rotate alike (the dual representation).
+//!
+//! ```
+//! use servoease::Quat;
+//! let a = Quat::from_axis_angle([0.0, 0.0, 1.0], 0.0_f64)?;
+//! let b = Quat::from_axis_angle([0.0, 0.0, 1.0], core::f64::consts::FRAC_PI_2)?;
+//! let mid = a.slerp(b, 0.5);
+//! let v = mid.rotate([1.0, 0.0, 0.0]);
+//! let h = core::f64::consts::FRAC_1_SQRT_2;
+//! assert!((v[0] - h).abs() < 1e-15 && (v[1] - h).abs() < 1e-15);
+//! # Ok::<(), servoease::Error>(())
+//! ```
+
+use crate::Float;
+use crate::arclen::{ArcLengthTable, Method};
+use crate::curve::{Curve, CurvePoint};
+use crate::ease::Ease;
+use crate::error::{Error, finite, positive_duration};
+use crate::profile::Profile;
+use crate::vector::{cross, normalize};
+use core::ops::{Mul, Neg};
+use heapless::Vec;
+
+/// A quaternion `w + xi + yj + zk`.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct Quat<F> {
+    /// Scalar part.
+    pub w: F,
+    /// `i` component.
+    pub x: F,
+    /// `j` component.
+    pub y: F,
+    /// `k` component.
+    pub z: F,
+}
+
+impl<F: Float> Quat<F> {
+    /// The identity rotation.
+    pub fn identity() -> Self {
+        Quat::new(F::ONE, F::ZERO, F::ZERO, F::ZERO)
+    }
+
+    /// `w + xi + yj + zk`, as given (not normalized).
+    pub const fn new(w: F, x: F, y: F, z: F) -> Self {
+        Quat { w, x, y, z }
+    }
+
+    /// The unit quaternion along `[w, x, y, z]`.
+    ///
+    /// # Errors
+    /// [`Error::NotFinite`], [`Error::ZeroDistance`] for a zero quaternion.
+    pub fn from_wxyz(q: [F; 4]) -> Result<Self, Error> {
+        for &c in &q {
+            finite(c)?;
+        }
+        let [w, x, y, z] = q;
+        Quat::new(w, x, y, z).normalize().ok_or(Error::ZeroDistance)
+    }
+
+    /// `[w, x, y, z]`.
+    pub fn to_array(self) -> [F; 4] {
+        [self.w, self.x, self.y, self.z]
+    }
+
+    /// Rotation by `angle` radians about `axis` (any nonzero length):
+    /// `(cos(angle/2), sin(angle/2)·axis/|axis|)`.
+    ///
+    /// # Errors
+    /// [`Error::NotFinite`], [`Error::ZeroDistance`] for a zero axis.
+    pub fn from_axis_angle(axis: [F; 3], angle: F) -> Result<Self, Error> {
+        for &c in axis.iter().chain(core::iter::once(&angle)) {
+            finite(c)?;
+        }
+        let [x, y, z] = normalize(axis, F::ZERO).ok_or(Error::ZeroDistance)?;
+        let (s, c) = (angle * F::HALF).sin_cos();
+        Ok(Quat::new(c, x * s, y * s, z * s))
+    }
+
+    /// Unit axis and angle in `[0, π]` of a unit quaternion (its
+    /// representative with `w ≥ 0`); the x axis for the identity.
+    pub fn to_axis_angle(self) -> ([F; 3], F) {
+        let q = if self.w < F::ZERO { -self } else { self };
+        let s = (q.x * q.x + q.y * q.y + q.z * q.z).sqrt();
+        let angle = F::TWO * s.atan2(q.w);
+        match normalize([q.x, q.y, q.z], F::ZERO) {
+            Some(axis) => (axis, angle),
+            None => ([F::ONE, F::ZERO, F::ZERO], F::ZERO),
+        }
+    }
+
+    /// The rotation matrix (row-major, acting on column vectors) of a unit
+    /// quaternion.
+    pub fn to_matrix(self) -> [[F; 3]; 3] {
+        let Quat { w, x, y, z } = self;
+        let (one, two) = (F::ONE, F::TWO);
+        [
+            [
+                one - two * (y * y + z * z),
+                two * (x * y - w * z),
+                two * (x * z + w * y),
+            ],
+            [
+                two * (x * y + w * z),
+                one - two * (x * x + z * z),
+                two * (y * z - w * x),
+            ],
+            [
+                two * (x * z - w * y),
+                two * (y * z + w * x),
+                one - two * (x * x + y * y),
+            ],
+        ]
+    }
+
+    /// The unit quaternion of a rotation matrix (Shepperd's method: build
+    /// from the largest of `w, x, y, z` for accuracy).
+    ///
+    /// # Errors
+    /// [`Error::NotFinite`], [`Error::ZeroDistance`] if the matrix is not
+    /// close enough to a rotation to give a quaternion.
+    pub fn from_matrix(m: [[F; 3]; 3]) -> Result<Self, Error> {
+        for &c in m.iter().flatten() {
+            finite(c)?;
+        }
+        let [[m00, m01, m02], [m10, m11, m12], [m20, m21, m22]] = m;
+        let one = F::ONE;
+        let quarter = F::from_f64(0.25);
+        let trace = m00 + m11 + m22;
+        let q = if trace > m00 && trace > m11 && trace > m22 {
+            let s = (one + trace).sqrt() * F::TWO; // 4w
+            Quat::new(
+                quarter * s,
+                (m21 - m12) / s,
+                (m02 - m20) / s,
+                (m10 - m01) / s,
+            )
+        } else if m00 > m11 && m00 > m22 {
+            let s = (one + m00 - m11 - m22).sqrt() * F::TWO; // 4x
+            Quat::new(
+                (m21 - m12) / s,
+                quarter * s,
+                (m01 + m10) / s,
+                (m02 + m20) / s,
+            )
+        } else if m11 > m22 {
+            let s = (one + m11 - m00 - m22).sqrt() * F::TWO; // 4y
+            Quat::new(
+                (m02 - m20) / s,
+                (m01 + m10) / s,
+                quarter * s,
+                (m12 + m21) / s,
+            )
+        } else {
+            let s = (one + m22 - m00 - m11).sqrt() * F::TWO; // 4z
+            Quat::new(
+                (m10 - m01) / s,
+                (m02 + m20) / s,
+                (m12 + m21) / s,
+                quarter * s,
+            )
+        };
+        q.normalize().ok_or(Error::ZeroDistance)
+    }
+
+    /// Intrinsic Z-Y-X Tait–Bryan angles: yaw about z, then pitch about the
+    /// new y, then roll about the new x (radians): `qz(yaw)·qy(pitch)·qx(roll)`.
+    ///
+    /// # Errors
+    /// [`Error::NotFinite`].
+    pub fn from_ypr(yaw: F, pitch: F, roll: F) -> Result<Self, Error> {
+        let z = Quat::from_axis_angle([F::ZERO, F::ZERO, F::ONE], yaw)?;
+        let y = Quat::from_axis_angle([F::ZERO, F::ONE, F::ZERO], pitch)?;
+        let x = Quat::from_axis_angle([F::ONE, F::ZERO, F::ZERO], roll)?;
+        Ok(z * y * x)
+    }
+
+    /// `[yaw, pitch, roll]` of a unit quaternion, intrinsic Z-Y-X, with yaw
+    /// and roll in `(−π, π]` and pitch in `[−π/2, π/2]`.
+    ///
+    /// # Gimbal lock
+    /// At pitch `±π/2` yaw and roll turn about the same axis and only their
+    /// difference (pitch up) or sum (pitch down) is defined. Within about
+    /// `1e-3` rad (f32) or `1e-6` rad (f64) of it the roll is reported as 0
+    /// and the whole turn as yaw, so the result stays a valid, repeatable
+    /// decomposition instead of noise.
+    pub fn to_ypr(self) -> [F; 3] {
+        let Quat { w, x, y, z } = self;
+        let (one, two) = (F::ONE, F::TWO);
+        let sp = (two * (w * y - z * x)).clamp(-one, one);
+        let cp = (one - sp * sp).max(F::ZERO).sqrt();
+        let pitch = sp.atan2(cp);
+        let lock = F::from_f64(if F::EPSILON.to_f64() > 1e-10 {
+            1e-3
+        } else {
+            1e-6
+        });
+        if cp < lock {
+            // q = qz(ψ')·qy(±π/2): with c = √½, (w, x, y, z) is
+            // c·(cos ψ'/2, ∓sin ψ'/2, ±cos ψ'/2, sin ψ'/2), so ψ'/2 follows
+            // from either pair; sum both for accuracy.
+            let half = if sp > F::ZERO {
+                (z - x).atan2(w + y)
+            } else {
+                (z + x).atan2(w - y)
+            };
+            let mut yaw = two * half;
+            if yaw > F::PI {
+                yaw -= two * F::PI;
+            } else if yaw <= -F::PI {
+                yaw += two * F::PI;
+            }
+            return [yaw, pitch, F::ZERO];
+        }
+        let yaw = (two * (w * z + x * y)).atan2(one - two * (y * y + z * z));
+        let roll = (two * (w * x + y * z)).atan2(one - two * (x * x + y * y));
+        [yaw, pitch, roll]
+    }
+
+    /// `w·w + x·x + y·y + z·z` of two quaternions taken as 4-vectors.
+    pub fn dot(self, o: Self) -> F {
+        self.w * o.w + self.x * o.x + self.y * o.y + self.z * o.z
+    }
+
+    /// Length as a 4-vector.
+    pub fn norm(self) -> F {
+        self.dot(self).sqrt()
+    }
+
+    /// Scaled to unit length; `None` for zero or non-finite.
+    pub fn normalize(self) -> Option<Self> {
+        let n = self.norm();
+        if n > F::ZERO && n.is_finite() {
+            Some(self.scale(F::ONE / n))
+        } else {
+            None
+        }
+    }
+
+    /// The conjugate `w − xi − yj − zk`.
+    pub fn conjugate(self) -> Self {
+        Quat::new(self.w, -self.x, -self.y, -self.z)
+    }
+
+    /// The inverse `conj(q)/|q|²` (the conjugate for a unit quaternion);
+    /// `None` for zero.
+    pub fn inverse(self) -> Option<Self> {
+        let n2 = self.dot(self);
+        if n2 > F::ZERO && n2.is_finite() {
+            Some(self.conjugate().scale(F::ONE / n2))
+        } else {
+            None
+        }
+    }
+
+    /// Rotates `v` by the unit quaternion: `q·(0, v)·q*`, computed as
+    /// `v + 2w(u × v) + 2u × (u × v)` with `u = (x, y, z)`.
+    pub fn rotate(self, v: [F; 3]) -> [F; 3] {
+        let u = [self.x, self.y, self.z];
+        let t = cross(u, v).map(|c| c * F::TWO);
+        let ut = cross(u, t);
+        let [vx, vy, vz] = v;
+        let [tx, ty, tz] = t;
+        let [ux, uy, uz] = ut;
+        [
+            vx + self.w * tx + ux,
+            vy + self.w * ty + uy,
+            vz + self.w * tz + uz,
+        ]
+    }
+
+    fn scale(self, k: F) -> Self {
+        Quat::new(self.w * k, self.x * k, self.y * k, self.z * k)
+    }
+
+    fn add(self, o: Self) -> Self {
+        Quat::new(self.w + o.w, self.x + o.x, self.y + o.y, self.z + o.z)
+    }
+
+    /// Of `q` and `−q`, the one closer to `prev` (Parent, "Dual
+    /// representation": compare `q1·q2` with `q1·(−q2)`, take the smaller
+    /// angle).
+    pub fn closest_to(self, prev: Self) -> Self {
+        if prev.dot(self) < F::ZERO {
+            -self
+        } else {
+            self
+        }
+    }
+
+    /// The angle between two unit quaternions as 4-vectors, in `[0, π]`,
+    /// computed as `2·atan2(|a − b|, |a + b|)`: accurate for tiny and large
+    /// angles alike, where `acos(a·b)` loses half the digits near 0.
+    pub fn angle_4d(self, o: Self) -> F {
+        let d = self.add(-o).norm();
+        let s = self.add(o).norm();
+        F::TWO * d.atan2(s)
+    }
+
+    /// The rotation angle in `[0, π]` between two orientations (twice the
+    /// 4D angle of the closer representatives).
+    pub fn angle_to(self, o: Self) -> F {
+        F::TWO * self.angle_4d(o.closest_to(self))
+    }
+
+    /// Componentwise linear interpolation `(1 − u)·q1 + u·q2`, not
+    /// normalized: its points are not equally spaced in angle (the notes'
+    /// first problem), which the tests show.
+    pub fn lerp(self, o: Self, u: F) -> Self {
+        self.scale(F::ONE - u).add(o.scale(u))
+    }
+
+    /// Normalized lerp along the shorter arc.
+    pub fn nlerp(self, o: Self, u: F) -> Self {
+        self.lerp(o.closest_to(self), u).normalize().unwrap_or(self)
+    }
+
+    /// Spherical linear interpolation along the shorter arc:
+    /// `sin((1−u)θ)/sin θ · q1 + sin(uθ)/sin θ · q2` with `q1·q2 = cos θ`
+    /// (Parent, "Interpolating quaternions with equal spacing").
+    ///
+    /// `θ` comes from [`Quat::angle_4d`], accurate at every angle, so no
+    /// fallback threshold is needed: the weights are well conditioned for
+    /// every `θ > 0` (after the choice of the shorter arc, `θ ≤ π/2`, so
+    /// `sin θ` never approaches 0 from the far side), and `θ = 0` gives
+    /// `q1`. A fixed `cos θ > 0.9995 → lerp` cut-off, common elsewhere,
+    /// would make rotations below about 3.6° unequally spaced. At a rotation
+    /// of exactly π between the keys (`q1·q2 = 0`) both arcs are equally
+    /// short and `q2` is taken as given. `u` is not clamped: outside
+    /// `[0, 1]` it extrapolates along the same great circle.
+    pub fn slerp(self, o: Self, u: F) -> Self {
+        let o = o.closest_to(self);
+        let theta = self.angle_4d(o);
+        if theta == F::ZERO {
+            return self;
+        }
+        let s = theta.sin();
+        let a = ((F::ONE - u) * theta).sin() / s;
+        let b = (u * theta).sin() / s;
+        self.scale(a).add(o.scale(b))
+    }
+
+    /// Slerp without choosing the shorter arc: the de Casteljau steps of
+    /// the Bezier construction interpolate between control points already
+    /// chosen consistently.
+    fn slerp_raw(self, o: Self, u: F) -> Self {
+        let theta = self.angle_4d(o);
+        if theta == F::ZERO {
+            return self;
+        }
+        let s = theta.sin();
+        if s <= F::ZERO {
+            return self;
+        }
+        self.scale(((F::ONE - u) * theta).sin() / s)
+            .add(o.scale((u * theta).sin() / s))
+    }
+
+    /// `double(p, q) = 2(p·q)q − p`: the result of applying the rotation from
+    /// `p` to `q` once more, to `q` (Parent, "Quaternion operators").
+    pub fn double(p: Self, q: Self) -> Self {
+        q.scale(F::TWO * p.dot(q)).add(-p)
+    }
+
+    /// `bisect(p, q) = (p + q)/|p + q|`: the orientation halfway between;
+    /// `None` when `p = −q`.
+    pub fn bisect(p: Self, q: Self) -> Option<Self> {
+        p.add(q).normalize()
+    }
+}
+
+impl<F: Float> Mul for Quat<F> {
+    type Output = Self;
+    /// The Hamilton product: rotation by `rhs`, then by `self`.
+    fn mul(self, r: Self) -> Self {
+        let Quat { w, x, y, z } = self;
+        Quat::new(
+            w * r.w - x * r.x - y * r.y - z * r.z,
+            w * r.x + x * r.w + y * r.z - z * r.y,
+            w * r.y - x * r.z + y * r.w + z * r.x,
+            w * r.z + x * r.y - y * r.x + z * r.w,
+        )
+    }
+}
+
+impl<F: Float> Neg for Quat<F> {
+    type Output = Self;
+    fn neg(self) -> Self {
+        Quat::new(-self.w, -self.x, -self.y, -self.z)
+    }
+}
+
+/// A first-order continuous orientation curve through `N` keyframes at
+/// most, by the notes' Bezier construction on the unit sphere.
+///
+/// Keys are first made consistent: each is replaced by whichever of `q`,
+/// `−q` is closer to the one before. For segment `n` the control points are
+/// `q_n, a_n, b_(n+1), q_(n+1)`, evaluated by de Casteljau with slerp, where
+/// (Parent, "Bezier interpolation"):
+///
+/// - `a'_n = bisect(double(q_(n−1), q_n), q_(n+1))`, then
+///   `a_n = slerp(q_n, a'_n, 1/3)`: the notes' figure places the control
+///   point a third of the way; their printed formula stops at `a'_n`. (On a
+///   flat space `a'_n = p_n + (p_(n+1) − p_(n−1))/2`, so the third makes
+///   `a_n` the Catmull-Rom Bezier point, while `a'_n` itself would give
+///   tangents three times too long.)
+/// - `b_n = double(a_n, q_n)`: `a_n` reflected through `q_n`, so the curve
+///   leaves `q_n` the way it arrived (C1).
+/// - Ends: the phantom keys `q_(−1) = double(q_1, q_0)` and
+///   `q_N = double(q_(N−2), q_(N−1))`, as the positional splines use
+///   (`2·p0 − p1`), which makes the first and last segments start and end
+///   heading toward their neighbouring key.
+///
+/// Note the notes' de Casteljau listing has a typo: `t23 = slerp(t2, t3)`,
+/// not `slerp(t12, t23)`.
+///
+/// With two keys the curve is the slerp between them.
+#[derive(Debug, Clone, PartialEq)]
+pub struct OrientationSpline<F, const N: usize> {
+    /// Per segment `[q_n, a_n, b_(n+1), q_(n+1)]`.
+    segments: Vec<[Quat<F>; 4], N>,
+}
+
+impl<F: Float, const N: usize> OrientationSpline<F, N> {
+    /// A spline through `keys` (at least 2, at most `N`; any nonzero length,
+    /// normalized here).
+    ///
+    /// # Errors
+    /// [`Error::TooFewKeys`], [`Error::TooManyKeys`], [`Error::NotFinite`],
+    /// [`Error::ZeroDistance`] (a zero key), [`Error::DuplicateKeys`] (two
+    /// consecutive keys of opposite rotation, where `bisect` is undefined).
+    pub fn new(keys: &[Quat<F>]) -> Result<Self, Error> {
+        const {
+            assert!(
+                N >= 2,
+                "an orientation spline needs a capacity of at least 2"
+            )
+        };
+        if keys.len() < 2 {
+            return Err(Error::TooFewKeys);
+        }
+        if keys.len() > N {
+            return Err(Error::TooManyKeys);
+        }
+        let mut q: Vec<Quat<F>, N> = Vec::new();
+        for k in keys {
+            let k = Quat::from_wxyz(k.to_array())?;
+            let k = q.last().map_or(k, |p| k.closest_to(*p));
+            q.push(k).map_err(|_| Error::TooManyKeys)?;
+        }
+        let n = q.len();
+        let get = |i: usize| q.get(i).copied().unwrap_or_else(Quat::identity);
+        let third = F::ONE / F::from_f64(3.0);
+        // a_i for each key, from its neighbours (phantoms at the ends).
+        let a_at = |i: usize| -> Result<Quat<F>, Error> {
+            let prev = if i == 0 {
+                Quat::double(get(1), get(0))
+            } else {
+                get(i - 1)
+            };
+            let next = if i + 1 == n {
+                Quat::double(get(n - 2), get(n - 1))
+            } else {
+                get(i + 1)
+            };
+            let a = Quat::bisect(Quat::double(prev, get(i)), next).ok_or(Error::DuplicateKeys)?;
+            Ok(get(i).slerp_raw(a, third))
+        };
+        let mut segments = Vec::new();
+        for i in 0..n - 1 {
+            let a = a_at(i)?;
+            let b_next = Quat::double(a_at(i + 1)?, get(i + 1));
+            segments
+                .push([get(i), a, b_next, get(i + 1)])
+                .map_err(|_| Error::TooManyKeys)?;
+        }
+        Ok(OrientationSpline { segments })
+    }
+
+    /// The orientation at global `u` in `[0, 1]` (clamped; segment `i` of
+    /// `n` covers `[i/n, (i+1)/n]`).
+    pub fn eval(&self, u: F) -> Quat<F> {
+        let n = self.segments.len();
+        let x = u.clamp(F::ZERO, F::ONE) * F::from_u32(u32::try_from(n).unwrap_or(1));
+        let i = (x.floor().to_f64() as usize).min(n.saturating_sub(1));
+        let t = x - F::from_u32(u32::try_from(i).unwrap_or(0));
+        let Some(&[p0, p1, p2, p3]) = self.segments.get(i) else {
+            return Quat::identity();
+        };
+        // de Casteljau with slerp.
+        let (t1, t2, t3) = (
+            p0.slerp_raw(p1, t),
+            p1.slerp_raw(p2, t),
+            p2.slerp_raw(p3, t),
+        );
+        let (t12, t23) = (t1.slerp_raw(t2, t), t2.slerp_raw(t3, t));
+        t12.slerp_raw(t23, t)
+    }
+
+    /// Number of segments (keys − 1).
+    pub fn segment_count(&self) -> usize {
+        self.segments.len()
+    }
+}
+
+/// An [`OrientationSpline`] seen as a curve on the unit sphere of R⁴, so an
+/// [`ArcLengthTable`] over it is a table of rotation angle: the 4D arc
+/// length is half the angle turned. `P'(u)` is by central differences.
+#[derive(Debug, Clone, Copy)]
+struct OnSphere<'a, F, const N: usize>(&'a OrientationSpline<F, N>);
+
+impl<F: Float, const N: usize> Curve<F, 4> for OnSphere<'_, F, N> {
+    fn eval(&self, u: F) -> CurvePoint<F, 4> {
+        let h = F::EPSILON.sqrt().sqrt() * F::from_f64(0.1);
+        let p = self.0.eval(u).to_array();
+        let (lo, hi) = ((u - h).max(F::ZERO), (u + h).min(F::ONE));
+        let (a, b) = (self.0.eval(lo).to_array(), self.0.eval(hi).to_array());
+        let k = F::ONE / (hi - lo);
+        let mut d1 = [F::ZERO; 4];
+        for ((d, a), b) in d1.iter_mut().zip(a).zip(b) {
+            *d = (b - a) * k;
+        }
+        CurvePoint {
+            pos: p,
+            d1,
+            d2: [F::ZERO; 4],
+        }
+    }
+
+    fn pieces(&self) -> usize {
+        self.0.segment_count()
+    }
+}
+
+/// Orientation along an [`OrientationSpline`] over a duration, with the
+/// rotation angle following an ease: equal steps of the ease are equal
+/// angles turned ([`crate::Linear`] gives constant angular speed).
+///
+/// A table of `T` entries of the turned angle against `u` (built by
+/// supersampling at the given accuracy) plays the part the arc-length table
+/// plays for positions.
+#[derive(Debug, Clone)]
+pub struct OrientationMotion<F, E, const N: usize, const T: usize = 64> {
+    spline: OrientationSpline<F, N>,
+    table: ArcLengthTable<F, T>,
+    ease: E,
+    duration: F,
+}
+
+impl<F: Float, E: Ease<F>, const N: usize, const T: usize> OrientationMotion<F, E, N, T> {
+    /// Motion along `spline` over `duration` seconds with the angle turned
+    /// following `ease`.
+    ///
+    /// # Errors
+    /// [`Error::NonPositiveDuration`], [`Error::ZeroDistance`] if the spline
+    /// does not turn at all.
+    pub fn new(spline: OrientationSpline<F, N>, ease: E, duration: F) -> Result<Self, Error> {
+        let duration = positive_duration(duration)?;
+        let acc = F::from_f64(if F::EPSILON.to_f64() > 1e-10 {
+            1e-5
+        } else {
+            1e-9
+        });
+        let table = ArcLengthTable::new(&OnSphere(&spline), Method::Supersample(acc))?;
+        Ok(OrientationMotion {
+            spline,
+            table,
+            ease,
+            duration,
+        })
+    }
+
+    /// The total angle turned along the spline, in radians.
+    pub fn total_angle(&self) -> F {
+        F::TWO * self.table.total()
+    }
+}
+
+impl<F: Float, E: Ease<F>, const N: usize, const T: usize> Profile<F>
+    for OrientationMotion<F, E, N, T>
+{
+    type Output = Quat<F>;
+
+    fn duration(&self) -> F {
+        self.duration
+    }
+
+    fn eval(&self, t: F) -> Quat<F> {
+        let s = self
+            .ease
+            .eval(t.clamp(F::ZERO, self.duration) / self.duration);
+        self.spline.eval(self.table.u_at(s.pos))
+    }
+}
+
+/// Turns a stream of orientations into pan/tilt(/roll) servo angles: yaw,
+/// pitch and roll (intrinsic Z-Y-X), with yaw and roll unwrapped across ±π
+/// so that a servo never swings the long way round.
+///
+/// # Gimbal lock
+/// Near pitch ±π/2 the yaw is ill-defined (see [`Quat::to_ypr`]); within
+/// `lock_margin` of it the previous yaw is held and the remaining turn goes
+/// to roll, so pan does not whip round while the camera points straight up
+/// or down.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PanTilt<F> {
+    last: Option<[F; 3]>,
+    lock_margin: F,
+}
+
+impl<F: Float> PanTilt<F> {
+    /// A fresh unwrapper with the given gimbal-lock margin (radians).
+    pub fn new(lock_margin: F) -> Self {
+        PanTilt {
+            last: None,
+            lock_margin: lock_margin.abs(),
+        }
+    }
+
+    /// `[yaw, pitch, roll]` in radians for `q`, continuous with the previous
+    /// call's.
+    pub fn angles(&mut self, q: Quat<F>) -> [F; 3] {
+        let [mut yaw, pitch, mut roll] = q.to_ypr();
+        let tau = F::TWO * F::PI;
+        let unwrap = |a: F, prev: F| a - tau * ((a - prev) / tau + F::HALF).floor();
+        if let Some([py, _, pr]) = self.last {
+            if F::FRAC_PI_2 - pitch.abs() < self.lock_margin {
+                // Yaw and roll share an axis: keep pan still. For pitch +π/2
+                // the frame depends on yaw − roll, for −π/2 on yaw + roll.
+                let sum = if pitch > F::ZERO {
+                    yaw - roll
+                } else {
+                    yaw + roll
+                };
+                roll = if pitch > F::ZERO { py - sum } else { sum - py };
+                yaw = py;
+            }
+            yaw = unwrap(yaw, py);
+            roll = unwrap(roll, pr);
+        }
+        let out = [yaw, pitch, roll];
+        self.last = Some(out);
+        out
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::ease::Linear;
+    use core::f64::consts::{FRAC_PI_2, PI};
+    use proptest::prelude::*;
+
+    type Q = Quat<f64>;
+
+    fn close3(a: [f64; 3], b: [f64; 3], tol: f64) -> bool {
+        a.iter().zip(b).all(|(x, y)| (x - y).abs() <= tol)
+    }
+
+    fn same_rotation(a: Q, b: Q, tol: f64) -> bool {
+        a.angle_to(b) <= tol
+    }
+
+    fn rot(axis: [f64; 3], angle: f64) -> Q {
+        Q::from_axis_angle(axis, angle).unwrap()
+    }
+
+    /// Rodrigues' rotation formula, independent of quaternions.
+    fn rodrigues(axis: [f64; 3], angle: f64, v: [f64; 3]) -> [f64; 3] {
+        let k = normalize(axis, 0.0).unwrap();
+        let (s, c) = angle.sin_cos();
+        let kxv = cross(k, v);
+        let kv = k[0] * v[0] + k[1] * v[1] + k[2] * v[2];
+        core::array::from_fn(|i| v[i] * c + kxv[i] * s + k[i] * kv * (1.0 - c))
+    }
+
+    fn matmul(a: [[f64; 3]; 3], b: [[f64; 3]; 3]) -> [[f64; 3]; 3] {
+        core::array::from_fn(|i| core::array::from_fn(|j| (0..3).map(|k| a[i][k] * b[k][j]).sum()))
+    }
+
+    #[test]
+    fn rotates_known_vectors() {
+        assert!(close3(
+            rot([0.0, 0.0, 1.0], FRAC_PI_2).rotate([1.0, 0.0, 0.0]),
+            [0.0, 1.0, 0.0],
+            1e-15
+        ));
+        let q = rot([1.0, 1.0, 1.0], 2.0 * PI / 3.0);
+        assert!(close3(q.rotate([1.0, 0.0, 0.0]), [0.0, 1.0, 0.0], 1e-15));
+        assert!(close3(q.rotate([0.0, 1.0, 0.0]), [0.0, 0.0, 1.0], 1e-15));
+        for (axis, angle) in [
+            ([0.3, -1.0, 2.0], 0.7),
+            ([1.0, 0.0, 0.0], 3.0),
+            ([-1.0, 2.0, 0.5], -2.2),
+        ] {
+            let v = [0.4, -1.3, 2.2];
+            assert!(close3(
+                rot(axis, angle).rotate(v),
+                rodrigues(axis, angle, v),
+                1e-14
+            ));
+        }
+        // Products compose: (a·b)v = a(b v).
+        let (a, b) = (rot([0.3, -1.0, 2.0], 0.7), rot([1.0, 0.0, 0.5], -1.1));
+        let v = [1.0, 2.0, 3.0];
+        assert!(close3((a * b).rotate(v), a.rotate(b.rotate(v)), 1e-14));
+        let inv = a.inverse().unwrap();
+        assert!(close3(
+            (a * inv).to_array()[..3].try_into().unwrap(),
+            [1.0, 0.0, 0.0],
+            1e-15
+        ));
+        assert_eq!(a.conjugate(), Q::new(a.w, -a.x, -a.y, -a.z));
+    }
+
+    #[test]
+    fn matrix_axis_angle_and_euler_round_trips() {
+        for (axis, angle) in [
+            ([0.3, -1.0, 2.0], 0.7),
+            ([1.0, 0.0, 0.0], PI),
+            ([0.0, 1.0, 0.0], 3.1),
+            ([0.0, 0.0, 1.0], 1e-9),
+        ] {
+            let q = rot(axis, angle);
+            let m = q.to_matrix();
+            // The matrix rotates as the quaternion does.
+            let v = [0.5, -0.25, 2.0];
+            let mv: [f64; 3] = core::array::from_fn(|i| (0..3).map(|k| m[i][k] * v[k]).sum());
+            assert!(close3(mv, q.rotate(v), 1e-14));
+            assert!(same_rotation(Q::from_matrix(m).unwrap(), q, 1e-12));
+            let (ax, an) = q.to_axis_angle();
+            assert!(same_rotation(rot(ax, an), q, 1e-12));
+            assert!((an - angle.abs()).abs() < 1e-12);
+        }
+        // Z-Y-X against the product of the three elementary matrices.
+        let (yaw, pitch, roll) = (0.4, -0.3, 1.2);
+        let rz = [
+            [yaw.cos(), -yaw.sin(), 0.0],
+            [yaw.sin(), yaw.cos(), 0.0],
+            [0.0, 0.0, 1.0],
+        ];
+        let ry = [
+            [pitch.cos(), 0.0, pitch.sin()],
+            [0.0, 1.0, 0.0],
+            [-pitch.sin(), 0.0, pitch.cos()],
+        ];
+        let rx = [
+            [1.0, 0.0, 0.0],
+            [0.0, roll.cos(), -roll.sin()],
+            [0.0, roll.sin(), roll.cos()],
+        ];
+        let want = matmul(matmul(rz, ry), rx);
+        let got = Q::from_ypr(yaw, pitch, roll).unwrap().to_matrix();
+        for i in 0..3 {
+            assert!(close3(got[i], want[i], 1e-15));
+        }
+        let [y, p, r] = Q::from_ypr(yaw, pitch, roll).unwrap().to_ypr();
+        assert!((y - yaw).abs() < 1e-14 && (p - pitch).abs() < 1e-14 && (r - roll).abs() < 1e-14);
+    }
+
+    #[test]
+    fn gimbal_lock_gives_a_valid_decomposition() {
+        for pitch in [FRAC_PI_2, -FRAC_PI_2] {
+            let q = Q::from_ypr(0.7, pitch, 0.2).unwrap();
+            let [y, p, r] = q.to_ypr();
+            assert_eq!(r, 0.0);
+            assert!((p - pitch).abs() < 1e-7);
+            assert!(
+                same_rotation(Q::from_ypr(y, p, r).unwrap(), q, 1e-7),
+                "{y} {p}"
+            );
+        }
+    }
+
+    #[test]
+    fn slerp_matches_axis_angle_interpolation() {
+        let axis = [0.2, -0.5, 1.0];
+        for phi in [1e-9, 1e-4, 0.05, 1.0, 3.0, PI] {
+            let (a, b) = (Q::identity(), rot(axis, phi));
+            for i in 0..=8 {
+                let u = i as f64 / 8.0;
+                let s = a.slerp(b, u);
+                assert!(
+                    same_rotation(s, rot(axis, u * phi), 1e-12),
+                    "phi {phi} u {u}"
+                );
+                assert!((s.norm() - 1.0).abs() < 1e-15);
+            }
+            assert_eq!(a.slerp(b, 0.0), a);
+            assert!(same_rotation(a.slerp(b, 1.0), b, 1e-15));
+        }
+        // Small angles stay equally spaced in f32 too (no lerp fallback).
+        let (a, b) = (
+            Quat::<f32>::identity(),
+            Quat::<f32>::from_axis_angle([0.0, 0.0, 1.0], 0.02).unwrap(),
+        );
+        let quarter = a.slerp(b, 0.25);
+        assert!(
+            (quarter.angle_to(a) - 0.005).abs() < 2e-6,
+            "{}",
+            quarter.angle_to(a)
+        );
+        // Shorter arc: −b is the same rotation, the result is the same.
+        let (a, b) = (rot([1.0, 0.0, 0.0], 0.3), rot([0.0, 1.0, 0.0], 2.0));
+        assert!(same_rotation(a.slerp(-b, 0.4), a.slerp(b, 0.4), 1e-14));
+        assert_eq!((-b).closest_to(a), b);
+    }
+
+    #[test]
+    fn lerp_is_not_equally_spaced_but_slerp_is() {
+        let (a, b) = (Q::identity(), rot([0.0, 0.0, 1.0], 2.5));
+        let ang = |f: &dyn Fn(f64) -> Q, u: f64| f(u).normalize().unwrap().angle_to(a);
+        let lerp = |u| a.lerp(b, u);
+        let slerp = |u| a.slerp(b, u);
+        let steps: std::vec::Vec<f64> = (1..=4)
+            .map(|i| ang(&lerp, i as f64 / 4.0) - ang(&lerp, (i - 1) as f64 / 4.0))
+            .collect();
+        assert!(steps[1] / steps[0] > 1.1, "{steps:?}");
+        for i in 1..=4 {
+            let d = ang(&slerp, i as f64 / 4.0) - ang(&slerp, (i - 1) as f64 / 4.0);
+            assert!((d - 2.5 / 4.0).abs() < 1e-12);
+        }
+    }
+
+    #[test]
+    fn double_and_bisect() {
+        let (p, q) = (rot([1.0, 0.0, 0.0], 0.3), rot([0.3, 1.0, 0.0], 0.9));
+        let r = Q::double(p, q);
+        // q is halfway between p and r.
+        assert!((p.angle_4d(q) - q.angle_4d(r)).abs() < 1e-14);
+        assert!(same_rotation(Q::bisect(p, r).unwrap(), q, 1e-14));
+        assert!((r.norm() - 1.0).abs() < 1e-14);
+        assert!(Q::bisect(p, -p).is_none());
+    }
+
+    #[test]
+    fn spline_is_c1_through_its_keys() {
+        let keys = [
+            Q::from_ypr(0.0, 0.0, 0.0).unwrap(),
+            Q::from_ypr(0.8, 0.3, 0.0).unwrap(),
+            -Q::from_ypr(1.5, -0.2, 0.4).unwrap(), // the dual: must not matter
+            Q::from_ypr(2.9, 0.1, -0.3).unwrap(),
+            Q::from_ypr(-2.8, 0.5, 0.0).unwrap(), // across ±π in yaw
+        ];
+        let s = OrientationSpline::<f64, 8>::new(&keys).unwrap();
+        for (i, k) in keys.iter().enumerate() {
+            assert!(same_rotation(s.eval(i as f64 / 4.0), *k, 1e-12), "key {i}");
+        }
+        // Angular velocity ω = 2·(dq/du)·q* is continuous across keys.
+        let omega = |u: f64, h: f64| {
+            let (a, b) = (s.eval(u - h), s.eval(u + h));
+            let d = Q::new(
+                (b.w - a.w) / (2.0 * h),
+                (b.x - a.x) / (2.0 * h),
+                (b.y - a.y) / (2.0 * h),
+                (b.z - a.z) / (2.0 * h),
+            );
+            let w = d * s.eval(u).conjugate();
+            [2.0 * w.x, 2.0 * w.y, 2.0 * w.z]
+        };
+        for i in 1..4 {
+            let u = i as f64 / 4.0;
+            let (before, after) = (omega(u - 1e-4, 1e-6), omega(u + 1e-4, 1e-6));
+            assert!(
+                close3(
+                    before,
+                    after,
+                    2e-3 * (1.0 + before.iter().map(|x| x.abs()).sum::<f64>())
+                ),
+                "key {i}: {before:?} {after:?}"
+            );
+        }
+        // Two keys: the slerp.
+        let two = OrientationSpline::<f64, 2>::new(&keys[..2]).unwrap();
+        for i in 0..=10 {
+            let u = i as f64 / 10.0;
+            assert!(same_rotation(two.eval(u), keys[0].slerp(keys[1], u), 1e-12));
+        }
+        assert_eq!(
+            OrientationSpline::<f64, 2>::new(&keys[..1]).err(),
+            Some(Error::TooFewKeys)
+        );
+        assert_eq!(
+            OrientationSpline::<f64, 2>::new(&keys[..3]).err(),
+            Some(Error::TooManyKeys)
+        );
+        assert_eq!(
+            OrientationSpline::<f64, 2>::new(&[Q::new(0.0, 0.0, 0.0, 0.0), keys[0]]).err(),
+            Some(Error::ZeroDistance)
+        );
+    }
+
+    #[test]
+    fn equal_angular_steps_with_the_default_table() {
+        let keys = [
+            Q::identity(),
+            Q::from_ypr(1.2, 0.2, 0.0).unwrap(),
+            Q::from_ypr(1.4, 0.9, 0.5).unwrap(),
+            Q::from_ypr(-0.3, 0.4, 0.2).unwrap(),
+        ];
+        let s = OrientationSpline::<f64, 4>::new(&keys).unwrap();
+        let m = OrientationMotion::<f64, Linear, 4>::new(s.clone(), Linear, 2.0).unwrap();
+        let n = 2000;
+        let mean = m.total_angle() / n as f64;
+        let mut worst: f64 = 0.0;
+        for k in 1..=n {
+            let (a, b) = (
+                m.eval(2.0 * (k - 1) as f64 / n as f64),
+                m.eval(2.0 * k as f64 / n as f64),
+            );
+            worst = worst.max((a.angle_to(b) / mean - 1.0).abs());
+        }
+        assert!(worst <= 0.005, "angular speed varies by {worst}");
+        // Without reparameterization it varies a lot more.
+        let mut plain: f64 = 0.0;
+        let pm = (1..=n)
+            .map(|k| {
+                s.eval((k - 1) as f64 / n as f64)
+                    .angle_to(s.eval(k as f64 / n as f64))
+            })
+            .collect::<std::vec::Vec<_>>();
+        for d in &pm {
+            plain = plain.max((d / mean - 1.0).abs());
+        }
+        assert!(plain > 0.1, "{plain}");
+        assert!(same_rotation(m.eval(2.0), keys[3], 1e-9));
+    }
+
+    #[test]
+    fn pan_tilt_unwraps_yaw_and_holds_pan_in_gimbal_lock() {
+        let mut pt = PanTilt::new(0.01);
+        let mut prev = None;
+        for i in 0..=40 {
+            let yaw = (150.0 + 2.0 * i as f64).to_radians(); // 150° → 230°
+            let [y, _, _] = pt.angles(Q::from_ypr(yaw, 0.2, 0.0).unwrap());
+            assert!((y - yaw).abs() < 1e-12, "{y} vs {yaw}");
+            if let Some(p) = prev {
+                assert!((y - p) < 0.1);
+            }
+            prev = Some(y);
+        }
+        // Pitching through straight up: pan stays where it was.
+        let mut pt = PanTilt::new(0.02);
+        let [y0, _, _] = pt.angles(Q::from_ypr(0.5, 1.5, 0.0).unwrap());
+        let [y1, p1, _] = pt.angles(Q::from_ypr(0.5, FRAC_PI_2, 0.0).unwrap());
+        assert!((y1 - y0).abs() < 1e-9 && (p1 - FRAC_PI_2).abs() < 1e-6);
+    }
+
+    fn arb_quat() -> impl Strategy<Value = Q> {
+        (-1.0..1.0f64, -1.0..1.0f64, -1.0..1.0f64, -1.0..1.0f64)
+            .prop_filter_map("nonzero", |(w, x, y, z)| {
+                Q::new(w, x, y, z).normalize().filter(|q| q.norm() > 0.5)
+            })
+    }
+
+    proptest! {
+        #[test]
+        fn slerp_angle_is_u_theta(a in arb_quat(), b in arb_quat(), u in 0.0..=1.0f64) {
+            let s = a.slerp(b, u);
+            let theta = a.angle_4d(b.closest_to(a));
+            prop_assert!((a.angle_4d(s) - u * theta).abs() < 1e-12);
+            prop_assert!((s.norm() - 1.0).abs() < 1e-14);
+        }
+
+        #[test]
+        fn spline_passes_through_every_key(keys in proptest::collection::vec(arb_quat(), 2..8)) {
+            prop_assume!(keys.windows(2).all(|w| w[0].angle_to(w[1]) < 3.0));
+            let s = OrientationSpline::<f64, 8>::new(&keys).unwrap();
+            let n = (keys.len() - 1) as f64;
+            for (i, k) in keys.iter().enumerate() {
+                prop_assert!(s.eval(i as f64 / n).angle_to(*k) < 1e-9);
+            }
+        }
+
+        #[test]
+        fn ypr_round_trips_away_from_gimbal_lock(yaw in -3.1..3.1f64, pitch in -1.5..1.5f64, roll in -3.1..3.1f64) {
+            let [y, p, r] = Q::from_ypr(yaw, pitch, roll).unwrap().to_ypr();
+            prop_assert!((y - yaw).abs() < 1e-9 && (p - pitch).abs() < 1e-9 && (r - roll).abs() < 1e-9);
+        }
+    }
+}
