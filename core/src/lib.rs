@@ -20,7 +20,9 @@ mod error;
 mod float;
 mod path;
 mod profile;
+pub mod proto;
 mod quat;
+mod servo;
 pub mod smooth;
 pub mod terrain;
 mod vector;
@@ -44,6 +46,7 @@ pub use profile::{
     Timeline,
 };
 pub use quat::{OrientationMotion, OrientationSpline, PanTilt, Quat};
+pub use servo::{Calibration, DEFAULT_PERIOD_US, Mapped, PwmServo};
 
 /// The workspace README's examples, compiled and run as doctests.
 #[cfg(doctest)]

@@ -1,0 +1,167 @@
+//! Byte-exact encoders and streaming decoders for servo-controller
+//! protocols: Pololu Maestro, Lynxmotion SSC-32, ROBOTIS Dynamixel
+//! Protocol 2.0, HiWonder LX-16A and Feetech STS/SCS.
+//!
+//! Encoders write into a caller's buffer and return how many bytes they
+//! wrote. Decoders are fed bytes one at a time ([`push`](maestro::Decoder::push)):
+//! each call returns `None` while a frame is incomplete, `Some(Ok(frame))`
+//! for a good frame, and `Some(Err(e))` for a bad one, after which the
+//! decoder has already resynchronized (dropped the bad frame's first byte
+//! and rescanned what it held). They never read past their fixed buffers
+//! and never panic, whatever they are fed.
+//!
+//! ```
+//! use servoease::proto::maestro::{self, Command, Framing};
+//! let mut buf = [0u8; 8];
+//! // Maestro user's guide: 1500 µs on channel 0 is 84 00 70 2E.
+//! let n = maestro::encode(&Command::SetTarget { channel: 0, target: 6000 }, Framing::Compact, &mut buf)?;
+//! assert_eq!(&buf[..n], &[0x84, 0x00, 0x70, 0x2E]);
+//! # Ok::<(), servoease::proto::Error>(())
+//! ```
+
+use core::fmt;
+
+pub mod dynamixel;
+pub mod feetech;
+pub mod lx16a;
+pub mod maestro;
+pub mod ssc32;
+
+/// What went wrong encoding or decoding a frame.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+#[non_exhaustive]
+pub enum Error {
+    /// The output buffer is too small for the frame.
+    BufferTooSmall,
+    /// A value does not fit the field the protocol gives it (channel above
+    /// 127, target above 16383, too many parameters, …).
+    OutOfRange,
+    /// A frame's checksum or CRC does not match its contents.
+    Checksum,
+    /// A frame is not well formed (bad length, a data byte where a command
+    /// byte belongs, an unknown command, bad ASCII).
+    Malformed,
+    /// A frame is longer than the decoder's buffer.
+    TooLong,
+}
+
+impl fmt::Display for Error {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(match self {
+            Error::BufferTooSmall => "output buffer too small",
+            Error::OutOfRange => "value out of range for the protocol",
+            Error::Checksum => "checksum mismatch",
+            Error::Malformed => "malformed frame",
+            Error::TooLong => "frame longer than the decoder's buffer",
+        })
+    }
+}
+
+impl core::error::Error for Error {}
+
+/// Appends bytes to a caller's buffer.
+pub(crate) struct Writer<'a> {
+    buf: &'a mut [u8],
+    len: usize,
+}
+
+impl<'a> Writer<'a> {
+    pub(crate) fn new(buf: &'a mut [u8]) -> Self {
+        Writer { buf, len: 0 }
+    }
+
+    pub(crate) fn byte(&mut self, b: u8) -> Result<(), Error> {
+        let slot = self.buf.get_mut(self.len).ok_or(Error::BufferTooSmall)?;
+        *slot = b;
+        self.len += 1;
+        Ok(())
+    }
+
+    pub(crate) fn bytes(&mut self, bs: &[u8]) -> Result<(), Error> {
+        bs.iter().try_for_each(|&b| self.byte(b))
+    }
+
+    pub(crate) fn len(&self) -> usize {
+        self.len
+    }
+
+    /// The bytes written from `from` on.
+    pub(crate) fn written(&self, from: usize) -> &[u8] {
+        self.buf.get(from..self.len).unwrap_or(&[])
+    }
+
+    /// Overwrites a byte already written.
+    pub(crate) fn set(&mut self, at: usize, b: u8) -> Result<(), Error> {
+        if at >= self.len {
+            return Err(Error::BufferTooSmall);
+        }
+        let slot = self.buf.get_mut(at).ok_or(Error::BufferTooSmall)?;
+        *slot = b;
+        Ok(())
+    }
+}
+
+/// `~(sum of bytes) & 0xFF`: the checksum of LX-16A and Feetech frames.
+pub(crate) fn inverted_sum(bytes: &[u8]) -> u8 {
+    !bytes.iter().fold(0u8, |s, &b| s.wrapping_add(b))
+}
+
+/// The bytes a decoder holds while it looks for a frame.
+#[derive(Debug, Clone)]
+pub(crate) struct Window<const N: usize> {
+    buf: heapless::Vec<u8, N>,
+}
+
+impl<const N: usize> Default for Window<N> {
+    fn default() -> Self {
+        Window::new()
+    }
+}
+
+impl<const N: usize> Window<N> {
+    pub(crate) const fn new() -> Self {
+        Window {
+            buf: heapless::Vec::new(),
+        }
+    }
+
+    /// Appends a byte; when full, the oldest byte is dropped first and
+    /// `Err(TooLong)` reported.
+    pub(crate) fn push(&mut self, b: u8) -> Result<(), Error> {
+        if self.buf.is_full() {
+            self.drop_front(1);
+            let _ = self.buf.push(b);
+            return Err(Error::TooLong);
+        }
+        let _ = self.buf.push(b);
+        Ok(())
+    }
+
+    pub(crate) fn as_slice(&self) -> &[u8] {
+        &self.buf
+    }
+
+    pub(crate) fn drop_front(&mut self, n: usize) {
+        let n = n.min(self.buf.len());
+        let rest: heapless::Vec<u8, N> = self.buf.iter().skip(n).copied().collect();
+        self.buf = rest;
+    }
+
+    pub(crate) fn clear(&mut self) {
+        self.buf.clear();
+    }
+}
+
+#[cfg(test)]
+pub(crate) mod testing {
+    //! Feeding helpers for the decoder tests.
+    use std::vec::Vec;
+
+    /// Feeds `bytes` one at a time, collecting every result.
+    pub(crate) fn feed_all<T, E>(
+        mut push: impl FnMut(u8) -> Option<Result<T, E>>,
+        bytes: &[u8],
+    ) -> Vec<Result<T, E>> {
+        bytes.iter().filter_map(|&b| push(b)).collect()
+    }
+}
