@@ -22,6 +22,7 @@ fi
 step "cargo fmt --check"
 cargo fmt --all --check
 (cd examples/firmware && cargo fmt --check)
+(cd core/fuzz && cargo fmt --check)
 
 step "cargo clippy --workspace --all-targets -- -D warnings"
 cargo clippy --workspace --all-targets -- -D warnings

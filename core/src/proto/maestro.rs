@@ -378,7 +378,8 @@ impl Decoder {
             0xA2 => Command::GoHome,
             _ => {
                 let n = usize::from(d(0));
-                if n == 0 || n > MAX_TARGETS {
+                // Channels first..first+n must all exist (at most 127).
+                if n == 0 || n > MAX_TARGETS || usize::from(d(1)) + n > 128 {
                     return Scan::Bad(1);
                 }
                 let mut targets = Vec::new();
@@ -601,6 +602,15 @@ mod tests {
                 }
             }))
         );
+    }
+
+    #[test]
+    fn multiple_targets_past_channel_127_are_rejected() {
+        // Found by the fuzzer: first 126 with 3 targets would reach channel 128.
+        let mut d = Decoder::new(false);
+        let out = feed_all(|b| d.push(b), &[0x9F, 0x03, 0x7E, 0, 0, 0, 0, 0, 0]);
+        assert_eq!(out.first(), Some(&Err(Error::Malformed)));
+        assert!(out.iter().all(|r| r.is_err()));
     }
 
     fn arb_command() -> impl Strategy<Value = Command> {
