@@ -40,6 +40,9 @@ pub use ease::{
 };
 pub use error::Error;
 pub use float::Float;
+/// The `heapless` this crate's types are built on (protocol messages hold
+/// `heapless::Vec`s).
+pub use heapless;
 pub use path::{Frame, PathMotion, PathSample, frame_along, frenet, look_along, look_at};
 pub use profile::{
     AccelShape, Limits, Move, Profile, ProfileEase, Samples, Segment, SyncMove, TimeOptimal,

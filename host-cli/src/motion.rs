@@ -1,0 +1,868 @@
+//! Motion files: TOML parsed into a validated [`Motion`], every error
+//! naming the file, line, column and key, and what is wrong.
+
+use crate::plan::{self, Plan};
+use serde::Deserialize;
+use servoease::{AnyEase, Calibration};
+use std::fmt;
+use std::ops::Range;
+use std::path::{Path, PathBuf};
+use toml::Spanned;
+
+/// Most axes a motion file may have.
+pub const MAX_AXES: usize = plan::MAX_AXES;
+
+/// A controller protocol.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Protocol {
+    /// Pololu Maestro (compact or Pololu protocol).
+    Maestro,
+    /// Lynxmotion SSC-32 / SSC-32U.
+    Ssc32,
+    /// ROBOTIS Dynamixel Protocol 2.0 (X series).
+    Dynamixel,
+    /// HiWonder LX-16A bus servos.
+    Lx16a,
+    /// Feetech STS/SCS bus servos.
+    Feetech,
+}
+
+impl Protocol {
+    /// Controller units at `min` and `max` when the file gives none.
+    pub fn default_out_range(self, feetech_scs: bool) -> (i32, i32) {
+        match self {
+            Protocol::Maestro | Protocol::Ssc32 => (1000, 2000),
+            Protocol::Dynamixel => (0, 4095),
+            Protocol::Lx16a => (0, 1000),
+            Protocol::Feetech if feetech_scs => (0, 1023),
+            Protocol::Feetech => (0, 4095),
+        }
+    }
+
+    /// The highest channel or ID the protocol addresses.
+    pub fn max_channel(self) -> u8 {
+        match self {
+            Protocol::Maestro => 23,
+            Protocol::Ssc32 => 31,
+            Protocol::Dynamixel => 252,
+            Protocol::Lx16a => 253,
+            Protocol::Feetech => 253,
+        }
+    }
+
+    /// Default baud rate.
+    pub fn default_baud(self) -> u32 {
+        match self {
+            Protocol::Maestro => 115_200,
+            Protocol::Ssc32 => 115_200,
+            Protocol::Dynamixel => 57_600,
+            Protocol::Lx16a => 115_200,
+            Protocol::Feetech => 1_000_000,
+        }
+    }
+
+    /// Lower-case name, as in motion files.
+    pub fn name(self) -> &'static str {
+        match self {
+            Protocol::Maestro => "maestro",
+            Protocol::Ssc32 => "ssc32",
+            Protocol::Dynamixel => "dynamixel",
+            Protocol::Lx16a => "lx16a",
+            Protocol::Feetech => "feetech",
+        }
+    }
+}
+
+/// How a Maestro is addressed.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum MaestroVariant {
+    /// Compact protocol.
+    Compact,
+    /// Pololu protocol with a device number.
+    Pololu(u8),
+}
+
+/// The `[controller]` table, validated.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Controller {
+    /// Protocol.
+    pub protocol: Protocol,
+    /// Baud rate.
+    pub baud: u32,
+    /// Maestro: compact or Pololu protocol.
+    pub maestro_variant: MaestroVariant,
+    /// Maestro: one Set Multiple Targets per tick (Mini Maestro) rather than
+    /// a Set Target per channel.
+    pub maestro_multiple: bool,
+    /// Maestro: append CRC-7 bytes.
+    pub maestro_crc: bool,
+    /// Feetech: SCS byte order (big-endian) rather than STS.
+    pub feetech_scs: bool,
+    /// Dynamixel model name, for the record.
+    pub model: Option<String>,
+}
+
+/// One axis, validated.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Axis {
+    /// Name.
+    pub name: String,
+    /// Channel or servo ID.
+    pub channel: u8,
+    /// User-unit limits.
+    pub min: f64,
+    /// User-unit limits.
+    pub max: f64,
+    /// Controller units at `min`.
+    pub out_min: i32,
+    /// Controller units at `max`.
+    pub out_max: i32,
+    /// Start position.
+    pub home: f64,
+    /// Velocity limit, units/s.
+    pub max_velocity: Option<f64>,
+    /// Acceleration limit, units/s².
+    pub max_acceleration: Option<f64>,
+    /// The map to controller units.
+    pub calibration: Calibration<f64>,
+}
+
+/// A validated motion file.
+pub struct Motion {
+    /// Where it came from.
+    pub file: PathBuf,
+    /// Setpoint rate.
+    pub rate_hz: f64,
+    /// Controller settings.
+    pub controller: Controller,
+    /// Axes in file order.
+    pub axes: Vec<Axis>,
+    /// The planned motion.
+    pub plan: Plan,
+}
+
+/// An error in a motion file, located.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct MotionError {
+    /// The file.
+    pub file: PathBuf,
+    /// 1-based line, 0 if unknown.
+    pub line: usize,
+    /// 1-based column, 0 if unknown.
+    pub column: usize,
+    /// The key, like `moves[3].k1`.
+    pub key: String,
+    /// What is wrong.
+    pub message: String,
+}
+
+impl fmt::Display for MotionError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        write!(f, "{}", self.file.display())?;
+        if self.line > 0 {
+            write!(f, ":{}:{}", self.line, self.column)?;
+        }
+        if self.key.is_empty() {
+            write!(f, ": {}", self.message)
+        } else {
+            write!(f, ": {}: {}", self.key, self.message)
+        }
+    }
+}
+
+impl std::error::Error for MotionError {}
+
+// ---- raw TOML shapes -------------------------------------------------------
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawFile {
+    rate_hz: Option<Spanned<f64>>,
+    controller: Option<Spanned<RawController>>,
+    #[serde(default)]
+    axis: Vec<Spanned<RawAxis>>,
+    #[serde(default, rename = "move")]
+    moves: Vec<Spanned<RawMove>>,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawController {
+    protocol: Spanned<String>,
+    baud: Option<Spanned<i64>>,
+    variant: Option<Spanned<String>>,
+    device: Option<Spanned<i64>>,
+    multiple: Option<Spanned<bool>>,
+    crc: Option<Spanned<bool>>,
+    series: Option<Spanned<String>>,
+    model: Option<Spanned<String>>,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawAxis {
+    name: Spanned<String>,
+    channel: Spanned<i64>,
+    min: Spanned<f64>,
+    max: Spanned<f64>,
+    out_min: Option<Spanned<i64>>,
+    out_max: Option<Spanned<i64>>,
+    offset: Option<Spanned<i64>>,
+    home: Option<Spanned<f64>>,
+    max_velocity: Option<Spanned<f64>>,
+    max_acceleration: Option<Spanned<f64>>,
+}
+
+/// One `[[move]]`: every key any kind of move takes; which kind it is
+/// follows from `to`, `wait`, `path` or `orientation`.
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+pub(crate) struct RawMove {
+    pub(crate) to: Option<Spanned<toml::Table>>,
+    pub(crate) wait: Option<Spanned<f64>>,
+    pub(crate) path: Option<Spanned<String>>,
+    pub(crate) orientation: Option<Spanned<String>>,
+    pub(crate) duration: Option<Spanned<f64>>,
+    pub(crate) ease: Option<Spanned<String>>,
+    pub(crate) k1: Option<Spanned<f64>>,
+    pub(crate) k2: Option<Spanned<f64>>,
+    pub(crate) t1: Option<Spanned<f64>>,
+    pub(crate) t2: Option<Spanned<f64>>,
+    pub(crate) keys: Option<Spanned<Vec<Vec<f64>>>>,
+    pub(crate) ease_keys: Option<Spanned<Vec<Vec<f64>>>>,
+    pub(crate) axes: Option<Spanned<Vec<String>>>,
+    pub(crate) points: Option<Spanned<Vec<Vec<f64>>>>,
+    pub(crate) tangents: Option<Spanned<Vec<Vec<f64>>>>,
+    pub(crate) tension: Option<Spanned<f64>>,
+    pub(crate) continuity: Option<Spanned<f64>>,
+    pub(crate) bias: Option<Spanned<f64>>,
+    pub(crate) keys_ypr: Option<Spanned<Vec<Vec<f64>>>>,
+}
+
+// ---- locating errors -------------------------------------------------------
+
+/// Turns byte offsets into line and column, and builds errors.
+pub(crate) struct Locator<'a> {
+    file: &'a Path,
+    text: &'a str,
+}
+
+impl<'a> Locator<'a> {
+    pub(crate) fn new(file: &'a Path, text: &'a str) -> Self {
+        Locator { file, text }
+    }
+
+    fn line_col(&self, offset: usize) -> (usize, usize) {
+        let upto = self.text.get(..offset.min(self.text.len())).unwrap_or("");
+        let line = upto.matches('\n').count() + 1;
+        let col = upto.rsplit('\n').next().map_or(0, |l| l.chars().count()) + 1;
+        (line, col)
+    }
+
+    pub(crate) fn at(
+        &self,
+        span: Range<usize>,
+        key: impl Into<String>,
+        message: impl Into<String>,
+    ) -> MotionError {
+        let (line, column) = self.line_col(span.start);
+        MotionError {
+            file: self.file.to_path_buf(),
+            line,
+            column,
+            key: key.into(),
+            message: message.into(),
+        }
+    }
+
+    pub(crate) fn nowhere(
+        &self,
+        key: impl Into<String>,
+        message: impl Into<String>,
+    ) -> MotionError {
+        MotionError {
+            file: self.file.to_path_buf(),
+            line: 0,
+            column: 0,
+            key: key.into(),
+            message: message.into(),
+        }
+    }
+}
+
+/// Reads and validates a motion file.
+///
+/// # Errors
+/// A [`MotionError`] for anything wrong with it (I/O errors included).
+pub fn load(file: &Path) -> Result<Motion, MotionError> {
+    let text = std::fs::read_to_string(file).map_err(|e| MotionError {
+        file: file.to_path_buf(),
+        line: 0,
+        column: 0,
+        key: String::new(),
+        message: format!("cannot read: {e}"),
+    })?;
+    parse(file, &text)
+}
+
+/// Parses and validates motion-file text (`file` is only for messages).
+///
+/// # Errors
+/// A [`MotionError`].
+pub fn parse(file: &Path, text: &str) -> Result<Motion, MotionError> {
+    let loc = Locator::new(file, text);
+    let raw: RawFile = toml::from_str(text).map_err(|e| {
+        let span = e.span().unwrap_or(0..0);
+        let msg = e.message().trim().to_string();
+        loc.at(span, "", msg)
+    })?;
+
+    let rate = raw.rate_hz.as_ref().ok_or_else(|| {
+        loc.nowhere(
+            "rate_hz",
+            "missing: the setpoint rate in Hz, e.g. rate_hz = 100",
+        )
+    })?;
+    let rate_hz = *rate.get_ref();
+    if !(rate_hz.is_finite() && rate_hz > 0.0 && rate_hz <= 10_000.0) {
+        return Err(loc.at(
+            rate.span(),
+            "rate_hz",
+            format!("= {rate_hz} must be above 0 and at most 10000"),
+        ));
+    }
+
+    let rc = raw.controller.as_ref().ok_or_else(|| {
+        loc.nowhere(
+            "controller",
+            "missing: a [controller] table with a protocol",
+        )
+    })?;
+    let controller = controller(&loc, rc)?;
+
+    if raw.axis.is_empty() {
+        return Err(loc.nowhere("axis", "no [[axis]] tables: at least one axis is needed"));
+    }
+    if raw.axis.len() > MAX_AXES {
+        return Err(loc.at(
+            raw.axis.get(MAX_AXES).map_or(0..0, Spanned::span),
+            "axis",
+            format!("{} axes: at most {MAX_AXES}", raw.axis.len()),
+        ));
+    }
+    let mut axes: Vec<Axis> = Vec::new();
+    for (i, a) in raw.axis.iter().enumerate() {
+        let ax = axis(&loc, i, a.get_ref(), &controller)?;
+        if let Some(j) = axes.iter().position(|b| b.name == ax.name) {
+            return Err(loc.at(
+                a.get_ref().name.span(),
+                format!("axis[{i}].name"),
+                format!("\"{}\" is already the name of axis[{j}]", ax.name),
+            ));
+        }
+        if let Some(j) = axes.iter().position(|b| b.channel == ax.channel) {
+            return Err(loc.at(
+                a.get_ref().channel.span(),
+                format!("axis[{i}].channel"),
+                format!(
+                    "= {} is already used by axis[{j}] ({})",
+                    ax.channel,
+                    axes.get(j).map_or("", |b| b.name.as_str())
+                ),
+            ));
+        }
+        axes.push(ax);
+    }
+    if raw.moves.is_empty() {
+        return Err(loc.nowhere("moves", "no [[move]] entries: nothing to do"));
+    }
+    let plan = plan::build(&loc, &axes, &raw.moves)?;
+    Ok(Motion {
+        file: file.to_path_buf(),
+        rate_hz,
+        controller,
+        axes,
+        plan,
+    })
+}
+
+fn controller(loc: &Locator<'_>, rc: &Spanned<RawController>) -> Result<Controller, MotionError> {
+    let c = rc.get_ref();
+    let name = c.protocol.get_ref().as_str();
+    let protocol = match name {
+        "maestro" => Protocol::Maestro,
+        "ssc32" | "ssc-32" => Protocol::Ssc32,
+        "dynamixel" => Protocol::Dynamixel,
+        "lx16a" | "lx-16a" => Protocol::Lx16a,
+        "feetech" => Protocol::Feetech,
+        other => {
+            return Err(loc.at(
+                c.protocol.span(),
+                "controller.protocol",
+                format!("\"{other}\" is not one of maestro, ssc32, dynamixel, lx16a, feetech"),
+            ));
+        }
+    };
+    let only = |span: Option<Range<usize>>, key: &str, p: Protocol| -> Result<(), MotionError> {
+        match span {
+            Some(s) if protocol != p => Err(loc.at(
+                s,
+                format!("controller.{key}"),
+                format!(
+                    "only applies to protocol = \"{}\", not \"{}\"",
+                    p.name(),
+                    protocol.name()
+                ),
+            )),
+            _ => Ok(()),
+        }
+    };
+    only(
+        c.variant.as_ref().map(Spanned::span),
+        "variant",
+        Protocol::Maestro,
+    )?;
+    only(
+        c.device.as_ref().map(Spanned::span),
+        "device",
+        Protocol::Maestro,
+    )?;
+    only(
+        c.multiple.as_ref().map(Spanned::span),
+        "multiple",
+        Protocol::Maestro,
+    )?;
+    only(c.crc.as_ref().map(Spanned::span), "crc", Protocol::Maestro)?;
+    only(
+        c.series.as_ref().map(Spanned::span),
+        "series",
+        Protocol::Feetech,
+    )?;
+    only(
+        c.model.as_ref().map(Spanned::span),
+        "model",
+        Protocol::Dynamixel,
+    )?;
+    let baud = match &c.baud {
+        Some(b) => {
+            let v = *b.get_ref();
+            u32::try_from(v)
+                .ok()
+                .filter(|&v| (300..=4_000_000).contains(&v))
+                .ok_or_else(|| {
+                    loc.at(
+                        b.span(),
+                        "controller.baud",
+                        format!("= {v} must be between 300 and 4000000"),
+                    )
+                })?
+        }
+        None => protocol.default_baud(),
+    };
+    let device = match &c.device {
+        Some(d) => {
+            let v = *d.get_ref();
+            u8::try_from(v).ok().filter(|&v| v < 128).ok_or_else(|| {
+                loc.at(
+                    d.span(),
+                    "controller.device",
+                    format!("= {v} must be a Maestro device number 0-127"),
+                )
+            })?
+        }
+        None => 12,
+    };
+    let maestro_variant = match c.variant.as_ref().map(|v| (v.get_ref().as_str(), v.span())) {
+        None | Some(("compact", _)) => {
+            if let Some(d) = &c.device {
+                return Err(loc.at(
+                    d.span(),
+                    "controller.device",
+                    "needs variant = \"pololu\": the compact protocol has no device number",
+                ));
+            }
+            MaestroVariant::Compact
+        }
+        Some(("pololu", _)) => MaestroVariant::Pololu(device),
+        Some((other, span)) => {
+            return Err(loc.at(
+                span,
+                "controller.variant",
+                format!("\"{other}\" is not compact or pololu"),
+            ));
+        }
+    };
+    let feetech_scs = match c.series.as_ref().map(|v| (v.get_ref().as_str(), v.span())) {
+        None | Some(("sts", _)) => false,
+        Some(("scs", _)) => true,
+        Some((other, span)) => {
+            return Err(loc.at(
+                span,
+                "controller.series",
+                format!("\"{other}\" is not sts or scs"),
+            ));
+        }
+    };
+    Ok(Controller {
+        protocol,
+        baud,
+        maestro_variant,
+        maestro_multiple: c.multiple.as_ref().is_some_and(|m| *m.get_ref()),
+        maestro_crc: c.crc.as_ref().is_some_and(|m| *m.get_ref()),
+        feetech_scs,
+        model: c.model.as_ref().map(|m| m.get_ref().clone()),
+    })
+}
+
+fn finite(loc: &Locator<'_>, v: &Spanned<f64>, key: &str) -> Result<f64, MotionError> {
+    let x = *v.get_ref();
+    if x.is_finite() {
+        Ok(x)
+    } else {
+        Err(loc.at(v.span(), key, format!("= {x} must be a finite number")))
+    }
+}
+
+fn axis(loc: &Locator<'_>, i: usize, a: &RawAxis, c: &Controller) -> Result<Axis, MotionError> {
+    let key = |k: &str| format!("axis[{i}].{k}");
+    let name = a.name.get_ref().trim().to_string();
+    let valid_name = !name.is_empty()
+        && name
+            .chars()
+            .all(|ch| ch.is_ascii_alphanumeric() || ch == '_' || ch == '-')
+        && name != "t";
+    if !valid_name {
+        return Err(loc.at(
+            a.name.span(),
+            key("name"),
+            format!("\"{name}\" must be letters, digits, '_' or '-' (and not \"t\")"),
+        ));
+    }
+    let ch = *a.channel.get_ref();
+    let max_ch = c.protocol.max_channel();
+    let channel = u8::try_from(ch)
+        .ok()
+        .filter(|&v| v <= max_ch)
+        .ok_or_else(|| {
+            loc.at(
+                a.channel.span(),
+                key("channel"),
+                format!("= {ch} must be 0-{max_ch} for {}", c.protocol.name()),
+            )
+        })?;
+    let (min, max) = (
+        finite(loc, &a.min, &key("min"))?,
+        finite(loc, &a.max, &key("max"))?,
+    );
+    if min >= max {
+        return Err(loc.at(
+            a.max.span(),
+            key("max"),
+            format!("= {max} must be above min = {min}"),
+        ));
+    }
+    let (dmin, dmax) = c.protocol.default_out_range(c.feetech_scs);
+    let int = |v: &Option<Spanned<i64>>, k: &str, d: i32| -> Result<i32, MotionError> {
+        match v {
+            Some(s) => i32::try_from(*s.get_ref()).map_err(|_| {
+                loc.at(
+                    s.span(),
+                    key(k),
+                    format!("= {} is out of range", s.get_ref()),
+                )
+            }),
+            None => Ok(d),
+        }
+    };
+    let out_min = int(&a.out_min, "out_min", dmin)?;
+    let out_max = int(&a.out_max, "out_max", dmax)?;
+    let offset = int(&a.offset, "offset", 0)?;
+    if out_min == out_max {
+        return Err(loc.at(
+            a.out_max.as_ref().map_or(a.name.span(), Spanned::span),
+            key("out_max"),
+            format!("= {out_max} equals out_min: the axis would not move"),
+        ));
+    }
+    let (lo, hi) = (out_min.min(out_max), out_min.max(out_max));
+    let (plo, phi) = match c.protocol {
+        Protocol::Maestro => (0, 4095),
+        Protocol::Ssc32 => (500, 2500),
+        Protocol::Dynamixel => (0, 4095),
+        Protocol::Lx16a => (0, 1000),
+        Protocol::Feetech if c.feetech_scs => (0, 1023),
+        Protocol::Feetech => (0, 4095),
+    };
+    if lo < plo || hi > phi {
+        let span = a
+            .out_min
+            .as_ref()
+            .filter(|_| lo < plo)
+            .or(a.out_max.as_ref())
+            .map_or(a.name.span(), Spanned::span);
+        return Err(loc.at(
+            span,
+            key(if lo < plo { "out_min" } else { "out_max" }),
+            format!(
+                "{lo}..{hi} leaves the {} range {plo}..{phi}",
+                c.protocol.name()
+            ),
+        ));
+    }
+    let home = match &a.home {
+        Some(h) => {
+            let v = finite(loc, h, &key("home"))?;
+            if v < min || v > max {
+                return Err(loc.at(
+                    h.span(),
+                    key("home"),
+                    format!("= {v} is outside min..max = {min}..{max}"),
+                ));
+            }
+            v
+        }
+        None => (min + max) / 2.0,
+    };
+    let positive = |v: &Option<Spanned<f64>>, k: &str| -> Result<Option<f64>, MotionError> {
+        match v {
+            Some(s) => {
+                let x = *s.get_ref();
+                if x.is_finite() && x > 0.0 {
+                    Ok(Some(x))
+                } else {
+                    Err(loc.at(s.span(), key(k), format!("= {x} must be a positive number")))
+                }
+            }
+            None => Ok(None),
+        }
+    };
+    let max_velocity = positive(&a.max_velocity, "max_velocity")?;
+    let max_acceleration = positive(&a.max_acceleration, "max_acceleration")?;
+    // Maestro targets are quarter-microseconds: calibrate to those, so
+    // rounding is to the protocol's own unit.
+    let scale = if c.protocol == Protocol::Maestro {
+        4
+    } else {
+        1
+    };
+    let calibration = Calibration::new(min, max, out_min * scale, out_max * scale)
+        .map_err(|e| loc.at(a.name.span(), key("min"), e.to_string()))?
+        .with_offset(offset * scale);
+    Ok(Axis {
+        name,
+        channel,
+        min,
+        max,
+        out_min,
+        out_max,
+        home,
+        max_velocity,
+        max_acceleration,
+        calibration,
+    })
+}
+
+/// An ease from a move's keys, or the error naming the key at fault.
+pub(crate) fn ease(
+    loc: &Locator<'_>,
+    i: usize,
+    m: &RawMove,
+) -> Result<Option<AnyEase<f64>>, MotionError> {
+    let key = |k: &str| format!("moves[{i}].{k}");
+    let Some(name) = &m.ease else {
+        for (f, k) in [(&m.k1, "k1"), (&m.k2, "k2"), (&m.t1, "t1"), (&m.t2, "t2")] {
+            if let Some(f) = f {
+                return Err(loc.at(
+                    f.span(),
+                    key(k),
+                    "needs an ease that takes it (piecewise-sine: k1, k2; const-accel: t1, t2)",
+                ));
+            }
+        }
+        let stray = m.ease_keys.as_ref().map(|k| (k, "ease_keys")).or(m
+            .keys
+            .as_ref()
+            .filter(|_| m.orientation.is_none())
+            .map(|k| (k, "keys")));
+        if let Some((k, which)) = stray {
+            return Err(loc.at(
+                k.span(),
+                key(which),
+                "needs ease = \"keyed\" or \"velocity\"",
+            ));
+        }
+        return Ok(None);
+    };
+    let unit =
+        |v: &Option<Spanned<f64>>, k: &str, d: f64| -> Result<(f64, Range<usize>), MotionError> {
+            match v {
+                Some(s) => {
+                    let x = *s.get_ref();
+                    if (0.0..=1.0).contains(&x) {
+                        Ok((x, s.span()))
+                    } else {
+                        Err(loc.at(s.span(), key(k), format!("= {x} must be between 0 and 1")))
+                    }
+                }
+                None => Ok((d, name.span())),
+            }
+        };
+    let stray = |pairs: &[(&Option<Spanned<f64>>, &str)], ease: &str| -> Result<(), MotionError> {
+        for (f, k) in pairs {
+            if let Some(f) = f {
+                return Err(loc.at(
+                    f.span(),
+                    key(k),
+                    format!("does not apply to ease = \"{ease}\""),
+                ));
+            }
+        }
+        Ok(())
+    };
+    let e = match name.get_ref().as_str() {
+        "linear" => {
+            stray(
+                &[(&m.k1, "k1"), (&m.k2, "k2"), (&m.t1, "t1"), (&m.t2, "t2")],
+                "linear",
+            )?;
+            AnyEase::Linear
+        }
+        "sine" => {
+            stray(
+                &[(&m.k1, "k1"), (&m.k2, "k2"), (&m.t1, "t1"), (&m.t2, "t2")],
+                "sine",
+            )?;
+            AnyEase::Sine
+        }
+        "cubic" => {
+            stray(
+                &[(&m.k1, "k1"), (&m.k2, "k2"), (&m.t1, "t1"), (&m.t2, "t2")],
+                "cubic",
+            )?;
+            AnyEase::Cubic
+        }
+        "piecewise-sine" => {
+            stray(&[(&m.t1, "t1"), (&m.t2, "t2")], "piecewise-sine")?;
+            let (k1, _) = unit(&m.k1, "k1", 0.25)?;
+            let (k2, s2) = unit(&m.k2, "k2", 0.75)?;
+            if k1 > k2 {
+                return Err(loc.at(
+                    m.k1.as_ref().map_or(s2, Spanned::span),
+                    key("k1"),
+                    format!("= {k1} must not exceed k2 = {k2}"),
+                ));
+            }
+            AnyEase::PiecewiseSine(
+                servoease::PiecewiseSine::new(k1, k2)
+                    .map_err(|e| loc.at(name.span(), key("ease"), e.to_string()))?,
+            )
+        }
+        "const-accel" => {
+            stray(&[(&m.k1, "k1"), (&m.k2, "k2")], "const-accel")?;
+            let (t1, _) = unit(&m.t1, "t1", 0.25)?;
+            let (t2, s2) = unit(&m.t2, "t2", 0.75)?;
+            if t1 > t2 {
+                return Err(loc.at(
+                    m.t1.as_ref().map_or(s2, Spanned::span),
+                    key("t1"),
+                    format!("= {t1} must not exceed t2 = {t2}"),
+                ));
+            }
+            AnyEase::ConstAccel(
+                servoease::ConstAccel::new(t1, t2)
+                    .map_err(|e| loc.at(name.span(), key("ease"), e.to_string()))?,
+            )
+        }
+        kind @ ("keyed" | "velocity") => {
+            stray(
+                &[(&m.k1, "k1"), (&m.k2, "k2"), (&m.t1, "t1"), (&m.t2, "t2")],
+                kind,
+            )?;
+            // In an orientation move `keys` are the orientation keys, so the
+            // ease's keys go in `ease_keys` there (accepted everywhere).
+            let ekeys = m.ease_keys.as_ref().or(if m.orientation.is_none() {
+                m.keys.as_ref()
+            } else {
+                None
+            });
+            let keys = ekeys.ok_or_else(|| {
+                loc.at(
+                    name.span(),
+                    key("keys"),
+                    format!(
+                        "missing: ease = \"{kind}\" needs keys = [[t, {}], …]",
+                        if kind == "keyed" { "s" } else { "v" }
+                    ),
+                )
+            })?;
+            let mut pairs = Vec::new();
+            for (j, k) in keys.get_ref().iter().enumerate() {
+                match k.as_slice() {
+                    [a, b] => pairs.push([*a, *b]),
+                    _ => {
+                        return Err(loc.at(
+                            keys.span(),
+                            format!("moves[{i}].keys[{j}]"),
+                            format!(
+                                "has {} numbers: each key is [t, {}]",
+                                k.len(),
+                                if kind == "keyed" { "s" } else { "v" }
+                            ),
+                        ));
+                    }
+                }
+            }
+            let why = |e: servoease::Error| -> String {
+                match e {
+                    servoease::Error::TooManyKeys => "more than 16 keys".into(),
+                    servoease::Error::TooFewKeys => "needs at least 2 keys".into(),
+                    servoease::Error::KeysOutOfOrder => {
+                        "t must increase strictly from key to key".into()
+                    }
+                    servoease::Error::KeyOutOfRange if kind == "keyed" => {
+                        "every t and s must be between 0 and 1".into()
+                    }
+                    servoease::Error::KeyOutOfRange => {
+                        "t must be between 0 and 1, the first key at t = 0 and the last at t = 1"
+                            .into()
+                    }
+                    servoease::Error::ZeroDistance => {
+                        "the velocities cover no distance (their signed area must be positive)"
+                            .into()
+                    }
+                    other => other.to_string(),
+                }
+            };
+            if kind == "keyed" {
+                AnyEase::Keyed(
+                    servoease::Keyed::new(&pairs)
+                        .map_err(|e| loc.at(keys.span(), key("keys"), why(e)))?,
+                )
+            } else {
+                AnyEase::Velocity(
+                    servoease::VelocityCurve::new(&pairs)
+                        .map_err(|e| loc.at(keys.span(), key("keys"), why(e)))?,
+                )
+            }
+        }
+        other => {
+            return Err(loc.at(name.span(), key("ease"), format!("\"{other}\" is not one of linear, sine, piecewise-sine, cubic, const-accel, keyed, velocity")));
+        }
+    };
+    if !matches!(name.get_ref().as_str(), "keyed" | "velocity") {
+        let stray_keys = m.ease_keys.as_ref().map(|k| (k, "ease_keys")).or(m
+            .keys
+            .as_ref()
+            .filter(|_| m.orientation.is_none())
+            .map(|k| (k, "keys")));
+        if let Some((k, which)) = stray_keys {
+            return Err(loc.at(
+                k.span(),
+                key(which),
+                format!("does not apply to ease = \"{}\"", name.get_ref()),
+            ));
+        }
+    }
+    Ok(Some(e))
+}

@@ -1,0 +1,190 @@
+//! `servoease plan` output: CSV or JSON rows streamed as they are
+//! computed, and plots.
+
+use crate::motion::Motion;
+use anyhow::{Context, Result, anyhow};
+use servoease::Profile;
+use std::io::Write;
+use std::path::Path;
+
+/// Output format of `plan`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum Format {
+    /// `t,<axis>,…` with a header.
+    Csv,
+    /// A JSON array of objects `{"t": …, "<axis>": …}`.
+    Json,
+}
+
+/// Writes every setpoint of `motion` at `rate_hz` to `out`, row by row (memory
+/// does not grow with the motion's length). With `derivatives`, adds
+/// `<axis>_vel` and `<axis>_acc` after the positions. Returns the rows
+/// written.
+///
+/// # Errors
+/// I/O errors (a closed pipe among them, which the caller may treat as the
+/// end).
+pub fn write(
+    motion: &Motion,
+    rate_hz: f64,
+    format: Format,
+    derivatives: bool,
+    out: &mut dyn Write,
+) -> Result<u64> {
+    let names: Vec<&str> = motion.axes.iter().map(|a| a.name.as_str()).collect();
+    let samples = motion
+        .plan
+        .samples(rate_hz)
+        .map_err(|e| anyhow!("sampling at {rate_hz} Hz: {e}"))?;
+    let mut rows = 0u64;
+    match format {
+        Format::Csv => {
+            let mut header = String::from("t");
+            for n in &names {
+                header.push(',');
+                header.push_str(n);
+            }
+            if derivatives {
+                for n in &names {
+                    header.push_str(&format!(",{n}_vel"));
+                }
+                for n in &names {
+                    header.push_str(&format!(",{n}_acc"));
+                }
+            }
+            writeln!(out, "{header}")?;
+            let mut line = String::new();
+            for (t, s) in samples {
+                line.clear();
+                line.push_str(&t.to_string());
+                for x in &s {
+                    line.push(',');
+                    line.push_str(&x.pos.to_string());
+                }
+                if derivatives {
+                    for x in &s {
+                        line.push(',');
+                        line.push_str(&x.vel.to_string());
+                    }
+                    for x in &s {
+                        line.push(',');
+                        line.push_str(&x.acc.to_string());
+                    }
+                }
+                writeln!(out, "{line}")?;
+                rows += 1;
+            }
+        }
+        Format::Json => {
+            writeln!(out, "[")?;
+            for (k, (t, s)) in samples.enumerate() {
+                let mut obj = serde_json::Map::new();
+                obj.insert("t".into(), serde_json::json!(t));
+                for (n, x) in names.iter().zip(&s) {
+                    obj.insert((*n).into(), serde_json::json!(x.pos));
+                    if derivatives {
+                        obj.insert(format!("{n}_vel"), serde_json::json!(x.vel));
+                        obj.insert(format!("{n}_acc"), serde_json::json!(x.acc));
+                    }
+                }
+                let sep = if k == 0 { "" } else { ",\n" };
+                write!(out, "{sep}{}", serde_json::Value::Object(obj))?;
+                rows += 1;
+            }
+            writeln!(out, "\n]")?;
+        }
+    }
+    out.flush()?;
+    Ok(rows)
+}
+
+/// Plots position, velocity and acceleration of every axis against time
+/// into `path` (`.svg` or `.png`). At most 4000 points per curve.
+///
+/// # Errors
+/// For an unknown extension or a drawing error.
+pub fn plot(motion: &Motion, path: &Path) -> Result<()> {
+    let ext = path
+        .extension()
+        .and_then(|e| e.to_str())
+        .map(str::to_ascii_lowercase);
+    match ext.as_deref() {
+        Some("svg") => {
+            let root = plotters::prelude::SVGBackend::new(path, (1000, 900));
+            draw(motion, root).with_context(|| format!("plotting to {}", path.display()))
+        }
+        Some("png") => {
+            crate::plot::register_font()?;
+            let root = plotters::prelude::BitMapBackend::new(path, (1000, 900));
+            draw(motion, root).with_context(|| format!("plotting to {}", path.display()))
+        }
+        _ => Err(anyhow!(
+            "--plot {}: the file must end in .svg or .png",
+            path.display()
+        )),
+    }
+}
+
+fn draw<B: plotters::prelude::DrawingBackend>(motion: &Motion, backend: B) -> Result<()>
+where
+    B::ErrorType: 'static,
+{
+    use plotters::prelude::*;
+    let root = backend.into_drawing_area();
+    root.fill(&WHITE).map_err(|e| anyhow!("{e}"))?;
+    let panels = root.split_evenly((3, 1));
+    let n = 4000usize;
+    let dur = motion.plan.duration();
+    let mut data: Vec<Vec<[f64; 3]>> = vec![Vec::with_capacity(n + 1); motion.axes.len()];
+    let mut buf = vec![servoease::Sample::default(); motion.axes.len()];
+    let mut times = Vec::with_capacity(n + 1);
+    for k in 0..=n {
+        let t = dur * k as f64 / n as f64;
+        motion.plan.eval_into(t, &mut buf);
+        times.push(t);
+        for (d, s) in data.iter_mut().zip(&buf) {
+            d.push([s.pos, s.vel, s.acc]);
+        }
+    }
+    let titles = ["position", "velocity (/s)", "acceleration (/s²)"];
+    for (q, (area, title)) in panels.iter().zip(titles).enumerate() {
+        let (lo, hi) = data
+            .iter()
+            .flatten()
+            .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), v| {
+                (lo.min(v[q]), hi.max(v[q]))
+            });
+        let pad = ((hi - lo) * 0.05).max(1e-9);
+        let mut chart = ChartBuilder::on(area)
+            .caption(title, ("sans-serif", 18))
+            .margin(8)
+            .x_label_area_size(28)
+            .y_label_area_size(56)
+            .build_cartesian_2d(0.0..dur.max(1e-9), (lo - pad)..(hi + pad))
+            .map_err(|e| anyhow!("{e}"))?;
+        chart
+            .configure_mesh()
+            .x_desc("t (s)")
+            .draw()
+            .map_err(|e| anyhow!("{e}"))?;
+        for (i, (a, d)) in motion.axes.iter().zip(&data).enumerate() {
+            let color = Palette99::pick(i).to_rgba();
+            chart
+                .draw_series(LineSeries::new(
+                    times.iter().zip(d).map(|(&t, v)| (t, v[q])),
+                    color.stroke_width(2),
+                ))
+                .map_err(|e| anyhow!("{e}"))?
+                .label(a.name.clone())
+                .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 16, y)], color));
+        }
+        chart
+            .configure_series_labels()
+            .background_style(WHITE.mix(0.8))
+            .border_style(BLACK)
+            .draw()
+            .map_err(|e| anyhow!("{e}"))?;
+    }
+    root.present().map_err(|e| anyhow!("{e}"))?;
+    Ok(())
+}

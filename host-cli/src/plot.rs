@@ -1,0 +1,37 @@
+//! Fonts for PNG plots: plotters' bitmap backend draws text with a font
+//! registered at run time (no fontconfig); the first of the usual system
+//! fonts found is used.
+
+use anyhow::{Result, anyhow};
+use std::sync::OnceLock;
+
+const CANDIDATES: &[&str] = &[
+    "/usr/share/fonts/truetype/dejavu/DejaVuSans.ttf",
+    "/usr/share/fonts/TTF/DejaVuSans.ttf",
+    "/usr/share/fonts/dejavu/DejaVuSans.ttf",
+    "/usr/share/fonts/truetype/liberation/LiberationSans-Regular.ttf",
+    "/Library/Fonts/Arial.ttf",
+    "C:\\Windows\\Fonts\\arial.ttf",
+];
+
+static FONT: OnceLock<std::result::Result<(), String>> = OnceLock::new();
+
+/// Registers a system font as "sans-serif", once.
+///
+/// # Errors
+/// If no font is found: PNG plots need one (SVG plots do not).
+pub fn register_font() -> Result<()> {
+    FONT.get_or_init(|| {
+        for path in CANDIDATES {
+            if let Ok(bytes) = std::fs::read(path) {
+                let bytes: &'static [u8] = Box::leak(bytes.into_boxed_slice());
+                if plotters::style::register_font("sans-serif", plotters::style::FontStyle::Normal, bytes).is_ok() {
+                    return Ok(());
+                }
+            }
+        }
+        Err(format!("no font for PNG text (looked for {}); use --plot FILE.svg, or install fonts-dejavu-core", CANDIDATES.first().unwrap_or(&"")))
+    })
+    .clone()
+    .map_err(|e| anyhow!(e))
+}

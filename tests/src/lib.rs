@@ -1,0 +1,1 @@
+//! See `tests/`: end-to-end tests of the `servoease` binary.

@@ -1,0 +1,400 @@
+//! The real binary streaming to `servoease sim` over pseudo-terminals.
+#![allow(
+    clippy::unwrap_used,
+    clippy::expect_used,
+    clippy::panic,
+    clippy::indexing_slicing,
+    missing_docs
+)]
+
+mod common;
+use common::*;
+use std::time::{Duration, Instant};
+
+struct Case {
+    protocol: &'static str,
+    extra: &'static str,
+    ids: [u8; 2],
+    out: [(f64, f64); 2],
+    command: &'static str,
+    /// Controller units per file unit (Maestro: quarter-µs).
+    scale: f64,
+}
+
+fn file_for(c: &Case) -> String {
+    format!(
+        r#"
+rate_hz = 50
+[controller]
+protocol = "{p}"
+{extra}
+
+[[axis]]
+name = "a"
+channel = {c0}
+min = -90.0
+max = 90.0
+
+[[axis]]
+name = "b"
+channel = {c1}
+min = 0.0
+max = 180.0
+home = 10.0
+
+[[move]]
+to = {{ a = 45.0, b = 100.0 }}
+duration = 0.4
+ease = "sine"
+
+[[move]]
+path = "catmull-rom"
+axes = ["a", "b"]
+points = [[45.0, 100.0], [0.0, 150.0], [-60.0, 40.0]]
+duration = 0.4
+
+[[move]]
+to = {{ a = 90.0 }}
+duration = 0.2
+ease = "cubic"
+"#,
+        p = c.protocol,
+        extra = c.extra,
+        c0 = c.ids[0],
+        c1 = c.ids[1]
+    )
+}
+
+#[test]
+fn every_protocol_receives_the_planned_setpoints_mapped_and_in_order() {
+    let cases = [
+        Case {
+            protocol: "maestro",
+            extra: "",
+            ids: [0, 1],
+            out: [(1000.0, 2000.0); 2],
+            command: "set_target",
+            scale: 4.0,
+        },
+        Case {
+            protocol: "maestro",
+            extra: "multiple = true",
+            ids: [3, 4],
+            out: [(1000.0, 2000.0); 2],
+            command: "set_target",
+            scale: 4.0,
+        },
+        Case {
+            protocol: "maestro",
+            extra: "variant = \"pololu\"\ndevice = 12",
+            ids: [0, 5],
+            out: [(1000.0, 2000.0); 2],
+            command: "set_target",
+            scale: 4.0,
+        },
+        Case {
+            protocol: "ssc32",
+            extra: "",
+            ids: [0, 1],
+            out: [(1000.0, 2000.0); 2],
+            command: "move",
+            scale: 1.0,
+        },
+        Case {
+            protocol: "dynamixel",
+            extra: "",
+            ids: [1, 2],
+            out: [(0.0, 4095.0); 2],
+            command: "goal_position",
+            scale: 1.0,
+        },
+        Case {
+            protocol: "lx16a",
+            extra: "",
+            ids: [1, 2],
+            out: [(0.0, 1000.0); 2],
+            command: "move_time_write",
+            scale: 1.0,
+        },
+        Case {
+            protocol: "feetech",
+            extra: "",
+            ids: [1, 2],
+            out: [(0.0, 4095.0); 2],
+            command: "goal_position",
+            scale: 1.0,
+        },
+    ];
+    for (n, c) in cases.iter().enumerate() {
+        let dir = scratch(&format!("proto-{n}"));
+        let file = motion(&dir, "m.toml", &file_for(c));
+        let (ts, rows) = planned(&file);
+        assert_eq!(ts.len(), 51, "1 s at 50 Hz, both ends included");
+        assert_eq!(*ts.last().unwrap(), 1.0);
+        let sim = Sim::start(c.protocol, &dir);
+        let out = run(&["stream", file.to_str().unwrap(), "--port", &sim.path, "-q"]);
+        assert!(
+            out.status.success(),
+            "{}: {}",
+            c.protocol,
+            String::from_utf8_lossy(&out.stderr)
+        );
+        let rec = sim.wait(Duration::from_secs(5));
+        let got: Vec<(u8, i64)> = rec
+            .iter()
+            .filter(|r| r.command == c.command)
+            .map(|r| (r.id.parse().unwrap(), r.value.parse().unwrap()))
+            .collect();
+        let ranges = [(-90.0, 90.0), (0.0, 180.0)];
+        let want: Vec<(u8, i64)> = rows
+            .iter()
+            .flat_map(|row| {
+                (0..2).map(move |k| {
+                    let (min, max) = ranges[k];
+                    let (o0, o1) = c.out[k];
+                    (c.ids[k], map(row[k], min, max, o0 * c.scale, o1 * c.scale))
+                })
+            })
+            .collect();
+        assert_eq!(
+            got.len(),
+            want.len(),
+            "{}: every setpoint arrives",
+            c.protocol
+        );
+        assert_eq!(got, want, "{} {}", c.protocol, c.extra);
+        assert!(rec.windows(2).all(|w| w[0].t <= w[1].t), "in order");
+        assert!(
+            rec.iter().all(|r| r.command != "rejected"),
+            "{}: nothing malformed",
+            c.protocol
+        );
+        if c.protocol == "dynamixel" {
+            assert_eq!(
+                rec.iter()
+                    .filter(|r| r.command == "torque_enable" && r.value == "1")
+                    .count(),
+                2,
+                "torque enabled first"
+            );
+        }
+    }
+}
+
+#[test]
+fn pacing_at_200_hz_has_the_right_count_and_no_cumulative_drift() {
+    let dir = scratch("pacing");
+    let file = motion(
+        &dir,
+        "p.toml",
+        r#"
+rate_hz = 200
+[controller]
+protocol = "ssc32"
+[[axis]]
+name = "a"
+channel = 0
+min = -90.0
+max = 90.0
+[[move]]
+to = { a = 80.0 }
+duration = 2.5
+ease = "sine"
+[[move]]
+to = { a = -80.0 }
+duration = 2.5
+ease = "sine"
+"#,
+    );
+    let sim = Sim::start("ssc32", &dir);
+    let out = run(&["stream", file.to_str().unwrap(), "--port", &sim.path, "-q"]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let rec = sim.wait(Duration::from_secs(5));
+    let moves: Vec<&Row> = rec.iter().filter(|r| r.command == "move").collect();
+    assert_eq!(moves.len(), 1001, "5 s at 200 Hz, both ends");
+    // Every group move carries T = the tick, 5 ms.
+    assert!(moves.iter().all(|r| r.arg == "5"));
+    // Offsets of receive time from k/200, early against late: absolute
+    // deadlines mean the offset does not grow (generous bound; this
+    // machine stalls for tens of ms at times).
+    let off: Vec<f64> = moves
+        .iter()
+        .enumerate()
+        .map(|(k, r)| r.t - k as f64 / 200.0)
+        .collect();
+    let median = |v: &[f64]| {
+        let mut v = v.to_vec();
+        v.sort_by(f64::total_cmp);
+        v[v.len() / 2]
+    };
+    let (early, late) = (median(&off[..100]), median(&off[off.len() - 100..]));
+    assert!((late - early).abs() < 0.05, "drift {early} → {late}");
+    let span = moves.last().unwrap().t - moves.first().unwrap().t;
+    assert!(
+        (span - 5.0).abs() < 0.25,
+        "first to last frame took {span} s"
+    );
+}
+
+fn long_motion(dir: &std::path::Path) -> std::path::PathBuf {
+    motion(
+        dir,
+        "long.toml",
+        r#"
+rate_hz = 100
+[controller]
+protocol = "maestro"
+[[axis]]
+name = "pan"
+channel = 0
+min = -90.0
+max = 90.0
+home = 0.0
+[[axis]]
+name = "tilt"
+channel = 1
+min = -45.0
+max = 45.0
+out_min = 1200
+out_max = 1800
+[[move]]
+to = { pan = 80.0, tilt = 30.0 }
+duration = 5.0
+ease = "sine"
+"#,
+    )
+}
+
+#[test]
+fn simulator_killed_mid_stream_ends_it_within_a_second_with_a_complete_log() {
+    let dir = scratch("kill");
+    let file = long_motion(&dir);
+    let log = dir.join("log.csv");
+    let mut sim = Sim::start("maestro", &dir);
+    let child = std::process::Command::new(bin())
+        .args([
+            "stream",
+            file.to_str().unwrap(),
+            "--port",
+            &sim.path,
+            "-q",
+            "--log",
+            log.to_str().unwrap(),
+        ])
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    std::thread::sleep(Duration::from_millis(1200));
+    sim.kill();
+    let killed = Instant::now();
+    let out = child.wait_with_output().unwrap();
+    let took = killed.elapsed();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(1), "{err}");
+    assert!(took < Duration::from_secs(1), "took {took:?}");
+    assert!(err.contains("failed after"), "{err}");
+    // "sent N of 501 frames": the log has exactly those N frames, each with
+    // its bytes.
+    let sent: usize = err
+        .split("sent ")
+        .nth(1)
+        .and_then(|s| s.split(' ').next())
+        .and_then(|n| n.parse().ok())
+        .expect(&err);
+    assert!(sent > 50 && sent < 501, "{sent}");
+    let mut r = csv::Reader::from_path(&log).unwrap();
+    let rows: Vec<csv::StringRecord> = r.records().map(Result::unwrap).collect();
+    assert_eq!(rows.len(), sent);
+    for (k, row) in rows.iter().enumerate() {
+        assert!((row[0].parse::<f64>().unwrap() - k as f64 / 100.0).abs() < 1e-9);
+        assert_eq!(row[4].split(' ').count(), 8, "two Set Target commands");
+        assert!(row[4].starts_with("84 00"));
+    }
+}
+
+#[test]
+fn sigint_stops_with_code_130_and_the_on_stop_bytes() {
+    for (action, want_pan, want_tilt) in [("off", 0i64, 0i64), ("home", 6000, 6000)] {
+        let dir = scratch(&format!("sigint-{action}"));
+        let file = long_motion(&dir);
+        let sim = Sim::start("maestro", &dir);
+        let child = std::process::Command::new(bin())
+            .args([
+                "stream",
+                file.to_str().unwrap(),
+                "--port",
+                &sim.path,
+                "-q",
+                "--on-stop",
+                action,
+            ])
+            .stderr(std::process::Stdio::piped())
+            .spawn()
+            .unwrap();
+        std::thread::sleep(Duration::from_millis(800));
+        signal(child.id(), "INT");
+        let out = child.wait_with_output().unwrap();
+        assert_eq!(
+            out.status.code(),
+            Some(130),
+            "{}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        let rec = sim.wait(Duration::from_secs(5));
+        let targets: Vec<&Row> = rec.iter().filter(|r| r.command == "set_target").collect();
+        assert!(targets.len() < 2 * 501, "stopped early");
+        let last: Vec<(String, i64)> = targets[targets.len() - 2..]
+            .iter()
+            .map(|r| (r.id.clone(), r.value.parse().unwrap()))
+            .collect();
+        // off: target 0 stops the pulses; home: pan 0° → 1500 µs, tilt 0° → 1500 µs (6000 quarter-µs).
+        assert_eq!(
+            last,
+            [("0".to_string(), want_pan), ("1".to_string(), want_tilt)],
+            "{action}"
+        );
+    }
+}
+
+#[test]
+fn a_missing_port_lists_the_ports_there_are() {
+    let dir = scratch("noport");
+    let file = long_motion(&dir);
+    let out = run(&[
+        "stream",
+        file.to_str().unwrap(),
+        "--port",
+        "/dev/servoease-no-such-port",
+    ]);
+    assert_eq!(out.status.code(), Some(1));
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        err.contains("no such port /dev/servoease-no-such-port (available: "),
+        "{err}"
+    );
+}
+
+#[test]
+fn in_process_sim_streams_the_demo_and_verifies_tracking() {
+    let demo =
+        std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../examples/motions/pan-tilt.toml");
+    let out = run(&["stream", demo.to_str().unwrap(), "--sim", "--verify", "-q"]);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "{err}");
+    assert!(err.contains("sent 851 of 851 frames"), "{err}");
+    // The simulated Maestro has no speed limit set, so it reads back the
+    // target, off by at most the quarter-µs rounding (0.25 µs of 1000 µs over
+    // 180° = 0.045°).
+    let tracking = err
+        .lines()
+        .find(|l| l.starts_with("tracking error"))
+        .expect(&err);
+    for part in tracking.split(": ").nth(1).unwrap().split(", ") {
+        let e: f64 = part.rsplit(' ').next().unwrap().parse().unwrap();
+        assert!(e <= 0.046, "{tracking}");
+    }
+}
