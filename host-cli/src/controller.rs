@@ -324,12 +324,11 @@ impl Wire {
                 let mut d = dynamixel::Decoder::new();
                 let mut by_id = std::collections::HashMap::new();
                 for &b in reply {
-                    if let Some(Ok(p)) = d.push(b) {
-                        if let Some((_, data)) = p.as_status() {
-                            if let Ok(four) = <[u8; 4]>::try_from(data) {
-                                by_id.insert(p.id, i32::from_le_bytes(four));
-                            }
-                        }
+                    if let Some(Ok(p)) = d.push(b)
+                        && let Some((_, data)) = p.as_status()
+                        && let Ok(four) = <[u8; 4]>::try_from(data)
+                    {
+                        by_id.insert(p.id, i32::from_le_bytes(four));
                     }
                 }
                 self.axes

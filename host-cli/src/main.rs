@@ -121,16 +121,16 @@ fn load(file: &std::path::Path, protocol: Option<Protocol>) -> Result<motion::Mo
         eprintln!("servoease: {e}");
         ExitCode::from(EXIT_USAGE)
     })?;
-    if let Some(p) = protocol {
-        if p != m.controller.protocol {
-            eprintln!(
-                "servoease: --protocol {} does not match {}'s controller.protocol = \"{}\"",
-                p.name(),
-                file.display(),
-                m.controller.protocol.name()
-            );
-            return Err(ExitCode::from(EXIT_USAGE));
-        }
+    if let Some(p) = protocol
+        && p != m.controller.protocol
+    {
+        eprintln!(
+            "servoease: --protocol {} does not match {}'s controller.protocol = \"{}\"",
+            p.name(),
+            file.display(),
+            m.controller.protocol.name()
+        );
+        return Err(ExitCode::from(EXIT_USAGE));
     }
     Ok(m)
 }

@@ -110,6 +110,7 @@ pub fn plot(motion: &Motion, path: &Path) -> Result<()> {
         .map(str::to_ascii_lowercase);
     match ext.as_deref() {
         Some("svg") => {
+            crate::plot::register_font()?;
             let root = plotters::prelude::SVGBackend::new(path, (1000, 900));
             draw(motion, root).with_context(|| format!("plotting to {}", path.display()))
         }

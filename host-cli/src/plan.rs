@@ -33,7 +33,7 @@ struct Piece {
 }
 
 enum Kind {
-    Joint(Move<f64, AnyEase<f64>, MAX_AXES>),
+    Joint(Box<Move<f64, AnyEase<f64>, MAX_AXES>>),
     Dwell,
     Path(Box<dyn PieceEval>),
     Orientation(Box<OrientationPiece>),
@@ -336,7 +336,7 @@ fn joint(
         let dur = positive(loc, d, key(i, "duration"))?;
         let mv = Move::new(s16, e16, dur, ease.unwrap_or(AnyEase::Sine))
             .map_err(|e| loc.at(d.span(), key(i, "duration"), e.to_string()))?;
-        return Ok((dur, Kind::Joint(mv)));
+        return Ok((dur, Kind::Joint(Box::new(mv))));
     }
     // No duration: the shortest time under the limits of the moving axes.
     for ((a, &p0), &p1) in axes.iter().zip(here).zip(&end) {
@@ -371,7 +371,9 @@ fn joint(
         None => {
             let mv = SyncMove::synchronized(s16, e16, limits, AccelShape::Constant)
                 .map_err(|e| loc.at(to.span(), key(i, "to"), e.to_string()))?;
-            Ok(mv.map_or((0.0, Kind::Dwell), |mv| (mv.duration(), Kind::Joint(mv))))
+            Ok(mv.map_or((0.0, Kind::Dwell), |mv| {
+                (mv.duration(), Kind::Joint(Box::new(mv)))
+            }))
         }
         Some(e) => {
             let (vn, an) = ease_peaks(&e);
@@ -391,7 +393,7 @@ fn joint(
             }
             let mv = Move::new(s16, e16, dur, e)
                 .map_err(|err| loc.at(to.span(), key(i, "to"), err.to_string()))?;
-            Ok((dur, Kind::Joint(mv)))
+            Ok((dur, Kind::Joint(Box::new(mv))))
         }
     }
 }
@@ -476,6 +478,8 @@ fn curve_error(e: servoease::Error, kind: &str) -> String {
     }
 }
 
+// The move's parts, each needed for its own error messages.
+#[allow(clippy::too_many_arguments)]
 fn build_path<const D: usize>(
     loc: &Locator<'_>,
     i: usize,
@@ -709,7 +713,7 @@ enum Orient {
         keys: Vec<Quat<f64>>,
         cum: Vec<f64>,
     },
-    Bezier(OrientationMotion<f64, AnyEase<f64>, MAX_KEYS, 128>),
+    Bezier(Box<OrientationMotion<f64, AnyEase<f64>, MAX_KEYS, 128>>),
 }
 
 struct OrientationPiece {
@@ -904,7 +908,7 @@ fn orientation(
                 format!("cannot make a spline: {e}"),
             )
         })?;
-        Orient::Bezier(
+        Orient::Bezier(Box::new(
             OrientationMotion::new(spline, ease.clone(), duration).map_err(|e| {
                 loc.at(
                     kspan2.clone(),
@@ -912,7 +916,7 @@ fn orientation(
                     format!("cannot make a motion: {e}"),
                 )
             })?,
-        )
+        ))
     };
     let mut piece = OrientationPiece {
         orient,
@@ -940,17 +944,17 @@ fn orientation(
         let t = duration * k as f64 / 200.0;
         let ang = piece.angles(t);
         for (j, &ax) in piece.axes.iter().enumerate() {
-            if let (Some(a), Some(&v)) = (axes.get(ax), ang.get(j)) {
-                if v < a.min - 1e-6 || v > a.max + 1e-6 {
-                    return Err(loc.at(
-                        kspan2.clone(),
-                        key(i, kkey),
-                        format!(
-                            "turns {} to {v:.2}°, outside its range {}..{}",
-                            a.name, a.min, a.max
-                        ),
-                    ));
-                }
+            if let (Some(a), Some(&v)) = (axes.get(ax), ang.get(j))
+                && (v < a.min - 1e-6 || v > a.max + 1e-6)
+            {
+                return Err(loc.at(
+                    kspan2.clone(),
+                    key(i, kkey),
+                    format!(
+                        "turns {} to {v:.2}°, outside its range {}..{}",
+                        a.name, a.min, a.max
+                    ),
+                ));
             }
         }
     }

@@ -431,8 +431,8 @@ pub fn run(
     }
     summary.tracking = tracking.map(|e| names.iter().cloned().zip(e).collect());
 
-    if stopped {
-        if let Err(e) = on_stop(
+    if stopped
+        && let Err(e) = on_stop(
             motion,
             &wire,
             opts,
@@ -440,9 +440,9 @@ pub fn run(
             &last_positions,
             &mut summary,
             log.as_mut(),
-        ) {
-            return fail(e, summary);
-        }
+        )
+    {
+        return fail(e, summary);
     }
     // Wait until the last bytes are on the wire (tcdrain): closing the port
     // with output still queued can discard it.

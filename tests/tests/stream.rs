@@ -385,7 +385,8 @@ fn in_process_sim_streams_the_demo_and_verifies_tracking() {
     let out = run(&["stream", demo.to_str().unwrap(), "--sim", "--verify", "-q"]);
     let err = String::from_utf8_lossy(&out.stderr);
     assert!(out.status.success(), "{err}");
-    assert!(err.contains("sent 851 of 851 frames"), "{err}");
+    // 9.5 s at 100 Hz, both ends: 951 frames, all of them sent.
+    assert!(err.contains("sent 951 of 951 frames"), "{err}");
     // The simulated Maestro has no speed limit set, so it reads back the
     // target, off by at most the quarter-µs rounding (0.25 µs of 1000 µs over
     // 180° = 0.045°).

@@ -1,0 +1,194 @@
+//! `servoease plan`: the CSV and JSON it prints, and its plots.
+#![allow(
+    clippy::unwrap_used,
+    clippy::expect_used,
+    clippy::panic,
+    clippy::indexing_slicing,
+    missing_docs
+)]
+
+mod common;
+use common::*;
+
+const FILE: &str = r#"
+rate_hz = 100
+[controller]
+protocol = "dynamixel"
+
+[[axis]]
+name = "x"
+channel = 1
+min = -100.0
+max = 100.0
+home = 0.0
+max_velocity = 200.0
+max_acceleration = 800.0
+
+[[axis]]
+name = "y"
+channel = 2
+min = -100.0
+max = 100.0
+home = 0.0
+max_velocity = 100.0
+max_acceleration = 800.0
+
+# Time-optimal: x is the slower axis here (80 at 200/s vs 30 at 100/s).
+[[move]]
+to = { x = 80.0, y = 30.0 }
+
+[[move]]
+wait = 0.25
+
+[[move]]
+path = "catmull-rom"
+axes = ["x", "y"]
+points = [[80.0, 30.0], [40.0, 70.0], [-20.0, 50.0], [-60.0, -40.0], [0.0, -80.0]]
+duration = 2.0
+ease = "linear"
+"#;
+
+fn csv_rows(text: &[u8]) -> (Vec<String>, Vec<Vec<f64>>) {
+    let mut r = csv::Reader::from_reader(text);
+    let header = r.headers().unwrap().iter().map(String::from).collect();
+    let rows = r
+        .records()
+        .map(|rec| rec.unwrap().iter().map(|x| x.parse().unwrap()).collect())
+        .collect();
+    (header, rows)
+}
+
+#[test]
+fn csv_has_every_setpoint_to_the_exact_end_with_consistent_derivatives() {
+    let dir = scratch("plan-csv");
+    let file = motion(&dir, "m.toml", FILE);
+    let out = run(&["plan", file.to_str().unwrap(), "--derivatives"]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let (header, rows) = csv_rows(&out.stdout);
+    assert_eq!(header, ["t", "x", "y", "x_vel", "y_vel", "x_acc", "y_acc"]);
+    // First move: x's trapezoid, d/vmax + vmax/amax = 0.4 + 0.25 = 0.65 s.
+    let total = 0.65 + 0.25 + 2.0;
+    assert_eq!(rows[0], [0.0, 0.0, 0.0, 0.0, 0.0, rows[0][5], rows[0][6]]);
+    let last = rows.last().unwrap();
+    assert!((last[0] - total).abs() < 1e-12, "ends at {}", last[0]);
+    assert_eq!((last[1], last[2]), (0.0, -80.0));
+    assert_eq!(
+        rows.len(),
+        (total * 100.0).floor() as usize + 1 + usize::from((total * 100.0).fract() > 1e-9)
+    );
+    // Both axes arrive together: at 0.65 s both are at the target.
+    let at = |t: f64| rows.iter().find(|r| (r[0] - t).abs() < 1e-9).unwrap();
+    assert!((at(0.65)[1] - 80.0).abs() < 1e-9 && (at(0.65)[2] - 30.0).abs() < 1e-9);
+    // Limits hold, and velocity is the derivative of position.
+    for w in rows.windows(3) {
+        let (a, b, c) = (&w[0], &w[1], &w[2]);
+        assert!(
+            b[3].abs() <= 200.0 * (1.0 + 1e-9) && b[4].abs() <= 100.0 * (1.0 + 1e-6)
+                || b[0] >= 0.9 - 1e-9
+        );
+        let h = c[0] - a[0];
+        // Not across a move boundary (0.65 s, 0.9 s), where velocity may jump.
+        let across = [0.65, 0.9]
+            .iter()
+            .any(|&bt| a[0] < bt + 1e-9 && c[0] > bt - 1e-9);
+        if (h - 0.02).abs() < 1e-9 && !across {
+            for k in 0..2 {
+                let num = (c[1 + k] - a[1 + k]) / h;
+                // At a switch of acceleration the central difference errs by a·h/8 = 2.
+                assert!(
+                    (num - b[3 + k]).abs() < 2.5,
+                    "t {} axis {k}: {num} vs {}",
+                    b[0],
+                    b[3 + k]
+                );
+            }
+        }
+    }
+    // The path at constant speed: |v| is the path length over 2 s, within 0.5 %.
+    let speeds: Vec<f64> = rows
+        .iter()
+        .filter(|r| r[0] > 0.9 + 0.01 && r[0] < total - 0.01)
+        .map(|r| r[3].hypot(r[4]))
+        .collect();
+    let mean = speeds.iter().sum::<f64>() / speeds.len() as f64;
+    for s in &speeds {
+        assert!((s / mean - 1.0).abs() < 0.005, "speed {s} vs mean {mean}");
+    }
+    // And the positions agree: chord lengths between rows are constant too.
+    let path: Vec<&Vec<f64>> = rows.iter().filter(|r| r[0] >= 0.9 - 1e-9).collect();
+    let chords: Vec<f64> = path
+        .windows(2)
+        .map(|w| (w[1][1] - w[0][1]).hypot(w[1][2] - w[0][2]))
+        .collect();
+    let cm = chords.iter().sum::<f64>() / chords.len() as f64;
+    assert!(chords.iter().all(|c| (c / cm - 1.0).abs() < 0.01));
+}
+
+#[test]
+fn json_rate_output_file_and_plots() {
+    let dir = scratch("plan-json");
+    let file = motion(&dir, "m.toml", FILE);
+    let f = file.to_str().unwrap();
+    let csv_out = run(&["plan", f, "--rate", "20"]);
+    let (_, rows) = csv_rows(&csv_out.stdout);
+    let json_path = dir.join("out.json");
+    let svg = dir.join("plot.svg");
+    let png = dir.join("plot.png");
+    let out = run(&[
+        "plan",
+        f,
+        "--rate",
+        "20",
+        "--format",
+        "json",
+        "-o",
+        json_path.to_str().unwrap(),
+        "--plot",
+        svg.to_str().unwrap(),
+    ]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    assert!(out.stdout.is_empty());
+    let v: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&json_path).unwrap()).unwrap();
+    let arr = v.as_array().unwrap();
+    assert_eq!(arr.len(), rows.len());
+    for (o, r) in arr.iter().zip(&rows) {
+        assert_eq!(o["t"].as_f64().unwrap(), r[0]);
+        assert_eq!(o["x"].as_f64().unwrap(), r[1]);
+        assert_eq!(o["y"].as_f64().unwrap(), r[2]);
+    }
+    let s = std::fs::read_to_string(&svg).unwrap();
+    assert!(
+        s.starts_with("<svg")
+            && s.contains("position")
+            && s.contains("velocity")
+            && s.contains("<polyline"),
+        "svg"
+    );
+    let out = run(&[
+        "plan",
+        f,
+        "--plot",
+        png.to_str().unwrap(),
+        "-o",
+        dir.join("x.csv").to_str().unwrap(),
+    ]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let bytes = std::fs::read(&png).unwrap();
+    assert_eq!(&bytes[..8], b"\x89PNG\r\n\x1a\n");
+    let out = run(&["plan", f, "--plot", dir.join("p.gif").to_str().unwrap()]);
+    assert_ne!(out.status.code(), Some(0));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("must end in .svg or .png"));
+}
