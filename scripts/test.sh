@@ -19,6 +19,13 @@ if [ "${SERVOEASE_SKIP_QEMU:-0}" != 1 ] && ! command -v qemu-system-arm >/dev/nu
   DEBIAN_FRONTEND=noninteractive $sudo apt-get install -y -qq qemu-system-arm
 fi
 
+if [ ! -e /usr/share/fonts/truetype/dejavu/DejaVuSans.ttf ]; then
+  step "apt: fonts-dejavu-core (labels in plots; the plot tests need it)"
+  if [ "$(id -u)" = 0 ]; then sudo=""; else sudo="sudo"; fi
+  $sudo apt-get update -qq
+  DEBIAN_FRONTEND=noninteractive $sudo apt-get install -y -qq fonts-dejavu-core
+fi
+
 step "cargo fmt --check"
 cargo fmt --all --check
 (cd examples/firmware && cargo fmt --check)

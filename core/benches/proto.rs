@@ -60,8 +60,7 @@ fn six_axis(c: &mut Criterion) {
         b.iter(|| {
             let data = black_box(&ticks).map(u32::to_le_bytes);
             let blocks: [(u8, &[u8]); 6] = core::array::from_fn(|i| (i as u8 + 1, &data[i][..]));
-            let p = dynamixel::Packet::sync_write(dynamixel::GOAL_POSITION, 4, &blocks).unwrap();
-            dynamixel::encode(&p, &mut buf).unwrap()
+            dynamixel::encode_sync_write(dynamixel::GOAL_POSITION, 4, &blocks, &mut buf).unwrap()
         })
     });
     c.bench_function("encode6/lx16a-6x-move-time-write", |b| {

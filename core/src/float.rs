@@ -67,6 +67,8 @@ pub trait Float:
     fn acos(self) -> Self;
     /// Four-quadrant arc tangent of `self / x`.
     fn atan2(self, x: Self) -> Self;
+    /// Arc tangent.
+    fn atan(self) -> Self;
     /// Absolute value.
     fn abs(self) -> Self;
     /// Largest integer not greater than `self`.
@@ -134,7 +136,7 @@ pub trait Float:
 }
 
 macro_rules! impl_float {
-    ($t:ty, $c:ident, $sqrt:path, $sin:path, $cos:path, $sincos:path, $acos:path, $atan2:path, $floor:path, $exp:path, $erf:path, $ceil:path) => {
+    ($t:ty, $c:ident, $sqrt:path, $sin:path, $cos:path, $sincos:path, $acos:path, $atan2:path, $atan:path, $floor:path, $exp:path, $erf:path, $ceil:path) => {
         impl Float for $t {
             const ZERO: Self = 0.0;
             const ONE: Self = 1.0;
@@ -181,6 +183,10 @@ macro_rules! impl_float {
                 $atan2(self, x)
             }
             #[inline]
+            fn atan(self) -> Self {
+                $atan(self)
+            }
+            #[inline]
             fn abs(self) -> Self {
                 <$t>::abs(self)
             }
@@ -221,6 +227,7 @@ impl_float!(
     libm::sincosf,
     libm::acosf,
     libm::atan2f,
+    libm::atanf,
     libm::floorf,
     libm::expf,
     libm::erff,
@@ -235,6 +242,7 @@ impl_float!(
     libm::sincos,
     libm::acos,
     libm::atan2,
+    libm::atan,
     libm::floor,
     libm::exp,
     libm::erf,

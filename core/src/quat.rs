@@ -335,30 +335,40 @@ impl<F: Float> Quat<F> {
     /// `[0, 1]` it extrapolates along the same great circle.
     pub fn slerp(self, o: Self, u: F) -> Self {
         let o = o.closest_to(self);
-        let theta = self.angle_4d(o);
-        if theta == F::ZERO {
-            return self;
+        // After the choice of arc |a + b| ≥ √2 for unit keys, so the angle
+        // is atan(|a − b|/|a + b|) without atan2's quadrant logic.
+        let d = self.add(-o).norm();
+        let s = self.add(o).norm();
+        if s <= F::ZERO {
+            return self.slerp_raw(o, u);
         }
-        let s = theta.sin();
-        let a = ((F::ONE - u) * theta).sin() / s;
-        let b = (u * theta).sin() / s;
-        self.scale(a).add(o.scale(b))
+        self.slerp_weights(o, u, d, s, F::TWO * (d / s).atan())
     }
 
     /// Slerp without choosing the shorter arc: the de Casteljau steps of
     /// the Bezier construction interpolate between control points already
     /// chosen consistently.
     fn slerp_raw(self, o: Self, u: F) -> Self {
-        let theta = self.angle_4d(o);
-        if theta == F::ZERO {
+        // |a − b| and |a + b| give the angle accurately at every size, and
+        // for unit quaternions their product is 2·sin θ. With one sin_cos of
+        // uθ the two weights follow from sin((1−u)θ) = sin θ·cos uθ −
+        // cos θ·sin uθ, so no other trigonometric call is needed.
+        let d = self.add(-o).norm();
+        let s = self.add(o).norm();
+        self.slerp_weights(o, u, d, s, F::TWO * d.atan2(s))
+    }
+
+    /// The slerp from `self` to `o` given `|a − b|`, `|a + b|` and θ.
+    #[inline]
+    fn slerp_weights(self, o: Self, u: F, d: F, s: F, theta: F) -> Self {
+        let sin_theta = F::HALF * d * s;
+        if sin_theta <= F::ZERO {
             return self;
         }
-        let s = theta.sin();
-        if s <= F::ZERO {
-            return self;
-        }
-        self.scale(((F::ONE - u) * theta).sin() / s)
-            .add(o.scale((u * theta).sin() / s))
+        let (sin_u, cos_u) = (u * theta).sin_cos();
+        let b = sin_u / sin_theta;
+        let a = cos_u - self.dot(o) * b;
+        self.scale(a).add(o.scale(b))
     }
 
     /// `double(p, q) = 2(p·q)q − p`: the result of applying the rotation from

@@ -187,9 +187,9 @@ impl Wire {
                     .zip(&data)
                     .map(|(a, d)| (a.channel, &d[..]))
                     .collect();
-                let p = dynamixel::Packet::sync_write(dynamixel::GOAL_POSITION, 4, &blocks)?;
                 let mut buf = [0u8; 600];
-                let n = dynamixel::encode(&p, &mut buf)?;
+                let n =
+                    dynamixel::encode_sync_write(dynamixel::GOAL_POSITION, 4, &blocks, &mut buf)?;
                 out.extend_from_slice(buf.get(..n).unwrap_or(&[]));
                 Ok(())
             }

@@ -192,20 +192,42 @@ impl Packet {
     }
 }
 
-/// The e-Manual's CRC-16: polynomial `0x8005`, initial 0, MSB first.
-pub fn crc16(bytes: &[u8]) -> u16 {
-    let mut crc = 0u16;
-    for &b in bytes {
-        crc ^= u16::from(b) << 8;
-        for _ in 0..8 {
-            crc = if crc & 0x8000 != 0 {
-                (crc << 1) ^ 0x8005
-            } else {
-                crc << 1
-            };
-        }
+/// The bitwise CRC-16 of one byte shifted in, for the table.
+const fn crc16_byte(b: u8) -> u16 {
+    let mut crc = (b as u16) << 8;
+    let mut k = 0;
+    while k < 8 {
+        crc = if crc & 0x8000 != 0 {
+            (crc << 1) ^ 0x8005
+        } else {
+            crc << 1
+        };
+        k += 1;
     }
     crc
+}
+
+/// 256 entries, computed at compile time (512 bytes of flash). The index is
+/// checked by the compiler during const evaluation, so it cannot panic at
+/// run time; `get_mut` is not yet usable in constants.
+#[allow(clippy::indexing_slicing)]
+const CRC16_TABLE: [u16; 256] = {
+    let mut t = [0u16; 256];
+    let mut i = 0;
+    while i < 256 {
+        t[i] = crc16_byte(i as u8);
+        i += 1;
+    }
+    t
+};
+
+/// The e-Manual's CRC-16: polynomial `0x8005`, initial 0, MSB first, by
+/// table (the e-Manual's `update_crc` is the same table method).
+pub fn crc16(bytes: &[u8]) -> u16 {
+    bytes.iter().fold(0u16, |crc, &b| {
+        let i = usize::from(((crc >> 8) as u8) ^ b);
+        (crc << 8) ^ CRC16_TABLE.get(i).copied().unwrap_or(0)
+    })
 }
 
 /// Writes `bytes`, adding an `FD` after every `FF FF FD`.
@@ -256,23 +278,98 @@ fn unstuff(bytes: &[u8]) -> Result<Vec<u8, { MAX_PARAMS + 1 }>, Error> {
     Ok(out)
 }
 
+/// Whether `bytes` holds `FF FF FD`, the sequence stuffing must break.
+fn needs_stuffing(bytes: &[u8]) -> bool {
+    bytes.windows(3).any(|w| w == [0xFF, 0xFF, 0xFD])
+}
+
+/// Header, ID, length, the stuffed `body` (instruction and parameters) and
+/// the CRC. The body is copied in one go unless it holds `FF FF FD`.
+fn frame(id: u8, body: &[u8], out: &mut [u8]) -> Result<usize, Error> {
+    let mut w = Writer::new(out);
+    w.bytes(&[0xFF, 0xFF, 0xFD, 0x00, id, 0, 0])?;
+    if needs_stuffing(body) {
+        stuffed(&mut w, body.iter().copied())?;
+    } else {
+        w.bytes(body)?;
+    }
+    let len = u16::try_from(w.len() - 7 + 2).map_err(|_| Error::OutOfRange)?;
+    let [l0, l1] = len.to_le_bytes();
+    w.set(5, l0)?;
+    w.set(6, l1)?;
+    let crc = crc16(w.written(0));
+    w.bytes(&crc.to_le_bytes())?;
+    Ok(w.len())
+}
+
 /// Encodes `p` into `out`, stuffing and adding the CRC; returns the length.
 ///
 /// # Errors
 /// [`Error::BufferTooSmall`].
 pub fn encode(p: &Packet, out: &mut [u8]) -> Result<usize, Error> {
+    let mut body = [0u8; MAX_PARAMS + 1];
+    let n = p.params.len() + 1;
+    let dst = body.get_mut(..n).ok_or(Error::OutOfRange)?;
+    if let Some((first, rest)) = dst.split_first_mut() {
+        *first = p.instruction;
+        rest.copy_from_slice(&p.params);
+    }
+    frame(p.id, body.get(..n).unwrap_or(&[]), out)
+}
+
+/// Encodes a Sync Write of `length` bytes at `address` for each `(id, data)`
+/// straight into `out`: the same bytes as `encode(&Packet::sync_write(…))`
+/// without building the packet first (the per-tick hot path).
+///
+/// # Errors
+/// [`Error::OutOfRange`] if a block has the wrong length or they do not fit
+/// one packet; [`Error::BufferTooSmall`].
+pub fn encode_sync_write(
+    address: u16,
+    length: u16,
+    blocks: &[(u8, &[u8])],
+    out: &mut [u8],
+) -> Result<usize, Error> {
+    // Written in place, unstuffed; stuffed afterwards only if needed (rare).
     let mut w = Writer::new(out);
-    w.bytes(&[0xFF, 0xFF, 0xFD, 0x00, p.id, 0, 0])?;
-    let body = w.len();
-    // Instruction and parameters are stuffed as one run of bytes.
-    stuffed(
-        &mut w,
-        core::iter::once(p.instruction).chain(p.params.iter().copied()),
-    )?;
-    let len = u16::try_from(w.len() - body + 2).map_err(|_| Error::OutOfRange)?;
-    let [l0, l1] = len.to_le_bytes();
-    w.set(5, l0)?;
-    w.set(6, l1)?;
+    let [a0, a1] = address.to_le_bytes();
+    let [l0, l1] = length.to_le_bytes();
+    w.bytes(&[
+        0xFF,
+        0xFF,
+        0xFD,
+        0x00,
+        BROADCAST,
+        0,
+        0,
+        inst::SYNC_WRITE,
+        a0,
+        a1,
+        l0,
+        l1,
+    ])?;
+    for (id, data) in blocks {
+        if data.len() != usize::from(length) {
+            return Err(Error::OutOfRange);
+        }
+        w.byte(*id)?;
+        w.bytes(data)?;
+    }
+    if w.len() - 7 > MAX_PARAMS + 1 {
+        return Err(Error::OutOfRange);
+    }
+    if needs_stuffing(w.written(7)) {
+        let mut body = [0u8; MAX_PARAMS + 1];
+        let n = w.len() - 7;
+        body.get_mut(..n)
+            .ok_or(Error::OutOfRange)?
+            .copy_from_slice(w.written(7));
+        return frame(BROADCAST, body.get(..n).unwrap_or(&[]), out);
+    }
+    let len = u16::try_from(w.len() - 7 + 2).map_err(|_| Error::OutOfRange)?;
+    let [n0, n1] = len.to_le_bytes();
+    w.set(5, n0)?;
+    w.set(6, n1)?;
     let crc = crc16(w.written(0));
     w.bytes(&crc.to_le_bytes())?;
     Ok(w.len())
@@ -424,6 +521,28 @@ mod tests {
                 0xCE, 0xFA
             ]
         );
+    }
+
+    #[test]
+    fn table_crc_matches_the_bitwise_definition() {
+        fn bitwise(bytes: &[u8]) -> u16 {
+            let mut crc = 0u16;
+            for &b in bytes {
+                crc ^= u16::from(b) << 8;
+                for _ in 0..8 {
+                    crc = if crc & 0x8000 != 0 {
+                        (crc << 1) ^ 0x8005
+                    } else {
+                        crc << 1
+                    };
+                }
+            }
+            crc
+        }
+        let data: std::vec::Vec<u8> = (0..1000u32).map(|i| (i * 37 + i / 7) as u8).collect();
+        for n in 0..data.len() {
+            assert_eq!(crc16(&data[..n]), bitwise(&data[..n]));
+        }
     }
 
     #[test]

@@ -78,7 +78,17 @@ impl<'a> Writer<'a> {
     }
 
     pub(crate) fn bytes(&mut self, bs: &[u8]) -> Result<(), Error> {
-        bs.iter().try_for_each(|&b| self.byte(b))
+        let end = self
+            .len
+            .checked_add(bs.len())
+            .ok_or(Error::BufferTooSmall)?;
+        let dst = self
+            .buf
+            .get_mut(self.len..end)
+            .ok_or(Error::BufferTooSmall)?;
+        dst.copy_from_slice(bs);
+        self.len = end;
+        Ok(())
     }
 
     pub(crate) fn len(&self) -> usize {

@@ -2,17 +2,52 @@
 //! 50 Hz, as a firmware would, then reports over semihosting and exits.
 //!
 //! Building this for `thumbv7em-none-eabihf` proves the core links without
-//! std; `scripts/test.sh` also runs it under QEMU and checks its output.
+//! std; `scripts/test.sh` also runs it under QEMU and checks its output
+//! against the host's. Between the marker functions `bench_start` and
+//! `bench_end` it runs each core operation 100 times, so that
+//! `scripts/firmware-bench.sh` can count their instructions exactly with
+//! the QEMU plugin in `../shared/tools/qemu-insn-count`.
 #![no_std]
 #![no_main]
 
+use core::hint::black_box;
+use core::sync::atomic::{AtomicU32, Ordering};
 use cortex_m_rt::entry;
 use cortex_m_semihosting::{debug, hprintln};
-use servoease::{AccelShape, Limits, Profile, SyncMove};
+use servoease::proto::maestro;
+use servoease::{
+    AccelShape, ArcLengthTable, Ease, GaussOrder, Limits, Method, PiecewiseSine, Profile, Quat,
+    Spline, SyncMove, TimeOptimal,
+};
+
+static MARK: AtomicU32 = AtomicU32::new(0);
+
+/// Start of a measured region (the plugin counts from its address).
+#[inline(never)]
+#[unsafe(no_mangle)]
+pub extern "C" fn bench_start() {
+    MARK.store(1, Ordering::SeqCst);
+}
+
+/// End of a measured region.
+#[inline(never)]
+#[unsafe(no_mangle)]
+pub extern "C" fn bench_end() {
+    MARK.store(2, Ordering::SeqCst);
+}
+
+/// Runs `f` 100 times between the markers.
+fn region(mut f: impl FnMut(u32)) {
+    bench_start();
+    for i in 0..100 {
+        f(black_box(i));
+    }
+    bench_end();
+}
 
 #[entry]
 fn main() -> ! {
-    let ok = run().is_ok();
+    let ok = run().is_ok() && bench().is_ok();
     debug::exit(if ok {
         debug::EXIT_SUCCESS
     } else {
@@ -48,6 +83,59 @@ fn run() -> Result<(), servoease::Error> {
         last[1],
         last[2]
     );
+    Ok(())
+}
+
+/// The measured regions, in the order `scripts/firmware-bench.sh` names
+/// them.
+fn bench() -> Result<(), servoease::Error> {
+    // 1. One piecewise-sine ease evaluation (f32).
+    let ease = PiecewiseSine::new(0.2_f32, 0.8)?;
+    region(|i| {
+        black_box(ease.eval(i as f32 * 0.01));
+    });
+    // 2. Planning a time-optimal trapezoid (f32).
+    let lim = Limits::new(180.0_f32, 720.0)?;
+    region(|i| {
+        black_box(TimeOptimal::trapezoid(0.0, 10.0 + i as f32, lim).ok());
+    });
+    // 3. slerp (f32).
+    let a = Quat::<f32>::from_ypr(0.3, -0.2, 0.1)?;
+    let b = Quat::<f32>::from_ypr(1.9, 0.5, -0.4)?;
+    region(|i| {
+        black_box(a.slerp(b, i as f32 * 0.01));
+    });
+    // 4. U(s) lookup in a 256-entry table (f32).
+    let cr = Spline::<f32, 2, 8>::catmull_rom(&[
+        [0.0, 0.0],
+        [1.0, 1.0],
+        [2.0, 0.0],
+        [3.5, 1.5],
+        [4.0, 0.0],
+    ])?;
+    let table = ArcLengthTable::<f32, 256>::new(&cr, Method::Gauss(GaussOrder::G8))?;
+    region(|i| {
+        black_box(table.u_at(i as f32 * 0.01));
+    });
+    // 5. Encoding a six-channel Maestro frame (six Set Target commands).
+    let mut buf = [0u8; 64];
+    region(|i| {
+        let mut n = 0;
+        for ch in 0..6u8 {
+            let cmd = maestro::Command::SetTarget {
+                channel: ch,
+                target: 4000 + (i as u16) * 10 + u16::from(ch),
+            };
+            n += maestro::encode(&cmd, maestro::Framing::Compact, &mut buf[n..]).unwrap_or(0);
+        }
+        black_box(n);
+    });
+    // 6. Evaluating a three-axis synchronized move (f32).
+    let mv = SyncMove::synchronized([0.0_f32; 3], [90.0, -45.0, 30.0], [lim; 3], AccelShape::Sine)?
+        .ok_or(servoease::Error::ZeroDistance)?;
+    region(|i| {
+        black_box(mv.eval(i as f32 * 0.01));
+    });
     Ok(())
 }
 
