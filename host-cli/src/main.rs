@@ -39,7 +39,7 @@ enum Command {
         /// Write to this file instead of stdout.
         #[arg(short = 'o', long = "output")]
         output: Option<PathBuf>,
-        /// Add <axis>_vel and <axis>_acc columns.
+        /// Add `<axis>_vel` and `<axis>_acc` columns.
         #[arg(long)]
         derivatives: bool,
         /// Also plot position, velocity and acceleration (.svg or .png).

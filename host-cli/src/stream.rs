@@ -460,6 +460,9 @@ pub fn run(
     }))
 }
 
+/// How long `--verify` waits for a position reply.
+const VERIFY_TIMEOUT: Duration = Duration::from_millis(500);
+
 /// Sends the position query and returns |commanded − read| per axis.
 fn verify_once(
     wire: &Wire,
@@ -471,8 +474,11 @@ fn verify_once(
     let want = wire.query(&mut q)?;
     port.write_all(&q)?;
     let mut reply = vec![0u8; want];
+    // Generous: a host that stalls (a busy or virtual machine) must not
+    // fail the stream; a vanished port fails at once on the write anyway.
+    port.set_timeout(VERIFY_TIMEOUT)?;
     port.read_exact(&mut reply)
-        .context("no complete reply within 100 ms")?;
+        .with_context(|| format!("no complete reply within {} ms", VERIFY_TIMEOUT.as_millis()))?;
     let read = wire.parse_reply(&reply)?;
     Ok(axes
         .iter()

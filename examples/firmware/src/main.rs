@@ -11,7 +11,6 @@
 #![no_main]
 
 use core::hint::black_box;
-use core::sync::atomic::{AtomicU32, Ordering};
 use cortex_m_rt::entry;
 use cortex_m_semihosting::{debug, hprintln};
 use servoease::proto::maestro;
@@ -20,20 +19,21 @@ use servoease::{
     Spline, SyncMove, TimeOptimal,
 };
 
-static MARK: AtomicU32 = AtomicU32::new(0);
-
-/// Start of a measured region (the plugin counts from its address).
+/// Start of a measured region (the plugin counts from its address). The
+/// inline-assembly bodies cannot be optimized away, and differ so the
+/// linker cannot merge the two.
 #[inline(never)]
 #[unsafe(no_mangle)]
 pub extern "C" fn bench_start() {
-    MARK.store(1, Ordering::SeqCst);
+    cortex_m::asm::nop();
 }
 
 /// End of a measured region.
 #[inline(never)]
 #[unsafe(no_mangle)]
 pub extern "C" fn bench_end() {
-    MARK.store(2, Ordering::SeqCst);
+    cortex_m::asm::nop();
+    cortex_m::asm::nop();
 }
 
 /// Runs `f` 100 times between the markers.
@@ -131,8 +131,13 @@ fn bench() -> Result<(), servoease::Error> {
         black_box(n);
     });
     // 6. Evaluating a three-axis synchronized move (f32).
-    let mv = SyncMove::synchronized([0.0_f32; 3], [90.0, -45.0, 30.0], [lim; 3], AccelShape::Sine)?
-        .ok_or(servoease::Error::ZeroDistance)?;
+    let mv = SyncMove::synchronized(
+        [0.0_f32; 3],
+        [90.0, -45.0, 30.0],
+        [lim; 3],
+        AccelShape::Sine,
+    )?
+    .ok_or(servoease::Error::ZeroDistance)?;
     region(|i| {
         black_box(mv.eval(i as f32 * 0.01));
     });
