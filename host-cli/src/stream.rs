@@ -298,12 +298,7 @@ pub fn run(
         }
         let mut frame = Vec::new();
         for (t, s) in samples {
-            let pos: Vec<f64> = s.iter().map(|x| x.pos).collect();
-            let mapped = wire.map(&pos);
-            summary.clamped += mapped.iter().filter(|m| m.clamped).count() as u64;
-            let values: Vec<i32> = mapped.iter().map(|m| m.value).collect();
-            frame.clear();
-            wire.frame(&values, &mut frame)?;
+            encode_tick(&wire, &s, &mut summary, &mut frame)?;
             writeln!(out, "{t:.6} {}", hex(&frame))?;
             summary.frames += 1;
             summary.bytes += frame.len() as u64;
@@ -375,12 +370,7 @@ pub fn run(
             break;
         }
         let due = t0 + Duration::from_secs_f64(t);
-        let pos: Vec<f64> = s.iter().map(|x| x.pos).collect();
-        let mapped = wire.map(&pos);
-        summary.clamped += mapped.iter().filter(|m| m.clamped).count() as u64;
-        let values: Vec<i32> = mapped.iter().map(|m| m.value).collect();
-        frame.clear();
-        wire.frame(&values, &mut frame)?;
+        let (pos, values) = encode_tick(&wire, &s, &mut summary, &mut frame)?;
         wait_until(due);
         let res = port.write_all(&frame);
         let sent = t0.elapsed().as_secs_f64();
@@ -458,6 +448,23 @@ pub fn run(
     } else {
         Outcome::Done(summary)
     }))
+}
+
+/// One tick: positions of `samples`, mapped (clamps counted in `summary`),
+/// encoded into `frame`. Returns the positions and controller values.
+fn encode_tick(
+    wire: &Wire,
+    samples: &[servoease::Sample<f64>],
+    summary: &mut Summary,
+    frame: &mut Vec<u8>,
+) -> Result<(Vec<f64>, Vec<i32>)> {
+    let pos: Vec<f64> = samples.iter().map(|x| x.pos).collect();
+    let mapped = wire.map(&pos);
+    summary.clamped += mapped.iter().filter(|m| m.clamped).count() as u64;
+    let values: Vec<i32> = mapped.iter().map(|m| m.value).collect();
+    frame.clear();
+    wire.frame(&values, frame)?;
+    Ok((pos, values))
 }
 
 /// How long `--verify` waits for a position reply.

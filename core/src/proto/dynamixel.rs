@@ -428,16 +428,8 @@ impl Decoder {
         Some(result)
     }
 
-    /// Drops bytes until the window starts with (a prefix of) the header.
     fn resync(&mut self) {
-        loop {
-            let buf = self.window.as_slice();
-            let n = buf.len().min(4);
-            if buf.get(..n) == HEADER.get(..n) {
-                return;
-            }
-            self.window.drop_front(1);
-        }
+        self.window.align(&HEADER);
     }
 
     fn parse(frame: &[u8]) -> Result<Packet, Error> {

@@ -183,13 +183,7 @@ impl Decoder {
     }
 
     fn resync(&mut self) {
-        loop {
-            let ok = matches!(self.window.as_slice(), [] | [0xFF] | [0xFF, 0xFF, ..]);
-            if ok {
-                return;
-            }
-            self.window.drop_front(1);
-        }
+        self.window.align(&[0xFF, 0xFF]);
     }
 }
 

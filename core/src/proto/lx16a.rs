@@ -119,14 +119,7 @@ impl Decoder {
     }
 
     fn resync(&mut self) {
-        loop {
-            let buf = self.window.as_slice();
-            let ok = matches!(buf, [] | [0x55] | [0x55, 0x55, ..]);
-            if ok {
-                return;
-            }
-            self.window.drop_front(1);
-        }
+        self.window.align(&[0x55, 0x55]);
     }
 
     fn parse(frame: &[u8]) -> Result<(u8, Message), Error> {

@@ -160,6 +160,18 @@ impl<const N: usize> Window<N> {
     pub(crate) fn clear(&mut self) {
         self.buf.clear();
     }
+
+    /// Drops bytes until the window starts with (a prefix of) `header`.
+    pub(crate) fn align(&mut self, header: &[u8]) {
+        loop {
+            let buf = self.as_slice();
+            let n = buf.len().min(header.len());
+            if buf.get(..n) == header.get(..n) {
+                return;
+            }
+            self.drop_front(1);
+        }
+    }
 }
 
 #[cfg(test)]
