@@ -399,3 +399,24 @@ fn in_process_sim_streams_the_demo_and_verifies_tracking() {
         assert!(e <= 0.046, "{tracking}");
     }
 }
+
+#[test]
+fn ports_lists_each_port_with_its_type() {
+    let out = run(&["ports"]);
+    assert!(out.status.success());
+    let text = String::from_utf8(out.stdout).unwrap();
+    let lines: Vec<&str> = text.lines().collect();
+    assert!(!lines.is_empty());
+    if lines != ["no serial ports found (try servoease sim, or stream --sim)"] {
+        for l in lines {
+            let (path, kind) = l.split_once('\t').expect(l);
+            assert!(path.starts_with("/dev/"), "{l}");
+            assert!(
+                ["USB ", "PCI", "Bluetooth", "unknown"]
+                    .iter()
+                    .any(|k| kind.starts_with(k)),
+                "{l}"
+            );
+        }
+    }
+}
