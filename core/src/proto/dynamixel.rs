@@ -221,13 +221,45 @@ const CRC16_TABLE: [u16; 256] = {
     t
 };
 
+/// The table for two bytes at a time: `T2[x]` is the CRC step of byte `x`
+/// followed by a zero byte, `((T[x] & 0xFF) << 8) ^ T[T[x] >> 8]`. Because
+/// the table is linear over XOR, two bytes `b0, b1` then step as
+/// `T2[(crc >> 8) ^ b0] ^ T[(crc & 0xFF) ^ b1]`: two independent look-ups
+/// instead of a chain of two.
+#[allow(clippy::indexing_slicing)]
+const CRC16_TABLE2: [u16; 256] = {
+    let mut t = [0u16; 256];
+    let mut i = 0;
+    while i < 256 {
+        let x = CRC16_TABLE[i];
+        t[i] = ((x & 0xFF) << 8) ^ CRC16_TABLE[(x >> 8) as usize];
+        i += 1;
+    }
+    t
+};
+
 /// The e-Manual's CRC-16: polynomial `0x8005`, initial 0, MSB first, by
-/// table (the e-Manual's `update_crc` is the same table method).
+/// table (the e-Manual's `update_crc` is the one-byte table method; this
+/// takes two bytes a step, see [`CRC16_TABLE2`]).
 pub fn crc16(bytes: &[u8]) -> u16 {
-    bytes.iter().fold(0u16, |crc, &b| {
-        let i = usize::from(((crc >> 8) as u8) ^ b);
-        (crc << 8) ^ CRC16_TABLE.get(i).copied().unwrap_or(0)
-    })
+    let t1 = |i: u16| CRC16_TABLE.get(usize::from(i & 0xFF)).copied().unwrap_or(0);
+    let t2 = |i: u16| {
+        CRC16_TABLE2
+            .get(usize::from(i & 0xFF))
+            .copied()
+            .unwrap_or(0)
+    };
+    let mut pairs = bytes.chunks_exact(2);
+    let mut crc = 0u16;
+    for p in &mut pairs {
+        if let [b0, b1] = *p {
+            crc = t2((crc >> 8) ^ u16::from(b0)) ^ t1(crc ^ u16::from(b1));
+        }
+    }
+    for &b in pairs.remainder() {
+        crc = (crc << 8) ^ t1((crc >> 8) ^ u16::from(b));
+    }
+    crc
 }
 
 /// Writes `bytes`, adding an `FD` after every `FF FF FD`.
