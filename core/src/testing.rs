@@ -1,3 +1,5 @@
+//! Compiled only under #[cfg(test)] (declared so in lib.rs).
+//!
 //! The suite every ease and profile runs (in the manner of ramp-maker's
 //! `util/testing.rs`): endpoints, continuity at piece boundaries, numeric
 //! derivatives and integrals against the analytic ones, clamping.
