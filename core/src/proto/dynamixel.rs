@@ -240,7 +240,7 @@ const CRC16_TABLE2: [u16; 256] = {
 
 /// The e-Manual's CRC-16: polynomial `0x8005`, initial 0, MSB first, by
 /// table (the e-Manual's `update_crc` is the one-byte table method; this
-/// takes two bytes a step, see [`CRC16_TABLE2`]).
+/// takes two bytes a step with a second table).
 pub fn crc16(bytes: &[u8]) -> u16 {
     let t1 = |i: u16| CRC16_TABLE.get(usize::from(i & 0xFF)).copied().unwrap_or(0);
     let t2 = |i: u16| {
