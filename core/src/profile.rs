@@ -95,21 +95,27 @@ impl<'a, F: Float, P: Profile<F>> Samples<'a, F, P> {
         })
     }
 
-    /// How many samples remain, including the final one.
+    /// How many samples remain, including the final one: the first tick
+    /// `k` that [`Samples::is_last`] accepts, found from an estimate and
+    /// corrected by the same test `next` applies.
     fn remaining(&self) -> usize {
         if self.done {
             return 0;
         }
-        // The same test `next` applies, counted without evaluating.
-        let mut k = self.k;
-        let mut n = 0usize;
-        loop {
-            n += 1;
-            if self.is_last(k) {
-                return n;
-            }
+        let eps = F::from_f64(1e-6) / self.rate;
+        let guess = ((self.duration - eps) * self.rate).to_f64().ceil().max(0.0);
+        let mut k = if guess >= f64::from(u32::MAX) {
+            u32::MAX - 1
+        } else {
+            (guess as u32).max(self.k)
+        };
+        while k > self.k && self.is_last(k - 1) {
+            k -= 1;
+        }
+        while !self.is_last(k) && k < u32::MAX - 1 {
             k += 1;
         }
+        (k - self.k) as usize + 1
     }
 
     fn time(&self, k: u32) -> F {
