@@ -192,3 +192,34 @@ fn json_rate_output_file_and_plots() {
     assert_ne!(out.status.code(), Some(0));
     assert!(String::from_utf8_lossy(&out.stderr).contains("must end in .svg or .png"));
 }
+
+#[test]
+fn every_example_motion_file_plans() {
+    let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../examples/motions");
+    let mut n = 0;
+    for entry in std::fs::read_dir(&dir).unwrap() {
+        let path = entry.unwrap().path();
+        if path.extension().and_then(|e| e.to_str()) != Some("toml")
+            || path.to_str().unwrap().contains("hour")
+        {
+            continue;
+        }
+        let out = run(&["plan", path.to_str().unwrap()]);
+        assert!(
+            out.status.success(),
+            "{}: {}",
+            path.display(),
+            String::from_utf8_lossy(&out.stderr)
+        );
+        let (_, rows) = csv_rows(&out.stdout);
+        assert!(rows.len() > 10, "{}", path.display());
+        // Rows are evenly spaced in time up to the exact end.
+        let dt = rows[1][0] - rows[0][0];
+        assert!(
+            rows.windows(2)
+                .all(|w| w[1][0] - w[0][0] <= dt * (1.0 + 1e-9))
+        );
+        n += 1;
+    }
+    assert!(n >= 4, "found {n} example files");
+}
