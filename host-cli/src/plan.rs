@@ -478,19 +478,35 @@ fn curve_error(e: servoease::Error, kind: &str) -> String {
     }
 }
 
-// The move's parts, each needed for its own error messages.
-#[allow(clippy::too_many_arguments)]
-fn build_path<const D: usize>(
-    loc: &Locator<'_>,
+/// What a path move was given, for building its curve in `D` dimensions.
+struct PathSpec<'a, 'l> {
+    loc: &'a Locator<'l>,
     i: usize,
-    m: &RawMove,
-    kind: &str,
+    m: &'a RawMove,
+    kind: &'a str,
     kspan: Range<usize>,
-    pts: Vec<[f64; D]>,
-    axes: [usize; D],
+    points: &'a Spanned<Vec<Vec<f64>>>,
+    axes: &'a [usize],
     ease: AnyEase<f64>,
     duration: f64,
-) -> Result<Box<dyn PieceEval>, MotionError> {
+}
+
+fn build_path<const D: usize>(spec: PathSpec<'_, '_>) -> Result<Box<dyn PieceEval>, MotionError> {
+    let PathSpec {
+        loc,
+        i,
+        m,
+        kind,
+        kspan,
+        points,
+        axes,
+        ease,
+        duration,
+    } = spec;
+    let pts = fixed::<D>(loc, i, "points", points)?;
+    let axes: [usize; D] = axes
+        .try_into()
+        .map_err(|_| loc.at(kspan.clone(), key(i, "axes"), format!("needs {D} axes")))?;
     let pspan = m.points.as_ref().map_or(kspan.clone(), Spanned::span);
     let err = |e: servoease::Error| loc.at(pspan.clone(), key(i, "points"), curve_error(e, kind));
     let curve = match kind {
@@ -660,40 +676,21 @@ fn path(
             return Err(loc.at(points.span(), format!("moves[{i}].points[0]"), format!("= {first:?} is not where the axes are: {now:?} (a path starts where the previous move ended)")));
         }
     }
+    let spec = PathSpec {
+        loc,
+        i,
+        m,
+        kind,
+        kspan: kspan.clone(),
+        points,
+        axes: &idx,
+        ease,
+        duration,
+    };
     let piece = match idx.len() {
-        1 => build_path::<1>(
-            loc,
-            i,
-            m,
-            kind,
-            kspan,
-            fixed::<1>(loc, i, "points", points)?,
-            [idx[0]],
-            ease,
-            duration,
-        )?,
-        2 => build_path::<2>(
-            loc,
-            i,
-            m,
-            kind,
-            kspan,
-            fixed::<2>(loc, i, "points", points)?,
-            [idx[0], idx[1]],
-            ease,
-            duration,
-        )?,
-        3 => build_path::<3>(
-            loc,
-            i,
-            m,
-            kind,
-            kspan,
-            fixed::<3>(loc, i, "points", points)?,
-            [idx[0], idx[1], idx[2]],
-            ease,
-            duration,
-        )?,
+        1 => build_path::<1>(spec)?,
+        2 => build_path::<2>(spec)?,
+        3 => build_path::<3>(spec)?,
         n => {
             return Err(loc.at(
                 m.axes.as_ref().map_or(kspan, Spanned::span),

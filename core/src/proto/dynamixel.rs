@@ -315,6 +315,18 @@ fn needs_stuffing(bytes: &[u8]) -> bool {
     bytes.windows(3).any(|w| w == [0xFF, 0xFF, 0xFD])
 }
 
+/// Fills in the length field of a packet written up to its body and
+/// appends the CRC; returns the packet's length.
+fn seal(w: &mut Writer<'_>) -> Result<usize, Error> {
+    let len = u16::try_from(w.len() - 7 + 2).map_err(|_| Error::OutOfRange)?;
+    let [l0, l1] = len.to_le_bytes();
+    w.set(5, l0)?;
+    w.set(6, l1)?;
+    let crc = crc16(w.written(0));
+    w.bytes(&crc.to_le_bytes())?;
+    Ok(w.len())
+}
+
 /// Header, ID, length, the stuffed `body` (instruction and parameters) and
 /// the CRC. The body is copied in one go unless it holds `FF FF FD`.
 fn frame(id: u8, body: &[u8], out: &mut [u8]) -> Result<usize, Error> {
@@ -325,13 +337,7 @@ fn frame(id: u8, body: &[u8], out: &mut [u8]) -> Result<usize, Error> {
     } else {
         w.bytes(body)?;
     }
-    let len = u16::try_from(w.len() - 7 + 2).map_err(|_| Error::OutOfRange)?;
-    let [l0, l1] = len.to_le_bytes();
-    w.set(5, l0)?;
-    w.set(6, l1)?;
-    let crc = crc16(w.written(0));
-    w.bytes(&crc.to_le_bytes())?;
-    Ok(w.len())
+    seal(&mut w)
 }
 
 /// Encodes `p` into `out`, stuffing and adding the CRC; returns the length.
@@ -398,13 +404,7 @@ pub fn encode_sync_write(
             .copy_from_slice(w.written(7));
         return frame(BROADCAST, body.get(..n).unwrap_or(&[]), out);
     }
-    let len = u16::try_from(w.len() - 7 + 2).map_err(|_| Error::OutOfRange)?;
-    let [n0, n1] = len.to_le_bytes();
-    w.set(5, n0)?;
-    w.set(6, n1)?;
-    let crc = crc16(w.written(0));
-    w.bytes(&crc.to_le_bytes())?;
-    Ok(w.len())
+    seal(&mut w)
 }
 
 /// Streaming decoder for Protocol 2.0 packets (instruction or status).
@@ -450,14 +450,7 @@ impl Decoder {
             return None;
         }
         let result = Self::parse(buf.get(..total).unwrap_or(&[]));
-        match result {
-            Ok(_) => self.window.drop_front(total),
-            Err(_) => {
-                self.window.drop_front(1);
-                self.resync();
-            }
-        }
-        Some(result)
+        Some(self.window.settle(result, total, &HEADER))
     }
 
     fn resync(&mut self) {

@@ -131,6 +131,8 @@ pub fn encode(p: &Packet, out: &mut [u8]) -> Result<usize, Error> {
     Ok(w.len())
 }
 
+const HEADER: [u8; 2] = [0xFF, 0xFF];
+
 /// Streaming decoder for Feetech packets.
 #[derive(Debug, Clone, Default)]
 pub struct Decoder {
@@ -173,17 +175,11 @@ impl Decoder {
         } else {
             Err(Error::Checksum)
         };
-        if r.is_ok() {
-            self.window.drop_front(total);
-        } else {
-            self.window.drop_front(1);
-        }
-        self.resync();
-        Some(r)
+        Some(self.window.settle(r, total, &HEADER))
     }
 
     fn resync(&mut self) {
-        self.window.align(&[0xFF, 0xFF]);
+        self.window.align(&HEADER);
     }
 }
 

@@ -80,6 +80,8 @@ pub fn encode(id: u8, msg: &Message, out: &mut [u8]) -> Result<usize, Error> {
     Ok(w.len())
 }
 
+const HEADER: [u8; 2] = [0x55, 0x55];
+
 /// Streaming decoder for LX-16A frames, either direction.
 #[derive(Debug, Clone, Default)]
 pub struct Decoder {
@@ -107,19 +109,12 @@ impl Decoder {
         if buf.len() < total {
             return None;
         }
-        let frame = buf.get(..total).unwrap_or(&[]);
-        let r = Self::parse(frame);
-        if r.is_ok() {
-            self.window.drop_front(total);
-        } else {
-            self.window.drop_front(1);
-        }
-        self.resync();
-        Some(r)
+        let r = Self::parse(buf.get(..total).unwrap_or(&[]));
+        Some(self.window.settle(r, total, &HEADER))
     }
 
     fn resync(&mut self) {
-        self.window.align(&[0x55, 0x55]);
+        self.window.align(&HEADER);
     }
 
     fn parse(frame: &[u8]) -> Result<(u8, Message), Error> {

@@ -161,6 +161,20 @@ impl<const N: usize> Window<N> {
         self.buf.clear();
     }
 
+    /// After parsing the `total` bytes at the front: a good frame is taken
+    /// out, a bad one loses its first byte so the rest is rescanned; either
+    /// way the window is then realigned on `header`.
+    pub(crate) fn settle<T>(
+        &mut self,
+        r: Result<T, Error>,
+        total: usize,
+        header: &[u8],
+    ) -> Result<T, Error> {
+        self.drop_front(if r.is_ok() { total } else { 1 });
+        self.align(header);
+        r
+    }
+
     /// Drops bytes until the window starts with (a prefix of) `header`.
     pub(crate) fn align(&mut self, header: &[u8]) {
         loop {
