@@ -324,50 +324,35 @@ impl<F: Float> Quat<F> {
     /// `sin((1−u)θ)/sin θ · q1 + sin(uθ)/sin θ · q2` with `q1·q2 = cos θ`
     /// (Parent, "Interpolating quaternions with equal spacing").
     ///
-    /// `θ` comes from [`Quat::angle_4d`], accurate at every angle, so no
-    /// fallback threshold is needed: the weights are well conditioned for
-    /// every `θ > 0` (after the choice of the shorter arc, `θ ≤ π/2`, so
-    /// `sin θ` never approaches 0 from the far side), and `θ = 0` gives
-    /// `q1`. A fixed `cos θ > 0.9995 → lerp` cut-off, common elsewhere,
+    /// The weights come from [`Float::slerp_weights`], accurate at every
+    /// angle, so no fallback threshold is needed: they are smooth functions
+    /// of `cos θ` that tend to `(1 − u, u)` as `θ → 0`, and after the choice
+    /// of the shorter arc `θ ≤ π/2`, so `sin θ` never approaches 0 from the
+    /// far side. A fixed `cos θ > 0.9995 → lerp` cut-off, common elsewhere,
     /// would make rotations below about 3.6° unequally spaced. At a rotation
     /// of exactly π between the keys (`q1·q2 = 0`) both arcs are equally
-    /// short and `q2` is taken as given. `u` is not clamped: outside
-    /// `[0, 1]` it extrapolates along the same great circle.
+    /// short and `q2` is taken as given. `u = 0` gives `q1` exactly. `u` is
+    /// not clamped: outside `[0, 1]` it extrapolates along the same great
+    /// circle.
+    ///
+    /// In `f32` on the shorter arc this is a handful of polynomials with no
+    /// division, square root or libm call.
     pub fn slerp(self, o: Self, u: F) -> Self {
-        let o = o.closest_to(self);
-        // After the choice of arc |a + b| ≥ √2 for unit keys, so the angle
-        // is atan(|a − b|/|a + b|) without atan2's quadrant logic.
-        let d = self.add(-o).norm();
-        let s = self.add(o).norm();
-        if s <= F::ZERO {
-            return self.slerp_raw(o, u);
-        }
-        self.slerp_weights(o, u, d, s, F::TWO * (d / s).atan())
+        let c = self.dot(o);
+        let (o, c) = if c < F::ZERO { (-o, -c) } else { (o, c) };
+        self.blend(o, F::slerp_weights(c, u))
     }
 
     /// Slerp without choosing the shorter arc: the de Casteljau steps of
     /// the Bezier construction interpolate between control points already
     /// chosen consistently.
     fn slerp_raw(self, o: Self, u: F) -> Self {
-        // |a − b| and |a + b| give the angle accurately at every size, and
-        // for unit quaternions their product is 2·sin θ. With one sin_cos of
-        // uθ the two weights follow from sin((1−u)θ) = sin θ·cos uθ −
-        // cos θ·sin uθ, so no other trigonometric call is needed.
-        let d = self.add(-o).norm();
-        let s = self.add(o).norm();
-        self.slerp_weights(o, u, d, s, F::TWO * d.atan2(s))
+        self.blend(o, F::slerp_weights(self.dot(o), u))
     }
 
-    /// The slerp from `self` to `o` given `|a − b|`, `|a + b|` and θ.
+    /// `a·self + b·o`.
     #[inline]
-    fn slerp_weights(self, o: Self, u: F, d: F, s: F, theta: F) -> Self {
-        let sin_theta = F::HALF * d * s;
-        if sin_theta <= F::ZERO {
-            return self;
-        }
-        let (sin_u, cos_u) = (u * theta).sin_cos();
-        let b = sin_u / sin_theta;
-        let a = cos_u - self.dot(o) * b;
+    fn blend(self, o: Self, (a, b): (F, F)) -> Self {
         self.scale(a).add(o.scale(b))
     }
 
@@ -802,7 +787,7 @@ mod tests {
                 assert!((s.norm() - 1.0).abs() < 1e-15);
             }
             assert_eq!(a.slerp(b, 0.0), a);
-            assert!(same_rotation(a.slerp(b, 1.0), b, 1e-15));
+            assert_eq!(a.slerp(b, 1.0), b.closest_to(a));
         }
         // Small angles stay equally spaced in f32 too (no lerp fallback).
         let (a, b) = (
@@ -834,6 +819,36 @@ mod tests {
         for i in 1..=4 {
             let d = ang(&slerp, i as f64 / 4.0) - ang(&slerp, (i - 1) as f64 / 4.0);
             assert!((d - 2.5 / 4.0).abs() < 1e-12);
+        }
+    }
+
+    /// The same in `f32`, where the weights are polynomials: equally
+    /// spaced to 2e-6 of the angle at every size, so no lerp threshold hides
+    /// in them, and on the unit sphere to 3e-7.
+    #[test]
+    fn f32_slerp_matches_axis_angle_interpolation() {
+        let axis = [0.2, -0.5, 1.0];
+        let up = |q: Quat<f32>| Q::new(q.w.into(), q.x.into(), q.y.into(), q.z.into());
+        let down = |q: Q| Quat::<f32>::new(q.w as f32, q.x as f32, q.y as f32, q.z as f32);
+        for phi in [1e-5, 1e-3, 0.05, 1.0, 3.0, PI] {
+            let (a, b) = (Quat::<f32>::identity(), down(rot(axis, phi)));
+            // The keys once rounded to f32, and the angle they span.
+            let (ua, ub) = (up(a), up(b).normalize().unwrap());
+            let span = ua.angle_to(ub);
+            for i in 0..=16 {
+                let u = i as f64 / 16.0;
+                let s = up(a.slerp(b, u as f32));
+                assert!((s.norm() - 1.0).abs() < 3e-7, "phi {phi} u {u}");
+                let s = s.normalize().unwrap();
+                let (from_a, to_b) = (ua.angle_to(s), s.angle_to(ub));
+                assert!(
+                    (from_a - u * span).abs() <= 2e-6 * span
+                        && (to_b - (1.0 - u) * span).abs() <= 2e-6 * span,
+                    "phi {phi} u {u}: {from_a} {to_b} of {span}"
+                );
+            }
+            assert_eq!(a.slerp(b, 0.0), a);
+            assert_eq!(a.slerp(b, 1.0), b.closest_to(a));
         }
     }
 
@@ -975,6 +990,19 @@ mod tests {
             let theta = a.angle_4d(b.closest_to(a));
             prop_assert!((a.angle_4d(s) - u * theta).abs() < 1e-12);
             prop_assert!((s.norm() - 1.0).abs() < 1e-14);
+        }
+
+        /// `f32` against `f64` on the same (rounded) keys: within 3.5e-7 rad
+        /// of rotation, the size of glam's error (BENCHMARKS.md).
+        #[test]
+        fn f32_slerp_is_as_accurate_as_f32_allows(a in arb_quat(), b in arb_quat(), u in 0.0..=1.0f32) {
+            let down = |q: Q| Quat::<f32>::new(q.w as f32, q.x as f32, q.y as f32, q.z as f32);
+            let up = |q: Quat<f32>| Q::new(q.w.into(), q.x.into(), q.y.into(), q.z.into());
+            let (a, b) = (down(a), down(b));
+            let want = up(a).slerp(up(b), u.into());
+            let got = up(a.slerp(b, u));
+            prop_assert!((got.norm() - 1.0).abs() < 3e-7);
+            prop_assert!(want.angle_to(got.normalize().unwrap()) < 3.5e-7);
         }
 
         #[test]
