@@ -5,7 +5,7 @@ use serialport::SerialPort;
 use servoease_cli::controller::OnStop;
 use servoease_cli::motion::{self, Protocol};
 use servoease_cli::output::{self, Format};
-use servoease_cli::stream::{self, Outcome, Target};
+use servoease_cli::stream::{self, Outcome, Pacing, Target};
 use servoease_cli::{EXIT_INTERRUPTED, EXIT_PORT, EXIT_USAGE, ports, sim};
 use std::io::{IsTerminal, Write};
 use std::path::PathBuf;
@@ -83,6 +83,11 @@ enum Command {
         /// With --sim: record what the simulator decoded (CSV).
         #[arg(long, requires = "sim")]
         sim_record: Option<PathBuf>,
+        /// How to wait for each frame's deadline: sleep, spin (one core
+        /// busy, precise where sleeps wake up late), or auto: sleep until a
+        /// sleep wakes up more than 1 ms late, then spin.
+        #[arg(long, value_enum, default_value = "auto")]
+        pacing: Pacing,
     },
     /// Run a simulated controller on a pseudo-terminal; prints its path first.
     Sim {
@@ -206,6 +211,7 @@ fn run(cli: Cli) -> anyhow::Result<ExitCode> {
             dry_run,
             quiet,
             sim_record,
+            pacing,
         } => {
             let m = match load(&file, protocol) {
                 Ok(m) => m,
@@ -233,6 +239,7 @@ fn run(cli: Cli) -> anyhow::Result<ExitCode> {
                 dry_run,
                 progress: !quiet && std::io::stderr().is_terminal(),
                 sim_record,
+                pacing,
             };
             let outcome = match stream::run(&m, &opts, &interrupted) {
                 Ok(o) => o,

@@ -40,6 +40,8 @@ pub struct Options {
     pub progress: bool,
     /// For `--sim`: record what the simulator decoded.
     pub sim_record: Option<PathBuf>,
+    /// How to wait for deadlines.
+    pub pacing: Pacing,
 }
 
 /// How a stream ended.
@@ -72,6 +74,8 @@ pub struct Summary {
     pub tracking: Option<Vec<(String, f64)>>,
     /// The port used.
     pub port: String,
+    /// How the stream waited for its deadlines.
+    pub pacing: String,
 }
 
 /// Lateness of frames against their deadlines, in a fixed-size histogram
@@ -152,6 +156,9 @@ impl std::fmt::Display for Summary {
             self.lateness.max() * 1e3,
             (self.elapsed - self.planned_elapsed) * 1e3
         )?;
+        if !self.pacing.is_empty() {
+            writeln!(f, "pacing: {}", self.pacing)?;
+        }
         if self.clamped > 0 {
             writeln!(
                 f,
@@ -209,19 +216,79 @@ pub fn open(path: &str, baud: u32) -> Result<Box<dyn serialport::SerialPort>> {
         .with_context(|| format!("opening {path} at {baud} baud"))
 }
 
-/// Sleeps until `due`, then spins the last stretch for accuracy.
-fn wait_until(due: Instant) {
-    let spin = Duration::from_micros(200);
-    loop {
-        let now = Instant::now();
-        if now >= due {
-            return;
+/// How a stream waits for each frame's deadline.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, clap::ValueEnum)]
+pub enum Pacing {
+    /// Sleep, until a sleep wakes up too late (more than 1 ms, or half a
+    /// frame period if that is shorter): spin from then on.
+    #[default]
+    Auto,
+    /// Sleep to 200 µs before each deadline, then spin: the least CPU.
+    Sleep,
+    /// Spin to every deadline: one core busy throughout, and the most
+    /// precise where sleeps wake up late (virtual machines, power saving).
+    Spin,
+}
+
+/// Waits for deadlines the [`Pacing`] way, and remembers whether it spun.
+#[derive(Debug)]
+struct Pacer {
+    spinning: bool,
+    adapt: bool,
+    /// An `Auto` sleep that wakes up later than this turns spinning on.
+    too_late: Duration,
+    /// The worst wake-up seen, for the summary.
+    worst: Duration,
+}
+
+impl Pacer {
+    /// Sleeps end this long before the deadline; the rest is spun.
+    const SPIN: Duration = Duration::from_micros(200);
+
+    fn new(pacing: Pacing, rate_hz: f64) -> Self {
+        let half_period = Duration::from_secs_f64(0.5 / rate_hz);
+        Pacer {
+            spinning: pacing == Pacing::Spin,
+            adapt: pacing == Pacing::Auto,
+            too_late: half_period.min(Duration::from_millis(1)),
+            worst: Duration::ZERO,
         }
-        let left = due - now;
-        if left > spin {
-            std::thread::sleep(left - spin);
-        } else {
-            std::hint::spin_loop();
+    }
+
+    fn wait_until(&mut self, due: Instant) {
+        loop {
+            let now = Instant::now();
+            if now >= due {
+                return;
+            }
+            let left = due - now;
+            if !self.spinning && left > Self::SPIN {
+                let want = left - Self::SPIN;
+                std::thread::sleep(want);
+                self.woke(now.elapsed().saturating_sub(want));
+            } else {
+                std::hint::spin_loop();
+            }
+        }
+    }
+
+    /// A sleep woke up `late` after the time asked.
+    fn woke(&mut self, late: Duration) {
+        self.worst = self.worst.max(late);
+        if self.adapt && late > self.too_late {
+            self.spinning = true;
+        }
+    }
+
+    /// How it paced, for the summary.
+    fn describe(&self) -> String {
+        match (self.spinning, self.adapt) {
+            (false, _) => "slept".into(),
+            (true, false) => "spun".into(),
+            (true, true) => format!(
+                "spun after a sleep woke up {:.1} ms late",
+                self.worst.as_secs_f64() * 1e3
+            ),
         }
     }
 }
@@ -362,6 +429,7 @@ pub fn run(
         summary.bytes += pre.len() as u64;
     }
 
+    let mut pacer = Pacer::new(opts.pacing, opts.rate_hz);
     let t0 = Instant::now();
     let mut stopped = false;
     for (t, s) in samples {
@@ -371,9 +439,10 @@ pub fn run(
         }
         let due = t0 + Duration::from_secs_f64(t);
         let (pos, values) = encode_tick(&wire, &s, &mut summary, &mut frame)?;
-        wait_until(due);
+        pacer.wait_until(due);
         let res = port.write_all(&frame);
         let sent = t0.elapsed().as_secs_f64();
+        summary.pacing = pacer.describe();
         if let Err(e) = res {
             if let Some(b) = &bar {
                 b.abandon();
@@ -536,13 +605,14 @@ fn on_stop(
             };
             let mv = servoease::Move::new(pad(from), pad(&home), dur, AnyEase::<f64>::Sine)
                 .map_err(|e| anyhow!("planning the move home: {e}"))?;
+            let mut pacer = Pacer::new(opts.pacing, opts.rate_hz);
             let t0 = Instant::now();
             for (t, s) in mv.samples(opts.rate_hz).map_err(|e| anyhow!("{e}"))? {
                 let pos: Vec<f64> = s.iter().take(motion.axes.len()).map(|x| x.pos).collect();
                 let values: Vec<i32> = wire.map(&pos).iter().map(|m| m.value).collect();
                 bytes.clear();
                 wire.frame(&values, &mut bytes)?;
-                wait_until(t0 + Duration::from_secs_f64(t));
+                pacer.wait_until(t0 + Duration::from_secs_f64(t));
                 port.write_all(&bytes).context("sending the move home")?;
                 summary.bytes += bytes.len() as u64;
                 if let Some(l) = log.as_mut() {
@@ -557,4 +627,52 @@ fn on_stop(
         }
     }
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const MS: Duration = Duration::from_millis(1);
+
+    #[test]
+    fn auto_pacing_spins_once_a_sleep_wakes_up_too_late() {
+        // 500 Hz: half a period is 1 ms, the bound.
+        let mut p = Pacer::new(Pacing::Auto, 500.0);
+        p.woke(MS * 9 / 10);
+        assert!(!p.spinning && p.describe() == "slept");
+        p.woke(MS * 3 / 2);
+        assert!(p.spinning);
+        assert_eq!(p.describe(), "spun after a sleep woke up 1.5 ms late");
+        // 2 kHz: half a period, 0.25 ms, is the tighter bound.
+        let mut p = Pacer::new(Pacing::Auto, 2000.0);
+        p.woke(MS * 3 / 10);
+        assert!(p.spinning);
+        // 50 Hz: 1 ms still, not half of 20 ms.
+        let mut p = Pacer::new(Pacing::Auto, 50.0);
+        p.woke(MS * 11 / 10);
+        assert!(p.spinning);
+    }
+
+    #[test]
+    fn sleep_and_spin_pacing_never_change() {
+        let mut p = Pacer::new(Pacing::Sleep, 500.0);
+        p.woke(MS * 50);
+        assert!(!p.spinning && p.describe() == "slept");
+        let p = Pacer::new(Pacing::Spin, 500.0);
+        assert!(p.spinning && p.describe() == "spun");
+    }
+
+    #[test]
+    fn waiting_never_returns_before_the_deadline() {
+        for pacing in [Pacing::Auto, Pacing::Sleep, Pacing::Spin] {
+            let mut p = Pacer::new(pacing, 500.0);
+            let start = Instant::now();
+            for k in 1..=5u32 {
+                let due = start + MS * 2 * k;
+                p.wait_until(due);
+                assert!(Instant::now() >= due, "{pacing:?}");
+            }
+        }
+    }
 }

@@ -183,7 +183,14 @@ fn every_protocol_receives_the_planned_setpoints_mapped_and_in_order() {
 
 #[test]
 fn pacing_at_200_hz_has_the_right_count_and_no_cumulative_drift() {
-    let dir = scratch("pacing");
+    // Sleeping and spinning both (auto is one or the other).
+    for (pacing, said) in [("sleep", "pacing: slept"), ("spin", "pacing: spun")] {
+        paced_at_200_hz(pacing, said);
+    }
+}
+
+fn paced_at_200_hz(pacing: &str, said: &str) {
+    let dir = scratch(&format!("pacing-{pacing}"));
     let file = motion(
         &dir,
         "p.toml",
@@ -207,12 +214,22 @@ ease = "sine"
 "#,
     );
     let sim = Sim::start("ssc32", &dir);
-    let out = run(&["stream", file.to_str().unwrap(), "--port", &sim.path, "-q"]);
+    let out = run(&[
+        "stream",
+        file.to_str().unwrap(),
+        "--port",
+        &sim.path,
+        "-q",
+        "--pacing",
+        pacing,
+    ]);
     assert!(
         out.status.success(),
         "{}",
         String::from_utf8_lossy(&out.stderr)
     );
+    // The summary goes to stderr.
+    assert!(String::from_utf8_lossy(&out.stderr).contains(said));
     let rec = sim.wait(Duration::from_secs(5));
     let moves: Vec<&Row> = rec.iter().filter(|r| r.command == "move").collect();
     assert_eq!(moves.len(), 1001, "5 s at 200 Hz, both ends");
