@@ -19,7 +19,7 @@
 //! ```
 
 use crate::Float;
-use crate::curve::{CubicSegment, Curve};
+use crate::curve::{CubicSegment, Curve, CurvePoint};
 use crate::error::{Error, finite, positive_limit};
 use crate::vector::{add, dist, dot, norm, normalize, scale, sub};
 use heapless::Vec;
@@ -162,30 +162,37 @@ pub fn chords<F: Float, const D: usize, C: Curve<F, D> + ?Sized>(
     }
 }
 
-/// Doubles `n` from 16 until two successive estimates agree within
-/// `accuracy`, then extrapolates (chord sums err as `1/n²`, so the limit is
+/// Doubles `n` from 16 until successive estimates agree within `accuracy`
+/// twice in a row, then extrapolates (chord sums err as `1/n²`, so the limit is
 /// about `L₂ₙ + (L₂ₙ − Lₙ)/3`).
 fn doubling<F: Float>(accuracy: F, mut est: impl FnMut(u32) -> Estimate<F>) -> Estimate<F> {
     let mut n = 16;
     let mut prev = est(n);
     let mut spent = prev.evaluations;
+    let mut agreed = false;
     loop {
         n = n.saturating_mul(2);
         let cur = est(n);
         spent = spent.saturating_add(cur.evaluations);
         let diff = cur.length - prev.length;
-        if diff.abs() <= accuracy || n >= MAX_CHORDS {
+        // Two agreements in a row: one alone can be a coincidence before
+        // the sums converge (near a cusp, chords cut the dip short at one
+        // density and again at the next).
+        let agrees = diff.abs() <= accuracy;
+        if (agrees && agreed) || n >= MAX_CHORDS {
             return Estimate {
                 length: cur.length + diff / F::from_f64(3.0),
                 evaluations: spent,
             };
         }
+        agreed = agrees;
         prev = cur;
     }
 }
 
-/// Supersampling: chords at small increments of `u`, doubled until two
-/// successive sums agree within `accuracy` (at most [`MAX_CHORDS`]).
+/// Supersampling: chords at small increments of `u`, doubled until
+/// successive sums agree within `accuracy` twice in a row (at most
+/// [`MAX_CHORDS`]).
 ///
 /// # Errors
 /// [`Error::OutOfRange`] unless `0 ≤ u0 ≤ u1 ≤ 1`, [`Error::NonPositiveLimit`]
@@ -241,7 +248,7 @@ pub fn forward_difference_steps<F: Float, const D: usize>(
 }
 
 /// Forward differencing over one cubic segment, doubled until successive
-/// sums agree within `accuracy`.
+/// sums agree within `accuracy` twice in a row.
 ///
 /// # Errors
 /// As [`supersample`].
@@ -263,7 +270,12 @@ pub fn forward_difference<F: Float, const D: usize>(
 /// interval's share of `accuracy`. Every interval is subdivided to
 /// [`MIN_DEPTH`] before any test, since the test can pass too early (an S
 /// curve whose halves happen to have the chord's length), and no deeper than
-/// [`MAX_DEPTH`].
+/// [`MAX_DEPTH`]. The test can also pass too early across a sharp dip in the
+/// speed (a near-cusp, which chords cut short at every level until they
+/// resolve it), so an interval where `P'·P''` at its ends and middle shows
+/// such a dip (as in [`adaptive_gauss`]) is subdivided regardless; and an
+/// interval that passes is confirmed one level down, by its quarters
+/// against its halves, before it is accepted.
 ///
 /// # Errors
 /// As [`supersample`].
@@ -275,7 +287,7 @@ pub fn adaptive_subdivision<F: Float, const D: usize, C: Curve<F, D> + ?Sized>(
 ) -> Result<Estimate<F>, Error> {
     check_range(u0, u1)?;
     let accuracy = positive_limit(accuracy)?;
-    let (p0, p1) = (curve.point(u0), curve.point(u1));
+    let (p0, p1) = (curve.eval(u0), curve.eval(u1));
     let rest = subdivide(curve, (u0, p0), (u1, p1), accuracy, 0);
     Ok(Estimate {
         length: rest.length,
@@ -285,25 +297,45 @@ pub fn adaptive_subdivision<F: Float, const D: usize, C: Curve<F, D> + ?Sized>(
 
 fn subdivide<F: Float, const D: usize, C: Curve<F, D> + ?Sized>(
     curve: &C,
-    (a, pa): (F, [F; D]),
-    (b, pb): (F, [F; D]),
+    (a, pa): (F, CurvePoint<F, D>),
+    (b, pb): (F, CurvePoint<F, D>),
     tol: F,
     depth: u32,
 ) -> Estimate<F> {
     let m = (a + b) * F::HALF;
-    let pm = curve.point(m);
-    let whole = dist(pa, pb);
-    let halves = dist(pa, pm) + dist(pm, pb);
-    if depth >= MAX_DEPTH || (depth >= MIN_DEPTH && (halves - whole).abs() <= tol) {
+    let pm = curve.eval(m);
+    let whole = dist(pa.pos, pb.pos);
+    let halves = dist(pa.pos, pm.pos) + dist(pm.pos, pb.pos);
+    let mut dips = Dips::new(a, b);
+    for (u, p) in [(a, pa), (m, pm), (b, pb)] {
+        dips.probe(u, p);
+    }
+    if depth >= MAX_DEPTH {
         return Estimate {
             length: halves + (halves - whole) / F::from_f64(3.0),
             evaluations: 1,
         };
     }
+    let mut spent = 1;
+    if depth >= MIN_DEPTH && dips.sharpest.is_none() && (halves - whole).abs() <= tol {
+        // Confirm one level down: a symmetric S between the ends can make
+        // the halves match the chord by coincidence, but not the quarters
+        // the halves as well.
+        let quarter = (b - a) * F::from_f64(0.25);
+        let (q1, q3) = (curve.point(a + quarter), curve.point(b - quarter));
+        spent += 2;
+        let quarters = dist(pa.pos, q1) + dist(q1, pm.pos) + dist(pm.pos, q3) + dist(q3, pb.pos);
+        if (quarters - halves).abs() <= tol * F::from_f64(0.25) {
+            return Estimate {
+                length: quarters + (quarters - halves) / F::from_f64(3.0),
+                evaluations: spent,
+            };
+        }
+    }
     let left = subdivide(curve, (a, pa), (m, pm), tol * F::HALF, depth + 1);
     let right = subdivide(curve, (m, pm), (b, pb), tol * F::HALF, depth + 1);
     Estimate {
-        evaluations: left.evaluations + right.evaluations + 1,
+        evaluations: left.evaluations + right.evaluations + spent,
         ..left.plus(right)
     }
 }
@@ -448,13 +480,37 @@ pub fn gauss<F: Float, const D: usize, C: Curve<F, D> + ?Sized>(
     }))
 }
 
-/// Adaptive Gaussian quadrature: on each interval compare the 8-point and
-/// the 16-point estimates, whose difference is about the 8-point rule's
-/// error `e₈`; accept the 16-point result where its predicted error
-/// `4·e₈²/|L|` (Gauss errors fall about geometrically with the order) is
-/// within the interval's share of `accuracy`, else split
-/// in halves (at most [`MAX_DEPTH`] deep). The tests check the error reached
-/// against a high-precision reference at each accuracy.
+/// Adaptive Gaussian quadrature: on each interval the 8- and 16-point rules
+/// are compared, and the 16-point result is accepted when they agree to a
+/// quarter of the interval's share of `accuracy`, unless the speed dips
+/// inside; otherwise the interval is split (at most [`MAX_DEPTH`] deep).
+///
+/// Two things make this reliable rather than merely fast:
+///
+/// - **Dips.** Where `|P'|` nearly vanishes (a near-cusp) the integrand has
+///   complex singularities close to the real axis, and Gauss rules of every
+///   order can agree with each other while all missing the dip. The sign of
+///   `P'·P''` (half the derivative of `|P'|²`) at the 16 nodes and just
+///   inside both ends finds each local minimum of the speed; one whose
+///   singularities lie within a quarter of the interval's width of the
+///   real axis (from `|P'|²` and the slope of `P'·P''` there) becomes the
+///   split point, so that it sits at an end of both halves, where Gauss
+///   rules converge fast. (A tenth instead of a quarter let one of 20 000
+///   random cubics miss its accuracy.)
+/// - **A plain error estimate.** `|G16 − G8|` bounds the 16-point result's
+///   error; it is not squared or extrapolated. Predictions like
+///   `e16 ≈ e8²/L`, which assume fast convergence, were accepted on
+///   intervals where both rules were wrong by the same amount: over 20 000
+///   random cubics such a rule missed the accuracy asked on 24 % of them at
+///   `1e-6`, by up to 4 700 times (BENCHMARKS.md).
+///
+/// Below the float's own resolution (`64·ε` of the length) the comparison
+/// stops asking for more, so `f32` meets a tiny `accuracy` to its own
+/// precision without subdividing to the limit. The tests check the error
+/// reached against a high-precision reference at each accuracy, and hold
+/// 500 random cubics to it at `1e-3`, `1e-6` and `1e-9` against an
+/// independent reference graded toward each speed minimum; over 20 000
+/// such cubics none missed `1e-3`, `1e-6`, `1e-9` or `1e-12`.
 ///
 /// # Errors
 /// As [`supersample`].
@@ -480,28 +536,89 @@ fn adaptive_gauss_rec<F: Float, const D: usize, C: Curve<F, D> + ?Sized>(
     tol: F,
     depth: u32,
 ) -> Estimate<F> {
-    let speed = |u: F| norm(curve.deriv(u));
-    let lo = gauss_rule(GaussOrder::G8, a, b, speed);
-    let hi = gauss_rule(GaussOrder::G16, a, b, speed);
-    let here = GaussOrder::G8.nodes() + GaussOrder::G16.nodes();
-    // |G16 − G8| is about the 8-point rule's error. Gauss errors fall
-    // roughly geometrically with the number of nodes, e(16) ≈ e(8)²/|L|;
-    // four times that is the 16-point result's predicted error (the factor
-    // keeps the prediction above the error reached on the test curves).
-    let diff = (hi - lo).abs();
-    let predicted = diff * diff / hi.abs().max(F::EPSILON) * F::from_f64(4.0);
-    if depth >= MAX_DEPTH || predicted <= tol {
-        return Estimate {
-            length: hi,
-            evaluations: here,
-        };
+    let (m, r) = ((a + b) * F::HALF, (b - a) * F::HALF);
+    let lo = gauss_rule(GaussOrder::G8, a, b, |u| norm(curve.deriv(u)));
+    // The 16-point rule, its nodes visited in order from a to b, with a
+    // probe just inside each end (beyond the outermost nodes) for dips
+    // there.
+    let mut dips = Dips::new(a, b);
+    let edge = F::ONE - F::from_f64(1e-3);
+    dips.probe(m - r * edge, curve.eval(m - r * edge));
+    let mut hi = F::ZERO;
+    let left = GAUSS16.iter().rev().map(|&[x, w]| (-x, w));
+    for (x, w) in left.chain(GAUSS16.iter().map(|&[x, w]| (x, w))) {
+        let u = m + r * F::from_f64(x);
+        let p = curve.eval(u);
+        hi += F::from_f64(w) * norm(p.d1);
+        dips.probe(u, p);
     }
-    let m = (a + b) * F::HALF;
-    let left = adaptive_gauss_rec(curve, a, m, tol * F::HALF, depth + 1);
-    let right = adaptive_gauss_rec(curve, m, b, tol * F::HALF, depth + 1);
+    dips.probe(m + r * edge, curve.eval(m + r * edge));
+    let hi = hi * r;
+    let here = GaussOrder::G8.nodes() + GaussOrder::G16.nodes() + 2;
+    let done = Estimate {
+        length: hi,
+        evaluations: here,
+    };
+    if depth >= MAX_DEPTH {
+        return done;
+    }
+    let enough = (tol * F::from_f64(0.25)).max(F::EPSILON * F::from_f64(64.0) * hi.abs());
+    let split = match dips.sharpest {
+        Some((at, _)) => at,
+        None if (hi - lo).abs() <= enough => return done,
+        None => m,
+    };
+    let share = (split - a) / (b - a);
+    let left = adaptive_gauss_rec(curve, a, split, tol * share, depth + 1);
+    let right = adaptive_gauss_rec(curve, split, b, tol * (F::ONE - share), depth + 1);
     Estimate {
         evaluations: left.evaluations + right.evaluations + here,
         ..left.plus(right)
+    }
+}
+
+/// Local minima of the speed on `[a, b]`, from the sign changes of
+/// `g = P'·P''` (half the derivative of `q = |P'|²`) between probes taken
+/// in order, and the sharpest of them worth splitting at.
+struct Dips<F> {
+    a: F,
+    b: F,
+    prev: Option<(F, F, F)>,
+    /// Where, and how far its complex singularities are in half-widths.
+    sharpest: Option<(F, F)>,
+}
+
+impl<F: Float> Dips<F> {
+    fn new(a: F, b: F) -> Self {
+        Dips {
+            a,
+            b,
+            prev: None,
+            sharpest: None,
+        }
+    }
+
+    fn probe<const D: usize>(&mut self, u: F, p: CurvePoint<F, D>) {
+        let (g, q) = (dot(p.d1, p.d2), dot(p.d1, p.d1));
+        if let Some((u0, g0, q0)) = self.prev
+            && g0 < F::ZERO
+            && g >= F::ZERO
+            && u > u0
+        {
+            // Near the minimum q ≈ q_min + slope·(u − u*)², with slope the
+            // rise of g: its roots are √(q_min/slope) off the real axis.
+            let slope = (g - g0) / (u - u0);
+            let at = u0 - g0 / slope;
+            let half = (self.b - self.a) * F::HALF;
+            let reach = (q0.min(q) / slope).sqrt() / half;
+            let margin = (self.b - self.a) * F::from_f64(1e-4);
+            let inside = at > self.a + margin && at < self.b - margin;
+            let sharper = self.sharpest.is_none_or(|(_, r)| reach < r);
+            if inside && reach < F::HALF && sharper {
+                self.sharpest = Some((at, reach));
+            }
+        }
+        self.prev = Some((u, g, q));
     }
 }
 
@@ -779,6 +896,87 @@ mod tests {
     /// A harsher one: uneven key spacing, speed in `u` varying by over 100 %.
     pub(crate) fn uneven_cr() -> Spline<f64, 2, 8> {
         Spline::catmull_rom(&[[0.0, 0.0], [1.0, 2.0], [2.0, 2.2], [4.0, -1.0], [4.5, 0.0]]).unwrap()
+    }
+
+    /// An independent reference for a cubic's length, built to survive
+    /// near-cusps: split at every minimum of the speed (sign changes of
+    /// `P'·P''` on a 4096-point grid, refined by bisection), then 24-point
+    /// Gauss on intervals graded geometrically, halving 30 times, toward
+    /// both ends of each piece, where such a minimum sits.
+    fn graded_reference(c: &CubicSegment<f64, 2>) -> f64 {
+        let g = |u: f64| {
+            let p = c.eval(u);
+            dot(p.d1, p.d2)
+        };
+        let mut cuts = std::vec![0.0];
+        let n = 4096;
+        for i in 0..n {
+            let (mut lo, mut hi) = (i as f64 / n as f64, (i + 1) as f64 / n as f64);
+            if g(lo) < 0.0 && g(hi) >= 0.0 {
+                for _ in 0..60 {
+                    let mid = 0.5 * (lo + hi);
+                    if g(mid) < 0.0 { lo = mid } else { hi = mid }
+                }
+                cuts.push(0.5 * (lo + hi));
+            }
+        }
+        cuts.push(1.0);
+        let speed = |u: f64| norm(c.deriv(u));
+        let mut total = 0.0;
+        for w in cuts.windows(2) {
+            let (a, b) = (w[0], w[1]);
+            let mut h = 0.5 * (b - a);
+            for _ in 0..30 {
+                total += gauss_rule(GaussOrder::G24, a + h * 0.5, a + h, speed)
+                    + gauss_rule(GaussOrder::G24, b - h, b - h * 0.5, speed);
+                h *= 0.5;
+            }
+            total += gauss_rule(GaussOrder::G24, a, a + h, speed)
+                + gauss_rule(GaussOrder::G24, b - h, b, speed);
+        }
+        total
+    }
+
+    /// 500 random cubics, control points uniform in the square [−1, 1]²:
+    /// many have near-cusps, where an error estimate that assumes fast
+    /// convergence is fooled (the earlier one of adaptive Gauss missed 1e-6
+    /// on a quarter of such curves, by up to 4 700 times).
+    #[test]
+    fn arc_length_methods_meet_their_accuracy_on_random_cubics() {
+        let mut state = 0x2545_f491_4f6c_dd1d_u64;
+        let mut rnd = || {
+            state ^= state << 13;
+            state ^= state >> 7;
+            state ^= state << 17;
+            (state >> 11) as f64 / (1u64 << 53) as f64 * 2.0 - 1.0
+        };
+        for i in 0..500 {
+            let p: [[f64; 2]; 4] = core::array::from_fn(|_| [rnd(), rnd()]);
+            let c = CubicSegment::bezier(p).unwrap();
+            let want = graded_reference(&c);
+            for acc in [1e-3, 1e-6, 1e-9] {
+                let got = adaptive_gauss(&c, 0.0, 1.0, acc).unwrap().length;
+                assert!(
+                    (got - want).abs() <= acc,
+                    "{p:?} at {acc:e}: {got} vs {want}"
+                );
+            }
+            // The notes' methods, costlier, on the first 200 (3 % of such
+            // curves fooled adaptive subdivision at 1e-6 before it confirmed
+            // each interval one level down).
+            if i < 200 {
+                for acc in [1e-3, 1e-6] {
+                    for (name, got) in [
+                        ("subdivision", adaptive_subdivision(&c, 0.0, 1.0, acc)),
+                        ("supersample", supersample(&c, 0.0, 1.0, acc)),
+                        ("forward difference", forward_difference(&c, 0.0, 1.0, acc)),
+                    ] {
+                        let got = got.unwrap().length;
+                        assert!((got - want).abs() <= acc, "{name} {p:?} at {acc:e}");
+                    }
+                }
+            }
+        }
     }
 
     /// Reference length: adaptive Gauss at 1e-13, cross-checked.
