@@ -677,9 +677,10 @@ pub fn measure<F: Float, const D: usize, C: Curve<F, D> + ?Sized>(
 ///
 /// Between entries `U(s)` is a cubic Hermite in `s` whose end slopes are
 /// the exact `du/ds = L/|P'(u)|` at the entries (taken just inside the
-/// interval, so a kink of a polyline does not leak across), clamped to the
-/// bracketing entries; where `|P'|` vanishes at an entry it falls back to
-/// linear interpolation. That costs a few multiplications over linear
+/// interval, so a kink of a polyline does not leak across), limited to
+/// three times the interval's secant slope (Fritsch–Carlson, so that it is
+/// monotone even next to a cusp) and clamped to the bracketing entries;
+/// where `|P'|` vanishes at an entry it falls back to linear interpolation. That costs a few multiplications over linear
 /// interpolation and cuts the speed error by orders of magnitude (see
 /// BENCHMARKS.md).
 ///
@@ -745,7 +746,20 @@ impl<F: Float, const N: usize> ArcLengthTable<F, N> {
         for (i, m) in du_ds.iter_mut().enumerate().take(N - 1) {
             let ua = F::from_u32(u32::try_from(i).unwrap_or(0)) / last;
             let ub = F::from_u32(u32::try_from(i + 1).unwrap_or(0)) / last;
-            *m = [slope(ua + inset), slope(ub - inset)];
+            // Fritsch–Carlson: slopes of at most three times the secant's
+            // keep the cubic monotone inside its interval. Near a cusp
+            // L/|P'| grows without bound, and the cubic would overshoot,
+            // turn back and stall the motion.
+            let ds = match (s.get(i), s.get(i + 1)) {
+                (Some(&a), Some(&b)) => b - a,
+                _ => F::ZERO,
+            };
+            let cap = if ds > F::ZERO {
+                F::from_f64(3.0) / (last * ds)
+            } else {
+                F::ZERO
+            };
+            *m = [slope(ua + inset).min(cap), slope(ub - inset).min(cap)];
         }
         evaluations = evaluations.saturating_add(2 * u32::try_from(N - 1).unwrap_or(0));
         Ok(ArcLengthTable {
@@ -974,6 +988,37 @@ mod tests {
                         let got = got.unwrap().length;
                         assert!((got - want).abs() <= acc, "{name} {p:?} at {acc:e}");
                     }
+                }
+            }
+        }
+    }
+
+    /// Random cubics again, through a 64-entry table: `U(s)` never runs
+    /// backwards, even next to a near-cusp where `du/ds` is huge (before
+    /// its slopes were limited, 5 in 2000 such tables did), and the arc
+    /// length at `U(s)`, integrated independently, is within 1e-3 of `s`.
+    #[test]
+    fn table_lookup_is_monotone_on_random_cubics() {
+        let mut state = 0x2545_f491_4f6c_dd1d_u64;
+        let mut rnd = || {
+            state ^= state << 13;
+            state ^= state >> 7;
+            state ^= state << 17;
+            (state >> 11) as f64 / (1u64 << 53) as f64 * 2.0 - 1.0
+        };
+        for i in 0..2000 {
+            let p: [[f64; 2]; 4] = core::array::from_fn(|_| [rnd(), rnd()]);
+            let c = CubicSegment::bezier(p).unwrap();
+            let table = ArcLengthTable::<f64, 64>::new(&c, Method::default()).unwrap();
+            let mut prev = 0.0;
+            for k in 0..=4000 {
+                let s = f64::from(k) / 4000.0;
+                let u = table.u_at(s);
+                assert!(u >= prev, "{p:?}: U({s}) = {u} < {prev}");
+                prev = u;
+                if i < 50 && k % 100 == 0 {
+                    let at = adaptive_gauss(&c, 0.0, u, 1e-12).unwrap().length;
+                    assert!((at / table.total() - s).abs() < 1e-3, "{p:?} at s = {s}");
                 }
             }
         }
