@@ -601,38 +601,82 @@ impl<F: Float, E: Ease<F>, const N: usize, const T: usize> Profile<F>
 /// Near pitch ±π/2 the yaw is ill-defined (see [`Quat::to_ypr`]); within
 /// `lock_margin` of it the previous yaw is held and the remaining turn goes
 /// to roll, so pan does not whip round while the camera points straight up
-/// or down.
+/// or down. There the angles stand for the orientation only to within about
+/// twice the margin (exactly at the pole, exactly).
+///
+/// # Through the pole
+/// With pitch kept within `±π/2` ([`PanTilt::new`]), a path that goes over
+/// the top comes out on the other side with yaw turned by π: pan then jumps
+/// by that much in one step as the lock margin is left, which no servo
+/// follows gently. A rig whose tilt can go past vertical should use
+/// [`PanTilt::over_the_top`]: of the two angle triples of each orientation,
+/// `(y, p, r)` and `(y + π, π − p, r + π)`, it takes the one closer to the
+/// previous step, so a path through the pole keeps every angle continuous
+/// and pitch runs past ±π/2. (A path that only grazes the pole, inside the
+/// margin, needs pan to turn fast in either mode: that is the geometry, and
+/// holding pan inside the margin defers the turn to its edge.)
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct PanTilt<F> {
     last: Option<[F; 3]>,
     lock_margin: F,
+    over_the_top: bool,
 }
 
 impl<F: Float> PanTilt<F> {
-    /// A fresh unwrapper with the given gimbal-lock margin (radians).
+    /// A fresh unwrapper with the given gimbal-lock margin (radians), pitch
+    /// within `±π/2`.
     pub fn new(lock_margin: F) -> Self {
         PanTilt {
             last: None,
             lock_margin: lock_margin.abs(),
+            over_the_top: false,
+        }
+    }
+
+    /// Like [`PanTilt::new`], but pitch may run past `±π/2` so that a path
+    /// through the pole stays continuous in every angle (see the type's
+    /// documentation). The first orientation is taken with pitch within
+    /// `±π/2`.
+    pub fn over_the_top(lock_margin: F) -> Self {
+        PanTilt {
+            over_the_top: true,
+            ..PanTilt::new(lock_margin)
         }
     }
 
     /// `[yaw, pitch, roll]` in radians for `q`, continuous with the previous
     /// call's.
     pub fn angles(&mut self, q: Quat<F>) -> [F; 3] {
-        let [mut yaw, pitch, mut roll] = q.to_ypr();
+        let [mut yaw, mut pitch, mut roll] = q.to_ypr();
         let tau = F::TWO * F::PI;
         let unwrap = |a: F, prev: F| a - tau * ((a - prev) / tau + F::HALF).floor();
-        if let Some([py, _, pr]) = self.last {
-            if F::FRAC_PI_2 - pitch.abs() < self.lock_margin {
-                // Yaw and roll share an axis: keep pan still. For pitch +π/2
-                // the frame depends on yaw − roll, for −π/2 on yaw + roll.
-                let sum = if pitch > F::ZERO {
-                    yaw - roll
-                } else {
-                    yaw + roll
-                };
-                roll = if pitch > F::ZERO { py - sum } else { sum - py };
+        if let Some([py, pp, pr]) = self.last {
+            if self.over_the_top {
+                // The other triple of the same rotation, unwrapped like the
+                // first: the nearer one to the last step wins.
+                let mirrored = [
+                    unwrap(yaw + F::PI, py),
+                    unwrap(F::PI - pitch, pp),
+                    unwrap(roll + F::PI, pr),
+                ];
+                let plain = [unwrap(yaw, py), pitch, unwrap(roll, pr)];
+                let step =
+                    |[y, p, r]: [F; 3]| (y - py).abs().max((p - pp).abs()).max((r - pr).abs());
+                if step(mirrored) < step(plain) {
+                    [yaw, pitch, roll] = mirrored;
+                }
+            }
+            // Distance from the nearest pole, pitch ≡ π/2 (mod π), however
+            // far past vertical pitch has run.
+            let t = pitch - F::FRAC_PI_2;
+            let from_pole = (t - F::PI * (t / F::PI + F::HALF).floor()).abs();
+            if from_pole < self.lock_margin {
+                // Yaw and roll share an axis: keep pan still. Pointing up
+                // the frame depends on yaw − roll, pointing down on
+                // yaw + roll.
+                let up = pitch.sin() > F::ZERO;
+                let sum = if up { yaw - roll } else { yaw + roll };
+                roll = if up { py - sum } else { sum - py };
                 yaw = py;
             }
             yaw = unwrap(yaw, py);
@@ -976,6 +1020,44 @@ mod tests {
         assert!((y1 - y0).abs() < 1e-9 && (p1 - FRAC_PI_2).abs() < 1e-6);
     }
 
+    #[test]
+    fn over_the_top_keeps_pan_still_through_the_pole() {
+        // Tilt from 80° up, over the top, to 80° on the far side: the far
+        // side is yaw π, pitch 80°, roll π. Along the slerp the camera
+        // passes straight up with yaw 0 throughout.
+        let (a, b) = (
+            Q::from_ypr(0.0, 80f64.to_radians(), 0.0).unwrap(),
+            Q::from_ypr(PI, 80f64.to_radians(), PI).unwrap(),
+        );
+        let (mut over, mut plain) = (PanTilt::over_the_top(0.02), PanTilt::new(0.02));
+        let (mut pan_over, mut pan_plain) = (0.0f64, 0.0f64);
+        let mut prev: Option<([f64; 3], [f64; 3])> = None;
+        for i in 0..=200 {
+            let q = a.slerp(b, f64::from(i) / 200.0);
+            let (o, p) = (over.angles(q), plain.angles(q));
+            // Far from the pole, both triples are the orientation itself.
+            if (o[1] - FRAC_PI_2).abs() > 0.05 {
+                assert!(same_rotation(
+                    Q::from_ypr(o[0], o[1], o[2]).unwrap(),
+                    q,
+                    1e-9
+                ));
+            }
+            if let Some((po, pp)) = prev {
+                pan_over = pan_over.max((o[0] - po[0]).abs());
+                pan_plain = pan_plain.max((p[0] - pp[0]).abs());
+                // Pitch moves by the 20°/200 steps of the path, past 90°.
+                assert!((o[1] - po[1]).abs() < 0.01, "step {i}");
+            }
+            prev = Some((o, p));
+        }
+        let [y, p, _] = over.angles(b);
+        assert!(y.abs() < 1e-9 && (p - 100f64.to_radians()).abs() < 1e-9);
+        assert!(pan_over < 1e-9, "{pan_over}");
+        // Kept within ±90°, pan flips by π in one step on the far side.
+        assert!((pan_plain - PI).abs() < 1e-6, "{pan_plain}");
+    }
+
     fn arb_quat() -> impl Strategy<Value = Q> {
         (-1.0..1.0f64, -1.0..1.0f64, -1.0..1.0f64, -1.0..1.0f64)
             .prop_filter_map("nonzero", |(w, x, y, z)| {
@@ -1012,6 +1094,22 @@ mod tests {
             let n = (keys.len() - 1) as f64;
             for (i, k) in keys.iter().enumerate() {
                 prop_assert!(s.eval(i as f64 / n).angle_to(*k) < 1e-9);
+            }
+        }
+
+        /// Along a random path, in both modes, the angles are the
+        /// orientation, outside the lock margin.
+        #[test]
+        fn pan_tilt_angles_are_the_orientation(a in arb_quat(), b in arb_quat(), over in any::<bool>()) {
+            let mut pt = if over { PanTilt::over_the_top(0.02) } else { PanTilt::new(0.02) };
+            for i in 0..=100 {
+                let q = a.slerp(b, f64::from(i) / 100.0);
+                let [y, p, r] = pt.angles(q);
+                let t = p - FRAC_PI_2;
+                let from_pole = (t - PI * (t / PI + 0.5).floor()).abs();
+                if from_pole > 0.05 {
+                    prop_assert!(same_rotation(Q::from_ypr(y, p, r).unwrap(), q, 1e-9));
+                }
             }
         }
 
