@@ -99,6 +99,9 @@ fn tables(c: &mut Criterion) {
     c.bench_function("table/f32/build-64-gauss8", |b| {
         b.iter(|| ArcLengthTable::<f32, 64>::new(black_box(&cr), Method::Gauss(GaussOrder::G8)))
     });
+    c.bench_function("table/f32/build-64-default", |b| {
+        b.iter(|| ArcLengthTable::<f32, 64>::new(black_box(&cr), Method::default()))
+    });
     c.bench_function("table/f32/build-256-gauss8", |b| {
         b.iter(|| ArcLengthTable::<f32, 256>::new(black_box(&cr), Method::Gauss(GaussOrder::G8)))
     });
