@@ -75,7 +75,32 @@ pub struct Summary {
     /// The port used.
     pub port: String,
     /// How the stream waited for its deadlines.
-    pub pacing: String,
+    pub pacing: Option<PacingReport>,
+}
+
+/// How a stream waited for its deadlines.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PacingReport {
+    /// It spun (from the start, or since a sleep woke up too late).
+    pub spun: bool,
+    /// `auto` switched from sleeping to spinning.
+    pub switched: bool,
+    /// The latest a sleep woke up.
+    pub worst_wake: Duration,
+}
+
+impl std::fmt::Display for PacingReport {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match (self.spun, self.switched) {
+            (false, _) => write!(f, "slept"),
+            (true, false) => write!(f, "spun"),
+            (true, true) => write!(
+                f,
+                "spun after a sleep woke up {:.1} ms late",
+                self.worst_wake.as_secs_f64() * 1e3
+            ),
+        }
+    }
 }
 
 /// Lateness of frames against their deadlines, in a fixed-size histogram
@@ -156,8 +181,8 @@ impl std::fmt::Display for Summary {
             self.lateness.max() * 1e3,
             (self.elapsed - self.planned_elapsed) * 1e3
         )?;
-        if !self.pacing.is_empty() {
-            writeln!(f, "pacing: {}", self.pacing)?;
+        if let Some(p) = self.pacing {
+            writeln!(f, "pacing: {p}")?;
         }
         if self.clamped > 0 {
             writeln!(
@@ -281,14 +306,11 @@ impl Pacer {
     }
 
     /// How it paced, for the summary.
-    fn describe(&self) -> String {
-        match (self.spinning, self.adapt) {
-            (false, _) => "slept".into(),
-            (true, false) => "spun".into(),
-            (true, true) => format!(
-                "spun after a sleep woke up {:.1} ms late",
-                self.worst.as_secs_f64() * 1e3
-            ),
+    fn report(&self) -> PacingReport {
+        PacingReport {
+            spun: self.spinning,
+            switched: self.spinning && self.adapt,
+            worst_wake: self.worst,
         }
     }
 }
@@ -442,7 +464,7 @@ pub fn run(
         pacer.wait_until(due);
         let res = port.write_all(&frame);
         let sent = t0.elapsed().as_secs_f64();
-        summary.pacing = pacer.describe();
+        summary.pacing = Some(pacer.report());
         if let Err(e) = res {
             if let Some(b) = &bar {
                 b.abandon();
@@ -640,10 +662,13 @@ mod tests {
         // 500 Hz: half a period is 1 ms, the bound.
         let mut p = Pacer::new(Pacing::Auto, 500.0);
         p.woke(MS * 9 / 10);
-        assert!(!p.spinning && p.describe() == "slept");
+        assert!(!p.spinning && p.report().to_string() == "slept");
         p.woke(MS * 3 / 2);
         assert!(p.spinning);
-        assert_eq!(p.describe(), "spun after a sleep woke up 1.5 ms late");
+        assert_eq!(
+            p.report().to_string(),
+            "spun after a sleep woke up 1.5 ms late"
+        );
         // 2 kHz: half a period, 0.25 ms, is the tighter bound.
         let mut p = Pacer::new(Pacing::Auto, 2000.0);
         p.woke(MS * 3 / 10);
@@ -658,9 +683,9 @@ mod tests {
     fn sleep_and_spin_pacing_never_change() {
         let mut p = Pacer::new(Pacing::Sleep, 500.0);
         p.woke(MS * 50);
-        assert!(!p.spinning && p.describe() == "slept");
+        assert!(!p.spinning && p.report().to_string() == "slept");
         let p = Pacer::new(Pacing::Spin, 500.0);
-        assert!(p.spinning && p.describe() == "spun");
+        assert!(p.spinning && p.report().to_string() == "spun");
     }
 
     #[test]
