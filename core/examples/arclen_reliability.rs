@@ -11,9 +11,18 @@
 //! seems to miss, it is recomputed on 2^17 intervals, so that a near-cusp
 //! the coarse reference misses is not counted against the method.
 use kurbo::{CubicBez, ParamCurveArclen};
-use servoease::{CubicSegment, Estimate, GaussOrder, arclen};
+use servoease::{CubicSegment, Curve, CurvePoint, Estimate, GaussOrder, arclen};
 
 type Seg = CubicSegment<f64, 2>;
+
+/// The same cubic, not saying it is one: adaptive Gauss's generic path.
+struct Opaque<'a>(&'a Seg);
+
+impl Curve<f64, 2> for Opaque<'_> {
+    fn eval(&self, u: f64) -> CurvePoint<f64, 2> {
+        self.0.eval(u)
+    }
+}
 
 fn brute(c: &Seg, intervals: u32) -> Result<f64, servoease::Error> {
     let n = f64::from(intervals);
@@ -55,10 +64,15 @@ fn main() -> Result<(), servoease::Error> {
         .map(|c| brute(c, 4096))
         .collect::<Result<Vec<f64>, _>>()?;
     type Method = fn(&Seg, f64) -> Result<Estimate<f64>, servoease::Error>;
-    let methods: [(&str, Method, f64); 4] = [
+    let methods: [(&str, Method, f64); 5] = [
         (
             "adaptive Gauss",
             |c, a| arclen::adaptive_gauss(c, 0.0, 1.0, a),
+            1e-12,
+        ),
+        (
+            "adaptive Gauss, generic curve",
+            |c, a| arclen::adaptive_gauss(&Opaque(c), 0.0, 1.0, a),
             1e-12,
         ),
         (

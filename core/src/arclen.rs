@@ -480,12 +480,26 @@ pub fn gauss<F: Float, const D: usize, C: Curve<F, D> + ?Sized>(
     }))
 }
 
-/// Adaptive Gaussian quadrature: on each interval the 8- and 16-point rules
-/// are compared, and the 16-point result is accepted when they agree to a
-/// quarter of the interval's share of `accuracy`, unless the speed dips
-/// inside; otherwise the interval is split (at most [`MAX_DEPTH`] deep).
+/// Adaptive Gaussian quadrature, reliable at every accuracy: the error
+/// estimate that decides where to stop is checked over tens of thousands of
+/// random cubics, near-cusps included (BENCHMARKS.md), and each interval
+/// gets its width's share of `accuracy`.
 ///
-/// Two things make this reliable rather than merely fast:
+/// **Polynomial pieces of degree ≤ 3** ([`Curve::piece_degree`]: cubic
+/// segments and splines) take an a-priori model, in the manner of kurbo's
+/// `CubicBez::arclen`: from `P'` and `P''` at the 8-point nodes (which also
+/// give the 8-point rule) and the interval's Bézier control polygon
+/// (`P'` at the ends extrapolated from the nodes, so a piece boundary is
+/// never evaluated), predict the 8-, 16- and 24-point errors, and use the
+/// first rule predicted good enough, or split in halves. The model's
+/// constants were fitted here on one set of random cubics and checked on
+/// another.
+///
+/// **Any other curve** takes a check after the fact: the 8- and 16-point
+/// rules are compared, and the 16-point result is accepted when they agree
+/// to a quarter of the interval's share, unless the speed dips inside;
+/// otherwise the interval is split (at most [`MAX_DEPTH`] deep). Two things
+/// make this reliable rather than merely fast:
 ///
 /// - **Dips.** Where `|P'|` nearly vanishes (a near-cusp) the integrand has
 ///   complex singularities close to the real axis, and Gauss rules of every
@@ -498,19 +512,18 @@ pub fn gauss<F: Float, const D: usize, C: Curve<F, D> + ?Sized>(
 ///   rules converge fast. (A tenth instead of a quarter let one of 20 000
 ///   random cubics miss its accuracy.)
 /// - **A plain error estimate.** `|G16 − G8|` bounds the 16-point result's
-///   error; it is not squared or extrapolated. Predictions like
+///   error; it is not squared or extrapolated, and the factor 4 of margin
+///   covers intervals whose errors add up. Predictions like
 ///   `e16 ≈ e8²/L`, which assume fast convergence, were accepted on
 ///   intervals where both rules were wrong by the same amount: over 20 000
 ///   random cubics such a rule missed the accuracy asked on 24 % of them at
-///   `1e-6`, by up to 4 700 times (BENCHMARKS.md).
+///   `1e-6`, by up to 4 700 times.
 ///
-/// Below the float's own resolution (`64·ε` of the length) the comparison
-/// stops asking for more, so `f32` meets a tiny `accuracy` to its own
-/// precision without subdividing to the limit. The tests check the error
-/// reached against a high-precision reference at each accuracy, and hold
-/// 500 random cubics to it at `1e-3`, `1e-6` and `1e-9` against an
-/// independent reference graded toward each speed minimum; over 20 000
-/// such cubics none missed `1e-3`, `1e-6`, `1e-9` or `1e-12`.
+/// Below the float's own resolution (`64·ε` of the length) neither asks for
+/// more, so `f32` meets a tiny `accuracy` to its own precision without
+/// subdividing to the limit. The tests hold 500 random cubics to `1e-3`,
+/// `1e-6` and `1e-9` on both paths, against an independent reference graded
+/// toward each speed minimum.
 ///
 /// # Errors
 /// As [`supersample`].
@@ -523,10 +536,122 @@ pub fn adaptive_gauss<F: Float, const D: usize, C: Curve<F, D> + ?Sized>(
     check_range(u0, u1)?;
     let accuracy = positive_limit(accuracy)?;
     let pieces = F::from_u32(u32::try_from(curve.pieces().max(1)).unwrap_or(1));
+    let cubic = curve.piece_degree().is_some_and(|d| d <= 3);
     Ok(by_piece(curve, u0, u1, |a, b| {
         // Each piece gets the share of the accuracy its width is of one piece.
-        adaptive_gauss_rec(curve, a, b, accuracy * (b - a) * pieces.max(F::ONE), 0)
+        let tol = accuracy * (b - a) * pieces.max(F::ONE);
+        if cubic {
+            cubic_gauss_rec(curve, a, b, tol, 0)
+        } else {
+            adaptive_gauss_rec(curve, a, b, tol, 0)
+        }
     }))
+}
+
+/// The error model for cubic pieces: `n`-point Gauss on an interval errs by
+/// at most `min(C·est^(3n/8), cap)·(|polygon| − |chord|)`, where `est` sums
+/// `(h/2)²·|P''|²/|P'|²` over the 8-point nodes (how fast the speed turns,
+/// in the interval's own scale) and polygon and chord are those of the
+/// interval's Bézier control points. The form is that of kurbo's
+/// `CubicBez::arclen` (R. Levien); `C` and `cap` were fitted here, as the
+/// largest ratio seen over 378 000 intervals of 6000 random cubics (down to
+/// 1/32 of each), times 4 and 1.5 for margin.
+const CUBIC_MODEL: [(GaussOrder, f64, f64); 3] = [
+    (GaussOrder::G8, 1.3832e-7, 4.35e-2),
+    (GaussOrder::G16, 7.2608e-14, 1.11e-2),
+    (GaussOrder::G24, 9.1889e-20, 4.2e-3),
+];
+
+/// `P'` at `x = −1` from its values at the 8-point nodes `−x₃`, `−x₀`, `x₃`
+/// (`x₀ < x₃` the smallest and largest positive nodes): Lagrange weights,
+/// exact where `P'` is quadratic, as on a cubic piece. `x = 1` takes them
+/// mirrored. Extrapolating avoids evaluating at a piece boundary, where
+/// `P'` may belong to the next piece.
+fn end_weights() -> [f64; 3] {
+    let &[[inner, _], _, _, [outer, _]] = GAUSS8 else {
+        // GAUSS8 has four entries; this is not reached.
+        return [1.0, 0.0, 0.0];
+    };
+    let xs = [-outer, -inner, outer];
+    xs.map(|xi| {
+        xs.iter()
+            .filter(|&&xj| xj != xi)
+            .fold(1.0, |w, &xj| w * (-1.0 - xj) / (xi - xj))
+    })
+}
+
+fn cubic_gauss_rec<F: Float, const D: usize, C: Curve<F, D> + ?Sized>(
+    curve: &C,
+    a: F,
+    b: F,
+    tol: F,
+    depth: u32,
+) -> Estimate<F> {
+    let (m, r) = ((a + b) * F::HALF, (b - a) * F::HALF);
+    // The 8-point rule, with est and P' kept at the nodes the ends need.
+    let (mut g8, mut est) = (F::ZERO, F::ZERO);
+    let mut at = |x: f64| {
+        let p = curve.eval(m + r * F::from_f64(x));
+        let q = dot(p.d1, p.d1);
+        est += if q > F::ZERO {
+            r * r * dot(p.d2, p.d2) / q
+        } else {
+            F::from_f64(f64::INFINITY)
+        };
+        (q.sqrt(), p.d1)
+    };
+    let mut ends = [[F::ZERO; D]; 4];
+    for (k, &[x, w]) in GAUSS8.iter().enumerate() {
+        let ((lo, dlo), (hi, dhi)) = (at(-x), at(x));
+        g8 += F::from_f64(w) * (lo + hi);
+        if k == 0 {
+            (ends[0], ends[1]) = (dlo, dhi);
+        } else if k == 3 {
+            (ends[2], ends[3]) = (dlo, dhi);
+        }
+    }
+    let g8 = g8 * r;
+    let [wo, wi, wf] = end_weights().map(F::from_f64);
+    // ends: [P'(−x₀), P'(x₀), P'(−x₃), P'(x₃)]
+    let da = add(
+        add(scale(ends[2], wo), scale(ends[0], wi)),
+        scale(ends[3], wf),
+    );
+    let db = add(
+        add(scale(ends[3], wo), scale(ends[1], wi)),
+        scale(ends[2], wf),
+    );
+    let (p0, p3) = (curve.point(a), curve.point(b));
+    let third = (b - a) / F::from_f64(3.0);
+    let (p1, p2) = (add(p0, scale(da, third)), sub(p3, scale(db, third)));
+    let bend = (dist(p0, p1) + dist(p1, p2) + dist(p2, p3) - dist(p0, p3)).max(F::ZERO);
+    let enough = tol.max(F::EPSILON * F::from_f64(64.0) * g8.abs());
+    let here = GaussOrder::G8.nodes() + 2;
+    let (est3, mut power) = (est * est * est, F::ONE);
+    for (order, c, cap) in CUBIC_MODEL {
+        power *= est3;
+        let predicted = (F::from_f64(c) * power).min(F::from_f64(cap)) * bend;
+        let last = order == GaussOrder::G24;
+        if predicted <= enough || (last && depth >= MAX_DEPTH) {
+            return if order == GaussOrder::G8 {
+                Estimate {
+                    length: g8,
+                    evaluations: here,
+                }
+            } else {
+                Estimate {
+                    length: gauss_rule(order, a, b, |u| norm(curve.deriv(u))),
+                    evaluations: here + order.nodes(),
+                }
+            };
+        }
+    }
+    let left = cubic_gauss_rec(curve, a, m, tol * F::HALF, depth + 1);
+    let right = cubic_gauss_rec(curve, m, b, tol * F::HALF, depth + 1);
+    Estimate {
+        evaluations: left.evaluations + right.evaluations + here,
+        ..left.plus(right)
+    }
 }
 
 fn adaptive_gauss_rec<F: Float, const D: usize, C: Curve<F, D> + ?Sized>(
@@ -951,6 +1076,15 @@ mod tests {
         total
     }
 
+    /// A curve that does not say it is polynomial: the generic path.
+    struct Opaque(CubicSegment<f64, 2>);
+
+    impl Curve<f64, 2> for Opaque {
+        fn eval(&self, u: f64) -> crate::CurvePoint<f64, 2> {
+            self.0.eval(u)
+        }
+    }
+
     /// 500 random cubics, control points uniform in the square [−1, 1]²:
     /// many have near-cusps, where an error estimate that assumes fast
     /// convergence is fooled (the earlier one of adaptive Gauss missed 1e-6
@@ -969,11 +1103,15 @@ mod tests {
             let c = CubicSegment::bezier(p).unwrap();
             let want = graded_reference(&c);
             for acc in [1e-3, 1e-6, 1e-9] {
-                let got = adaptive_gauss(&c, 0.0, 1.0, acc).unwrap().length;
-                assert!(
-                    (got - want).abs() <= acc,
-                    "{p:?} at {acc:e}: {got} vs {want}"
-                );
+                // The error model fitted to cubics, and the generic checks.
+                let fitted = adaptive_gauss(&c, 0.0, 1.0, acc).unwrap().length;
+                let generic = adaptive_gauss(&Opaque(c), 0.0, 1.0, acc).unwrap().length;
+                for (how, got) in [("fitted", fitted), ("generic", generic)] {
+                    assert!(
+                        (got - want).abs() <= acc,
+                        "{how} {p:?} at {acc:e}: {got} vs {want}"
+                    );
+                }
             }
             // The notes' methods, costlier, on the first 200 (3 % of such
             // curves fooled adaptive subdivision at 1e-6 before it confirmed

@@ -94,6 +94,14 @@ pub trait Curve<F: Float, const D: usize> {
     fn pieces(&self) -> usize {
         1
     }
+
+    /// The highest polynomial degree of any piece, where every piece is a
+    /// polynomial in `u`; `None` (the default) otherwise. Arc length uses
+    /// error estimates fitted to cubics where this is at most 3
+    /// ([`crate::arclen::adaptive_gauss`]).
+    fn piece_degree(&self) -> Option<u32> {
+        None
+    }
 }
 
 impl<F: Float, const D: usize, C: Curve<F, D> + ?Sized> Curve<F, D> for &C {
@@ -108,6 +116,9 @@ impl<F: Float, const D: usize, C: Curve<F, D> + ?Sized> Curve<F, D> for &C {
     }
     fn pieces(&self) -> usize {
         (**self).pieces()
+    }
+    fn piece_degree(&self) -> Option<u32> {
+        (**self).piece_degree()
     }
 }
 
@@ -194,6 +205,10 @@ impl<F: Float, const D: usize> Curve<F, D> for CubicSegment<F, D> {
         let u = u.clamp(F::ZERO, F::ONE);
         let [a, b, c, d] = self.coeffs;
         axpy(d, axpy(c, axpy(b, a, u), u), u)
+    }
+
+    fn piece_degree(&self) -> Option<u32> {
+        Some(3)
     }
 }
 
@@ -510,6 +525,10 @@ impl<F: Float, const D: usize, const N: usize> Curve<F, D> for Spline<F, D, N> {
     fn pieces(&self) -> usize {
         self.segments.len()
     }
+
+    fn piece_degree(&self) -> Option<u32> {
+        Some(3)
+    }
 }
 
 /// The Lagrange polynomial through `n` points at uniform parameters
@@ -576,6 +595,10 @@ impl<F: Float, const D: usize, const N: usize> Curve<F, D> for Lagrange<F, D, N>
             p = add(scale(p, x), cj);
         }
         CurvePoint { pos: p, d1, d2 }
+    }
+
+    fn piece_degree(&self) -> Option<u32> {
+        u32::try_from(self.terms.len().saturating_sub(1)).ok()
     }
 }
 

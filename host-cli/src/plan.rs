@@ -431,6 +431,12 @@ impl<const D: usize> servoease::Curve<f64, D> for AnyCurve<D> {
             AnyCurve::Lagrange(c) => c.pieces(),
         }
     }
+    fn piece_degree(&self) -> Option<u32> {
+        match self {
+            AnyCurve::Spline(c) => c.piece_degree(),
+            AnyCurve::Lagrange(c) => c.piece_degree(),
+        }
+    }
 }
 
 struct PathPiece<const D: usize> {
