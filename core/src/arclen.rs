@@ -485,15 +485,14 @@ pub fn gauss<F: Float, const D: usize, C: Curve<F, D> + ?Sized>(
 /// random cubics, near-cusps included (BENCHMARKS.md), and each interval
 /// gets its width's share of `accuracy`.
 ///
-/// **Polynomial pieces of degree ≤ 3** ([`Curve::piece_degree`]: cubic
-/// segments and splines) take an a-priori model, in the manner of kurbo's
-/// `CubicBez::arclen`: from `P'` and `P''` at the 8-point nodes (which also
-/// give the 8-point rule) and the interval's Bézier control polygon
-/// (`P'` at the ends extrapolated from the nodes, so a piece boundary is
-/// never evaluated), predict the 8-, 16- and 24-point errors, and use the
-/// first rule predicted good enough, or split in halves. The model's
-/// constants were fitted here on one set of random cubics and checked on
-/// another.
+/// **Cubic pieces** ([`Curve::cubic_piece`]: cubic segments and splines)
+/// are integrated on the polynomial itself, in each interval's own
+/// coordinate, with an a-priori model in the manner of kurbo's
+/// `CubicBez::arclen`: from how fast the speed turns at the 8-point nodes
+/// and the interval's Bézier control polygon, predict the 8-, 16- and
+/// 24-point errors, and use the first rule predicted good enough, or split
+/// in halves. The model's constants were fitted here on one set of random
+/// cubics and checked on another.
 ///
 /// **Any other curve** takes a check after the fact: the 8- and 16-point
 /// rules are compared, and the 16-point result is accepted when they agree
@@ -535,15 +534,22 @@ pub fn adaptive_gauss<F: Float, const D: usize, C: Curve<F, D> + ?Sized>(
 ) -> Result<Estimate<F>, Error> {
     check_range(u0, u1)?;
     let accuracy = positive_limit(accuracy)?;
-    let pieces = F::from_u32(u32::try_from(curve.pieces().max(1)).unwrap_or(1));
-    let cubic = curve.piece_degree().is_some_and(|d| d <= 3);
+    let count = curve.pieces().max(1);
+    let pieces = F::from_u32(u32::try_from(count).unwrap_or(1));
     Ok(by_piece(curve, u0, u1, |a, b| {
         // Each piece gets the share of the accuracy its width is of one piece.
         let tol = accuracy * (b - a) * pieces.max(F::ONE);
-        if cubic {
-            cubic_gauss_rec(curve, a, b, tol, 0)
+        // Which piece, and where in its own parameter.
+        let mid = ((a + b) * F::HALF * pieces).floor().to_f64();
+        let i = if mid > 0.0 {
+            (mid as usize).min(count - 1)
         } else {
-            adaptive_gauss_rec(curve, a, b, tol, 0)
+            0
+        };
+        let start = F::from_u32(u32::try_from(i).unwrap_or(0));
+        match curve.cubic_piece(i) {
+            Some(seg) => cubic_rec(&seg, a * pieces - start, b * pieces - start, tol, 0),
+            None => adaptive_gauss_rec(curve, a, b, tol, 0),
         }
     }))
 }
@@ -562,74 +568,64 @@ const CUBIC_MODEL: [(GaussOrder, f64, f64); 3] = [
     (GaussOrder::G24, 9.1889e-20, 4.2e-3),
 ];
 
-/// `P'` at `x = −1` from its values at the 8-point nodes `−x₃`, `−x₀`, `x₃`
-/// (`x₀ < x₃` the smallest and largest positive nodes): Lagrange weights,
-/// exact where `P'` is quadratic, as on a cubic piece. `x = 1` takes them
-/// mirrored. Extrapolating avoids evaluating at a piece boundary, where
-/// `P'` may belong to the next piece.
-fn end_weights() -> [f64; 3] {
-    let &[[inner, _], _, _, [outer, _]] = GAUSS8 else {
-        // GAUSS8 has four entries; this is not reached.
-        return [1.0, 0.0, 0.0];
-    };
-    let xs = [-outer, -inner, outer];
-    xs.map(|xi| {
-        xs.iter()
-            .filter(|&&xj| xj != xi)
-            .fold(1.0, |w, &xj| w * (-1.0 - xj) / (xi - xj))
+/// Gauss rule `order` of `f` over `x ∈ [−1, 1]`.
+fn rule<F: Float>(order: GaussOrder, f: impl Fn(F) -> F) -> F {
+    order.table().iter().fold(F::ZERO, |s, &[x, w]| {
+        let (x, w) = (F::from_f64(x), F::from_f64(w));
+        if x == F::ZERO {
+            s + w * f(x)
+        } else {
+            s + w * (f(-x) + f(x))
+        }
     })
 }
 
-fn cubic_gauss_rec<F: Float, const D: usize, C: Curve<F, D> + ?Sized>(
-    curve: &C,
-    a: F,
-    b: F,
+/// Length of the cubic `seg` over `t ∈ [ta, tb]` by [`CUBIC_MODEL`].
+fn cubic_rec<F: Float, const D: usize>(
+    seg: &CubicSegment<F, D>,
+    ta: F,
+    tb: F,
     tol: F,
     depth: u32,
 ) -> Estimate<F> {
-    let (m, r) = ((a + b) * F::HALF, (b - a) * F::HALF);
-    // The 8-point rule, with est and P' kept at the nodes the ends need.
-    let (mut g8, mut est) = (F::ZERO, F::ZERO);
-    let mut at = |x: f64| {
-        let p = curve.eval(m + r * F::from_f64(x));
-        let q = dot(p.d1, p.d1);
-        est += if q > F::ZERO {
-            r * r * dot(p.d2, p.d2) / q
-        } else {
-            F::from_f64(f64::INFINITY)
-        };
-        (q.sqrt(), p.d1)
-    };
-    let mut ends = [[F::ZERO; D]; 4];
-    for (k, &[x, w]) in GAUSS8.iter().enumerate() {
-        let ((lo, dlo), (hi, dhi)) = (at(-x), at(x));
-        g8 += F::from_f64(w) * (lo + hi);
-        if k == 0 {
-            (ends[0], ends[1]) = (dlo, dhi);
-        } else if k == 3 {
-            (ends[2], ends[3]) = (dlo, dhi);
+    let [c3, c2, c1, c0] = *seg.coeffs();
+    let (m, r) = ((ta + tb) * F::HALF, (tb - ta) * F::HALF);
+    // P'(t) at t = m + r·x is A·x² + B·x + C.
+    let three = F::from_f64(3.0);
+    let qa = scale(c3, three * r * r);
+    let qb = scale(add(scale(c3, three * F::TWO * m), scale(c2, F::TWO)), r);
+    let qc = add(add(scale(c3, three * m * m), scale(c2, F::TWO * m)), c1);
+    let d1 = |x: F| add(add(scale(qa, x * x), scale(qb, x)), qc);
+    // The 8-point rule and est (|d²P/dx²|²/|dP/dx|² summed over its
+    // nodes) from the same derivatives.
+    let (mut g8, mut turns) = (F::ZERO, F::ZERO);
+    for &[x, w] in GaussOrder::G8.table() {
+        for x in [-F::from_f64(x), F::from_f64(x)] {
+            let d = d1(x);
+            let q = dot(d, d);
+            let turn = add(scale(qa, F::TWO * x), qb);
+            g8 += F::from_f64(w) * q.sqrt();
+            turns += if q > F::ZERO {
+                dot(turn, turn) / q
+            } else {
+                F::from_f64(f64::INFINITY)
+            };
         }
     }
     let g8 = g8 * r;
-    let [wo, wi, wf] = end_weights().map(F::from_f64);
-    // ends: [P'(−x₀), P'(x₀), P'(−x₃), P'(x₃)]
-    let da = add(
-        add(scale(ends[2], wo), scale(ends[0], wi)),
-        scale(ends[3], wf),
-    );
-    let db = add(
-        add(scale(ends[3], wo), scale(ends[1], wi)),
-        scale(ends[2], wf),
-    );
-    let (p0, p3) = (curve.point(a), curve.point(b));
-    let third = (b - a) / F::from_f64(3.0);
-    let (p1, p2) = (add(p0, scale(da, third)), sub(p3, scale(db, third)));
+    // The interval's Bézier control polygon against its chord.
+    let at = |t: F| add(scale(add(scale(add(scale(c3, t), c2), t), c1), t), c0);
+    let (p0, p3) = (at(ta), at(tb));
+    let third = (tb - ta) / three;
+    let p1 = add(p0, scale(add(sub(qa, qb), qc), third));
+    let p2 = sub(p3, scale(add(add(qa, qb), qc), third));
     let bend = (dist(p0, p1) + dist(p1, p2) + dist(p2, p3) - dist(p0, p3)).max(F::ZERO);
+    let speed = |x: F| norm(d1(x));
     let enough = tol.max(F::EPSILON * F::from_f64(64.0) * g8.abs());
     let here = GaussOrder::G8.nodes() + 2;
-    let (est3, mut power) = (est * est * est, F::ONE);
+    let (t3, mut power) = (turns * turns * turns, F::ONE);
     for (order, c, cap) in CUBIC_MODEL {
-        power *= est3;
+        power *= t3;
         let predicted = (F::from_f64(c) * power).min(F::from_f64(cap)) * bend;
         let last = order == GaussOrder::G24;
         if predicted <= enough || (last && depth >= MAX_DEPTH) {
@@ -640,14 +636,14 @@ fn cubic_gauss_rec<F: Float, const D: usize, C: Curve<F, D> + ?Sized>(
                 }
             } else {
                 Estimate {
-                    length: gauss_rule(order, a, b, |u| norm(curve.deriv(u))),
+                    length: rule(order, speed) * r,
                     evaluations: here + order.nodes(),
                 }
             };
         }
     }
-    let left = cubic_gauss_rec(curve, a, m, tol * F::HALF, depth + 1);
-    let right = cubic_gauss_rec(curve, m, b, tol * F::HALF, depth + 1);
+    let left = cubic_rec(seg, ta, m, tol * F::HALF, depth + 1);
+    let right = cubic_rec(seg, m, tb, tol * F::HALF, depth + 1);
     Estimate {
         evaluations: left.evaluations + right.evaluations + here,
         ..left.plus(right)

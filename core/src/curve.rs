@@ -95,11 +95,13 @@ pub trait Curve<F: Float, const D: usize> {
         1
     }
 
-    /// The highest polynomial degree of any piece, where every piece is a
-    /// polynomial in `u`; `None` (the default) otherwise. Arc length uses
-    /// error estimates fitted to cubics where this is at most 3
-    /// ([`crate::arclen::adaptive_gauss`]).
-    fn piece_degree(&self) -> Option<u32> {
+    /// Piece `i` (of [`Curve::pieces`]) as a cubic segment in its own
+    /// parameter `t ∈ [0, 1]`, `u = (i + t)/pieces()`, where every piece is
+    /// a polynomial of degree at most 3; `None` (the default) otherwise.
+    /// Arc length then works on the polynomial directly, with an error
+    /// model fitted to cubics ([`crate::arclen::adaptive_gauss`]).
+    fn cubic_piece(&self, i: usize) -> Option<CubicSegment<F, D>> {
+        let _ = i;
         None
     }
 }
@@ -117,8 +119,8 @@ impl<F: Float, const D: usize, C: Curve<F, D> + ?Sized> Curve<F, D> for &C {
     fn pieces(&self) -> usize {
         (**self).pieces()
     }
-    fn piece_degree(&self) -> Option<u32> {
-        (**self).piece_degree()
+    fn cubic_piece(&self, i: usize) -> Option<CubicSegment<F, D>> {
+        (**self).cubic_piece(i)
     }
 }
 
@@ -207,8 +209,8 @@ impl<F: Float, const D: usize> Curve<F, D> for CubicSegment<F, D> {
         axpy(d, axpy(c, axpy(b, a, u), u), u)
     }
 
-    fn piece_degree(&self) -> Option<u32> {
-        Some(3)
+    fn cubic_piece(&self, i: usize) -> Option<CubicSegment<F, D>> {
+        (i == 0).then_some(*self)
     }
 }
 
@@ -526,8 +528,8 @@ impl<F: Float, const D: usize, const N: usize> Curve<F, D> for Spline<F, D, N> {
         self.segments.len()
     }
 
-    fn piece_degree(&self) -> Option<u32> {
-        Some(3)
+    fn cubic_piece(&self, i: usize) -> Option<CubicSegment<F, D>> {
+        self.segments.get(i).copied()
     }
 }
 
@@ -595,10 +597,6 @@ impl<F: Float, const D: usize, const N: usize> Curve<F, D> for Lagrange<F, D, N>
             p = add(scale(p, x), cj);
         }
         CurvePoint { pos: p, d1, d2 }
-    }
-
-    fn piece_degree(&self) -> Option<u32> {
-        u32::try_from(self.terms.len().saturating_sub(1)).ok()
     }
 }
 

@@ -431,10 +431,10 @@ impl<const D: usize> servoease::Curve<f64, D> for AnyCurve<D> {
             AnyCurve::Lagrange(c) => c.pieces(),
         }
     }
-    fn piece_degree(&self) -> Option<u32> {
+    fn cubic_piece(&self, i: usize) -> Option<servoease::CubicSegment<f64, D>> {
         match self {
-            AnyCurve::Spline(c) => c.piece_degree(),
-            AnyCurve::Lagrange(c) => c.piece_degree(),
+            AnyCurve::Spline(c) => c.cubic_piece(i),
+            AnyCurve::Lagrange(c) => c.cubic_piece(i),
         }
     }
 }
