@@ -417,15 +417,7 @@ impl GaussOrder {
 /// `∫ f` over `[a, b]` by the rule: `(b−a)/2 · Σ wᵢ f(m + xᵢ(b−a)/2)`.
 pub(crate) fn gauss_rule<F: Float>(order: GaussOrder, a: F, b: F, f: impl Fn(F) -> F) -> F {
     let (m, r) = ((a + b) * F::HALF, (b - a) * F::HALF);
-    let sum = order.table().iter().fold(F::ZERO, |s, &[x, w]| {
-        let (x, w) = (F::from_f64(x), F::from_f64(w));
-        if x == F::ZERO {
-            s + w * f(m)
-        } else {
-            s + w * (f(m - r * x) + f(m + r * x))
-        }
-    });
-    sum * r
+    rule(order, |x| f(m + r * x)) * r
 }
 
 /// Calls `f(a, b)` for each smooth piece of `[u0, u1]`.
@@ -1081,22 +1073,29 @@ mod tests {
         }
     }
 
+    /// Cubics with control points uniform in the square [−1, 1]², from a
+    /// fixed seed (xorshift): many have near-cusps.
+    fn random_cubics() -> impl Iterator<Item = ([[f64; 2]; 4], CubicSegment<f64, 2>)> {
+        let mut state = 0x2545_f491_4f6c_dd1d_u64;
+        let mut rnd = move || {
+            state ^= state << 13;
+            state ^= state >> 7;
+            state ^= state << 17;
+            (state >> 11) as f64 / (1u64 << 53) as f64 * 2.0 - 1.0
+        };
+        core::iter::repeat_with(move || {
+            let p: [[f64; 2]; 4] = core::array::from_fn(|_| [rnd(), rnd()]);
+            (p, CubicSegment::bezier(p).unwrap())
+        })
+    }
+
     /// 500 random cubics, control points uniform in the square [−1, 1]²:
     /// many have near-cusps, where an error estimate that assumes fast
     /// convergence is fooled (the earlier one of adaptive Gauss missed 1e-6
     /// on a quarter of such curves, by up to 4 700 times).
     #[test]
     fn arc_length_methods_meet_their_accuracy_on_random_cubics() {
-        let mut state = 0x2545_f491_4f6c_dd1d_u64;
-        let mut rnd = || {
-            state ^= state << 13;
-            state ^= state >> 7;
-            state ^= state << 17;
-            (state >> 11) as f64 / (1u64 << 53) as f64 * 2.0 - 1.0
-        };
-        for i in 0..500 {
-            let p: [[f64; 2]; 4] = core::array::from_fn(|_| [rnd(), rnd()]);
-            let c = CubicSegment::bezier(p).unwrap();
+        for (i, (p, c)) in random_cubics().take(500).enumerate() {
             let want = graded_reference(&c);
             for acc in [1e-3, 1e-6, 1e-9] {
                 // The error model fitted to cubics, and the generic checks.
@@ -1133,16 +1132,7 @@ mod tests {
     /// length at `U(s)`, integrated independently, is within 1e-3 of `s`.
     #[test]
     fn table_lookup_is_monotone_on_random_cubics() {
-        let mut state = 0x2545_f491_4f6c_dd1d_u64;
-        let mut rnd = || {
-            state ^= state << 13;
-            state ^= state >> 7;
-            state ^= state << 17;
-            (state >> 11) as f64 / (1u64 << 53) as f64 * 2.0 - 1.0
-        };
-        for i in 0..2000 {
-            let p: [[f64; 2]; 4] = core::array::from_fn(|_| [rnd(), rnd()]);
-            let c = CubicSegment::bezier(p).unwrap();
+        for (i, (p, c)) in random_cubics().take(2000).enumerate() {
             let table = ArcLengthTable::<f64, 64>::new(&c, Method::default()).unwrap();
             let mut prev = 0.0;
             for k in 0..=4000 {
