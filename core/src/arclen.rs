@@ -587,24 +587,28 @@ fn cubic_rec<F: Float, const D: usize>(
     let qa = scale(c3, three * r * r);
     let qb = scale(add(scale(c3, three * F::TWO * m), scale(c2, F::TWO)), r);
     let qc = add(add(scale(c3, three * m * m), scale(c2, F::TWO * m)), c1);
-    let d1 = |x: F| add(add(scale(qa, x * x), scale(qb, x)), qc);
-    // The 8-point rule and est (|d²P/dx²|²/|dP/dx|² summed over its
-    // nodes) from the same derivatives.
-    let (mut g8, mut turns) = (F::ZERO, F::ZERO);
-    for &[x, w] in GaussOrder::G8.table() {
-        for x in [-F::from_f64(x), F::from_f64(x)] {
-            let d = d1(x);
+    // est, |d²P/dx²|²/|dP/dx|² summed over the 8-point nodes; their |P'|²
+    // are kept for the 8-point rule, whose square roots are taken only if
+    // it is the rule chosen.
+    let mut turns = F::ZERO;
+    let mut speeds2 = [[F::ZERO; 2]; 4];
+    for (&[x, _], pair) in GaussOrder::G8.table().iter().zip(&mut speeds2) {
+        let x = F::from_f64(x);
+        // P' at ±x share their even and odd parts, and so do the turns.
+        let (even, odd) = (add(scale(qa, x * x), qc), scale(qb, x));
+        let (bend_even, bend_odd) = (qb, scale(qa, F::TWO * x));
+        for (sign, q2) in [-F::ONE, F::ONE].into_iter().zip(pair.iter_mut()) {
+            let d = add(even, scale(odd, sign));
+            let turn = add(bend_even, scale(bend_odd, sign));
             let q = dot(d, d);
-            let turn = add(scale(qa, F::TWO * x), qb);
-            g8 += F::from_f64(w) * q.sqrt();
             turns += if q > F::ZERO {
                 dot(turn, turn) / q
             } else {
                 F::from_f64(f64::INFINITY)
             };
+            *q2 = q;
         }
     }
-    let g8 = g8 * r;
     // The interval's Bézier control polygon against its chord.
     let at = |t: F| add(scale(add(scale(add(scale(c3, t), c2), t), c1), t), c0);
     let (p0, p3) = (at(ta), at(tb));
@@ -612,8 +616,23 @@ fn cubic_rec<F: Float, const D: usize>(
     let p1 = add(p0, scale(add(sub(qa, qb), qc), third));
     let p2 = sub(p3, scale(add(add(qa, qb), qc), third));
     let bend = (dist(p0, p1) + dist(p1, p2) + dist(p2, p3) - dist(p0, p3)).max(F::ZERO);
-    let speed = |x: F| norm(d1(x));
-    let enough = tol.max(F::EPSILON * F::from_f64(64.0) * g8.abs());
+    // A rule of |P'| over ±x pairs, from the even and odd parts again.
+    let speed_rule = |order: GaussOrder| {
+        let sum = order.table().iter().fold(F::ZERO, |s, &[x, w]| {
+            let x = F::from_f64(x);
+            let (even, odd) = (add(scale(qa, x * x), qc), scale(qb, x));
+            let pair = if x == F::ZERO {
+                norm(even)
+            } else {
+                norm(add(even, odd)) + norm(sub(even, odd))
+            };
+            s + F::from_f64(w) * pair
+        });
+        sum * r
+    };
+    // The polygon's length bounds the arc's: the float's resolution.
+    let polygon = bend + dist(p0, p3);
+    let enough = tol.max(F::EPSILON * F::from_f64(64.0) * polygon);
     let here = GaussOrder::G8.nodes() + 2;
     let (t3, mut power) = (turns * turns * turns, F::ONE);
     for (order, c, cap) in CUBIC_MODEL {
@@ -622,13 +641,17 @@ fn cubic_rec<F: Float, const D: usize>(
         let last = order == GaussOrder::G24;
         if predicted <= enough || (last && depth >= MAX_DEPTH) {
             return if order == GaussOrder::G8 {
+                let weights = GaussOrder::G8.table().iter().map(|&[_, w]| F::from_f64(w));
+                let sum = weights
+                    .zip(&speeds2)
+                    .fold(F::ZERO, |s, (w, &[lo, hi])| s + w * (lo.sqrt() + hi.sqrt()));
                 Estimate {
-                    length: g8,
+                    length: sum * r,
                     evaluations: here,
                 }
             } else {
                 Estimate {
-                    length: rule(order, speed) * r,
+                    length: speed_rule(order),
                     evaluations: here + order.nodes(),
                 }
             };
