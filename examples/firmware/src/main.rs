@@ -73,15 +73,26 @@ fn run() -> Result<(), servoease::Error> {
         sum += last[0] + last[1] + last[2];
         n += 1;
     }
+    // The slerp kernel's bits, folded: polynomials only, so they must match
+    // the host's to the last bit.
+    let a = Quat::<f32>::from_ypr(0.3, -0.2, 0.1)?;
+    let b = Quat::<f32>::from_ypr(1.9, 0.5, -0.4)?;
+    let mut bits = 0u32;
+    for k in 0..=16u8 {
+        for c in a.slerp(b, f32::from(k) / 16.0).to_array() {
+            bits = bits.rotate_left(5) ^ c.to_bits();
+        }
+    }
     // The same line as `cargo run -p servoease --example firmware_expect`
     // prints on the host: the core computes bit for bit the same there.
     hprintln!(
-        "servoease firmware: {} samples, sum {:e}, end [{}, {}, {}]",
+        "servoease firmware: {} samples, sum {:e}, end [{}, {}, {}], slerp bits {:08x}",
         n,
         sum,
         last[0],
         last[1],
-        last[2]
+        last[2],
+        bits
     );
     Ok(())
 }
