@@ -427,6 +427,16 @@ fn by_piece<F: Float, const D: usize, C: Curve<F, D> + ?Sized>(
     u1: F,
     mut f: impl FnMut(F, F) -> Estimate<F>,
 ) -> Estimate<F> {
+    each_piece(curve, u0, u1, |_, a, b| f(a, b))
+}
+
+/// As [`by_piece`], with the index of the piece each part lies in.
+fn each_piece<F: Float, const D: usize, C: Curve<F, D> + ?Sized>(
+    curve: &C,
+    u0: F,
+    u1: F,
+    mut f: impl FnMut(usize, F, F) -> Estimate<F>,
+) -> Estimate<F> {
     let n = u32::try_from(curve.pieces().max(1)).unwrap_or(u32::MAX);
     let nf = F::from_u32(n);
     let mut total = Estimate {
@@ -443,7 +453,8 @@ fn by_piece<F: Float, const D: usize, C: Curve<F, D> + ?Sized>(
             (F::from_u32(k) / nf).min(u1)
         };
         if b > a {
-            total = total.plus(f(a, b));
+            let piece = usize::try_from(k.saturating_sub(1).min(n - 1)).unwrap_or(0);
+            total = total.plus(f(piece, a, b));
         }
         a = b;
         k += 1;
@@ -526,18 +537,11 @@ pub fn adaptive_gauss<F: Float, const D: usize, C: Curve<F, D> + ?Sized>(
 ) -> Result<Estimate<F>, Error> {
     check_range(u0, u1)?;
     let accuracy = positive_limit(accuracy)?;
-    let count = curve.pieces().max(1);
-    let pieces = F::from_u32(u32::try_from(count).unwrap_or(1));
-    Ok(by_piece(curve, u0, u1, |a, b| {
+    let pieces = F::from_u32(u32::try_from(curve.pieces().max(1)).unwrap_or(1));
+    Ok(each_piece(curve, u0, u1, |i, a, b| {
         // Each piece gets the share of the accuracy its width is of one piece.
         let tol = accuracy * (b - a) * pieces.max(F::ONE);
-        // Which piece, and where in its own parameter.
-        let mid = ((a + b) * F::HALF * pieces).floor().to_f64();
-        let i = if mid > 0.0 {
-            (mid as usize).min(count - 1)
-        } else {
-            0
-        };
+        // Where in the piece's own parameter.
         let start = F::from_u32(u32::try_from(i).unwrap_or(0));
         match curve.cubic_piece(i) {
             Some(seg) => cubic_rec(&seg, a * pieces - start, b * pieces - start, tol, 0),
