@@ -5,10 +5,12 @@
 //! use servoease::{Calibration, Mapped};
 //! // 0..180 degrees onto 1000..2000 µs, reversed, trimmed by +10 µs.
 //! let cal = Calibration::new(0.0_f32, 180.0, 1000, 2000)?.reversed().with_offset(10);
-//! assert_eq!(cal.map(90.0), Mapped { value: 1510, clamped: false });
-//! // 2000 + 10 leaves the controller range: kept at 2000, and reported.
-//! assert_eq!(cal.map(0.0), Mapped { value: 2000, clamped: true });
-//! assert_eq!(cal.map(200.0), Mapped { value: 1010, clamped: true });
+//! assert_eq!(cal.map(90.0), Mapped { value: 1510, clamped: false, saturated: false });
+//! // 2000 + 10 leaves the controller range: kept at 2000, and reported as
+//! // saturated (the setpoint itself was inside the axis limits).
+//! assert_eq!(cal.map(0.0), Mapped { value: 2000, clamped: false, saturated: true });
+//! // 200 is outside the axis limits: clamped to 180, then mapped.
+//! assert_eq!(cal.map(200.0), Mapped { value: 1010, clamped: true, saturated: false });
 //! # Ok::<(), servoease::Error>(())
 //! ```
 
@@ -16,14 +18,18 @@ use crate::Float;
 use crate::error::{Error, finite};
 use embedded_hal::pwm::SetDutyCycle;
 
-/// A value in controller units, and whether getting there took a clamp.
+/// A value in controller units, and whether getting there took a clamp, for
+/// each of the two causes apart.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
 pub struct Mapped {
     /// Controller units (µs, quarter-µs, ticks, …).
     pub value: i32,
     /// `true` if the setpoint was outside the axis's limits (or NaN) and was
-    /// clamped.
+    /// clamped to them.
     pub clamped: bool,
+    /// `true` if the mapped value (after the offset) left the controller
+    /// range (or a servo's pulse limits) and was held at its edge.
+    pub saturated: bool,
 }
 
 /// A linear map from an axis's user units (degrees, millimetres) to
@@ -32,9 +38,10 @@ pub struct Mapped {
 ///
 /// `user_min..user_max` maps onto `out_min..out_max` (`out_min > out_max`
 /// is allowed and reverses the axis, as does [`Calibration::reversed`]).
-/// A setpoint outside `user_min..user_max` is clamped there and reported.
-/// The offset (controller units) is added after mapping, and the result is
-/// kept inside the controller range `min(out)..max(out)`, also reported.
+/// A setpoint outside `user_min..user_max` is clamped there and reported
+/// as [`Mapped::clamped`]. The offset (controller units) is added after
+/// mapping, and the result is kept inside the controller range
+/// `min(out)..max(out)`, reported as [`Mapped::saturated`].
 /// Rounding is to the nearest controller unit, halves away from zero.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Calibration<F> {
@@ -94,15 +101,13 @@ impl<F: Float> Calibration<F> {
 
     /// Maps a setpoint to controller units.
     pub fn map(&self, x: F) -> Mapped {
-        let mut clamped = !(x >= self.user_min && x <= self.user_max);
+        let clamped = !(x >= self.user_min && x <= self.user_max);
         let x = x.clamp(self.user_min, self.user_max);
         let (o0, o1) = (f64::from(self.out_min), f64::from(self.out_max));
         let frac = ((x - self.user_min) / (self.user_max - self.user_min)).to_f64();
         let raw = o0 + (o1 - o0) * frac + f64::from(self.offset);
         let (lo, hi) = (o0.min(o1), o0.max(o1));
-        if raw < lo - 0.5 || raw > hi + 0.5 {
-            clamped = true;
-        }
+        let saturated = raw < lo - 0.5 || raw > hi + 0.5;
         let v = round_half_away(raw.clamp(lo, hi));
         Mapped {
             value: v.clamp(
@@ -110,6 +115,7 @@ impl<F: Float> Calibration<F> {
                 self.out_min.max(self.out_max),
             ),
             clamped,
+            saturated,
         }
     }
 
@@ -221,13 +227,14 @@ impl<P: SetDutyCycle> PwmServo<P> {
         self.pwm.set_duty_cycle(duty)?;
         Ok(Mapped {
             value: i32::try_from(applied).unwrap_or(i32::MAX),
-            clamped: applied != us,
+            clamped: false,
+            saturated: applied != us,
         })
     }
 
     /// Maps a user-unit setpoint through `cal` (whose controller units are
-    /// µs) and sets it; clamped if either the calibration or the servo's
-    /// limits clamped it.
+    /// µs) and sets it: clamped as the calibration clamped it, saturated if
+    /// the calibration or the servo's pulse limits held it at an edge.
     ///
     /// # Errors
     /// The PWM's own error.
@@ -236,7 +243,8 @@ impl<P: SetDutyCycle> PwmServo<P> {
         let us = u32::try_from(m.value.max(0)).unwrap_or(0);
         let out = self.set_pulse_us(us)?;
         Ok(Mapped {
-            clamped: out.clamped || m.clamped,
+            clamped: m.clamped,
+            saturated: out.saturated || m.saturated,
             ..out
         })
     }
@@ -294,7 +302,8 @@ mod tests {
             cal.map(0.0),
             Mapped {
                 value: 1500,
-                clamped: false
+                clamped: false,
+                saturated: false
             }
         );
         assert_eq!(cal.map(-90.0).value, 1000);
@@ -306,21 +315,24 @@ mod tests {
             cal.map(100.0),
             Mapped {
                 value: 2000,
-                clamped: true
+                clamped: true,
+                saturated: false
             }
         );
         assert_eq!(
             cal.map(f64::NAN),
             Mapped {
                 value: 1000,
-                clamped: true
+                clamped: true,
+                saturated: false
             }
         );
         assert_eq!(
             cal.map(f64::INFINITY),
             Mapped {
                 value: 2000,
-                clamped: true
+                clamped: true,
+                saturated: false
             }
         );
         let rev = cal.reversed();
@@ -328,11 +340,33 @@ mod tests {
         assert_eq!(rev.map(45.0).value, 1250);
         let trim = cal.with_offset(-20);
         assert_eq!(trim.map(0.0).value, 1480);
+        // The trim, not the setpoint, leaves the controller range.
         assert_eq!(
             trim.map(-90.0),
             Mapped {
                 value: 1000,
-                clamped: true
+                clamped: false,
+                saturated: true
+            }
+        );
+        // A reversed axis trimmed by +20: its min maps to 2000 + 20.
+        let rev_trim = cal.reversed().with_offset(20);
+        assert_eq!(
+            rev_trim.map(-90.0),
+            Mapped {
+                value: 2000,
+                clamped: false,
+                saturated: true
+            }
+        );
+        assert_eq!(rev_trim.map(90.0).value, 1020);
+        // Both causes at once: outside the limits, and the trim pushes past.
+        assert_eq!(
+            rev_trim.map(-100.0),
+            Mapped {
+                value: 2000,
+                clamped: true,
+                saturated: true
             }
         );
         assert!((cal.unmap(1250) - -45.0).abs() < 1e-12);
@@ -362,7 +396,8 @@ mod tests {
                     r,
                     Mapped {
                         value: applied as i32,
-                        clamped: applied != us
+                        clamped: false,
+                        saturated: applied != us
                     }
                 );
                 // Independent: exact rational rounding in u128.
@@ -386,7 +421,8 @@ mod tests {
             s.set(&cal, 90.0).unwrap(),
             Mapped {
                 value: 1500,
-                clamped: false
+                clamped: false,
+                saturated: false
             }
         );
         assert_eq!(s.pwm().log, [1500]);
@@ -394,7 +430,8 @@ mod tests {
             s.set(&cal, 0.0).unwrap(),
             Mapped {
                 value: 1100,
-                clamped: true
+                clamped: false,
+                saturated: true
             }
         );
         assert!(
@@ -441,6 +478,7 @@ mod tests {
             let m = cal.map(x);
             prop_assert!(m.value >= lo && m.value <= lo + span);
             prop_assert_eq!(m.clamped, !(x >= a && x <= b));
+            prop_assert!(!m.saturated, "no offset: nothing leaves the controller range");
             let y = a + (b - a) * 0.3;
             let z = a + (b - a) * 0.7;
             prop_assert!(cal.map(y).value <= cal.map(z).value);

@@ -11,7 +11,7 @@ use std::io::{IsTerminal, Write};
 use std::path::PathBuf;
 use std::process::ExitCode;
 use std::sync::Arc;
-use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::atomic::{AtomicBool, AtomicU32, Ordering};
 
 #[derive(Parser)]
 #[command(
@@ -59,9 +59,10 @@ enum Command {
         /// Override the file's protocol (must match the controller).
         #[arg(long, value_enum)]
         protocol: Option<Protocol>,
-        /// Override the file's baud rate.
+        /// Override the file's baud rate (checked like the file's: a rate
+        /// the controller runs at).
         #[arg(long)]
-        baud: Option<u32>,
+        baud: Option<i64>,
         /// Override the file's setpoint rate (Hz).
         #[arg(long)]
         rate: Option<f64>,
@@ -100,9 +101,25 @@ enum Command {
         /// Maestro: expect CRC-7 bytes.
         #[arg(long)]
         crc: bool,
+        /// Feetech: the servo series (byte order of 16-bit values).
+        #[arg(long, value_enum, default_value = "sts")]
+        series: Series,
+        /// The line's baud rate (default: the protocol's); bytes are
+        /// delivered and answered at this speed.
+        #[arg(long)]
+        baud: Option<i64>,
     },
     /// List serial ports.
     Ports,
+}
+
+/// A Feetech servo series.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+enum Series {
+    /// STS (little-endian), e.g. STS3215.
+    Sts,
+    /// SCS (big-endian), e.g. SCS0009.
+    Scs,
 }
 
 /// Prints an error with its cause chain.
@@ -155,12 +172,45 @@ fn main() -> ExitCode {
     let cli = Cli::parse();
     match run(cli) {
         Ok(code) => code,
-        Err(e) if is_broken_pipe(&e) => ExitCode::SUCCESS,
-        Err(e) => {
-            report(&e);
-            ExitCode::from(EXIT_PORT)
+        Err(e) => fail(&e, EXIT_PORT),
+    }
+}
+
+/// Reports `e` and returns `code`; a closed pipe (`servoease … | head`) is
+/// not an error: exit 0, quietly, whatever the command.
+fn fail(e: &anyhow::Error, code: u8) -> ExitCode {
+    if is_broken_pipe(e) {
+        return ExitCode::SUCCESS;
+    }
+    report(e);
+    ExitCode::from(code)
+}
+
+/// Checks every output path before any work (exit 2 if one is wrong).
+fn outputs(paths: &[(Option<&std::path::Path>, &str)]) -> Result<(), ExitCode> {
+    for (p, what) in paths {
+        if let Some(p) = p {
+            let checked = if *what == "--plot" {
+                output::plottable(p)
+            } else {
+                output::writable(p, what)
+            };
+            checked.map_err(|e| fail(&e, EXIT_USAGE))?;
         }
     }
+    Ok(())
+}
+
+/// Counts Ctrl-C presses (SIGINT, SIGTERM): the first stops a stream at the
+/// next frame, a second one also stops its on-stop move home.
+fn interrupts() -> anyhow::Result<Arc<AtomicU32>> {
+    let count = Arc::new(AtomicU32::new(0));
+    let c = Arc::clone(&count);
+    ctrlc::set_handler(move || {
+        c.fetch_add(1, Ordering::Relaxed);
+    })
+    .context("installing the Ctrl-C handler")?;
+    Ok(count)
 }
 
 fn run(cli: Cli) -> anyhow::Result<ExitCode> {
@@ -173,6 +223,9 @@ fn run(cli: Cli) -> anyhow::Result<ExitCode> {
             derivatives,
             plot,
         } => {
+            if let Err(c) = outputs(&[(output.as_deref(), "-o"), (plot.as_deref(), "--plot")]) {
+                return Ok(c);
+            }
             let m = match load(&file, None) {
                 Ok(m) => m,
                 Err(c) => return Ok(c),
@@ -213,6 +266,18 @@ fn run(cli: Cli) -> anyhow::Result<ExitCode> {
             sim_record,
             pacing,
         } => {
+            if verify && dry_run {
+                eprintln!(
+                    "servoease: --verify needs a port to read positions back from; --dry-run opens none (drop one of them)"
+                );
+                return Ok(ExitCode::from(EXIT_USAGE));
+            }
+            if let Err(c) = outputs(&[
+                (log.as_deref(), "--log"),
+                (sim_record.as_deref(), "--sim-record"),
+            ]) {
+                return Ok(c);
+            }
             let m = match load(&file, protocol) {
                 Ok(m) => m,
                 Err(c) => return Ok(c),
@@ -221,17 +286,22 @@ fn run(cli: Cli) -> anyhow::Result<ExitCode> {
                 Ok(h) => h,
                 Err(c) => return Ok(c),
             };
-            let interrupted = Arc::new(AtomicBool::new(false));
-            let flag = Arc::clone(&interrupted);
-            ctrlc::set_handler(move || flag.store(true, Ordering::Relaxed))
-                .context("installing the Ctrl-C handler")?;
+            let baud = match baud.map(|b| m.controller.protocol.check_baud(b)) {
+                None => m.controller.baud,
+                Some(Ok(b)) => b,
+                Some(Err(why)) => {
+                    eprintln!("servoease: --baud {why}");
+                    return Ok(ExitCode::from(EXIT_USAGE));
+                }
+            };
+            let interrupted = interrupts()?;
             let opts = stream::Options {
                 target: if sim {
                     Target::Sim
                 } else {
                     Target::Port(port.unwrap_or_default())
                 },
-                baud: baud.unwrap_or(m.controller.baud),
+                baud,
                 rate_hz: hz,
                 log,
                 verify,
@@ -243,10 +313,7 @@ fn run(cli: Cli) -> anyhow::Result<ExitCode> {
             };
             let outcome = match stream::run(&m, &opts, &interrupted) {
                 Ok(o) => o,
-                Err(e) => {
-                    report(&e);
-                    return Ok(ExitCode::from(EXIT_USAGE));
-                }
+                Err(e) => return Ok(fail(&e, EXIT_USAGE)),
             };
             match outcome {
                 Ok(Outcome::Done(s)) => {
@@ -257,7 +324,7 @@ fn run(cli: Cli) -> anyhow::Result<ExitCode> {
                 }
                 Ok(Outcome::Interrupted(s)) => {
                     eprint!("{s}");
-                    eprintln!("servoease: interrupted; on-stop action: {on_stop:?}");
+                    eprintln!("servoease: interrupted; on-stop action: {}", s.on_stop_done);
                     Ok(ExitCode::from(EXIT_INTERRUPTED))
                 }
                 Err(se) => {
@@ -271,21 +338,51 @@ fn run(cli: Cli) -> anyhow::Result<ExitCode> {
             protocol,
             record,
             crc,
+            series,
+            baud,
         } => {
+            if let Err(c) = outputs(&[(record.as_deref(), "--record")]) {
+                return Ok(c);
+            }
             let (mut master, slave) =
                 serialport::TTYPort::pair().context("opening a pseudo-terminal pair")?;
             let path = slave.name().context("the pseudo-terminal has no path")?;
             drop(slave);
-            let mut s = sim::Sim::new(protocol, crc, record.as_deref())?;
+            if crc && protocol != Protocol::Maestro {
+                eprintln!("servoease: --crc only applies to --protocol maestro");
+                return Ok(ExitCode::from(EXIT_USAGE));
+            }
+            if series == Series::Scs && protocol != Protocol::Feetech {
+                eprintln!("servoease: --series only applies to --protocol feetech");
+                return Ok(ExitCode::from(EXIT_USAGE));
+            }
+            let mut device = sim::Device::new(protocol);
+            device.maestro_crc = crc;
+            device.feetech_scs = series == Series::Scs;
+            if let Some(b) = baud {
+                match protocol.check_baud(b) {
+                    Ok(b) => device.baud = b,
+                    Err(why) => {
+                        eprintln!("servoease: --baud {why}");
+                        return Ok(ExitCode::from(EXIT_USAGE));
+                    }
+                }
+            }
+            let mut s = sim::Sim::new(device, record.as_deref())?;
             {
                 let mut out = std::io::stdout().lock();
                 writeln!(out, "{path}")?;
                 out.flush()?;
             }
+            let presses = interrupts()?;
             let stop = Arc::new(AtomicBool::new(false));
             let flag = Arc::clone(&stop);
-            ctrlc::set_handler(move || flag.store(true, Ordering::Relaxed))
-                .context("installing the Ctrl-C handler")?;
+            std::thread::spawn(move || {
+                while presses.load(Ordering::Relaxed) == 0 {
+                    std::thread::sleep(std::time::Duration::from_millis(10));
+                }
+                flag.store(true, Ordering::Relaxed);
+            });
             sim::serve(&mut s, &mut master, &stop)?;
             eprintln!(
                 "servoease sim: {} commands decoded, {} frames rejected",

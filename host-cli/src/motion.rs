@@ -62,6 +62,68 @@ impl Protocol {
         }
     }
 
+    /// The baud rates the controller runs at, from its manual: Maestro
+    /// 300–200 000 bps (UART mode; the USB Command Port ignores it), SSC-32
+    /// 2400, 9600, 38400 (SSC-32) and 57600, 115200 (SSC-32U), Dynamixel X
+    /// the Baud Rate register's 9600 to 4.5 M, LX-16A 115200 only, Feetech
+    /// STS/SCS the Baud Rate register's 38400 to 1 M.
+    pub fn bauds(self) -> Bauds {
+        match self {
+            Protocol::Maestro => Bauds::Range(300, 200_000),
+            Protocol::Ssc32 => Bauds::List(&[2400, 9600, 38_400, 57_600, 115_200]),
+            Protocol::Dynamixel => Bauds::List(&[
+                9600, 57_600, 115_200, 1_000_000, 2_000_000, 3_000_000, 4_000_000, 4_500_000,
+            ]),
+            Protocol::Lx16a => Bauds::List(&[115_200]),
+            Protocol::Feetech => Bauds::List(&[
+                38_400, 57_600, 76_800, 115_200, 128_000, 250_000, 500_000, 1_000_000,
+            ]),
+        }
+    }
+
+    /// `Ok` if the controller runs at `baud`; otherwise what it runs at,
+    /// for a message (the one check for motion files and `--baud`).
+    ///
+    /// # Errors
+    /// A sentence saying which rates the protocol takes.
+    pub fn check_baud(self, baud: i64) -> Result<u32, String> {
+        let ok = u32::try_from(baud).ok().filter(|&b| match self.bauds() {
+            Bauds::Range(lo, hi) => (lo..=hi).contains(&b),
+            Bauds::List(l) => l.contains(&b),
+        });
+        ok.ok_or_else(|| {
+            let takes = match self.bauds() {
+                Bauds::Range(lo, hi) => format!("{lo} to {hi}"),
+                Bauds::List([one]) => format!("only {one}"),
+                Bauds::List(l) => {
+                    let v: Vec<String> = l.iter().map(u32::to_string).collect();
+                    format!("one of {}", v.join(", "))
+                }
+            };
+            format!("{baud} is not a baud rate {} runs at: {takes}", self.name())
+        })
+    }
+
+    /// How long the device waits before it answers a query: Dynamixel X
+    /// Return Delay Time's default (250 × 2 µs); the others answer as soon
+    /// as the query is in (Feetech STS/SCS Return Delay default 0; Maestro,
+    /// SSC-32 and LX-16A document none).
+    pub fn reply_delay(self) -> std::time::Duration {
+        match self {
+            Protocol::Dynamixel => std::time::Duration::from_micros(500),
+            _ => std::time::Duration::ZERO,
+        }
+    }
+
+    /// Whether requests and replies share one wire (TTL bus servos), so a
+    /// reply and the next request cannot overlap.
+    pub fn half_duplex(self) -> bool {
+        matches!(
+            self,
+            Protocol::Dynamixel | Protocol::Lx16a | Protocol::Feetech
+        )
+    }
+
     /// Lower-case name, as in motion files.
     pub fn name(self) -> &'static str {
         match self {
@@ -72,6 +134,15 @@ impl Protocol {
             Protocol::Feetech => "feetech",
         }
     }
+}
+
+/// The baud rates a controller takes.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Bauds {
+    /// Any rate in this range (inclusive).
+    Range(u32, u32),
+    /// Exactly these rates.
+    List(&'static [u32]),
 }
 
 /// How a Maestro is addressed.
@@ -126,6 +197,16 @@ pub struct Axis {
     pub max_acceleration: Option<f64>,
     /// The map to controller units.
     pub calibration: Calibration<f64>,
+}
+
+impl Axis {
+    /// Axis units one controller unit stands for (the calibration's slope,
+    /// unsigned), to express a difference in controller units in axis
+    /// units.
+    pub fn units_per_step(&self) -> f64 {
+        let (lo, hi) = self.calibration.out_range();
+        (self.max - self.min) / f64::from((hi - lo).unsigned_abs().max(1))
+    }
 }
 
 /// A validated motion file.
@@ -445,19 +526,9 @@ fn controller(loc: &Locator<'_>, rc: &Spanned<RawController>) -> Result<Controll
         Protocol::Dynamixel,
     )?;
     let baud = match &c.baud {
-        Some(b) => {
-            let v = *b.get_ref();
-            u32::try_from(v)
-                .ok()
-                .filter(|&v| (300..=4_000_000).contains(&v))
-                .ok_or_else(|| {
-                    loc.at(
-                        b.span(),
-                        "controller.baud",
-                        format!("= {v} must be between 300 and 4000000"),
-                    )
-                })?
-        }
+        Some(b) => protocol
+            .check_baud(*b.get_ref())
+            .map_err(|m| loc.at(b.span(), "controller.baud", m))?,
         None => protocol.default_baud(),
     };
     let device = match &c.device {

@@ -77,18 +77,35 @@ pub fn write(
         }
         Format::Json => {
             writeln!(out, "[")?;
+            // Keys in the README's order, the CSV's columns: t, each axis in
+            // file order, then their velocities and accelerations (a JSON
+            // map would sort them).
+            let q = |k: String| serde_json::Value::from(k).to_string();
+            let mut keys: Vec<String> = names.iter().map(|n| q((*n).to_string())).collect();
+            if derivatives {
+                keys.extend(names.iter().map(|n| q(format!("{n}_vel"))));
+                keys.extend(names.iter().map(|n| q(format!("{n}_acc"))));
+            }
+            let mut line = String::new();
+            let mut values = Vec::with_capacity(keys.len());
             for (k, (t, s)) in samples.enumerate() {
-                let mut obj = serde_json::Map::new();
-                obj.insert("t".into(), serde_json::json!(t));
-                for (n, x) in names.iter().zip(&s) {
-                    obj.insert((*n).into(), serde_json::json!(x.pos));
-                    if derivatives {
-                        obj.insert(format!("{n}_vel"), serde_json::json!(x.vel));
-                        obj.insert(format!("{n}_acc"), serde_json::json!(x.acc));
-                    }
+                values.clear();
+                values.extend(s.iter().map(|x| x.pos));
+                if derivatives {
+                    values.extend(s.iter().map(|x| x.vel));
+                    values.extend(s.iter().map(|x| x.acc));
                 }
-                let sep = if k == 0 { "" } else { ",\n" };
-                write!(out, "{sep}{}", serde_json::Value::Object(obj))?;
+                line.clear();
+                line.push_str(if k == 0 { "{\"t\":" } else { ",\n{\"t\":" });
+                line.push_str(&serde_json::Value::from(t).to_string());
+                for (key, &v) in keys.iter().zip(&values) {
+                    line.push(',');
+                    line.push_str(key);
+                    line.push(':');
+                    line.push_str(&serde_json::Value::from(v).to_string());
+                }
+                line.push('}');
+                out.write_all(line.as_bytes())?;
                 rows += 1;
             }
             writeln!(out, "\n]")?;
@@ -96,6 +113,57 @@ pub fn write(
     }
     out.flush()?;
     Ok(rows)
+}
+
+/// Checks, before any work, that `path` can be written as `what` (e.g.
+/// "-o", "--log"): not a folder, in a folder that exists, writable. A file
+/// that is not there yet is not left behind.
+///
+/// # Errors
+/// A message naming the option, the path and what is wrong with it.
+pub fn writable(path: &Path, what: &str) -> Result<()> {
+    let shown = path.display();
+    if path.is_dir() {
+        return Err(anyhow!("{what} {shown}: is a folder; give a file name"));
+    }
+    let parent = match path.parent() {
+        Some(p) if !p.as_os_str().is_empty() => p,
+        _ => Path::new("."),
+    };
+    if !parent.is_dir() {
+        return Err(anyhow!(
+            "{what} {shown}: the folder {} does not exist",
+            parent.display()
+        ));
+    }
+    let existed = path.exists();
+    std::fs::OpenOptions::new()
+        .append(true)
+        .create(true)
+        .open(path)
+        .map_err(|e| anyhow!("{what} {shown}: cannot be written: {e}"))?;
+    if !existed {
+        let _ = std::fs::remove_file(path);
+    }
+    Ok(())
+}
+
+/// Checks a `--plot` path before any work: `.svg` or `.png`, writable.
+///
+/// # Errors
+/// As [`writable`], or for another extension.
+pub fn plottable(path: &Path) -> Result<()> {
+    let ext = path
+        .extension()
+        .and_then(|e| e.to_str())
+        .map(str::to_ascii_lowercase);
+    if !matches!(ext.as_deref(), Some("svg" | "png")) {
+        return Err(anyhow!(
+            "--plot {}: the file must end in .svg or .png",
+            path.display()
+        ));
+    }
+    writable(path, "--plot")
 }
 
 /// Plots position, velocity and acceleration of every axis against time

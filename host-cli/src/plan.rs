@@ -65,6 +65,13 @@ impl Plan {
         self.pieces.len()
     }
 
+    /// Every axis's position at `t` (clamped to the plan).
+    pub fn at(&self, t: f64) -> Vec<f64> {
+        let mut out = vec![Sample::default(); self.start.len()];
+        self.eval_into(t, &mut out);
+        out.iter().map(|s| s.pos).collect()
+    }
+
     /// Every axis at `t` (clamped to the plan), into `out`.
     pub fn eval_into(&self, t: f64, out: &mut [Sample<f64>]) {
         let t = if t.is_nan() {

@@ -20,7 +20,7 @@ use anyhow::{Context, Result};
 use serialport::SerialPort;
 use servoease::proto::{dynamixel, feetech, lx16a, maestro, ssc32};
 use servoease::{Limits, Profile, TimeOptimal};
-use std::collections::BTreeMap;
+use std::collections::{BTreeMap, VecDeque};
 use std::io::{ErrorKind, Read, Write};
 use std::path::Path;
 use std::sync::Arc;
@@ -142,9 +142,63 @@ enum Dec {
     Feetech(feetech::Decoder),
 }
 
+/// What a simulated controller is: its protocol and options, and the
+/// serial line it sits on.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Device {
+    /// The protocol.
+    pub protocol: Protocol,
+    /// Maestro: commands carry CRC-7 bytes.
+    pub maestro_crc: bool,
+    /// Feetech: SCS byte order (big-endian) rather than STS.
+    pub feetech_scs: bool,
+    /// The line's baud rate: bytes arrive and replies leave at 10 bits a
+    /// byte at this rate (a pseudo-terminal has no speed of its own).
+    pub baud: u32,
+    /// How long the device waits before it answers.
+    pub reply_delay: Duration,
+}
+
+impl Device {
+    /// A device of `protocol` with its defaults: default baud rate and reply
+    /// delay, no CRC, STS series.
+    pub fn new(protocol: Protocol) -> Self {
+        Device {
+            protocol,
+            maestro_crc: false,
+            feetech_scs: false,
+            baud: protocol.default_baud(),
+            reply_delay: protocol.reply_delay(),
+        }
+    }
+
+    /// The device a motion file's controller describes.
+    pub fn of(ctl: &crate::motion::Controller, _axes: &[crate::motion::Axis]) -> Self {
+        Device {
+            maestro_crc: ctl.maestro_crc,
+            feetech_scs: ctl.feetech_scs,
+            baud: ctl.baud,
+            ..Device::new(ctl.protocol)
+        }
+    }
+
+    /// Seconds one byte takes on the line.
+    fn byte_time(&self) -> f64 {
+        10.0 / f64::from(self.baud.max(1))
+    }
+
+    fn series(&self) -> feetech::Series {
+        if self.feetech_scs {
+            feetech::Series::Scs
+        } else {
+            feetech::Series::Sts
+        }
+    }
+}
+
 /// One simulated controller.
 pub struct Sim {
-    protocol: Protocol,
+    device: Device,
     dec: Dec,
     servos: BTreeMap<u8, Servo>,
     maestro_errors: u16,
@@ -157,14 +211,14 @@ pub struct Sim {
 }
 
 impl Sim {
-    /// A simulator for `protocol`; `crc` for a Maestro with CRC enabled;
-    /// `record` writes every decoded command to a CSV file.
+    /// A simulator of `device`; `record` writes every decoded command to a
+    /// CSV file.
     ///
     /// # Errors
     /// If the record file cannot be created.
-    pub fn new(protocol: Protocol, crc: bool, record: Option<&Path>) -> Result<Self> {
-        let dec = match protocol {
-            Protocol::Maestro => Dec::Maestro(maestro::Decoder::new(crc)),
+    pub fn new(device: Device, record: Option<&Path>) -> Result<Self> {
+        let dec = match device.protocol {
+            Protocol::Maestro => Dec::Maestro(maestro::Decoder::new(device.maestro_crc)),
             Protocol::Ssc32 => Dec::Ssc32(ssc32::Decoder::new()),
             Protocol::Dynamixel => Dec::Dynamixel(dynamixel::Decoder::new()),
             Protocol::Lx16a => Dec::Lx16a(lx16a::Decoder::new()),
@@ -181,7 +235,7 @@ impl Sim {
             None => None,
         };
         Ok(Sim {
-            protocol,
+            device,
             dec,
             servos: BTreeMap::new(),
             maestro_errors: 0,
@@ -192,13 +246,18 @@ impl Sim {
         })
     }
 
-    /// The protocol simulated.
-    pub fn protocol(&self) -> Protocol {
-        self.protocol
+    /// The device simulated.
+    pub fn device(&self) -> &Device {
+        &self.device
     }
 
     fn now(&self) -> f64 {
         self.t0.elapsed().as_secs_f64()
+    }
+
+    /// Seconds from the simulator's start to `at`.
+    fn since(&self, at: Instant) -> f64 {
+        at.saturating_duration_since(self.t0).as_secs_f64()
     }
 
     fn rec(
@@ -226,17 +285,26 @@ impl Sim {
         self.servos.entry(id).or_insert_with(|| Servo::new(start))
     }
 
-    /// Feeds bytes received; returns the reply bytes to send back.
+    /// Feeds bytes received now; returns the reply bytes to send back.
     pub fn receive(&mut self, bytes: &[u8]) -> Vec<u8> {
+        let t = self.now();
         let mut reply = Vec::new();
         for &b in bytes {
-            let t = self.now();
+            self.receive_at(t, b, &mut reply);
+        }
+        reply
+    }
+
+    /// Feeds one byte that finished arriving at `t` (seconds since the
+    /// simulator started), appending any reply.
+    pub fn receive_at(&mut self, t: f64, b: u8, reply: &mut Vec<u8>) {
+        {
             match &mut self.dec {
                 Dec::Maestro(d) => {
                     let mut r = d.push(b);
                     while let Some(res) = r {
                         match res {
-                            Ok(m) => self.maestro(t, m, &mut reply),
+                            Ok(m) => self.maestro(t, m, reply),
                             Err(e) => self.reject(t, e),
                         }
                         r = match &mut self.dec {
@@ -246,17 +314,17 @@ impl Sim {
                     }
                 }
                 Dec::Ssc32(d) => match d.push(b) {
-                    Some(Ok(c)) => self.ssc32(t, c, &mut reply),
+                    Some(Ok(c)) => self.ssc32(t, c, reply),
                     Some(Err(e)) => self.reject(t, e),
                     None => {}
                 },
                 Dec::Dynamixel(d) => match d.push(b) {
-                    Some(Ok(p)) => self.dynamixel(t, p, &mut reply),
+                    Some(Ok(p)) => self.dynamixel(t, p, reply),
                     Some(Err(e)) => self.reject(t, e),
                     None => {}
                 },
                 Dec::Lx16a(d) => match d.push(b) {
-                    Some(Ok((id, m))) => self.lx16a(t, id, m, &mut reply),
+                    Some(Ok((id, m))) => self.lx16a(t, id, m, reply),
                     Some(Err(e)) => self.reject(t, e),
                     None => {}
                 },
@@ -267,7 +335,6 @@ impl Sim {
                 },
             }
         }
-        reply
     }
 
     fn reject(&mut self, t: f64, e: servoease::proto::Error) {
@@ -501,7 +568,7 @@ impl Sim {
     }
 
     fn feetech(&mut self, t: f64, p: feetech::Packet) {
-        if let Some(goals) = p.goals(feetech::Series::Sts) {
+        if let Some(goals) = p.goals(self.device.series()) {
             let goals: Vec<(u8, u16)> = goals.collect();
             for (id, g) in goals {
                 self.rec(t, "goal_position", id, g, "");
@@ -529,17 +596,103 @@ impl Sim {
     }
 }
 
+/// The serial line between a host and a simulated device: bytes finish
+/// arriving one byte time (10 bits at the baud rate) after the line is free,
+/// replies start after the device's reply delay and take their byte times
+/// too, and on a half-duplex bus the two directions share one wire.
+struct Line {
+    byte: Duration,
+    delay: Duration,
+    half_duplex: bool,
+    /// When the last byte queued toward the device finishes arriving.
+    rx_free: Instant,
+    /// When the last reply queued finishes leaving.
+    tx_free: Instant,
+    inbox: VecDeque<(Instant, u8)>,
+    outbox: VecDeque<(Instant, Vec<u8>)>,
+}
+
+impl Line {
+    fn new(d: &Device) -> Self {
+        let now = Instant::now();
+        Line {
+            byte: Duration::from_secs_f64(d.byte_time()),
+            delay: d.reply_delay,
+            half_duplex: d.protocol.half_duplex(),
+            rx_free: now,
+            tx_free: now,
+            inbox: VecDeque::new(),
+            outbox: VecDeque::new(),
+        }
+    }
+
+    /// Bytes the host wrote, seen at `now`.
+    fn arrive(&mut self, now: Instant, bytes: &[u8]) {
+        for &b in bytes {
+            let done = self.rx_free.max(now) + self.byte;
+            self.rx_free = done;
+            self.inbox.push_back((done, b));
+        }
+    }
+
+    /// The next time something happens on the line.
+    fn next_event(&self) -> Option<Instant> {
+        let a = self.inbox.front().map(|x| x.0);
+        let b = self.outbox.front().map(|x| x.0);
+        match (a, b) {
+            (Some(a), Some(b)) => Some(a.min(b)),
+            (a, b) => a.or(b),
+        }
+    }
+
+    /// Hands the device every byte that has arrived by `now` and queues its
+    /// replies; returns the replies whose last byte has left by `now`.
+    fn run(&mut self, sim: &mut Sim, now: Instant) -> Vec<u8> {
+        let mut reply = Vec::new();
+        while let Some(&(due, b)) = self.inbox.front() {
+            if due > now {
+                break;
+            }
+            self.inbox.pop_front();
+            sim.receive_at(sim.since(due), b, &mut reply);
+            if !reply.is_empty() {
+                let start = (due + self.delay).max(self.tx_free);
+                let end = start + self.byte * reply.len() as u32;
+                self.tx_free = end;
+                if self.half_duplex {
+                    self.rx_free = self.rx_free.max(end);
+                }
+                self.outbox.push_back((end, std::mem::take(&mut reply)));
+            }
+        }
+        let mut out = Vec::new();
+        while self.outbox.front().is_some_and(|x| x.0 <= now) {
+            if let Some((_, r)) = self.outbox.pop_front() {
+                out.extend_from_slice(&r);
+            }
+        }
+        out
+    }
+}
+
 /// Serves a simulator on `port` (the master side of a pseudo-terminal)
 /// until `stop` is set or, once a client has connected and sent something,
-/// the client closes its end.
+/// the client closes its end. Bytes reach the device and replies reach the
+/// client at the device's baud rate, after its reply delay.
 ///
 /// # Errors
 /// I/O errors other than the client going away.
 pub fn serve(sim: &mut Sim, port: &mut serialport::TTYPort, stop: &AtomicBool) -> Result<()> {
+    let mut line = Line::new(sim.device());
     let mut buf = [0u8; 4096];
     let mut connected = false;
-    port.set_timeout(Duration::from_millis(20))?;
+    const IDLE: Duration = Duration::from_millis(20);
     while !stop.load(Ordering::Relaxed) {
+        let now = Instant::now();
+        let wait = line
+            .next_event()
+            .map_or(IDLE, |due| due.saturating_duration_since(now).min(IDLE));
+        port.set_timeout(wait)?;
         match port.read(&mut buf) {
             Ok(0) => {
                 if connected {
@@ -549,11 +702,7 @@ pub fn serve(sim: &mut Sim, port: &mut serialport::TTYPort, stop: &AtomicBool) -
             }
             Ok(n) => {
                 connected = true;
-                let reply = sim.receive(buf.get(..n).unwrap_or(&[]));
-                if !reply.is_empty() {
-                    port.write_all(&reply)?;
-                    port.flush()?;
-                }
+                line.arrive(Instant::now(), buf.get(..n).unwrap_or(&[]));
             }
             Err(e) if e.kind() == ErrorKind::TimedOut || e.kind() == ErrorKind::Interrupted => {}
             Err(_) if !connected => std::thread::sleep(Duration::from_millis(5)),
@@ -561,26 +710,30 @@ pub fn serve(sim: &mut Sim, port: &mut serialport::TTYPort, stop: &AtomicBool) -
             // may still be queued; serialport reports the hang-up before
             // reading it, so read it directly.
             Err(_) => {
-                drain(sim, port);
+                drain(port, &mut line);
+                // Nobody is listening: the device still takes what arrived.
+                let _ = line.run(sim, Instant::now() + Duration::from_secs(3600));
                 return Ok(());
             }
+        }
+        let out = line.run(sim, Instant::now());
+        if !out.is_empty() {
+            port.write_all(&out)?;
+            port.flush()?;
         }
     }
     Ok(())
 }
 
 /// Reads what is still queued on the master after the client hung up.
-fn drain(sim: &mut Sim, port: &mut serialport::TTYPort) {
+fn drain(port: &mut serialport::TTYPort, line: &mut Line) {
     use std::os::fd::AsRawFd;
     let fd = port.as_raw_fd();
     let mut buf = [0u8; 4096];
     // Only while bytes are queued, so the blocking read cannot wait.
     while port.bytes_to_read().is_ok_and(|n| n > 0) {
         match nix::unistd::read(fd, &mut buf) {
-            Ok(n) if n > 0 => {
-                // The client is gone: nothing to reply to.
-                let _ = sim.receive(buf.get(..n).unwrap_or(&[]));
-            }
+            Ok(n) if n > 0 => line.arrive(Instant::now(), buf.get(..n).unwrap_or(&[])),
             _ => break,
         }
     }
@@ -596,11 +749,11 @@ pub struct Running {
 }
 
 impl Running {
-    /// Starts a simulator for `protocol` on a new pseudo-terminal.
+    /// Starts a simulator of `device` on a new pseudo-terminal.
     ///
     /// # Errors
     /// If no pseudo-terminal can be opened.
-    pub fn start(protocol: Protocol, crc: bool, record: Option<&Path>) -> Result<Self> {
+    pub fn start(device: Device, record: Option<&Path>) -> Result<Self> {
         let (mut master, slave) =
             serialport::TTYPort::pair().context("opening a pseudo-terminal pair")?;
         let path = slave
@@ -609,7 +762,7 @@ impl Running {
         // The client opens the device by path, exactly as a real port; the
         // pair's own handle would hold it exclusively.
         drop(slave);
-        let mut sim = Sim::new(protocol, crc, record)?;
+        let mut sim = Sim::new(device, record)?;
         let stop = Arc::new(AtomicBool::new(false));
         let flag = Arc::clone(&stop);
         let handle = std::thread::spawn(move || {

@@ -1,13 +1,13 @@
 //! Real-time streaming of a plan to a controller over a serial port.
 
-use crate::controller::{OnStop, Wire};
+use crate::controller::{OnStop, ReadBack, Wire};
 use crate::motion::Motion;
 use crate::sim;
 use anyhow::{Context, Result, anyhow};
 use servoease::{AnyEase, Profile};
 use std::io::Write;
 use std::path::PathBuf;
-use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::atomic::{AtomicU32, Ordering};
 use std::time::{Duration, Instant};
 
 /// Where to stream.
@@ -56,26 +56,49 @@ pub enum Outcome {
 /// What a stream did.
 #[derive(Debug, Default)]
 pub struct Summary {
-    /// Frames sent.
+    /// Frames of the motion sent.
     pub frames: u64,
     /// Frames planned.
     pub planned: u64,
-    /// Bytes written.
+    /// Frames of the on-stop action sent (the move home, or the off frame).
+    pub on_stop_frames: u64,
+    /// Bytes written, everything included.
     pub bytes: u64,
-    /// Setpoints clamped by the axis limits.
+    /// Setpoints outside their axis limits, clamped to them.
     pub clamped: u64,
+    /// Values the offset pushed past the controller range, held at its edge.
+    pub saturated: u64,
     /// Lateness statistics, seconds.
     pub lateness: Lateness,
     /// Wall time from the first frame to the last.
     pub elapsed: f64,
     /// Planned time of the last frame sent.
     pub planned_elapsed: f64,
-    /// Max |commanded − read back| per axis, user units, with `--verify`.
-    pub tracking: Option<Vec<(String, f64)>>,
+    /// With `--verify`: what came back.
+    pub replies: Option<Replies>,
     /// The port used.
     pub port: String,
     /// How the stream waited for its deadlines.
     pub pacing: Option<PacingReport>,
+    /// What the on-stop action did, for the closing message.
+    pub on_stop_done: String,
+    /// With `--sim`: (commands decoded, frames rejected) by the simulator.
+    pub simulator: Option<(u64, u64)>,
+}
+
+/// What `--verify` read back over a stream.
+#[derive(Debug, Clone, Default)]
+pub struct Replies {
+    /// Position replies asked for (one per axis per frame).
+    pub asked: u64,
+    /// Replies that never came (after the retry).
+    pub lost: u64,
+    /// Replies rejected for a bad checksum (a retry may have made up for
+    /// them).
+    pub bad_checksums: u64,
+    /// Per axis: name, largest |sent − read back| in controller units, and
+    /// in axis units.
+    pub tracking: Vec<(String, i64, f64)>,
 }
 
 /// How a stream waited for its deadlines.
@@ -139,17 +162,19 @@ impl Lateness {
         self.sum += late;
     }
 
-    /// The `q` quantile (0–1), to the bin's upper edge.
+    /// The `q` quantile (0–1) by nearest rank: the upper edge of the bin
+    /// that holds the `⌈q·n⌉`-th smallest value, never above the largest
+    /// value seen (which the top bin's edge can be).
     pub fn quantile(&self, q: f64) -> f64 {
         if self.count == 0 {
             return 0.0;
         }
-        let want = ((self.count as f64) * q).ceil().max(1.0) as u64;
+        let want = ((self.count as f64) * q.clamp(0.0, 1.0)).ceil().max(1.0) as u64;
         let mut seen = 0u64;
         for (i, &b) in self.bins.iter().enumerate() {
             seen += u64::from(b);
             if seen >= want {
-                return (i as f64 + 1.0) * Self::BIN;
+                return ((i as f64 + 1.0) * Self::BIN).min(self.max);
             }
         }
         self.max
@@ -173,6 +198,13 @@ impl std::fmt::Display for Summary {
             "sent {} of {} frames ({} bytes) to {} in {:.3} s",
             self.frames, self.planned, self.bytes, self.port, self.elapsed
         )?;
+        if self.on_stop_frames > 0 {
+            writeln!(
+                f,
+                "on stop: {} more frames ({})",
+                self.on_stop_frames, self.on_stop_done
+            )?;
+        }
         writeln!(
             f,
             "lateness: p50 {:.3} ms, p99 {:.3} ms, max {:.3} ms; drift at the end {:+.3} ms",
@@ -187,16 +219,39 @@ impl std::fmt::Display for Summary {
         if self.clamped > 0 {
             writeln!(
                 f,
-                "clamped: {} setpoints were outside their axis limits",
+                "clamped: {} setpoints were outside their axis limits (held at min or max)",
                 self.clamped
             )?;
         }
-        if let Some(t) = &self.tracking {
-            let parts: Vec<String> = t.iter().map(|(n, e)| format!("{n} {e:.3}")).collect();
+        if self.saturated > 0 {
             writeln!(
                 f,
-                "tracking error (max |commanded − read back|): {}",
+                "saturated: {} values were pushed past the controller range by the axis offset (held at out_min or out_max)",
+                self.saturated
+            )?;
+        }
+        if let Some(r) = &self.replies {
+            writeln!(
+                f,
+                "replies: {} asked, {} lost, {} with a bad checksum",
+                r.asked, r.lost, r.bad_checksums
+            )?;
+            let parts: Vec<String> = r
+                .tracking
+                .iter()
+                .map(|(n, u, e)| format!("{n} {e:.3} ({u})"))
+                .collect();
+            writeln!(
+                f,
+                "tracking error (max |sent − read back|, axis units (controller units), on the {} replies received): {}",
+                r.asked - r.lost,
                 parts.join(", ")
+            )?;
+        }
+        if let Some((cmds, rejected)) = self.simulator {
+            writeln!(
+                f,
+                "simulator: {cmds} commands decoded, {rejected} frames rejected"
             )?;
         }
         Ok(())
@@ -315,116 +370,400 @@ impl Pacer {
     }
 }
 
+/// What a logged frame is.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Kind {
+    /// Sent once before the motion (torque on).
+    Preamble,
+    /// A setpoint of the motion.
+    Setpoint,
+    /// The on-stop action's outputs-off frame.
+    Off,
+    /// A frame of the on-stop move home.
+    Home,
+}
+
+impl Kind {
+    fn name(self) -> &'static str {
+        match self {
+            Kind::Preamble => "preamble",
+            Kind::Setpoint => "setpoint",
+            Kind::Off => "off",
+            Kind::Home => "home",
+        }
+    }
+}
+
+/// The `--log` table: one row per frame sent, every row of the same shape:
+/// `scheduled_s, sent_s, <axis>…, bytes, kind`, and with `--verify`
+/// `reply, <axis>_read…` (controller units; empty where no reply came).
 struct Log {
     w: csv::Writer<std::fs::File>,
+    axes: usize,
+    verify: bool,
 }
 
 impl Log {
-    fn create(path: &PathBuf, axes: &[String]) -> Result<Self> {
+    fn create(path: &std::path::Path, axes: &[String], verify: bool) -> Result<Self> {
         let mut w = csv::Writer::from_path(path)
             .with_context(|| format!("creating log {}", path.display()))?;
         let mut h = vec!["scheduled_s".to_string(), "sent_s".to_string()];
         h.extend(axes.iter().cloned());
         h.push("bytes".into());
+        h.push("kind".into());
+        if verify {
+            h.push("reply".into());
+            h.extend(axes.iter().map(|a| format!("{a}_read")));
+        }
         w.write_record(&h)?;
         w.flush()?;
-        Ok(Log { w })
+        Ok(Log {
+            w,
+            axes: axes.len(),
+            verify,
+        })
     }
 
-    fn row(&mut self, scheduled: f64, sent: f64, values: &[i32], bytes: &[u8]) -> Result<()> {
+    fn row(
+        &mut self,
+        kind: Kind,
+        scheduled: f64,
+        sent: f64,
+        values: Option<&[i32]>,
+        bytes: &[u8],
+        read: Option<&ReadBack>,
+    ) -> Result<()> {
         let mut r = vec![format!("{scheduled:.6}"), format!("{sent:.6}")];
-        r.extend(values.iter().map(i32::to_string));
+        match values {
+            Some(v) => r.extend(v.iter().map(i32::to_string)),
+            None => r.extend(std::iter::repeat_n(String::new(), self.axes)),
+        }
         r.push(hex(bytes));
+        r.push(kind.name().into());
+        if self.verify {
+            match read {
+                Some(rb) => {
+                    r.push(
+                        match (rb.lost as usize, rb.bad_checksums) {
+                            (0, 0) => "ok",
+                            (0, _) => "ok after a bad checksum",
+                            (n, _) if n == self.axes => "lost",
+                            _ => "partial",
+                        }
+                        .into(),
+                    );
+                    r.extend(
+                        rb.values
+                            .iter()
+                            .map(|v| v.map_or(String::new(), |x| x.to_string())),
+                    );
+                }
+                None => r.extend(std::iter::repeat_n(String::new(), self.axes + 1)),
+            }
+        }
         self.w.write_record(&r)?;
         self.w.flush()?;
         Ok(())
     }
 }
 
-/// Streams `motion` as `opts` say. `interrupted` is set by the Ctrl-C
-/// handler.
+/// After this many frames in a row with no position reply at all,
+/// `--verify` takes the device for gone and ends the stream.
+pub const MAX_MISSES: u32 = 10;
+
+/// Where frames go: a port, or stdout for `--dry-run`.
+enum Sink {
+    Port {
+        port: Box<dyn serialport::SerialPort>,
+        path: String,
+    },
+    Print(std::io::StdoutLock<'static>),
+}
+
+/// The one tick loop's state: the stream, its dry run and the on-stop
+/// action all send through it.
+struct Ticker<'a> {
+    motion: &'a Motion,
+    wire: Wire,
+    sink: Sink,
+    log: Option<Log>,
+    summary: Summary,
+    pacer: Pacer,
+    frame: Vec<u8>,
+    verify: bool,
+    misses: u32,
+    bar: Option<indicatif::ProgressBar>,
+    /// When the motion started (the first frame's deadline).
+    t0: Instant,
+}
+
+/// A failure that ends the stream (exit 1): the port failed or vanished, or
+/// the device stopped answering.
+struct PortFailed(anyhow::Error);
+
+impl<'a> Ticker<'a> {
+    /// Sends `bytes` once, before the first setpoint.
+    fn preamble(&mut self) -> Result<(), PortFailed> {
+        let mut pre = Vec::new();
+        self.wire.preamble(&mut pre).map_err(PortFailed)?;
+        if pre.is_empty() {
+            return Ok(());
+        }
+        self.put(&pre)
+            .map_err(|e| PortFailed(e.context("sending the torque-on preamble")))?;
+        self.summary.bytes += pre.len() as u64;
+        if let Some(l) = self.log.as_mut() {
+            l.row(Kind::Preamble, 0.0, 0.0, None, &pre, None)
+                .map_err(PortFailed)?;
+        }
+        Ok(())
+    }
+
+    fn put(&mut self, bytes: &[u8]) -> Result<()> {
+        match &mut self.sink {
+            Sink::Port { port, .. } => port.write_all(bytes)?,
+            Sink::Print(out) => writeln!(out, "preamble {}", hex(bytes))?,
+        }
+        Ok(())
+    }
+
+    /// Plays `ticks` (planned time, positions) as frames of `kind`, each due
+    /// at `start + t`, until they run out or `interrupts` reaches
+    /// `stop_at`. Returns whether it was interrupted.
+    fn play(
+        &mut self,
+        kind: Kind,
+        ticks: impl Iterator<Item = (f64, Vec<f64>)>,
+        start: Instant,
+        plan_offset: f64,
+        interrupts: &AtomicU32,
+        stop_at: u32,
+    ) -> Result<bool, PortFailed> {
+        let mut values = Vec::new();
+        for (t, pos) in ticks {
+            if interrupts.load(Ordering::Relaxed) >= stop_at {
+                return Ok(true);
+            }
+            let mapped = self.wire.map(&pos);
+            if kind == Kind::Setpoint {
+                self.summary.clamped += mapped.iter().filter(|m| m.clamped).count() as u64;
+                self.summary.saturated += mapped.iter().filter(|m| m.saturated).count() as u64;
+            }
+            values.clear();
+            values.extend(mapped.iter().map(|m| m.value));
+            self.frame.clear();
+            self.wire
+                .frame(&values, &mut self.frame)
+                .map_err(PortFailed)?;
+            let frame = std::mem::take(&mut self.frame);
+            let sent = self.send(
+                kind,
+                plan_offset + t,
+                start + Duration::from_secs_f64(t),
+                &frame,
+            );
+            self.frame = frame;
+            sent?;
+            let read = if self.verify && kind == Kind::Setpoint {
+                Some(self.read_back(&values)?)
+            } else {
+                None
+            };
+            if let Some(l) = self.log.as_mut() {
+                l.row(
+                    kind,
+                    plan_offset + t,
+                    self.summary.elapsed,
+                    Some(&values),
+                    &self.frame,
+                    read.as_ref(),
+                )
+                .map_err(PortFailed)?;
+            }
+        }
+        Ok(false)
+    }
+
+    /// Waits for `due` and writes one frame, counting it.
+    fn send(
+        &mut self,
+        kind: Kind,
+        planned: f64,
+        due: Instant,
+        frame: &[u8],
+    ) -> Result<(), PortFailed> {
+        let written = match &mut self.sink {
+            Sink::Port { port, path } => {
+                self.pacer.wait_until(due);
+                port.write_all(frame).map_err(|e| {
+                    anyhow!(
+                        "{path} failed after {} of {} frames: {e}; the port is gone or the controller stopped answering",
+                        self.summary.frames,
+                        self.summary.planned
+                    )
+                })
+            }
+            Sink::Print(out) => writeln!(out, "{planned:.6} {}", hex(frame)).map_err(Into::into),
+        };
+        let sent = self.t0.elapsed().as_secs_f64();
+        if matches!(self.sink, Sink::Port { .. }) {
+            self.summary.pacing = Some(self.pacer.report());
+            self.summary.elapsed = sent;
+        }
+        if let Err(e) = written {
+            if let Some(b) = &self.bar {
+                b.abandon();
+            }
+            return Err(PortFailed(e));
+        }
+        self.summary.bytes += frame.len() as u64;
+        match kind {
+            Kind::Setpoint => {
+                if matches!(self.sink, Sink::Port { .. }) {
+                    self.summary.lateness.add(sent - planned);
+                }
+                self.summary.frames += 1;
+                self.summary.planned_elapsed = planned;
+                if let Some(b) = &self.bar {
+                    b.inc(1);
+                }
+            }
+            _ => self.summary.on_stop_frames += 1,
+        }
+        Ok(())
+    }
+
+    /// `--verify` after one frame: reads positions back, counts what was
+    /// lost, keeps the largest |sent − read| per axis.
+    fn read_back(&mut self, sent: &[i32]) -> Result<ReadBack, PortFailed> {
+        let Sink::Port { port, path } = &mut self.sink else {
+            return Err(PortFailed(anyhow!("--verify needs a port")));
+        };
+        let rb = self.wire.read_back(port.as_mut()).map_err(|e| {
+            PortFailed(e.context(format!("--verify: reading positions back from {path}")))
+        })?;
+        let r = self.summary.replies.get_or_insert_with(|| Replies {
+            tracking: self
+                .motion
+                .axes
+                .iter()
+                .map(|a| (a.name.clone(), 0, 0.0))
+                .collect(),
+            ..Replies::default()
+        });
+        r.asked += rb.values.len() as u64;
+        r.lost += u64::from(rb.lost);
+        r.bad_checksums += u64::from(rb.bad_checksums);
+        for (((tr, a), &s), v) in r
+            .tracking
+            .iter_mut()
+            .zip(&self.motion.axes)
+            .zip(sent)
+            .zip(&rb.values)
+        {
+            if let Some(v) = v {
+                let units = (i64::from(*v) - i64::from(s)).abs();
+                if units > tr.1 {
+                    tr.1 = units;
+                    tr.2 = a.units_per_step() * units as f64;
+                }
+            }
+        }
+        if rb.lost as usize == rb.values.len() {
+            self.misses += 1;
+            if self.misses >= MAX_MISSES {
+                return Err(PortFailed(anyhow!(
+                    "--verify: no position reply from {path} to {MAX_MISSES} frames in a row; is the controller powered, connected and at {} baud?",
+                    self.wire.baud()
+                )));
+            }
+        } else {
+            self.misses = 0;
+        }
+        Ok(rb)
+    }
+}
+
+/// Streams `motion` as `opts` say. `interrupts` counts Ctrl-C presses: the
+/// first stops the motion at the next frame and performs the on-stop
+/// action, a second one cuts a move home short.
 ///
 /// # Errors
-/// A [`StreamError`] (exit code 1): the port could not be opened, or failed
-/// or vanished mid-stream. Problems with the options themselves (an on-stop
-/// action or `--verify` the protocol cannot do) are plain errors returned
-/// before anything is opened.
+/// A [`StreamError`] (exit code 1): the port could not be opened, failed or
+/// vanished mid-stream, or the device stopped answering `--verify`.
+/// Problems with the options themselves (an on-stop action or `--verify`
+/// the protocol cannot do, a motion the line is too slow for) are plain
+/// errors returned before anything is opened.
 pub fn run(
     motion: &Motion,
     opts: &Options,
-    interrupted: &AtomicBool,
+    interrupts: &AtomicU32,
 ) -> Result<Result<Outcome, StreamError>> {
-    let wire = Wire::new(&motion.controller, &motion.axes, opts.rate_hz);
+    let mut ctl = motion.controller.clone();
+    ctl.baud = opts.baud;
+    let wire = Wire::new(&ctl, &motion.axes, opts.rate_hz);
     if opts.on_stop == OnStop::Off && !wire.can_switch_off() {
         return Err(anyhow!(
             "--on-stop off: the {} protocol has no command that switches outputs off; use hold or home",
-            motion.controller.protocol.name()
+            ctl.protocol.name()
         ));
     }
     if opts.verify && !wire.can_verify() {
         return Err(anyhow!(
             "--verify: {} positions cannot be read back by this tool",
-            motion.controller.protocol.name()
+            ctl.protocol.name()
         ));
     }
-    let plan = &motion.plan;
-    let samples = plan
+    check_line(&wire, opts)?;
+    let samples = motion
+        .plan
         .samples(opts.rate_hz)
         .map_err(|e| anyhow!("sampling at {} Hz: {e}", opts.rate_hz))?;
     let planned = samples.len() as u64;
     let names: Vec<String> = motion.axes.iter().map(|a| a.name.clone()).collect();
     let mut summary = Summary {
         planned,
+        on_stop_done: match opts.on_stop {
+            OnStop::Hold => "hold".into(),
+            OnStop::Off => "off".into(),
+            OnStop::Home => "home".into(),
+        },
         ..Summary::default()
     };
 
-    if opts.dry_run {
-        let mut out = std::io::stdout().lock();
-        let mut pre = Vec::new();
-        wire.preamble(&mut pre)?;
-        if !pre.is_empty() {
-            writeln!(out, "preamble {}", hex(&pre))?;
-        }
-        let mut frame = Vec::new();
-        for (t, s) in samples {
-            encode_tick(&wire, &s, &mut summary, &mut frame)?;
-            writeln!(out, "{t:.6} {}", hex(&frame))?;
-            summary.frames += 1;
-            summary.bytes += frame.len() as u64;
-        }
-        summary.port = "(dry run)".into();
-        return Ok(Ok(Outcome::Done(summary)));
-    }
-
     // Everything that can fail before a byte is sent has been checked.
-    let mut log = match &opts.log {
-        Some(p) => Some(Log::create(p, &names)?),
+    let log = match &opts.log {
+        Some(p) => Some(Log::create(p, &names, opts.verify)?),
         None => None,
     };
-    let running = match &opts.target {
-        Target::Sim => Some(sim::Running::start(
-            motion.controller.protocol,
-            motion.controller.maestro_crc,
+    let running = match (&opts.target, opts.dry_run) {
+        (Target::Sim, false) => Some(sim::Running::start(
+            sim::Device::of(&ctl, &motion.axes),
             opts.sim_record.as_deref(),
         )?),
-        Target::Port(_) => None,
+        _ => None,
     };
-    let path = match (&opts.target, &running) {
-        (Target::Port(p), _) => p.clone(),
-        (Target::Sim, Some(r)) => r.path.clone(),
-        (Target::Sim, None) => String::new(),
-    };
-    summary.port = if running.is_some() {
-        format!("simulated {} at {path}", motion.controller.protocol.name())
+    let sink = if opts.dry_run {
+        summary.port = "(dry run)".into();
+        Sink::Print(std::io::stdout().lock())
     } else {
-        path.clone()
-    };
-    let mut port = match open(&path, opts.baud) {
-        Ok(p) => p,
-        Err(e) => return Ok(Err(StreamError { error: e, summary })),
+        let path = match (&opts.target, &running) {
+            (Target::Port(p), _) => p.clone(),
+            (Target::Sim, Some(r)) => r.path.clone(),
+            (Target::Sim, None) => String::new(),
+        };
+        summary.port = if running.is_some() {
+            format!("simulated {} at {path}", ctl.protocol.name())
+        } else {
+            path.clone()
+        };
+        match open(&path, opts.baud) {
+            Ok(port) => Sink::Port { port, path },
+            Err(e) => return Ok(Err(StreamError { error: e, summary })),
+        }
     };
 
-    let bar = opts.progress.then(|| {
+    let bar = (opts.progress && !opts.dry_run).then(|| {
         let pb = indicatif::ProgressBar::new(planned);
         pb.set_style(
             indicatif::ProgressStyle::with_template(
@@ -434,219 +773,145 @@ pub fn run(
         );
         pb
     });
-
-    let mut tracking: Option<Vec<f64>> = opts.verify.then(|| vec![0.0; names.len()]);
-    let mut last_positions: Vec<f64> = plan.start().to_vec();
-    let mut frame = Vec::with_capacity(256);
-    let fail = |e: anyhow::Error, summary: Summary| -> Result<Result<Outcome, StreamError>> {
-        Ok(Err(StreamError { error: e, summary }))
+    let mut tk = Ticker {
+        motion,
+        wire,
+        sink,
+        log,
+        summary,
+        pacer: Pacer::new(opts.pacing, opts.rate_hz),
+        frame: Vec::with_capacity(256),
+        verify: opts.verify,
+        misses: 0,
+        bar,
+        t0: Instant::now(),
     };
-
-    let mut pre = Vec::new();
-    wire.preamble(&mut pre)?;
-    if !pre.is_empty() {
-        if let Err(e) = port.write_all(&pre) {
-            return fail(anyhow!(e).context(format!("writing to {path}")), summary);
-        }
-        summary.bytes += pre.len() as u64;
-    }
-
-    let mut pacer = Pacer::new(opts.pacing, opts.rate_hz);
-    let t0 = Instant::now();
-    let mut stopped = false;
-    for (t, s) in samples {
-        if interrupted.load(Ordering::Relaxed) {
-            stopped = true;
-            break;
-        }
-        let due = t0 + Duration::from_secs_f64(t);
-        let (pos, values) = encode_tick(&wire, &s, &mut summary, &mut frame)?;
-        pacer.wait_until(due);
-        let res = port.write_all(&frame);
-        let sent = t0.elapsed().as_secs_f64();
-        summary.pacing = Some(pacer.report());
-        if let Err(e) = res {
-            if let Some(b) = &bar {
-                b.abandon();
-            }
-            summary.elapsed = sent;
-            return fail(
-                anyhow!(
-                    "{path} failed after {} of {} frames: {e}; the port is gone or the controller stopped answering",
-                    summary.frames,
-                    planned
-                ),
-                summary,
-            );
-        }
-        summary.lateness.add(sent - t);
-        summary.frames += 1;
-        summary.bytes += frame.len() as u64;
-        summary.elapsed = sent;
-        summary.planned_elapsed = t;
-        last_positions = pos.clone();
-        if let Some(l) = log.as_mut() {
-            l.row(t, sent, &values, &frame)?;
-        }
-        if let Some(b) = &bar {
-            b.inc(1);
-        }
-        if let Some(errs) = tracking.as_mut() {
-            match verify_once(&wire, port.as_mut(), &motion.axes, &pos) {
-                Ok(e) => {
-                    for (m, x) in errs.iter_mut().zip(e) {
-                        *m = m.max(x);
-                    }
-                }
-                Err(e) => {
-                    return fail(
-                        e.context(format!("--verify: reading positions back from {path}")),
-                        summary,
-                    );
-                }
-            }
-        }
-    }
-    if let Some(b) = &bar {
+    let outcome = stream_all(&mut tk, opts, samples, interrupts);
+    if let Some(b) = &tk.bar {
         b.finish_and_clear();
-    }
-    summary.tracking = tracking.map(|e| names.iter().cloned().zip(e).collect());
-
-    if stopped
-        && let Err(e) = on_stop(
-            motion,
-            &wire,
-            opts,
-            port.as_mut(),
-            &last_positions,
-            &mut summary,
-            log.as_mut(),
-        )
-    {
-        return fail(e, summary);
     }
     // Wait until the last bytes are on the wire (tcdrain): closing the port
     // with output still queued can discard it.
-    if let Err(e) = port.flush() {
-        return fail(anyhow!(e).context(format!("draining {path}")), summary);
-    }
-    drop(port);
+    let drained = match &mut tk.sink {
+        Sink::Port { port, path } => port
+            .flush()
+            .map_err(|e| anyhow!(e).context(format!("draining {path}"))),
+        Sink::Print(out) => out.flush().map_err(Into::into),
+    };
+    let Ticker {
+        mut summary, sink, ..
+    } = tk;
+    drop(sink);
     if let Some(r) = running {
-        let _ = r.stop();
+        summary.simulator = r.stop().ok();
     }
-    Ok(Ok(if stopped {
-        Outcome::Interrupted(summary)
-    } else {
-        Outcome::Done(summary)
-    }))
+    let res = outcome.and_then(|stopped| drained.map(|()| stopped).map_err(PortFailed));
+    Ok(match res {
+        Ok(true) => Ok(Outcome::Interrupted(summary)),
+        Ok(false) => Ok(Outcome::Done(summary)),
+        Err(PortFailed(error)) => Err(StreamError { error, summary }),
+    })
 }
 
-/// One tick: positions of `samples`, mapped (clamps counted in `summary`),
-/// encoded into `frame`. Returns the positions and controller values.
-fn encode_tick(
-    wire: &Wire,
-    samples: &[servoease::Sample<f64>],
-    summary: &mut Summary,
-    frame: &mut Vec<u8>,
-) -> Result<(Vec<f64>, Vec<i32>)> {
-    let pos: Vec<f64> = samples.iter().map(|x| x.pos).collect();
-    let mapped = wire.map(&pos);
-    summary.clamped += mapped.iter().filter(|m| m.clamped).count() as u64;
-    let values: Vec<i32> = mapped.iter().map(|m| m.value).collect();
-    frame.clear();
-    wire.frame(&values, frame)?;
-    Ok((pos, values))
-}
-
-/// How long `--verify` waits for a position reply.
-const VERIFY_TIMEOUT: Duration = Duration::from_millis(500);
-
-/// Sends the position query and returns |commanded − read| per axis.
-fn verify_once(
-    wire: &Wire,
-    port: &mut dyn serialport::SerialPort,
-    axes: &[crate::motion::Axis],
-    commanded: &[f64],
-) -> Result<Vec<f64>> {
-    let mut q = Vec::new();
-    let want = wire.query(&mut q)?;
-    port.write_all(&q)?;
-    let mut reply = vec![0u8; want];
-    // Generous: a host that stalls (a busy or virtual machine) must not
-    // fail the stream; a vanished port fails at once on the write anyway.
-    port.set_timeout(VERIFY_TIMEOUT)?;
-    port.read_exact(&mut reply)
-        .with_context(|| format!("no complete reply within {} ms", VERIFY_TIMEOUT.as_millis()))?;
-    let read = wire.parse_reply(&reply)?;
-    Ok(axes
-        .iter()
-        .zip(read)
-        .zip(commanded)
-        .map(|((a, r), &c)| (a.calibration.unmap(r) - c).abs())
-        .collect())
-}
-
-fn on_stop(
-    motion: &Motion,
-    wire: &Wire,
+/// The preamble, the motion, and on Ctrl-C the on-stop action. Returns
+/// whether it was interrupted.
+fn stream_all(
+    tk: &mut Ticker<'_>,
     opts: &Options,
-    port: &mut dyn serialport::SerialPort,
-    from: &[f64],
-    summary: &mut Summary,
-    mut log: Option<&mut Log>,
-) -> Result<()> {
-    let mut bytes = Vec::new();
+    samples: servoease::Samples<'_, f64, crate::plan::Plan>,
+    interrupts: &AtomicU32,
+) -> Result<bool, PortFailed> {
+    tk.preamble()?;
+    let t0 = Instant::now();
+    tk.t0 = t0;
+    let ticks = samples.map(|(t, s)| (t, s.iter().map(|x| x.pos).collect::<Vec<f64>>()));
+    let stopped = tk.play(Kind::Setpoint, ticks, t0, 0.0, interrupts, 1)?;
+    if !stopped {
+        return Ok(false);
+    }
+    let from = tk.motion.plan.at(tk.summary.planned_elapsed);
+    let at = tk.summary.planned_elapsed;
     match opts.on_stop {
-        OnStop::Hold => return Ok(()),
+        OnStop::Hold => {}
         OnStop::Off => {
-            wire.off(&mut bytes)?;
-            port.write_all(&bytes)
-                .context("sending the outputs-off command")?;
-            summary.bytes += bytes.len() as u64;
-            if let Some(l) = log.as_mut() {
-                l.row(summary.planned_elapsed, summary.elapsed, &[], &bytes)?;
+            let mut bytes = Vec::new();
+            tk.wire.off(&mut bytes).map_err(PortFailed)?;
+            tk.send(Kind::Off, at, Instant::now(), &bytes)
+                .map_err(|PortFailed(e)| {
+                    PortFailed(e.context("sending the outputs-off command"))
+                })?;
+            let sent = tk.summary.elapsed;
+            if let Some(l) = tk.log.as_mut() {
+                l.row(Kind::Off, at, sent, None, &bytes, None)
+                    .map_err(PortFailed)?;
             }
         }
         OnStop::Home => {
-            // A sine move home over one second (longer if the limits ask),
-            // streamed at the same rate.
-            let home: Vec<f64> = motion.axes.iter().map(|a| a.home).collect();
-            let mut dur = 1.0f64;
-            for ((a, &p0), &p1) in motion.axes.iter().zip(from).zip(&home) {
-                let d = (p1 - p0).abs();
-                if let Some(v) = a.max_velocity {
-                    dur = dur.max(d * std::f64::consts::FRAC_PI_2 / v);
-                }
-                if let Some(acc) = a.max_acceleration {
-                    dur = dur
-                        .max((d * std::f64::consts::PI * std::f64::consts::PI / 2.0 / acc).sqrt());
-                }
-            }
-            let pad = |v: &[f64]| -> [f64; crate::plan::MAX_AXES] {
-                std::array::from_fn(|k| v.get(k).copied().unwrap_or(0.0))
-            };
-            let mv = servoease::Move::new(pad(from), pad(&home), dur, AnyEase::<f64>::Sine)
-                .map_err(|e| anyhow!("planning the move home: {e}"))?;
-            let mut pacer = Pacer::new(opts.pacing, opts.rate_hz);
-            let t0 = Instant::now();
-            for (t, s) in mv.samples(opts.rate_hz).map_err(|e| anyhow!("{e}"))? {
-                let pos: Vec<f64> = s.iter().take(motion.axes.len()).map(|x| x.pos).collect();
-                let values: Vec<i32> = wire.map(&pos).iter().map(|m| m.value).collect();
-                bytes.clear();
-                wire.frame(&values, &mut bytes)?;
-                pacer.wait_until(t0 + Duration::from_secs_f64(t));
-                port.write_all(&bytes).context("sending the move home")?;
-                summary.bytes += bytes.len() as u64;
-                if let Some(l) = log.as_mut() {
-                    l.row(
-                        summary.planned_elapsed + t,
-                        summary.elapsed + t0.elapsed().as_secs_f64(),
-                        &values,
-                        &bytes,
-                    )?;
-                }
+            let mv = home_move(tk.motion, &from).map_err(PortFailed)?;
+            let n = tk.motion.axes.len();
+            let ticks = mv
+                .samples(opts.rate_hz)
+                .map_err(|e| PortFailed(anyhow!("planning the move home: {e}")))?
+                .map(|(t, s)| (t, s.iter().take(n).map(|x| x.pos).collect::<Vec<f64>>()));
+            if tk.play(Kind::Home, ticks, Instant::now(), at, interrupts, 2)? {
+                tk.summary.on_stop_done =
+                    "home, cut short by a second Ctrl-C: holding where it was".into();
             }
         }
+    }
+    Ok(true)
+}
+
+/// A sine move from `from` to every axis's home over one second, longer if
+/// the axes' limits ask for it.
+fn home_move(
+    motion: &Motion,
+    from: &[f64],
+) -> Result<servoease::Move<f64, AnyEase<f64>, { crate::plan::MAX_AXES }>> {
+    let home: Vec<f64> = motion.axes.iter().map(|a| a.home).collect();
+    let mut dur = 1.0f64;
+    for ((a, &p0), &p1) in motion.axes.iter().zip(from).zip(&home) {
+        let d = (p1 - p0).abs();
+        // Sine ease: peak velocity π/2·d/T, peak acceleration π²/2·d/T².
+        if let Some(v) = a.max_velocity {
+            dur = dur.max(d * std::f64::consts::FRAC_PI_2 / v);
+        }
+        if let Some(acc) = a.max_acceleration {
+            dur = dur.max((d * std::f64::consts::PI * std::f64::consts::PI / 2.0 / acc).sqrt());
+        }
+    }
+    let pad = |v: &[f64]| -> [f64; crate::plan::MAX_AXES] {
+        std::array::from_fn(|k| v.get(k).copied().unwrap_or(0.0))
+    };
+    servoease::Move::new(pad(from), pad(&home), dur, AnyEase::<f64>::Sine)
+        .map_err(|e| anyhow!("planning the move home: {e}"))
+}
+
+/// Refuses a motion the serial line cannot carry: each tick's bytes (and
+/// with `--verify` the queries, replies and reply delays) must fit in one
+/// period at the baud rate.
+fn check_line(wire: &Wire, opts: &Options) -> Result<()> {
+    let use_ = wire.tick_bytes(opts.verify)?;
+    let delay = wire.protocol().reply_delay();
+    let need = use_.seconds(opts.baud, delay);
+    let period = 1.0 / opts.rate_hz;
+    if need > period {
+        let fits = (1.0 / need).floor();
+        let what = if opts.verify {
+            format!(
+                "{} bytes out and {} back, {} replies",
+                use_.sent, use_.received, use_.replies
+            )
+        } else {
+            format!("{} bytes", use_.sent)
+        };
+        return Err(anyhow!(
+            "the serial line is too slow: each frame takes {what}, {:.3} ms at {} baud, and {} Hz leaves {:.3} ms; the highest rate that fits is {fits} Hz (lower rate_hz or --rate, or raise the baud rate)",
+            need * 1e3,
+            opts.baud,
+            opts.rate_hz,
+            period * 1e3
+        ));
     }
     Ok(())
 }

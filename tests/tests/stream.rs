@@ -411,10 +411,15 @@ fn in_process_sim_streams_the_demo_and_verifies_tracking() {
         .lines()
         .find(|l| l.starts_with("tracking error"))
         .expect(&err);
-    for part in tracking.split(": ").nth(1).unwrap().split(", ") {
-        let e: f64 = part.rsplit(' ').next().unwrap().parse().unwrap();
+    // "pan 0.000 (0), tilt 0.000 (0)": axis units, then controller units.
+    for part in tracking.split("): ").nth(1).unwrap().split(", ") {
+        let e: f64 = part.split(' ').nth(1).unwrap().parse().unwrap();
         assert!(e <= 0.046, "{tracking}");
     }
+    assert!(
+        err.contains("replies: 1902 asked, 0 lost, 0 with a bad checksum"),
+        "{err}"
+    );
 }
 
 #[test]
