@@ -9,6 +9,20 @@ use std::ops::Range;
 use std::path::{Path, PathBuf};
 use toml::Spanned;
 
+/// Most moves a motion file may have: a million joint moves plan in about
+/// 250 MB (see BENCHMARKS.md).
+pub const MAX_MOVES: usize = 1_000_000;
+
+/// The number of `[[move]]` lines, if more than [`MAX_MOVES`] (counted before
+/// anything is parsed).
+fn max_moves_exceeded(text: &str) -> Option<usize> {
+    let n = text
+        .lines()
+        .filter(|l| l.split('#').next().unwrap_or("").trim() == "[[move]]")
+        .count();
+    (n > MAX_MOVES).then_some(n)
+}
+
 /// Most axes a motion file may have.
 pub const MAX_AXES: usize = plan::MAX_AXES;
 
@@ -254,6 +268,35 @@ impl fmt::Display for MotionError {
 
 impl std::error::Error for MotionError {}
 
+/// A number as a person reads it: plain when moderate, in exponent form
+/// when huge or tiny (`1e308`, not 309 digits).
+pub(crate) fn num(x: f64) -> String {
+    let a = x.abs();
+    if x.is_finite() && a != 0.0 && !(1e-4..1e9).contains(&a) {
+        format!("{x:e}")
+    } else {
+        format!("{x}")
+    }
+}
+
+/// A computed number to four significant digits (or in exponent form).
+pub(crate) fn num_sig(x: f64) -> String {
+    let a = x.abs();
+    if !x.is_finite() || a == 0.0 {
+        return format!("{x}");
+    }
+    if !(1e-4..1e9).contains(&a) {
+        return format!("{x:.3e}");
+    }
+    let digits = (3 - a.log10().floor() as i32).max(0) as usize;
+    let s = format!("{x:.digits$}");
+    if s.contains('.') {
+        s.trim_end_matches('0').trim_end_matches('.').to_string()
+    } else {
+        s
+    }
+}
+
 // ---- raw TOML shapes -------------------------------------------------------
 
 #[derive(Deserialize)]
@@ -357,6 +400,59 @@ impl<'a> Locator<'a> {
         }
     }
 
+    /// The key a byte offset is in, as messages name it (`rate_hz`,
+    /// `controller.baud`, `axis[1].channel`, `moves[3].to.pan`), read off
+    /// the text: the table header above it and the `key =` before it.
+    pub(crate) fn key_at(&self, offset: usize) -> String {
+        let upto = self.text.get(..offset.min(self.text.len())).unwrap_or("");
+        let mut table = String::new();
+        let (mut axes, mut moves) = (0usize, 0usize);
+        let mut lines = upto.split('\n').peekable();
+        let mut last = "";
+        while let Some(line) = lines.next() {
+            if lines.peek().is_none() {
+                last = line;
+                break;
+            }
+            let bare = line.split('#').next().unwrap_or("").trim();
+            match bare {
+                "[[axis]]" => {
+                    table = format!("axis[{axes}]");
+                    axes += 1;
+                }
+                "[[move]]" => {
+                    table = format!("moves[{moves}]");
+                    moves += 1;
+                }
+                h if looks_like_header(h) => {
+                    table = h.trim_matches(|c| c == '[' || c == ']').into()
+                }
+                _ => {}
+            }
+        }
+        // `key = value` (or `key = { inner = value`) before the offset.
+        let ident = |s: &str| -> String {
+            s.trim()
+                .rsplit(|c: char| !(c.is_ascii_alphanumeric() || c == '_' || c == '-'))
+                .next()
+                .unwrap_or("")
+                .to_string()
+        };
+        let mut parts: Vec<String> = Vec::new();
+        let left = last.rsplit_once('=').map_or("", |(l, _)| l);
+        if let Some((outer, inner)) = left.rsplit_once('{') {
+            parts.push(ident(outer.rsplit_once('=').map_or(outer, |(l, _)| l)));
+            parts.push(ident(inner));
+        } else {
+            parts.push(ident(left));
+        }
+        let path: Vec<String> = std::iter::once(table)
+            .chain(parts)
+            .filter(|p| !p.is_empty())
+            .collect();
+        path.join(".")
+    }
+
     pub(crate) fn nowhere(
         &self,
         key: impl Into<String>,
@@ -377,28 +473,183 @@ impl<'a> Locator<'a> {
 /// # Errors
 /// A [`MotionError`] for anything wrong with it (I/O errors included).
 pub fn load(file: &Path) -> Result<Motion, MotionError> {
-    let text = std::fs::read_to_string(file).map_err(|e| MotionError {
+    let fail = |line, column, message: String| MotionError {
         file: file.to_path_buf(),
-        line: 0,
-        column: 0,
+        line,
+        column,
         key: String::new(),
-        message: format!("cannot read: {e}"),
+        message,
+    };
+    let bytes = std::fs::read(file).map_err(|e| fail(0, 0, format!("cannot read: {e}")))?;
+    let text = String::from_utf8(bytes).map_err(|e| {
+        let good = e
+            .as_bytes()
+            .get(..e.utf8_error().valid_up_to())
+            .unwrap_or(&[]);
+        let line = good.iter().filter(|&&b| b == b'\n').count() + 1;
+        let last = good.rsplit(|&b| b == b'\n').next().unwrap_or(&[]);
+        let column = String::from_utf8_lossy(last).chars().count() + 1;
+        fail(
+            line,
+            column,
+            "is not UTF-8 text here: a motion file is TOML, which is UTF-8 (save it as UTF-8)"
+                .into(),
+        )
     })?;
     parse(file, &text)
 }
 
+/// Where each `[[move]]` starts, when the file can be read one move at a
+/// time: nothing but moves after the first one (no other table header).
+/// `None` means: parse the file as one document.
+fn move_chunks(text: &str) -> Option<Vec<Range<usize>>> {
+    let mut starts = Vec::new();
+    let mut offset = 0;
+    for line in text.split_inclusive('\n') {
+        let bare = line.split('#').next().unwrap_or("").trim();
+        if bare == "[[move]]" {
+            starts.push(offset);
+        } else if !starts.is_empty() && looks_like_header(bare) {
+            return None;
+        }
+        offset += line.len();
+    }
+    let first = *starts.first()?;
+    let mut chunks = Vec::with_capacity(starts.len() + 1);
+    chunks.push(0..first);
+    for (k, &a) in starts.iter().enumerate() {
+        chunks.push(a..starts.get(k + 1).copied().unwrap_or(text.len()));
+    }
+    Some(chunks)
+}
+
+/// `[name]` or `[[name]]` (a TOML table header, or a line of an array that
+/// looks like one: either way the file is read whole).
+fn looks_like_header(bare: &str) -> bool {
+    bare.starts_with('[')
+        && bare.ends_with(']')
+        && bare
+            .trim_matches(|c| c == '[' || c == ']')
+            .chars()
+            .all(|c| c.is_ascii_alphanumeric() || "_-.\" '".contains(c))
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawMoves {
+    #[serde(rename = "move")]
+    moves: Vec<Spanned<RawMove>>,
+}
+
+/// `v` with its span moved by `by` bytes.
+fn shift<T>(v: Spanned<T>, by: usize) -> Spanned<T> {
+    let span = v.span();
+    Spanned::new(span.start + by..span.end + by, v.into_inner())
+}
+
+impl RawMove {
+    /// The same move, its spans moved by `by` bytes (parsed from a chunk
+    /// that starts `by` bytes into the file).
+    fn shifted(self, by: usize) -> Self {
+        let s = |o: Option<Spanned<_>>| o.map(|v| shift(v, by));
+        RawMove {
+            to: self.to.map(|v| shift(v, by)),
+            wait: s(self.wait),
+            path: self.path.map(|v| shift(v, by)),
+            orientation: self.orientation.map(|v| shift(v, by)),
+            duration: s(self.duration),
+            ease: self.ease.map(|v| shift(v, by)),
+            k1: s(self.k1),
+            k2: s(self.k2),
+            t1: s(self.t1),
+            t2: s(self.t2),
+            keys: self.keys.map(|v| shift(v, by)),
+            ease_keys: self.ease_keys.map(|v| shift(v, by)),
+            axes: self.axes.map(|v| shift(v, by)),
+            points: self.points.map(|v| shift(v, by)),
+            tangents: self.tangents.map(|v| shift(v, by)),
+            tension: s(self.tension),
+            continuity: s(self.continuity),
+            bias: s(self.bias),
+            keys_ypr: self.keys_ypr.map(|v| shift(v, by)),
+        }
+    }
+}
+
+/// TOML `text` (which starts `offset` bytes into the file) into `T`, or an
+/// error in a user's words, naming the key.
+fn from_toml<T: serde::de::DeserializeOwned>(
+    loc: &Locator<'_>,
+    text: &str,
+    offset: usize,
+) -> Result<T, MotionError> {
+    toml::from_str(text).map_err(|e| {
+        let span = e
+            .span()
+            .map_or(offset..offset, |s| s.start + offset..s.end + offset);
+        let key = loc.key_at(span.start);
+        loc.at(span, key, plain_words(e.message().trim()))
+    })
+}
+
+/// serde's "invalid type: string \"x\", expected f64" in a user's words:
+/// "expected a number, found the text \"x\"".
+fn plain_words(msg: &str) -> String {
+    let Some(rest) = msg.strip_prefix("invalid type: ") else {
+        return msg.replace("expected f64", "expected a number");
+    };
+    let Some((found, expected)) = rest.rsplit_once(", expected ") else {
+        return msg.to_string();
+    };
+    let expected = match expected {
+        "f64" | "f32" => "a number",
+        "i64" | "i32" | "u64" | "u32" | "u16" | "u8" | "usize" => "a whole number",
+        "a boolean" => "true or false",
+        "a string" => "text in quotes",
+        "a sequence" => "a list [ … ]",
+        "a map" => "a table { … }",
+        e if e.starts_with("struct ") => "a table",
+        e => e,
+    };
+    let between = |s: &str| s.split('`').nth(1).unwrap_or(s).to_string();
+    let found = if let Some(t) = found.strip_prefix("string ") {
+        format!("the text {t}")
+    } else if found.starts_with("integer ") && found.contains(" as i128") {
+        format!("{}, which is too large", between(found))
+    } else if found.starts_with("integer ") {
+        format!("the whole number {}", between(found))
+    } else if found.starts_with("floating point ") {
+        let n = between(found);
+        n.parse::<f64>()
+            .map_or_else(|_| n.clone(), |x| format!("the number {}", num(x)))
+    } else if found.starts_with("boolean ") {
+        between(found)
+    } else if found == "sequence" {
+        "a list".into()
+    } else if found == "map" {
+        "a table".into()
+    } else {
+        found.to_string()
+    };
+    format!("expected {expected}, found {found}")
+}
+
 /// Parses and validates motion-file text (`file` is only for messages).
+///
+/// Memory: the text is read one `[[move]]` at a time when everything after
+/// the first move is moves (the usual layout), so a parsed move lives only
+/// until it is planned.
 ///
 /// # Errors
 /// A [`MotionError`].
 pub fn parse(file: &Path, text: &str) -> Result<Motion, MotionError> {
     let loc = Locator::new(file, text);
-    let raw: RawFile = toml::from_str(text).map_err(|e| {
-        let span = e.span().unwrap_or(0..0);
-        let msg = e.message().trim().to_string();
-        loc.at(span, "", msg)
-    })?;
-
+    let chunks = move_chunks(text);
+    let head = match &chunks {
+        Some(c) => c.first().and_then(|r| text.get(r.clone())).unwrap_or(""),
+        None => text,
+    };
+    let raw: RawFile = from_toml(&loc, head, 0)?;
     let rate = raw.rate_hz.as_ref().ok_or_else(|| {
         loc.nowhere(
             "rate_hz",
@@ -410,7 +661,7 @@ pub fn parse(file: &Path, text: &str) -> Result<Motion, MotionError> {
         return Err(loc.at(
             rate.span(),
             "rate_hz",
-            format!("= {rate_hz} must be above 0 and at most 10000"),
+            format!("= {} must be above 0 and at most 10000", num(rate_hz)),
         ));
     }
 
@@ -455,10 +706,39 @@ pub fn parse(file: &Path, text: &str) -> Result<Motion, MotionError> {
         }
         axes.push(ax);
     }
-    if raw.moves.is_empty() {
-        return Err(loc.nowhere("moves", "no [[move]] entries: nothing to do"));
+    if let Some(n) = max_moves_exceeded(text) {
+        return Err(loc.nowhere(
+            "moves",
+            format!("{n} moves: a motion file may have at most {MAX_MOVES} (split it into several files)"),
+        ));
     }
-    let plan = plan::build(&loc, &axes, &raw.moves)?;
+    let moves: Box<dyn Iterator<Item = Result<Spanned<RawMove>, MotionError>>> =
+        match chunks {
+            None => Box::new(raw.moves.into_iter().map(Ok)),
+            Some(c) => Box::new(raw.moves.into_iter().map(Ok).chain(
+                c.into_iter().skip(1).flat_map(|r| {
+                    let at = r.start;
+                    let parsed: Result<RawMoves, MotionError> =
+                        from_toml(&loc, text.get(r).unwrap_or(""), at);
+                    let v: Vec<_> = match parsed {
+                        Ok(m) => m
+                            .moves
+                            .into_iter()
+                            .map(|m| {
+                                let span = m.span();
+                                Ok(Spanned::new(
+                                    span.start + at..span.end + at,
+                                    m.into_inner().shifted(at),
+                                ))
+                            })
+                            .collect(),
+                        Err(e) => vec![Err(e)],
+                    };
+                    v
+                }),
+            )),
+        };
+    let plan = plan::build(&loc, &axes, moves)?;
     Ok(Motion {
         file: file.to_path_buf(),
         rate_hz,
@@ -630,7 +910,7 @@ fn axis(loc: &Locator<'_>, i: usize, a: &RawAxis, c: &Controller) -> Result<Axis
         return Err(loc.at(
             a.max.span(),
             key("max"),
-            format!("= {max} must be above min = {min}"),
+            format!("= {} must be above min = {}", num(max), num(min)),
         ));
     }
     let (dmin, dmax) = c.protocol.default_out_range(c.feetech_scs);
@@ -688,7 +968,12 @@ fn axis(loc: &Locator<'_>, i: usize, a: &RawAxis, c: &Controller) -> Result<Axis
                 return Err(loc.at(
                     h.span(),
                     key("home"),
-                    format!("= {v} is outside min..max = {min}..{max}"),
+                    format!(
+                        "= {} is outside min..max = {}..{}",
+                        num(v),
+                        num(min),
+                        num(max)
+                    ),
                 ));
             }
             v
@@ -702,7 +987,11 @@ fn axis(loc: &Locator<'_>, i: usize, a: &RawAxis, c: &Controller) -> Result<Axis
                 if x.is_finite() && x > 0.0 {
                     Ok(Some(x))
                 } else {
-                    Err(loc.at(s.span(), key(k), format!("= {x} must be a positive number")))
+                    Err(loc.at(
+                        s.span(),
+                        key(k),
+                        format!("= {} must be a positive number", num(x)),
+                    ))
                 }
             }
             None => Ok(None),
@@ -773,7 +1062,11 @@ pub(crate) fn ease(
                     if (0.0..=1.0).contains(&x) {
                         Ok((x, s.span()))
                     } else {
-                        Err(loc.at(s.span(), key(k), format!("= {x} must be between 0 and 1")))
+                        Err(loc.at(
+                            s.span(),
+                            key(k),
+                            format!("= {} must be between 0 and 1", num(x)),
+                        ))
                     }
                 }
                 None => Ok((d, name.span())),
@@ -821,7 +1114,7 @@ pub(crate) fn ease(
                 return Err(loc.at(
                     m.k1.as_ref().map_or(s2, Spanned::span),
                     key("k1"),
-                    format!("= {k1} must not exceed k2 = {k2}"),
+                    format!("= {} must not exceed k2 = {}", num(k1), num(k2)),
                 ));
             }
             AnyEase::PiecewiseSine(
@@ -837,7 +1130,7 @@ pub(crate) fn ease(
                 return Err(loc.at(
                     m.t1.as_ref().map_or(s2, Spanned::span),
                     key("t1"),
-                    format!("= {t1} must not exceed t2 = {t2}"),
+                    format!("= {} must not exceed t2 = {}", num(t1), num(t2)),
                 ));
             }
             AnyEase::ConstAccel(
@@ -906,10 +1199,25 @@ pub(crate) fn ease(
                 }
             };
             if kind == "keyed" {
-                AnyEase::Keyed(
-                    servoease::Keyed::new(&pairs)
-                        .map_err(|e| loc.at(keys.span(), key("keys"), why(e)))?,
-                )
+                let keyed = servoease::Keyed::new(&pairs)
+                    .map_err(|e| loc.at(keys.span(), key("keys"), why(e)))?;
+                // A move runs from where the axes are to its `to`: the keys
+                // must too, or the first frame jumps or the move stops short.
+                let near = |a: f64, b: f64| (a - b).abs() <= 1e-9;
+                let (first, last) = (pairs.first().copied(), pairs.last().copied());
+                if let (Some([t0, s0]), Some([t1, s1])) = (first, last)
+                    && !(near(t0, 0.0) && near(s0, 0.0) && near(t1, 1.0) && near(s1, 1.0))
+                {
+                    return Err(loc.at(
+                        keys.span(),
+                        key("keys"),
+                        format!(
+                            "must start at [0, 0] and end at [1, 1] (the move starts where the axes are and ends at its `to`); they run from [{}, {}] to [{}, {}]",
+                            num(t0), num(s0), num(t1), num(s1)
+                        ),
+                    ));
+                }
+                AnyEase::Keyed(keyed)
             } else {
                 AnyEase::Velocity(
                     servoease::VelocityCurve::new(&pairs)

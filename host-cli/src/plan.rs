@@ -15,6 +15,14 @@ pub const MAX_AXES: usize = 16;
 pub const MAX_KEYS: usize = 64;
 /// Entries of each path's arc-length table.
 pub const TABLE: usize = 257;
+/// How far from 1 a quaternion key's length may be: within it the key is
+/// normalized (rounding in a file's digits), beyond it refused.
+pub const QUAT_NORM_TOLERANCE: f64 = 1e-3;
+/// Most path and orientation moves in a file: each holds its curve and a
+/// 257-entry arc-length table (about 10 KB), so 10 000 take about 100 MB.
+pub const MAX_CURVE_MOVES: usize = 10_000;
+/// The longest motion a file may plan: 24 hours.
+pub const MAX_DURATION_S: f64 = 86_400.0;
 
 /// The whole motion: evaluate it at any `t` for every axis.
 pub struct Plan {
@@ -28,20 +36,111 @@ struct Piece {
     duration: f64,
     /// Positions of all axes when the piece starts; axes it does not drive
     /// hold these.
-    hold: Vec<f64>,
+    hold: Box<[f64]>,
     kind: Kind,
 }
 
 enum Kind {
-    Joint(Box<Move<f64, AnyEase<f64>, MAX_AXES>>),
     Dwell,
-    Path(Box<dyn PieceEval>),
-    Orientation(Box<OrientationPiece>),
+    /// A joint, path or orientation move.
+    Drive(Box<dyn PieceEval>),
 }
 
 /// A piece that drives some axes.
 trait PieceEval: Send + Sync {
     fn eval(&self, t: f64, out: &mut [Sample<f64>]);
+
+    /// Whether the acceleration it reports is its own (not a finite
+    /// difference across a corner), so limits can be checked against it.
+    fn smooth(&self) -> bool {
+        true
+    }
+
+    /// Peak |velocity| and |acceleration| of each driven axis over
+    /// `duration` (into `out`, indexed like the axes): by default from
+    /// 2001 samples.
+    fn peaks(&self, duration: f64, out: &mut [(f64, f64)]) {
+        let mut buf = vec![Sample::default(); out.len()];
+        const N: usize = 2000;
+        for k in 0..=N {
+            self.eval(duration * k as f64 / N as f64, &mut buf);
+            for (o, s) in out.iter_mut().zip(&buf) {
+                *o = (o.0.max(s.vel.abs()), o.1.max(s.acc.abs()));
+            }
+        }
+    }
+}
+
+/// An ease on the heap at its own size: nothing at all for the
+/// parameter-free ones (a plan may hold many thousands of moves).
+struct BoxedEase(Box<dyn Ease<f64> + Send + Sync>);
+
+impl Ease<f64> for BoxedEase {
+    fn eval(&self, t: f64) -> Sample<f64> {
+        self.0.eval(t)
+    }
+}
+
+impl BoxedEase {
+    fn new(e: AnyEase<f64>) -> Self {
+        BoxedEase(match e {
+            AnyEase::Linear => Box::new(servoease::Linear),
+            AnyEase::Sine => Box::new(servoease::Sine),
+            AnyEase::Cubic => Box::new(servoease::Cubic),
+            AnyEase::PiecewiseSine(x) => Box::new(x),
+            AnyEase::ConstAccel(x) => Box::new(x),
+            AnyEase::Profile(x) => Box::new(x),
+            other => Box::new(other),
+        })
+    }
+}
+
+/// A joint move of all `A` axes of the file (`A` = their number, so a
+/// two-axis file stores two starts and ends, not [`MAX_AXES`]), with the
+/// peaks of its normalized ease.
+struct JointPiece<const A: usize> {
+    mv: Move<f64, BoxedEase, A>,
+    /// Peak |ds/dt| and |d²s/dt²| of the normalized ease.
+    ease_peaks: (f64, f64),
+}
+
+impl<const A: usize> PieceEval for JointPiece<A> {
+    fn eval(&self, t: f64, out: &mut [Sample<f64>]) {
+        for (o, s) in out.iter_mut().zip(self.mv.eval(t)) {
+            *o = s;
+        }
+    }
+
+    fn peaks(&self, duration: f64, out: &mut [(f64, f64)]) {
+        let (vn, an) = self.ease_peaks;
+        for ((o, p0), p1) in out.iter_mut().zip(self.mv.start()).zip(self.mv.end()) {
+            let d = (p1 - p0).abs();
+            *o = (d * vn / duration, d * an / (duration * duration));
+        }
+    }
+}
+
+/// The joint move `mv` (padded to [`MAX_AXES`]) stored for `n` axes.
+fn joint_piece(
+    n: usize,
+    mv: &Move<f64, AnyEase<f64>, MAX_AXES>,
+) -> Result<Box<dyn PieceEval>, servoease::Error> {
+    fn make<const A: usize>(
+        mv: &Move<f64, AnyEase<f64>, MAX_AXES>,
+    ) -> Result<Box<dyn PieceEval>, servoease::Error> {
+        let (s, e) = (mv.start(), mv.end());
+        let take = |v: &[f64; MAX_AXES]| -> [f64; A] { std::array::from_fn(|k| v[k]) };
+        let ease = mv.ease().clone();
+        let ease_peaks = ease_peaks(&ease);
+        let mv = Move::new(take(&s), take(&e), mv.duration(), BoxedEase::new(ease))?;
+        Ok(Box::new(JointPiece { mv, ease_peaks }))
+    }
+    macro_rules! by_axes {
+        ($($n:literal)*) => {
+            match n { $($n => make::<$n>(mv),)* _ => make::<MAX_AXES>(mv) }
+        };
+    }
+    by_axes!(1 2 3 4 5 6 7 8 9 10 11 12 13 14 15)
 }
 
 impl Plan {
@@ -102,15 +201,8 @@ impl Piece {
             *o = Sample::at_rest(h);
         }
         match &self.kind {
-            Kind::Joint(m) => {
-                let s = m.eval(t);
-                for (o, s) in out.iter_mut().zip(s) {
-                    *o = s;
-                }
-            }
             Kind::Dwell => {}
-            Kind::Path(p) => p.eval(t, out),
-            Kind::Orientation(p) => p.eval(t, out),
+            Kind::Drive(p) => p.eval(t, out),
         }
     }
 }
@@ -135,11 +227,12 @@ fn key(i: usize, k: &str) -> String {
     format!("moves[{i}].{k}")
 }
 
-/// Builds the plan of a file's moves over its axes.
+/// Builds the plan of a file's moves over its axes, taking the moves one at
+/// a time (the caller may parse each just before it is needed).
 pub(crate) fn build(
     loc: &Locator<'_>,
     axes: &[Axis],
-    moves: &[Spanned<RawMove>],
+    moves: impl Iterator<Item = Result<Spanned<RawMove>, MotionError>>,
 ) -> Result<Plan, MotionError> {
     let start: Vec<f64> = axes.iter().map(|a| a.home).collect();
     let mut plan = Plan {
@@ -148,7 +241,12 @@ pub(crate) fn build(
         duration: 0.0,
     };
     let mut here = start;
-    for (i, sm) in moves.iter().enumerate() {
+    let mut any = false;
+    let mut curves = 0usize;
+    let mut end = vec![Sample::default(); axes.len()];
+    for (i, sm) in moves.enumerate() {
+        let sm = sm?;
+        any = true;
         let m = sm.get_ref();
         let kinds: Vec<(&str, Range<usize>)> = [
             m.to.as_ref().map(|x| ("to", x.span())),
@@ -164,32 +262,145 @@ pub(crate) fn build(
             [] => return Err(loc.at(sm.span(), format!("moves[{i}]"), "is not a move: give one of to = {…}, wait = seconds, path = \"…\" or orientation = \"…\"")),
             [_, (second, span), ..] => return Err(loc.at(span.clone(), key(i, second), format!("a move is one of to, wait, path, orientation; this one has both {} and {second}", kinds.first().map_or("", |k| k.0)))),
         };
+        if matches!(kind, "path" | "orientation") {
+            curves += 1;
+            if curves > MAX_CURVE_MOVES {
+                return Err(loc.at(kspan, format!("moves[{i}]"), format!("is path or orientation move number {curves}: a motion file may have at most {MAX_CURVE_MOVES} (split it into several files)")));
+            }
+        }
         let (duration, kind) = match kind {
             "wait" => dwell(loc, i, m)?,
             "to" => joint(loc, i, m, axes, &here)?,
-            "path" => path(loc, i, m, axes, &here, kspan)?,
-            _ => orientation(loc, i, m, axes, &here, kspan)?,
+            "path" => path(loc, i, m, axes, &here, kspan.clone())?,
+            _ => orientation(loc, i, m, axes, &here, kspan.clone())?,
         };
         if duration <= 0.0 {
             // A joint move to where the axes already are, without duration.
             continue;
         }
+        let total = plan.duration + duration;
+        if total > MAX_DURATION_S {
+            return Err(loc.at(
+                m.duration.as_ref().or(m.wait.as_ref()).map_or(kspan, Spanned::span),
+                format!("moves[{i}]"),
+                format!(
+                    "the motion would last {} ({} s) by the end of this move; a motion file may last at most 24 h (86400 s)",
+                    human_duration(total),
+                    crate::motion::num(total)
+                ),
+            ));
+        }
+        if let (Some(d), Kind::Drive(p)) = (&m.duration, &kind) {
+            within_limits(loc, i, d, axes, p.as_ref(), duration)?;
+        }
         let piece = Piece {
             t0: plan.duration,
             duration,
-            hold: here.clone(),
+            hold: here.clone().into_boxed_slice(),
             kind,
         };
-        let mut end = vec![Sample::default(); axes.len()];
         piece.eval(duration, &mut end);
-        here = end.iter().map(|s| s.pos).collect();
-        plan.duration += duration;
+        for (h, s) in here.iter_mut().zip(&end) {
+            *h = s.pos;
+        }
+        plan.duration = total;
         plan.pieces.push(piece);
+    }
+    if !any {
+        return Err(loc.nowhere("moves", "no [[move]] entries: nothing to do"));
     }
     if plan.pieces.is_empty() {
         return Err(loc.nowhere("moves", "every move is empty: the axes never move"));
     }
+    plan.pieces.shrink_to_fit();
     Ok(plan)
+}
+
+/// A duration in the largest unit that keeps it readable.
+pub(crate) fn human_duration(s: f64) -> String {
+    let (v, unit) = if s < 120.0 {
+        (s, "s")
+    } else if s < 7200.0 {
+        (s / 60.0, "min")
+    } else if s < 2.0 * 86_400.0 {
+        (s / 3600.0, "h")
+    } else if s < 730.0 * 86_400.0 {
+        (s / 86_400.0, "days")
+    } else {
+        (s / (365.25 * 86_400.0), "years")
+    };
+    format!("{} {unit}", crate::motion::num_sig(v))
+}
+
+/// Refuses a move whose given `duration` needs more than an axis's
+/// `max_velocity` or `max_acceleration`, saying the shortest duration that
+/// fits. Speeds scale as 1/T and accelerations as 1/T² when a move is
+/// stretched in time, so that duration follows from the peaks.
+fn within_limits(
+    loc: &Locator<'_>,
+    i: usize,
+    d: &Spanned<f64>,
+    axes: &[Axis],
+    piece: &dyn PieceEval,
+    duration: f64,
+) -> Result<(), MotionError> {
+    if axes
+        .iter()
+        .all(|a| a.max_velocity.is_none() && a.max_acceleration.is_none())
+    {
+        return Ok(());
+    }
+    let mut peaks = vec![(0.0, 0.0); axes.len()];
+    piece.peaks(duration, &mut peaks);
+    let check_acc = piece.smooth();
+    // The worst ratio over the axes: (needed stretch, axis, what, peak, limit).
+    let mut worst: Option<(f64, usize, &str, f64, f64)> = None;
+    for (k, (a, &(v, acc))) in axes.iter().zip(&peaks).enumerate() {
+        let mut consider = |ratio: f64, what: &'static str, peak: f64, limit: f64| {
+            if ratio > 1.0 + 1e-6 && worst.is_none_or(|w| ratio > w.0) {
+                worst = Some((ratio, k, what, peak, limit));
+            }
+        };
+        if let Some(vmax) = a.max_velocity {
+            consider(v / vmax, "max_velocity", v, vmax);
+        }
+        if let (Some(amax), true) = (a.max_acceleration, check_acc) {
+            consider((acc / amax).sqrt(), "max_acceleration", acc, amax);
+        }
+    }
+    let Some((_, k, what, peak, limit)) = worst else {
+        return Ok(());
+    };
+    // The shortest duration: stretched until every axis fits.
+    let stretch = axes
+        .iter()
+        .zip(&peaks)
+        .map(|(a, &(v, acc))| {
+            let sv = a.max_velocity.map_or(0.0, |m| v / m);
+            let sa = match (a.max_acceleration, check_acc) {
+                (Some(m), true) => (acc / m).sqrt(),
+                _ => 0.0,
+            };
+            sv.max(sa)
+        })
+        .fold(1.0f64, f64::max);
+    let name = axes.get(k).map_or("", |a| a.name.as_str());
+    let (per, noun) = if what == "max_velocity" {
+        ("/s", "a velocity")
+    } else {
+        ("/s²", "an acceleration")
+    };
+    Err(loc.at(
+        d.span(),
+        key(i, "duration"),
+        format!(
+            "= {} s needs {noun} of {}{per} on axis \"{name}\", above its {what} = {}; the shortest duration within every axis's limits is {} s",
+            crate::motion::num(duration),
+            crate::motion::num_sig(peak),
+            crate::motion::num(limit),
+            crate::motion::num_sig(duration * stretch * (1.0 + 1e-9)),
+        ),
+    ))
 }
 
 const EASE_KEYS: [&str; 5] = ["ease", "k1", "k2", "t1", "t2"];
@@ -242,7 +453,10 @@ fn positive(loc: &Locator<'_>, v: &Spanned<f64>, k: String) -> Result<f64, Motio
         Err(loc.at(
             v.span(),
             k,
-            format!("= {x} must be a positive number of seconds"),
+            format!(
+                "= {} must be a positive number of seconds",
+                crate::motion::num(x)
+            ),
         ))
     }
 }
@@ -287,14 +501,31 @@ fn in_range(
         return Err(loc.at(
             span,
             k,
-            format!("= {v} is outside {}'s range {}..{}", a.name, a.min, a.max),
+            format!(
+                "= {} is outside {}'s range {}..{}",
+                crate::motion::num(v),
+                a.name,
+                crate::motion::num(a.min),
+                crate::motion::num(a.max)
+            ),
         ));
     }
     Ok(v)
 }
 
-/// Peak |velocity| and |acceleration| of a normalized ease.
+/// Peak |velocity| and |acceleration| of a normalized ease: closed forms
+/// for the parameter-free ones, else the largest of 4001 samples.
 fn ease_peaks(e: &AnyEase<f64>) -> (f64, f64) {
+    use std::f64::consts::PI;
+    match e {
+        // s = t.
+        AnyEase::Linear => return (1.0, 0.0),
+        // s = (1 − cos πt)/2: s' = π/2 sin πt, s'' = π²/2 cos πt.
+        AnyEase::Sine => return (PI / 2.0, PI * PI / 2.0),
+        // s = 3t² − 2t³: s' = 6t(1 − t) ≤ 3/2, |s''| = |6 − 12t| ≤ 6.
+        AnyEase::Cubic => return (1.5, 6.0),
+        _ => {}
+    }
     (0..=4000).fold((0.0f64, 0.0f64), |(v, a), k| {
         let s = e.eval(k as f64 / 4000.0);
         (v.max(s.vel.abs()), a.max(s.acc.abs()))
@@ -342,8 +573,9 @@ fn joint(
     if let Some(d) = &m.duration {
         let dur = positive(loc, d, key(i, "duration"))?;
         let mv = Move::new(s16, e16, dur, ease.unwrap_or(AnyEase::Sine))
+            .and_then(|mv| joint_piece(axes.len(), &mv))
             .map_err(|e| loc.at(d.span(), key(i, "duration"), e.to_string()))?;
-        return Ok((dur, Kind::Joint(Box::new(mv))));
+        return Ok((dur, Kind::Drive(mv)));
     }
     // No duration: the shortest time under the limits of the moving axes.
     for ((a, &p0), &p1) in axes.iter().zip(here).zip(&end) {
@@ -378,9 +610,16 @@ fn joint(
         None => {
             let mv = SyncMove::synchronized(s16, e16, limits, AccelShape::Constant)
                 .map_err(|e| loc.at(to.span(), key(i, "to"), e.to_string()))?;
-            Ok(mv.map_or((0.0, Kind::Dwell), |mv| {
-                (mv.duration(), Kind::Joint(Box::new(mv)))
-            }))
+            match mv {
+                None => Ok((0.0, Kind::Dwell)),
+                Some(mv) => Ok((
+                    mv.duration(),
+                    Kind::Drive(
+                        joint_piece(axes.len(), &mv)
+                            .map_err(|e| loc.at(to.span(), key(i, "to"), e.to_string()))?,
+                    ),
+                )),
+            }
         }
         Some(e) => {
             let (vn, an) = ease_peaks(&e);
@@ -399,8 +638,9 @@ fn joint(
                 return Ok((0.0, Kind::Dwell));
             }
             let mv = Move::new(s16, e16, dur, e)
+                .and_then(|mv| joint_piece(axes.len(), &mv))
                 .map_err(|err| loc.at(to.span(), key(i, "to"), err.to_string()))?;
-            Ok((dur, Kind::Joint(Box::new(mv))))
+            Ok((dur, Kind::Drive(mv)))
         }
     }
 }
@@ -539,6 +779,11 @@ fn build_path<const D: usize>(spec: PathSpec<'_, '_>) -> Result<Box<dyn PieceEva
         }
         "hermite" => {
             let t = m.tangents.as_ref().ok_or_else(|| loc.at(kspan.clone(), key(i, "tangents"), "missing: path = \"hermite\" needs a tangent per point"))?;
+            let (nt, np) = (t.get_ref().len(), pts.len());
+            if nt != np {
+                let plural = |n: usize, w: &str| format!("{n} {w}{}", if n == 1 { "" } else { "s" });
+                return Err(loc.at(t.span(), key(i, "tangents"), format!("has {} for {}: the tangents do not match the points (give one tangent per point)", plural(nt, "tangent"), plural(np, "point"))));
+            }
             let tans = fixed::<D>(loc, i, "tangents", t)?;
             AnyCurve::Spline(Spline::hermite(&pts, &tans).map_err(|e| loc.at(t.span(), key(i, "tangents"), curve_error(e, kind)))?)
         }
@@ -712,7 +957,7 @@ fn path(
             ));
         }
     };
-    Ok((duration, Kind::Path(piece)))
+    Ok((duration, Kind::Drive(piece)))
 }
 
 // ---- orientation --------------------------------------------------------------
@@ -786,6 +1031,12 @@ fn unwrap_deg(a: f64, reference: f64) -> f64 {
 }
 
 impl PieceEval for OrientationPiece {
+    /// A piecewise slerp turns at its keys: its acceleration there is a
+    /// finite difference across the corner, not a limit to hold it to.
+    fn smooth(&self) -> bool {
+        matches!(self.orient, Orient::Bezier(_))
+    }
+
     fn eval(&self, t: f64, out: &mut [Sample<f64>]) {
         let h = (self.duration * 1e-4).min(1e-3);
         let (lo, hi) = ((t - h).max(0.0), (t + h).min(self.duration));
@@ -854,6 +1105,10 @@ fn orientation(
             let mut out = Vec::new();
             for (j, k) in q.get_ref().iter().enumerate() {
                 let wxyz = <[f64; 4]>::try_from(k.as_slice()).map_err(|_| loc.at(q.span(), format!("moves[{i}].keys[{j}]"), format!("has {} numbers: each key is [w, x, y, z]", k.len())))?;
+                let norm = wxyz.iter().map(|c| c * c).sum::<f64>().sqrt();
+                if !(norm - 1.0).abs().le(&QUAT_NORM_TOLERANCE) {
+                    return Err(loc.at(q.span(), format!("moves[{i}].keys[{j}]"), format!("has length {}: a rotation quaternion [w, x, y, z] has length 1 (within {QUAT_NORM_TOLERANCE} it is normalized)", crate::motion::num_sig(norm))));
+                }
                 out.push(Quat::from_wxyz(wxyz).map_err(|_| loc.at(q.span(), format!("moves[{i}].keys[{j}]"), "is not a rotation (zero or not finite)"))?);
             }
             (out, "keys", q.span())
@@ -968,5 +1223,5 @@ fn orientation(
             }
         }
     }
-    Ok((duration, Kind::Orientation(Box::new(piece))))
+    Ok((duration, Kind::Drive(Box::new(piece))))
 }

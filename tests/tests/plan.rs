@@ -30,10 +30,11 @@ channel = 2
 min = -100.0
 max = 100.0
 home = 0.0
-max_velocity = 100.0
+# The path below needs 119/s of y, and 702/s² of x, in its 2.5 s.
+max_velocity = 160.0
 max_acceleration = 800.0
 
-# Time-optimal: x is the slower axis here (80 at 200/s vs 30 at 100/s).
+# Time-optimal: x is the slower axis here (80 at 200/s vs 30 at 160/s).
 [[move]]
 to = { x = 80.0, y = 30.0 }
 
@@ -44,7 +45,7 @@ wait = 0.25
 path = "catmull-rom"
 axes = ["x", "y"]
 points = [[80.0, 30.0], [40.0, 70.0], [-20.0, 50.0], [-60.0, -40.0], [0.0, -80.0]]
-duration = 2.0
+duration = 2.5
 ease = "linear"
 "#;
 
@@ -71,7 +72,7 @@ fn csv_has_every_setpoint_to_the_exact_end_with_consistent_derivatives() {
     let (header, rows) = csv_rows(&out.stdout);
     assert_eq!(header, ["t", "x", "y", "x_vel", "y_vel", "x_acc", "y_acc"]);
     // First move: x's trapezoid, d/vmax + vmax/amax = 0.4 + 0.25 = 0.65 s.
-    let total = 0.65 + 0.25 + 2.0;
+    let total = 0.65 + 0.25 + 2.5;
     assert_eq!(rows[0], [0.0, 0.0, 0.0, 0.0, 0.0, rows[0][5], rows[0][6]]);
     let last = rows.last().unwrap();
     assert!((last[0] - total).abs() < 1e-12, "ends at {}", last[0]);
@@ -108,7 +109,7 @@ fn csv_has_every_setpoint_to_the_exact_end_with_consistent_derivatives() {
             }
         }
     }
-    // The path at constant speed: |v| is the path length over 2 s, within 0.5 %.
+    // The path at constant speed: |v| is the path length over 2.5 s, within 0.5 %.
     let speeds: Vec<f64> = rows
         .iter()
         .filter(|r| r[0] > 0.9 + 0.01 && r[0] < total - 0.01)

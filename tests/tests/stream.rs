@@ -402,8 +402,8 @@ fn in_process_sim_streams_the_demo_and_verifies_tracking() {
     let out = run(&["stream", demo.to_str().unwrap(), "--sim", "--verify", "-q"]);
     let err = String::from_utf8_lossy(&out.stderr);
     assert!(out.status.success(), "{err}");
-    // 9.5 s at 100 Hz, both ends: 951 frames, all of them sent.
-    assert!(err.contains("sent 951 of 951 frames"), "{err}");
+    // 12.5 s at 100 Hz, both ends: 1251 frames, all of them sent.
+    assert!(err.contains("sent 1251 of 1251 frames"), "{err}");
     // The simulated Maestro has no speed limit set, so it reads back the
     // target, off by at most the quarter-µs rounding (0.25 µs of 1000 µs over
     // 180° = 0.045°).
@@ -417,7 +417,7 @@ fn in_process_sim_streams_the_demo_and_verifies_tracking() {
         assert!(e <= 0.046, "{tracking}");
     }
     assert!(
-        err.contains("replies: 1902 asked, 0 lost, 0 with a bad checksum"),
+        err.contains("replies: 2502 asked, 0 lost, 0 with a bad checksum"),
         "{err}"
     );
 }
