@@ -14,15 +14,15 @@
 extern crate std;
 
 pub mod arclen;
-mod curve;
-mod ease;
+pub mod curve;
+pub mod ease;
 mod error;
 mod float;
-mod path;
-mod profile;
+pub mod path;
+pub mod profile;
 pub mod proto;
-mod quat;
-mod servo;
+pub mod quat;
+pub mod servo;
 pub mod smooth;
 pub mod terrain;
 mod vector;

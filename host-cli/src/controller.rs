@@ -359,17 +359,21 @@ impl Wire {
         let mut rb = ReadBack {
             values: vec![None; self.axes.len()],
             bad_checksums: 0,
+            retried: 0,
             lost: 0,
         };
         // A reply that came too late to the last query must not be taken
         // for this one.
         let _ = port.clear(serialport::ClearBuffer::Input);
-        for _attempt in 0..2 {
+        for attempt in 0..2 {
             let missing: Vec<usize> = (0..self.axes.len())
                 .filter(|&k| rb.values.get(k).is_some_and(Option::is_none))
                 .collect();
             if missing.is_empty() {
                 break;
+            }
+            if attempt > 0 {
+                rb.retried = missing.len() as u32;
             }
             if self.ctl.protocol == Protocol::Lx16a {
                 for k in missing {
@@ -507,6 +511,8 @@ pub struct ReadBack {
     pub values: Vec<Option<i32>>,
     /// Replies rejected for a bad checksum (retries included).
     pub bad_checksums: u32,
+    /// Axes asked again after no good reply to the first query.
+    pub retried: u32,
     /// Axes with no good reply after the retry.
     pub lost: u32,
 }

@@ -4,6 +4,8 @@
 // Host code: vectors are indexed where the bounds are plain; the core keeps
 // the stricter rule.
 #![allow(clippy::indexing_slicing)]
+// Tests may panic.
+#![cfg_attr(test, allow(clippy::unwrap_used, clippy::expect_used, clippy::panic))]
 
 pub mod controller;
 pub mod motion;

@@ -327,6 +327,7 @@ fn run(cli: Cli) -> anyhow::Result<ExitCode> {
                     eprintln!("servoease: interrupted; on-stop action: {}", s.on_stop_done);
                     Ok(ExitCode::from(EXIT_INTERRUPTED))
                 }
+                Err(se) if is_broken_pipe(&se.error) => Ok(ExitCode::SUCCESS),
                 Err(se) => {
                     report(&se.error);
                     eprint!("{}", se.summary);

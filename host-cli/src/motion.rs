@@ -1245,3 +1245,170 @@ pub(crate) fn ease(
     }
     Ok(Some(e))
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use servoease::Profile;
+
+    const HEAD: &str = "rate_hz = 50\n[controller]\nprotocol = \"maestro\"\n[[axis]]\nname = \"pan\"\nchannel = 0\nmin = -90.0\nmax = 90.0\n";
+
+    fn rows(m: &Motion) -> Vec<Vec<f64>> {
+        m.plan
+            .samples(m.rate_hz)
+            .unwrap()
+            .map(|(t, s)| std::iter::once(t).chain(s.iter().map(|x| x.pos)).collect())
+            .collect()
+    }
+
+    #[test]
+    fn reading_move_by_move_plans_what_reading_the_whole_document_does() {
+        let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("../examples/motions");
+        let mut n = 0;
+        for e in std::fs::read_dir(dir).unwrap() {
+            let p = e.unwrap().path();
+            let text = std::fs::read_to_string(&p).unwrap();
+            assert!(move_chunks(&text).is_some(), "{}", p.display());
+            let chunked = parse(&p, &text).unwrap();
+            // A table header after the moves makes the whole document be
+            // read as one: the same plan must come out.
+            let whole_text = format!("{text}\n[whole]\n");
+            assert!(move_chunks(&whole_text).is_none());
+            let whole = parse(&p, &whole_text);
+            // `[whole]` is not a key of a motion file: refused, located.
+            let err = whole.err().unwrap();
+            assert!(err.message.contains("unknown field `whole`"), "{err}");
+            let whole = {
+                let raw: RawFile = toml::from_str(&text).unwrap();
+                let loc = Locator::new(&p, &text);
+                let axes: Vec<Axis> = raw
+                    .axis
+                    .iter()
+                    .enumerate()
+                    .map(|(i, a)| axis(&loc, i, a.get_ref(), &chunked.controller).unwrap())
+                    .collect();
+                plan::build(&loc, &axes, raw.moves.into_iter().map(Ok)).unwrap()
+            };
+            if chunked.plan.duration() < 60.0 {
+                let a = rows(&chunked);
+                let b: Vec<Vec<f64>> = whole
+                    .samples(chunked.rate_hz)
+                    .unwrap()
+                    .map(|(t, s)| std::iter::once(t).chain(s.iter().map(|x| x.pos)).collect())
+                    .collect();
+                assert_eq!(a, b, "{}", p.display());
+            }
+            n += 1;
+        }
+        assert!(n >= 4);
+    }
+
+    #[test]
+    fn an_error_in_a_later_move_is_located_in_the_file() {
+        let text = format!(
+            "{HEAD}[[move]]\nwait = 1.0\n\n[[move]]\nwait = 1.0\n# a comment\n[[move]]\nto = {{ pan = 10.0 }}\nduration = \"soon\"\n"
+        );
+        let err = parse(Path::new("m.toml"), &text).err().unwrap();
+        let line = text.lines().position(|l| l.contains("soon")).unwrap() + 1;
+        assert_eq!((err.line, err.column), (line, 12));
+        assert_eq!(err.key, "moves[2].duration");
+        assert_eq!(err.message, "expected a number, found the text \"soon\"");
+        // A semantic error in a later chunk is located too.
+        let text = text.replace("\"soon\"", "-1.0");
+        let err = parse(Path::new("m.toml"), &text).err().unwrap();
+        assert_eq!((err.line, err.key.as_str()), (line, "moves[2].duration"));
+    }
+
+    #[test]
+    fn keys_are_named_from_the_text() {
+        let text = "rate_hz = 5\n[controller]\nbaud = 1\n[[axis]]\nname = \"a\"\n[[axis]]\nchannel = 2\n[[move]]\nto = { a = 1 }\n";
+        let loc = Locator::new(Path::new("x"), text);
+        let at = |needle: &str| loc.key_at(text.find(needle).unwrap());
+        assert_eq!(at("5"), "rate_hz");
+        assert_eq!(at("1\n[[axis]]"), "controller.baud");
+        assert_eq!(at("2"), "axis[1].channel");
+        assert_eq!(at("1 }"), "moves[0].to.a");
+    }
+
+    #[test]
+    fn serde_type_errors_in_plain_words() {
+        for (serde, plain) in [
+            (
+                "invalid type: string \"fast\", expected i64",
+                "expected a whole number, found the text \"fast\"",
+            ),
+            (
+                "invalid type: integer `99999999999999999999` as i128, expected i64",
+                "expected a whole number, found 99999999999999999999, which is too large",
+            ),
+            (
+                "invalid type: floating point `1e308`, expected i64",
+                "expected a whole number, found the number 1e308",
+            ),
+            (
+                "invalid type: boolean `true`, expected f64",
+                "expected a number, found true",
+            ),
+            (
+                "invalid type: integer `3`, expected a string",
+                "expected text in quotes, found the whole number 3",
+            ),
+            (
+                "invalid type: string \"x\", expected a sequence",
+                "expected a list [ … ], found the text \"x\"",
+            ),
+        ] {
+            assert_eq!(plain_words(serde), plain);
+        }
+    }
+
+    #[test]
+    fn numbers_print_readably() {
+        assert_eq!(num(1e308), "1e308");
+        assert_eq!(num(0.25), "0.25");
+        assert_eq!(num(-1e-12), "-1e-12");
+        assert_eq!(num_sig(0.740480), "0.7405");
+        assert_eq!(num_sig(39478.4), "39478");
+        assert_eq!(num_sig(2.0), "2");
+        assert_eq!(num_sig(3.168808e292), "3.169e292");
+    }
+
+    #[test]
+    fn baud_rates_are_the_manuals_and_one_check_serves_file_and_command_line() {
+        assert!(Protocol::Maestro.check_baud(300).is_ok());
+        assert!(Protocol::Maestro.check_baud(200_000).is_ok());
+        assert!(Protocol::Maestro.check_baud(200_001).is_err());
+        assert!(Protocol::Maestro.check_baud(0).is_err());
+        assert_eq!(Protocol::Lx16a.check_baud(115_200), Ok(115_200));
+        assert_eq!(
+            Protocol::Lx16a.check_baud(57_600),
+            Err("57600 is not a baud rate lx16a runs at: only 115200".into())
+        );
+        assert!(Protocol::Dynamixel.check_baud(4_500_000).is_ok());
+        assert!(Protocol::Feetech.check_baud(1_000_000).is_ok());
+        assert!(Protocol::Feetech.check_baud(-5).is_err());
+        for p in [
+            Protocol::Maestro,
+            Protocol::Ssc32,
+            Protocol::Dynamixel,
+            Protocol::Lx16a,
+            Protocol::Feetech,
+        ] {
+            assert_eq!(
+                p.check_baud(i64::from(p.default_baud())),
+                Ok(p.default_baud())
+            );
+        }
+    }
+
+    #[test]
+    fn a_quaternion_key_within_rounding_of_unit_length_is_normalized() {
+        let text = format!(
+            "{HEAD}[[axis]]\nname = \"tilt\"\nchannel = 1\nmin = -90.0\nmax = 90.0\n[[move]]\norientation = \"slerp\"\naxes = [\"pan\", \"tilt\"]\nkeys = [[1.0004, 0.0, 0.0, 0.0], [0.9659, 0.0, 0.2588, 0.0]]\nduration = 1.0\n"
+        );
+        let m = parse(Path::new("q.toml"), &text).unwrap();
+        // The second key: 30° of pitch (cos 15°, sin 15° to 4 digits).
+        let end = m.plan.at(m.plan.duration());
+        assert!((end[1] - 30.0).abs() < 0.01, "{end:?}");
+    }
+}

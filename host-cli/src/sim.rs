@@ -684,6 +684,19 @@ impl Line {
 /// I/O errors other than the client going away.
 pub fn serve(sim: &mut Sim, port: &mut serialport::TTYPort, stop: &AtomicBool) -> Result<()> {
     let mut line = Line::new(sim.device());
+    let res = serve_line(sim, port, stop, &mut line);
+    // Bytes still on their way when the client closed, or when told to
+    // stop: the device takes them all (nobody is left to answer).
+    let _ = line.run(sim, Instant::now() + Duration::from_secs(3600));
+    res
+}
+
+fn serve_line(
+    sim: &mut Sim,
+    port: &mut serialport::TTYPort,
+    stop: &AtomicBool,
+    line: &mut Line,
+) -> Result<()> {
     let mut buf = [0u8; 4096];
     let mut connected = false;
     const IDLE: Duration = Duration::from_millis(20);
@@ -710,9 +723,7 @@ pub fn serve(sim: &mut Sim, port: &mut serialport::TTYPort, stop: &AtomicBool) -
             // may still be queued; serialport reports the hang-up before
             // reading it, so read it directly.
             Err(_) => {
-                drain(port, &mut line);
-                // Nobody is listening: the device still takes what arrived.
-                let _ = line.run(sim, Instant::now() + Duration::from_secs(3600));
+                drain(port, line);
                 return Ok(());
             }
         }

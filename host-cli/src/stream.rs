@@ -91,6 +91,8 @@ pub struct Summary {
 pub struct Replies {
     /// Position replies asked for (one per axis per frame).
     pub asked: u64,
+    /// Replies asked for again after the first query got no good one.
+    pub retried: u64,
     /// Replies that never came (after the retry).
     pub lost: u64,
     /// Replies rejected for a bad checksum (a retry may have made up for
@@ -174,6 +176,11 @@ impl Lateness {
         for (i, &b) in self.bins.iter().enumerate() {
             seen += u64::from(b);
             if seen >= want {
+                // The last bin holds everything past the histogram: its
+                // values are known only by the max.
+                if i + 1 == self.bins.len() {
+                    return self.max;
+                }
                 return ((i as f64 + 1.0) * Self::BIN).min(self.max);
             }
         }
@@ -233,8 +240,8 @@ impl std::fmt::Display for Summary {
         if let Some(r) = &self.replies {
             writeln!(
                 f,
-                "replies: {} asked, {} lost, {} with a bad checksum",
-                r.asked, r.lost, r.bad_checksums
+                "replies: {} asked, {} lost, {} with a bad checksum, {} asked again",
+                r.asked, r.lost, r.bad_checksums, r.retried
             )?;
             let parts: Vec<String> = r
                 .tracking
@@ -444,9 +451,9 @@ impl Log {
             match read {
                 Some(rb) => {
                     r.push(
-                        match (rb.lost as usize, rb.bad_checksums) {
+                        match (rb.lost as usize, rb.bad_checksums + rb.retried) {
                             (0, 0) => "ok",
-                            (0, _) => "ok after a bad checksum",
+                            (0, _) => "ok when asked again",
                             (n, _) if n == self.axes => "lost",
                             _ => "partial",
                         }
@@ -565,10 +572,17 @@ impl<'a> Ticker<'a> {
             self.frame = frame;
             sent?;
             let read = if self.verify && kind == Kind::Setpoint {
-                Some(self.read_back(&values)?)
+                Some(self.read_back(&values))
             } else {
                 None
             };
+            let nothing = ReadBack {
+                values: vec![None; values.len()],
+                bad_checksums: 0,
+                retried: 0,
+                lost: values.len() as u32,
+            };
+            let logged = read.as_ref().map(|r| r.as_ref().unwrap_or(&nothing));
             if let Some(l) = self.log.as_mut() {
                 l.row(
                     kind,
@@ -576,9 +590,29 @@ impl<'a> Ticker<'a> {
                     self.summary.elapsed,
                     Some(&values),
                     &self.frame,
-                    read.as_ref(),
+                    logged,
                 )
                 .map_err(PortFailed)?;
+            }
+            if let Some(Err(e)) = read {
+                return Err(e);
+            }
+            if let Some(Ok(rb)) = read
+                && rb.lost as usize == rb.values.len()
+            {
+                self.misses += 1;
+                if self.misses >= MAX_MISSES {
+                    let path = match &self.sink {
+                        Sink::Port { path, .. } => path.as_str(),
+                        Sink::Print(_) => "",
+                    };
+                    return Err(PortFailed(anyhow!(
+                        "--verify: no position reply from {path} to {MAX_MISSES} frames in a row; is the controller powered, connected and at {} baud?",
+                        self.wire.baud()
+                    )));
+                }
+            } else {
+                self.misses = 0;
             }
         }
         Ok(false)
@@ -652,6 +686,7 @@ impl<'a> Ticker<'a> {
             ..Replies::default()
         });
         r.asked += rb.values.len() as u64;
+        r.retried += u64::from(rb.retried);
         r.lost += u64::from(rb.lost);
         r.bad_checksums += u64::from(rb.bad_checksums);
         for (((tr, a), &s), v) in r
@@ -668,17 +703,6 @@ impl<'a> Ticker<'a> {
                     tr.2 = a.units_per_step() * units as f64;
                 }
             }
-        }
-        if rb.lost as usize == rb.values.len() {
-            self.misses += 1;
-            if self.misses >= MAX_MISSES {
-                return Err(PortFailed(anyhow!(
-                    "--verify: no position reply from {path} to {MAX_MISSES} frames in a row; is the controller powered, connected and at {} baud?",
-                    self.wire.baud()
-                )));
-            }
-        } else {
-            self.misses = 0;
         }
         Ok(rb)
     }
@@ -919,8 +943,56 @@ fn check_line(wire: &Wire, opts: &Options) -> Result<()> {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::controller::LineUse;
 
     const MS: Duration = Duration::from_millis(1);
+
+    #[test]
+    fn percentiles_are_nearest_rank_and_never_above_the_max() {
+        // The report's case: every frame 0.189 ms late, in the bin whose
+        // upper edge is 0.190 ms.
+        let mut l = Lateness::default();
+        for _ in 0..1000 {
+            l.add(189e-6);
+        }
+        assert_eq!(l.quantile(0.99), 189e-6);
+        assert_eq!(l.quantile(0.5), 189e-6);
+        // 1..=100 µs: by nearest rank, p50 is the 50th value (50 µs), p99
+        // the 99th; each is reported as its 10 µs bin's upper edge.
+        let mut l = Lateness::default();
+        for k in 1..=100 {
+            l.add(f64::from(k) * 1e-6);
+        }
+        assert!(
+            (l.quantile(0.5) - 50e-6).abs() < 1e-12,
+            "{}",
+            l.quantile(0.5)
+        );
+        assert!((l.quantile(0.99) - 100e-6).abs() < 1e-12);
+        assert_eq!(l.max(), 100.0 * 1e-6);
+        assert!(l.quantile(0.5) <= l.quantile(0.99) && l.quantile(0.99) <= l.max());
+        // Past the histogram (over 1 s): the max itself.
+        let mut l = Lateness::default();
+        l.add(2.5);
+        assert_eq!(l.quantile(0.99), 2.5);
+    }
+
+    #[test]
+    fn a_tick_on_the_line_takes_ten_bits_a_byte_and_the_reply_delays() {
+        let u = LineUse {
+            sent: 44,
+            received: 0,
+            replies: 0,
+        };
+        assert!((u.seconds(57_600, Duration::ZERO) - 440.0 / 57_600.0).abs() < 1e-15);
+        let u = LineUse {
+            sent: 64,
+            received: 90,
+            replies: 6,
+        };
+        let want = 1540.0 / 1_000_000.0 + 6.0 * 500e-6;
+        assert!((u.seconds(1_000_000, Duration::from_micros(500)) - want).abs() < 1e-15);
+    }
 
     #[test]
     fn auto_pacing_spins_once_a_sleep_wakes_up_too_late() {

@@ -225,6 +225,118 @@ fn cases() -> Vec<(&'static str, String, &'static str, Option<&'static str>)> {
             "expected `,`",
             Some("duration = 1.0"),
         ),
+        // Keys that do not take the move from where it is to its `to`.
+        (
+            "keyed jumps",
+            with_move(
+                "to = { pan = 10.0 }\nduration = 1.0\nease = \"keyed\"\nkeys = [[0.0, 0.1], [1.0, 1.0]]",
+            ),
+            "moves[0].keys: must start at [0, 0] and end at [1, 1]",
+            Some("keys ="),
+        ),
+        (
+            "keyed stops short",
+            with_move(
+                "to = { pan = 10.0 }\nduration = 1.0\nease = \"keyed\"\nkeys = [[0.0, 0.0], [0.5, 0.4], [1.0, 0.8]]",
+            ),
+            "they run from [0, 0] to [1, 0.8]",
+            Some("keys ="),
+        ),
+        // A limit is a limit. Sine ease over 80° in 0.1 s: peak velocity
+        // π/2·80/0.1 = 1257°/s, peak acceleration π²/2·80/0.01 = 39478°/s².
+        // The shortest duration that fits both: max(π/2·80/180,
+        // √(π²/2·80/720)) = max(0.6981, 0.7405) = 0.7405 s.
+        (
+            "duration over the limits",
+            with_move("to = { pan = 80.0 }\nduration = 0.1\nease = \"sine\"").replace(
+                "max = 90.0",
+                "max = 90.0\nmax_velocity = 180.0\nmax_acceleration = 720.0",
+            ),
+            "moves[0].duration: = 0.1 s needs an acceleration of 39478/s² on axis \"pan\", above its max_acceleration = 720; the shortest duration within every axis's limits is 0.7405 s",
+            Some("duration = 0.1"),
+        ),
+        // Numbers that would overflow the sampler: a documented 24 h cap.
+        (
+            "duration 1e300",
+            with_move("to = { pan = 10.0 }\nduration = 1e300"),
+            "moves[0]: the motion would last 3.169e292 years (1e300 s) by the end of this move; a motion file may last at most 24 h",
+            Some("duration = 1e300"),
+        ),
+        (
+            "wait 1e12",
+            with_move("wait = 1e12"),
+            "would last 31688 years (1e12 s)",
+            Some("wait = 1e12"),
+        ),
+        (
+            "limit 1e-12",
+            with_move("to = { pan = 10.0 }").replace(
+                "max = 90.0",
+                "max = 90.0\nmax_velocity = 1e-12\nmax_acceleration = 1.0",
+            ),
+            "moves[0]: the motion would last",
+            Some("to = { pan = 10.0 }"),
+        ),
+        // Type errors name the key and speak plainly.
+        (
+            "baud as text",
+            GOOD_HEAD.replace(
+                "protocol = \"maestro\"",
+                "protocol = \"maestro\"\nbaud = \"fast\"",
+            ) + "[[move]]\nwait = 1.0\n",
+            "controller.baud: expected a whole number, found the text \"fast\"",
+            Some("baud ="),
+        ),
+        (
+            "huge channel",
+            GOOD_HEAD.replace("channel = 1", "channel = 99999999999999999999")
+                + "[[move]]\nwait = 1.0\n",
+            "axis[1].channel: expected a whole number, found 99999999999999999999, which is too large",
+            Some("channel = 9999"),
+        ),
+        (
+            "channel 1e308",
+            GOOD_HEAD.replace("channel = 1", "channel = 1e308") + "[[move]]\nwait = 1.0\n",
+            "axis[1].channel: expected a whole number, found the number 1e308",
+            Some("channel = 1e308"),
+        ),
+        (
+            "rate 1e308",
+            GOOD_HEAD.replace("rate_hz = 50", "rate_hz = 1e308") + "[[move]]\nwait = 1.0\n",
+            "rate_hz: = 1e308 must be above 0 and at most 10000",
+            Some("rate_hz"),
+        ),
+        (
+            "duration as text",
+            with_move("to = { pan = 10.0 }\nduration = \"long\""),
+            "moves[0].duration: expected a number, found the text \"long\"",
+            Some("duration = \"long\""),
+        ),
+        (
+            "baud dynamixel does not run at",
+            GOOD_HEAD.replace(
+                "protocol = \"maestro\"",
+                "protocol = \"dynamixel\"\nbaud = 1234",
+            ) + "[[move]]\nwait = 1.0\n",
+            "controller.baud: 1234 is not a baud rate dynamixel runs at: one of 9600, 57600, 115200, 1000000",
+            Some("baud = 1234"),
+        ),
+        (
+            "tangents do not match",
+            with_move(
+                "path = \"hermite\"\naxes = [\"pan\", \"tilt\"]\npoints = [[0.0, 0.0], [10.0, 10.0], [20.0, 0.0]]\ntangents = [[1.0, 1.0]]\nduration = 2.0",
+            ),
+            "moves[0].tangents: has 1 tangent for 3 points: the tangents do not match the points",
+            Some("tangents ="),
+        ),
+        (
+            "quaternion far from unit",
+            with_move(
+                "orientation = \"slerp\"\naxes = [\"pan\", \"tilt\"]\nkeys = [[1.0, 0.0, 0.0, 0.0], [2.0, 0.0, 0.1, 0.0]]\nduration = 2.0",
+            ),
+            "moves[0].keys[1]: has length 2.002: a rotation quaternion [w, x, y, z] has length 1",
+            Some("keys ="),
+        ),
         (
             "out range",
             with_move("wait = 1.0").replace("max = 45.0", "max = 45.0\nout_max = 5000"),

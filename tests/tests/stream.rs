@@ -417,7 +417,7 @@ fn in_process_sim_streams_the_demo_and_verifies_tracking() {
         assert!(e <= 0.046, "{tracking}");
     }
     assert!(
-        err.contains("replies: 2502 asked, 0 lost, 0 with a bad checksum"),
+        err.contains("replies: 2502 asked, 0 lost, 0 with a bad checksum, 0 asked again"),
         "{err}"
     );
 }

@@ -74,10 +74,16 @@ pub struct Sim {
 
 impl Sim {
     pub fn start(protocol: &str, dir: &Path) -> Sim {
+        Sim::start_with(protocol, dir, &[])
+    }
+
+    /// With more `servoease sim` arguments.
+    pub fn start_with(protocol: &str, dir: &Path, extra: &[&str]) -> Sim {
         let record = dir.join(format!("record-{protocol}.csv"));
         let mut child = Command::new(bin())
             .args(["sim", "--protocol", protocol, "--record"])
             .arg(&record)
+            .args(extra)
             .stdin(Stdio::null())
             .stdout(Stdio::piped())
             .stderr(Stdio::piped())
@@ -189,4 +195,119 @@ pub fn signal(pid: u32, sig: &str) {
         .unwrap()
         .success();
     assert!(ok, "kill -{sig} {pid}");
+}
+
+/// A serial line that corrupts: a pseudo-terminal the tool opens (`path`),
+/// forwarding to a simulator's device and back, flipping one random bit in
+/// a given share of the bytes each way (seeded, so a run is repeatable), and
+/// able to go silent toward the host (a device that stops answering).
+pub struct FaultyLine {
+    pub path: String,
+    mute: std::sync::Arc<std::sync::atomic::AtomicBool>,
+    stop: std::sync::Arc<std::sync::atomic::AtomicBool>,
+    /// Bytes corrupted (host → device, device → host).
+    pub flipped: std::sync::Arc<[std::sync::atomic::AtomicU64; 2]>,
+    threads: Vec<std::thread::JoinHandle<()>>,
+}
+
+impl FaultyLine {
+    /// Between the tool and the device at `device` (a simulator's path):
+    /// `share` of the bytes get one bit flipped, each way.
+    pub fn start(device: &str, share: f64, seed: u64) -> FaultyLine {
+        use serialport::SerialPort;
+        use std::io::{Read, Write};
+        use std::sync::Arc;
+        use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
+        let (master, slave) = serialport::TTYPort::pair().unwrap();
+        let path = slave.name().unwrap();
+        drop(slave);
+        let dev = serialport::new(device, 115_200)
+            .timeout(Duration::from_millis(10))
+            .open_native()
+            .unwrap();
+        let mute = Arc::new(AtomicBool::new(false));
+        let stop = Arc::new(AtomicBool::new(false));
+        let flipped = Arc::new([AtomicU64::new(0), AtomicU64::new(0)]);
+        let mut threads = Vec::new();
+        // A 64-bit LCG (Knuth's MMIX constants): share and bit from its top bits.
+        let lcg = |s: &mut u64| {
+            *s = s
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            *s >> 11
+        };
+        let ends = [
+            (
+                master.try_clone_native().unwrap(),
+                dev.try_clone_native().unwrap(),
+                0usize,
+            ),
+            (dev, master, 1usize),
+        ];
+        for (mut from, mut to, dir) in ends {
+            let (mute, stop, flipped) = (mute.clone(), stop.clone(), flipped.clone());
+            let mut state = seed ^ (dir as u64 + 1).wrapping_mul(0x9E37_79B9_7F4A_7C15);
+            from.set_timeout(Duration::from_millis(10)).unwrap();
+            threads.push(std::thread::spawn(move || {
+                let mut buf = [0u8; 512];
+                let mut connected = false;
+                while !stop.load(Ordering::Relaxed) {
+                    match from.read(&mut buf) {
+                        Ok(0) => break,
+                        Ok(n) => {
+                            connected = true;
+                            let bytes = &mut buf[..n];
+                            for b in bytes.iter_mut() {
+                                let r = lcg(&mut state);
+                                if (r as f64 / (1u64 << 53) as f64) < share {
+                                    *b ^= 1 << (lcg(&mut state) % 8);
+                                    flipped[dir].fetch_add(1, Ordering::Relaxed);
+                                }
+                            }
+                            if dir == 1 && mute.load(Ordering::Relaxed) {
+                                continue;
+                            }
+                            if to.write_all(bytes).is_err() {
+                                break;
+                            }
+                        }
+                        Err(e) if e.kind() == std::io::ErrorKind::TimedOut => {}
+                        // The tool has not opened its end yet, or has closed it.
+                        Err(_) if !connected => std::thread::sleep(Duration::from_millis(5)),
+                        Err(_) => break,
+                    }
+                }
+                // Either end gone: stop the other direction too, so the
+                // device's end closes and the simulator exits.
+                stop.store(true, Ordering::Relaxed);
+            }));
+        }
+        FaultyLine {
+            path,
+            mute,
+            stop,
+            flipped,
+            threads,
+        }
+    }
+
+    /// From now on nothing the device sends reaches the tool.
+    pub fn mute(&self) {
+        self.mute.store(true, std::sync::atomic::Ordering::Relaxed);
+    }
+
+    /// Bytes corrupted so far, host → device and device → host.
+    pub fn flips(&self) -> (u64, u64) {
+        use std::sync::atomic::Ordering::Relaxed;
+        (self.flipped[0].load(Relaxed), self.flipped[1].load(Relaxed))
+    }
+}
+
+impl Drop for FaultyLine {
+    fn drop(&mut self) {
+        self.stop.store(true, std::sync::atomic::Ordering::Relaxed);
+        for t in self.threads.drain(..) {
+            let _ = t.join();
+        }
+    }
 }
