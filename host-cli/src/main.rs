@@ -370,6 +370,7 @@ fn run(cli: Cli) -> anyhow::Result<ExitCode> {
                 }
             }
             let mut s = sim::Sim::new(device, record.as_deref())?;
+            s.tell_rejections = true;
             {
                 let mut out = std::io::stdout().lock();
                 writeln!(out, "{path}")?;

@@ -208,7 +208,12 @@ pub struct Sim {
     pub commands: u64,
     /// Frames rejected as malformed.
     pub rejected: u64,
+    /// Say each rejected frame on stderr (the first few), as it happens.
+    pub tell_rejections: bool,
 }
+
+/// How many rejected frames [`Sim::tell_rejections`] names one by one.
+pub const REJECTIONS_TOLD: u64 = 20;
 
 impl Sim {
     /// A simulator of `device`; `record` writes every decoded command to a
@@ -243,6 +248,7 @@ impl Sim {
             t0: Instant::now(),
             commands: 0,
             rejected: 0,
+            tell_rejections: false,
         })
     }
 
@@ -339,6 +345,17 @@ impl Sim {
 
     fn reject(&mut self, t: f64, e: servoease::proto::Error) {
         self.rejected += 1;
+        if self.tell_rejections {
+            match self.rejected {
+                n if n <= REJECTIONS_TOLD => {
+                    eprintln!("servoease sim: at {t:.3} s rejected a frame: {e}");
+                }
+                n if n == REJECTIONS_TOLD + 1 => eprintln!(
+                    "servoease sim: more frames rejected; the count comes when the simulator stops"
+                ),
+                _ => {}
+            }
+        }
         // Maestro error register bit 4: serial protocol error.
         self.maestro_errors |= 1 << 4;
         self.rec(t, "rejected", "", "", e);

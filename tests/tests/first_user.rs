@@ -763,6 +763,35 @@ fn a_noisy_line_is_a_normal_line() {
 }
 
 #[test]
+fn without_verify_a_noisy_line_completes_and_the_simulator_says_what_it_rejected() {
+    let dir = scratch("noisy-quiet");
+    let file = long_motion(&dir, "dynamixel", "", "");
+    let sim = Sim::start("dynamixel", &dir);
+    let line = FaultyLine::start(&sim.path, 0.01, 11);
+    let out = run(&[
+        "stream",
+        file.to_str().unwrap(),
+        "--port",
+        &line.path,
+        "--rate",
+        "50",
+        "-q",
+    ]);
+    assert_eq!(out.status.code(), Some(0), "{}", stderr(&out));
+    assert!(stderr(&out).contains("sent 251 of 251 frames"));
+    drop(line);
+    let (rec, said) = sim.wait_output(Duration::from_secs(5));
+    let rejected = rec.iter().filter(|r| r.command == "rejected").count();
+    assert!(rejected > 0);
+    let told = said.matches("rejected a frame: ").count();
+    assert_eq!(told, rejected.min(20), "{said}");
+    assert!(
+        said.contains(&format!("{rejected} frames rejected")),
+        "{said}"
+    );
+}
+
+#[test]
 fn a_device_that_stops_answering_ends_the_stream_after_the_documented_misses() {
     let dir = scratch("mute");
     let file = long_motion(&dir, "dynamixel", "", "");

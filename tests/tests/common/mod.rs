@@ -119,6 +119,15 @@ impl Sim {
         read_record(&self.record)
     }
 
+    /// As [`Sim::wait`], with what the simulator said on stderr.
+    pub fn wait_output(mut self, within: Duration) -> (Vec<Row>, String) {
+        let mut err = self.child.stderr.take().unwrap();
+        let rows = self.wait(within);
+        let mut text = String::new();
+        std::io::Read::read_to_string(&mut err, &mut text).unwrap();
+        (rows, text)
+    }
+
     pub fn kill(&mut self) {
         let _ = self.child.kill();
         let _ = self.child.wait();
