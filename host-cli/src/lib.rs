@@ -7,12 +7,16 @@
 // Tests may panic.
 #![cfg_attr(test, allow(clippy::unwrap_used, clippy::expect_used, clippy::panic))]
 
-pub mod controller;
+pub mod axis;
+pub mod device;
+pub mod error;
 pub mod motion;
 pub mod output;
 pub mod plan;
 pub mod plot;
 pub mod ports;
+pub mod protocol;
+pub mod raw;
 pub mod sim;
 pub mod stream;
 

@@ -2,10 +2,10 @@
 use anyhow::Context;
 use clap::{Parser, Subcommand};
 use serialport::SerialPort;
-use servoease_cli::controller::OnStop;
-use servoease_cli::motion::{self, Protocol};
+use servoease_cli::motion;
 use servoease_cli::output::{self, Format};
-use servoease_cli::stream::{self, Outcome, Pacing, Target};
+use servoease_cli::protocol;
+use servoease_cli::stream::{self, OnStop, Outcome, Pacing, Target};
 use servoease_cli::{EXIT_INTERRUPTED, EXIT_PORT, EXIT_USAGE, ports, sim};
 use std::io::{IsTerminal, Write};
 use std::path::PathBuf;
@@ -50,15 +50,18 @@ enum Command {
     Stream {
         /// The motion file (TOML).
         file: PathBuf,
-        /// Serial port, e.g. /dev/ttyACM0.
+        /// Serial port, e.g. /dev/ttyACM0; with several controllers one
+        /// `--port NAME=PATH` each.
         #[arg(long, conflicts_with = "sim", required_unless_present_any = ["sim", "dry_run"])]
-        port: Option<String>,
-        /// Stream to an in-process simulated controller on a pseudo-terminal.
+        port: Vec<String>,
+        /// Stream to in-process simulated controllers (one per controller)
+        /// on pseudo-terminals.
         #[arg(long)]
         sim: bool,
-        /// Override the file's protocol (must match the controller).
-        #[arg(long, value_enum)]
-        protocol: Option<Protocol>,
+        /// The protocol the controller must speak (a check against the
+        /// file's).
+        #[arg(long, value_parser = protocol_name)]
+        protocol: Option<String>,
         /// Override the file's baud rate (checked like the file's: a rate
         /// the controller runs at).
         #[arg(long)]
@@ -93,8 +96,8 @@ enum Command {
     /// Run a simulated controller on a pseudo-terminal; prints its path first.
     Sim {
         /// Which controller.
-        #[arg(long, value_enum)]
-        protocol: Protocol,
+        #[arg(long, value_parser = protocol_name)]
+        protocol: String,
         /// Record every decoded command with its receive time (CSV).
         #[arg(long)]
         record: Option<PathBuf>,
@@ -138,19 +141,25 @@ fn is_broken_pipe(e: &anyhow::Error) -> bool {
     })
 }
 
-fn load(file: &std::path::Path, protocol: Option<Protocol>) -> Result<motion::Motion, ExitCode> {
+fn protocol_name(s: &str) -> Result<String, String> {
+    protocol::find(s)
+        .map(|(i, _)| i.name.to_string())
+        .ok_or_else(|| format!("\"{s}\" is not one of {}", protocol::names().join(", ")))
+}
+
+fn load(file: &std::path::Path, protocol: Option<&str>) -> Result<motion::Motion, ExitCode> {
     let m = motion::load(file).map_err(|e| {
         eprintln!("servoease: {e}");
         ExitCode::from(EXIT_USAGE)
     })?;
     if let Some(p) = protocol
-        && p != m.controller.protocol
+        && let Some(c) = m.controllers.iter().find(|c| c.info().name != p)
     {
         eprintln!(
-            "servoease: --protocol {} does not match {}'s controller.protocol = \"{}\"",
-            p.name(),
+            "servoease: --protocol {p} does not match {}'s controller {} (protocol = \"{}\")",
             file.display(),
-            m.controller.protocol.name()
+            c.name,
+            c.info().name
         );
         return Err(ExitCode::from(EXIT_USAGE));
     }
@@ -278,7 +287,7 @@ fn run(cli: Cli) -> anyhow::Result<ExitCode> {
             ]) {
                 return Ok(c);
             }
-            let m = match load(&file, protocol) {
+            let m = match load(&file, protocol.as_deref()) {
                 Ok(m) => m,
                 Err(c) => return Ok(c),
             };
@@ -286,11 +295,19 @@ fn run(cli: Cli) -> anyhow::Result<ExitCode> {
                 Ok(h) => h,
                 Err(c) => return Ok(c),
             };
-            let baud = match baud.map(|b| m.controller.protocol.check_baud(b)) {
-                None => m.controller.baud,
-                Some(Ok(b)) => b,
-                Some(Err(why)) => {
-                    eprintln!("servoease: --baud {why}");
+            let baud = match (baud, m.controllers.as_slice()) {
+                (None, _) => None,
+                (Some(b), [c]) => match c.info().check_baud(b) {
+                    Ok(b) => Some(b),
+                    Err(why) => {
+                        eprintln!("servoease: --baud {why}");
+                        return Ok(ExitCode::from(EXIT_USAGE));
+                    }
+                },
+                (Some(_), _) => {
+                    eprintln!(
+                        "servoease: --baud: the file has several controllers; give each its baud in the file"
+                    );
                     return Ok(ExitCode::from(EXIT_USAGE));
                 }
             };
@@ -299,7 +316,16 @@ fn run(cli: Cli) -> anyhow::Result<ExitCode> {
                 target: if sim {
                     Target::Sim
                 } else {
-                    Target::Port(port.unwrap_or_default())
+                    Target::Ports(
+                        port.iter()
+                            .map(|p| match p.split_once('=') {
+                                Some((n, path)) if !n.contains('/') && !n.contains('\\') => {
+                                    (Some(n.to_string()), path.to_string())
+                                }
+                                _ => (None, p.clone()),
+                            })
+                            .collect(),
+                    )
                 },
                 baud,
                 rate_hz: hz,
@@ -349,28 +375,47 @@ fn run(cli: Cli) -> anyhow::Result<ExitCode> {
                 serialport::TTYPort::pair().context("opening a pseudo-terminal pair")?;
             let path = slave.name().context("the pseudo-terminal has no path")?;
             drop(slave);
-            if crc && protocol != Protocol::Maestro {
-                eprintln!("servoease: --crc only applies to --protocol maestro");
-                return Ok(ExitCode::from(EXIT_USAGE));
+            // The simulated device is configured as a motion file's
+            // [controller] table would configure it.
+            let mut table = toml::Table::new();
+            table.insert("protocol".into(), protocol.clone().into());
+            if crc {
+                table.insert("crc".into(), true.into());
             }
-            if series == Series::Scs && protocol != Protocol::Feetech {
-                eprintln!("servoease: --series only applies to --protocol feetech");
-                return Ok(ExitCode::from(EXIT_USAGE));
+            if series == Series::Scs {
+                table.insert("series".into(), "scs".into());
             }
-            let mut device = sim::Device::new(protocol);
-            device.maestro_crc = crc;
-            device.feetech_scs = series == Series::Scs;
-            if let Some(b) = baud {
-                match protocol.check_baud(b) {
-                    Ok(b) => device.baud = b,
-                    Err(why) => {
-                        eprintln!("servoease: --baud {why}");
-                        return Ok(ExitCode::from(EXIT_USAGE));
-                    }
+            let text = toml::to_string(&table).unwrap_or_default();
+            let loc = servoease_cli::error::Locator::new(std::path::Path::new("--protocol"), &text);
+            let (info, configure) = match protocol::find(&protocol) {
+                Some(e) => e,
+                None => return Ok(ExitCode::from(EXIT_USAGE)),
+            };
+            let mut opts =
+                protocol::Options::new(&loc, &table, 0..text.len(), "sim".into(), info.name);
+            let configured = configure(&mut opts).and_then(|p| opts.finish().map(|()| p));
+            let proto = match configured {
+                Ok(p) => p,
+                Err(e) => {
+                    let flag = if e.key.ends_with("crc") {
+                        "--crc"
+                    } else {
+                        "--series"
+                    };
+                    eprintln!("servoease: {flag}: {}", e.message);
+                    return Ok(ExitCode::from(EXIT_USAGE));
                 }
-            }
-            let mut s = sim::Sim::new(device, record.as_deref())?;
-            s.tell_rejections = true;
+            };
+            let baud = match baud.map(|b| info.check_baud(b)) {
+                None => info.default_baud,
+                Some(Ok(b)) => b,
+                Some(Err(why)) => {
+                    eprintln!("servoease: --baud {why}");
+                    return Ok(ExitCode::from(EXIT_USAGE));
+                }
+            };
+            let mut s = sim::Sim::new(proto.as_ref(), baud, record.as_deref())?;
+            s.bus.tell_rejections = true;
             {
                 let mut out = std::io::stdout().lock();
                 writeln!(out, "{path}")?;
@@ -388,7 +433,7 @@ fn run(cli: Cli) -> anyhow::Result<ExitCode> {
             sim::serve(&mut s, &mut master, &stop)?;
             eprintln!(
                 "servoease sim: {} commands decoded, {} frames rejected",
-                s.commands, s.rejected
+                s.bus.commands, s.bus.rejected
             );
             Ok(ExitCode::SUCCESS)
         }

@@ -106,7 +106,15 @@ fn on_stop_off_with_a_log_exits_130_and_the_log_stays_one_table() {
         let header = r.headers().unwrap().clone();
         assert_eq!(
             header.iter().collect::<Vec<_>>(),
-            ["scheduled_s", "sent_s", "pan", "tilt", "bytes", "kind"]
+            [
+                "scheduled_s",
+                "sent_s",
+                "pan",
+                "tilt",
+                "bytes",
+                "kind",
+                "controller"
+            ]
         );
         let rows: Vec<csv::StringRecord> = r.records().map(|x| x.expect(protocol)).collect();
         let last = rows.last().unwrap();

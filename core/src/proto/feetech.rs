@@ -15,6 +15,9 @@ pub const MAX_PARAMS: usize = 128;
 pub const BROADCAST: u8 = 0xFE;
 /// Goal Position address.
 pub const GOAL_POSITION: u8 = 0x2A;
+/// Present Position: address 56 (0x38), two bytes (STS3215 and SCS0009
+/// memory tables).
+pub const PRESENT_POSITION: u8 = 0x38;
 /// Write instruction.
 pub const WRITE: u8 = 0x03;
 /// Sync Write instruction.
@@ -71,6 +74,19 @@ impl Packet {
         Packet {
             id,
             instruction: WRITE,
+            params,
+        }
+    }
+
+    /// Read of `length` bytes from `address` of one servo; the servo
+    /// answers with a status packet (its error byte where the instruction
+    /// is) holding the bytes.
+    pub fn read(id: u8, address: u8, length: u8) -> Self {
+        let mut params = Vec::new();
+        let _ = params.extend_from_slice(&[address, length]);
+        Packet {
+            id,
+            instruction: READ,
             params,
         }
     }
@@ -193,6 +209,15 @@ mod tests {
         let mut b = [0u8; 200];
         let n = encode(p, &mut b).unwrap();
         b[..n].to_vec()
+    }
+
+    #[test]
+    fn read_of_present_position_is_the_manuals_packet() {
+        // FF FF ID LEN=4 READ=02 addr=0x38 len=2 checksum ~(1+4+2+0x38+2).
+        let mut buf = [0u8; 16];
+        let n = encode(&Packet::read(1, PRESENT_POSITION, 2), &mut buf).unwrap();
+        let sum = !(1u32 + 4 + 2 + 0x38 + 2) as u8;
+        assert_eq!(&buf[..n], &[0xFF, 0xFF, 1, 4, 2, 0x38, 2, sum]);
     }
 
     #[test]

@@ -1,0 +1,235 @@
+//! What every simulated device shares: servos that move as real ones do,
+//! and the record of every command decoded. Each protocol's own device
+//! (its decoder, control table and answers) is in its protocol module.
+
+use anyhow::{Context, Result};
+use servoease::{Limits, Profile, TimeOptimal};
+use std::collections::BTreeMap;
+use std::path::Path;
+
+/// A simulated controller or bus of servos: fed the bytes that reach it,
+/// it moves its servos on `bus` and appends any answer to `reply`.
+pub trait Device: Send {
+    /// One byte that finished arriving at `t` (seconds since the simulator
+    /// started).
+    fn receive(&mut self, t: f64, byte: u8, bus: &mut Bus, reply: &mut Vec<u8>);
+}
+
+/// How a simulated servo gets to its target.
+#[derive(Debug, Clone)]
+pub enum Track {
+    /// Standing at a position.
+    At(f64),
+    /// Linearly from `from` to `to` over `dur` seconds from `t0`.
+    Linear {
+        /// Start.
+        from: f64,
+        /// End.
+        to: f64,
+        /// When it started.
+        t0: f64,
+        /// How long it takes.
+        dur: f64,
+    },
+    /// A time-optimal move under speed and acceleration limits.
+    Planned {
+        /// When it started.
+        t0: f64,
+        /// The move.
+        mv: TimeOptimal<f64>,
+    },
+}
+
+impl Track {
+    /// Position and velocity at `t`.
+    pub fn sample(&self, t: f64) -> (f64, f64) {
+        match self {
+            Track::At(p) => (*p, 0.0),
+            Track::Linear { from, to, t0, dur } => {
+                let u = if *dur > 0.0 {
+                    ((t - t0) / dur).clamp(0.0, 1.0)
+                } else {
+                    1.0
+                };
+                let v = if u < 1.0 && *dur > 0.0 {
+                    (to - from) / dur
+                } else {
+                    0.0
+                };
+                (from + (to - from) * u, v)
+            }
+            Track::Planned { t0, mv } => {
+                let s = mv.eval(t - t0);
+                (s.pos, s.vel)
+            }
+        }
+    }
+
+    /// Whether it is still moving at `t`.
+    pub fn moving(&self, t: f64) -> bool {
+        match self {
+            Track::At(_) => false,
+            Track::Linear { t0, dur, .. } => t < t0 + dur,
+            Track::Planned { t0, mv } => t < t0 + mv.duration(),
+        }
+    }
+}
+
+/// One simulated servo.
+#[derive(Debug, Clone)]
+pub struct Servo {
+    /// How it moves.
+    pub track: Track,
+    /// Whether it has been given a position yet.
+    pub known: bool,
+    /// Speed limit, units/s (0: none).
+    pub speed: f64,
+    /// Acceleration limit, units/s² (0: none).
+    pub accel: f64,
+    /// Torque on.
+    pub torque: bool,
+}
+
+impl Servo {
+    /// Standing at `p`.
+    pub fn new(p: f64) -> Self {
+        Servo {
+            track: Track::At(p),
+            known: false,
+            speed: 0.0,
+            accel: 0.0,
+            torque: false,
+        }
+    }
+
+    /// Position at `t`.
+    pub fn pos(&self, t: f64) -> f64 {
+        self.track.sample(t).0
+    }
+
+    /// Toward `target` under speed/accel limits (units/s, units/s²; 0 =
+    /// unlimited), from where and how fast it is now.
+    pub fn retarget(&mut self, t: f64, target: f64) {
+        let (p, v) = self.track.sample(t);
+        self.known = true;
+        if self.speed <= 0.0 && self.accel <= 0.0 {
+            self.track = Track::At(target);
+            return;
+        }
+        let vmax = if self.speed > 0.0 { self.speed } else { 1e12 };
+        let amax = if self.accel > 0.0 { self.accel } else { 1e12 };
+        self.track =
+            match Limits::new(vmax, amax).and_then(|l| TimeOptimal::retarget(p, v, target, l)) {
+                Ok(mv) => Track::Planned { t0: t, mv },
+                Err(_) => Track::At(target),
+            };
+    }
+
+    /// Linearly to `target` over `dur` seconds (at once the first time).
+    pub fn linear(&mut self, t: f64, target: f64, dur: f64) {
+        let (p, _) = self.track.sample(t);
+        self.track = if self.known && dur > 0.0 {
+            Track::Linear {
+                from: p,
+                to: target,
+                t0: t,
+                dur,
+            }
+        } else {
+            Track::At(target)
+        };
+        self.known = true;
+    }
+}
+
+/// The servos of a simulated device and the record of what it decoded.
+pub struct Bus {
+    /// Servos by channel or ID, created when first addressed.
+    pub servos: BTreeMap<u8, Servo>,
+    record: Option<csv::Writer<std::fs::File>>,
+    /// Commands decoded so far.
+    pub commands: u64,
+    /// Frames rejected as malformed or for a bad checksum.
+    pub rejected: u64,
+    /// Say each rejected frame on stderr (the first few), as it happens.
+    pub tell_rejections: bool,
+}
+
+/// How many rejected frames [`Bus::tell_rejections`] names one by one.
+pub const REJECTIONS_TOLD: u64 = 20;
+
+impl Bus {
+    /// No servos yet; `record` writes every decoded command to a CSV file
+    /// (`t, command, id, value, arg`).
+    ///
+    /// # Errors
+    /// If the record file cannot be created.
+    pub fn new(record: Option<&Path>) -> Result<Self> {
+        let record = match record {
+            Some(p) => {
+                let mut w = csv::Writer::from_path(p)
+                    .with_context(|| format!("creating {}", p.display()))?;
+                w.write_record(["t", "command", "id", "value", "arg"])?;
+                w.flush()?;
+                Some(w)
+            }
+            None => None,
+        };
+        Ok(Bus {
+            servos: BTreeMap::new(),
+            record,
+            commands: 0,
+            rejected: 0,
+            tell_rejections: false,
+        })
+    }
+
+    /// Records one decoded command.
+    pub fn rec(
+        &mut self,
+        t: f64,
+        cmd: &str,
+        id: impl ToString,
+        value: impl ToString,
+        arg: impl ToString,
+    ) {
+        self.commands += 1;
+        if let Some(w) = self.record.as_mut() {
+            let _ = w.write_record([
+                format!("{t:.6}"),
+                cmd.to_string(),
+                id.to_string(),
+                value.to_string(),
+                arg.to_string(),
+            ]);
+            let _ = w.flush();
+        }
+    }
+
+    /// Records (and with [`Bus::tell_rejections`] says) a rejected frame.
+    pub fn reject(&mut self, t: f64, e: servoease::proto::Error) {
+        self.rejected += 1;
+        if self.tell_rejections {
+            match self.rejected {
+                n if n <= REJECTIONS_TOLD => {
+                    eprintln!("servoease sim: at {t:.3} s rejected a frame: {e}");
+                }
+                n if n == REJECTIONS_TOLD + 1 => eprintln!(
+                    "servoease sim: more frames rejected; the count comes when the simulator stops"
+                ),
+                _ => {}
+            }
+        }
+        self.rec(t, "rejected", "", "", e);
+    }
+
+    /// The servo at `id`, standing at `start` when first addressed.
+    pub fn servo(&mut self, id: u8, start: f64) -> &mut Servo {
+        self.servos.entry(id).or_insert_with(|| Servo::new(start))
+    }
+
+    /// Whether any servo is moving at `t`.
+    pub fn moving(&self, t: f64) -> bool {
+        self.servos.values().any(|s| s.track.moving(t))
+    }
+}

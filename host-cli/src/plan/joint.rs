@@ -1,0 +1,193 @@
+//! Joint moves (`to = { axis = position, … }`): with a duration along an
+//! ease, or the shortest time under the axes' limits.
+
+use super::{Kind, MAX_AXES, PieceEval, axis_index, ease_peaks, in_range, key, positive, reject};
+use crate::axis::Axis;
+use crate::error::{Locator, MotionError};
+use crate::raw::RawMove;
+use servoease::{AccelShape, AnyEase, Ease, Limits, Move, Profile, Sample, SyncMove};
+
+/// An ease on the heap at its own size: nothing at all for the
+/// parameter-free ones (a plan may hold many thousands of moves).
+pub(crate) struct BoxedEase(Box<dyn Ease<f64> + Send + Sync>);
+
+impl Ease<f64> for BoxedEase {
+    fn eval(&self, t: f64) -> Sample<f64> {
+        self.0.eval(t)
+    }
+}
+
+impl BoxedEase {
+    pub(crate) fn new(e: AnyEase<f64>) -> Self {
+        BoxedEase(match e {
+            AnyEase::Linear => Box::new(servoease::Linear),
+            AnyEase::Sine => Box::new(servoease::Sine),
+            AnyEase::Cubic => Box::new(servoease::Cubic),
+            AnyEase::PiecewiseSine(x) => Box::new(x),
+            AnyEase::ConstAccel(x) => Box::new(x),
+            AnyEase::Profile(x) => Box::new(x),
+            other => Box::new(other),
+        })
+    }
+}
+
+/// A joint move of all `A` axes of the file (`A` = their number, so a
+/// two-axis file stores two starts and ends, not [`MAX_AXES`]), with the
+/// peaks of its normalized ease.
+struct JointPiece<const A: usize> {
+    mv: Move<f64, BoxedEase, A>,
+    /// Peak |ds/dt| and |d²s/dt²| of the normalized ease.
+    ease_peaks: (f64, f64),
+}
+
+impl<const A: usize> PieceEval for JointPiece<A> {
+    fn eval(&self, t: f64, out: &mut [Sample<f64>]) {
+        for (o, s) in out.iter_mut().zip(self.mv.eval(t)) {
+            *o = s;
+        }
+    }
+
+    fn peaks(&self, duration: f64, out: &mut [(f64, f64)]) {
+        let (vn, an) = self.ease_peaks;
+        for ((o, p0), p1) in out.iter_mut().zip(self.mv.start()).zip(self.mv.end()) {
+            let d = (p1 - p0).abs();
+            *o = (d * vn / duration, d * an / (duration * duration));
+        }
+    }
+}
+
+/// The joint move `mv` (padded to [`MAX_AXES`]) stored for `n` axes.
+fn joint_piece(
+    n: usize,
+    mv: &Move<f64, AnyEase<f64>, MAX_AXES>,
+) -> Result<Box<dyn PieceEval>, servoease::Error> {
+    fn make<const A: usize>(
+        mv: &Move<f64, AnyEase<f64>, MAX_AXES>,
+    ) -> Result<Box<dyn PieceEval>, servoease::Error> {
+        let (s, e) = (mv.start(), mv.end());
+        let take = |v: &[f64; MAX_AXES]| -> [f64; A] { std::array::from_fn(|k| v[k]) };
+        let ease = mv.ease().clone();
+        let ease_peaks = ease_peaks(&ease);
+        let mv = Move::new(take(&s), take(&e), mv.duration(), BoxedEase::new(ease))?;
+        Ok(Box::new(JointPiece { mv, ease_peaks }))
+    }
+    macro_rules! by_axes {
+        ($($n:literal)*) => {
+            match n { $($n => make::<$n>(mv),)* _ => make::<MAX_AXES>(mv) }
+        };
+    }
+    by_axes!(1 2 3 4 5 6 7 8 9 10 11 12 13 14 15)
+}
+
+pub(crate) fn joint(
+    loc: &Locator<'_>,
+    i: usize,
+    m: &RawMove,
+    axes: &[Axis],
+    here: &[f64],
+) -> Result<(f64, Kind), MotionError> {
+    reject(loc, i, m, "joint", &["duration"])?;
+    let to =
+        m.to.as_ref()
+            .ok_or_else(|| loc.nowhere(key(i, "to"), "missing"))?;
+    let mut end = here.to_vec();
+    if to.get_ref().is_empty() {
+        return Err(loc.at(
+            to.span(),
+            key(i, "to"),
+            "names no axis: give to = { axis = position, … }",
+        ));
+    }
+    for (name, value) in to.get_ref() {
+        let k = key(i, &format!("to.{name}"));
+        let idx = axis_index(loc, axes, name, to.span(), k.clone())?;
+        let v = value
+            .as_float()
+            .or_else(|| value.as_integer().map(|x| x as f64))
+            .ok_or_else(|| loc.at(to.span(), k.clone(), format!("= {value} must be a number")))?;
+        let a = axes
+            .get(idx)
+            .ok_or_else(|| loc.nowhere(k.clone(), "no such axis"))?;
+        if let Some(slot) = end.get_mut(idx) {
+            *slot = in_range(loc, a, v, to.span(), k)?;
+        }
+    }
+    let ease = super::ease::ease(loc, i, m)?;
+    let pad = |v: &[f64]| -> [f64; MAX_AXES] {
+        std::array::from_fn(|k| v.get(k).copied().unwrap_or(0.0))
+    };
+    let (s16, e16) = (pad(here), pad(&end));
+    if let Some(d) = &m.duration {
+        let dur = positive(loc, d, key(i, "duration"))?;
+        let mv = Move::new(s16, e16, dur, ease.unwrap_or(AnyEase::Sine))
+            .and_then(|mv| joint_piece(axes.len(), &mv))
+            .map_err(|e| loc.at(d.span(), key(i, "duration"), e.to_string()))?;
+        return Ok((dur, Kind::Drive(mv)));
+    }
+    // No duration: the shortest time under the limits of the moving axes.
+    for ((a, &p0), &p1) in axes.iter().zip(here).zip(&end) {
+        if p0 != p1 {
+            let missing = if a.max_velocity.is_none() {
+                Some("max_velocity")
+            } else if a.max_acceleration.is_none() {
+                Some("max_acceleration")
+            } else {
+                None
+            };
+            if let Some(what) = missing {
+                return Err(loc.at(to.span(), key(i, "duration"), format!("missing, and axis \"{}\" has no {what}: give the move a duration or the axis its limits", a.name)));
+            }
+        }
+    }
+    // Axes that do not move get placeholder limits: zero distance takes
+    // zero time whatever they are.
+    let unit = Limits::new(1.0, 1.0).map_err(|e| loc.nowhere(key(i, "to"), e.to_string()))?;
+    let limits: [Limits<f64>; MAX_AXES] = std::array::from_fn(|k| {
+        axes.get(k)
+            .and_then(|a| {
+                Limits::new(
+                    a.max_velocity.unwrap_or(1.0),
+                    a.max_acceleration.unwrap_or(1.0),
+                )
+                .ok()
+            })
+            .unwrap_or(unit)
+    });
+    match ease {
+        None => {
+            let mv = SyncMove::synchronized(s16, e16, limits, AccelShape::Constant)
+                .map_err(|e| loc.at(to.span(), key(i, "to"), e.to_string()))?;
+            match mv {
+                None => Ok((0.0, Kind::Dwell)),
+                Some(mv) => Ok((
+                    mv.duration(),
+                    Kind::Drive(
+                        joint_piece(axes.len(), &mv)
+                            .map_err(|e| loc.at(to.span(), key(i, "to"), e.to_string()))?,
+                    ),
+                )),
+            }
+        }
+        Some(e) => {
+            let (vn, an) = ease_peaks(&e);
+            let mut dur = 0.0f64;
+            for ((a, &p0), &p1) in axes.iter().zip(here).zip(&end) {
+                let d = (p1 - p0).abs();
+                if d > 0.0 {
+                    let (v, acc) = (
+                        a.max_velocity.unwrap_or(f64::INFINITY),
+                        a.max_acceleration.unwrap_or(f64::INFINITY),
+                    );
+                    dur = dur.max(d * vn / v).max((d * an / acc).sqrt());
+                }
+            }
+            if dur <= 0.0 {
+                return Ok((0.0, Kind::Dwell));
+            }
+            let mv = Move::new(s16, e16, dur, e)
+                .and_then(|mv| joint_piece(axes.len(), &mv))
+                .map_err(|err| loc.at(to.span(), key(i, "to"), err.to_string()))?;
+            Ok((dur, Kind::Drive(mv)))
+        }
+    }
+}

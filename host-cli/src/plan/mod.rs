@@ -1,0 +1,449 @@
+//! The planned motion of all axes: a timeline of joint moves, dwells, path
+//! moves and orientation moves, evaluated at any time. Built move by move
+//! from the validated file ([`build`]); each kind of move in its own file.
+
+mod ease;
+mod joint;
+mod orientation;
+mod path;
+
+use crate::axis::Axis;
+use crate::error::{Locator, MotionError};
+use crate::raw::RawMove;
+use servoease::{Profile, Sample};
+use std::ops::Range;
+use toml::Spanned;
+
+pub(crate) use ease::ease_peaks;
+
+/// Most axes a plan drives (joint moves pad to this many).
+pub const MAX_AXES: usize = 16;
+/// Most points in a path or keys in an orientation move.
+pub const MAX_KEYS: usize = 64;
+/// Entries of each path's arc-length table.
+pub const TABLE: usize = 257;
+/// How far from 1 a quaternion key's length may be: within it the key is
+/// normalized (rounding in a file's digits), beyond it refused.
+pub const QUAT_NORM_TOLERANCE: f64 = 1e-3;
+/// Most path and orientation moves in a file: each holds its curve and a
+/// 257-entry arc-length table (about 10 KB), so 10 000 take about 100 MB.
+pub const MAX_CURVE_MOVES: usize = 10_000;
+/// The longest motion a file may plan: 24 hours.
+pub const MAX_DURATION_S: f64 = 86_400.0;
+
+/// The whole motion: evaluate it at any `t` for every axis.
+pub struct Plan {
+    start: Vec<f64>,
+    pieces: Vec<Piece>,
+    duration: f64,
+}
+
+pub(crate) struct Piece {
+    t0: f64,
+    duration: f64,
+    /// Positions of all axes when the piece starts; axes it does not drive
+    /// hold these.
+    hold: Box<[f64]>,
+    kind: Kind,
+}
+
+pub(crate) enum Kind {
+    Dwell,
+    /// A joint, path or orientation move.
+    Drive(Box<dyn PieceEval>),
+}
+
+/// A piece that drives some axes.
+pub(crate) trait PieceEval: Send + Sync {
+    fn eval(&self, t: f64, out: &mut [Sample<f64>]);
+
+    /// Whether the acceleration it reports is its own (not a finite
+    /// difference across a corner), so limits can be checked against it.
+    fn smooth(&self) -> bool {
+        true
+    }
+
+    /// Peak |velocity| and |acceleration| of each driven axis over
+    /// `duration` (into `out`, indexed like the axes): by default from
+    /// 2001 samples.
+    fn peaks(&self, duration: f64, out: &mut [(f64, f64)]) {
+        let mut buf = vec![Sample::default(); out.len()];
+        const N: usize = 2000;
+        for k in 0..=N {
+            self.eval(duration * k as f64 / N as f64, &mut buf);
+            for (o, s) in out.iter_mut().zip(&buf) {
+                *o = (o.0.max(s.vel.abs()), o.1.max(s.acc.abs()));
+            }
+        }
+    }
+}
+
+impl Plan {
+    /// Total duration, seconds.
+    pub fn duration(&self) -> f64 {
+        self.duration
+    }
+
+    /// Number of axes.
+    pub fn axes(&self) -> usize {
+        self.start.len()
+    }
+
+    /// Where every axis starts.
+    pub fn start(&self) -> &[f64] {
+        &self.start
+    }
+
+    /// Number of moves and dwells.
+    pub fn pieces(&self) -> usize {
+        self.pieces.len()
+    }
+
+    /// Every axis's position at `t` (clamped to the plan).
+    pub fn at(&self, t: f64) -> Vec<f64> {
+        let mut out = vec![Sample::default(); self.start.len()];
+        self.eval_into(t, &mut out);
+        out.iter().map(|s| s.pos).collect()
+    }
+
+    /// Every axis at `t` (clamped to the plan), into `out`.
+    pub fn eval_into(&self, t: f64, out: &mut [Sample<f64>]) {
+        let t = if t.is_nan() {
+            0.0
+        } else {
+            t.clamp(0.0, self.duration)
+        };
+        let i = self.pieces.partition_point(|p| p.t0 <= t);
+        let Some(piece) = i.checked_sub(1).and_then(|i| self.pieces.get(i)) else {
+            for (o, &p) in out.iter_mut().zip(&self.start) {
+                *o = Sample::at_rest(p);
+            }
+            return;
+        };
+        // The exact end of the last piece, not t0 + (t - t0) rounding short.
+        let local = if t >= self.duration && i == self.pieces.len() {
+            piece.duration
+        } else {
+            (t - piece.t0).min(piece.duration)
+        };
+        piece.eval(local, out);
+    }
+}
+
+impl Piece {
+    fn eval(&self, t: f64, out: &mut [Sample<f64>]) {
+        for (o, &h) in out.iter_mut().zip(&self.hold) {
+            *o = Sample::at_rest(h);
+        }
+        match &self.kind {
+            Kind::Dwell => {}
+            Kind::Drive(p) => p.eval(t, out),
+        }
+    }
+}
+
+impl Profile<f64> for Plan {
+    type Output = Vec<Sample<f64>>;
+
+    fn duration(&self) -> f64 {
+        self.duration
+    }
+
+    fn eval(&self, t: f64) -> Vec<Sample<f64>> {
+        let mut out = vec![Sample::default(); self.start.len()];
+        self.eval_into(t, &mut out);
+        out
+    }
+}
+
+// ---- building ---------------------------------------------------------------
+
+pub(crate) fn key(i: usize, k: &str) -> String {
+    format!("moves[{i}].{k}")
+}
+
+/// Builds the plan of a file's moves over its axes, taking the moves one at
+/// a time (the caller may parse each just before it is needed).
+pub(crate) fn build(
+    loc: &Locator<'_>,
+    axes: &[Axis],
+    moves: impl Iterator<Item = Result<Spanned<RawMove>, MotionError>>,
+) -> Result<Plan, MotionError> {
+    let start: Vec<f64> = axes.iter().map(|a| a.home).collect();
+    let mut plan = Plan {
+        start: start.clone(),
+        pieces: Vec::new(),
+        duration: 0.0,
+    };
+    let mut here = start;
+    let mut any = false;
+    let mut curves = 0usize;
+    let mut end = vec![Sample::default(); axes.len()];
+    for (i, sm) in moves.enumerate() {
+        let sm = sm?;
+        any = true;
+        let m = sm.get_ref();
+        let kinds: Vec<(&str, Range<usize>)> = [
+            m.to.as_ref().map(|x| ("to", x.span())),
+            m.wait.as_ref().map(|x| ("wait", x.span())),
+            m.path.as_ref().map(|x| ("path", x.span())),
+            m.orientation.as_ref().map(|x| ("orientation", x.span())),
+        ]
+        .into_iter()
+        .flatten()
+        .collect();
+        let (kind, kspan) = match kinds.as_slice() {
+            [one] => one.clone(),
+            [] => return Err(loc.at(sm.span(), format!("moves[{i}]"), "is not a move: give one of to = {…}, wait = seconds, path = \"…\" or orientation = \"…\"")),
+            [_, (second, span), ..] => return Err(loc.at(span.clone(), key(i, second), format!("a move is one of to, wait, path, orientation; this one has both {} and {second}", kinds.first().map_or("", |k| k.0)))),
+        };
+        if matches!(kind, "path" | "orientation") {
+            curves += 1;
+            if curves > MAX_CURVE_MOVES {
+                return Err(loc.at(kspan, format!("moves[{i}]"), format!("is path or orientation move number {curves}: a motion file may have at most {MAX_CURVE_MOVES} (split it into several files)")));
+            }
+        }
+        let (duration, kind) = match kind {
+            "wait" => dwell(loc, i, m)?,
+            "to" => joint::joint(loc, i, m, axes, &here)?,
+            "path" => path::path(loc, i, m, axes, &here, kspan.clone())?,
+            _ => orientation::orientation(loc, i, m, axes, &here, kspan.clone())?,
+        };
+        if duration <= 0.0 {
+            // A joint move to where the axes already are, without duration.
+            continue;
+        }
+        let total = plan.duration + duration;
+        if total > MAX_DURATION_S {
+            return Err(loc.at(
+                m.duration.as_ref().or(m.wait.as_ref()).map_or(kspan, Spanned::span),
+                format!("moves[{i}]"),
+                format!(
+                    "the motion would last {} ({} s) by the end of this move; a motion file may last at most 24 h (86400 s)",
+                    human_duration(total),
+                    crate::error::num(total)
+                ),
+            ));
+        }
+        if let (Some(d), Kind::Drive(p)) = (&m.duration, &kind) {
+            within_limits(loc, i, d, axes, p.as_ref(), duration)?;
+        }
+        let piece = Piece {
+            t0: plan.duration,
+            duration,
+            hold: here.clone().into_boxed_slice(),
+            kind,
+        };
+        piece.eval(duration, &mut end);
+        for (h, s) in here.iter_mut().zip(&end) {
+            *h = s.pos;
+        }
+        plan.duration = total;
+        plan.pieces.push(piece);
+    }
+    if !any {
+        return Err(loc.nowhere("moves", "no [[move]] entries: nothing to do"));
+    }
+    if plan.pieces.is_empty() {
+        return Err(loc.nowhere("moves", "every move is empty: the axes never move"));
+    }
+    plan.pieces.shrink_to_fit();
+    Ok(plan)
+}
+
+/// A duration in the largest unit that keeps it readable.
+pub(crate) fn human_duration(s: f64) -> String {
+    let (v, unit) = if s < 120.0 {
+        (s, "s")
+    } else if s < 7200.0 {
+        (s / 60.0, "min")
+    } else if s < 2.0 * 86_400.0 {
+        (s / 3600.0, "h")
+    } else if s < 730.0 * 86_400.0 {
+        (s / 86_400.0, "days")
+    } else {
+        (s / (365.25 * 86_400.0), "years")
+    };
+    format!("{} {unit}", crate::error::num_sig(v))
+}
+
+/// Refuses a move whose given `duration` needs more than an axis's
+/// `max_velocity` or `max_acceleration`, saying the shortest duration that
+/// fits. Speeds scale as 1/T and accelerations as 1/T² when a move is
+/// stretched in time, so that duration follows from the peaks.
+fn within_limits(
+    loc: &Locator<'_>,
+    i: usize,
+    d: &Spanned<f64>,
+    axes: &[Axis],
+    piece: &dyn PieceEval,
+    duration: f64,
+) -> Result<(), MotionError> {
+    if axes
+        .iter()
+        .all(|a| a.max_velocity.is_none() && a.max_acceleration.is_none())
+    {
+        return Ok(());
+    }
+    let mut peaks = vec![(0.0, 0.0); axes.len()];
+    piece.peaks(duration, &mut peaks);
+    let check_acc = piece.smooth();
+    // The worst ratio over the axes: (needed stretch, axis, what, peak, limit).
+    let mut worst: Option<(f64, usize, &str, f64, f64)> = None;
+    for (k, (a, &(v, acc))) in axes.iter().zip(&peaks).enumerate() {
+        let mut consider = |ratio: f64, what: &'static str, peak: f64, limit: f64| {
+            if ratio > 1.0 + 1e-6 && worst.is_none_or(|w| ratio > w.0) {
+                worst = Some((ratio, k, what, peak, limit));
+            }
+        };
+        if let Some(vmax) = a.max_velocity {
+            consider(v / vmax, "max_velocity", v, vmax);
+        }
+        if let (Some(amax), true) = (a.max_acceleration, check_acc) {
+            consider((acc / amax).sqrt(), "max_acceleration", acc, amax);
+        }
+    }
+    let Some((_, k, what, peak, limit)) = worst else {
+        return Ok(());
+    };
+    // The shortest duration: stretched until every axis fits.
+    let stretch = axes
+        .iter()
+        .zip(&peaks)
+        .map(|(a, &(v, acc))| {
+            let sv = a.max_velocity.map_or(0.0, |m| v / m);
+            let sa = match (a.max_acceleration, check_acc) {
+                (Some(m), true) => (acc / m).sqrt(),
+                _ => 0.0,
+            };
+            sv.max(sa)
+        })
+        .fold(1.0f64, f64::max);
+    let name = axes.get(k).map_or("", |a| a.name.as_str());
+    let (per, noun) = if what == "max_velocity" {
+        ("/s", "a velocity")
+    } else {
+        ("/s²", "an acceleration")
+    };
+    Err(loc.at(
+        d.span(),
+        key(i, "duration"),
+        format!(
+            "= {} s needs {noun} of {}{per} on axis \"{name}\", above its {what} = {}; the shortest duration within every axis's limits is {} s",
+            crate::error::num(duration),
+            crate::error::num_sig(peak),
+            crate::error::num(limit),
+            crate::error::num_sig(duration * stretch * (1.0 + 1e-9)),
+        ),
+    ))
+}
+
+pub(crate) const EASE_KEYS: [&str; 5] = ["ease", "k1", "k2", "t1", "t2"];
+
+/// Errors on any key present that a move of this kind does not take.
+pub(crate) fn reject(
+    loc: &Locator<'_>,
+    i: usize,
+    m: &RawMove,
+    kind: &str,
+    allowed: &[&str],
+) -> Result<(), MotionError> {
+    let present: [(&str, Option<Range<usize>>); 13] = [
+        ("duration", m.duration.as_ref().map(Spanned::span)),
+        ("ease", m.ease.as_ref().map(Spanned::span)),
+        ("k1", m.k1.as_ref().map(Spanned::span)),
+        ("k2", m.k2.as_ref().map(Spanned::span)),
+        ("t1", m.t1.as_ref().map(Spanned::span)),
+        ("t2", m.t2.as_ref().map(Spanned::span)),
+        ("axes", m.axes.as_ref().map(Spanned::span)),
+        ("points", m.points.as_ref().map(Spanned::span)),
+        ("tangents", m.tangents.as_ref().map(Spanned::span)),
+        ("tension", m.tension.as_ref().map(Spanned::span)),
+        ("continuity", m.continuity.as_ref().map(Spanned::span)),
+        ("bias", m.bias.as_ref().map(Spanned::span)),
+        ("keys_ypr", m.keys_ypr.as_ref().map(Spanned::span)),
+    ];
+    let eases_ok = kind != "wait";
+    for (k, span) in present {
+        let ok = allowed.contains(&k) || (eases_ok && EASE_KEYS.contains(&k));
+        if let (Some(span), false) = (span, ok) {
+            return Err(loc.at(span, key(i, k), format!("does not apply to a {kind} move")));
+        }
+    }
+    if kind == "wait" {
+        for (k, v) in [("keys", &m.keys), ("ease_keys", &m.ease_keys)] {
+            if let Some(v) = v {
+                return Err(loc.at(v.span(), key(i, k), "does not apply to a wait move"));
+            }
+        }
+    }
+    Ok(())
+}
+
+pub(crate) fn positive(loc: &Locator<'_>, v: &Spanned<f64>, k: String) -> Result<f64, MotionError> {
+    let x = *v.get_ref();
+    if x.is_finite() && x > 0.0 {
+        Ok(x)
+    } else {
+        Err(loc.at(
+            v.span(),
+            k,
+            format!(
+                "= {} must be a positive number of seconds",
+                crate::error::num(x)
+            ),
+        ))
+    }
+}
+
+pub(crate) fn dwell(loc: &Locator<'_>, i: usize, m: &RawMove) -> Result<(f64, Kind), MotionError> {
+    reject(loc, i, m, "wait", &[])?;
+    let w = m
+        .wait
+        .as_ref()
+        .ok_or_else(|| loc.nowhere(key(i, "wait"), "missing"))?;
+    Ok((positive(loc, w, key(i, "wait"))?, Kind::Dwell))
+}
+
+pub(crate) fn axis_index(
+    loc: &Locator<'_>,
+    axes: &[Axis],
+    name: &str,
+    span: Range<usize>,
+    k: String,
+) -> Result<usize, MotionError> {
+    axes.iter().position(|a| a.name == name).ok_or_else(|| {
+        let names: Vec<&str> = axes.iter().map(|a| a.name.as_str()).collect();
+        loc.at(
+            span,
+            k,
+            format!("no axis named \"{name}\" (axes: {})", names.join(", ")),
+        )
+    })
+}
+
+pub(crate) fn in_range(
+    loc: &Locator<'_>,
+    a: &Axis,
+    v: f64,
+    span: Range<usize>,
+    k: String,
+) -> Result<f64, MotionError> {
+    if !v.is_finite() {
+        return Err(loc.at(span, k, format!("= {v} must be a finite number")));
+    }
+    if v < a.min || v > a.max {
+        return Err(loc.at(
+            span,
+            k,
+            format!(
+                "= {} is outside {}'s range {}..{}",
+                crate::error::num(v),
+                a.name,
+                crate::error::num(a.min),
+                crate::error::num(a.max)
+            ),
+        ));
+    }
+    Ok(v)
+}

@@ -1,0 +1,277 @@
+//! Feetech STS (little-endian words, e.g. STS3215) and SCS (big-endian,
+//! e.g. SCS0009) bus servos: one Sync Write of Goal Position (42) a tick,
+//! Torque Enable (40) on before the first and off on stop, Read of
+//! Present Position (56) for `--verify`, one servo at a time (half-duplex
+//! bus).
+//!
+//! A simulated Feetech servo is at its goal at once; it answers Ping and
+//! reads of Present Position.
+
+use super::{Answer, Info, Options, Protocol, Replies, append, fit};
+use crate::device::{Bus, Device, Track};
+use crate::error::MotionError;
+use anyhow::{Result, anyhow};
+use servoease::proto::feetech::{self, Packet, Series};
+use std::time::Duration;
+
+/// Torque Enable: address 40, one byte.
+const TORQUE_ENABLE: u8 = 0x28;
+
+/// The Feetech facts: the Baud Rate register's rates (0 = 1 M … 7 =
+/// 38400), Return Delay Time default 0.
+pub const INFO: Info = Info {
+    name: "feetech",
+    aliases: &[],
+    keys: &["series"],
+    bauds: super::Bauds::List(&[
+        38_400, 57_600, 76_800, 115_200, 128_000, 250_000, 500_000, 1_000_000,
+    ]),
+    default_baud: 1_000_000,
+    reply_delay: Duration::ZERO,
+    half_duplex: true,
+    max_channel: 253,
+};
+
+/// A configured Feetech bus.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Feetech {
+    /// Byte order of 16-bit values.
+    pub series: Series,
+}
+
+/// Reads `series` (`sts`, the default, or `scs`).
+///
+/// # Errors
+/// For another series.
+pub fn configure(o: &mut Options<'_>) -> Result<Box<dyn Protocol>, MotionError> {
+    let series = match o.str("series")? {
+        None | Some("sts") => Series::Sts,
+        Some("scs") => Series::Scs,
+        Some(other) => return Err(o.error("series", format!("\"{other}\" is not sts or scs"))),
+    };
+    Ok(Box::new(Feetech { series }))
+}
+
+fn put(p: &Packet, out: &mut Vec<u8>) -> Result<()> {
+    append::<300>(out, |buf| feetech::encode(p, buf))
+}
+
+fn torque(channels: &[u8], on: bool, out: &mut Vec<u8>) -> Result<()> {
+    let mut params: servoease::heapless::Vec<u8, { feetech::MAX_PARAMS }> =
+        servoease::heapless::Vec::new();
+    params
+        .extend_from_slice(&[TORQUE_ENABLE, 1])
+        .map_err(|_| anyhow!("too many axes"))?;
+    for &c in channels {
+        params
+            .extend_from_slice(&[c, u8::from(on)])
+            .map_err(|_| anyhow!("too many axes"))?;
+    }
+    put(
+        &Packet {
+            id: feetech::BROADCAST,
+            instruction: feetech::SYNC_WRITE,
+            params,
+        },
+        out,
+    )
+}
+
+impl Protocol for Feetech {
+    fn info(&self) -> &'static Info {
+        &INFO
+    }
+
+    fn default_out(&self) -> (i32, i32) {
+        self.out_limits()
+    }
+
+    fn out_limits(&self) -> (i32, i32) {
+        match self.series {
+            Series::Scs => (0, 1023),
+            Series::Sts => (0, 4095),
+        }
+    }
+
+    fn frame(
+        &self,
+        channels: &[u8],
+        values: &[i32],
+        _tick_ms: u16,
+        out: &mut Vec<u8>,
+    ) -> Result<()> {
+        let mut t = Vec::new();
+        for (&c, &v) in channels.iter().zip(values) {
+            t.push((c, fit::<u16>(v, "position")?));
+        }
+        put(&Packet::sync_write_goal(&t, self.series)?, out)
+    }
+
+    fn preamble(&self, channels: &[u8], out: &mut Vec<u8>) -> Result<()> {
+        torque(channels, true, out)
+    }
+
+    fn off(&self, channels: &[u8], out: &mut Vec<u8>) -> Option<Result<()>> {
+        Some(torque(channels, false, out))
+    }
+
+    fn query(&self, channels: &[u8], out: &mut Vec<u8>) -> Option<Result<Box<dyn Replies>>> {
+        let asked = channels
+            .iter()
+            .try_for_each(|&id| put(&Packet::read(id, feetech::PRESENT_POSITION, 2), out));
+        Some(asked.map(|()| {
+            Box::new(StatusReplies {
+                dec: feetech::Decoder::new(),
+                series: self.series,
+                left: channels.len(),
+                expected: 8 * channels.len(),
+                answer: Answer::default(),
+            }) as Box<dyn Replies>
+        }))
+    }
+
+    fn one_query_per_servo(&self) -> bool {
+        true
+    }
+
+    fn device(&self) -> Box<dyn Device> {
+        Box::new(SimFeetech {
+            dec: feetech::Decoder::new(),
+            series: self.series,
+        })
+    }
+}
+
+/// Status packets `FF FF ID 4 ERR low high checksum` (STS order; SCS high
+/// first) with Present Position.
+struct StatusReplies {
+    dec: feetech::Decoder,
+    series: Series,
+    left: usize,
+    expected: usize,
+    answer: Answer,
+}
+
+impl Replies for StatusReplies {
+    fn expected(&self) -> usize {
+        self.expected
+    }
+
+    fn push(&mut self, byte: u8) -> bool {
+        match self.dec.push(byte) {
+            Some(Ok(p)) => {
+                if let [a, b] = p.params.as_slice() {
+                    let v = self.series.read_word([*a, *b]);
+                    self.answer.positions.push((p.id, i32::from(v)));
+                    self.left = self.left.saturating_sub(1);
+                }
+            }
+            Some(Err(servoease::proto::Error::Checksum)) => self.answer.bad_checksums += 1,
+            _ => {}
+        }
+        self.left == 0
+    }
+
+    fn finish(self: Box<Self>) -> Answer {
+        self.answer
+    }
+}
+
+/// A simulated Feetech bus.
+struct SimFeetech {
+    dec: feetech::Decoder,
+    series: Series,
+}
+
+impl Device for SimFeetech {
+    fn receive(&mut self, t: f64, byte: u8, bus: &mut Bus, reply: &mut Vec<u8>) {
+        match self.dec.push(byte) {
+            Some(Ok(p)) => self.packet(t, p, bus, reply),
+            Some(Err(e)) => bus.reject(t, e),
+            None => {}
+        }
+    }
+}
+
+impl SimFeetech {
+    fn status(id: u8, params: &[u8], reply: &mut Vec<u8>) {
+        let mut v = servoease::heapless::Vec::new();
+        if v.extend_from_slice(params).is_ok() {
+            let _ = put(
+                &Packet {
+                    id,
+                    instruction: 0,
+                    params: v,
+                },
+                reply,
+            );
+        }
+    }
+
+    fn packet(&self, t: f64, p: Packet, bus: &mut Bus, reply: &mut Vec<u8>) {
+        if let Some(goals) = p.goals(self.series) {
+            let goals: Vec<(u8, u16)> = goals.collect();
+            for (id, g) in goals {
+                bus.rec(t, "goal_position", id, g, "");
+                bus.servo(id, 2048.0).track = Track::At(f64::from(g));
+            }
+        } else if p.instruction == feetech::SYNC_WRITE && p.params.first() == Some(&TORQUE_ENABLE) {
+            for c in p.params.get(2..).unwrap_or(&[]).chunks_exact(2) {
+                if let [id, on] = c {
+                    bus.rec(t, "torque_enable", id, on, "");
+                    bus.servo(*id, 2048.0).torque = *on == 1;
+                }
+            }
+        } else if p.instruction == feetech::PING && p.id != feetech::BROADCAST {
+            bus.rec(t, "ping", p.id, "", "");
+            Self::status(p.id, &[], reply);
+        } else if p.instruction == feetech::READ
+            && p.params.as_slice() == [feetech::PRESENT_POSITION, 2]
+            && p.id != feetech::BROADCAST
+        {
+            let v = bus.servo(p.id, 2048.0).pos(t).round().clamp(0.0, 65535.0) as u16;
+            bus.rec(t, "read_position", p.id, v, "");
+            Self::status(p.id, &self.series.word(v), reply);
+        } else {
+            bus.rec(t, "instruction", p.id, p.instruction, "unsupported");
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn scs_words_are_big_endian_and_present_position_reads_back() {
+        // Sync Write of Goal Position, SCS: FF FF FE len 83 2A 02 id hi lo…
+        let scs = Feetech {
+            series: Series::Scs,
+        };
+        let mut out = Vec::new();
+        scs.frame(&[1, 2], &[512, 1023], 10, &mut out).unwrap();
+        let body = [0xFE, 10, 0x83, 0x2A, 2, 1, 0x02, 0x00, 2, 0x03, 0xFF];
+        let sum = !body.iter().map(|&b| u32::from(b)).sum::<u32>() as u8;
+        assert_eq!(&out[2..13], body);
+        assert_eq!(out[13], sum);
+        // The simulated SCS bus takes it, and a Read of Present Position of
+        // ID 2 answers 1023 high byte first.
+        let mut dev = scs.device();
+        let mut bus = Bus::new(None).unwrap();
+        let mut q = Vec::new();
+        let mut r = scs.query(&[2], &mut q).unwrap().unwrap();
+        let mut reply = Vec::new();
+        for b in out.iter().chain(&q) {
+            dev.receive(0.0, *b, &mut bus, &mut reply);
+        }
+        let body = [2u8, 4, 0, 0x03, 0xFF];
+        let sum = !body.iter().map(|&b| u32::from(b)).sum::<u32>() as u8;
+        assert_eq!(reply, [0xFF, 0xFF, 2, 4, 0, 0x03, 0xFF, sum]);
+        let mut done = false;
+        for b in reply {
+            done = r.push(b);
+        }
+        assert!(done);
+        assert_eq!(r.finish().positions, [(2, 1023)]);
+    }
+}

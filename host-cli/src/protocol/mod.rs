@@ -1,0 +1,621 @@
+//! One module per controller protocol, each holding everything the tool
+//! knows about that controller: its motion-file options and defaults, frame
+//! encoding, torque-on preamble, off frame, read-back for `--verify`, and
+//! its simulated device. [`REGISTRY`] is the one list of them: adding a
+//! protocol is a core codec file, a module here, and a line there.
+
+pub mod dynamixel;
+pub mod feetech;
+pub mod lx16a;
+pub mod maestro;
+pub mod ssc32;
+
+use crate::device::Device;
+use crate::error::{Locator, MotionError, found};
+use anyhow::{Result, anyhow};
+use std::fmt;
+use std::ops::Range;
+use std::time::{Duration, Instant};
+
+/// Every protocol: its facts, and how to configure it from a
+/// `[controller]` table.
+pub const REGISTRY: &[Entry] = &[
+    (&maestro::INFO, maestro::configure),
+    (&ssc32::INFO, ssc32::configure),
+    (&dynamixel::INFO, dynamixel::configure),
+    (&lx16a::INFO, lx16a::configure),
+    (&feetech::INFO, feetech::configure),
+];
+
+/// A protocol's facts and its constructor.
+pub type Entry = (
+    &'static Info,
+    fn(&mut Options<'_>) -> Result<Box<dyn Protocol>, MotionError>,
+);
+
+/// The protocol called `name` (or one of its aliases).
+pub fn find(name: &str) -> Option<&'static Entry> {
+    REGISTRY
+        .iter()
+        .find(|(i, _)| i.name == name || i.aliases.contains(&name))
+}
+
+/// The protocols' names, as motion files and `--protocol` spell them.
+pub fn names() -> Vec<&'static str> {
+    REGISTRY.iter().map(|(i, _)| i.name).collect()
+}
+
+/// What a protocol is, whatever its options.
+#[derive(Debug)]
+pub struct Info {
+    /// Lower-case name, as in motion files.
+    pub name: &'static str,
+    /// Other spellings accepted in motion files.
+    pub aliases: &'static [&'static str],
+    /// The `[controller]` keys it takes besides `protocol`, `baud`, `name`.
+    pub keys: &'static [&'static str],
+    /// The baud rates it runs at, from its manual.
+    pub bauds: Bauds,
+    /// Its default baud rate.
+    pub default_baud: u32,
+    /// How long the device waits before it answers a query.
+    pub reply_delay: Duration,
+    /// Whether requests and replies share one wire (TTL bus servos), so a
+    /// reply and the next request cannot overlap.
+    pub half_duplex: bool,
+    /// The highest channel or ID it addresses.
+    pub max_channel: u8,
+}
+
+/// The baud rates a controller takes.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Bauds {
+    /// Any rate in this range (inclusive).
+    Range(u32, u32),
+    /// Exactly these rates.
+    List(&'static [u32]),
+}
+
+impl Info {
+    /// `Ok` if the controller runs at `baud`, else a sentence saying which
+    /// rates it takes (the one check for motion files and `--baud`).
+    ///
+    /// # Errors
+    /// That sentence.
+    pub fn check_baud(&self, baud: i64) -> Result<u32, String> {
+        let ok = u32::try_from(baud).ok().filter(|&b| match self.bauds {
+            Bauds::Range(lo, hi) => (lo..=hi).contains(&b),
+            Bauds::List(l) => l.contains(&b),
+        });
+        ok.ok_or_else(|| {
+            let takes = match self.bauds {
+                Bauds::Range(lo, hi) => format!("{lo} to {hi}"),
+                Bauds::List([one]) => format!("only {one}"),
+                Bauds::List(l) => {
+                    let v: Vec<String> = l.iter().map(u32::to_string).collect();
+                    format!("one of {}", v.join(", "))
+                }
+            };
+            format!("{baud} is not a baud rate {} runs at: {takes}", self.name)
+        })
+    }
+}
+
+/// A configured controller protocol: what goes on the wire for it, and its
+/// simulated device. Channels are the controller's channel numbers or servo
+/// IDs, in axis order; values are in calibration units.
+pub trait Protocol: Send + Sync + fmt::Debug {
+    /// The facts.
+    fn info(&self) -> &'static Info;
+
+    /// Calibration units per motion-file controller unit (Maestro targets
+    /// are quarter-microseconds: 4).
+    fn scale(&self) -> i32 {
+        1
+    }
+
+    /// `out_min`, `out_max` when the file gives none.
+    fn default_out(&self) -> (i32, i32);
+
+    /// The range `out_min`..`out_max` must stay in.
+    fn out_limits(&self) -> (i32, i32);
+
+    /// One tick's frame; `tick_ms` is the setpoint period (for protocols
+    /// whose moves take a time).
+    ///
+    /// # Errors
+    /// A value the protocol cannot carry.
+    fn frame(&self, channels: &[u8], values: &[i32], tick_ms: u16, out: &mut Vec<u8>)
+    -> Result<()>;
+
+    /// Bytes to send once before the first setpoint (torque on).
+    ///
+    /// # Errors
+    /// As [`Protocol::frame`].
+    fn preamble(&self, _channels: &[u8], _out: &mut Vec<u8>) -> Result<()> {
+        Ok(())
+    }
+
+    /// The frame that switches every output off; `None` if the protocol has
+    /// no such command.
+    fn off(&self, channels: &[u8], out: &mut Vec<u8>) -> Option<Result<()>>;
+
+    /// The position query for `channels`, and a reader of its replies;
+    /// `None` if positions cannot be read back.
+    fn query(&self, channels: &[u8], out: &mut Vec<u8>) -> Option<Result<Box<dyn Replies>>>;
+
+    /// Whether each servo must be asked on its own (a half-duplex bus whose
+    /// query is per servo: the next query would collide with a reply).
+    fn one_query_per_servo(&self) -> bool {
+        false
+    }
+
+    /// The simulated device: a fresh one, with every servo unknown.
+    fn device(&self) -> Box<dyn Device>;
+}
+
+/// Reads the replies to one position query.
+pub trait Replies {
+    /// Bytes the replies take when all come.
+    fn expected(&self) -> usize;
+    /// Feeds one byte; `true` once every reply is in.
+    fn push(&mut self, byte: u8) -> bool;
+    /// What came: `(channel, value)` pairs, and replies with a bad checksum.
+    fn finish(self: Box<Self>) -> Answer;
+}
+
+/// Positions read back by one query.
+#[derive(Debug, Clone, Default, PartialEq, Eq)]
+pub struct Answer {
+    /// `(channel, value)` for each good reply.
+    pub positions: Vec<(u8, i32)>,
+    /// Replies rejected for a bad checksum.
+    pub bad_checksums: u32,
+}
+
+/// Replies of a fixed number of bytes per channel without framing or
+/// checksum (Maestro, SSC-32): all or nothing, as a lost byte would shift
+/// every value after it.
+pub struct RawReplies {
+    channels: Vec<u8>,
+    per: usize,
+    got: Vec<u8>,
+    decode: fn(&[u8]) -> i32,
+}
+
+impl RawReplies {
+    /// `per` bytes a channel, decoded by `decode`.
+    pub fn new(channels: &[u8], per: usize, decode: fn(&[u8]) -> i32) -> Self {
+        RawReplies {
+            channels: channels.to_vec(),
+            per,
+            got: Vec::with_capacity(per * channels.len()),
+            decode,
+        }
+    }
+}
+
+impl Replies for RawReplies {
+    fn expected(&self) -> usize {
+        self.per * self.channels.len()
+    }
+
+    fn push(&mut self, byte: u8) -> bool {
+        self.got.push(byte);
+        self.got.len() >= self.expected()
+    }
+
+    fn finish(self: Box<Self>) -> Answer {
+        let mut a = Answer::default();
+        if self.got.len() == self.expected() && self.per > 0 {
+            for (&ch, c) in self.channels.iter().zip(self.got.chunks_exact(self.per)) {
+                a.positions.push((ch, (self.decode)(c)));
+            }
+        }
+        a
+    }
+}
+
+/// Positions read back in one tick.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct ReadBack {
+    /// Controller units per axis, `None` where no good reply came.
+    pub values: Vec<Option<i32>>,
+    /// Replies rejected for a bad checksum (retries included).
+    pub bad_checksums: u32,
+    /// Axes asked again after no good reply to the first query.
+    pub retried: u32,
+    /// Axes with no good reply after the retry.
+    pub lost: u32,
+}
+
+impl ReadBack {
+    /// Nothing read back for `n` axes.
+    pub fn nothing(n: usize) -> Self {
+        ReadBack {
+            values: vec![None; n],
+            bad_checksums: 0,
+            retried: 0,
+            lost: n as u32,
+        }
+    }
+}
+
+/// Reads the positions of `channels` back through `p` on `port`: the
+/// query, then its replies within a timeout fitted to `baud` and the
+/// device's reply delay; what is missing is asked for once more. Lost and
+/// corrupted replies are counted, not fatal.
+///
+/// # Errors
+/// Only I/O errors other than a timeout (the port failed or vanished), or a
+/// protocol that cannot read positions back.
+pub fn read_back(
+    p: &dyn Protocol,
+    channels: &[u8],
+    baud: u32,
+    port: &mut dyn serialport::SerialPort,
+) -> Result<ReadBack> {
+    let mut rb = ReadBack {
+        values: vec![None; channels.len()],
+        bad_checksums: 0,
+        retried: 0,
+        lost: 0,
+    };
+    // A reply that came too late to the last query must not be taken for
+    // this one.
+    let _ = port.clear(serialport::ClearBuffer::Input);
+    for attempt in 0..2 {
+        let missing: Vec<usize> = (0..channels.len())
+            .filter(|&k| rb.values.get(k).is_some_and(Option::is_none))
+            .collect();
+        if missing.is_empty() {
+            break;
+        }
+        if attempt > 0 {
+            rb.retried = missing.len() as u32;
+        }
+        let groups: Vec<Vec<usize>> = if p.one_query_per_servo() {
+            missing.iter().map(|&k| vec![k]).collect()
+        } else {
+            vec![missing]
+        };
+        for group in groups {
+            let chs: Vec<u8> = group
+                .iter()
+                .filter_map(|&k| channels.get(k).copied())
+                .collect();
+            let answer = ask(p, &chs, baud, port)?;
+            rb.bad_checksums += answer.bad_checksums;
+            for (ch, v) in answer.positions {
+                if let Some(k) = group
+                    .iter()
+                    .copied()
+                    .find(|&k| channels.get(k) == Some(&ch))
+                    && let Some(slot) = rb.values.get_mut(k)
+                {
+                    *slot = Some(v);
+                }
+            }
+        }
+    }
+    rb.lost = rb.values.iter().filter(|v| v.is_none()).count() as u32;
+    Ok(rb)
+}
+
+/// One query and its replies.
+fn ask(
+    p: &dyn Protocol,
+    channels: &[u8],
+    baud: u32,
+    port: &mut dyn serialport::SerialPort,
+) -> Result<Answer> {
+    let mut q = Vec::new();
+    let mut replies = p
+        .query(channels, &mut q)
+        .ok_or_else(|| anyhow!("{} positions cannot be read back", p.info().name))??;
+    port.write_all(&q)?;
+    // Twice what the line and the reply delays take, plus 20 ms for the
+    // host's own scheduling.
+    let line = (q.len() + replies.expected()) as f64 * 10.0 / f64::from(baud.max(1));
+    let delay = p.info().reply_delay.as_secs_f64() * channels.len() as f64;
+    let deadline =
+        Instant::now() + Duration::from_secs_f64(2.0 * (line + delay)) + Duration::from_millis(20);
+    let mut buf = [0u8; 256];
+    'read: loop {
+        let now = Instant::now();
+        if now >= deadline {
+            break;
+        }
+        port.set_timeout(deadline - now)?;
+        match port.read(&mut buf) {
+            Ok(0) => return Err(anyhow!("the port closed")),
+            Ok(n) => {
+                for &b in buf.get(..n).unwrap_or(&[]) {
+                    if replies.push(b) {
+                        break 'read;
+                    }
+                }
+            }
+            Err(e) if e.kind() == std::io::ErrorKind::TimedOut => break,
+            Err(e) if e.kind() == std::io::ErrorKind::Interrupted => {}
+            Err(e) => return Err(e.into()),
+        }
+    }
+    Ok(replies.finish())
+}
+
+/// What one tick puts on the line.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct LineUse {
+    /// Bytes the host sends.
+    pub sent: usize,
+    /// Bytes the device sends back.
+    pub received: usize,
+    /// Replies, each after the device's reply delay.
+    pub replies: usize,
+}
+
+impl LineUse {
+    /// The longest frame of `p` for `channels` whose calibrated values reach
+    /// up to `widest` (only SSC-32's ASCII frames vary in length), and with
+    /// `verify` the position queries and their replies.
+    ///
+    /// # Errors
+    /// If a frame cannot be encoded.
+    pub fn of(
+        p: &dyn Protocol,
+        channels: &[u8],
+        widest: &[i32],
+        tick_ms: u16,
+        verify: bool,
+    ) -> Result<Self> {
+        let mut frame = Vec::new();
+        p.frame(channels, widest, tick_ms, &mut frame)?;
+        let mut u = LineUse {
+            sent: frame.len(),
+            received: 0,
+            replies: 0,
+        };
+        if verify {
+            let mut q = Vec::new();
+            if let Some(r) = p.query(channels, &mut q) {
+                u.received = r?.expected();
+                u.sent += q.len();
+                u.replies = if p.info().half_duplex {
+                    channels.len()
+                } else {
+                    1
+                };
+            }
+        }
+        Ok(u)
+    }
+
+    /// Seconds the tick occupies the line at `baud` (10 bits a byte: start,
+    /// 8 data, stop), the device answering after `delay` each time. The
+    /// stream waits for each reply before going on, so the parts add up on
+    /// full-duplex lines too.
+    pub fn seconds(&self, baud: u32, delay: Duration) -> f64 {
+        (self.sent + self.received) as f64 * 10.0 / f64::from(baud.max(1))
+            + self.replies as f64 * delay.as_secs_f64()
+    }
+}
+
+/// A `[controller]` table as a protocol reads its own keys from it: each
+/// key read is marked, and [`Options::finish`] refuses the rest, naming the
+/// protocol they belong to.
+pub struct Options<'a> {
+    loc: &'a Locator<'a>,
+    table: &'a toml::Table,
+    /// Where the table is in the text (its header to the next one).
+    region: Range<usize>,
+    /// How messages name it: `controller` or `controller[1]`.
+    prefix: String,
+    protocol: &'static str,
+    used: Vec<String>,
+}
+
+impl<'a> Options<'a> {
+    /// The options of `table`, for `protocol`.
+    pub fn new(
+        loc: &'a Locator<'a>,
+        table: &'a toml::Table,
+        region: Range<usize>,
+        prefix: String,
+        protocol: &'static str,
+    ) -> Self {
+        Options {
+            loc,
+            table,
+            region,
+            prefix,
+            protocol,
+            used: vec!["protocol".into(), "baud".into(), "name".into()],
+        }
+    }
+
+    /// An error at `key`.
+    pub fn error(&self, key: &str, message: impl Into<String>) -> MotionError {
+        self.loc.at(
+            self.loc.value_span(self.region.clone(), key),
+            format!("{}.{key}", self.prefix),
+            message,
+        )
+    }
+
+    fn get(&mut self, key: &str) -> Option<&'a toml::Value> {
+        self.used.push(key.into());
+        self.table.get(key)
+    }
+
+    /// A `true`/`false` key.
+    ///
+    /// # Errors
+    /// If it is there and not a boolean.
+    pub fn bool(&mut self, key: &str) -> Result<Option<bool>, MotionError> {
+        match self.get(key) {
+            None => Ok(None),
+            Some(toml::Value::Boolean(b)) => Ok(Some(*b)),
+            Some(v) => Err(self.error(key, format!("expected true or false, found {}", found(v)))),
+        }
+    }
+
+    /// A whole-number key.
+    ///
+    /// # Errors
+    /// If it is there and not a whole number.
+    pub fn int(&mut self, key: &str) -> Result<Option<i64>, MotionError> {
+        match self.get(key) {
+            None => Ok(None),
+            Some(toml::Value::Integer(i)) => Ok(Some(*i)),
+            Some(v) => Err(self.error(key, format!("expected a whole number, found {}", found(v)))),
+        }
+    }
+
+    /// A text key.
+    ///
+    /// # Errors
+    /// If it is there and not text.
+    pub fn str(&mut self, key: &str) -> Result<Option<&'a str>, MotionError> {
+        match self.get(key) {
+            None => Ok(None),
+            Some(toml::Value::String(s)) => Ok(Some(s.as_str())),
+            Some(v) => Err(self.error(key, format!("expected text in quotes, found {}", found(v)))),
+        }
+    }
+
+    /// Refuses every key not read: another protocol's, or none at all.
+    ///
+    /// # Errors
+    /// For the first such key.
+    pub fn finish(self) -> Result<(), MotionError> {
+        for key in self.table.keys() {
+            if self.used.iter().any(|u| u == key) {
+                continue;
+            }
+            let owner = REGISTRY
+                .iter()
+                .find(|(i, _)| i.keys.contains(&key.as_str()));
+            let message = match owner {
+                Some((i, _)) => format!(
+                    "only applies to protocol = \"{}\", not \"{}\"",
+                    i.name, self.protocol
+                ),
+                None => {
+                    let mut known = vec!["name", "protocol", "baud"];
+                    known.extend(REGISTRY.iter().flat_map(|(i, _)| i.keys.iter().copied()));
+                    format!("is not a controller key (they are {})", known.join(", "))
+                }
+            };
+            return Err(self.error(key, message));
+        }
+        Ok(())
+    }
+}
+
+/// The channels (or IDs) of several axes, for frames.
+pub fn channels<'a>(axes: impl IntoIterator<Item = &'a crate::axis::Axis>) -> Vec<u8> {
+    axes.into_iter().map(|a| a.channel).collect()
+}
+
+/// Appends what `encode` writes into a buffer of `N` bytes to `out`: the
+/// one way every protocol module turns a core encoder into bytes.
+///
+/// # Errors
+/// The encoder's error.
+pub fn append<const N: usize>(
+    out: &mut Vec<u8>,
+    encode: impl FnOnce(&mut [u8]) -> Result<usize, servoease::proto::Error>,
+) -> Result<()> {
+    let mut buf = [0u8; N];
+    let n = encode(&mut buf)?;
+    out.extend_from_slice(buf.get(..n).unwrap_or(&[]));
+    Ok(())
+}
+
+/// `v` as a `T`, or an error naming what it is.
+///
+/// # Errors
+/// If it does not fit.
+pub fn fit<T: TryFrom<i32>>(v: i32, what: &str) -> Result<T> {
+    T::try_from(v).map_err(|_| anyhow!("{what} {v} does not fit the protocol"))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn every_protocol_is_registered_once_under_its_own_name() {
+        let names = names();
+        assert_eq!(names, ["maestro", "ssc32", "dynamixel", "lx16a", "feetech"]);
+        for (info, _) in REGISTRY {
+            assert_eq!(find(info.name).map(|e| e.0.name), Some(info.name));
+            for a in info.aliases {
+                assert_eq!(find(a).map(|e| e.0.name), Some(info.name));
+            }
+            // Its default baud rate is one it runs at.
+            assert_eq!(
+                info.check_baud(i64::from(info.default_baud)),
+                Ok(info.default_baud)
+            );
+        }
+        // No key is claimed by two protocols with different meanings.
+        let mut keys: Vec<&str> = REGISTRY
+            .iter()
+            .flat_map(|(i, _)| i.keys.iter().copied())
+            .collect();
+        let n = keys.len();
+        keys.sort_unstable();
+        keys.dedup();
+        assert_eq!(keys.len(), n);
+    }
+
+    #[test]
+    fn baud_rates_are_the_manuals() {
+        let info = |n: &str| find(n).map(|e| e.0).unwrap();
+        assert!(info("maestro").check_baud(300).is_ok());
+        assert!(info("maestro").check_baud(200_000).is_ok());
+        assert!(info("maestro").check_baud(200_001).is_err());
+        assert!(info("maestro").check_baud(0).is_err());
+        assert_eq!(info("lx16a").check_baud(115_200), Ok(115_200));
+        assert_eq!(
+            info("lx16a").check_baud(57_600),
+            Err("57600 is not a baud rate lx16a runs at: only 115200".into())
+        );
+        assert!(info("dynamixel").check_baud(4_500_000).is_ok());
+        assert!(info("feetech").check_baud(1_000_000).is_ok());
+        assert!(info("feetech").check_baud(-5).is_err());
+    }
+
+    #[test]
+    fn a_tick_on_the_line_takes_ten_bits_a_byte_and_the_reply_delays() {
+        let u = LineUse {
+            sent: 44,
+            received: 0,
+            replies: 0,
+        };
+        assert!((u.seconds(57_600, Duration::ZERO) - 440.0 / 57_600.0).abs() < 1e-15);
+        let u = LineUse {
+            sent: 64,
+            received: 90,
+            replies: 6,
+        };
+        let want = 1540.0 / 1_000_000.0 + 6.0 * 500e-6;
+        assert!((u.seconds(1_000_000, Duration::from_micros(500)) - want).abs() < 1e-15);
+    }
+
+    #[test]
+    fn raw_replies_are_all_or_nothing() {
+        let dec = |c: &[u8]| i32::from(c[0]) | (i32::from(c[1]) << 8);
+        let mut r = Box::new(RawReplies::new(&[3, 5], 2, dec));
+        assert!(!r.push(0x70) && !r.push(0x17) && !r.push(0x10));
+        assert!(r.push(0x27));
+        assert_eq!(r.finish().positions, [(3, 0x1770), (5, 0x2710)]);
+        let mut r = Box::new(RawReplies::new(&[3, 5], 2, dec));
+        for b in [1, 2, 3] {
+            r.push(b);
+        }
+        assert_eq!(r.finish(), Answer::default());
+    }
+}

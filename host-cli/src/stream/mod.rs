@@ -1,0 +1,832 @@
+//! Real-time streaming of a plan to its controllers over serial ports: one
+//! clock for all of them (frame k of every controller is due at
+//! t0 + k/rate), one tick loop for the motion, its dry run and the on-stop
+//! action.
+
+mod log;
+mod pacer;
+mod summary;
+
+pub use pacer::Pacing;
+pub use summary::{Lateness, PacingReport, Replies, Summary};
+
+use crate::motion::{Controller, Motion};
+use crate::protocol::{self, LineUse, ReadBack};
+use crate::sim;
+use anyhow::{Result, anyhow};
+use log::{Kind, Log, hex};
+use pacer::Pacer;
+use servoease::{AnyEase, Profile};
+use std::io::Write;
+use std::path::PathBuf;
+use std::sync::atomic::{AtomicU32, Ordering};
+use std::time::{Duration, Instant};
+
+/// What to do when a stream is stopped.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum OnStop {
+    /// Keep the last setpoint (send nothing more).
+    Hold,
+    /// Switch the outputs off (servos go limp).
+    Off,
+    /// Move every axis to its home position.
+    Home,
+}
+
+/// Where to stream.
+#[derive(Debug, Clone)]
+pub enum Target {
+    /// Serial ports by path, one per controller: `(controller name, path)`,
+    /// the name optional when the file has one controller.
+    Ports(Vec<(Option<String>, String)>),
+    /// An in-process simulated controller per controller, on
+    /// pseudo-terminals.
+    Sim,
+}
+
+/// Options of `servoease stream`.
+#[derive(Debug, Clone)]
+pub struct Options {
+    /// Where.
+    pub target: Target,
+    /// Baud rate for a file with one controller (the file's, unless
+    /// overridden).
+    pub baud: Option<u32>,
+    /// Setpoint rate (the file's, unless overridden).
+    pub rate_hz: f64,
+    /// Per-frame log.
+    pub log: Option<PathBuf>,
+    /// Read positions back and report tracking error.
+    pub verify: bool,
+    /// What Ctrl-C does.
+    pub on_stop: OnStop,
+    /// Encode everything, send nothing, print the frames.
+    pub dry_run: bool,
+    /// Show a progress bar.
+    pub progress: bool,
+    /// For `--sim`: record what the simulator decoded (with several
+    /// controllers, one file each: `NAME-` before the file name).
+    pub sim_record: Option<PathBuf>,
+    /// How to wait for deadlines.
+    pub pacing: Pacing,
+}
+
+/// How a stream ended.
+#[derive(Debug)]
+pub enum Outcome {
+    /// Every frame was sent.
+    Done(Summary),
+    /// Stopped by Ctrl-C after the on-stop action.
+    Interrupted(Summary),
+}
+
+/// An error that ends a stream, with what was sent.
+#[derive(Debug)]
+pub struct StreamError {
+    /// What happened.
+    pub error: anyhow::Error,
+    /// What had been sent by then.
+    pub summary: Summary,
+}
+
+/// Opens a port by path, listing the ports there are if it does not exist.
+///
+/// # Errors
+/// A missing port (with the list), or the open failing.
+pub fn open(path: &str, baud: u32) -> Result<Box<dyn serialport::SerialPort>> {
+    use anyhow::Context;
+    if !std::path::Path::new(path).exists() {
+        let ports = serialport::available_ports().unwrap_or_default();
+        let names: Vec<String> = ports.into_iter().map(|p| p.port_name).collect();
+        let avail = if names.is_empty() {
+            "none found".to_string()
+        } else {
+            names.join(", ")
+        };
+        return Err(anyhow!("no such port {path} (available: {avail})"));
+    }
+    serialport::new(path, baud)
+        .timeout(Duration::from_millis(100))
+        .open()
+        .with_context(|| format!("opening {path} at {baud} baud"))
+}
+
+/// After this many frames in a row with no position reply at all,
+/// `--verify` takes the device for gone and ends the stream.
+pub const MAX_MISSES: u32 = 10;
+
+/// Where one controller's frames go: a port, or stdout for `--dry-run`.
+enum Sink {
+    Port(Box<dyn serialport::SerialPort>),
+    Print,
+}
+
+/// One controller of the stream: its protocol, axes, port and counts.
+struct Link<'a> {
+    ctl: &'a Controller,
+    /// Indices of its axes in the motion's.
+    axes: Vec<usize>,
+    channels: Vec<u8>,
+    sink: Sink,
+    /// The port's path (or how the summary names it).
+    path: String,
+    baud: u32,
+    misses: u32,
+    /// Failed: nothing more is sent to it.
+    failed: bool,
+}
+
+/// The one tick loop's state: the stream, its dry run and the on-stop
+/// action all send through it.
+struct Ticker<'a> {
+    motion: &'a Motion,
+    links: Vec<Link<'a>>,
+    log: Option<Log>,
+    summary: Summary,
+    pacer: Pacer,
+    frame: Vec<u8>,
+    verify: bool,
+    tick_ms: u16,
+    bar: Option<indicatif::ProgressBar>,
+    /// When the motion started (the first frame's deadline).
+    t0: Instant,
+    out: Option<std::io::StdoutLock<'static>>,
+}
+
+/// A failure that ends the stream (exit 1): a port failed or vanished, or a
+/// device stopped answering (that controller is marked failed: nothing more
+/// goes to it, and the on-stop action goes to the others).
+struct PortFailed {
+    error: anyhow::Error,
+}
+
+fn failed(error: anyhow::Error) -> PortFailed {
+    PortFailed { error }
+}
+
+impl Ticker<'_> {
+    fn several(&self) -> bool {
+        self.links.len() > 1
+    }
+
+    /// Writes `bytes` to link `k` (or prints them for a dry run).
+    fn put(&mut self, k: usize, planned: f64, bytes: &[u8]) -> Result<(), PortFailed> {
+        let several = self.several();
+        let Some(link) = self.links.get_mut(k) else {
+            return Ok(());
+        };
+        let written = match &mut link.sink {
+            Sink::Port(port) => port.write_all(bytes).map_err(|e| {
+                anyhow!(
+                    "{} failed after {} of {} frames: {e}; the port is gone or the controller stopped answering",
+                    link.path,
+                    self.summary.frames,
+                    self.summary.planned
+                )
+            }),
+            Sink::Print => match self.out.as_mut() {
+                Some(out) if several => {
+                    writeln!(out, "{planned:.6} {} {}", link.ctl.name, hex(bytes)).map_err(Into::into)
+                }
+                Some(out) => writeln!(out, "{planned:.6} {}", hex(bytes)).map_err(Into::into),
+                None => Ok(()),
+            },
+        };
+        if let Err(error) = written {
+            link.failed = true;
+            return Err(PortFailed { error });
+        }
+        if let Some(p) = self.summary.ports.get_mut(k) {
+            p.2 += bytes.len() as u64;
+        }
+        self.summary.bytes += bytes.len() as u64;
+        Ok(())
+    }
+
+    fn log_row(
+        &mut self,
+        k: usize,
+        kind: Kind,
+        planned: f64,
+        values: Option<&[Option<i32>]>,
+        bytes: &[u8],
+        read: Option<&ReadBack>,
+    ) -> Result<(), PortFailed> {
+        let (Some(l), Some(link)) = (self.log.as_mut(), self.links.get(k)) else {
+            return Ok(());
+        };
+        l.row(
+            kind,
+            planned,
+            self.summary.elapsed,
+            &link.ctl.name,
+            &link.axes,
+            values,
+            bytes,
+            read,
+        )
+        .map_err(failed)
+    }
+
+    /// Sends each live controller's torque-on preamble.
+    fn preamble(&mut self) -> Result<(), PortFailed> {
+        for k in 0..self.links.len() {
+            let mut pre = Vec::new();
+            if let Some(link) = self.links.get(k) {
+                link.ctl
+                    .protocol
+                    .preamble(&link.channels, &mut pre)
+                    .map_err(failed)?;
+            }
+            if pre.is_empty() {
+                continue;
+            }
+            if let Some(out) = self.out.as_mut() {
+                let name = self.links.get(k).map_or("", |l| l.ctl.name.as_str());
+                let r = if self.links.len() > 1 {
+                    writeln!(out, "preamble {name} {}", hex(&pre))
+                } else {
+                    writeln!(out, "preamble {}", hex(&pre))
+                };
+                r.map_err(|e| failed(e.into()))?;
+                self.summary.bytes += pre.len() as u64;
+            } else {
+                self.put(k, 0.0, &pre).map_err(|mut f| {
+                    f.error = f.error.context("sending the torque-on preamble");
+                    f
+                })?;
+            }
+            self.log_row(k, Kind::Preamble, 0.0, None, &pre, None)?;
+        }
+        Ok(())
+    }
+
+    /// Plays `ticks` (planned time, positions of every axis) as frames of
+    /// `kind`, each due at `start + t` for every live controller, until they
+    /// run out or `interrupts` reaches `stop_at`. Returns whether it was
+    /// interrupted.
+    fn play(
+        &mut self,
+        kind: Kind,
+        ticks: impl Iterator<Item = (f64, Vec<f64>)>,
+        start: Instant,
+        plan_offset: f64,
+        interrupts: &AtomicU32,
+        stop_at: u32,
+    ) -> Result<bool, PortFailed> {
+        let mut values: Vec<Option<i32>> = vec![None; self.motion.axes.len()];
+        for (t, pos) in ticks {
+            if interrupts.load(Ordering::Relaxed) >= stop_at {
+                return Ok(true);
+            }
+            for ((v, a), &p) in values.iter_mut().zip(&self.motion.axes).zip(&pos) {
+                let m = a.calibration.map(p);
+                if kind == Kind::Setpoint {
+                    self.summary.clamped += u64::from(m.clamped);
+                    self.summary.saturated += u64::from(m.saturated);
+                }
+                *v = Some(m.value);
+            }
+            let planned = plan_offset + t;
+            if self.out.is_none() {
+                self.pacer.wait_until(start + Duration::from_secs_f64(t));
+            }
+            let mut any = false;
+            let mut failure = None;
+            for k in 0..self.links.len() {
+                if self.links.get(k).is_none_or(|l| l.failed) {
+                    continue;
+                }
+                if let Err(e) = self.send(k, kind, planned, &values, &mut any) {
+                    failure = Some(e);
+                    break;
+                }
+            }
+            if !any {
+                return failure.map_or(Ok(false), Err);
+            }
+            let sent = self.t0.elapsed().as_secs_f64();
+            if self.out.is_none() {
+                self.summary.pacing = Some(self.pacer.report());
+                self.summary.elapsed = sent;
+            }
+            match kind {
+                Kind::Setpoint => {
+                    if self.out.is_none() {
+                        self.summary.lateness.add(sent - planned);
+                    }
+                    self.summary.frames += 1;
+                    self.summary.planned_elapsed = planned;
+                    if let Some(b) = &self.bar {
+                        b.inc(1);
+                    }
+                }
+                _ => self.summary.on_stop_frames += 1,
+            }
+            if let Some(e) = failure {
+                return Err(e);
+            }
+        }
+        Ok(false)
+    }
+
+    /// One controller's frame of one tick: encode, write, read back, log;
+    /// `sent` is set once the frame is on its way.
+    fn send(
+        &mut self,
+        k: usize,
+        kind: Kind,
+        planned: f64,
+        values: &[Option<i32>],
+        sent: &mut bool,
+    ) -> Result<(), PortFailed> {
+        let Some(link) = self.links.get(k) else {
+            return Ok(());
+        };
+        let mine: Vec<i32> = link
+            .axes
+            .iter()
+            .map(|&i| values.get(i).copied().flatten().unwrap_or(0))
+            .collect();
+        self.frame.clear();
+        link.ctl
+            .protocol
+            .frame(&link.channels, &mine, self.tick_ms, &mut self.frame)
+            .map_err(failed)?;
+        let frame = std::mem::take(&mut self.frame);
+        let put = self.put(k, planned, &frame);
+        self.frame = frame;
+        put?;
+        *sent = true;
+        let read = (self.verify && kind == Kind::Setpoint).then(|| self.read_back(k, &mine));
+        let nothing = ReadBack::nothing(mine.len());
+        let logged = read.as_ref().map(|r| r.as_ref().unwrap_or(&nothing));
+        let frame = std::mem::take(&mut self.frame);
+        let row = self.log_row(k, kind, planned, Some(values), &frame, logged);
+        self.frame = frame;
+        row?;
+        match read {
+            Some(Err(e)) => return Err(e),
+            Some(Ok(rb)) if rb.lost as usize == rb.values.len() => {
+                let Some(link) = self.links.get_mut(k) else {
+                    return Ok(());
+                };
+                link.misses += 1;
+                if link.misses >= MAX_MISSES {
+                    link.failed = true;
+                    return Err(failed(anyhow!(
+                        "--verify: no position reply from {} to {MAX_MISSES} frames in a row; is the controller powered, connected and at {} baud?",
+                        link.path,
+                        link.baud
+                    )));
+                }
+            }
+            Some(Ok(_)) => {
+                if let Some(link) = self.links.get_mut(k) {
+                    link.misses = 0;
+                }
+            }
+            None => {}
+        }
+        Ok(())
+    }
+
+    /// `--verify` after one frame of link `k`: reads positions back, counts
+    /// what was lost, keeps the largest |sent − read| per axis.
+    fn read_back(&mut self, k: usize, sent: &[i32]) -> Result<ReadBack, PortFailed> {
+        let Some(link) = self.links.get_mut(k) else {
+            return Err(failed(anyhow!("no such controller")));
+        };
+        let Sink::Port(port) = &mut link.sink else {
+            return Err(failed(anyhow!("--verify needs a port")));
+        };
+        let rb = protocol::read_back(
+            link.ctl.protocol.as_ref(),
+            &link.channels,
+            link.baud,
+            port.as_mut(),
+        )
+        .map_err(|e| {
+            link.failed = true;
+            PortFailed {
+                error: e.context(format!(
+                    "--verify: reading positions back from {}",
+                    link.path
+                )),
+            }
+        })?;
+        let axes = &self.motion.axes;
+        let Some((_, r)) = self.summary.replies.get_mut(k) else {
+            return Ok(rb);
+        };
+        r.asked += rb.values.len() as u64;
+        r.retried += u64::from(rb.retried);
+        r.lost += u64::from(rb.lost);
+        r.bad_checksums += u64::from(rb.bad_checksums);
+        for ((tr, &s), v) in r.tracking.iter_mut().zip(sent).zip(&rb.values) {
+            if let (Some(v), Some(a)) = (v, axes.iter().find(|a| a.name == tr.0)) {
+                let units = (i64::from(*v) - i64::from(s)).abs();
+                if units > tr.1 {
+                    tr.1 = units;
+                    tr.2 = a.units_per_step() * units as f64;
+                }
+            }
+        }
+        Ok(rb)
+    }
+}
+
+/// Streams `motion` as `opts` say. `interrupts` counts Ctrl-C presses: the
+/// first stops the motion at the next frame and performs the on-stop
+/// action on every controller, a second one cuts a move home short.
+///
+/// # Errors
+/// A [`StreamError`] (exit code 1): a port could not be opened, failed or
+/// vanished mid-stream (the on-stop action then runs on the others), or a
+/// device stopped answering `--verify`. Problems with the options
+/// themselves (an on-stop action or `--verify` a protocol cannot do, a
+/// motion a line is too slow for, ports that do not match the
+/// controllers) are plain errors returned before anything is opened.
+pub fn run(
+    motion: &Motion,
+    opts: &Options,
+    interrupts: &AtomicU32,
+) -> Result<Result<Outcome, StreamError>> {
+    let tick_ms = (1000.0 / opts.rate_hz).round().clamp(1.0, 30_000.0) as u16;
+    if opts.baud.is_some() && motion.controllers.len() > 1 {
+        return Err(anyhow!(
+            "--baud: the file has several controllers; give each its baud in the file"
+        ));
+    }
+    let paths = if opts.dry_run {
+        Vec::new()
+    } else {
+        ports_for(motion, &opts.target)?
+    };
+    let mut links = Vec::new();
+    for (k, ctl) in motion.controllers.iter().enumerate() {
+        let name = ctl.info().name;
+        let mut probe = Vec::new();
+        if opts.on_stop == OnStop::Off && ctl.protocol.off(&[0], &mut probe).is_none() {
+            return Err(anyhow!(
+                "--on-stop off: the {name} protocol has no command that switches outputs off; use hold or home"
+            ));
+        }
+        if opts.verify && ctl.protocol.query(&[0], &mut probe).is_none() {
+            return Err(anyhow!(
+                "--verify: {name} positions cannot be read back by this tool"
+            ));
+        }
+        let axes: Vec<usize> = motion.axes_of(k).map(|(i, _)| i).collect();
+        let channels = protocol::channels(axes.iter().filter_map(|&i| motion.axes.get(i)));
+        let baud = opts.baud.unwrap_or(ctl.baud);
+        check_line(motion, ctl, &axes, &channels, baud, tick_ms, opts)?;
+        links.push(Link {
+            ctl,
+            axes,
+            channels,
+            sink: Sink::Print,
+            path: paths.get(k).cloned().unwrap_or_default(),
+            baud,
+            misses: 0,
+            failed: false,
+        });
+    }
+    let samples = motion
+        .plan
+        .samples(opts.rate_hz)
+        .map_err(|e| anyhow!("sampling at {} Hz: {e}", opts.rate_hz))?;
+    let names: Vec<String> = motion.axes.iter().map(|a| a.name.clone()).collect();
+    let mut summary = Summary {
+        planned: samples.len() as u64,
+        on_stop_done: format!("{:?}", opts.on_stop).to_lowercase(),
+        ..Summary::default()
+    };
+    if opts.verify {
+        summary.replies = links
+            .iter()
+            .map(|l| {
+                let tracking = l
+                    .axes
+                    .iter()
+                    .filter_map(|&i| motion.axes.get(i))
+                    .map(|a| (a.name.clone(), 0, 0.0))
+                    .collect();
+                (
+                    l.ctl.name.clone(),
+                    Replies {
+                        tracking,
+                        ..Replies::default()
+                    },
+                )
+            })
+            .collect();
+    }
+
+    // Everything that can fail before a byte is sent has been checked.
+    let log = match &opts.log {
+        Some(p) => Some(Log::create(p, &names, opts.verify)?),
+        None => None,
+    };
+    let several = links.len() > 1;
+    let mut sims = Vec::new();
+    if matches!(opts.target, Target::Sim) && !opts.dry_run {
+        for link in &mut links {
+            let record = opts.sim_record.as_ref().map(|p| {
+                if several {
+                    let file = p
+                        .file_name()
+                        .map_or_else(String::new, |f| f.to_string_lossy().into_owned());
+                    p.with_file_name(format!("{}-{file}", link.ctl.name))
+                } else {
+                    p.clone()
+                }
+            });
+            let r = sim::Running::start(link.ctl.protocol.as_ref(), link.baud, record.as_deref())?;
+            link.path = r.path.clone();
+            sims.push((link.ctl.name.clone(), r));
+        }
+    }
+    for link in &links {
+        let shown = if opts.dry_run {
+            "(dry run)".to_string()
+        } else if sims.is_empty() {
+            link.path.clone()
+        } else {
+            format!("simulated {} at {}", link.ctl.info().name, link.path)
+        };
+        summary.ports.push((link.ctl.name.clone(), shown, 0));
+    }
+    let mut out = None;
+    if opts.dry_run {
+        out = Some(std::io::stdout().lock());
+    } else {
+        for k in 0..links.len() {
+            let Some(link) = links.get_mut(k) else {
+                continue;
+            };
+            match open(&link.path, link.baud) {
+                Ok(port) => link.sink = Sink::Port(port),
+                Err(error) => {
+                    drop(links);
+                    stop_sims(sims, &mut summary);
+                    return Ok(Err(StreamError { error, summary }));
+                }
+            }
+        }
+    }
+    let bar = (opts.progress && !opts.dry_run).then(|| {
+        let pb = indicatif::ProgressBar::new(summary.planned);
+        pb.set_style(
+            indicatif::ProgressStyle::with_template(
+                "{bar:40} {pos}/{len} frames  {elapsed_precise} elapsed, {eta_precise} left",
+            )
+            .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
+        );
+        pb
+    });
+    let mut tk = Ticker {
+        motion,
+        links,
+        log,
+        summary,
+        pacer: Pacer::new(opts.pacing, opts.rate_hz),
+        frame: Vec::with_capacity(256),
+        verify: opts.verify,
+        tick_ms,
+        bar,
+        t0: Instant::now(),
+        out,
+    };
+    let outcome = stream_all(&mut tk, opts, samples, interrupts);
+    if let Some(b) = &tk.bar {
+        if outcome.is_err() {
+            b.abandon();
+        } else {
+            b.finish_and_clear();
+        }
+    }
+    // Wait until the last bytes are on the wire (tcdrain): closing a port
+    // with output still queued can discard it.
+    let mut drained = Ok(());
+    for link in &mut tk.links {
+        if let (Sink::Port(port), false) = (&mut link.sink, link.failed)
+            && let Err(e) = port.flush()
+            && drained.is_ok()
+        {
+            drained = Err(failed(
+                anyhow!(e).context(format!("draining {}", link.path)),
+            ));
+        }
+    }
+    if let Some(o) = tk.out.as_mut() {
+        let _ = o.flush();
+    }
+    let Ticker {
+        mut summary, links, ..
+    } = tk;
+    drop(links);
+    stop_sims(sims, &mut summary);
+    let res = outcome.and_then(|stopped| drained.map(|()| stopped));
+    Ok(match res {
+        Ok(true) => Ok(Outcome::Interrupted(summary)),
+        Ok(false) => Ok(Outcome::Done(summary)),
+        Err(PortFailed { error, .. }) => Err(StreamError { error, summary }),
+    })
+}
+
+fn stop_sims(sims: Vec<(String, sim::Running)>, summary: &mut Summary) {
+    for (name, r) in sims {
+        if let Ok((c, rj)) = r.stop() {
+            summary.simulator.push((name, c, rj));
+        }
+    }
+}
+
+/// The port path of each controller, in file order.
+fn ports_for(motion: &Motion, target: &Target) -> Result<Vec<String>> {
+    let Target::Ports(given) = target else {
+        return Ok(Vec::new());
+    };
+    let names: Vec<&str> = motion.controllers.iter().map(|c| c.name.as_str()).collect();
+    if let ([(None, path)], [_]) = (given.as_slice(), names.as_slice()) {
+        return Ok(vec![path.clone()]);
+    }
+    let mut out = vec![None; names.len()];
+    for (name, path) in given {
+        let Some(name) = name else {
+            return Err(anyhow!(
+                "--port {path}: the file has several controllers ({}); give each as --port NAME=PATH",
+                names.join(", ")
+            ));
+        };
+        let k = names.iter().position(|n| n == name).ok_or_else(|| {
+            anyhow!(
+                "--port {name}={path}: no controller named \"{name}\" (the file has {})",
+                names.join(", ")
+            )
+        })?;
+        if let Some(slot) = out.get_mut(k) {
+            if slot.is_some() {
+                return Err(anyhow!("--port {name}=…: given twice"));
+            }
+            *slot = Some(path.clone());
+        }
+    }
+    out.into_iter()
+        .zip(&names)
+        .map(|(p, n)| {
+            p.ok_or_else(|| anyhow!("--port: none given for controller \"{n}\" (--port {n}=PATH)"))
+        })
+        .collect()
+}
+
+/// The preamble, the motion, and on Ctrl-C (or a port that failed) the
+/// on-stop action on every controller still there. Returns whether it was
+/// interrupted.
+fn stream_all(
+    tk: &mut Ticker<'_>,
+    opts: &Options,
+    samples: servoease::Samples<'_, f64, crate::plan::Plan>,
+    interrupts: &AtomicU32,
+) -> Result<bool, PortFailed> {
+    tk.preamble()?;
+    let t0 = Instant::now();
+    tk.t0 = t0;
+    let ticks = samples.map(|(t, s)| (t, s.iter().map(|x| x.pos).collect::<Vec<f64>>()));
+    let played = tk.play(Kind::Setpoint, ticks, t0, 0.0, interrupts, 1);
+    let stopped = match played {
+        Ok(false) => return Ok(false),
+        Ok(true) => true,
+        // A port failed: the others still get the on-stop action.
+        Err(f) if tk.links.iter().any(|l| !l.failed) && tk.links.len() > 1 => {
+            let _ = on_stop(tk, opts, interrupts);
+            return Err(f);
+        }
+        Err(f) => return Err(f),
+    };
+    on_stop(tk, opts, interrupts)?;
+    Ok(stopped)
+}
+
+/// The on-stop action on every live controller.
+fn on_stop(tk: &mut Ticker<'_>, opts: &Options, interrupts: &AtomicU32) -> Result<(), PortFailed> {
+    let at = tk.summary.planned_elapsed;
+    match opts.on_stop {
+        OnStop::Hold => {}
+        OnStop::Off => {
+            for k in 0..tk.links.len() {
+                let mut bytes = Vec::new();
+                match tk.links.get(k) {
+                    Some(l) if !l.failed => {
+                        if let Some(r) = l.ctl.protocol.off(&l.channels, &mut bytes) {
+                            r.map_err(failed)?;
+                        }
+                    }
+                    _ => continue,
+                }
+                tk.put(k, at, &bytes).map_err(|mut f| {
+                    f.error = f.error.context("sending the outputs-off command");
+                    f
+                })?;
+                tk.log_row(k, Kind::Off, at, None, &bytes, None)?;
+            }
+            tk.summary.on_stop_frames += 1;
+        }
+        OnStop::Home => {
+            let from = tk.motion.plan.at(at);
+            let mv = home_move(tk.motion, &from).map_err(failed)?;
+            let n = tk.motion.axes.len();
+            let ticks = mv
+                .samples(opts.rate_hz)
+                .map_err(|e| failed(anyhow!("planning the move home: {e}")))?
+                .map(|(t, s)| (t, s.iter().take(n).map(|x| x.pos).collect::<Vec<f64>>()));
+            if tk.play(Kind::Home, ticks, Instant::now(), at, interrupts, 2)? {
+                tk.summary.on_stop_done =
+                    "home, cut short by a second Ctrl-C: holding where it was".into();
+            }
+        }
+    }
+    Ok(())
+}
+
+/// A sine move from `from` to every axis's home over one second, longer if
+/// the axes' limits ask for it.
+fn home_move(
+    motion: &Motion,
+    from: &[f64],
+) -> Result<servoease::Move<f64, AnyEase<f64>, { crate::plan::MAX_AXES }>> {
+    let home: Vec<f64> = motion.axes.iter().map(|a| a.home).collect();
+    let mut dur = 1.0f64;
+    for ((a, &p0), &p1) in motion.axes.iter().zip(from).zip(&home) {
+        let (vn, an) = crate::plan::ease_peaks(&AnyEase::Sine);
+        let d = (p1 - p0).abs();
+        if let Some(v) = a.max_velocity {
+            dur = dur.max(d * vn / v);
+        }
+        if let Some(acc) = a.max_acceleration {
+            dur = dur.max((d * an / acc).sqrt());
+        }
+    }
+    let pad = |v: &[f64]| -> [f64; crate::plan::MAX_AXES] {
+        std::array::from_fn(|k| v.get(k).copied().unwrap_or(0.0))
+    };
+    servoease::Move::new(pad(from), pad(&home), dur, AnyEase::<f64>::Sine)
+        .map_err(|e| anyhow!("planning the move home: {e}"))
+}
+
+/// Refuses a motion a serial line cannot carry: each tick's bytes (and
+/// with `--verify` the queries, replies and reply delays) must fit in one
+/// period at the baud rate.
+fn check_line(
+    motion: &Motion,
+    ctl: &Controller,
+    axes: &[usize],
+    channels: &[u8],
+    baud: u32,
+    tick_ms: u16,
+    opts: &Options,
+) -> Result<()> {
+    // The longest frame: every axis at the end of its range with the most
+    // digits (only SSC-32's ASCII frames vary in length).
+    let widest: Vec<i32> = axes
+        .iter()
+        .filter_map(|&i| motion.axes.get(i))
+        .map(|a| {
+            let (lo, hi) = a.calibration.out_range();
+            lo.max(hi)
+        })
+        .collect();
+    let u = LineUse::of(
+        ctl.protocol.as_ref(),
+        channels,
+        &widest,
+        tick_ms,
+        opts.verify,
+    )?;
+    let need = u.seconds(baud, ctl.info().reply_delay);
+    let period = 1.0 / opts.rate_hz;
+    if need > period {
+        let fits = (1.0 / need).floor();
+        let what = if opts.verify {
+            format!(
+                "{} bytes out and {} back, {} replies",
+                u.sent, u.received, u.replies
+            )
+        } else {
+            format!("{} bytes", u.sent)
+        };
+        let whose = if motion.controllers.len() > 1 {
+            format!(" to {}", ctl.name)
+        } else {
+            String::new()
+        };
+        return Err(anyhow!(
+            "the serial line{whose} is too slow: each frame takes {what}, {:.3} ms at {baud} baud, and {} Hz leaves {:.3} ms; the highest rate that fits is {fits} Hz (lower rate_hz or --rate, or raise the baud rate)",
+            need * 1e3,
+            opts.rate_hz,
+            period * 1e3
+        ));
+    }
+    Ok(())
+}

@@ -1,0 +1,272 @@
+//! What a stream did, as the summary prints it: frames, bytes, lateness,
+//! clamps, and with `--verify` replies and tracking error per controller.
+
+use std::time::Duration;
+
+/// What a stream did.
+#[derive(Debug, Default)]
+pub struct Summary {
+    /// Frames of the motion sent.
+    pub frames: u64,
+    /// Frames planned.
+    pub planned: u64,
+    /// Frames of the on-stop action sent (the move home, or the off frame).
+    pub on_stop_frames: u64,
+    /// Bytes written, everything included.
+    pub bytes: u64,
+    /// Setpoints outside their axis limits, clamped to them.
+    pub clamped: u64,
+    /// Values the offset pushed past the controller range, held at its edge.
+    pub saturated: u64,
+    /// Lateness statistics, seconds.
+    pub lateness: Lateness,
+    /// Wall time from the first frame to the last.
+    pub elapsed: f64,
+    /// Planned time of the last frame sent.
+    pub planned_elapsed: f64,
+    /// With `--verify`: what came back, per controller (by name).
+    pub replies: Vec<(String, Replies)>,
+    /// Per controller: its name, the port (as shown), bytes sent to it.
+    pub ports: Vec<(String, String, u64)>,
+    /// How the stream waited for its deadlines.
+    pub pacing: Option<PacingReport>,
+    /// What the on-stop action did, for the closing message.
+    pub on_stop_done: String,
+    /// With `--sim`, per controller: its name, commands decoded and frames
+    /// rejected by its simulator.
+    pub simulator: Vec<(String, u64, u64)>,
+}
+
+/// What `--verify` read back over a stream.
+#[derive(Debug, Clone, Default)]
+pub struct Replies {
+    /// Position replies asked for (one per axis per frame).
+    pub asked: u64,
+    /// Replies asked for again after the first query got no good one.
+    pub retried: u64,
+    /// Replies that never came (after the retry).
+    pub lost: u64,
+    /// Replies rejected for a bad checksum (a retry may have made up for
+    /// them).
+    pub bad_checksums: u64,
+    /// Per axis: name, largest |sent − read back| in controller units, and
+    /// in axis units.
+    pub tracking: Vec<(String, i64, f64)>,
+}
+
+/// How a stream waited for its deadlines.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PacingReport {
+    /// It spun (from the start, or since a sleep woke up too late).
+    pub spun: bool,
+    /// `auto` switched from sleeping to spinning.
+    pub switched: bool,
+    /// The latest a sleep woke up.
+    pub worst_wake: Duration,
+}
+
+impl std::fmt::Display for PacingReport {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match (self.spun, self.switched) {
+            (false, _) => write!(f, "slept"),
+            (true, false) => write!(f, "spun"),
+            (true, true) => write!(
+                f,
+                "spun after a sleep woke up {:.1} ms late",
+                self.worst_wake.as_secs_f64() * 1e3
+            ),
+        }
+    }
+}
+
+/// Lateness of frames against their deadlines, in a fixed-size histogram
+/// (10 µs bins up to 1 s), so memory does not grow with the stream.
+#[derive(Debug, Clone)]
+pub struct Lateness {
+    bins: Vec<u32>,
+    count: u64,
+    max: f64,
+    sum: f64,
+}
+
+impl Default for Lateness {
+    fn default() -> Self {
+        Lateness {
+            bins: vec![0; 100_001],
+            count: 0,
+            max: 0.0,
+            sum: 0.0,
+        }
+    }
+}
+
+impl Lateness {
+    const BIN: f64 = 10e-6;
+
+    /// Adds one frame's lateness (seconds; early counts as 0).
+    pub fn add(&mut self, late: f64) {
+        let late = late.max(0.0);
+        let i = ((late / Self::BIN) as usize).min(self.bins.len() - 1);
+        if let Some(b) = self.bins.get_mut(i) {
+            *b += 1;
+        }
+        self.count += 1;
+        self.max = self.max.max(late);
+        self.sum += late;
+    }
+
+    /// The `q` quantile (0–1) by nearest rank: the upper edge of the bin
+    /// that holds the `⌈q·n⌉`-th smallest value, never above the largest
+    /// value seen (which the top bin's edge can be).
+    pub fn quantile(&self, q: f64) -> f64 {
+        if self.count == 0 {
+            return 0.0;
+        }
+        let want = ((self.count as f64) * q.clamp(0.0, 1.0)).ceil().max(1.0) as u64;
+        let mut seen = 0u64;
+        for (i, &b) in self.bins.iter().enumerate() {
+            seen += u64::from(b);
+            if seen >= want {
+                // The last bin holds everything past the histogram: its
+                // values are known only by the max.
+                if i + 1 == self.bins.len() {
+                    return self.max;
+                }
+                return ((i as f64 + 1.0) * Self::BIN).min(self.max);
+            }
+        }
+        self.max
+    }
+
+    /// Largest lateness seen.
+    pub fn max(&self) -> f64 {
+        self.max
+    }
+
+    /// Frames counted.
+    pub fn count(&self) -> u64 {
+        self.count
+    }
+}
+
+impl std::fmt::Display for Summary {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        let several = self.ports.len() > 1;
+        let to = match self.ports.as_slice() {
+            [(_, port, _)] => port.clone(),
+            p => format!("{} controllers", p.len()),
+        };
+        writeln!(
+            f,
+            "sent {} of {} frames ({} bytes) to {to} in {:.3} s",
+            self.frames, self.planned, self.bytes, self.elapsed
+        )?;
+        if several {
+            for (name, port, bytes) in &self.ports {
+                writeln!(f, "  {name}: {bytes} bytes to {port}")?;
+            }
+        }
+        if self.on_stop_frames > 0 {
+            writeln!(
+                f,
+                "on stop: {} more frames ({})",
+                self.on_stop_frames, self.on_stop_done
+            )?;
+        }
+        writeln!(
+            f,
+            "lateness: p50 {:.3} ms, p99 {:.3} ms, max {:.3} ms; drift at the end {:+.3} ms",
+            self.lateness.quantile(0.5) * 1e3,
+            self.lateness.quantile(0.99) * 1e3,
+            self.lateness.max() * 1e3,
+            (self.elapsed - self.planned_elapsed) * 1e3
+        )?;
+        if let Some(p) = self.pacing {
+            writeln!(f, "pacing: {p}")?;
+        }
+        if self.clamped > 0 {
+            writeln!(
+                f,
+                "clamped: {} setpoints were outside their axis limits (held at min or max)",
+                self.clamped
+            )?;
+        }
+        if self.saturated > 0 {
+            writeln!(
+                f,
+                "saturated: {} values were pushed past the controller range by the axis offset (held at out_min or out_max)",
+                self.saturated
+            )?;
+        }
+        for (name, r) in &self.replies {
+            let of = if several {
+                format!(" of {name}")
+            } else {
+                String::new()
+            };
+            writeln!(
+                f,
+                "replies{of}: {} asked, {} lost, {} with a bad checksum, {} asked again",
+                r.asked, r.lost, r.bad_checksums, r.retried
+            )?;
+            let parts: Vec<String> = r
+                .tracking
+                .iter()
+                .map(|(n, u, e)| format!("{n} {e:.3} ({u})"))
+                .collect();
+            writeln!(
+                f,
+                "tracking error{of} (max |sent − read back|, axis units (controller units), on the {} replies received): {}",
+                r.asked - r.lost,
+                parts.join(", ")
+            )?;
+        }
+        for (name, cmds, rejected) in &self.simulator {
+            let of = if several {
+                format!(" of {name}")
+            } else {
+                String::new()
+            };
+            writeln!(
+                f,
+                "simulator{of}: {cmds} commands decoded, {rejected} frames rejected"
+            )?;
+        }
+        Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn percentiles_are_nearest_rank_and_never_above_the_max() {
+        // The report's case: every frame 0.189 ms late, in the bin whose
+        // upper edge is 0.190 ms.
+        let mut l = Lateness::default();
+        for _ in 0..1000 {
+            l.add(189e-6);
+        }
+        assert_eq!(l.quantile(0.99), 189e-6);
+        assert_eq!(l.quantile(0.5), 189e-6);
+        // 1..=100 µs: by nearest rank, p50 is the 50th value (50 µs), p99
+        // the 99th; each is reported as its 10 µs bin's upper edge.
+        let mut l = Lateness::default();
+        for k in 1..=100 {
+            l.add(f64::from(k) * 1e-6);
+        }
+        assert!(
+            (l.quantile(0.5) - 50e-6).abs() < 1e-12,
+            "{}",
+            l.quantile(0.5)
+        );
+        assert!((l.quantile(0.99) - 100e-6).abs() < 1e-12);
+        assert_eq!(l.max(), 100.0 * 1e-6);
+        assert!(l.quantile(0.5) <= l.quantile(0.99) && l.quantile(0.99) <= l.max());
+        // Past the histogram (over 1 s): the max itself.
+        let mut l = Lateness::default();
+        l.add(2.5);
+        assert_eq!(l.quantile(0.99), 2.5);
+    }
+}
