@@ -337,6 +337,43 @@ fn cases() -> Vec<(&'static str, String, &'static str, Option<&'static str>)> {
             "moves[0].keys[1]: has length 2.002: a rotation quaternion [w, x, y, z] has length 1",
             Some("keys ="),
         ),
+        // Several controllers: each named, each axis on one of them.
+        (
+            "axis without its controller",
+            GOOD_HEAD.replace(
+                "[controller]\nprotocol = \"maestro\"",
+                "[[controller]]\nname = \"head\"\nprotocol = \"maestro\"\n\n[[controller]]\nname = \"arm\"\nprotocol = \"dynamixel\"",
+            ) + "[[move]]\nwait = 1.0\n",
+            "axis[0].controller: missing: the file has several controllers (head, arm)",
+            Some("name = \"pan\""),
+        ),
+        (
+            "controller without a name",
+            GOOD_HEAD.replace(
+                "[controller]\nprotocol = \"maestro\"",
+                "[[controller]]\nname = \"head\"\nprotocol = \"maestro\"\n\n[[controller]]\nprotocol = \"dynamixel\"",
+            ) + "[[move]]\nwait = 1.0\n",
+            "controller[1].name: missing: with several [[controller]] tables each needs a name",
+            Some("[[controller]]"),
+        ),
+        (
+            "axis on an unknown controller",
+            GOOD_HEAD.replace("channel = 0", "channel = 0\ncontroller = \"neck\"") + "[[move]]\nwait = 1.0\n",
+            "axis[0].controller: \"neck\" is not a controller of this file (maestro)",
+            Some("controller = \"neck\""),
+        ),
+        (
+            "another protocol's key",
+            GOOD_HEAD.replace("protocol = \"maestro\"", "protocol = \"maestro\"\nseries = \"scs\"") + "[[move]]\nwait = 1.0\n",
+            "controller.series: only applies to protocol = \"feetech\", not \"maestro\"",
+            Some("series ="),
+        ),
+        (
+            "no such controller key",
+            GOOD_HEAD.replace("protocol = \"maestro\"", "protocol = \"maestro\"\nspeed = 3") + "[[move]]\nwait = 1.0\n",
+            "controller.speed: is not a controller key",
+            Some("speed = 3"),
+        ),
         (
             "out range",
             with_move("wait = 1.0").replace("max = 45.0", "max = 45.0\nout_max = 5000"),

@@ -5,18 +5,22 @@
 
 mod log;
 mod pacer;
+mod setup;
+mod stop;
 mod summary;
+mod verify;
 
 pub use pacer::Pacing;
+pub use setup::open;
 pub use summary::{Lateness, PacingReport, Replies, Summary};
 
 use crate::motion::{Controller, Motion};
-use crate::protocol::{self, LineUse, ReadBack};
+use crate::protocol::{self, ReadBack};
 use crate::sim;
 use anyhow::{Result, anyhow};
 use log::{Kind, Log, hex};
 use pacer::Pacer;
-use servoease::{AnyEase, Profile};
+use servoease::Profile;
 use std::io::Write;
 use std::path::PathBuf;
 use std::sync::atomic::{AtomicU32, Ordering};
@@ -89,28 +93,6 @@ pub struct StreamError {
     pub summary: Summary,
 }
 
-/// Opens a port by path, listing the ports there are if it does not exist.
-///
-/// # Errors
-/// A missing port (with the list), or the open failing.
-pub fn open(path: &str, baud: u32) -> Result<Box<dyn serialport::SerialPort>> {
-    use anyhow::Context;
-    if !std::path::Path::new(path).exists() {
-        let ports = serialport::available_ports().unwrap_or_default();
-        let names: Vec<String> = ports.into_iter().map(|p| p.port_name).collect();
-        let avail = if names.is_empty() {
-            "none found".to_string()
-        } else {
-            names.join(", ")
-        };
-        return Err(anyhow!("no such port {path} (available: {avail})"));
-    }
-    serialport::new(path, baud)
-        .timeout(Duration::from_millis(100))
-        .open()
-        .with_context(|| format!("opening {path} at {baud} baud"))
-}
-
 /// After this many frames in a row with no position reply at all,
 /// `--verify` takes the device for gone and ends the stream.
 pub const MAX_MISSES: u32 = 10;
@@ -134,17 +116,18 @@ struct Link<'a> {
     misses: u32,
     /// Failed: nothing more is sent to it.
     failed: bool,
+    /// Its last frame, for the log.
+    frame: Vec<u8>,
 }
 
 /// The one tick loop's state: the stream, its dry run and the on-stop
 /// action all send through it.
-struct Ticker<'a> {
+pub(super) struct Ticker<'a> {
     motion: &'a Motion,
     links: Vec<Link<'a>>,
     log: Option<Log>,
     summary: Summary,
     pacer: Pacer,
-    frame: Vec<u8>,
     verify: bool,
     tick_ms: u16,
     bar: Option<indicatif::ProgressBar>,
@@ -156,11 +139,11 @@ struct Ticker<'a> {
 /// A failure that ends the stream (exit 1): a port failed or vanished, or a
 /// device stopped answering (that controller is marked failed: nothing more
 /// goes to it, and the on-stop action goes to the others).
-struct PortFailed {
+pub(super) struct PortFailed {
     error: anyhow::Error,
 }
 
-fn failed(error: anyhow::Error) -> PortFailed {
+pub(super) fn failed(error: anyhow::Error) -> PortFailed {
     PortFailed { error }
 }
 
@@ -291,18 +274,22 @@ impl Ticker<'_> {
             if self.out.is_none() {
                 self.pacer.wait_until(start + Duration::from_secs_f64(t));
             }
-            let mut any = false;
+            // Every controller's frame at the deadline, then the read-backs.
+            let mut sent_to = Vec::new();
             let mut failure = None;
             for k in 0..self.links.len() {
                 if self.links.get(k).is_none_or(|l| l.failed) {
                     continue;
                 }
-                if let Err(e) = self.send(k, kind, planned, &values, &mut any) {
-                    failure = Some(e);
-                    break;
+                match self.send(k, planned, &values) {
+                    Ok(mine) => sent_to.push((k, mine)),
+                    Err(e) => {
+                        failure = Some(e);
+                        break;
+                    }
                 }
             }
-            if !any {
+            if sent_to.is_empty() {
                 return failure.map_or(Ok(false), Err);
             }
             let sent = self.t0.elapsed().as_secs_f64();
@@ -323,6 +310,21 @@ impl Ticker<'_> {
                 }
                 _ => self.summary.on_stop_frames += 1,
             }
+            for (k, mine) in &sent_to {
+                if failure.is_some() {
+                    // Still logged: the frame was sent.
+                    let frame = self
+                        .links
+                        .get(*k)
+                        .map(|l| l.frame.clone())
+                        .unwrap_or_default();
+                    let _ = self.log_row(*k, kind, planned, Some(&values), &frame, None);
+                    continue;
+                }
+                if let Err(e) = self.after(*k, kind, planned, &values, mine) {
+                    failure = Some(e);
+                }
+            }
             if let Some(e) = failure {
                 return Err(e);
             }
@@ -330,47 +332,65 @@ impl Ticker<'_> {
         Ok(false)
     }
 
-    /// One controller's frame of one tick: encode, write, read back, log;
-    /// `sent` is set once the frame is on its way.
+    /// One controller's frame of one tick: encoded and written. Returns
+    /// its values (calibration units, in its axis order).
     fn send(
         &mut self,
         k: usize,
-        kind: Kind,
         planned: f64,
         values: &[Option<i32>],
-        sent: &mut bool,
-    ) -> Result<(), PortFailed> {
-        let Some(link) = self.links.get(k) else {
-            return Ok(());
+    ) -> Result<Vec<i32>, PortFailed> {
+        let Some(link) = self.links.get_mut(k) else {
+            return Ok(Vec::new());
         };
         let mine: Vec<i32> = link
             .axes
             .iter()
             .map(|&i| values.get(i).copied().flatten().unwrap_or(0))
             .collect();
-        self.frame.clear();
+        link.frame.clear();
         link.ctl
             .protocol
-            .frame(&link.channels, &mine, self.tick_ms, &mut self.frame)
+            .frame(&link.channels, &mine, self.tick_ms, &mut link.frame)
             .map_err(failed)?;
-        let frame = std::mem::take(&mut self.frame);
+        let frame = std::mem::take(&mut link.frame);
         let put = self.put(k, planned, &frame);
-        self.frame = frame;
+        if let Some(link) = self.links.get_mut(k) {
+            link.frame = frame;
+        }
         put?;
-        *sent = true;
-        let read = (self.verify && kind == Kind::Setpoint).then(|| self.read_back(k, &mine));
+        Ok(mine)
+    }
+
+    /// After every controller's frame of a tick: this one's read-back
+    /// (with `--verify`) and its row of the log.
+    fn after(
+        &mut self,
+        k: usize,
+        kind: Kind,
+        planned: f64,
+        values: &[Option<i32>],
+        mine: &[i32],
+    ) -> Result<(), PortFailed> {
+        let read = (self.verify && kind == Kind::Setpoint).then(|| self.read_back(k, mine));
         let nothing = ReadBack::nothing(mine.len());
         let logged = read.as_ref().map(|r| r.as_ref().unwrap_or(&nothing));
-        let frame = std::mem::take(&mut self.frame);
+        let frame = self
+            .links
+            .get_mut(k)
+            .map(|l| std::mem::take(&mut l.frame))
+            .unwrap_or_default();
         let row = self.log_row(k, kind, planned, Some(values), &frame, logged);
-        self.frame = frame;
+        if let Some(link) = self.links.get_mut(k) {
+            link.frame = frame;
+        }
         row?;
+        let Some(link) = self.links.get_mut(k) else {
+            return Ok(());
+        };
         match read {
             Some(Err(e)) => return Err(e),
             Some(Ok(rb)) if rb.lost as usize == rb.values.len() => {
-                let Some(link) = self.links.get_mut(k) else {
-                    return Ok(());
-                };
                 link.misses += 1;
                 if link.misses >= MAX_MISSES {
                     link.failed = true;
@@ -381,58 +401,10 @@ impl Ticker<'_> {
                     )));
                 }
             }
-            Some(Ok(_)) => {
-                if let Some(link) = self.links.get_mut(k) {
-                    link.misses = 0;
-                }
-            }
+            Some(Ok(_)) => link.misses = 0,
             None => {}
         }
         Ok(())
-    }
-
-    /// `--verify` after one frame of link `k`: reads positions back, counts
-    /// what was lost, keeps the largest |sent − read| per axis.
-    fn read_back(&mut self, k: usize, sent: &[i32]) -> Result<ReadBack, PortFailed> {
-        let Some(link) = self.links.get_mut(k) else {
-            return Err(failed(anyhow!("no such controller")));
-        };
-        let Sink::Port(port) = &mut link.sink else {
-            return Err(failed(anyhow!("--verify needs a port")));
-        };
-        let rb = protocol::read_back(
-            link.ctl.protocol.as_ref(),
-            &link.channels,
-            link.baud,
-            port.as_mut(),
-        )
-        .map_err(|e| {
-            link.failed = true;
-            PortFailed {
-                error: e.context(format!(
-                    "--verify: reading positions back from {}",
-                    link.path
-                )),
-            }
-        })?;
-        let axes = &self.motion.axes;
-        let Some((_, r)) = self.summary.replies.get_mut(k) else {
-            return Ok(rb);
-        };
-        r.asked += rb.values.len() as u64;
-        r.retried += u64::from(rb.retried);
-        r.lost += u64::from(rb.lost);
-        r.bad_checksums += u64::from(rb.bad_checksums);
-        for ((tr, &s), v) in r.tracking.iter_mut().zip(sent).zip(&rb.values) {
-            if let (Some(v), Some(a)) = (v, axes.iter().find(|a| a.name == tr.0)) {
-                let units = (i64::from(*v) - i64::from(s)).abs();
-                if units > tr.1 {
-                    tr.1 = units;
-                    tr.2 = a.units_per_step() * units as f64;
-                }
-            }
-        }
-        Ok(rb)
     }
 }
 
@@ -461,7 +433,7 @@ pub fn run(
     let paths = if opts.dry_run {
         Vec::new()
     } else {
-        ports_for(motion, &opts.target)?
+        setup::ports_for(motion, &opts.target)?
     };
     let mut links = Vec::new();
     for (k, ctl) in motion.controllers.iter().enumerate() {
@@ -480,7 +452,7 @@ pub fn run(
         let axes: Vec<usize> = motion.axes_of(k).map(|(i, _)| i).collect();
         let channels = protocol::channels(axes.iter().filter_map(|&i| motion.axes.get(i)));
         let baud = opts.baud.unwrap_or(ctl.baud);
-        check_line(motion, ctl, &axes, &channels, baud, tick_ms, opts)?;
+        setup::check_line(motion, ctl, &axes, &channels, baud, tick_ms, opts)?;
         links.push(Link {
             ctl,
             axes,
@@ -490,6 +462,7 @@ pub fn run(
             baud,
             misses: 0,
             failed: false,
+            frame: Vec::with_capacity(256),
         });
     }
     let samples = motion
@@ -591,7 +564,6 @@ pub fn run(
         log,
         summary,
         pacer: Pacer::new(opts.pacing, opts.rate_hz),
-        frame: Vec::with_capacity(256),
         verify: opts.verify,
         tick_ms,
         bar,
@@ -643,44 +615,6 @@ fn stop_sims(sims: Vec<(String, sim::Running)>, summary: &mut Summary) {
     }
 }
 
-/// The port path of each controller, in file order.
-fn ports_for(motion: &Motion, target: &Target) -> Result<Vec<String>> {
-    let Target::Ports(given) = target else {
-        return Ok(Vec::new());
-    };
-    let names: Vec<&str> = motion.controllers.iter().map(|c| c.name.as_str()).collect();
-    if let ([(None, path)], [_]) = (given.as_slice(), names.as_slice()) {
-        return Ok(vec![path.clone()]);
-    }
-    let mut out = vec![None; names.len()];
-    for (name, path) in given {
-        let Some(name) = name else {
-            return Err(anyhow!(
-                "--port {path}: the file has several controllers ({}); give each as --port NAME=PATH",
-                names.join(", ")
-            ));
-        };
-        let k = names.iter().position(|n| n == name).ok_or_else(|| {
-            anyhow!(
-                "--port {name}={path}: no controller named \"{name}\" (the file has {})",
-                names.join(", ")
-            )
-        })?;
-        if let Some(slot) = out.get_mut(k) {
-            if slot.is_some() {
-                return Err(anyhow!("--port {name}=…: given twice"));
-            }
-            *slot = Some(path.clone());
-        }
-    }
-    out.into_iter()
-        .zip(&names)
-        .map(|(p, n)| {
-            p.ok_or_else(|| anyhow!("--port: none given for controller \"{n}\" (--port {n}=PATH)"))
-        })
-        .collect()
-}
-
 /// The preamble, the motion, and on Ctrl-C (or a port that failed) the
 /// on-stop action on every controller still there. Returns whether it was
 /// interrupted.
@@ -700,133 +634,11 @@ fn stream_all(
         Ok(true) => true,
         // A port failed: the others still get the on-stop action.
         Err(f) if tk.links.iter().any(|l| !l.failed) && tk.links.len() > 1 => {
-            let _ = on_stop(tk, opts, interrupts);
+            let _ = stop::on_stop(tk, opts, interrupts);
             return Err(f);
         }
         Err(f) => return Err(f),
     };
-    on_stop(tk, opts, interrupts)?;
+    stop::on_stop(tk, opts, interrupts)?;
     Ok(stopped)
-}
-
-/// The on-stop action on every live controller.
-fn on_stop(tk: &mut Ticker<'_>, opts: &Options, interrupts: &AtomicU32) -> Result<(), PortFailed> {
-    let at = tk.summary.planned_elapsed;
-    match opts.on_stop {
-        OnStop::Hold => {}
-        OnStop::Off => {
-            for k in 0..tk.links.len() {
-                let mut bytes = Vec::new();
-                match tk.links.get(k) {
-                    Some(l) if !l.failed => {
-                        if let Some(r) = l.ctl.protocol.off(&l.channels, &mut bytes) {
-                            r.map_err(failed)?;
-                        }
-                    }
-                    _ => continue,
-                }
-                tk.put(k, at, &bytes).map_err(|mut f| {
-                    f.error = f.error.context("sending the outputs-off command");
-                    f
-                })?;
-                tk.log_row(k, Kind::Off, at, None, &bytes, None)?;
-            }
-            tk.summary.on_stop_frames += 1;
-        }
-        OnStop::Home => {
-            let from = tk.motion.plan.at(at);
-            let mv = home_move(tk.motion, &from).map_err(failed)?;
-            let n = tk.motion.axes.len();
-            let ticks = mv
-                .samples(opts.rate_hz)
-                .map_err(|e| failed(anyhow!("planning the move home: {e}")))?
-                .map(|(t, s)| (t, s.iter().take(n).map(|x| x.pos).collect::<Vec<f64>>()));
-            if tk.play(Kind::Home, ticks, Instant::now(), at, interrupts, 2)? {
-                tk.summary.on_stop_done =
-                    "home, cut short by a second Ctrl-C: holding where it was".into();
-            }
-        }
-    }
-    Ok(())
-}
-
-/// A sine move from `from` to every axis's home over one second, longer if
-/// the axes' limits ask for it.
-fn home_move(
-    motion: &Motion,
-    from: &[f64],
-) -> Result<servoease::Move<f64, AnyEase<f64>, { crate::plan::MAX_AXES }>> {
-    let home: Vec<f64> = motion.axes.iter().map(|a| a.home).collect();
-    let mut dur = 1.0f64;
-    for ((a, &p0), &p1) in motion.axes.iter().zip(from).zip(&home) {
-        let (vn, an) = crate::plan::ease_peaks(&AnyEase::Sine);
-        let d = (p1 - p0).abs();
-        if let Some(v) = a.max_velocity {
-            dur = dur.max(d * vn / v);
-        }
-        if let Some(acc) = a.max_acceleration {
-            dur = dur.max((d * an / acc).sqrt());
-        }
-    }
-    let pad = |v: &[f64]| -> [f64; crate::plan::MAX_AXES] {
-        std::array::from_fn(|k| v.get(k).copied().unwrap_or(0.0))
-    };
-    servoease::Move::new(pad(from), pad(&home), dur, AnyEase::<f64>::Sine)
-        .map_err(|e| anyhow!("planning the move home: {e}"))
-}
-
-/// Refuses a motion a serial line cannot carry: each tick's bytes (and
-/// with `--verify` the queries, replies and reply delays) must fit in one
-/// period at the baud rate.
-fn check_line(
-    motion: &Motion,
-    ctl: &Controller,
-    axes: &[usize],
-    channels: &[u8],
-    baud: u32,
-    tick_ms: u16,
-    opts: &Options,
-) -> Result<()> {
-    // The longest frame: every axis at the end of its range with the most
-    // digits (only SSC-32's ASCII frames vary in length).
-    let widest: Vec<i32> = axes
-        .iter()
-        .filter_map(|&i| motion.axes.get(i))
-        .map(|a| {
-            let (lo, hi) = a.calibration.out_range();
-            lo.max(hi)
-        })
-        .collect();
-    let u = LineUse::of(
-        ctl.protocol.as_ref(),
-        channels,
-        &widest,
-        tick_ms,
-        opts.verify,
-    )?;
-    let need = u.seconds(baud, ctl.info().reply_delay);
-    let period = 1.0 / opts.rate_hz;
-    if need > period {
-        let fits = (1.0 / need).floor();
-        let what = if opts.verify {
-            format!(
-                "{} bytes out and {} back, {} replies",
-                u.sent, u.received, u.replies
-            )
-        } else {
-            format!("{} bytes", u.sent)
-        };
-        let whose = if motion.controllers.len() > 1 {
-            format!(" to {}", ctl.name)
-        } else {
-            String::new()
-        };
-        return Err(anyhow!(
-            "the serial line{whose} is too slow: each frame takes {what}, {:.3} ms at {baud} baud, and {} Hz leaves {:.3} ms; the highest rate that fits is {fits} Hz (lower rate_hz or --rate, or raise the baud rate)",
-            need * 1e3,
-            opts.rate_hz,
-            period * 1e3
-        ));
-    }
-    Ok(())
 }

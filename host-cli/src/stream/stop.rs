@@ -1,0 +1,79 @@
+//! The on-stop action: hold, outputs off, or a limited move home, on every
+//! controller still there.
+
+use super::{Kind, OnStop, Options, PortFailed, Ticker, failed};
+use crate::motion::Motion;
+use anyhow::{Result, anyhow};
+use servoease::{AnyEase, Profile};
+use std::sync::atomic::AtomicU32;
+use std::time::Instant;
+
+/// The on-stop action on every live controller.
+pub(super) fn on_stop(
+    tk: &mut Ticker<'_>,
+    opts: &Options,
+    interrupts: &AtomicU32,
+) -> Result<(), PortFailed> {
+    let at = tk.summary.planned_elapsed;
+    match opts.on_stop {
+        OnStop::Hold => {}
+        OnStop::Off => {
+            for k in 0..tk.links.len() {
+                let mut bytes = Vec::new();
+                match tk.links.get(k) {
+                    Some(l) if !l.failed => {
+                        if let Some(r) = l.ctl.protocol.off(&l.channels, &mut bytes) {
+                            r.map_err(failed)?;
+                        }
+                    }
+                    _ => continue,
+                }
+                tk.put(k, at, &bytes).map_err(|mut f| {
+                    f.error = f.error.context("sending the outputs-off command");
+                    f
+                })?;
+                tk.log_row(k, Kind::Off, at, None, &bytes, None)?;
+            }
+            tk.summary.on_stop_frames += 1;
+        }
+        OnStop::Home => {
+            let from = tk.motion.plan.at(at);
+            let mv = home_move(tk.motion, &from).map_err(failed)?;
+            let n = tk.motion.axes.len();
+            let ticks = mv
+                .samples(opts.rate_hz)
+                .map_err(|e| failed(anyhow!("planning the move home: {e}")))?
+                .map(|(t, s)| (t, s.iter().take(n).map(|x| x.pos).collect::<Vec<f64>>()));
+            if tk.play(Kind::Home, ticks, Instant::now(), at, interrupts, 2)? {
+                tk.summary.on_stop_done =
+                    "home, cut short by a second Ctrl-C: holding where it was".into();
+            }
+        }
+    }
+    Ok(())
+}
+
+/// A sine move from `from` to every axis's home over one second, longer if
+/// the axes' limits ask for it.
+fn home_move(
+    motion: &Motion,
+    from: &[f64],
+) -> Result<servoease::Move<f64, AnyEase<f64>, { crate::plan::MAX_AXES }>> {
+    let home: Vec<f64> = motion.axes.iter().map(|a| a.home).collect();
+    let mut dur = 1.0f64;
+    for ((a, &p0), &p1) in motion.axes.iter().zip(from).zip(&home) {
+        let (vn, an) = crate::plan::ease_peaks(&AnyEase::Sine);
+        let d = (p1 - p0).abs();
+        if let Some(v) = a.max_velocity {
+            dur = dur.max(d * vn / v);
+        }
+        if let Some(acc) = a.max_acceleration {
+            dur = dur.max((d * an / acc).sqrt());
+        }
+    }
+    let pad = |v: &[f64]| -> [f64; crate::plan::MAX_AXES] {
+        std::array::from_fn(|k| v.get(k).copied().unwrap_or(0.0))
+    };
+    servoease::Move::new(pad(from), pad(&home), dur, AnyEase::<f64>::Sine)
+        .map_err(|e| anyhow!("planning the move home: {e}"))
+}
