@@ -22,7 +22,6 @@
 
 use crate::Float;
 use crate::error::{Error, finite, unit};
-use crate::profile::ProfileEase;
 use heapless::Vec;
 
 /// Position, velocity and acceleration at one instant.
@@ -639,8 +638,6 @@ pub enum AnyEase<F, const N: usize = 16> {
     Keyed(Keyed<F, N>),
     /// [`VelocityCurve`]
     Velocity(VelocityCurve<F, N>),
-    /// The normalized shape of a time-optimal move ([`ProfileEase`]).
-    Profile(ProfileEase<F>),
 }
 
 impl<F: Float, const N: usize> Ease<F> for AnyEase<F, N> {
@@ -653,7 +650,6 @@ impl<F: Float, const N: usize> Ease<F> for AnyEase<F, N> {
             AnyEase::ConstAccel(e) => e.eval(t),
             AnyEase::Keyed(e) => e.eval(t),
             AnyEase::Velocity(e) => e.eval(t),
-            AnyEase::Profile(e) => e.eval(t),
         }
     }
 }

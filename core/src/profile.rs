@@ -17,7 +17,7 @@
 //! ```
 
 use crate::Float;
-use crate::ease::{AnyEase, Ease, Sample};
+use crate::ease::{Ease, Sample};
 use crate::error::{Error, finite, positive_duration, positive_limit};
 use heapless::Vec;
 
@@ -612,8 +612,8 @@ impl<F: Float> ProfileEase<F> {
     }
 
     /// Peak normalized velocity, acceleration and deceleration over unit
-    /// time and distance.
-    fn peaks(&self) -> [F; 3] {
+    /// time and distance (`[|ds/dt|, d²s/dt² up, d²s/dt² down]`).
+    pub fn peaks(&self) -> [F; 3] {
         let t = self.profile.duration;
         let k = self.inv_distance.abs();
         let (up, down) = self.profile.peak_accels();
@@ -650,9 +650,9 @@ impl<F: Float> Ease<F> for ProfileEase<F> {
 /// another axis would exceed one of its own limits along that shape (an axis
 /// whose acceleration limit is tight relative to its velocity limit, say).
 /// Axes that do not move stay where they are.
-pub type SyncMove<F, const A: usize> = Move<F, AnyEase<F>, A>;
+pub type SyncMove<F, const A: usize> = Move<F, ProfileEase<F>, A>;
 
-impl<F: Float, const A: usize> Move<F, AnyEase<F>, A> {
+impl<F: Float, const A: usize> Move<F, ProfileEase<F>, A> {
     /// Plans a synchronized move of `A` axes from `start` to `end`, each under
     /// its own `limits`, with the given acceleration shape.
     ///
@@ -685,7 +685,7 @@ impl<F: Float, const A: usize> Move<F, AnyEase<F>, A> {
                 .max((dist * dn / lim.deceleration).sqrt());
             duration = duration.max(need);
         }
-        Move::new(start, end, duration, AnyEase::Profile(ease)).map(Some)
+        Move::new(start, end, duration, ease).map(Some)
     }
 }
 
@@ -852,6 +852,7 @@ impl<F: Float, E: Ease<F>, const A: usize, const N: usize> Profile<F> for Timeli
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::ease::AnyEase;
     use crate::testing::diff;
     use crate::{ConstAccel, Cubic, Linear, Sine};
     use proptest::prelude::*;

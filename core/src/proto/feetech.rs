@@ -199,6 +199,14 @@ impl Decoder {
     }
 }
 
+impl super::Decoder for Decoder {
+    type Frame = Packet;
+
+    fn push(&mut self, byte: u8) -> Option<Result<Packet, Error>> {
+        Decoder::push(self, byte)
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -139,6 +139,14 @@ impl Decoder {
     }
 }
 
+impl super::Decoder for Decoder {
+    type Frame = (u8, Message);
+
+    fn push(&mut self, byte: u8) -> Option<Result<(u8, Message), Error>> {
+        Decoder::push(self, byte)
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

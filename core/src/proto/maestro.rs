@@ -401,6 +401,18 @@ impl Decoder {
     }
 }
 
+impl super::Decoder for Decoder {
+    type Frame = Received;
+
+    fn push(&mut self, byte: u8) -> Option<Result<Received, Error>> {
+        Decoder::push(self, byte)
+    }
+
+    fn poll(&mut self) -> Option<Result<Received, Error>> {
+        Decoder::poll(self)
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

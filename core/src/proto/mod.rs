@@ -27,6 +27,50 @@ pub mod lx16a;
 pub mod maestro;
 pub mod ssc32;
 
+/// A streaming decoder: fed bytes one at a time, it hands back each frame
+/// as its last byte arrives. Implemented by every protocol's `Decoder`.
+///
+/// ```
+/// use servoease::proto::{Decoder, maestro};
+/// let mut d = maestro::Decoder::new(false);
+/// let mut frames = 0;
+/// // Two Set Target commands in one buffer.
+/// d.feed(&[0x84, 0, 0x70, 0x2E, 0x84, 1, 0x70, 0x2E], |f| {
+///     assert!(f.is_ok());
+///     frames += 1;
+/// });
+/// assert_eq!(frames, 2);
+/// ```
+pub trait Decoder {
+    /// What a good frame decodes to.
+    type Frame;
+
+    /// Feeds one byte: `None` while a frame is incomplete, `Some(Ok(frame))`
+    /// for a good one, `Some(Err(e))` for a bad one (the decoder has already
+    /// resynchronized).
+    fn push(&mut self, byte: u8) -> Option<Result<Self::Frame, Error>>;
+
+    /// A further frame the last byte completed, if the protocol can end two
+    /// at once (the Maestro's, after a bad byte); `None` by default.
+    fn poll(&mut self) -> Option<Result<Self::Frame, Error>> {
+        None
+    }
+
+    /// Feeds `bytes`, handing every frame (or error) to `f` in order.
+    fn feed(&mut self, bytes: &[u8], mut f: impl FnMut(Result<Self::Frame, Error>))
+    where
+        Self: Sized,
+    {
+        for &b in bytes {
+            let mut r = self.push(b);
+            while let Some(x) = r {
+                f(x);
+                r = self.poll();
+            }
+        }
+    }
+}
+
 /// What went wrong encoding or decoding a frame.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
 #[non_exhaustive]

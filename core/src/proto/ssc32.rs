@@ -274,6 +274,14 @@ impl Decoder {
     }
 }
 
+impl super::Decoder for Decoder {
+    type Frame = Command;
+
+    fn push(&mut self, byte: u8) -> Option<Result<Command, Error>> {
+        Decoder::push(self, byte)
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

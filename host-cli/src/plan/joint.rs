@@ -25,7 +25,6 @@ impl BoxedEase {
             AnyEase::Cubic => Box::new(servoease::Cubic),
             AnyEase::PiecewiseSine(x) => Box::new(x),
             AnyEase::ConstAccel(x) => Box::new(x),
-            AnyEase::Profile(x) => Box::new(x),
             other => Box::new(other),
         })
     }
@@ -56,24 +55,50 @@ impl<const A: usize> PieceEval for JointPiece<A> {
     }
 }
 
+/// The normalized shape a joint move follows: boxed at its own size, with
+/// its peaks.
+trait Shape: Ease<f64> + Clone {
+    fn boxed(self) -> BoxedEase;
+    fn peaks(&self) -> (f64, f64);
+}
+
+impl Shape for AnyEase<f64> {
+    fn boxed(self) -> BoxedEase {
+        BoxedEase::new(self)
+    }
+    fn peaks(&self) -> (f64, f64) {
+        ease_peaks(self)
+    }
+}
+
+impl Shape for servoease::ProfileEase<f64> {
+    fn boxed(self) -> BoxedEase {
+        BoxedEase(Box::new(self))
+    }
+    fn peaks(&self) -> (f64, f64) {
+        let [v, up, down] = servoease::ProfileEase::peaks(self);
+        (v, up.max(down))
+    }
+}
+
 /// The joint move `mv` (padded to [`MAX_AXES`]) stored for `n` axes.
-fn joint_piece(
+fn joint_piece<E: Shape>(
     n: usize,
-    mv: &Move<f64, AnyEase<f64>, MAX_AXES>,
+    mv: &Move<f64, E, MAX_AXES>,
 ) -> Result<Box<dyn PieceEval>, servoease::Error> {
-    fn make<const A: usize>(
-        mv: &Move<f64, AnyEase<f64>, MAX_AXES>,
+    fn make<const A: usize, E: Shape>(
+        mv: &Move<f64, E, MAX_AXES>,
     ) -> Result<Box<dyn PieceEval>, servoease::Error> {
         let (s, e) = (mv.start(), mv.end());
         let take = |v: &[f64; MAX_AXES]| -> [f64; A] { std::array::from_fn(|k| v[k]) };
         let ease = mv.ease().clone();
-        let ease_peaks = ease_peaks(&ease);
-        let mv = Move::new(take(&s), take(&e), mv.duration(), BoxedEase::new(ease))?;
+        let ease_peaks = ease.peaks();
+        let mv = Move::new(take(&s), take(&e), mv.duration(), ease.boxed())?;
         Ok(Box::new(JointPiece { mv, ease_peaks }))
     }
     macro_rules! by_axes {
         ($($n:literal)*) => {
-            match n { $($n => make::<$n>(mv),)* _ => make::<MAX_AXES>(mv) }
+            match n { $($n => make::<$n, E>(mv),)* _ => make::<MAX_AXES, E>(mv) }
         };
     }
     by_axes!(1 2 3 4 5 6 7 8 9 10 11 12 13 14 15)

@@ -513,11 +513,6 @@ impl<'a> Options<'a> {
     }
 }
 
-/// The channels (or IDs) of several axes, for frames.
-pub fn channels<'a>(axes: impl IntoIterator<Item = &'a crate::axis::Axis>) -> Vec<u8> {
-    axes.into_iter().map(|a| a.channel).collect()
-}
-
 /// Appends what `encode` writes into a buffer of `N` bytes to `out`: the
 /// one way every protocol module turns a core encoder into bytes.
 ///

@@ -15,7 +15,7 @@ pub use setup::open;
 pub use summary::{Lateness, PacingReport, Replies, Summary};
 
 use crate::motion::{Controller, Motion};
-use crate::protocol::{self, ReadBack};
+use crate::protocol::ReadBack;
 use crate::sim;
 use anyhow::{Result, anyhow};
 use log::{Kind, Log, hex};
@@ -450,7 +450,10 @@ pub fn run(
             ));
         }
         let axes: Vec<usize> = motion.axes_of(k).map(|(i, _)| i).collect();
-        let channels = protocol::channels(axes.iter().filter_map(|&i| motion.axes.get(i)));
+        let channels: Vec<u8> = axes
+            .iter()
+            .filter_map(|&i| motion.axes.get(i).map(|a| a.channel))
+            .collect();
         let baud = opts.baud.unwrap_or(ctl.baud);
         setup::check_line(motion, ctl, &axes, &channels, baud, tick_ms, opts)?;
         links.push(Link {
