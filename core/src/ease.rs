@@ -618,42 +618,6 @@ impl<F: Float, const N: usize> Ease<F> for VelocityCurve<F, N> {
     }
 }
 
-/// Any of the crate's ease functions, for code that picks one at run time
-/// (a motion file, a timeline of different moves). `N` is the key capacity
-/// of the keyed and velocity variants.
-#[derive(Debug, Clone, PartialEq)]
-#[non_exhaustive]
-pub enum AnyEase<F, const N: usize = 16> {
-    /// [`Linear`]
-    Linear,
-    /// [`Sine`]
-    Sine,
-    /// [`PiecewiseSine`]
-    PiecewiseSine(PiecewiseSine<F>),
-    /// [`Cubic`]
-    Cubic,
-    /// [`ConstAccel`]
-    ConstAccel(ConstAccel<F>),
-    /// [`Keyed`]
-    Keyed(Keyed<F, N>),
-    /// [`VelocityCurve`]
-    Velocity(VelocityCurve<F, N>),
-}
-
-impl<F: Float, const N: usize> Ease<F> for AnyEase<F, N> {
-    fn eval(&self, t: F) -> Sample<F> {
-        match self {
-            AnyEase::Linear => Linear.eval(t),
-            AnyEase::Sine => Sine.eval(t),
-            AnyEase::PiecewiseSine(e) => e.eval(t),
-            AnyEase::Cubic => Cubic.eval(t),
-            AnyEase::ConstAccel(e) => e.eval(t),
-            AnyEase::Keyed(e) => e.eval(t),
-            AnyEase::Velocity(e) => e.eval(t),
-        }
-    }
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;

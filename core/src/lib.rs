@@ -36,7 +36,7 @@ pub use curve::{
     Spline, SplineKind, Tcb,
 };
 pub use ease::{
-    AnyEase, ConstAccel, Cubic, Ease, Keyed, Linear, PiecewiseSine, Sample, Sine, VelocityCurve,
+    ConstAccel, Cubic, Ease, Keyed, Linear, PiecewiseSine, Sample, Sine, VelocityCurve,
 };
 pub use error::Error;
 pub use float::Float;
@@ -45,8 +45,8 @@ pub use float::Float;
 pub use heapless;
 pub use path::{Frame, PathMotion, PathSample, frame_along, frenet, look_along, look_at};
 pub use profile::{
-    AccelShape, Limits, Move, Profile, ProfileEase, Samples, Segment, SyncMove, TimeOptimal,
-    Timeline,
+    AccelShape, AnyEase, Limits, Move, Profile, ProfileEase, Samples, Segment, SyncMove,
+    TimeOptimal, Timeline,
 };
 pub use quat::{OrientationMotion, OrientationSpline, PanTilt, Quat};
 pub use servo::{Calibration, DEFAULT_PERIOD_US, Mapped, PwmServo};

@@ -17,7 +17,9 @@
 //! ```
 
 use crate::Float;
-use crate::ease::{Ease, Sample};
+use crate::ease::{
+    ConstAccel, Cubic, Ease, Keyed, Linear, PiecewiseSine, Sample, Sine, VelocityCurve,
+};
 use crate::error::{Error, finite, positive_duration, positive_limit};
 use heapless::Vec;
 
@@ -222,6 +224,18 @@ impl<F: Float, E: Ease<F>, const A: usize> Move<F, E, A> {
     /// The ease every axis follows.
     pub fn ease(&self) -> &E {
         &self.ease
+    }
+
+    /// The same move along `f(ease)`: e.g. a [`SyncMove`] as a move of
+    /// [`AnyEase`], for a [`Timeline`] of mixed moves
+    /// (`sync.map_ease(AnyEase::from)`).
+    pub fn map_ease<E2>(self, f: impl FnOnce(E) -> E2) -> Move<F, E2, A> {
+        Move {
+            start: self.start,
+            end: self.end,
+            duration: self.duration,
+            ease: f(self.ease),
+        }
     }
 }
 
@@ -642,6 +656,53 @@ impl<F: Float> Ease<F> for ProfileEase<F> {
     }
 }
 
+/// Any of the crate's ease functions, or a time-optimal move's shape, for
+/// code that picks one at run time (a motion file, a timeline of different
+/// moves). It lives beside [`ProfileEase`] so that `ease` needs nothing of
+/// `profile`. `N` is the key capacity
+/// of the keyed and velocity variants.
+#[derive(Debug, Clone, PartialEq)]
+#[non_exhaustive]
+pub enum AnyEase<F, const N: usize = 16> {
+    /// [`Linear`]
+    Linear,
+    /// [`Sine`]
+    Sine,
+    /// [`PiecewiseSine`]
+    PiecewiseSine(PiecewiseSine<F>),
+    /// [`Cubic`]
+    Cubic,
+    /// [`ConstAccel`]
+    ConstAccel(ConstAccel<F>),
+    /// [`Keyed`]
+    Keyed(Keyed<F, N>),
+    /// [`VelocityCurve`]
+    Velocity(VelocityCurve<F, N>),
+    /// The normalized shape of a time-optimal move ([`ProfileEase`]).
+    Profile(ProfileEase<F>),
+}
+
+impl<F: Float, const N: usize> Ease<F> for AnyEase<F, N> {
+    fn eval(&self, t: F) -> Sample<F> {
+        match self {
+            AnyEase::Linear => Linear.eval(t),
+            AnyEase::Sine => Sine.eval(t),
+            AnyEase::PiecewiseSine(e) => e.eval(t),
+            AnyEase::Cubic => Cubic.eval(t),
+            AnyEase::ConstAccel(e) => e.eval(t),
+            AnyEase::Keyed(e) => e.eval(t),
+            AnyEase::Velocity(e) => e.eval(t),
+            AnyEase::Profile(e) => e.eval(t),
+        }
+    }
+}
+
+impl<F, const N: usize> From<ProfileEase<F>> for AnyEase<F, N> {
+    fn from(e: ProfileEase<F>) -> Self {
+        AnyEase::Profile(e)
+    }
+}
+
 /// Several axes moving together under their own limits, arriving at once.
 ///
 /// Every axis follows the normalized shape of the slowest axis's time-optimal
@@ -852,7 +913,6 @@ impl<F: Float, E: Ease<F>, const A: usize, const N: usize> Profile<F> for Timeli
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::ease::AnyEase;
     use crate::testing::diff;
     use crate::{ConstAccel, Cubic, Linear, Sine};
     use proptest::prelude::*;
@@ -1104,7 +1164,8 @@ mod tests {
         )
         .unwrap()
         .unwrap();
-        tl.push_planned(sync.clone()).unwrap();
+        tl.push_planned(sync.clone().map_ease(AnyEase::from))
+            .unwrap();
         assert!((tl.duration() - (2.7 + sync.duration())).abs() < 1e-12);
         assert_eq!(tl.eval(-1.0), tl.eval(0.0));
         assert_eq!([tl.eval(0.0)[0].pos, tl.eval(0.0)[1].pos], [0.0, 5.0]);

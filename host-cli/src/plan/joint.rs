@@ -25,6 +25,7 @@ impl BoxedEase {
             AnyEase::Cubic => Box::new(servoease::Cubic),
             AnyEase::PiecewiseSine(x) => Box::new(x),
             AnyEase::ConstAccel(x) => Box::new(x),
+            AnyEase::Profile(x) => Box::new(x),
             other => Box::new(other),
         })
     }
