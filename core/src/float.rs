@@ -3,8 +3,6 @@
 use core::fmt::Debug;
 use core::ops::{Add, AddAssign, Div, Mul, MulAssign, Neg, Sub, SubAssign};
 
-mod slerp;
-
 mod sealed {
     pub trait Sealed {}
     impl Sealed for f32 {}
@@ -81,16 +79,10 @@ pub trait Float:
     fn erf(self) -> Self;
     /// Smallest integer not less than `self`.
     fn ceil(self) -> Self;
-    /// The weights `(a, b)` of `slerp(p, q, u) = a·p + b·q` for unit
-    /// quaternions with `p·q = c`: `a = sin((1−u)θ)/sin θ`,
-    /// `b = sin(uθ)/sin θ`, `cos θ = c`.
-    ///
-    /// Accurate for every `θ`, including `θ → 0` (the weights tend to
-    /// `(1 − u, u)`), and exact at `u = 0` and `u = 1`. `f32` evaluates
-    /// polynomials on the shorter arc (`c ≥ 0`, `0 < u < 1`), within 2.4e-7
-    /// of the exact weights, with no division or libm call; `f64`, and `f32`
-    /// elsewhere, take `θ = acos c` from libm.
-    fn slerp_weights(c: Self, u: Self) -> (Self, Self);
+    /// Significant binary digits, as `f32::MANTISSA_DIGITS` (24) and
+    /// `f64::MANTISSA_DIGITS` (53): lets an algorithm pick a kernel fitted
+    /// to the type's precision.
+    const MANTISSA_DIGITS: u32;
     /// `true` unless NaN or infinite.
     fn is_finite(self) -> bool;
     /// `true` for NaN.
@@ -148,8 +140,9 @@ pub trait Float:
 }
 
 macro_rules! impl_float {
-    ($t:ty, $c:ident, $sqrt:path, $sin:path, $cos:path, $sincos:path, $acos:path, $atan2:path, $atan:path, $floor:path, $exp:path, $erf:path, $ceil:path, $slerp:path) => {
+    ($t:ty, $c:ident, $sqrt:path, $sin:path, $cos:path, $sincos:path, $acos:path, $atan2:path, $atan:path, $floor:path, $exp:path, $erf:path, $ceil:path) => {
         impl Float for $t {
+            const MANTISSA_DIGITS: u32 = <$t>::MANTISSA_DIGITS;
             const ZERO: Self = 0.0;
             const ONE: Self = 1.0;
             const TWO: Self = 2.0;
@@ -219,10 +212,6 @@ macro_rules! impl_float {
                 $ceil(self)
             }
             #[inline]
-            fn slerp_weights(c: Self, u: Self) -> (Self, Self) {
-                $slerp(c, u)
-            }
-            #[inline]
             fn is_finite(self) -> bool {
                 <$t>::is_finite(self)
             }
@@ -247,8 +236,7 @@ impl_float!(
     libm::floorf,
     libm::expf,
     libm::erff,
-    libm::ceilf,
-    slerp::f32_weights
+    libm::ceilf
 );
 impl_float!(
     f64,
@@ -263,8 +251,7 @@ impl_float!(
     libm::floor,
     libm::exp,
     libm::erf,
-    libm::ceil,
-    slerp::by_libm
+    libm::ceil
 );
 
 #[cfg(test)]

@@ -1,6 +1,6 @@
 //! The planned motion of all axes: a timeline of joint moves, dwells, path
 //! moves and orientation moves, evaluated at any time. Built move by move
-//! from the validated file ([`build`]); each kind of move in its own file.
+//! from the validated file (`build`); each kind of move in its own file.
 
 mod ease;
 mod joint;

@@ -27,6 +27,14 @@ use crate::vector::{cross, normalize};
 use core::ops::{Mul, Neg};
 use heapless::Vec;
 
+mod motion;
+mod pantilt;
+mod slerp;
+mod spline;
+pub use motion::*;
+pub use pantilt::*;
+pub use spline::*;
+
 /// A quaternion `w + xi + yj + zk`.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct Quat<F> {
@@ -324,7 +332,7 @@ impl<F: Float> Quat<F> {
     /// `sin((1−u)θ)/sin θ · q1 + sin(uθ)/sin θ · q2` with `q1·q2 = cos θ`
     /// (Parent, "Interpolating quaternions with equal spacing").
     ///
-    /// The weights come from [`Float::slerp_weights`], accurate at every
+    /// The weights come from `slerp::weights`, accurate at every
     /// angle, so no fallback threshold is needed: they are smooth functions
     /// of `cos θ` that tend to `(1 − u, u)` as `θ → 0`, and after the choice
     /// of the shorter arc `θ ≤ π/2`, so `sin θ` never approaches 0 from the
@@ -340,14 +348,14 @@ impl<F: Float> Quat<F> {
     pub fn slerp(self, o: Self, u: F) -> Self {
         let c = self.dot(o);
         let (o, c) = if c < F::ZERO { (-o, -c) } else { (o, c) };
-        self.blend(o, F::slerp_weights(c, u))
+        self.blend(o, slerp::weights(c, u))
     }
 
     /// Slerp without choosing the shorter arc: the de Casteljau steps of
     /// the Bezier construction interpolate between control points already
     /// chosen consistently.
     fn slerp_raw(self, o: Self, u: F) -> Self {
-        self.blend(o, F::slerp_weights(self.dot(o), u))
+        self.blend(o, slerp::weights(self.dot(o), u))
     }
 
     /// `a·self + b·o`.
@@ -387,304 +395,6 @@ impl<F: Float> Neg for Quat<F> {
     type Output = Self;
     fn neg(self) -> Self {
         Quat::new(-self.w, -self.x, -self.y, -self.z)
-    }
-}
-
-/// A first-order continuous orientation curve through `N` keyframes at
-/// most, by the notes' Bezier construction on the unit sphere.
-///
-/// Keys are first made consistent: each is replaced by whichever of `q`,
-/// `−q` is closer to the one before. For segment `n` the control points are
-/// `q_n, a_n, b_(n+1), q_(n+1)`, evaluated by de Casteljau with slerp, where
-/// (Parent, "Bezier interpolation"):
-///
-/// - `a'_n = bisect(double(q_(n−1), q_n), q_(n+1))`, then
-///   `a_n = slerp(q_n, a'_n, 1/3)`: the notes' figure places the control
-///   point a third of the way; their printed formula stops at `a'_n`. (On a
-///   flat space `a'_n = p_n + (p_(n+1) − p_(n−1))/2`, so the third makes
-///   `a_n` the Catmull-Rom Bezier point, while `a'_n` itself would give
-///   tangents three times too long.)
-/// - `b_n = double(a_n, q_n)`: `a_n` reflected through `q_n`, so the curve
-///   leaves `q_n` the way it arrived (C1).
-/// - Ends: the phantom keys `q_(−1) = double(q_1, q_0)` and
-///   `q_N = double(q_(N−2), q_(N−1))`, as the positional splines use
-///   (`2·p0 − p1`), which makes the first and last segments start and end
-///   heading toward their neighbouring key.
-///
-/// Note the notes' de Casteljau listing has a typo: `t23 = slerp(t2, t3)`,
-/// not `slerp(t12, t23)`.
-///
-/// With two keys the curve is the slerp between them.
-#[derive(Debug, Clone, PartialEq)]
-pub struct OrientationSpline<F, const N: usize> {
-    /// Per segment `[q_n, a_n, b_(n+1), q_(n+1)]`.
-    segments: Vec<[Quat<F>; 4], N>,
-}
-
-impl<F: Float, const N: usize> OrientationSpline<F, N> {
-    /// A spline through `keys` (at least 2, at most `N`; any nonzero length,
-    /// normalized here).
-    ///
-    /// # Errors
-    /// [`Error::TooFewKeys`], [`Error::TooManyKeys`], [`Error::NotFinite`],
-    /// [`Error::ZeroDistance`] (a zero key), [`Error::DuplicateKeys`] (two
-    /// consecutive keys of opposite rotation, where `bisect` is undefined).
-    pub fn new(keys: &[Quat<F>]) -> Result<Self, Error> {
-        const {
-            assert!(
-                N >= 2,
-                "an orientation spline needs a capacity of at least 2"
-            )
-        };
-        if keys.len() < 2 {
-            return Err(Error::TooFewKeys);
-        }
-        if keys.len() > N {
-            return Err(Error::TooManyKeys);
-        }
-        let mut q: Vec<Quat<F>, N> = Vec::new();
-        for k in keys {
-            let k = Quat::from_wxyz(k.to_array())?;
-            let k = q.last().map_or(k, |p| k.closest_to(*p));
-            q.push(k).map_err(|_| Error::TooManyKeys)?;
-        }
-        let n = q.len();
-        let get = |i: usize| q.get(i).copied().unwrap_or_else(Quat::identity);
-        let third = F::ONE / F::from_f64(3.0);
-        // a_i for each key, from its neighbours (phantoms at the ends).
-        let a_at = |i: usize| -> Result<Quat<F>, Error> {
-            let prev = if i == 0 {
-                Quat::double(get(1), get(0))
-            } else {
-                get(i - 1)
-            };
-            let next = if i + 1 == n {
-                Quat::double(get(n - 2), get(n - 1))
-            } else {
-                get(i + 1)
-            };
-            let a = Quat::bisect(Quat::double(prev, get(i)), next).ok_or(Error::DuplicateKeys)?;
-            Ok(get(i).slerp_raw(a, third))
-        };
-        let mut segments = Vec::new();
-        for i in 0..n - 1 {
-            let a = a_at(i)?;
-            let b_next = Quat::double(a_at(i + 1)?, get(i + 1));
-            segments
-                .push([get(i), a, b_next, get(i + 1)])
-                .map_err(|_| Error::TooManyKeys)?;
-        }
-        Ok(OrientationSpline { segments })
-    }
-
-    /// The orientation at global `u` in `[0, 1]` (clamped; segment `i` of
-    /// `n` covers `[i/n, (i+1)/n]`).
-    pub fn eval(&self, u: F) -> Quat<F> {
-        let n = self.segments.len();
-        let x = u.clamp(F::ZERO, F::ONE) * F::from_u32(u32::try_from(n).unwrap_or(1));
-        let i = (x.floor().to_f64() as usize).min(n.saturating_sub(1));
-        let t = x - F::from_u32(u32::try_from(i).unwrap_or(0));
-        let Some(&[p0, p1, p2, p3]) = self.segments.get(i) else {
-            return Quat::identity();
-        };
-        // de Casteljau with slerp.
-        let (t1, t2, t3) = (
-            p0.slerp_raw(p1, t),
-            p1.slerp_raw(p2, t),
-            p2.slerp_raw(p3, t),
-        );
-        let (t12, t23) = (t1.slerp_raw(t2, t), t2.slerp_raw(t3, t));
-        t12.slerp_raw(t23, t)
-    }
-
-    /// Number of segments (keys − 1).
-    pub fn segment_count(&self) -> usize {
-        self.segments.len()
-    }
-}
-
-/// An [`OrientationSpline`] seen as a curve on the unit sphere of R⁴, so an
-/// [`ArcLengthTable`] over it is a table of rotation angle: the 4D arc
-/// length is half the angle turned. `P'(u)` is by central differences.
-#[derive(Debug, Clone, Copy)]
-struct OnSphere<'a, F, const N: usize>(&'a OrientationSpline<F, N>);
-
-impl<F: Float, const N: usize> Curve<F, 4> for OnSphere<'_, F, N> {
-    fn eval(&self, u: F) -> CurvePoint<F, 4> {
-        let h = F::EPSILON.sqrt().sqrt() * F::from_f64(0.1);
-        let p = self.0.eval(u).to_array();
-        let (lo, hi) = ((u - h).max(F::ZERO), (u + h).min(F::ONE));
-        let (a, b) = (self.0.eval(lo).to_array(), self.0.eval(hi).to_array());
-        let k = F::ONE / (hi - lo);
-        let mut d1 = [F::ZERO; 4];
-        for ((d, a), b) in d1.iter_mut().zip(a).zip(b) {
-            *d = (b - a) * k;
-        }
-        CurvePoint {
-            pos: p,
-            d1,
-            d2: [F::ZERO; 4],
-        }
-    }
-
-    fn pieces(&self) -> usize {
-        self.0.segment_count()
-    }
-}
-
-/// Orientation along an [`OrientationSpline`] over a duration, with the
-/// rotation angle following an ease: equal steps of the ease are equal
-/// angles turned ([`crate::Linear`] gives constant angular speed).
-///
-/// A table of `T` entries of the turned angle against `u` (built by
-/// supersampling at the given accuracy) plays the part the arc-length table
-/// plays for positions.
-#[derive(Debug, Clone)]
-pub struct OrientationMotion<F, E, const N: usize, const T: usize = 64> {
-    spline: OrientationSpline<F, N>,
-    table: ArcLengthTable<F, T>,
-    ease: E,
-    duration: F,
-}
-
-impl<F: Float, E: Ease<F>, const N: usize, const T: usize> OrientationMotion<F, E, N, T> {
-    /// Motion along `spline` over `duration` seconds with the angle turned
-    /// following `ease`.
-    ///
-    /// # Errors
-    /// [`Error::NonPositiveDuration`], [`Error::ZeroDistance`] if the spline
-    /// does not turn at all.
-    pub fn new(spline: OrientationSpline<F, N>, ease: E, duration: F) -> Result<Self, Error> {
-        let duration = positive_duration(duration)?;
-        let acc = F::from_f64(if F::EPSILON.to_f64() > 1e-10 {
-            1e-5
-        } else {
-            1e-9
-        });
-        let table = ArcLengthTable::new(&OnSphere(&spline), Method::Supersample(acc))?;
-        Ok(OrientationMotion {
-            spline,
-            table,
-            ease,
-            duration,
-        })
-    }
-
-    /// The total angle turned along the spline, in radians.
-    pub fn total_angle(&self) -> F {
-        F::TWO * self.table.total()
-    }
-}
-
-impl<F: Float, E: Ease<F>, const N: usize, const T: usize> Profile<F>
-    for OrientationMotion<F, E, N, T>
-{
-    type Output = Quat<F>;
-
-    fn duration(&self) -> F {
-        self.duration
-    }
-
-    fn eval(&self, t: F) -> Quat<F> {
-        let s = self
-            .ease
-            .eval(t.clamp(F::ZERO, self.duration) / self.duration);
-        self.spline.eval(self.table.u_at(s.pos))
-    }
-}
-
-/// Turns a stream of orientations into pan/tilt(/roll) servo angles: yaw,
-/// pitch and roll (intrinsic Z-Y-X), with yaw and roll unwrapped across ±π
-/// so that a servo never swings the long way round.
-///
-/// # Gimbal lock
-/// Near pitch ±π/2 the yaw is ill-defined (see [`Quat::to_ypr`]); within
-/// `lock_margin` of it the previous yaw is held and the remaining turn goes
-/// to roll, so pan does not whip round while the camera points straight up
-/// or down. There the angles stand for the orientation only to within about
-/// twice the margin (exactly at the pole, exactly).
-///
-/// # Through the pole
-/// With pitch kept within `±π/2` ([`PanTilt::new`]), a path that goes over
-/// the top comes out on the other side with yaw turned by π: pan then jumps
-/// by that much in one step as the lock margin is left, which no servo
-/// follows gently. A rig whose tilt can go past vertical should use
-/// [`PanTilt::over_the_top`]: of the two angle triples of each orientation,
-/// `(y, p, r)` and `(y + π, π − p, r + π)`, it takes the one closer to the
-/// previous step, so a path through the pole keeps every angle continuous
-/// and pitch runs past ±π/2. (A path that only grazes the pole, inside the
-/// margin, needs pan to turn fast in either mode: that is the geometry, and
-/// holding pan inside the margin defers the turn to its edge.)
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct PanTilt<F> {
-    last: Option<[F; 3]>,
-    lock_margin: F,
-    over_the_top: bool,
-}
-
-impl<F: Float> PanTilt<F> {
-    /// A fresh unwrapper with the given gimbal-lock margin (radians), pitch
-    /// within `±π/2`.
-    pub fn new(lock_margin: F) -> Self {
-        PanTilt {
-            last: None,
-            lock_margin: lock_margin.abs(),
-            over_the_top: false,
-        }
-    }
-
-    /// Like [`PanTilt::new`], but pitch may run past `±π/2` so that a path
-    /// through the pole stays continuous in every angle (see the type's
-    /// documentation). The first orientation is taken with pitch within
-    /// `±π/2`.
-    pub fn over_the_top(lock_margin: F) -> Self {
-        PanTilt {
-            over_the_top: true,
-            ..PanTilt::new(lock_margin)
-        }
-    }
-
-    /// `[yaw, pitch, roll]` in radians for `q`, continuous with the previous
-    /// call's.
-    pub fn angles(&mut self, q: Quat<F>) -> [F; 3] {
-        let [mut yaw, mut pitch, mut roll] = q.to_ypr();
-        let tau = F::TWO * F::PI;
-        let unwrap = |a: F, prev: F| a - tau * ((a - prev) / tau + F::HALF).floor();
-        if let Some([py, pp, pr]) = self.last {
-            if self.over_the_top {
-                // The other triple of the same rotation, unwrapped like the
-                // first: the nearer one to the last step wins.
-                let mirrored = [
-                    unwrap(yaw + F::PI, py),
-                    unwrap(F::PI - pitch, pp),
-                    unwrap(roll + F::PI, pr),
-                ];
-                let plain = [unwrap(yaw, py), pitch, unwrap(roll, pr)];
-                let step =
-                    |[y, p, r]: [F; 3]| (y - py).abs().max((p - pp).abs()).max((r - pr).abs());
-                if step(mirrored) < step(plain) {
-                    [yaw, pitch, roll] = mirrored;
-                }
-            }
-            // Distance from the nearest pole, pitch ≡ π/2 (mod π), however
-            // far past vertical pitch has run.
-            let t = pitch - F::FRAC_PI_2;
-            let from_pole = (t - F::PI * (t / F::PI + F::HALF).floor()).abs();
-            if from_pole < self.lock_margin {
-                // Yaw and roll share an axis: keep pan still. Pointing up
-                // the frame depends on yaw − roll, pointing down on
-                // yaw + roll.
-                let up = pitch.sin() > F::ZERO;
-                let sum = if up { yaw - roll } else { yaw + roll };
-                roll = if up { py - sum } else { sum - py };
-                yaw = py;
-            }
-            yaw = unwrap(yaw, py);
-            roll = unwrap(roll, pr);
-        }
-        let out = [yaw, pitch, roll];
-        self.last = Some(out);
-        out
     }
 }
 

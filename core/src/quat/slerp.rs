@@ -7,7 +7,28 @@
 //! accurate weights, why polynomials in `1 − c` can stand in for all the
 //! trigonometry, and why no lerp fallback threshold is needed.
 
-use super::Float;
+use crate::Float;
+
+/// The weights `(a, b)` of `slerp(p, q, u) = a·p + b·q` for unit
+/// quaternions with `p·q = c`: `a = sin((1−u)θ)/sin θ`,
+/// `b = sin(uθ)/sin θ`, `cos θ = c`.
+///
+/// Accurate for every `θ`, including `θ → 0` (the weights tend to
+/// `(1 − u, u)`), and exact at `u = 0` and `u = 1`. A type of `f32`'s
+/// precision evaluates polynomials on the shorter arc (`c ≥ 0`,
+/// `0 < u < 1`), within 2.4e-7 of the exact weights, with no division or
+/// libm call; `f64`, and `f32` elsewhere, take `θ = acos c` from libm.
+#[inline]
+pub(crate) fn weights<F: Float>(c: F, u: F) -> (F, F) {
+    if F::MANTISSA_DIGITS == f32::MANTISSA_DIGITS {
+        // Exact both ways for a type of f32's precision (the conversions
+        // fold away).
+        let (a, b) = f32_weights(c.to_f64() as f32, u.to_f64() as f32);
+        (F::from_f64(f64::from(a)), F::from_f64(f64::from(b)))
+    } else {
+        by_libm(c, u)
+    }
+}
 
 /// Any `c` in `[−1, 1]` and any `u`, through libm: `θ = acos c`.
 ///
@@ -18,7 +39,7 @@ use super::Float;
 /// (no arc is preferred). `u = 0` and `u = 1` give `(1, 0)` and `(0, 1)`
 /// exactly, so a slerp starts and ends on its keys to the last bit.
 #[inline]
-pub(super) fn by_libm<F: Float>(c: F, u: F) -> (F, F) {
+pub(crate) fn by_libm<F: Float>(c: F, u: F) -> (F, F) {
     if u == F::ZERO {
         return (F::ONE, F::ZERO);
     }
@@ -86,7 +107,7 @@ const S: [f32; 5] = [
 /// pairs, then powers of the variable), which shortens the dependency chain
 /// of Horner's rule from one step per degree to about one per doubling.
 #[inline]
-pub(super) fn f32_weights(c: f32, u: f32) -> (f32, f32) {
+pub(crate) fn f32_weights(c: f32, u: f32) -> (f32, f32) {
     if !(c >= 0.0 && u > 0.0 && u < 1.0) {
         return by_libm(c, u);
     }

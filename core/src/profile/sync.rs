@@ -1,0 +1,150 @@
+//! Several axes arriving together along the slowest one's shape
+//! (`ProfileEase`, `SyncMove`), and `AnyEase`, which can carry that shape.
+
+use super::*;
+
+/// The normalized shape of a [`TimeOptimal`] move, as an [`Ease`]: distance
+/// and time scaled to 1. [`SyncMove`] moves every axis along it.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ProfileEase<F> {
+    pub(crate) profile: TimeOptimal<F>,
+    pub(crate) inv_distance: F,
+}
+
+impl<F: Float> ProfileEase<F> {
+    /// The shape of a rest-to-rest `profile`; `None` if it moves nowhere.
+    pub fn new(profile: &TimeOptimal<F>) -> Option<Self> {
+        let dist = profile.end - profile.start;
+        if dist == F::ZERO || profile.duration <= F::ZERO || profile.v_start != F::ZERO {
+            return None;
+        }
+        Some(ProfileEase {
+            profile: profile.clone(),
+            inv_distance: F::ONE / dist,
+        })
+    }
+
+    /// Peak normalized velocity, acceleration and deceleration over unit
+    /// time and distance (`[|ds/dt|, d²s/dt² up, d²s/dt² down]`).
+    pub fn peaks(&self) -> [F; 3] {
+        let t = self.profile.duration;
+        let k = self.inv_distance.abs();
+        let (up, down) = self.profile.peak_accels();
+        [
+            self.profile.peak_velocity() * t * k,
+            up * t * t * k,
+            down * t * t * k,
+        ]
+    }
+}
+
+impl<F: Float> Ease<F> for ProfileEase<F> {
+    fn eval(&self, t: F) -> Sample<F> {
+        let t = t.clamp(F::ZERO, F::ONE);
+        if t >= F::ONE {
+            return Sample::at_rest(F::ONE);
+        }
+        let dur = self.profile.duration;
+        let s = self.profile.eval(t * dur);
+        let k = self.inv_distance;
+        Sample::new(
+            (s.pos - self.profile.start) * k,
+            s.vel * dur * k,
+            s.acc * dur * dur * k,
+        )
+    }
+}
+
+/// Any of the crate's ease functions, or a time-optimal move's shape, for
+/// code that picks one at run time (a motion file, a timeline of different
+/// moves). It lives beside [`ProfileEase`] so that `ease` needs nothing of
+/// `profile`. `N` is the key capacity
+/// of the keyed and velocity variants.
+#[derive(Debug, Clone, PartialEq)]
+#[non_exhaustive]
+pub enum AnyEase<F, const N: usize = 16> {
+    /// [`Linear`]
+    Linear,
+    /// [`Sine`]
+    Sine,
+    /// [`PiecewiseSine`]
+    PiecewiseSine(PiecewiseSine<F>),
+    /// [`Cubic`]
+    Cubic,
+    /// [`ConstAccel`]
+    ConstAccel(ConstAccel<F>),
+    /// [`Keyed`]
+    Keyed(Keyed<F, N>),
+    /// [`VelocityCurve`]
+    Velocity(VelocityCurve<F, N>),
+    /// The normalized shape of a time-optimal move ([`ProfileEase`]).
+    Profile(ProfileEase<F>),
+}
+
+impl<F: Float, const N: usize> Ease<F> for AnyEase<F, N> {
+    fn eval(&self, t: F) -> Sample<F> {
+        match self {
+            AnyEase::Linear => Linear.eval(t),
+            AnyEase::Sine => Sine.eval(t),
+            AnyEase::PiecewiseSine(e) => e.eval(t),
+            AnyEase::Cubic => Cubic.eval(t),
+            AnyEase::ConstAccel(e) => e.eval(t),
+            AnyEase::Keyed(e) => e.eval(t),
+            AnyEase::Velocity(e) => e.eval(t),
+            AnyEase::Profile(e) => e.eval(t),
+        }
+    }
+}
+
+impl<F, const N: usize> From<ProfileEase<F>> for AnyEase<F, N> {
+    fn from(e: ProfileEase<F>) -> Self {
+        AnyEase::Profile(e)
+    }
+}
+
+/// Several axes moving together under their own limits, arriving at once.
+///
+/// Every axis follows the normalized shape of the slowest axis's time-optimal
+/// move ([`ProfileEase`]), so the motion is a straight line in joint space.
+/// The duration is the slowest axis's minimum time, stretched only if
+/// another axis would exceed one of its own limits along that shape (an axis
+/// whose acceleration limit is tight relative to its velocity limit, say).
+/// Axes that do not move stay where they are.
+pub type SyncMove<F, const A: usize> = Move<F, ProfileEase<F>, A>;
+
+impl<F: Float, const A: usize> Move<F, ProfileEase<F>, A> {
+    /// Plans a synchronized move of `A` axes from `start` to `end`, each under
+    /// its own `limits`, with the given acceleration shape.
+    ///
+    /// Returns `Ok(None)` if no axis moves.
+    ///
+    /// # Errors
+    /// [`Error::NotFinite`].
+    pub fn synchronized(
+        start: [F; A],
+        end: [F; A],
+        limits: [Limits<F>; A],
+        shape: AccelShape,
+    ) -> Result<Option<Self>, Error> {
+        let mut slowest: Option<TimeOptimal<F>> = None;
+        for ((&p0, &p1), &lim) in start.iter().zip(&end).zip(&limits) {
+            let mv = TimeOptimal::plan(p0, F::ZERO, p1, lim, shape)?;
+            if slowest.as_ref().is_none_or(|s| mv.duration > s.duration) {
+                slowest = Some(mv);
+            }
+        }
+        let Some(ease) = slowest.as_ref().and_then(ProfileEase::new) else {
+            return Ok(None);
+        };
+        let [vn, an, dn] = ease.peaks();
+        let mut duration = slowest.map_or(F::ZERO, |s| s.duration);
+        for ((&p0, &p1), lim) in start.iter().zip(&end).zip(&limits) {
+            let dist = (p1 - p0).abs();
+            let need = (dist * vn / lim.velocity)
+                .max((dist * an / lim.acceleration).sqrt())
+                .max((dist * dn / lim.deceleration).sqrt());
+            duration = duration.max(need);
+        }
+        Move::new(start, end, duration, ease).map(Some)
+    }
+}
