@@ -323,13 +323,13 @@ impl<F: Float, const D: usize, const N: usize> Spline<F, D, N> {
     /// Hermite segments through `points` with a tangent at each.
     ///
     /// # Errors
-    /// As [`Spline::polyline`], and [`Error::OutOfRange`] if the counts of
+    /// As [`Spline::polyline`], and [`Error::LengthMismatch`] if the counts of
     /// points and tangents differ.
     pub fn hermite(points: &[[F; D]], tangents: &[[F; D]]) -> Result<Self, Error> {
         check_points(points, 2, N, true)?;
         check_points(tangents, 2, N, false)?;
         if points.len() != tangents.len() {
-            return Err(Error::OutOfRange);
+            return Err(Error::LengthMismatch);
         }
         let segs = points
             .windows(2)
@@ -345,13 +345,13 @@ impl<F: Float, const D: usize, const N: usize> Spline<F, D, N> {
     /// sharing an end point. `N` bounds the number of control points.
     ///
     /// # Errors
-    /// [`Error::TooFewKeys`] (fewer than 4), [`Error::OutOfRange`] (not
+    /// [`Error::TooFewKeys`] (fewer than 4), [`Error::LengthMismatch`] (not
     /// `3k + 1`), [`Error::TooManyKeys`], [`Error::NotFinite`],
     /// [`Error::DuplicateKeys`] (a segment of four equal points).
     pub fn bezier(points: &[[F; D]]) -> Result<Self, Error> {
         check_points(points, 4, N, false)?;
         if points.len() % 3 != 1 {
-            return Err(Error::OutOfRange);
+            return Err(Error::LengthMismatch);
         }
         let segs = points.windows(4).step_by(3).map(|w| match w {
             [a, b, c, d] if a == b && b == c && c == d => Err(Error::DuplicateKeys),
@@ -399,12 +399,12 @@ impl<F: Float, const D: usize, const N: usize> Spline<F, D, N> {
     /// Hermite. Phantom end points as for Catmull-Rom.
     ///
     /// # Errors
-    /// As [`Spline::polyline`]; [`Error::OutOfRange`] if `params` is not as
+    /// As [`Spline::polyline`]; [`Error::LengthMismatch`] if `params` is not as
     /// long as `points`, [`Error::NotFinite`] for a non-finite parameter.
     pub fn tcb(points: &[[F; D]], params: &[Tcb<F>]) -> Result<Self, Error> {
         check_points(points, 2, N, true)?;
         if params.len() != points.len() {
-            return Err(Error::OutOfRange);
+            return Err(Error::LengthMismatch);
         }
         if params
             .iter()
@@ -456,7 +456,7 @@ impl<F: Float, const D: usize, const N: usize> Spline<F, D, N> {
     /// Which segment a global `u` falls in, and the local parameter there.
     pub fn locate(&self, u: F) -> (usize, F) {
         let n = self.segments.len();
-        let nf = F::from_u32(u32::try_from(n).unwrap_or(u32::MAX));
+        let nf = F::from_usize(n);
         let x = u.clamp(F::ZERO, F::ONE) * nf;
         let i = x.floor().to_f64();
         // i is in [0, n]; the end belongs to the last segment.
@@ -465,7 +465,7 @@ impl<F: Float, const D: usize, const N: usize> Spline<F, D, N> {
         } else {
             i as usize
         };
-        (i, x - F::from_u32(u32::try_from(i).unwrap_or(0)))
+        (i, x - F::from_usize(i))
     }
 }
 
@@ -491,7 +491,7 @@ fn quads_with_phantoms<F: Float, const D: usize>(
 impl<F: Float, const D: usize, const N: usize> Curve<F, D> for Spline<F, D, N> {
     fn eval(&self, u: F) -> CurvePoint<F, D> {
         let (i, local) = self.locate(u);
-        let n = F::from_u32(u32::try_from(self.segments.len()).unwrap_or(1));
+        let n = F::from_usize(self.segments.len());
         match self.segments.get(i) {
             Some(seg) => {
                 let p = seg.eval(local);
@@ -511,7 +511,7 @@ impl<F: Float, const D: usize, const N: usize> Curve<F, D> for Spline<F, D, N> {
 
     fn deriv(&self, u: F) -> [F; D] {
         let (i, local) = self.locate(u);
-        let n = F::from_u32(u32::try_from(self.segments.len()).unwrap_or(1));
+        let n = F::from_usize(self.segments.len());
         self.segments
             .get(i)
             .map_or([F::ZERO; D], |s| scale(s.deriv(local), n))
@@ -560,10 +560,10 @@ impl<F: Float, const D: usize, const N: usize> Lagrange<F, D, N> {
             )
         };
         check_points(points, 2, N, false)?;
-        let last = F::from_u32(u32::try_from(points.len() - 1).unwrap_or(1));
+        let last = F::from_usize(points.len() - 1);
         let mut terms: Vec<(F, [F; D]), N> = Vec::new();
         for (j, p) in points.iter().enumerate() {
-            let u = F::from_u32(u32::try_from(j).unwrap_or(0)) / last;
+            let u = F::from_usize(j) / last;
             terms.push((u, *p)).map_err(|_| Error::TooManyKeys)?;
         }
         // Divided differences in place, from the back: after pass k, term i
@@ -761,18 +761,18 @@ mod tests {
         assert_eq!(S::b_spline(&[[1.0, 1.0]; 4]), Err(Error::DuplicateKeys));
         assert_eq!(
             Spline::<f64, 2, 8>::bezier(&[[0.0, 0.0]; 5]),
-            Err(Error::OutOfRange)
+            Err(Error::LengthMismatch)
         );
         assert_eq!(S::bezier(&[[1.0, 1.0]; 4]), Err(Error::DuplicateKeys));
         // Repeated Bezier control points are fine (zero end tangent).
         assert!(S::bezier(&[[0.0, 0.0], [0.0, 0.0], [1.0, 1.0], [2.0, 0.0]]).is_ok());
         assert_eq!(
             S::hermite(&[[0.0, 0.0], [1.0, 0.0]], &[[1.0, 0.0]; 3]),
-            Err(Error::OutOfRange)
+            Err(Error::LengthMismatch)
         );
         assert_eq!(
             S::tcb(&[[0.0, 0.0], [1.0, 0.0]], &[Tcb::default(); 1]),
-            Err(Error::OutOfRange)
+            Err(Error::LengthMismatch)
         );
         assert_eq!(
             Lagrange::<f64, 2, 2>::new(&[[0.0, 0.0]; 3]),

@@ -36,6 +36,18 @@ pub enum Error {
     DuplicateKeys,
     /// A sample rate would produce more samples than can be counted (`u32`).
     TooManySamples,
+    /// Inputs whose lengths must match do not (tangents and points, TCB
+    /// parameters and points, an output buffer and its input), or a count
+    /// is not of the required form (Bézier control points: `3k + 1`).
+    LengthMismatch,
+    /// A move does not start where the one before it ended.
+    NotContiguous,
+    /// A range that must have extent has none (`out_min == out_max`, an
+    /// empty height-field rectangle).
+    EmptyRange,
+    /// A window or kernel size is unusable (even, or too small for the
+    /// kernel it must hold).
+    BadWindow,
 }
 
 impl fmt::Display for Error {
@@ -53,6 +65,10 @@ impl fmt::Display for Error {
             Error::ZeroDistance => "the keys cover no distance",
             Error::DuplicateKeys => "two consecutive keys coincide",
             Error::TooManySamples => "too many samples to count",
+            Error::LengthMismatch => "lengths that must match do not",
+            Error::NotContiguous => "a move does not start where the previous one ended",
+            Error::EmptyRange => "a range has no extent",
+            Error::BadWindow => "a window size is even or too small for its kernel",
         })
     }
 }

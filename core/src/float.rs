@@ -49,6 +49,9 @@ pub trait Float:
 
     /// Converts from `f64`, rounding to nearest.
     fn from_f64(x: f64) -> Self;
+    /// A count or index as a number: exact below 2²⁴ (`f32`) or 2⁵³
+    /// (`f64`), rounded above; never fails.
+    fn from_usize(n: usize) -> Self;
     /// Converts to `f64`, exactly.
     fn to_f64(self) -> f64;
     /// Converts from `u32`, rounding to nearest.
@@ -151,6 +154,10 @@ macro_rules! impl_float {
             const FRAC_PI_2: Self = core::$c::consts::FRAC_PI_2;
             const EPSILON: Self = <$t>::EPSILON;
 
+            #[inline]
+            fn from_usize(n: usize) -> Self {
+                n as $t
+            }
             #[inline]
             fn from_f64(x: f64) -> Self {
                 x as $t

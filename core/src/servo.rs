@@ -57,14 +57,14 @@ impl<F: Float> Calibration<F> {
     ///
     /// # Errors
     /// [`Error::NotFinite`], [`Error::ParametersOutOfOrder`] unless
-    /// `user_min < user_max`, [`Error::OutOfRange`] if `out_min == out_max`.
+    /// `user_min < user_max`, [`Error::EmptyRange`] if `out_min == out_max`.
     pub fn new(user_min: F, user_max: F, out_min: i32, out_max: i32) -> Result<Self, Error> {
         let (user_min, user_max) = (finite(user_min)?, finite(user_max)?);
         if user_min >= user_max {
             return Err(Error::ParametersOutOfOrder);
         }
         if out_min == out_max {
-            return Err(Error::OutOfRange);
+            return Err(Error::EmptyRange);
         }
         Ok(Calibration {
             user_min,
@@ -374,7 +374,7 @@ mod tests {
             Calibration::new(1.0, 1.0, 0, 10),
             Err(Error::ParametersOutOfOrder)
         );
-        assert_eq!(Calibration::new(0.0, 1.0, 10, 10), Err(Error::OutOfRange));
+        assert_eq!(Calibration::new(0.0, 1.0, 10, 10), Err(Error::EmptyRange));
     }
 
     #[test]

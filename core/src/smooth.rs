@@ -29,15 +29,15 @@ use heapless::{Deque, Vec};
 /// of the vector to P2").
 ///
 /// # Errors
-/// [`Error::TooFewKeys`] for fewer than 4 points, [`Error::OutOfRange`] if
-/// `out` is not as long as `points`.
+/// [`Error::TooFewKeys`] for fewer than 4 points, [`Error::LengthMismatch`]
+/// if `out` is not as long as `points`.
 pub fn fit<F: Float, const D: usize>(points: &[[F; D]], out: &mut [[F; D]]) -> Result<(), Error> {
     let n = points.len();
     if n < 4 {
         return Err(Error::TooFewKeys);
     }
     if out.len() != n {
-        return Err(Error::OutOfRange);
+        return Err(Error::LengthMismatch);
     }
     let p = |i: usize| points.get(i).copied().unwrap_or([F::ZERO; D]);
     let third = F::ONE / F::from_f64(3.0);
@@ -134,23 +134,21 @@ impl<F: Float> Kernel<F> {
     ///
     /// # Errors
     /// [`Error::NonPositiveLimit`] / [`Error::NotFinite`] for a bad width,
-    /// [`Error::OutOfRange`] if `K` is even or too small for the kernel's
+    /// [`Error::BadWindow`] if `K` is even or too small for the kernel's
     /// reach (`2·reach + 1`).
     pub fn weights<const K: usize>(&self) -> Result<Weights<F, K>, Error> {
         match *self {
             Kernel::Box { half_width: w } | Kernel::Tent { half_width: w } => positive_limit(w)?,
             Kernel::Gaussian { sigma } => positive_limit(sigma)?,
         };
-        if K.is_multiple_of(2)
-            || F::from_u32(u32::try_from(K).unwrap_or(u32::MAX)) < F::TWO * self.reach() + F::ONE
-        {
-            return Err(Error::OutOfRange);
+        if K.is_multiple_of(2) || F::from_usize(K) < F::TWO * self.reach() + F::ONE {
+            return Err(Error::BadWindow);
         }
-        let r = F::from_u32(u32::try_from(K / 2).unwrap_or(0));
+        let r = F::from_usize(K / 2);
         let mut taps = [F::ZERO; K];
         let mut sum = F::ZERO;
         for (j, t) in taps.iter_mut().enumerate() {
-            let x = F::from_u32(u32::try_from(j).unwrap_or(0)) - r;
+            let x = F::from_usize(j) - r;
             *t = self.area(x - F::HALF, x + F::HALF);
             sum += *t;
         }
@@ -175,14 +173,14 @@ impl<F: Float, const K: usize> Weights<F, K> {
 /// value is repeated (so constant data stays constant).
 ///
 /// # Errors
-/// [`Error::OutOfRange`] if `out` is not as long as `points`.
+/// [`Error::LengthMismatch`] if `out` is not as long as `points`.
 pub fn convolve<F: Float, const D: usize, const K: usize>(
     points: &[[F; D]],
     weights: &Weights<F, K>,
     out: &mut [[F; D]],
 ) -> Result<(), Error> {
     if out.len() != points.len() {
-        return Err(Error::OutOfRange);
+        return Err(Error::LengthMismatch);
     }
     let n = points.len();
     let r = K / 2;
@@ -346,11 +344,11 @@ mod tests {
         }
         assert_eq!(
             Kernel::Gaussian { sigma: 1.0 }.weights::<5>().err(),
-            Some(Error::OutOfRange)
+            Some(Error::BadWindow)
         );
         assert_eq!(
             Kernel::Tent { half_width: 1.0 }.weights::<4>().err(),
-            Some(Error::OutOfRange)
+            Some(Error::BadWindow)
         );
         assert_eq!(
             Kernel::Tent { half_width: 0.0 }.weights::<3>().err(),

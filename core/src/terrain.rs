@@ -42,7 +42,7 @@ impl<F: Float, Z: Fn(F, F) -> F> FnField<F, Z> {
     /// The field `z = f(x, y)` on the rectangle from `min` to `max`.
     ///
     /// # Errors
-    /// [`Error::NotFinite`], [`Error::OutOfRange`] for an empty rectangle.
+    /// [`Error::NotFinite`], [`Error::EmptyRange`] for an empty rectangle.
     pub fn new(f: Z, min: [F; 2], max: [F; 2]) -> Result<Self, Error> {
         for &v in min.iter().chain(max.iter()) {
             finite(v)?;
@@ -50,7 +50,7 @@ impl<F: Float, Z: Fn(F, F) -> F> FnField<F, Z> {
         let [x0, y0] = min;
         let [x1, y1] = max;
         if x1 <= x0 || y1 <= y0 {
-            return Err(Error::OutOfRange);
+            return Err(Error::EmptyRange);
         }
         let span = (x1 - x0).max(y1 - y0);
         Ok(FnField {
@@ -107,12 +107,12 @@ impl<F: Float, const W: usize, const H: usize> Grid<F, W, H> {
 
     /// `(i, j, fx, fy)`: the cell holding `(x, y)` and the position in it.
     fn locate(&self, x: F, y: F) -> (usize, usize, F, F) {
-        let gx = (x / self.cell).clamp(F::ZERO, F::from_u32(u32::try_from(W - 1).unwrap_or(1)));
-        let gy = (y / self.cell).clamp(F::ZERO, F::from_u32(u32::try_from(H - 1).unwrap_or(1)));
+        let gx = (x / self.cell).clamp(F::ZERO, F::from_usize(W - 1));
+        let gy = (y / self.cell).clamp(F::ZERO, F::from_usize(H - 1));
         let i = (gx.floor().to_f64() as usize).min(W - 2);
         let j = (gy.floor().to_f64() as usize).min(H - 2);
-        let fx = gx - F::from_u32(u32::try_from(i).unwrap_or(0));
-        let fy = gy - F::from_u32(u32::try_from(j).unwrap_or(0));
+        let fx = gx - F::from_usize(i);
+        let fy = gy - F::from_usize(j);
         (i, j, fx, fy)
     }
 
@@ -144,8 +144,8 @@ impl<F: Float, const W: usize, const H: usize> HeightField<F> for Grid<F, W, H> 
         [dx, dy]
     }
     fn contains(&self, x: F, y: F) -> bool {
-        let w = F::from_u32(u32::try_from(W - 1).unwrap_or(1)) * self.cell;
-        let h = F::from_u32(u32::try_from(H - 1).unwrap_or(1)) * self.cell;
+        let w = F::from_usize(W - 1) * self.cell;
+        let h = F::from_usize(H - 1) * self.cell;
         x >= F::ZERO && x <= w && y >= F::ZERO && y <= h
     }
 }

@@ -200,12 +200,12 @@ pub fn adaptive_gauss<F: Float, const D: usize, C: Curve<F, D> + ?Sized>(
 ) -> Result<Estimate<F>, Error> {
     check_range(u0, u1)?;
     let accuracy = positive_limit(accuracy)?;
-    let pieces = F::from_u32(u32::try_from(curve.pieces().max(1)).unwrap_or(1));
+    let pieces = F::from_usize(curve.pieces().max(1));
     Ok(each_piece(curve, u0, u1, |i, a, b| {
         // Each piece gets the share of the accuracy its width is of one piece.
         let tol = accuracy * (b - a) * pieces.max(F::ONE);
         // Where in the piece's own parameter.
-        let start = F::from_u32(u32::try_from(i).unwrap_or(0));
+        let start = F::from_usize(i);
         match curve.cubic_piece(i) {
             Some(seg) => cubic_rec(&seg, a * pieces - start, b * pieces - start, tol, 0),
             None => adaptive_gauss_rec(curve, a, b, tol, 0),

@@ -43,7 +43,7 @@ impl<F: Float, const N: usize> ArcLengthTable<F, N> {
     ) -> Result<Self, Error> {
         const { assert!(N >= 2, "an arc-length table needs at least 2 entries") };
         let mut s = [F::ZERO; N];
-        let last = F::from_u32(u32::try_from(N - 1).unwrap_or(u32::MAX));
+        let last = F::from_usize(N - 1);
         let mut acc = F::ZERO;
         let mut evaluations = 0u32;
         let mut prev_u = F::ZERO;
@@ -51,7 +51,7 @@ impl<F: Float, const N: usize> ArcLengthTable<F, N> {
             let u = if i == N - 1 {
                 F::ONE
             } else {
-                F::from_u32(u32::try_from(i).unwrap_or(0)) / last
+                F::from_usize(i) / last
             };
             let est = measure(curve, prev_u, u, method)?;
             acc += est.length;
@@ -80,8 +80,8 @@ impl<F: Float, const N: usize> ArcLengthTable<F, N> {
             }
         };
         for (i, m) in du_ds.iter_mut().enumerate().take(N - 1) {
-            let ua = F::from_u32(u32::try_from(i).unwrap_or(0)) / last;
-            let ub = F::from_u32(u32::try_from(i + 1).unwrap_or(0)) / last;
+            let ua = F::from_usize(i) / last;
+            let ub = F::from_usize(i + 1) / last;
             // Fritsch–Carlson: slopes of at most three times the secant's
             // keep the cubic monotone inside its interval. Near a cusp
             // L/|P'| grows without bound, and the cubic would overshoot,
@@ -118,19 +118,19 @@ impl<F: Float, const N: usize> ArcLengthTable<F, N> {
 
     /// The `(u, s)` pairs.
     pub fn entries(&self) -> impl Iterator<Item = (F, F)> + '_ {
-        let last = F::from_u32(u32::try_from(N - 1).unwrap_or(1));
+        let last = F::from_usize(N - 1);
         self.s
             .iter()
             .enumerate()
-            .map(move |(i, &s)| (F::from_u32(u32::try_from(i).unwrap_or(0)) / last, s))
+            .map(move |(i, &s)| (F::from_usize(i) / last, s))
     }
 
     /// Normalized arc length `s` at `u`, interpolated linearly in the table.
     pub fn s_at(&self, u: F) -> F {
-        let last = F::from_u32(u32::try_from(N - 1).unwrap_or(1));
+        let last = F::from_usize(N - 1);
         let x = u.clamp(F::ZERO, F::ONE) * last;
         let i = (x.floor().to_f64() as usize).min(N - 2);
-        let f = x - F::from_u32(u32::try_from(i).unwrap_or(0));
+        let f = x - F::from_usize(i);
         match (self.s.get(i), self.s.get(i + 1)) {
             (Some(&a), Some(&b)) => a + (b - a) * f,
             _ => F::ONE,
@@ -191,13 +191,13 @@ impl<F: Float, const N: usize> ArcLengthTable<F, N> {
     /// `(i, s_i, s_i+1, u_i, u_i+1)` for the interval holding `s`.
     #[inline]
     pub(crate) fn find(&self, s: F) -> (usize, F, F, F, F) {
-        let last = F::from_u32(u32::try_from(N - 1).unwrap_or(1));
+        let last = F::from_usize(N - 1);
         // First entry with s_i >= s, so the bracket is (i-1, i).
         let i = self.s.partition_point(|&x| x < s).clamp(1, N - 1) - 1;
         let a = self.s.get(i).copied().unwrap_or(F::ZERO);
         let b = self.s.get(i + 1).copied().unwrap_or(F::ONE);
-        let ua = F::from_u32(u32::try_from(i).unwrap_or(0)) / last;
-        let ub = F::from_u32(u32::try_from(i + 1).unwrap_or(0)) / last;
+        let ua = F::from_usize(i) / last;
+        let ub = F::from_usize(i + 1) / last;
         (i, a, b, ua, ub)
     }
 

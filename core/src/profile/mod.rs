@@ -443,7 +443,7 @@ mod tests {
             }
         }
         let wrong_start = Move::new([1.0, 1.0], [2.0, 2.0], 1.0, AnyEase::Linear).unwrap();
-        assert_eq!(tl.push_planned(wrong_start), Err(Error::OutOfRange));
+        assert_eq!(tl.push_planned(wrong_start), Err(Error::NotContiguous));
     }
 
     #[test]

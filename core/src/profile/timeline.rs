@@ -103,10 +103,10 @@ impl<F: Float, E: Ease<F>, const A: usize, const N: usize> Timeline<F, E, A, N> 
     /// Appends a pre-built move; it must start where the timeline ends.
     ///
     /// # Errors
-    /// [`Error::OutOfRange`] if `mv` starts elsewhere, [`Error::TooManyKeys`].
+    /// [`Error::NotContiguous`] if `mv` starts elsewhere, [`Error::TooManyKeys`].
     pub fn push_planned(&mut self, mv: Move<F, E, A>) -> Result<(), Error> {
         if mv.start != self.end() {
-            return Err(Error::OutOfRange);
+            return Err(Error::NotContiguous);
         }
         self.push(Segment::Move(mv))
     }

@@ -94,9 +94,9 @@ impl<F: Float, const N: usize> OrientationSpline<F, N> {
     /// `n` covers `[i/n, (i+1)/n]`).
     pub fn eval(&self, u: F) -> Quat<F> {
         let n = self.segments.len();
-        let x = u.clamp(F::ZERO, F::ONE) * F::from_u32(u32::try_from(n).unwrap_or(1));
+        let x = u.clamp(F::ZERO, F::ONE) * F::from_usize(n);
         let i = (x.floor().to_f64() as usize).min(n.saturating_sub(1));
-        let t = x - F::from_u32(u32::try_from(i).unwrap_or(0));
+        let t = x - F::from_usize(i);
         let Some(&[p0, p1, p2, p3]) = self.segments.get(i) else {
             return Quat::identity();
         };

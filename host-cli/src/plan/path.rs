@@ -85,11 +85,11 @@ fn curve_error(e: servoease::Error, kind: &str) -> String {
         servoease::Error::DuplicateKeys => {
             "has two equal consecutive points: a segment of zero length has no direction".into()
         }
-        servoease::Error::OutOfRange if kind == "bezier" => {
+        servoease::Error::LengthMismatch if kind == "bezier" => {
             "needs 3k + 1 points (4, 7, 10, …): each segment shares its end point with the next"
                 .into()
         }
-        servoease::Error::OutOfRange => "needs as many tangents as points".into(),
+        servoease::Error::LengthMismatch => "needs as many tangents as points".into(),
         servoease::Error::ZeroDistance => "has no length".into(),
         other => other.to_string(),
     }
