@@ -32,8 +32,8 @@ mod testing;
 
 pub use arclen::{ArcLengthTable, Estimate, GaussOrder, Method};
 pub use curve::{
-    B_SPLINE, BEZIER, Basis, CATMULL_ROM, CubicSegment, Curve, CurvePoint, HERMITE, Lagrange,
-    Spline, SplineKind, Tcb,
+    AnyCurve, B_SPLINE, BEZIER, Basis, CATMULL_ROM, CubicSegment, Curve, CurvePoint, HERMITE,
+    Lagrange, Spline, SplineKind, Tcb,
 };
 pub use ease::{
     ConstAccel, Cubic, Ease, Keyed, Linear, PiecewiseSine, Sample, Sine, VelocityCurve,

@@ -6,49 +6,13 @@ use crate::axis::Axis;
 use crate::error::{Locator, MotionError};
 use crate::raw::RawMove;
 use servoease::{
-    AnyEase, ArcLengthTable, CurvePoint, Lagrange, Method, PathMotion, Profile, Sample, Spline, Tcb,
+    AnyEase, ArcLengthTable, Lagrange, Method, PathMotion, Profile, Sample, Spline, Tcb,
 };
 use std::ops::Range;
 use toml::Spanned;
 
-/// Any of the path curves in `D` dimensions.
-enum AnyCurve<const D: usize> {
-    Spline(Spline<f64, D, MAX_KEYS>),
-    Lagrange(Lagrange<f64, D, MAX_KEYS>),
-}
-
-impl<const D: usize> servoease::Curve<f64, D> for AnyCurve<D> {
-    fn eval(&self, u: f64) -> CurvePoint<f64, D> {
-        match self {
-            AnyCurve::Spline(c) => c.eval(u),
-            AnyCurve::Lagrange(c) => c.eval(u),
-        }
-    }
-    fn point(&self, u: f64) -> [f64; D] {
-        match self {
-            AnyCurve::Spline(c) => c.point(u),
-            AnyCurve::Lagrange(c) => c.point(u),
-        }
-    }
-    fn deriv(&self, u: f64) -> [f64; D] {
-        match self {
-            AnyCurve::Spline(c) => c.deriv(u),
-            AnyCurve::Lagrange(c) => c.deriv(u),
-        }
-    }
-    fn pieces(&self) -> usize {
-        match self {
-            AnyCurve::Spline(c) => c.pieces(),
-            AnyCurve::Lagrange(c) => c.pieces(),
-        }
-    }
-    fn cubic_piece(&self, i: usize) -> Option<servoease::CubicSegment<f64, D>> {
-        match self {
-            AnyCurve::Spline(c) => c.cubic_piece(i),
-            AnyCurve::Lagrange(c) => c.cubic_piece(i),
-        }
-    }
-}
+/// A path's curve.
+type AnyCurve<const D: usize> = servoease::AnyCurve<f64, D, MAX_KEYS>;
 
 struct PathPiece<const D: usize> {
     curve: AnyCurve<D>,
