@@ -1,7 +1,6 @@
 //! `servoease`: plan smooth servo motion and stream it to controllers.
 use anyhow::Context;
 use clap::{Parser, Subcommand};
-use serialport::SerialPort;
 use servoease_cli::motion;
 use servoease_cli::output::{self, Format};
 use servoease_cli::protocol;
@@ -371,30 +370,16 @@ fn run(cli: Cli) -> anyhow::Result<ExitCode> {
             if let Err(c) = outputs(&[(record.as_deref(), "--record")]) {
                 return Ok(c);
             }
-            let (mut master, slave) =
-                serialport::TTYPort::pair().context("opening a pseudo-terminal pair")?;
-            let path = slave.name().context("the pseudo-terminal has no path")?;
-            drop(slave);
             // The simulated device is configured as a motion file's
             // [controller] table would configure it.
-            let mut table = toml::Table::new();
-            table.insert("protocol".into(), protocol.clone().into());
+            let mut options = toml::Table::new();
             if crc {
-                table.insert("crc".into(), true.into());
+                options.insert("crc".into(), true.into());
             }
             if series == Series::Scs {
-                table.insert("series".into(), "scs".into());
+                options.insert("series".into(), "scs".into());
             }
-            let text = toml::to_string(&table).unwrap_or_default();
-            let loc = servoease_cli::error::Locator::new(std::path::Path::new("--protocol"), &text);
-            let (info, configure) = match protocol::find(&protocol) {
-                Some(e) => e,
-                None => return Ok(ExitCode::from(EXIT_USAGE)),
-            };
-            let mut opts =
-                protocol::Options::new(&loc, &table, 0..text.len(), "sim".into(), info.name);
-            let configured = configure(&mut opts).and_then(|p| opts.finish().map(|()| p));
-            let proto = match configured {
+            let (info, proto) = match protocol::configure(&protocol, options) {
                 Ok(p) => p,
                 Err(e) => {
                     let flag = if e.key.ends_with("crc") {
@@ -414,6 +399,7 @@ fn run(cli: Cli) -> anyhow::Result<ExitCode> {
                     return Ok(ExitCode::from(EXIT_USAGE));
                 }
             };
+            let (mut master, path) = sim::pty()?;
             let mut s = sim::Sim::new(proto.as_ref(), baud, record.as_deref())?;
             s.bus.tell_rejections = true;
             {

@@ -201,6 +201,8 @@ fn serve_line(
             port.flush()?;
         }
     }
+    // Told to stop: what the client wrote before that is still taken.
+    drain(port, line);
     Ok(())
 }
 
@@ -216,6 +218,21 @@ fn drain(port: &mut serialport::TTYPort, line: &mut Line) {
             _ => break,
         }
     }
+}
+
+/// A fresh pseudo-terminal: the master side a simulator serves, and the
+/// device path a client opens by name, exactly as a real port (the pair's
+/// own slave handle is closed: it would hold the device exclusively).
+///
+/// # Errors
+/// If no pseudo-terminal can be opened.
+pub fn pty() -> Result<(serialport::TTYPort, String)> {
+    let (master, slave) = serialport::TTYPort::pair().context("opening a pseudo-terminal pair")?;
+    let path = slave
+        .name()
+        .context("the pseudo-terminal has no device path")?;
+    drop(slave);
+    Ok((master, path))
 }
 
 /// A simulator on a fresh pseudo-terminal: the path a client opens, and a
@@ -234,14 +251,7 @@ impl Running {
     /// # Errors
     /// If no pseudo-terminal can be opened.
     pub fn start(protocol: &dyn Protocol, baud: u32, record: Option<&Path>) -> Result<Self> {
-        let (mut master, slave) =
-            serialport::TTYPort::pair().context("opening a pseudo-terminal pair")?;
-        let path = slave
-            .name()
-            .context("the pseudo-terminal has no device path")?;
-        // The client opens the device by path, exactly as a real port; the
-        // pair's own handle would hold it exclusively.
-        drop(slave);
+        let (mut master, path) = pty()?;
         let mut sim = Sim::new(protocol, baud, record)?;
         let stop = Arc::new(AtomicBool::new(false));
         let flag = Arc::clone(&stop);

@@ -8,9 +8,8 @@ use super::*;
 /// `(h/2)²·|P''|²/|P'|²` over the 8-point nodes (how fast the speed turns,
 /// in the interval's own scale) and polygon and chord are those of the
 /// interval's Bézier control points. The form is that of kurbo's
-/// `CubicBez::arclen` (R. Levien); `C` and `cap` were fitted here, as the
-/// largest ratio seen over 378 000 intervals of 6000 random cubics (down to
-/// 1/32 of each), times 4 and 1.5 for margin.
+/// `CubicBez::arclen` (R. Levien); how `C` and `cap` were fitted is in
+/// BENCHMARKS.md ("Reliability over random cubics").
 pub(crate) const CUBIC_MODEL: [(GaussOrder, f64, f64); 3] = [
     (GaussOrder::G8, 1.3832e-7, 4.35e-2),
     (GaussOrder::G16, 7.2608e-14, 1.11e-2),

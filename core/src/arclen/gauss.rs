@@ -146,49 +146,21 @@ pub fn gauss<F: Float, const D: usize, C: Curve<F, D> + ?Sized>(
     }))
 }
 
-/// Adaptive Gaussian quadrature, reliable at every accuracy: the error
-/// estimate that decides where to stop is checked over tens of thousands of
-/// random cubics, near-cusps included (BENCHMARKS.md), and each interval
-/// gets its width's share of `accuracy`.
+/// Adaptive Gaussian quadrature of `|P'(u)|` to an absolute `accuracy`,
+/// on each smooth piece, each interval getting its width's share.
 ///
-/// **Cubic pieces** ([`Curve::cubic_piece`]: cubic segments and splines)
-/// are integrated on the polynomial itself, in each interval's own
-/// coordinate, with an a-priori model in the manner of kurbo's
-/// `CubicBez::arclen`: from how fast the speed turns at the 8-point nodes
-/// and the interval's Bézier control polygon, predict the 8-, 16- and
-/// 24-point errors, and use the first rule predicted good enough, or split
-/// in halves. The model's constants were fitted here on one set of random
-/// cubics and checked on another.
+/// - **Cubic pieces** ([`Curve::cubic_piece`]) are integrated on the
+///   polynomial itself with an a-priori error model in kurbo's form
+///   (`CubicBez::arclen`): the first of the 8-, 16- and 24-point rules
+///   predicted good enough, else the interval is halved.
+/// - **Other curves**: the 16-point result is taken where `|G16 − G8|` is
+///   within a quarter of the interval's share and the speed has no dip
+///   inside (found from the sign of `P'·P''`); otherwise the interval is
+///   split at the dip or in halves, at most [`MAX_DEPTH`] deep.
 ///
-/// **Any other curve** takes a check after the fact: the 8- and 16-point
-/// rules are compared, and the 16-point result is accepted when they agree
-/// to a quarter of the interval's share, unless the speed dips inside;
-/// otherwise the interval is split (at most [`MAX_DEPTH`] deep). Two things
-/// make this reliable rather than merely fast:
-///
-/// - **Dips.** Where `|P'|` nearly vanishes (a near-cusp) the integrand has
-///   complex singularities close to the real axis, and Gauss rules of every
-///   order can agree with each other while all missing the dip. The sign of
-///   `P'·P''` (half the derivative of `|P'|²`) at the 16 nodes and just
-///   inside both ends finds each local minimum of the speed; one whose
-///   singularities lie within a quarter of the interval's width of the
-///   real axis (from `|P'|²` and the slope of `P'·P''` there) becomes the
-///   split point, so that it sits at an end of both halves, where Gauss
-///   rules converge fast. (A tenth instead of a quarter let one of 20 000
-///   random cubics miss its accuracy.)
-/// - **A plain error estimate.** `|G16 − G8|` bounds the 16-point result's
-///   error; it is not squared or extrapolated, and the factor 4 of margin
-///   covers intervals whose errors add up. Predictions like
-///   `e16 ≈ e8²/L`, which assume fast convergence, were accepted on
-///   intervals where both rules were wrong by the same amount: over 20 000
-///   random cubics such a rule missed the accuracy asked on 24 % of them at
-///   `1e-6`, by up to 4 700 times.
-///
-/// Below the float's own resolution (`64·ε` of the length) neither asks for
-/// more, so `f32` meets a tiny `accuracy` to its own precision without
-/// subdividing to the limit. The tests hold 500 random cubics to `1e-3`,
-/// `1e-6` and `1e-9` on both paths, against an independent reference graded
-/// toward each speed minimum.
+/// Accuracy below `64·ε` of the length is not pursued, so `f32` meets a
+/// tiny `accuracy` to its own precision. How reliable this is, over random
+/// cubics with near-cusps, and how it compares with kurbo: BENCHMARKS.md.
 ///
 /// # Errors
 /// As [`supersample`].

@@ -40,6 +40,30 @@ pub fn find(name: &str) -> Option<&'static Entry> {
         .find(|(i, _)| i.name == name || i.aliases.contains(&name))
 }
 
+/// The protocol `name` configured with `options` (the keys a `[controller]`
+/// table would give it), outside any motion file: for `servoease sim`.
+///
+/// # Errors
+/// An unknown protocol, or an option it refuses (the error's key names it).
+pub fn configure(
+    name: &str,
+    mut options: toml::Table,
+) -> Result<(&'static Info, Box<dyn Protocol>), MotionError> {
+    options.insert("protocol".into(), name.into());
+    let text = toml::to_string(&options).unwrap_or_default();
+    let loc = Locator::new(std::path::Path::new("options"), &text);
+    let (info, make) = find(name).ok_or_else(|| {
+        loc.nowhere(
+            "protocol",
+            format!("\"{name}\" is not one of {}", names().join(", ")),
+        )
+    })?;
+    let mut opts = Options::new(&loc, &options, 0..text.len(), "options".into(), info.name);
+    let p = make(&mut opts)?;
+    opts.finish()?;
+    Ok((*info, p))
+}
+
 /// The protocols' names, as motion files and `--protocol` spell them.
 pub fn names() -> Vec<&'static str> {
     REGISTRY.iter().map(|(i, _)| i.name).collect()
