@@ -447,3 +447,104 @@ pub(crate) fn in_range(
     }
     Ok(v)
 }
+
+#[cfg(test)]
+mod tests {
+    use crate::motion::{Motion, parse};
+    use servoease::Profile;
+    use std::f64::consts::PI;
+    use std::path::Path;
+
+    const HEAD: &str = "rate_hz = 50\n[controller]\nprotocol = \"maestro\"\n[[axis]]\nname = \"a\"\nchannel = 0\nmin = -180.0\nmax = 180.0\nhome = 0.0\nmax_velocity = 100.0\nmax_acceleration = 400.0\n[[axis]]\nname = \"b\"\nchannel = 1\nmin = -180.0\nmax = 180.0\nhome = 10.0\n";
+
+    fn plan(moves: &str) -> Motion {
+        parse(Path::new("t.toml"), &format!("{HEAD}{moves}")).unwrap()
+    }
+
+    #[test]
+    fn a_sine_joint_move_is_the_closed_form_and_the_other_axis_holds() {
+        // s = (1 − cos πu)/2 over 90° in 2 s (peak 70.7°/s, 111°/s²).
+        let m = plan("[[move]]\nto = { a = 90.0 }\nduration = 2.0\nease = \"sine\"\n");
+        assert_eq!(m.plan.duration(), 2.0);
+        for k in 0..=20 {
+            let t = 0.1 * f64::from(k);
+            let s = m.plan.eval(t);
+            let u = t / 2.0;
+            assert!(
+                (s[0].pos - 45.0 * (1.0 - (PI * u).cos())).abs() < 1e-9,
+                "t {t}"
+            );
+            assert!((s[0].vel - 45.0 * PI / 2.0 * (PI * u).sin()).abs() < 1e-9);
+            assert!((s[0].acc - 45.0 * PI * PI / 4.0 * (PI * u).cos()).abs() < 1e-9);
+            assert_eq!((s[1].pos, s[1].vel, s[1].acc), (10.0, 0.0, 0.0));
+        }
+        // Clamped outside, and exactly the target at the end.
+        assert_eq!(m.plan.at(-1.0), vec![0.0, 10.0]);
+        assert_eq!(m.plan.at(5.0), vec![90.0, 10.0]);
+    }
+
+    #[test]
+    fn moves_and_dwells_follow_each_other() {
+        let m = plan(
+            "[[move]]\nto = { a = 30.0, b = 20.0 }\nduration = 1.0\nease = \"linear\"\n[[move]]\nwait = 0.5\n[[move]]\nto = { a = 0.0 }\nduration = 1.5\nease = \"cubic\"\n",
+        );
+        assert_eq!(m.plan.duration(), 3.0);
+        assert_eq!(m.plan.pieces(), 3);
+        assert_eq!(m.plan.at(0.5), vec![15.0, 15.0]);
+        assert_eq!(m.plan.at(1.2), vec![30.0, 20.0]);
+        // Cubic 3u² − 2u³ at u = 0.5: half way.
+        assert!((m.plan.at(2.25)[0] - 15.0).abs() < 1e-12);
+        assert_eq!(m.plan.at(3.0), vec![0.0, 20.0]);
+    }
+
+    #[test]
+    fn a_move_without_duration_is_time_optimal_under_the_limits() {
+        // Trapezoid: 160° at 100°/s and 400°/s²: 160/100 + 100/400 = 1.85 s.
+        let m = plan("[[move]]\nto = { a = 160.0 }\n");
+        assert!(
+            (m.plan.duration() - 1.85).abs() < 1e-12,
+            "{}",
+            m.plan.duration()
+        );
+        let peak = (0..=1850)
+            .map(|k| m.plan.eval(f64::from(k) * 1e-3)[0].vel.abs())
+            .fold(0.0, f64::max);
+        assert!(peak <= 100.0 * (1.0 + 1e-9) && peak > 99.9);
+    }
+
+    #[test]
+    fn a_duration_too_short_for_the_limits_names_the_shortest_that_fits() {
+        // Sine over 90°: v = π/2·90/T ≤ 100 and a = π²/2·90/T² ≤ 400, so
+        // T ≥ max(1.414, 1.054) = 1.4137 s.
+        let err = parse(
+            Path::new("t.toml"),
+            &format!("{HEAD}[[move]]\nto = {{ a = 90.0 }}\nduration = 1.0\n"),
+        )
+        .err()
+        .unwrap();
+        assert_eq!(err.key, "moves[0].duration");
+        assert!(
+            err.message
+                .contains("needs a velocity of 141.4/s on axis \"a\""),
+            "{}",
+            err.message
+        );
+        assert!(err.message.contains("is 1.414 s"), "{}", err.message);
+        // At that duration it is accepted.
+        assert!(
+            parse(
+                Path::new("t.toml"),
+                &format!("{HEAD}[[move]]\nto = {{ a = 90.0 }}\nduration = 1.4138\n"),
+            )
+            .is_ok()
+        );
+    }
+
+    #[test]
+    fn durations_read_in_their_largest_unit() {
+        assert_eq!(super::human_duration(90.0), "90 s");
+        assert_eq!(super::human_duration(600.0), "10 min");
+        assert_eq!(super::human_duration(86_400.0 * 3.0), "3 days");
+        assert_eq!(super::human_duration(1e12), "31688 years");
+    }
+}

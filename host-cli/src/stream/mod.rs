@@ -5,6 +5,7 @@
 
 mod log;
 mod pacer;
+mod send;
 mod setup;
 mod stop;
 mod summary;
@@ -150,98 +151,6 @@ pub(super) fn failed(error: anyhow::Error) -> PortFailed {
 impl Ticker<'_> {
     fn several(&self) -> bool {
         self.links.len() > 1
-    }
-
-    /// Writes `bytes` to link `k` (or prints them for a dry run).
-    fn put(&mut self, k: usize, planned: f64, bytes: &[u8]) -> Result<(), PortFailed> {
-        let several = self.several();
-        let Some(link) = self.links.get_mut(k) else {
-            return Ok(());
-        };
-        let written = match &mut link.sink {
-            Sink::Port(port) => port.write_all(bytes).map_err(|e| {
-                anyhow!(
-                    "{} failed after {} of {} frames: {e}; the port is gone or the controller stopped answering",
-                    link.path,
-                    self.summary.frames,
-                    self.summary.planned
-                )
-            }),
-            Sink::Print => match self.out.as_mut() {
-                Some(out) if several => {
-                    writeln!(out, "{planned:.6} {} {}", link.ctl.name, hex(bytes)).map_err(Into::into)
-                }
-                Some(out) => writeln!(out, "{planned:.6} {}", hex(bytes)).map_err(Into::into),
-                None => Ok(()),
-            },
-        };
-        if let Err(error) = written {
-            link.failed = true;
-            return Err(PortFailed { error });
-        }
-        if let Some(p) = self.summary.ports.get_mut(k) {
-            p.2 += bytes.len() as u64;
-        }
-        self.summary.bytes += bytes.len() as u64;
-        Ok(())
-    }
-
-    fn log_row(
-        &mut self,
-        k: usize,
-        kind: Kind,
-        planned: f64,
-        values: Option<&[Option<i32>]>,
-        bytes: &[u8],
-        read: Option<&ReadBack>,
-    ) -> Result<(), PortFailed> {
-        let (Some(l), Some(link)) = (self.log.as_mut(), self.links.get(k)) else {
-            return Ok(());
-        };
-        l.row(
-            kind,
-            planned,
-            self.summary.elapsed,
-            &link.ctl.name,
-            &link.axes,
-            values,
-            bytes,
-            read,
-        )
-        .map_err(failed)
-    }
-
-    /// Sends each live controller's torque-on preamble.
-    fn preamble(&mut self) -> Result<(), PortFailed> {
-        for k in 0..self.links.len() {
-            let mut pre = Vec::new();
-            if let Some(link) = self.links.get(k) {
-                link.ctl
-                    .protocol
-                    .preamble(&link.channels, &mut pre)
-                    .map_err(failed)?;
-            }
-            if pre.is_empty() {
-                continue;
-            }
-            if let Some(out) = self.out.as_mut() {
-                let name = self.links.get(k).map_or("", |l| l.ctl.name.as_str());
-                let r = if self.links.len() > 1 {
-                    writeln!(out, "preamble {name} {}", hex(&pre))
-                } else {
-                    writeln!(out, "preamble {}", hex(&pre))
-                };
-                r.map_err(|e| failed(e.into()))?;
-                self.summary.bytes += pre.len() as u64;
-            } else {
-                self.put(k, 0.0, &pre).map_err(|mut f| {
-                    f.error = f.error.context("sending the torque-on preamble");
-                    f
-                })?;
-            }
-            self.log_row(k, Kind::Preamble, 0.0, None, &pre, None)?;
-        }
-        Ok(())
     }
 
     /// Plays `ticks` (planned time, positions of every axis) as frames of
@@ -644,4 +553,137 @@ fn stream_all(
     };
     stop::on_stop(tk, opts, interrupts)?;
     Ok(stopped)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use serialport::SerialPort;
+    use std::io::Read;
+
+    /// A motion of one Maestro axis, 0.1 s at 50 Hz (6 frames).
+    fn motion() -> Motion {
+        let text = "rate_hz = 50\n[controller]\nprotocol = \"maestro\"\n[[axis]]\nname = \"a\"\nchannel = 3\nmin = -90.0\nmax = 90.0\nhome = 0.0\n[[move]]\nto = { a = 45.0 }\nduration = 0.1\nease = \"linear\"\n";
+        crate::motion::parse(std::path::Path::new("t.toml"), text).unwrap()
+    }
+
+    fn options(target: Target, on_stop: OnStop) -> Options {
+        Options {
+            target,
+            baud: None,
+            rate_hz: 50.0,
+            log: None,
+            verify: false,
+            on_stop,
+            dry_run: false,
+            progress: false,
+            sim_record: None,
+            pacing: Pacing::Spin,
+        }
+    }
+
+    /// Set Target, compact (Maestro user's guide): 0x84, channel, then the
+    /// target in quarter-µs, low 7 bits and high 7 bits.
+    fn set_target(channel: u8, quarter_us: u16) -> [u8; 4] {
+        [
+            0x84,
+            channel,
+            (quarter_us & 0x7F) as u8,
+            (quarter_us >> 7) as u8,
+        ]
+    }
+
+    /// Streams `m` to a pseudo-terminal and returns what arrived.
+    fn stream_to_pty(
+        m: &Motion,
+        on_stop: OnStop,
+        presses: u32,
+    ) -> (Result<Outcome, StreamError>, Vec<u8>) {
+        let (mut master, path) = crate::sim::pty().unwrap();
+        master.set_timeout(Duration::from_millis(50)).unwrap();
+        let reader = std::thread::spawn(move || {
+            let mut got = Vec::new();
+            let mut buf = [0u8; 256];
+            let mut idle = 0;
+            while idle < 20 {
+                match master.read(&mut buf) {
+                    Ok(n) if n > 0 => {
+                        got.extend_from_slice(&buf[..n]);
+                        idle = 0;
+                    }
+                    // After a hang-up serialport reports it before the
+                    // bytes still queued: read those directly.
+                    Err(_) if master.bytes_to_read().is_ok_and(|n| n > 0) => {
+                        use std::os::fd::AsRawFd;
+                        if let Ok(n) = nix::unistd::read(master.as_raw_fd(), &mut buf) {
+                            got.extend_from_slice(&buf[..n]);
+                        }
+                    }
+                    _ => {
+                        idle += 1;
+                        std::thread::sleep(Duration::from_millis(50));
+                    }
+                }
+            }
+            got
+        });
+        let interrupts = AtomicU32::new(presses);
+        let opts = options(Target::Ports(vec![(None, path)]), on_stop);
+        let out = run(m, &opts, &interrupts).unwrap();
+        (out, reader.join().unwrap())
+    }
+
+    #[test]
+    fn every_frame_reaches_the_port_as_the_manual_encodes_it() {
+        let m = motion();
+        let (out, got) = stream_to_pty(&m, OnStop::Hold, 0);
+        let s = match out {
+            Ok(Outcome::Done(s)) => s,
+            Ok(Outcome::Interrupted(s)) => panic!("interrupted: {s}"),
+            Err(e) => panic!("{}: {}", e.error, e.summary),
+        };
+        assert_eq!((s.frames, s.planned), (6, 6));
+        // Linear from 0° to 45° over 0.1 s: 1500 µs + 1000/180·a µs.
+        let want: Vec<u8> = (0..6)
+            .flat_map(|k| {
+                let a = 45.0 * f64::from(k) / 5.0;
+                let q = (4.0 * (1500.0 + 1000.0 * a / 180.0)).round() as u16;
+                set_target(3, q)
+            })
+            .collect();
+        assert_eq!(got, want);
+        assert_eq!(s.bytes, 24);
+        assert!(s.lateness.count() == 6 && s.elapsed >= 0.1);
+    }
+
+    #[test]
+    fn an_interrupt_before_the_first_frame_sends_only_the_on_stop_action() {
+        let m = motion();
+        let (out, got) = stream_to_pty(&m, OnStop::Off, 1);
+        let s = match out {
+            Ok(Outcome::Interrupted(s)) => s,
+            Ok(Outcome::Done(s)) => panic!("done: {s}"),
+            Err(e) => panic!("{}: {}", e.error, e.summary),
+        };
+        assert_eq!((s.frames, s.on_stop_frames), (0, 1));
+        assert_eq!(got, set_target(3, 0));
+        // Hold: nothing at all.
+        let (_, got) = stream_to_pty(&m, OnStop::Hold, 1);
+        assert!(got.is_empty());
+    }
+
+    #[test]
+    fn options_the_protocol_cannot_honour_are_refused_before_anything_opens() {
+        let text = "rate_hz = 50\n[controller]\nprotocol = \"ssc32\"\n[[axis]]\nname = \"a\"\nchannel = 3\nmin = -90.0\nmax = 90.0\n[[move]]\nwait = 0.1\n";
+        let m = crate::motion::parse(std::path::Path::new("t.toml"), text).unwrap();
+        let opts = options(
+            Target::Ports(vec![(None, "/nonexistent".into())]),
+            OnStop::Off,
+        );
+        let err = run(&m, &opts, &AtomicU32::new(0)).err().unwrap();
+        assert!(
+            err.to_string()
+                .contains("ssc32 protocol has no command that switches outputs off")
+        );
+    }
 }

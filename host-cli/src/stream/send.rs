@@ -1,0 +1,101 @@
+//! Writing to the controllers: one frame to one port (or, in a dry run, to
+//! stdout), the torque-on preamble, and the log row of each.
+
+use super::{Kind, PortFailed, Sink, Ticker, failed, hex};
+use crate::protocol::ReadBack;
+use anyhow::anyhow;
+use std::io::Write;
+
+impl Ticker<'_> {
+    /// Writes `bytes` to link `k` (or prints them for a dry run).
+    pub(super) fn put(&mut self, k: usize, planned: f64, bytes: &[u8]) -> Result<(), PortFailed> {
+        let several = self.several();
+        let Some(link) = self.links.get_mut(k) else {
+            return Ok(());
+        };
+        let written = match &mut link.sink {
+            Sink::Port(port) => port.write_all(bytes).map_err(|e| {
+                anyhow!(
+                    "{} failed after {} of {} frames: {e}; the port is gone or the controller stopped answering",
+                    link.path,
+                    self.summary.frames,
+                    self.summary.planned
+                )
+            }),
+            Sink::Print => match self.out.as_mut() {
+                Some(out) if several => {
+                    writeln!(out, "{planned:.6} {} {}", link.ctl.name, hex(bytes)).map_err(Into::into)
+                }
+                Some(out) => writeln!(out, "{planned:.6} {}", hex(bytes)).map_err(Into::into),
+                None => Ok(()),
+            },
+        };
+        if let Err(error) = written {
+            link.failed = true;
+            return Err(PortFailed { error });
+        }
+        if let Some(p) = self.summary.ports.get_mut(k) {
+            p.2 += bytes.len() as u64;
+        }
+        self.summary.bytes += bytes.len() as u64;
+        Ok(())
+    }
+
+    pub(super) fn log_row(
+        &mut self,
+        k: usize,
+        kind: Kind,
+        planned: f64,
+        values: Option<&[Option<i32>]>,
+        bytes: &[u8],
+        read: Option<&ReadBack>,
+    ) -> Result<(), PortFailed> {
+        let (Some(l), Some(link)) = (self.log.as_mut(), self.links.get(k)) else {
+            return Ok(());
+        };
+        l.row(
+            kind,
+            planned,
+            self.summary.elapsed,
+            &link.ctl.name,
+            &link.axes,
+            values,
+            bytes,
+            read,
+        )
+        .map_err(failed)
+    }
+
+    /// Sends each live controller's torque-on preamble.
+    pub(super) fn preamble(&mut self) -> Result<(), PortFailed> {
+        for k in 0..self.links.len() {
+            let mut pre = Vec::new();
+            if let Some(link) = self.links.get(k) {
+                link.ctl
+                    .protocol
+                    .preamble(&link.channels, &mut pre)
+                    .map_err(failed)?;
+            }
+            if pre.is_empty() {
+                continue;
+            }
+            if let Some(out) = self.out.as_mut() {
+                let name = self.links.get(k).map_or("", |l| l.ctl.name.as_str());
+                let r = if self.links.len() > 1 {
+                    writeln!(out, "preamble {name} {}", hex(&pre))
+                } else {
+                    writeln!(out, "preamble {}", hex(&pre))
+                };
+                r.map_err(|e| failed(e.into()))?;
+                self.summary.bytes += pre.len() as u64;
+            } else {
+                self.put(k, 0.0, &pre).map_err(|mut f| {
+                    f.error = f.error.context("sending the torque-on preamble");
+                    f
+                })?;
+            }
+            self.log_row(k, Kind::Preamble, 0.0, None, &pre, None)?;
+        }
+        Ok(())
+    }
+}
