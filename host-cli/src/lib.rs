@@ -11,6 +11,7 @@ pub mod axis;
 pub mod device;
 pub mod error;
 pub mod motion;
+pub mod moves;
 pub mod output;
 pub mod plan;
 pub mod plot;

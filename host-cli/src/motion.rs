@@ -4,6 +4,7 @@
 
 use crate::axis::{Axis, axis};
 use crate::error::{Locator, MotionError, found, from_toml, num};
+use crate::moves;
 use crate::plan::{self, Plan};
 use crate::protocol::{self, Info, Options, Protocol};
 use crate::raw::{MAX_MOVES, RawAxis, RawFile, RawMove, RawMoves, max_moves_exceeded, move_chunks};
@@ -195,7 +196,12 @@ pub fn parse(file: &Path, text: &str) -> Result<Motion, MotionError> {
                 }),
             )),
         };
-    let plan = plan::build(&loc, &axes, moves)?;
+    // Stage two for the moves: each validated on its own into a spec, which
+    // is all the planner sees.
+    let specs = moves
+        .enumerate()
+        .map(|(i, m)| m.and_then(|m| moves::spec(&loc, i, &m, &axes)));
+    let plan = plan::build(&loc, &axes, specs)?;
     Ok(Motion {
         file: file.to_path_buf(),
         rate_hz,
@@ -410,7 +416,12 @@ mod tests {
                         .unwrap()
                     })
                     .collect();
-                plan::build(&loc, &axes, raw.moves.into_iter().map(Ok)).unwrap()
+                let specs = raw
+                    .moves
+                    .iter()
+                    .enumerate()
+                    .map(|(i, m)| crate::moves::spec(&loc, i, m, &axes));
+                plan::build(&loc, &axes, specs).unwrap()
             };
             if chunked.plan.duration() < 60.0 {
                 let a = rows(&chunked);

@@ -1,10 +1,10 @@
 //! Joint moves (`to = { axis = position, … }`): with a duration along an
 //! ease, or the shortest time under the axes' limits.
 
-use super::{Kind, MAX_AXES, PieceEval, axis_index, ease_peaks, in_range, key, positive, reject};
+use super::{Kind, MAX_AXES, PieceEval, ease_peaks};
 use crate::axis::Axis;
 use crate::error::{Locator, MotionError};
-use crate::raw::RawMove;
+use crate::moves::{MoveSpec, What, key};
 use servoease::{AccelShape, AnyEase, Ease, Limits, Move, Profile, Sample, SyncMove};
 
 /// An ease on the heap at its own size: nothing at all for the
@@ -105,49 +105,35 @@ fn joint_piece<E: Shape>(
     by_axes!(1 2 3 4 5 6 7 8 9 10 11 12 13 14 15)
 }
 
+/// A joint move from `here`: with its duration along its ease (sine by
+/// default), or the shortest time under the moving axes' limits.
 pub(crate) fn joint(
     loc: &Locator<'_>,
-    i: usize,
-    m: &RawMove,
+    spec: &MoveSpec,
     axes: &[Axis],
     here: &[f64],
 ) -> Result<(f64, Kind), MotionError> {
-    reject(loc, i, m, "joint", &["duration"])?;
-    let to =
-        m.to.as_ref()
-            .ok_or_else(|| loc.nowhere(key(i, "to"), "missing"))?;
+    let i = spec.i;
+    let What::Joint { to, to_span, ease } = &spec.what else {
+        return Err(loc.nowhere(key(i, "to"), "is not a joint move"));
+    };
     let mut end = here.to_vec();
-    if to.get_ref().is_empty() {
-        return Err(loc.at(
-            to.span(),
-            key(i, "to"),
-            "names no axis: give to = { axis = position, … }",
-        ));
-    }
-    for (name, value) in to.get_ref() {
-        let k = key(i, &format!("to.{name}"));
-        let idx = axis_index(loc, axes, name, to.span(), k.clone())?;
-        let v = value
-            .as_float()
-            .or_else(|| value.as_integer().map(|x| x as f64))
-            .ok_or_else(|| loc.at(to.span(), k.clone(), format!("= {value} must be a number")))?;
-        let a = axes
-            .get(idx)
-            .ok_or_else(|| loc.nowhere(k.clone(), "no such axis"))?;
+    for &(idx, v) in to {
         if let Some(slot) = end.get_mut(idx) {
-            *slot = in_range(loc, a, v, to.span(), k)?;
+            *slot = v;
         }
     }
-    let ease = super::ease::ease(loc, i, m)?;
+    let ease = ease.clone();
+    let to_span = to_span.clone();
     let pad = |v: &[f64]| -> [f64; MAX_AXES] {
         std::array::from_fn(|k| v.get(k).copied().unwrap_or(0.0))
     };
     let (s16, e16) = (pad(here), pad(&end));
-    if let Some(d) = &m.duration {
-        let dur = positive(loc, d, key(i, "duration"))?;
+    if let Some(d) = &spec.duration {
+        let dur = d.value;
         let mv = Move::new(s16, e16, dur, ease.unwrap_or(AnyEase::Sine))
             .and_then(|mv| joint_piece(axes.len(), &mv))
-            .map_err(|e| loc.at(d.span(), key(i, "duration"), e.to_string()))?;
+            .map_err(|e| loc.at(d.span.clone(), key(i, "duration"), e.to_string()))?;
         return Ok((dur, Kind::Drive(mv)));
     }
     // No duration: the shortest time under the limits of the moving axes.
@@ -161,7 +147,7 @@ pub(crate) fn joint(
                 None
             };
             if let Some(what) = missing {
-                return Err(loc.at(to.span(), key(i, "duration"), format!("missing, and axis \"{}\" has no {what}: give the move a duration or the axis its limits", a.name)));
+                return Err(loc.at(to_span.clone(), key(i, "duration"), format!("missing, and axis \"{}\" has no {what}: give the move a duration or the axis its limits", a.name)));
             }
         }
     }
@@ -182,14 +168,14 @@ pub(crate) fn joint(
     match ease {
         None => {
             let mv = SyncMove::synchronized(s16, e16, limits, AccelShape::Constant)
-                .map_err(|e| loc.at(to.span(), key(i, "to"), e.to_string()))?;
+                .map_err(|e| loc.at(to_span.clone(), key(i, "to"), e.to_string()))?;
             match mv {
                 None => Ok((0.0, Kind::Dwell)),
                 Some(mv) => Ok((
                     mv.duration(),
                     Kind::Drive(
                         joint_piece(axes.len(), &mv)
-                            .map_err(|e| loc.at(to.span(), key(i, "to"), e.to_string()))?,
+                            .map_err(|e| loc.at(to_span.clone(), key(i, "to"), e.to_string()))?,
                     ),
                 )),
             }
@@ -212,7 +198,7 @@ pub(crate) fn joint(
             }
             let mv = Move::new(s16, e16, dur, e)
                 .and_then(|mv| joint_piece(axes.len(), &mv))
-                .map_err(|err| loc.at(to.span(), key(i, "to"), err.to_string()))?;
+                .map_err(|err| loc.at(to_span.clone(), key(i, "to"), err.to_string()))?;
             Ok((dur, Kind::Drive(mv)))
         }
     }

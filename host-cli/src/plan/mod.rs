@@ -9,22 +9,15 @@ mod path;
 
 use crate::axis::Axis;
 use crate::error::{Locator, MotionError};
-use crate::raw::RawMove;
+use crate::moves::{At, MoveSpec, What, key};
 use servoease::{Profile, Sample};
-use std::ops::Range;
-use toml::Spanned;
 
 pub(crate) use ease::ease_peaks;
 
 /// Most axes a plan drives (joint moves pad to this many).
 pub const MAX_AXES: usize = 16;
-/// Most points in a path or keys in an orientation move.
-pub const MAX_KEYS: usize = 64;
 /// Entries of each path's arc-length table.
 pub const TABLE: usize = 257;
-/// How far from 1 a quaternion key's length may be: within it the key is
-/// normalized (rounding in a file's digits), beyond it refused.
-pub const QUAT_NORM_TOLERANCE: f64 = 1e-3;
 /// Most path and orientation moves in a file: each holds its curve and a
 /// 257-entry arc-length table (about 10 KB), so 10 000 take about 100 MB.
 pub const MAX_CURVE_MOVES: usize = 10_000;
@@ -158,16 +151,12 @@ impl Profile<f64> for Plan {
 
 // ---- building ---------------------------------------------------------------
 
-pub(crate) fn key(i: usize, k: &str) -> String {
-    format!("moves[{i}].{k}")
-}
-
-/// Builds the plan of a file's moves over its axes, taking the moves one at
-/// a time (the caller may parse each just before it is needed).
+/// Builds the plan of a file's validated moves over its axes, one at a
+/// time (the caller may parse and validate each just before it is needed).
 pub(crate) fn build(
     loc: &Locator<'_>,
     axes: &[Axis],
-    moves: impl Iterator<Item = Result<Spanned<RawMove>, MotionError>>,
+    specs: impl Iterator<Item = Result<MoveSpec, MotionError>>,
 ) -> Result<Plan, MotionError> {
     let start: Vec<f64> = axes.iter().map(|a| a.home).collect();
     let mut plan = Plan {
@@ -179,35 +168,21 @@ pub(crate) fn build(
     let mut any = false;
     let mut curves = 0usize;
     let mut end = vec![Sample::default(); axes.len()];
-    for (i, sm) in moves.enumerate() {
-        let sm = sm?;
+    for spec in specs {
+        let spec = spec?;
         any = true;
-        let m = sm.get_ref();
-        let kinds: Vec<(&str, Range<usize>)> = [
-            m.to.as_ref().map(|x| ("to", x.span())),
-            m.wait.as_ref().map(|x| ("wait", x.span())),
-            m.path.as_ref().map(|x| ("path", x.span())),
-            m.orientation.as_ref().map(|x| ("orientation", x.span())),
-        ]
-        .into_iter()
-        .flatten()
-        .collect();
-        let (kind, kspan) = match kinds.as_slice() {
-            [one] => one.clone(),
-            [] => return Err(loc.at(sm.span(), format!("moves[{i}]"), "is not a move: give one of to = {…}, wait = seconds, path = \"…\" or orientation = \"…\"")),
-            [_, (second, span), ..] => return Err(loc.at(span.clone(), key(i, second), format!("a move is one of to, wait, path, orientation; this one has both {} and {second}", kinds.first().map_or("", |k| k.0)))),
-        };
-        if matches!(kind, "path" | "orientation") {
+        let i = spec.i;
+        if matches!(spec.what, What::Path { .. } | What::Orientation { .. }) {
             curves += 1;
             if curves > MAX_CURVE_MOVES {
-                return Err(loc.at(kspan, format!("moves[{i}]"), format!("is path or orientation move number {curves}: a motion file may have at most {MAX_CURVE_MOVES} (split it into several files)")));
+                return Err(loc.at(spec.span.clone(), format!("moves[{i}]"), format!("is path or orientation move number {curves}: a motion file may have at most {MAX_CURVE_MOVES} (split it into several files)")));
             }
         }
-        let (duration, kind) = match kind {
-            "wait" => dwell(loc, i, m)?,
-            "to" => joint::joint(loc, i, m, axes, &here)?,
-            "path" => path::path(loc, i, m, axes, &here, kspan.clone())?,
-            _ => orientation::orientation(loc, i, m, axes, &here, kspan.clone())?,
+        let (duration, kind) = match &spec.what {
+            What::Dwell => (spec.duration.as_ref().map_or(0.0, |d| d.value), Kind::Dwell),
+            What::Joint { .. } => joint::joint(loc, &spec, axes, &here)?,
+            What::Path { .. } => path::path(loc, &spec, axes, &here)?,
+            What::Orientation { .. } => orientation::orientation(loc, &spec, axes, &here)?,
         };
         if duration <= 0.0 {
             // A joint move to where the axes already are, without duration.
@@ -216,7 +191,7 @@ pub(crate) fn build(
         let total = plan.duration + duration;
         if total > MAX_DURATION_S {
             return Err(loc.at(
-                m.duration.as_ref().or(m.wait.as_ref()).map_or(kspan, Spanned::span),
+                spec.duration.as_ref().map_or(spec.span.clone(), |d| d.span.clone()),
                 format!("moves[{i}]"),
                 format!(
                     "the motion would last {} ({} s) by the end of this move; a motion file may last at most 24 h (86400 s)",
@@ -225,7 +200,7 @@ pub(crate) fn build(
                 ),
             ));
         }
-        if let (Some(d), Kind::Drive(p)) = (&m.duration, &kind) {
+        if let (Some(d), Kind::Drive(p)) = (&spec.duration, &kind) {
             within_limits(loc, i, d, axes, p.as_ref(), duration)?;
         }
         let piece = Piece {
@@ -274,7 +249,7 @@ pub(crate) fn human_duration(s: f64) -> String {
 fn within_limits(
     loc: &Locator<'_>,
     i: usize,
-    d: &Spanned<f64>,
+    d: &At<f64>,
     axes: &[Axis],
     piece: &dyn PieceEval,
     duration: f64,
@@ -326,7 +301,7 @@ fn within_limits(
         ("/s²", "an acceleration")
     };
     Err(loc.at(
-        d.span(),
+        d.span.clone(),
         key(i, "duration"),
         format!(
             "= {} s needs {noun} of {}{per} on axis \"{name}\", above its {what} = {}; the shortest duration within every axis's limits is {} s",
@@ -336,116 +311,6 @@ fn within_limits(
             crate::error::num_sig(duration * stretch * (1.0 + 1e-9)),
         ),
     ))
-}
-
-pub(crate) const EASE_KEYS: [&str; 5] = ["ease", "k1", "k2", "t1", "t2"];
-
-/// Errors on any key present that a move of this kind does not take.
-pub(crate) fn reject(
-    loc: &Locator<'_>,
-    i: usize,
-    m: &RawMove,
-    kind: &str,
-    allowed: &[&str],
-) -> Result<(), MotionError> {
-    let present: [(&str, Option<Range<usize>>); 13] = [
-        ("duration", m.duration.as_ref().map(Spanned::span)),
-        ("ease", m.ease.as_ref().map(Spanned::span)),
-        ("k1", m.k1.as_ref().map(Spanned::span)),
-        ("k2", m.k2.as_ref().map(Spanned::span)),
-        ("t1", m.t1.as_ref().map(Spanned::span)),
-        ("t2", m.t2.as_ref().map(Spanned::span)),
-        ("axes", m.axes.as_ref().map(Spanned::span)),
-        ("points", m.points.as_ref().map(Spanned::span)),
-        ("tangents", m.tangents.as_ref().map(Spanned::span)),
-        ("tension", m.tension.as_ref().map(Spanned::span)),
-        ("continuity", m.continuity.as_ref().map(Spanned::span)),
-        ("bias", m.bias.as_ref().map(Spanned::span)),
-        ("keys_ypr", m.keys_ypr.as_ref().map(Spanned::span)),
-    ];
-    let eases_ok = kind != "wait";
-    for (k, span) in present {
-        let ok = allowed.contains(&k) || (eases_ok && EASE_KEYS.contains(&k));
-        if let (Some(span), false) = (span, ok) {
-            return Err(loc.at(span, key(i, k), format!("does not apply to a {kind} move")));
-        }
-    }
-    if kind == "wait" {
-        for (k, v) in [("keys", &m.keys), ("ease_keys", &m.ease_keys)] {
-            if let Some(v) = v {
-                return Err(loc.at(v.span(), key(i, k), "does not apply to a wait move"));
-            }
-        }
-    }
-    Ok(())
-}
-
-pub(crate) fn positive(loc: &Locator<'_>, v: &Spanned<f64>, k: String) -> Result<f64, MotionError> {
-    let x = *v.get_ref();
-    if x.is_finite() && x > 0.0 {
-        Ok(x)
-    } else {
-        Err(loc.at(
-            v.span(),
-            k,
-            format!(
-                "= {} must be a positive number of seconds",
-                crate::error::num(x)
-            ),
-        ))
-    }
-}
-
-pub(crate) fn dwell(loc: &Locator<'_>, i: usize, m: &RawMove) -> Result<(f64, Kind), MotionError> {
-    reject(loc, i, m, "wait", &[])?;
-    let w = m
-        .wait
-        .as_ref()
-        .ok_or_else(|| loc.nowhere(key(i, "wait"), "missing"))?;
-    Ok((positive(loc, w, key(i, "wait"))?, Kind::Dwell))
-}
-
-pub(crate) fn axis_index(
-    loc: &Locator<'_>,
-    axes: &[Axis],
-    name: &str,
-    span: Range<usize>,
-    k: String,
-) -> Result<usize, MotionError> {
-    axes.iter().position(|a| a.name == name).ok_or_else(|| {
-        let names: Vec<&str> = axes.iter().map(|a| a.name.as_str()).collect();
-        loc.at(
-            span,
-            k,
-            format!("no axis named \"{name}\" (axes: {})", names.join(", ")),
-        )
-    })
-}
-
-pub(crate) fn in_range(
-    loc: &Locator<'_>,
-    a: &Axis,
-    v: f64,
-    span: Range<usize>,
-    k: String,
-) -> Result<f64, MotionError> {
-    if !v.is_finite() {
-        return Err(loc.at(span, k, format!("= {v} must be a finite number")));
-    }
-    if v < a.min || v > a.max {
-        return Err(loc.at(
-            span,
-            k,
-            format!(
-                "= {} is outside {}'s range {}..{}",
-                crate::error::num(v),
-                a.name,
-                crate::error::num(a.min),
-                crate::error::num(a.max)
-            ),
-        ));
-    }
-    Ok(v)
 }
 
 #[cfg(test)]

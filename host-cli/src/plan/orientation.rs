@@ -1,14 +1,11 @@
 //! Orientation moves: pan/tilt(/roll) from an orientation interpolated on
 //! the unit sphere (piecewise slerp, or a smooth Bézier spline).
 
-use super::path::move_axes;
-use super::{Kind, MAX_KEYS, PieceEval, QUAT_NORM_TOLERANCE, key, positive, reject};
+use super::{Kind, PieceEval};
 use crate::axis::Axis;
 use crate::error::{Locator, MotionError};
-use crate::raw::RawMove;
+use crate::moves::{MAX_KEYS, MoveSpec, What, key};
 use servoease::{AnyEase, Ease, OrientationMotion, OrientationSpline, Profile, Quat, Sample};
-use std::ops::Range;
-use toml::Spanned;
 
 enum Orient {
     /// Piecewise slerp through the keys, parameterized by angle.
@@ -108,77 +105,29 @@ impl PieceEval for OrientationPiece {
     }
 }
 
+/// A validated orientation move from `here`: its first key must be where
+/// its axes are, and the angles stay inside the axes' ranges.
 pub(crate) fn orientation(
     loc: &Locator<'_>,
-    i: usize,
-    m: &RawMove,
+    spec: &MoveSpec,
     axes: &[Axis],
     here: &[f64],
-    kspan: Range<usize>,
 ) -> Result<(f64, Kind), MotionError> {
-    reject(loc, i, m, "orientation", &["duration", "axes", "keys_ypr"])?;
-    let kind = m.orientation.as_ref().map_or("", |p| p.get_ref().as_str());
-    if kind != "slerp" && kind != "bezier" {
-        return Err(loc.at(
-            kspan,
-            key(i, "orientation"),
-            format!("\"{kind}\" is not slerp or bezier"),
-        ));
-    }
-    let idx = move_axes(loc, i, m, axes, kspan.clone())?;
-    if !(2..=3).contains(&idx.len()) {
-        return Err(loc.at(m.axes.as_ref().map_or(kspan, Spanned::span), key(i, "axes"), format!("names {} axes: an orientation move drives pan and tilt (yaw, pitch), and optionally roll", idx.len())));
-    }
-    let d = m.duration.as_ref().ok_or_else(|| {
-        loc.at(
-            kspan.clone(),
-            key(i, "duration"),
-            "missing: an orientation move needs a duration",
-        )
-    })?;
-    let duration = positive(loc, d, key(i, "duration"))?;
-    let ease = super::ease::ease(loc, i, m)?.unwrap_or(AnyEase::Linear);
-    let (keys, kkey, kspan2): (Vec<Quat<f64>>, &str, Range<usize>) = match (&m.keys_ypr, &m.keys) {
-        (Some(_), Some(q)) => return Err(loc.at(q.span(), key(i, "keys"), "give keys_ypr or keys, not both")),
-        (None, None) => return Err(loc.at(kspan, key(i, "keys_ypr"), "missing: the orientations, keys_ypr = [[yaw, pitch, roll], …] in degrees or keys = [[w, x, y, z], …]")),
-        (Some(y), None) => {
-            let mut out = Vec::new();
-            for (j, k) in y.get_ref().iter().enumerate() {
-                let [yaw, pitch, roll] = <[f64; 3]>::try_from(k.as_slice()).map_err(|_| loc.at(y.span(), format!("moves[{i}].keys_ypr[{j}]"), format!("has {} numbers: each key is [yaw, pitch, roll] in degrees", k.len())))?;
-                out.push(Quat::from_ypr(yaw.to_radians(), pitch.to_radians(), roll.to_radians()).map_err(|e| loc.at(y.span(), format!("moves[{i}].keys_ypr[{j}]"), e.to_string()))?);
-            }
-            (out, "keys_ypr", y.span())
-        }
-        (None, Some(q)) => {
-            let mut out = Vec::new();
-            for (j, k) in q.get_ref().iter().enumerate() {
-                let wxyz = <[f64; 4]>::try_from(k.as_slice()).map_err(|_| loc.at(q.span(), format!("moves[{i}].keys[{j}]"), format!("has {} numbers: each key is [w, x, y, z]", k.len())))?;
-                let norm = wxyz.iter().map(|c| c * c).sum::<f64>().sqrt();
-                if !(norm - 1.0).abs().le(&QUAT_NORM_TOLERANCE) {
-                    return Err(loc.at(q.span(), format!("moves[{i}].keys[{j}]"), format!("has length {}: a rotation quaternion [w, x, y, z] has length 1 (within {QUAT_NORM_TOLERANCE} it is normalized)", crate::error::num_sig(norm))));
-                }
-                out.push(Quat::from_wxyz(wxyz).map_err(|_| loc.at(q.span(), format!("moves[{i}].keys[{j}]"), "is not a rotation (zero or not finite)"))?);
-            }
-            (out, "keys", q.span())
-        }
+    let i = spec.i;
+    let What::Orientation {
+        slerp,
+        axes: idx,
+        keys,
+        keys_key: kkey,
+        ease,
+    } = &spec.what
+    else {
+        return Err(loc.nowhere(key(i, "orientation"), "is not an orientation move"));
     };
-    if keys.len() < 2 {
-        return Err(loc.at(kspan2, key(i, kkey), "needs at least 2 orientations"));
-    }
-    if keys.len() > MAX_KEYS {
-        return Err(loc.at(
-            kspan2,
-            key(i, kkey),
-            format!("has more than {MAX_KEYS} orientations"),
-        ));
-    }
-    // Every key's angles within the axes' ranges, and roll zero if no roll axis.
-    for (j, q) in keys.iter().enumerate() {
-        let ypr = q.to_ypr().map(f64::to_degrees);
-        if idx.len() == 2 && ypr[2].abs() > 1e-6 {
-            return Err(loc.at(kspan2.clone(), format!("moves[{i}].{kkey}[{j}]"), format!("has roll {:.3}° but the move drives only {} axes (pan, tilt): add a roll axis or make roll 0", ypr[2], idx.len())));
-        }
-    }
+    let (idx, kkey, ease) = (idx.clone(), *kkey, ease.clone());
+    let kspan2 = keys.span.clone();
+    let keys = keys.value.clone();
+    let duration = spec.duration.as_ref().map_or(0.0, |d| d.value);
     let first = keys
         .first()
         .map_or([0.0; 3], |q| q.to_ypr().map(f64::to_degrees));
@@ -194,7 +143,7 @@ pub(crate) fn orientation(
     if off {
         return Err(loc.at(kspan2, format!("moves[{i}].{kkey}[0]"), format!("= yaw/pitch/roll {:?}° is not where the axes are: {now:?} (the first orientation must be the current one)", &first[..idx.len()])));
     }
-    let orient = if kind == "slerp" {
+    let orient = if *slerp {
         let mut keys = keys;
         for k in 1..keys.len() {
             let prev = keys[k - 1];
