@@ -156,7 +156,9 @@ macro_rules! impl_float {
 
             #[inline]
             fn from_usize(n: usize) -> Self {
-                n as $t
+                // Through i64: one instruction on x86-64, where an unsigned
+                // 64-bit conversion takes several (counts here are small).
+                (n.min(i64::MAX as usize) as i64) as $t
             }
             #[inline]
             fn from_f64(x: f64) -> Self {

@@ -723,6 +723,7 @@ fn a_noisy_line_is_a_normal_line() {
     for (protocol, crc) in [
         ("dynamixel", false),
         ("lx16a", false),
+        ("feetech", false),
         ("maestro", true),
         ("maestro", false),
     ] {

@@ -442,3 +442,27 @@ fn ports_lists_each_port_with_its_type() {
         }
     }
 }
+
+#[test]
+fn feetech_positions_are_read_back_with_verify() {
+    for series in ["sts", "scs"] {
+        let dir = scratch(&format!("feetech-verify-{series}"));
+        let file = motion(
+            &dir,
+            "f.toml",
+            &format!(
+                "rate_hz = 50\n[controller]\nprotocol = \"feetech\"\nseries = \"{series}\"\n[[axis]]\nname = \"a\"\nchannel = 3\nmin = -90.0\nmax = 90.0\n[[axis]]\nname = \"b\"\nchannel = 7\nmin = -90.0\nmax = 90.0\n[[move]]\nto = {{ a = 60.0, b = -30.0 }}\nduration = 0.5\n"
+            ),
+        );
+        let out = run(&["stream", file.to_str().unwrap(), "--sim", "--verify", "-q"]);
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert!(out.status.success(), "{series}: {err}");
+        // 26 frames, two servos each; the simulated servo is at its goal
+        // at once, so it reads back exactly what was sent.
+        assert!(
+            err.contains("replies: 52 asked, 0 lost, 0 with a bad checksum"),
+            "{err}"
+        );
+        assert!(err.contains("a 0.000 (0), b 0.000 (0)"), "{err}");
+    }
+}

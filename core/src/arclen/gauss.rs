@@ -164,6 +164,7 @@ pub fn gauss<F: Float, const D: usize, C: Curve<F, D> + ?Sized>(
 ///
 /// # Errors
 /// As [`supersample`].
+#[inline]
 pub fn adaptive_gauss<F: Float, const D: usize, C: Curve<F, D> + ?Sized>(
     curve: &C,
     u0: F,

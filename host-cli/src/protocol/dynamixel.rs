@@ -7,7 +7,7 @@
 //! Velocity (0.229 rpm units, 4096 ticks a turn; 0 = at once), only with
 //! torque enabled; Present Position reads back where it is.
 
-use super::{Answer, Info, Options, Protocol, Replies, append};
+use super::{FramedReplies, Info, Options, Protocol, Replies, append};
 use crate::device::{Bus, Device};
 use crate::error::MotionError;
 use anyhow::Result;
@@ -99,15 +99,18 @@ impl Protocol for Dynamixel {
         let asked = Packet::sync_read(dynamixel::PRESENT_POSITION, 4, channels)
             .map_err(anyhow::Error::from)
             .and_then(|p| append::<600>(out, |buf| dynamixel::encode(&p, buf)));
+        // Each status: header 4, ID, length 2, instruction, error, 4 data,
+        // CRC 2 (a position needs no byte stuffing).
         Some(asked.map(|()| {
-            Box::new(StatusReplies {
-                dec: dynamixel::Decoder::new(),
-                left: channels.len(),
-                // Each status: header 4, ID, length 2, instruction, error,
-                // 4 data, CRC 2 (a position needs no byte stuffing).
-                expected: 15 * channels.len(),
-                answer: Answer::default(),
-            }) as Box<dyn Replies>
+            Box::new(FramedReplies::new(
+                dynamixel::Decoder::new(),
+                channels.len(),
+                15,
+                |p: &Packet| {
+                    let (_, data) = p.as_status()?;
+                    Some((p.id, i32::from_le_bytes(<[u8; 4]>::try_from(data).ok()?)))
+                },
+            )) as Box<dyn Replies>
         }))
     }
 
@@ -115,40 +118,6 @@ impl Protocol for Dynamixel {
         Box::new(SimDynamixel {
             dec: dynamixel::Decoder::new(),
         })
-    }
-}
-
-/// Status packets with Present Position, by ID.
-struct StatusReplies {
-    dec: dynamixel::Decoder,
-    left: usize,
-    expected: usize,
-    answer: Answer,
-}
-
-impl Replies for StatusReplies {
-    fn expected(&self) -> usize {
-        self.expected
-    }
-
-    fn push(&mut self, byte: u8) -> bool {
-        match self.dec.push(byte) {
-            Some(Ok(p)) => {
-                if let Some((_, data)) = p.as_status()
-                    && let Ok(four) = <[u8; 4]>::try_from(data)
-                {
-                    self.answer.positions.push((p.id, i32::from_le_bytes(four)));
-                    self.left = self.left.saturating_sub(1);
-                }
-            }
-            Some(Err(servoease::proto::Error::Checksum)) => self.answer.bad_checksums += 1,
-            _ => {}
-        }
-        self.left == 0
-    }
-
-    fn finish(self: Box<Self>) -> Answer {
-        self.answer
     }
 }
 

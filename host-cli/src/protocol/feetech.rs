@@ -7,7 +7,7 @@
 //! A simulated Feetech servo is at its goal at once; it answers Ping and
 //! reads of Present Position.
 
-use super::{Answer, Info, Options, Protocol, Replies, append, fit};
+use super::{FramedReplies, Info, Options, Protocol, Replies, append, fit};
 use crate::device::{Bus, Device, Track};
 use crate::error::MotionError;
 use anyhow::{Result, anyhow};
@@ -119,14 +119,18 @@ impl Protocol for Feetech {
         let asked = channels
             .iter()
             .try_for_each(|&id| put(&Packet::read(id, feetech::PRESENT_POSITION, 2), out));
+        // Status `FF FF ID 4 ERR word checksum`: 8 bytes each.
+        let position: fn(&Packet) -> Option<(u8, i32)> = match self.series {
+            Series::Sts => |p| word(p, Series::Sts),
+            Series::Scs => |p| word(p, Series::Scs),
+        };
         Some(asked.map(|()| {
-            Box::new(StatusReplies {
-                dec: feetech::Decoder::new(),
-                series: self.series,
-                left: channels.len(),
-                expected: 8 * channels.len(),
-                answer: Answer::default(),
-            }) as Box<dyn Replies>
+            Box::new(FramedReplies::new(
+                feetech::Decoder::new(),
+                channels.len(),
+                8,
+                position,
+            )) as Box<dyn Replies>
         }))
     }
 
@@ -142,38 +146,11 @@ impl Protocol for Feetech {
     }
 }
 
-/// Status packets `FF FF ID 4 ERR low high checksum` (STS order; SCS high
-/// first) with Present Position.
-struct StatusReplies {
-    dec: feetech::Decoder,
-    series: Series,
-    left: usize,
-    expected: usize,
-    answer: Answer,
-}
-
-impl Replies for StatusReplies {
-    fn expected(&self) -> usize {
-        self.expected
-    }
-
-    fn push(&mut self, byte: u8) -> bool {
-        match self.dec.push(byte) {
-            Some(Ok(p)) => {
-                if let [a, b] = p.params.as_slice() {
-                    let v = self.series.read_word([*a, *b]);
-                    self.answer.positions.push((p.id, i32::from(v)));
-                    self.left = self.left.saturating_sub(1);
-                }
-            }
-            Some(Err(servoease::proto::Error::Checksum)) => self.answer.bad_checksums += 1,
-            _ => {}
-        }
-        self.left == 0
-    }
-
-    fn finish(self: Box<Self>) -> Answer {
-        self.answer
+/// The position word of a status packet with two data bytes.
+fn word(p: &Packet, series: Series) -> Option<(u8, i32)> {
+    match p.params.as_slice() {
+        [a, b] => Some((p.id, i32::from(series.read_word([*a, *b])))),
+        _ => None,
     }
 }
 

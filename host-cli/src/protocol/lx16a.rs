@@ -5,7 +5,7 @@
 //! A simulated LX-16A moves linearly to its target over the move time; it
 //! starts at 500 (120°).
 
-use super::{Answer, Info, Options, Protocol, Replies, append, fit};
+use super::{FramedReplies, Info, Options, Protocol, Replies, append, fit};
 use crate::device::{Bus, Device};
 use crate::error::MotionError;
 use anyhow::Result;
@@ -82,12 +82,17 @@ impl Protocol for Lx16a {
         let asked = channels
             .iter()
             .try_for_each(|&id| put(id, &Message::PosRead, out));
+        // SERVO_POS_READ replies: 8 bytes each.
         Some(asked.map(|()| {
-            Box::new(PosReplies {
-                dec: lx16a::Decoder::new(),
-                left: channels.len(),
-                answer: Answer::default(),
-            }) as Box<dyn Replies>
+            Box::new(FramedReplies::new(
+                lx16a::Decoder::new(),
+                channels.len(),
+                8,
+                |f: &(u8, Message)| match *f {
+                    (id, Message::PosReply(v)) => Some((id, i32::from(v))),
+                    _ => None,
+                },
+            )) as Box<dyn Replies>
         }))
     }
 
@@ -99,35 +104,6 @@ impl Protocol for Lx16a {
         Box::new(SimLx16a {
             dec: lx16a::Decoder::new(),
         })
-    }
-}
-
-/// SERVO_POS_READ replies (8 bytes each).
-struct PosReplies {
-    dec: lx16a::Decoder,
-    left: usize,
-    answer: Answer,
-}
-
-impl Replies for PosReplies {
-    fn expected(&self) -> usize {
-        8 * self.left.max(self.answer.positions.len())
-    }
-
-    fn push(&mut self, byte: u8) -> bool {
-        match self.dec.push(byte) {
-            Some(Ok((id, Message::PosReply(v)))) => {
-                self.answer.positions.push((id, i32::from(v)));
-                self.left = self.left.saturating_sub(1);
-            }
-            Some(Err(servoease::proto::Error::Checksum)) => self.answer.bad_checksums += 1,
-            _ => {}
-        }
-        self.left == 0
-    }
-
-    fn finish(self: Box<Self>) -> Answer {
-        self.answer
     }
 }
 

@@ -240,6 +240,54 @@ impl Replies for RawReplies {
     }
 }
 
+/// Replies in frames with a checksum (the bus servos'): fed through the
+/// protocol's decoder, each good frame giving `position(frame)`, each bad
+/// checksum counted, done when every channel has answered.
+pub struct FramedReplies<D: servoease::proto::Decoder> {
+    dec: D,
+    left: usize,
+    expected: usize,
+    answer: Answer,
+    position: fn(&D::Frame) -> Option<(u8, i32)>,
+}
+
+impl<D: servoease::proto::Decoder> FramedReplies<D> {
+    /// Replies of `per` bytes from each of `n` channels, read by `dec`.
+    pub fn new(dec: D, n: usize, per: usize, position: fn(&D::Frame) -> Option<(u8, i32)>) -> Self {
+        FramedReplies {
+            dec,
+            left: n,
+            expected: per * n,
+            answer: Answer::default(),
+            position,
+        }
+    }
+}
+
+impl<D: servoease::proto::Decoder> Replies for FramedReplies<D> {
+    fn expected(&self) -> usize {
+        self.expected
+    }
+
+    fn push(&mut self, byte: u8) -> bool {
+        match self.dec.push(byte) {
+            Some(Ok(frame)) => {
+                if let Some(p) = (self.position)(&frame) {
+                    self.answer.positions.push(p);
+                    self.left = self.left.saturating_sub(1);
+                }
+            }
+            Some(Err(servoease::proto::Error::Checksum)) => self.answer.bad_checksums += 1,
+            _ => {}
+        }
+        self.left == 0
+    }
+
+    fn finish(self: Box<Self>) -> Answer {
+        self.answer
+    }
+}
+
 /// Positions read back in one tick.
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub struct ReadBack {
