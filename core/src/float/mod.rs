@@ -3,6 +3,8 @@
 use core::fmt::Debug;
 use core::ops::{Add, AddAssign, Div, Mul, MulAssign, Neg, Sub, SubAssign};
 
+mod trig;
+
 mod sealed {
     pub trait Sealed {}
     impl Sealed for f32 {}
@@ -236,9 +238,9 @@ impl_float!(
     f32,
     f32,
     libm::sqrtf,
-    libm::sinf,
-    libm::cosf,
-    libm::sincosf,
+    trig::sin,
+    trig::cos,
+    trig::sin_cos,
     libm::acosf,
     libm::atan2f,
     libm::atanf,
