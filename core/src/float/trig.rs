@@ -13,24 +13,26 @@
 //! `cos 0 = 1`.
 
 const C1: f32 = 1.570_312_5;
-const C2: f32 = 4.837_512_969_970_703e-4;
-const C3: f32 = 7.549_790_126_404_332e-8;
-const FRAC_2_PI: f32 = 0.636_619_746_685_028_1;
+const C2: f32 = 4.837_513e-4;
+const C3: f32 = 7.549_79e-8;
+const FRAC_2_PI: f32 = 0.636_619_75;
 /// `P(y) = 1 + S1·y + S2·y² + S3·y³`.
-const S1: f32 = -0.166_666_641_831_398;
-const S2: f32 = 8.332_747_966_051_102e-3;
-const S3: f32 = -1.958_789_071_068_167_7e-4;
+const S1: f32 = -0.166_666_64;
+const S2: f32 = 8.332_748e-3;
+const S3: f32 = -1.958_789e-4;
 /// `Q(y) = 1 − y/2 + Q2·y² + Q3·y³ + Q4·y⁴`.
-const Q2: f32 = 4.166_664_928_197_861e-2;
-const Q3: f32 = -1.388_758_886_605_501_2e-3;
-const Q4: f32 = 2.446_378_857_712_261_4e-5;
+const Q2: f32 = 4.166_665e-2;
+const Q3: f32 = -1.388_758_9e-3;
+const Q4: f32 = 2.446_378_9e-5;
 /// Largest `|x|` the reduction handles exactly (`4095.5·π/2`).
 const REDUCED: f32 = 6433.0;
 
 /// `(sin x, cos x)`.
 #[inline]
 pub(crate) fn sin_cos(x: f32) -> (f32, f32) {
-    if !(x.abs() <= REDUCED) {
+    // NaN fails the test too, and goes to libm.
+    let reduced = x.abs() <= REDUCED;
+    if !reduced {
         return libm::sincosf(x);
     }
     // Nearest multiple of π/2 (the cast saturates and truncates toward 0).
