@@ -20,13 +20,15 @@ mkdir -p target
 plugin=$("$tools/qemu-insn-count/build.sh" target/insn_count.so)
 echo "== size (bytes; text = flash code, data + bss = RAM)"
 arm-none-eabi-size "$elf"
+arm-none-eabi-size "$elf" | awk 'NR == 2 { printf "size thumbv7em text=%d data=%d bss=%d\n", $1, $2, $3 }'
 start=$(arm-none-eabi-nm "$elf" | awk '/ bench_start$/{print "0x"$1}')
 end=$(arm-none-eabi-nm "$elf" | awk '/ bench_end$/{print "0x"$1}')
 echo "== instructions per operation (each region runs it 100 times)"
+# The regions of examples/firmware/src/main.rs `bench`, in order.
 qemu-system-arm -cpu cortex-m4 -machine mps2-an386 -nographic \
   -semihosting-config enable=on,target=native \
   -plugin "$plugin,start=$start,end=$end" -kernel "$elf" 2>&1 >/dev/null \
-  | awk -v names="piecewise-sine eval (f32)|time-optimal trapezoid plan (f32)|slerp (f32)|U(s) lookup, 256 entries (f32)|Maestro 6-channel frame encode|3-axis synchronized move eval (f32)" '
+  | awk -v names="piecewise-sine|trapezoid-plan|slerp|table-lookup-256|encode-maestro-6|sync3-eval|sine|const-accel|trapezoid-eval" '
       BEGIN { n = split(names, label, "|") }
-      /region #/ { k++; gsub(":", "", $3); printf "%-40s %8.1f insns\n", label[k], $4 / 100 }
+      /region #/ { k++; gsub(":", "", $3); printf "insns thumbv7em f32 %s %.1f\n", label[k], $4 / 100 }
       /total/ { print }'

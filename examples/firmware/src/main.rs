@@ -15,8 +15,8 @@ use cortex_m_rt::entry;
 use cortex_m_semihosting::{debug, hprintln};
 use servoease::proto::maestro;
 use servoease::{
-    AccelShape, ArcLengthTable, Ease, GaussOrder, Limits, Method, PiecewiseSine, Profile, Quat,
-    Spline, SyncMove, TimeOptimal,
+    AccelShape, ArcLengthTable, ConstAccel, Ease, GaussOrder, Limits, Method, PiecewiseSine,
+    Profile, Quat, Sine, Spline, SyncMove, TimeOptimal,
 };
 
 /// Start of a measured region (the plugin counts from its address). The
@@ -151,6 +151,20 @@ fn bench() -> Result<(), servoease::Error> {
     .ok_or(servoease::Error::ZeroDistance)?;
     region(|i| {
         black_box(mv.eval(i as f32 * 0.01));
+    });
+    // 7. One sine ease evaluation (f32).
+    region(|i| {
+        black_box(Sine.eval(i as f32 * 0.01));
+    });
+    // 8. One constant-acceleration ease evaluation (f32).
+    let ca = ConstAccel::new(0.25_f32, 0.75)?;
+    region(|i| {
+        black_box(ca.eval(i as f32 * 0.01));
+    });
+    // 9. Evaluating a time-optimal trapezoid (f32).
+    let tr = TimeOptimal::trapezoid(0.0_f32, 90.0, lim)?;
+    region(|i| {
+        black_box(tr.eval(i as f32 * 0.01));
     });
     Ok(())
 }
