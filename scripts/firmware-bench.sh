@@ -28,7 +28,7 @@ echo "== instructions per operation (each region runs it 100 times)"
 qemu-system-arm -cpu cortex-m4 -machine mps2-an386 -nographic \
   -semihosting-config enable=on,target=native \
   -plugin "$plugin,start=$start,end=$end" -kernel "$elf" 2>&1 >/dev/null \
-  | awk -v names="piecewise-sine|trapezoid-plan|slerp|table-lookup-256|encode-maestro-6|sync3-eval|sine|const-accel|trapezoid-eval" '
+  | awk -v names="piecewise-sine|trapezoid-plan|slerp|table-lookup-256|encode-maestro-6|sync3-eval|sine|const-accel|trapezoid-eval|calibrate-6" '
       BEGIN { n = split(names, label, "|") }
       /region #/ { k++; gsub(":", "", $3); printf "insns thumbv7em f32 %s %.1f\n", label[k], $4 / 100 }
       /total/ { print }'

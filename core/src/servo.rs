@@ -99,15 +99,17 @@ impl<F: Float> Calibration<F> {
         (self.out_min, self.out_max)
     }
 
-    /// Maps a setpoint to controller units.
+    /// Maps a setpoint to controller units, in `F` itself (no `f64` on a
+    /// target without a double-precision FPU): exact for controller ranges
+    /// up to 2²⁴ in `f32`.
     pub fn map(&self, x: F) -> Mapped {
         let clamped = !(x >= self.user_min && x <= self.user_max);
         let x = x.clamp(self.user_min, self.user_max);
-        let (o0, o1) = (f64::from(self.out_min), f64::from(self.out_max));
-        let frac = ((x - self.user_min) / (self.user_max - self.user_min)).to_f64();
-        let raw = o0 + (o1 - o0) * frac + f64::from(self.offset);
+        let (o0, o1) = (F::from_i32(self.out_min), F::from_i32(self.out_max));
+        let frac = (x - self.user_min) / (self.user_max - self.user_min);
+        let raw = o0 + (o1 - o0) * frac + F::from_i32(self.offset);
         let (lo, hi) = (o0.min(o1), o0.max(o1));
-        let saturated = raw < lo - 0.5 || raw > hi + 0.5;
+        let saturated = raw < lo - F::HALF || raw > hi + F::HALF;
         let v = round_half_away(raw.clamp(lo, hi));
         Mapped {
             value: v.clamp(
@@ -129,19 +131,13 @@ impl<F: Float> Calibration<F> {
 }
 
 /// Nearest integer, halves away from zero, saturating at the `i32` range.
-fn round_half_away(x: f64) -> i32 {
-    let r = if x >= 0.0 {
-        libm::floor(x + 0.5)
+fn round_half_away<F: Float>(x: F) -> i32 {
+    let r = if x >= F::ZERO {
+        (x + F::HALF).floor()
     } else {
-        -libm::floor(-x + 0.5)
+        -((-x + F::HALF).floor())
     };
-    if r >= f64::from(i32::MAX) {
-        i32::MAX
-    } else if r <= f64::from(i32::MIN) {
-        i32::MIN
-    } else {
-        r as i32
-    }
+    r.to_i32()
 }
 
 /// A hobby servo on a PWM channel: pulse widths in microseconds, turned into

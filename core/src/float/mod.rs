@@ -58,6 +58,12 @@ pub trait Float:
     fn to_f64(self) -> f64;
     /// Converts from `u32`, rounding to nearest.
     fn from_u32(x: u32) -> Self;
+    /// Converts from `i32`, rounding to nearest (exact in `f64`, and in
+    /// `f32` up to 2²⁴).
+    fn from_i32(x: i32) -> Self;
+    /// Converts to `i32`, toward zero, saturating at the `i32` range (NaN
+    /// gives 0), as Rust's `as` does.
+    fn to_i32(self) -> i32;
     /// Square root (NaN for negative input).
     fn sqrt(self) -> Self;
     /// Sine.
@@ -169,6 +175,14 @@ macro_rules! impl_float {
             #[inline]
             fn to_f64(self) -> f64 {
                 self as f64
+            }
+            #[inline]
+            fn from_i32(x: i32) -> Self {
+                x as $t
+            }
+            #[inline]
+            fn to_i32(self) -> i32 {
+                self as i32
             }
             #[inline]
             fn from_u32(x: u32) -> Self {

@@ -15,8 +15,8 @@ use cortex_m_rt::entry;
 use cortex_m_semihosting::{debug, hprintln};
 use servoease::proto::maestro;
 use servoease::{
-    AccelShape, ArcLengthTable, ConstAccel, Ease, GaussOrder, Limits, Method, PiecewiseSine,
-    Profile, Quat, Sine, Spline, SyncMove, TimeOptimal,
+    AccelShape, ArcLengthTable, Calibration, ConstAccel, Ease, GaussOrder, Limits, Method,
+    PiecewiseSine, Profile, Quat, Sine, Spline, SyncMove, TimeOptimal,
 };
 
 /// Start of a measured region (the plugin counts from its address). The
@@ -165,6 +165,16 @@ fn bench() -> Result<(), servoease::Error> {
     let tr = TimeOptimal::trapezoid(0.0_f32, 90.0, lim)?;
     region(|i| {
         black_box(tr.eval(i as f32 * 0.01));
+    });
+    // 10. Six setpoints through their calibrations (degrees to
+    // quarter-microseconds).
+    let cal = Calibration::new(-90.0_f32, 90.0, 4000, 8000)?;
+    region(|i| {
+        let mut sum = 0;
+        for ch in 0..6u8 {
+            sum += cal.map(i as f32 * 1.7 - 80.0 + f32::from(ch)).value;
+        }
+        black_box(sum);
     });
     Ok(())
 }
