@@ -1,6 +1,6 @@
 //! Motion files, stage two for moves: each `[[move]]` validated on its own
 //! against the axes (the keys its kind takes, their types and ranges, its
-//! ease) into a [`MoveSpec`]. The planner takes only these; what depends on
+//! ease) into a `MoveSpec`. The planner takes only these; what depends on
 //! where the axes are when a move starts (a path's first point, the limits
 //! a duration must respect) it checks itself.
 
