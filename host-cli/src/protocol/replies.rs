@@ -1,0 +1,299 @@
+//! Reading positions back for `--verify`: the replies to a query (raw or
+//! framed), the retry, and what a tick puts on the line.
+
+use super::*;
+
+/// Reads the replies to one position query.
+pub trait Replies {
+    /// Bytes the replies take when all come.
+    fn expected(&self) -> usize;
+    /// Feeds one byte; `true` once every reply is in.
+    fn push(&mut self, byte: u8) -> bool;
+    /// What came: `(channel, value)` pairs, and replies with a bad checksum.
+    fn finish(self: Box<Self>) -> Answer;
+}
+
+/// Positions read back by one query.
+#[derive(Debug, Clone, Default, PartialEq, Eq)]
+pub struct Answer {
+    /// `(channel, value)` for each good reply.
+    pub positions: Vec<(u8, i32)>,
+    /// Replies rejected for a bad checksum.
+    pub bad_checksums: u32,
+}
+
+/// Replies of a fixed number of bytes per channel without framing or
+/// checksum (Maestro, SSC-32): all or nothing, as a lost byte would shift
+/// every value after it.
+pub struct RawReplies {
+    pub(crate) channels: Vec<u8>,
+    pub(crate) per: usize,
+    pub(crate) got: Vec<u8>,
+    pub(crate) decode: fn(&[u8]) -> i32,
+}
+
+impl RawReplies {
+    /// `per` bytes a channel, decoded by `decode`.
+    pub fn new(channels: &[u8], per: usize, decode: fn(&[u8]) -> i32) -> Self {
+        RawReplies {
+            channels: channels.to_vec(),
+            per,
+            got: Vec::with_capacity(per * channels.len()),
+            decode,
+        }
+    }
+}
+
+impl Replies for RawReplies {
+    fn expected(&self) -> usize {
+        self.per * self.channels.len()
+    }
+
+    fn push(&mut self, byte: u8) -> bool {
+        self.got.push(byte);
+        self.got.len() >= self.expected()
+    }
+
+    fn finish(self: Box<Self>) -> Answer {
+        let mut a = Answer::default();
+        if self.got.len() == self.expected() && self.per > 0 {
+            for (&ch, c) in self.channels.iter().zip(self.got.chunks_exact(self.per)) {
+                a.positions.push((ch, (self.decode)(c)));
+            }
+        }
+        a
+    }
+}
+
+/// Replies in frames with a checksum (the bus servos'): fed through the
+/// protocol's decoder, each good frame giving `position(frame)`, each bad
+/// checksum counted, done when every channel has answered.
+pub struct FramedReplies<D: servoease::proto::Decoder> {
+    pub(crate) dec: D,
+    pub(crate) left: usize,
+    pub(crate) expected: usize,
+    pub(crate) answer: Answer,
+    pub(crate) position: fn(&D::Frame) -> Option<(u8, i32)>,
+}
+
+impl<D: servoease::proto::Decoder> FramedReplies<D> {
+    /// Replies of `per` bytes from each of `n` channels, read by `dec`.
+    pub fn new(dec: D, n: usize, per: usize, position: fn(&D::Frame) -> Option<(u8, i32)>) -> Self {
+        FramedReplies {
+            dec,
+            left: n,
+            expected: per * n,
+            answer: Answer::default(),
+            position,
+        }
+    }
+}
+
+impl<D: servoease::proto::Decoder> Replies for FramedReplies<D> {
+    fn expected(&self) -> usize {
+        self.expected
+    }
+
+    fn push(&mut self, byte: u8) -> bool {
+        match self.dec.push(byte) {
+            Some(Ok(frame)) => {
+                if let Some(p) = (self.position)(&frame) {
+                    self.answer.positions.push(p);
+                    self.left = self.left.saturating_sub(1);
+                }
+            }
+            Some(Err(servoease::proto::Error::Checksum)) => self.answer.bad_checksums += 1,
+            _ => {}
+        }
+        self.left == 0
+    }
+
+    fn finish(self: Box<Self>) -> Answer {
+        self.answer
+    }
+}
+
+/// Positions read back in one tick.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct ReadBack {
+    /// Controller units per axis, `None` where no good reply came.
+    pub values: Vec<Option<i32>>,
+    /// Replies rejected for a bad checksum (retries included).
+    pub bad_checksums: u32,
+    /// Axes asked again after no good reply to the first query.
+    pub retried: u32,
+    /// Axes with no good reply after the retry.
+    pub lost: u32,
+}
+
+impl ReadBack {
+    /// Nothing read back for `n` axes.
+    pub fn nothing(n: usize) -> Self {
+        ReadBack {
+            values: vec![None; n],
+            bad_checksums: 0,
+            retried: 0,
+            lost: n as u32,
+        }
+    }
+}
+
+/// Reads the positions of `channels` back through `p` on `port`: the
+/// query, then its replies within a timeout fitted to `baud` and the
+/// device's reply delay; what is missing is asked for once more. Lost and
+/// corrupted replies are counted, not fatal.
+///
+/// # Errors
+/// Only I/O errors other than a timeout (the port failed or vanished), or a
+/// protocol that cannot read positions back.
+pub fn read_back(
+    p: &dyn Protocol,
+    channels: &[u8],
+    baud: u32,
+    port: &mut dyn serialport::SerialPort,
+) -> Result<ReadBack> {
+    let mut rb = ReadBack {
+        values: vec![None; channels.len()],
+        bad_checksums: 0,
+        retried: 0,
+        lost: 0,
+    };
+    // A reply that came too late to the last query must not be taken for
+    // this one.
+    let _ = port.clear(serialport::ClearBuffer::Input);
+    for attempt in 0..2 {
+        let missing: Vec<usize> = (0..channels.len())
+            .filter(|&k| rb.values.get(k).is_some_and(Option::is_none))
+            .collect();
+        if missing.is_empty() {
+            break;
+        }
+        if attempt > 0 {
+            rb.retried = missing.len() as u32;
+        }
+        let groups: Vec<Vec<usize>> = if p.one_query_per_servo() {
+            missing.iter().map(|&k| vec![k]).collect()
+        } else {
+            vec![missing]
+        };
+        for group in groups {
+            let chs: Vec<u8> = group
+                .iter()
+                .filter_map(|&k| channels.get(k).copied())
+                .collect();
+            let answer = ask(p, &chs, baud, port)?;
+            rb.bad_checksums += answer.bad_checksums;
+            for (ch, v) in answer.positions {
+                if let Some(k) = group
+                    .iter()
+                    .copied()
+                    .find(|&k| channels.get(k) == Some(&ch))
+                    && let Some(slot) = rb.values.get_mut(k)
+                {
+                    *slot = Some(v);
+                }
+            }
+        }
+    }
+    rb.lost = rb.values.iter().filter(|v| v.is_none()).count() as u32;
+    Ok(rb)
+}
+
+/// One query and its replies.
+pub(crate) fn ask(
+    p: &dyn Protocol,
+    channels: &[u8],
+    baud: u32,
+    port: &mut dyn serialport::SerialPort,
+) -> Result<Answer> {
+    let mut q = Vec::new();
+    let mut replies = p
+        .query(channels, &mut q)
+        .ok_or_else(|| anyhow!("{} positions cannot be read back", p.info().name))??;
+    port.write_all(&q)?;
+    // Twice what the line and the reply delays take, plus 20 ms for the
+    // host's own scheduling.
+    let line = (q.len() + replies.expected()) as f64 * 10.0 / f64::from(baud.max(1));
+    let delay = p.info().reply_delay.as_secs_f64() * channels.len() as f64;
+    let deadline =
+        Instant::now() + Duration::from_secs_f64(2.0 * (line + delay)) + Duration::from_millis(20);
+    let mut buf = [0u8; 256];
+    'read: loop {
+        let now = Instant::now();
+        if now >= deadline {
+            break;
+        }
+        port.set_timeout(deadline - now)?;
+        match port.read(&mut buf) {
+            Ok(0) => return Err(anyhow!("the port closed")),
+            Ok(n) => {
+                for &b in buf.get(..n).unwrap_or(&[]) {
+                    if replies.push(b) {
+                        break 'read;
+                    }
+                }
+            }
+            Err(e) if e.kind() == std::io::ErrorKind::TimedOut => break,
+            Err(e) if e.kind() == std::io::ErrorKind::Interrupted => {}
+            Err(e) => return Err(e.into()),
+        }
+    }
+    Ok(replies.finish())
+}
+
+/// What one tick puts on the line.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct LineUse {
+    /// Bytes the host sends.
+    pub sent: usize,
+    /// Bytes the device sends back.
+    pub received: usize,
+    /// Replies, each after the device's reply delay.
+    pub replies: usize,
+}
+
+impl LineUse {
+    /// The longest frame of `p` for `channels` whose calibrated values reach
+    /// up to `widest` (only SSC-32's ASCII frames vary in length), and with
+    /// `verify` the position queries and their replies.
+    ///
+    /// # Errors
+    /// If a frame cannot be encoded.
+    pub fn of(
+        p: &dyn Protocol,
+        channels: &[u8],
+        widest: &[i32],
+        tick_ms: u16,
+        verify: bool,
+    ) -> Result<Self> {
+        let mut frame = Vec::new();
+        p.frame(channels, widest, tick_ms, &mut frame)?;
+        let mut u = LineUse {
+            sent: frame.len(),
+            received: 0,
+            replies: 0,
+        };
+        if verify {
+            let mut q = Vec::new();
+            if let Some(r) = p.query(channels, &mut q) {
+                u.received = r?.expected();
+                u.sent += q.len();
+                u.replies = if p.info().half_duplex {
+                    channels.len()
+                } else {
+                    1
+                };
+            }
+        }
+        Ok(u)
+    }
+
+    /// Seconds the tick occupies the line at `baud` (10 bits a byte: start,
+    /// 8 data, stop), the device answering after `delay` each time. The
+    /// stream waits for each reply before going on, so the parts add up on
+    /// full-duplex lines too.
+    pub fn seconds(&self, baud: u32, delay: Duration) -> f64 {
+        (self.sent + self.received) as f64 * 10.0 / f64::from(baud.max(1))
+            + self.replies as f64 * delay.as_secs_f64()
+    }
+}
