@@ -45,8 +45,10 @@ step "core for the thumb targets"
 cargo build -p servoease --release --target thumbv6m-none-eabi
 cargo build -p servoease --release --target thumbv7em-none-eabihf
 
-step "firmware link check (no_std, no_main, thumbv7em-none-eabihf)"
+step "firmware link check (no_std, no_main, thumbv7em-none-eabihf and thumbv6m-none-eabi)"
 (cd examples/firmware && cargo clippy --release -- -D warnings && cargo build --release)
+(cd examples/firmware && cargo clippy --release --target thumbv6m-none-eabi -- -D warnings \
+  && cargo build --release --target thumbv6m-none-eabi)
 
 if [ "${SERVOEASE_SKIP_QEMU:-0}" != 1 ]; then
   step "firmware under QEMU (Cortex-M4, MPS2-AN386)"
@@ -56,6 +58,11 @@ if [ "${SERVOEASE_SKIP_QEMU:-0}" != 1 ]; then
   # plan the host computes for the same move.
   want=$(cargo run -q -p servoease --example firmware_expect)
   [ "$out" = "$want" ] || { echo "firmware said '$out', host expects '$want'" >&2; exit 1; }
+
+  step "firmware under QEMU (Cortex-M0, micro:bit: f32 in soft-float, 16 KiB of RAM)"
+  out=$(cd examples/firmware && timeout 60 cargo run --release --target thumbv6m-none-eabi 2>&1 | tail -n 1)
+  echo "$out"
+  [ "$out" = "$want" ] || { echo "Cortex-M0 firmware said '$out', host expects '$want'" >&2; exit 1; }
 fi
 
 step "cargo doc (warnings denied)"

@@ -58,6 +58,9 @@ fn main() -> ! {
     }
 }
 
+// Out of line: inlined into `main` with `bench`, their locals would share
+// one frame, too large for the Cortex-M0's 16 KiB of RAM.
+#[inline(never)]
 fn run() -> Result<(), servoease::Error> {
     let lim = Limits::new(180.0_f32, 720.0)?;
     let start = [0.0_f32; 3];
@@ -99,6 +102,22 @@ fn run() -> Result<(), servoease::Error> {
 
 /// The measured regions, in the order `scripts/firmware-bench.sh` names
 /// them.
+/// The 256-entry table of region 4, built out of line: its construction's
+/// temporaries then leave the stack before the regions run (the Cortex-M0
+/// has 16 KiB of RAM).
+#[inline(never)]
+fn table() -> Result<ArcLengthTable<f32, 256>, servoease::Error> {
+    let cr = Spline::<f32, 2, 8>::catmull_rom(&[
+        [0.0, 0.0],
+        [1.0, 1.0],
+        [2.0, 0.0],
+        [3.5, 1.5],
+        [4.0, 0.0],
+    ])?;
+    ArcLengthTable::new(&cr, Method::Gauss(GaussOrder::G8))
+}
+
+#[inline(never)]
 fn bench() -> Result<(), servoease::Error> {
     // 1. One piecewise-sine ease evaluation (f32).
     let ease = PiecewiseSine::new(0.2_f32, 0.8)?;
@@ -117,14 +136,11 @@ fn bench() -> Result<(), servoease::Error> {
         black_box(a.slerp(b, i as f32 * 0.01));
     });
     // 4. U(s) lookup in a 256-entry table (f32).
-    let cr = Spline::<f32, 2, 8>::catmull_rom(&[
-        [0.0, 0.0],
-        [1.0, 1.0],
-        [2.0, 0.0],
-        [3.5, 1.5],
-        [4.0, 0.0],
-    ])?;
-    let table = ArcLengthTable::<f32, 256>::new(&cr, Method::Gauss(GaussOrder::G8))?;
+    // In a static, not on `bench`'s stack.
+    let built = table()?;
+    let table: &'static ArcLengthTable<f32, 256> =
+        cortex_m::singleton!(: ArcLengthTable<f32, 256> = built)
+            .ok_or(servoease::Error::TooManyKeys)?;
     region(|i| {
         black_box(table.u_at(i as f32 * 0.01));
     });

@@ -1,4 +1,4 @@
-/* Arm MPS2-AN386 (Cortex-M4), as emulated by qemu-system-arm. */
+/* Arm MPS2-AN386 (Cortex-M4F), as emulated by qemu-system-arm. */
 MEMORY
 {
   FLASH : ORIGIN = 0x00000000, LENGTH = 4M
