@@ -210,12 +210,10 @@ impl Locator<'_> {
         let text = self.text.get(region.clone()).unwrap_or("");
         let mut offset = region.start;
         for line in text.split_inclusive('\n') {
-            let lead = line.len() - line.trim_start().len();
             if let Some(rest) = line.trim_start().strip_prefix(key)
                 && let Some(value) = rest.trim_start().strip_prefix('=')
             {
                 let at = offset + line.len() - value.trim_start().len();
-                let _ = lead;
                 return at..offset + line.trim_end().len();
             }
             offset += line.len();

@@ -164,7 +164,7 @@ pub fn parse(file: &Path, text: &str) -> Result<Motion, MotionError> {
         }
         axes.push(ax);
     }
-    if let Some(n) = max_moves_exceeded(text) {
+    if let Some(n) = max_moves_exceeded(text, chunks.as_deref()) {
         return Err(loc.nowhere(
             "moves",
             format!("{n} moves: a motion file may have at most {MAX_MOVES} (split it into several files)"),

@@ -11,12 +11,17 @@ use toml::Spanned;
 pub const MAX_MOVES: usize = 1_000_000;
 
 /// The number of `[[move]]` lines, if more than [`MAX_MOVES`] (counted before
-/// anything is parsed).
-pub(crate) fn max_moves_exceeded(text: &str) -> Option<usize> {
-    let n = text
-        .lines()
-        .filter(|l| l.split('#').next().unwrap_or("").trim() == "[[move]]")
-        .count();
+/// anything is parsed): from `chunks` when the file is read move by move,
+/// else from the text.
+pub(crate) fn max_moves_exceeded(text: &str, chunks: Option<&[Range<usize>]>) -> Option<usize> {
+    let n = chunks.map_or_else(
+        || {
+            text.lines()
+                .filter(|l| l.split('#').next().unwrap_or("").trim() == "[[move]]")
+                .count()
+        },
+        |c| c.len().saturating_sub(1),
+    );
     (n > MAX_MOVES).then_some(n)
 }
 

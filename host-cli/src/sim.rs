@@ -47,16 +47,6 @@ impl Sim {
         at.saturating_duration_since(self.t0).as_secs_f64()
     }
 
-    /// Feeds bytes received now; returns the reply bytes to send back.
-    pub fn receive(&mut self, bytes: &[u8]) -> Vec<u8> {
-        let t = self.since(Instant::now());
-        let mut reply = Vec::new();
-        for &b in bytes {
-            self.receive_at(t, b, &mut reply);
-        }
-        reply
-    }
-
     /// Feeds one byte that finished arriving at `t` (seconds since the
     /// simulator started), appending any reply.
     pub fn receive_at(&mut self, t: f64, b: u8, reply: &mut Vec<u8>) {

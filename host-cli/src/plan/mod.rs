@@ -181,7 +181,7 @@ pub(crate) fn build(
         let (duration, kind) = match &spec.what {
             What::Dwell => (spec.duration.as_ref().map_or(0.0, |d| d.value), Kind::Dwell),
             What::Joint { .. } => joint::joint(loc, &spec, axes, &here)?,
-            What::Path { .. } => path::path(loc, &spec, axes, &here)?,
+            What::Path { .. } => path::path(loc, &spec, &here)?,
             What::Orientation { .. } => orientation::orientation(loc, &spec, axes, &here)?,
         };
         if duration <= 0.0 {
@@ -278,22 +278,10 @@ fn within_limits(
             consider((acc / amax).sqrt(), "max_acceleration", acc, amax);
         }
     }
-    let Some((_, k, what, peak, limit)) = worst else {
+    // The worst ratio is the stretch that makes every axis fit.
+    let Some((stretch, k, what, peak, limit)) = worst else {
         return Ok(());
     };
-    // The shortest duration: stretched until every axis fits.
-    let stretch = axes
-        .iter()
-        .zip(&peaks)
-        .map(|(a, &(v, acc))| {
-            let sv = a.max_velocity.map_or(0.0, |m| v / m);
-            let sa = match (a.max_acceleration, check_acc) {
-                (Some(m), true) => (acc / m).sqrt(),
-                _ => 0.0,
-            };
-            sv.max(sa)
-        })
-        .fold(1.0f64, f64::max);
     let name = axes.get(k).map_or("", |a| a.name.as_str());
     let (per, noun) = if what == "max_velocity" {
         ("/s", "a velocity")

@@ -2,7 +2,6 @@
 //! a speed along it that follows the ease through the arc-length table.
 
 use super::{Kind, PieceEval, TABLE};
-use crate::axis::Axis;
 use crate::error::{Locator, MotionError};
 use crate::moves::{MAX_KEYS, MoveSpec, PathKind, What, key};
 use servoease::{AnyEase, ArcLengthTable, Lagrange, Method, PathMotion, Profile, Sample, Spline};
@@ -134,7 +133,6 @@ fn build_path<const D: usize>(
 pub(crate) fn path(
     loc: &Locator<'_>,
     spec: &MoveSpec,
-    _axes: &[Axis],
     here: &[f64],
 ) -> Result<(f64, Kind), MotionError> {
     let i = spec.i;

@@ -58,10 +58,6 @@ impl Protocol for Dynamixel {
         &INFO
     }
 
-    fn default_out(&self) -> (i32, i32) {
-        (0, 4095)
-    }
-
     fn out_limits(&self) -> (i32, i32) {
         (0, 4095)
     }

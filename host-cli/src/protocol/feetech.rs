@@ -82,10 +82,6 @@ impl Protocol for Feetech {
         &INFO
     }
 
-    fn default_out(&self) -> (i32, i32) {
-        self.out_limits()
-    }
-
     fn out_limits(&self) -> (i32, i32) {
         match self.series {
             Series::Scs => (0, 1023),

@@ -45,10 +45,6 @@ impl Protocol for Lx16a {
         &INFO
     }
 
-    fn default_out(&self) -> (i32, i32) {
-        (0, 1000)
-    }
-
     fn out_limits(&self) -> (i32, i32) {
         (0, 1000)
     }

@@ -141,8 +141,11 @@ pub trait Protocol: Send + Sync + fmt::Debug {
         1
     }
 
-    /// `out_min`, `out_max` when the file gives none.
-    fn default_out(&self) -> (i32, i32);
+    /// `out_min`, `out_max` when the file gives none: by default the
+    /// whole of [`Protocol::out_limits`].
+    fn default_out(&self) -> (i32, i32) {
+        self.out_limits()
+    }
 
     /// The range `out_min`..`out_max` must stay in.
     fn out_limits(&self) -> (i32, i32);

@@ -263,7 +263,7 @@ impl Ticker<'_> {
             .frame(&link.channels, &mine, self.tick_ms, &mut link.frame)
             .map_err(failed)?;
         let frame = std::mem::take(&mut link.frame);
-        let put = self.put(k, planned, &frame);
+        let put = self.put(k, Some(planned), &frame);
         if let Some(link) = self.links.get_mut(k) {
             link.frame = frame;
         }

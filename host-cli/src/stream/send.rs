@@ -7,8 +7,14 @@ use anyhow::anyhow;
 use std::io::Write;
 
 impl Ticker<'_> {
-    /// Writes `bytes` to link `k` (or prints them for a dry run).
-    pub(super) fn put(&mut self, k: usize, planned: f64, bytes: &[u8]) -> Result<(), PortFailed> {
+    /// Writes `bytes` to link `k`, or for a dry run prints them after
+    /// `lead` (the planned time, or `None` for the preamble).
+    pub(super) fn put(
+        &mut self,
+        k: usize,
+        lead: Option<f64>,
+        bytes: &[u8],
+    ) -> Result<(), PortFailed> {
         let several = self.several();
         let Some(link) = self.links.get_mut(k) else {
             return Ok(());
@@ -23,10 +29,11 @@ impl Ticker<'_> {
                 )
             }),
             Sink::Print => match self.out.as_mut() {
-                Some(out) if several => {
-                    writeln!(out, "{planned:.6} {} {}", link.ctl.name, hex(bytes)).map_err(Into::into)
+                Some(out) => {
+                    let lead = lead.map_or_else(|| "preamble".to_string(), |t| format!("{t:.6}"));
+                    let name = if several { format!(" {}", link.ctl.name) } else { String::new() };
+                    writeln!(out, "{lead}{name} {}", hex(bytes)).map_err(Into::into)
                 }
-                Some(out) => writeln!(out, "{planned:.6} {}", hex(bytes)).map_err(Into::into),
                 None => Ok(()),
             },
         };
@@ -79,21 +86,10 @@ impl Ticker<'_> {
             if pre.is_empty() {
                 continue;
             }
-            if let Some(out) = self.out.as_mut() {
-                let name = self.links.get(k).map_or("", |l| l.ctl.name.as_str());
-                let r = if self.links.len() > 1 {
-                    writeln!(out, "preamble {name} {}", hex(&pre))
-                } else {
-                    writeln!(out, "preamble {}", hex(&pre))
-                };
-                r.map_err(|e| failed(e.into()))?;
-                self.summary.bytes += pre.len() as u64;
-            } else {
-                self.put(k, 0.0, &pre).map_err(|mut f| {
-                    f.error = f.error.context("sending the torque-on preamble");
-                    f
-                })?;
-            }
+            self.put(k, None, &pre).map_err(|mut f| {
+                f.error = f.error.context("sending the torque-on preamble");
+                f
+            })?;
             self.log_row(k, Kind::Preamble, 0.0, None, &pre, None)?;
         }
         Ok(())

@@ -28,7 +28,7 @@ pub(super) fn on_stop(
                     }
                     _ => continue,
                 }
-                tk.put(k, at, &bytes).map_err(|mut f| {
+                tk.put(k, Some(at), &bytes).map_err(|mut f| {
                     f.error = f.error.context("sending the outputs-off command");
                     f
                 })?;
@@ -61,8 +61,8 @@ fn home_move(
 ) -> Result<servoease::Move<f64, AnyEase<f64>, { crate::plan::MAX_AXES }>> {
     let home: Vec<f64> = motion.axes.iter().map(|a| a.home).collect();
     let mut dur = 1.0f64;
+    let (vn, an) = crate::plan::ease_peaks(&AnyEase::Sine);
     for ((a, &p0), &p1) in motion.axes.iter().zip(from).zip(&home) {
-        let (vn, an) = crate::plan::ease_peaks(&AnyEase::Sine);
         let d = (p1 - p0).abs();
         if let Some(v) = a.max_velocity {
             dur = dur.max(d * vn / v);
