@@ -181,7 +181,7 @@ fn serve_line(
             // may still be queued; serialport reports the hang-up before
             // reading it, so read it directly.
             Err(_) => {
-                drain(port, line);
+                drain(port, line, true);
                 return Ok(());
             }
         }
@@ -192,17 +192,24 @@ fn serve_line(
         }
     }
     // Told to stop: what the client wrote before that is still taken.
-    drain(port, line);
+    drain(port, line, false);
     Ok(())
 }
 
-/// Reads what is still queued on the master after the client hung up.
-fn drain(port: &mut serialport::TTYPort, line: &mut Line) {
+/// Reads what is still queued on the master: after the client `hung_up`,
+/// until the kernel says there is nothing more (its last bytes may still be
+/// in the pseudo-terminal's buffer, not yet counted as readable; a read
+/// then waits for them and fails only once all are read); otherwise only
+/// what is counted as readable, so that the read cannot block.
+fn drain(port: &mut serialport::TTYPort, line: &mut Line, hung_up: bool) {
     use std::os::fd::AsRawFd;
     let fd = port.as_raw_fd();
     let mut buf = [0u8; 4096];
-    // Only while bytes are queued, so the blocking read cannot wait.
-    while port.bytes_to_read().is_ok_and(|n| n > 0) {
+    // Bounded: a client cannot keep the simulator here.
+    for _ in 0..4096 {
+        if !hung_up && !port.bytes_to_read().is_ok_and(|n| n > 0) {
+            break;
+        }
         match nix::unistd::read(fd, &mut buf) {
             Ok(n) if n > 0 => line.arrive(Instant::now(), buf.get(..n).unwrap_or(&[])),
             _ => break,

@@ -800,6 +800,66 @@ fn without_verify_a_noisy_line_completes_and_the_simulator_says_what_it_rejected
     );
 }
 
+/// A line that holds the device's replies back for `stall_ms` once, half a
+/// second into a `--verify` stream of `protocol`: the summary.
+fn stalled(protocol: &str, stall_ms: u64) -> String {
+    let dir = scratch(&format!("stall-{protocol}-{stall_ms}"));
+    let long = std::fs::read_to_string(long_motion(&dir, protocol, "", "")).unwrap();
+    let file = motion(
+        &dir,
+        "stall.toml",
+        &long.replace("duration = 5.0", "duration = 2.0"),
+    );
+    let sim = Sim::start(protocol, &dir);
+    let line = FaultyLine::start(&sim.path, 0.0, 1);
+    let child = spawn(&[
+        "stream",
+        file.to_str().unwrap(),
+        "--port",
+        &line.path,
+        "--verify",
+        "--rate",
+        "50",
+        "-q",
+    ]);
+    std::thread::sleep(Duration::from_millis(500));
+    line.stall(stall_ms);
+    let out = child.wait_with_output().unwrap();
+    let err = stderr(&out);
+    assert_eq!(out.status.code(), Some(0), "{err}");
+    err
+}
+
+#[test]
+fn a_late_reply_is_never_taken_for_the_answer_to_the_next_query() {
+    // The simulators without a speed limit read back exactly what was sent,
+    // so any tracking error is a reply paired with the wrong query. A
+    // Maestro's replies are two bare bytes: nothing in them tells which
+    // query they answer.
+    for protocol in ["maestro", "dynamixel"] {
+        // Within the wait: late, not lost.
+        let err = stalled(protocol, 150);
+        assert!(
+            err.contains(" 0 lost, 0 with a bad checksum, 0 asked again"),
+            "{err}"
+        );
+        assert!(
+            err.contains("pan 0.000 (0), tilt 0.000 (0)"),
+            "{protocol}: {err}"
+        );
+        // Past it: asked again, and the late replies still not misread.
+        let err = stalled(protocol, 400);
+        assert!(
+            number_after(&err, " bad checksum, ") >= 2,
+            "{protocol}: {err}"
+        );
+        assert!(
+            err.contains("pan 0.000 (0), tilt 0.000 (0)"),
+            "{protocol}: {err}"
+        );
+    }
+}
+
 #[test]
 fn a_device_that_stops_answering_ends_the_stream_after_the_documented_misses() {
     let dir = scratch("mute");

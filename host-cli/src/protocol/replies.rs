@@ -102,7 +102,11 @@ impl<D: servoease::proto::Decoder> Replies for FramedReplies<D> {
                     self.left = self.left.saturating_sub(1);
                 }
             }
-            Some(Err(servoease::proto::Error::Checksum)) => self.answer.bad_checksums += 1,
+            Some(Err(servoease::proto::Error::Checksum)) => {
+                // A reply came, corrupted: not one to wait for any longer.
+                self.answer.bad_checksums += 1;
+                self.left = self.left.saturating_sub(1);
+            }
             _ => {}
         }
         self.left == 0
@@ -161,6 +165,15 @@ pub fn read_back(
     // A reply that came too late to the last query must not be taken for
     // this one.
     let _ = port.clear(serialport::ClearBuffer::Input);
+    // Quiet for twice the time all replies take, plus 20 ms: no reply is
+    // still on its way.
+    let mut q = Vec::new();
+    let expected = match p.query(channels, &mut q) {
+        Some(Ok(r)) => r.expected(),
+        _ => 0,
+    };
+    let quiet =
+        2 * reply_time(p, q.len(), expected, channels.len(), baud) + Duration::from_millis(20);
     for attempt in 0..2 {
         let missing: Vec<usize> = (0..channels.len())
             .filter(|&k| rb.values.get(k).is_some_and(Option::is_none))
@@ -170,6 +183,10 @@ pub fn read_back(
         }
         if attempt > 0 {
             rb.retried = missing.len() as u32;
+            // The first replies may still be on their way (a stalled host
+            // or USB adapter delivers late, not never): asking again before
+            // they land would take them for the answer to the new query.
+            settle(quiet, port)?;
         }
         let groups: Vec<Vec<usize>> = if p.one_query_per_servo() {
             missing.iter().map(|&k| vec![k]).collect()
@@ -196,7 +213,47 @@ pub fn read_back(
         }
     }
     rb.lost = rb.values.iter().filter(|v| v.is_none()).count() as u32;
+    if rb.lost > 0 {
+        // Likewise before the next tick's query.
+        settle(quiet, port)?;
+    }
     Ok(rb)
+}
+
+/// How much later than the line's own time a reply may come before it is
+/// taken for lost.
+pub const LATE: Duration = Duration::from_millis(250);
+
+/// The time the replies of `n` channels take on the line at `baud`, with
+/// the device's reply delays.
+fn reply_time(p: &dyn Protocol, query: usize, expected: usize, n: usize, baud: u32) -> Duration {
+    let line = (query + expected) as f64 * 10.0 / f64::from(baud.max(1));
+    let delay = p.info().reply_delay.as_secs_f64() * n as f64;
+    Duration::from_secs_f64(line + delay)
+}
+
+/// Reads and drops what arrives until the line has been quiet for `quiet`
+/// (at most half a second), so that a late reply is not taken for the
+/// answer to the next query.
+fn settle(quiet: Duration, port: &mut dyn serialport::SerialPort) -> Result<()> {
+    let give_up = Instant::now() + Duration::from_millis(500);
+    let mut buf = [0u8; 256];
+    loop {
+        let now = Instant::now();
+        if now >= give_up {
+            break;
+        }
+        port.set_timeout(quiet.min(give_up - now))?;
+        match port.read(&mut buf) {
+            Ok(0) => return Err(anyhow!("the port closed")),
+            Ok(_) => {}
+            Err(e) if e.kind() == std::io::ErrorKind::TimedOut => break,
+            Err(e) if e.kind() == std::io::ErrorKind::Interrupted => {}
+            Err(e) => return Err(e.into()),
+        }
+    }
+    let _ = port.clear(serialport::ClearBuffer::Input);
+    Ok(())
 }
 
 /// One query and its replies.
@@ -211,12 +268,14 @@ pub(crate) fn ask(
         .query(channels, &mut q)
         .ok_or_else(|| anyhow!("{} positions cannot be read back", p.info().name))??;
     port.write_all(&q)?;
-    // Twice what the line and the reply delays take, plus 20 ms for the
-    // host's own scheduling.
-    let line = (q.len() + replies.expected()) as f64 * 10.0 / f64::from(baud.max(1));
-    let delay = p.info().reply_delay.as_secs_f64() * channels.len() as f64;
-    let deadline =
-        Instant::now() + Duration::from_secs_f64(2.0 * (line + delay)) + Duration::from_millis(20);
+    // Twice what the line and the reply delays take, plus a quarter of a
+    // second: a reply is late rather than lost when the host was not
+    // scheduled or a USB adapter held it, and a late reply waited for is
+    // one that cannot be taken for the answer to the next query. Only a
+    // reply that never comes costs the wait (a corrupted one ends it).
+    let deadline = Instant::now()
+        + 2 * reply_time(p, q.len(), replies.expected(), channels.len(), baud)
+        + LATE;
     let mut buf = [0u8; 256];
     'read: loop {
         let now = Instant::now();

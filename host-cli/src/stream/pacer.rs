@@ -55,7 +55,10 @@ impl Pacer {
                 std::thread::sleep(want);
                 self.woke(now.elapsed().saturating_sub(want));
             } else {
-                std::hint::spin_loop();
+                // Spinning, but giving the core to any other thread that
+                // wants it (the simulator's, on a machine with few cores):
+                // a yield with nothing else to run returns at once.
+                std::thread::yield_now();
             }
         }
     }

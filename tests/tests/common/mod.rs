@@ -208,11 +208,13 @@ pub fn signal(pid: u32, sig: &str) {
 
 /// A serial line that corrupts: a pseudo-terminal the tool opens (`path`),
 /// forwarding to a simulator's device and back, flipping one random bit in
-/// a given share of the bytes each way (seeded, so a run is repeatable), and
-/// able to go silent toward the host (a device that stops answering).
+/// a given share of the bytes each way (seeded, so a run is repeatable),
+/// able to go silent toward the host (a device that stops answering) and to
+/// hold the device's bytes back once (a stalled USB adapter or host).
 pub struct FaultyLine {
     pub path: String,
     mute: std::sync::Arc<std::sync::atomic::AtomicBool>,
+    stall_ms: std::sync::Arc<std::sync::atomic::AtomicU64>,
     stop: std::sync::Arc<std::sync::atomic::AtomicBool>,
     /// Bytes corrupted (host → device, device → host).
     pub flipped: std::sync::Arc<[std::sync::atomic::AtomicU64; 2]>,
@@ -235,6 +237,7 @@ impl FaultyLine {
             .open_native()
             .unwrap();
         let mute = Arc::new(AtomicBool::new(false));
+        let stall_ms = Arc::new(AtomicU64::new(0));
         let stop = Arc::new(AtomicBool::new(false));
         let flipped = Arc::new([AtomicU64::new(0), AtomicU64::new(0)]);
         let mut threads = Vec::new();
@@ -255,6 +258,7 @@ impl FaultyLine {
         ];
         for (mut from, mut to, dir) in ends {
             let (mute, stop, flipped) = (mute.clone(), stop.clone(), flipped.clone());
+            let stall_ms = stall_ms.clone();
             let mut state = seed ^ (dir as u64 + 1).wrapping_mul(0x9E37_79B9_7F4A_7C15);
             from.set_timeout(Duration::from_millis(10)).unwrap();
             threads.push(std::thread::spawn(move || {
@@ -276,6 +280,12 @@ impl FaultyLine {
                             if dir == 1 && mute.load(Ordering::Relaxed) {
                                 continue;
                             }
+                            let stall = if dir == 1 {
+                                stall_ms.swap(0, Ordering::Relaxed)
+                            } else {
+                                0
+                            };
+                            std::thread::sleep(Duration::from_millis(stall));
                             if to.write_all(bytes).is_err() {
                                 break;
                             }
@@ -294,6 +304,7 @@ impl FaultyLine {
         FaultyLine {
             path,
             mute,
+            stall_ms,
             stop,
             flipped,
             threads,
@@ -303,6 +314,13 @@ impl FaultyLine {
     /// From now on nothing the device sends reaches the tool.
     pub fn mute(&self) {
         self.mute.store(true, std::sync::atomic::Ordering::Relaxed);
+    }
+
+    /// The next bytes from the device reach the tool `ms` late (and those
+    /// behind them with them).
+    pub fn stall(&self, ms: u64) {
+        self.stall_ms
+            .store(ms, std::sync::atomic::Ordering::Relaxed);
     }
 
     /// Bytes corrupted so far, host → device and device → host.
