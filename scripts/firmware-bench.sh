@@ -16,27 +16,35 @@ fi
 rustup target add thumbv7em-none-eabihf thumbv6m-none-eabi >/dev/null
 plugin=$("$tools/qemu-insn-count/build.sh" target/insn_count.so)
 mkdir -p target
-# The regions of examples/firmware/src/main.rs `bench`, in order.
-names="piecewise-sine|trapezoid-plan|slerp|table-lookup-256|encode-maestro-6|sync3-eval|sine|const-accel|trapezoid-eval|calibrate-6"
-# measure TARGET SHORT QEMU-MACHINE-ARGS: size and instructions per operation.
+# The regions of examples/firmware/src/main.rs `bench` (f32) and of
+# src/bin/fixed.rs `bench` (I16F16), in order.
+f32_names="piecewise-sine|trapezoid-plan|slerp|table-lookup-256|encode-maestro-6|sync3-eval|sine|const-accel|trapezoid-eval|calibrate-6"
+fixed_names="piecewise-sine|sine|const-accel|eased3-eval|calibrate-and-encode-maestro-6|mul-fixed-crate|mul-core"
+# measure TARGET SHORT BIN TYPE NAMES QEMU-MACHINE-ARGS: size and
+# instructions per operation.
 measure() {
-  local target=$1 short=$2; shift 2
-  (cd examples/firmware && cargo build --release -q --target "$target")
-  local elf=examples/firmware/target/$target/release/servoease-firmware
-  echo "== $target: size (bytes; text = flash code, data + bss = RAM)"
+  local target=$1 short=$2 bin=$3 type=$4 names=$5; shift 5
+  (cd examples/firmware && cargo build --release -q --target "$target" --bin "$bin")
+  local elf=examples/firmware/target/$target/release/$bin
+  echo "== $target $bin: size (bytes; text = flash code, data + bss = RAM)"
   arm-none-eabi-size "$elf"
-  arm-none-eabi-size "$elf" | awk -v t="$short" 'NR == 2 { printf "size %s text=%d data=%d bss=%d\n", t, $1, $2, $3 }'
+  arm-none-eabi-size "$elf" | awk -v t="$short" -v b="$bin" 'NR == 2 { printf "size %s %s text=%d data=%d bss=%d\n", t, b, $1, $2, $3 }'
   local start end
   start=$(arm-none-eabi-nm "$elf" | awk '/ bench_start$/{print "0x"$1}')
   end=$(arm-none-eabi-nm "$elf" | awk '/ bench_end$/{print "0x"$1}')
-  echo "== $target: instructions per operation (each region runs it 100 times)"
+  echo "== $target $bin: instructions per operation (each region runs it 100 times)"
   qemu-system-arm "$@" -nographic -semihosting-config enable=on,target=native \
     -plugin "$plugin,start=$start,end=$end" -kernel "$elf" 2>&1 >/dev/null \
-    | awk -v names="$names" -v t="$short" '
+    | awk -v names="$names" -v t="$short" -v ty="$type" '
         BEGIN { n = split(names, label, "|") }
-        /region #/ { k++; gsub(":", "", $3); printf "insns %s f32 %s %.1f\n", t, label[k], $4 / 100 }
+        /region #/ { k++; gsub(":", "", $3); printf "insns %s %s %s %.1f\n", t, ty, label[k], $4 / 100 }
         /total/ { print }'
 }
-measure thumbv7em-none-eabihf thumbv7em -cpu cortex-m4 -machine mps2-an386
+m4="-cpu cortex-m4 -machine mps2-an386"
+m0="-machine microbit -monitor none"
+measure thumbv7em-none-eabihf thumbv7em servoease-firmware f32 "$f32_names" $m4
 # The Cortex-M0 has no FPU: every f32 operation here is a soft-float call.
-measure thumbv6m-none-eabi thumbv6m -machine microbit -monitor none
+measure thumbv6m-none-eabi thumbv6m servoease-firmware f32 "$f32_names" $m0
+# The fixed-point path: integer instructions only.
+measure thumbv6m-none-eabi thumbv6m fixed i16f16 "$fixed_names" $m0
+measure thumbv7em-none-eabihf thumbv7em fixed i16f16 "$fixed_names" $m4

@@ -31,12 +31,13 @@ cargo fmt --all --check
 (cd examples/firmware && cargo fmt --check)
 (cd core/fuzz && cargo fmt --check)
 
-step "cargo clippy --workspace --all-targets -- -D warnings"
+step "cargo clippy --workspace --all-targets -- -D warnings (and with the core's fixed feature)"
 cargo clippy --workspace --all-targets -- -D warnings
+cargo clippy --workspace --all-targets --all-features -- -D warnings
 
-step "cargo test --workspace"
+step "cargo test --workspace --all-features (the core's fixed-point path included)"
 log=$(mktemp)
-cargo test --workspace 2>&1 | tee "$log"
+cargo test --workspace --all-features 2>&1 | tee "$log"
 # One closing line for the whole run (cargo prints one per test binary).
 summary=$(awk '/^test result:/ { p += $4; f += $6 } END { printf "%d passed, %d failed", p, f }' "$log")
 rm -f "$log"
@@ -44,6 +45,7 @@ rm -f "$log"
 step "core for the thumb targets"
 cargo build -p servoease --release --target thumbv6m-none-eabi
 cargo build -p servoease --release --target thumbv7em-none-eabihf
+cargo build -p servoease --release --features fixed --target thumbv6m-none-eabi
 
 step "firmware link check (no_std, no_main, thumbv7em-none-eabihf and thumbv6m-none-eabi)"
 (cd examples/firmware && cargo clippy --release -- -D warnings && cargo build --release)
@@ -63,10 +65,30 @@ if [ "${SERVOEASE_SKIP_QEMU:-0}" != 1 ]; then
   out=$(cd examples/firmware && timeout 60 cargo run --release --target thumbv6m-none-eabi 2>&1 | tail -n 1)
   echo "$out"
   [ "$out" = "$want" ] || { echo "Cortex-M0 firmware said '$out', host expects '$want'" >&2; exit 1; }
+
+  step "fixed-point firmware under QEMU (Cortex-M0): the host's bits, no soft-float routine"
+  out=$(cd examples/firmware && timeout 60 cargo run --release --target thumbv6m-none-eabi --bin fixed 2>&1 | tail -n 1)
+  echo "$out"
+  want=$(cargo run -q -p servoease --features fixed --example fixed_expect)
+  [ "$out" = "$want" ] || { echo "fixed firmware said '$out', host expects '$want'" >&2; exit 1; }
 fi
 
+step "no soft-float routine in the fixed-point firmware (nm)"
+if ! command -v arm-none-eabi-nm >/dev/null; then
+  if [ "$(id -u)" = 0 ]; then sudo=""; else sudo="sudo"; fi
+  $sudo apt-get update -qq
+  DEBIAN_FRONTEND=noninteractive $sudo apt-get install -y -qq binutils-arm-none-eabi
+fi
+elf=examples/firmware/target/thumbv6m-none-eabi/release/fixed
+# The compiler-builtins names for float arithmetic, comparison and
+# conversion (ARM EABI and generic), e.g. __aeabi_fadd, __addsf3, __floatsisf.
+float=$(arm-none-eabi-nm "$elf" | awk '{ print $NF }' \
+  | grep -E 'compiler_builtins5float|^__aeabi_[fd]|^__aeabi_[ifu]*2[fd]|[sdt]f[23]$|^__(fix|float)[a-z]*[sdt]f|^__(eq|ne|lt|le|gt|ge|un|cmp)[sdt]f2$' || true)
+[ -z "$float" ] || { echo "soft-float routines in $elf: $float" >&2; exit 1; }
+arm-none-eabi-nm "$elf" | grep -c ' [tT] ' | xargs printf '%s functions, none of them soft-float\n'
+
 step "cargo doc (warnings denied)"
-RUSTDOCFLAGS="-D warnings" cargo doc --workspace --no-deps
+RUSTDOCFLAGS="-D warnings" cargo doc --workspace --no-deps --all-features
 
 step "all checks passed"
 echo "tests: $summary"

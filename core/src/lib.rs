@@ -17,6 +17,8 @@ pub mod arclen;
 pub mod curve;
 pub mod ease;
 mod error;
+#[cfg(feature = "fixed")]
+pub mod fixed;
 mod float;
 pub mod path;
 pub mod profile;

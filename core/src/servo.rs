@@ -89,6 +89,11 @@ impl<F: Float> Calibration<F> {
         Calibration { offset, ..self }
     }
 
+    /// The trim, in controller units.
+    pub fn offset(&self) -> i32 {
+        self.offset
+    }
+
     /// User-unit limits.
     pub fn user_range(&self) -> (F, F) {
         (self.user_min, self.user_max)

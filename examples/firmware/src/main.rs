@@ -12,50 +12,19 @@
 
 use core::hint::black_box;
 use cortex_m_rt::entry;
-use cortex_m_semihosting::{debug, hprintln};
+use cortex_m_semihosting::hprintln;
 use servoease::proto::maestro;
 use servoease::{
     AccelShape, ArcLengthTable, Calibration, ConstAccel, Ease, GaussOrder, Limits, Method,
     PiecewiseSine, Profile, Quat, Sine, Spline, SyncMove, TimeOptimal,
 };
 
-/// Start of a measured region (the plugin counts from its address). The
-/// inline-assembly bodies cannot be optimized away, and differ so the
-/// linker cannot merge the two.
-#[inline(never)]
-#[unsafe(no_mangle)]
-pub extern "C" fn bench_start() {
-    cortex_m::asm::nop();
-}
-
-/// End of a measured region.
-#[inline(never)]
-#[unsafe(no_mangle)]
-pub extern "C" fn bench_end() {
-    cortex_m::asm::nop();
-    cortex_m::asm::nop();
-}
-
-/// Runs `f` 100 times between the markers.
-fn region(mut f: impl FnMut(u32)) {
-    bench_start();
-    for i in 0..100 {
-        f(black_box(i));
-    }
-    bench_end();
-}
+mod bench;
+use bench::region;
 
 #[entry]
 fn main() -> ! {
-    let ok = run().is_ok() && bench().is_ok();
-    debug::exit(if ok {
-        debug::EXIT_SUCCESS
-    } else {
-        debug::EXIT_FAILURE
-    });
-    loop {
-        cortex_m::asm::wfi();
-    }
+    bench::exit(run().is_ok() && bench().is_ok())
 }
 
 // Out of line: inlined into `main` with `bench`, their locals would share
@@ -193,12 +162,4 @@ fn bench() -> Result<(), servoease::Error> {
         black_box(sum);
     });
     Ok(())
-}
-
-#[panic_handler]
-fn panic(_: &core::panic::PanicInfo) -> ! {
-    debug::exit(debug::EXIT_FAILURE);
-    loop {
-        cortex_m::asm::wfi();
-    }
 }

@@ -1,0 +1,417 @@
+//! The closed-form eases in fixed point, their constants computed once
+//! with integer division.
+
+use super::trig::quarter;
+use super::{I16F16, ONE16, ONE30, Scale, mul_shr, round_shr};
+use crate::profile::AnyEase;
+use crate::{Error, Float, Sample};
+
+/// 2/π in Q30.
+const TWO_OVER_PI: i64 = 683565276;
+/// π/2 in Q30.
+const PI_2: i64 = 1686629713;
+/// π²/2 in Q28.
+const PI2_2: i32 = 1324675879;
+
+/// An ease in fixed point: the closed forms of [`crate::ease`] (linear,
+/// sine, cubic, piecewise sine, constant acceleration) evaluated with
+/// integer instructions only.
+///
+/// ```
+/// use servoease::fixed::{FixedEase, I16F16};
+/// let e = FixedEase::piecewise_sine(I16F16::from_num(0.2), I16F16::from_num(0.8))?;
+/// let s = e.eval(I16F16::from_num(0.5));
+/// assert_eq!(s.pos, I16F16::from_num(0.5));
+/// assert_eq!(e.eval(I16F16::ONE).pos, I16F16::ONE);
+/// # Ok::<(), servoease::Error>(())
+/// ```
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum FixedEase {
+    /// [`crate::Linear`]
+    Linear,
+    /// [`crate::Sine`]
+    Sine,
+    /// [`crate::Cubic`]
+    Cubic,
+    /// [`crate::PiecewiseSine`]
+    PiecewiseSine(Pieces),
+    /// [`crate::ConstAccel`]
+    ConstAccel(Pieces),
+}
+
+/// The constants of a three-piece ease (ease-in up to `k1`, a constant
+/// velocity to `k2`, ease-out after it), as [`Scale`]s and raw values.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct Pieces {
+    /// `k1`, `k2` (or `t1`, `t2`) in Q16.
+    k1: i32,
+    k2: i32,
+    /// Ease-in: its argument from `u`, position, velocity, acceleration.
+    arg1: Scale,
+    pos1: Scale,
+    vel1: Scale,
+    acc1: Scale,
+    /// Middle: position from `u` in Q30 and the velocity in Q16.
+    pos_mid: Scale,
+    pos_mid0: i32,
+    vel_mid: i32,
+    /// Ease-out, as the ease-in.
+    arg3: Scale,
+    pos3: Scale,
+    vel3: Scale,
+    acc3: Scale,
+    /// Peak |velocity| and |acceleration|, Q16.
+    peak_v: i64,
+    peak_a: i64,
+}
+
+/// `0 ≤ k ≤ 1`, raw Q16.
+fn unit(k: I16F16) -> Result<i32, Error> {
+    let r = k.to_bits();
+    if (0..=ONE16).contains(&r) {
+        Ok(r)
+    } else {
+        Err(Error::OutOfRange)
+    }
+}
+
+/// `|c| < 2^15`: a velocity or acceleration the type holds.
+fn fits(c: Scale) -> Result<Scale, Error> {
+    if c.below(15) {
+        Ok(c)
+    } else {
+        Err(Error::OutOfRange)
+    }
+}
+
+impl FixedEase {
+    /// [`crate::PiecewiseSine::new`] in fixed point.
+    ///
+    /// # Errors
+    /// [`Error::OutOfRange`] unless `0 ≤ k1, k2 ≤ 1`, or if the ease-in or
+    /// ease-out is so short (below 10⁻⁴) that its acceleration reaches
+    /// 32768; [`Error::ParametersOutOfOrder`] if `k1 > k2`.
+    pub fn piecewise_sine(k1: I16F16, k2: I16F16) -> Result<Self, Error> {
+        let (k1, k2) = (unit(k1)?, unit(k2)?);
+        if k1 > k2 {
+            return Err(Error::ParametersOutOfOrder);
+        }
+        let rest = ONE16 - k2;
+        // f = k1·2/π + k2 − k1 + (1 − k2)·2/π, in Q46 and Q30.
+        let f46 = i64::from(k1 + rest) * TWO_OVER_PI + (i64::from(k2 - k1) << 30);
+        let f30 = f46 >> 16;
+        let inv_f = Scale::ratio(1 << 46, f46)?;
+        let vel = inv_f.shr(14);
+        let mut p = Pieces {
+            k1,
+            k2,
+            pos_mid: inv_f,
+            pos_mid0: ((i64::from(k1) * TWO_OVER_PI) >> 16) as i32 - (k1 << 14),
+            vel_mid: inv_f.apply(ONE30 >> 14),
+            vel1: vel,
+            vel3: vel,
+            ..Pieces::default()
+        };
+        p.peak_v = i64::from(p.vel_mid);
+        if k1 > 0 {
+            p.arg1 = Scale::ratio(1 << 16, i64::from(k1))?;
+            p.pos1 = Scale::ratio(i64::from(k1) * TWO_OVER_PI, f46)?;
+            p.acc1 = fits(Scale::ratio(PI_2 << 16, i64::from(k1) * f30)?)?.shr(14);
+            p.peak_a = i64::from(p.acc1.apply(ONE30));
+        }
+        if rest > 0 {
+            p.arg3 = Scale::ratio(1 << 16, i64::from(rest))?;
+            p.pos3 = Scale::ratio(i64::from(rest) * TWO_OVER_PI, f46)?;
+            p.acc3 = fits(Scale::ratio(PI_2 << 16, i64::from(rest) * f30)?)?.shr(14);
+            p.peak_a = p.peak_a.max(i64::from(p.acc3.apply(ONE30)));
+        }
+        Ok(FixedEase::PiecewiseSine(p))
+    }
+
+    /// [`crate::ConstAccel::new`] in fixed point.
+    ///
+    /// # Errors
+    /// [`Error::OutOfRange`] unless `0 ≤ t1, t2 ≤ 1`, or if the
+    /// acceleration `v0/t1` or `v0/(1 − t2)` reaches 32768;
+    /// [`Error::ParametersOutOfOrder`] if `t1 > t2`.
+    pub fn const_accel(t1: I16F16, t2: I16F16) -> Result<Self, Error> {
+        let (t1, t2) = (unit(t1)?, unit(t2)?);
+        if t1 > t2 {
+            return Err(Error::ParametersOutOfOrder);
+        }
+        let rest = ONE16 - t2;
+        // v0 = 2 / (1 + t2 − t1); den in Q16.
+        let den = i64::from(ONE16 + t2 - t1);
+        let v0 = Scale::ratio(2 << 16, den)?;
+        let mut p = Pieces {
+            k1: t1,
+            k2: t2,
+            pos_mid: v0,
+            pos_mid0: -(t1 << 13),
+            vel_mid: v0.apply(ONE16),
+            ..Pieces::default()
+        };
+        p.peak_v = i64::from(p.vel_mid);
+        // a = v0/t1 = 2³³ / (den·t1) (reals from Q16 raws); s = a·u²/2.
+        if t1 > 0 {
+            p.vel1 = fits(Scale::ratio(1 << 33, den * i64::from(t1))?)?;
+            p.pos1 = Scale::ratio(1 << 32, den * i64::from(t1))?;
+            p.acc1 = p.vel1;
+            p.peak_a = i64::from(p.vel1.apply(ONE16));
+        }
+        if rest > 0 {
+            p.vel3 = fits(Scale::ratio(1 << 33, den * i64::from(rest))?)?;
+            p.pos3 = Scale::ratio(1 << 32, den * i64::from(rest))?;
+            p.acc3 = p.vel3;
+            p.peak_a = p.peak_a.max(i64::from(p.vel3.apply(ONE16)));
+        }
+        Ok(FixedEase::ConstAccel(p))
+    }
+
+    /// The fixed-point form of a float ease, its parameters rounded to
+    /// `I16F16`.
+    ///
+    /// # Errors
+    /// As the constructors; [`Error::OutOfRange`] for the eases with no
+    /// fixed-point form here (keyed, velocity-keyed, time-optimal).
+    pub fn from_float<F: Float, const N: usize>(e: &AnyEase<F, N>) -> Result<Self, Error> {
+        let q = |x: F| {
+            super::q16(x.to_f64())
+                .map(I16F16::from_bits)
+                .ok_or(Error::OutOfRange)
+        };
+        match e {
+            AnyEase::Linear => Ok(FixedEase::Linear),
+            AnyEase::Sine => Ok(FixedEase::Sine),
+            AnyEase::Cubic => Ok(FixedEase::Cubic),
+            AnyEase::PiecewiseSine(p) => FixedEase::piecewise_sine(q(p.k1())?, q(p.k2())?),
+            AnyEase::ConstAccel(c) => FixedEase::const_accel(q(c.t1())?, q(c.t2())?),
+            _ => Err(Error::OutOfRange),
+        }
+    }
+
+    /// The peak |velocity| and |acceleration| of the normalized ease, raw
+    /// Q16.
+    pub(crate) fn peaks(&self) -> (i64, i64) {
+        match self {
+            FixedEase::Linear => (i64::from(ONE16), 0),
+            // π/2 and π²/2; 3/2 and 6.
+            FixedEase::Sine => (102944, 323408),
+            FixedEase::Cubic => (98304, 393216),
+            FixedEase::PiecewiseSine(p) | FixedEase::ConstAccel(p) => (p.peak_v, p.peak_a),
+        }
+    }
+
+    /// Position, velocity and acceleration at `u` (clamped to `[0, 1]`).
+    pub fn eval(&self, u: I16F16) -> Sample<I16F16> {
+        let (s, v, a) = self.eval_raw(u.to_bits());
+        Sample {
+            pos: I16F16::from_bits(round_shr(s, 14)),
+            vel: I16F16::from_bits(v),
+            acc: I16F16::from_bits(a),
+        }
+    }
+
+    /// `(s` in Q30, `v` and `a` in Q16`)` at `u` in Q16, clamped; `s` is
+    /// exactly 0 and 1 at the ends.
+    #[inline]
+    pub(crate) fn eval_raw(&self, u: i32) -> (i32, i32, i32) {
+        let u = u.clamp(0, ONE16);
+        let (s, v, a) = match self {
+            FixedEase::Linear => (u << 14, ONE16, 0),
+            FixedEase::Sine => sine(u),
+            FixedEase::Cubic => cubic(u),
+            FixedEase::PiecewiseSine(p) => p.sines(u),
+            FixedEase::ConstAccel(p) => p.parabolas(u),
+        };
+        let s = if u == 0 {
+            0
+        } else if u == ONE16 {
+            ONE30
+        } else {
+            s
+        };
+        (s, v, a)
+    }
+}
+
+/// `s = (1 − cos πu)/2`, `v = (π/2) sin πu`, `a = (π²/2) cos πu`.
+#[inline]
+fn sine(u: i32) -> (i32, i32, i32) {
+    // πu in quarter turns: 2u; past one quarter, by symmetry.
+    let x = (u << 1) as u32;
+    let (sn, cs) = if x <= ONE16 as u32 {
+        quarter(x)
+    } else {
+        let (s, c) = quarter((2 * ONE16 as u32).wrapping_sub(x));
+        (s, -c)
+    };
+    (
+        (ONE30 >> 1) - (cs >> 1),
+        mul_shr(sn, PI_2 as i32, 44),
+        mul_shr(cs, PI2_2, 42),
+    )
+}
+
+/// `s = 3u² − 2u³`, `v = 6u(1 − u)`, `a = 6 − 12u`.
+#[inline]
+fn cubic(u: i32) -> (i32, i32, i32) {
+    let u30 = u << 14;
+    let u2 = mul_shr(u30, u30, 30);
+    let w = mul_shr(u30, ONE30 - u30, 30);
+    (
+        mul_shr(u2, (3 << 28) - (u30 >> 1), 28),
+        (w * 6) >> 14,
+        6 * ONE16 - 12 * u,
+    )
+}
+
+impl Pieces {
+    #[inline]
+    fn sines(&self, u: i32) -> (i32, i32, i32) {
+        if u <= self.k1 && self.k1 > 0 {
+            let (sn, cs) = quarter(self.arg1.apply_round(u) as u32);
+            (
+                self.pos1.apply(ONE30 - cs),
+                self.vel1.apply(sn),
+                self.acc1.apply(cs),
+            )
+        } else if u <= self.k2 {
+            (
+                self.pos_mid.apply(self.pos_mid0 + (u << 14)),
+                self.vel_mid,
+                0,
+            )
+        } else {
+            let (sn, cs) = quarter(self.arg3.apply_round(ONE16 - u) as u32);
+            (
+                ONE30 - self.pos3.apply(ONE30 - cs),
+                self.vel3.apply(sn),
+                -self.acc3.apply(cs),
+            )
+        }
+    }
+
+    #[inline]
+    fn parabolas(&self, u: i32) -> (i32, i32, i32) {
+        if u <= self.k1 && self.k1 > 0 {
+            let u30 = u << 14;
+            let a = self.acc1.apply(ONE16);
+            (
+                self.pos1.apply(mul_shr(u30, u30, 30)),
+                self.vel1.apply(u),
+                a,
+            )
+        } else if u <= self.k2 {
+            (
+                self.pos_mid.apply(self.pos_mid0 + (u << 14)),
+                self.vel_mid,
+                0,
+            )
+        } else {
+            let r = ONE16 - u;
+            let r30 = r << 14;
+            let a = self.acc3.apply(ONE16);
+            (
+                ONE30 - self.pos3.apply(mul_shr(r30, r30, 30)),
+                self.vel3.apply(r),
+                -a,
+            )
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::{ConstAccel, Ease, PiecewiseSine};
+
+    fn q(x: f64) -> I16F16 {
+        I16F16::from_num(x)
+    }
+
+    /// The largest errors of `fx` against `fl` over 4097 points, as shares
+    /// of the float ease's peak |velocity| and |acceleration| (position:
+    /// absolute).
+    fn errors(fx: &FixedEase, fl: &dyn Ease<f64>) -> (f64, f64, f64) {
+        let (mut ep, mut ev, mut ea) = (0.0f64, 0.0f64, 0.0f64);
+        let (mut pv, mut pa) = (0.0f64, 0.0f64);
+        let n = 4096;
+        let mut rows = std::vec![(Sample::default(), Sample::<f64>::default()); 4097];
+        for (k, row) in rows.iter_mut().enumerate() {
+            let u = I16F16::from_bits((k as i32 * ONE16) / n);
+            let want = fl.eval(f64::from(u.to_bits()) / 65536.0);
+            let got = fx.eval(u);
+            pv = pv.max(want.vel.abs());
+            pa = pa.max(want.acc.abs());
+            *row = (got, want);
+        }
+        for (got, want) in rows {
+            let got: Sample<I16F16> = got;
+            ep = ep.max((got.pos.to_num::<f64>() - want.pos).abs());
+            ev = ev.max((got.vel.to_num::<f64>() - want.vel).abs() / pv);
+            if pa > 0.0 {
+                ea = ea.max((got.acc.to_num::<f64>() - want.acc).abs() / pa);
+            }
+        }
+        (ep, ev, ea)
+    }
+
+    #[test]
+    fn every_ease_is_within_its_stated_bounds_of_f64() {
+        let mut cases: std::vec::Vec<(FixedEase, AnyEase<f64>)> = std::vec![
+            (FixedEase::Linear, AnyEase::Linear),
+            (FixedEase::Sine, AnyEase::Sine),
+            (FixedEase::Cubic, AnyEase::Cubic),
+        ];
+        for (a, b) in [(0.2, 0.8), (0.0, 1.0), (0.5, 0.5), (0.01, 0.97), (0.0, 0.3)] {
+            cases.push((
+                FixedEase::piecewise_sine(q(a), q(b)).unwrap(),
+                AnyEase::PiecewiseSine(PiecewiseSine::new(q(a).to_num(), q(b).to_num()).unwrap()),
+            ));
+        }
+        for (a, b) in [(0.25, 0.75), (0.0, 1.0), (0.5, 0.5), (0.02, 0.9)] {
+            cases.push((
+                FixedEase::const_accel(q(a), q(b)).unwrap(),
+                AnyEase::ConstAccel(ConstAccel::new(q(a).to_num(), q(b).to_num()).unwrap()),
+            ));
+        }
+        for (fx, fl) in &cases {
+            let (ep, ev, ea) = errors(fx, fl);
+            assert!(ep <= 2e-5, "{fx:?}: position {ep}");
+            assert!(ev <= 5e-4, "{fx:?}: velocity {ev} of the peak");
+            assert!(ea <= 2e-3, "{fx:?}: acceleration {ea} of the peak");
+            assert_eq!(fx.eval(I16F16::ZERO).pos, I16F16::ZERO);
+            assert_eq!(fx.eval(I16F16::ONE).pos, I16F16::ONE);
+            assert_eq!(fx.eval(q(-3.0)).pos, I16F16::ZERO);
+            assert_eq!(fx.eval(q(7.0)).pos, I16F16::ONE);
+            assert_eq!(FixedEase::from_float(fl).as_ref(), Ok(fx));
+        }
+    }
+
+    #[test]
+    fn parameters_outside_the_type_are_refused() {
+        assert_eq!(
+            FixedEase::piecewise_sine(q(0.9), q(0.2)),
+            Err(Error::ParametersOutOfOrder)
+        );
+        assert_eq!(
+            FixedEase::piecewise_sine(q(-0.1), q(0.2)),
+            Err(Error::OutOfRange)
+        );
+        assert_eq!(
+            FixedEase::const_accel(q(0.1), q(1.5)),
+            Err(Error::OutOfRange)
+        );
+        // An ease-in of 2⁻¹⁶: acceleration ~10⁵, beyond I16F16.
+        assert_eq!(
+            FixedEase::piecewise_sine(I16F16::from_bits(1), q(0.5)),
+            Err(Error::OutOfRange)
+        );
+        assert_eq!(
+            FixedEase::const_accel(I16F16::from_bits(1), q(0.5)),
+            Err(Error::OutOfRange)
+        );
+        assert!(FixedEase::piecewise_sine(q(1e-3), q(0.5)).is_ok());
+    }
+}

@@ -1,0 +1,269 @@
+//! Fixed point for microcontrollers without an FPU (feature `fixed`):
+//! eases, multi-axis moves and servo calibration evaluated in
+//! [`I16F16`] with integer instructions only.
+//!
+//! # Why `I16F16`
+//!
+//! A Cortex-M0 adds, subtracts and shifts 32-bit words in one instruction
+//! each and multiplies two of them to the *low* 32 bits of the product
+//! (ARMv6-M has no 32×32→64 multiply). [`I16F16`] fits that word: a
+//! range of ±32768 covers degrees, millimetres and seconds, and its
+//! resolution of 2⁻¹⁶ (1.5·10⁻⁵) is 1/10 000 of a travel of 0.15 units.
+//! `I32F32` would double every add and need a 64×64 multiply for each
+//! product (a library call on the M0), to buy range and resolution a servo
+//! does not use. Inside, the normalized distance of an ease is kept in Q30
+//! (2⁻³⁰) and constants as 31-bit mantissas with a shift ([`Scale`]), so
+//! that products keep their precision.
+//!
+//! The one multiply here, `floor(a·b / 2ˢʰ)` of two `i32`, is built on the
+//! M0 from four 16×16→32 multiplies (`muls`), about 20 instructions; the
+//! `fixed` crate's `I16F16 * I16F16` widens to `i64` and calls the
+//! compiler's 64×64 multiply (`scripts/firmware-bench.sh` measures both).
+//! Both give the exact floor, so the host (where it is one `i64` multiply)
+//! and the microcontroller compute the same bits.
+//!
+//! # Planning stays in float
+//!
+//! Constructors take [`I16F16`] parameters and compute their constants with
+//! integer division: a microcontroller can build an evaluator from a
+//! segment sent by a host without a float instruction. Time-optimal
+//! planning (square roots and case analysis, once per move) stays in
+//! [`crate::Float`]; `from_float` conversions make the step explicit.
+//!
+//! # Edges of the range
+//!
+//! Refused at construction, never saturated silently: a travel of 32768
+//! units or more, a duration under 2⁻¹⁶ s, and a move whose peak velocity
+//! or acceleration would reach 32768 units/s (units/s²)
+//! ([`Error::OutOfRange`]). So the largest travel is 32767 units, the
+//! longest duration 32767 s, and velocity and acceleration stay below
+//! 32768 units/s and units/s². Evaluation clamps time to the move and
+//! never fails.
+//!
+//! # Accuracy (tested against the `f64` path)
+//!
+//! Sine and cosine: within 1.4 LSB of `I16F16` (2·10⁻⁵) for |x| ≤ 2π, 3
+//! LSB beyond; see [`sin_cos`].
+//! Eases: normalized position within 2·10⁻⁵, velocity within 5·10⁻⁴ of
+//! the ease's peak velocity, acceleration within 2·10⁻³ of its peak; exact
+//! `0` and `1` at the ends. Moves: positions within 10⁻⁴ of the travel.
+
+mod ease;
+mod motion;
+mod trig;
+
+pub use ease::FixedEase;
+pub use fixed::types::I16F16;
+pub use motion::{FixedCalibration, FixedMove};
+pub use trig::{cos, sin, sin_cos};
+
+use crate::Error;
+
+/// 1.0 in Q16 (the raw bits of `I16F16::ONE`).
+pub(crate) const ONE16: i32 = 1 << 16;
+/// 1.0 in Q30.
+pub(crate) const ONE30: i32 = 1 << 30;
+
+/// `a·b`, rounded toward −∞ and wrapping at the type's range: the
+/// product the rest of this module is built on (four 16×16 multiplies on
+/// a Cortex-M0; see the module docs).
+///
+/// ```
+/// use servoease::fixed::{I16F16, mul};
+/// assert_eq!(mul(I16F16::from_num(1.5), I16F16::from_num(-2.25)), I16F16::from_num(-3.375));
+/// ```
+#[inline]
+pub fn mul(a: I16F16, b: I16F16) -> I16F16 {
+    I16F16::from_bits(mul_shr(a.to_bits(), b.to_bits(), 16))
+}
+
+/// `floor(a·b / 2^sh)` for `sh < 64`, wrapping to `i32` (callers bound
+/// their operands so that it fits).
+#[inline]
+pub(crate) fn mul_shr(a: i32, b: i32, sh: u32) -> i32 {
+    (wide_mul(a, b) >> sh.min(63)) as i32
+}
+
+/// The exact 64-bit product. On ARMv6-M (no `smull`) from four 16×16
+/// multiplies, each fitting 32 bits; elsewhere one widening multiply.
+#[inline]
+pub(crate) fn wide_mul(a: i32, b: i32) -> i64 {
+    #[cfg(all(target_arch = "arm", not(target_feature = "thumb2")))]
+    {
+        wide_mul_parts(a, b)
+    }
+    #[cfg(not(all(target_arch = "arm", not(target_feature = "thumb2"))))]
+    {
+        i64::from(a) * i64::from(b)
+    }
+}
+
+/// `a·b` as `(ah·2¹⁶ + al)·(bh·2¹⁶ + bl)`: `ah·bh`, `ah·bl`, `al·bh` fit
+/// `i32` and `al·bl` fits `u32`; the sum is exact in `i64` (adds and
+/// shifts only).
+#[inline]
+#[cfg_attr(
+    not(all(target_arch = "arm", not(target_feature = "thumb2"))),
+    allow(dead_code)
+)]
+pub(crate) fn wide_mul_parts(a: i32, b: i32) -> i64 {
+    let (ah, al) = (a >> 16, (a & 0xFFFF) as u32);
+    let (bh, bl) = (b >> 16, (b & 0xFFFF) as u32);
+    let hh = i64::from(ah.wrapping_mul(bh));
+    let mid = i64::from(ah.wrapping_mul(bl as i32)) + i64::from((al as i32).wrapping_mul(bh));
+    (hh << 32) + (mid << 16) + i64::from(al.wrapping_mul(bl))
+}
+
+/// `(x + 2^(sh−1)) >> sh`: to nearest, halves up.
+#[inline]
+pub(crate) fn round_shr(x: i32, sh: u32) -> i32 {
+    (x >> sh) + ((x >> (sh - 1)) & 1)
+}
+
+/// A real constant `m / 2^sh` with a 31-bit mantissa: multiplies a raw
+/// value with the constant's full precision whatever its magnitude.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct Scale {
+    m: i32,
+    sh: u32,
+}
+
+impl Scale {
+    /// The constant `raw / 2^frac`, normalized.
+    ///
+    /// # Errors
+    /// [`Error::OutOfRange`] if it is 2³¹ or more.
+    pub(crate) fn from_raw(mut raw: i64, mut frac: u32) -> Result<Self, Error> {
+        if raw == 0 {
+            return Ok(Scale { m: 0, sh: 0 });
+        }
+        while raw.unsigned_abs() >= 1 << 31 {
+            if frac == 0 {
+                return Err(Error::OutOfRange);
+            }
+            raw = (raw >> 1) + (raw & 1);
+            frac -= 1;
+        }
+        // A constant below 2⁻³¹ keeps fewer bits rather than a shift past
+        // the 64-bit product.
+        while frac > 62 {
+            raw >>= 1;
+            frac -= 1;
+        }
+        while raw != 0 && raw.unsigned_abs() < 1 << 30 && frac < 62 {
+            raw <<= 1;
+            frac += 1;
+        }
+        Ok(Scale {
+            m: raw as i32,
+            sh: frac,
+        })
+    }
+
+    /// `num / den` (`den > 0`), to 31 significant bits (one `i128`
+    /// division, at construction only).
+    pub(crate) fn ratio(num: i64, den: i64) -> Result<Self, Error> {
+        if den <= 0 {
+            return Err(Error::OutOfRange);
+        }
+        if num == 0 {
+            return Ok(Scale { m: 0, sh: 0 });
+        }
+        // 2^(nb−1) ≤ |num| < 2^nb, likewise den: the quotient shifted by
+        // 30 − nb + db has 30 or 31 bits, and num·2^sh < 2^93 fits i128.
+        let nb = 64 - num.unsigned_abs().leading_zeros() as i32;
+        let db = 64 - den.unsigned_abs().leading_zeros() as i32;
+        let sh = (30 - nb + db).max(0) as u32;
+        let q = (i128::from(num) << sh) / i128::from(den);
+        let q = i64::try_from(q).map_err(|_| Error::OutOfRange)?;
+        Scale::from_raw(q, sh)
+    }
+
+    /// The constant divided by `2^k`.
+    pub(crate) fn shr(self, k: u32) -> Self {
+        Scale {
+            m: self.m,
+            sh: self.sh + k,
+        }
+    }
+
+    /// `floor(x · constant)`, wrapping (callers bound the result).
+    #[inline]
+    pub(crate) fn apply(self, x: i32) -> i32 {
+        mul_shr(x, self.m, self.sh)
+    }
+
+    /// `x · constant` to nearest (halves up), wrapping.
+    #[inline]
+    pub(crate) fn apply_round(self, x: i32) -> i32 {
+        let p = wide_mul(x, self.m);
+        match self.sh {
+            0 => p as i32,
+            sh => ((p + (1 << (sh.min(63) - 1))) >> sh.min(63)) as i32,
+        }
+    }
+
+    /// The constant's magnitude bound: `|constant| < 2^bits`.
+    pub(crate) fn below(self, bits: i32) -> bool {
+        // |m| < 2^31 so |c| < 2^(31 − sh).
+        31 - self.sh as i32 <= bits
+    }
+}
+
+/// The raw bits of an `I16F16` from an `f64`, rounded; `None` outside the
+/// type's range or for NaN.
+pub(crate) fn q16(x: f64) -> Option<i32> {
+    let r = libm::round(x * 65536.0);
+    (r.is_finite() && r >= f64::from(i32::MIN) && r <= f64::from(i32::MAX)).then_some(r as i32)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_partial_product_multiply_is_the_exact_product() {
+        let mut s = 0x1234_5678_9abc_def0_u64;
+        let edges = [0, 1, -1, i32::MIN, i32::MAX, 0xFFFF, -0x10000, 0x8000];
+        for i in 0..100_000u32 {
+            s = s
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            let (a, b) = if i < 64 {
+                (edges[(i % 8) as usize], edges[(i / 8) as usize])
+            } else {
+                ((s >> 32) as i32, s as i32)
+            };
+            assert_eq!(wide_mul_parts(a, b), i64::from(a) * i64::from(b), "{a} {b}");
+        }
+    }
+
+    #[test]
+    fn scale_multiplies_with_31_bits() {
+        for (num, den) in [(1, 3), (355, 113), (1, 65536), (40000, 7), (-5, 11)] {
+            let c = Scale::ratio(num, den).unwrap();
+            for x in [1, 1000, 65536, 1 << 20, -77777] {
+                let want = (x as f64) * num as f64 / den as f64;
+                if want.abs() >= 2e9 {
+                    continue;
+                }
+                let got = f64::from(c.apply(x));
+                assert!(
+                    (got - want).abs() <= 1.0 + want.abs() * 2e-9,
+                    "{num}/{den}·{x}: {got} {want}"
+                );
+            }
+        }
+        assert_eq!(Scale::ratio(1, 0), Err(Error::OutOfRange));
+        assert!(Scale::from_raw(1 << 40, 0).is_err());
+    }
+
+    #[test]
+    fn round_shr_rounds_halves_up() {
+        assert_eq!(round_shr(3 << 13, 14), 2);
+        assert_eq!(round_shr((1 << 13) - 1, 14), 0);
+        assert_eq!(round_shr(1 << 13, 14), 1);
+        assert_eq!(round_shr(-(1 << 13), 14), 0);
+        assert_eq!(round_shr(-(1 << 13) - 1, 14), -1);
+    }
+}

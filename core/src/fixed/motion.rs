@@ -1,0 +1,371 @@
+//! Multi-axis eased moves and servo calibration in fixed point.
+
+use super::{FixedEase, I16F16, ONE16, Scale, mul_shr, q16};
+use crate::servo::{Calibration, Mapped};
+use crate::{Error, Float, Sample};
+
+/// A move of `A` axes from `from` to `to` in `duration` seconds along one
+/// [`FixedEase`], evaluated in fixed point (as [`crate::Move`]).
+///
+/// ```
+/// use servoease::fixed::{FixedEase, FixedMove, I16F16};
+/// let q = I16F16::from_num;
+/// let mv = FixedMove::new([q(0), q(10)], [q(90), q(-45)], q(2), FixedEase::Sine)?;
+/// let mid = mv.eval(q(1));
+/// assert_eq!(mid[0].pos, q(45));
+/// assert_eq!(mv.eval(q(2))[1].pos, q(-45));
+/// # Ok::<(), servoease::Error>(())
+/// ```
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct FixedMove<const A: usize> {
+    from: [i32; A],
+    to: [i32; A],
+    travel: [i32; A],
+    ease: FixedEase,
+    duration: I16F16,
+    /// `u = t / duration`.
+    per_s: Scale,
+    /// `travel / duration` and `travel / duration²`.
+    vel: [Scale; A],
+    acc: [Scale; A],
+}
+
+impl<const A: usize> FixedMove<A> {
+    /// The move, its constants computed with integer division.
+    ///
+    /// # Errors
+    /// [`Error::NonPositiveDuration`] for a duration of 0 or less;
+    /// [`Error::OutOfRange`] if a travel reaches 32768 units or a peak
+    /// velocity or acceleration 32768 units/s (units/s²).
+    pub fn new(
+        from: [I16F16; A],
+        to: [I16F16; A],
+        duration: I16F16,
+        ease: FixedEase,
+    ) -> Result<Self, Error> {
+        let d = i64::from(duration.to_bits());
+        if d <= 0 {
+            return Err(Error::NonPositiveDuration);
+        }
+        let (pv, pa) = ease.peaks();
+        let mut mv = FixedMove {
+            from: from.map(I16F16::to_bits),
+            to: to.map(I16F16::to_bits),
+            travel: [0; A],
+            ease,
+            duration,
+            // u (Q16) = t (Q16) · 2¹⁶/d.
+            per_s: Scale::ratio(1 << 16, d)?,
+            vel: [Scale::default(); A],
+            acc: [Scale::default(); A],
+        };
+        for k in 0..A {
+            let (f, t) = (mv.from.get(k), mv.to.get(k));
+            let travel = i64::from(*t.unwrap_or(&0)) - i64::from(*f.unwrap_or(&0));
+            if travel.unsigned_abs() >= 1 << 31 {
+                return Err(Error::OutOfRange);
+            }
+            // travel/duration = travel/d and travel/duration² =
+            // travel·2¹⁶/d² (raws in Q16).
+            let v = Scale::ratio(travel, d)?;
+            let a = v.ratio_by(d)?;
+            let (peak_v, peak_a) = (v.magnitude_q16(pv), a.magnitude_q16(pa));
+            if peak_v >= 1 << 31 || peak_a >= 1 << 31 {
+                return Err(Error::OutOfRange);
+            }
+            if let (Some(tr), Some(vs), Some(as_)) =
+                (mv.travel.get_mut(k), mv.vel.get_mut(k), mv.acc.get_mut(k))
+            {
+                *tr = travel as i32;
+                *vs = v;
+                *as_ = a;
+            }
+        }
+        Ok(mv)
+    }
+
+    /// The fixed-point form of a float move's endpoints and duration,
+    /// rounded to `I16F16`, along `ease`.
+    ///
+    /// # Errors
+    /// As [`FixedMove::new`]; [`Error::OutOfRange`] for values outside
+    /// `I16F16`.
+    pub fn from_float<F: Float>(
+        from: [F; A],
+        to: [F; A],
+        duration: F,
+        ease: FixedEase,
+    ) -> Result<Self, Error> {
+        let q = |x: F| {
+            q16(x.to_f64())
+                .map(I16F16::from_bits)
+                .ok_or(Error::OutOfRange)
+        };
+        let mut f = [I16F16::ZERO; A];
+        let mut t = [I16F16::ZERO; A];
+        for ((fk, tk), (a, b)) in f.iter_mut().zip(t.iter_mut()).zip(from.iter().zip(&to)) {
+            *fk = q(*a)?;
+            *tk = q(*b)?;
+        }
+        FixedMove::new(f, t, q(duration)?, ease)
+    }
+
+    /// Seconds.
+    pub fn duration(&self) -> I16F16 {
+        self.duration
+    }
+
+    /// Each axis at `t` seconds from the start (clamped to the move):
+    /// exactly `from` at the start and `to` at the end.
+    pub fn eval(&self, t: I16F16) -> [Sample<I16F16>; A] {
+        let u = self.per_s.apply_round(t.to_bits().max(0)).min(ONE16);
+        let (s, v, a) = self.ease.eval_raw(u);
+        let mut out = [Sample::default(); A];
+        for (k, o) in out.iter_mut().enumerate() {
+            let (Some(&from), Some(&to), Some(&travel), Some(vs), Some(as_)) = (
+                self.from.get(k),
+                self.to.get(k),
+                self.travel.get(k),
+                self.vel.get(k),
+                self.acc.get(k),
+            ) else {
+                continue;
+            };
+            let pos = if u >= ONE16 {
+                to
+            } else {
+                from.wrapping_add(mul_shr(travel, s, 30))
+            };
+            *o = Sample {
+                pos: I16F16::from_bits(pos),
+                vel: I16F16::from_bits(vs.apply(v)),
+                acc: I16F16::from_bits(as_.apply(a)),
+            };
+        }
+        out
+    }
+}
+
+impl Scale {
+    /// The constant divided by `d > 0` (a raw Q16 duration, so the real
+    /// constant is multiplied by 2¹⁶/d).
+    fn ratio_by(self, d: i64) -> Result<Self, Error> {
+        Scale::ratio(i64::from(self.m) << 16, d).map(|c| c.shr(self.sh))
+    }
+
+    /// `|constant · x|` in raw Q16 for a raw Q16 `x ≥ 0`, in `i64`.
+    fn magnitude_q16(self, x: i64) -> i64 {
+        ((i128::from(self.m.unsigned_abs()) * i128::from(x)) >> self.sh.min(127)) as i64
+    }
+}
+
+/// A [`Calibration`] in fixed point: user units (`I16F16`) to controller
+/// units, with the same limits, reversal, offset and rounding (halves away
+/// from zero).
+///
+/// ```
+/// use servoease::fixed::{FixedCalibration, I16F16};
+/// let cal = FixedCalibration::new(I16F16::from_num(-90), I16F16::from_num(90), 4000, 8000, 0)?;
+/// assert_eq!(cal.map(I16F16::from_num(45)).value, 7000);
+/// # Ok::<(), servoease::Error>(())
+/// ```
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct FixedCalibration {
+    user_min: i32,
+    user_max: i32,
+    out_min: i32,
+    out_max: i32,
+    offset: i32,
+    /// Q16 controller units per raw Q16 user unit.
+    per_unit: Scale,
+}
+
+impl FixedCalibration {
+    /// `user_min..user_max` onto `out_min..out_max`, then `offset`
+    /// controller units added (as [`Calibration::new`] with
+    /// [`Calibration::with_offset`]; reversed when `out_min > out_max`).
+    ///
+    /// # Errors
+    /// [`Error::ParametersOutOfOrder`] unless `user_min < user_max`;
+    /// [`Error::EmptyRange`] if `out_min == out_max`; [`Error::OutOfRange`]
+    /// if the user range is 32768 or more, or the controller range with
+    /// the offset leaves ±2¹⁵ units (the mapped value then would not fit
+    /// `I16F16`).
+    pub fn new(
+        user_min: I16F16,
+        user_max: I16F16,
+        out_min: i32,
+        out_max: i32,
+        offset: i32,
+    ) -> Result<Self, Error> {
+        let (lo, hi) = (user_min.to_bits(), user_max.to_bits());
+        if lo >= hi {
+            return Err(Error::ParametersOutOfOrder);
+        }
+        if out_min == out_max {
+            return Err(Error::EmptyRange);
+        }
+        if i64::from(hi) - i64::from(lo) >= 1 << 31 {
+            return Err(Error::OutOfRange);
+        }
+        let (omin, omax) = (out_min.min(out_max), out_min.max(out_max));
+        let reach = i64::from(offset.unsigned_abs());
+        if i64::from(omax) + reach >= 1 << 15 || i64::from(omin) - reach < -(1 << 15) {
+            return Err(Error::OutOfRange);
+        }
+        Ok(FixedCalibration {
+            user_min: lo,
+            user_max: hi,
+            out_min,
+            out_max,
+            offset,
+            per_unit: Scale::ratio(
+                (i64::from(out_max) - i64::from(out_min)) << 16,
+                i64::from(hi) - i64::from(lo),
+            )?,
+        })
+    }
+
+    /// `cal` with its user limits rounded to `I16F16`.
+    ///
+    /// # Errors
+    /// As [`FixedCalibration::new`]; [`Error::OutOfRange`] if a limit is
+    /// outside `I16F16`.
+    pub fn from_float<F: Float>(cal: &Calibration<F>) -> Result<Self, Error> {
+        let (lo, hi) = cal.user_range();
+        let q = |x: F| {
+            q16(x.to_f64())
+                .map(I16F16::from_bits)
+                .ok_or(Error::OutOfRange)
+        };
+        let (o0, o1) = cal.out_range();
+        FixedCalibration::new(q(lo)?, q(hi)?, o0, o1, cal.offset())
+    }
+
+    /// `x` in controller units, as [`Calibration::map`].
+    pub fn map(&self, x: I16F16) -> Mapped {
+        let x = x.to_bits();
+        let clamped = x < self.user_min || x > self.user_max;
+        let x = x.clamp(self.user_min, self.user_max);
+        // Q16 controller units: out_min + (x − min)·per_unit + offset.
+        let raw = ((self.out_min + self.offset) << 16) + self.per_unit.apply(x - self.user_min);
+        let (lo, hi) = (
+            self.out_min.min(self.out_max),
+            self.out_min.max(self.out_max),
+        );
+        let saturated = raw < (lo << 16) - (1 << 15) || raw > (hi << 16) + (1 << 15);
+        let raw = raw.clamp(lo << 16, hi << 16);
+        // Halves away from zero.
+        let v = if raw >= 0 {
+            (raw + (1 << 15)) >> 16
+        } else {
+            -((-raw + (1 << 15)) >> 16)
+        };
+        Mapped {
+            value: v,
+            clamped,
+            saturated,
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::{Ease, PiecewiseSine};
+
+    fn q(x: f64) -> I16F16 {
+        I16F16::from_num(x)
+    }
+
+    #[test]
+    fn moves_are_within_1e4_of_the_travel_of_f64_and_exact_at_the_ends() {
+        let ease = FixedEase::piecewise_sine(q(0.2), q(0.8)).unwrap();
+        let fl = PiecewiseSine::new(0.2f64, 0.8).unwrap();
+        let fl = PiecewiseSine::new(q(0.2).to_num(), q(0.8).to_num()).unwrap_or(fl);
+        let (from, to, dur) = ([0.0, 10.0, -100.0], [90.0, -45.0, 3000.0], 2.5);
+        let mv = FixedMove::from_float(from, to, dur, ease).unwrap();
+        for k in 0..=2500 {
+            let t = f64::from(k) * 0.001;
+            let got = mv.eval(q(t));
+            let tq = q(t).to_num::<f64>();
+            let w = fl.eval(tq / dur);
+            for a in 0..3 {
+                let travel = to[a] - from[a];
+                let want = from[a] + travel * w.pos;
+                let e = (got[a].pos.to_num::<f64>() - want).abs() / travel.abs();
+                assert!(e <= 1e-4, "axis {a} at {t}: {e}");
+                let v = travel / dur * w.vel;
+                let peak_v = (travel / dur * fl.peak_velocity()).abs();
+                assert!(
+                    (got[a].vel.to_num::<f64>() - v).abs() <= 1e-3 * peak_v,
+                    "{t}"
+                );
+            }
+        }
+        assert_eq!(mv.eval(q(0.0)).map(|s| s.pos), [q(0.0), q(10.0), q(-100.0)]);
+        assert_eq!(
+            mv.eval(q(2.5)).map(|s| s.pos),
+            [q(90.0), q(-45.0), q(3000.0)]
+        );
+        assert_eq!(
+            mv.eval(q(99.0)).map(|s| s.pos),
+            [q(90.0), q(-45.0), q(3000.0)]
+        );
+    }
+
+    #[test]
+    fn moves_beyond_the_type_are_refused() {
+        let e = FixedEase::Sine;
+        assert_eq!(
+            FixedMove::new([q(-20000.0)], [q(20000.0)], q(10.0), e),
+            Err(Error::OutOfRange)
+        );
+        // 1000 units in 0.05 s: 31 416 units/s peak, 2·10⁶ units/s².
+        assert_eq!(
+            FixedMove::new([q(0.0)], [q(1000.0)], q(0.05), e),
+            Err(Error::OutOfRange)
+        );
+        assert_eq!(
+            FixedMove::new([q(0.0)], [q(1.0)], q(0.0), e),
+            Err(Error::NonPositiveDuration)
+        );
+        assert!(FixedMove::new([q(0.0)], [q(1000.0)], q(1.0), e).is_ok());
+    }
+
+    #[test]
+    fn calibration_maps_as_the_float_one() {
+        let cals = [
+            Calibration::new(-90.0f64, 90.0, 4000, 8000).unwrap(),
+            Calibration::new(0.0f64, 180.0, 1000, 2000)
+                .unwrap()
+                .reversed()
+                .with_offset(10),
+            Calibration::new(-150.0f64, 150.0, 0, 4095)
+                .unwrap()
+                .with_offset(-30),
+        ];
+        for cal in &cals {
+            let fx = FixedCalibration::from_float(cal).unwrap();
+            for k in -4000..=4000 {
+                let x = q(f64::from(k) * 0.061);
+                let xf = x.to_num::<f64>();
+                let (want, got) = (cal.map(xf), fx.map(x));
+                assert_eq!(
+                    (got.clamped, got.saturated),
+                    (want.clamped, want.saturated),
+                    "{xf}"
+                );
+                // Equal, but where the exact value is a hair from a half.
+                let (lo, hi) = cal.user_range();
+                let (o0, o1) = cal.out_range();
+                let exact = f64::from(o0)
+                    + (xf.clamp(lo, hi) - lo) / (hi - lo) * f64::from(o1 - o0)
+                    + f64::from(cal.offset());
+                if (exact.fract().abs() - 0.5).abs() > 1e-3 {
+                    assert_eq!(got.value, want.value, "{xf}");
+                }
+            }
+        }
+    }
+}

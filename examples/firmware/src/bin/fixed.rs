@@ -1,0 +1,103 @@
+//! The fixed-point path on a Cortex-M0 (no FPU): a 3-axis eased move
+//! sampled at 50 Hz, calibrated and encoded as Maestro frames, with
+//! integer instructions only, then reported over semihosting.
+//!
+//! `scripts/test.sh` runs it under QEMU's `microbit` machine, checks that
+//! its line equals the host's (`cargo run -p servoease --example
+//! fixed_expect --features fixed`: the same code, the same bits) and that
+//! its symbol table holds no soft-float routine. Its regions are measured
+//! by `scripts/firmware-bench.sh`.
+#![no_std]
+#![no_main]
+
+use core::hint::black_box;
+use cortex_m_rt::entry;
+use cortex_m_semihosting::hprintln;
+use servoease::fixed::{FixedCalibration, FixedEase, FixedMove, I16F16};
+use servoease::proto::maestro;
+
+#[path = "../bench.rs"]
+mod bench;
+#[path = "../fixed_run.rs"]
+mod fixed_run;
+use bench::region;
+
+#[entry]
+fn main() -> ! {
+    bench::exit(run().is_ok() && bench().is_ok())
+}
+
+#[inline(never)]
+fn run() -> Result<(), servoease::Error> {
+    let (n, bits, frames, end) = fixed_run::fingerprint()?;
+    hprintln!(
+        "servoease fixed firmware: {} samples, bits {:08x}, maestro bits {:08x}, end raw [{}, {}, {}]",
+        n,
+        bits,
+        frames,
+        end[0],
+        end[1],
+        end[2]
+    );
+    Ok(())
+}
+
+/// The measured regions, in the order `scripts/firmware-bench.sh` names
+/// them (`insns <target> i16f16 <name>`).
+#[inline(never)]
+fn bench() -> Result<(), servoease::Error> {
+    let u = |i: u32| I16F16::from_bits(i as i32 * 655);
+    // 1. One piecewise-sine ease evaluation.
+    let pw = FixedEase::piecewise_sine(I16F16::from_bits(13107), I16F16::from_bits(52429))?;
+    region(|i| {
+        black_box(pw.eval(u(i)));
+    });
+    // 2. One sine ease evaluation.
+    region(|i| {
+        black_box(FixedEase::Sine.eval(u(i)));
+    });
+    // 3. One constant-acceleration ease evaluation.
+    let ca = FixedEase::const_accel(I16F16::from_bits(16384), I16F16::from_bits(49152))?;
+    region(|i| {
+        black_box(ca.eval(u(i)));
+    });
+    // 4. A 3-axis eased move, all axes at one instant.
+    let q = I16F16::from_num::<i32>;
+    let mv = FixedMove::new([q(0); 3], [q(90), q(-45), q(30)], q(2), pw)?;
+    region(|i| {
+        black_box(mv.eval(I16F16::from_bits(i as i32 * 1311)));
+    });
+    // 5. Six positions calibrated to quarter-µs and encoded as Set Target.
+    let cal = FixedCalibration::new(q(-90), q(90), 4000, 8000, 0)?;
+    let mut buf = [0u8; 32];
+    region(|i| {
+        let mut n = 0;
+        for ch in 0..6u8 {
+            let x = I16F16::from_bits((i as i32 * 111_411) - 80 * 65536 + i32::from(ch) * 65536);
+            let target = cal.map(x).value as u16;
+            let cmd = maestro::Command::SetTarget {
+                channel: ch,
+                target,
+            };
+            n += maestro::encode(
+                &cmd,
+                maestro::Framing::Compact,
+                buf.get_mut(n..).unwrap_or(&mut []),
+            )
+            .unwrap_or(0);
+        }
+        black_box(n);
+    });
+    // 6. One I16F16 multiply by the `fixed` crate (widening to i64).
+    region(|i| {
+        black_box(black_box(u(i)) * black_box(I16F16::from_bits(0x1_8000)));
+    });
+    // 7. The same product by four 16×16 multiplies (the core's kernel).
+    region(|i| {
+        black_box(servoease::fixed::mul(
+            black_box(u(i)),
+            black_box(I16F16::from_bits(0x1_8000)),
+        ));
+    });
+    Ok(())
+}
