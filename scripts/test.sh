@@ -7,6 +7,12 @@ set -euo pipefail
 cd "$(dirname "$0")/.."
 
 step() { printf '\n==> %s\n' "$*"; }
+# apt_install PACKAGE...: from Debian's archive, as root or through sudo.
+apt_install() {
+  if [ "$(id -u)" = 0 ]; then sudo=""; else sudo="sudo"; fi
+  $sudo apt-get update -qq
+  DEBIAN_FRONTEND=noninteractive $sudo apt-get install -y -qq "$@"
+}
 
 step "toolchain: thumb targets, rustfmt, clippy"
 rustup target add thumbv6m-none-eabi thumbv7em-none-eabihf
@@ -14,16 +20,12 @@ rustup component add rustfmt clippy
 
 if [ "${SERVOEASE_SKIP_QEMU:-0}" != 1 ] && ! command -v qemu-system-arm >/dev/null; then
   step "apt: qemu-system-arm (runs the firmware example)"
-  if [ "$(id -u)" = 0 ]; then sudo=""; else sudo="sudo"; fi
-  $sudo apt-get update -qq
-  DEBIAN_FRONTEND=noninteractive $sudo apt-get install -y -qq qemu-system-arm
+  apt_install qemu-system-arm
 fi
 
 if [ ! -e /usr/share/fonts/truetype/dejavu/DejaVuSans.ttf ]; then
   step "apt: fonts-dejavu-core (labels in plots; the plot tests need it)"
-  if [ "$(id -u)" = 0 ]; then sudo=""; else sudo="sudo"; fi
-  $sudo apt-get update -qq
-  DEBIAN_FRONTEND=noninteractive $sudo apt-get install -y -qq fonts-dejavu-core
+  apt_install fonts-dejavu-core
 fi
 
 step "cargo fmt --check"
@@ -74,11 +76,7 @@ if [ "${SERVOEASE_SKIP_QEMU:-0}" != 1 ]; then
 fi
 
 step "no soft-float routine in the fixed-point firmware (nm)"
-if ! command -v arm-none-eabi-nm >/dev/null; then
-  if [ "$(id -u)" = 0 ]; then sudo=""; else sudo="sudo"; fi
-  $sudo apt-get update -qq
-  DEBIAN_FRONTEND=noninteractive $sudo apt-get install -y -qq binutils-arm-none-eabi
-fi
+command -v arm-none-eabi-nm >/dev/null || apt_install binutils-arm-none-eabi
 elf=examples/firmware/target/thumbv6m-none-eabi/release/fixed
 # The compiler-builtins names for float arithmetic, comparison and
 # conversion (ARM EABI and generic), e.g. __aeabi_fadd, __addsf3, __floatsisf.

@@ -253,8 +253,8 @@ fn a_port_that_fails_ends_all_and_the_others_get_the_on_stop_action() {
 fn ctrl_c_performs_the_on_stop_action_on_every_controller() {
     let dir = scratch("two-int");
     let rec = dir.join("rec.csv");
-    let child = std::process::Command::new(bin())
-        .args([
+    let out = interrupted(
+        &[
             "stream",
             example().to_str().unwrap(),
             "--sim",
@@ -263,13 +263,9 @@ fn ctrl_c_performs_the_on_stop_action_on_every_controller() {
             "-q",
             "--sim-record",
             rec.to_str().unwrap(),
-        ])
-        .stderr(Stdio::piped())
-        .spawn()
-        .unwrap();
-    std::thread::sleep(Duration::from_millis(800));
-    signal(child.id(), "INT");
-    let out = child.wait_with_output().unwrap();
+        ],
+        Duration::from_millis(800),
+    );
     assert_eq!(
         out.status.code(),
         Some(130),

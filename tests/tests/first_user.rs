@@ -61,17 +61,6 @@ fn stderr(o: &std::process::Output) -> String {
     String::from_utf8_lossy(&o.stderr).into_owned()
 }
 
-/// Starts `servoease ARGS` with stderr piped.
-fn spawn(args: &[&str]) -> std::process::Child {
-    Command::new(bin())
-        .args(args)
-        .stdin(Stdio::null())
-        .stdout(Stdio::null())
-        .stderr(Stdio::piped())
-        .spawn()
-        .unwrap()
-}
-
 /// The number after `prefix` in `text`.
 fn number_after(text: &str, prefix: &str) -> u64 {
     text.split(prefix)
@@ -87,19 +76,19 @@ fn on_stop_off_with_a_log_exits_130_and_the_log_stays_one_table() {
         let dir = scratch(&format!("off-log-{protocol}"));
         let file = long_motion(&dir, protocol, "", "");
         let log = dir.join("log.csv");
-        let child = spawn(&[
-            "stream",
-            file.to_str().unwrap(),
-            "--sim",
-            "-q",
-            "--on-stop",
-            "off",
-            "--log",
-            log.to_str().unwrap(),
-        ]);
-        std::thread::sleep(Duration::from_millis(700));
-        signal(child.id(), "INT");
-        let out = child.wait_with_output().unwrap();
+        let out = interrupted(
+            &[
+                "stream",
+                file.to_str().unwrap(),
+                "--sim",
+                "-q",
+                "--on-stop",
+                "off",
+                "--log",
+                log.to_str().unwrap(),
+            ],
+            Duration::from_millis(700),
+        );
         assert_eq!(out.status.code(), Some(130), "{protocol}: {}", stderr(&out));
         // csv's reader refuses a row of another length than the header's.
         let mut r = csv::Reader::from_path(&log).unwrap();
@@ -443,19 +432,19 @@ fn home_frames_are_counted_and_a_second_ctrl_c_stops_the_move_home() {
     let file = long_motion(&dir, "maestro", "", "");
     let log = dir.join("log.csv");
     // One Ctrl-C: the move home runs out (a sine move over at least 1 s).
-    let child = spawn(&[
-        "stream",
-        file.to_str().unwrap(),
-        "--sim",
-        "-q",
-        "--on-stop",
-        "home",
-        "--log",
-        log.to_str().unwrap(),
-    ]);
-    std::thread::sleep(Duration::from_millis(700));
-    signal(child.id(), "INT");
-    let out = child.wait_with_output().unwrap();
+    let out = interrupted(
+        &[
+            "stream",
+            file.to_str().unwrap(),
+            "--sim",
+            "-q",
+            "--on-stop",
+            "home",
+            "--log",
+            log.to_str().unwrap(),
+        ],
+        Duration::from_millis(700),
+    );
     let err = stderr(&out);
     assert_eq!(out.status.code(), Some(130), "{err}");
     let rows: Vec<csv::StringRecord> = csv::Reader::from_path(&log)
@@ -683,23 +672,20 @@ fn the_simulator_takes_bytes_at_the_baud_rate_and_answers_after_its_reply_delay(
     );
 }
 
+/// [`long_motion`] cut to 2 s at 50 Hz: 101 frames.
+fn short_motion(dir: &Path, protocol: &str, controller: &str) -> PathBuf {
+    let long = std::fs::read_to_string(long_motion(dir, protocol, controller, "")).unwrap();
+    let short = long
+        .replace("duration = 5.0", "duration = 2.0")
+        .replace("rate_hz = 100", "rate_hz = 50");
+    motion(dir, &format!("short-{protocol}.toml"), &short)
+}
+
 /// Streams `protocol` through a line that corrupts 1 % of the bytes each
 /// way, with `--verify` (Maestro: with `crc = true` if `crc`).
 fn noisy(protocol: &str, crc: bool) -> (std::process::Output, FaultyLine, Vec<Row>, String) {
     let dir = scratch(&format!("noisy-{protocol}-{crc}"));
-    let file = motion(
-        &dir,
-        "noisy.toml",
-        &std::fs::read_to_string(long_motion(
-            &dir,
-            protocol,
-            if crc { "crc = true" } else { "" },
-            "",
-        ))
-        .unwrap()
-        .replace("duration = 5.0", "duration = 2.0")
-        .replace("rate_hz = 100", "rate_hz = 50"),
-    );
+    let file = short_motion(&dir, protocol, if crc { "crc = true" } else { "" });
     let sim = Sim::start_with(protocol, &dir, if crc { &["--crc"] } else { &[] });
     let line = FaultyLine::start(&sim.path, 0.01, 7);
     let log = dir.join("log.csv");
@@ -804,12 +790,7 @@ fn without_verify_a_noisy_line_completes_and_the_simulator_says_what_it_rejected
 /// second into a `--verify` stream of `protocol`: the summary.
 fn stalled(protocol: &str, stall_ms: u64) -> String {
     let dir = scratch(&format!("stall-{protocol}-{stall_ms}"));
-    let long = std::fs::read_to_string(long_motion(&dir, protocol, "", "")).unwrap();
-    let file = motion(
-        &dir,
-        "stall.toml",
-        &long.replace("duration = 5.0", "duration = 2.0"),
-    );
+    let file = short_motion(&dir, protocol, "");
     let sim = Sim::start(protocol, &dir);
     let line = FaultyLine::start(&sim.path, 0.0, 1);
     let child = spawn(&[
@@ -818,8 +799,6 @@ fn stalled(protocol: &str, stall_ms: u64) -> String {
         "--port",
         &line.path,
         "--verify",
-        "--rate",
-        "50",
         "-q",
     ]);
     std::thread::sleep(Duration::from_millis(500));

@@ -339,8 +339,8 @@ fn sigint_stops_with_code_130_and_the_on_stop_bytes() {
         let dir = scratch(&format!("sigint-{action}"));
         let file = long_motion(&dir);
         let sim = Sim::start("maestro", &dir);
-        let child = std::process::Command::new(bin())
-            .args([
+        let out = interrupted(
+            &[
                 "stream",
                 file.to_str().unwrap(),
                 "--port",
@@ -348,13 +348,9 @@ fn sigint_stops_with_code_130_and_the_on_stop_bytes() {
                 "-q",
                 "--on-stop",
                 action,
-            ])
-            .stderr(std::process::Stdio::piped())
-            .spawn()
-            .unwrap();
-        std::thread::sleep(Duration::from_millis(800));
-        signal(child.id(), "INT");
-        let out = child.wait_with_output().unwrap();
+            ],
+            Duration::from_millis(800),
+        );
         assert_eq!(
             out.status.code(),
             Some(130),

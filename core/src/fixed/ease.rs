@@ -2,7 +2,7 @@
 //! with integer division.
 
 use super::trig::quarter;
-use super::{I16F16, ONE16, ONE30, Scale, mul_shr, round_shr};
+use super::{I16F16, ONE16, ONE30, Scale, mul_shr, round_shr, to_fixed};
 use crate::profile::AnyEase;
 use crate::{Error, Float, Sample};
 
@@ -175,17 +175,14 @@ impl FixedEase {
     /// As the constructors; [`Error::OutOfRange`] for the eases with no
     /// fixed-point form here (keyed, velocity-keyed, time-optimal).
     pub fn from_float<F: Float, const N: usize>(e: &AnyEase<F, N>) -> Result<Self, Error> {
-        let q = |x: F| {
-            super::q16(x.to_f64())
-                .map(I16F16::from_bits)
-                .ok_or(Error::OutOfRange)
-        };
         match e {
             AnyEase::Linear => Ok(FixedEase::Linear),
             AnyEase::Sine => Ok(FixedEase::Sine),
             AnyEase::Cubic => Ok(FixedEase::Cubic),
-            AnyEase::PiecewiseSine(p) => FixedEase::piecewise_sine(q(p.k1())?, q(p.k2())?),
-            AnyEase::ConstAccel(c) => FixedEase::const_accel(q(c.t1())?, q(c.t2())?),
+            AnyEase::PiecewiseSine(p) => {
+                FixedEase::piecewise_sine(to_fixed(p.k1())?, to_fixed(p.k2())?)
+            }
+            AnyEase::ConstAccel(c) => FixedEase::const_accel(to_fixed(c.t1())?, to_fixed(c.t2())?),
             _ => Err(Error::OutOfRange),
         }
     }
@@ -196,8 +193,8 @@ impl FixedEase {
         match self {
             FixedEase::Linear => (i64::from(ONE16), 0),
             // π/2 and π²/2; 3/2 and 6.
-            FixedEase::Sine => (102944, 323408),
-            FixedEase::Cubic => (98304, 393216),
+            FixedEase::Sine => ((PI_2 + (1 << 13)) >> 14, i64::from(round_shr(PI2_2, 12))),
+            FixedEase::Cubic => (3 << 15, 6 << 16),
             FixedEase::PiecewiseSine(p) | FixedEase::ConstAccel(p) => (p.peak_v, p.peak_a),
         }
     }
@@ -267,6 +264,16 @@ fn cubic(u: i32) -> (i32, i32, i32) {
 }
 
 impl Pieces {
+    /// The constant-velocity middle, the same for both kinds.
+    #[inline]
+    fn middle(&self, u: i32) -> (i32, i32, i32) {
+        (
+            self.pos_mid.apply(self.pos_mid0 + (u << 14)),
+            self.vel_mid,
+            0,
+        )
+    }
+
     #[inline]
     fn sines(&self, u: i32) -> (i32, i32, i32) {
         if u <= self.k1 && self.k1 > 0 {
@@ -277,11 +284,7 @@ impl Pieces {
                 self.acc1.apply(cs),
             )
         } else if u <= self.k2 {
-            (
-                self.pos_mid.apply(self.pos_mid0 + (u << 14)),
-                self.vel_mid,
-                0,
-            )
+            self.middle(u)
         } else {
             let (sn, cs) = quarter(self.arg3.apply_round(ONE16 - u) as u32);
             (
@@ -303,11 +306,7 @@ impl Pieces {
                 a,
             )
         } else if u <= self.k2 {
-            (
-                self.pos_mid.apply(self.pos_mid0 + (u << 14)),
-                self.vel_mid,
-                0,
-            )
+            self.middle(u)
         } else {
             let r = ONE16 - u;
             let r30 = r << 14;

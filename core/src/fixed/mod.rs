@@ -210,11 +210,17 @@ impl Scale {
     }
 }
 
-/// The raw bits of an `I16F16` from an `f64`, rounded; `None` outside the
-/// type's range or for NaN.
-pub(crate) fn q16(x: f64) -> Option<i32> {
-    let r = libm::round(x * 65536.0);
-    (r.is_finite() && r >= f64::from(i32::MIN) && r <= f64::from(i32::MAX)).then_some(r as i32)
+/// A float rounded to `I16F16`: the explicit step from a float plan.
+///
+/// # Errors
+/// [`Error::OutOfRange`] outside the type's range or for NaN.
+pub(crate) fn to_fixed<F: crate::Float>(x: F) -> Result<I16F16, Error> {
+    let r = libm::round(x.to_f64() * 65536.0);
+    if r >= f64::from(i32::MIN) && r <= f64::from(i32::MAX) {
+        Ok(I16F16::from_bits(r as i32))
+    } else {
+        Err(Error::OutOfRange)
+    }
 }
 
 #[cfg(test)]

@@ -1,6 +1,6 @@
 //! Multi-axis eased moves and servo calibration in fixed point.
 
-use super::{FixedEase, I16F16, ONE16, Scale, mul_shr, q16};
+use super::{FixedEase, I16F16, ONE16, Scale, mul_shr, to_fixed};
 use crate::servo::{Calibration, Mapped};
 use crate::{Error, Float, Sample};
 
@@ -18,16 +18,22 @@ use crate::{Error, Float, Sample};
 /// ```
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct FixedMove<const A: usize> {
-    from: [i32; A],
-    to: [i32; A],
-    travel: [i32; A],
+    axes: [AxisMove; A],
     ease: FixedEase,
     duration: I16F16,
     /// `u = t / duration`.
     per_s: Scale,
-    /// `travel / duration` and `travel / duration²`.
-    vel: [Scale; A],
-    acc: [Scale; A],
+}
+
+/// One axis of a [`FixedMove`]: raw Q16 start and travel, and the scales
+/// of the ease's velocity and acceleration, `travel / duration` and
+/// `travel / duration²`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+struct AxisMove {
+    from: i32,
+    travel: i32,
+    vel: Scale,
+    acc: Scale,
 }
 
 impl<const A: usize> FixedMove<A> {
@@ -48,40 +54,34 @@ impl<const A: usize> FixedMove<A> {
             return Err(Error::NonPositiveDuration);
         }
         let (pv, pa) = ease.peaks();
-        let mut mv = FixedMove {
-            from: from.map(I16F16::to_bits),
-            to: to.map(I16F16::to_bits),
-            travel: [0; A],
+        let mut axes = [AxisMove::default(); A];
+        for (ax, (f, t)) in axes.iter_mut().zip(from.iter().zip(&to)) {
+            let (from, travel) = (f.to_bits(), i64::from(t.to_bits()) - i64::from(f.to_bits()));
+            let travel = i32::try_from(travel)
+                .ok()
+                .filter(|&t| t != i32::MIN)
+                .ok_or(Error::OutOfRange)?;
+            // travel/duration = travel/d and travel/duration² =
+            // travel·2¹⁶/d² (raws in Q16).
+            let vel = Scale::ratio(i64::from(travel), d)?;
+            let acc = vel.ratio_by(d)?;
+            if vel.magnitude_q16(pv) >= 1 << 31 || acc.magnitude_q16(pa) >= 1 << 31 {
+                return Err(Error::OutOfRange);
+            }
+            *ax = AxisMove {
+                from,
+                travel,
+                vel,
+                acc,
+            };
+        }
+        Ok(FixedMove {
+            axes,
             ease,
             duration,
             // u (Q16) = t (Q16) · 2¹⁶/d.
             per_s: Scale::ratio(1 << 16, d)?,
-            vel: [Scale::default(); A],
-            acc: [Scale::default(); A],
-        };
-        for k in 0..A {
-            let (f, t) = (mv.from.get(k), mv.to.get(k));
-            let travel = i64::from(*t.unwrap_or(&0)) - i64::from(*f.unwrap_or(&0));
-            if travel.unsigned_abs() >= 1 << 31 {
-                return Err(Error::OutOfRange);
-            }
-            // travel/duration = travel/d and travel/duration² =
-            // travel·2¹⁶/d² (raws in Q16).
-            let v = Scale::ratio(travel, d)?;
-            let a = v.ratio_by(d)?;
-            let (peak_v, peak_a) = (v.magnitude_q16(pv), a.magnitude_q16(pa));
-            if peak_v >= 1 << 31 || peak_a >= 1 << 31 {
-                return Err(Error::OutOfRange);
-            }
-            if let (Some(tr), Some(vs), Some(as_)) =
-                (mv.travel.get_mut(k), mv.vel.get_mut(k), mv.acc.get_mut(k))
-            {
-                *tr = travel as i32;
-                *vs = v;
-                *as_ = a;
-            }
-        }
-        Ok(mv)
+        })
     }
 
     /// The fixed-point form of a float move's endpoints and duration,
@@ -96,18 +96,12 @@ impl<const A: usize> FixedMove<A> {
         duration: F,
         ease: FixedEase,
     ) -> Result<Self, Error> {
-        let q = |x: F| {
-            q16(x.to_f64())
-                .map(I16F16::from_bits)
-                .ok_or(Error::OutOfRange)
-        };
-        let mut f = [I16F16::ZERO; A];
-        let mut t = [I16F16::ZERO; A];
+        let (mut f, mut t) = ([I16F16::ZERO; A], [I16F16::ZERO; A]);
         for ((fk, tk), (a, b)) in f.iter_mut().zip(t.iter_mut()).zip(from.iter().zip(&to)) {
-            *fk = q(*a)?;
-            *tk = q(*b)?;
+            *fk = to_fixed(*a)?;
+            *tk = to_fixed(*b)?;
         }
-        FixedMove::new(f, t, q(duration)?, ease)
+        FixedMove::new(f, t, to_fixed(duration)?, ease)
     }
 
     /// Seconds.
@@ -116,30 +110,17 @@ impl<const A: usize> FixedMove<A> {
     }
 
     /// Each axis at `t` seconds from the start (clamped to the move):
-    /// exactly `from` at the start and `to` at the end.
+    /// exactly `from` at the start and `to` at the end (where the ease's
+    /// position is exactly 0 and 1).
     pub fn eval(&self, t: I16F16) -> [Sample<I16F16>; A] {
         let u = self.per_s.apply_round(t.to_bits().max(0)).min(ONE16);
         let (s, v, a) = self.ease.eval_raw(u);
         let mut out = [Sample::default(); A];
-        for (k, o) in out.iter_mut().enumerate() {
-            let (Some(&from), Some(&to), Some(&travel), Some(vs), Some(as_)) = (
-                self.from.get(k),
-                self.to.get(k),
-                self.travel.get(k),
-                self.vel.get(k),
-                self.acc.get(k),
-            ) else {
-                continue;
-            };
-            let pos = if u >= ONE16 {
-                to
-            } else {
-                from.wrapping_add(mul_shr(travel, s, 30))
-            };
+        for (o, ax) in out.iter_mut().zip(&self.axes) {
             *o = Sample {
-                pos: I16F16::from_bits(pos),
-                vel: I16F16::from_bits(vs.apply(v)),
-                acc: I16F16::from_bits(as_.apply(a)),
+                pos: I16F16::from_bits(ax.from.wrapping_add(mul_shr(ax.travel, s, 30))),
+                vel: I16F16::from_bits(ax.vel.apply(v)),
+                acc: I16F16::from_bits(ax.acc.apply(a)),
             };
         }
         out
@@ -233,13 +214,8 @@ impl FixedCalibration {
     /// outside `I16F16`.
     pub fn from_float<F: Float>(cal: &Calibration<F>) -> Result<Self, Error> {
         let (lo, hi) = cal.user_range();
-        let q = |x: F| {
-            q16(x.to_f64())
-                .map(I16F16::from_bits)
-                .ok_or(Error::OutOfRange)
-        };
         let (o0, o1) = cal.out_range();
-        FixedCalibration::new(q(lo)?, q(hi)?, o0, o1, cal.offset())
+        FixedCalibration::new(to_fixed(lo)?, to_fixed(hi)?, o0, o1, cal.offset())
     }
 
     /// `x` in controller units, as [`Calibration::map`].

@@ -11,6 +11,7 @@ use super::{FramedReplies, Info, Options, Protocol, Replies, append};
 use crate::device::{Bus, Device};
 use crate::error::MotionError;
 use anyhow::Result;
+use servoease::proto::Decoder as _;
 use servoease::proto::dynamixel::{self, Packet, inst};
 use std::time::Duration;
 
@@ -124,11 +125,10 @@ struct SimDynamixel {
 
 impl Device for SimDynamixel {
     fn receive(&mut self, t: f64, byte: u8, bus: &mut Bus, reply: &mut Vec<u8>) {
-        match self.dec.push(byte) {
-            Some(Ok(p)) => packet(t, p, bus, reply),
-            Some(Err(e)) => bus.reject(t, e),
-            None => {}
-        }
+        self.dec.feed(&[byte], |r| match r {
+            Ok(p) => packet(t, p, bus, reply),
+            Err(e) => bus.reject(t, e),
+        });
     }
 }
 

@@ -11,6 +11,7 @@ use super::{FramedReplies, Info, Options, Protocol, Replies, append, fit};
 use crate::device::{Bus, Device, Track};
 use crate::error::MotionError;
 use anyhow::{Result, anyhow};
+use servoease::proto::Decoder as _;
 use servoease::proto::feetech::{self, Packet, Series};
 use std::time::Duration;
 
@@ -158,11 +159,11 @@ struct SimFeetech {
 
 impl Device for SimFeetech {
     fn receive(&mut self, t: f64, byte: u8, bus: &mut Bus, reply: &mut Vec<u8>) {
-        match self.dec.push(byte) {
-            Some(Ok(p)) => self.packet(t, p, bus, reply),
-            Some(Err(e)) => bus.reject(t, e),
-            None => {}
-        }
+        let series = self.series;
+        self.dec.feed(&[byte], |r| match r {
+            Ok(p) => Self::packet(series, t, p, bus, reply),
+            Err(e) => bus.reject(t, e),
+        });
     }
 }
 
@@ -181,8 +182,8 @@ impl SimFeetech {
         }
     }
 
-    fn packet(&self, t: f64, p: Packet, bus: &mut Bus, reply: &mut Vec<u8>) {
-        if let Some(goals) = p.goals(self.series) {
+    fn packet(series: Series, t: f64, p: Packet, bus: &mut Bus, reply: &mut Vec<u8>) {
+        if let Some(goals) = p.goals(series) {
             let goals: Vec<(u8, u16)> = goals.collect();
             for (id, g) in goals {
                 bus.rec(t, "goal_position", id, g, "");
@@ -204,7 +205,7 @@ impl SimFeetech {
         {
             let v = bus.servo(p.id, 2048.0).pos(t).round().clamp(0.0, 65535.0) as u16;
             bus.rec(t, "read_position", p.id, v, "");
-            Self::status(p.id, &self.series.word(v), reply);
+            Self::status(p.id, &series.word(v), reply);
         } else {
             bus.rec(t, "instruction", p.id, p.instruction, "unsupported");
         }

@@ -9,6 +9,7 @@ use super::{FramedReplies, Info, Options, Protocol, Replies, append, fit};
 use crate::device::{Bus, Device};
 use crate::error::MotionError;
 use anyhow::Result;
+use servoease::proto::Decoder as _;
 use servoease::proto::lx16a::{self, Message};
 use std::time::Duration;
 
@@ -110,11 +111,10 @@ struct SimLx16a {
 
 impl Device for SimLx16a {
     fn receive(&mut self, t: f64, byte: u8, bus: &mut Bus, reply: &mut Vec<u8>) {
-        match self.dec.push(byte) {
-            Some(Ok((id, m))) => message(t, id, m, bus, reply),
-            Some(Err(e)) => bus.reject(t, e),
-            None => {}
-        }
+        self.dec.feed(&[byte], |r| match r {
+            Ok((id, m)) => message(t, id, m, bus, reply),
+            Err(e) => bus.reject(t, e),
+        });
     }
 }
 

@@ -12,6 +12,7 @@ use super::{Info, Options, Protocol, RawReplies, Replies, append, fit};
 use crate::device::{Bus, Device};
 use crate::error::MotionError;
 use anyhow::Result;
+use servoease::proto::Decoder as _;
 use servoease::proto::maestro::{self, Command, Framing};
 use std::time::Duration;
 
@@ -188,77 +189,73 @@ struct SimMaestro {
 
 impl Device for SimMaestro {
     fn receive(&mut self, t: f64, byte: u8, bus: &mut Bus, reply: &mut Vec<u8>) {
-        let mut r = self.dec.push(byte);
-        while let Some(res) = r {
-            match res {
-                Ok(m) => self.command(t, m, bus, reply),
-                Err(e) => {
-                    bus.reject(t, e);
-                    // Get Errors bit 4: serial protocol error.
-                    self.errors |= 1 << 4;
-                }
+        let errors = &mut self.errors;
+        self.dec.feed(&[byte], |r| match r {
+            Ok(m) => command(errors, t, m, bus, reply),
+            Err(e) => {
+                bus.reject(t, e);
+                // Get Errors bit 4: serial protocol error.
+                *errors |= 1 << 4;
             }
-            r = self.dec.poll();
-        }
+        });
     }
 }
 
-impl SimMaestro {
-    fn command(&mut self, t: f64, m: maestro::Received, bus: &mut Bus, reply: &mut Vec<u8>) {
-        let maestro::Received::Command { command, .. } = m else {
-            if let maestro::Received::MiniSsc { channel, target } = m {
-                bus.rec(t, "mini_ssc", channel, target, "");
-            }
-            return;
-        };
-        match command {
-            Command::SetTarget { channel, target } => {
-                bus.rec(t, "set_target", channel, target, "");
-                bus.servo(channel, 0.0).retarget(t, f64::from(target));
-            }
-            Command::SetMultipleTargets { first, targets } => {
-                for (k, &target) in targets.iter().enumerate() {
-                    let ch = first.saturating_add(k as u8);
-                    bus.rec(t, "set_target", ch, target, "multiple");
-                    bus.servo(ch, 0.0).retarget(t, f64::from(target));
-                }
-            }
-            Command::SetSpeed { channel, speed } => {
-                bus.rec(t, "set_speed", channel, speed, "");
-                bus.servo(channel, 0.0).speed = f64::from(speed) * 100.0;
-            }
-            Command::SetAcceleration {
-                channel,
-                acceleration,
-            } => {
-                bus.rec(t, "set_acceleration", channel, acceleration, "");
-                bus.servo(channel, 0.0).accel = f64::from(acceleration) * 1250.0;
-            }
-            Command::GetPosition { channel } => {
-                let p = bus.servo(channel, 0.0).pos(t).round().clamp(0.0, 65535.0) as u16;
-                bus.rec(t, "get_position", channel, p, "");
-                reply.extend_from_slice(&p.to_le_bytes());
-            }
-            Command::GetMovingState => {
-                let moving = bus.moving(t);
-                bus.rec(t, "get_moving_state", "", u8::from(moving), "");
-                reply.push(u8::from(moving));
-            }
-            Command::GetErrors => {
-                let e = self.errors;
-                self.errors = 0;
-                bus.rec(t, "get_errors", "", e, "");
-                reply.extend_from_slice(&e.to_le_bytes());
-            }
-            Command::GoHome => {
-                bus.rec(t, "go_home", "", "", "");
-                let ids: Vec<u8> = bus.servos.keys().copied().collect();
-                for id in ids {
-                    bus.servo(id, 0.0).retarget(t, 6000.0);
-                }
-            }
-            _ => {}
+/// One command to the simulated Maestro with its Get Errors register.
+fn command(errors: &mut u16, t: f64, m: maestro::Received, bus: &mut Bus, reply: &mut Vec<u8>) {
+    let maestro::Received::Command { command, .. } = m else {
+        if let maestro::Received::MiniSsc { channel, target } = m {
+            bus.rec(t, "mini_ssc", channel, target, "");
         }
+        return;
+    };
+    match command {
+        Command::SetTarget { channel, target } => {
+            bus.rec(t, "set_target", channel, target, "");
+            bus.servo(channel, 0.0).retarget(t, f64::from(target));
+        }
+        Command::SetMultipleTargets { first, targets } => {
+            for (k, &target) in targets.iter().enumerate() {
+                let ch = first.saturating_add(k as u8);
+                bus.rec(t, "set_target", ch, target, "multiple");
+                bus.servo(ch, 0.0).retarget(t, f64::from(target));
+            }
+        }
+        Command::SetSpeed { channel, speed } => {
+            bus.rec(t, "set_speed", channel, speed, "");
+            bus.servo(channel, 0.0).speed = f64::from(speed) * 100.0;
+        }
+        Command::SetAcceleration {
+            channel,
+            acceleration,
+        } => {
+            bus.rec(t, "set_acceleration", channel, acceleration, "");
+            bus.servo(channel, 0.0).accel = f64::from(acceleration) * 1250.0;
+        }
+        Command::GetPosition { channel } => {
+            let p = bus.servo(channel, 0.0).pos(t).round().clamp(0.0, 65535.0) as u16;
+            bus.rec(t, "get_position", channel, p, "");
+            reply.extend_from_slice(&p.to_le_bytes());
+        }
+        Command::GetMovingState => {
+            let moving = bus.moving(t);
+            bus.rec(t, "get_moving_state", "", u8::from(moving), "");
+            reply.push(u8::from(moving));
+        }
+        Command::GetErrors => {
+            let e = *errors;
+            *errors = 0;
+            bus.rec(t, "get_errors", "", e, "");
+            reply.extend_from_slice(&e.to_le_bytes());
+        }
+        Command::GoHome => {
+            bus.rec(t, "go_home", "", "", "");
+            let ids: Vec<u8> = bus.servos.keys().copied().collect();
+            for id in ids {
+                bus.servo(id, 0.0).retarget(t, 6000.0);
+            }
+        }
+        _ => {}
     }
 }
 

@@ -165,15 +165,8 @@ pub fn read_back(
     // A reply that came too late to the last query must not be taken for
     // this one.
     let _ = port.clear(serialport::ClearBuffer::Input);
-    // Quiet for twice the time all replies take, plus 20 ms: no reply is
-    // still on its way.
-    let mut q = Vec::new();
-    let expected = match p.query(channels, &mut q) {
-        Some(Ok(r)) => r.expected(),
-        _ => 0,
-    };
-    let quiet =
-        2 * reply_time(p, q.len(), expected, channels.len(), baud) + Duration::from_millis(20);
+    // The line time of the last query and its replies.
+    let mut line = Duration::ZERO;
     for attempt in 0..2 {
         let missing: Vec<usize> = (0..channels.len())
             .filter(|&k| rb.values.get(k).is_some_and(Option::is_none))
@@ -186,7 +179,7 @@ pub fn read_back(
             // The first replies may still be on their way (a stalled host
             // or USB adapter delivers late, not never): asking again before
             // they land would take them for the answer to the new query.
-            settle(quiet, port)?;
+            settle(line, port)?;
         }
         let groups: Vec<Vec<usize>> = if p.one_query_per_servo() {
             missing.iter().map(|&k| vec![k]).collect()
@@ -198,7 +191,8 @@ pub fn read_back(
                 .iter()
                 .filter_map(|&k| channels.get(k).copied())
                 .collect();
-            let answer = ask(p, &chs, baud, port)?;
+            let (answer, took) = ask(p, &chs, baud, port)?;
+            line = took;
             rb.bad_checksums += answer.bad_checksums;
             for (ch, v) in answer.positions {
                 if let Some(k) = group
@@ -215,14 +209,14 @@ pub fn read_back(
     rb.lost = rb.values.iter().filter(|v| v.is_none()).count() as u32;
     if rb.lost > 0 {
         // Likewise before the next tick's query.
-        settle(quiet, port)?;
+        settle(line, port)?;
     }
     Ok(rb)
 }
 
 /// How much later than the line's own time a reply may come before it is
 /// taken for lost.
-pub const LATE: Duration = Duration::from_millis(250);
+const LATE: Duration = Duration::from_millis(250);
 
 /// The time the replies of `n` channels take on the line at `baud`, with
 /// the device's reply delays.
@@ -232,37 +226,29 @@ fn reply_time(p: &dyn Protocol, query: usize, expected: usize, n: usize, baud: u
     Duration::from_secs_f64(line + delay)
 }
 
-/// Reads and drops what arrives until the line has been quiet for `quiet`
-/// (at most half a second), so that a late reply is not taken for the
-/// answer to the next query.
-fn settle(quiet: Duration, port: &mut dyn serialport::SerialPort) -> Result<()> {
+/// Reads and drops what arrives until the line has been quiet for twice
+/// `line` (a query's line time) plus 20 ms, at most half a second, so that
+/// a late reply is not taken for the answer to the next query.
+fn settle(line: Duration, port: &mut dyn serialport::SerialPort) -> Result<()> {
+    let quiet = 2 * line + Duration::from_millis(20);
     let give_up = Instant::now() + Duration::from_millis(500);
     let mut buf = [0u8; 256];
-    loop {
-        let now = Instant::now();
-        if now >= give_up {
+    while let Some(left) = give_up.checked_duration_since(Instant::now()) {
+        if read_some(port, quiet.min(left), &mut buf)?.is_none() {
             break;
-        }
-        port.set_timeout(quiet.min(give_up - now))?;
-        match port.read(&mut buf) {
-            Ok(0) => return Err(anyhow!("the port closed")),
-            Ok(_) => {}
-            Err(e) if e.kind() == std::io::ErrorKind::TimedOut => break,
-            Err(e) if e.kind() == std::io::ErrorKind::Interrupted => {}
-            Err(e) => return Err(e.into()),
         }
     }
     let _ = port.clear(serialport::ClearBuffer::Input);
     Ok(())
 }
 
-/// One query and its replies.
-pub(crate) fn ask(
+/// One query and its replies, and the line time they take.
+fn ask(
     p: &dyn Protocol,
     channels: &[u8],
     baud: u32,
     port: &mut dyn serialport::SerialPort,
-) -> Result<Answer> {
+) -> Result<(Answer, Duration)> {
     let mut q = Vec::new();
     let mut replies = p
         .query(channels, &mut q)
@@ -273,31 +259,42 @@ pub(crate) fn ask(
     // scheduled or a USB adapter held it, and a late reply waited for is
     // one that cannot be taken for the answer to the next query. Only a
     // reply that never comes costs the wait (a corrupted one ends it).
-    let deadline = Instant::now()
-        + 2 * reply_time(p, q.len(), replies.expected(), channels.len(), baud)
-        + LATE;
+    let line = reply_time(p, q.len(), replies.expected(), channels.len(), baud);
+    let deadline = Instant::now() + 2 * line + LATE;
     let mut buf = [0u8; 256];
-    'read: loop {
-        let now = Instant::now();
-        if now >= deadline {
+    'read: while let Some(left) = deadline.checked_duration_since(Instant::now()) {
+        let Some(bytes) = read_some(port, left, &mut buf)? else {
             break;
-        }
-        port.set_timeout(deadline - now)?;
-        match port.read(&mut buf) {
-            Ok(0) => return Err(anyhow!("the port closed")),
-            Ok(n) => {
-                for &b in buf.get(..n).unwrap_or(&[]) {
-                    if replies.push(b) {
-                        break 'read;
-                    }
-                }
+        };
+        for &b in bytes {
+            if replies.push(b) {
+                break 'read;
             }
-            Err(e) if e.kind() == std::io::ErrorKind::TimedOut => break,
+        }
+    }
+    Ok((replies.finish(), line))
+}
+
+/// The bytes that arrive within `timeout` (`None` if none do), reading
+/// again after a signal.
+///
+/// # Errors
+/// The port closed or failed.
+fn read_some<'b>(
+    port: &mut dyn serialport::SerialPort,
+    timeout: Duration,
+    buf: &'b mut [u8],
+) -> Result<Option<&'b [u8]>> {
+    port.set_timeout(timeout)?;
+    loop {
+        match port.read(buf) {
+            Ok(0) => return Err(anyhow!("the port closed")),
+            Ok(n) => return Ok(buf.get(..n)),
+            Err(e) if e.kind() == std::io::ErrorKind::TimedOut => return Ok(None),
             Err(e) if e.kind() == std::io::ErrorKind::Interrupted => {}
             Err(e) => return Err(e.into()),
         }
     }
-    Ok(replies.finish())
 }
 
 /// What one tick puts on the line.

@@ -10,6 +10,7 @@ use super::{Info, Options, Protocol, RawReplies, Replies, append, fit};
 use crate::device::{Bus, Device};
 use crate::error::MotionError;
 use anyhow::{Result, anyhow};
+use servoease::proto::Decoder as _;
 use servoease::proto::ssc32::{self, Command, ServoMove};
 use std::time::Duration;
 
@@ -104,11 +105,10 @@ struct SimSsc32 {
 
 impl Device for SimSsc32 {
     fn receive(&mut self, t: f64, byte: u8, bus: &mut Bus, reply: &mut Vec<u8>) {
-        match self.dec.push(byte) {
-            Some(Ok(c)) => command(t, c, bus, reply),
-            Some(Err(e)) => bus.reject(t, e),
-            None => {}
-        }
+        self.dec.feed(&[byte], |r| match r {
+            Ok(c) => command(t, c, bus, reply),
+            Err(e) => bus.reject(t, e),
+        });
     }
 }
 

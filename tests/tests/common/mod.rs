@@ -65,6 +65,26 @@ pub fn run(args: &[&str]) -> Output {
         .expect("running servoease")
 }
 
+/// Starts `servoease ARGS` with stderr piped.
+pub fn spawn(args: &[&str]) -> Child {
+    Command::new(bin())
+        .args(args)
+        .stdin(Stdio::null())
+        .stdout(Stdio::null())
+        .stderr(Stdio::piped())
+        .spawn()
+        .expect("starting servoease")
+}
+
+/// Runs `servoease ARGS` and sends it one Ctrl-C (SIGINT) `after` its
+/// start.
+pub fn interrupted(args: &[&str], after: Duration) -> Output {
+    let child = spawn(args);
+    std::thread::sleep(after);
+    signal(child.id(), "INT");
+    child.wait_with_output().expect("waiting for servoease")
+}
+
 /// A `servoease sim` process and the device path it printed.
 pub struct Sim {
     pub child: Child,
