@@ -48,6 +48,9 @@ pub enum Error {
     /// A window or kernel size is unusable (even, or too small for the
     /// kernel it must hold).
     BadWindow,
+    /// A float object has no fixed-point form (feature `fixed`): a keyed
+    /// ease, or a time-optimal move that starts in motion.
+    NoFixedForm,
 }
 
 impl fmt::Display for Error {
@@ -69,6 +72,7 @@ impl fmt::Display for Error {
             Error::NotContiguous => "a move does not start where the previous one ended",
             Error::EmptyRange => "a range has no extent",
             Error::BadWindow => "a window size is even or too small for its kernel",
+            Error::NoFixedForm => "this kind of motion has no fixed-point form",
         })
     }
 }

@@ -3,7 +3,7 @@
 
 use super::trig::quarter;
 use super::{I16F16, ONE16, ONE30, Scale, mul_shr, round_shr, to_fixed};
-use crate::profile::AnyEase;
+use crate::profile::{AccelShape, AnyEase, ProfileEase};
 use crate::{Error, Float, Sample};
 
 /// 2/π in Q30.
@@ -12,9 +12,12 @@ const TWO_OVER_PI: i64 = 683565276;
 const PI_2: i64 = 1686629713;
 /// π²/2 in Q28.
 const PI2_2: i32 = 1324675879;
+/// 1/π in Q30.
+const INV_PI: i64 = 341782638;
 
 /// An ease in fixed point: the closed forms of [`crate::ease`] (linear,
-/// sine, cubic, piecewise sine, constant acceleration) evaluated with
+/// sine, cubic, piecewise sine, constant acceleration) and the shapes of
+/// rest-to-rest time-optimal moves ([`ProfileEase`]), evaluated with
 /// integer instructions only.
 ///
 /// ```
@@ -35,8 +38,14 @@ pub enum FixedEase {
     Cubic,
     /// [`crate::PiecewiseSine`]
     PiecewiseSine(Pieces),
-    /// [`crate::ConstAccel`]
+    /// [`crate::ConstAccel`]; also the shape of a rest-to-rest
+    /// time-optimal trapezoid or triangle ([`AccelShape::Constant`]).
     ConstAccel(Pieces),
+    /// The shape of a rest-to-rest time-optimal move with
+    /// [`AccelShape::Sine`]: up to `t1` the acceleration is a half sine
+    /// (velocity `V·(1 − cos(πu/t1))/2`), then a constant velocity `V`,
+    /// and from `t2` the mirror image; `V = 2/(1 + t2 − t1)`.
+    SineAccel(Pieces),
 }
 
 /// The constants of a three-piece ease (ease-in up to `k1`, a constant
@@ -135,45 +144,82 @@ impl FixedEase {
     /// acceleration `v0/t1` or `v0/(1 − t2)` reaches 32768;
     /// [`Error::ParametersOutOfOrder`] if `t1 > t2`.
     pub fn const_accel(t1: I16F16, t2: I16F16) -> Result<Self, Error> {
-        let (t1, t2) = (unit(t1)?, unit(t2)?);
-        if t1 > t2 {
-            return Err(Error::ParametersOutOfOrder);
-        }
-        let rest = ONE16 - t2;
-        // v0 = 2 / (1 + t2 − t1); den in Q16.
-        let den = i64::from(ONE16 + t2 - t1);
-        let v0 = Scale::ratio(2 << 16, den)?;
-        let mut p = Pieces {
-            k1: t1,
-            k2: t2,
-            pos_mid: v0,
-            pos_mid0: -(t1 << 13),
-            vel_mid: v0.apply(ONE16),
-            ..Pieces::default()
-        };
-        p.peak_v = i64::from(p.vel_mid);
+        let (mut p, den) = Pieces::cruise(t1, t2)?;
         // a = v0/t1 = 2³³ / (den·t1) (reals from Q16 raws); s = a·u²/2.
-        if t1 > 0 {
-            p.vel1 = fits(Scale::ratio(1 << 33, den * i64::from(t1))?)?;
-            p.pos1 = Scale::ratio(1 << 32, den * i64::from(t1))?;
-            p.acc1 = p.vel1;
-            p.peak_a = i64::from(p.vel1.apply(ONE16));
+        for (k, (vel, pos)) in [
+            (p.k1, (&mut p.vel1, &mut p.pos1)),
+            (ONE16 - p.k2, (&mut p.vel3, &mut p.pos3)),
+        ] {
+            if k > 0 {
+                *vel = fits(Scale::ratio(1 << 33, den * i64::from(k))?)?;
+                *pos = Scale::ratio(1 << 32, den * i64::from(k))?;
+                p.peak_a = p.peak_a.max(i64::from(vel.apply(ONE16)));
+            }
         }
-        if rest > 0 {
-            p.vel3 = fits(Scale::ratio(1 << 33, den * i64::from(rest))?)?;
-            p.pos3 = Scale::ratio(1 << 32, den * i64::from(rest))?;
-            p.acc3 = p.vel3;
-            p.peak_a = p.peak_a.max(i64::from(p.vel3.apply(ONE16)));
-        }
+        p.acc1 = p.vel1;
+        p.acc3 = p.vel3;
         Ok(FixedEase::ConstAccel(p))
+    }
+
+    /// The [`FixedEase::SineAccel`] shape speeding up until `t1` and
+    /// slowing down from `t2`.
+    ///
+    /// # Errors
+    /// [`Error::OutOfRange`] unless `0 ≤ t1, t2 ≤ 1`, or if the peak
+    /// acceleration `(π/2)·V/t1` or `(π/2)·V/(1 − t2)` reaches 32768;
+    /// [`Error::ParametersOutOfOrder`] if `t1 > t2`.
+    pub fn sine_accel(t1: I16F16, t2: I16F16) -> Result<Self, Error> {
+        let (mut p, den) = Pieces::cruise(t1, t2)?;
+        // With V/2 = 2¹⁶/den (reals from Q16 raws), over a ramp of length
+        // k: s = (V/2)·u − V·k/(2π)·sin θ, v = (V/2)·(1 − cos θ),
+        // a = (π/2)·(V/k)·sin θ, θ = πu/k (2u/k quarter turns).
+        // V applied to (1 − cos θ)/2 in Q30, to Q16.
+        let v = p.pos_mid.shr(14);
+        for (k, (arg, pos, vel, acc)) in [
+            (p.k1, (&mut p.arg1, &mut p.pos1, &mut p.vel1, &mut p.acc1)),
+            (
+                ONE16 - p.k2,
+                (&mut p.arg3, &mut p.pos3, &mut p.vel3, &mut p.acc3),
+            ),
+        ] {
+            if k > 0 {
+                let k64 = i64::from(k);
+                *arg = Scale::ratio(2 << 16, k64)?;
+                *pos = Scale::ratio(k64 * INV_PI, den)?.shr(30);
+                *vel = v;
+                *acc = fits(Scale::ratio(PI_2 << 3, den * k64)?)?.shr(14);
+                p.peak_a = p.peak_a.max(i64::from(acc.apply(ONE30)));
+            }
+        }
+        Ok(FixedEase::SineAccel(p))
+    }
+
+    /// The shape of a rest-to-rest time-optimal move, its switching
+    /// fractions `t1` (end of the speed-up) and `t2` (start of the
+    /// slow-down) rounded to `I16F16`: [`FixedEase::ConstAccel`] or
+    /// [`FixedEase::SineAccel`] by the move's [`AccelShape`].
+    ///
+    /// # Errors
+    /// As [`FixedEase::const_accel`] and [`FixedEase::sine_accel`].
+    pub fn from_profile<F: Float>(e: &ProfileEase<F>) -> Result<Self, Error> {
+        let p = &e.profile;
+        let (t1, t2) = match (p.phases.first(), p.phases.last()) {
+            (Some(a), Some(b)) => (a.dur / p.duration, b.t0 / p.duration),
+            _ => (F::HALF, F::HALF),
+        };
+        let (t1, t2) = (to_fixed(t1)?, to_fixed(t2)?);
+        match p.shape {
+            AccelShape::Constant => FixedEase::const_accel(t1, t2),
+            AccelShape::Sine => FixedEase::sine_accel(t1, t2),
+        }
     }
 
     /// The fixed-point form of a float ease, its parameters rounded to
     /// `I16F16`.
     ///
     /// # Errors
-    /// As the constructors; [`Error::OutOfRange`] for the eases with no
-    /// fixed-point form here (keyed, velocity-keyed, time-optimal).
+    /// As the constructors; [`Error::NoFixedForm`] for the keyed and
+    /// velocity-keyed eases.
     pub fn from_float<F: Float, const N: usize>(e: &AnyEase<F, N>) -> Result<Self, Error> {
         match e {
             AnyEase::Linear => Ok(FixedEase::Linear),
@@ -183,7 +229,8 @@ impl FixedEase {
                 FixedEase::piecewise_sine(to_fixed(p.k1())?, to_fixed(p.k2())?)
             }
             AnyEase::ConstAccel(c) => FixedEase::const_accel(to_fixed(c.t1())?, to_fixed(c.t2())?),
-            _ => Err(Error::OutOfRange),
+            AnyEase::Profile(p) => FixedEase::from_profile(p),
+            _ => Err(Error::NoFixedForm),
         }
     }
 
@@ -195,7 +242,9 @@ impl FixedEase {
             // π/2 and π²/2; 3/2 and 6.
             FixedEase::Sine => ((PI_2 + (1 << 13)) >> 14, i64::from(round_shr(PI2_2, 12))),
             FixedEase::Cubic => (3 << 15, 6 << 16),
-            FixedEase::PiecewiseSine(p) | FixedEase::ConstAccel(p) => (p.peak_v, p.peak_a),
+            FixedEase::PiecewiseSine(p) | FixedEase::ConstAccel(p) | FixedEase::SineAccel(p) => {
+                (p.peak_v, p.peak_a)
+            }
         }
     }
 
@@ -220,6 +269,7 @@ impl FixedEase {
             FixedEase::Cubic => cubic(u),
             FixedEase::PiecewiseSine(p) => p.sines(u),
             FixedEase::ConstAccel(p) => p.parabolas(u),
+            FixedEase::SineAccel(p) => p.half_sines(u),
         };
         let s = if u == 0 {
             0
@@ -235,19 +285,24 @@ impl FixedEase {
 /// `s = (1 − cos πu)/2`, `v = (π/2) sin πu`, `a = (π²/2) cos πu`.
 #[inline]
 fn sine(u: i32) -> (i32, i32, i32) {
-    // πu in quarter turns: 2u; past one quarter, by symmetry.
-    let x = (u << 1) as u32;
-    let (sn, cs) = if x <= ONE16 as u32 {
-        quarter(x)
-    } else {
-        let (s, c) = quarter((2 * ONE16 as u32).wrapping_sub(x));
-        (s, -c)
-    };
+    let (sn, cs) = half_turn((u << 1) as u32);
     (
         (ONE30 >> 1) - (cs >> 1),
         mul_shr(sn, PI_2 as i32, 44),
         mul_shr(cs, PI2_2, 42),
     )
+}
+
+/// `(sin, cos)` in Q30 of `x` quarter turns (Q16, `0 ≤ x ≤ 2`): past
+/// one quarter, by symmetry.
+#[inline]
+fn half_turn(x: u32) -> (i32, i32) {
+    if x <= ONE16 as u32 {
+        quarter(x)
+    } else {
+        let (s, c) = quarter((2 * ONE16 as u32).saturating_sub(x));
+        (s, -c)
+    }
 }
 
 /// `s = 3u² − 2u³`, `v = 6u(1 − u)`, `a = 6 − 12u`.
@@ -264,7 +319,33 @@ fn cubic(u: i32) -> (i32, i32, i32) {
 }
 
 impl Pieces {
-    /// The constant-velocity middle, the same for both kinds.
+    /// The parts of a constant-acceleration or half-sine-acceleration
+    /// ease that do not depend on the ramp's shape: the checked switching
+    /// fractions and the cruise at `V = 2/(1 + t2 − t1)` (each ramp covers
+    /// `V·k/2`), with `1 + t2 − t1` in Q16.
+    fn cruise(t1: I16F16, t2: I16F16) -> Result<(Self, i64), Error> {
+        let (t1, t2) = (unit(t1)?, unit(t2)?);
+        if t1 > t2 {
+            return Err(Error::ParametersOutOfOrder);
+        }
+        let den = i64::from(ONE16 + t2 - t1);
+        let v0 = Scale::ratio(2 << 16, den)?;
+        let vel_mid = v0.apply(ONE16);
+        Ok((
+            Pieces {
+                k1: t1,
+                k2: t2,
+                pos_mid: v0,
+                pos_mid0: -(t1 << 13),
+                vel_mid,
+                peak_v: i64::from(vel_mid),
+                ..Pieces::default()
+            },
+            den,
+        ))
+    }
+
+    /// The constant-velocity middle, the same for every kind.
     #[inline]
     fn middle(&self, u: i32) -> (i32, i32, i32) {
         (
@@ -292,6 +373,28 @@ impl Pieces {
                 self.vel3.apply(sn),
                 -self.acc3.apply(cs),
             )
+        }
+    }
+
+    #[inline]
+    fn half_sines(&self, u: i32) -> (i32, i32, i32) {
+        // A ramp over k: (V/2)·u − pos·sin θ, with V/2 applied as the
+        // middle's V to u/2.
+        let ramp = |r: i32, arg: Scale, pos: Scale, vel: Scale, acc: Scale| {
+            let (sn, cs) = half_turn(arg.apply_round(r) as u32);
+            (
+                self.pos_mid.apply(r << 13) - pos.apply(sn),
+                vel.apply((ONE30 >> 1) - (cs >> 1)),
+                acc.apply(sn),
+            )
+        };
+        if u <= self.k1 && self.k1 > 0 {
+            ramp(u, self.arg1, self.pos1, self.vel1, self.acc1)
+        } else if u <= self.k2 {
+            self.middle(u)
+        } else {
+            let (s, v, a) = ramp(ONE16 - u, self.arg3, self.pos3, self.vel3, self.acc3);
+            (ONE30 - s, v, -a)
         }
     }
 
@@ -331,8 +434,9 @@ mod tests {
 
     /// The largest errors of `fx` against `fl` over 4097 points, as shares
     /// of the float ease's peak |velocity| and |acceleration| (position:
-    /// absolute).
-    fn errors(fx: &FixedEase, fl: &dyn Ease<f64>) -> (f64, f64, f64) {
+    /// absolute); acceleration is not compared within 2⁻¹⁶ of a point of
+    /// `jumps`, where it steps.
+    fn errors(fx: &FixedEase, fl: &dyn Ease<f64>, jumps: &[f64]) -> (f64, f64, f64) {
         let (mut ep, mut ev, mut ea) = (0.0f64, 0.0f64, 0.0f64);
         let (mut pv, mut pa) = (0.0f64, 0.0f64);
         let n = 4096;
@@ -345,11 +449,13 @@ mod tests {
             pa = pa.max(want.acc.abs());
             *row = (got, want);
         }
-        for (got, want) in rows {
+        for (k, (got, want)) in rows.into_iter().enumerate() {
             let got: Sample<I16F16> = got;
             ep = ep.max((got.pos.to_num::<f64>() - want.pos).abs());
             ev = ev.max((got.vel.to_num::<f64>() - want.vel).abs() / pv);
-            if pa > 0.0 {
+            let u = k as f64 / f64::from(n);
+            let at_jump = jumps.iter().any(|j| (u - j).abs() <= 1.0 / 65536.0);
+            if pa > 0.0 && !at_jump {
                 ea = ea.max((got.acc.to_num::<f64>() - want.acc).abs() / pa);
             }
         }
@@ -376,7 +482,7 @@ mod tests {
             ));
         }
         for (fx, fl) in &cases {
-            let (ep, ev, ea) = errors(fx, fl);
+            let (ep, ev, ea) = errors(fx, fl, &[]);
             assert!(ep <= 2e-5, "{fx:?}: position {ep}");
             assert!(ev <= 5e-4, "{fx:?}: velocity {ev} of the peak");
             assert!(ea <= 2e-3, "{fx:?}: acceleration {ea} of the peak");
@@ -386,6 +492,61 @@ mod tests {
             assert_eq!(fx.eval(q(7.0)).pos, I16F16::ONE);
             assert_eq!(FixedEase::from_float(fl).as_ref(), Ok(fx));
         }
+    }
+
+    /// Random rest-to-rest time-optimal moves, both shapes, with the
+    /// switching fractions of the f64 plan (not rounded): the shape's
+    /// fixed form against the f64 profile itself.
+    #[test]
+    fn time_optimal_shapes_are_within_their_bounds_of_the_f64_profile() {
+        use crate::{Limits, TimeOptimal};
+        let mut seed = 0x5eed_u64;
+        let mut rnd = |lo: f64, hi: f64| {
+            seed = seed
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            lo + (hi - lo) * ((seed >> 11) as f64 / (1u64 << 53) as f64)
+        };
+        let (mut worst_p, mut worst_v, mut worst_a) = (0.0f64, 0.0f64, 0.0f64);
+        for k in 0..400 {
+            let lim = Limits::new(rnd(10.0, 400.0), rnd(50.0, 4000.0))
+                .and_then(|l| l.with_deceleration(rnd(50.0, 4000.0)))
+                .unwrap();
+            let dist = rnd(-300.0, 300.0);
+            let shape = if k % 2 == 0 {
+                AccelShape::Constant
+            } else {
+                AccelShape::Sine
+            };
+            let p = TimeOptimal::plan(0.0, 0.0, dist, lim, shape).unwrap();
+            let fl = ProfileEase::new(&p).unwrap();
+            let fx = FixedEase::from_profile(&fl).unwrap();
+            let d = p.duration;
+            let jumps: std::vec::Vec<f64> = p.switch_times().map(|t| t / d).collect();
+            let (ep, ev, ea) = errors(&fx, &fl, &jumps);
+            // Rounding the switching fractions to Q16 moves a switch by
+            // up to δ = 2⁻¹⁷ of the move: a timing error that costs
+            // velocity its slope (the peak acceleration) times δ, and
+            // changes a ramp of length r (of the move) and its
+            // acceleration by δ/r, with a half sine's slope of π/r of its
+            // peak on top. Stated as shares of the peaks.
+            let [pv, pa, pd] = fl.peaks();
+            let ramp = p.phases.iter().map(|ph| ph.dur / d).fold(1.0, f64::min);
+            let shift = 1.0 / 131072.0;
+            let slack_v = pa.max(pd) / pv * shift;
+            let slack_a = (2.0 + core::f64::consts::PI) * shift / ramp;
+            worst_p = worst_p.max(ep);
+            worst_v = worst_v.max(ev - slack_v);
+            worst_a = worst_a.max(ea - slack_a);
+            assert!(ep <= 2e-5, "{p:?}: position {ep}");
+            assert!(ev <= 5e-4 + slack_v, "{p:?}: velocity {ev} of the peak");
+            assert!(ea <= 2e-3 + slack_a, "{p:?}: acceleration {ea} of the peak");
+            assert_eq!(fx.eval(I16F16::ONE).pos, I16F16::ONE);
+            assert_eq!(FixedEase::from_float(&AnyEase::<f64>::Profile(fl)), Ok(fx));
+        }
+        std::println!(
+            "worst: position {worst_p:e}, velocity {worst_v:e}, acceleration {worst_a:e} of the peak beyond the switch slack"
+        );
     }
 
     #[test]

@@ -163,20 +163,32 @@ impl Scale {
     /// `num / den` (`den > 0`), to 31 significant bits (one `i128`
     /// division, at construction only).
     pub(crate) fn ratio(num: i64, den: i64) -> Result<Self, Error> {
+        Scale::ratio_shr(num, den, 0)
+    }
+
+    /// `num / (den · 2^k)` (`den > 0`), to 31 significant bits: the
+    /// quotient `num / den` may exceed 2³¹ as long as the constant does
+    /// not.
+    pub(crate) fn ratio_shr(num: i64, den: i64, k: u32) -> Result<Self, Error> {
         if den <= 0 {
             return Err(Error::OutOfRange);
         }
         if num == 0 {
             return Ok(Scale { m: 0, sh: 0 });
         }
-        // 2^(nb−1) ≤ |num| < 2^nb, likewise den: the quotient shifted by
-        // 30 − nb + db has 30 or 31 bits, and num·2^sh < 2^93 fits i128.
+        // 2^(nb−1) ≤ |num| < 2^nb, likewise den: num·2^sh / den has 30
+        // or 31 bits; num·2^sh < 2^93 and den·2^−sh < 2^127 fit i128.
         let nb = 64 - num.unsigned_abs().leading_zeros() as i32;
         let db = 64 - den.unsigned_abs().leading_zeros() as i32;
-        let sh = (30 - nb + db).max(0) as u32;
-        let q = (i128::from(num) << sh) / i128::from(den);
+        let sh = 30 - nb + db;
+        let q = if sh >= 0 {
+            (i128::from(num) << sh) / i128::from(den)
+        } else {
+            i128::from(num) / (i128::from(den) << -sh)
+        };
         let q = i64::try_from(q).map_err(|_| Error::OutOfRange)?;
-        Scale::from_raw(q, sh)
+        let frac = u32::try_from(sh + k as i32).map_err(|_| Error::OutOfRange)?;
+        Scale::from_raw(q, frac)
     }
 
     /// The constant divided by `2^k`.
@@ -261,6 +273,10 @@ mod tests {
             }
         }
         assert_eq!(Scale::ratio(1, 0), Err(Error::OutOfRange));
+        // A quotient beyond 2³¹ whose constant, shifted, is not.
+        let c = Scale::ratio_shr(1 << 50, 3, 30).unwrap();
+        assert!((c.apply_round(3 << 10) - (1 << 30)).abs() <= 1);
+        assert_eq!(Scale::ratio_shr(1 << 50, 3, 10), Err(Error::OutOfRange));
         assert!(Scale::from_raw(1 << 40, 0).is_err());
     }
 

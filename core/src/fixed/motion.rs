@@ -1,6 +1,7 @@
 //! Multi-axis eased moves and servo calibration in fixed point.
 
 use super::{FixedEase, I16F16, ONE16, Scale, mul_shr, to_fixed};
+use crate::profile::{Move, ProfileEase, SyncMove, TimeOptimal};
 use crate::servo::{Calibration, Mapped};
 use crate::{Error, Float, Sample};
 
@@ -104,16 +105,61 @@ impl<const A: usize> FixedMove<A> {
         FixedMove::new(f, t, to_fixed(duration)?, ease)
     }
 
+    /// A synchronized move planned in float ([`SyncMove`]), its endpoints,
+    /// duration and switching fractions rounded to `I16F16`: every axis
+    /// along the slowest axis's time-optimal shape, as in float.
+    ///
+    /// ```
+    /// use servoease::{AccelShape, Limits, SyncMove, Profile};
+    /// use servoease::fixed::{FixedMove, I16F16};
+    /// let lim = Limits::new(180.0f32, 720.0)?;
+    /// let mv = SyncMove::synchronized([0.0; 3], [90.0, -45.0, 30.0], [lim; 3], AccelShape::Sine)?
+    ///     .ok_or(servoease::Error::ZeroDistance)?;
+    /// let fx = FixedMove::from_sync(&mv)?;
+    /// let t = 0.3;
+    /// let (want, got) = (mv.eval(t), fx.eval(I16F16::from_num(t)));
+    /// assert!((got[0].pos.to_num::<f32>() - want[0].pos).abs() < 1e-2);
+    /// # Ok::<(), servoease::Error>(())
+    /// ```
+    ///
+    /// # Errors
+    /// As [`FixedMove::from_float`] and [`FixedEase::from_profile`].
+    pub fn from_sync<F: Float>(mv: &SyncMove<F, A>) -> Result<Self, Error> {
+        Self::from_move(mv, FixedEase::from_profile(&mv.ease)?)
+    }
+
+    /// A float [`Move`]'s endpoints and duration, rounded to `I16F16`,
+    /// along `ease` (the fixed form of the move's own ease).
+    ///
+    /// # Errors
+    /// As [`FixedMove::from_float`].
+    pub fn from_move<F: Float, E>(mv: &Move<F, E, A>, ease: FixedEase) -> Result<Self, Error> {
+        Self::from_float(mv.start, mv.end, mv.duration, ease)
+    }
+
     /// Seconds.
     pub fn duration(&self) -> I16F16 {
         self.duration
+    }
+
+    /// Where each axis starts.
+    pub fn start(&self) -> [I16F16; A] {
+        self.axes.map(|ax| I16F16::from_bits(ax.from))
+    }
+
+    /// Where each axis ends: exactly what [`FixedMove::eval`] gives at the
+    /// end.
+    pub fn end(&self) -> [I16F16; A] {
+        self.axes
+            .map(|ax| I16F16::from_bits(ax.from.wrapping_add(ax.travel)))
     }
 
     /// Each axis at `t` seconds from the start (clamped to the move):
     /// exactly `from` at the start and `to` at the end (where the ease's
     /// position is exactly 0 and 1).
     pub fn eval(&self, t: I16F16) -> [Sample<I16F16>; A] {
-        let u = self.per_s.apply_round(t.to_bits().max(0)).min(ONE16);
+        let t = t.to_bits().clamp(0, self.duration.to_bits());
+        let u = self.per_s.apply_round(t).min(ONE16);
         let (s, v, a) = self.ease.eval_raw(u);
         let mut out = [Sample::default(); A];
         for (o, ax) in out.iter_mut().zip(&self.axes) {
@@ -127,11 +173,45 @@ impl<const A: usize> FixedMove<A> {
     }
 }
 
+impl FixedMove<1> {
+    /// A rest-to-rest time-optimal move planned in float
+    /// ([`TimeOptimal::trapezoid`], [`TimeOptimal::sine`]) as a one-axis
+    /// move along its shape ([`FixedEase::from_profile`]), rounded to
+    /// `I16F16`.
+    ///
+    /// ```
+    /// use servoease::{Limits, Profile, TimeOptimal};
+    /// use servoease::fixed::{FixedMove, I16F16};
+    /// let tr = TimeOptimal::trapezoid(0.0f64, 90.0, Limits::new(180.0, 720.0)?)?;
+    /// let fx = FixedMove::from_profile(&tr)?;
+    /// let got = fx.eval(I16F16::from_num(0.4))[0];
+    /// assert!((got.vel.to_num::<f64>() - tr.eval(0.4).vel).abs() < 0.05);
+    /// # Ok::<(), servoease::Error>(())
+    /// ```
+    ///
+    /// # Errors
+    /// [`Error::NoFixedForm`] for a move that starts in motion
+    /// ([`TimeOptimal::retarget`]); [`Error::NonPositiveDuration`] for one
+    /// that goes nowhere; as [`FixedMove::from_float`].
+    pub fn from_profile<F: Float>(p: &TimeOptimal<F>) -> Result<Self, Error> {
+        if p.v_start != F::ZERO {
+            return Err(Error::NoFixedForm);
+        }
+        let ease = ProfileEase::new(p).ok_or(Error::NonPositiveDuration)?;
+        Self::from_float(
+            [p.start],
+            [p.end],
+            p.duration,
+            FixedEase::from_profile(&ease)?,
+        )
+    }
+}
+
 impl Scale {
     /// The constant divided by `d > 0` (a raw Q16 duration, so the real
     /// constant is multiplied by 2¹⁶/d).
     fn ratio_by(self, d: i64) -> Result<Self, Error> {
-        Scale::ratio(i64::from(self.m) << 16, d).map(|c| c.shr(self.sh))
+        Scale::ratio_shr(i64::from(self.m) << 16, d, self.sh)
     }
 
     /// `|constant · x|` in raw Q16 for a raw Q16 `x ≥ 0`, in `i64`.
@@ -290,6 +370,67 @@ mod tests {
         );
     }
 
+    /// Synchronized and single-axis time-optimal moves planned in f64 and
+    /// evaluated in fixed point: positions within 10⁻⁴ of each axis's
+    /// travel plus what rounding the duration to 2⁻¹⁶ s moves a point by
+    /// (the peak speed times 2⁻¹⁷ s), the ends exact.
+    #[test]
+    fn time_optimal_moves_are_within_1e4_of_the_travel_of_f64() {
+        use crate::{AccelShape, Limits, Profile, SyncMove, TimeOptimal};
+        const SHIFT: f64 = 1.0 / 131072.0;
+        let mut seed = 0xfeed_u64;
+        let mut rnd = |lo: f64, hi: f64| {
+            seed = seed
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            lo + (hi - lo) * ((seed >> 11) as f64 / (1u64 << 53) as f64)
+        };
+        for k in 0..60 {
+            let shape = if k % 2 == 0 {
+                AccelShape::Sine
+            } else {
+                AccelShape::Constant
+            };
+            let lims = [(); 3].map(|_| Limits::new(rnd(20.0, 300.0), rnd(100.0, 3000.0)).unwrap());
+            let from = [(); 3].map(|_| rnd(-100.0, 100.0));
+            let to = [(); 3].map(|_| rnd(-100.0, 100.0));
+            let mv = SyncMove::synchronized(from, to, lims, shape)
+                .unwrap()
+                .unwrap();
+            let fx = FixedMove::from_sync(&mv).unwrap();
+            let one = TimeOptimal::plan(from[0], 0.0, to[0], lims[0], shape).unwrap();
+            let fx1 = FixedMove::from_profile(&one).unwrap();
+            for i in 0..=500 {
+                let t = mv.duration() * f64::from(i) / 500.0;
+                let tq = q(t);
+                let (got, want) = (fx.eval(tq), mv.eval(tq.to_num()));
+                for a in 0..3 {
+                    let e = (got[a].pos.to_num::<f64>() - want[a].pos).abs();
+                    let slack =
+                        mv.ease.peaks()[0] * (to[a] - from[a]).abs() / mv.duration() * SHIFT;
+                    assert!(
+                        e <= 1e-4 * (to[a] - from[a]).abs() + slack,
+                        "{k} axis {a} at {t}: {e}"
+                    );
+                }
+                let t1 = one.duration() * f64::from(i) / 500.0;
+                let e =
+                    (fx1.eval(q(t1))[0].pos.to_num::<f64>() - one.eval(q(t1).to_num()).pos).abs();
+                let slack = one.peak_velocity() * SHIFT;
+                assert!(
+                    e <= 1e-4 * (to[0] - from[0]).abs() + slack,
+                    "{k} one axis at {t1}: {e}"
+                );
+            }
+            assert_eq!(fx.eval(q(1e4)).map(|s| s.pos), to.map(q));
+            assert_eq!(fx.end(), to.map(q));
+            assert_eq!(fx.start(), from.map(q));
+        }
+        let lim = Limits::new(100.0, 400.0).unwrap();
+        let moving = TimeOptimal::retarget(0.0, 50.0, 10.0, lim).unwrap();
+        assert_eq!(FixedMove::from_profile(&moving), Err(Error::NoFixedForm));
+    }
+
     #[test]
     fn moves_beyond_the_type_are_refused() {
         let e = FixedEase::Sine;
@@ -307,6 +448,18 @@ mod tests {
             Err(Error::NonPositiveDuration)
         );
         assert!(FixedMove::new([q(0.0)], [q(1000.0)], q(1.0), e).is_ok());
+        // Short moves fit (their acceleration constant's quotient is
+        // beyond 2³¹ before its shift).
+        for (travel, dur) in [(21.0, 0.388), (5.0, 0.05), (1.0, 0.02)] {
+            let mv = FixedMove::new([q(0.0)], [q(travel)], q(dur), e).unwrap();
+            let d = q(dur).to_num::<f64>();
+            let want = travel * core::f64::consts::PI.powi(2) / 2.0 / (d * d);
+            let got = mv.eval(I16F16::ZERO)[0].acc.to_num::<f64>();
+            assert!(
+                (got - want).abs() <= 1e-4 * want,
+                "{travel} in {dur}: {got} {want}"
+            );
+        }
     }
 
     #[test]
