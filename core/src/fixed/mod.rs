@@ -50,11 +50,15 @@
 
 mod ease;
 mod motion;
+mod table;
+mod timeline;
 mod trig;
 
 pub use ease::FixedEase;
 pub use fixed::types::I16F16;
 pub use motion::{FixedCalibration, FixedMove};
+pub use table::FixedArcTable;
+pub use timeline::{FixedSegment, FixedTimeline};
 pub use trig::{cos, sin, sin_cos};
 
 use crate::Error;
@@ -129,6 +133,11 @@ pub struct Scale {
 }
 
 impl Scale {
+    /// `m / 2^sh` as it is (callers normalize).
+    pub(crate) const fn from_parts(m: i32, sh: u32) -> Self {
+        Scale { m, sh }
+    }
+
     /// The constant `raw / 2^frac`, normalized.
     ///
     /// # Errors
