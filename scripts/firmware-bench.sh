@@ -19,7 +19,7 @@ mkdir -p target
 # The regions of examples/firmware/src/main.rs `bench` (f32) and of
 # src/bin/fixed.rs `bench` (I16F16), in order.
 f32_names="piecewise-sine|trapezoid-plan|slerp|table-lookup-256|encode-maestro-6|sync3-eval|sine|const-accel|trapezoid-eval|calibrate-6"
-fixed_names="piecewise-sine|sine|const-accel|eased3-eval|calibrate-and-encode-maestro-6|mul-fixed-crate|mul-core"
+fixed_names="piecewise-sine|sine|const-accel|eased3-eval|calibrate-and-encode-maestro-6|trapezoid-eval|sync3-eval|table-lookup-256|mul-fixed-crate|mul-core"
 # measure TARGET SHORT BIN TYPE NAMES QEMU-MACHINE-ARGS: size and
 # instructions per operation.
 measure() {
@@ -48,3 +48,7 @@ measure thumbv6m-none-eabi thumbv6m servoease-firmware f32 "$f32_names" $m0
 # The fixed-point path: integer instructions only.
 measure thumbv6m-none-eabi thumbv6m fixed i16f16 "$fixed_names" $m0
 measure thumbv7em-none-eabihf thumbv7em fixed i16f16 "$fixed_names" $m4
+# One kind of move, the table lookup and one codec: the size goal.
+(cd examples/firmware && cargo build --release -q --target thumbv6m-none-eabi --bin small)
+arm-none-eabi-size examples/firmware/target/thumbv6m-none-eabi/release/small \
+  | awk 'NR == 2 { printf "size thumbv6m small text=%d data=%d bss=%d\n", $1, $2, $3 }'

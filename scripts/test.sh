@@ -69,21 +69,31 @@ if [ "${SERVOEASE_SKIP_QEMU:-0}" != 1 ]; then
   [ "$out" = "$want" ] || { echo "Cortex-M0 firmware said '$out', host expects '$want'" >&2; exit 1; }
 
   step "fixed-point firmware under QEMU (Cortex-M0): the host's bits, no soft-float routine"
-  out=$(cd examples/firmware && timeout 60 cargo run --release --target thumbv6m-none-eabi --bin fixed 2>&1 | tail -n 1)
+  # Two lines: the move evaluated on the MCU, and the plans build.rs made
+  # on this host and wrote into the firmware as integers.
+  out=$(cd examples/firmware && timeout 60 cargo run --release --target thumbv6m-none-eabi --bin fixed 2>&1 | tail -n 2)
   echo "$out"
-  want=$(cargo run -q -p servoease --features fixed --example fixed_expect)
+  expect=$(cargo run -q -p servoease --features fixed --example fixed_expect)
+  want=$(echo "$expect" | head -n 2)
   [ "$out" = "$want" ] || { echo "fixed firmware said '$out', host expects '$want'" >&2; exit 1; }
+  # One kind of move, the table lookup and one codec: the size goal's firmware.
+  out=$(cd examples/firmware && timeout 60 cargo run --release --target thumbv6m-none-eabi --bin small 2>&1 | tail -n 1)
+  echo "$out"
+  want=$(echo "$expect" | tail -n 1)
+  [ "$out" = "$want" ] || { echo "small firmware said '$out', host expects '$want'" >&2; exit 1; }
 fi
 
-step "no soft-float routine in the fixed-point firmware (nm)"
+step "no soft-float routine in the fixed-point firmwares (nm)"
 command -v arm-none-eabi-nm >/dev/null || apt_install binutils-arm-none-eabi
-elf=examples/firmware/target/thumbv6m-none-eabi/release/fixed
-# The compiler-builtins names for float arithmetic, comparison and
-# conversion (ARM EABI and generic), e.g. __aeabi_fadd, __addsf3, __floatsisf.
-float=$(arm-none-eabi-nm "$elf" | awk '{ print $NF }' \
-  | grep -E 'compiler_builtins5float|^__aeabi_[fd]|^__aeabi_[ifu]*2[fd]|[sdt]f[23]$|^__(fix|float)[a-z]*[sdt]f|^__(eq|ne|lt|le|gt|ge|un|cmp)[sdt]f2$' || true)
-[ -z "$float" ] || { echo "soft-float routines in $elf: $float" >&2; exit 1; }
-arm-none-eabi-nm "$elf" | grep -c ' [tT] ' | xargs printf '%s functions, none of them soft-float\n'
+(cd examples/firmware && cargo build -q --release --target thumbv6m-none-eabi --bin fixed --bin small)
+for elf in examples/firmware/target/thumbv6m-none-eabi/release/{fixed,small}; do
+  # The compiler-builtins names for float arithmetic, comparison and
+  # conversion (ARM EABI and generic), e.g. __aeabi_fadd, __addsf3, __floatsisf.
+  float=$(arm-none-eabi-nm "$elf" | awk '{ print $NF }' \
+    | grep -E 'compiler_builtins5float|^__aeabi_[fd]|^__aeabi_[ifu]*2[fd]|[sdt]f[23]$|^__(fix|float)[a-z]*[sdt]f|^__(eq|ne|lt|le|gt|ge|un|cmp)[sdt]f2$' || true)
+  [ -z "$float" ] || { echo "soft-float routines in $elf: $float" >&2; exit 1; }
+  arm-none-eabi-nm "$elf" | grep -c ' [tT] ' | xargs printf "$elf: %s functions, none of them soft-float\n"
+done
 
 step "cargo doc (warnings denied)"
 RUSTDOCFLAGS="-D warnings" cargo doc --workspace --no-deps --all-features

@@ -317,9 +317,21 @@ mod tests {
     #[test]
     fn a_fixed_calibration_sets_the_duty_the_float_one_sets() {
         use crate::fixed::{FixedCalibration, I16F16};
-        let cal = Calibration::new(-90.0_f64, 90.0, 1000, 2000).unwrap().with_offset(7);
+        let cal = Calibration::new(-90.0_f64, 90.0, 1000, 2000)
+            .unwrap()
+            .with_offset(7);
         let fx = FixedCalibration::from_float(&cal).unwrap();
-        let new = || PwmServo::new(Recorder { max: 4095, log: std::vec::Vec::new() }, 900, 2100).unwrap();
+        let new = || {
+            PwmServo::new(
+                Recorder {
+                    max: 4095,
+                    log: std::vec::Vec::new(),
+                },
+                900,
+                2100,
+            )
+            .unwrap()
+        };
         let (mut a, mut b) = (new(), new());
         for k in -1000..=1000 {
             let x = I16F16::from_bits(k * 6143);

@@ -234,6 +234,27 @@ impl FixedEase {
         }
     }
 
+    /// The switching fractions of a three-piece ease (`k1, k2` of
+    /// [`FixedEase::piecewise_sine`], `t1, t2` of the others): what its
+    /// constructor took, to send or store the ease. `None` for the eases
+    /// without parameters.
+    ///
+    /// ```
+    /// use servoease::fixed::{FixedEase, I16F16};
+    /// let (t1, t2) = (I16F16::from_num(0.25), I16F16::from_num(0.75));
+    /// assert_eq!(FixedEase::sine_accel(t1, t2)?.split(), Some((t1, t2)));
+    /// assert_eq!(FixedEase::Cubic.split(), None);
+    /// # Ok::<(), servoease::Error>(())
+    /// ```
+    pub fn split(&self) -> Option<(I16F16, I16F16)> {
+        match self {
+            FixedEase::Linear | FixedEase::Sine | FixedEase::Cubic => None,
+            FixedEase::PiecewiseSine(p) | FixedEase::ConstAccel(p) | FixedEase::SineAccel(p) => {
+                Some((I16F16::from_bits(p.k1), I16F16::from_bits(p.k2)))
+            }
+        }
+    }
+
     /// The peak |velocity| and |acceleration| of the normalized ease, raw
     /// Q16.
     pub(crate) fn peaks(&self) -> (i64, i64) {
@@ -260,7 +281,7 @@ impl FixedEase {
 
     /// `(s` in Q30, `v` and `a` in Q16`)` at `u` in Q16, clamped; `s` is
     /// exactly 0 and 1 at the ends.
-    #[inline]
+    #[inline(never)]
     pub(crate) fn eval_raw(&self, u: i32) -> (i32, i32, i32) {
         let u = u.clamp(0, ONE16);
         let (s, v, a) = match self {

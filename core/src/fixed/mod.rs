@@ -190,11 +190,19 @@ impl Scale {
         let nb = 64 - num.unsigned_abs().leading_zeros() as i32;
         let db = 64 - den.unsigned_abs().leading_zeros() as i32;
         let sh = 30 - nb + db;
-        let q = if sh >= 0 {
-            (i128::from(num) << sh) / i128::from(den)
+        let (n, d) = if sh >= 0 {
+            (
+                u128::from(num.unsigned_abs()) << sh,
+                u128::from(den.unsigned_abs()),
+            )
         } else {
-            i128::from(num) / (i128::from(den) << -sh)
+            (
+                u128::from(num.unsigned_abs()),
+                u128::from(den.unsigned_abs()) << -sh,
+            )
         };
+        let q = long_div(n, d);
+        let q = if num < 0 { -(q as i128) } else { q as i128 };
         let q = i64::try_from(q).map_err(|_| Error::OutOfRange)?;
         let frac = u32::try_from(sh + k as i32).map_err(|_| Error::OutOfRange)?;
         Scale::from_raw(q, frac)
@@ -229,6 +237,22 @@ impl Scale {
         // |m| < 2^31 so |c| < 2^(31 − sh).
         31 - self.sh as i32 <= bits
     }
+}
+
+/// `floor(n / d)` for `d > 0` and a quotient below 2³², by shifts and
+/// subtractions: a 128-bit division would pull in 2 KiB of
+/// compiler-builtins on a Cortex-M0, for a few constructor calls.
+fn long_div(mut n: u128, d: u128) -> u64 {
+    let mut q = 0u64;
+    for bit in (0..32).rev() {
+        let step = d << bit;
+        if n >= step {
+            n -= step;
+            q |= 1 << bit;
+        }
+    }
+    // A quotient of 2³² or more (never asked for) saturates.
+    if n >= d { u64::MAX } else { q }
 }
 
 /// A float rounded to `I16F16`: the explicit step from a float plan.

@@ -142,6 +142,11 @@ impl<const A: usize> FixedMove<A> {
         self.duration
     }
 
+    /// The ease every axis follows.
+    pub fn ease(&self) -> &FixedEase {
+        &self.ease
+    }
+
     /// Where each axis starts.
     pub fn start(&self) -> [I16F16; A] {
         self.axes.map(|ax| I16F16::from_bits(ax.from))

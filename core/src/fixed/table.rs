@@ -84,7 +84,11 @@ impl<const N: usize> FixedArcTable<N> {
         let n = (N - 1) as i64;
         let sh = 30 + (64 - n.leading_zeros());
         let m = (1i64 << sh) / n;
-        let (m, sh) = if m >= 1 << 31 { (m >> 1, sh - 1) } else { (m, sh) };
+        let (m, sh) = if m >= 1 << 31 {
+            (m >> 1, sh - 1)
+        } else {
+            (m, sh)
+        };
         Ok(FixedArcTable {
             s,
             tangents,
@@ -200,13 +204,20 @@ mod tests {
     fn lookups_are_within_1_lsb_of_the_float_table() {
         let curves: [&[[f64; 2]]; 3] = [
             &[[0.0, 0.0], [1.0, 2.0], [3.0, 2.0], [4.0, 0.0]],
-            &[[0.0, 0.0], [10.0, 0.0], [10.0, 10.0], [0.0, 10.0], [5.0, 3.0]],
+            &[
+                [0.0, 0.0],
+                [10.0, 0.0],
+                [10.0, 10.0],
+                [0.0, 10.0],
+                [5.0, 3.0],
+            ],
             // A cusp-like turn: slopes hit the Fritsch–Carlson cap.
             &[[0.0, 0.0], [5.0, 0.0], [5.1, 0.05], [0.0, 0.1]],
         ];
         for pts in curves {
             let curve = Spline::<f64, 2, 8>::catmull_rom(pts).unwrap();
-            let table = ArcLengthTable::<f64, 256>::new(&curve, Method::Gauss(GaussOrder::G8)).unwrap();
+            let table =
+                ArcLengthTable::<f64, 256>::new(&curve, Method::Gauss(GaussOrder::G8)).unwrap();
             let fx = FixedArcTable::from_float(&table).unwrap();
             let mut worst = 0.0f64;
             for k in 0..=ONE16 {
@@ -242,6 +253,9 @@ mod tests {
             FixedArcTable::from_raw(ok_s, [[0, MAX_TANGENT + 1]; 3]),
             Err(Error::OutOfRange)
         );
-        assert_eq!(FixedArcTable::from_raw([0], [[0; 2]]), Err(Error::TooFewKeys));
+        assert_eq!(
+            FixedArcTable::from_raw([0], [[0; 2]]),
+            Err(Error::TooFewKeys)
+        );
     }
 }

@@ -40,6 +40,7 @@ pub extern "C" fn bench_end() {
 }
 
 /// Runs `f` 100 times between the markers.
+#[allow(dead_code)] // src/bin/small.rs measures no region.
 pub fn region(mut f: impl FnMut(u32)) {
     bench_start();
     for i in 0..100 {

@@ -2,9 +2,59 @@
 //! (`src/bin/fixed.rs`) and the host (`core/examples/fixed_expect.rs`):
 //! the same integer code must give the same bits on both.
 
-use servoease::Error;
-use servoease::fixed::{FixedCalibration, FixedEase, FixedMove, I16F16};
+use servoease::fixed::{
+    FixedArcTable, FixedCalibration, FixedEase, FixedMove, FixedTimeline, I16F16,
+};
 use servoease::proto::maestro;
+use servoease::{Error, Sample};
+
+/// `k/50` s in Q16, rounded: 50 Hz.
+fn at_50hz(k: i32) -> I16F16 {
+    I16F16::from_bits((k * 65536 + 25) / 50)
+}
+
+/// Folds a sample's three words into `bits`.
+fn fold(bits: &mut u32, s: &Sample<I16F16>) {
+    for v in [s.pos, s.vel, s.acc] {
+        *bits = bits.rotate_left(5) ^ v.to_bits() as u32;
+    }
+}
+
+/// Plans made on a host (`plans.rs`), evaluated here: a synchronized
+/// 3-axis move and a trapezoid sampled at 50 Hz, a timeline of the
+/// synchronized move, a dwell and a move back, and 257 lookups in the
+/// arc-length table, folded into 32 bits: `(samples, bits)`.
+pub(crate) fn plans_fingerprint(
+    sync: &FixedMove<3>,
+    trapezoid: &FixedMove<1>,
+    table: &FixedArcTable<256>,
+) -> Result<(u32, u32), Error> {
+    let (mut n, mut bits) = (0u32, 0u32);
+    let mut tl = FixedTimeline::<3, 4>::new(sync.start());
+    tl.push_planned(*sync)?;
+    tl.push_dwell(I16F16::from_bits(1 << 15))?;
+    tl.push_move(sync.start(), I16F16::ONE, FixedEase::Cubic)?;
+    for k in 0.. {
+        let t = at_50hz(k);
+        if t > tl.duration() {
+            break;
+        }
+        for s in sync
+            .eval(t)
+            .iter()
+            .chain(&trapezoid.eval(t))
+            .chain(&tl.eval(t))
+        {
+            fold(&mut bits, s);
+        }
+        n += 1;
+    }
+    for k in 0..=256 {
+        let u = table.u_at(I16F16::from_bits(k * 256));
+        bits = bits.rotate_left(5) ^ u.to_bits() as u32;
+    }
+    Ok((n, bits))
+}
 
 /// A 3-axis piecewise-sine move sampled at 50 Hz, every sample's position,
 /// velocity and acceleration folded into 32 bits, and the Maestro frames
@@ -18,14 +68,10 @@ pub(crate) fn fingerprint() -> Result<(u32, u32, u32, [i32; 3]), Error> {
     let (mut n, mut bits, mut frames) = (0u32, 0u32, 0u32);
     let mut end = [0; 3];
     let mut buf = [0u8; 4];
-    // 2 s at 50 Hz, both ends: t = k/50 s, exactly k·1310.72 in Q16,
-    // rounded.
+    // 2 s at 50 Hz, both ends.
     for k in 0..=100i32 {
-        let t = I16F16::from_bits((k * 65536 + 25) / 50);
-        for (ch, s) in mv.eval(t).iter().enumerate() {
-            for v in [s.pos, s.vel, s.acc] {
-                bits = bits.rotate_left(5) ^ v.to_bits() as u32;
-            }
+        for (ch, s) in mv.eval(at_50hz(k)).iter().enumerate() {
+            fold(&mut bits, s);
             let target = cal.map(s.pos).value as u16;
             let cmd = maestro::Command::SetTarget {
                 channel: ch as u8,

@@ -1,6 +1,7 @@
 //! The fixed-point path on a Cortex-M0 (no FPU): a 3-axis eased move
-//! sampled at 50 Hz, calibrated and encoded as Maestro frames, with
-//! integer instructions only, then reported over semihosting.
+//! sampled at 50 Hz, calibrated and encoded as Maestro frames, and moves,
+//! a timeline and an arc-length table planned on the host (build.rs),
+//! with integer instructions only, then reported over semihosting.
 //!
 //! `scripts/test.sh` runs it under QEMU's `microbit` machine, checks that
 //! its line equals the host's (`cargo run -p servoease --example
@@ -13,8 +14,12 @@
 use core::hint::black_box;
 use cortex_m_rt::entry;
 use cortex_m_semihosting::hprintln;
+
 use servoease::fixed::{FixedCalibration, FixedEase, FixedMove, I16F16};
 use servoease::proto::maestro;
+
+// `sync()`, `trapezoid()` and `TABLE`, planned on the host by build.rs.
+include!(concat!(env!("OUT_DIR"), "/plans.rs"));
 
 #[path = "../bench.rs"]
 mod bench;
@@ -39,6 +44,8 @@ fn run() -> Result<(), servoease::Error> {
         end[1],
         end[2]
     );
+    let (n, bits) = fixed_run::plans_fingerprint(&sync()?, &trapezoid()?, &TABLE)?;
+    hprintln!("servoease fixed plans: {} samples, bits {:08x}", n, bits);
     Ok(())
 }
 
@@ -88,11 +95,25 @@ fn bench() -> Result<(), servoease::Error> {
         }
         black_box(n);
     });
-    // 6. One I16F16 multiply by the `fixed` crate (widening to i64).
+    // 6. A time-optimal trapezoid planned on the host, one instant.
+    let tr = trapezoid()?;
+    region(|i| {
+        black_box(tr.eval(I16F16::from_bits(i as i32 * 655)));
+    });
+    // 7. A synchronized 3-axis move planned on the host, one instant.
+    let sy = sync()?;
+    region(|i| {
+        black_box(sy.eval(I16F16::from_bits(i as i32 * 655)));
+    });
+    // 8. U(s) in the 256-entry table in flash.
+    region(|i| {
+        black_box(TABLE.u_at(u(i)));
+    });
+    // 9. One I16F16 multiply by the `fixed` crate (widening to i64).
     region(|i| {
         black_box(black_box(u(i)) * black_box(I16F16::from_bits(0x1_8000)));
     });
-    // 7. The same product by four 16×16 multiplies (the core's kernel).
+    // 10. The same product by four 16×16 multiplies (the core's kernel).
     region(|i| {
         black_box(servoease::fixed::mul(
             black_box(u(i)),
