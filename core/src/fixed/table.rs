@@ -65,19 +65,25 @@ impl<const N: usize> FixedArcTable<N> {
         if N > 1 << 14 {
             return Err(Error::TooManyKeys);
         }
-        if s[0] != 0 || s[N - 1] != ONE30 {
-            return Err(Error::KeyOutOfRange);
+        match s.as_slice() {
+            [0, .., ONE30] => {}
+            _ => return Err(Error::KeyOutOfRange),
         }
-        let mut i = 0;
-        while i < N {
-            if i > 0 && s[i] < s[i - 1] {
+        let mut rest = s.as_slice();
+        let mut prev = 0;
+        while let [x, tail @ ..] = rest {
+            if *x < prev {
                 return Err(Error::KeysOutOfOrder);
             }
-            let [a, b] = tangents[i];
-            if a < 0 || a > MAX_TANGENT || b < 0 || b > MAX_TANGENT {
+            prev = *x;
+            rest = tail;
+        }
+        let mut rest = tangents.as_slice();
+        while let [[a, b], tail @ ..] = rest {
+            if *a < 0 || *a > MAX_TANGENT || *b < 0 || *b > MAX_TANGENT {
                 return Err(Error::OutOfRange);
             }
-            i += 1;
+            rest = tail;
         }
         // 1/(2(N − 1)) = 2^sh / (N − 1) / 2^(sh + 1), 30–31 significant
         // bits (halved: the lookup applies it to twice the Q16 value).
