@@ -83,20 +83,76 @@ pub fn mul(a: I16F16, b: I16F16) -> I16F16 {
 
 /// `floor(a·b / 2^sh)` for `sh < 64`, wrapping to `i32` (callers bound
 /// their operands so that it fits).
+///
+/// For the constant shifts of the kernels; [`Scale::apply`], whose shift
+/// varies, goes through [`shr_low`].
 #[inline]
 pub(crate) fn mul_shr(a: i32, b: i32, sh: u32) -> i32 {
     (wide_mul(a, b) >> sh.min(63)) as i32
+}
+
+/// The low 32 bits of `x >> sh` (arithmetic) for `sh < 64`.
+#[inline(always)]
+pub(crate) fn shr_low(x: i64, sh: u32) -> i32 {
+    #[cfg(no_long_multiply)]
+    {
+        shr_low_words(x, sh)
+    }
+    #[cfg(not(no_long_multiply))]
+    {
+        (x >> sh.min(63)) as i32
+    }
+}
+
+/// [`shr_low`] from the two words with 32-bit shifts: on ARMv6-M a
+/// variable 64-bit shift is a call to `__aeabi_lasr`.
+#[inline(always)]
+#[cfg_attr(not(no_long_multiply), allow(dead_code))]
+pub(crate) fn shr_low_words(x: i64, sh: u32) -> i32 {
+    let sh = sh.min(63);
+    let (hi, lo) = ((x >> 32) as i32, x as u32);
+    if sh >= 32 {
+        hi >> (sh - 32)
+    } else if sh == 0 {
+        lo as i32
+    } else {
+        ((lo >> sh) | ((hi as u32) << (32 - sh))) as i32
+    }
+}
+
+/// `(x + 2^(sh−1)) >> sh` to 32 bits, `1 ≤ sh < 64`: to nearest, halves
+/// up, for results below 2³⁰ in magnitude.
+#[inline(always)]
+pub(crate) fn round_shr_low(x: i64, sh: u32) -> i32 {
+    #[cfg(no_long_multiply)]
+    {
+        round_shr_low_words(x, sh)
+    }
+    #[cfg(not(no_long_multiply))]
+    {
+        let sh = sh.clamp(1, 63);
+        ((x + (1 << (sh - 1))) >> sh) as i32
+    }
+}
+
+/// [`round_shr_low`] as `floor((floor(x / 2^(sh−1)) + 1) / 2)`: no 64-bit
+/// add of a variable power of two.
+#[inline(always)]
+#[cfg_attr(not(no_long_multiply), allow(dead_code))]
+pub(crate) fn round_shr_low_words(x: i64, sh: u32) -> i32 {
+    let v = shr_low_words(x, sh.clamp(1, 63) - 1);
+    (v >> 1) + (v & 1)
 }
 
 /// The exact 64-bit product. On ARMv6-M (no `smull`) from four 16×16
 /// multiplies, each fitting 32 bits; elsewhere one widening multiply.
 #[inline]
 pub(crate) fn wide_mul(a: i32, b: i32) -> i64 {
-    #[cfg(all(target_arch = "arm", not(target_feature = "thumb2")))]
+    #[cfg(no_long_multiply)]
     {
         wide_mul_parts(a, b)
     }
-    #[cfg(not(all(target_arch = "arm", not(target_feature = "thumb2"))))]
+    #[cfg(not(no_long_multiply))]
     {
         i64::from(a) * i64::from(b)
     }
@@ -107,7 +163,7 @@ pub(crate) fn wide_mul(a: i32, b: i32) -> i64 {
 /// shifts only).
 #[inline]
 #[cfg_attr(
-    not(all(target_arch = "arm", not(target_feature = "thumb2"))),
+    not(no_long_multiply),
     allow(dead_code)
 )]
 pub(crate) fn wide_mul_parts(a: i32, b: i32) -> i64 {
@@ -219,16 +275,17 @@ impl Scale {
     /// `floor(x · constant)`, wrapping (callers bound the result).
     #[inline]
     pub(crate) fn apply(self, x: i32) -> i32 {
-        mul_shr(x, self.m, self.sh)
+        shr_low(wide_mul(x, self.m), self.sh)
     }
 
-    /// `x · constant` to nearest (halves up), wrapping.
+    /// `x · constant` to nearest (halves up), for results below 2³⁰ in
+    /// magnitude.
     #[inline]
     pub(crate) fn apply_round(self, x: i32) -> i32 {
         let p = wide_mul(x, self.m);
         match self.sh {
             0 => p as i32,
-            sh => ((p + (1 << (sh.min(63) - 1))) >> sh.min(63)) as i32,
+            sh => round_shr_low(p, sh),
         }
     }
 
@@ -311,6 +368,26 @@ mod tests {
         assert!((c.apply_round(3 << 10) - (1 << 30)).abs() <= 1);
         assert_eq!(Scale::ratio_shr(1 << 50, 3, 10), Err(Error::OutOfRange));
         assert!(Scale::from_raw(1 << 40, 0).is_err());
+    }
+
+    #[test]
+    fn the_word_shifts_are_the_64_bit_shifts() {
+        let mut s = 0x0dd_ba11_u64;
+        for i in 0..100_000u32 {
+            s = s
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            let x = if i % 3 == 0 { (s as i64) >> (i % 40) } else { s as i64 };
+            let sh = (s >> 58) as u32;
+            assert_eq!(shr_low_words(x, sh), (x >> sh) as i32, "{x} >> {sh}");
+            let sh = sh.max(1);
+            // Halves up, where the result fits below 2³⁰.
+            let want = (i128::from(x) + (1i128 << (sh - 1))) >> sh;
+            if want.unsigned_abs() < 1 << 30 {
+                assert_eq!(i128::from(round_shr_low_words(x, sh)), want, "{x} >> {sh}");
+                assert_eq!(i128::from(round_shr_low(x, sh)), want, "{x} >> {sh}");
+            }
+        }
     }
 
     #[test]
