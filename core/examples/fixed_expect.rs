@@ -9,7 +9,7 @@ mod plans;
 #[path = "../../examples/firmware/src/small_run.rs"]
 mod small_run;
 
-use servoease::fixed::{FixedArcTable, FixedMove};
+use servoease::fixed::{FixedArcTable, FixedKeyed, FixedMove};
 
 fn main() -> Result<(), servoease::Error> {
     let (n, bits, frames, end) = fixed_run::fingerprint()?;
@@ -22,7 +22,8 @@ fn main() -> Result<(), servoease::Error> {
     let sync = FixedMove::from_sync(&plans::sync()?)?;
     let trapezoid = FixedMove::from_profile(&plans::trapezoid()?)?;
     let table = FixedArcTable::from_float(&plans::table()?)?;
-    let (n, bits) = fixed_run::plans_fingerprint(&sync, &trapezoid, &table)?;
+    let keyed = FixedKeyed::from_keyed(&plans::keyed()?)?;
+    let (n, bits) = fixed_run::plans_fingerprint(&sync, &trapezoid, &table, &keyed)?;
     println!("servoease fixed plans: {n} samples, bits {bits:08x}");
     // The small firmware (src/bin/small.rs).
     let (n, bits) = small_run::fingerprint(&sync, &table)?;

@@ -48,8 +48,9 @@ pub enum Error {
     /// A window or kernel size is unusable (even, or too small for the
     /// kernel it must hold).
     BadWindow,
-    /// A float object has no fixed-point form (feature `fixed`): a keyed
-    /// ease, or a time-optimal move that starts in motion.
+    /// A float object has no fixed-point form of the kind asked for
+    /// (feature `fixed`): a time-optimal move that starts in motion, or a
+    /// keyed ease asked of the closed forms' `FixedEase`.
     NoFixedForm,
 }
 

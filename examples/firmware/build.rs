@@ -11,7 +11,7 @@
 use std::fmt::Write as _;
 use std::{env, fs, path::PathBuf};
 
-use servoease::fixed::{FixedArcTable, FixedEase, FixedMove};
+use servoease::fixed::{FixedArcTable, FixedEase, FixedMove, to_fixed};
 
 #[path = "src/plans.rs"]
 mod plans;
@@ -47,6 +47,23 @@ fn generated() -> Result<String, servoease::Error> {
     );
     src += &move_fn("sync", &sync)?;
     src += &move_fn("trapezoid", &trapezoid)?;
+    // The keyed ease's keys with their tangents, for FixedKeyed::hermite.
+    let q = |x: f64| to_fixed(x).map(|x| x.to_bits());
+    let mut keys = Vec::new();
+    for (t, s, m) in plans::keyed()?.keys() {
+        keys.push(format!(
+            "[I16F16::from_bits({}), I16F16::from_bits({}), I16F16::from_bits({})]",
+            q(t)?,
+            q(s)?,
+            q(m)?
+        ));
+    }
+    let _ = writeln!(
+        src,
+        "/// `plans::keyed()`'s keys and tangents.\npub(super) const KEYED: [[I16F16; 3]; {}] = [{}];",
+        keys.len(),
+        keys.join(", ")
+    );
     let (s, t) = table.raw_parts();
     let _ = writeln!(
         src,

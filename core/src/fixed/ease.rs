@@ -219,7 +219,8 @@ impl FixedEase {
     ///
     /// # Errors
     /// As the constructors; [`Error::NoFixedForm`] for the keyed and
-    /// velocity-keyed eases.
+    /// velocity-keyed eases, which are [`crate::fixed::FixedKeyed`]s (or
+    /// take [`crate::fixed::FixedAnyEase::from_float`] for any ease).
     pub fn from_float<F: Float, const N: usize>(e: &AnyEase<F, N>) -> Result<Self, Error> {
         match e {
             AnyEase::Linear => Ok(FixedEase::Linear),

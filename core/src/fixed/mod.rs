@@ -49,6 +49,7 @@
 //! `0` and `1` at the ends. Moves: positions within 10⁻⁴ of the travel.
 
 mod ease;
+mod keyed;
 mod motion;
 mod table;
 mod timeline;
@@ -56,12 +57,81 @@ mod trig;
 
 pub use ease::FixedEase;
 pub use fixed::types::I16F16;
+pub use keyed::{FixedAnyEase, FixedKeyed};
 pub use motion::{FixedCalibration, FixedMove};
 pub use table::FixedArcTable;
 pub use timeline::{FixedSegment, FixedTimeline};
 pub use trig::{cos, sin, sin_cos};
 
-use crate::Error;
+use crate::{Error, Sample};
+
+/// An ease a [`FixedMove`] or [`FixedTimeline`] can follow:
+/// [`FixedEase`], [`FixedKeyed`] or [`FixedAnyEase`] (sealed: the moves
+/// rely on their range checks).
+pub trait FixedShape: shape::Sealed {
+    /// Position, velocity and acceleration at `u` (clamped to `[0, 1]`).
+    fn eval(&self, u: I16F16) -> Sample<I16F16>;
+}
+
+pub(crate) mod shape {
+    /// What the moves use: `(s` Q30, `v` Q16, `a` Q16`)` at `u` in Q16,
+    /// exact at the ends, and bounds of the normalized peaks in Q16.
+    pub trait Sealed {
+        fn eval_raw(&self, u: i32) -> (i32, i32, i32);
+        fn peaks(&self) -> (i64, i64);
+    }
+}
+
+impl FixedShape for FixedEase {
+    fn eval(&self, u: I16F16) -> Sample<I16F16> {
+        FixedEase::eval(self, u)
+    }
+}
+
+impl shape::Sealed for FixedEase {
+    fn eval_raw(&self, u: i32) -> (i32, i32, i32) {
+        FixedEase::eval_raw(self, u)
+    }
+    fn peaks(&self) -> (i64, i64) {
+        FixedEase::peaks(self)
+    }
+}
+
+impl<const N: usize> FixedShape for FixedKeyed<N> {
+    fn eval(&self, u: I16F16) -> Sample<I16F16> {
+        FixedKeyed::eval(self, u)
+    }
+}
+
+impl<const N: usize> shape::Sealed for FixedKeyed<N> {
+    fn eval_raw(&self, u: i32) -> (i32, i32, i32) {
+        FixedKeyed::eval_raw(self, u)
+    }
+    fn peaks(&self) -> (i64, i64) {
+        FixedKeyed::peaks(self)
+    }
+}
+
+impl<const K: usize> FixedShape for FixedAnyEase<K> {
+    fn eval(&self, u: I16F16) -> Sample<I16F16> {
+        FixedAnyEase::eval(self, u)
+    }
+}
+
+impl<const K: usize> shape::Sealed for FixedAnyEase<K> {
+    fn eval_raw(&self, u: i32) -> (i32, i32, i32) {
+        match self {
+            FixedAnyEase::Ease(e) => e.eval_raw(u),
+            FixedAnyEase::Keyed(k) => k.eval_raw(u),
+        }
+    }
+    fn peaks(&self) -> (i64, i64) {
+        match self {
+            FixedAnyEase::Ease(e) => e.peaks(),
+            FixedAnyEase::Keyed(k) => k.peaks(),
+        }
+    }
+}
 
 /// 1.0 in Q16 (the raw bits of `I16F16::ONE`).
 pub(crate) const ONE16: i32 = 1 << 16;
@@ -162,10 +232,7 @@ pub(crate) fn wide_mul(a: i32, b: i32) -> i64 {
 /// `i32` and `al·bl` fits `u32`; the sum is exact in `i64` (adds and
 /// shifts only).
 #[inline]
-#[cfg_attr(
-    not(no_long_multiply),
-    allow(dead_code)
-)]
+#[cfg_attr(not(no_long_multiply), allow(dead_code))]
 pub(crate) fn wide_mul_parts(a: i32, b: i32) -> i64 {
     let (ah, al) = (a >> 16, (a & 0xFFFF) as u32);
     let (bh, bl) = (b >> 16, (b & 0xFFFF) as u32);
@@ -184,8 +251,8 @@ pub(crate) fn round_shr(x: i32, sh: u32) -> i32 {
 /// value with the constant's full precision whatever its magnitude.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub struct Scale {
-    m: i32,
-    sh: u32,
+    pub(crate) m: i32,
+    pub(crate) sh: u32,
 }
 
 impl Scale {
@@ -312,11 +379,19 @@ fn long_div(mut n: u128, d: u128) -> u64 {
     if n >= d { u64::MAX } else { q }
 }
 
-/// A float rounded to `I16F16`: the explicit step from a float plan.
+/// A float rounded to `I16F16` (to nearest, halves away from zero): the
+/// explicit step from a float plan, the one every `from_float` here
+/// takes, for a host that sends parameters to a microcontroller.
+///
+/// ```
+/// use servoease::fixed::{I16F16, to_fixed};
+/// assert_eq!(to_fixed(0.25f32), Ok(I16F16::from_bits(16384)));
+/// assert!(to_fixed(40000.0f64).is_err());
+/// ```
 ///
 /// # Errors
 /// [`Error::OutOfRange`] outside the type's range or for NaN.
-pub(crate) fn to_fixed<F: crate::Float>(x: F) -> Result<I16F16, Error> {
+pub fn to_fixed<F: crate::Float>(x: F) -> Result<I16F16, Error> {
     let r = libm::round(x.to_f64() * 65536.0);
     if r >= f64::from(i32::MIN) && r <= f64::from(i32::MAX) {
         Ok(I16F16::from_bits(r as i32))
@@ -377,7 +452,11 @@ mod tests {
             s = s
                 .wrapping_mul(6364136223846793005)
                 .wrapping_add(1442695040888963407);
-            let x = if i % 3 == 0 { (s as i64) >> (i % 40) } else { s as i64 };
+            let x = if i % 3 == 0 {
+                (s as i64) >> (i % 40)
+            } else {
+                s as i64
+            };
             let sh = (s >> 58) as u32;
             assert_eq!(shr_low_words(x, sh), (x >> sh) as i32, "{x} >> {sh}");
             let sh = sh.max(1);

@@ -1,12 +1,13 @@
 //! Multi-axis eased moves and servo calibration in fixed point.
 
-use super::{FixedEase, I16F16, ONE16, Scale, mul_shr, to_fixed};
+use super::{FixedEase, FixedShape, I16F16, ONE16, Scale, mul_shr, to_fixed};
 use crate::profile::{Move, ProfileEase, SyncMove, TimeOptimal};
 use crate::servo::{Calibration, Mapped};
 use crate::{Error, Float, Sample};
 
 /// A move of `A` axes from `from` to `to` in `duration` seconds along one
-/// [`FixedEase`], evaluated in fixed point (as [`crate::Move`]).
+/// ease `E` ([`FixedEase`] unless said: any [`FixedShape`]), evaluated in
+/// fixed point (as [`crate::Move`]).
 ///
 /// ```
 /// use servoease::fixed::{FixedEase, FixedMove, I16F16};
@@ -18,9 +19,9 @@ use crate::{Error, Float, Sample};
 /// # Ok::<(), servoease::Error>(())
 /// ```
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub struct FixedMove<const A: usize> {
+pub struct FixedMove<const A: usize, E = FixedEase> {
     axes: [AxisMove; A],
-    ease: FixedEase,
+    ease: E,
     duration: I16F16,
     /// `u = t / duration`.
     per_s: Scale,
@@ -37,7 +38,7 @@ struct AxisMove {
     acc: Scale,
 }
 
-impl<const A: usize> FixedMove<A> {
+impl<const A: usize, E: FixedShape> FixedMove<A, E> {
     /// The move, its constants computed with integer division.
     ///
     /// # Errors
@@ -48,7 +49,7 @@ impl<const A: usize> FixedMove<A> {
         from: [I16F16; A],
         to: [I16F16; A],
         duration: I16F16,
-        ease: FixedEase,
+        ease: E,
     ) -> Result<Self, Error> {
         let d = i64::from(duration.to_bits());
         if d <= 0 {
@@ -95,7 +96,7 @@ impl<const A: usize> FixedMove<A> {
         from: [F; A],
         to: [F; A],
         duration: F,
-        ease: FixedEase,
+        ease: E,
     ) -> Result<Self, Error> {
         let (mut f, mut t) = ([I16F16::ZERO; A], [I16F16::ZERO; A]);
         for ((fk, tk), (a, b)) in f.iter_mut().zip(t.iter_mut()).zip(from.iter().zip(&to)) {
@@ -105,35 +106,12 @@ impl<const A: usize> FixedMove<A> {
         FixedMove::new(f, t, to_fixed(duration)?, ease)
     }
 
-    /// A synchronized move planned in float ([`SyncMove`]), its endpoints,
-    /// duration and switching fractions rounded to `I16F16`: every axis
-    /// along the slowest axis's time-optimal shape, as in float.
-    ///
-    /// ```
-    /// use servoease::{AccelShape, Limits, SyncMove, Profile};
-    /// use servoease::fixed::{FixedMove, I16F16};
-    /// let lim = Limits::new(180.0f32, 720.0)?;
-    /// let mv = SyncMove::synchronized([0.0; 3], [90.0, -45.0, 30.0], [lim; 3], AccelShape::Sine)?
-    ///     .ok_or(servoease::Error::ZeroDistance)?;
-    /// let fx = FixedMove::from_sync(&mv)?;
-    /// let t = 0.3;
-    /// let (want, got) = (mv.eval(t), fx.eval(I16F16::from_num(t)));
-    /// assert!((got[0].pos.to_num::<f32>() - want[0].pos).abs() < 1e-2);
-    /// # Ok::<(), servoease::Error>(())
-    /// ```
-    ///
-    /// # Errors
-    /// As [`FixedMove::from_float`] and [`FixedEase::from_profile`].
-    pub fn from_sync<F: Float>(mv: &SyncMove<F, A>) -> Result<Self, Error> {
-        Self::from_move(mv, FixedEase::from_profile(&mv.ease)?)
-    }
-
     /// A float [`Move`]'s endpoints and duration, rounded to `I16F16`,
     /// along `ease` (the fixed form of the move's own ease).
     ///
     /// # Errors
     /// As [`FixedMove::from_float`].
-    pub fn from_move<F: Float, E>(mv: &Move<F, E, A>, ease: FixedEase) -> Result<Self, Error> {
+    pub fn from_move<F: Float, G>(mv: &Move<F, G, A>, ease: E) -> Result<Self, Error> {
         Self::from_float(mv.start, mv.end, mv.duration, ease)
     }
 
@@ -143,7 +121,7 @@ impl<const A: usize> FixedMove<A> {
     }
 
     /// The ease every axis follows.
-    pub fn ease(&self) -> &FixedEase {
+    pub fn ease(&self) -> &E {
         &self.ease
     }
 
@@ -175,6 +153,31 @@ impl<const A: usize> FixedMove<A> {
             };
         }
         out
+    }
+}
+
+impl<const A: usize> FixedMove<A> {
+    /// A synchronized move planned in float ([`SyncMove`]), its endpoints,
+    /// duration and switching fractions rounded to `I16F16`: every axis
+    /// along the slowest axis's time-optimal shape, as in float.
+    ///
+    /// ```
+    /// use servoease::{AccelShape, Limits, SyncMove, Profile};
+    /// use servoease::fixed::{FixedMove, I16F16};
+    /// let lim = Limits::new(180.0f32, 720.0)?;
+    /// let mv = SyncMove::synchronized([0.0; 3], [90.0, -45.0, 30.0], [lim; 3], AccelShape::Sine)?
+    ///     .ok_or(servoease::Error::ZeroDistance)?;
+    /// let fx = FixedMove::from_sync(&mv)?;
+    /// let t = 0.3;
+    /// let (want, got) = (mv.eval(t), fx.eval(I16F16::from_num(t)));
+    /// assert!((got[0].pos.to_num::<f32>() - want[0].pos).abs() < 1e-2);
+    /// # Ok::<(), servoease::Error>(())
+    /// ```
+    ///
+    /// # Errors
+    /// As [`FixedMove::from_float`] and [`FixedEase::from_profile`].
+    pub fn from_sync<F: Float>(mv: &SyncMove<F, A>) -> Result<Self, Error> {
+        Self::from_move(mv, FixedEase::from_profile(&mv.ease)?)
     }
 }
 

@@ -2,15 +2,15 @@
 
 use heapless::Vec;
 
-use super::{FixedEase, FixedMove, I16F16, to_fixed};
+use super::{FixedAnyEase, FixedEase, FixedMove, FixedShape, I16F16, to_fixed};
 use crate::profile::{AnyEase, Segment, Timeline};
 use crate::{Error, Float, Sample};
 
 /// One entry of a [`FixedTimeline`].
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum FixedSegment<const A: usize> {
+pub enum FixedSegment<const A: usize, E = FixedEase> {
     /// A move.
-    Move(FixedMove<A>),
+    Move(FixedMove<A, E>),
     /// Holding still at a position for a time.
     Dwell {
         /// Where.
@@ -20,7 +20,7 @@ pub enum FixedSegment<const A: usize> {
     },
 }
 
-impl<const A: usize> FixedSegment<A> {
+impl<const A: usize, E: FixedShape> FixedSegment<A, E> {
     /// Seconds.
     pub fn duration(&self) -> I16F16 {
         match self {
@@ -49,8 +49,8 @@ impl<const A: usize> FixedSegment<A> {
     }
 }
 
-/// Moves and dwells of `A` axes in sequence, at most `N` of them, in fixed
-/// point (as [`Timeline`]): each starts where the one before ended, and
+/// Moves and dwells of `A` axes in sequence, at most `N` of them, along
+/// eases `E` ([`FixedEase`] unless said), in fixed point (as [`Timeline`]): each starts where the one before ended, and
 /// the start times are sums of the segments' `I16F16` durations, exact,
 /// so a long timeline does not drift. A timeline is at most 32767 s long.
 ///
@@ -67,33 +67,24 @@ impl<const A: usize> FixedSegment<A> {
 /// # Ok::<(), servoease::Error>(())
 /// ```
 #[derive(Debug, Clone, PartialEq, Eq)]
-pub struct FixedTimeline<const A: usize, const N: usize> {
+pub struct FixedTimeline<const A: usize, const N: usize, E = FixedEase> {
     start: [I16F16; A],
     /// Raw Q16 start times with their segments.
-    segments: Vec<(i32, FixedSegment<A>), N>,
+    segments: Vec<(i32, FixedSegment<A, E>), N>,
     duration: i32,
 }
 
-impl<const A: usize, const N: usize> FixedTimeline<A, N> {
-    /// An empty timeline with the axes at `start`.
-    pub fn new(start: [I16F16; A]) -> Self {
-        FixedTimeline {
-            start,
-            segments: Vec::new(),
-            duration: 0,
-        }
-    }
-
+impl<const A: usize, const N: usize, const K: usize> FixedTimeline<A, N, FixedAnyEase<K>> {
     /// The fixed-point form of a float timeline: every move's endpoints,
     /// duration and ease rounded as [`FixedMove::from_move`] and
-    /// [`FixedEase::from_float`] round them, every dwell's duration to
+    /// [`FixedAnyEase::from_float`] round them, every dwell's duration to
     /// `I16F16`.
     ///
     /// # Errors
     /// As those conversions; [`Error::OutOfRange`] if the whole timeline
     /// is 32768 s or longer.
-    pub fn from_float<F: Float, const K: usize>(
-        tl: &Timeline<F, AnyEase<F, K>, A, N>,
+    pub fn from_float<F: Float, const M: usize>(
+        tl: &Timeline<F, AnyEase<F, M>, A, N>,
     ) -> Result<Self, Error> {
         let mut start = [I16F16::ZERO; A];
         for (s, &x) in start.iter_mut().zip(&tl.start) {
@@ -103,13 +94,24 @@ impl<const A: usize, const N: usize> FixedTimeline<A, N> {
         for (_, seg) in &tl.segments {
             match seg {
                 Segment::Move(mv) => {
-                    let ease = FixedEase::from_float(&mv.ease)?;
+                    let ease = FixedAnyEase::from_float(&mv.ease)?;
                     out.push_planned(FixedMove::from_move(mv, ease)?)?;
                 }
                 Segment::Dwell { duration, .. } => out.push_dwell(to_fixed(*duration)?)?,
             }
         }
         Ok(out)
+    }
+}
+
+impl<const A: usize, const N: usize, E: FixedShape> FixedTimeline<A, N, E> {
+    /// An empty timeline with the axes at `start`.
+    pub fn new(start: [I16F16; A]) -> Self {
+        FixedTimeline {
+            start,
+            segments: Vec::new(),
+            duration: 0,
+        }
     }
 
     /// Seconds, from the start of the first segment to the end of the
@@ -124,7 +126,7 @@ impl<const A: usize, const N: usize> FixedTimeline<A, N> {
     }
 
     /// The segments with their start times.
-    pub fn segments(&self) -> impl Iterator<Item = (I16F16, &FixedSegment<A>)> {
+    pub fn segments(&self) -> impl Iterator<Item = (I16F16, &FixedSegment<A, E>)> {
         self.segments
             .iter()
             .map(|(t, s)| (I16F16::from_bits(*t), s))
@@ -135,12 +137,7 @@ impl<const A: usize, const N: usize> FixedTimeline<A, N> {
     /// # Errors
     /// As [`FixedMove::new`]; [`Error::OutOfRange`] past 32767 s;
     /// [`Error::TooManyKeys`] when `N` segments are already there.
-    pub fn push_move(
-        &mut self,
-        to: [I16F16; A],
-        duration: I16F16,
-        ease: FixedEase,
-    ) -> Result<(), Error> {
+    pub fn push_move(&mut self, to: [I16F16; A], duration: I16F16, ease: E) -> Result<(), Error> {
         let mv = FixedMove::new(self.end(), to, duration, ease)?;
         self.push(FixedSegment::Move(mv))
     }
@@ -150,7 +147,7 @@ impl<const A: usize, const N: usize> FixedTimeline<A, N> {
     /// # Errors
     /// [`Error::NotContiguous`] if `mv` starts elsewhere;
     /// [`Error::OutOfRange`], [`Error::TooManyKeys`].
-    pub fn push_planned(&mut self, mv: FixedMove<A>) -> Result<(), Error> {
+    pub fn push_planned(&mut self, mv: FixedMove<A, E>) -> Result<(), Error> {
         if mv.start() != self.end() {
             return Err(Error::NotContiguous);
         }
@@ -172,7 +169,7 @@ impl<const A: usize, const N: usize> FixedTimeline<A, N> {
         })
     }
 
-    fn push(&mut self, seg: FixedSegment<A>) -> Result<(), Error> {
+    fn push(&mut self, seg: FixedSegment<A, E>) -> Result<(), Error> {
         let end = self
             .duration
             .checked_add(seg.duration().to_bits())
@@ -217,10 +214,16 @@ mod tests {
         tl.push_dwell(0.5).unwrap();
         tl.push_move([-30.0, 0.0], 1.25, AnyEase::Cubic).unwrap();
         tl.push_move([0.0, 20.0], 2.0, AnyEase::Linear).unwrap();
-        let fx = FixedTimeline::from_float(&tl).unwrap();
-        assert_eq!(fx.duration(), q(5.25));
-        assert_eq!(fx.segments().count(), 4);
-        for k in -10..=600 {
+        let keyed = crate::Keyed::new(&[[0.0, 0.0], [0.25, 0.5], [0.75, 0.5], [1.0, 1.0]]).unwrap();
+        tl.push_move([40.0, -20.0], 1.0, AnyEase::Keyed(keyed))
+            .unwrap();
+        let vel = crate::VelocityCurve::new(&[[0.0, 0.0], [0.5, 1.0], [1.0, 0.0]]).unwrap();
+        tl.push_move([0.0, 0.0], 1.0, AnyEase::Velocity(vel))
+            .unwrap();
+        let fx = FixedTimeline::<2, 8, FixedAnyEase>::from_float(&tl).unwrap();
+        assert_eq!(fx.duration(), q(7.25));
+        assert_eq!(fx.segments().count(), 6);
+        for k in -10..=800 {
             let t = q(f64::from(k) * 0.01);
             let (got, want) = (fx.eval(t), tl.eval(t.to_num()));
             for a in 0..2 {
@@ -235,9 +238,11 @@ mod tests {
         assert_eq!(fx.eval(q(1.5)).map(|s| s.pos), [q(90.0), q(10.0)]);
         assert_eq!(fx.eval(q(2.0)).map(|s| s.pos), [q(90.0), q(10.0)]);
         assert_eq!(fx.eval(q(3.25)).map(|s| s.pos), [q(-30.0), q(0.0)]);
-        assert_eq!(fx.eval(q(100.0)).map(|s| s.pos), [q(0.0), q(20.0)]);
+        assert_eq!(fx.eval(q(5.25)).map(|s| s.pos), [q(0.0), q(20.0)]);
+        assert_eq!(fx.eval(q(6.25)).map(|s| s.pos), [q(40.0), q(-20.0)]);
+        assert_eq!(fx.eval(q(100.0)).map(|s| s.pos), [q(0.0), q(0.0)]);
         assert_eq!(fx.eval(q(-1.0)).map(|s| s.pos), [q(0.0), q(5.0)]);
-        assert_eq!(fx.end(), [q(0.0), q(20.0)]);
+        assert_eq!(fx.end(), [q(0.0), q(0.0)]);
     }
 
     #[test]
@@ -252,9 +257,13 @@ mod tests {
         let elsewhere = FixedMove::new([q(5.0)], [q(6.0)], q(1.0), FixedEase::Sine).unwrap();
         let mut tl = FixedTimeline::<1, 2>::new([q(0.0)]);
         assert_eq!(tl.push_planned(elsewhere), Err(Error::NotContiguous));
-        let mut keyed = Timeline::<f64, AnyEase<f64>, 1, 2>::new([0.0]).unwrap();
+        let mut keyed = Timeline::<f64, AnyEase<f64, 4>, 1, 2>::new([0.0]).unwrap();
         let k = crate::Keyed::new(&[[0.0, 0.0], [0.5, 0.7], [1.0, 1.0]]).unwrap();
         keyed.push_move([1.0], 1.0, AnyEase::Keyed(k)).unwrap();
-        assert_eq!(FixedTimeline::from_float(&keyed), Err(Error::NoFixedForm));
+        // Three keys do not fit a capacity of two.
+        assert_eq!(
+            FixedTimeline::<1, 2, FixedAnyEase<2>>::from_float(&keyed),
+            Err(Error::TooManyKeys)
+        );
     }
 }

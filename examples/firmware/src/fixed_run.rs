@@ -3,7 +3,7 @@
 //! the same integer code must give the same bits on both.
 
 use servoease::fixed::{
-    FixedArcTable, FixedCalibration, FixedEase, FixedMove, FixedTimeline, I16F16,
+    FixedArcTable, FixedCalibration, FixedEase, FixedKeyed, FixedMove, FixedTimeline, I16F16,
 };
 use servoease::proto::maestro;
 use servoease::{Error, Sample};
@@ -22,12 +22,15 @@ fn fold(bits: &mut u32, s: &Sample<I16F16>) {
 
 /// Plans made on a host (`plans.rs`), evaluated here: a synchronized
 /// 3-axis move and a trapezoid sampled at 50 Hz, a timeline of the
-/// synchronized move, a dwell and a move back, and 257 lookups in the
-/// arc-length table, folded into 32 bits: `(samples, bits)`.
+/// synchronized move, a dwell and a move back, 257 lookups in the
+/// arc-length table, and the keyed ease and a velocity-keyed one (built
+/// here from integers) at 257 instants, folded into 32 bits: `(samples,
+/// bits)`.
 pub(crate) fn plans_fingerprint(
     sync: &FixedMove<3>,
     trapezoid: &FixedMove<1>,
     table: &FixedArcTable<256>,
+    keyed: &FixedKeyed<8>,
 ) -> Result<(u32, u32), Error> {
     let (mut n, mut bits) = (0u32, 0u32);
     let mut tl = FixedTimeline::<3, 4>::new(sync.start());
@@ -49,9 +52,18 @@ pub(crate) fn plans_fingerprint(
         }
         n += 1;
     }
+    let q = I16F16::from_num::<f32>;
+    let velocity = FixedKeyed::<8>::velocity(&[
+        [q(0.0), q(0.0)],
+        [q(0.25), q(-0.5)],
+        [q(0.5), q(2.0)],
+        [q(1.0), q(0.0)],
+    ])?;
     for k in 0..=256 {
-        let u = table.u_at(I16F16::from_bits(k * 256));
-        bits = bits.rotate_left(5) ^ u.to_bits() as u32;
+        let u = I16F16::from_bits(k * 256);
+        bits = bits.rotate_left(5) ^ table.u_at(u).to_bits() as u32;
+        fold(&mut bits, &keyed.eval(u));
+        fold(&mut bits, &velocity.eval(u));
     }
     Ok((n, bits))
 }

@@ -6,7 +6,8 @@
 //! for bit.
 
 use servoease::{
-    AccelShape, ArcLengthTable, Error, GaussOrder, Limits, Method, Spline, SyncMove, TimeOptimal,
+    AccelShape, ArcLengthTable, Error, GaussOrder, Keyed, Limits, Method, Spline, SyncMove,
+    TimeOptimal,
 };
 
 /// Three axes to `[90, −45, 30]` under one limit, half-sine acceleration.
@@ -35,4 +36,10 @@ pub(crate) fn table() -> Result<ArcLengthTable<f64, 256>, Error> {
         [4.0, 0.0],
     ])?;
     ArcLengthTable::new(&cr, Method::Gauss(GaussOrder::G8))
+}
+
+/// A keyed distance-time ease that waits, backs up and arrives (its
+/// Fritsch–Carlson tangents take a square root per key: the host's part).
+pub(crate) fn keyed() -> Result<Keyed<f64, 8>, Error> {
+    Keyed::new(&[[0.0, 0.0], [0.2, 0.0], [0.5, 0.6], [0.6, 0.5], [1.0, 1.0]])
 }

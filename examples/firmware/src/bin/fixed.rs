@@ -18,7 +18,8 @@ use cortex_m_semihosting::hprintln;
 use servoease::fixed::{FixedCalibration, FixedEase, FixedMove, I16F16};
 use servoease::proto::maestro;
 
-// `sync()`, `trapezoid()` and `TABLE`, planned on the host by build.rs.
+// `sync()`, `trapezoid()`, `TABLE` and `KEYED`, planned on the host by
+// build.rs.
 include!(concat!(env!("OUT_DIR"), "/plans.rs"));
 
 #[path = "../bench.rs"]
@@ -44,7 +45,8 @@ fn run() -> Result<(), servoease::Error> {
         end[1],
         end[2]
     );
-    let (n, bits) = fixed_run::plans_fingerprint(&sync()?, &trapezoid()?, &TABLE)?;
+    let keyed = servoease::fixed::FixedKeyed::hermite(&KEYED)?;
+    let (n, bits) = fixed_run::plans_fingerprint(&sync()?, &trapezoid()?, &TABLE, &keyed)?;
     hprintln!("servoease fixed plans: {} samples, bits {:08x}", n, bits);
     Ok(())
 }
@@ -109,11 +111,16 @@ fn bench() -> Result<(), servoease::Error> {
     region(|i| {
         black_box(TABLE.u_at(u(i)));
     });
-    // 9. One I16F16 multiply by the `fixed` crate (widening to i64).
+    // 9. A keyed ease of five keys (tangents from the host), one instant.
+    let keyed = servoease::fixed::FixedKeyed::<8>::hermite(&KEYED)?;
+    region(|i| {
+        black_box(keyed.eval(u(i)));
+    });
+    // 10. One I16F16 multiply by the `fixed` crate (widening to i64).
     region(|i| {
         black_box(black_box(u(i)) * black_box(I16F16::from_bits(0x1_8000)));
     });
-    // 10. The same product by four 16×16 multiplies (the core's kernel).
+    // 11. The same product by four 16×16 multiplies (the core's kernel).
     region(|i| {
         black_box(servoease::fixed::mul(
             black_box(u(i)),

@@ -11,7 +11,8 @@ use cortex_m_rt::entry;
 use cortex_m_semihosting::hprintln;
 use servoease::Error;
 
-// `sync()`, `trapezoid()` and `TABLE`, planned on the host by build.rs.
+// `sync()`, `trapezoid()`, `TABLE` and `KEYED`, planned on the host by
+// build.rs.
 include!(concat!(env!("OUT_DIR"), "/plans.rs"));
 
 #[path = "../bench.rs"]
