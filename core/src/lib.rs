@@ -53,7 +53,9 @@ pub use profile::{
 pub use quat::{OrientationMotion, OrientationSpline, PanTilt, Quat};
 pub use servo::{Calibration, DEFAULT_PERIOD_US, Mapped, PwmServo};
 
-/// The workspace README's examples, compiled and run as doctests.
-#[cfg(doctest)]
+/// The workspace README's examples, compiled and run as doctests (with
+/// the `fixed` feature, which one of them needs; `scripts/test.sh` turns
+/// it on).
+#[cfg(all(doctest, feature = "fixed"))]
 #[doc = include_str!("../../README.md")]
 struct WorkspaceReadme;

@@ -1,6 +1,21 @@
 //! Fixed point for microcontrollers without an FPU (feature `fixed`):
-//! eases, multi-axis moves and servo calibration evaluated in
-//! [`I16F16`] with integer instructions only.
+//! eases, multi-axis and synchronized moves, timelines, arc-length
+//! lookup and servo calibration evaluated in [`I16F16`] with integer
+//! instructions only.
+//!
+//! | float | fixed point |
+//! |---|---|
+//! | [`crate::Linear`], [`crate::Sine`], [`crate::Cubic`], [`crate::PiecewiseSine`], [`crate::ConstAccel`] | [`FixedEase`] |
+//! | [`crate::ProfileEase`] (the shape of a rest-to-rest [`crate::TimeOptimal`]) | [`FixedEase::ConstAccel`], [`FixedEase::SineAccel`] |
+//! | [`crate::Keyed`], [`crate::VelocityCurve`] | [`FixedKeyed`] |
+//! | [`crate::AnyEase`] | [`FixedAnyEase`] |
+//! | [`crate::Move`], [`crate::SyncMove`], [`crate::TimeOptimal`] from rest | [`FixedMove`] ([`FixedMove::from_sync`], [`FixedMove::from_profile`]) |
+//! | [`crate::Timeline`] | [`FixedTimeline`] |
+//! | [`crate::ArcLengthTable`] lookup | [`FixedArcTable`] |
+//! | [`crate::Calibration`], [`crate::PwmServo::set`] | [`FixedCalibration`], [`crate::PwmServo::set_fixed`] |
+//!
+//! The codecs of [`crate::proto`] take integers already: they encode on a
+//! Cortex-M0 without a float instruction as they are.
 //!
 //! # Why `I16F16`
 //!
@@ -16,19 +31,29 @@
 //! that products keep their precision.
 //!
 //! The one multiply here, `floor(a·b / 2ˢʰ)` of two `i32`, is built on the
-//! M0 from four 16×16→32 multiplies (`muls`), about 20 instructions; the
-//! `fixed` crate's `I16F16 * I16F16` widens to `i64` and calls the
-//! compiler's 64×64 multiply (`scripts/firmware-bench.sh` measures both).
-//! Both give the exact floor, so the host (where it is one `i64` multiply)
-//! and the microcontroller compute the same bits.
+//! M0 from four 16×16→32 multiplies (`muls`), and a constant's variable
+//! shift from the product's two words; the `fixed` crate's `I16F16 *
+//! I16F16` widens to `i64` and calls the compiler's 64×64 multiply
+//! (`scripts/firmware-bench.sh` measures both: 33 and 60 instructions).
+//! Elsewhere (a Cortex-M4 has `smull`) it is one widening multiply. Both
+//! give the exact floor, so the host and the microcontroller compute the
+//! same bits. The core's build script picks the M0 kernels by the target's
+//! name (`thumbv6m`, `thumbv8m.base`): stable Rust sets no Arm
+//! `target_feature`.
 //!
 //! # Planning stays in float
 //!
 //! Constructors take [`I16F16`] parameters and compute their constants with
 //! integer division: a microcontroller can build an evaluator from a
 //! segment sent by a host without a float instruction. Time-optimal
-//! planning (square roots and case analysis, once per move) stays in
-//! [`crate::Float`]; `from_float` conversions make the step explicit.
+//! planning (square roots and case analysis, once per move), the
+//! Fritsch–Carlson tangents of a keyed ease (a square root per key) and
+//! arc-length tables (integrals of the curve) stay in [`crate::Float`] on
+//! the host; `from_float` conversions, all rounding by [`to_fixed`], make
+//! the step explicit. `examples/firmware/build.rs` shows the whole split:
+//! it plans on the host and writes the integers into a Cortex-M0
+//! firmware, which builds its evaluators from them and prints the host's
+//! bits.
 //!
 //! # Edges of the range
 //!
@@ -36,17 +61,28 @@
 //! units or more, a duration under 2⁻¹⁶ s, and a move whose peak velocity
 //! or acceleration would reach 32768 units/s (units/s²)
 //! ([`Error::OutOfRange`]). So the largest travel is 32767 units, the
-//! longest duration 32767 s, and velocity and acceleration stay below
-//! 32768 units/s and units/s². Evaluation clamps time to the move and
-//! never fails.
+//! longest duration (and timeline) 32767 s, and velocity and acceleration
+//! stay below 32768 units/s and units/s². A keyed ease is refused where
+//! its normalized position would leave (−2, 2) or its velocity or
+//! acceleration bound reach 32768 (keys very close in time). Evaluation
+//! clamps time to the move and never fails.
 //!
 //! # Accuracy (tested against the `f64` path)
 //!
-//! Sine and cosine: within 1.4 LSB of `I16F16` (2·10⁻⁵) for |x| ≤ 2π, 3
-//! LSB beyond; see [`sin_cos`].
-//! Eases: normalized position within 2·10⁻⁵, velocity within 5·10⁻⁴ of
-//! the ease's peak velocity, acceleration within 2·10⁻³ of its peak; exact
-//! `0` and `1` at the ends. Moves: positions within 10⁻⁴ of the travel.
+//! - Sine and cosine: within 1.4 LSB of `I16F16` (2·10⁻⁵) for |x| ≤ 2π, 3
+//!   LSB beyond; see [`sin_cos`].
+//! - Eases, keyed ones included: normalized position within 2·10⁻⁵,
+//!   velocity within 5·10⁻⁴ of the ease's peak velocity, acceleration
+//!   within 2·10⁻³ of its peak; exact `0` and `1` at the ends, and each
+//!   key's own position. The shapes of time-optimal moves add what
+//!   rounding their switching times to 2⁻¹⁶ of the move costs: velocity by
+//!   up to the peak acceleration times 2⁻¹⁷ of the duration.
+//! - Moves: positions within 10⁻⁴ of the travel, plus the peak speed
+//!   times 2⁻¹⁷ s for the duration's rounding to `I16F16` (it matters
+//!   only for moves shorter than about 0.15 s). Ends exact.
+//! - Arc-length lookup: within 1 LSB of the float table's `u_at`.
+//! - Calibration: the float calibration's value, but where the exact value
+//!   is within 10⁻³ of a half.
 
 mod ease;
 mod keyed;
