@@ -28,7 +28,7 @@ measure() {
   local elf=examples/firmware/target/$target/release/$bin
   echo "== $target $bin: size (bytes; text = flash code, data + bss = RAM)"
   arm-none-eabi-size "$elf"
-  arm-none-eabi-size "$elf" | awk -v t="$short" -v b="$bin" 'NR == 2 { printf "size %s %s text=%d data=%d bss=%d\n", t, b, $1, $2, $3 }'
+  arm-none-eabi-size "$elf" | awk -v t="$short" -v b="$bin" 'NR == 2 { printf "size %s text=%d data=%d bss=%d bin=%s\n", t, $1, $2, $3, b }'
   local start end
   start=$(arm-none-eabi-nm "$elf" | awk '/ bench_start$/{print "0x"$1}')
   end=$(arm-none-eabi-nm "$elf" | awk '/ bench_end$/{print "0x"$1}')
@@ -51,4 +51,4 @@ measure thumbv7em-none-eabihf thumbv7em fixed i16f16 "$fixed_names" $m4
 # One kind of move, the table lookup and one codec: the size goal.
 (cd examples/firmware && cargo build --release -q --target thumbv6m-none-eabi --bin small)
 arm-none-eabi-size examples/firmware/target/thumbv6m-none-eabi/release/small \
-  | awk 'NR == 2 { printf "size thumbv6m small text=%d data=%d bss=%d\n", $1, $2, $3 }'
+  | awk 'NR == 2 { printf "size thumbv6m text=%d data=%d bss=%d bin=small\n", $1, $2, $3 }'
