@@ -1,6 +1,7 @@
 //! Byte-exact encoders and streaming decoders for servo-controller
 //! protocols: Pololu Maestro, Lynxmotion SSC-32, ROBOTIS Dynamixel
-//! Protocol 2.0, HiWonder LX-16A and Feetech STS/SCS.
+//! Protocol 2.0, HiWonder LX-16A and Feetech STS/SCS; and servoease's own
+//! link to a microcontroller that executes the motion ([`link`]).
 //!
 //! Encoders write into a caller's buffer and return how many bytes they
 //! wrote. Decoders are fed bytes one at a time ([`push`](maestro::Decoder::push)):
@@ -23,6 +24,7 @@ use core::fmt;
 
 pub mod dynamixel;
 pub mod feetech;
+pub mod link;
 pub mod lx16a;
 pub mod maestro;
 pub mod ssc32;
