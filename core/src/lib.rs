@@ -38,7 +38,7 @@ pub use curve::{
     Lagrange, Spline, SplineKind, Tcb,
 };
 pub use ease::{
-    ConstAccel, Cubic, Ease, Keyed, Linear, PiecewiseSine, Sample, Sine, VelocityCurve,
+    ConstAccel, Cubic, Ease, Keyed, Linear, PiecewiseSine, Sample, Sine, SineAccel, VelocityCurve,
 };
 pub use error::Error;
 pub use float::Float;

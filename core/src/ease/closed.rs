@@ -1,5 +1,6 @@
 //! The closed-form eases: linear, sine, cubic, piecewise sine with a
-//! constant-speed middle (k1, k2), constant acceleration (t1, t2).
+//! constant-speed middle (k1, k2), constant acceleration (t1, t2), and
+//! half-sine acceleration (t1, t2).
 
 use super::*;
 
@@ -229,5 +230,87 @@ impl<F: Float> ConstAccel<F> {
             let r = F::ONE - t;
             Sample::new(F::ONE - F::HALF * d * r * r, d * r, -d)
         }
+    }
+}
+
+/// Half-sine acceleration up to `t1`, constant speed, and the mirror image
+/// from `t2`: the normalized shape of a rest-to-rest time-optimal move
+/// with [`crate::AccelShape::Sine`], as a closed form.
+///
+/// With `V = 2/(1 + t2 − t1)` (each ramp covers `V·k/2` over its length
+/// `k`, as with constant acceleration), on the ramp up `v = V·(1 −
+/// cos(πt/t1))/2`, `s = (V/2)·(t − (t1/π)·sin(πt/t1))`, `a =
+/// (π/2)·(V/t1)·sin(πt/t1)`: no step in acceleration anywhere.
+///
+/// ```
+/// use servoease::{Ease, SineAccel};
+/// let e = SineAccel::new(0.25_f64, 0.75)?;
+/// assert_eq!(e.eval(0.0).acc, 0.0);
+/// assert!((e.eval(0.5).vel - e.peak_velocity()).abs() < 1e-12);
+/// assert_eq!(e.eval(1.0).pos, 1.0);
+/// # Ok::<(), servoease::Error>(())
+/// ```
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SineAccel<F> {
+    pub(crate) t1: F,
+    pub(crate) t2: F,
+    pub(crate) v0: F,
+}
+
+impl<F: Float> SineAccel<F> {
+    /// An ease that speeds up until `t1` and slows down from `t2`.
+    ///
+    /// # Errors
+    /// [`Error::NotFinite`], [`Error::OutOfRange`] unless `0 ≤ t1, t2 ≤ 1`,
+    /// [`Error::ParametersOutOfOrder`] if `t1 > t2`.
+    pub fn new(t1: F, t2: F) -> Result<Self, Error> {
+        let c = ConstAccel::new(t1, t2)?;
+        Ok(SineAccel {
+            t1: c.t1,
+            t2: c.t2,
+            v0: c.v0,
+        })
+    }
+
+    /// End of the speed-up.
+    pub fn t1(&self) -> F {
+        self.t1
+    }
+
+    /// Start of the slow-down.
+    pub fn t2(&self) -> F {
+        self.t2
+    }
+
+    /// The cruise (and peak) velocity `V = 2 / (1 + t2 − t1)`.
+    pub fn peak_velocity(&self) -> F {
+        self.v0
+    }
+}
+
+impl<F: Float> Ease<F> for SineAccel<F> {
+    fn eval(&self, t: F) -> Sample<F> {
+        let t = clamp_unit(t);
+        let (t1, t2, v0) = (self.t1, self.t2, self.v0);
+        // A ramp of length k at r into it: position, speed, acceleration.
+        let ramp = |r: F, k: F| {
+            let w = F::PI / k;
+            let (sin, cos) = (w * r).sin_cos();
+            (
+                F::HALF * v0 * (r - sin / w),
+                F::HALF * v0 * (F::ONE - cos),
+                F::HALF * v0 * w * sin,
+            )
+        };
+        let s = if t <= t1 && t1 > F::ZERO {
+            let (p, v, a) = ramp(t, t1);
+            Sample::new(p, v, a)
+        } else if t <= t2 {
+            Sample::new(v0 * (F::HALF * t1 + t - t1), v0, F::ZERO)
+        } else {
+            let (p, v, a) = ramp(F::ONE - t, F::ONE - t2);
+            Sample::new(F::ONE - p, v, -a)
+        };
+        exact_end(t, s)
     }
 }

@@ -169,9 +169,45 @@ mod tests {
                 &ConstAccel::new(t1 as f32, t2 as f32).unwrap(),
             );
         }
+        for (t1, t2) in [(0.2, 0.8), (0.0, 0.6), (0.4, 1.0), (0.5, 0.5), (0.1, 0.3)] {
+            let e = SineAccel::new(t1, t2).unwrap();
+            ease_suite(&std::format!("sine-accel {t1} {t2}"), &e, &[t1, t2], true);
+            ease_suite_f32("sine-accel", &SineAccel::new(t1 as f32, t2 as f32).unwrap());
+        }
         ease_suite_f32("linear", &Linear);
         ease_suite_f32("sine", &Sine);
         ease_suite_f32("cubic", &Cubic);
+    }
+
+    /// The closed form against the shape of a time-optimal move with
+    /// half-sine acceleration, which the planner computes phase by phase.
+    #[test]
+    fn sine_accel_is_the_shape_of_a_sinusoidal_time_optimal_move() {
+        use crate::{AccelShape, Limits, ProfileEase, TimeOptimal};
+        for (d, v, a, dec) in [
+            (90.0, 180.0, 720.0, 720.0),
+            (10.0, 400.0, 300.0, 900.0),
+            (300.0, 50.0, 2000.0, 500.0),
+        ] {
+            let lim = Limits::new(v, a).unwrap().with_deceleration(dec).unwrap();
+            let p = TimeOptimal::plan(0.0, 0.0, d, lim, AccelShape::Sine).unwrap();
+            let shape = ProfileEase::new(&p).unwrap();
+            let (first, last) = (p.phases.first().unwrap(), p.phases.last().unwrap());
+            let e = SineAccel::new(first.dur / p.duration, last.t0 / p.duration).unwrap();
+            for k in 0..=1000 {
+                let t = f64::from(k) / 1000.0;
+                let (x, y) = (e.eval(t), shape.eval(t));
+                assert!((x.pos - y.pos).abs() < 1e-12, "{d} at {t}: {x:?} {y:?}");
+                assert!(
+                    (x.vel - y.vel).abs() < 1e-9 * y.vel.abs().max(1.0),
+                    "{d} at {t}"
+                );
+                assert!(
+                    (x.acc - y.acc).abs() < 1e-8 * y.acc.abs().max(1.0),
+                    "{d} at {t}"
+                );
+            }
+        }
     }
 
     #[test]

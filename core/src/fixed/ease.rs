@@ -41,8 +41,8 @@ pub enum FixedEase {
     /// [`crate::ConstAccel`]; also the shape of a rest-to-rest
     /// time-optimal trapezoid or triangle ([`AccelShape::Constant`]).
     ConstAccel(Pieces),
-    /// The shape of a rest-to-rest time-optimal move with
-    /// [`AccelShape::Sine`]: up to `t1` the acceleration is a half sine
+    /// [`crate::SineAccel`], the shape of a rest-to-rest time-optimal move
+    /// with [`AccelShape::Sine`]: up to `t1` the acceleration is a half sine
     /// (velocity `V·(1 − cos(πu/t1))/2`), then a constant velocity `V`,
     /// and from `t2` the mirror image; `V = 2/(1 + t2 − t1)`.
     SineAccel(Pieces),
@@ -513,6 +513,26 @@ mod tests {
             assert_eq!(fx.eval(q(-3.0)).pos, I16F16::ZERO);
             assert_eq!(fx.eval(q(7.0)).pos, I16F16::ONE);
             assert_eq!(FixedEase::from_float(fl).as_ref(), Ok(fx));
+        }
+    }
+
+    #[test]
+    fn sine_accel_is_within_its_stated_bounds_of_f64() {
+        for (a, b) in [
+            (0.25, 0.75),
+            (0.0, 1.0),
+            (0.5, 0.5),
+            (0.02, 0.9),
+            (0.0, 0.3),
+        ] {
+            let fx = FixedEase::sine_accel(q(a), q(b)).unwrap();
+            let fl = crate::SineAccel::new(q(a).to_num::<f64>(), q(b).to_num()).unwrap();
+            let (ep, ev, ea) = errors(&fx, &fl, &[]);
+            assert!(ep <= 2e-5, "{a} {b}: position {ep}");
+            assert!(ev <= 5e-4, "{a} {b}: velocity {ev} of the peak");
+            assert!(ea <= 2e-3, "{a} {b}: acceleration {ea} of the peak");
+            assert_eq!(fx.eval(I16F16::ONE).pos, I16F16::ONE);
+            assert_eq!(fx.eval(I16F16::ZERO).pos, I16F16::ZERO);
         }
     }
 

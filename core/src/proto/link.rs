@@ -273,11 +273,13 @@ impl Identity {
 pub struct OutputConfig {
     /// The output's index.
     pub output: u8,
-    /// The user range, in the MCU's numeric type.
+    /// The user range's low end, in the MCU's numeric type.
     pub user_min: u32,
+    /// The user range's high end.
     pub user_max: u32,
-    /// The pulse range, µs (reversed when `out_min > out_max`).
+    /// The pulse at `user_min`, µs (`out_min > out_max` reverses).
     pub out_min: u16,
+    /// The pulse at `user_max`, µs.
     pub out_max: u16,
     /// Added to the pulse, µs.
     pub offset: i16,
@@ -290,21 +292,32 @@ pub struct OutputConfig {
 pub enum Shape {
     /// Holding at `to` (a dwell: `from` is not used).
     Dwell,
-    /// The eases of [`crate::ease`] and the shapes of time-optimal moves;
-    /// the parameters in the numeric type.
+    /// [`crate::Linear`].
     Linear,
+    /// [`crate::Sine`].
     Sine,
+    /// [`crate::Cubic`].
     Cubic,
+    /// [`crate::PiecewiseSine`], its parameters in the numeric type.
     PiecewiseSine {
+        /// End of the ease-in.
         k1: u32,
+        /// Start of the ease-out.
         k2: u32,
     },
+    /// [`crate::ConstAccel`]: also a time-optimal trapezoid's shape.
     ConstAccel {
+        /// End of the speed-up.
         t1: u32,
+        /// Start of the slow-down.
         t2: u32,
     },
+    /// [`crate::SineAccel`]: a time-optimal move's shape with half-sine
+    /// acceleration.
     SineAccel {
+        /// End of the speed-up.
         t1: u32,
+        /// Start of the slow-down.
         t2: u32,
     },
 }
@@ -341,8 +354,9 @@ impl Shape {
 pub struct Target {
     /// The output's index.
     pub output: u8,
-    /// Start and end, user units in the numeric type.
+    /// Where it starts, user units in the numeric type.
     pub from: u32,
+    /// Where it ends.
     pub to: u32,
 }
 
@@ -384,9 +398,10 @@ pub struct Status {
     pub depth: u8,
     /// Bits: [`Status::HELD`], [`Status::STOPPED`].
     pub flags: u8,
-    /// Ticks executed since boot, and a fold of every output's duty over
-    /// them ([`fold_tick`]): the host recomputes both from its plan.
+    /// Ticks executed since the first segment began: the host recomputes
+    /// this and `fold` from its plan.
     pub executed: u32,
+    /// Every output's duty over those ticks, folded by [`fold_tick`].
     pub fold: u32,
     /// Each output's last duty.
     pub duties: Vec<u16, MAX_OUTPUTS>,
@@ -425,9 +440,11 @@ pub enum FaultCode {
 /// A fault the MCU reports.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct Fault {
+    /// What happened.
     pub code: FaultCode,
     /// The segment concerned (0 if none).
     pub segment: u16,
+    /// A number that says more: ticks late, the queue's capacity.
     pub detail: u32,
 }
 
