@@ -20,6 +20,7 @@ mod error;
 #[cfg(feature = "fixed")]
 pub mod fixed;
 mod float;
+pub mod onboard;
 pub mod path;
 pub mod profile;
 pub mod proto;
