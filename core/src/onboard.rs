@@ -48,9 +48,10 @@ use heapless::{Deque, Vec};
 
 use crate::ease::{ConstAccel, Cubic, Ease, Linear, PiecewiseSine, Sine, SineAccel};
 use crate::profile::{Move, Profile};
+use crate::proto::Decoder as _;
 use crate::proto::link::{
-    Fault, FaultCode, Identity, MAX_OUTPUTS, Message, Numeric, OnStop, OutputConfig, Segment,
-    Shape, Status, Target, VERSION, fold_tick,
+    self, BlockDecoder, Fault, FaultCode, Identity, MAX_OUTPUTS, Message, Numeric, OnStop,
+    OutputConfig, SEQ_MASK, Segment, Shape, Status, Target, VERSION, fold_tick,
 };
 use crate::servo::{Calibration, PwmServo};
 use crate::{Float, Sample};
@@ -559,6 +560,101 @@ impl<E: Engine, const Q: usize, const O: usize> Executor<E, Q, O> {
     }
 }
 
+/// The MCU's end of the link, whatever carries the bytes: blocks in, each
+/// in-order block's messages to the executor, one block back with the
+/// replies, its sequence field acking the block (Klipper's MCU: an empty
+/// block with the expected number naks one out of order or damaged, once
+/// per run of damage).
+#[derive(Debug, Clone, Default)]
+pub struct Endpoint {
+    dec: BlockDecoder,
+    /// The next sequence number expected from the host.
+    expect: u8,
+    /// A nak went out for the damage seen since the last good block.
+    naked: bool,
+}
+
+impl Endpoint {
+    /// A fresh endpoint, expecting sequence number 0.
+    pub const fn new() -> Self {
+        Endpoint {
+            dec: BlockDecoder::new(),
+            expect: 0,
+            naked: false,
+        }
+    }
+
+    /// One byte from the host; any block to send back goes to `send`.
+    pub fn receive<E: Engine, const Q: usize, const O: usize>(
+        &mut self,
+        byte: u8,
+        ex: &mut Executor<E, Q, O>,
+        send: &mut impl FnMut(&[u8]),
+    ) {
+        let mut r = self.dec.push(byte);
+        while let Some(block) = r {
+            match block {
+                Ok(block) => self.block(ex, &block, send),
+                Err(_) if !self.naked => {
+                    self.naked = true;
+                    self.send(&[], send);
+                }
+                Err(_) => {}
+            }
+            r = self.dec.poll();
+        }
+    }
+
+    fn block<E: Engine, const Q: usize, const O: usize>(
+        &mut self,
+        ex: &mut Executor<E, Q, O>,
+        block: &link::Block,
+        send: &mut impl FnMut(&[u8]),
+    ) {
+        self.naked = false;
+        if block.seq != self.expect {
+            // Lost or repeated: ask again for the expected one.
+            self.send(&[], send);
+            return;
+        }
+        self.expect = (self.expect + 1) & SEQ_MASK;
+        let mut replies: Vec<Message, 4> = Vec::new();
+        for m in link::messages(&block.payload) {
+            match m {
+                Ok(m) => ex.handle(&m, &mut |r| {
+                    let _ = replies.push(r);
+                }),
+                Err(_) => {
+                    let _ = replies.push(Message::Fault(Fault {
+                        code: FaultCode::BadMessage,
+                        segment: 0,
+                        detail: 0,
+                    }));
+                }
+            }
+        }
+        self.send(&replies, send);
+    }
+
+    /// One block of `messages` (as many as fit), acking what came in.
+    pub fn send(&self, messages: &[Message], send: &mut impl FnMut(&[u8])) {
+        let mut payload = [0u8; link::MAX_PAYLOAD];
+        let mut n = 0;
+        for m in messages {
+            if let Some(rest) = payload.get_mut(n..)
+                && let Ok(k) = link::encode_messages(core::slice::from_ref(m), rest)
+            {
+                n += k;
+            }
+        }
+        let mut out = [0u8; link::MAX_BLOCK];
+        if let Ok(len) = link::encode_block(self.expect, payload.get(..n).unwrap_or(&[]), &mut out)
+        {
+            send(out.get(..len).unwrap_or(&[]));
+        }
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -787,6 +883,66 @@ mod tests {
                 "{action:?}"
             );
             assert_ne!(ex.status().flags & Status::STOPPED, 0);
+        }
+    }
+
+    /// Encodes `msgs` as block `seq`.
+    fn block(seq: u8, msgs: &[Message]) -> StdVec<u8> {
+        let mut p = [0u8; link::MAX_PAYLOAD];
+        let n = link::encode_messages(msgs, &mut p).unwrap();
+        let mut out = [0u8; link::MAX_BLOCK];
+        let len = link::encode_block(seq, &p[..n], &mut out).unwrap();
+        out[..len].to_vec()
+    }
+
+    /// What the endpoint sends back for `bytes`: each block's sequence
+    /// field and messages.
+    fn exchange(
+        ep: &mut Endpoint,
+        ex: &mut Executor<F32Engine, 8, 1>,
+        bytes: &[u8],
+    ) -> StdVec<(u8, StdVec<Message>)> {
+        let mut sent = StdVec::new();
+        for &b in bytes {
+            ep.receive(b, ex, &mut |blk: &[u8]| sent.extend_from_slice(blk));
+        }
+        let mut d = BlockDecoder::new();
+        let mut out = StdVec::new();
+        d.feed(&sent, |r| {
+            let b = r.unwrap();
+            out.push((
+                b.seq,
+                link::messages(&b.payload).map(Result::unwrap).collect(),
+            ));
+        });
+        out
+    }
+
+    #[test]
+    fn the_endpoint_acks_in_order_and_naks_the_rest() {
+        let mut ep = Endpoint::new();
+        let mut ex = Executor::<F32Engine, 8, 1>::new(1000);
+        // Block 0 answered and acked with 1.
+        let got = exchange(&mut ep, &mut ex, &block(0, &[Message::GetClock]));
+        assert_eq!(got, [(1, std::vec![Message::Clock(0)])]);
+        // Block 0 again (a retransmit whose ack was lost): not carried out
+        // twice, acked with 1.
+        let got = exchange(&mut ep, &mut ex, &block(0, &[config(0)]));
+        assert_eq!(got, [(1, std::vec![])]);
+        // Block 2 before 1: a nak (1 again), nothing done.
+        let got = exchange(&mut ep, &mut ex, &block(2, &[Message::GetClock]));
+        assert_eq!(got, [(1, std::vec![])]);
+        // Damage: one nak; then block 1 is carried out.
+        let mut bad = block(1, &[Message::GetClock]);
+        bad[2] ^= 0xFF;
+        let got = exchange(&mut ep, &mut ex, &bad);
+        assert_eq!(got, [(1, std::vec![])]);
+        let got = exchange(&mut ep, &mut ex, &block(1, &[Message::Identify]));
+        assert_eq!(got, [(2, std::vec![Message::Identity(ex.identity())])]);
+        // Sequence numbers wrap at 16.
+        for seq in 2..20u8 {
+            let got = exchange(&mut ep, &mut ex, &block(seq & 15, &[Message::GetClock]));
+            assert_eq!(got, [((seq + 1) & 15, std::vec![Message::Clock(0)])]);
         }
     }
 

@@ -19,6 +19,11 @@ mod plans;
 fn main() {
     let out = PathBuf::from(env::var_os("OUT_DIR").expect("cargo sets OUT_DIR"));
     let target = env::var("TARGET").unwrap_or_default();
+    // The onboard firmware's board: the micro:bit for the Cortex-M0.
+    println!("cargo::rustc-check-cfg=cfg(microbit)");
+    if target.starts_with("thumbv6m") {
+        println!("cargo::rustc-cfg=microbit");
+    }
     let map = if target.starts_with("thumbv6m") {
         "memory-microbit.x"
     } else {

@@ -17,6 +17,7 @@ pub mod plan;
 pub mod plot;
 pub mod ports;
 pub mod protocol;
+pub mod qemu;
 pub mod raw;
 pub mod sim;
 pub mod stream;

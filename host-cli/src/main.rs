@@ -51,12 +51,17 @@ enum Command {
         file: PathBuf,
         /// Serial port, e.g. /dev/ttyACM0; with several controllers one
         /// `--port NAME=PATH` each.
-        #[arg(long, conflicts_with = "sim", required_unless_present_any = ["sim", "dry_run"])]
+        #[arg(long, conflicts_with_all = ["sim", "qemu"], required_unless_present_any = ["sim", "dry_run", "qemu"])]
         port: Vec<String>,
         /// Stream to in-process simulated controllers (one per controller)
         /// on pseudo-terminals.
-        #[arg(long)]
+        #[arg(long, conflicts_with = "qemu")]
         sim: bool,
+        /// Boot the onboard firmware under QEMU and stream to it over the
+        /// link (protocol = "link"): m4f (f32, the default) or m0 (fixed
+        /// point).
+        #[arg(long, value_enum, num_args = 0..=1, default_missing_value = "m4f")]
+        qemu: Option<servoease_cli::qemu::Machine>,
         /// The protocol the controller must speak (a check against the
         /// file's).
         #[arg(long, value_parser = protocol_name)]
@@ -263,6 +268,7 @@ fn run(cli: Cli) -> anyhow::Result<ExitCode> {
             file,
             port,
             sim,
+            qemu,
             protocol,
             baud,
             rate: r,
@@ -312,7 +318,9 @@ fn run(cli: Cli) -> anyhow::Result<ExitCode> {
             };
             let interrupted = interrupts()?;
             let opts = stream::Options {
-                target: if sim {
+                target: if let Some(machine) = qemu {
+                    Target::Qemu(machine)
+                } else if sim {
                     Target::Sim
                 } else {
                     Target::Ports(

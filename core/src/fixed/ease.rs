@@ -202,13 +202,9 @@ impl FixedEase {
     /// # Errors
     /// As [`FixedEase::const_accel`] and [`FixedEase::sine_accel`].
     pub fn from_profile<F: Float>(e: &ProfileEase<F>) -> Result<Self, Error> {
-        let p = &e.profile;
-        let (t1, t2) = match (p.phases.first(), p.phases.last()) {
-            (Some(a), Some(b)) => (a.dur / p.duration, b.t0 / p.duration),
-            _ => (F::HALF, F::HALF),
-        };
+        let (shape, t1, t2) = e.switches();
         let (t1, t2) = (to_fixed(t1)?, to_fixed(t2)?);
-        match p.shape {
+        match shape {
             AccelShape::Constant => FixedEase::const_accel(t1, t2),
             AccelShape::Sine => FixedEase::sine_accel(t1, t2),
         }

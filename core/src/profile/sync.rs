@@ -24,6 +24,28 @@ impl<F: Float> ProfileEase<F> {
         })
     }
 
+    /// The shape's closed form: its [`AccelShape`] and the fractions of
+    /// the move at which the speed-up ends (`t1`) and the slow-down
+    /// begins (`t2`), as [`crate::ConstAccel`] or [`crate::SineAccel`]
+    /// take them.
+    ///
+    /// ```
+    /// use servoease::{AccelShape, Limits, ProfileEase, TimeOptimal};
+    /// let p = TimeOptimal::trapezoid(0.0f64, 90.0, Limits::new(180.0, 720.0)?)?;
+    /// let (shape, t1, t2) = ProfileEase::new(&p).unwrap().switches();
+    /// assert_eq!(shape, AccelShape::Constant);
+    /// assert!((t1 - 0.25 / 0.75).abs() < 1e-12 && (t2 - 0.5 / 0.75).abs() < 1e-12);
+    /// # Ok::<(), servoease::Error>(())
+    /// ```
+    pub fn switches(&self) -> (AccelShape, F, F) {
+        let p = &self.profile;
+        let (t1, t2) = match (p.phases.first(), p.phases.last()) {
+            (Some(a), Some(b)) => (a.dur / p.duration, b.t0 / p.duration),
+            _ => (F::HALF, F::HALF),
+        };
+        (p.shape, t1, t2)
+    }
+
     /// Peak normalized velocity, acceleration and deceleration over unit
     /// time and distance (`[|ds/dt|, d²s/dt² up, d²s/dt² down]`).
     pub fn peaks(&self) -> [F; 3] {

@@ -1,7 +1,7 @@
 //! Joint moves (`to = { axis = position, … }`): with a duration along an
 //! ease, or the shortest time under the axes' limits.
 
-use super::{Kind, MAX_AXES, PieceEval, ease_peaks};
+use super::{Kind, LinkEase, MAX_AXES, PieceEval, ease_peaks};
 use crate::axis::Axis;
 use crate::error::{Locator, MotionError};
 use crate::moves::{MoveSpec, What, key};
@@ -38,6 +38,8 @@ struct JointPiece<const A: usize> {
     mv: Move<f64, BoxedEase, A>,
     /// Peak |ds/dt| and |d²s/dt²| of the normalized ease.
     ease_peaks: (f64, f64),
+    /// The ease as the link carries it, if it can.
+    closed: Option<LinkEase>,
 }
 
 impl<const A: usize> PieceEval for JointPiece<A> {
@@ -45,6 +47,10 @@ impl<const A: usize> PieceEval for JointPiece<A> {
         for (o, s) in out.iter_mut().zip(self.mv.eval(t)) {
             *o = s;
         }
+    }
+
+    fn closed_form(&self) -> Option<LinkEase> {
+        self.closed
     }
 
     fn peaks(&self, duration: f64, out: &mut [(f64, f64)]) {
@@ -61,6 +67,15 @@ impl<const A: usize> PieceEval for JointPiece<A> {
 trait Shape: Ease<f64> + Clone {
     fn boxed(self) -> BoxedEase;
     fn peaks(&self) -> (f64, f64);
+    fn closed(&self) -> Option<LinkEase>;
+}
+
+/// The closed form of a time-optimal shape.
+fn profile_closed(p: &servoease::ProfileEase<f64>) -> LinkEase {
+    match p.switches() {
+        (AccelShape::Constant, t1, t2) => LinkEase::ConstAccel(t1, t2),
+        (AccelShape::Sine, t1, t2) => LinkEase::SineAccel(t1, t2),
+    }
 }
 
 impl Shape for AnyEase<f64> {
@@ -69,6 +84,17 @@ impl Shape for AnyEase<f64> {
     }
     fn peaks(&self) -> (f64, f64) {
         ease_peaks(self)
+    }
+    fn closed(&self) -> Option<LinkEase> {
+        match self {
+            AnyEase::Linear => Some(LinkEase::Linear),
+            AnyEase::Sine => Some(LinkEase::Sine),
+            AnyEase::Cubic => Some(LinkEase::Cubic),
+            AnyEase::PiecewiseSine(e) => Some(LinkEase::PiecewiseSine(e.k1(), e.k2())),
+            AnyEase::ConstAccel(e) => Some(LinkEase::ConstAccel(e.t1(), e.t2())),
+            AnyEase::Profile(p) => Some(profile_closed(p)),
+            _ => None,
+        }
     }
 }
 
@@ -79,6 +105,9 @@ impl Shape for servoease::ProfileEase<f64> {
     fn peaks(&self) -> (f64, f64) {
         let [v, up, down] = servoease::ProfileEase::peaks(self);
         (v, up.max(down))
+    }
+    fn closed(&self) -> Option<LinkEase> {
+        Some(profile_closed(self))
     }
 }
 
@@ -94,8 +123,13 @@ fn joint_piece<E: Shape>(
         let take = |v: &[f64; MAX_AXES]| -> [f64; A] { std::array::from_fn(|k| v[k]) };
         let ease = mv.ease().clone();
         let ease_peaks = ease.peaks();
+        let closed = ease.closed();
         let mv = Move::new(take(&s), take(&e), mv.duration(), ease.boxed())?;
-        Ok(Box::new(JointPiece { mv, ease_peaks }))
+        Ok(Box::new(JointPiece {
+            mv,
+            ease_peaks,
+            closed,
+        }))
     }
     macro_rules! by_axes {
         ($($n:literal)*) => {

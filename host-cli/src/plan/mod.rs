@@ -50,6 +50,13 @@ pub(crate) enum Kind {
 pub(crate) trait PieceEval: Send + Sync {
     fn eval(&self, t: f64, out: &mut [Sample<f64>]);
 
+    /// The piece as one closed-form ease of every axis from its start to
+    /// its end, for a microcontroller to execute (`protocol = "link"`);
+    /// `None` for what has no such form (paths, orientations, keyed eases).
+    fn closed_form(&self) -> Option<LinkEase> {
+        None
+    }
+
     /// Whether the acceleration it reports is its own (not a finite
     /// difference across a corner), so limits can be checked against it.
     fn smooth(&self) -> bool {
@@ -71,7 +78,87 @@ pub(crate) trait PieceEval: Send + Sync {
     }
 }
 
+/// A closed-form ease with its parameters, as the link carries them.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum LinkEase {
+    /// Linear.
+    Linear,
+    /// Sine.
+    Sine,
+    /// Cubic.
+    Cubic,
+    /// Piecewise sine (k1, k2).
+    PiecewiseSine(f64, f64),
+    /// Constant acceleration (t1, t2), also the time-optimal trapezoid.
+    ConstAccel(f64, f64),
+    /// Half-sine acceleration (t1, t2), the sinusoidal time-optimal shape.
+    SineAccel(f64, f64),
+}
+
+/// One piece of the plan as the link sees it.
+#[derive(Debug, Clone, PartialEq)]
+pub struct LinkPiece {
+    /// Start, seconds into the plan.
+    pub t0: f64,
+    /// Duration, seconds.
+    pub duration: f64,
+    /// Every axis at its start and end.
+    pub from: Vec<f64>,
+    /// Every axis at its end.
+    pub to: Vec<f64>,
+    /// How it moves between (`None`: a dwell).
+    pub ease: Option<LinkEase>,
+}
+
 impl Plan {
+    /// The plan as pieces a microcontroller can execute: dwells and joint
+    /// moves along a closed-form ease as they are, anything else (a path,
+    /// an orientation, a keyed ease) cut into linear pieces of at most
+    /// `max_linear` seconds.
+    pub fn link_pieces(&self, max_linear: f64) -> Vec<LinkPiece> {
+        let mut out = Vec::new();
+        let n = self.start.len();
+        let mut buf = vec![Sample::default(); n];
+        let mut at = |piece: &Piece, t: f64| -> Vec<f64> {
+            piece.eval(t, &mut buf);
+            buf.iter().map(|s| s.pos).collect()
+        };
+        for p in &self.pieces {
+            match &p.kind {
+                Kind::Dwell => out.push(LinkPiece {
+                    t0: p.t0,
+                    duration: p.duration,
+                    from: p.hold.to_vec(),
+                    to: p.hold.to_vec(),
+                    ease: None,
+                }),
+                Kind::Drive(d) => match d.closed_form() {
+                    Some(ease) => out.push(LinkPiece {
+                        t0: p.t0,
+                        duration: p.duration,
+                        from: at(p, 0.0),
+                        to: at(p, p.duration),
+                        ease: Some(ease),
+                    }),
+                    None => {
+                        let k = (p.duration / max_linear).ceil().max(1.0) as usize;
+                        for j in 0..k {
+                            let (a, b) = (j as f64 / k as f64, (j + 1) as f64 / k as f64);
+                            out.push(LinkPiece {
+                                t0: p.t0 + p.duration * a,
+                                duration: p.duration * (b - a),
+                                from: at(p, p.duration * a),
+                                to: at(p, p.duration * b),
+                                ease: Some(LinkEase::Linear),
+                            });
+                        }
+                    }
+                },
+            }
+        }
+        out
+    }
+
     /// Total duration, seconds.
     pub fn duration(&self) -> f64 {
         self.duration

@@ -6,6 +6,7 @@
 
 pub mod dynamixel;
 pub mod feetech;
+pub mod link;
 pub mod lx16a;
 pub mod maestro;
 pub mod ssc32;
@@ -28,6 +29,7 @@ pub const REGISTRY: &[Entry] = &[
     (&dynamixel::INFO, dynamixel::configure),
     (&lx16a::INFO, lx16a::configure),
     (&feetech::INFO, feetech::configure),
+    (&link::INFO, link::configure),
 ];
 
 /// A protocol's facts and its constructor.
@@ -182,6 +184,12 @@ pub trait Protocol: Send + Sync + fmt::Debug {
 
     /// The simulated device: a fresh one, with every servo unknown.
     fn device(&self) -> Box<dyn Device>;
+
+    /// Whether the controller executes the motion itself, fed segments
+    /// ahead of time (the link), rather than a setpoint a tick.
+    fn onboard(&self) -> bool {
+        false
+    }
 }
 
 /// A `[controller]` table as a protocol reads its own keys from it: each

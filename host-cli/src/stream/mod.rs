@@ -4,6 +4,7 @@
 //! action.
 
 mod log;
+mod onboard;
 mod pacer;
 mod send;
 mod setup;
@@ -47,6 +48,8 @@ pub enum Target {
     /// An in-process simulated controller per controller, on
     /// pseudo-terminals.
     Sim,
+    /// The onboard firmware under QEMU on a pseudo-terminal (the link).
+    Qemu(crate::qemu::Machine),
 }
 
 /// Options of `servoease stream`.
@@ -333,6 +336,14 @@ pub fn run(
     opts: &Options,
     interrupts: &AtomicU32,
 ) -> Result<Result<Outcome, StreamError>> {
+    if motion.controllers.iter().any(|c| c.protocol.onboard()) {
+        return onboard::run(motion, opts, interrupts);
+    }
+    if matches!(opts.target, Target::Qemu(_)) {
+        return Err(anyhow!(
+            "--qemu boots the onboard firmware: the file's controller must have protocol = \"link\""
+        ));
+    }
     let tick_ms = (1000.0 / opts.rate_hz).round().clamp(1.0, 30_000.0) as u16;
     if opts.baud.is_some() && motion.controllers.len() > 1 {
         return Err(anyhow!(

@@ -35,6 +35,9 @@ pub struct Summary {
     /// With `--sim`, per controller: its name, commands decoded and frames
     /// rejected by its simulator.
     pub simulator: Vec<(String, u64, u64)>,
+    /// A stream to a microcontroller on the link: what it did instead of
+    /// frames.
+    pub onboard: Option<super::onboard::OnboardReport>,
 }
 
 /// What `--verify` read back over a stream.
@@ -151,6 +154,15 @@ impl Lateness {
 
 impl std::fmt::Display for Summary {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        if let Some(o) = &self.onboard {
+            let to = self.ports.first().map_or("", |p| p.1.as_str());
+            writeln!(
+                f,
+                "streamed to the {to} in {:.3} s (motion {:.3} s)",
+                self.elapsed, self.planned_elapsed
+            )?;
+            return write!(f, "{o}");
+        }
         let several = self.ports.len() > 1;
         let to = match self.ports.as_slice() {
             [(_, port, _)] => port.clone(),

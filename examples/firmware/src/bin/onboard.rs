@@ -1,0 +1,120 @@
+//! The onboard executor: motion run on the microcontroller's own clock,
+//! fed ahead of time by `servoease stream` over the link
+//! (`servoease::proto::link`). A SysTick interrupt at `TICK_HZ` counts the
+//! servo ticks; the main loop reads the UART, carries out the host's
+//! messages and, for every tick counted, sets each output through a
+//! `PwmServo` (here over a recording `SetDutyCycle`: QEMU's boards have no
+//! PWM) and reports status at 50 Hz.
+//!
+//! MPS2-AN386 (Cortex-M4F): f32, 1 kHz. micro:bit (Cortex-M0): the fixed
+//! path, 500 Hz. `servoease stream FILE --qemu` boots it.
+#![no_std]
+#![no_main]
+
+use core::sync::atomic::{AtomicU32, Ordering};
+use cortex_m::peripheral::syst::SystClkSource;
+use cortex_m_rt::{entry, exception};
+use embedded_io::{Read, ReadReady, Write};
+use servoease::PwmServo;
+use servoease::onboard::{Endpoint, Executor};
+use servoease::proto::link::Message;
+
+#[path = "../bench.rs"]
+mod bench;
+#[path = "../onboard/uart.rs"]
+mod uart;
+
+#[cfg(not(microbit))]
+type Engine = servoease::onboard::F32Engine;
+#[cfg(microbit)]
+type Engine = servoease::onboard::FixedEngine;
+
+/// Servo ticks a second, and the core clock SysTick divides.
+#[cfg(not(microbit))]
+const TICK_HZ: u32 = 1000;
+#[cfg(not(microbit))]
+const CORE_HZ: u32 = 25_000_000;
+#[cfg(microbit)]
+const TICK_HZ: u32 = 500;
+#[cfg(microbit)]
+const CORE_HZ: u32 = 16_000_000;
+
+/// Outputs driven, and segments queued at most.
+const OUTPUTS: usize = 6;
+#[cfg(not(microbit))]
+const QUEUE: usize = 32;
+#[cfg(microbit)]
+const QUEUE: usize = 16;
+
+/// Ticks counted by SysTick: written by its handler only.
+static TICKS: AtomicU32 = AtomicU32::new(0);
+
+#[exception]
+fn SysTick() {
+    TICKS.store(
+        TICKS.load(Ordering::Relaxed).wrapping_add(1),
+        Ordering::Relaxed,
+    );
+}
+
+/// A PWM channel that keeps its duty: 20 000 counts a 20 ms period, 1 µs
+/// a count.
+struct Recorder(u16);
+
+impl embedded_hal::pwm::ErrorType for Recorder {
+    type Error = core::convert::Infallible;
+}
+
+impl embedded_hal::pwm::SetDutyCycle for Recorder {
+    fn max_duty_cycle(&self) -> u16 {
+        20_000
+    }
+    fn set_duty_cycle(&mut self, duty: u16) -> Result<(), Self::Error> {
+        self.0 = duty;
+        Ok(())
+    }
+}
+
+#[entry]
+fn main() -> ! {
+    let Some(mut cp) = cortex_m::Peripherals::take() else {
+        bench::exit(false)
+    };
+    let mut servos: [PwmServo<Recorder>; OUTPUTS] =
+        core::array::from_fn(|_| match PwmServo::new(Recorder(0), 500, 2500) {
+            Ok(s) => s,
+            Err(_) => bench::exit(false),
+        });
+    let mut ex = Executor::<Engine, QUEUE, OUTPUTS>::new(TICK_HZ);
+    let mut ep = Endpoint::new();
+    let mut uart = uart::Uart::take();
+    cp.SYST.set_clock_source(SystClkSource::Core);
+    cp.SYST.set_reload(CORE_HZ / TICK_HZ - 1);
+    cp.SYST.clear_current();
+    cp.SYST.enable_interrupt();
+    cp.SYST.enable_counter();
+    let mut done = 0u32;
+    let mut buf = [0u8; 32];
+    loop {
+        // The host's bytes, any answer straight back.
+        while uart.read_ready().unwrap_or(false) {
+            let n = uart.read(&mut buf).unwrap_or(0);
+            for &b in buf.get(..n).unwrap_or(&[]) {
+                ep.receive(b, &mut ex, &mut |blk| {
+                    let _ = uart.write_all(blk);
+                });
+            }
+        }
+        // Every tick counted, in order, and status at 50 Hz.
+        let counted = TICKS.load(Ordering::Relaxed);
+        while done != counted {
+            let _ = ex.tick(&mut servos);
+            done = done.wrapping_add(1);
+            if done.is_multiple_of(TICK_HZ / 50) {
+                ep.send(&[Message::Status(ex.status())], &mut |blk| {
+                    let _ = uart.write_all(blk);
+                });
+            }
+        }
+    }
+}

@@ -1,0 +1,143 @@
+//! servoease's own link to a microcontroller that executes the motion on
+//! its own clock (`servoease::proto::link`, `servoease::onboard`): the
+//! tool uploads segments ahead of time instead of sending a setpoint a
+//! tick. Controller units are pulse widths in µs; `channel` is the MCU's
+//! output index. `stream::onboard` drives it; this module holds its facts
+//! and its simulated MCU (the core's executor, on the simulator's clock).
+
+use super::{Info, Options, Protocol, Replies};
+use crate::device::{Bus, Device};
+use crate::error::MotionError;
+use anyhow::{Result, anyhow};
+use servoease::PwmServo;
+use servoease::onboard::{Endpoint, Executor, F32Engine};
+use std::time::Duration;
+
+/// The link's facts: any baud rate a UART runs at (QEMU's ignore it).
+pub const INFO: Info = Info {
+    name: "link",
+    aliases: &["onboard"],
+    keys: &[],
+    bauds: super::Bauds::Range(9600, 4_000_000),
+    default_baud: 115_200,
+    reply_delay: Duration::ZERO,
+    half_duplex: false,
+    max_channel: (servoease::proto::link::MAX_OUTPUTS - 1) as u8,
+};
+
+/// A configured link (it has no options).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Link;
+
+/// A link: no options of its own.
+///
+/// # Errors
+/// None; the signature is the registry's.
+pub fn configure(_o: &mut Options<'_>) -> Result<Box<dyn Protocol>, MotionError> {
+    Ok(Box::new(Link))
+}
+
+impl Protocol for Link {
+    fn info(&self) -> &'static Info {
+        &INFO
+    }
+
+    fn default_out(&self) -> (i32, i32) {
+        (1000, 2000)
+    }
+
+    fn out_limits(&self) -> (i32, i32) {
+        (500, 2500)
+    }
+
+    fn frame(&self, _: &[u8], _: &[i32], _: u16, _: &mut Vec<u8>) -> Result<()> {
+        Err(anyhow!(
+            "the link uploads segments to the microcontroller; it has no frame a tick"
+        ))
+    }
+
+    fn off(&self, _channels: &[u8], _out: &mut Vec<u8>) -> Option<Result<()>> {
+        // Stop(Off) on the link; no frame, but the action exists.
+        Some(Ok(()))
+    }
+
+    fn query(&self, _channels: &[u8], _out: &mut Vec<u8>) -> Option<Result<Box<dyn Replies>>> {
+        None
+    }
+
+    fn onboard(&self) -> bool {
+        true
+    }
+
+    fn device(&self) -> Box<dyn Device> {
+        Box::new(SimMcu::new())
+    }
+}
+
+/// The simulated MCU's servo ticks a second.
+pub const SIM_TICK_HZ: u32 = 1000;
+/// Its queue.
+pub const SIM_QUEUE: usize = 32;
+
+/// A PWM channel that keeps its duty (1 µs a count of a 20 ms period).
+#[derive(Debug, Default)]
+pub struct Recorder(pub u16);
+
+impl embedded_hal::pwm::ErrorType for Recorder {
+    type Error = std::convert::Infallible;
+}
+
+impl embedded_hal::pwm::SetDutyCycle for Recorder {
+    fn max_duty_cycle(&self) -> u16 {
+        20_000
+    }
+    fn set_duty_cycle(&mut self, duty: u16) -> Result<(), Self::Error> {
+        self.0 = duty;
+        Ok(())
+    }
+}
+
+/// Six servo outputs as the firmware has them.
+pub fn outputs() -> [PwmServo<Recorder>; 6] {
+    std::array::from_fn(|_| {
+        PwmServo::new(Recorder(0), 500, 2500).unwrap_or_else(|_| unreachable!("500..2500 µs fits"))
+    })
+}
+
+/// The simulated MCU: the firmware's executor and endpoint (f32), its
+/// ticks caught up on the simulator's clock as bytes arrive, a status
+/// every 20 ticks as the firmware sends it.
+struct SimMcu {
+    ex: Box<Executor<F32Engine, SIM_QUEUE, 6>>,
+    ep: Endpoint,
+    servos: [PwmServo<Recorder>; 6],
+    done: u64,
+}
+
+impl SimMcu {
+    fn new() -> Self {
+        SimMcu {
+            ex: Box::new(Executor::new(SIM_TICK_HZ)),
+            ep: Endpoint::new(),
+            servos: outputs(),
+            done: 0,
+        }
+    }
+}
+
+impl Device for SimMcu {
+    fn receive(&mut self, t: f64, byte: u8, bus: &mut Bus, reply: &mut Vec<u8>) {
+        let due = (t * f64::from(SIM_TICK_HZ)) as u64;
+        while self.done < due {
+            let _ = self.ex.tick(&mut self.servos);
+            self.done += 1;
+            if self.done.is_multiple_of(20) {
+                let st = servoease::proto::link::Message::Status(self.ex.status());
+                self.ep.send(&[st], &mut |b| reply.extend_from_slice(b));
+            }
+        }
+        let _ = bus;
+        self.ep
+            .receive(byte, &mut self.ex, &mut |b| reply.extend_from_slice(b));
+    }
+}

@@ -1,0 +1,143 @@
+//! `--qemu`: the onboard firmware (`examples/firmware`, binary `onboard`)
+//! built for its board and booted under `qemu-system-arm` with its UART
+//! on a pseudo-terminal, as `--sim` starts a simulator. Unix only (QEMU's
+//! `-serial pty`).
+
+use anyhow::{Context, Result, anyhow};
+use std::io::{BufRead, BufReader};
+use std::path::PathBuf;
+use std::process::{Child, Command, Stdio};
+
+/// The emulated board.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum Machine {
+    /// MPS2-AN386, a Cortex-M4F: the f32 path at 1 kHz.
+    M4f,
+    /// The BBC micro:bit, a Cortex-M0: the fixed-point path at 500 Hz.
+    M0,
+}
+
+impl Machine {
+    fn target(self) -> &'static str {
+        match self {
+            Machine::M4f => "thumbv7em-none-eabihf",
+            Machine::M0 => "thumbv6m-none-eabi",
+        }
+    }
+
+    fn args(self) -> &'static [&'static str] {
+        match self {
+            Machine::M4f => &["-cpu", "cortex-m4", "-machine", "mps2-an386"],
+            Machine::M0 => &["-machine", "microbit"],
+        }
+    }
+
+    fn name(self) -> &'static str {
+        match self {
+            Machine::M4f => "Cortex-M4F (mps2-an386)",
+            Machine::M0 => "Cortex-M0 (micro:bit)",
+        }
+    }
+}
+
+/// A running QEMU; killed when dropped.
+pub struct Qemu {
+    child: Child,
+    /// The UART's pseudo-terminal.
+    pub path: String,
+    /// The board, as the summary names it.
+    pub machine: &'static str,
+}
+
+/// Where the firmware's crate is: `SERVOEASE_FIRMWARE_DIR`, or beside this
+/// crate in the workspace.
+fn firmware_dir() -> PathBuf {
+    std::env::var_os("SERVOEASE_FIRMWARE_DIR").map_or_else(
+        || PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../examples/firmware"),
+        PathBuf::from,
+    )
+}
+
+impl Qemu {
+    /// Builds the firmware for `machine` (cargo, release) and boots it.
+    ///
+    /// # Errors
+    /// If cargo or QEMU is missing or fails, or QEMU names no
+    /// pseudo-terminal.
+    pub fn boot(machine: Machine) -> Result<Qemu> {
+        let dir = firmware_dir();
+        let target = machine.target();
+        let status = Command::new(std::env::var("CARGO").unwrap_or_else(|_| "cargo".into()))
+            .args([
+                "build",
+                "--release",
+                "-q",
+                "--target",
+                target,
+                "--bin",
+                "onboard",
+            ])
+            .current_dir(&dir)
+            .status()
+            .with_context(|| format!("building the onboard firmware in {}", dir.display()))?;
+        if !status.success() {
+            return Err(anyhow!(
+                "building the onboard firmware for {target} failed (rustup target add {target})"
+            ));
+        }
+        let elf = dir.join("target").join(target).join("release/onboard");
+        let mut child = Command::new("qemu-system-arm")
+            .args(machine.args())
+            .args(["-nographic", "-monitor", "none", "-serial", "pty"])
+            .args(["-semihosting-config", "enable=on,target=native", "-kernel"])
+            .arg(&elf)
+            .stdin(Stdio::null())
+            .stdout(Stdio::piped())
+            .stderr(Stdio::piped())
+            .spawn()
+            .context("starting qemu-system-arm (Debian: apt-get install qemu-system-arm)")?;
+        let out = child
+            .stdout
+            .take()
+            .ok_or_else(|| anyhow!("no QEMU output"))?;
+        let mut lines = BufReader::new(out).lines();
+        let path = loop {
+            match lines.next() {
+                Some(Ok(l)) => {
+                    if let Some(i) = l.find("/dev/pts/") {
+                        let rest = &l[i..];
+                        let end = rest
+                            .find(|c: char| c.is_whitespace() || c == ')')
+                            .unwrap_or(rest.len());
+                        break rest[..end].to_string();
+                    }
+                }
+                _ => {
+                    let _ = child.kill();
+                    return Err(anyhow!(
+                        "QEMU exited without naming its serial pseudo-terminal"
+                    ));
+                }
+            }
+        };
+        // Keep draining QEMU's output so that it never blocks on it.
+        std::thread::spawn(move || lines.for_each(drop));
+        Ok(Qemu {
+            child,
+            path,
+            machine: machine.name(),
+        })
+    }
+
+    /// Kills QEMU now (the MCU vanishing, for tests and Ctrl-C).
+    pub fn kill(&mut self) {
+        let _ = self.child.kill();
+        let _ = self.child.wait();
+    }
+}
+
+impl Drop for Qemu {
+    fn drop(&mut self) {
+        self.kill();
+    }
+}

@@ -1,0 +1,742 @@
+//! Streaming to a microcontroller that executes the motion itself
+//! (`protocol = "link"`): the plan goes up as segments timed on the MCU's
+//! clock, a bounded lookahead ahead of it, over Klipper's scheme of
+//! blocks, acks and retransmission; the MCU's telemetry is checked tick
+//! by tick against the host's own run of the same executor.
+//!
+//! - Clock: `GetClock` round trips, a least-squares fit of MCU ticks
+//!   against host time over the last samples, refreshed twice a second.
+//! - Window: at most 12 blocks unacknowledged; a block is sent again when
+//!   its retransmission timeout (RFC 6298 from the measured round trips,
+//!   25 ms to 5 s, doubling on each expiry) runs out, or at once on a nak.
+//! - Lookahead: segments are sent once they start within a second of the
+//!   MCU's estimated time, as long as its queue has room.
+//! - Ctrl-C: `Stop` with the on-stop action, sent until it is acked.
+
+use super::{OnStop, Options, Outcome, StreamError, Summary, Target};
+use crate::motion::Motion;
+use crate::plan::{LinkEase, LinkPiece};
+use crate::protocol::link::{Recorder, outputs};
+use anyhow::{Context, Result, anyhow};
+use servoease::PwmServo;
+use servoease::onboard::{Engine, Executor, F32Engine, FixedEngine};
+use servoease::proto::Decoder as _;
+use servoease::proto::link::{
+    self, BlockDecoder, FaultCode, Identity, Message, Numeric, OutputConfig, SEQ_MASK, Segment,
+    Shape, Status, Target as LinkTarget,
+};
+use std::collections::VecDeque;
+use std::io::{Read, Write};
+use std::sync::atomic::{AtomicU32, Ordering};
+use std::time::{Duration, Instant};
+
+/// Blocks in flight at most (Klipper's `MAX_PENDING_BLOCKS`).
+const WINDOW: usize = 12;
+/// Retransmission timeout bounds (Klipper's `MIN_RTO`, `MAX_RTO`).
+const MIN_RTO: f64 = 0.025;
+const MAX_RTO: f64 = 5.0;
+/// How far ahead of the MCU's clock segments go up.
+const LOOKAHEAD_S: f64 = 1.0;
+/// How far ahead of the MCU's clock the motion starts.
+const LEAD_S: f64 = 0.3;
+/// Longest linear piece a path or orientation move is cut into.
+const MAX_LINEAR_S: f64 = 0.05;
+/// Silence after which the MCU is taken for gone.
+const GONE_S: f64 = 1.0;
+
+/// What the onboard stream did, for the summary.
+#[derive(Debug, Default, Clone)]
+pub struct OnboardReport {
+    /// The MCU's identity, as a sentence.
+    pub mcu: String,
+    /// Segments planned, and sent.
+    pub segments: usize,
+    pub sent: usize,
+    /// Blocks sent, and sent again.
+    pub blocks: u64,
+    pub retransmits: u64,
+    /// Naks received.
+    pub naks: u64,
+    /// Segments the MCU reported late, and by how many ticks at most.
+    pub late: u64,
+    pub late_ticks: u32,
+    /// The clock fit: MCU ticks per host second.
+    pub ticks_per_s: f64,
+    /// Ticks whose every duty equalled the host's, of those reported.
+    pub matched: u32,
+    pub reported: u32,
+}
+
+impl std::fmt::Display for OnboardReport {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        writeln!(f, "mcu: {}", self.mcu)?;
+        writeln!(
+            f,
+            "uploaded {} of {} segments in {} blocks ({} sent again, {} naks)",
+            self.sent, self.segments, self.blocks, self.retransmits, self.naks
+        )?;
+        writeln!(
+            f,
+            "clock: {:.3} MCU ticks per host second",
+            self.ticks_per_s
+        )?;
+        if self.late > 0 {
+            writeln!(
+                f,
+                "late: {} segments reached the MCU after their start (by up to {} ticks)",
+                self.late, self.late_ticks
+            )?;
+        }
+        writeln!(
+            f,
+            "telemetry: {} of {} ticks equal to the plan",
+            self.matched, self.reported
+        )
+    }
+}
+
+/// A block waiting for its ack.
+struct Pending {
+    seq: u64,
+    bytes: Vec<u8>,
+    sent: Instant,
+    again: bool,
+}
+
+/// The host's end of the link over a serial port.
+struct Session {
+    port: Box<dyn serialport::SerialPort>,
+    dec: BlockDecoder,
+    /// Next sequence number to send, and the MCU's last ack (both
+    /// unwrapped).
+    send_seq: u64,
+    acked: u64,
+    pending: VecDeque<Pending>,
+    srtt: f64,
+    rttvar: f64,
+    rto: f64,
+    last_heard: Instant,
+    log: Option<csv::Writer<std::fs::File>>,
+    t0: Instant,
+    report: OnboardReport,
+    inbox: VecDeque<Message>,
+}
+
+impl Session {
+    fn new(port: Box<dyn serialport::SerialPort>, log: Option<csv::Writer<std::fs::File>>) -> Self {
+        let now = Instant::now();
+        Session {
+            port,
+            dec: BlockDecoder::new(),
+            send_seq: 0,
+            acked: 0,
+            pending: VecDeque::new(),
+            srtt: 0.0,
+            rttvar: 0.0,
+            rto: 0.5,
+            last_heard: now,
+            log,
+            t0: now,
+            report: OnboardReport::default(),
+            inbox: VecDeque::new(),
+        }
+    }
+
+    fn log(&mut self, what: &str, seq: u64, bytes: &[u8]) -> Result<()> {
+        let t = self.t0.elapsed().as_secs_f64();
+        if let Some(w) = &mut self.log {
+            let hex: String = bytes.iter().map(|b| format!("{b:02x}")).collect();
+            w.write_record([format!("{t:.6}"), what.to_string(), seq.to_string(), hex])?;
+            w.flush()?;
+        }
+        Ok(())
+    }
+
+    /// Sends `messages` in one new block.
+    fn send(&mut self, messages: &[Message]) -> Result<()> {
+        let mut payload = [0u8; link::MAX_PAYLOAD];
+        let n = link::encode_messages(messages, &mut payload).map_err(|e| anyhow!("{e}"))?;
+        let mut buf = [0u8; link::MAX_BLOCK];
+        let seq = self.send_seq;
+        let len = link::encode_block((seq & u64::from(SEQ_MASK)) as u8, &payload[..n], &mut buf)
+            .map_err(|e| anyhow!("{e}"))?;
+        let bytes = buf[..len].to_vec();
+        self.write(&bytes).context("sending to the MCU")?;
+        self.log("sent", seq, &bytes)?;
+        self.pending.push_back(Pending {
+            seq,
+            bytes,
+            sent: Instant::now(),
+            again: false,
+        });
+        self.send_seq += 1;
+        self.report.blocks += 1;
+        Ok(())
+    }
+
+    fn write(&mut self, bytes: &[u8]) -> Result<()> {
+        self.port.write_all(bytes)?;
+        self.port.flush()?;
+        Ok(())
+    }
+
+    /// Sends every unacked block again.
+    fn retransmit(&mut self) -> Result<()> {
+        let blocks: Vec<(u64, Vec<u8>)> = self
+            .pending
+            .iter()
+            .map(|p| (p.seq, p.bytes.clone()))
+            .collect();
+        let now = Instant::now();
+        for (seq, bytes) in blocks {
+            self.write(&bytes).context("sending to the MCU")?;
+            self.log("sent again", seq, &bytes)?;
+            self.report.retransmits += 1;
+        }
+        for p in &mut self.pending {
+            p.sent = now;
+            p.again = true;
+        }
+        Ok(())
+    }
+
+    /// Reads for up to `wait`, handling acks; messages go to the inbox.
+    fn poll(&mut self, wait: Duration) -> Result<()> {
+        let until = Instant::now() + wait;
+        let mut buf = [0u8; 512];
+        loop {
+            let left = until
+                .saturating_duration_since(Instant::now())
+                .max(Duration::from_millis(1));
+            self.port.set_timeout(left.min(Duration::from_millis(20)))?;
+            match self.port.read(&mut buf) {
+                Ok(0) => {}
+                Ok(n) => {
+                    let mut blocks = Vec::new();
+                    self.dec.feed(&buf[..n], |r| blocks.push(r));
+                    for b in blocks.into_iter().flatten() {
+                        self.block(&b)?;
+                    }
+                }
+                Err(e) if e.kind() == std::io::ErrorKind::TimedOut => {}
+                Err(e) if e.kind() == std::io::ErrorKind::Interrupted => {}
+                Err(e) => return Err(anyhow!(e).context("reading from the MCU")),
+            }
+            // The oldest block's timer.
+            if let Some(p) = self.pending.front()
+                && p.sent.elapsed().as_secs_f64() > self.rto
+            {
+                self.rto = (self.rto * 2.0).min(MAX_RTO);
+                self.retransmit()?;
+            }
+            if self.last_heard.elapsed().as_secs_f64() > GONE_S.max(self.rto * 2.0)
+                && !self.pending.is_empty()
+            {
+                return Err(anyhow!(
+                    "the MCU stopped answering ({} blocks unacknowledged for {:.1} s)",
+                    self.pending.len(),
+                    self.last_heard.elapsed().as_secs_f64()
+                ));
+            }
+            if Instant::now() >= until {
+                return Ok(());
+            }
+        }
+    }
+
+    fn block(&mut self, b: &link::Block) -> Result<()> {
+        self.last_heard = Instant::now();
+        let seq = self.acked + u64::from(b.seq.wrapping_sub((self.acked & 15) as u8) & SEQ_MASK);
+        if seq != self.acked && seq <= self.send_seq {
+            // Acks every block below seq; a round trip from one sent once.
+            while let Some(p) = self.pending.front() {
+                if p.seq >= seq {
+                    break;
+                }
+                if !p.again {
+                    let rtt = p.sent.elapsed().as_secs_f64();
+                    if self.srtt == 0.0 {
+                        (self.srtt, self.rttvar) = (rtt, rtt / 2.0);
+                    } else {
+                        self.rttvar = 0.75 * self.rttvar + 0.25 * (self.srtt - rtt).abs();
+                        self.srtt = 0.875 * self.srtt + 0.125 * rtt;
+                    }
+                    self.rto = (self.srtt + (4.0 * self.rttvar).max(0.001)).clamp(MIN_RTO, MAX_RTO);
+                }
+                self.pending.pop_front();
+            }
+            self.acked = seq;
+        } else if seq == self.acked && b.payload.is_empty() && !self.pending.is_empty() {
+            // A repeated ack is a nak: the MCU lost a block.
+            self.report.naks += 1;
+            self.retransmit()?;
+        }
+        if !b.payload.is_empty() {
+            self.log("received", seq, &b.payload)?;
+        }
+        for m in link::messages(&b.payload).flatten() {
+            self.inbox.push_back(m);
+        }
+        Ok(())
+    }
+
+    /// Sends `msg` until its answer (`want`) arrives, for up to `within`.
+    fn ask(
+        &mut self,
+        msg: Message,
+        within: Duration,
+        want: impl Fn(&Message) -> bool,
+    ) -> Result<Message> {
+        let start = Instant::now();
+        self.send(&[msg])?;
+        loop {
+            self.poll(Duration::from_millis(10))?;
+            if let Some(i) = self.inbox.iter().position(&want)
+                && let Some(m) = self.inbox.remove(i)
+            {
+                return Ok(m);
+            }
+            if start.elapsed() > within {
+                return Err(anyhow!(
+                    "no answer from the MCU within {:.1} s",
+                    within.as_secs_f64()
+                ));
+            }
+        }
+    }
+}
+
+/// A fit of MCU ticks against host seconds.
+struct Clock {
+    samples: VecDeque<(f64, f64)>,
+    hz: f64,
+}
+
+impl Clock {
+    fn add(&mut self, t: f64, ticks: u32) {
+        self.samples.push_back((t, f64::from(ticks)));
+        if self.samples.len() > 16 {
+            self.samples.pop_front();
+        }
+    }
+
+    /// `(offset, slope)`: ticks = offset + slope·t; the nominal rate until
+    /// the samples span a fifth of a second.
+    fn fit(&self) -> (f64, f64) {
+        let n = self.samples.len() as f64;
+        let (mt, mk) = self
+            .samples
+            .iter()
+            .fold((0.0, 0.0), |(a, b), (t, k)| (a + t / n, b + k / n));
+        let span =
+            self.samples.back().map_or(0.0, |b| b.0) - self.samples.front().map_or(0.0, |f| f.0);
+        let slope = if span > 0.2 {
+            let (mut sxy, mut sxx) = (0.0, 0.0);
+            for (t, k) in &self.samples {
+                sxy += (t - mt) * (k - mk);
+                sxx += (t - mt) * (t - mt);
+            }
+            sxy / sxx
+        } else {
+            self.hz
+        };
+        (mk - slope * mt, slope)
+    }
+
+    fn at(&self, t: f64) -> f64 {
+        let (a, b) = self.fit();
+        a + b * t
+    }
+}
+
+/// The 32-bit word of a number in the MCU's type.
+fn word(numeric: Numeric, x: f64) -> Result<u32> {
+    match numeric {
+        Numeric::F32 => Ok((x as f32).to_bits()),
+        Numeric::I16F16 => servoease::fixed::to_fixed(x)
+            .map(|q| q.to_bits() as u32)
+            .map_err(|_| anyhow!("{x} does not fit the MCU's fixed point (±32768)")),
+    }
+}
+
+/// The link's segments of the plan from `base` (MCU ticks): every axis in
+/// every segment, durations rounded to whole ticks.
+fn segments(
+    pieces: &[LinkPiece],
+    channels: &[u8],
+    base: u32,
+    hz: f64,
+    numeric: Numeric,
+) -> Result<Vec<Segment>> {
+    let mut out = Vec::new();
+    let mut id = 0u16;
+    for p in pieces {
+        let start = base + (p.t0 * hz).round() as u32;
+        let end = base + ((p.t0 + p.duration) * hz).round() as u32;
+        if end <= start {
+            continue;
+        }
+        let w = |x: f64| word(numeric, x);
+        let shape = match p.ease {
+            None => Shape::Dwell,
+            Some(LinkEase::Linear) => Shape::Linear,
+            Some(LinkEase::Sine) => Shape::Sine,
+            Some(LinkEase::Cubic) => Shape::Cubic,
+            Some(LinkEase::PiecewiseSine(a, b)) => Shape::PiecewiseSine {
+                k1: w(a)?,
+                k2: w(b)?,
+            },
+            Some(LinkEase::ConstAccel(a, b)) => Shape::ConstAccel {
+                t1: w(a)?,
+                t2: w(b)?,
+            },
+            Some(LinkEase::SineAccel(a, b)) => Shape::SineAccel {
+                t1: w(a)?,
+                t2: w(b)?,
+            },
+        };
+        let mut targets = servoease::heapless::Vec::new();
+        for ((&output, &from), &to) in channels.iter().zip(&p.from).zip(&p.to) {
+            targets
+                .push(LinkTarget {
+                    output,
+                    from: w(from)?,
+                    to: w(to)?,
+                })
+                .map_err(|_| anyhow!("more than {} axes on the link", link::MAX_OUTPUTS))?;
+        }
+        id = id.wrapping_add(1);
+        if id == Status::IDLE {
+            id = 1;
+        }
+        out.push(Segment {
+            id,
+            start,
+            duration: end - start,
+            shape,
+            targets,
+        });
+    }
+    Ok(out)
+}
+
+/// The host's run of the MCU's executor, ticked to each status.
+struct Mirror<E: Engine> {
+    ex: Box<Executor<E, 64, 6>>,
+    servos: [PwmServo<Recorder>; 6],
+}
+
+impl<E: Engine> Mirror<E> {
+    /// Ticks to `status.ticks`; whether the MCU's count and fold are its.
+    fn check(&mut self, status: &Status) -> bool {
+        let mut guard = 0u32;
+        while self.ex.now() < status.ticks && guard < 10_000_000 {
+            let _ = self.ex.tick(&mut self.servos);
+            guard += 1;
+        }
+        let mine = self.ex.status();
+        mine.executed == status.executed && mine.fold == status.fold
+    }
+}
+
+/// Streams `motion` to the MCU on the link.
+pub(super) fn run(
+    motion: &Motion,
+    opts: &Options,
+    interrupts: &AtomicU32,
+) -> Result<Result<Outcome, StreamError>> {
+    let [ctl] = motion.controllers.as_slice() else {
+        return Err(anyhow!(
+            "protocol \"link\": the file must have that controller alone (the MCU executes the whole motion on its clock)"
+        ));
+    };
+    if opts.verify {
+        return Err(anyhow!(
+            "--verify: the link reports its own telemetry, checked tick by tick; drop --verify"
+        ));
+    }
+    if opts.dry_run {
+        return Err(anyhow!(
+            "--dry-run: the link uploads segments, there are no frames to print"
+        ));
+    }
+    let channels: Vec<u8> = motion.axes.iter().map(|a| a.channel).collect();
+    let pieces = motion.plan.link_pieces(MAX_LINEAR_S);
+    let baud = opts.baud.unwrap_or(ctl.baud);
+    // Where the MCU is.
+    let mut sim = None;
+    let mut qemu = None;
+    let path = match &opts.target {
+        Target::Ports(p) => p
+            .first()
+            .map(|(_, p)| p.clone())
+            .ok_or_else(|| anyhow!("no port given"))?,
+        Target::Sim => {
+            let r = crate::sim::Running::start(ctl.protocol.as_ref(), baud, None)?;
+            let p = r.path.clone();
+            sim = Some(r);
+            p
+        }
+        Target::Qemu(machine) => {
+            let q = crate::qemu::Qemu::boot(*machine)?;
+            let p = q.path.clone();
+            qemu = Some(q);
+            p
+        }
+    };
+    let log = match &opts.log {
+        Some(p) => {
+            let mut w =
+                csv::Writer::from_path(p).with_context(|| format!("creating {}", p.display()))?;
+            w.write_record(["t_s", "what", "seq", "bytes"])?;
+            Some(w)
+        }
+        None => None,
+    };
+    let mut summary = Summary {
+        planned: pieces.len() as u64,
+        on_stop_done: format!("{:?}", opts.on_stop).to_lowercase(),
+        ..Summary::default()
+    };
+    let shown = match (&sim, &qemu) {
+        (Some(_), _) => format!("simulated MCU at {path}"),
+        (_, Some(q)) => format!("{} under QEMU at {path}", q.machine),
+        _ => path.clone(),
+    };
+    summary.ports.push((ctl.name.clone(), shown, 0));
+    let port = match super::setup::open(&path, baud) {
+        Ok(p) => p,
+        Err(error) => return Ok(Err(StreamError { error, summary })),
+    };
+    let mut s = Session::new(port, log);
+    let r = session(
+        motion,
+        opts,
+        interrupts,
+        &mut s,
+        &pieces,
+        &channels,
+        &mut summary,
+    );
+    summary.bytes = s.report.blocks;
+    summary.onboard = Some(s.report.clone());
+    if let Some(r) = sim {
+        let _ = r.stop();
+    }
+    drop(qemu);
+    Ok(match r {
+        Ok(true) => Ok(Outcome::Interrupted(summary)),
+        Ok(false) => Ok(Outcome::Done(summary)),
+        Err(error) => Err(StreamError { error, summary }),
+    })
+}
+
+/// Identify, configure, sync, upload and watch; `Ok(true)` if interrupted.
+fn session(
+    motion: &Motion,
+    opts: &Options,
+    interrupts: &AtomicU32,
+    s: &mut Session,
+    pieces: &[LinkPiece],
+    channels: &[u8],
+    summary: &mut Summary,
+) -> Result<bool> {
+    // QEMU's first bytes can take a second to come through.
+    let id = match s.ask(Message::Identify, Duration::from_secs(10), |m| {
+        matches!(m, Message::Identity(_))
+    })? {
+        Message::Identity(i) => i,
+        _ => unreachable!("asked for an identity"),
+    };
+    s.report.mcu = describe(&id);
+    if id.version != link::VERSION {
+        return Err(anyhow!(
+            "the MCU speaks link version {}, this tool {}",
+            id.version,
+            link::VERSION
+        ));
+    }
+    if let Some(&c) = channels.iter().find(|&&c| c >= id.outputs) {
+        return Err(anyhow!(
+            "channel {c}: the MCU has {} outputs (0 to {})",
+            id.outputs,
+            id.outputs.saturating_sub(1)
+        ));
+    }
+    match id.numeric {
+        Numeric::F32 => {
+            watch::<F32Engine>(motion, opts, interrupts, s, pieces, channels, &id, summary)
+        }
+        Numeric::I16F16 => {
+            watch::<FixedEngine>(motion, opts, interrupts, s, pieces, channels, &id, summary)
+        }
+    }
+}
+
+fn describe(id: &Identity) -> String {
+    format!(
+        "link v{}, {} ticks/s, {} outputs, a queue of {} segments, {}",
+        id.version,
+        id.tick_hz,
+        id.outputs,
+        id.queue,
+        match id.numeric {
+            Numeric::F32 => "f32",
+            Numeric::I16F16 => "fixed point (I16F16)",
+        }
+    )
+}
+
+#[allow(clippy::too_many_arguments)]
+fn watch<E: Engine>(
+    motion: &Motion,
+    opts: &Options,
+    interrupts: &AtomicU32,
+    s: &mut Session,
+    pieces: &[LinkPiece],
+    channels: &[u8],
+    id: &Identity,
+    summary: &mut Summary,
+) -> Result<bool> {
+    let hz = f64::from(id.tick_hz);
+    let mut mirror = Mirror::<E> {
+        ex: Box::new(Executor::new(id.tick_hz)),
+        servos: outputs(),
+    };
+    let mut ignore = |_m: Message| {};
+    // Every axis calibrated on the MCU and in the mirror.
+    for (a, &ch) in motion.axes.iter().zip(channels) {
+        let (lo, hi) = a.calibration.user_range();
+        let (o0, o1) = a.calibration.out_range();
+        let fit16 = |v: i32| {
+            u16::try_from(v).map_err(|_| {
+                anyhow!(
+                    "axis \"{}\": {v} µs is not a pulse the link carries",
+                    a.name
+                )
+            })
+        };
+        let c = Message::Configure(OutputConfig {
+            output: ch,
+            user_min: word(id.numeric, lo)?,
+            user_max: word(id.numeric, hi)?,
+            out_min: fit16(o0)?,
+            out_max: fit16(o1)?,
+            offset: i16::try_from(a.calibration.offset())
+                .map_err(|_| anyhow!("axis \"{}\": offset too large", a.name))?,
+            home: word(id.numeric, a.home)?,
+        });
+        mirror.ex.handle(&c, &mut ignore);
+        s.send(&[c])?;
+    }
+    // The clock, from a few round trips.
+    let mut clock = Clock {
+        samples: VecDeque::new(),
+        hz,
+    };
+    let sync = |s: &mut Session, clock: &mut Clock| -> Result<()> {
+        let sent = s.t0.elapsed().as_secs_f64();
+        if let Message::Clock(t) = s.ask(Message::GetClock, Duration::from_secs(2), |m| {
+            matches!(m, Message::Clock(_))
+        })? {
+            let back = s.t0.elapsed().as_secs_f64();
+            clock.add((sent + back) / 2.0, t);
+        }
+        Ok(())
+    };
+    for _ in 0..4 {
+        sync(s, &mut clock)?;
+    }
+    let base = (clock.at(s.t0.elapsed().as_secs_f64()) + LEAD_S * hz).round() as u32;
+    let segs = segments(pieces, channels, base, hz, id.numeric)?;
+    s.report.segments = segs.len();
+    let end = segs.last().map_or(base, |g| g.start + g.duration);
+    let queue_room = usize::from(id.queue).saturating_sub(2).max(1);
+    let (mut next, mut last_sync) = (0usize, Instant::now());
+    let mut last_status: Option<Status> = None;
+    let mut good = true;
+    loop {
+        if interrupts.load(Ordering::Relaxed) > 0 {
+            let action = match opts.on_stop {
+                OnStop::Hold => link::OnStop::Hold,
+                OnStop::Off => link::OnStop::Off,
+                OnStop::Home => link::OnStop::Home,
+            };
+            s.send(&[Message::Stop(action)])?;
+            let until = Instant::now() + Duration::from_secs(2);
+            while !s.pending.is_empty() && Instant::now() < until {
+                s.poll(Duration::from_millis(10))?;
+            }
+            return Ok(true);
+        }
+        let now_ticks = clock.at(s.t0.elapsed().as_secs_f64());
+        // Segments the MCU is still to finish, by its last status.
+        let done_id = last_status.as_ref().map_or(0usize, |st| {
+            if st.active == Status::IDLE {
+                segs.iter()
+                    .take(next)
+                    .filter(|g| g.start + g.duration <= st.ticks)
+                    .count()
+            } else {
+                segs.iter().position(|g| g.id == st.active).unwrap_or(0)
+            }
+        });
+        while let Some(g) = segs.get(next) {
+            let due = f64::from(g.start) <= now_ticks + LOOKAHEAD_S * hz;
+            if !due || s.pending.len() >= WINDOW || next - done_id.min(next) >= queue_room {
+                break;
+            }
+            let m = Message::Segment(g.clone());
+            mirror.ex.handle(&m, &mut ignore);
+            s.send(&[m])?;
+            next += 1;
+            s.report.sent = next;
+        }
+        if last_sync.elapsed() > Duration::from_millis(500) {
+            sync(s, &mut clock)?;
+            last_sync = Instant::now();
+        } else {
+            s.send(&[Message::GetStatus])?;
+            s.poll(Duration::from_millis(20))?;
+        }
+        while let Some(m) = s.inbox.pop_front() {
+            match m {
+                Message::Status(st) => {
+                    if good && mirror.check(&st) {
+                        s.report.matched = st.executed;
+                    } else {
+                        good = false;
+                    }
+                    s.report.reported = st.executed;
+                    last_status = Some(st);
+                }
+                Message::Fault(f) => match f.code {
+                    FaultCode::LateSegment => {
+                        s.report.late += 1;
+                        s.report.late_ticks = s.report.late_ticks.max(f.detail);
+                    }
+                    code => {
+                        return Err(anyhow!(
+                            "the MCU refused segment {}: {code:?} (detail {})",
+                            f.segment,
+                            f.detail
+                        ));
+                    }
+                },
+                _ => {}
+            }
+        }
+        s.report.ticks_per_s = clock.fit().1;
+        summary.frames = next as u64;
+        let finished = next == segs.len()
+            && s.pending.is_empty()
+            && last_status
+                .as_ref()
+                .is_some_and(|st| st.ticks > end && st.depth == 0);
+        if finished {
+            summary.elapsed = s.t0.elapsed().as_secs_f64();
+            summary.planned_elapsed = motion.plan.duration();
+            return Ok(false);
+        }
+    }
+}
