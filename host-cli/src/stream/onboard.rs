@@ -38,7 +38,7 @@ const MAX_RTO: f64 = 5.0;
 /// How far ahead of the MCU's clock segments go up.
 const LOOKAHEAD_S: f64 = 1.0;
 /// How far ahead of the MCU's clock the motion starts.
-const LEAD_S: f64 = 0.3;
+const LEAD_S: f64 = 0.5;
 /// Longest linear piece a path or orientation move is cut into.
 const MAX_LINEAR_S: f64 = 0.05;
 /// Silence after which the MCU is taken for gone.
@@ -120,6 +120,10 @@ struct Session {
     t0: Instant,
     report: OnboardReport,
     inbox: VecDeque<Message>,
+    /// The sequence field of the last block heard.
+    heard_seq: Option<u8>,
+    /// When blocks were last sent again.
+    last_retransmit: Option<Instant>,
 }
 
 impl Session {
@@ -139,6 +143,8 @@ impl Session {
             t0: now,
             report: OnboardReport::default(),
             inbox: VecDeque::new(),
+            heard_seq: None,
+            last_retransmit: None,
         }
     }
 
@@ -161,7 +167,7 @@ impl Session {
         let len = link::encode_block((seq & u64::from(SEQ_MASK)) as u8, &payload[..n], &mut buf)
             .map_err(|e| anyhow!("{e}"))?;
         let bytes = buf[..len].to_vec();
-        self.write(&bytes).context("sending to the MCU")?;
+        self.write(&bytes)?;
         self.log("sent", seq, &bytes)?;
         self.pending.push_back(Pending {
             seq,
@@ -174,14 +180,29 @@ impl Session {
         Ok(())
     }
 
+    /// Writes all of `bytes`, waiting up to a second for a slow line.
     fn write(&mut self, bytes: &[u8]) -> Result<()> {
-        self.port.write_all(bytes)?;
-        self.port.flush()?;
-        Ok(())
+        let until = Instant::now() + Duration::from_secs(1);
+        let mut rest = bytes;
+        while !rest.is_empty() {
+            match self.port.write(rest) {
+                Ok(n) => rest = rest.get(n..).unwrap_or(&[]),
+                Err(e)
+                    if matches!(
+                        e.kind(),
+                        std::io::ErrorKind::TimedOut | std::io::ErrorKind::Interrupted
+                    ) && Instant::now() < until => {}
+                Err(e) => return Err(anyhow!("the MCU's line is gone ({e})")),
+            }
+        }
+        self.port
+            .flush()
+            .map_err(|e| anyhow!("the MCU's line is gone ({e})"))
     }
 
     /// Sends every unacked block again.
     fn retransmit(&mut self) -> Result<()> {
+        self.last_retransmit = Some(Instant::now());
         let blocks: Vec<(u64, Vec<u8>)> = self
             .pending
             .iter()
@@ -189,7 +210,7 @@ impl Session {
             .collect();
         let now = Instant::now();
         for (seq, bytes) in blocks {
-            self.write(&bytes).context("sending to the MCU")?;
+            self.write(&bytes)?;
             self.log("sent again", seq, &bytes)?;
             self.report.retransmits += 1;
         }
@@ -220,7 +241,9 @@ impl Session {
                 }
                 Err(e) if e.kind() == std::io::ErrorKind::TimedOut => {}
                 Err(e) if e.kind() == std::io::ErrorKind::Interrupted => {}
-                Err(e) => return Err(anyhow!(e).context("reading from the MCU")),
+                // A hang-up reads as a broken pipe: said in words, so that
+                // it is not taken for stdout closing.
+                Err(e) => return Err(anyhow!("the MCU's line is gone ({e})")),
             }
             // The oldest block's timer.
             if let Some(p) = self.pending.front()
@@ -229,13 +252,13 @@ impl Session {
                 self.rto = (self.rto * 2.0).min(MAX_RTO);
                 self.retransmit()?;
             }
-            if self.last_heard.elapsed().as_secs_f64() > GONE_S.max(self.rto * 2.0)
-                && !self.pending.is_empty()
-            {
+            // It reports at 50 Hz and answers every block: a second of
+            // silence is a gone MCU (the first answer may take longer).
+            let quiet = self.last_heard.elapsed().as_secs_f64();
+            if quiet > GONE_S.max(self.rto * 2.0) && (self.heard_seq.is_some() || quiet > 10.0) {
                 return Err(anyhow!(
-                    "the MCU stopped answering ({} blocks unacknowledged for {:.1} s)",
-                    self.pending.len(),
-                    self.last_heard.elapsed().as_secs_f64()
+                    "the MCU stopped answering ({quiet:.1} s without a word, {} blocks unacknowledged)",
+                    self.pending.len()
                 ));
             }
             if Instant::now() >= until {
@@ -246,6 +269,7 @@ impl Session {
 
     fn block(&mut self, b: &link::Block) -> Result<()> {
         self.last_heard = Instant::now();
+        self.heard_seq = Some(b.seq);
         let seq = self.acked + u64::from(b.seq.wrapping_sub((self.acked & 15) as u8) & SEQ_MASK);
         if seq != self.acked && seq <= self.send_seq {
             // Acks every block below seq; a round trip from one sent once.
@@ -266,10 +290,25 @@ impl Session {
                 self.pending.pop_front();
             }
             self.acked = seq;
+            // New ground: the backed-off timeout returns to the measured
+            // one (a lossy line would otherwise double it to 5 s).
+            if self.srtt > 0.0 {
+                self.rto = (self.srtt + (4.0 * self.rttvar).max(0.001)).clamp(MIN_RTO, MAX_RTO);
+            }
         } else if seq == self.acked && b.payload.is_empty() && !self.pending.is_empty() {
-            // A repeated ack is a nak: the MCU lost a block.
+            // A repeated ack is a nak: the MCU lost a block. Sent again at
+            // once, unless blocks were sent again less than two round trips
+            // ago: their copies are still on their way, and each one the
+            // MCU took out of order would draw a nak of its own (Klipper's
+            // ignore_nak_seq, by time: on a lossy line a copy is lost too,
+            // and its nak must count).
             self.report.naks += 1;
-            self.retransmit()?;
+            let settled = self
+                .last_retransmit
+                .is_none_or(|t| t.elapsed().as_secs_f64() > (2.0 * self.srtt).max(0.02));
+            if settled {
+                self.retransmit()?;
+            }
         }
         if !b.payload.is_empty() {
             self.log("received", seq, &b.payload)?;
@@ -281,20 +320,29 @@ impl Session {
     }
 
     /// Sends `msg` until its answer (`want`) arrives, for up to `within`.
+    /// Sends the query `msg` until its answer (`want`) arrives, for up to
+    /// `within`: the MCU does not send an answer twice, so a lost one is
+    /// asked for again (queries are idempotent). Returns the answer and
+    /// when the query it answers was sent (host seconds).
     fn ask(
         &mut self,
         msg: Message,
         within: Duration,
         want: impl Fn(&Message) -> bool,
-    ) -> Result<Message> {
+    ) -> Result<(Message, f64)> {
         let start = Instant::now();
-        self.send(&[msg])?;
+        let again = Duration::from_secs_f64((4.0 * self.srtt).clamp(0.05, 0.5));
         loop {
-            self.poll(Duration::from_millis(10))?;
-            if let Some(i) = self.inbox.iter().position(&want)
-                && let Some(m) = self.inbox.remove(i)
-            {
-                return Ok(m);
+            let sent = self.t0.elapsed().as_secs_f64();
+            self.send(std::slice::from_ref(&msg))?;
+            let asked = Instant::now();
+            while asked.elapsed() < again {
+                self.poll(Duration::from_millis(5))?;
+                if let Some(i) = self.inbox.iter().position(&want)
+                    && let Some(m) = self.inbox.remove(i)
+                {
+                    return Ok((m, sent));
+                }
             }
             if start.elapsed() > within {
                 return Err(anyhow!(
@@ -315,13 +363,15 @@ struct Clock {
 impl Clock {
     fn add(&mut self, t: f64, ticks: u32) {
         self.samples.push_back((t, f64::from(ticks)));
-        if self.samples.len() > 16 {
+        if self.samples.len() > 32 {
             self.samples.pop_front();
         }
     }
 
     /// `(offset, slope)`: ticks = offset + slope·t; the nominal rate until
-    /// the samples span a fifth of a second.
+    /// the samples span two seconds, and never more than a quarter off it
+    /// (a busy host's samples are noisy; an emulated MCU's clock can run
+    /// slower than the host's, but not by that much).
     fn fit(&self) -> (f64, f64) {
         let n = self.samples.len() as f64;
         let (mt, mk) = self
@@ -330,13 +380,13 @@ impl Clock {
             .fold((0.0, 0.0), |(a, b), (t, k)| (a + t / n, b + k / n));
         let span =
             self.samples.back().map_or(0.0, |b| b.0) - self.samples.front().map_or(0.0, |f| f.0);
-        let slope = if span > 0.2 {
+        let slope = if span > 2.0 {
             let (mut sxy, mut sxx) = (0.0, 0.0);
             for (t, k) in &self.samples {
                 sxy += (t - mt) * (k - mk);
                 sxx += (t - mt) * (t - mt);
             }
-            sxy / sxx
+            (sxy / sxx).clamp(0.75 * self.hz, 1.25 * self.hz)
         } else {
             self.hz
         };
@@ -499,8 +549,8 @@ pub(super) fn run(
         ..Summary::default()
     };
     let shown = match (&sim, &qemu) {
-        (Some(_), _) => format!("simulated MCU at {path}"),
-        (_, Some(q)) => format!("{} under QEMU at {path}", q.machine),
+        (Some(_), _) => format!("the simulated MCU at {path}"),
+        (_, Some(q)) => format!("the {} under QEMU at {path}", q.machine),
         _ => path.clone(),
     };
     summary.ports.push((ctl.name.clone(), shown, 0));
@@ -518,6 +568,8 @@ pub(super) fn run(
         &channels,
         &mut summary,
     );
+    summary.elapsed = s.t0.elapsed().as_secs_f64();
+    summary.planned_elapsed = motion.plan.duration();
     summary.bytes = s.report.blocks;
     summary.onboard = Some(s.report.clone());
     if let Some(r) = sim {
@@ -541,10 +593,20 @@ fn session(
     channels: &[u8],
     summary: &mut Summary,
 ) -> Result<bool> {
+    // An MCU that already runs (a host before this one, killed) sends its
+    // status with the sequence number it expects: start from that one.
+    s.poll(Duration::from_millis(100))?;
+    if let Some(seq) = s.heard_seq {
+        (s.send_seq, s.acked) = (u64::from(seq), u64::from(seq));
+    }
+    s.inbox.clear();
     // QEMU's first bytes can take a second to come through.
-    let id = match s.ask(Message::Identify, Duration::from_secs(10), |m| {
-        matches!(m, Message::Identity(_))
-    })? {
+    let id = match s
+        .ask(Message::Identify, Duration::from_secs(10), |m| {
+            matches!(m, Message::Identity(_))
+        })?
+        .0
+    {
         Message::Identity(i) => i,
         _ => unreachable!("asked for an identity"),
     };
@@ -634,18 +696,31 @@ fn watch<E: Engine>(
         samples: VecDeque::new(),
         hz,
     };
+    // A sample from a slow round trip (a stalled line, or an answer to an
+    // earlier copy of the query) says little about when the MCU read its
+    // clock: kept only within 50 ms.
     let sync = |s: &mut Session, clock: &mut Clock| -> Result<()> {
-        let sent = s.t0.elapsed().as_secs_f64();
-        if let Message::Clock(t) = s.ask(Message::GetClock, Duration::from_secs(2), |m| {
+        let (m, sent) = s.ask(Message::GetClock, Duration::from_secs(5), |m| {
             matches!(m, Message::Clock(_))
-        })? {
-            let back = s.t0.elapsed().as_secs_f64();
+        })?;
+        let back = s.t0.elapsed().as_secs_f64();
+        if let Message::Clock(t) = m
+            && back - sent < 0.05
+        {
             clock.add((sent + back) / 2.0, t);
         }
         Ok(())
     };
-    for _ in 0..4 {
+    for _ in 0..40 {
+        if clock.samples.len() >= 4 {
+            break;
+        }
         sync(s, &mut clock)?;
+    }
+    if clock.samples.is_empty() {
+        return Err(anyhow!(
+            "no clock round trip of the MCU came back within 50 ms"
+        ));
     }
     let base = (clock.at(s.t0.elapsed().as_secs_f64()) + LEAD_S * hz).round() as u32;
     let segs = segments(pieces, channels, base, hz, id.numeric)?;
@@ -654,6 +729,7 @@ fn watch<E: Engine>(
     let queue_room = usize::from(id.queue).saturating_sub(2).max(1);
     let (mut next, mut last_sync) = (0usize, Instant::now());
     let mut last_status: Option<Status> = None;
+    let mut last_report = Instant::now();
     let mut good = true;
     loop {
         if interrupts.load(Ordering::Relaxed) > 0 {
@@ -692,16 +768,22 @@ fn watch<E: Engine>(
             next += 1;
             s.report.sent = next;
         }
-        if last_sync.elapsed() > Duration::from_millis(500) {
+        if last_sync.elapsed() > Duration::from_millis(500) && s.pending.len() < WINDOW {
             sync(s, &mut clock)?;
             last_sync = Instant::now();
         } else {
-            s.send(&[Message::GetStatus])?;
-            s.poll(Duration::from_millis(20))?;
+            // The firmware reports at 50 Hz by itself; a quiet MCU (the
+            // simulated one answers only what it is sent) is asked.
+            if last_report.elapsed() > Duration::from_millis(60) && s.pending.len() < WINDOW {
+                s.send(&[Message::GetStatus])?;
+                last_report = Instant::now();
+            }
+            s.poll(Duration::from_millis(10))?;
         }
         while let Some(m) = s.inbox.pop_front() {
             match m {
                 Message::Status(st) => {
+                    last_report = Instant::now();
                     if good && mirror.check(&st) {
                         s.report.matched = st.executed;
                     } else {

@@ -158,7 +158,7 @@ impl std::fmt::Display for Summary {
             let to = self.ports.first().map_or("", |p| p.1.as_str());
             writeln!(
                 f,
-                "streamed to the {to} in {:.3} s (motion {:.3} s)",
+                "streamed to {to} in {:.3} s (the motion: {:.3} s)",
                 self.elapsed, self.planned_elapsed
             )?;
             return write!(f, "{o}");

@@ -1,0 +1,308 @@
+//! The motion on the microcontroller (`protocol = "link"`): the real tool
+//! against the onboard firmware under QEMU on both boards, and against the
+//! in-process simulated MCU; a faulty line between them; either end dying.
+//! Every tick's duty the firmware sets must equal the host's own run of the
+//! same executor, bit for bit: the summary's telemetry line says how many.
+#![allow(
+    clippy::unwrap_used,
+    clippy::expect_used,
+    clippy::panic,
+    clippy::indexing_slicing
+)]
+
+mod common;
+
+use common::*;
+use servoease::proto::Decoder as _;
+use servoease::proto::link::{self, BlockDecoder, Message};
+use servoease_cli::qemu::{Machine, Qemu};
+use std::io::{Read, Write};
+use std::path::Path;
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
+use std::time::{Duration, Instant};
+
+/// One QEMU at a time: several at once on a two-core machine starve each
+/// other's emulated clocks.
+static QEMU: std::sync::Mutex<()> = std::sync::Mutex::new(());
+
+fn one_qemu() -> std::sync::MutexGuard<'static, ()> {
+    QEMU.lock()
+        .unwrap_or_else(std::sync::PoisonError::into_inner)
+}
+
+const DEMO: &str = concat!(
+    env!("CARGO_MANIFEST_DIR"),
+    "/../examples/motions/onboard.toml"
+);
+
+/// `(matched, reported)` from the summary's telemetry line.
+fn telemetry(stderr: &str) -> (u32, u32) {
+    let line = stderr
+        .lines()
+        .find(|l| l.starts_with("telemetry: "))
+        .unwrap_or_else(|| panic!("no telemetry line in:\n{stderr}"));
+    let w: Vec<&str> = line.split_whitespace().collect();
+    (w[1].parse().unwrap(), w[3].parse().unwrap())
+}
+
+/// The planned duration of the demo, from `servoease plan`.
+fn demo_duration() -> f64 {
+    let (t, _) = planned(Path::new(DEMO));
+    *t.last().unwrap()
+}
+
+/// Every tick of the motion and its hold after it: at least the planned
+/// duration's worth of ticks (the count starts at the first segment).
+fn assert_all_ticks(stderr: &str, hz: f64) {
+    let (matched, reported) = telemetry(stderr);
+    let planned = (demo_duration() * hz).round() as u32;
+    assert_eq!(matched, reported, "{stderr}");
+    assert!(
+        reported >= planned,
+        "{reported} ticks reported, {planned} planned:\n{stderr}"
+    );
+}
+
+#[test]
+fn the_onboard_demo_runs_on_the_simulated_mcu_and_every_tick_matches() {
+    let out = run(&["stream", DEMO, "--sim", "--quiet"]);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "{err}");
+    assert!(err.contains("simulated MCU"), "{err}");
+    assert_all_ticks(&err, 1000.0);
+}
+
+#[test]
+fn under_qemu_every_tick_s_duty_equals_the_host_s_on_both_boards() {
+    let _one = one_qemu();
+    for (machine, hz, numeric) in [("m4f", 1000.0, "f32"), ("m0", 500.0, "fixed point")] {
+        let out = run(&["stream", DEMO, "--qemu", machine, "--quiet"]);
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert!(out.status.success(), "{machine}: {err}");
+        assert!(err.contains(numeric), "{machine}: {err}");
+        assert_all_ticks(&err, hz);
+    }
+}
+
+/// Between the tool and QEMU: `share` of the bytes each way get a bit
+/// flipped; host to MCU, a block in ten is dropped and one in ten sent
+/// twice; once, after a second, nothing goes to the MCU for 200 ms.
+struct Proxy {
+    path: String,
+    stop: Arc<AtomicBool>,
+    /// Bytes flipped, blocks dropped, blocks doubled.
+    counts: Arc<[AtomicU64; 3]>,
+}
+
+impl Proxy {
+    fn start(device: &str, share: f64) -> Proxy {
+        use serialport::SerialPort;
+        let (master, slave) = serialport::TTYPort::pair().unwrap();
+        let path = slave.name().unwrap();
+        drop(slave);
+        let dev = serialport::new(device, 115_200)
+            .timeout(Duration::from_millis(5))
+            .open_native()
+            .unwrap();
+        let stop = Arc::new(AtomicBool::new(false));
+        let counts = Arc::new([AtomicU64::new(0), AtomicU64::new(0), AtomicU64::new(0)]);
+        let ends = [
+            (
+                master.try_clone_native().unwrap(),
+                dev.try_clone_native().unwrap(),
+            ),
+            (dev, master),
+        ];
+        for (dir, (mut from, mut to)) in ends.into_iter().enumerate() {
+            let (stop, counts) = (stop.clone(), counts.clone());
+            from.set_timeout(Duration::from_millis(5)).unwrap();
+            std::thread::spawn(move || {
+                let mut s = 0x1234_5678u64 + dir as u64;
+                let mut lcg = move || {
+                    s = s
+                        .wrapping_mul(6364136223846793005)
+                        .wrapping_add(1442695040888963407);
+                    (s >> 11) as f64 / (1u64 << 53) as f64
+                };
+                let (mut buf, mut block) = ([0u8; 256], Vec::new());
+                let start = Instant::now();
+                let mut stalled = false;
+                while !stop.load(Ordering::Relaxed) {
+                    match from.read(&mut buf) {
+                        Ok(n) if n > 0 => {
+                            for &b in &buf[..n] {
+                                let mut b = b;
+                                if lcg() < share {
+                                    b ^= 1 << ((lcg() * 8.0) as u32 % 8);
+                                    counts[0].fetch_add(1, Ordering::Relaxed);
+                                }
+                                block.push(b);
+                                if b != link::SYNC {
+                                    continue;
+                                }
+                                let chunk = std::mem::take(&mut block);
+                                if dir == 0 && !stalled && start.elapsed() > Duration::from_secs(1)
+                                {
+                                    stalled = true;
+                                    std::thread::sleep(Duration::from_millis(200));
+                                }
+                                let r = lcg();
+                                let times = if dir == 0 && r < 0.1 {
+                                    counts[1].fetch_add(1, Ordering::Relaxed);
+                                    0
+                                } else if dir == 0 && r < 0.2 {
+                                    counts[2].fetch_add(1, Ordering::Relaxed);
+                                    2
+                                } else {
+                                    1
+                                };
+                                // Before the tool opens its end, the
+                                // MCU's reports go nowhere.
+                                for _ in 0..times {
+                                    let _ = to.write_all(&chunk);
+                                }
+                            }
+                        }
+                        Ok(_) => {}
+                        // Before the tool opens its end, after it closes
+                        // it, or a pseudo-terminal's passing hiccup: wait.
+                        Err(_) => std::thread::sleep(Duration::from_millis(2)),
+                    }
+                }
+                stop.store(true, Ordering::Relaxed);
+            });
+        }
+        Proxy { path, stop, counts }
+    }
+}
+
+impl Drop for Proxy {
+    fn drop(&mut self) {
+        self.stop.store(true, Ordering::Relaxed);
+    }
+}
+
+#[test]
+fn a_faulty_line_loses_no_segment_and_runs_none_twice() {
+    let _one = one_qemu();
+    let dir = scratch("onboard-faulty");
+    let log = dir.join("link.csv");
+    let qemu = Qemu::boot(Machine::M4f).unwrap();
+    let proxy = Proxy::start(&qemu.path, 0.01);
+    let out = run(&[
+        "stream",
+        DEMO,
+        "--port",
+        &proxy.path,
+        "--quiet",
+        "--log",
+        log.to_str().unwrap(),
+    ]);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "{err}");
+    let [flipped, dropped, doubled] = [0, 1, 2].map(|i| proxy.counts[i].load(Ordering::Relaxed));
+    assert!(
+        flipped > 0 && dropped > 0 && doubled > 0,
+        "{flipped} {dropped} {doubled}"
+    );
+    // A segment lost or carried out twice would change the duties: every
+    // tick still equals the plan, and the motion ends on the MCU's clock.
+    assert_all_ticks(&err, 1000.0);
+    let again: u64 = err
+        .lines()
+        .find_map(|l| l.strip_prefix("uploaded "))
+        .and_then(|l| l.split(" (").nth(1))
+        .and_then(|l| l.split(' ').next())
+        .unwrap()
+        .parse()
+        .unwrap();
+    assert!(again > 0, "{err}");
+    // The log holds every block sent, its retransmissions too.
+    let text = std::fs::read_to_string(&log).unwrap();
+    let sent = text.lines().filter(|l| l.contains(",sent,")).count() as u64;
+    let blocks: u64 = err
+        .lines()
+        .find_map(|l| l.strip_prefix("uploaded "))
+        .and_then(|l| l.split(" in ").nth(1))
+        .and_then(|l| l.split(' ').next())
+        .unwrap()
+        .parse()
+        .unwrap();
+    assert_eq!(sent, blocks, "{err}");
+    assert_eq!(
+        text.lines().filter(|l| l.contains(",sent again,")).count() as u64,
+        again
+    );
+}
+
+#[test]
+fn qemu_killed_mid_move_ends_the_stream_within_a_second() {
+    let _one = one_qemu();
+    let mut qemu = Qemu::boot(Machine::M4f).unwrap();
+    let mut child = spawn(&["stream", DEMO, "--port", &qemu.path, "--quiet"]);
+    std::thread::sleep(Duration::from_millis(2500));
+    qemu.kill();
+    let killed = Instant::now();
+    let status = child.wait().unwrap();
+    let took = killed.elapsed();
+    let mut err = String::new();
+    child
+        .stderr
+        .take()
+        .unwrap()
+        .read_to_string(&mut err)
+        .unwrap();
+    assert_eq!(status.code(), Some(1), "{err}");
+    assert!(took < Duration::from_millis(1500), "{took:?}: {err}");
+    assert!(err.contains("MCU"), "{err}");
+}
+
+#[test]
+fn the_host_killed_mid_move_leaves_the_mcu_running_out_its_queue_and_holding() {
+    let _one = one_qemu();
+    let qemu = Qemu::boot(Machine::M4f).unwrap();
+    let mut child = spawn(&["stream", DEMO, "--port", &qemu.path, "--quiet"]);
+    std::thread::sleep(Duration::from_millis(2000));
+    child.kill().unwrap();
+    let _ = child.wait();
+    // Listen to the MCU's own status reports until it has held still for
+    // 40 of them (0.8 s) with its queue empty, for up to 10 s.
+    let mut port = serialport::new(&qemu.path, 115_200)
+        .timeout(Duration::from_millis(20))
+        .open()
+        .unwrap();
+    let (mut dec, mut statuses, mut buf) = (BlockDecoder::new(), Vec::new(), [0u8; 512]);
+    let until = Instant::now() + Duration::from_secs(10);
+    let held = |st: &[link::Status]| {
+        st.len() >= 40 && {
+            let tail = &st[st.len() - 40..];
+            tail.iter()
+                .all(|s| s.depth == 0 && s.duties == tail[0].duties)
+        }
+    };
+    while Instant::now() < until && !held(&statuses) {
+        if let Ok(n) = port.read(&mut buf) {
+            dec.feed(&buf[..n], |r| {
+                if let Ok(b) = r {
+                    for m in link::messages(&b.payload).flatten() {
+                        if let Message::Status(s) = m {
+                            statuses.push(s);
+                        }
+                    }
+                }
+            });
+        }
+    }
+    assert!(held(&statuses), "{:?}", statuses.last());
+    // It ran on after the host died, through what it had queued (the
+    // servos are driven, at the last segment's end), then held, its clock
+    // going on.
+    let tail = &statuses[statuses.len() - 40..];
+    assert!(tail[0].duties.iter().take(2).all(|&d| d > 0), "{tail:?}");
+    assert!(tail.windows(2).all(|w| w[1].ticks > w[0].ticks));
+    assert!(
+        statuses.iter().any(|s| s.depth > 0),
+        "it had nothing queued when the host died"
+    );
+}
