@@ -75,6 +75,9 @@ fn the_onboard_demo_runs_on_the_simulated_mcu_and_every_tick_matches() {
 
 #[test]
 fn under_qemu_every_tick_s_duty_equals_the_host_s_on_both_boards() {
+    if no_qemu() {
+        return;
+    }
     let _one = one_qemu();
     for (machine, hz, numeric) in [("m4f", 1000.0, "f32"), ("m0", 500.0, "fixed point")] {
         let out = run(&["stream", DEMO, "--qemu", machine, "--quiet"]);
@@ -185,6 +188,9 @@ impl Drop for Proxy {
 
 #[test]
 fn a_faulty_line_loses_no_segment_and_runs_none_twice() {
+    if no_qemu() {
+        return;
+    }
     let _one = one_qemu();
     let dir = scratch("onboard-faulty");
     let log = dir.join("link.csv");
@@ -238,6 +244,9 @@ fn a_faulty_line_loses_no_segment_and_runs_none_twice() {
 
 #[test]
 fn qemu_killed_mid_move_ends_the_stream_within_a_second() {
+    if no_qemu() {
+        return;
+    }
     let _one = one_qemu();
     let mut qemu = Qemu::boot(Machine::M4f).unwrap();
     let mut child = spawn(&["stream", DEMO, "--port", &qemu.path, "--quiet"]);
@@ -260,6 +269,9 @@ fn qemu_killed_mid_move_ends_the_stream_within_a_second() {
 
 #[test]
 fn the_host_killed_mid_move_leaves_the_mcu_running_out_its_queue_and_holding() {
+    if no_qemu() {
+        return;
+    }
     let _one = one_qemu();
     let qemu = Qemu::boot(Machine::M4f).unwrap();
     let mut child = spawn(&["stream", DEMO, "--port", &qemu.path, "--quiet"]);
