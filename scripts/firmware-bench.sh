@@ -18,8 +18,8 @@ plugin=$("$tools/qemu-insn-count/build.sh" target/insn_count.so)
 mkdir -p target
 # The regions of examples/firmware/src/main.rs `bench` (f32) and of
 # src/bin/fixed.rs `bench` (I16F16), in order.
-f32_names="piecewise-sine|trapezoid-plan|slerp|table-lookup-256|encode-maestro-6|sync3-eval|sine|const-accel|trapezoid-eval|calibrate-6"
-fixed_names="piecewise-sine|sine|const-accel|eased3-eval|calibrate-and-encode-maestro-6|trapezoid-eval|sync3-eval|table-lookup-256|keyed5-eval|mul-fixed-crate|mul-core"
+f32_names="piecewise-sine|trapezoid-plan|slerp|table-lookup-256|encode-maestro-6|sync3-eval|sine|const-accel|trapezoid-eval|calibrate-6|onboard-tick-6"
+fixed_names="piecewise-sine|sine|const-accel|eased3-eval|calibrate-and-encode-maestro-6|trapezoid-eval|sync3-eval|table-lookup-256|keyed5-eval|mul-fixed-crate|mul-core|onboard-tick-6"
 # measure TARGET SHORT BIN TYPE NAMES QEMU-MACHINE-ARGS: size and
 # instructions per operation.
 measure() {
@@ -48,6 +48,12 @@ measure thumbv6m-none-eabi thumbv6m servoease-firmware f32 "$f32_names" $m0
 # The fixed-point path: integer instructions only.
 measure thumbv6m-none-eabi thumbv6m fixed i16f16 "$fixed_names" $m0
 measure thumbv7em-none-eabihf thumbv7em fixed i16f16 "$fixed_names" $m4
+# The onboard firmware (the link's MCU) on both boards.
+for t in thumbv7em-none-eabihf:thumbv7em thumbv6m-none-eabi:thumbv6m; do
+  (cd examples/firmware && cargo build --release -q --target "${t%%:*}" --bin onboard)
+  arm-none-eabi-size "examples/firmware/target/${t%%:*}/release/onboard" \
+    | awk -v s="${t##*:}" 'NR == 2 { printf "size %s text=%d data=%d bss=%d bin=onboard\n", s, $1, $2, $3 }'
+done
 # One kind of move, the table lookup and one codec: the size goal.
 (cd examples/firmware && cargo build --release -q --target thumbv6m-none-eabi --bin small)
 arm-none-eabi-size examples/firmware/target/thumbv6m-none-eabi/release/small \

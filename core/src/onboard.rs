@@ -541,9 +541,8 @@ impl<E: Engine, const Q: usize, const O: usize> Executor<E, Q, O> {
         for ((d, out), servo) in duties.iter_mut().zip(&self.outputs).zip(servos.iter_mut()) {
             match (&out.cal, out.pos) {
                 (Some(cal), Some(p)) => {
-                    let us = E::pulse(cal, p);
-                    servo.set_pulse_us(us)?;
-                    *d = servo.duty_for(us);
+                    servo.set_pulse_us(E::pulse(cal, p))?;
+                    *d = servo.duty();
                 }
                 _ => servo.off()?,
             }

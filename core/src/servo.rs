@@ -170,6 +170,8 @@ fn round_half_away<F: Float>(x: F) -> i32 {
 #[derive(Debug)]
 pub struct PwmServo<P> {
     pwm: P,
+    /// The duty last set.
+    duty: u16,
     period_us: u32,
     min_us: u32,
     max_us: u32,
@@ -205,16 +207,26 @@ impl<P: SetDutyCycle> PwmServo<P> {
             period_us,
             min_us,
             max_us,
+            duty: 0,
         })
     }
 
     /// The duty value for a pulse of `us` (after limiting).
     pub fn duty_for(&self, us: u32) -> u16 {
         let us = us.clamp(self.min_us, self.max_us);
-        let max = u64::from(self.pwm.max_duty_cycle());
+        let max = self.pwm.max_duty_cycle();
+        // Every servo period fits 16 bits of µs: then the product and the
+        // rounding fit 32 bits, and the division is one instruction on a
+        // Cortex-M3/M4 (a short routine on an M0) instead of a 64-bit
+        // division routine. The same value either way.
+        if let (Ok(us16), Ok(period)) = (u16::try_from(us), u16::try_from(self.period_us)) {
+            let (p, m) = (u32::from(period), u32::from(max));
+            let duty = (u32::from(us16) * m + p / 2) / p;
+            return u16::try_from(duty.min(m)).unwrap_or(u16::MAX);
+        }
         let period = u64::from(self.period_us);
-        let duty = (u64::from(us) * max + period / 2) / period;
-        u16::try_from(duty.min(max)).unwrap_or(u16::MAX)
+        let duty = (u64::from(us) * u64::from(max) + period / 2) / period;
+        u16::try_from(duty.min(u64::from(max))).unwrap_or(u16::MAX)
     }
 
     /// Sets a pulse of `us` microseconds, limited to the servo's range; the
@@ -226,6 +238,7 @@ impl<P: SetDutyCycle> PwmServo<P> {
         let applied = us.clamp(self.min_us, self.max_us);
         let duty = self.duty_for(us);
         self.pwm.set_duty_cycle(duty)?;
+        self.duty = duty;
         Ok(Mapped {
             value: i32::try_from(applied).unwrap_or(i32::MAX),
             clamped: false,
@@ -272,7 +285,14 @@ impl<P: SetDutyCycle> PwmServo<P> {
     /// # Errors
     /// The PWM's own error.
     pub fn off(&mut self) -> Result<(), P::Error> {
-        self.pwm.set_duty_cycle(0)
+        self.pwm.set_duty_cycle(0)?;
+        self.duty = 0;
+        Ok(())
+    }
+
+    /// The duty cycle last set (0 before any, and after [`PwmServo::off`]).
+    pub fn duty(&self) -> u16 {
+        self.duty
     }
 
     /// The PWM channel.
@@ -346,6 +366,37 @@ mod tests {
             assert_eq!(ma, mb, "{xf}");
         }
         assert_eq!(a.release().log, b.release().log);
+    }
+
+    #[test]
+    fn the_duty_is_the_64_bit_rounding_for_every_pulse_and_period() {
+        for (max, period) in [
+            (4095, 20_000),
+            (65_535, 65_535),
+            (20_000, 20_000),
+            (1000, 3000),
+            (65_535, 100_000),
+        ] {
+            let s = PwmServo::with_period(
+                Recorder {
+                    max,
+                    log: std::vec::Vec::new(),
+                },
+                period,
+                0,
+                period,
+            )
+            .unwrap();
+            for us in (0..=period).step_by(7).chain([period]) {
+                let want =
+                    (u64::from(us) * u64::from(max) + u64::from(period) / 2) / u64::from(period);
+                assert_eq!(
+                    u64::from(s.duty_for(us)),
+                    want.min(u64::from(max)),
+                    "{us} of {period} at {max}"
+                );
+            }
+        }
     }
 
     #[test]

@@ -31,6 +31,16 @@ fn one_qemu() -> std::sync::MutexGuard<'static, ()> {
         .unwrap_or_else(std::sync::PoisonError::into_inner)
 }
 
+/// `scripts/test.sh`'s switch for machines without QEMU: the QEMU tests
+/// say they were skipped.
+fn no_qemu() -> bool {
+    let skip = std::env::var("SERVOEASE_SKIP_QEMU").is_ok_and(|v| v == "1");
+    if skip {
+        eprintln!("skipped: SERVOEASE_SKIP_QEMU=1");
+    }
+    skip
+}
+
 const DEMO: &str = concat!(
     env!("CARGO_MANIFEST_DIR"),
     "/../examples/motions/onboard.toml"

@@ -137,6 +137,17 @@ impl<const A: usize, E: FixedShape> FixedMove<A, E> {
             .map(|ax| I16F16::from_bits(ax.from.wrapping_add(ax.travel)))
     }
 
+    /// Each axis's position alone at `t` seconds (as [`FixedMove::eval`],
+    /// without the velocity and acceleration: a third of the multiplies,
+    /// for an executor that only sets outputs).
+    pub fn positions(&self, t: I16F16) -> [I16F16; A] {
+        let t = t.to_bits().clamp(0, self.duration.to_bits());
+        let u = self.per_s.apply_round(t).min(ONE16);
+        let (s, _, _) = self.ease.eval_raw(u);
+        self.axes
+            .map(|ax| I16F16::from_bits(ax.from.wrapping_add(mul_shr(ax.travel, s, 30))))
+    }
+
     /// Each axis at `t` seconds from the start (clamped to the move):
     /// exactly `from` at the start and `to` at the end (where the ease's
     /// position is exactly 0 and 1).
@@ -431,6 +442,10 @@ mod tests {
                 );
             }
             assert_eq!(fx.eval(q(1e4)).map(|s| s.pos), to.map(q));
+            for i in 0..=50 {
+                let t = q(mv.duration() * f64::from(i) / 50.0);
+                assert_eq!(fx.positions(t), fx.eval(t).map(|s| s.pos));
+            }
             assert_eq!(fx.end(), to.map(q));
             assert_eq!(fx.start(), from.map(q));
         }

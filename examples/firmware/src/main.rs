@@ -20,6 +20,8 @@ use servoease::{
 };
 
 mod bench;
+#[path = "onboard/outputs.rs"]
+mod outputs;
 use bench::region;
 
 #[entry]
@@ -160,6 +162,12 @@ fn bench() -> Result<(), servoease::Error> {
             sum += cal.map(i as f32 * 1.7 - 80.0 + f32::from(ch)).value;
         }
         black_box(sum);
+    });
+    // 11. One onboard executor tick, six outputs moving (the link's MCU).
+    let mut ex = outputs::busy::<servoease::onboard::F32Engine, 4>(1000, |x: f32| x.to_bits());
+    let mut servos = outputs::servos().ok_or(servoease::Error::OutOfRange)?;
+    region(|_| {
+        black_box(ex.tick(&mut servos).ok());
     });
     Ok(())
 }

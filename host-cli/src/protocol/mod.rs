@@ -334,7 +334,10 @@ mod tests {
     #[test]
     fn every_protocol_is_registered_once_under_its_own_name() {
         let names = names();
-        assert_eq!(names, ["maestro", "ssc32", "dynamixel", "lx16a", "feetech"]);
+        assert_eq!(
+            names,
+            ["maestro", "ssc32", "dynamixel", "lx16a", "feetech", "link"]
+        );
         for (info, _) in REGISTRY {
             assert_eq!(find(info.name).map(|e| e.0.name), Some(info.name));
             for a in info.aliases {

@@ -26,6 +26,8 @@ include!(concat!(env!("OUT_DIR"), "/plans.rs"));
 mod bench;
 #[path = "../fixed_run.rs"]
 mod fixed_run;
+#[path = "../onboard/outputs.rs"]
+mod outputs;
 use bench::region;
 
 #[entry]
@@ -126,6 +128,14 @@ fn bench() -> Result<(), servoease::Error> {
             black_box(u(i)),
             black_box(I16F16::from_bits(0x1_8000)),
         ));
+    });
+    // 12. One onboard executor tick, six outputs moving (the link's MCU).
+    let mut ex = outputs::busy::<servoease::onboard::FixedEngine, 4>(1000, |x: f32| {
+        I16F16::from_num(x).to_bits() as u32
+    });
+    let mut servos = outputs::servos().ok_or(servoease::Error::OutOfRange)?;
+    region(|_| {
+        black_box(ex.tick(&mut servos).ok());
     });
     Ok(())
 }

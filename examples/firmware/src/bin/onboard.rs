@@ -15,12 +15,13 @@ use core::sync::atomic::{AtomicU32, Ordering};
 use cortex_m::peripheral::syst::SystClkSource;
 use cortex_m_rt::{entry, exception};
 use embedded_io::{Read, ReadReady, Write};
-use servoease::PwmServo;
 use servoease::onboard::{Endpoint, Executor};
 use servoease::proto::link::Message;
 
 #[path = "../bench.rs"]
 mod bench;
+#[path = "../onboard/outputs.rs"]
+mod outputs;
 #[path = "../onboard/uart.rs"]
 mod uart;
 
@@ -39,8 +40,7 @@ const TICK_HZ: u32 = 500;
 #[cfg(microbit)]
 const CORE_HZ: u32 = 16_000_000;
 
-/// Outputs driven, and segments queued at most.
-const OUTPUTS: usize = 6;
+/// Segments queued at most.
 #[cfg(not(microbit))]
 const QUEUE: usize = 32;
 #[cfg(microbit)]
@@ -57,35 +57,15 @@ fn SysTick() {
     );
 }
 
-/// A PWM channel that keeps its duty: 20 000 counts a 20 ms period, 1 µs
-/// a count.
-struct Recorder(u16);
-
-impl embedded_hal::pwm::ErrorType for Recorder {
-    type Error = core::convert::Infallible;
-}
-
-impl embedded_hal::pwm::SetDutyCycle for Recorder {
-    fn max_duty_cycle(&self) -> u16 {
-        20_000
-    }
-    fn set_duty_cycle(&mut self, duty: u16) -> Result<(), Self::Error> {
-        self.0 = duty;
-        Ok(())
-    }
-}
-
 #[entry]
 fn main() -> ! {
     let Some(mut cp) = cortex_m::Peripherals::take() else {
         bench::exit(false)
     };
-    let mut servos: [PwmServo<Recorder>; OUTPUTS] =
-        core::array::from_fn(|_| match PwmServo::new(Recorder(0), 500, 2500) {
-            Ok(s) => s,
-            Err(_) => bench::exit(false),
-        });
-    let mut ex = Executor::<Engine, QUEUE, OUTPUTS>::new(TICK_HZ);
+    let Some(mut servos) = outputs::servos() else {
+        bench::exit(false)
+    };
+    let mut ex = Executor::<Engine, QUEUE, { outputs::OUTPUTS }>::new(TICK_HZ);
     let mut ep = Endpoint::new();
     let mut uart = uart::Uart::take();
     cp.SYST.set_clock_source(SystClkSource::Core);
