@@ -85,8 +85,8 @@ fi
 
 step "no soft-float routine in the fixed-point firmwares (nm)"
 command -v arm-none-eabi-nm >/dev/null || apt_install binutils-arm-none-eabi
-(cd examples/firmware && cargo build -q --release --target thumbv6m-none-eabi --bin fixed --bin small)
-for elf in examples/firmware/target/thumbv6m-none-eabi/release/{fixed,small}; do
+(cd examples/firmware && cargo build -q --release --target thumbv6m-none-eabi --bin fixed --bin small --bin onboard)
+for elf in examples/firmware/target/thumbv6m-none-eabi/release/{fixed,small,onboard}; do
   # The compiler-builtins names for float arithmetic, comparison and
   # conversion (ARM EABI and generic), e.g. __aeabi_fadd, __addsf3, __floatsisf.
   float=$(arm-none-eabi-nm "$elf" | awk '{ print $NF }' \

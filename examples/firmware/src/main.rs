@@ -164,7 +164,11 @@ fn bench() -> Result<(), servoease::Error> {
         black_box(sum);
     });
     // 11. One onboard executor tick, six outputs moving (the link's MCU).
-    let mut ex = outputs::busy::<servoease::onboard::F32Engine, 4>(1000, |x: f32| x.to_bits());
+    let mut ex = outputs::busy::<servoease::onboard::F32Engine, 4>(
+        1000,
+        |d| (d as f32).to_bits(),
+        |k| (k as f32 / 1000.0).to_bits(),
+    );
     let mut servos = outputs::servos().ok_or(servoease::Error::OutOfRange)?;
     region(|_| {
         black_box(ex.tick(&mut servos).ok());

@@ -130,9 +130,11 @@ fn bench() -> Result<(), servoease::Error> {
         ));
     });
     // 12. One onboard executor tick, six outputs moving (the link's MCU).
-    let mut ex = outputs::busy::<servoease::onboard::FixedEngine, 4>(1000, |x: f32| {
-        I16F16::from_num(x).to_bits() as u32
-    });
+    let mut ex = outputs::busy::<servoease::onboard::FixedEngine, 4>(
+        1000,
+        |d| (d << 16) as u32,
+        |k| ((k << 16) / 1000) as u32,
+    );
     let mut servos = outputs::servos().ok_or(servoease::Error::OutOfRange)?;
     region(|_| {
         black_box(ex.tick(&mut servos).ok());

@@ -42,28 +42,33 @@ pub fn servos() -> Option<[PwmServo<Recorder>; OUTPUTS]> {
 
 /// An executor at `hz` with all six outputs calibrated (−90..90 onto
 /// 1000..2000 µs) and one half-sine-acceleration segment moving all six,
-/// started: what one tick of a busy MCU costs. `w` writes a number in the
-/// engine's type.
+/// started: what one tick of a busy MCU costs. `deg` writes whole degrees
+/// in the engine's type, `milli` thousandths (integers in, so that the
+/// fixed-point firmware stays free of float).
 #[allow(dead_code)] // The onboard firmware runs the host's queue instead.
-pub fn busy<E: Engine, const Q: usize>(hz: u32, w: impl Fn(f32) -> u32) -> Executor<E, Q, OUTPUTS> {
+pub fn busy<E: Engine, const Q: usize>(
+    hz: u32,
+    deg: impl Fn(i32) -> u32,
+    milli: impl Fn(i32) -> u32,
+) -> Executor<E, Q, OUTPUTS> {
     let mut ex = Executor::<E, Q, OUTPUTS>::new(hz);
     let mut ignore = |_m: Message| {};
     let mut targets = servoease::heapless::Vec::new();
     for o in 0..OUTPUTS as u8 {
         let cfg = OutputConfig {
             output: o,
-            user_min: w(-90.0),
-            user_max: w(90.0),
+            user_min: deg(-90),
+            user_max: deg(90),
             out_min: 1000,
             out_max: 2000,
             offset: 0,
-            home: w(0.0),
+            home: deg(0),
         };
         ex.handle(&Message::Configure(cfg), &mut ignore);
         let _ = targets.push(Target {
             output: o,
-            from: w(-80.0 + f32::from(o)),
-            to: w(70.0 - f32::from(o)),
+            from: deg(-80 + i32::from(o)),
+            to: deg(70 - i32::from(o)),
         });
     }
     let seg = Segment {
@@ -71,8 +76,8 @@ pub fn busy<E: Engine, const Q: usize>(hz: u32, w: impl Fn(f32) -> u32) -> Execu
         start: 0,
         duration: hz * 60,
         shape: Shape::SineAccel {
-            t1: w(0.25),
-            t2: w(0.75),
+            t1: milli(250),
+            t2: milli(750),
         },
         targets,
     };
