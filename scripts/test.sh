@@ -31,6 +31,7 @@ fi
 step "cargo fmt --check"
 cargo fmt --all --check
 (cd examples/firmware && cargo fmt --check)
+(cd examples/firmware-rp2040 && cargo fmt --check)
 (cd core/fuzz && cargo fmt --check)
 
 step "cargo clippy --workspace --all-targets -- -D warnings (and with the core's fixed feature)"
@@ -53,6 +54,9 @@ step "firmware link check (no_std, no_main, thumbv7em-none-eabihf and thumbv6m-n
 (cd examples/firmware && cargo clippy --release -- -D warnings && cargo build --release)
 (cd examples/firmware && cargo clippy --release --target thumbv6m-none-eabi -- -D warnings \
   && cargo build --release --target thumbv6m-none-eabi)
+
+step "firmware for a real board, built not run (Raspberry Pi Pico: rp2040-hal, the onboard executor)"
+(cd examples/firmware-rp2040 && cargo clippy --release -- -D warnings && cargo build --release)
 
 if [ "${SERVOEASE_SKIP_QEMU:-0}" != 1 ]; then
   step "firmware under QEMU (Cortex-M4, MPS2-AN386)"

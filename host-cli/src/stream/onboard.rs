@@ -500,11 +500,6 @@ pub(super) fn run(
             "protocol \"link\": the file must have that controller alone (the MCU executes the whole motion on its clock)"
         ));
     };
-    if opts.verify {
-        return Err(anyhow!(
-            "--verify: the link reports its own telemetry, checked tick by tick; drop --verify"
-        ));
-    }
     if opts.dry_run {
         return Err(anyhow!(
             "--dry-run: the link uploads segments, there are no frames to print"
@@ -727,6 +722,17 @@ fn watch<E: Engine>(
     s.report.segments = segs.len();
     let end = segs.last().map_or(base, |g| g.start + g.duration);
     let queue_room = usize::from(id.queue).saturating_sub(2).max(1);
+    // Progress in MCU ticks of the motion.
+    let bar = opts.progress.then(|| {
+        let pb = indicatif::ProgressBar::new(u64::from(end - base));
+        pb.set_style(
+            indicatif::ProgressStyle::with_template(
+                "{bar:40} {pos}/{len} MCU ticks  {elapsed_precise} elapsed, {eta_precise} left",
+            )
+            .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
+        );
+        pb
+    });
     let (mut next, mut last_sync) = (0usize, Instant::now());
     let mut last_status: Option<Status> = None;
     let mut last_report = Instant::now();
@@ -810,14 +816,26 @@ fn watch<E: Engine>(
         }
         s.report.ticks_per_s = clock.fit().1;
         summary.frames = next as u64;
+        if let (Some(pb), Some(st)) = (&bar, &last_status) {
+            pb.set_position(u64::from(st.ticks.saturating_sub(base).min(end - base)));
+        }
         let finished = next == segs.len()
             && s.pending.is_empty()
             && last_status
                 .as_ref()
                 .is_some_and(|st| st.ticks > end && st.depth == 0);
         if finished {
-            summary.elapsed = s.t0.elapsed().as_secs_f64();
-            summary.planned_elapsed = motion.plan.duration();
+            if let Some(pb) = &bar {
+                pb.finish_and_clear();
+            }
+            // With --verify, telemetry that left the plan fails the stream.
+            if opts.verify && s.report.matched != s.report.reported {
+                return Err(anyhow!(
+                    "--verify: the MCU's duties left the plan after tick {} of {}",
+                    s.report.matched,
+                    s.report.reported
+                ));
+            }
             return Ok(false);
         }
     }
