@@ -288,22 +288,40 @@ fn the_host_killed_mid_move_leaves_the_mcu_running_out_its_queue_and_holding() {
     std::thread::sleep(Duration::from_millis(2000));
     child.kill().unwrap();
     let _ = child.wait();
-    // Listen to the MCU's own status reports until it has held still for
-    // 40 of them (0.8 s) with its queue empty, for up to 10 s.
-    let mut port = serialport::new(&qemu.path, 115_200)
+    // The MCU's own status reports, until it has held still for 40 of
+    // them (0.8 s) with its queue empty.
+    let statuses = held_statuses(&qemu.path);
+    assert!(holds(&statuses), "{:?}", statuses.last());
+    // It ran on after the host died, through what it had queued (the
+    // servos are driven, at the last segment's end), then held, its clock
+    // going on.
+    let tail = &statuses[statuses.len() - 40..];
+    assert!(tail[0].duties.iter().take(2).all(|&d| d > 0), "{tail:?}");
+    assert!(tail.windows(2).all(|w| w[1].ticks > w[0].ticks));
+    assert!(
+        statuses.iter().any(|s| s.depth > 0),
+        "it had nothing queued when the host died"
+    );
+}
+
+/// Whether the last 40 statuses have an empty queue and the same duties.
+fn holds(st: &[link::Status]) -> bool {
+    st.len() >= 40 && {
+        let tail = &st[st.len() - 40..];
+        tail.iter()
+            .all(|s| s.depth == 0 && s.duties == tail[0].duties)
+    }
+}
+
+/// The MCU's status reports on `path` until they hold (or 10 s pass).
+fn held_statuses(path: &str) -> Vec<link::Status> {
+    let mut port = serialport::new(path, 115_200)
         .timeout(Duration::from_millis(20))
         .open()
         .unwrap();
     let (mut dec, mut statuses, mut buf) = (BlockDecoder::new(), Vec::new(), [0u8; 512]);
     let until = Instant::now() + Duration::from_secs(10);
-    let held = |st: &[link::Status]| {
-        st.len() >= 40 && {
-            let tail = &st[st.len() - 40..];
-            tail.iter()
-                .all(|s| s.depth == 0 && s.duties == tail[0].duties)
-        }
-    };
-    while Instant::now() < until && !held(&statuses) {
+    while Instant::now() < until && !holds(&statuses) {
         if let Ok(n) = port.read(&mut buf) {
             dec.feed(&buf[..n], |r| {
                 if let Ok(b) = r {
@@ -316,15 +334,39 @@ fn the_host_killed_mid_move_leaves_the_mcu_running_out_its_queue_and_holding() {
             });
         }
     }
-    assert!(held(&statuses), "{:?}", statuses.last());
-    // It ran on after the host died, through what it had queued (the
-    // servos are driven, at the last segment's end), then held, its clock
-    // going on.
-    let tail = &statuses[statuses.len() - 40..];
-    assert!(tail[0].duties.iter().take(2).all(|&d| d > 0), "{tail:?}");
-    assert!(tail.windows(2).all(|w| w[1].ticks > w[0].ticks));
-    assert!(
-        statuses.iter().any(|s| s.depth > 0),
-        "it had nothing queued when the host died"
-    );
+    statuses
+}
+
+#[test]
+fn ctrl_c_asks_the_mcu_for_the_on_stop_action() {
+    if no_qemu() {
+        return;
+    }
+    let _one = one_qemu();
+    for (action, want) in [("home", [1500, 1500]), ("off", [0, 0])] {
+        let qemu = Qemu::boot(Machine::M4f).unwrap();
+        let args = [
+            "stream",
+            DEMO,
+            "--port",
+            &qemu.path,
+            "--quiet",
+            "--on-stop",
+            action,
+        ];
+        let out = interrupted(&args, Duration::from_millis(1800));
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(130), "{action}: {err}");
+        assert!(
+            err.contains(&format!("on-stop action: {action}")),
+            "{action}: {err}"
+        );
+        let statuses = held_statuses(&qemu.path);
+        assert!(holds(&statuses), "{action}: {:?}", statuses.last());
+        let last = statuses.last().unwrap();
+        // Home: pan and tilt at 0, the middle of 1000..2000 and
+        // 1200..1800 µs; off: duty 0. Stopped, in either case.
+        assert_eq!(last.duties[..2], want, "{action}: {last:?}");
+        assert_ne!(last.flags & link::Status::STOPPED, 0, "{action}: {last:?}");
+    }
 }
