@@ -49,6 +49,8 @@ step "core for the thumb targets"
 cargo build -p servoease --release --target thumbv6m-none-eabi
 cargo build -p servoease --release --target thumbv7em-none-eabihf
 cargo build -p servoease --release --features fixed --target thumbv6m-none-eabi
+cargo build -p servoease --release --features fixed,defmt --target thumbv6m-none-eabi
+cargo build -p servoease --release --features defmt --target thumbv7em-none-eabihf
 
 step "firmware link check (no_std, no_main, thumbv7em-none-eabihf and thumbv6m-none-eabi)"
 (cd examples/firmware && cargo clippy --release -- -D warnings && cargo build --release)

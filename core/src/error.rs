@@ -7,6 +7,7 @@ use core::fmt;
 /// Returned by the constructors of the ease functions, moves, curves and
 /// tables, so that evaluating them afterwards cannot fail. `Copy`, so it can
 /// be stored, compared and sent anywhere in a firmware.
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
 #[non_exhaustive]
 pub enum Error {

@@ -60,3 +60,34 @@ pub use servo::{Calibration, DEFAULT_PERIOD_US, Mapped, PwmServo};
 #[cfg(all(doctest, feature = "fixed"))]
 #[doc = include_str!("../../README.md")]
 struct WorkspaceReadme;
+
+/// With the `defmt` feature the public types log on target: checked here
+/// for a type of each module (the test compiles only if they implement
+/// `defmt::Format`).
+#[cfg(all(test, feature = "defmt"))]
+mod defmt_formats {
+    fn formats<T: defmt::Format>() {}
+
+    #[test]
+    fn the_public_types_implement_format() {
+        formats::<crate::Error>();
+        formats::<crate::Sample<f32>>();
+        formats::<crate::PiecewiseSine<f32>>();
+        formats::<crate::AnyEase<f32>>();
+        formats::<crate::Limits<f32>>();
+        formats::<crate::TimeOptimal<f32>>();
+        formats::<crate::Calibration<f32>>();
+        formats::<crate::Mapped>();
+        formats::<crate::Quat<f32>>();
+        formats::<crate::proto::Error>();
+        formats::<crate::proto::link::Message>();
+        formats::<crate::proto::maestro::Command>();
+        formats::<crate::onboard::Endpoint>();
+        #[cfg(feature = "fixed")]
+        {
+            formats::<crate::fixed::FixedEase>();
+            formats::<crate::fixed::FixedMove<3>>();
+            formats::<crate::fixed::FixedKeyed<8>>();
+        }
+    }
+}

@@ -88,6 +88,7 @@ pub trait Engine {
 }
 
 /// The closed-form eases a segment's shape names, in float.
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub enum LinkEase<F> {
     /// [`Linear`], also a dwell (`from = to`).
@@ -119,10 +120,12 @@ impl<F: Float> Ease<F> for LinkEase<F> {
 
 /// The `f32` path (a Cortex-M4F): position words are `f32` bits, time is
 /// `elapsed as f32 / tick_hz as f32` seconds.
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
 #[derive(Debug, Clone, Copy)]
 pub struct F32Engine;
 
 /// An `f32` segment.
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
 #[derive(Debug, Clone)]
 pub struct F32Plan {
     mv: Move<f32, LinkEase<f32>, MAX_OUTPUTS>,
@@ -194,11 +197,13 @@ impl Engine for F32Engine {
 /// The fixed-point path (a Cortex-M0, feature `fixed`): position words
 /// are `I16F16` bits, time is `elapsed / tick_hz` seconds in `I16F16`.
 #[cfg(feature = "fixed")]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
 #[derive(Debug, Clone, Copy)]
 pub struct FixedEngine;
 
 /// A fixed-point segment.
 #[cfg(feature = "fixed")]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
 #[derive(Debug, Clone)]
 pub struct FixedPlan {
     mv: crate::fixed::FixedMove<MAX_OUTPUTS>,
@@ -276,6 +281,7 @@ impl Engine for FixedEngine {
 }
 
 /// A queued segment.
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
 #[derive(Debug, Clone)]
 struct Queued<E: Engine> {
     id: u16,
@@ -293,6 +299,7 @@ impl<E: Engine> Queued<E> {
 }
 
 /// One output's state.
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
 #[derive(Debug, Clone)]
 struct Output<E: Engine> {
     cal: Option<E::Cal>,
@@ -306,6 +313,7 @@ const HOME_SECONDS: u32 = 1;
 
 /// The executor: `Q` segments queued at most, `O` outputs (at most
 /// [`MAX_OUTPUTS`]).
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
 #[derive(Debug, Clone)]
 pub struct Executor<E: Engine, const Q: usize, const O: usize> {
     tick_hz: u32,
@@ -564,6 +572,7 @@ impl<E: Engine, const Q: usize, const O: usize> Executor<E, Q, O> {
 /// replies, its sequence field acking the block (Klipper's MCU: an empty
 /// block with the expected number naks one out of order or damaged, once
 /// per run of damage).
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
 #[derive(Debug, Clone, Default)]
 pub struct Endpoint {
     dec: BlockDecoder,

@@ -25,6 +25,7 @@ use crate::profile::Profile;
 use crate::vector::{axpy, cross, dot, normalize, scale};
 
 /// Position, velocity and acceleration vectors at one instant on a path.
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct PathSample<F, const D: usize> {
     /// Position.
@@ -44,6 +45,7 @@ pub struct PathSample<F, const D: usize> {
 /// accuracy: `vel = P'·u̇`, `acc = P''·u̇² + P'·ü`, with
 /// `u̇ = du/ds·ṡ`, `ü = d²u/ds²·ṡ² + du/ds·s̈`, `ṡ = S'(t/T)/T`,
 /// `s̈ = S''(t/T)/T²`.
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
 #[derive(Debug, Clone, Copy)]
 pub struct PathMotion<'a, F, C: ?Sized, E, const D: usize, const N: usize> {
     _dim: core::marker::PhantomData<[F; D]>,
@@ -149,6 +151,7 @@ impl<F: Float, C: Curve<F, 3> + ?Sized, E: Ease<F>, const N: usize> PathMotion<'
 /// An orthonormal frame: `tangent` (direction of travel, or of view),
 /// `normal` and `binormal` completing a right-handed set
 /// (`binormal = tangent × normal`).
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Frame<F> {
     /// Unit direction.

@@ -20,6 +20,7 @@ use embedded_hal::pwm::SetDutyCycle;
 
 /// A value in controller units, and whether getting there took a clamp, for
 /// each of the two causes apart.
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
 pub struct Mapped {
     /// Controller units (µs, quarter-µs, ticks, …).
@@ -43,6 +44,7 @@ pub struct Mapped {
 /// mapping, and the result is kept inside the controller range
 /// `min(out)..max(out)`, reported as [`Mapped::saturated`].
 /// Rounding is to the nearest controller unit, halves away from zero.
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Calibration<F> {
     user_min: F,
@@ -167,6 +169,7 @@ fn round_half_away<F: Float>(x: F) -> i32 {
 /// assert_eq!(servo.pwm().0, 307); // 1500/20000 of 4095, rounded
 /// # Ok::<(), servoease::Error>(())
 /// ```
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
 #[derive(Debug)]
 pub struct PwmServo<P> {
     pwm: P,

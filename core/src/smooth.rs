@@ -62,6 +62,7 @@ pub fn fit<F: Float, const D: usize>(points: &[[F; D]], out: &mut [[F; D]]) -> R
 /// A smoothing kernel of unit area, applied to data taken as a step
 /// function (each sample holds over a unit cell), as in the notes' tent over
 /// a step.
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub enum Kernel<F> {
     /// Constant `1/(2w)` on `[−w, w]`.
@@ -83,6 +84,7 @@ pub enum Kernel<F> {
 
 /// The weights of a [`Kernel`] over `K` consecutive samples (`K` odd,
 /// centred).
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
 #[derive(Debug, Clone, PartialEq)]
 pub struct Weights<F, const K: usize> {
     taps: [F; K],
@@ -211,6 +213,7 @@ pub fn convolve<F: Float, const D: usize, const K: usize>(
 /// assert_eq!(f.finish().collect::<Vec<_>>(), [[7.0]]);
 /// # Ok::<(), servoease::Error>(())
 /// ```
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
 #[derive(Debug, Clone)]
 pub struct StreamFilter<F, const D: usize, const K: usize> {
     weights: Weights<F, K>,

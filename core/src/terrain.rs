@@ -30,6 +30,7 @@ pub trait HeightField<F: Float> {
 
 /// A height field given by a function on `[min, max]`, with the gradient by
 /// central differences.
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
 #[derive(Debug, Clone, Copy)]
 pub struct FnField<F, Z> {
     f: Z,
@@ -83,6 +84,7 @@ impl<F: Float, Z: Fn(F, F) -> F> HeightField<F> for FnField<F, Z> {
 /// A height field sampled on a `W × H` grid with spacing `cell`, from the
 /// origin, interpolated bilinearly; `heights[j][i]` is the height at
 /// `(i·cell, j·cell)`.
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
 #[derive(Debug, Clone, PartialEq)]
 pub struct Grid<F, const W: usize, const H: usize> {
     heights: [[F; W]; H],
@@ -151,6 +153,7 @@ impl<F: Float, const W: usize, const H: usize> HeightField<F> for Grid<F, W, H> 
 }
 
 /// Why a downhill path ended.
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Stop {
     /// The next step would not go lower (or the slope vanished): within a

@@ -7,6 +7,7 @@ use super::*;
 /// their weights (the rule is symmetric). Computed for this crate by Newton
 /// iteration on the Legendre polynomials in 50-digit arithmetic; the tests
 /// check each rule integrates polynomials of degree `2n − 1` exactly.
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum GaussOrder {
     /// 5 nodes, exact to degree 9.

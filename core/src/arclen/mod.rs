@@ -49,6 +49,7 @@ pub const MIN_DEPTH: u32 = 3;
 pub const MAX_CHORDS: u32 = 1 << 22;
 
 /// An arc length with the work it took.
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Estimate<F> {
     /// The length.
@@ -67,6 +68,7 @@ impl<F: Float> Estimate<F> {
 }
 
 /// How an [`ArcLengthTable`] measures the length between its entries.
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
 #[derive(Debug, Clone, Copy, PartialEq)]
 #[non_exhaustive]
 pub enum Method<F> {

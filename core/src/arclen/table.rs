@@ -21,6 +21,7 @@ use super::*;
 /// BENCHMARKS.md).
 ///
 /// Memory: `3·N` floats plus the total.
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
 #[derive(Debug, Clone, PartialEq)]
 pub struct ArcLengthTable<F, const N: usize> {
     /// `s` at `u = i/(N−1)`, normalized.

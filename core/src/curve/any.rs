@@ -14,6 +14,7 @@ use crate::Float;
 /// assert_eq!(c.pieces(), 2);
 /// # Ok::<(), servoease::Error>(())
 /// ```
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
 #[derive(Debug, Clone, PartialEq)]
 #[non_exhaustive]
 pub enum AnyCurve<F, const D: usize, const N: usize> {

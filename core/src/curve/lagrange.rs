@@ -10,6 +10,7 @@ use super::*;
 /// and is evaluated with its derivatives by Horner's rule. Global control:
 /// moving one point changes the whole curve, and with many points it
 /// oscillates near the ends (Runge's phenomenon).
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
 #[derive(Debug, Clone, PartialEq)]
 pub struct Lagrange<F, const D: usize, const N: usize> {
     /// `(u_j, Newton coefficient j)`.

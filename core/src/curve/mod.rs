@@ -32,6 +32,7 @@ pub use segment::*;
 pub use spline::*;
 
 /// Position, first and second derivative with respect to the parameter.
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct CurvePoint<F, const D: usize> {
     /// `P(u)`

@@ -45,6 +45,7 @@ pub const B_SPLINE: Basis = [
 ];
 
 /// One cubic segment `P(u) = a·u³ + b·u² + c·u + d`.
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct CubicSegment<F, const D: usize> {
     /// `[a, b, c, d]`, the rows of `M·B`.

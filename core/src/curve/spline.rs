@@ -5,6 +5,7 @@ use super::*;
 
 /// Kochanek–Bartels parameters of one key: tension, continuity, bias, each
 /// usually in `[-1, 1]`. All zero is Catmull-Rom.
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct Tcb<F> {
     /// Tension: 1 tightens (shorter tangents), −1 slackens.
@@ -16,6 +17,7 @@ pub struct Tcb<F> {
 }
 
 /// Which construction a [`Spline`] was built with.
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 #[non_exhaustive]
 pub enum SplineKind {
@@ -52,6 +54,7 @@ pub enum SplineKind {
 /// B-spline control points may repeat (that is how a Bezier gets a zero end
 /// tangent, and how a B-spline is pulled through a point), but a segment
 /// whose four points are all equal is rejected.
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
 #[derive(Debug, Clone, PartialEq)]
 pub struct Spline<F, const D: usize, const N: usize> {
     pub(crate) kind: SplineKind,

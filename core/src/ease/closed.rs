@@ -5,6 +5,7 @@
 use super::*;
 
 /// Constant speed: `s = t`.
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub struct Linear;
 
@@ -20,6 +21,7 @@ impl<F: Float> Ease<F> for Linear {
 /// Parent, "Ease-in: Sinusoidal". Written as the equal `(1 − cos(πt)) / 2`,
 /// whose derivatives are `v = (π/2)·sin(πt)` and `a = (π²/2)·cos(πt)`.
 /// Velocity is zero at both ends, acceleration is not.
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub struct Sine;
 
@@ -39,6 +41,7 @@ impl<F: Float> Ease<F> for Sine {
 /// Single cubic ease-in/ease-out: `s = −2t³ + 3t²`.
 ///
 /// Parent, "Ease-in: Single Cubic"; `v = 6t − 6t²`, `a = 6 − 12t`.
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub struct Cubic;
 
@@ -74,6 +77,7 @@ impl<F: Float> Ease<F> for Cubic {
 /// ease-out, `k1 = k2` no constant-speed middle. The acceleration jumps at
 /// `t = 0` and `t = 1` (from 0 to `π/(2·k1·f)`); use [`Sine`] or
 /// [`crate::TimeOptimal::sine`] for acceleration that starts from zero.
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct PiecewiseSine<F> {
     pub(crate) k1: F,
@@ -167,6 +171,7 @@ impl<F: Float> PiecewiseSine<F> {
 ///
 /// `t1 = 0` starts at full speed, `t2 = 1` stops abruptly; `t1 = 0, t2 = 1` is
 /// [`Linear`].
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct ConstAccel<F> {
     pub(crate) t1: F,
@@ -250,6 +255,7 @@ impl<F: Float> ConstAccel<F> {
 /// assert_eq!(e.eval(1.0).pos, 1.0);
 /// # Ok::<(), servoease::Error>(())
 /// ```
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct SineAccel<F> {
     pub(crate) t1: F,

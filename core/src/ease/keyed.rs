@@ -53,6 +53,7 @@ pub(crate) fn check_times<F: Float>(keys: &[[F; 2]], min: usize, cap: usize) -> 
 /// assert!(ease.pos(0.55) <= 0.6 && ease.pos(0.55) >= 0.5);
 /// # Ok::<(), servoease::Error>(())
 /// ```
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
 #[derive(Debug, Clone, PartialEq)]
 pub struct Keyed<F, const N: usize> {
     /// Per key `[t, s, ds/dt, c2, c3]`: the interval from this key to the

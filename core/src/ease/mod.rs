@@ -32,6 +32,7 @@ pub use keyed::*;
 pub use velocity::*;
 
 /// Position, velocity and acceleration at one instant.
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct Sample<F> {
     /// Position (for an ease: normalized distance `s`).
@@ -99,6 +100,7 @@ fn exact_end<F: Float>(t: F, mut s: Sample<F>) -> Sample<F> {
 ///
 /// `Before` if `t < ts[0]`, `After` if `t > ts[last]`, else `In(i)` with
 /// `ts[i] ≤ t ≤ ts[i + 1]`.
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub(crate) enum Span {
     Before,

@@ -24,6 +24,7 @@ use super::*;
 /// assert!((ease.pos(0.5) - 0.5).abs() < 1e-15);
 /// # Ok::<(), servoease::Error>(())
 /// ```
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
 #[derive(Debug, Clone, PartialEq)]
 pub struct VelocityCurve<F, const N: usize> {
     /// `[t, v, ∫₀ᵗ v]` for each key, unscaled.

@@ -28,6 +28,7 @@ const INV_PI: i64 = 341782638;
 /// assert_eq!(e.eval(I16F16::ONE).pos, I16F16::ONE);
 /// # Ok::<(), servoease::Error>(())
 /// ```
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum FixedEase {
     /// [`crate::Linear`]
@@ -50,6 +51,7 @@ pub enum FixedEase {
 
 /// The constants of a three-piece ease (ease-in up to `k1`, a constant
 /// velocity to `k2`, ease-out after it), as [`Scale`]s and raw values.
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub struct Pieces {
     /// `k1`, `k2` (or `t1`, `t2`) in Q16.

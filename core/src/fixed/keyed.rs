@@ -10,6 +10,7 @@ use crate::{Error, Float, Keyed, Sample, VelocityCurve};
 /// One interval of a [`FixedKeyed`]: `s = s0 + c1·x + c2·x² + c3·x³` with
 /// `x = (u − t0)/h` in `[0, 1]`.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
 struct Piece {
     /// Start, Q16.
     t0: i32,
@@ -52,6 +53,7 @@ struct Piece {
 /// assert_eq!(fx.eval(I16F16::from_num(0.5)).pos, I16F16::from_num(0.6));
 /// # Ok::<(), servoease::Error>(())
 /// ```
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub struct FixedKeyed<const N: usize> {
     pieces: Vec<Piece, N>,
@@ -339,6 +341,7 @@ fn piece(t0: i32, s0: i64, c: [i64; 3], h: i64) -> Result<(Piece, i64, i64), Err
 /// An ease the fixed-point path evaluates: the closed forms and shapes of
 /// [`FixedEase`], or a keyed ease ([`FixedKeyed`]) of up to `K` keys: the
 /// fixed-point form of [`AnyEase`].
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub enum FixedAnyEase<const K: usize = 16> {
     /// A closed-form ease or a time-optimal shape.

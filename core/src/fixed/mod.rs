@@ -285,6 +285,7 @@ pub(crate) fn round_shr(x: i32, sh: u32) -> i32 {
 
 /// A real constant `m / 2^sh` with a 31-bit mantissa: multiplies a raw
 /// value with the constant's full precision whatever its magnitude.
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub struct Scale {
     pub(crate) m: i32,

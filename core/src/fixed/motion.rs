@@ -18,10 +18,12 @@ use crate::{Error, Float, Sample};
 /// assert_eq!(mv.eval(q(2))[1].pos, q(-45));
 /// # Ok::<(), servoease::Error>(())
 /// ```
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct FixedMove<const A: usize, E = FixedEase> {
     axes: [AxisMove; A],
     ease: E,
+    #[cfg_attr(feature = "defmt", defmt(Debug2Format))]
     duration: I16F16,
     /// `u = t / duration`.
     per_s: Scale,
@@ -31,6 +33,7 @@ pub struct FixedMove<const A: usize, E = FixedEase> {
 /// of the ease's velocity and acceleration, `travel / duration` and
 /// `travel / duration²`.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
 struct AxisMove {
     from: i32,
     travel: i32,
@@ -249,6 +252,7 @@ impl Scale {
 /// assert_eq!(cal.map(I16F16::from_num(45)).value, 7000);
 /// # Ok::<(), servoease::Error>(())
 /// ```
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct FixedCalibration {
     user_min: i32,

@@ -37,6 +37,7 @@ const MAX_TANGENT: i16 = 3 << 13;
 /// assert_eq!(fx.u_at(I16F16::ONE), I16F16::ONE);
 /// # Ok::<(), servoease::Error>(())
 /// ```
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub struct FixedArcTable<const N: usize> {
     /// Normalized arc length at `u = i/(N − 1)`, Q30: 0 first, 1 last.

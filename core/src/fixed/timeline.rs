@@ -7,6 +7,7 @@ use crate::profile::{AnyEase, Segment, Timeline};
 use crate::{Error, Float, Sample};
 
 /// One entry of a [`FixedTimeline`].
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum FixedSegment<const A: usize, E = FixedEase> {
     /// A move.
@@ -14,8 +15,10 @@ pub enum FixedSegment<const A: usize, E = FixedEase> {
     /// Holding still at a position for a time.
     Dwell {
         /// Where.
+        #[cfg_attr(feature = "defmt", defmt(Debug2Format))]
         at: [I16F16; A],
         /// How long, in seconds.
+        #[cfg_attr(feature = "defmt", defmt(Debug2Format))]
         duration: I16F16,
     },
 }
@@ -66,8 +69,10 @@ impl<const A: usize, E: FixedShape> FixedSegment<A, E> {
 /// assert_eq!(tl.eval(q(9.0))[1].pos, q(0.0));
 /// # Ok::<(), servoease::Error>(())
 /// ```
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub struct FixedTimeline<const A: usize, const N: usize, E = FixedEase> {
+    #[cfg_attr(feature = "defmt", defmt(Debug2Format))]
     start: [I16F16; A],
     /// Raw Q16 start times with their segments.
     segments: Vec<(i32, FixedSegment<A, E>), N>,

@@ -31,6 +31,7 @@ pub(crate) fn scale<F: Float>(start: F, distance: F, duration: F, s: Sample<F>) 
 /// assert!((pan.pos - 45.0).abs() < 1e-4 && tilt.pos.abs() < 1e-4);
 /// # Ok::<(), servoease::Error>(())
 /// ```
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
 #[derive(Debug, Clone, PartialEq)]
 pub struct Move<F, E, const A: usize> {
     pub(crate) start: [F; A],

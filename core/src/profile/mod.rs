@@ -80,6 +80,7 @@ fn clamp_time<F: Float>(t: F, duration: F) -> F {
 }
 
 /// Iterator of `(t, output)` at a fixed rate; see [`Profile::samples`].
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
 #[derive(Debug, Clone)]
 pub struct Samples<'a, F, P> {
     profile: &'a P,

@@ -7,6 +7,7 @@ use super::*;
 ///
 /// `deceleration` defaults to `acceleration`. Acceleration here means the
 /// rate at which speed grows, deceleration the rate at which it falls.
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Limits<F> {
     pub(crate) velocity: F,
@@ -56,6 +57,7 @@ impl<F: Float> Limits<F> {
 }
 
 /// How acceleration varies within a speed change of a [`TimeOptimal`] move.
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub enum AccelShape {
     /// Constant acceleration at the limit: a velocity trapezoid.
@@ -80,6 +82,7 @@ impl AccelShape {
 }
 
 /// One speed change (or cruise) of a [`TimeOptimal`] move.
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub(crate) struct Phase<F> {
     pub(crate) t0: F,
@@ -151,6 +154,7 @@ impl<F: Float> Phase<F> {
 ///
 /// [`TimeOptimal::retarget`] starts from a nonzero velocity (a move that is
 /// under way) without a jump in velocity.
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
 #[derive(Debug, Clone, PartialEq)]
 pub struct TimeOptimal<F> {
     pub(crate) phases: Vec<Phase<F>, 4>,

@@ -5,6 +5,7 @@ use super::*;
 
 /// The normalized shape of a [`TimeOptimal`] move, as an [`Ease`]: distance
 /// and time scaled to 1. [`SyncMove`] moves every axis along it.
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
 #[derive(Debug, Clone, PartialEq)]
 pub struct ProfileEase<F> {
     pub(crate) profile: TimeOptimal<F>,
@@ -82,6 +83,7 @@ impl<F: Float> Ease<F> for ProfileEase<F> {
 /// moves). It lives beside [`ProfileEase`] so that `ease` needs nothing of
 /// `profile`. `N` is the key capacity
 /// of the keyed and velocity variants.
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
 #[derive(Debug, Clone, PartialEq)]
 #[non_exhaustive]
 pub enum AnyEase<F, const N: usize = 16> {

@@ -4,6 +4,7 @@
 use super::*;
 
 /// One entry of a [`Timeline`].
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
 #[derive(Debug, Clone, PartialEq)]
 pub enum Segment<F, E, const A: usize> {
     /// A move.
@@ -57,6 +58,7 @@ impl<F: Float, E: Ease<F>, const A: usize> Segment<F, E, A> {
 /// assert_eq!(tl.eval(1.75)[0].pos, 90.0);
 /// # Ok::<(), servoease::Error>(())
 /// ```
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
 #[derive(Debug, Clone, PartialEq)]
 pub struct Timeline<F, E, const A: usize, const N: usize> {
     pub(crate) start: [F; A],

@@ -43,6 +43,7 @@ pub mod inst {
 
 /// One packet: ID, instruction and parameters (unstuffed). A status
 /// packet's first parameter is its error byte.
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub struct Packet {
     /// Device ID (0–252, `0xFE` broadcast).
@@ -408,6 +409,7 @@ pub fn encode_sync_write(
 }
 
 /// Streaming decoder for Protocol 2.0 packets (instruction or status).
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
 #[derive(Debug, Clone, Default)]
 pub struct Decoder {
     window: Window<{ 2 * MAX_PARAMS + 16 }>,

@@ -28,6 +28,7 @@ pub const READ: u8 = 0x02;
 pub const PING: u8 = 0x01;
 
 /// Which series' byte order 16-bit values take.
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Series {
     /// STS: little-endian.
@@ -55,6 +56,7 @@ impl Series {
 }
 
 /// One packet.
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub struct Packet {
     /// Servo ID (`0xFE` broadcast).
@@ -150,6 +152,7 @@ pub fn encode(p: &Packet, out: &mut [u8]) -> Result<usize, Error> {
 const HEADER: [u8; 2] = [0xFF, 0xFF];
 
 /// Streaming decoder for Feetech packets.
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
 #[derive(Debug, Clone, Default)]
 pub struct Decoder {
     window: Window<{ MAX_PARAMS + 8 }>,

@@ -105,6 +105,7 @@ pub fn encode_block(seq: u8, payload: &[u8], out: &mut [u8]) -> Result<usize, Er
 }
 
 /// A good block: its sequence number and payload.
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub struct Block {
     /// The 4-bit sequence number.
@@ -117,6 +118,7 @@ pub struct Block {
 /// as its sync byte arrives; after a bad one it resynchronizes on the next
 /// 0x7E, as Klipper's `command_find_block` does (and, like it, takes a
 /// sync byte at the start of a block as padding, not an error).
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
 #[derive(Debug, Clone, Default)]
 pub struct BlockDecoder {
     win: Window<MAX_BLOCK>,
@@ -219,6 +221,7 @@ impl super::Decoder for BlockDecoder {
 }
 
 /// The MCU's numeric type: what a 32-bit position word means.
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Numeric {
     /// `f32` bits (a Cortex-M4F).
@@ -245,6 +248,7 @@ impl Numeric {
 }
 
 /// What the MCU says of itself.
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct Identity {
     /// [`VERSION`] of the MCU's protocol.
@@ -269,6 +273,7 @@ impl Identity {
 }
 
 /// One output's calibration: user units to a pulse in µs, and its home.
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct OutputConfig {
     /// The output's index.
@@ -288,6 +293,7 @@ pub struct OutputConfig {
 }
 
 /// How a segment's outputs move from `from` to `to`.
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Shape {
     /// Holding at `to` (a dwell: `from` is not used).
@@ -350,6 +356,7 @@ impl Shape {
 }
 
 /// One output of a segment.
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct Target {
     /// The output's index.
@@ -362,6 +369,7 @@ pub struct Target {
 
 /// Work for the MCU's queue: outputs moving along a shape from `start`
 /// (MCU ticks) for `duration` ticks.
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub struct Segment {
     /// The host's number for it, reported back in status and faults.
@@ -377,6 +385,7 @@ pub struct Segment {
 }
 
 /// What the MCU does on [`Message::Stop`].
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum OnStop {
     /// Hold every output where it is.
@@ -388,6 +397,7 @@ pub enum OnStop {
 }
 
 /// The MCU's state, sent when asked and at its own rate while it runs.
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub struct Status {
     /// MCU time, ticks.
@@ -424,6 +434,7 @@ pub fn fold_tick(fold: u32, duties: &[u16]) -> u32 {
 }
 
 /// What went wrong on the MCU.
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum FaultCode {
     /// The queue was full: the segment was dropped.
@@ -438,6 +449,7 @@ pub enum FaultCode {
 }
 
 /// A fault the MCU reports.
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct Fault {
     /// What happened.
@@ -449,6 +461,7 @@ pub struct Fault {
 }
 
 /// Every message of the link.
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub enum Message {
     /// Host: who are you? Answered by [`Message::Identity`].

@@ -21,6 +21,7 @@ pub const LOAD_OR_UNLOAD_WRITE: u8 = 31;
 pub const BROADCAST: u8 = 254;
 
 /// A message on an LX-16A bus.
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 #[non_exhaustive]
 pub enum Message {
@@ -83,6 +84,7 @@ pub fn encode(id: u8, msg: &Message, out: &mut [u8]) -> Result<usize, Error> {
 const HEADER: [u8; 2] = [0x55, 0x55];
 
 /// Streaming decoder for LX-16A frames, either direction.
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
 #[derive(Debug, Clone, Default)]
 pub struct Decoder {
     window: Window<16>,

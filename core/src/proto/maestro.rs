@@ -14,6 +14,7 @@ use heapless::Vec;
 pub const MAX_TARGETS: usize = 24;
 
 /// A command from the host to a Maestro.
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
 #[derive(Debug, Clone, PartialEq, Eq)]
 #[non_exhaustive]
 pub enum Command {
@@ -63,6 +64,7 @@ pub enum Command {
 }
 
 /// How a command is framed on the wire.
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Framing {
     /// The compact protocol: the command byte, then data.
@@ -217,6 +219,7 @@ pub fn decode_errors(reply: [u8; 2]) -> u16 {
 }
 
 /// What a Maestro receives, as its decoder sees it.
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub enum Received {
     /// A compact- or Pololu-protocol command (with the device number for
@@ -243,6 +246,7 @@ pub enum Received {
 /// was expected aborts the frame in progress (reported as
 /// [`Error::Malformed`]) and starts the new one. With CRC on, each frame's
 /// CRC-7 byte is checked.
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
 #[derive(Debug, Clone)]
 pub struct Decoder {
     crc: bool,

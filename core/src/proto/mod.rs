@@ -74,6 +74,7 @@ pub trait Decoder {
 }
 
 /// What went wrong encoding or decoding a frame.
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
 #[non_exhaustive]
 pub enum Error {
@@ -164,6 +165,7 @@ pub(crate) fn inverted_sum(bytes: &[u8]) -> u8 {
 
 /// The bytes a decoder holds while it looks for a frame.
 #[derive(Debug, Clone)]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
 pub(crate) struct Window<const N: usize> {
     buf: heapless::Vec<u8, N>,
 }

@@ -16,6 +16,7 @@ use heapless::Vec;
 pub const CHANNELS: usize = 32;
 
 /// One servo of a (group) move.
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct ServoMove {
     /// Channel, 0–31.
@@ -30,6 +31,7 @@ pub struct ServoMove {
 // Without alloc the servo list is stored inline; a move is what this type
 // is for, so the size is the point rather than waste.
 #[allow(clippy::large_enum_variant)]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub enum Command {
     /// A move of one or more servos, optionally all finishing in `time_ms`.
@@ -135,6 +137,7 @@ pub fn decode_movement_reply(byte: u8) -> Option<bool> {
 }
 
 /// Decodes command lines as an SSC-32 receives them.
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
 #[derive(Debug, Clone, Default)]
 pub struct Decoder {
     /// Longest line: 32 servos of `#31P2500S65535` and `T65535`, 454 bytes.

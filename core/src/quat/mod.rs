@@ -36,6 +36,7 @@ pub use pantilt::*;
 pub use spline::*;
 
 /// A quaternion `w + xi + yj + zk`.
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct Quat<F> {
     /// Scalar part.

@@ -10,6 +10,7 @@ use super::*;
 /// A table of `T` entries of the turned angle against `u` (built by
 /// supersampling at the given accuracy) plays the part the arc-length table
 /// plays for positions.
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
 #[derive(Debug, Clone)]
 pub struct OrientationMotion<F, E, const N: usize, const T: usize = 64> {
     pub(crate) spline: OrientationSpline<F, N>,

@@ -25,6 +25,7 @@ use super::*;
 /// and pitch runs past ±π/2. (A path that only grazes the pole, inside the
 /// margin, needs pan to turn fast in either mode: that is the geometry, and
 /// holding pan inside the margin defers the turn to its edge.)
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct PanTilt<F> {
     pub(crate) last: Option<[F; 3]>,

@@ -28,6 +28,7 @@ use super::*;
 /// not `slerp(t12, t23)`.
 ///
 /// With two keys the curve is the slerp between them.
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
 #[derive(Debug, Clone, PartialEq)]
 pub struct OrientationSpline<F, const N: usize> {
     /// Per segment `[q_n, a_n, b_(n+1), q_(n+1)]`.
@@ -119,6 +120,7 @@ impl<F: Float, const N: usize> OrientationSpline<F, N> {
 /// An [`OrientationSpline`] seen as a curve on the unit sphere of R⁴, so an
 /// [`ArcLengthTable`] over it is a table of rotation angle: the 4D arc
 /// length is half the angle turned. `P'(u)` is by central differences.
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
 #[derive(Debug, Clone, Copy)]
 pub(crate) struct OnSphere<'a, F, const N: usize>(pub(crate) &'a OrientationSpline<F, N>);
 
