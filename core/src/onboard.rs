@@ -567,6 +567,27 @@ impl<E: Engine, const Q: usize, const O: usize> Executor<E, Q, O> {
     }
 }
 
+/// A PWM channel that only keeps its duty, for boards without a PWM
+/// peripheral (QEMU's), simulators and tests: 20 000 counts a period, one a
+/// microsecond of the 20 ms period `PwmServo` expects.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
+pub struct RecordingPwm(pub u16);
+
+impl embedded_hal::pwm::ErrorType for RecordingPwm {
+    type Error = core::convert::Infallible;
+}
+
+impl SetDutyCycle for RecordingPwm {
+    fn max_duty_cycle(&self) -> u16 {
+        20_000
+    }
+    fn set_duty_cycle(&mut self, duty: u16) -> Result<(), Self::Error> {
+        self.0 = duty;
+        Ok(())
+    }
+}
+
 /// The MCU's end of the link, whatever carries the bytes: blocks in, each
 /// in-order block's messages to the executor, one block back with the
 /// replies, its sequence field acking the block (Klipper's MCU: an empty
@@ -642,6 +663,28 @@ impl Endpoint {
             }
         }
         self.send(&replies, send);
+    }
+
+    /// Runs the executor's ticks from `done` up to `counted` (a tick
+    /// counter that wraps, as a SysTick handler keeps it), every one in
+    /// order, and sends a status every fiftieth of a second of them: the
+    /// firmware's main loop after it has read the link.
+    pub fn catch_up<E: Engine, const Q: usize, const O: usize, P: SetDutyCycle>(
+        &self,
+        ex: &mut Executor<E, Q, O>,
+        servos: &mut [PwmServo<P>],
+        done: &mut u32,
+        counted: u32,
+        send: &mut impl FnMut(&[u8]),
+    ) {
+        let every = (ex.tick_hz / 50).max(1);
+        while *done != counted {
+            let _ = ex.tick(servos);
+            *done = done.wrapping_add(1);
+            if done.is_multiple_of(every) {
+                self.send(&[Message::Status(ex.status())], send);
+            }
+        }
     }
 
     /// One block of `messages` (as many as fit), acking what came in.

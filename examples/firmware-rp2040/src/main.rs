@@ -36,7 +36,6 @@ use hal::pac;
 use rp2040_hal as hal;
 use servoease::PwmServo;
 use servoease::onboard::{Endpoint, Executor, FixedEngine};
-use servoease::proto::link::Message;
 
 /// The second-stage bootloader, for the Pico's W25Q080 flash.
 #[unsafe(link_section = ".boot2")]
@@ -168,14 +167,8 @@ fn main() -> ! {
             }
         }
         let counted = TICKS.load(Ordering::Relaxed);
-        while done != counted {
-            let _ = ex.tick(&mut servos);
-            done = done.wrapping_add(1);
-            if done.is_multiple_of(TICK_HZ / 50) {
-                ep.send(&[Message::Status(ex.status())], &mut |blk| {
-                    let _ = uart.write_all(blk);
-                });
-            }
-        }
+        ep.catch_up(&mut ex, &mut servos, &mut done, counted, &mut |blk| {
+            let _ = uart.write_all(blk);
+        });
     }
 }

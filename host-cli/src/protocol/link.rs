@@ -10,7 +10,7 @@ use crate::device::{Bus, Device};
 use crate::error::MotionError;
 use anyhow::{Result, anyhow};
 use servoease::PwmServo;
-use servoease::onboard::{Endpoint, Executor, F32Engine};
+use servoease::onboard::{Endpoint, Executor, F32Engine, RecordingPwm};
 use std::time::Duration;
 
 /// The link's facts: any baud rate a UART runs at (QEMU's ignore it).
@@ -79,28 +79,11 @@ pub const SIM_TICK_HZ: u32 = 1000;
 /// Its queue.
 pub const SIM_QUEUE: usize = 32;
 
-/// A PWM channel that keeps its duty (1 µs a count of a 20 ms period).
-#[derive(Debug, Default)]
-pub struct Recorder(pub u16);
-
-impl embedded_hal::pwm::ErrorType for Recorder {
-    type Error = std::convert::Infallible;
-}
-
-impl embedded_hal::pwm::SetDutyCycle for Recorder {
-    fn max_duty_cycle(&self) -> u16 {
-        20_000
-    }
-    fn set_duty_cycle(&mut self, duty: u16) -> Result<(), Self::Error> {
-        self.0 = duty;
-        Ok(())
-    }
-}
-
 /// Six servo outputs as the firmware has them.
-pub fn outputs() -> [PwmServo<Recorder>; 6] {
+pub fn outputs() -> [PwmServo<RecordingPwm>; 6] {
     std::array::from_fn(|_| {
-        PwmServo::new(Recorder(0), 500, 2500).unwrap_or_else(|_| unreachable!("500..2500 µs fits"))
+        PwmServo::new(RecordingPwm(0), 500, 2500)
+            .unwrap_or_else(|_| unreachable!("500..2500 µs fits"))
     })
 }
 
@@ -110,8 +93,8 @@ pub fn outputs() -> [PwmServo<Recorder>; 6] {
 struct SimMcu {
     ex: Box<Executor<F32Engine, SIM_QUEUE, 6>>,
     ep: Endpoint,
-    servos: [PwmServo<Recorder>; 6],
-    done: u64,
+    servos: [PwmServo<RecordingPwm>; 6],
+    done: u32,
 }
 
 impl SimMcu {
@@ -127,15 +110,14 @@ impl SimMcu {
 
 impl Device for SimMcu {
     fn receive(&mut self, t: f64, byte: u8, bus: &mut Bus, reply: &mut Vec<u8>) {
-        let due = (t * f64::from(SIM_TICK_HZ)) as u64;
-        while self.done < due {
-            let _ = self.ex.tick(&mut self.servos);
-            self.done += 1;
-            if self.done.is_multiple_of(20) {
-                let st = servoease::proto::link::Message::Status(self.ex.status());
-                self.ep.send(&[st], &mut |b| reply.extend_from_slice(b));
-            }
-        }
+        let due = (t * f64::from(SIM_TICK_HZ)) as u32;
+        self.ep.catch_up(
+            &mut self.ex,
+            &mut self.servos,
+            &mut self.done,
+            due,
+            &mut |b| reply.extend_from_slice(b),
+        );
         let _ = bus;
         self.ep
             .receive(byte, &mut self.ex, &mut |b| reply.extend_from_slice(b));

@@ -16,7 +16,7 @@
 use super::{OnStop, Options, Outcome, StreamError, Summary, Target};
 use crate::motion::Motion;
 use crate::plan::{LinkEase, LinkPiece};
-use crate::protocol::link::{Recorder, outputs};
+use crate::protocol::link::outputs;
 use anyhow::{Context, Result, anyhow};
 use servoease::PwmServo;
 use servoease::onboard::{Engine, Executor, F32Engine, FixedEngine};
@@ -473,7 +473,7 @@ fn segments(
 /// The host's run of the MCU's executor, ticked to each status.
 struct Mirror<E: Engine> {
     ex: Box<Executor<E, 64, 6>>,
-    servos: [PwmServo<Recorder>; 6],
+    servos: [PwmServo<servoease::onboard::RecordingPwm>; 6],
 }
 
 impl<E: Engine> Mirror<E> {

@@ -16,7 +16,6 @@ use cortex_m::peripheral::syst::SystClkSource;
 use cortex_m_rt::{entry, exception};
 use embedded_io::{Read, ReadReady, Write};
 use servoease::onboard::{Endpoint, Executor};
-use servoease::proto::link::Message;
 
 #[path = "../bench.rs"]
 mod bench;
@@ -87,14 +86,8 @@ fn main() -> ! {
         }
         // Every tick counted, in order, and status at 50 Hz.
         let counted = TICKS.load(Ordering::Relaxed);
-        while done != counted {
-            let _ = ex.tick(&mut servos);
-            done = done.wrapping_add(1);
-            if done.is_multiple_of(TICK_HZ / 50) {
-                ep.send(&[Message::Status(ex.status())], &mut |blk| {
-                    let _ = uart.write_all(blk);
-                });
-            }
-        }
+        ep.catch_up(&mut ex, &mut servos, &mut done, counted, &mut |blk| {
+            let _ = uart.write_all(blk);
+        });
     }
 }

@@ -1,43 +1,25 @@
 //! What the onboard firmware drives, shared with the benchmark firmwares
-//! that count its instructions: six `PwmServo`s over recording
-//! `SetDutyCycle`s (QEMU's boards have no PWM), and a busy executor.
+//! that count its instructions: six `PwmServo`s over the core's
+//! `RecordingPwm` (QEMU's boards have no PWM), and a busy executor.
 
 use servoease::PwmServo;
-use servoease::onboard::{Engine, Executor};
+use servoease::onboard::{Engine, Executor, RecordingPwm};
 use servoease::proto::link::{Message, OutputConfig, Segment, Shape, Target};
 
 /// Outputs driven.
 pub const OUTPUTS: usize = 6;
 
-/// A PWM channel that keeps its duty: 20 000 counts a 20 ms period, 1 µs
-/// a count.
-pub struct Recorder(pub u16);
-
-impl embedded_hal::pwm::ErrorType for Recorder {
-    type Error = core::convert::Infallible;
-}
-
-impl embedded_hal::pwm::SetDutyCycle for Recorder {
-    fn max_duty_cycle(&self) -> u16 {
-        20_000
-    }
-    fn set_duty_cycle(&mut self, duty: u16) -> Result<(), Self::Error> {
-        self.0 = duty;
-        Ok(())
-    }
-}
-
 /// The six outputs, 500 to 2500 µs; `None` if `PwmServo` refused them.
-pub fn servos() -> Option<[PwmServo<Recorder>; OUTPUTS]> {
+pub fn servos() -> Option<[PwmServo<RecordingPwm>; OUTPUTS]> {
     let mut ok = true;
-    let s = core::array::from_fn(|_| match PwmServo::new(Recorder(0), 500, 2500) {
+    let s = core::array::from_fn(|_| match PwmServo::new(RecordingPwm(0), 500, 2500) {
         Ok(s) => Some(s),
         Err(_) => {
             ok = false;
             None
         }
     });
-    ok.then(|| s.map(|x: Option<PwmServo<Recorder>>| x.unwrap_or_else(|| unreachable!())))
+    ok.then(|| s.map(|x: Option<PwmServo<RecordingPwm>>| x.unwrap_or_else(|| unreachable!())))
 }
 
 /// An executor at `hz` with all six outputs calibrated (−90..90 onto
