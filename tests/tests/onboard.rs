@@ -22,8 +22,8 @@ use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::time::{Duration, Instant};
 
-/// One QEMU at a time: several at once on a two-core machine starve each
-/// other's emulated clocks.
+/// One of these tests at a time: several QEMUs (or a firmware build beside
+/// a stream) on a two-core machine starve each other's clocks.
 static QEMU: std::sync::Mutex<()> = std::sync::Mutex::new(());
 
 fn one_qemu() -> std::sync::MutexGuard<'static, ()> {
@@ -76,6 +76,9 @@ fn assert_all_ticks(stderr: &str, hz: f64) {
 
 #[test]
 fn the_onboard_demo_runs_on_the_simulated_mcu_and_every_tick_matches() {
+    // Not beside a QEMU test building the firmware: a starved tool sends
+    // segments late, and the telemetry rightly says so.
+    let _one = one_qemu();
     let out = run(&["stream", DEMO, "--sim", "--quiet"]);
     let err = String::from_utf8_lossy(&out.stderr);
     assert!(out.status.success(), "{err}");
