@@ -346,8 +346,10 @@ fn ctrl_c_asks_the_mcu_for_the_on_stop_action() {
         return;
     }
     let _one = one_qemu();
+    let dir = scratch("onboard-ctrl-c");
     for (action, want) in [("home", [1500, 1500]), ("off", [0, 0])] {
         let qemu = Qemu::boot(Machine::M4f).unwrap();
+        let log = dir.join(format!("{action}.csv"));
         let args = [
             "stream",
             DEMO,
@@ -356,8 +358,29 @@ fn ctrl_c_asks_the_mcu_for_the_on_stop_action() {
             "--quiet",
             "--on-stop",
             action,
+            "--log",
+            log.to_str().unwrap(),
         ];
-        let out = interrupted(&args, Duration::from_millis(1800));
+        let child = spawn(&args);
+        // Ctrl-C once the MCU reports a segment under way (a status, 0x83,
+        // whose active segment is not 0xFFFF), however slow the start.
+        let until = Instant::now() + Duration::from_secs(15);
+        let moving = |text: &str| {
+            text.lines().any(|l| {
+                let f: Vec<&str> = l.split(',').collect();
+                f.len() == 4
+                    && f[1] == "received"
+                    && f[3].starts_with("83")
+                    && f[3].get(10..14).is_some_and(|a| a != "ffff")
+            })
+        };
+        while Instant::now() < until && !moving(&std::fs::read_to_string(&log).unwrap_or_default())
+        {
+            std::thread::sleep(Duration::from_millis(20));
+        }
+        std::thread::sleep(Duration::from_millis(300));
+        signal(child.id(), "INT");
+        let out = child.wait_with_output().unwrap();
         let err = String::from_utf8_lossy(&out.stderr);
         assert_eq!(out.status.code(), Some(130), "{action}: {err}");
         assert!(
