@@ -287,8 +287,20 @@ fn the_host_killed_mid_move_leaves_the_mcu_running_out_its_queue_and_holding() {
     }
     let _one = one_qemu();
     let qemu = Qemu::boot(Machine::M4f).unwrap();
-    let mut child = spawn(&["stream", DEMO, "--port", &qemu.path, "--quiet"]);
-    std::thread::sleep(Duration::from_millis(2000));
+    let log = scratch("onboard-host-killed").join("link.csv");
+    let args = [
+        "stream",
+        DEMO,
+        "--port",
+        &qemu.path,
+        "--quiet",
+        "--log",
+        log.to_str().unwrap(),
+    ];
+    let mut child = spawn(&args);
+    // Killed a little after the first segment is under way.
+    wait_moving(&log);
+    std::thread::sleep(Duration::from_millis(300));
     child.kill().unwrap();
     let _ = child.wait();
     // The MCU's own status reports, until it has held still for 40 of
@@ -362,22 +374,8 @@ fn ctrl_c_asks_the_mcu_for_the_on_stop_action() {
             log.to_str().unwrap(),
         ];
         let child = spawn(&args);
-        // Ctrl-C once the MCU reports a segment under way (a status, 0x83,
-        // whose active segment is not 0xFFFF), however slow the start.
-        let until = Instant::now() + Duration::from_secs(15);
-        let moving = |text: &str| {
-            text.lines().any(|l| {
-                let f: Vec<&str> = l.split(',').collect();
-                f.len() == 4
-                    && f[1] == "received"
-                    && f[3].starts_with("83")
-                    && f[3].get(10..14).is_some_and(|a| a != "ffff")
-            })
-        };
-        while Instant::now() < until && !moving(&std::fs::read_to_string(&log).unwrap_or_default())
-        {
-            std::thread::sleep(Duration::from_millis(20));
-        }
+        // Ctrl-C once a segment is under way, however slow the start.
+        wait_moving(&log);
         std::thread::sleep(Duration::from_millis(300));
         signal(child.id(), "INT");
         let out = child.wait_with_output().unwrap();
@@ -394,5 +392,23 @@ fn ctrl_c_asks_the_mcu_for_the_on_stop_action() {
         // 1200..1800 µs; off: duty 0. Stopped, in either case.
         assert_eq!(last.duties[..2], want, "{action}: {last:?}");
         assert_ne!(last.flags & link::Status::STOPPED, 0, "{action}: {last:?}");
+    }
+}
+
+/// Waits (up to 15 s) until the tool's `--log` shows the MCU reporting a
+/// segment under way: a status (0x83) whose active segment is not 0xFFFF.
+fn wait_moving(log: &Path) {
+    let until = Instant::now() + Duration::from_secs(15);
+    let moving = |text: &str| {
+        text.lines().any(|l| {
+            let f: Vec<&str> = l.split(',').collect();
+            f.len() == 4
+                && f[1] == "received"
+                && f[3].starts_with("83")
+                && f[3].get(10..14).is_some_and(|a| a != "ffff")
+        })
+    };
+    while Instant::now() < until && !moving(&std::fs::read_to_string(log).unwrap_or_default()) {
+        std::thread::sleep(Duration::from_millis(20));
     }
 }
