@@ -262,8 +262,7 @@ fn qemu_killed_mid_move_ends_the_stream_within_a_second() {
     }
     let _one = one_qemu();
     let mut qemu = Qemu::boot(Machine::M4f).unwrap();
-    let mut child = spawn(&["stream", DEMO, "--port", &qemu.path, "--quiet"]);
-    std::thread::sleep(Duration::from_millis(2500));
+    let mut child = stream_moving(&qemu, "onboard-qemu-killed", &[]);
     qemu.kill();
     let killed = Instant::now();
     let status = child.wait().unwrap();
@@ -287,20 +286,7 @@ fn the_host_killed_mid_move_leaves_the_mcu_running_out_its_queue_and_holding() {
     }
     let _one = one_qemu();
     let qemu = Qemu::boot(Machine::M4f).unwrap();
-    let log = scratch("onboard-host-killed").join("link.csv");
-    let args = [
-        "stream",
-        DEMO,
-        "--port",
-        &qemu.path,
-        "--quiet",
-        "--log",
-        log.to_str().unwrap(),
-    ];
-    let mut child = spawn(&args);
-    // Killed a little after the first segment is under way.
-    wait_moving(&log);
-    std::thread::sleep(Duration::from_millis(300));
+    let mut child = stream_moving(&qemu, "onboard-host-killed", &[]);
     child.kill().unwrap();
     let _ = child.wait();
     // The MCU's own status reports, until it has held still for 40 of
@@ -358,25 +344,13 @@ fn ctrl_c_asks_the_mcu_for_the_on_stop_action() {
         return;
     }
     let _one = one_qemu();
-    let dir = scratch("onboard-ctrl-c");
     for (action, want) in [("home", [1500, 1500]), ("off", [0, 0])] {
         let qemu = Qemu::boot(Machine::M4f).unwrap();
-        let log = dir.join(format!("{action}.csv"));
-        let args = [
-            "stream",
-            DEMO,
-            "--port",
-            &qemu.path,
-            "--quiet",
-            "--on-stop",
-            action,
-            "--log",
-            log.to_str().unwrap(),
-        ];
-        let child = spawn(&args);
-        // Ctrl-C once a segment is under way, however slow the start.
-        wait_moving(&log);
-        std::thread::sleep(Duration::from_millis(300));
+        let child = stream_moving(
+            &qemu,
+            &format!("onboard-ctrl-c-{action}"),
+            &["--on-stop", action],
+        );
         signal(child.id(), "INT");
         let out = child.wait_with_output().unwrap();
         let err = String::from_utf8_lossy(&out.stderr);
@@ -393,6 +367,22 @@ fn ctrl_c_asks_the_mcu_for_the_on_stop_action() {
         assert_eq!(last.duties[..2], want, "{action}: {last:?}");
         assert_ne!(last.flags & link::Status::STOPPED, 0, "{action}: {last:?}");
     }
+}
+
+/// The tool streaming the demo to `qemu` (and `extra` options), returned
+/// a little after the MCU reports its first segment under way, however
+/// slow the start on a loaded machine.
+fn stream_moving(qemu: &Qemu, name: &str, extra: &[&str]) -> std::process::Child {
+    let log = scratch(name).join("link.csv");
+    let log_arg = log.to_str().unwrap().to_string();
+    let mut args = vec![
+        "stream", DEMO, "--port", &qemu.path, "--quiet", "--log", &log_arg,
+    ];
+    args.extend_from_slice(extra);
+    let child = spawn(&args);
+    wait_moving(&log);
+    std::thread::sleep(Duration::from_millis(300));
+    child
 }
 
 /// Waits (up to 15 s) until the tool's `--log` shows the MCU reporting a
