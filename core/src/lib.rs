@@ -49,7 +49,7 @@ pub use heapless;
 pub use path::{Frame, PathMotion, PathSample, frame_along, frenet, look_along, look_at};
 pub use profile::{
     AccelShape, AnyEase, Limits, Move, Profile, ProfileEase, Samples, Segment, SyncMove,
-    TimeOptimal, Timeline,
+    TimeOptimal, TimeSync, Timeline,
 };
 pub use quat::{OrientationMotion, OrientationSpline, PanTilt, Quat};
 pub use servo::{Calibration, DEFAULT_PERIOD_US, Mapped, PwmServo};

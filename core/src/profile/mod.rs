@@ -179,6 +179,133 @@ mod tests {
         Limits::new(v, a).unwrap()
     }
 
+    /// A 64-bit LCG in [lo, hi).
+    fn rng(seed: u64) -> impl FnMut(f64, f64) -> f64 {
+        let mut s = seed;
+        move |lo, hi| {
+            s = s
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            lo + (hi - lo) * ((s >> 11) as f64 / (1u64 << 53) as f64)
+        }
+    }
+
+    /// Peak |velocity| and |acceleration| of `p` over 2001 samples and the
+    /// phase boundaries' insides.
+    fn sampled_peaks(p: &TimeOptimal<f64>) -> (f64, f64) {
+        (0..=2000).fold((0.0f64, 0.0f64), |(v, a), k| {
+            let s = p.eval(p.duration() * f64::from(k) / 2000.0);
+            (v.max(s.vel.abs()), a.max(s.acc.abs()))
+        })
+    }
+
+    #[test]
+    fn a_move_in_a_given_time_cruises_at_the_bisected_speed_within_its_limits() {
+        let mut r = rng(0x71e5);
+        for k in 0..2000 {
+            let shape = if k % 2 == 0 {
+                AccelShape::Constant
+            } else {
+                AccelShape::Sine
+            };
+            let l = lim(r(10.0, 400.0), r(50.0, 4000.0))
+                .with_deceleration(r(50.0, 4000.0))
+                .unwrap();
+            let (p0, p1) = (r(-100.0, 100.0), r(-100.0, 100.0));
+            let fastest = TimeOptimal::plan(p0, 0.0, p1, l, shape).unwrap();
+            let t = fastest.duration() * r(1.0, 4.0);
+            let mv = TimeOptimal::in_time(p0, p1, l, t, shape).unwrap();
+            assert!(
+                (mv.duration() - t).abs() <= 1e-12 * t,
+                "{k}: {} {t}",
+                mv.duration()
+            );
+            assert_eq!(mv.eval(t).pos, p1);
+            // The cruise speed, independently: bisection on the distance
+            // a trapezoid of peak v covers in t at the mean accelerations.
+            let (a, d) = (shape.mean(l.acceleration()), shape.mean(l.deceleration()));
+            let covered = |v: f64| v * t - v * v * (0.5 / a + 0.5 / d);
+            let (mut lo, mut hi) = (0.0f64, l.velocity().min(t / (0.5 / a + 0.5 / d) / 2.0));
+            for _ in 0..200 {
+                let mid = 0.5 * (lo + hi);
+                if covered(mid) < (p1 - p0).abs() {
+                    lo = mid
+                } else {
+                    hi = mid
+                }
+            }
+            let vp = mv.peak_velocity();
+            assert!((vp - lo).abs() <= 1e-9 * lo.max(1.0), "{k}: {vp} {lo}");
+            let (pv, pa) = sampled_peaks(&mv);
+            assert!(pv <= l.velocity() * (1.0 + 1e-12), "{k}: {pv}");
+            assert!(
+                pa <= l.acceleration().max(l.deceleration()) * (1.0 + 1e-9),
+                "{k}: {pa}"
+            );
+        }
+        let l = lim(100.0, 400.0);
+        let fastest = TimeOptimal::trapezoid(0.0, 50.0, l).unwrap().duration();
+        assert_eq!(
+            TimeOptimal::in_time(0.0, 50.0, l, fastest * 0.99, AccelShape::Constant),
+            Err(Error::OutOfRange)
+        );
+        assert!(TimeOptimal::in_time(0.0, 50.0, l, fastest, AccelShape::Constant).is_ok());
+        assert_eq!(
+            TimeOptimal::in_time(0.0, 50.0, l, 0.0, AccelShape::Constant),
+            Err(Error::NonPositiveDuration)
+        );
+    }
+
+    #[test]
+    fn time_synchronized_axes_take_the_slowest_axis_s_shortest_time_and_keep_their_limits() {
+        let mut r = rng(0x5e11);
+        let mut shorter = 0;
+        for k in 0..1000 {
+            let shape = if k % 2 == 0 {
+                AccelShape::Constant
+            } else {
+                AccelShape::Sine
+            };
+            let lims = [(); 3].map(|_| lim(r(10.0, 300.0), r(50.0, 3000.0)));
+            let from = [(); 3].map(|_| r(-100.0, 100.0));
+            let to = [(); 3].map(|_| r(-100.0, 100.0));
+            let ts = TimeSync::new(from, to, lims, shape).unwrap();
+            // The shortest time of each axis alone, by the closed forms
+            // (trapezoid when the distance allows the cruise, triangle
+            // otherwise; a = d here).
+            let own = |i: usize| {
+                let (d, v) = ((to[i] - from[i]).abs(), lims[i].velocity());
+                let a = shape.mean(lims[i].acceleration());
+                if d >= v * v / a {
+                    d / v + v / a
+                } else {
+                    2.0 * (d / a).sqrt()
+                }
+            };
+            let want = (0..3).map(own).fold(0.0, f64::max);
+            assert!(
+                (ts.duration() - want).abs() <= 1e-9 * want,
+                "{k}: {} {want}",
+                ts.duration()
+            );
+            assert_eq!(ts.eval(ts.duration()).map(|s| s.pos), to);
+            for (ax, l) in ts.axes().iter().zip(&lims) {
+                let (pv, pa) = sampled_peaks(ax);
+                assert!(pv <= l.velocity() * (1.0 + 1e-12), "{k}: {pv}");
+                assert!(pa <= l.acceleration() * (1.0 + 1e-9), "{k}: {pa}");
+                assert!((ax.duration() - ts.duration()).abs() <= 1e-12 * want);
+            }
+            let phase = SyncMove::synchronized(from, to, lims, shape)
+                .unwrap()
+                .unwrap();
+            assert!(ts.duration() <= phase.duration() * (1.0 + 1e-12), "{k}");
+            shorter += usize::from(ts.duration() < phase.duration() * (1.0 - 1e-6));
+        }
+        // The phase-synchronized move is longer in many random cases (400
+        // of these 1000).
+        assert!(shorter > 300, "{shorter} of 1000");
+    }
+
     /// Checks a single-axis profile against its own derivatives, its limits
     /// and its endpoints; returns the peak |v| and |a| seen.
     fn profile_suite<P: Profile<f64, Output = Sample<f64>>>(

@@ -264,6 +264,75 @@ impl<F: Float> TimeOptimal<F> {
         Ok(out)
     }
 
+    /// A rest-to-rest move from `start` to `end` that takes exactly
+    /// `duration` seconds (to rounding), at least its own shortest time: it
+    /// speeds up and slows down at the acceleration limits and cruises at
+    /// the lowest speed that arrives in time. With `k = 1/(2a) + 1/(2d)`
+    /// (the shape's mean accelerations) that speed is the smaller root of
+    /// `k·v² − T·v + D = 0`, `v = 2D / (T + √(T² − 4kD))`. Several axes
+    /// given the slowest one's time this way arrive together, each within
+    /// its own limits ([`TimeSync`]).
+    ///
+    /// ```
+    /// use servoease::{AccelShape, Limits, Profile, TimeOptimal};
+    /// let lim = Limits::new(180.0_f64, 720.0)?;
+    /// let mv = TimeOptimal::in_time(0.0, 30.0, lim, 1.0, AccelShape::Constant)?;
+    /// assert!((mv.duration() - 1.0).abs() < 1e-12);
+    /// assert_eq!(mv.eval(1.0).pos, 30.0);
+    /// assert!(mv.peak_velocity() < 180.0);
+    /// # Ok::<(), servoease::Error>(())
+    /// ```
+    ///
+    /// # Errors
+    /// [`Error::NotFinite`], [`Error::NonPositiveDuration`];
+    /// [`Error::OutOfRange`] if `duration` is shorter than the move's
+    /// shortest time under `limits`.
+    pub fn in_time(
+        start: F,
+        end: F,
+        limits: Limits<F>,
+        duration: F,
+        shape: AccelShape,
+    ) -> Result<Self, Error> {
+        let (start, end) = (finite(start)?, finite(end)?);
+        let t = positive_duration(duration)?;
+        let fastest = Self::plan(start, F::ZERO, end, limits, shape)?;
+        // A hair of rounding below the shortest time is the shortest time.
+        if t < fastest.duration * (F::ONE - F::EPSILON * F::from_f64(16.0)) {
+            return Err(Error::OutOfRange);
+        }
+        let mut out = TimeOptimal {
+            phases: Vec::new(),
+            start,
+            end,
+            v_start: F::ZERO,
+            duration: F::ZERO,
+            shape,
+        };
+        let dist = end - start;
+        if dist == F::ZERO {
+            return Ok(out);
+        }
+        let (a, d) = (
+            shape.mean(limits.acceleration),
+            shape.mean(limits.deceleration),
+        );
+        let k = F::HALF / a + F::HALF / d;
+        let big = dist.abs();
+        let disc = (t * t - F::from_f64(4.0) * k * big).max(F::ZERO);
+        let vp = (F::TWO * big / (t + disc.sqrt())).min(limits.velocity);
+        let (up, down) = (vp / a, vp / d);
+        let dir = dist.signum0();
+        out.push(start, F::ZERO, dir * vp, up)?;
+        let p = out.last_end();
+        out.push(p, dir * vp, dir * vp, (t - up - down).max(F::ZERO))?;
+        let p = out.last_end();
+        out.push(p, dir * vp, F::ZERO, down)?;
+        // Exactly `duration`: the phases sum to it within an ulp or two.
+        out.duration = t;
+        Ok(out)
+    }
+
     pub(crate) fn push(&mut self, p0: F, v0: F, v1: F, dur: F) -> Result<(), Error> {
         if dur > F::ZERO {
             let phase = Phase {

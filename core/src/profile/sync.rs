@@ -172,3 +172,87 @@ impl<F: Float, const A: usize> Move<F, ProfileEase<F>, A> {
         Move::new(start, end, duration, ease).map(Some)
     }
 }
+
+/// Several axes arriving together, each along its own time-optimal
+/// profile in the common duration: the largest of the axes' own shortest
+/// times ([`TimeOptimal::in_time`]). For rest-to-rest moves that duration
+/// is the shortest any synchronized move can have. Unlike [`SyncMove`]
+/// the axes do not keep to a straight line in joint space: each speeds up
+/// and slows down at its own limits.
+///
+/// ```
+/// use servoease::{AccelShape, Limits, Profile, SyncMove, TimeSync};
+/// let fast = Limits::new(400.0_f64, 4000.0)?;
+/// let slow = Limits::new(60.0, 120.0)?;
+/// let lims = [fast, slow];
+/// let ts = TimeSync::new([0.0, 0.0], [90.0, 30.0], lims, AccelShape::Constant)?;
+/// let sm = SyncMove::synchronized([0.0, 0.0], [90.0, 30.0], lims, AccelShape::Constant)?.unwrap();
+/// assert!(ts.duration() <= sm.duration());
+/// assert_eq!(ts.eval(ts.duration()).map(|s| s.pos), [90.0, 30.0]);
+/// # Ok::<(), servoease::Error>(())
+/// ```
+#[derive(Debug, Clone, PartialEq)]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
+pub struct TimeSync<F, const A: usize> {
+    axes: [TimeOptimal<F>; A],
+    duration: F,
+}
+
+impl<F: Float, const A: usize> TimeSync<F, A> {
+    /// Plans `A` axes from `start` to `end`, each under its own `limits`.
+    ///
+    /// # Errors
+    /// [`Error::NotFinite`].
+    pub fn new(
+        start: [F; A],
+        end: [F; A],
+        limits: [Limits<F>; A],
+        shape: AccelShape,
+    ) -> Result<Self, Error> {
+        let mut duration = F::ZERO;
+        for ((&p0, &p1), &lim) in start.iter().zip(&end).zip(&limits) {
+            duration = duration.max(TimeOptimal::plan(p0, F::ZERO, p1, lim, shape)?.duration);
+        }
+        let mut axes: [TimeOptimal<F>; A] = core::array::from_fn(|k| TimeOptimal {
+            phases: Vec::new(),
+            start: start.get(k).copied().unwrap_or(F::ZERO),
+            end: start.get(k).copied().unwrap_or(F::ZERO),
+            v_start: F::ZERO,
+            duration: F::ZERO,
+            shape,
+        });
+        if duration > F::ZERO {
+            for (ax, ((&p0, &p1), &lim)) in axes.iter_mut().zip(start.iter().zip(&end).zip(&limits))
+            {
+                *ax = TimeOptimal::in_time(p0, p1, lim, duration, shape)?;
+            }
+        }
+        Ok(TimeSync { axes, duration })
+    }
+
+    /// Each axis's profile.
+    pub fn axes(&self) -> &[TimeOptimal<F>; A] {
+        &self.axes
+    }
+}
+
+impl<F: Float, const A: usize> Profile<F> for TimeSync<F, A> {
+    type Output = [Sample<F>; A];
+
+    fn duration(&self) -> F {
+        self.duration
+    }
+
+    fn eval(&self, t: F) -> [Sample<F>; A] {
+        let t = clamp_time(t, self.duration);
+        let mut out = [Sample::default(); A];
+        for (o, ax) in out.iter_mut().zip(&self.axes) {
+            *o = if t >= self.duration {
+                Sample::at_rest(ax.end)
+            } else {
+                ax.eval(t)
+            };
+        }
+        out
+    }
+}
