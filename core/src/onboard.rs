@@ -118,6 +118,25 @@ impl<F: Float> Ease<F> for LinkEase<F> {
     }
 }
 
+/// Each slot's start and end in the engine's type (`word` reads a link
+/// word), the unused slots at `zero`; a dwell starts where it ends.
+fn endpoints<T: Copy>(
+    seg: &Segment,
+    zero: T,
+    word: impl Fn(u32) -> T,
+) -> ([T; MAX_OUTPUTS], [T; MAX_OUTPUTS]) {
+    let (mut from, mut to) = ([zero; MAX_OUTPUTS], [zero; MAX_OUTPUTS]);
+    for ((a, b), t) in from.iter_mut().zip(to.iter_mut()).zip(&seg.targets) {
+        *b = word(t.to);
+        *a = if seg.shape == Shape::Dwell {
+            *b
+        } else {
+            word(t.from)
+        };
+    }
+    (from, to)
+}
+
 /// The `f32` path (a Cortex-M4F): position words are `f32` bits, time is
 /// `elapsed as f32 / tick_hz as f32` seconds.
 #[cfg_attr(feature = "defmt", derive(defmt::Format))]
@@ -166,15 +185,7 @@ impl Engine for F32Engine {
                 LinkEase::SineAccel(SineAccel::new(f(t1), f(t2)).map_err(bad)?)
             }
         };
-        let (mut from, mut to) = ([0.0; MAX_OUTPUTS], [0.0; MAX_OUTPUTS]);
-        for ((a, b), t) in from.iter_mut().zip(to.iter_mut()).zip(&seg.targets) {
-            *b = f(t.to);
-            *a = if seg.shape == Shape::Dwell {
-                *b
-            } else {
-                f(t.from)
-            };
-        }
+        let (from, to) = endpoints(seg, 0.0, f);
         let hz = tick_hz as f32;
         let mv = Move::new(from, to, seg.duration as f32 / hz, ease).map_err(bad)?;
         Ok(F32Plan {
@@ -245,15 +256,7 @@ impl Engine for FixedEngine {
             Shape::ConstAccel { t1, t2 } => FixedEase::const_accel(q(t1), q(t2)).map_err(bad)?,
             Shape::SineAccel { t1, t2 } => FixedEase::sine_accel(q(t1), q(t2)).map_err(bad)?,
         };
-        let (mut from, mut to) = ([I16F16::ZERO; MAX_OUTPUTS], [I16F16::ZERO; MAX_OUTPUTS]);
-        for ((a, b), t) in from.iter_mut().zip(to.iter_mut()).zip(&seg.targets) {
-            *b = q(t.to);
-            *a = if seg.shape == Shape::Dwell {
-                *b
-            } else {
-                q(t.from)
-            };
-        }
+        let (from, to) = endpoints(seg, I16F16::ZERO, q);
         let per_tick = Scale::ratio(1 << 16, i64::from(tick_hz)).map_err(bad)?;
         // Seconds in Q16, below 2¹⁴ s for the rounding's range.
         if u64::from(seg.duration) >= u64::from(tick_hz) << 14 {

@@ -170,7 +170,7 @@ fn round_half_away<F: Float>(x: F) -> i32 {
 /// # Ok::<(), servoease::Error>(())
 /// ```
 #[cfg_attr(feature = "defmt", derive(defmt::Format))]
-#[derive(Debug)]
+#[derive(Debug, Clone)]
 pub struct PwmServo<P> {
     pwm: P,
     /// The duty last set.

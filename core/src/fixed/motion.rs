@@ -41,6 +41,15 @@ struct AxisMove {
     acc: Scale,
 }
 
+impl AxisMove {
+    /// The position at the ease's `s` (Q30): exactly `from` at 0 and the
+    /// end at 1.
+    #[inline]
+    fn at(&self, s: i32) -> I16F16 {
+        I16F16::from_bits(self.from.wrapping_add(mul_shr(self.travel, s, 30)))
+    }
+}
+
 impl<const A: usize, E: FixedShape> FixedMove<A, E> {
     /// The move, its constants computed with integer division.
     ///
@@ -144,24 +153,25 @@ impl<const A: usize, E: FixedShape> FixedMove<A, E> {
     /// without the velocity and acceleration: a third of the multiplies,
     /// for an executor that only sets outputs).
     pub fn positions(&self, t: I16F16) -> [I16F16; A] {
+        let (s, _, _) = self.ease.eval_raw(self.fraction(t));
+        self.axes.map(|ax| ax.at(s))
+    }
+
+    /// `u = t / duration` in Q16, `t` clamped to the move.
+    fn fraction(&self, t: I16F16) -> i32 {
         let t = t.to_bits().clamp(0, self.duration.to_bits());
-        let u = self.per_s.apply_round(t).min(ONE16);
-        let (s, _, _) = self.ease.eval_raw(u);
-        self.axes
-            .map(|ax| I16F16::from_bits(ax.from.wrapping_add(mul_shr(ax.travel, s, 30))))
+        self.per_s.apply_round(t).min(ONE16)
     }
 
     /// Each axis at `t` seconds from the start (clamped to the move):
     /// exactly `from` at the start and `to` at the end (where the ease's
     /// position is exactly 0 and 1).
     pub fn eval(&self, t: I16F16) -> [Sample<I16F16>; A] {
-        let t = t.to_bits().clamp(0, self.duration.to_bits());
-        let u = self.per_s.apply_round(t).min(ONE16);
-        let (s, v, a) = self.ease.eval_raw(u);
+        let (s, v, a) = self.ease.eval_raw(self.fraction(t));
         let mut out = [Sample::default(); A];
         for (o, ax) in out.iter_mut().zip(&self.axes) {
             *o = Sample {
-                pos: I16F16::from_bits(ax.from.wrapping_add(mul_shr(ax.travel, s, 30))),
+                pos: ax.at(s),
                 vel: I16F16::from_bits(ax.vel.apply(v)),
                 acc: I16F16::from_bits(ax.acc.apply(a)),
             };

@@ -81,10 +81,9 @@ pub const SIM_QUEUE: usize = 32;
 
 /// Six servo outputs as the firmware has them.
 pub fn outputs() -> [PwmServo<RecordingPwm>; 6] {
-    std::array::from_fn(|_| {
-        PwmServo::new(RecordingPwm(0), 500, 2500)
-            .unwrap_or_else(|_| unreachable!("500..2500 µs fits"))
-    })
+    let servo = PwmServo::new(RecordingPwm(0), 500, 2500)
+        .unwrap_or_else(|_| unreachable!("500..2500 µs fits"));
+    std::array::from_fn(|_| servo.clone())
 }
 
 /// The simulated MCU: the firmware's executor and endpoint (f32), its

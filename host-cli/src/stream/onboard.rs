@@ -753,19 +753,14 @@ fn watch<E: Engine>(
         }
         let now_ticks = clock.at(s.t0.elapsed().as_secs_f64());
         // Segments the MCU is still to finish, by its last status.
-        let done_id = last_status.as_ref().map_or(0usize, |st| {
-            if st.active == Status::IDLE {
-                segs.iter()
-                    .take(next)
-                    .filter(|g| g.start + g.duration <= st.ticks)
-                    .count()
-            } else {
-                segs.iter().position(|g| g.id == st.active).unwrap_or(0)
-            }
+        // Segments run back to back on the MCU's clock: those ended by its
+        // last status are done.
+        let done = last_status.as_ref().map_or(0, |st| {
+            segs[..next].partition_point(|g| g.start + g.duration <= st.ticks)
         });
         while let Some(g) = segs.get(next) {
             let due = f64::from(g.start) <= now_ticks + LOOKAHEAD_S * hz;
-            if !due || s.pending.len() >= WINDOW || next - done_id.min(next) >= queue_room {
+            if !due || s.pending.len() >= WINDOW || next - done >= queue_room {
                 break;
             }
             let m = Message::Segment(g.clone());

@@ -11,15 +11,8 @@ pub const OUTPUTS: usize = 6;
 
 /// The six outputs, 500 to 2500 µs; `None` if `PwmServo` refused them.
 pub fn servos() -> Option<[PwmServo<RecordingPwm>; OUTPUTS]> {
-    let mut ok = true;
-    let s = core::array::from_fn(|_| match PwmServo::new(RecordingPwm(0), 500, 2500) {
-        Ok(s) => Some(s),
-        Err(_) => {
-            ok = false;
-            None
-        }
-    });
-    ok.then(|| s.map(|x: Option<PwmServo<RecordingPwm>>| x.unwrap_or_else(|| unreachable!())))
+    let servo = PwmServo::new(RecordingPwm(0), 500, 2500).ok()?;
+    Some(core::array::from_fn(|_| servo.clone()))
 }
 
 /// An executor at `hz` with all six outputs calibrated (−90..90 onto
