@@ -5,7 +5,7 @@
 use criterion::{Criterion, criterion_group, criterion_main};
 use servoease::{
     AccelShape, AnyEase, ConstAccel, Cubic, Ease, Float, Keyed, Limits, Linear, PiecewiseSine,
-    Sine, SyncMove, TimeOptimal, VelocityCurve,
+    SCurve, Sample, Sine, SyncMove, TimeOptimal, VelocityCurve,
 };
 use std::hint::black_box;
 
@@ -86,6 +86,30 @@ fn planning(c: &mut Criterion) {
                 black_box(-50.0),
                 black_box(90.0),
                 black_box(lim32),
+            )
+        })
+    });
+    // Jerk-limited: a move that reaches every limit, one that reaches none,
+    // and one retargeted from a velocity and acceleration under way.
+    for (name, end) in [("scurve-long", 90.0), ("scurve-short", 2.0)] {
+        c.bench_function(&format!("plan/f64/{name}"), |b| {
+            b.iter(|| {
+                SCurve::rest_to_rest(black_box(0.0f64), black_box(end), black_box(lim64), 3600.0)
+            })
+        });
+    }
+    c.bench_function("plan/f32/scurve-long", |b| {
+        b.iter(|| {
+            SCurve::rest_to_rest(black_box(0.0f32), black_box(90.0), black_box(lim32), 3600.0)
+        })
+    });
+    c.bench_function("plan/f64/scurve-retarget", |b| {
+        b.iter(|| {
+            SCurve::retarget(
+                black_box(Sample::new(10.0f64, -50.0, 300.0)),
+                black_box(90.0),
+                black_box(lim64),
+                3600.0,
             )
         })
     });

@@ -48,7 +48,7 @@ pub use float::Float;
 pub use heapless;
 pub use path::{Frame, PathMotion, PathSample, frame_along, frenet, look_along, look_at};
 pub use profile::{
-    AccelShape, AnyEase, Limits, Move, Profile, ProfileEase, Samples, Segment, SyncMove,
+    AccelShape, AnyEase, Limits, Move, Profile, ProfileEase, SCurve, Samples, Segment, SyncMove,
     TimeOptimal, TimeSync, Timeline,
 };
 pub use quat::{OrientationMotion, OrientationSpline, PanTilt, Quat};

@@ -25,10 +25,12 @@ use heapless::Vec;
 
 mod eased;
 mod optimal;
+mod scurve;
 mod sync;
 mod timeline;
 pub use eased::*;
 pub use optimal::*;
+pub use scurve::*;
 pub use sync::*;
 pub use timeline::*;
 
