@@ -48,8 +48,8 @@ pub use float::Float;
 pub use heapless;
 pub use path::{Frame, PathMotion, PathSample, frame_along, frenet, look_along, look_at};
 pub use profile::{
-    AccelShape, AnyEase, Limits, Move, Profile, ProfileEase, SCurve, Samples, Segment, SyncMove,
-    TimeOptimal, TimeSync, Timeline,
+    AccelShape, AnyEase, JerkSyncMove, Limits, Move, Profile, ProfileEase, SCurve, SCurveEase,
+    Samples, Segment, SyncEase, SyncMove, TimeOptimal, TimeSync, Timeline,
 };
 pub use quat::{OrientationMotion, OrientationSpline, PanTilt, Quat};
 pub use servo::{Calibration, DEFAULT_PERIOD_US, Mapped, PwmServo};

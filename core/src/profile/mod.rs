@@ -18,7 +18,7 @@
 
 use crate::Float;
 use crate::ease::{
-    ConstAccel, Cubic, Ease, Keyed, Linear, PiecewiseSine, Sample, Sine, VelocityCurve,
+    ConstAccel, Cubic, Ease, Keyed, Linear, PiecewiseSine, Sample, Sine, SineAccel, VelocityCurve,
 };
 use crate::error::{Error, finite, positive_duration, positive_limit};
 use heapless::Vec;
@@ -291,11 +291,26 @@ mod tests {
                 ts.duration()
             );
             assert_eq!(ts.eval(ts.duration()).map(|s| s.pos), to);
-            for (ax, l) in ts.axes().iter().zip(&lims) {
-                let (pv, pa) = sampled_peaks(ax);
-                assert!(pv <= l.velocity() * (1.0 + 1e-12), "{k}: {pv}");
-                assert!(pa <= l.acceleration() * (1.0 + 1e-9), "{k}: {pa}");
-                assert!((ax.duration() - ts.duration()).abs() <= 1e-12 * want);
+            // Each axis alone in the common time, by TimeOptimal::in_time,
+            // is what the stored shape gives, and within its limits.
+            for i in 0..3 {
+                let alone =
+                    TimeOptimal::in_time(from[i], to[i], lims[i], ts.duration(), shape).unwrap();
+                let (pv, pa) = sampled_peaks(&alone);
+                assert!(pv <= lims[i].velocity() * (1.0 + 1e-12), "{k}: {pv}");
+                assert!(pa <= lims[i].acceleration() * (1.0 + 1e-9), "{k}: {pa}");
+                for n in 0..=100 {
+                    let t = ts.duration() * f64::from(n) / 100.0;
+                    let (a, b) = (ts.eval(t)[i], alone.eval(t));
+                    assert!(
+                        (a.pos - b.pos).abs() < 1e-9 * (1.0 + b.pos.abs()),
+                        "{k}/{i} at {t}: {a:?} {b:?}"
+                    );
+                    assert!(
+                        (a.vel - b.vel).abs() < 1e-7 * (1.0 + b.vel.abs()),
+                        "{k}/{i} at {t}: {a:?} {b:?}"
+                    );
+                }
             }
             let phase = SyncMove::synchronized(from, to, lims, shape)
                 .unwrap()
@@ -306,6 +321,162 @@ mod tests {
         // The phase-synchronized move is longer in many random cases (400
         // of these 1000).
         assert!(shorter > 300, "{shorter} of 1000");
+    }
+
+    #[test]
+    fn phase_synchronized_axes_take_the_shortest_straight_line() {
+        let mut r = rng(0xfa5e);
+        for k in 0..2000 {
+            let shape = if k % 2 == 0 {
+                AccelShape::Constant
+            } else {
+                AccelShape::Sine
+            };
+            let lims = [(); 3].map(|_| lim(r(10.0, 300.0), r(50.0, 3000.0)));
+            let from = [(); 3].map(|_| r(-100.0, 100.0));
+            let to = [(); 3].map(|_| r(-100.0, 100.0));
+            let mv = SyncMove::synchronized(from, to, lims, shape)
+                .unwrap()
+                .unwrap();
+            // The fraction of travel under the tightest limits over the
+            // distances, by the closed forms of a unit move.
+            let d = |i: usize| (to[i] - from[i]).abs();
+            let vs = (0..3)
+                .map(|i| lims[i].velocity() / d(i))
+                .fold(f64::INFINITY, f64::min);
+            let as_ = (0..3)
+                .map(|i| shape.mean(lims[i].acceleration()) / d(i))
+                .fold(f64::INFINITY, f64::min);
+            let want = if 1.0 >= vs * vs / as_ {
+                1.0 / vs + vs / as_
+            } else {
+                2.0 * (1.0 / as_).sqrt()
+            };
+            assert!(
+                (mv.duration() - want).abs() <= 1e-9 * want,
+                "{k}: {} {want}",
+                mv.duration()
+            );
+            let ts = TimeSync::new(from, to, lims, shape).unwrap();
+            assert!(ts.duration() <= mv.duration() * (1.0 + 1e-12), "{k}");
+            for n in 0..=400 {
+                let t = mv.duration() * f64::from(n) / 400.0;
+                let at = mv.eval(t);
+                let frac = (at[0].pos - from[0]) / (to[0] - from[0]);
+                for i in 0..3 {
+                    // A straight line: every axis at the same fraction.
+                    let fi = (at[i].pos - from[i]) / (to[i] - from[i]);
+                    assert!((fi - frac).abs() < 1e-9, "{k}/{i} at {t}: {fi} vs {frac}");
+                    assert!(
+                        at[i].vel.abs() <= lims[i].velocity() * (1.0 + 1e-9),
+                        "{k}/{i}"
+                    );
+                    assert!(
+                        at[i].acc.abs() <= lims[i].acceleration() * (1.0 + 1e-9),
+                        "{k}/{i}"
+                    );
+                }
+            }
+        }
+    }
+
+    /// The rest-to-rest S-curve's duration in closed form (distance `d`,
+    /// limits `v`, `a`, `j`): ramps of `a/j` if the acceleration limit is
+    /// reached, cruise if the velocity limit is.
+    fn scurve_closed_form(d: f64, v: f64, a: f64, j: f64) -> f64 {
+        // Speeding up to v: jerk ramps tj, whole phase ta.
+        let ta = if v * j >= a * a {
+            a / j + v / a
+        } else {
+            2.0 * (v / j).sqrt()
+        };
+        let cruise = d / v - ta;
+        if cruise >= 0.0 {
+            return 2.0 * ta + cruise;
+        }
+        if d >= 2.0 * a * a * a / (j * j) {
+            let tj = a / j;
+            2.0 * (tj / 2.0 + ((tj / 2.0).powi(2) + d / a).sqrt())
+        } else {
+            4.0 * (d / (2.0 * j)).cbrt()
+        }
+    }
+
+    #[test]
+    fn jerk_limited_sync_in_both_ways_agrees_with_closed_forms_and_keeps_the_limits() {
+        let mut r = rng(0x5c0e);
+        for k in 0..1500 {
+            let lims = [(); 3].map(|_| lim(r(10.0, 300.0), r(50.0, 3000.0)));
+            let jerks = [(); 3].map(|_| r(500.0, 50_000.0));
+            let from = [(); 3].map(|_| r(-100.0, 100.0));
+            let to = [(); 3].map(|_| r(-100.0, 100.0));
+            let d = |i: usize| (to[i] - from[i]).abs();
+            let own = |i: usize| {
+                scurve_closed_form(d(i), lims[i].velocity(), lims[i].acceleration(), jerks[i])
+            };
+            let ts =
+                TimeSync::with_jerk(from, to, lims, AccelShape::Constant, jerks.map(Some)).unwrap();
+            let want = (0..3).map(own).fold(0.0, f64::max);
+            assert!(
+                (ts.duration() - want).abs() <= 1e-9 * want,
+                "{k}: {} {want}",
+                ts.duration()
+            );
+            // Phase: the unit move under the tightest of each limit.
+            let tight = |f: &dyn Fn(usize) -> f64| {
+                (0..3).map(|i| f(i) / d(i)).fold(f64::INFINITY, f64::min)
+            };
+            let line = scurve_closed_form(
+                1.0,
+                tight(&|i| lims[i].velocity()),
+                tight(&|i| lims[i].acceleration()),
+                tight(&|i| jerks[i]),
+            );
+            let ph = JerkSyncMove::synchronized(from, to, lims, jerks.map(Some))
+                .unwrap()
+                .unwrap();
+            assert!(
+                (ph.duration() - line).abs() <= 1e-9 * line,
+                "{k}: {} {line}",
+                ph.duration()
+            );
+            assert!(ts.duration() <= ph.duration() * (1.0 + 1e-12), "{k}");
+            let n = 2000;
+            for (dur, eval) in [
+                (
+                    ts.duration(),
+                    &(|t| ts.eval(t)) as &dyn Fn(f64) -> [Sample<f64>; 3],
+                ),
+                (
+                    ph.duration(),
+                    &(|t| ph.eval(t)) as &dyn Fn(f64) -> [Sample<f64>; 3],
+                ),
+            ] {
+                let dt = dur / f64::from(n);
+                let mut prev = eval(0.0);
+                for m in 1..=n {
+                    let at = eval(dt * f64::from(m));
+                    for i in 0..3 {
+                        assert!(
+                            at[i].vel.abs() <= lims[i].velocity() * (1.0 + 1e-9),
+                            "{k}/{i}"
+                        );
+                        assert!(
+                            at[i].acc.abs() <= lims[i].acceleration() * (1.0 + 1e-9),
+                            "{k}/{i}"
+                        );
+                        let jerk = (at[i].acc - prev[i].acc).abs() / dt;
+                        assert!(
+                            jerk <= jerks[i] * (1.0 + 1e-6),
+                            "{k}/{i}: jerk {jerk} over {}",
+                            jerks[i]
+                        );
+                    }
+                    prev = at;
+                }
+                assert_eq!(eval(dur).map(|s| s.pos), to);
+            }
+        }
     }
 
     /// Checks a single-axis profile against its own derivatives, its limits

@@ -341,8 +341,9 @@ fn root<F: Float>(
 /// // 1 unit at up to 1/s, 2/s², 5/s³: 0.4 s of jerk reaches 2/s².
 /// let lim = Limits::new(1.0_f64, 2.0)?;
 /// let mv = SCurve::rest_to_rest(0.0, 1.0, lim, 5.0)?;
-/// // Reaches 1/s: ramps of 0.4 s, a hold of 0.1 s, cruise 0.5 s, stop.
-/// assert!((mv.duration() - 2.0).abs() < 1e-12);
+/// // Reaches 1/s: ramps of 0.4 s around a hold of 0.1 s, a cruise of
+/// // 0.1 s, and the same to stop: d/v + v/a + a/j = 1.9 s.
+/// assert!((mv.duration() - 1.9).abs() < 1e-12);
 /// assert_eq!(mv.eval(mv.duration()).pos, 1.0);
 /// # Ok::<(), servoease::Error>(())
 /// ```
@@ -609,6 +610,23 @@ impl<F: Float> SCurve<F> {
     }
 }
 
+impl<F: Float> SCurve<F> {
+    /// The normalized shape of a rest-to-rest move ([`SCurve::rest_to_rest`]
+    /// or [`SCurve::in_time`]), as an [`SCurveEase`]; `None` for a move
+    /// that starts in motion or goes nowhere.
+    pub fn ease(&self) -> Option<SCurveEase<F>> {
+        let first = self.phases.first()?;
+        if first.v0 != F::ZERO || first.a0 != F::ZERO || self.duration <= F::ZERO {
+            return None;
+        }
+        let t = self.duration;
+        let ramp = first.dur;
+        let peak_acc = first.jerk.abs() * ramp;
+        let hold = (self.peak_velocity() / peak_acc - ramp).max(F::ZERO);
+        SCurveEase::new(ramp / t, hold / t).ok()
+    }
+}
+
 impl<F: Float> Profile<F> for SCurve<F> {
     type Output = Sample<F>;
 
@@ -629,6 +647,114 @@ impl<F: Float> Profile<F> for SCurve<F> {
         match phase {
             Some(p) => p.eval(t - p.t0),
             None => Sample::at_rest(self.end),
+        }
+    }
+}
+
+/// The normalized shape of a rest-to-rest S-curve, as an [`Ease`]: jerk
+/// ramps of `ramp` (a fraction of the move's time) into and out of each
+/// acceleration hold of `hold`, speeding up and, in mirror image, slowing
+/// down, with a cruise between: `4·ramp + 2·hold ≤ 1`. The acceleration
+/// is continuous, so the jerk is bounded (by `1/(ramp·(ramp + hold)·(1 −
+/// 2·ramp − hold))` in normalized units).
+///
+/// ```
+/// use servoease::{Ease, Limits, Profile, SCurve, SCurveEase};
+/// let mv = SCurve::rest_to_rest(0.0_f64, 1.0, Limits::new(1.0, 2.0)?, 5.0)?;
+/// let e = mv.ease().unwrap();
+/// // Ramps of 0.4 s and holds of 0.1 s in 1.9 s.
+/// assert!((e.ramp() - 0.4 / 1.9).abs() < 1e-12 && (e.hold() - 0.1 / 1.9).abs() < 1e-12);
+/// assert!((e.eval(0.3).pos - mv.eval(0.3 * 1.9).pos).abs() < 1e-12);
+/// # Ok::<(), servoease::Error>(())
+/// ```
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SCurveEase<F> {
+    ramp: F,
+    hold: F,
+    vel: F,
+    acc: F,
+    jerk: F,
+}
+
+impl<F: Float> SCurveEase<F> {
+    /// The shape with jerk ramps of `ramp` and acceleration holds of
+    /// `hold`, as fractions of the move's time.
+    ///
+    /// # Errors
+    /// [`Error::NotFinite`]; [`Error::OutOfRange`] unless `ramp > 0`,
+    /// `hold ≥ 0` and `4·ramp + 2·hold ≤ 1`.
+    pub fn new(ramp: F, hold: F) -> Result<Self, Error> {
+        let (ramp, hold) = (finite(ramp)?, finite(hold)?);
+        let used = F::from_f64(4.0) * ramp + F::TWO * hold;
+        if ramp <= F::ZERO || hold < F::ZERO || used > F::ONE + F::from_f64(1e-9) {
+            return Err(Error::OutOfRange);
+        }
+        // Cruise speed v: each half covers v·(2r + h)/2 speeding up and
+        // v·(1/2 − 2r − h) cruising, ½ in all.
+        let vel = F::ONE / (F::ONE - F::TWO * ramp - hold);
+        let acc = vel / (ramp + hold);
+        Ok(SCurveEase {
+            ramp,
+            hold,
+            vel,
+            acc,
+            jerk: acc / ramp,
+        })
+    }
+
+    /// Each jerk ramp, as a fraction of the move's time.
+    pub fn ramp(&self) -> F {
+        self.ramp
+    }
+
+    /// Each acceleration hold, as a fraction of the move's time.
+    pub fn hold(&self) -> F {
+        self.hold
+    }
+
+    /// Peak normalized velocity, acceleration and jerk (over unit time and
+    /// distance).
+    pub fn peaks(&self) -> [F; 3] {
+        [self.vel, self.acc, self.jerk]
+    }
+
+    /// The first half, `t ≤ ½`.
+    fn half(&self, t: F) -> Sample<F> {
+        let (r, h, a, j) = (self.ramp, self.hold, self.acc, self.jerk);
+        let sixth = F::ONE / F::from_f64(6.0);
+        if t < r {
+            return Sample::new(j * t * t * t * sixth, F::HALF * j * t * t, j * t);
+        }
+        let (v1, p1) = (F::HALF * a * r, a * r * r * sixth);
+        let d = t - r;
+        if d < h {
+            return Sample::new(p1 + v1 * d + F::HALF * a * d * d, v1 + a * d, a);
+        }
+        let (v2, p2) = (v1 + a * h, p1 + v1 * h + F::HALF * a * h * h);
+        let d = d - h;
+        if d < r {
+            return Sample::new(
+                p2 + v2 * d + F::HALF * a * d * d - j * d * d * d * sixth,
+                v2 + a * d - F::HALF * j * d * d,
+                a - j * d,
+            );
+        }
+        let p3 = p2 + v2 * r + F::HALF * a * r * r - j * r * r * r * sixth;
+        Sample::new(p3 + self.vel * (d - r), self.vel, F::ZERO)
+    }
+}
+
+impl<F: Float> Ease<F> for SCurveEase<F> {
+    fn eval(&self, t: F) -> Sample<F> {
+        let t = t.clamp(F::ZERO, F::ONE);
+        if t <= F::HALF {
+            self.half(t)
+        } else if t >= F::ONE {
+            Sample::at_rest(F::ONE)
+        } else {
+            let m = self.half(F::ONE - t);
+            Sample::new(F::ONE - m.pos, m.vel, -m.acc)
         }
     }
 }
@@ -829,6 +955,45 @@ mod tests {
                 Err(Error::OutOfRange)
             ));
         }
+    }
+
+    #[test]
+    fn the_ease_is_the_rest_to_rest_move_normalized() {
+        let mut s = 11u64;
+        let mut r = move |lo: f64, hi: f64| {
+            s = s
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            lo + (hi - lo) * ((s >> 11) as f64 / (1u64 << 53) as f64)
+        };
+        for k in 0..500 {
+            let lim = Limits::new(r(0.2, 5.0), r(0.2, 10.0)).unwrap();
+            let (j, d) = (r(0.5, 200.0), r(0.01, 5.0));
+            let fastest = SCurve::rest_to_rest(0.0, d, lim, j).unwrap();
+            let slower = SCurve::in_time(0.0, d, lim, j, fastest.duration() * r(1.0, 2.0)).unwrap();
+            for mv in [fastest, slower] {
+                let e = mv.ease().unwrap_or_else(|| panic!("case {k}"));
+                let t = mv.duration();
+                for i in 0..=200 {
+                    let tau = f64::from(i) / 200.0;
+                    let (a, b) = (e.eval(tau), mv.eval(tau * t));
+                    assert!(
+                        (a.pos * d - b.pos).abs() < 1e-9 * d,
+                        "case {k} at {tau}: {a:?} {b:?}"
+                    );
+                    assert!(
+                        (a.vel * d / t - b.vel).abs() < 1e-7 * (1.0 + b.vel.abs()),
+                        "case {k} at {tau}"
+                    );
+                    assert!(
+                        (a.acc * d / (t * t) - b.acc).abs() < 1e-6 * (1.0 + b.acc.abs()),
+                        "case {k} at {tau}"
+                    );
+                }
+            }
+        }
+        assert_eq!(SCurveEase::new(0.0, 0.1), Err(Error::OutOfRange));
+        assert_eq!(SCurveEase::new(0.2, 0.2), Err(Error::OutOfRange));
     }
 
     #[test]

@@ -126,19 +126,56 @@ impl<F, const N: usize> From<ProfileEase<F>> for AnyEase<F, N> {
     }
 }
 
-/// Several axes moving together under their own limits, arriving at once.
+/// Several axes moving together under their own limits, arriving at once,
+/// on a straight line in joint space: every axis at the same fraction of
+/// its travel (phase synchronization).
 ///
-/// Every axis follows the normalized shape of the slowest axis's time-optimal
-/// move ([`ProfileEase`]), so the motion is a straight line in joint space.
-/// The duration is the slowest axis's minimum time, stretched only if
-/// another axis would exceed one of its own limits along that shape (an axis
-/// whose acceleration limit is tight relative to its velocity limit, say).
-/// Axes that do not move stay where they are.
+/// The fraction `s` follows a time-optimal profile from 0 to 1 under the
+/// axes' combined limits: `s` may move no faster than `vᵢ/Dᵢ`, and speed up
+/// or slow down no harder than `aᵢ/Dᵢ` and `dᵢ/Dᵢ`, for every axis `i`
+/// moving a distance `Dᵢ`. So the duration is the shortest any straight
+/// line takes, and each axis stays within its own limits. Axes that do not
+/// move stay where they are.
 pub type SyncMove<F, const A: usize> = Move<F, ProfileEase<F>, A>;
 
+/// The limits of the fraction of travel `s` on a straight line in joint
+/// space: the tightest of each moving axis's limits over its distance.
+/// `None` if no axis moves.
+fn line_limits<F: Float, const A: usize>(
+    start: &[F; A],
+    end: &[F; A],
+    limits: &[Limits<F>; A],
+) -> Result<Option<Limits<F>>, Error> {
+    let mut out: Option<(F, F, F)> = None;
+    for ((&p0, &p1), lim) in start.iter().zip(end).zip(limits) {
+        let d = finite(finite(p1)? - finite(p0)?)?.abs();
+        if d == F::ZERO {
+            continue;
+        }
+        let (v, a, dec) = (lim.velocity / d, lim.acceleration / d, lim.deceleration / d);
+        out = Some(match out {
+            None => (v, a, dec),
+            Some((v0, a0, d0)) => (v0.min(v), a0.min(a), d0.min(dec)),
+        });
+    }
+    match out {
+        None => Ok(None),
+        Some((v, a, d)) => Ok(Some(Limits::new(v, a)?.with_deceleration(d)?)),
+    }
+}
+
 impl<F: Float, const A: usize> Move<F, ProfileEase<F>, A> {
-    /// Plans a synchronized move of `A` axes from `start` to `end`, each under
-    /// its own `limits`, with the given acceleration shape.
+    /// Plans a phase-synchronized move of `A` axes from `start` to `end`,
+    /// each under its own `limits`, with the given acceleration shape.
+    ///
+    /// ```
+    /// use servoease::{AccelShape, Limits, Profile, SyncMove};
+    /// let lim = Limits::new(100.0_f64, 400.0)?;
+    /// // 60 and 30 units: the first axis's limits bind, the second follows.
+    /// let mv = SyncMove::synchronized([0.0, 0.0], [60.0, 30.0], [lim; 2], AccelShape::Constant)?.unwrap();
+    /// assert!((mv.duration() - (60.0 / 100.0 + 100.0 / 400.0)).abs() < 1e-12);
+    /// # Ok::<(), servoease::Error>(())
+    /// ```
     ///
     /// Returns `Ok(None)` if no axis moves.
     ///
@@ -150,35 +187,100 @@ impl<F: Float, const A: usize> Move<F, ProfileEase<F>, A> {
         limits: [Limits<F>; A],
         shape: AccelShape,
     ) -> Result<Option<Self>, Error> {
-        let mut slowest: Option<TimeOptimal<F>> = None;
-        for ((&p0, &p1), &lim) in start.iter().zip(&end).zip(&limits) {
-            let mv = TimeOptimal::plan(p0, F::ZERO, p1, lim, shape)?;
-            if slowest.as_ref().is_none_or(|s| mv.duration > s.duration) {
-                slowest = Some(mv);
-            }
-        }
-        let Some(ease) = slowest.as_ref().and_then(ProfileEase::new) else {
+        let Some(line) = line_limits(&start, &end, &limits)? else {
             return Ok(None);
         };
-        let [vn, an, dn] = ease.peaks();
-        let mut duration = slowest.map_or(F::ZERO, |s| s.duration);
-        for ((&p0, &p1), lim) in start.iter().zip(&end).zip(&limits) {
-            let dist = (p1 - p0).abs();
-            let need = (dist * vn / lim.velocity)
-                .max((dist * an / lim.acceleration).sqrt())
-                .max((dist * dn / lim.deceleration).sqrt());
-            duration = duration.max(need);
+        let s = TimeOptimal::plan(F::ZERO, F::ZERO, F::ONE, line, shape)?;
+        let Some(ease) = ProfileEase::new(&s) else {
+            return Ok(None);
+        };
+        Move::new(start, end, s.duration, ease).map(Some)
+    }
+}
+
+/// A phase-synchronized move with jerk limits: the [`SyncMove`] straight
+/// line, its fraction of travel following a time-optimal S-curve
+/// ([`SCurveEase`]) under the axes' combined limits, jerk included.
+pub type JerkSyncMove<F, const A: usize> = Move<F, SCurveEase<F>, A>;
+
+impl<F: Float, const A: usize> Move<F, SCurveEase<F>, A> {
+    /// Plans a phase-synchronized jerk-limited move: every axis under its
+    /// own `limits` and jerk limit `jerk` (units/s³; `None` for an axis
+    /// without one), on a straight line in joint space in the shortest
+    /// time.
+    ///
+    /// ```
+    /// use servoease::{JerkSyncMove, Limits, Profile};
+    /// let lim = Limits::new(1.0_f64, 2.0)?;
+    /// let mv = JerkSyncMove::synchronized([0.0, 0.0], [1.0, -0.5], [lim; 2], [Some(5.0); 2])?.unwrap();
+    /// // The first axis alone: d/v + v/a + a/j.
+    /// assert!((mv.duration() - (1.0 + 0.5 + 0.4)).abs() < 1e-9);
+    /// # Ok::<(), servoease::Error>(())
+    /// ```
+    ///
+    /// Returns `Ok(None)` if no axis moves.
+    ///
+    /// # Errors
+    /// [`Error::NotFinite`], [`Error::NonPositiveLimit`] (a jerk limit);
+    /// [`Error::OutOfRange`] if no moving axis has a jerk limit.
+    pub fn synchronized(
+        start: [F; A],
+        end: [F; A],
+        limits: [Limits<F>; A],
+        jerk: [Option<F>; A],
+    ) -> Result<Option<Self>, Error> {
+        let Some(line) = line_limits(&start, &end, &limits)? else {
+            return Ok(None);
+        };
+        let mut j_line: Option<F> = None;
+        for ((&p0, &p1), j) in start.iter().zip(&end).zip(&jerk) {
+            let d = (p1 - p0).abs();
+            if let (Some(j), true) = (j, d > F::ZERO) {
+                let j = positive_limit(*j)? / d;
+                j_line = Some(j_line.map_or(j, |m| m.min(j)));
+            }
         }
-        Move::new(start, end, duration, ease).map(Some)
+        let j_line = j_line.ok_or(Error::OutOfRange)?;
+        let s = SCurve::rest_to_rest(F::ZERO, F::ONE, line, j_line)?;
+        let Some(ease) = s.ease() else {
+            return Ok(None);
+        };
+        Move::new(start, end, s.duration(), ease).map(Some)
+    }
+}
+
+/// The normalized shape one axis of a [`TimeSync`] follows.
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum SyncEase<F> {
+    /// A trapezoid (or triangle) in the common time.
+    ConstAccel(ConstAccel<F>),
+    /// Half-sine acceleration in the common time.
+    SineAccel(SineAccel<F>),
+    /// A jerk-limited S-curve in the common time.
+    SCurve(SCurveEase<F>),
+}
+
+impl<F: Float> Ease<F> for SyncEase<F> {
+    fn eval(&self, t: F) -> Sample<F> {
+        match self {
+            SyncEase::ConstAccel(e) => e.eval(t),
+            SyncEase::SineAccel(e) => e.eval(t),
+            SyncEase::SCurve(e) => e.eval(t),
+        }
     }
 }
 
 /// Several axes arriving together, each along its own time-optimal
 /// profile in the common duration: the largest of the axes' own shortest
-/// times ([`TimeOptimal::in_time`]). For rest-to-rest moves that duration
-/// is the shortest any synchronized move can have. Unlike [`SyncMove`]
+/// times ([`TimeOptimal::in_time`], [`SCurve::in_time`] for an axis with a
+/// jerk limit). For rest-to-rest moves that duration is the shortest any
+/// synchronized move can have (time synchronization). Unlike [`SyncMove`]
 /// the axes do not keep to a straight line in joint space: each speeds up
 /// and slows down at its own limits.
+///
+/// Each axis is stored as its normalized shape ([`SyncEase`], a few
+/// numbers), so a plan of many moves stays small.
 ///
 /// ```
 /// use servoease::{AccelShape, Limits, Profile, SyncMove, TimeSync};
@@ -194,7 +296,9 @@ impl<F: Float, const A: usize> Move<F, ProfileEase<F>, A> {
 #[derive(Debug, Clone, PartialEq)]
 #[cfg_attr(feature = "defmt", derive(defmt::Format))]
 pub struct TimeSync<F, const A: usize> {
-    axes: [TimeOptimal<F>; A],
+    start: [F; A],
+    end: [F; A],
+    eases: [SyncEase<F>; A],
     duration: F,
 }
 
@@ -209,30 +313,87 @@ impl<F: Float, const A: usize> TimeSync<F, A> {
         limits: [Limits<F>; A],
         shape: AccelShape,
     ) -> Result<Self, Error> {
-        let mut duration = F::ZERO;
-        for ((&p0, &p1), &lim) in start.iter().zip(&end).zip(&limits) {
-            duration = duration.max(TimeOptimal::plan(p0, F::ZERO, p1, lim, shape)?.duration);
-        }
-        let mut axes: [TimeOptimal<F>; A] = core::array::from_fn(|k| TimeOptimal {
-            phases: Vec::new(),
-            start: start.get(k).copied().unwrap_or(F::ZERO),
-            end: start.get(k).copied().unwrap_or(F::ZERO),
-            v_start: F::ZERO,
-            duration: F::ZERO,
-            shape,
-        });
-        if duration > F::ZERO {
-            for (ax, ((&p0, &p1), &lim)) in axes.iter_mut().zip(start.iter().zip(&end).zip(&limits))
-            {
-                *ax = TimeOptimal::in_time(p0, p1, lim, duration, shape)?;
-            }
-        }
-        Ok(TimeSync { axes, duration })
+        Self::with_jerk(start, end, limits, shape, [None; A])
     }
 
-    /// Each axis's profile.
-    pub fn axes(&self) -> &[TimeOptimal<F>; A] {
-        &self.axes
+    /// As [`TimeSync::new`], with a jerk limit (units/s³) for the axes
+    /// that have one: those move along S-curves ([`SCurve`]), the others
+    /// along `shape`.
+    ///
+    /// ```
+    /// use servoease::{AccelShape, Limits, Profile, SCurve, TimeSync};
+    /// let lim = Limits::new(1.0_f64, 2.0)?;
+    /// let ts = TimeSync::with_jerk([0.0; 2], [1.0, 0.3], [lim; 2], AccelShape::Constant, [Some(5.0), None])?;
+    /// // The jerk-limited axis is the slower one here.
+    /// let alone = SCurve::rest_to_rest(0.0, 1.0, lim, 5.0)?;
+    /// assert!((ts.duration() - alone.duration()).abs() < 1e-12);
+    /// # Ok::<(), servoease::Error>(())
+    /// ```
+    ///
+    /// # Errors
+    /// [`Error::NotFinite`], [`Error::NonPositiveLimit`] (a jerk limit).
+    pub fn with_jerk(
+        start: [F; A],
+        end: [F; A],
+        limits: [Limits<F>; A],
+        shape: AccelShape,
+        jerk: [Option<F>; A],
+    ) -> Result<Self, Error> {
+        let mut duration = F::ZERO;
+        for (((&p0, &p1), &lim), j) in start.iter().zip(&end).zip(&limits).zip(&jerk) {
+            let own = match j {
+                Some(j) => SCurve::rest_to_rest(p0, p1, lim, *j)?.duration(),
+                None => TimeOptimal::plan(p0, F::ZERO, p1, lim, shape)?.duration,
+            };
+            duration = duration.max(own);
+        }
+        let still = SyncEase::ConstAccel(ConstAccel::new(F::HALF, F::HALF)?);
+        let mut eases = [still; A];
+        if duration > F::ZERO {
+            for (e, (((&p0, &p1), &lim), j)) in eases
+                .iter_mut()
+                .zip(start.iter().zip(&end).zip(&limits).zip(&jerk))
+            {
+                if p0 == p1 {
+                    continue;
+                }
+                *e = match j {
+                    Some(j) => SCurve::in_time(p0, p1, lim, *j, duration)?
+                        .ease()
+                        .map(SyncEase::SCurve)
+                        .ok_or(Error::NotFinite)?,
+                    None => {
+                        let p = TimeOptimal::in_time(p0, p1, lim, duration, shape)?;
+                        let (_, t1, t2) = ProfileEase::new(&p).ok_or(Error::NotFinite)?.switches();
+                        match shape {
+                            AccelShape::Constant => SyncEase::ConstAccel(ConstAccel::new(t1, t2)?),
+                            AccelShape::Sine => SyncEase::SineAccel(SineAccel::new(t1, t2)?),
+                        }
+                    }
+                };
+            }
+        }
+        Ok(TimeSync {
+            start,
+            end,
+            eases,
+            duration,
+        })
+    }
+
+    /// Each axis's normalized shape over the common duration.
+    pub fn eases(&self) -> &[SyncEase<F>; A] {
+        &self.eases
+    }
+
+    /// Start positions.
+    pub fn start(&self) -> [F; A] {
+        self.start
+    }
+
+    /// End positions.
+    pub fn end(&self) -> [F; A] {
+        self.end
     }
 }
 
@@ -246,11 +407,17 @@ impl<F: Float, const A: usize> Profile<F> for TimeSync<F, A> {
     fn eval(&self, t: F) -> [Sample<F>; A] {
         let t = clamp_time(t, self.duration);
         let mut out = [Sample::default(); A];
-        for (o, ax) in out.iter_mut().zip(&self.axes) {
-            *o = if t >= self.duration {
-                Sample::at_rest(ax.end)
+        let dur = self.duration;
+        for (o, ((e, &p0), &p1)) in out
+            .iter_mut()
+            .zip(self.eases.iter().zip(&self.start).zip(&self.end))
+        {
+            *o = if t >= dur || dur <= F::ZERO {
+                Sample::at_rest(p1)
             } else {
-                ax.eval(t)
+                let s = e.eval(t / dur);
+                let d = p1 - p0;
+                Sample::new(p0 + d * s.pos, d * s.vel / dur, d * s.acc / (dur * dur))
             };
         }
         out
