@@ -28,6 +28,8 @@ pub struct Axis {
     pub max_velocity: Option<f64>,
     /// Acceleration limit, units/s².
     pub max_acceleration: Option<f64>,
+    /// Jerk limit, units/s³: moves without a duration are S-curves.
+    pub max_jerk: Option<f64>,
     /// The map to controller units.
     pub calibration: Calibration<f64>,
     /// Which of the file's controllers drives it (index).
@@ -175,6 +177,14 @@ pub(crate) fn axis(
     };
     let max_velocity = positive(&a.max_velocity, "max_velocity")?;
     let max_acceleration = positive(&a.max_acceleration, "max_acceleration")?;
+    let max_jerk = positive(&a.max_jerk, "max_jerk")?;
+    if let (Some(j), None) = (&a.max_jerk, max_acceleration) {
+        return Err(loc.at(
+            j.span(),
+            key("max_jerk"),
+            "needs max_acceleration too: an S-curve ramps the acceleration up to its limit",
+        ));
+    }
     // Calibrate to the protocol's own unit (Maestro: quarter-µs), so that
     // rounding is to it.
     let scale = c.scale();
@@ -191,6 +201,7 @@ pub(crate) fn axis(
         home,
         max_velocity,
         max_acceleration,
+        max_jerk,
         calibration,
         controller: ci,
     })

@@ -53,6 +53,7 @@ pub(crate) struct RawAxis {
     pub(crate) home: Option<Spanned<f64>>,
     pub(crate) max_velocity: Option<Spanned<f64>>,
     pub(crate) max_acceleration: Option<Spanned<f64>>,
+    pub(crate) max_jerk: Option<Spanned<f64>>,
 }
 
 /// One `[[move]]`: every key any kind of move takes; which kind it is
@@ -79,6 +80,7 @@ pub(crate) struct RawMove {
     pub(crate) continuity: Option<Spanned<f64>>,
     pub(crate) bias: Option<Spanned<f64>>,
     pub(crate) keys_ypr: Option<Spanned<Vec<Vec<f64>>>>,
+    pub(crate) sync: Option<Spanned<String>>,
 }
 #[derive(Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -118,6 +120,7 @@ impl RawMove {
             continuity: s(self.continuity),
             bias: s(self.bias),
             keys_ypr: self.keys_ypr.map(|v| shift(v, by)),
+            sync: self.sync.map(|v| shift(v, by)),
         }
     }
 }

@@ -48,6 +48,15 @@ pub(crate) struct MoveSpec {
     pub(crate) what: What,
 }
 
+/// How the axes of a time-optimal joint move arrive together (`sync`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub(crate) enum SyncMode {
+    /// Each axis on its own profile in the common (shortest) time.
+    Time,
+    /// A straight line in joint space, in the shortest time a line takes.
+    Phase,
+}
+
 /// The kinds of move.
 #[derive(Debug, Clone)]
 pub(crate) enum What {
@@ -58,6 +67,11 @@ pub(crate) enum What {
         to: Vec<(usize, f64)>,
         to_span: Range<usize>,
         ease: Option<AnyEase<f64>>,
+        /// Without a duration: the time-optimal profile (no ease, or
+        /// const-accel without t1, t2).
+        optimal: bool,
+        /// How the axes of a time-optimal move arrive together.
+        sync: SyncMode,
     },
     /// `path = "…"` through `points`, one number per axis each (in range).
     Path {
@@ -176,7 +190,7 @@ pub(crate) fn spec(
             });
         }
         "to" => {
-            reject(loc, i, m, "joint", &["duration"])?;
+            reject(loc, i, m, "joint", &["duration", "sync"])?;
             let to =
                 m.to.as_ref()
                     .ok_or_else(|| loc.nowhere(key(i, "to"), "missing"))?;
@@ -202,10 +216,43 @@ pub(crate) fn spec(
                     .ok_or_else(|| loc.nowhere(k.clone(), "no such axis"))?;
                 targets.push((idx, in_range(loc, a, v, to.span(), k)?));
             }
+            let ease = ease::ease(loc, i, m)?;
+            // No ease, or const-accel without t1, t2: the time-optimal
+            // profile, when there is no duration.
+            let optimal = match m.ease.as_ref().map(|e| e.get_ref().as_str()) {
+                None => true,
+                Some("const-accel") => m.t1.is_none() && m.t2.is_none(),
+                Some(_) => false,
+            } && m.duration.is_none();
+            let sync = match &m.sync {
+                None => SyncMode::Time,
+                Some(s) => {
+                    let mode = match s.get_ref().as_str() {
+                        "time" => SyncMode::Time,
+                        "phase" => SyncMode::Phase,
+                        other => {
+                            return Err(loc.at(
+                                s.span(),
+                                key(i, "sync"),
+                                format!("= \"{other}\" is not a way to synchronize: use \"time\" (each axis on its own profile) or \"phase\" (a straight line in joint space)"),
+                            ));
+                        }
+                    };
+                    if m.duration.is_some() {
+                        return Err(loc.at(s.span(), key(i, "sync"), "does not apply to a move with a duration: every axis follows its ease over it"));
+                    }
+                    if !optimal {
+                        return Err(loc.at(s.span(), key(i, "sync"), "applies to time-optimal moves only: leave out ease (or give const-accel without t1, t2)"));
+                    }
+                    mode
+                }
+            };
             What::Joint {
                 to: targets,
                 to_span: to.span(),
-                ease: ease::ease(loc, i, m)?,
+                ease,
+                optimal,
+                sync,
             }
         }
         "path" => path(loc, i, m, axes, span.clone())?,
@@ -468,7 +515,8 @@ fn reject(
     kind: &str,
     allowed: &[&str],
 ) -> Result<(), MotionError> {
-    let present: [(&str, Option<Range<usize>>); 13] = [
+    let present: [(&str, Option<Range<usize>>); 14] = [
+        ("sync", m.sync.as_ref().map(Spanned::span)),
         ("duration", m.duration.as_ref().map(Spanned::span)),
         ("ease", m.ease.as_ref().map(Spanned::span)),
         ("k1", m.k1.as_ref().map(Spanned::span)),

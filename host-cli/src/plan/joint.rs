@@ -4,8 +4,11 @@
 use super::{Kind, LinkEase, MAX_AXES, PieceEval, ease_peaks};
 use crate::axis::Axis;
 use crate::error::{Locator, MotionError};
-use crate::moves::{MoveSpec, What, key};
-use servoease::{AccelShape, AnyEase, Ease, Limits, Move, Profile, Sample, SyncMove};
+use crate::moves::{MoveSpec, SyncMode, What, key};
+use servoease::{
+    AccelShape, AnyEase, Ease, JerkSyncMove, Limits, Move, Profile, SCurveEase, Sample, SyncEase,
+    SyncMove, TimeSync,
+};
 
 /// An ease on the heap at its own size: nothing at all for the
 /// parameter-free ones (a plan may hold many thousands of moves).
@@ -111,6 +114,84 @@ impl Shape for servoease::ProfileEase<f64> {
     }
 }
 
+impl Shape for SCurveEase<f64> {
+    fn boxed(self) -> BoxedEase {
+        BoxedEase(Box::new(self))
+    }
+    fn peaks(&self) -> (f64, f64) {
+        let [v, a, _] = SCurveEase::peaks(self);
+        (v, a)
+    }
+    fn closed(&self) -> Option<LinkEase> {
+        None
+    }
+}
+
+/// A time-synchronized joint move: each axis on its own profile.
+struct TimePiece<const A: usize> {
+    ts: TimeSync<f64, A>,
+}
+
+impl<const A: usize> PieceEval for TimePiece<A> {
+    fn eval(&self, t: f64, out: &mut [Sample<f64>]) {
+        for (o, s) in out.iter_mut().zip(self.ts.eval(t)) {
+            *o = s;
+        }
+    }
+
+    /// One closed form if every moving axis has the same shape (one axis
+    /// moving, or axes whose limits scale with their distances).
+    fn closed_form(&self) -> Option<LinkEase> {
+        let (s, e) = (self.ts.start(), self.ts.end());
+        let mut moving = self
+            .ts
+            .eases()
+            .iter()
+            .zip(s.iter().zip(&e))
+            .filter(|(_, (p0, p1))| p0 != p1)
+            .map(|(ease, _)| *ease);
+        let first = moving.next()?;
+        if moving.any(|other| other != first) {
+            return None;
+        }
+        match first {
+            SyncEase::ConstAccel(c) => Some(LinkEase::ConstAccel(c.t1(), c.t2())),
+            SyncEase::SineAccel(c) => Some(LinkEase::SineAccel(c.t1(), c.t2())),
+            _ => None,
+        }
+    }
+}
+
+/// A time-synchronized move of `n` axes (from arrays padded to
+/// [`MAX_AXES`]), stored for `n`.
+fn time_piece(
+    n: usize,
+    (s16, e16): ([f64; MAX_AXES], [f64; MAX_AXES]),
+    limits: &[Limits<f64>; MAX_AXES],
+    jerks: &[Option<f64>; MAX_AXES],
+) -> Result<(f64, Box<dyn PieceEval>), servoease::Error> {
+    fn make<const A: usize>(
+        (s16, e16): ([f64; MAX_AXES], [f64; MAX_AXES]),
+        limits: &[Limits<f64>; MAX_AXES],
+        jerks: &[Option<f64>; MAX_AXES],
+    ) -> Result<(f64, Box<dyn PieceEval>), servoease::Error> {
+        let ts = TimeSync::with_jerk(
+            std::array::from_fn::<_, A, _>(|k| s16[k]),
+            std::array::from_fn(|k| e16[k]),
+            std::array::from_fn(|k| limits[k]),
+            AccelShape::Constant,
+            std::array::from_fn(|k| jerks[k]),
+        )?;
+        Ok((ts.duration(), Box::new(TimePiece { ts })))
+    }
+    macro_rules! by_axes {
+        ($($n:literal)*) => {
+            match n { $($n => make::<$n>((s16, e16), limits, jerks),)* _ => make::<MAX_AXES>((s16, e16), limits, jerks) }
+        };
+    }
+    by_axes!(1 2 3 4 5 6 7 8 9 10 11 12 13 14 15)
+}
+
 /// The joint move `mv` (padded to [`MAX_AXES`]) stored for `n` axes.
 fn joint_piece<E: Shape>(
     n: usize,
@@ -148,7 +229,14 @@ pub(crate) fn joint(
     here: &[f64],
 ) -> Result<(f64, Kind), MotionError> {
     let i = spec.i;
-    let What::Joint { to, to_span, ease } = &spec.what else {
+    let What::Joint {
+        to,
+        to_span,
+        ease,
+        optimal,
+        sync,
+    } = &spec.what
+    else {
         return Err(loc.nowhere(key(i, "to"), "is not a joint move"));
     };
     let mut end = here.to_vec();
@@ -199,21 +287,45 @@ pub(crate) fn joint(
             })
             .unwrap_or(unit)
     });
-    match ease {
-        None => {
-            let mv = SyncMove::synchronized(s16, e16, limits, AccelShape::Constant)
-                .map_err(|e| loc.at(to_span.clone(), key(i, "to"), e.to_string()))?;
-            match mv {
-                None => Ok((0.0, Kind::Dwell)),
-                Some(mv) => Ok((
-                    mv.duration(),
-                    Kind::Drive(
-                        joint_piece(axes.len(), &mv)
-                            .map_err(|e| loc.at(to_span.clone(), key(i, "to"), e.to_string()))?,
-                    ),
-                )),
-            }
+    let jerks: [Option<f64>; MAX_AXES] =
+        std::array::from_fn(|k| axes.get(k).and_then(|a| a.max_jerk));
+    let at_to = |e: servoease::Error| loc.at(to_span.clone(), key(i, "to"), e.to_string());
+    let moving = |k: usize| here.get(k) != end.get(k);
+    if *optimal {
+        if ease.is_some()
+            && let Some(a) = axes
+                .iter()
+                .enumerate()
+                .find(|(k, a)| moving(*k) && a.max_jerk.is_some())
+        {
+            return Err(loc.at(
+                to_span.clone(),
+                key(i, "ease"),
+                format!("= \"const-accel\" jumps in acceleration, and axis \"{}\" has max_jerk: leave out ease for a jerk-limited S-curve", a.1.name),
+            ));
         }
+        let any_jerk = (0..axes.len()).any(|k| moving(k) && jerks[k].is_some());
+        let piece = match sync {
+            SyncMode::Phase if any_jerk => JerkSyncMove::synchronized(s16, e16, limits, jerks)
+                .and_then(|mv| {
+                    mv.map(|mv| Ok((mv.duration(), joint_piece(axes.len(), &mv)?)))
+                        .transpose()
+                }),
+            SyncMode::Phase => SyncMove::synchronized(s16, e16, limits, AccelShape::Constant)
+                .and_then(|mv| {
+                    mv.map(|mv| Ok((mv.duration(), joint_piece(axes.len(), &mv)?)))
+                        .transpose()
+                }),
+            SyncMode::Time => time_piece(axes.len(), (s16, e16), &limits, &jerks).map(Some),
+        }
+        .map_err(at_to)?;
+        return Ok(match piece {
+            Some((dur, p)) if dur > 0.0 => (dur, Kind::Drive(p)),
+            _ => (0.0, Kind::Dwell),
+        });
+    }
+    match ease {
+        None => Ok((0.0, Kind::Dwell)),
         Some(e) => {
             let (vn, an) = ease_peaks(&e);
             let mut dur = 0.0f64;

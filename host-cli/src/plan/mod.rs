@@ -480,6 +480,192 @@ mod tests {
         );
     }
 
+    /// Three axes with limits (v, a) = (100, 400), (50, 400), (200, 800),
+    /// the third with max_jerk when `jerk` is set.
+    fn three(jerk: &str, moves: &str) -> Result<Motion, crate::error::MotionError> {
+        let axis = |name: &str, ch: u8, v: f64, a: f64, extra: &str| {
+            format!(
+                "[[axis]]\nname = \"{name}\"\nchannel = {ch}\nmin = -180.0\nmax = 180.0\nhome = 0.0\nmax_velocity = {v}\nmax_acceleration = {a}\n{extra}"
+            )
+        };
+        let text = format!(
+            "rate_hz = 50\n[controller]\nprotocol = \"maestro\"\n{}{}{}{moves}",
+            axis("x", 0, 100.0, 400.0, ""),
+            axis("y", 1, 50.0, 400.0, ""),
+            axis("z", 2, 200.0, 800.0, jerk),
+        );
+        parse(Path::new("t.toml"), &text)
+    }
+
+    /// The peak |v| and |a| of every axis over 4001 samples.
+    fn peaks(m: &Motion) -> Vec<(f64, f64)> {
+        let n = m.plan.eval(0.0).len();
+        let mut out = vec![(0.0f64, 0.0f64); n];
+        for k in 0..=4000 {
+            let at = m.plan.eval(m.plan.duration() * f64::from(k) / 4000.0);
+            for (o, s) in out.iter_mut().zip(&at) {
+                *o = (o.0.max(s.vel.abs()), o.1.max(s.acc.abs()));
+            }
+        }
+        out
+    }
+
+    /// A rest-to-rest trapezoid's (or triangle's) shortest time.
+    fn trapezoid(d: f64, v: f64, a: f64) -> f64 {
+        if d >= v * v / a {
+            d / v + v / a
+        } else {
+            2.0 * (d / a).sqrt()
+        }
+    }
+
+    #[test]
+    fn sync_time_is_the_default_and_the_slowest_axis_s_own_time() {
+        let lim = [(100.0f64, 400.0f64), (50.0, 400.0), (200.0, 800.0)];
+        let to = [120.0f64, 80.0, -150.0];
+        let own = |k: usize| trapezoid(to[k].abs(), lim[k].0, lim[k].1);
+        let want = (0..3).map(own).fold(0.0, f64::max);
+        let line = "[[move]]\nto = { x = 120.0, y = 80.0, z = -150.0 }\n";
+        for extra in ["", "sync = \"time\"\n", "ease = \"const-accel\"\n"] {
+            let m = three("", &format!("{line}{extra}")).unwrap();
+            assert!(
+                (m.plan.duration() - want).abs() < 1e-9,
+                "{extra}: {} vs {want}",
+                m.plan.duration()
+            );
+            assert_eq!(m.plan.at(m.plan.duration()), to.to_vec());
+            for (k, &(v, a)) in peaks(&m).iter().enumerate() {
+                assert!(
+                    v <= lim[k].0 * (1.0 + 1e-9) && a <= lim[k].1 * (1.0 + 1e-9),
+                    "{extra} axis {k}: {v} {a}"
+                );
+            }
+        }
+        // Phase: a straight line, in the unit move's time under the
+        // tightest of v/D and a/D.
+        let m = three("", &format!("{line}sync = \"phase\"\n")).unwrap();
+        let vs = (0..3)
+            .map(|k| lim[k].0 / to[k].abs())
+            .fold(f64::INFINITY, f64::min);
+        let as_ = (0..3)
+            .map(|k| lim[k].1 / to[k].abs())
+            .fold(f64::INFINITY, f64::min);
+        let line_t = trapezoid(1.0, vs, as_);
+        assert!(
+            (m.plan.duration() - line_t).abs() < 1e-9,
+            "{} vs {line_t}",
+            m.plan.duration()
+        );
+        assert!(line_t > want);
+        for k in 0..=100 {
+            let at = m.plan.at(line_t * f64::from(k) / 100.0);
+            let f = at[0] / to[0];
+            assert!((at[1] / to[1] - f).abs() < 1e-9 && (at[2] / to[2] - f).abs() < 1e-9);
+        }
+        // t1/t2 given keep the old meaning: that shape, stretched to fit.
+        let m = three(
+            "",
+            &format!("{line}ease = \"const-accel\"\nt1 = 0.25\nt2 = 0.75\n"),
+        )
+        .unwrap();
+        assert!(m.plan.duration() > want * 1.01);
+    }
+
+    #[test]
+    fn max_jerk_makes_the_move_an_s_curve_within_every_limit() {
+        // z alone: 150° at 200°/s, 800°/s², 4000°/s³ reaches all three
+        // limits: d/v + v/a + a/j.
+        let m = three("max_jerk = 4000.0\n", "[[move]]\nto = { z = 150.0 }\n").unwrap();
+        let want = 150.0 / 200.0 + 200.0 / 800.0 + 800.0 / 4000.0;
+        assert!(
+            (m.plan.duration() - want).abs() < 1e-9,
+            "{}",
+            m.plan.duration()
+        );
+        let dt = m.plan.duration() / 4000.0;
+        let mut prev = m.plan.eval(0.0)[2];
+        for k in 1..=4000 {
+            let s = m.plan.eval(dt * f64::from(k))[2];
+            assert!(s.vel.abs() <= 200.0 * (1.0 + 1e-9) && s.acc.abs() <= 800.0 * (1.0 + 1e-9));
+            assert!(
+                (s.acc - prev.acc).abs() / dt <= 4000.0 * (1.0 + 1e-6),
+                "jerk at {k}"
+            );
+            prev = s;
+        }
+        // With others, both ways: the z axis keeps its jerk limit.
+        for sync in ["time", "phase"] {
+            let m = three(
+                "max_jerk = 4000.0\n",
+                &format!("[[move]]\nto = {{ x = 60.0, z = 150.0 }}\nsync = \"{sync}\"\n"),
+            )
+            .unwrap();
+            assert!(m.plan.duration() >= want - 1e-9, "{sync}");
+            let dt = m.plan.duration() / 4000.0;
+            let mut prev = m.plan.eval(0.0)[2];
+            for k in 1..=4000 {
+                let s = m.plan.eval(dt * f64::from(k))[2];
+                assert!(
+                    (s.acc - prev.acc).abs() / dt <= 4000.0 * (1.0 + 1e-6),
+                    "{sync}: jerk at {k}"
+                );
+                prev = s;
+            }
+        }
+        // const-accel named on a jerk-limited axis is refused.
+        let err = three(
+            "max_jerk = 4000.0\n",
+            "[[move]]\nto = { z = 150.0 }\nease = \"const-accel\"\n",
+        )
+        .err()
+        .unwrap();
+        assert_eq!(err.key, "moves[0].ease");
+        assert!(err.message.contains("max_jerk"), "{}", err.message);
+    }
+
+    #[test]
+    fn bad_sync_and_jerk_keys_are_refused_by_name() {
+        let cases = [
+            (
+                "",
+                "[[move]]\nto = { x = 10.0 }\nsync = \"fast\"\n",
+                "moves[0].sync",
+                "is not a way to synchronize",
+            ),
+            (
+                "",
+                "[[move]]\nto = { x = 10.0 }\nsync = \"phase\"\nduration = 1.0\n",
+                "moves[0].sync",
+                "does not apply to a move with a duration",
+            ),
+            (
+                "",
+                "[[move]]\nto = { x = 10.0 }\nsync = \"phase\"\nease = \"sine\"\n",
+                "moves[0].sync",
+                "time-optimal moves only",
+            ),
+            (
+                "",
+                "[[move]]\nwait = 1.0\nsync = \"time\"\n",
+                "moves[0].sync",
+                "does not apply to a wait move",
+            ),
+            (
+                "max_jerk = -1.0\n",
+                "",
+                "axis[2].max_jerk",
+                "must be a positive number",
+            ),
+        ];
+        for (jerk, moves, key, words) in cases {
+            let err = three(jerk, moves)
+                .err()
+                .unwrap_or_else(|| panic!("{moves} accepted"));
+            assert_eq!(err.key, key, "{moves}");
+            assert!(err.message.contains(words), "{moves}: {}", err.message);
+        }
+    }
+
     #[test]
     fn durations_read_in_their_largest_unit() {
         assert_eq!(super::human_duration(90.0), "90 s");
