@@ -317,6 +317,13 @@ fn run(cli: Cli) -> anyhow::Result<ExitCode> {
                 }
             };
             let interrupted = interrupts()?;
+            // The space bar only where someone watches: not for a dry run,
+            // and not for the link (its MCU holds on its own clock).
+            let keys = !dry_run && !m.controllers.iter().any(|c| c.protocol.onboard());
+            let requests = stream::Requests::install(keys)?;
+            if requests.keys() && !quiet {
+                eprintln!("servoease: space pauses and resumes (feed hold); Ctrl-C stops");
+            }
             let opts = stream::Options {
                 target: if let Some(machine) = qemu {
                     Target::Qemu(machine)
@@ -343,6 +350,7 @@ fn run(cli: Cli) -> anyhow::Result<ExitCode> {
                 progress: !quiet && std::io::stderr().is_terminal(),
                 sim_record,
                 pacing,
+                feed_hold: requests.counter(),
             };
             let outcome = match stream::run(&m, &opts, &interrupted) {
                 Ok(o) => o,

@@ -25,6 +25,10 @@ pub(crate) enum Kind {
     Off,
     /// A frame of the on-stop move home.
     Home,
+    /// A feed hold was asked for (a mark, no frame).
+    Hold,
+    /// A resume was asked for (a mark, no frame).
+    Resume,
 }
 
 impl Kind {
@@ -34,6 +38,8 @@ impl Kind {
             Kind::Setpoint => "setpoint",
             Kind::Off => "off",
             Kind::Home => "home",
+            Kind::Hold => "hold",
+            Kind::Resume => "resume",
         }
     }
 }

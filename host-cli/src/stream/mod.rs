@@ -3,16 +3,20 @@
 //! t0 + k/rate), one tick loop for the motion, its dry run and the on-stop
 //! action.
 
+mod hold;
 mod log;
 mod onboard;
 mod pacer;
+mod requests;
 mod send;
 mod setup;
 mod stop;
 mod summary;
 mod verify;
 
+pub use hold::{FeedReport, RATE_MAX};
 pub use pacer::Pacing;
+pub use requests::Requests;
 pub use setup::open;
 pub use summary::{Lateness, PacingReport, Replies, Summary};
 
@@ -25,6 +29,7 @@ use pacer::Pacer;
 use servoease::Profile;
 use std::io::Write;
 use std::path::PathBuf;
+use std::sync::Arc;
 use std::sync::atomic::{AtomicU32, Ordering};
 use std::time::{Duration, Instant};
 
@@ -77,6 +82,9 @@ pub struct Options {
     pub sim_record: Option<PathBuf>,
     /// How to wait for deadlines.
     pub pacing: Pacing,
+    /// Feed hold: each increment asks for a hold, or a resume if held
+    /// (SIGUSR1, the space bar).
+    pub feed_hold: Arc<AtomicU32>,
 }
 
 /// How a stream ended.
@@ -138,6 +146,9 @@ pub(super) struct Ticker<'a> {
     /// When the motion started (the first frame's deadline).
     t0: Instant,
     out: Option<std::io::StdoutLock<'static>>,
+    /// Every axis's last setpoint sent (the on-stop move home starts
+    /// there).
+    last: Option<Vec<f64>>,
 }
 
 /// A failure that ends the stream (exit 1): a port failed or vanished, or a
@@ -163,16 +174,19 @@ impl Ticker<'_> {
     fn play(
         &mut self,
         kind: Kind,
-        ticks: impl Iterator<Item = (f64, Vec<f64>)>,
+        ticks: impl Iterator<Item = (f64, Vec<f64>, Option<hold::Mark>)>,
         start: Instant,
         plan_offset: f64,
         interrupts: &AtomicU32,
         stop_at: u32,
     ) -> Result<bool, PortFailed> {
         let mut values: Vec<Option<i32>> = vec![None; self.motion.axes.len()];
-        for (t, pos) in ticks {
+        for (t, pos, mark) in ticks {
             if interrupts.load(Ordering::Relaxed) >= stop_at {
                 return Ok(true);
+            }
+            if let Some(mark) = mark {
+                self.mark(mark, plan_offset + t)?;
             }
             for ((v, a), &p) in values.iter_mut().zip(&self.motion.axes).zip(&pos) {
                 let m = a.calibration.map(p);
@@ -217,8 +231,12 @@ impl Ticker<'_> {
                     self.summary.frames += 1;
                     self.summary.planned_elapsed = planned;
                     if let Some(b) = &self.bar {
+                        if self.summary.frames > self.summary.planned {
+                            b.set_length(self.summary.frames);
+                        }
                         b.inc(1);
                     }
+                    self.last = Some(pos.clone());
                 }
                 _ => self.summary.on_stop_frames += 1,
             }
@@ -492,6 +510,7 @@ pub fn run(
         bar,
         t0: Instant::now(),
         out,
+        last: None,
     };
     let outcome = stream_all(&mut tk, opts, samples, interrupts);
     if let Some(b) = &tk.bar {
@@ -550,8 +569,19 @@ fn stream_all(
     tk.preamble()?;
     let t0 = Instant::now();
     tk.t0 = t0;
-    let ticks = samples.map(|(t, s)| (t, s.iter().map(|x| x.pos).collect::<Vec<f64>>()));
-    let played = tk.play(Kind::Setpoint, ticks, t0, 0.0, interrupts, 1);
+    let planned = samples.len() as u64;
+    let mut ticks = hold::FeedHold::new(
+        &tk.motion.plan,
+        &tk.motion.axes,
+        opts.rate_hz,
+        Arc::clone(&opts.feed_hold),
+        planned,
+    );
+    let played = tk.play(Kind::Setpoint, &mut ticks, t0, 0.0, interrupts, 1);
+    let report = ticks.report();
+    if report.holds > 0 {
+        tk.summary.feed = Some(report);
+    }
     let stopped = match played {
         Ok(false) => return Ok(false),
         Ok(true) => true,
@@ -590,6 +620,7 @@ mod tests {
             progress: false,
             sim_record: None,
             pacing: Pacing::Spin,
+            feed_hold: Arc::default(),
         }
     }
 

@@ -48,6 +48,22 @@ impl Ticker<'_> {
         Ok(())
     }
 
+    /// A feed hold or resume asked for at `planned`, as its own row of the
+    /// log (no frame, no controller).
+    pub(super) fn mark(&mut self, mark: super::hold::Mark, planned: f64) -> Result<(), PortFailed> {
+        let kind = match mark {
+            super::hold::Mark::Hold => Kind::Hold,
+            super::hold::Mark::Resume => Kind::Resume,
+        };
+        let sent = self.t0.elapsed().as_secs_f64();
+        match self.log.as_mut() {
+            Some(l) => l
+                .row(kind, planned, sent, "", &[], None, &[], None)
+                .map_err(failed),
+            None => Ok(()),
+        }
+    }
+
     pub(super) fn log_row(
         &mut self,
         k: usize,

@@ -37,13 +37,16 @@ pub(super) fn on_stop(
             tk.summary.on_stop_frames += 1;
         }
         OnStop::Home => {
-            let from = tk.motion.plan.at(at);
+            let from = tk.last.clone().unwrap_or_else(|| tk.motion.plan.at(at));
             let mv = home_move(tk.motion, &from).map_err(failed)?;
             let n = tk.motion.axes.len();
             let ticks = mv
                 .samples(opts.rate_hz)
                 .map_err(|e| failed(anyhow!("planning the move home: {e}")))?
-                .map(|(t, s)| (t, s.iter().take(n).map(|x| x.pos).collect::<Vec<f64>>()));
+                .map(|(t, s)| {
+                    let pos = s.iter().take(n).map(|x| x.pos).collect::<Vec<f64>>();
+                    (t, pos, None)
+                });
             if tk.play(Kind::Home, ticks, Instant::now(), at, interrupts, 2)? {
                 tk.summary.on_stop_done =
                     "home, cut short by a second Ctrl-C: holding where it was".into();

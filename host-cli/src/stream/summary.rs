@@ -38,6 +38,8 @@ pub struct Summary {
     /// A stream to a microcontroller on the link: what it did instead of
     /// frames.
     pub onboard: Option<super::onboard::OnboardReport>,
+    /// Feed holds, if any was asked for.
+    pub feed: Option<super::FeedReport>,
 }
 
 /// What `--verify` read back over a stream.
@@ -168,11 +170,21 @@ impl std::fmt::Display for Summary {
             [(_, port, _)] => port.clone(),
             p => format!("{} controllers", p.len()),
         };
-        writeln!(
-            f,
-            "sent {} of {} frames ({} bytes) to {to} in {:.3} s",
-            self.frames, self.planned, self.bytes, self.elapsed
-        )?;
+        match &self.feed {
+            Some(h) if self.frames > self.planned => writeln!(
+                f,
+                "sent {} frames, the plan's {} and {} more for feed hold ({} bytes), to {to} in {:.3} s",
+                self.frames, self.planned, h.extra_frames, self.bytes, self.elapsed
+            )?,
+            _ => writeln!(
+                f,
+                "sent {} of {} frames ({} bytes) to {to} in {:.3} s",
+                self.frames, self.planned, self.bytes, self.elapsed
+            )?,
+        }
+        if let Some(h) = &self.feed {
+            writeln!(f, "{h}")?;
+        }
         if several {
             for (name, port, bytes) in &self.ports {
                 writeln!(f, "  {name}: {bytes} bytes to {port}")?;

@@ -1,0 +1,159 @@
+//! Feed hold: the real binary streaming to its simulated Maestro, paused and
+//! resumed with SIGUSR1 mid-motion.
+#![allow(
+    clippy::unwrap_used,
+    clippy::expect_used,
+    clippy::panic,
+    clippy::indexing_slicing,
+    missing_docs
+)]
+
+mod common;
+use common::*;
+use std::time::{Duration, Instant};
+
+/// Two axes at their limits most of the way (moves without a duration),
+/// the second jerk-limited. Maestro units are quarter-µs: 1000–2000 µs over
+/// −90…90°, 0.045° a unit.
+const FILE: &str = r#"
+rate_hz = 100
+[controller]
+protocol = "maestro"
+
+[[axis]]
+name = "a"
+channel = 0
+min = -90.0
+max = 90.0
+home = 0.0
+max_velocity = 180.0
+max_acceleration = 720.0
+
+[[axis]]
+name = "b"
+channel = 1
+min = -90.0
+max = 90.0
+home = 0.0
+max_velocity = 90.0
+max_acceleration = 360.0
+max_jerk = 3600.0
+
+[[move]]
+to = { a = 80.0, b = 60.0 }
+
+[[move]]
+to = { a = -80.0, b = -70.0 }
+
+[[move]]
+to = { a = 0.0, b = 0.0 }
+sync = "phase"
+"#;
+
+/// The log's setpoint rows as (kind, [a, b] in degrees).
+fn rows(log: &str) -> Vec<(String, Option<[f64; 2]>)> {
+    let mut lines = log.lines();
+    let head: Vec<&str> = lines.next().unwrap().split(',').collect();
+    let col = |name: &str| head.iter().position(|h| *h == name).unwrap();
+    let (a, b, kind) = (col("a"), col("b"), col("kind"));
+    let deg = |q: &str| {
+        q.parse::<f64>()
+            .ok()
+            .map(|q| (q / 4.0 - 1500.0) * 180.0 / 1000.0)
+    };
+    lines
+        .map(|l| {
+            let f: Vec<&str> = l.split(',').collect();
+            let pos = deg(f[a]).zip(deg(f[b])).map(|(x, y)| [x, y]);
+            (f[kind].to_string(), pos)
+        })
+        .collect()
+}
+
+#[test]
+fn sigusr1_holds_and_resumes_within_the_limits_and_the_motion_completes() {
+    let dir = scratch("feed-hold");
+    let file = motion(&dir, "hold.toml", FILE);
+    let log = dir.join("log.csv");
+    let child = spawn(&[
+        "stream",
+        file.to_str().unwrap(),
+        "--sim",
+        "--log",
+        log.to_str().unwrap(),
+    ]);
+    // Hold once the motion is well under way (0.3 s of setpoints logged),
+    // resume 1.2 s later.
+    let start = Instant::now();
+    loop {
+        let n = std::fs::read_to_string(&log).map_or(0, |t| t.matches(",setpoint,").count());
+        if n >= 30 {
+            break;
+        }
+        assert!(
+            start.elapsed() < Duration::from_secs(30),
+            "the stream never started"
+        );
+        std::thread::sleep(Duration::from_millis(5));
+    }
+    signal(child.id(), "USR1");
+    std::thread::sleep(Duration::from_millis(1200));
+    signal(child.id(), "USR1");
+    let out = child.wait_with_output().unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "{err}");
+    assert!(
+        err.contains("feed hold: held 1 time, resumed 1 time"),
+        "{err}"
+    );
+    assert!(err.contains("more for feed hold"), "{err}");
+
+    let text = std::fs::read_to_string(&log).unwrap();
+    let all = rows(&text);
+    let kinds: Vec<&str> = all
+        .iter()
+        .map(|(k, _)| k.as_str())
+        .filter(|k| *k != "setpoint")
+        .collect();
+    assert!(
+        kinds.contains(&"hold") && kinds.contains(&"resume"),
+        "{kinds:?}"
+    );
+    let hold_at = all.iter().position(|(k, _)| k == "hold").unwrap();
+    let resume_at = all.iter().position(|(k, _)| k == "resume").unwrap();
+    assert!(hold_at < resume_at);
+    let sp: Vec<[f64; 2]> = all
+        .iter()
+        .filter(|(k, _)| k == "setpoint")
+        .filter_map(|(_, p)| *p)
+        .collect();
+    // The whole motion: it ends home, as planned.
+    assert_eq!(sp.last(), Some(&[0.0, 0.0]));
+    // Held: a second at least of frames that do not move.
+    let longest_still = sp
+        .windows(2)
+        .fold((0, 0), |(run, best), w| {
+            let run = if w[0] == w[1] { run + 1 } else { 0 };
+            (run, best.max(run))
+        })
+        .1;
+    assert!(longest_still >= 60, "{longest_still} still frames in a row");
+    // Within the limits across the pause, from the logged setpoints (a
+    // quarter-µs is 0.045°: first differences over one frame, second over
+    // five, with that rounding allowed for).
+    let lim = [(180.0, 720.0), (90.0, 360.0)];
+    let q = 0.045;
+    for (i, (v, a)) in lim.iter().enumerate() {
+        for w in sp.windows(2) {
+            let vel = (w[1][i] - w[0][i]) / 0.01;
+            assert!(vel.abs() <= v * 1.01 + q / 0.01, "axis {i}: {vel}/s");
+        }
+        for k in 5..sp.len().saturating_sub(5) {
+            let acc = (sp[k + 5][i] - 2.0 * sp[k][i] + sp[k - 5][i]) / (0.05 * 0.05);
+            assert!(
+                acc.abs() <= a * 1.03 + 2.0 * q / 0.0025,
+                "axis {i} at frame {k}: {acc}/s²"
+            );
+        }
+    }
+}
