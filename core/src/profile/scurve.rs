@@ -484,7 +484,7 @@ impl<F: Float> SCurve<F> {
     /// `duration` (at least its shortest time): the same ramps at the jerk
     /// and acceleration limits, cruising at the lowest speed that arrives
     /// in time. Several axes given the slowest one's time this way arrive
-    /// together ([`TimeSync::jerk_limited`]).
+    /// together ([`TimeSync::with_jerk`]).
     ///
     /// ```
     /// use servoease::{Limits, Profile, SCurve};
