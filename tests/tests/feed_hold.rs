@@ -157,3 +157,55 @@ fn sigusr1_holds_and_resumes_within_the_limits_and_the_motion_completes() {
         }
     }
 }
+
+#[test]
+fn the_space_bar_holds_and_resumes_when_stdin_is_a_terminal() {
+    use std::io::Write;
+    use std::process::{Command, Stdio};
+    let dir = scratch("feed-hold-space");
+    let file = motion(&dir, "hold.toml", FILE);
+    let log = dir.join("log.csv");
+    // The tool's standard input is a pseudo-terminal we type into.
+    let (mut keyboard, tty) = servoease_cli::sim::pty().unwrap();
+    let stdin = std::fs::OpenOptions::new()
+        .read(true)
+        .write(true)
+        .open(&tty)
+        .unwrap();
+    let child = Command::new(bin())
+        .args([
+            "stream",
+            file.to_str().unwrap(),
+            "--sim",
+            "--log",
+            log.to_str().unwrap(),
+        ])
+        .stdin(Stdio::from(stdin))
+        .stdout(Stdio::null())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let start = Instant::now();
+    while std::fs::read_to_string(&log).map_or(0, |t| t.matches(",setpoint,").count()) < 30 {
+        assert!(
+            start.elapsed() < Duration::from_secs(30),
+            "the stream never started"
+        );
+        std::thread::sleep(Duration::from_millis(5));
+    }
+    keyboard.write_all(b" ").unwrap();
+    std::thread::sleep(Duration::from_millis(800));
+    // Other keys do nothing; the second space resumes.
+    keyboard.write_all(b"x ").unwrap();
+    let out = child.wait_with_output().unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "{err}");
+    assert!(err.contains("space pauses and resumes"), "{err}");
+    assert!(
+        err.contains("feed hold: held 1 time, resumed 1 time"),
+        "{err}"
+    );
+    let text = std::fs::read_to_string(&log).unwrap();
+    assert_eq!(text.matches(",hold,").count(), 1);
+    assert_eq!(text.matches(",resume,").count(), 1);
+}

@@ -433,7 +433,7 @@ impl<F: Float> SCurve<F> {
                     continue;
                 };
                 let g = |u: F| f.pieces(u).0 - s * dist;
-                let tol = F::EPSILON * F::from_f64(4.0) * (dist.abs() + p0.abs());
+                let tol = F::EPSILON * F::from_f64(4.0) * dist.abs();
                 let mut prev: Option<(F, F)> = None;
                 for u in points {
                     if prev.is_some_and(|(lo, _)| u <= lo) {
@@ -905,6 +905,84 @@ mod tests {
         assert!(moving > 1400, "{moving} moves start in motion");
         std::eprintln!("worst relative difference from ruckig: {worst:e}");
         assert!(worst < 1e-6, "worst relative difference {worst:e}");
+    }
+
+    #[test]
+    fn f32_plans_agree_with_f64_ones_to_f32_precision() {
+        // The same 3000 moves in single precision, against the f64 plan of
+        // the same (rounded) inputs: durations within 1e-4 of the duration
+        // (f32 carries 7 digits, and a short move far from 0 loses some of
+        // them to its distance), the end exact.
+        let mut worst = 0.0f64;
+        let mut planned = 0;
+        for (k, r) in references().iter().enumerate() {
+            let f = |x: f64| x as f32;
+            let (lim, from) = (
+                Limits::new(f(r.vmax), f(r.amax)).unwrap(),
+                Sample::new(f(r.p0), f(r.v0), f(r.a0)),
+            );
+            // Rounding to f32 can put a state on the limit a hair outside.
+            let Ok(mv) = SCurve::retarget(from, f(r.pf), lim, f(r.jmax)) else {
+                continue;
+            };
+            let up = |x: f32| f64::from(x);
+            let lim64 = Limits::new(up(lim.velocity()), up(lim.acceleration())).unwrap();
+            let from64 = Sample::new(up(from.pos), up(from.vel), up(from.acc));
+            let want = SCurve::retarget(from64, up(f(r.pf)), lim64, up(f(r.jmax))).unwrap();
+            let rel = (f64::from(mv.duration()) - want.duration()).abs() / want.duration();
+            worst = worst.max(rel);
+            assert!(
+                rel < 1e-4,
+                "row {k}: {} vs {}",
+                mv.duration(),
+                want.duration()
+            );
+            assert_eq!(mv.eval(mv.duration()), Sample::at_rest(f(r.pf)));
+            planned += 1;
+        }
+        assert!(planned > 2900, "{planned}");
+        std::eprintln!("f32 against f64: worst {worst:e} of the duration");
+    }
+
+    proptest::proptest! {
+        /// Whatever goes in, planning returns an error or a profile whose
+        /// every sample is finite: it never panics.
+        #[test]
+        fn never_panics(
+            p0 in proptest::num::f64::ANY,
+            v0 in proptest::num::f64::ANY,
+            a0 in proptest::num::f64::ANY,
+            pf in proptest::num::f64::ANY,
+            v in proptest::num::f64::ANY,
+            a in proptest::num::f64::ANY,
+            j in proptest::num::f64::ANY,
+            t in proptest::num::f64::ANY,
+        ) {
+            if let Ok(lim) = Limits::new(v, a) {
+                if let Ok(mv) = SCurve::retarget(Sample::new(p0, v0, a0), pf, lim, j) {
+                    for k in 0..=16 {
+                        let s = mv.eval(mv.duration() * f64::from(k) / 16.0);
+                        proptest::prop_assert!(s.pos.is_finite() || !mv.duration().is_finite());
+                    }
+                    let _ = mv.ease();
+                }
+                let _ = SCurve::in_time(p0, pf, lim, j, t);
+            }
+        }
+
+        /// Ordinary moves of any size: the end is exact and the limits hold.
+        #[test]
+        fn ordinary_moves_keep_their_limits(
+            d in -1e4f64..1e4,
+            v in 1e-2f64..1e3,
+            a in 1e-2f64..1e4,
+            j in 1e-1f64..1e6,
+        ) {
+            let lim = Limits::new(v, a).unwrap();
+            let mv = SCurve::rest_to_rest(0.0, d, lim, j).unwrap();
+            proptest::prop_assert_eq!(mv.eval(mv.duration()).pos, d);
+            proptest::prop_assert!(check_limits(&mv, (v, a, j)).is_ok(), "{:?}", check_limits(&mv, (v, a, j)));
+        }
     }
 
     #[test]
