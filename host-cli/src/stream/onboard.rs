@@ -737,7 +737,15 @@ fn watch<E: Engine>(
     let mut last_status: Option<Status> = None;
     let mut last_report = Instant::now();
     let mut good = true;
+    let holds_seen = opts.feed_hold.load(Ordering::Relaxed);
+    let mut hold_said = false;
     loop {
+        if !hold_said && opts.feed_hold.load(Ordering::Relaxed) != holds_seen {
+            hold_said = true;
+            eprintln!(
+                "servoease: feed hold is not available with protocol = \"link\" yet (the motion runs on; Ctrl-C stops it)"
+            );
+        }
         if interrupts.load(Ordering::Relaxed) > 0 {
             let action = match opts.on_stop {
                 OnStop::Hold => link::OnStop::Hold,
