@@ -83,7 +83,7 @@ fn sigusr1_holds_and_resumes_within_the_limits_and_the_motion_completes() {
         log.to_str().unwrap(),
     ]);
     // Hold once the motion is well under way (0.3 s of setpoints logged),
-    // resume 1.2 s later.
+    // resume 2 s later (rest comes within about a second).
     let start = Instant::now();
     loop {
         let n = std::fs::read_to_string(&log).map_or(0, |t| t.matches(",setpoint,").count());
@@ -97,7 +97,7 @@ fn sigusr1_holds_and_resumes_within_the_limits_and_the_motion_completes() {
         std::thread::sleep(Duration::from_millis(5));
     }
     signal(child.id(), "USR1");
-    std::thread::sleep(Duration::from_millis(1200));
+    std::thread::sleep(Duration::from_millis(2000));
     signal(child.id(), "USR1");
     let out = child.wait_with_output().unwrap();
     let err = String::from_utf8_lossy(&out.stderr);

@@ -2,26 +2,30 @@
 //!
 //! The stream does not freeze. It slows the motion's own time: frame k,
 //! due at wall time `k/rate`, shows the plan at motion time `τ`, and `τ`
-//! advances at a rate `r` between 0 (held) and 1 (as planned). An axis
-//! following `q(τ)` then moves at `q′·r` and accelerates at
-//! `q″·r² + q′·ṙ`. The path stays the path, since only the pace changes,
-//! and each axis keeps its own limits:
+//! advances at a pace `r` between 0 (held) and 1 (as planned),
+//! `τₖ₊₁ = τₖ + (rₖ + rₖ₊₁)/2 · dt`. The path stays the path, since only
+//! the pace changes.
 //!
-//! - velocity: `|q′·r| ≤ v` holds for any `r ≤ 1`, because the plan does;
-//! - acceleration: every tick `ṙ` is the fastest change towards the
-//!   request (−[`RATE_MAX`] to hold, +[`RATE_MAX`] to resume) that keeps
-//!   `|q″·r² + q′·ṙ| ≤ a` on every axis with `max_acceleration`. An axis
-//!   that is already slowing down at its limit leaves no room, so the hold
-//!   waits for that;
-//! - jerk, where set: `ṙ` changes by at most `j/|q′|` per second, the part
-//!   of the jerk that the change of pace adds (the acceleration limit wins
-//!   when the two disagree).
+//! Every frame, the pace's rate of change `ṙ` is the one that makes the
+//! most progress towards the request (from ±[`RATE_MAX`] down) such that
+//!
+//! - the new frame, with the three sent before it, keeps every axis within
+//!   its limits as the setpoints show them: `max_velocity` (first
+//!   differences), `max_acceleration` (second) and `max_jerk` (third), and
+//! - from there the change of pace can still be stopped (`ṙ` brought to 0
+//!   in a straight line over 1, 2, 4, … 64 frames) within those limits.
+//!
+//! The second condition is what makes the first hold at every later frame:
+//! there is always a way out, so an axis that is braking at its limit
+//! leaves no room and the hold simply waits. Where the plan itself breaks
+//! a limit (a corner of a linear path), the change of pace slows down and
+//! waits too.
 //!
 //! Without a request the frames are the plan's own samples, to the bit.
 
 use crate::axis::Axis;
 use crate::plan::Plan;
-use servoease::Sample;
+use std::collections::VecDeque;
 use std::sync::Arc;
 use std::sync::atomic::{AtomicU32, Ordering};
 
@@ -75,8 +79,8 @@ impl std::fmt::Display for FeedReport {
 /// position, mark)`.
 pub(crate) struct FeedHold<'a> {
     plan: &'a Plan,
-    /// Per axis: acceleration and jerk limits.
-    limits: Vec<(Option<f64>, Option<f64>)>,
+    /// Per axis: velocity, acceleration and jerk limits.
+    limits: Vec<[Option<f64>; 3]>,
     rate: f64,
     /// Frames given so far.
     k: u64,
@@ -92,8 +96,19 @@ pub(crate) struct FeedHold<'a> {
     done: bool,
     report: FeedReport,
     planned: u64,
-    buf: Vec<Sample<f64>>,
-    next: Vec<Sample<f64>>,
+    /// The last three frames sent, oldest first.
+    recent: VecDeque<Vec<f64>>,
+    /// Ticks of the checked way to stop the present change of pace (0:
+    /// none under way).
+    stop: u32,
+}
+
+/// Where the pace is: motion time, pace, and its rate of change.
+#[derive(Debug, Clone, Copy)]
+struct Pace {
+    tau: f64,
+    r: f64,
+    rdot: f64,
 }
 
 impl<'a> FeedHold<'a> {
@@ -112,7 +127,7 @@ impl<'a> FeedHold<'a> {
             plan,
             limits: axes
                 .iter()
-                .map(|a| (a.max_acceleration, a.max_jerk))
+                .map(|a| [a.max_velocity, a.max_acceleration, a.max_jerk])
                 .collect(),
             rate,
             k: 0,
@@ -126,8 +141,8 @@ impl<'a> FeedHold<'a> {
             done: false,
             report: FeedReport::default(),
             planned,
-            buf: vec![Sample::default(); plan.axes()],
-            next: vec![Sample::default(); plan.axes()],
+            recent: VecDeque::with_capacity(4),
+            stop: 0,
         }
     }
 
@@ -136,79 +151,160 @@ impl<'a> FeedHold<'a> {
         self.report
     }
 
-    /// One tick of the pace: `ṙ` towards the request within every axis's
-    /// limits at motion time `τ`, then `r` and `τ` advanced by `dt`.
-    fn step(&mut self, dt: f64) {
-        let (mut lo, mut hi) = (f64::NEG_INFINITY, f64::INFINITY);
-        let mut jerk_room = f64::INFINITY;
-        // The plan where the tick starts and where it will end: a move's
-        // acceleration may step (a trapezoid starting to slow down) within
-        // the tick, and the two give the plan's own jerk.
-        let span = dt * self.r;
-        self.plan.eval_into(self.tau, &mut self.buf);
-        self.plan.eval_into(self.tau + span, &mut self.next);
-        for ((s0, s1), &(a, j)) in self.buf.iter().zip(&self.next).zip(&self.limits) {
-            for s in [s0, s1] {
-                if let (Some(a), true) = (a, s.vel != 0.0) {
-                    // q″·r² + q′·ṙ within ±a.
-                    let c = s.acc * self.r * self.r;
-                    let (x, y) = ((-a - c) / s.vel, (a - c) / s.vel);
-                    lo = lo.max(x.min(y));
-                    hi = hi.min(x.max(y));
+    /// Whether `frames` (consecutive, one tick apart) keep every axis
+    /// within its limits, by their differences.
+    fn within(&self, frames: &[Vec<f64>]) -> bool {
+        let dt = 1.0 / self.rate;
+        let over =
+            |x: f64, lim: Option<f64>| lim.is_some_and(|l| x.abs() > l * (1.0 + 1e-6) + 1e-9);
+        for (i, [v, a, j]) in self.limits.iter().enumerate() {
+            for (k, w) in frames.windows(2).enumerate() {
+                if over((w[1][i] - w[0][i]) / dt, *v) {
+                    return false;
+                }
+                if k >= 1 {
+                    let (p0, p1, p2) = (frames[k - 1][i], w[0][i], w[1][i]);
+                    if over((p2 - 2.0 * p1 + p0) / (dt * dt), *a) {
+                        return false;
+                    }
+                }
+                if k >= 2 {
+                    let (p0, p1, p2, p3) = (frames[k - 2][i], frames[k - 1][i], w[0][i], w[1][i]);
+                    if over((p3 - 3.0 * p2 + 3.0 * p1 - p0) / (dt * dt * dt), *j) {
+                        return false;
+                    }
                 }
             }
-            let vel = s0.vel.abs().max(s1.vel.abs());
-            if let (Some(j), true) = (j, vel > 0.0) {
-                // The jerk is q‴·r³ + 3·q″·r·ṙ + q′·r̈: what the plan's own
-                // jerk and the present change of pace leave to r̈. A change
-                // of pace waits for room to start; once under way it keeps
-                // a tenth of the limit, so that it can always land.
-                let own = if span > 0.0 {
-                    ((s1.acc - s0.acc) / span).abs() * self.r.powi(3)
-                } else {
-                    0.0
+        }
+        true
+    }
+
+    /// One tick on from `p` with the pace's new rate `rdot`; `None` if the
+    /// pace would leave [0, 1].
+    fn advance(&self, p: Pace, rdot: f64) -> Option<Pace> {
+        let dt = 1.0 / self.rate;
+        let r = p.r + rdot * dt;
+        if !(-1e-12..=1.0 + 1e-12).contains(&r) {
+            return None;
+        }
+        let r = r.clamp(0.0, 1.0);
+        Some(Pace {
+            tau: p.tau + dt * (p.r + r) * 0.5,
+            r,
+            rdot,
+        })
+    }
+
+    /// Whether from `p`, whose frame ends `frames`, the change of pace can
+    /// be stopped within the limits: `ṙ` down to 0 in a straight line over
+    /// `hint` or 1, 2, 4, … 64 ticks, then three ticks at the pace
+    /// reached; the number of ticks that works.
+    fn can_stop(&self, p: Pace, frames: &mut Vec<Vec<f64>>, hint: Option<u32>) -> Option<u32> {
+        let base = frames.len();
+        let tries = hint.into_iter().chain([1u32, 2, 4, 8, 16, 32, 64]);
+        for m in tries.filter(|&m| m >= 1) {
+            frames.truncate(base);
+            let mut q = p;
+            let mut ok = true;
+            for i in 1..=m + 3 {
+                let rdot = p.rdot * f64::from(m.saturating_sub(i)) / f64::from(m);
+                match self.advance(q, rdot) {
+                    Some(n) => q = n,
+                    None => {
+                        ok = false;
+                        break;
+                    }
+                }
+                frames.push(self.plan.at(q.tau));
+            }
+            if ok && self.within(frames) {
+                frames.truncate(base);
+                return Some(m);
+            }
+        }
+        frames.truncate(base);
+        None
+    }
+
+    /// One tick of the pace towards the request (see the module's
+    /// documentation).
+    fn step(&mut self) {
+        let target = if self.holding { 0.0 } else { 1.0 };
+        let p = Pace {
+            tau: self.tau,
+            r: self.r,
+            rdot: self.rdot,
+        };
+        let dt = 1.0 / self.rate;
+        let toward = if target > self.r { 1.0 } else { -1.0 };
+        let mut frames: Vec<Vec<f64>> = self.recent.iter().cloned().collect();
+        let base = frames.len();
+        // Arriving in this tick, then staying: the last sliver.
+        if (target - self.r).abs() <= RATE_MAX * dt
+            && let Some(mut q) = self.advance(p, (target - self.r) / dt)
+        {
+            q.r = target;
+            frames.push(self.plan.at(q.tau));
+            let mut after = Pace { rdot: 0.0, ..q };
+            for _ in 0..3 {
+                after = Pace {
+                    tau: after.tau + dt * target,
+                    ..after
                 };
-                let used = own + 3.0 * (s0.acc.abs().max(s1.acc.abs()) * self.r * self.rdot).abs();
-                let floor = if self.rdot == 0.0 { 0.0 } else { 0.1 * j };
-                jerk_room = jerk_room.min((j - used).max(floor) / vel);
+                frames.push(self.plan.at(after.tau));
             }
+            if self.within(&frames) {
+                self.set(Pace { rdot: 0.0, ..q });
+                self.stop = 0;
+                return;
+            }
+            frames.truncate(base);
         }
-        // Towards the request, and with a jerk limit slowing the change of
-        // pace in time to land on 0 (or 1) with ṙ = 0: from ṙ, r̈ = ±ρ
-        // stops it within ṙ²/(2ρ), less half a tick for the steps.
-        let land = |left: f64| {
-            if jerk_room.is_finite() {
-                ((2.0 * jerk_room * left).sqrt() - 0.5 * jerk_room * dt).max(0.0)
+        // The most progress first: full rate, halves of it, then keeping or
+        // easing the present rate.
+        let mut rates: Vec<(f64, Option<u32>)> = (0..12)
+            .map(|k| (toward * RATE_MAX / f64::from(1u32 << k), None))
+            .collect();
+        rates.extend([1.0, 0.5, 0.0].map(|f| (self.rdot * f, None)));
+        // The stop found last time, one tick on: its frames were checked,
+        // so there is always one rate that fits.
+        if self.stop > 0 {
+            let m = self.stop;
+            rates.push((self.rdot * f64::from(m - 1) / f64::from(m), Some(m - 1)));
+        }
+        rates.sort_by(|a, b| (toward * b.0).total_cmp(&(toward * a.0)));
+        for (rdot, hint) in rates {
+            let Some(q) = self.advance(p, rdot) else {
+                continue;
+            };
+            frames.push(self.plan.at(q.tau));
+            let stop = if self.within(&frames) {
+                self.can_stop(q, &mut frames, hint)
             } else {
-                RATE_MAX
+                None
+            };
+            frames.truncate(base);
+            if let Some(m) = stop {
+                self.set(q);
+                self.stop = if self.rdot == 0.0 { 0 } else { m };
+                return;
             }
-        };
-        // Where landing leaves nothing to do, the last sliver goes in this
-        // tick (less than half a tick of the slowest landing).
-        let want = match (self.holding, land(self.r), land(1.0 - self.r)) {
-            (true, 0.0, _) => -self.r / dt,
-            (true, l, _) => -RATE_MAX.min(l),
-            (false, _, 0.0) => (1.0 - self.r) / dt,
-            (false, _, l) => RATE_MAX.min(l),
-        };
-        let mut rdot = want.clamp(self.rdot - jerk_room * dt, self.rdot + jerk_room * dt);
-        if lo <= hi {
-            rdot = rdot.clamp(lo, hi);
-        } else {
-            // Only if the plan itself breaks a limit: keep the pace.
-            rdot = 0.0;
         }
-        let mut r = (self.r + rdot * dt).clamp(0.0, 1.0);
-        if !self.holding && r >= 1.0 - 1e-9 {
-            r = 1.0;
+        // Nothing fits (the plan itself breaks a limit here): ease off.
+        self.stop = 0;
+        if let Some(q) = self.advance(p, self.rdot * 0.5) {
+            self.set(q);
         }
-        self.tau += dt * (self.r + r) * 0.5;
-        self.rdot = if r == 0.0 || r == 1.0 {
+    }
+
+    fn set(&mut self, q: Pace) {
+        self.tau = q.tau;
+        self.r = q.r;
+        self.rdot = if q.r == 0.0 || q.r == 1.0 {
             0.0
         } else {
-            (r - self.r) / dt
+            q.rdot
         };
-        self.r = r;
     }
 }
 
@@ -239,7 +335,7 @@ impl Iterator for FeedHold<'_> {
                 // however long the holds took.
                 self.tau = wall - self.lag;
             } else {
-                self.step(1.0 / self.rate);
+                self.step();
                 self.lag = wall - self.tau;
                 if self.r == 0.0 {
                     self.report.held_s += 1.0 / self.rate;
@@ -255,7 +351,12 @@ impl Iterator for FeedHold<'_> {
         }
         self.k += 1;
         self.report.extra_frames = self.k.saturating_sub(self.planned);
-        Some((wall, self.plan.at(self.tau), mark))
+        let pos = self.plan.at(self.tau);
+        if self.recent.len() == 3 {
+            self.recent.pop_front();
+        }
+        self.recent.push_back(pos.clone());
+        Some((wall, pos, mark))
     }
 }
 
@@ -320,7 +421,7 @@ mod tests {
         let plain = m.plan.samples(100.0).unwrap().len() as u64;
         // Hold at several moments (full speed, speeding up, slowing down),
         // resume after 1.5 s.
-        let mut worst_jerk = 0.0f64;
+        let (mut worst_jerk, mut slowest) = (0.0f64, 0usize);
         for at in [15u64, 40, 70, 95, 120, 170, 200] {
             let (got, marks, rep) = frames(&m, &[at, at + 150]);
             assert_eq!(marks, vec![(at, Mark::Hold), (at + 150, Mark::Resume)]);
@@ -362,11 +463,17 @@ mod tests {
             // At rest while held: some frames in a row that do not move.
             let still = got.windows(2).filter(|w| w[0] == w[1]).count();
             assert!(still > 20, "hold at {at}: {still} still frames");
+            // At rest within a second of the request.
+            let rest = (at as usize..got.len() - 1)
+                .find(|&k| got[k] == got[k + 1])
+                .unwrap();
+            slowest = slowest.max(rest - at as usize);
+            std::eprintln!("hold at {at}: rest after {} frames", rest - at as usize);
         }
-        // Within 7 % of max_jerk = 3600/s³, not exactly: where the change
-        // of pace starts as the plan's own jerk does, the tick sees only
-        // the one ahead.
-        assert!(worst_jerk <= 3600.0 * 1.07, "jerk {worst_jerk}");
+        assert!(slowest <= 150, "{slowest} frames to rest");
+        std::eprintln!("slowest hold: {slowest} frames (10 ms each) from the request to rest");
+        // Within max_jerk = 3600/s³, to the check's 1e-6.
+        assert!(worst_jerk <= 3600.0 * (1.0 + 1e-6), "jerk {worst_jerk}");
         std::eprintln!("worst jerk across holds: {worst_jerk:.0}/s³ (max_jerk 3600)");
     }
 
