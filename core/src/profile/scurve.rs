@@ -249,6 +249,52 @@ impl<F: Float> NoCruise<F> {
     }
 }
 
+/// The time-optimal S-curve over distance `d > 0` from rest to rest, in
+/// closed form: jerk ramps of `tj`, whole speed changes of `ta`, a cruise
+/// of `tv`.
+///
+/// - Reaching the velocity limit (`tv = d/v − ta ≥ 0`): `tj = a/j`,
+///   `ta = a/j + v/a` if `v·j ≥ a²` (the acceleration limit is reached),
+///   else `tj = √(v/j)`, `ta = 2·tj`.
+/// - Not reaching it: `tj = a/j`, `ta = tj/2 + √(tj²/4 + d/a)` if
+///   `d ≥ 2·a³/j²`, else `tj = ∛(d/(2j))`, `ta = 2·tj`.
+fn rest_to_rest_pieces<F: Float>(d: F, v: F, a: F, j: F) -> [(F, F); 7] {
+    let (mut tj, mut ta) = if v * j >= a * a {
+        (a / j, a / j + v / a)
+    } else {
+        let tj = (v / j).sqrt();
+        (tj, F::TWO * tj)
+    };
+    let mut tv = d / v - ta;
+    if tv < F::ZERO {
+        tv = F::ZERO;
+        if d * j * j >= F::TWO * a * a * a {
+            tj = a / j;
+            let h = F::HALF * tj;
+            ta = h + (h * h + d / a).sqrt();
+        } else {
+            // ∛(d/(2j)): f64's, then a Newton step in F.
+            let c = d / (F::TWO * j);
+            let mut x = F::from_f64(libm::cbrt(c.to_f64()));
+            if x > F::ZERO {
+                x -= (x * x * x - c) / (F::from_f64(3.0) * x * x);
+            }
+            tj = x;
+            ta = F::TWO * tj;
+        }
+    }
+    let hold = (ta - F::TWO * tj).max(F::ZERO);
+    [
+        (tj, j),
+        (hold, F::ZERO),
+        (tj, -j),
+        (tv, F::ZERO),
+        (tj, -j),
+        (hold, F::ZERO),
+        (tj, j),
+    ]
+}
+
 /// A root of `g` between `a` and `b`, where `g` differs in sign: Brent's
 /// method (inverse quadratic or secant steps where they make progress,
 /// bisection where they do not), until `|g| ≤ tol` or the bracket is a few
@@ -407,6 +453,18 @@ impl<F: Float> SCurve<F> {
         };
         let dist = end - p0;
         if dist == F::ZERO && v0 == F::ZERO && a0 == F::ZERO {
+            return Ok(out);
+        }
+        if v0 == F::ZERO && a0 == F::ZERO {
+            // From rest: the closed form, symmetric.
+            let mut state = (p0, v0, a0);
+            let dir = dist.signum0();
+            for (d, jk) in rest_to_rest_pieces(dist.abs(), vmax, amax, j) {
+                state = out.push(state, d, dir * jk)?;
+            }
+            if !out.duration.is_finite() {
+                return Err(Error::NotFinite);
+            }
             return Ok(out);
         }
         // The best of: cruising at either velocity limit, and every profile
