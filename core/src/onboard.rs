@@ -51,7 +51,7 @@ use crate::profile::{Move, Profile};
 use crate::proto::Decoder as _;
 use crate::proto::link::{
     self, BlockDecoder, Fault, FaultCode, Identity, MAX_OUTPUTS, Message, Numeric, OnStop,
-    OutputConfig, SEQ_MASK, Segment, Shape, Status, Target, VERSION, fold_tick,
+    OutputConfig, Pace, SEQ_MASK, Segment, Shape, Status, Target, VERSION, fold_tick,
 };
 use crate::servo::{Calibration, PwmServo};
 use crate::{Float, Sample};
@@ -82,6 +82,11 @@ pub trait Engine {
     /// The position word of each of the plan's targets `elapsed` ticks in
     /// (clamped to the segment).
     fn positions(p: &Self::Plan, elapsed: u32) -> [u32; MAX_OUTPUTS];
+
+    /// The same `elapsed + frac/65536` ticks in, for a motion clock that
+    /// runs below full pace ([`Message::Pace`]); with `frac = 0` exactly
+    /// [`Engine::positions`].
+    fn positions_at(p: &Self::Plan, elapsed: u32, frac: u16) -> [u32; MAX_OUTPUTS];
 
     /// The pulse for a position word, µs.
     fn pulse(cal: &Self::Cal, pos: u32) -> u32;
@@ -200,6 +205,14 @@ impl Engine for F32Engine {
         p.mv.eval(t).map(|s| s.pos.to_bits())
     }
 
+    fn positions_at(p: &F32Plan, elapsed: u32, frac: u16) -> [u32; MAX_OUTPUTS] {
+        if frac == 0 || elapsed >= p.duration {
+            return Self::positions(p, elapsed);
+        }
+        let t = (elapsed as f32 + f32::from(frac) / 65536.0) / p.hz;
+        p.mv.eval(t).map(|s| s.pos.to_bits())
+    }
+
     fn pulse(cal: &Calibration<f32>, pos: u32) -> u32 {
         u32::try_from(cal.map(f32::from_bits(pos)).value).unwrap_or(0)
     }
@@ -277,6 +290,18 @@ impl Engine for FixedEngine {
             .map(|s| s.pos.to_bits() as u32)
     }
 
+    fn positions_at(p: &FixedPlan, elapsed: u32, frac: u16) -> [u32; MAX_OUTPUTS] {
+        if frac == 0 || elapsed >= p.duration {
+            return Self::positions(p, elapsed);
+        }
+        // Q16 seconds of the whole ticks, plus of the fraction: the scale
+        // of a tick applied to frac/65536 of one, rounded.
+        let whole = p.per_tick.apply_round(elapsed as i32);
+        let part = (p.per_tick.apply_round(i32::from(frac)) + (1 << 15)) >> 16;
+        p.mv.eval(crate::fixed::I16F16::from_bits(whole + part))
+            .map(|s| s.pos.to_bits() as u32)
+    }
+
     fn pulse(cal: &Self::Cal, pos: u32) -> u32 {
         let m = cal.map(crate::fixed::I16F16::from_bits(pos as i32));
         u32::try_from(m.value).unwrap_or(0)
@@ -311,6 +336,30 @@ struct Output<E: Engine> {
     pos: Option<u32>,
 }
 
+/// A change of pace under way ([`Message::Pace`]).
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+struct PaceRamp {
+    at: u32,
+    ticks: u32,
+    from: u32,
+    to: u32,
+    /// Ticks of it done.
+    k: u32,
+}
+
+impl PaceRamp {
+    /// The pace after `k` of its ticks: `from + (to − from)·S(k/ticks)`,
+    /// `S(x) = 3x² − 2x³`, in integers (the same on every MCU and host).
+    fn pace(&self) -> u32 {
+        let x = (u64::from(self.k.min(self.ticks)) << 16) / u64::from(self.ticks.max(1));
+        // S in 1/65536ths: x²·(3·65536 − 2x) / 65536².
+        let s = (x * x * (3 * 65536 - 2 * x)) >> 32;
+        let (from, to) = (i64::from(self.from), i64::from(self.to));
+        (from + (((to - from) * s as i64) >> 16)) as u32
+    }
+}
+
 /// How long a move home takes on [`OnStop::Home`]: one second.
 const HOME_SECONDS: u32 = 1;
 
@@ -321,6 +370,13 @@ const HOME_SECONDS: u32 = 1;
 pub struct Executor<E: Engine, const Q: usize, const O: usize> {
     tick_hz: u32,
     now: u32,
+    /// The motion clock's fraction of a tick, in 1/65536ths.
+    frac: u32,
+    /// Its pace, in 1/65536ths of full speed, and a change under way.
+    pace: u32,
+    ramp: Option<PaceRamp>,
+    /// Every tick counted ([`Message::Clock`]).
+    wall: u32,
     queue: Deque<Queued<E>, Q>,
     outputs: [Output<E>; O],
     held: bool,
@@ -340,6 +396,10 @@ impl<E: Engine, const Q: usize, const O: usize> Executor<E, Q, O> {
         Executor {
             tick_hz: tick_hz.max(1),
             now: 0,
+            frac: 0,
+            pace: Pace::FULL,
+            ramp: None,
+            wall: 0,
             queue: Deque::new(),
             outputs: core::array::from_fn(|_| Output {
                 cal: None,
@@ -373,6 +433,35 @@ impl<E: Engine, const Q: usize, const O: usize> Executor<E, Q, O> {
         self.now
     }
 
+    /// Every tick counted, held or slowed or not ([`Message::Clock`]).
+    pub fn wall(&self) -> u32 {
+        self.wall
+    }
+
+    /// The motion clock's pace, in 1/65536ths of full speed.
+    pub fn pace(&self) -> u32 {
+        self.pace
+    }
+
+    /// The motion clock one tick on, at its pace (which a change under way
+    /// moves first).
+    fn advance(&mut self) {
+        // A change starts when the motion clock gets to it, or at once if
+        // the clock stands still at pace 0 and never would.
+        if let Some(r) = self.ramp.as_mut()
+            && (self.now >= r.at || self.pace == 0)
+        {
+            r.k += 1;
+            self.pace = r.pace();
+            if r.k >= r.ticks {
+                self.ramp = None;
+            }
+        }
+        let step = self.frac + self.pace;
+        self.now = self.now.wrapping_add(step >> 16);
+        self.frac = step & 0xFFFF;
+    }
+
     /// Its state, as [`Message::Status`] reports it.
     pub fn status(&self) -> Status {
         let mut flags = 0;
@@ -381,6 +470,9 @@ impl<E: Engine, const Q: usize, const O: usize> Executor<E, Q, O> {
         }
         if self.stopped {
             flags |= Status::STOPPED;
+        }
+        if self.pace < Pace::FULL {
+            flags |= Status::SLOWED;
         }
         Status {
             ticks: self.now,
@@ -404,7 +496,7 @@ impl<E: Engine, const Q: usize, const O: usize> Executor<E, Q, O> {
         };
         match msg {
             Message::Identify => reply(Message::Identity(self.identity())),
-            Message::GetClock => reply(Message::Clock(self.now)),
+            Message::GetClock => reply(Message::Clock(self.wall)),
             Message::GetStatus => reply(Message::Status(self.status())),
             Message::Configure(c) => {
                 let out = self.outputs.get_mut(usize::from(c.output));
@@ -430,6 +522,19 @@ impl<E: Engine, const Q: usize, const O: usize> Executor<E, Q, O> {
             }
             Message::Hold => self.held = true,
             Message::Resume => self.held = false,
+            Message::Pace(p) => {
+                if p.ticks == 0 || p.to > Pace::FULL {
+                    reply(fault(FaultCode::BadMessage, 0, p.to));
+                } else {
+                    self.ramp = Some(PaceRamp {
+                        at: p.at,
+                        ticks: u32::from(p.ticks),
+                        from: self.pace,
+                        to: p.to,
+                        k: 0,
+                    });
+                }
+            }
             Message::Stop(action) => self.stop(*action),
             // The MCU's own messages mean nothing to it.
             Message::Identity(_) | Message::Clock(_) | Message::Status(_) | Message::Fault(_) => {
@@ -475,6 +580,9 @@ impl<E: Engine, const Q: usize, const O: usize> Executor<E, Q, O> {
     fn stop(&mut self, action: OnStop) {
         self.queue.clear();
         self.held = false;
+        self.pace = Pace::FULL;
+        self.ramp = None;
+        self.frac = 0;
         self.stopped = true;
         self.active = Status::IDLE;
         match action {
@@ -539,7 +647,7 @@ impl<E: Engine, const Q: usize, const O: usize> Executor<E, Q, O> {
         if let Some(q) = self.queue.front()
             && now >= q.start
         {
-            let pos = E::positions(&q.plan, now - q.start);
+            let pos = E::positions_at(&q.plan, now - q.start, self.frac as u16);
             for (&o, &p) in q.outputs.iter().zip(&pos) {
                 if let Some(out) = self.outputs.get_mut(usize::from(o)) {
                     out.pos = Some(p);
@@ -563,8 +671,9 @@ impl<E: Engine, const Q: usize, const O: usize> Executor<E, Q, O> {
             self.executed = self.executed.wrapping_add(1);
             self.fold = fold_tick(self.fold, &duties);
         }
+        self.wall = self.wall.wrapping_add(1);
         if !self.held {
-            self.now = self.now.wrapping_add(1);
+            self.advance();
         }
         Ok(duties)
     }
@@ -852,6 +961,219 @@ mod tests {
         let want = run(&mut plain, 1100);
         assert_eq!(a[..], want[..400]);
         assert_eq!(b[..], want[400..]);
+    }
+
+    /// The smoothstep pace of a change over `ticks` ticks, independently:
+    /// in f64, after `k` of them.
+    fn smooth_pace(from: f64, to: f64, ticks: u32, k: u32) -> f64 {
+        let x = f64::from(k.min(ticks)) / f64::from(ticks);
+        from + (to - from) * (3.0 * x * x - 2.0 * x * x * x)
+    }
+
+    #[test]
+    fn a_pace_change_slows_the_motion_smoothly_to_rest_and_back() {
+        let mut ex = Executor::<F32Engine, 8, 1>::new(1000);
+        let mut faults = StdVec::new();
+        let mut r = |m| faults.push(m);
+        ex.handle(&config(0), &mut r);
+        // 0.09° a tick for 2000 ticks.
+        ex.handle(&seg(1, 0, 2000, Shape::Linear, &[(0, -90.0, 90.0)]), &mut r);
+        ex.handle(
+            &Message::Pace(Pace {
+                at: 500,
+                ticks: 200,
+                to: 0,
+            }),
+            &mut r,
+        );
+        let mut servo = servos::<1>();
+        let mut pos = StdVec::new();
+        let mut clock = StdVec::new();
+        let mut flags = StdVec::new();
+        for w in 0..3000u32 {
+            if w == 1200 {
+                // Resume from where it stands, at once.
+                let at = ex.now();
+                ex.handle(
+                    &Message::Pace(Pace {
+                        at,
+                        ticks: 200,
+                        to: Pace::FULL,
+                    }),
+                    &mut r,
+                );
+            }
+            ex.tick(&mut servo).unwrap();
+            pos.push(f64::from(f32::from_bits(ex.outputs[0].pos.unwrap())));
+            clock.push(f64::from(ex.now()) + f64::from(ex.frac) / 65536.0);
+            flags.push(ex.status().flags);
+        }
+        assert!(faults.is_empty(), "{faults:?}");
+        // The motion clock against the pace integrated in f64 (the MCU's
+        // pace is rounded down to 1/65536 each tick): full speed to tick
+        // 500, the change down over 200 ticks, still, the change up from
+        // wall tick 1200.
+        let mut model = 0.0f64;
+        let mut pace = 1.0f64;
+        let (mut down, mut up) = (0u32, 0u32);
+        for w in 0..3000u32 {
+            if model >= 500.0 && down < 200 {
+                down += 1;
+                pace = smooth_pace(1.0, 0.0, 200, down);
+            }
+            if w >= 1200 && up < 200 {
+                up += 1;
+                pace = smooth_pace(0.0, 1.0, 200, up);
+            }
+            model += pace;
+            assert!(
+                (clock[w as usize] - model).abs() < 1e-2,
+                "wall {w}: {} vs {model}",
+                clock[w as usize]
+            );
+        }
+        // A smoothstep down loses half its length: rest at 500 + 100.
+        assert!((clock[1100] - 600.0).abs() < 0.6, "{}", clock[1100]);
+        // Positions never go back, never faster than the plan, change
+        // their speed by at most 1.5/200 of it a tick, stand still while
+        // held, and reach the end.
+        let step = 180.0 / 2000.0;
+        let (mut worst_speed, mut worst_change) = (0.0f64, 0.0f64);
+        // (A linear segment stops dead at its end: windows before it.)
+        for w in pos.windows(3).filter(|w| w[2] < 90.0) {
+            let (v0, v1) = (w[1] - w[0], w[2] - w[1]);
+            assert!(v1 >= -1e-5, "{w:?}");
+            worst_speed = worst_speed.max(v1);
+            worst_change = worst_change.max((v1 - v0).abs());
+        }
+        assert!(worst_speed <= step * 1.0001 + 2e-5, "{worst_speed}");
+        assert!(
+            worst_change <= step * 1.5 / 200.0 * 1.01 + 3e-5,
+            "{worst_change}"
+        );
+        assert!(pos[800..1200].iter().all(|&p| p == pos[800]));
+        assert_eq!(pos[2999], 90.0);
+        // Slowed from the change's start to the end of the resume.
+        assert_eq!(flags[400] & Status::SLOWED, 0);
+        assert_ne!(flags[900] & Status::SLOWED, 0);
+        assert_eq!(flags[1500] & Status::SLOWED, 0);
+        // The wall clock counted every tick.
+        let mut clock_reply = None;
+        ex.handle(&Message::GetClock, &mut |m| clock_reply = Some(m));
+        assert_eq!(clock_reply, Some(Message::Clock(3000)));
+    }
+
+    #[test]
+    fn a_bad_pace_is_refused_and_stop_runs_at_full_pace() {
+        let mut ex = Executor::<F32Engine, 8, 1>::new(1000);
+        let mut got = StdVec::new();
+        let mut r = |m| got.push(m);
+        for bad in [
+            Pace {
+                at: 0,
+                ticks: 0,
+                to: 0,
+            },
+            Pace {
+                at: 0,
+                ticks: 10,
+                to: Pace::FULL + 1,
+            },
+        ] {
+            ex.handle(&Message::Pace(bad), &mut r);
+        }
+        assert_eq!(got.len(), 2);
+        assert!(got.iter().all(|m| matches!(
+            m,
+            Message::Fault(Fault {
+                code: FaultCode::BadMessage,
+                ..
+            })
+        )));
+        ex.handle(
+            &Message::Pace(Pace {
+                at: 0,
+                ticks: 10,
+                to: 0,
+            }),
+            &mut |_| {},
+        );
+        let _ = run(&mut ex, 20);
+        assert_eq!(ex.pace(), 0);
+        ex.handle(&Message::Stop(OnStop::Hold), &mut |_| {});
+        assert_eq!(ex.pace(), Pace::FULL);
+    }
+
+    #[cfg(feature = "fixed")]
+    #[test]
+    fn the_fixed_engine_paces_the_same_way() {
+        let mut ex = Executor::<FixedEngine, 8, 1>::new(500);
+        let q = |x: f64| ((x * 65536.0).round() as i32) as u32;
+        ex.handle(
+            &Message::Configure(OutputConfig {
+                output: 0,
+                user_min: q(-90.0),
+                user_max: q(90.0),
+                out_min: 1000,
+                out_max: 2000,
+                offset: 0,
+                home: q(0.0),
+            }),
+            &mut |_| {},
+        );
+        let targets = [Target {
+            output: 0,
+            from: q(-90.0),
+            to: q(90.0),
+        }]
+        .into_iter()
+        .collect();
+        ex.handle(
+            &Message::Segment(Segment {
+                id: 1,
+                start: 0,
+                duration: 1000,
+                shape: Shape::Linear,
+                targets,
+            }),
+            &mut |_| {},
+        );
+        ex.handle(
+            &Message::Pace(Pace {
+                at: 300,
+                ticks: 100,
+                to: 0,
+            }),
+            &mut |_| {},
+        );
+        let mut servo = servos::<1>();
+        let mut pos = StdVec::new();
+        for w in 0..2000u32 {
+            if w == 700 {
+                let at = ex.now();
+                ex.handle(
+                    &Message::Pace(Pace {
+                        at,
+                        ticks: 100,
+                        to: Pace::FULL,
+                    }),
+                    &mut |_| {},
+                );
+            }
+            ex.tick(&mut servo).unwrap();
+            pos.push(f64::from(ex.outputs[0].pos.unwrap() as i32) / 65536.0);
+        }
+        let step = 180.0 / 1000.0;
+        // (A linear segment stops dead at its end: windows before it.)
+        for w in pos.windows(3).filter(|w| w[2] < 90.0) {
+            let (v0, v1) = (w[1] - w[0], w[2] - w[1]);
+            // I16F16 time steps a tick by 131 or 132 of its units at
+            // 500 Hz: the plan's own steps differ by 1 %.
+            assert!(v1 >= -1e-4 && v1 <= step * 1.01, "{w:?}");
+            assert!((v1 - v0).abs() <= step * (1.5 / 100.0 + 0.02), "{w:?}");
+        }
+        assert!(pos[500..700].iter().all(|&p| p == pos[500]));
+        assert_eq!(pos[1999], 90.0);
     }
 
     #[test]

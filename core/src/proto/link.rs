@@ -400,13 +400,13 @@ pub enum OnStop {
 #[cfg_attr(feature = "defmt", derive(defmt::Format))]
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub struct Status {
-    /// MCU time, ticks.
+    /// The motion clock, ticks: the time segments are scheduled in.
     pub ticks: u32,
     /// The segment being executed (`u16::MAX`: none).
     pub active: u16,
     /// Segments queued, the active one included.
     pub depth: u8,
-    /// Bits: [`Status::HELD`], [`Status::STOPPED`].
+    /// Bits: [`Status::HELD`], [`Status::STOPPED`], [`Status::SLOWED`].
     pub flags: u8,
     /// Ticks executed since the first segment began: the host recomputes
     /// this and `fold` from its plan.
@@ -422,8 +422,33 @@ impl Status {
     pub const HELD: u8 = 1;
     /// Stopped by [`Message::Stop`].
     pub const STOPPED: u8 = 2;
+    /// The motion clock runs below full pace ([`Message::Pace`]).
+    pub const SLOWED: u8 = 4;
     /// No segment has been active: at rest before the first.
     pub const IDLE: u16 = u16::MAX;
+}
+
+/// A change of the motion clock's pace: when the motion clock reaches
+/// `at` (at once if it stands at pace 0), the pace goes from what it is
+/// to `to` (1/65536ths of full speed,
+/// at most 65536) over `ticks` ticks along a smoothstep, `3x² − 2x³`, so
+/// that it changes without a jump in its rate. At pace `r` the motion
+/// clock advances `r/65536` of a tick each tick; 0 holds the motion (a
+/// feed hold), 65536 runs it as planned.
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Pace {
+    /// Motion-clock tick at which the change begins.
+    pub at: u32,
+    /// Ticks it takes (at least 1, at most 65535).
+    pub ticks: u16,
+    /// The pace reached, in 1/65536ths (65536: full speed).
+    pub to: u32,
+}
+
+impl Pace {
+    /// Full speed.
+    pub const FULL: u32 = 1 << 16;
 }
 
 /// `fold` after one tick's duties: the telemetry's check of every tick.
@@ -481,9 +506,14 @@ pub enum Message {
     Stop(OnStop),
     /// Host: report now. Answered by [`Message::Status`].
     GetStatus,
+    /// Host: change the pace of the motion clock smoothly ([`Pace`]), for a
+    /// feed hold that slows down instead of freezing.
+    Pace(Pace),
     /// MCU: itself.
     Identity(Identity),
-    /// MCU: its time, ticks.
+    /// MCU: its time, ticks: every tick counted, held or slowed or not
+    /// (the motion clock, which holds and paces slow, is in
+    /// [`Status::ticks`]).
     Clock(u32),
     /// MCU: its state.
     Status(Status),
@@ -559,6 +589,12 @@ fn put_message(w: &mut Writer<'_>, m: &Message) -> Result<(), Error> {
             })
         }
         Message::GetStatus => w.byte(0x08),
+        Message::Pace(p) => {
+            w.byte(0x09)?;
+            u32s(w, p.at)?;
+            u16s(w, p.ticks)?;
+            u32s(w, p.to)
+        }
         Message::Identity(i) => {
             w.byte(0x81)?;
             w.byte(i.version)?;
@@ -647,6 +683,11 @@ fn read_message(r: &mut Reader<'_>) -> Result<Message, Error> {
             _ => return Err(Error::Malformed),
         }),
         0x08 => Message::GetStatus,
+        0x09 => Message::Pace(Pace {
+            at: r.u32()?,
+            ticks: r.u16()?,
+            to: r.u32()?,
+        }),
         0x81 => Message::Identity(Identity {
             version: r.u8()?,
             capabilities: r.u8()?,
@@ -796,6 +837,11 @@ mod tests {
             Message::Resume,
             Message::Stop(OnStop::Home),
             Message::GetStatus,
+            Message::Pace(Pace {
+                at: 1234,
+                ticks: 250,
+                to: 0,
+            }),
             Message::Identity(Identity {
                 version: VERSION,
                 capabilities: Identity::CAN_HOME | Identity::CAN_OFF,
@@ -858,6 +904,7 @@ mod tests {
             1,
             2,
             1,
+            11,
             11,
             5,
             18 + 2 * 3,
