@@ -446,10 +446,9 @@ impl<E: Engine, const Q: usize, const O: usize> Executor<E, Q, O> {
     /// The motion clock one tick on, at its pace (which a change under way
     /// moves first).
     fn advance(&mut self) {
-        // A change starts when the motion clock gets to it, or at once if
-        // the clock stands still at pace 0 and never would.
+        // A change starts at its wall-clock tick.
         if let Some(r) = self.ramp.as_mut()
-            && (self.now >= r.at || self.pace == 0)
+            && self.wall >= r.at
         {
             r.k += 1;
             self.pace = r.pace();
@@ -526,6 +525,10 @@ impl<E: Engine, const Q: usize, const O: usize> Executor<E, Q, O> {
                 if p.ticks == 0 || p.to > Pace::FULL {
                     reply(fault(FaultCode::BadMessage, 0, p.to));
                 } else {
+                    if p.at < self.wall {
+                        // Late: it starts now, and the host hears of it.
+                        reply(fault(FaultCode::LateSegment, 0, self.wall - p.at));
+                    }
                     self.ramp = Some(PaceRamp {
                         at: p.at,
                         ticks: u32::from(p.ticks),
@@ -993,7 +996,7 @@ mod tests {
         for w in 0..3000u32 {
             if w == 1200 {
                 // Resume from where it stands, at once.
-                let at = ex.now();
+                let at = ex.wall();
                 ex.handle(
                     &Message::Pace(Pace {
                         at,
@@ -1017,7 +1020,7 @@ mod tests {
         let mut pace = 1.0f64;
         let (mut down, mut up) = (0u32, 0u32);
         for w in 0..3000u32 {
-            if model >= 500.0 && down < 200 {
+            if w + 1 >= 500 && down < 200 {
                 down += 1;
                 pace = smooth_pace(1.0, 0.0, 200, down);
             }
@@ -1032,8 +1035,10 @@ mod tests {
                 clock[w as usize]
             );
         }
-        // A smoothstep down loses half its length: rest at 500 + 100.
-        assert!((clock[1100] - 600.0).abs() < 0.6, "{}", clock[1100]);
+        // A smoothstep down loses half its length: rest at about 500 + 100.
+        // (It starts as the wall clock reaches 500, the motion clock at
+        // 499, and the discrete sum of the smoothstep is 99.5.)
+        assert!((clock[1100] - 598.5).abs() < 0.01, "{}", clock[1100]);
         // Positions never go back, never faster than the plan, change
         // their speed by at most 1.5/200 of it a tick, stand still while
         // held, and reach the end.
@@ -1150,7 +1155,7 @@ mod tests {
         let mut pos = StdVec::new();
         for w in 0..2000u32 {
             if w == 700 {
-                let at = ex.now();
+                let at = ex.wall();
                 ex.handle(
                     &Message::Pace(Pace {
                         at,
@@ -1168,9 +1173,10 @@ mod tests {
         for w in pos.windows(3).filter(|w| w[2] < 90.0) {
             let (v0, v1) = (w[1] - w[0], w[2] - w[1]);
             // I16F16 time steps a tick by 131 or 132 of its units at
-            // 500 Hz: the plan's own steps differ by 1 %.
-            assert!(v1 >= -1e-4 && v1 <= step * 1.01, "{w:?}");
-            assert!((v1 - v0).abs() <= step * (1.5 / 100.0 + 0.02), "{w:?}");
+            // 500 Hz, and a fraction of a tick rounds to a unit: steps
+            // differ by up to 4 % of the plan's beside the pace's 1.5 %.
+            assert!(v1 >= -1e-4 && v1 <= step * 1.02, "{w:?}");
+            assert!((v1 - v0).abs() <= step * (1.5 / 100.0 + 0.04), "{w:?}");
         }
         assert!(pos[500..700].iter().all(|&p| p == pos[500]));
         assert_eq!(pos[1999], 90.0);

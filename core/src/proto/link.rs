@@ -428,9 +428,10 @@ impl Status {
     pub const IDLE: u16 = u16::MAX;
 }
 
-/// A change of the motion clock's pace: when the motion clock reaches
-/// `at` (at once if it stands at pace 0), the pace goes from what it is
-/// to `to` (1/65536ths of full speed,
+/// A change of the motion clock's pace: at wall-clock tick `at`
+/// ([`Message::Clock`]; at once, with a [`FaultCode::LateSegment`] fault,
+/// if that has passed), the pace goes from what it is to `to` (1/65536ths
+/// of full speed,
 /// at most 65536) over `ticks` ticks along a smoothstep, `3x² − 2x³`, so
 /// that it changes without a jump in its rate. At pace `r` the motion
 /// clock advances `r/65536` of a tick each tick; 0 holds the motion (a
@@ -438,7 +439,7 @@ impl Status {
 #[cfg_attr(feature = "defmt", derive(defmt::Format))]
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct Pace {
-    /// Motion-clock tick at which the change begins.
+    /// Wall-clock tick at which the change begins.
     pub at: u32,
     /// Ticks it takes (at least 1, at most 65535).
     pub ticks: u16,
