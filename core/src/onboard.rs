@@ -438,6 +438,11 @@ impl<E: Engine, const Q: usize, const O: usize> Executor<E, Q, O> {
         self.wall
     }
 
+    /// The motion clock with its fraction: ticks and 1/65536ths of one.
+    pub fn motion(&self) -> (u32, u16) {
+        (self.now, self.frac as u16)
+    }
+
     /// The motion clock's pace, in 1/65536ths of full speed.
     pub fn pace(&self) -> u32 {
         self.pace

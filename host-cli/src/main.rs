@@ -317,9 +317,8 @@ fn run(cli: Cli) -> anyhow::Result<ExitCode> {
                 }
             };
             let interrupted = interrupts()?;
-            // The space bar only where someone watches: not for a dry run,
-            // and not for the link (its MCU holds on its own clock).
-            let keys = !dry_run && !m.controllers.iter().any(|c| c.protocol.onboard());
+            // The space bar only where someone watches: not for a dry run.
+            let keys = !dry_run;
             let requests = stream::Requests::install(keys)?;
             if requests.keys() && !quiet {
                 eprintln!("servoease: space pauses and resumes (feed hold); Ctrl-C stops");

@@ -402,3 +402,45 @@ fn wait_moving(log: &Path) {
         std::thread::sleep(Duration::from_millis(20));
     }
 }
+
+#[test]
+fn feed_hold_on_the_link_slows_the_mcu_to_rest_and_every_tick_still_matches() {
+    let _one = one_qemu();
+    let mut targets: Vec<(&[&str], f64)> = vec![(&["--sim"], 1000.0)];
+    if !no_qemu() {
+        targets.push((&["--qemu", "m4f"], 1000.0));
+        targets.push((&["--qemu", "m0"], 500.0));
+    }
+    for (target, hz) in targets {
+        let log = scratch("onboard-feed-hold").join("link.csv");
+        let log_arg = log.to_str().unwrap().to_string();
+        let mut args = vec!["stream", DEMO, "--quiet", "--log", &log_arg];
+        args.extend_from_slice(target);
+        let child = spawn(&args);
+        wait_moving(&log);
+        std::thread::sleep(Duration::from_millis(300));
+        signal(child.id(), "USR1");
+        std::thread::sleep(Duration::from_millis(1500));
+        signal(child.id(), "USR1");
+        let out = child.wait_with_output().unwrap();
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert!(out.status.success(), "{target:?}: {err}");
+        assert!(
+            err.contains("feed hold: held 1 time, resumed 1 time"),
+            "{target:?}: {err}"
+        );
+        // The whole motion, and the hold's ticks besides: the MCU's duties
+        // at every tick of it what the host's mirror computed, pace and
+        // all.
+        let (matched, reported) = telemetry(&err);
+        assert_eq!(matched, reported, "{target:?}: {err}");
+        let planned = (demo_duration() * hz).round() as u32;
+        assert!(
+            f64::from(reported) >= f64::from(planned) + 0.5 * hz,
+            "{target:?}: {reported} ticks, {planned} planned:\n{err}"
+        );
+        let text = std::fs::read_to_string(&log).unwrap();
+        assert_eq!(text.matches(",hold,").count(), 1, "{target:?}");
+        assert_eq!(text.matches(",resume,").count(), 1, "{target:?}");
+    }
+}

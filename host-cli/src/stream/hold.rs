@@ -66,12 +66,15 @@ impl std::fmt::Display for FeedReport {
         };
         write!(
             f,
-            "feed hold: held {}, resumed {}; {:.3} s at rest, {} frames beyond the plan's",
+            "feed hold: held {}, resumed {}; {:.3} s at rest",
             times(self.holds),
             times(self.resumes),
             self.held_s,
-            self.extra_frames
-        )
+        )?;
+        if self.extra_frames > 0 {
+            write!(f, ", {} frames beyond the plan's", self.extra_frames)?;
+        }
+        Ok(())
     }
 }
 

@@ -22,8 +22,8 @@ use servoease::PwmServo;
 use servoease::onboard::{Engine, Executor, F32Engine, FixedEngine};
 use servoease::proto::Decoder as _;
 use servoease::proto::link::{
-    self, BlockDecoder, FaultCode, Identity, Message, Numeric, OutputConfig, SEQ_MASK, Segment,
-    Shape, Status, Target as LinkTarget,
+    self, BlockDecoder, FaultCode, Identity, Message, Numeric, OutputConfig, Pace, SEQ_MASK,
+    Segment, Shape, Status, Target as LinkTarget,
 };
 use std::collections::VecDeque;
 use std::io::{Read, Write};
@@ -43,6 +43,8 @@ const LEAD_S: f64 = 0.5;
 const MAX_LINEAR_S: f64 = 0.05;
 /// Silence after which the MCU is taken for gone.
 const GONE_S: f64 = 1.0;
+/// How far ahead of the MCU's clock a change of pace (feed hold) is set.
+const PACE_LEAD_S: f64 = 0.1;
 
 /// What the onboard stream did, for the summary.
 #[derive(Debug, Default, Clone)]
@@ -470,17 +472,105 @@ fn segments(
     Ok(out)
 }
 
+/// Whether `frames` (every axis's position, one MCU tick apart) keep every
+/// axis within its limits, by first, second and third differences.
+fn within(motion: &Motion, hz: f64, frames: &[Vec<f64>]) -> bool {
+    let dt = 1.0 / hz;
+    let over = |x: f64, lim: Option<f64>| lim.is_some_and(|l| x.abs() > l * (1.0 + 1e-6) + 1e-9);
+    for (i, a) in motion.axes.iter().enumerate() {
+        let p = |k: usize| frames.get(k).and_then(|f| f.get(i)).copied().unwrap_or(0.0);
+        for k in 1..frames.len() {
+            if over((p(k) - p(k - 1)) / dt, a.max_velocity) {
+                return false;
+            }
+            if k >= 2
+                && over(
+                    (p(k) - 2.0 * p(k - 1) + p(k - 2)) / (dt * dt),
+                    a.max_acceleration,
+                )
+            {
+                return false;
+            }
+            if k >= 3
+                && over(
+                    (p(k) - 3.0 * p(k - 1) + 3.0 * p(k - 2) - p(k - 3)) / (dt * dt * dt),
+                    a.max_jerk,
+                )
+            {
+                return false;
+            }
+        }
+    }
+    true
+}
+
 /// The host's run of the MCU's executor, ticked to each status.
 struct Mirror<E: Engine> {
     ex: Box<Executor<E, 64, 6>>,
     servos: [PwmServo<servoease::onboard::RecordingPwm>; 6],
 }
 
-impl<E: Engine> Mirror<E> {
+impl<E: Engine + Clone> Mirror<E> {
+    /// The shortest change of pace to `to` from wall tick `at` (to 2 %)
+    /// whose ticks keep every axis of `motion` within its limits, by the
+    /// differences of the plan's positions at the motion clock the MCU will
+    /// show (the mirror's clone, ticked): velocity, acceleration and jerk.
+    /// `base` is the motion tick of the plan's start. `None` if none of up
+    /// to 16 s fits.
+    fn pace_ramp(&self, motion: &Motion, base: u32, at: u32, to: u32) -> Option<u16> {
+        let hz = f64::from(self.ex.identity().tick_hz);
+        let fits = |ticks: u16| -> bool {
+            let mut ex = self.ex.clone();
+            let mut servos = self.servos.clone();
+            let mut frames: Vec<Vec<f64>> = Vec::new();
+            let mut ignore = |_m: Message| {};
+            let stop = at.saturating_add(u32::from(ticks)).saturating_add(4);
+            let mut guard = 0u32;
+            while ex.wall() < stop && guard < 1_000_000 {
+                guard += 1;
+                if ex.wall() == at {
+                    ex.handle(&Message::Pace(Pace { at, ticks, to }), &mut ignore);
+                }
+                if ex.wall() + 3 >= at {
+                    let (n, frac) = ex.motion();
+                    let t = (f64::from(n.saturating_sub(base)) + f64::from(frac) / 65536.0) / hz;
+                    frames.push(motion.plan.at(t));
+                }
+                let _ = ex.tick(&mut servos);
+            }
+            within(motion, hz, &frames)
+        };
+        let mut lo = (0.05 * hz).ceil().clamp(2.0, 65535.0) as u16;
+        if fits(lo) {
+            return Some(lo);
+        }
+        let mut hi = lo.saturating_mul(2);
+        while !fits(hi) {
+            if f64::from(hi) > 16.0 * hz || hi == u16::MAX {
+                return None;
+            }
+            lo = hi;
+            hi = hi.saturating_mul(2);
+        }
+        while f64::from(hi - lo) > 0.02 * f64::from(hi) && hi - lo > 1 {
+            let mid = lo + (hi - lo) / 2;
+            if fits(mid) {
+                hi = mid;
+            } else {
+                lo = mid;
+            }
+        }
+        Some(hi)
+    }
+
     /// Ticks to `status.ticks`; whether the MCU's count and fold are its.
     fn check(&mut self, status: &Status) -> bool {
         let mut guard = 0u32;
-        while self.ex.now() < status.ticks && guard < 10_000_000 {
+        // The motion clock stands still while held: the count of ticks
+        // executed says how far the MCU got.
+        while (self.ex.now() < status.ticks || self.ex.status().executed < status.executed)
+            && guard < 10_000_000
+        {
             let _ = self.ex.tick(&mut self.servos);
             guard += 1;
         }
@@ -645,7 +735,7 @@ fn describe(id: &Identity) -> String {
 }
 
 #[allow(clippy::too_many_arguments)]
-fn watch<E: Engine>(
+fn watch<E: Engine + Clone>(
     motion: &Motion,
     opts: &Options,
     interrupts: &AtomicU32,
@@ -737,14 +827,45 @@ fn watch<E: Engine>(
     let mut last_status: Option<Status> = None;
     let mut last_report = Instant::now();
     let mut good = true;
-    let holds_seen = opts.feed_hold.load(Ordering::Relaxed);
-    let mut hold_said = false;
+    // Feed hold: requests seen, the pace asked of the MCU, and until which
+    // wall tick its change runs.
+    let mut feed_seen = opts.feed_hold.load(Ordering::Relaxed);
+    let (mut want_held, mut pace_to, mut pace_until) = (false, Pace::FULL, 0u32);
+    let mut feed = super::FeedReport::default();
     loop {
-        if !hold_said && opts.feed_hold.load(Ordering::Relaxed) != holds_seen {
-            hold_said = true;
-            eprintln!(
-                "servoease: feed hold is not available with protocol = \"link\" yet (the motion runs on; Ctrl-C stops it)"
-            );
+        let req = opts.feed_hold.load(Ordering::Relaxed);
+        while feed_seen != req {
+            feed_seen = feed_seen.wrapping_add(1);
+            want_held = !want_held;
+            if want_held {
+                feed.holds += 1;
+                s.log("hold", 0, &[])?;
+            } else {
+                feed.resumes += 1;
+                s.log("resume", 0, &[])?;
+            }
+            summary.feed = Some(feed);
+        }
+        let target = if want_held { 0 } else { Pace::FULL };
+        let wall_now = clock.at(s.t0.elapsed().as_secs_f64());
+        if target != pace_to && f64::from(pace_until) <= wall_now {
+            let at = (wall_now + PACE_LEAD_S * hz).round() as u32;
+            if let Some(ticks) = mirror.pace_ramp(motion, base, at, target) {
+                let m = Message::Pace(Pace {
+                    at,
+                    ticks,
+                    to: target,
+                });
+                mirror.ex.handle(&m, &mut ignore);
+                s.send(&[m])?;
+                if pace_to == 0 {
+                    // At rest from the end of the hold's change to this one.
+                    feed.held_s += f64::from(at.saturating_sub(pace_until)) / hz;
+                    summary.feed = Some(feed);
+                }
+                pace_to = target;
+                pace_until = at.saturating_add(u32::from(ticks));
+            }
         }
         if interrupts.load(Ordering::Relaxed) > 0 {
             let action = match opts.on_stop {

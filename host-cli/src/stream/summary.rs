@@ -163,6 +163,9 @@ impl std::fmt::Display for Summary {
                 "streamed to {to} in {:.3} s (the motion: {:.3} s)",
                 self.elapsed, self.planned_elapsed
             )?;
+            if let Some(h) = &self.feed {
+                writeln!(f, "{h}")?;
+            }
             return write!(f, "{o}");
         }
         let several = self.ports.len() > 1;
