@@ -81,11 +81,12 @@ pub trait Engine {
 
     /// The position word of each of the plan's targets `elapsed` ticks in
     /// (clamped to the segment).
-    fn positions(p: &Self::Plan, elapsed: u32) -> [u32; MAX_OUTPUTS];
+    fn positions(p: &Self::Plan, elapsed: u32) -> [u32; MAX_OUTPUTS] {
+        Self::positions_at(p, elapsed, 0)
+    }
 
-    /// The same `elapsed + frac/65536` ticks in, for a motion clock that
-    /// runs below full pace ([`Message::Pace`]); with `frac = 0` exactly
-    /// [`Engine::positions`].
+    /// The same `elapsed + frac/65536` ticks in (clamped to the segment),
+    /// for a motion clock that runs below full pace ([`Message::Pace`]).
     fn positions_at(p: &Self::Plan, elapsed: u32, frac: u16) -> [u32; MAX_OUTPUTS];
 
     /// The pulse for a position word, µs.
@@ -200,17 +201,14 @@ impl Engine for F32Engine {
         })
     }
 
-    fn positions(p: &F32Plan, elapsed: u32) -> [u32; MAX_OUTPUTS] {
-        let t = elapsed.min(p.duration) as f32 / p.hz;
-        p.mv.eval(t).map(|s| s.pos.to_bits())
-    }
-
     fn positions_at(p: &F32Plan, elapsed: u32, frac: u16) -> [u32; MAX_OUTPUTS] {
-        if frac == 0 || elapsed >= p.duration {
-            return Self::positions(p, elapsed);
-        }
-        let t = (elapsed as f32 + f32::from(frac) / 65536.0) / p.hz;
-        p.mv.eval(t).map(|s| s.pos.to_bits())
+        let ticks = if elapsed >= p.duration {
+            p.duration as f32
+        } else {
+            // (A zero fraction adds exactly nothing.)
+            elapsed as f32 + f32::from(frac) / 65536.0
+        };
+        p.mv.eval(ticks / p.hz).map(|s| s.pos.to_bits())
     }
 
     fn pulse(cal: &Calibration<f32>, pos: u32) -> u32 {
@@ -284,19 +282,11 @@ impl Engine for FixedEngine {
         })
     }
 
-    fn positions(p: &FixedPlan, elapsed: u32) -> [u32; MAX_OUTPUTS] {
-        let t = p.per_tick.apply_round(elapsed.min(p.duration) as i32);
-        p.mv.eval(crate::fixed::I16F16::from_bits(t))
-            .map(|s| s.pos.to_bits() as u32)
-    }
-
     fn positions_at(p: &FixedPlan, elapsed: u32, frac: u16) -> [u32; MAX_OUTPUTS] {
-        if frac == 0 || elapsed >= p.duration {
-            return Self::positions(p, elapsed);
-        }
+        let frac = if elapsed >= p.duration { 0 } else { frac };
         // Q16 seconds of the whole ticks, plus of the fraction: the scale
-        // of a tick applied to frac/65536 of one, rounded.
-        let whole = p.per_tick.apply_round(elapsed as i32);
+        // of a tick applied to frac/65536 of one, rounded (0 for none).
+        let whole = p.per_tick.apply_round(elapsed.min(p.duration) as i32);
         let part = (p.per_tick.apply_round(i32::from(frac)) + (1 << 15)) >> 16;
         p.mv.eval(crate::fixed::I16F16::from_bits(whole + part))
             .map(|s| s.pos.to_bits() as u32)

@@ -258,19 +258,30 @@ mod tests {
         );
     }
 
+    /// A random 3-axis move for case `k`: shape (constant acceleration for
+    /// even `k`, sine for odd), limits, start and end.
+    #[allow(clippy::type_complexity)]
+    fn three_axes(
+        r: &mut impl FnMut(f64, f64) -> f64,
+        k: usize,
+    ) -> (AccelShape, [Limits<f64>; 3], [f64; 3], [f64; 3]) {
+        let shape = if k % 2 == 0 {
+            AccelShape::Constant
+        } else {
+            AccelShape::Sine
+        };
+        let lims = [(); 3].map(|_| lim(r(10.0, 300.0), r(50.0, 3000.0)));
+        let from = [(); 3].map(|_| r(-100.0, 100.0));
+        let to = [(); 3].map(|_| r(-100.0, 100.0));
+        (shape, lims, from, to)
+    }
+
     #[test]
     fn time_synchronized_axes_take_the_slowest_axis_s_shortest_time_and_keep_their_limits() {
         let mut r = rng(0x5e11);
         let mut shorter = 0;
         for k in 0..1000 {
-            let shape = if k % 2 == 0 {
-                AccelShape::Constant
-            } else {
-                AccelShape::Sine
-            };
-            let lims = [(); 3].map(|_| lim(r(10.0, 300.0), r(50.0, 3000.0)));
-            let from = [(); 3].map(|_| r(-100.0, 100.0));
-            let to = [(); 3].map(|_| r(-100.0, 100.0));
+            let (shape, lims, from, to) = three_axes(&mut r, k);
             let ts = TimeSync::new(from, to, lims, shape).unwrap();
             // The shortest time of each axis alone, by the closed forms
             // (trapezoid when the distance allows the cruise, triangle
@@ -327,14 +338,7 @@ mod tests {
     fn phase_synchronized_axes_take_the_shortest_straight_line() {
         let mut r = rng(0xfa5e);
         for k in 0..2000 {
-            let shape = if k % 2 == 0 {
-                AccelShape::Constant
-            } else {
-                AccelShape::Sine
-            };
-            let lims = [(); 3].map(|_| lim(r(10.0, 300.0), r(50.0, 3000.0)));
-            let from = [(); 3].map(|_| r(-100.0, 100.0));
-            let to = [(); 3].map(|_| r(-100.0, 100.0));
+            let (shape, lims, from, to) = three_axes(&mut r, k);
             let mv = SyncMove::synchronized(from, to, lims, shape)
                 .unwrap()
                 .unwrap();
