@@ -265,7 +265,7 @@ mod tests {
         r: &mut impl FnMut(f64, f64) -> f64,
         k: usize,
     ) -> (AccelShape, [Limits<f64>; 3], [f64; 3], [f64; 3]) {
-        let shape = if k % 2 == 0 {
+        let shape = if k.is_multiple_of(2) {
             AccelShape::Constant
         } else {
             AccelShape::Sine
