@@ -46,6 +46,10 @@ enum Command {
         plot: Option<PathBuf>,
     },
     /// Stream a motion file to a controller in real time.
+    ///
+    /// Feed hold: `kill -USR1 PID` (or the space bar, when standard input
+    /// is a terminal) slows every axis to rest along its motion within its
+    /// limits; the same again resumes. Ctrl-C stops.
     Stream {
         /// The motion file (TOML).
         file: PathBuf,

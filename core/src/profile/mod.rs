@@ -777,9 +777,9 @@ mod tests {
     }
 
     #[test]
-    fn sync_stretches_when_the_shared_shape_would_break_a_limit() {
-        // Axis 0 is slowest with a triangle; axis 1's velocity limit is tight,
-        // so following the triangle over axis 0's time would exceed it.
+    fn a_straight_line_takes_longer_than_the_slowest_axis_when_another_binds() {
+        // Axis 0 is slowest alone, with a triangle; axis 1's velocity limit
+        // is tight, so on a straight line it binds the pace of both.
         let l0 = lim(1000.0, 10.0);
         let l1 = lim(3.0, 1000.0);
         let mv = SyncMove::synchronized([0.0, 0.0], [10.0, 5.9], [l0, l1], AccelShape::Constant)
