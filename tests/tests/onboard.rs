@@ -417,7 +417,11 @@ fn feed_hold_on_the_link_slows_the_mcu_to_rest_and_every_tick_still_matches() {
         let mut args = vec!["stream", DEMO, "--quiet", "--log", &log_arg];
         args.extend_from_slice(target);
         let child = spawn(&args);
-        wait_moving(&log);
+        // Under way first (building and booting the firmware can take a
+        // while on a loaded machine).
+        for _ in 0..4 {
+            wait_moving(&log);
+        }
         std::thread::sleep(Duration::from_millis(300));
         signal(child.id(), "USR1");
         std::thread::sleep(Duration::from_millis(1500));

@@ -116,7 +116,8 @@ struct Pace {
 
 impl<'a> FeedHold<'a> {
     /// The frames of `plan` at `rate`, for the `axes`' limits; each
-    /// increment of `requests` asks for a hold, or a resume if held.
+    /// increment of `requests` (from 0) asks for a hold, or a resume if
+    /// held.
     /// `planned` is the plan's own frame count.
     pub(crate) fn new(
         plan: &'a Plan,
@@ -125,7 +126,6 @@ impl<'a> FeedHold<'a> {
         requests: Arc<AtomicU32>,
         planned: u64,
     ) -> Self {
-        let seen = requests.load(Ordering::Relaxed);
         FeedHold {
             plan,
             limits: axes
@@ -140,7 +140,9 @@ impl<'a> FeedHold<'a> {
             lag: 0.0,
             holding: false,
             requests,
-            seen,
+            // The counter starts at 0 with the process: a request made
+            // before the first frame counts too.
+            seen: 0,
             done: false,
             report: FeedReport::default(),
             planned,

@@ -829,7 +829,9 @@ fn watch<E: Engine + Clone>(
     let mut good = true;
     // Feed hold: requests seen, the pace asked of the MCU, and until which
     // wall tick its change runs.
-    let mut feed_seen = opts.feed_hold.load(Ordering::Relaxed);
+    // The counter starts at 0 with the process: a request made while the
+    // MCU was still being reached counts too.
+    let mut feed_seen = 0u32;
     let (mut want_held, mut pace_to, mut pace_until) = (false, Pace::FULL, 0u32);
     let mut feed = super::FeedReport::default();
     loop {
