@@ -834,6 +834,7 @@ fn watch<E: Engine + Clone>(
     let mut feed_seen = 0u32;
     let (mut want_held, mut pace_to, mut pace_until) = (false, Pace::FULL, 0u32);
     let mut feed = super::FeedReport::default();
+    let mut pace_retry = Instant::now();
     loop {
         let req = opts.feed_hold.load(Ordering::Relaxed);
         while feed_seen != req {
@@ -850,8 +851,11 @@ fn watch<E: Engine + Clone>(
         }
         let target = if want_held { 0 } else { Pace::FULL };
         let wall_now = clock.at(s.t0.elapsed().as_secs_f64());
-        if target != pace_to && f64::from(pace_until) <= wall_now {
+        if target != pace_to && f64::from(pace_until) <= wall_now && Instant::now() >= pace_retry {
             let at = (wall_now + PACE_LEAD_S * hz).round() as u32;
+            // No ramp fits from here (an axis at a limit): look again a
+            // little later rather than every pass.
+            pace_retry = Instant::now() + Duration::from_millis(50);
             if let Some(ticks) = mirror.pace_ramp(motion, base, at, target) {
                 let m = Message::Pace(Pace {
                     at,
