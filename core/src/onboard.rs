@@ -438,6 +438,12 @@ impl<E: Engine, const Q: usize, const O: usize> Executor<E, Q, O> {
         self.pace
     }
 
+    /// The position word output `output` was last set to (`None` while
+    /// not driven).
+    pub fn position(&self, output: usize) -> Option<u32> {
+        self.outputs.get(output).and_then(|o| o.pos)
+    }
+
     /// The motion clock one tick on, at its pace (which a change under way
     /// moves first).
     fn advance(&mut self) {

@@ -970,3 +970,108 @@ fn watch<E: Engine + Clone>(
         }
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use std::path::Path;
+
+    /// A two-axis link motion: both axes at their limits on straight
+    /// lines (trapezoids: one closed-form segment each move; S-curves
+    /// would go as 50 ms linear pieces, whose corners no pace smooths).
+    fn motion() -> Motion {
+        let axis = |name: &str, ch: u8, v: f64, a: f64, extra: &str| {
+            format!(
+                "[[axis]]\nname = \"{name}\"\nchannel = {ch}\nmin = -90.0\nmax = 90.0\nout_min = 1000\nout_max = 2000\nhome = 0.0\nmax_velocity = {v}\nmax_acceleration = {a}\n{extra}"
+            )
+        };
+        let text = format!(
+            "rate_hz = 100\n[controller]\nprotocol = \"link\"\n{}{}[[move]]\nto = {{ a = 80.0, b = 60.0 }}\nsync = \"phase\"\n[[move]]\nto = {{ a = -80.0, b = -70.0 }}\nsync = \"phase\"\n",
+            axis("a", 0, 180.0, 720.0, ""),
+            axis("b", 1, 90.0, 360.0, ""),
+        );
+        crate::motion::parse(Path::new("t.toml"), &text).unwrap()
+    }
+
+    #[test]
+    fn a_pace_ramp_keeps_the_mcu_s_own_positions_within_the_limits() {
+        let m = motion();
+        let hz = 1000.0;
+        let base = 100;
+        let pieces = m.plan.link_pieces(MAX_LINEAR_S);
+        let segs = segments(&pieces, &[0, 1], base, hz, Numeric::F32).unwrap();
+        let mut mirror = Mirror::<F32Engine> {
+            ex: Box::new(Executor::new(1000)),
+            servos: outputs(),
+        };
+        let mut ignore = |_m: Message| {};
+        for ch in 0..2u8 {
+            let c = Message::Configure(OutputConfig {
+                output: ch,
+                user_min: (-90.0f32).to_bits(),
+                user_max: 90.0f32.to_bits(),
+                out_min: 1000,
+                out_max: 2000,
+                offset: 0,
+                home: 0.0f32.to_bits(),
+            });
+            mirror.ex.handle(&c, &mut ignore);
+        }
+        for g in segs {
+            mirror.ex.handle(&Message::Segment(g), &mut ignore);
+        }
+        let lim = [(180.0, 720.0), (90.0, 360.0)];
+        // Holds asked for at moments along the motion: speeding up, at
+        // speed, slowing down, in the second move.
+        for asked in [300u32, 500, 700, 1100, 1500, 1900] {
+            let mut ex = mirror.ex.clone();
+            let mut servos = mirror.servos.clone();
+            // As the stream does: where no ramp fits (an axis braking at
+            // its limit), 50 ms later.
+            let mut at = asked;
+            let ticks = loop {
+                while ex.wall() < at - 50 {
+                    let _ = ex.tick(&mut servos);
+                }
+                let probe = Mirror::<F32Engine> {
+                    ex: ex.clone(),
+                    servos: servos.clone(),
+                };
+                if let Some(t) = probe.pace_ramp(&m, base, at, 0) {
+                    break t;
+                }
+                at += 50;
+                assert!(at < asked + 1000, "no ramp within a second of {asked}");
+            };
+            ex.handle(&Message::Pace(Pace { at, ticks, to: 0 }), &mut ignore);
+            let mut pos: Vec<[f64; 2]> = Vec::new();
+            while ex.wall() < at + u32::from(ticks) + 200 {
+                let _ = ex.tick(&mut servos);
+                let p = |o: usize| f64::from(f32::from_bits(ex.position(o).unwrap_or(0)));
+                pos.push([p(0), p(1)]);
+            }
+            // At rest at the end, and on the way there within the limits
+            // by the MCU's own f32 positions (a little slack for f32).
+            let last = pos[pos.len() - 1];
+            assert!(
+                pos[pos.len() - 100..].iter().all(|p| *p == last),
+                "hold at {at}"
+            );
+            let dt = 1.0 / hz;
+            for (i, (v, a)) in lim.iter().enumerate() {
+                for w in pos.windows(3) {
+                    let vel = (w[2][i] - w[1][i]) / dt;
+                    let acc = (w[2][i] - 2.0 * w[1][i] + w[0][i]) / (dt * dt);
+                    assert!(
+                        vel.abs() <= v * 1.001 + 0.05,
+                        "hold at {at}, axis {i}: {vel}/s"
+                    );
+                    assert!(
+                        acc.abs() <= a * 1.01 + 30.0,
+                        "hold at {at}, axis {i}: {acc}/s²"
+                    );
+                }
+            }
+        }
+    }
+}
