@@ -114,6 +114,33 @@ struct Pace {
     rdot: f64,
 }
 
+/// Whether `frames` (every axis's position, `dt` apart) keep each axis
+/// within its `[velocity, acceleration, jerk]` limits, by first, second
+/// and third differences (to 1e-6 of the limit). The feed hold of a
+/// stream and of the link both check their frames with it.
+pub(super) fn within_limits(limits: &[[Option<f64>; 3]], dt: f64, frames: &[Vec<f64>]) -> bool {
+    let over = |x: f64, lim: Option<f64>| lim.is_some_and(|l| x.abs() > l * (1.0 + 1e-6) + 1e-9);
+    let at = |k: usize, i: usize| frames.get(k).and_then(|f| f.get(i)).copied().unwrap_or(0.0);
+    for (i, [v, a, j]) in limits.iter().enumerate() {
+        for k in 1..frames.len() {
+            let (p0, p1) = (at(k - 1, i), at(k, i));
+            if over((p1 - p0) / dt, *v) {
+                return false;
+            }
+            if k >= 2 && over((p1 - 2.0 * p0 + at(k - 2, i)) / (dt * dt), *a) {
+                return false;
+            }
+            if k >= 3 {
+                let third = p1 - 3.0 * p0 + 3.0 * at(k - 2, i) - at(k - 3, i);
+                if over(third / (dt * dt * dt), *j) {
+                    return false;
+                }
+            }
+        }
+    }
+    true
+}
+
 impl<'a> FeedHold<'a> {
     /// The frames of `plan` at `rate`, for the `axes`' limits; each
     /// increment of `requests` (from 0) asks for a hold, or a resume if
@@ -159,29 +186,7 @@ impl<'a> FeedHold<'a> {
     /// Whether `frames` (consecutive, one tick apart) keep every axis
     /// within its limits, by their differences.
     fn within(&self, frames: &[Vec<f64>]) -> bool {
-        let dt = 1.0 / self.rate;
-        let over =
-            |x: f64, lim: Option<f64>| lim.is_some_and(|l| x.abs() > l * (1.0 + 1e-6) + 1e-9);
-        for (i, [v, a, j]) in self.limits.iter().enumerate() {
-            for (k, w) in frames.windows(2).enumerate() {
-                if over((w[1][i] - w[0][i]) / dt, *v) {
-                    return false;
-                }
-                if k >= 1 {
-                    let (p0, p1, p2) = (frames[k - 1][i], w[0][i], w[1][i]);
-                    if over((p2 - 2.0 * p1 + p0) / (dt * dt), *a) {
-                        return false;
-                    }
-                }
-                if k >= 2 {
-                    let (p0, p1, p2, p3) = (frames[k - 2][i], frames[k - 1][i], w[0][i], w[1][i]);
-                    if over((p3 - 3.0 * p2 + 3.0 * p1 - p0) / (dt * dt * dt), *j) {
-                        return false;
-                    }
-                }
-            }
-        }
-        true
+        within_limits(&self.limits, 1.0 / self.rate, frames)
     }
 
     /// One tick on from `p` with the pace's new rate `rdot`; `None` if the

@@ -472,38 +472,6 @@ fn segments(
     Ok(out)
 }
 
-/// Whether `frames` (every axis's position, one MCU tick apart) keep every
-/// axis within its limits, by first, second and third differences.
-fn within(motion: &Motion, hz: f64, frames: &[Vec<f64>]) -> bool {
-    let dt = 1.0 / hz;
-    let over = |x: f64, lim: Option<f64>| lim.is_some_and(|l| x.abs() > l * (1.0 + 1e-6) + 1e-9);
-    for (i, a) in motion.axes.iter().enumerate() {
-        let p = |k: usize| frames.get(k).and_then(|f| f.get(i)).copied().unwrap_or(0.0);
-        for k in 1..frames.len() {
-            if over((p(k) - p(k - 1)) / dt, a.max_velocity) {
-                return false;
-            }
-            if k >= 2
-                && over(
-                    (p(k) - 2.0 * p(k - 1) + p(k - 2)) / (dt * dt),
-                    a.max_acceleration,
-                )
-            {
-                return false;
-            }
-            if k >= 3
-                && over(
-                    (p(k) - 3.0 * p(k - 1) + 3.0 * p(k - 2) - p(k - 3)) / (dt * dt * dt),
-                    a.max_jerk,
-                )
-            {
-                return false;
-            }
-        }
-    }
-    true
-}
-
 /// The host's run of the MCU's executor, ticked to each status.
 struct Mirror<E: Engine> {
     ex: Box<Executor<E, 64, 6>>,
@@ -538,7 +506,12 @@ impl<E: Engine + Clone> Mirror<E> {
                 }
                 let _ = ex.tick(&mut servos);
             }
-            within(motion, hz, &frames)
+            let limits: Vec<[Option<f64>; 3]> = motion
+                .axes
+                .iter()
+                .map(|a| [a.max_velocity, a.max_acceleration, a.max_jerk])
+                .collect();
+            super::hold::within_limits(&limits, 1.0 / hz, &frames)
         };
         let mut lo = (0.05 * hz).ceil().clamp(2.0, 65535.0) as u16;
         if fits(lo) {
