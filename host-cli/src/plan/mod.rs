@@ -111,9 +111,19 @@ pub struct LinkPiece {
 }
 
 impl Plan {
+    /// How many of its moves have no closed form on the link and go as
+    /// linear pieces ([`Plan::link_pieces`]).
+    pub fn linear_on_the_link(&self) -> usize {
+        self.pieces
+            .iter()
+            .filter(|p| matches!(&p.kind, Kind::Drive(d) if d.closed_form().is_none()))
+            .count()
+    }
+
     /// The plan as pieces a microcontroller can execute: dwells and joint
     /// moves along a closed-form ease as they are, anything else (a path,
-    /// an orientation, a keyed ease) cut into linear pieces of at most
+    /// an orientation, a keyed ease, an S-curve, a time-synchronized move
+    /// whose axes' shapes differ) cut into linear pieces of at most
     /// `max_linear` seconds.
     pub fn link_pieces(&self, max_linear: f64) -> Vec<LinkPiece> {
         let mut out = Vec::new();

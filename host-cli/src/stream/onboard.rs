@@ -67,6 +67,8 @@ pub struct OnboardReport {
     /// Ticks whose every duty equalled the host's, of those reported.
     pub matched: u32,
     pub reported: u32,
+    /// Moves with no closed form on the link, sent as linear pieces.
+    pub linear_moves: usize,
 }
 
 impl std::fmt::Display for OnboardReport {
@@ -77,6 +79,14 @@ impl std::fmt::Display for OnboardReport {
             "uploaded {} of {} segments in {} blocks ({} sent again, {} naks)",
             self.sent, self.segments, self.blocks, self.retransmits, self.naks
         )?;
+        if self.linear_moves > 0 {
+            writeln!(
+                f,
+                "linear: {} moves as {} ms linear pieces (paths, orientations, keyed eases, S-curves and time-synchronized moves whose axes' shapes differ have no closed form on the link; sync = \"phase\" on axes without max_jerk gives one)",
+                self.linear_moves,
+                (MAX_LINEAR_S * 1000.0).round()
+            )?;
+        }
         writeln!(
             f,
             "clock: {:.3} MCU ticks per host second",
@@ -783,6 +793,7 @@ fn watch<E: Engine + Clone>(
     let base = (clock.at(s.t0.elapsed().as_secs_f64()) + LEAD_S * hz).round() as u32;
     let segs = segments(pieces, channels, base, hz, id.numeric)?;
     s.report.segments = segs.len();
+    s.report.linear_moves = motion.plan.linear_on_the_link();
     let end = segs.last().map_or(base, |g| g.start + g.duration);
     let queue_room = usize::from(id.queue).saturating_sub(2).max(1);
     // Progress in MCU ticks of the motion.
