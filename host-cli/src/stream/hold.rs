@@ -88,9 +88,7 @@ pub(crate) struct FeedHold<'a> {
     /// Frames given so far.
     k: u64,
     /// Motion time of the last frame, its pace and the pace's rate.
-    tau: f64,
-    r: f64,
-    rdot: f64,
+    pace: Pace,
     /// Wall time minus motion time while at full pace.
     lag: f64,
     holding: bool,
@@ -112,6 +110,14 @@ struct Pace {
     tau: f64,
     r: f64,
     rdot: f64,
+}
+
+/// Each axis's `[velocity, acceleration, jerk]` limits, as
+/// [`within_limits`] takes them.
+pub(super) fn limits_of(axes: &[Axis]) -> Vec<[Option<f64>; 3]> {
+    axes.iter()
+        .map(|a| [a.max_velocity, a.max_acceleration, a.max_jerk])
+        .collect()
 }
 
 /// Whether `frames` (every axis's position, `dt` apart) keep each axis
@@ -155,15 +161,14 @@ impl<'a> FeedHold<'a> {
     ) -> Self {
         FeedHold {
             plan,
-            limits: axes
-                .iter()
-                .map(|a| [a.max_velocity, a.max_acceleration, a.max_jerk])
-                .collect(),
+            limits: limits_of(axes),
             rate,
             k: 0,
-            tau: 0.0,
-            r: 1.0,
-            rdot: 0.0,
+            pace: Pace {
+                tau: 0.0,
+                r: 1.0,
+                rdot: 0.0,
+            },
             lag: 0.0,
             holding: false,
             requests,
@@ -240,18 +245,14 @@ impl<'a> FeedHold<'a> {
     /// documentation).
     fn step(&mut self) {
         let target = if self.holding { 0.0 } else { 1.0 };
-        let p = Pace {
-            tau: self.tau,
-            r: self.r,
-            rdot: self.rdot,
-        };
+        let p = self.pace;
         let dt = 1.0 / self.rate;
-        let toward = if target > self.r { 1.0 } else { -1.0 };
+        let toward = if target > self.pace.r { 1.0 } else { -1.0 };
         let mut frames: Vec<Vec<f64>> = self.recent.iter().cloned().collect();
         let base = frames.len();
         // Arriving in this tick, then staying: the last sliver.
-        if (target - self.r).abs() <= RATE_MAX * dt
-            && let Some(mut q) = self.advance(p, (target - self.r) / dt)
+        if (target - self.pace.r).abs() <= RATE_MAX * dt
+            && let Some(mut q) = self.advance(p, (target - self.pace.r) / dt)
         {
             q.r = target;
             frames.push(self.plan.at(q.tau));
@@ -275,12 +276,15 @@ impl<'a> FeedHold<'a> {
         let mut rates: Vec<(f64, Option<u32>)> = (0..12)
             .map(|k| (toward * RATE_MAX / f64::from(1u32 << k), None))
             .collect();
-        rates.extend([1.0, 0.5, 0.0].map(|f| (self.rdot * f, None)));
+        rates.extend([1.0, 0.5, 0.0].map(|f| (self.pace.rdot * f, None)));
         // The stop found last time, one tick on: its frames were checked,
         // so there is always one rate that fits.
         if self.stop > 0 {
             let m = self.stop;
-            rates.push((self.rdot * f64::from(m - 1) / f64::from(m), Some(m - 1)));
+            rates.push((
+                self.pace.rdot * f64::from(m - 1) / f64::from(m),
+                Some(m - 1),
+            ));
         }
         rates.sort_by(|a, b| (toward * b.0).total_cmp(&(toward * a.0)));
         for (rdot, hint) in rates {
@@ -296,21 +300,20 @@ impl<'a> FeedHold<'a> {
             frames.truncate(base);
             if let Some(m) = stop {
                 self.set(q);
-                self.stop = if self.rdot == 0.0 { 0 } else { m };
+                self.stop = if self.pace.rdot == 0.0 { 0 } else { m };
                 return;
             }
         }
         // Nothing fits (the plan itself breaks a limit here): ease off.
         self.stop = 0;
-        if let Some(q) = self.advance(p, self.rdot * 0.5) {
+        if let Some(q) = self.advance(p, self.pace.rdot * 0.5) {
             self.set(q);
         }
     }
 
     fn set(&mut self, q: Pace) {
-        self.tau = q.tau;
-        self.r = q.r;
-        self.rdot = if q.r == 0.0 || q.r == 1.0 {
+        self.pace = q;
+        self.pace.rdot = if q.r == 0.0 || q.r == 1.0 {
             0.0
         } else {
             q.rdot
@@ -340,14 +343,14 @@ impl Iterator for FeedHold<'_> {
             }
         }
         if self.k > 0 {
-            if !self.holding && self.r == 1.0 && self.rdot == 0.0 {
+            if !self.holding && self.pace.r == 1.0 && self.pace.rdot == 0.0 {
                 // At full pace: the plan's own sample times, shifted by
                 // however long the holds took.
-                self.tau = wall - self.lag;
+                self.pace.tau = wall - self.lag;
             } else {
                 self.step();
-                self.lag = wall - self.tau;
-                if self.r == 0.0 {
+                self.lag = wall - self.pace.tau;
+                if self.pace.r == 0.0 {
                     self.report.held_s += 1.0 / self.rate;
                 }
             }
@@ -355,13 +358,13 @@ impl Iterator for FeedHold<'_> {
         // As `Profile::samples`: a tick within a millionth of a period of
         // the end is the end.
         let end = self.plan.duration();
-        if self.tau >= end - 1e-6 / self.rate {
-            self.tau = end;
+        if self.pace.tau >= end - 1e-6 / self.rate {
+            self.pace.tau = end;
             self.done = true;
         }
         self.k += 1;
         self.report.extra_frames = self.k.saturating_sub(self.planned);
-        let pos = self.plan.at(self.tau);
+        let pos = self.plan.at(self.pace.tau);
         if self.recent.len() == 3 {
             self.recent.pop_front();
         }

@@ -497,6 +497,7 @@ impl<E: Engine + Clone> Mirror<E> {
     /// to 16 s fits.
     fn pace_ramp(&self, motion: &Motion, base: u32, at: u32, to: u32) -> Option<u16> {
         let hz = f64::from(self.ex.identity().tick_hz);
+        let limits = super::hold::limits_of(&motion.axes);
         let fits = |ticks: u16| -> bool {
             let mut ex = self.ex.clone();
             let mut servos = self.servos.clone();
@@ -516,11 +517,6 @@ impl<E: Engine + Clone> Mirror<E> {
                 }
                 let _ = ex.tick(&mut servos);
             }
-            let limits: Vec<[Option<f64>; 3]> = motion
-                .axes
-                .iter()
-                .map(|a| [a.max_velocity, a.max_acceleration, a.max_jerk])
-                .collect();
             super::hold::within_limits(&limits, 1.0 / hz, &frames)
         };
         let mut lo = (0.05 * hz).ceil().clamp(2.0, 65535.0) as u16;
