@@ -119,9 +119,45 @@ enum Command {
         /// delivered and answered at this speed.
         #[arg(long)]
         baud: Option<i64>,
+        /// Bus servos: the IDs on the bus, e.g. `1,2,5` or `1-6` (default
+        /// 1, a servo as it comes from the factory). The others stay
+        /// silent. A Maestro or SSC-32 has its own channels.
+        #[arg(long, value_parser = id_list)]
+        ids: Option<Ids>,
     },
     /// List serial ports.
     Ports,
+}
+
+/// The IDs of `--ids`.
+#[derive(Debug, Clone)]
+struct Ids(Vec<u8>);
+
+/// `--ids`: IDs and ranges, `1,2,5` or `1-6`, each once.
+fn id_list(s: &str) -> Result<Ids, String> {
+    let id = |t: &str| {
+        t.trim()
+            .parse::<u8>()
+            .map_err(|_| format!("\"{}\" is not an ID (0 to 253)", t.trim()))
+    };
+    let mut ids = Vec::new();
+    for part in s.split(',') {
+        let (lo, hi) = match part.split_once('-') {
+            Some((a, b)) => (id(a)?, id(b)?),
+            None => (id(part)?, id(part)?),
+        };
+        if lo > hi {
+            return Err(format!("{lo}-{hi} runs backwards"));
+        }
+        for i in lo..=hi {
+            if ids.contains(&i) {
+                return Err(format!("{i} is given twice"));
+            }
+            ids.push(i);
+        }
+    }
+    ids.sort_unstable();
+    Ok(Ids(ids))
 }
 
 /// A Feetech servo series.
@@ -385,6 +421,7 @@ fn run(cli: Cli) -> anyhow::Result<ExitCode> {
             crc,
             series,
             baud,
+            ids,
         } => {
             if let Err(c) = outputs(&[(record.as_deref(), "--record")]) {
                 return Ok(c);
@@ -418,8 +455,29 @@ fn run(cli: Cli) -> anyhow::Result<ExitCode> {
                     return Ok(ExitCode::from(EXIT_USAGE));
                 }
             };
+            let ids = match (ids, info.bus) {
+                (Some(_), false) => {
+                    eprintln!(
+                        "servoease: --ids applies to bus servos (dynamixel, lx16a, feetech); \
+                         a {} has its own channels",
+                        info.name
+                    );
+                    return Ok(ExitCode::from(EXIT_USAGE));
+                }
+                (Some(Ids(ids)), true) => match ids.iter().find(|&&id| id > info.max_channel) {
+                    Some(id) => {
+                        eprintln!(
+                            "servoease: --ids: {id} is not a {} servo ID (0 to {})",
+                            info.name, info.max_channel
+                        );
+                        return Ok(ExitCode::from(EXIT_USAGE));
+                    }
+                    None => ids,
+                },
+                (None, _) => vec![1],
+            };
             let (mut master, path) = sim::pty()?;
-            let mut s = sim::Sim::new(proto.as_ref(), baud, record.as_deref())?;
+            let mut s = sim::Sim::new(proto.as_ref(), baud, &ids, record.as_deref())?;
             s.bus.tell_rejections = true;
             {
                 let mut out = std::io::stdout().lock();

@@ -2,7 +2,7 @@
 //! its protocol module) behind a serial line of a given baud rate, served
 //! until the client closes the port.
 
-use crate::device::{Bus, Device};
+use crate::device::{Bus, Device, Reply};
 use crate::protocol::Protocol;
 use anyhow::{Context, Result};
 use serialport::SerialPort;
@@ -25,15 +25,21 @@ pub struct Sim {
 }
 
 impl Sim {
-    /// `protocol`'s device on a line of `baud`; `record` writes every
+    /// `protocol`'s device on a line of `baud`, with servos at `ids` (bus
+    /// servos; a controller's channels are its own); `record` writes every
     /// decoded command to a CSV file.
     ///
     /// # Errors
     /// If the record file cannot be created.
-    pub fn new(protocol: &dyn Protocol, baud: u32, record: Option<&Path>) -> Result<Self> {
+    pub fn new(
+        protocol: &dyn Protocol,
+        baud: u32,
+        ids: &[u8],
+        record: Option<&Path>,
+    ) -> Result<Self> {
         let info = protocol.info();
         Ok(Sim {
-            device: protocol.device(),
+            device: protocol.device(ids),
             bus: Bus::new(record)?,
             baud,
             reply_delay: info.reply_delay,
@@ -49,7 +55,7 @@ impl Sim {
 
     /// Feeds one byte that finished arriving at `t` (seconds since the
     /// simulator started), appending any reply.
-    pub fn receive_at(&mut self, t: f64, b: u8, reply: &mut Vec<u8>) {
+    pub fn receive_at(&mut self, t: f64, b: u8, reply: &mut Reply) {
         self.device.receive(t, b, &mut self.bus, reply);
     }
 }
@@ -106,21 +112,24 @@ impl Line {
     /// Hands the device every byte that has arrived by `now` and queues its
     /// replies; returns the replies whose last byte has left by `now`.
     fn run(&mut self, sim: &mut Sim, now: Instant) -> Vec<u8> {
-        let mut reply = Vec::new();
+        let mut reply = Reply::default();
         while let Some(&(due, b)) = self.inbox.front() {
             if due > now {
                 break;
             }
             self.inbox.pop_front();
             sim.receive_at(sim.since(due), b, &mut reply);
-            if !reply.is_empty() {
-                let start = (due + self.delay).max(self.tx_free);
-                let end = start + self.byte * reply.len() as u32;
+            // Each reply starts its delay after the one before it ends.
+            let mut from = due;
+            for (delay, bytes) in reply.take() {
+                let start = (from + delay.unwrap_or(self.delay)).max(self.tx_free);
+                let end = start + self.byte * bytes.len() as u32;
                 self.tx_free = end;
+                from = end;
                 if self.half_duplex {
                     self.rx_free = self.rx_free.max(end);
                 }
-                self.outbox.push_back((end, std::mem::take(&mut reply)));
+                self.outbox.push_back((end, bytes));
             }
         }
         let mut out = Vec::new();
@@ -242,14 +251,19 @@ pub struct Running {
 }
 
 impl Running {
-    /// Starts a simulator of `protocol`'s device on a line of `baud` on a
-    /// new pseudo-terminal.
+    /// Starts a simulator of `protocol`'s device, with servos at `ids`, on
+    /// a line of `baud` on a new pseudo-terminal.
     ///
     /// # Errors
     /// If no pseudo-terminal can be opened.
-    pub fn start(protocol: &dyn Protocol, baud: u32, record: Option<&Path>) -> Result<Self> {
+    pub fn start(
+        protocol: &dyn Protocol,
+        baud: u32,
+        ids: &[u8],
+        record: Option<&Path>,
+    ) -> Result<Self> {
         let (mut master, path) = pty()?;
-        let mut sim = Sim::new(protocol, baud, record)?;
+        let mut sim = Sim::new(protocol, baud, ids, record)?;
         let stop = Arc::new(AtomicBool::new(false));
         let flag = Arc::clone(&stop);
         let handle = std::thread::spawn(move || {

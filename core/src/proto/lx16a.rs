@@ -83,6 +83,60 @@ pub fn encode(id: u8, msg: &Message, out: &mut [u8]) -> Result<usize, Error> {
 
 const HEADER: [u8; 2] = [0x55, 0x55];
 
+/// One LX-16A frame of any command, undecoded: what a device model needs,
+/// since the protocol has some thirty commands and [`Message`] names only
+/// those a host streams with.
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Frame {
+    /// The servo ID (254: broadcast).
+    pub id: u8,
+    /// The command number.
+    pub command: u8,
+    params: [u8; 4],
+    len: u8,
+}
+
+impl Frame {
+    /// A frame of `command` for `id` with up to four parameter bytes.
+    ///
+    /// # Errors
+    /// [`Error::OutOfRange`] for an ID above 254 or more than four bytes.
+    pub fn new(id: u8, command: u8, params: &[u8]) -> Result<Self, Error> {
+        let mut p = [0u8; 4];
+        if id > BROADCAST || params.len() > p.len() {
+            return Err(Error::OutOfRange);
+        }
+        for (d, s) in p.iter_mut().zip(params) {
+            *d = *s;
+        }
+        Ok(Frame {
+            id,
+            command,
+            params: p,
+            len: params.len() as u8,
+        })
+    }
+
+    /// Its parameter bytes.
+    pub fn params(&self) -> &[u8] {
+        self.params.get(..usize::from(self.len)).unwrap_or(&[])
+    }
+
+    /// Encodes it into `out`; returns the length.
+    ///
+    /// # Errors
+    /// [`Error::BufferTooSmall`].
+    pub fn encode(&self, out: &mut [u8]) -> Result<usize, Error> {
+        let mut w = Writer::new(out);
+        w.bytes(&[0x55, 0x55, self.id, self.len + 3, self.command])?;
+        w.bytes(self.params())?;
+        let sum = inverted_sum(w.written(2));
+        w.byte(sum)?;
+        Ok(w.len())
+    }
+}
+
 /// Streaming decoder for LX-16A frames, either direction.
 #[cfg_attr(feature = "defmt", derive(defmt::Format))]
 #[derive(Debug, Clone, Default)]
@@ -98,6 +152,13 @@ impl Decoder {
 
     /// Feeds one byte; a good frame comes back as `(id, message)`.
     pub fn push(&mut self, byte: u8) -> Option<Result<(u8, Message), Error>> {
+        self.push_frame(byte)
+            .map(|r| r.and_then(|f| Self::message(&f).map(|m| (f.id, m))))
+    }
+
+    /// Feeds one byte; a frame with a good checksum comes back whatever its
+    /// command.
+    pub fn push_frame(&mut self, byte: u8) -> Option<Result<Frame, Error>> {
         let _ = self.window.push(byte);
         self.resync();
         let buf = self.window.as_slice();
@@ -119,14 +180,19 @@ impl Decoder {
         self.window.align(&HEADER);
     }
 
-    fn parse(frame: &[u8]) -> Result<(u8, Message), Error> {
+    fn parse(frame: &[u8]) -> Result<Frame, Error> {
         let (body, sum) = frame.split_at(frame.len().saturating_sub(1));
         if sum != [inverted_sum(body.get(2..).unwrap_or(&[]))] {
             return Err(Error::Checksum);
         }
         let b = |i: usize| body.get(i).copied().unwrap_or(0);
-        let (id, len, cmd) = (b(2), b(3), b(4));
-        let word = |i: usize| u16::from_le_bytes([b(5 + i), b(6 + i)]);
+        Frame::new(b(2), b(4), body.get(5..).unwrap_or(&[])).map_err(|_| Error::Malformed)
+    }
+
+    fn message(f: &Frame) -> Result<Message, Error> {
+        let b = |i: usize| f.params().get(i).copied().unwrap_or(0);
+        let (len, cmd) = (f.len + 3, f.command);
+        let word = |i: usize| u16::from_le_bytes([b(i), b(1 + i)]);
         let msg = match (cmd, len) {
             (MOVE_TIME_WRITE, 7) => Message::MoveTimeWrite {
                 position: word(0),
@@ -134,10 +200,10 @@ impl Decoder {
             },
             (POS_READ, 3) => Message::PosRead,
             (POS_READ, 5) => Message::PosReply(word(0) as i16),
-            (LOAD_OR_UNLOAD_WRITE, 4) if b(5) <= 1 => Message::LoadOrUnload(b(5) == 1),
+            (LOAD_OR_UNLOAD_WRITE, 4) if b(0) <= 1 => Message::LoadOrUnload(b(0) == 1),
             _ => return Err(Error::Malformed),
         };
-        Ok((id, msg))
+        Ok(msg)
     }
 }
 
@@ -221,6 +287,24 @@ mod tests {
         let out = feed_all(|x| d.push(x), &stream);
         assert!(out.contains(&Err(Error::Checksum)));
         assert_eq!(out.last(), Some(&Ok((3, Message::PosRead))));
+    }
+
+    #[test]
+    fn any_command_comes_through_as_a_frame() {
+        // SERVO_ANGLE_LIMIT_READ (21) to ID 2, and its reply 0..1000: by
+        // hand ~(02+03+15) = ~0x1A = 0xE5; ~(02+07+15+00+00+E8+03) = ~0x109
+        // → 0xF6.
+        let mut d = Decoder::new();
+        let got = feed_all(|x| d.push_frame(x), &[0x55, 0x55, 2, 3, 21, 0xE5]);
+        assert_eq!(got, [Ok(Frame::new(2, 21, &[]).unwrap())]);
+        let mut b = [0u8; 16];
+        let f = Frame::new(2, 21, &[0, 0, 0xE8, 0x03]).unwrap();
+        let n = f.encode(&mut b).unwrap();
+        assert_eq!(&b[..n], [0x55, 0x55, 2, 7, 21, 0, 0, 0xE8, 3, 0xF6]);
+        // A typed decoder refuses what it has no message for.
+        let mut d = Decoder::new();
+        assert_eq!(feed_all(|x| d.push(x), &b[..n]), [Err(Error::Malformed)]);
+        assert_eq!(Frame::new(1, 1, &[0; 5]), Err(Error::OutOfRange));
     }
 
     fn arb() -> impl Strategy<Value = (u8, Message)> {

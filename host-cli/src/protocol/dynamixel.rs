@@ -2,17 +2,17 @@
 //! Position (116) a tick, Torque Enable (64) on before the first and off
 //! on stop, Sync Read of Present Position (132) for `--verify`.
 //!
-//! The simulated bus holds any ID 0–252 (an XL430-W250: Ping answers model
-//! 1060, firmware 46); a servo moves toward Goal Position at its Profile
-//! Velocity (0.229 rpm units, 4096 ticks a turn; 0 = at once), only with
-//! torque enabled; Present Position reads back where it is.
+//! The simulated bus is of XL430-W250s: see [`xl430`].
+
+pub mod xl430;
 
 use super::{FramedReplies, Info, Options, Protocol, Replies, append};
-use crate::device::{Bus, Device};
+use crate::device::Device;
+#[cfg(test)]
+use crate::device::{Bus, Reply};
 use crate::error::MotionError;
 use anyhow::Result;
-use servoease::proto::Decoder as _;
-use servoease::proto::dynamixel::{self, Packet, inst};
+use servoease::proto::dynamixel::{self, Packet};
 use std::time::Duration;
 
 /// The Dynamixel X's facts: the Baud Rate register's rates (e-Manual,
@@ -28,6 +28,7 @@ pub const INFO: Info = Info {
     reply_delay: Duration::from_micros(500),
     half_duplex: true,
     max_channel: 252,
+    bus: true,
 };
 
 /// A configured Dynamixel bus.
@@ -111,119 +112,8 @@ impl Protocol for Dynamixel {
         }))
     }
 
-    fn device(&self) -> Box<dyn Device> {
-        Box::new(SimDynamixel {
-            dec: dynamixel::Decoder::new(),
-        })
-    }
-}
-
-/// A simulated Dynamixel bus.
-struct SimDynamixel {
-    dec: dynamixel::Decoder,
-}
-
-impl Device for SimDynamixel {
-    fn receive(&mut self, t: f64, byte: u8, bus: &mut Bus, reply: &mut Vec<u8>) {
-        self.dec.feed(&[byte], |r| match r {
-            Ok(p) => packet(t, p, bus, reply),
-            Err(e) => bus.reject(t, e),
-        });
-    }
-}
-
-fn status(id: u8, data: &[u8], reply: &mut Vec<u8>) {
-    if let Ok(p) = Packet::status(id, 0, data) {
-        let _ = append::<600>(reply, |buf| dynamixel::encode(&p, buf));
-    }
-}
-
-fn write(t: f64, bus: &mut Bus, id: u8, addr: u16, data: &[u8]) {
-    let word = |d: &[u8]| <[u8; 4]>::try_from(d).map(u32::from_le_bytes).ok();
-    match (addr, data.len()) {
-        (dynamixel::TORQUE_ENABLE, 1) => {
-            let on = data.first() == Some(&1);
-            bus.rec(t, "torque_enable", id, u8::from(on), "");
-            bus.servo(id, 2048.0).torque = on;
-        }
-        (dynamixel::PROFILE_VELOCITY, 4) => {
-            let v = word(data).unwrap_or(0);
-            bus.rec(t, "profile_velocity", id, v, "");
-            // 0.229 rpm per unit, 4096 ticks a turn.
-            bus.servo(id, 2048.0).speed = f64::from(v) * 0.229 * 4096.0 / 60.0;
-        }
-        (dynamixel::GOAL_POSITION, 4) => {
-            let g = word(data).unwrap_or(0) as i32;
-            bus.rec(t, "goal_position", id, g, "");
-            let s = bus.servo(id, 2048.0);
-            if s.torque {
-                s.retarget(t, f64::from(g));
-            }
-        }
-        _ => bus.rec(t, "write", id, addr, format!("{} bytes", data.len())),
-    }
-}
-
-fn packet(t: f64, p: Packet, bus: &mut Bus, reply: &mut Vec<u8>) {
-    let id = p.id;
-    let present = |bus: &mut Bus, id: u8| -> [u8; 4] {
-        (bus.servo(id, 2048.0).pos(t).round() as i32).to_le_bytes()
-    };
-    match p.instruction {
-        inst::PING => {
-            bus.rec(t, "ping", id, "", "");
-            if id != dynamixel::BROADCAST {
-                // XL430-W250: model number 1060, firmware 46.
-                status(id, &[0x24, 0x04, 46], reply);
-            }
-        }
-        inst::WRITE => {
-            let (Some(&a0), Some(&a1)) = (p.params.first(), p.params.get(1)) else {
-                return bus.reject(t, servoease::proto::Error::Malformed);
-            };
-            let data = p.params.get(2..).unwrap_or(&[]).to_vec();
-            write(t, bus, id, u16::from_le_bytes([a0, a1]), &data);
-            if id != dynamixel::BROADCAST {
-                status(id, &[], reply);
-            }
-        }
-        inst::READ => {
-            if let Some((dynamixel::PRESENT_POSITION, 4)) = p.address_length() {
-                let d = present(bus, id);
-                bus.rec(t, "read_position", id, i32::from_le_bytes(d), "");
-                status(id, &d, reply);
-            } else {
-                bus.rec(t, "read", id, "", "unsupported address");
-            }
-        }
-        inst::SYNC_WRITE => {
-            let Some((addr, len)) = p.address_length() else {
-                return bus.reject(t, servoease::proto::Error::Malformed);
-            };
-            let blocks: Vec<Vec<u8>> = p
-                .params
-                .get(4..)
-                .unwrap_or(&[])
-                .chunks(usize::from(len) + 1)
-                .map(<[u8]>::to_vec)
-                .collect();
-            for b in blocks {
-                if let Some((&id, data)) = b.split_first() {
-                    write(t, bus, id, addr, data);
-                }
-            }
-        }
-        inst::SYNC_READ => {
-            if let Some((dynamixel::PRESENT_POSITION, 4)) = p.address_length() {
-                let ids = p.params.get(4..).unwrap_or(&[]).to_vec();
-                for id in ids {
-                    let d = present(bus, id);
-                    bus.rec(t, "read_position", id, i32::from_le_bytes(d), "sync");
-                    status(id, &d, reply);
-                }
-            }
-        }
-        other => bus.rec(t, "instruction", id, other, "unsupported"),
+    fn device(&self, ids: &[u8]) -> Box<dyn Device> {
+        Box::new(xl430::Xl430Bus::new(ids))
     }
 }
 
@@ -276,20 +166,23 @@ mod tests {
             ]
         );
         assert_eq!(r.expected(), 30);
-        // The simulated bus answers it: torque on, goal 1000 with no profile
-        // velocity, so it is there at once.
-        let mut dev = d.device();
+        // The simulated bus answers it: torque on, goal 1000 and 3000 with
+        // no profile velocity, so at the no-load speed (57 rpm, 3891
+        // ticks/s) both are there within half a second.
+        let mut dev = d.device(&[1, 2]);
         let mut bus = Bus::new(None).unwrap();
+        let mut reply = Reply::default();
         let mut feed = Vec::new();
         d.preamble(&[1, 2], &mut feed).unwrap();
         d.frame(&[1, 2], &[1000, 3000], 10, &mut feed).unwrap();
-        feed.extend_from_slice(&out);
-        let mut reply = Vec::new();
         for b in feed {
             dev.receive(0.0, b, &mut bus, &mut reply);
         }
+        for &b in &out {
+            dev.receive(0.5, b, &mut bus, &mut reply);
+        }
         let mut done = false;
-        for b in reply {
+        for b in reply.to_vec() {
             done = r.push(b);
         }
         assert!(done);

@@ -4,14 +4,16 @@
 //! Present Position (56) for `--verify`, one servo at a time (half-duplex
 //! bus).
 //!
-//! A simulated Feetech servo is at its goal at once; it answers Ping and
-//! reads of Present Position.
+//! The simulated bus is of STS3215s or SCS0009s: see [`model`].
+
+pub mod model;
 
 use super::{FramedReplies, Info, Options, Protocol, Replies, append, fit};
-use crate::device::{Bus, Device, Track};
+use crate::device::Device;
+#[cfg(test)]
+use crate::device::{Bus, Reply};
 use crate::error::MotionError;
 use anyhow::{Result, anyhow};
-use servoease::proto::Decoder as _;
 use servoease::proto::feetech::{self, Packet, Series};
 use std::time::Duration;
 
@@ -31,6 +33,7 @@ pub const INFO: Info = Info {
     reply_delay: Duration::ZERO,
     half_duplex: true,
     max_channel: 253,
+    bus: true,
 };
 
 /// A configured Feetech bus.
@@ -135,11 +138,8 @@ impl Protocol for Feetech {
         true
     }
 
-    fn device(&self) -> Box<dyn Device> {
-        Box::new(SimFeetech {
-            dec: feetech::Decoder::new(),
-            series: self.series,
-        })
+    fn device(&self, ids: &[u8]) -> Box<dyn Device> {
+        Box::new(model::FeetechBus::new(self.series, ids))
     }
 }
 
@@ -148,67 +148,6 @@ fn word(p: &Packet, series: Series) -> Option<(u8, i32)> {
     match p.params.as_slice() {
         [a, b] => Some((p.id, i32::from(series.read_word([*a, *b])))),
         _ => None,
-    }
-}
-
-/// A simulated Feetech bus.
-struct SimFeetech {
-    dec: feetech::Decoder,
-    series: Series,
-}
-
-impl Device for SimFeetech {
-    fn receive(&mut self, t: f64, byte: u8, bus: &mut Bus, reply: &mut Vec<u8>) {
-        let series = self.series;
-        self.dec.feed(&[byte], |r| match r {
-            Ok(p) => Self::packet(series, t, p, bus, reply),
-            Err(e) => bus.reject(t, e),
-        });
-    }
-}
-
-impl SimFeetech {
-    fn status(id: u8, params: &[u8], reply: &mut Vec<u8>) {
-        let mut v = servoease::heapless::Vec::new();
-        if v.extend_from_slice(params).is_ok() {
-            let _ = put(
-                &Packet {
-                    id,
-                    instruction: 0,
-                    params: v,
-                },
-                reply,
-            );
-        }
-    }
-
-    fn packet(series: Series, t: f64, p: Packet, bus: &mut Bus, reply: &mut Vec<u8>) {
-        if let Some(goals) = p.goals(series) {
-            let goals: Vec<(u8, u16)> = goals.collect();
-            for (id, g) in goals {
-                bus.rec(t, "goal_position", id, g, "");
-                bus.servo(id, 2048.0).track = Track::At(f64::from(g));
-            }
-        } else if p.instruction == feetech::SYNC_WRITE && p.params.first() == Some(&TORQUE_ENABLE) {
-            for c in p.params.get(2..).unwrap_or(&[]).chunks_exact(2) {
-                if let [id, on] = c {
-                    bus.rec(t, "torque_enable", id, on, "");
-                    bus.servo(*id, 2048.0).torque = *on == 1;
-                }
-            }
-        } else if p.instruction == feetech::PING && p.id != feetech::BROADCAST {
-            bus.rec(t, "ping", p.id, "", "");
-            Self::status(p.id, &[], reply);
-        } else if p.instruction == feetech::READ
-            && p.params.as_slice() == [feetech::PRESENT_POSITION, 2]
-            && p.id != feetech::BROADCAST
-        {
-            let v = bus.servo(p.id, 2048.0).pos(t).round().clamp(0.0, 65535.0) as u16;
-            bus.rec(t, "read_position", p.id, v, "");
-            Self::status(p.id, &series.word(v), reply);
-        } else {
-            bus.rec(t, "instruction", p.id, p.instruction, "unsupported");
-        }
     }
 }
 
@@ -230,19 +169,26 @@ mod tests {
         assert_eq!(out[13], sum);
         // The simulated SCS bus takes it, and a Read of Present Position of
         // ID 2 answers 1023 high byte first.
-        let mut dev = scs.device();
+        // ID 2 answers 1023 high byte first once there (at 2048 steps/s,
+        // half a second is enough for the 511 steps from mid travel).
+        let mut dev = scs.device(&[1, 2]);
         let mut bus = Bus::new(None).unwrap();
         let mut q = Vec::new();
         let mut r = scs.query(&[2], &mut q).unwrap().unwrap();
-        let mut reply = Vec::new();
-        for b in out.iter().chain(&q) {
+        let mut reply = Reply::default();
+        let mut on = Vec::new();
+        scs.preamble(&[1, 2], &mut on).unwrap();
+        for b in on.iter().chain(&out) {
             dev.receive(0.0, *b, &mut bus, &mut reply);
+        }
+        for b in &q {
+            dev.receive(0.5, *b, &mut bus, &mut reply);
         }
         let body = [2u8, 4, 0, 0x03, 0xFF];
         let sum = !body.iter().map(|&b| u32::from(b)).sum::<u32>() as u8;
-        assert_eq!(reply, [0xFF, 0xFF, 2, 4, 0, 0x03, 0xFF, sum]);
+        assert_eq!(*reply, [0xFF, 0xFF, 2, 4, 0, 0x03, 0xFF, sum]);
         let mut done = false;
-        for b in reply {
+        for b in reply.to_vec() {
             done = r.push(b);
         }
         assert!(done);

@@ -6,7 +6,7 @@
 //! and its simulated MCU (the core's executor, on the simulator's clock).
 
 use super::{Info, Options, Protocol, Replies};
-use crate::device::{Bus, Device};
+use crate::device::{Bus, Device, Reply};
 use crate::error::MotionError;
 use anyhow::{Result, anyhow};
 use servoease::PwmServo;
@@ -23,6 +23,7 @@ pub const INFO: Info = Info {
     reply_delay: Duration::ZERO,
     half_duplex: false,
     max_channel: (servoease::proto::link::MAX_OUTPUTS - 1) as u8,
+    bus: false,
 };
 
 /// A configured link (it has no options).
@@ -69,7 +70,7 @@ impl Protocol for Link {
         true
     }
 
-    fn device(&self) -> Box<dyn Device> {
+    fn device(&self, _ids: &[u8]) -> Box<dyn Device> {
         Box::new(SimMcu::new())
     }
 }
@@ -108,7 +109,7 @@ impl SimMcu {
 }
 
 impl Device for SimMcu {
-    fn receive(&mut self, t: f64, byte: u8, bus: &mut Bus, reply: &mut Vec<u8>) {
+    fn receive(&mut self, t: f64, byte: u8, bus: &mut Bus, reply: &mut Reply) {
         let due = (t * f64::from(SIM_TICK_HZ)) as u32;
         self.ep.catch_up(
             &mut self.ex,

@@ -6,7 +6,7 @@
 //! starts at 500 (120°).
 
 use super::{FramedReplies, Info, Options, Protocol, Replies, append, fit};
-use crate::device::{Bus, Device};
+use crate::device::{Bus, Device, Reply};
 use crate::error::MotionError;
 use anyhow::Result;
 use servoease::proto::Decoder as _;
@@ -23,6 +23,7 @@ pub const INFO: Info = Info {
     reply_delay: Duration::ZERO,
     half_duplex: true,
     max_channel: 253,
+    bus: true,
 };
 
 /// A configured LX-16A bus (it has no options).
@@ -97,7 +98,7 @@ impl Protocol for Lx16a {
         true
     }
 
-    fn device(&self) -> Box<dyn Device> {
+    fn device(&self, _ids: &[u8]) -> Box<dyn Device> {
         Box::new(SimLx16a {
             dec: lx16a::Decoder::new(),
         })
@@ -110,7 +111,7 @@ struct SimLx16a {
 }
 
 impl Device for SimLx16a {
-    fn receive(&mut self, t: f64, byte: u8, bus: &mut Bus, reply: &mut Vec<u8>) {
+    fn receive(&mut self, t: f64, byte: u8, bus: &mut Bus, reply: &mut Reply) {
         self.dec.feed(&[byte], |r| match r {
             Ok((id, m)) => message(t, id, m, bus, reply),
             Err(e) => bus.reject(t, e),
@@ -118,7 +119,7 @@ impl Device for SimLx16a {
     }
 }
 
-fn message(t: f64, id: u8, m: Message, bus: &mut Bus, reply: &mut Vec<u8>) {
+fn message(t: f64, id: u8, m: Message, bus: &mut Bus, reply: &mut Reply) {
     match m {
         Message::MoveTimeWrite { position, time_ms } => {
             bus.rec(t, "move_time_write", id, position, time_ms);

@@ -9,7 +9,7 @@
 //! (serial protocol error) of Get Errors.
 
 use super::{Info, Options, Protocol, RawReplies, Replies, append, fit};
-use crate::device::{Bus, Device};
+use crate::device::{Bus, Device, Reply};
 use crate::error::MotionError;
 use anyhow::Result;
 use servoease::proto::Decoder as _;
@@ -27,6 +27,7 @@ pub const INFO: Info = Info {
     reply_delay: Duration::ZERO,
     half_duplex: false,
     max_channel: 23,
+    bus: false,
 };
 
 /// A configured Maestro.
@@ -172,7 +173,7 @@ impl Protocol for Maestro {
         }))
     }
 
-    fn device(&self) -> Box<dyn Device> {
+    fn device(&self, _ids: &[u8]) -> Box<dyn Device> {
         Box::new(SimMaestro {
             dec: maestro::Decoder::new(self.crc),
             errors: 0,
@@ -188,7 +189,7 @@ struct SimMaestro {
 }
 
 impl Device for SimMaestro {
-    fn receive(&mut self, t: f64, byte: u8, bus: &mut Bus, reply: &mut Vec<u8>) {
+    fn receive(&mut self, t: f64, byte: u8, bus: &mut Bus, reply: &mut Reply) {
         let errors = &mut self.errors;
         self.dec.feed(&[byte], |r| match r {
             Ok(m) => command(errors, t, m, bus, reply),
@@ -202,7 +203,7 @@ impl Device for SimMaestro {
 }
 
 /// One command to the simulated Maestro with its Get Errors register.
-fn command(errors: &mut u16, t: f64, m: maestro::Received, bus: &mut Bus, reply: &mut Vec<u8>) {
+fn command(errors: &mut u16, t: f64, m: maestro::Received, bus: &mut Bus, reply: &mut Reply) {
     let maestro::Received::Command { command, .. } = m else {
         if let maestro::Received::MiniSsc { channel, target } = m {
             bus.rec(t, "mini_ssc", channel, target, "");
@@ -312,19 +313,19 @@ mod tests {
 
     #[test]
     fn the_simulated_maestro_answers_get_position_and_get_errors() {
-        let mut dev = compact().device();
+        let mut dev = compact().device(&[]);
         let mut bus = Bus::new(None).unwrap();
-        let mut reply = Vec::new();
+        let mut reply = Reply::default();
         for b in [0x84, 3, 0x70, 0x2E, 0x90, 3] {
             dev.receive(0.0, b, &mut bus, &mut reply);
         }
-        assert_eq!(reply, [0x70, 0x17]);
+        assert_eq!(*reply, [0x70, 0x17]);
         // A data byte where a command belongs: rejected, error bit 4.
         reply.clear();
         for b in [0x05, 0xA1] {
             dev.receive(0.0, b, &mut bus, &mut reply);
         }
-        assert_eq!(reply, [0x10, 0x00]);
+        assert_eq!(*reply, [0x10, 0x00]);
         assert_eq!(bus.rejected, 1);
     }
 }

@@ -94,6 +94,9 @@ pub struct Info {
     pub half_duplex: bool,
     /// The highest channel or ID it addresses.
     pub max_channel: u8,
+    /// Whether it is a bus of servos with IDs (`servoease sim --ids`),
+    /// rather than a controller with its own channels.
+    pub bus: bool,
 }
 
 /// The baud rates a controller takes.
@@ -182,8 +185,10 @@ pub trait Protocol: Send + Sync + fmt::Debug {
         false
     }
 
-    /// The simulated device: a fresh one, with every servo unknown.
-    fn device(&self) -> Box<dyn Device>;
+    /// The simulated device: a fresh one, every servo at its factory
+    /// settings. A bus holds servos at `ids` only (the others stay silent);
+    /// a controller ignores it and has its own channels.
+    fn device(&self, ids: &[u8]) -> Box<dyn Device>;
 
     /// Whether the controller executes the motion itself, fed segments
     /// ahead of time (the link), rather than a setpoint a tick.

@@ -7,7 +7,7 @@
 //! had no position yet; `Q` says whether anything moves.
 
 use super::{Info, Options, Protocol, RawReplies, Replies, append, fit};
-use crate::device::{Bus, Device};
+use crate::device::{Bus, Device, Reply};
 use crate::error::MotionError;
 use anyhow::{Result, anyhow};
 use servoease::proto::Decoder as _;
@@ -25,6 +25,7 @@ pub const INFO: Info = Info {
     reply_delay: Duration::ZERO,
     half_duplex: false,
     max_channel: 31,
+    bus: false,
 };
 
 /// A configured SSC-32 (it has no options).
@@ -91,7 +92,7 @@ impl Protocol for Ssc32 {
         )
     }
 
-    fn device(&self) -> Box<dyn Device> {
+    fn device(&self, _ids: &[u8]) -> Box<dyn Device> {
         Box::new(SimSsc32 {
             dec: ssc32::Decoder::new(),
         })
@@ -104,7 +105,7 @@ struct SimSsc32 {
 }
 
 impl Device for SimSsc32 {
-    fn receive(&mut self, t: f64, byte: u8, bus: &mut Bus, reply: &mut Vec<u8>) {
+    fn receive(&mut self, t: f64, byte: u8, bus: &mut Bus, reply: &mut Reply) {
         self.dec.feed(&[byte], |r| match r {
             Ok(c) => command(t, c, bus, reply),
             Err(e) => bus.reject(t, e),
@@ -112,7 +113,7 @@ impl Device for SimSsc32 {
     }
 }
 
-fn command(t: f64, c: Command, bus: &mut Bus, reply: &mut Vec<u8>) {
+fn command(t: f64, c: Command, bus: &mut Bus, reply: &mut Reply) {
     match c {
         Command::Move { servos, time_ms } => {
             for s in &servos {

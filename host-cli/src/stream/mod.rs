@@ -456,7 +456,13 @@ pub fn run(
                     p.clone()
                 }
             });
-            let r = sim::Running::start(link.ctl.protocol.as_ref(), link.baud, record.as_deref())?;
+            // The simulated bus holds the motion's servos.
+            let r = sim::Running::start(
+                link.ctl.protocol.as_ref(),
+                link.baud,
+                &link.channels,
+                record.as_deref(),
+            )?;
             link.path = r.path.clone();
             sims.push((link.ctl.name.clone(), r));
         }

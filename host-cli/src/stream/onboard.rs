@@ -586,7 +586,7 @@ pub(super) fn run(
             .map(|(_, p)| p.clone())
             .ok_or_else(|| anyhow!("no port given"))?,
         Target::Sim => {
-            let r = crate::sim::Running::start(ctl.protocol.as_ref(), baud, None)?;
+            let r = crate::sim::Running::start(ctl.protocol.as_ref(), baud, &channels, None)?;
             let p = r.path.clone();
             sim = Some(r);
             p

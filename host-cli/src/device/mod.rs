@@ -5,14 +5,67 @@
 use anyhow::{Context, Result};
 use servoease::{Limits, Profile, TimeOptimal};
 use std::collections::BTreeMap;
+use std::ops::{Deref, DerefMut};
 use std::path::Path;
+use std::time::Duration;
+
+pub mod table;
 
 /// A simulated controller or bus of servos: fed the bytes that reach it,
 /// it moves its servos on `bus` and appends any answer to `reply`.
 pub trait Device: Send {
     /// One byte that finished arriving at `t` (seconds since the simulator
     /// started).
-    fn receive(&mut self, t: f64, byte: u8, bus: &mut Bus, reply: &mut Vec<u8>);
+    fn receive(&mut self, t: f64, byte: u8, bus: &mut Bus, reply: &mut Reply);
+}
+
+/// What a device answers to one request: bytes, in one or more replies
+/// (one per servo of a bus, say), each starting its own delay after the
+/// one before ends (the first: after the request), or after the
+/// protocol's reply delay where none is given.
+#[derive(Debug, Default)]
+pub struct Reply {
+    bytes: Vec<u8>,
+    /// Where each reply with a delay of its own starts in `bytes`.
+    starts: Vec<(usize, Duration)>,
+}
+
+impl Reply {
+    /// A reply starts here, `delay` after the one before ends.
+    pub fn after(&mut self, delay: Duration) {
+        self.starts.push((self.bytes.len(), delay));
+    }
+
+    /// Takes the replies: each with its delay (`None`: the protocol's).
+    pub fn take(&mut self) -> Vec<(Option<Duration>, Vec<u8>)> {
+        let bytes = std::mem::take(&mut self.bytes);
+        let starts = std::mem::take(&mut self.starts);
+        let mut out = Vec::new();
+        let first = starts.first().map_or(bytes.len(), |s| s.0);
+        if first > 0 {
+            out.push((None, bytes.get(..first).unwrap_or(&[]).to_vec()));
+        }
+        for (k, &(at, delay)) in starts.iter().enumerate() {
+            let end = starts.get(k + 1).map_or(bytes.len(), |s| s.0);
+            if end > at {
+                out.push((Some(delay), bytes.get(at..end).unwrap_or(&[]).to_vec()));
+            }
+        }
+        out
+    }
+}
+
+impl Deref for Reply {
+    type Target = Vec<u8>;
+    fn deref(&self) -> &Vec<u8> {
+        &self.bytes
+    }
+}
+
+impl DerefMut for Reply {
+    fn deref_mut(&mut self) -> &mut Vec<u8> {
+        &mut self.bytes
+    }
 }
 
 /// How a simulated servo gets to its target.
@@ -65,6 +118,23 @@ impl Track {
         }
     }
 
+    /// Acceleration at `t`.
+    pub fn acc(&self, t: f64) -> f64 {
+        match self {
+            Track::Planned { t0, mv } if t < t0 + mv.duration() => mv.eval(t - t0).acc,
+            _ => 0.0,
+        }
+    }
+
+    /// Seconds of motion from its start to `t`.
+    fn moved(&self, t: f64) -> f64 {
+        match self {
+            Track::At(_) => 0.0,
+            Track::Linear { t0, dur, .. } => (t - t0).clamp(0.0, *dur),
+            Track::Planned { t0, mv } => (t - t0).clamp(0.0, mv.duration()),
+        }
+    }
+
     /// Whether it is still moving at `t`.
     pub fn moving(&self, t: f64) -> bool {
         match self {
@@ -88,6 +158,53 @@ pub struct Servo {
     pub accel: f64,
     /// Torque on.
     pub torque: bool,
+    /// Seconds spent moving before the current track (it warms the motor).
+    busy: f64,
+}
+
+/// How a model of servo behaves physically: the figures its datasheet
+/// gives, in its own position units.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Physics {
+    /// No-load speed at nominal voltage, units/s.
+    pub speed: f64,
+    /// The fastest it accelerates with no profile set, units/s².
+    pub accel: f64,
+    /// Nominal supply, volts.
+    pub volts: f64,
+    /// Temperature at rest, °C.
+    pub ambient: f64,
+}
+
+impl Physics {
+    /// Supply voltage at `t`: it sags by 2 % while the motor drives.
+    pub fn volts(&self, s: &Servo, t: f64) -> f64 {
+        if s.torque && s.track.moving(t) {
+            self.volts * 0.98
+        } else {
+            self.volts
+        }
+    }
+
+    /// Temperature at `t`: ambient, rising toward ambient + 20 °C with a
+    /// ten-minute time constant of motion.
+    pub fn temperature(&self, s: &Servo, t: f64) -> f64 {
+        let busy = s.busy + s.track.moved(t);
+        self.ambient + 20.0 * (1.0 - (-busy / 600.0).exp())
+    }
+
+    /// Load at `t` as a signed fraction of stall torque: a holding load
+    /// of 2 % with torque on, plus what accelerating the horn takes (half
+    /// of stall at the fastest acceleration), in the direction of travel.
+    pub fn load(&self, s: &Servo, t: f64) -> f64 {
+        if !s.torque {
+            return 0.0;
+        }
+        let (_, v) = s.track.sample(t);
+        let a = s.track.acc(t);
+        let hold = if v < 0.0 { -0.02 } else { 0.02 };
+        (hold + 0.5 * a / self.accel.max(1.0)).clamp(-1.0, 1.0)
+    }
 }
 
 impl Servo {
@@ -99,7 +216,24 @@ impl Servo {
             speed: 0.0,
             accel: 0.0,
             torque: false,
+            busy: 0.0,
         }
+    }
+
+    /// Velocity at `t`.
+    pub fn vel(&self, t: f64) -> f64 {
+        self.track.sample(t).1
+    }
+
+    /// Stands where it is at `t` (a stop, or torque off).
+    pub fn halt(&mut self, t: f64) {
+        let p = self.pos(t);
+        self.set_track(t, Track::At(p));
+    }
+
+    fn set_track(&mut self, t: f64, track: Track) {
+        self.busy += self.track.moved(t);
+        self.track = track;
     }
 
     /// Position at `t`.
@@ -113,22 +247,23 @@ impl Servo {
         let (p, v) = self.track.sample(t);
         self.known = true;
         if self.speed <= 0.0 && self.accel <= 0.0 {
-            self.track = Track::At(target);
+            self.set_track(t, Track::At(target));
             return;
         }
         let vmax = if self.speed > 0.0 { self.speed } else { 1e12 };
         let amax = if self.accel > 0.0 { self.accel } else { 1e12 };
-        self.track =
+        let track =
             match Limits::new(vmax, amax).and_then(|l| TimeOptimal::retarget(p, v, target, l)) {
                 Ok(mv) => Track::Planned { t0: t, mv },
                 Err(_) => Track::At(target),
             };
+        self.set_track(t, track);
     }
 
     /// Linearly to `target` over `dur` seconds (at once the first time).
     pub fn linear(&mut self, t: f64, target: f64, dur: f64) {
         let (p, _) = self.track.sample(t);
-        self.track = if self.known && dur > 0.0 {
+        let track = if self.known && dur > 0.0 {
             Track::Linear {
                 from: p,
                 to: target,
@@ -138,6 +273,7 @@ impl Servo {
         } else {
             Track::At(target)
         };
+        self.set_track(t, track);
         self.known = true;
     }
 }
