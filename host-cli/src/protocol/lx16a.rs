@@ -2,14 +2,14 @@
 //! tick as its time, SERVO_LOAD_OR_UNLOAD_WRITE 0 to switch off,
 //! SERVO_POS_READ for `--verify`, one servo at a time (half-duplex bus).
 //!
-//! A simulated LX-16A moves linearly to its target over the move time; it
-//! starts at 500 (120°).
+//! The simulated bus is of LX-16As: see [`model`].
+
+pub mod model;
 
 use super::{FramedReplies, Info, Options, Protocol, Replies, append, fit};
-use crate::device::{Bus, Device, Reply};
+use crate::device::Device;
 use crate::error::MotionError;
 use anyhow::Result;
-use servoease::proto::Decoder as _;
 use servoease::proto::lx16a::{self, Message};
 use std::time::Duration;
 
@@ -98,50 +98,8 @@ impl Protocol for Lx16a {
         true
     }
 
-    fn device(&self, _ids: &[u8]) -> Box<dyn Device> {
-        Box::new(SimLx16a {
-            dec: lx16a::Decoder::new(),
-        })
-    }
-}
-
-/// A simulated LX-16A bus.
-struct SimLx16a {
-    dec: lx16a::Decoder,
-}
-
-impl Device for SimLx16a {
-    fn receive(&mut self, t: f64, byte: u8, bus: &mut Bus, reply: &mut Reply) {
-        self.dec.feed(&[byte], |r| match r {
-            Ok((id, m)) => message(t, id, m, bus, reply),
-            Err(e) => bus.reject(t, e),
-        });
-    }
-}
-
-fn message(t: f64, id: u8, m: Message, bus: &mut Bus, reply: &mut Reply) {
-    match m {
-        Message::MoveTimeWrite { position, time_ms } => {
-            bus.rec(t, "move_time_write", id, position, time_ms);
-            let s = bus.servo(id, 500.0);
-            s.known = true;
-            s.linear(
-                t,
-                f64::from(position.min(1000)),
-                f64::from(time_ms) / 1000.0,
-            );
-        }
-        Message::PosRead => {
-            let p = bus.servo(id, 500.0).pos(t).round() as i16;
-            bus.rec(t, "pos_read", id, p, "");
-            let _ = put(id, &Message::PosReply(p), reply);
-        }
-        Message::LoadOrUnload(on) => {
-            bus.rec(t, "load_or_unload", id, u8::from(on), "");
-            bus.servo(id, 500.0).torque = on;
-        }
-        Message::PosReply(_) => bus.rec(t, "pos_reply", id, "", "unexpected from a host"),
-        _ => {}
+    fn device(&self, ids: &[u8]) -> Box<dyn Device> {
+        Box::new(model::Lx16aBus::new(ids))
     }
 }
 
