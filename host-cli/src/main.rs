@@ -124,6 +124,10 @@ enum Command {
         /// silent. A Maestro or SSC-32 has its own channels.
         #[arg(long, value_parser = id_list)]
         ids: Option<Ids>,
+        /// Servos reach each goal at once, as if they had no mass (for
+        /// tests of what is sent rather than of motion).
+        #[arg(long)]
+        instant: bool,
     },
     /// List serial ports.
     Ports,
@@ -422,6 +426,7 @@ fn run(cli: Cli) -> anyhow::Result<ExitCode> {
             series,
             baud,
             ids,
+            instant,
         } => {
             if let Err(c) = outputs(&[(record.as_deref(), "--record")]) {
                 return Ok(c);
@@ -477,7 +482,8 @@ fn run(cli: Cli) -> anyhow::Result<ExitCode> {
                 (None, _) => vec![1],
             };
             let (mut master, path) = sim::pty()?;
-            let mut s = sim::Sim::new(proto.as_ref(), baud, &ids, record.as_deref())?;
+            let setup = servoease_cli::device::Setup { ids, instant };
+            let mut s = sim::Sim::new(proto.as_ref(), baud, &setup, record.as_deref())?;
             s.bus.tell_rejections = true;
             {
                 let mut out = std::io::stdout().lock();

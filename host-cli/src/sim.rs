@@ -2,7 +2,7 @@
 //! its protocol module) behind a serial line of a given baud rate, served
 //! until the client closes the port.
 
-use crate::device::{Bus, Device, Reply};
+use crate::device::{Bus, Device, Reply, Setup};
 use crate::protocol::Protocol;
 use anyhow::{Context, Result};
 use serialport::SerialPort;
@@ -25,22 +25,23 @@ pub struct Sim {
 }
 
 impl Sim {
-    /// `protocol`'s device on a line of `baud`, with servos at `ids` (bus
-    /// servos; a controller's channels are its own); `record` writes every
-    /// decoded command to a CSV file.
+    /// `protocol`'s device, holding what `setup` says, on a line of
+    /// `baud`; `record` writes every decoded command to a CSV file.
     ///
     /// # Errors
     /// If the record file cannot be created.
     pub fn new(
         protocol: &dyn Protocol,
         baud: u32,
-        ids: &[u8],
+        setup: &Setup,
         record: Option<&Path>,
     ) -> Result<Self> {
         let info = protocol.info();
+        let mut bus = Bus::new(record)?;
+        bus.instant = setup.instant;
         Ok(Sim {
-            device: protocol.device(ids),
-            bus: Bus::new(record)?,
+            device: protocol.device(setup),
+            bus,
             baud,
             reply_delay: info.reply_delay,
             half_duplex: info.half_duplex,
@@ -251,19 +252,19 @@ pub struct Running {
 }
 
 impl Running {
-    /// Starts a simulator of `protocol`'s device, with servos at `ids`, on
-    /// a line of `baud` on a new pseudo-terminal.
+    /// Starts a simulator of `protocol`'s device, holding what `setup`
+    /// says, on a line of `baud` on a new pseudo-terminal.
     ///
     /// # Errors
     /// If no pseudo-terminal can be opened.
     pub fn start(
         protocol: &dyn Protocol,
         baud: u32,
-        ids: &[u8],
+        setup: &Setup,
         record: Option<&Path>,
     ) -> Result<Self> {
         let (mut master, path) = pty()?;
-        let mut sim = Sim::new(protocol, baud, ids, record)?;
+        let mut sim = Sim::new(protocol, baud, setup, record)?;
         let stop = Arc::new(AtomicBool::new(false));
         let flag = Arc::clone(&stop);
         let handle = std::thread::spawn(move || {

@@ -213,7 +213,7 @@ fn ports_are_given_by_controller_name() {
 #[test]
 fn a_port_that_fails_ends_all_and_the_others_get_the_on_stop_action() {
     let dir = scratch("two-fail");
-    let arm = Sim::start_with("dynamixel", &dir, &["--baud", "1000000"]);
+    let arm = Sim::start_with("dynamixel", &dir, &["--baud", "1000000", "--ids", "1,2"]);
     let mut head = Sim::start("maestro", &dir);
     let child = std::process::Command::new(bin())
         .args([

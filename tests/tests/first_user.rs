@@ -183,6 +183,8 @@ fn the_feetech_scs_simulator_reads_big_endian_words() {
             "feetech",
             "--series",
             "scs",
+            "--ids",
+            "1,2",
             "--record",
         ])
         .arg(dir.join("rec.csv"))
@@ -607,7 +609,8 @@ fn the_simulator_takes_bytes_at_the_baud_rate_and_answers_after_its_reply_delay(
     let dir = scratch("sim-baud");
     let sim_at = |baud: &str| {
         let mut child = Command::new(bin())
-            .args(["sim", "--protocol", "dynamixel", "--baud", baud, "--record"])
+            .args(["sim", "--protocol", "dynamixel", "--ids", "1,7"])
+            .args(["--baud", baud, "--record"])
             .arg(dir.join(format!("rec-{baud}.csv")))
             .stdout(Stdio::piped())
             .stderr(Stdio::null())
@@ -686,7 +689,11 @@ fn short_motion(dir: &Path, protocol: &str, controller: &str) -> PathBuf {
 fn noisy(protocol: &str, crc: bool) -> (std::process::Output, FaultyLine, Vec<Row>, String) {
     let dir = scratch(&format!("noisy-{protocol}-{crc}"));
     let file = short_motion(&dir, protocol, if crc { "crc = true" } else { "" });
-    let sim = Sim::start_with(protocol, &dir, if crc { &["--crc"] } else { &[] });
+    let sim = if crc {
+        Sim::start_with(protocol, &dir, &["--crc"])
+    } else {
+        Sim::bus(protocol, &dir, "1,2")
+    };
     let line = FaultyLine::start(&sim.path, 0.01, 7);
     let log = dir.join("log.csv");
     let out = run(&[
@@ -761,7 +768,7 @@ fn a_noisy_line_is_a_normal_line() {
 fn without_verify_a_noisy_line_completes_and_the_simulator_says_what_it_rejected() {
     let dir = scratch("noisy-quiet");
     let file = long_motion(&dir, "dynamixel", "", "");
-    let sim = Sim::start("dynamixel", &dir);
+    let sim = Sim::bus("dynamixel", &dir, "1,2");
     let line = FaultyLine::start(&sim.path, 0.01, 11);
     let out = run(&[
         "stream",
@@ -791,7 +798,13 @@ fn without_verify_a_noisy_line_completes_and_the_simulator_says_what_it_rejected
 fn stalled(protocol: &str, stall_ms: u64) -> String {
     let dir = scratch(&format!("stall-{protocol}-{stall_ms}"));
     let file = short_motion(&dir, protocol, "");
-    let sim = Sim::start(protocol, &dir);
+    // Servos at each goal at once: any tracking error is then a reply
+    // paired with the wrong query.
+    let sim = if protocol == "maestro" {
+        Sim::start(protocol, &dir)
+    } else {
+        Sim::start_with(protocol, &dir, &["--ids", "1,2", "--instant"])
+    };
     let line = FaultyLine::start(&sim.path, 0.0, 1);
     let child = spawn(&[
         "stream",
@@ -811,8 +824,9 @@ fn stalled(protocol: &str, stall_ms: u64) -> String {
 
 #[test]
 fn a_late_reply_is_never_taken_for_the_answer_to_the_next_query() {
-    // The simulators without a speed limit read back exactly what was sent,
-    // so any tracking error is a reply paired with the wrong query. A
+    // The simulators without a speed limit (a Maestro with none set, a
+    // Dynamixel bus with --instant) read back exactly what was sent, so
+    // any tracking error is a reply paired with the wrong query. A
     // Maestro's replies are two bare bytes: nothing in them tells which
     // query they answer.
     for protocol in ["maestro", "dynamixel"] {
@@ -843,7 +857,7 @@ fn a_late_reply_is_never_taken_for_the_answer_to_the_next_query() {
 fn a_device_that_stops_answering_ends_the_stream_after_the_documented_misses() {
     let dir = scratch("mute");
     let file = long_motion(&dir, "dynamixel", "", "");
-    let sim = Sim::start("dynamixel", &dir);
+    let sim = Sim::bus("dynamixel", &dir, "1,2");
     let line = FaultyLine::start(&sim.path, 0.0, 1);
     let log = dir.join("log.csv");
     let child = spawn(&[

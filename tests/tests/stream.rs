@@ -131,7 +131,8 @@ fn every_protocol_receives_the_planned_setpoints_mapped_and_in_order() {
         let (ts, rows) = planned(&file);
         assert_eq!(ts.len(), 51, "1 s at 50 Hz, both ends included");
         assert_eq!(*ts.last().unwrap(), 1.0);
-        let sim = Sim::start(c.protocol, &dir);
+        let ids = format!("{},{}", c.ids[0], c.ids[1]);
+        let sim = Sim::bus(c.protocol, &dir, &ids);
         let out = run(&["stream", file.to_str().unwrap(), "--port", &sim.path, "-q"]);
         assert!(
             out.status.success(),
@@ -447,18 +448,45 @@ fn feetech_positions_are_read_back_with_verify() {
             &dir,
             "f.toml",
             &format!(
-                "rate_hz = 50\n[controller]\nprotocol = \"feetech\"\nseries = \"{series}\"\n[[axis]]\nname = \"a\"\nchannel = 3\nmin = -90.0\nmax = 90.0\n[[axis]]\nname = \"b\"\nchannel = 7\nmin = -90.0\nmax = 90.0\n[[move]]\nto = {{ a = 60.0, b = -30.0 }}\nduration = 0.5\n"
+                "rate_hz = 50\n[controller]\nprotocol = \"feetech\"\nseries = \"{series}\"\n[[axis]]\nname = \"a\"\nchannel = 3\nmin = -90.0\nmax = 90.0\n[[axis]]\nname = \"b\"\nchannel = 7\nmin = -90.0\nmax = 90.0\n[[move]]\nto = {{ a = 60.0, b = -30.0 }}\nduration = 1.0\n"
             ),
         );
         let out = run(&["stream", file.to_str().unwrap(), "--sim", "--verify", "-q"]);
         let err = String::from_utf8_lossy(&out.stderr);
         assert!(out.status.success(), "{series}: {err}");
-        // 26 frames, two servos each; the simulated servo is at its goal
-        // at once, so it reads back exactly what was sent.
+        // 51 frames, two servos each, all answered.
         assert!(
-            err.contains("replies: 52 asked, 0 lost, 0 with a bad checksum"),
+            err.contains("replies: 102 asked, 0 lost, 0 with a bad checksum"),
             "{err}"
         );
-        assert!(err.contains("a 0.000 (0), b 0.000 (0)"), "{err}");
+        // The simulated servo is fast enough for this move (its steps of at
+        // most 2.1°, 105°/s, against 270°/s for the STS3215 and 600°/s for
+        // the SCS0009), but it brakes to each goal before the next comes, so
+        // it reads back a little behind: more than nothing (it has mass) and
+        // within a few frames' steps. A word read in the wrong byte order
+        // would be off by thousands.
+        let (_, rows) = planned(&file);
+        let top = if series == "sts" { 4095.0 } else { 1023.0 };
+        let units = |deg: f64| ((deg + 90.0) / 180.0 * top).round();
+        for (k, name) in ["a", "b"].iter().enumerate() {
+            let step = rows
+                .windows(2)
+                .map(|w| (units(w[1][k]) - units(w[0][k])).abs())
+                .fold(0.0, f64::max);
+            let line = err
+                .lines()
+                .find(|l| l.starts_with("tracking error"))
+                .expect(&err);
+            let at = line.find(&format!(" {name} ")).expect(&err) + 3;
+            let shown: f64 = line[at..]
+                .split_once('(')
+                .and_then(|(_, r)| r.split_once(')'))
+                .map(|(n, _)| n.parse().unwrap())
+                .expect(&err);
+            assert!(
+                shown > 0.0 && shown <= 3.0 * step && step >= 5.0,
+                "{series} {name}: read back {shown} from the goal, steps up to {step}: {err}"
+            );
+        }
     }
 }

@@ -45,6 +45,9 @@ pub enum Command {
     QueryMovement,
     /// `QP`: the pulse widths of these channels.
     QueryPulse(Vec<u8, CHANNELS>),
+    /// `VER`: the firmware version (the SSC-32U answers e.g.
+    /// `SSC32-V2.50USB` and a carriage return).
+    Version,
 }
 
 fn number(w: &mut Writer<'_>, mut v: u16) -> Result<(), Error> {
@@ -97,6 +100,7 @@ pub fn encode(cmd: &Command, out: &mut [u8]) -> Result<usize, Error> {
             }
         }
         Command::QueryMovement => w.byte(b'Q')?,
+        Command::Version => w.bytes(b"VER")?,
         Command::QueryPulse(chs) => {
             if chs.is_empty() {
                 return Err(Error::OutOfRange);
@@ -224,6 +228,9 @@ impl Decoder {
     }
 
     fn parse(line: &[u8]) -> Result<Command, Error> {
+        if line.trim_ascii().eq_ignore_ascii_case(b"VER") {
+            return Ok(Command::Version);
+        }
         let mut c = Cursor { s: line, i: 0 };
         if c.eat(b'Q') {
             if c.done() {
@@ -295,6 +302,14 @@ mod tests {
         let mut b = [0u8; 512];
         let n = encode(c, &mut b).unwrap();
         b[..n].to_vec()
+    }
+
+    #[test]
+    fn ver_is_its_own_command() {
+        assert_eq!(enc(&Command::Version), b"VER\r");
+        let mut d = Decoder::new();
+        assert_eq!(feed_all(|x| d.push(x), b"ver\r"), [Ok(Command::Version)]);
+        assert_eq!(feed_all(|x| d.push(x), b"VERS\r"), [Err(Error::Malformed)]);
     }
 
     fn mv(list: &[(u8, u16, Option<u16>)], t: Option<u16>) -> Command {

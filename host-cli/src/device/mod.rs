@@ -19,6 +19,28 @@ pub trait Device: Send {
     fn receive(&mut self, t: f64, byte: u8, bus: &mut Bus, reply: &mut Reply);
 }
 
+/// What a simulated device holds, beyond its protocol's options.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct Setup {
+    /// The IDs on a bus of servos (a controller has its own channels; a
+    /// Maestro takes a channel past 11 to mean a Mini Maestro 24).
+    pub ids: Vec<u8>,
+    /// Servos reach each goal at once, as if they had no mass: for tests
+    /// of what is sent rather than of motion.
+    pub instant: bool,
+}
+
+impl Default for Setup {
+    /// One servo at ID 1, as servos come from the factory, moving as the
+    /// model does.
+    fn default() -> Self {
+        Setup {
+            ids: vec![1],
+            instant: false,
+        }
+    }
+}
+
 /// What a device answers to one request: bytes, in one or more replies
 /// (one per servo of a bus, say), each starting its own delay after the
 /// one before ends (the first: after the request), or after the
@@ -160,6 +182,8 @@ pub struct Servo {
     pub torque: bool,
     /// Seconds spent moving before the current track (it warms the motor).
     busy: f64,
+    /// Reaches each target at once ([`Setup::instant`]).
+    pub instant: bool,
 }
 
 /// How a model of servo behaves physically: the figures its datasheet
@@ -217,6 +241,7 @@ impl Servo {
             accel: 0.0,
             torque: false,
             busy: 0.0,
+            instant: false,
         }
     }
 
@@ -246,7 +271,7 @@ impl Servo {
     pub fn retarget(&mut self, t: f64, target: f64) {
         let (p, v) = self.track.sample(t);
         self.known = true;
-        if self.speed <= 0.0 && self.accel <= 0.0 {
+        if self.instant || (self.speed <= 0.0 && self.accel <= 0.0) {
             self.set_track(t, Track::At(target));
             return;
         }
@@ -263,7 +288,7 @@ impl Servo {
     /// Linearly to `target` over `dur` seconds (at once the first time).
     pub fn linear(&mut self, t: f64, target: f64, dur: f64) {
         let (p, _) = self.track.sample(t);
-        let track = if self.known && dur > 0.0 {
+        let track = if self.known && dur > 0.0 && !self.instant {
             Track::Linear {
                 from: p,
                 to: target,
@@ -289,6 +314,8 @@ pub struct Bus {
     pub rejected: u64,
     /// Say each rejected frame on stderr (the first few), as it happens.
     pub tell_rejections: bool,
+    /// Servos made by [`Bus::servo`] reach each target at once.
+    pub instant: bool,
 }
 
 /// How many rejected frames [`Bus::tell_rejections`] names one by one.
@@ -317,6 +344,7 @@ impl Bus {
             commands: 0,
             rejected: 0,
             tell_rejections: false,
+            instant: false,
         })
     }
 
@@ -361,7 +389,12 @@ impl Bus {
 
     /// The servo at `id`, standing at `start` when first addressed.
     pub fn servo(&mut self, id: u8, start: f64) -> &mut Servo {
-        self.servos.entry(id).or_insert_with(|| Servo::new(start))
+        let instant = self.instant;
+        self.servos.entry(id).or_insert_with(|| {
+            let mut s = Servo::new(start);
+            s.instant = instant;
+            s
+        })
     }
 
     /// Whether any servo is moving at `t`.

@@ -112,8 +112,8 @@ impl Protocol for Dynamixel {
         }))
     }
 
-    fn device(&self, ids: &[u8]) -> Box<dyn Device> {
-        Box::new(xl430::Xl430Bus::new(ids))
+    fn device(&self, setup: &crate::device::Setup) -> Box<dyn Device> {
+        Box::new(xl430::Xl430Bus::new(setup))
     }
 }
 
@@ -169,7 +169,10 @@ mod tests {
         // The simulated bus answers it: torque on, goal 1000 and 3000 with
         // no profile velocity, so at the no-load speed (57 rpm, 3891
         // ticks/s) both are there within half a second.
-        let mut dev = d.device(&[1, 2]);
+        let mut dev = d.device(&crate::device::Setup {
+            ids: vec![1, 2],
+            instant: false,
+        });
         let mut bus = Bus::new(None).unwrap();
         let mut reply = Reply::default();
         let mut feed = Vec::new();

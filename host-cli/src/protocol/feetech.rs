@@ -138,8 +138,8 @@ impl Protocol for Feetech {
         true
     }
 
-    fn device(&self, ids: &[u8]) -> Box<dyn Device> {
-        Box::new(model::FeetechBus::new(self.series, ids))
+    fn device(&self, setup: &crate::device::Setup) -> Box<dyn Device> {
+        Box::new(model::FeetechBus::new(self.series, setup))
     }
 }
 
@@ -171,7 +171,10 @@ mod tests {
         // ID 2 answers 1023 high byte first.
         // ID 2 answers 1023 high byte first once there (at 2048 steps/s,
         // half a second is enough for the 511 steps from mid travel).
-        let mut dev = scs.device(&[1, 2]);
+        let mut dev = scs.device(&crate::device::Setup {
+            ids: vec![1, 2],
+            instant: false,
+        });
         let mut bus = Bus::new(None).unwrap();
         let mut q = Vec::new();
         let mut r = scs.query(&[2], &mut q).unwrap().unwrap();

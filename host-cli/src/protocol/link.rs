@@ -70,7 +70,7 @@ impl Protocol for Link {
         true
     }
 
-    fn device(&self, _ids: &[u8]) -> Box<dyn Device> {
+    fn device(&self, _setup: &crate::device::Setup) -> Box<dyn Device> {
         Box::new(SimMcu::new())
     }
 }

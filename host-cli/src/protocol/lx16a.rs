@@ -98,8 +98,8 @@ impl Protocol for Lx16a {
         true
     }
 
-    fn device(&self, ids: &[u8]) -> Box<dyn Device> {
-        Box::new(model::Lx16aBus::new(ids))
+    fn device(&self, setup: &crate::device::Setup) -> Box<dyn Device> {
+        Box::new(model::Lx16aBus::new(setup))
     }
 }
 

@@ -4,9 +4,13 @@
 //!
 //! The simulated Maestro moves each channel toward its target under its
 //! speed (0.25 µs per 10 ms) and acceleration (0.25 µs per 10 ms per 80 ms)
-//! limits with the core's time-optimal retargeting (0 means unlimited);
-//! Go Home sends every channel to 1500 µs; a malformed frame sets bit 4
-//! (serial protocol error) of Get Errors.
+//! limits with the core's time-optimal retargeting (0 means unlimited), on
+//! the Maestro's 10 ms update grid; target 0 turns a channel off (Get
+//! Position then says 0). It is a Mini Maestro 12 (a Mini 24 when the
+//! motion uses channels past 11): a command for a channel it lacks, or a
+//! malformed frame, sets bit 4 (serial protocol error) of Get Errors, a
+//! bad CRC bit 3. Go Home sends every channel to its home setting, "Off"
+//! from the factory.
 
 use super::{Info, Options, Protocol, RawReplies, Replies, append, fit};
 use crate::device::{Bus, Device, Reply};
@@ -173,90 +177,156 @@ impl Protocol for Maestro {
         }))
     }
 
-    fn device(&self, _ids: &[u8]) -> Box<dyn Device> {
+    fn device(&self, setup: &crate::device::Setup) -> Box<dyn Device> {
         Box::new(SimMaestro {
             dec: maestro::Decoder::new(self.crc),
             errors: 0,
+            channels: if setup.ids.iter().any(|&c| c >= 12) {
+                24
+            } else {
+                12
+            },
         })
     }
 }
 
-/// A simulated Maestro.
+/// A simulated Mini Maestro 12 (a Mini Maestro 24 when asked for a channel
+/// past 11).
 struct SimMaestro {
     dec: maestro::Decoder,
     /// The Get Errors register.
     errors: u16,
+    /// How many channels it has.
+    channels: u8,
 }
+
+/// Get Errors bits (Maestro user's guide, "Errors").
+mod bit {
+    pub(super) const SERIAL_CRC: u16 = 1 << 3;
+    pub(super) const SERIAL_PROTOCOL: u16 = 1 << 4;
+}
+
+/// The Maestro updates its outputs' positions every 10 ms.
+const UPDATE: f64 = 0.01;
 
 impl Device for SimMaestro {
     fn receive(&mut self, t: f64, byte: u8, bus: &mut Bus, reply: &mut Reply) {
-        let errors = &mut self.errors;
-        self.dec.feed(&[byte], |r| match r {
-            Ok(m) => command(errors, t, m, bus, reply),
-            Err(e) => {
+        let mut got = None;
+        self.dec.feed(&[byte], |r| got = Some(r));
+        match got {
+            Some(Ok(m)) => self.command(t, m, bus, reply),
+            Some(Err(e)) => {
                 bus.reject(t, e);
-                // Get Errors bit 4: serial protocol error.
-                *errors |= 1 << 4;
+                self.errors |= if e == servoease::proto::Error::Checksum {
+                    bit::SERIAL_CRC
+                } else {
+                    bit::SERIAL_PROTOCOL
+                };
             }
-        });
+            None => {}
+        }
     }
 }
 
-/// One command to the simulated Maestro with its Get Errors register.
-fn command(errors: &mut u16, t: f64, m: maestro::Received, bus: &mut Bus, reply: &mut Reply) {
-    let maestro::Received::Command { command, .. } = m else {
-        if let maestro::Received::MiniSsc { channel, target } = m {
-            bus.rec(t, "mini_ssc", channel, target, "");
+impl SimMaestro {
+    /// Whether `channel` exists; if not, the command is a serial protocol
+    /// error and is ignored.
+    fn has(&mut self, channel: u8) -> bool {
+        if channel < self.channels {
+            true
+        } else {
+            self.errors |= bit::SERIAL_PROTOCOL;
+            false
         }
-        return;
-    };
-    match command {
-        Command::SetTarget { channel, target } => {
-            bus.rec(t, "set_target", channel, target, "");
-            bus.servo(channel, 0.0).retarget(t, f64::from(target));
-        }
-        Command::SetMultipleTargets { first, targets } => {
-            for (k, &target) in targets.iter().enumerate() {
-                let ch = first.saturating_add(k as u8);
-                bus.rec(t, "set_target", ch, target, "multiple");
-                bus.servo(ch, 0.0).retarget(t, f64::from(target));
+    }
+
+    /// One command.
+    fn command(&mut self, t: f64, m: maestro::Received, bus: &mut Bus, reply: &mut Reply) {
+        let maestro::Received::Command { command, .. } = m else {
+            if let maestro::Received::MiniSsc { channel, target } = m {
+                bus.rec(t, "mini_ssc", channel, target, "");
             }
-        }
-        Command::SetSpeed { channel, speed } => {
-            bus.rec(t, "set_speed", channel, speed, "");
-            bus.servo(channel, 0.0).speed = f64::from(speed) * 100.0;
-        }
-        Command::SetAcceleration {
-            channel,
-            acceleration,
-        } => {
-            bus.rec(t, "set_acceleration", channel, acceleration, "");
-            bus.servo(channel, 0.0).accel = f64::from(acceleration) * 1250.0;
-        }
-        Command::GetPosition { channel } => {
-            let p = bus.servo(channel, 0.0).pos(t).round().clamp(0.0, 65535.0) as u16;
-            bus.rec(t, "get_position", channel, p, "");
-            reply.extend_from_slice(&p.to_le_bytes());
-        }
-        Command::GetMovingState => {
-            let moving = bus.moving(t);
-            bus.rec(t, "get_moving_state", "", u8::from(moving), "");
-            reply.push(u8::from(moving));
-        }
-        Command::GetErrors => {
-            let e = *errors;
-            *errors = 0;
-            bus.rec(t, "get_errors", "", e, "");
-            reply.extend_from_slice(&e.to_le_bytes());
-        }
-        Command::GoHome => {
-            bus.rec(t, "go_home", "", "", "");
-            let ids: Vec<u8> = bus.servos.keys().copied().collect();
-            for id in ids {
-                bus.servo(id, 0.0).retarget(t, 6000.0);
+            return;
+        };
+        // Positions move on the 10 ms update grid.
+        let tick = (t / UPDATE).floor() * UPDATE;
+        let set = |bus: &mut Bus, ch: u8, target: u16| {
+            let s = bus.servo(ch, 0.0);
+            if target == 0 {
+                // Off: no pulses, and Get Position says 0.
+                s.halt(t);
+                s.track = crate::device::Track::At(0.0);
+            } else if s.pos(t) == 0.0 {
+                // The first pulse after off is at once.
+                s.track = crate::device::Track::At(f64::from(target));
+            } else {
+                s.retarget(tick, f64::from(target));
             }
+        };
+        match command {
+            Command::SetTarget { channel, target } => {
+                bus.rec(t, "set_target", channel, target, "");
+                if self.has(channel) {
+                    set(bus, channel, target);
+                }
+            }
+            Command::SetMultipleTargets { first, targets } => {
+                for (k, &target) in targets.iter().enumerate() {
+                    let ch = first.saturating_add(k as u8);
+                    bus.rec(t, "set_target", ch, target, "multiple");
+                    if self.has(ch) {
+                        set(bus, ch, target);
+                    }
+                }
+            }
+            Command::SetSpeed { channel, speed } => {
+                bus.rec(t, "set_speed", channel, speed, "");
+                if self.has(channel) {
+                    bus.servo(channel, 0.0).speed = f64::from(speed) * 100.0;
+                }
+            }
+            Command::SetAcceleration {
+                channel,
+                acceleration,
+            } => {
+                bus.rec(t, "set_acceleration", channel, acceleration, "");
+                if self.has(channel) {
+                    bus.servo(channel, 0.0).accel = f64::from(acceleration) * 1250.0;
+                }
+            }
+            Command::GetPosition { channel } => {
+                let p = if self.has(channel) {
+                    bus.servo(channel, 0.0)
+                        .pos(tick)
+                        .round()
+                        .clamp(0.0, 65535.0) as u16
+                } else {
+                    0
+                };
+                bus.rec(t, "get_position", channel, p, "");
+                reply.extend_from_slice(&p.to_le_bytes());
+            }
+            Command::GetMovingState => {
+                let moving = bus.moving(tick);
+                bus.rec(t, "get_moving_state", "", u8::from(moving), "");
+                reply.push(u8::from(moving));
+            }
+            Command::GetErrors => {
+                let e = self.errors;
+                self.errors = 0;
+                bus.rec(t, "get_errors", "", e, "");
+                reply.extend_from_slice(&e.to_le_bytes());
+            }
+            Command::GoHome => {
+                // Every channel to its home setting: "Off" from the factory.
+                bus.rec(t, "go_home", "", "", "");
+                let ids: Vec<u8> = bus.servos.keys().copied().collect();
+                for id in ids {
+                    set(bus, id, 0);
+                }
+            }
+            _ => {}
         }
-        _ => {}
     }
 }
 
@@ -313,7 +383,7 @@ mod tests {
 
     #[test]
     fn the_simulated_maestro_answers_get_position_and_get_errors() {
-        let mut dev = compact().device(&[]);
+        let mut dev = compact().device(&crate::device::Setup::default());
         let mut bus = Bus::new(None).unwrap();
         let mut reply = Reply::default();
         for b in [0x84, 3, 0x70, 0x2E, 0x90, 3] {

@@ -11,7 +11,7 @@ pub mod lx16a;
 pub mod maestro;
 pub mod ssc32;
 
-use crate::device::Device;
+use crate::device::{Device, Setup};
 use crate::error::{Locator, MotionError, found};
 use anyhow::{Result, anyhow};
 use std::fmt;
@@ -186,9 +186,9 @@ pub trait Protocol: Send + Sync + fmt::Debug {
     }
 
     /// The simulated device: a fresh one, every servo at its factory
-    /// settings. A bus holds servos at `ids` only (the others stay silent);
-    /// a controller ignores it and has its own channels.
-    fn device(&self, ids: &[u8]) -> Box<dyn Device>;
+    /// settings. A bus holds servos at `setup.ids` only (the others stay
+    /// silent); a controller has its own channels.
+    fn device(&self, setup: &Setup) -> Box<dyn Device>;
 
     /// Whether the controller executes the motion itself, fed segments
     /// ahead of time (the link), rather than a setpoint a tick.

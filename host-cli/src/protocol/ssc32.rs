@@ -2,9 +2,11 @@
 //! the tick as its time), `QP` for `--verify`; the protocol has no command
 //! that switches outputs off.
 //!
-//! The simulated SSC-32 moves each servo linearly, over `T` ms for a group
-//! or at `S` µs/s (the slower), at once when neither is given or the servo
-//! had no position yet; `Q` says whether anything moves.
+//! The simulated SSC-32U has 32 channels. It moves a group of servos
+//! linearly so that all arrive together, over `T` ms or as each one's `S`
+//! µs/s allows (the slowest), at once when neither is given or a channel
+//! had no pulse yet; `Q` says whether anything moves (`+`/`.`), `QP` gives
+//! each pulse in tens of µs, `VER` the firmware version.
 
 use super::{Info, Options, Protocol, RawReplies, Replies, append, fit};
 use crate::device::{Bus, Device, Reply};
@@ -92,7 +94,7 @@ impl Protocol for Ssc32 {
         )
     }
 
-    fn device(&self, _ids: &[u8]) -> Box<dyn Device> {
+    fn device(&self, _setup: &crate::device::Setup) -> Box<dyn Device> {
         Box::new(SimSsc32 {
             dec: ssc32::Decoder::new(),
         })
@@ -113,17 +115,27 @@ impl Device for SimSsc32 {
     }
 }
 
+/// What the SSC-32U's `VER` answers.
+pub const VERSION: &[u8] = b"SSC32-V2.50USB\r";
+
 fn command(t: f64, c: Command, bus: &mut Bus, reply: &mut Reply) {
     match c {
         Command::Move { servos, time_ms } => {
-            for s in &servos {
+            // A group move: every servo in it arrives together, at the
+            // latest of `T` and each one's distance over its own `S`
+            // (µs/s). A channel's first pulse is at once.
+            let by_time = time_ms.map_or(0.0, |ms| f64::from(ms) / 1000.0);
+            let dur = servos.iter().fold(by_time, |d, s| {
                 let target = f64::from(s.pulse_us);
                 let here = bus.servo(s.channel, target).pos(t);
-                let by_time = time_ms.map_or(0.0, |ms| f64::from(ms) / 1000.0);
                 let by_speed = s
                     .speed
                     .filter(|&v| v > 0)
                     .map_or(0.0, |v| (target - here).abs() / f64::from(v));
+                d.max(by_speed)
+            });
+            for s in &servos {
+                let target = f64::from(s.pulse_us);
                 bus.rec(
                     t,
                     "move",
@@ -131,8 +143,7 @@ fn command(t: f64, c: Command, bus: &mut Bus, reply: &mut Reply) {
                     s.pulse_us,
                     time_ms.map_or(String::new(), |m| m.to_string()),
                 );
-                bus.servo(s.channel, target)
-                    .linear(t, target, by_time.max(by_speed));
+                bus.servo(s.channel, target).linear(t, target, dur);
             }
         }
         Command::QueryMovement => {
@@ -146,6 +157,10 @@ fn command(t: f64, c: Command, bus: &mut Bus, reply: &mut Reply) {
                 bus.rec(t, "query_pulse", ch, p, "");
                 reply.push(ssc32::pulse_reply(p));
             }
+        }
+        Command::Version => {
+            bus.rec(t, "version", "", "", "");
+            reply.extend_from_slice(VERSION);
         }
     }
 }

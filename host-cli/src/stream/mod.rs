@@ -460,7 +460,10 @@ pub fn run(
             let r = sim::Running::start(
                 link.ctl.protocol.as_ref(),
                 link.baud,
-                &link.channels,
+                &crate::device::Setup {
+                    ids: link.channels.clone(),
+                    instant: false,
+                },
                 record.as_deref(),
             )?;
             link.path = r.path.clone();

@@ -586,7 +586,15 @@ pub(super) fn run(
             .map(|(_, p)| p.clone())
             .ok_or_else(|| anyhow!("no port given"))?,
         Target::Sim => {
-            let r = crate::sim::Running::start(ctl.protocol.as_ref(), baud, &channels, None)?;
+            let r = crate::sim::Running::start(
+                ctl.protocol.as_ref(),
+                baud,
+                &crate::device::Setup {
+                    ids: channels.clone(),
+                    instant: false,
+                },
+                None,
+            )?;
             let p = r.path.clone();
             sim = Some(r);
             p

@@ -97,6 +97,16 @@ impl Sim {
         Sim::start_with(protocol, dir, &[])
     }
 
+    /// A bus of servos at `ids` (for a controller protocol, its own
+    /// channels: no `--ids`).
+    pub fn bus(protocol: &str, dir: &Path, ids: &str) -> Sim {
+        if ["dynamixel", "lx16a", "feetech"].contains(&protocol) {
+            Sim::start_with(protocol, dir, &["--ids", ids])
+        } else {
+            Sim::start(protocol, dir)
+        }
+    }
+
     /// With more `servoease sim` arguments.
     pub fn start_with(protocol: &str, dir: &Path, extra: &[&str]) -> Sim {
         let record = dir.join(format!("record-{protocol}.csv"));

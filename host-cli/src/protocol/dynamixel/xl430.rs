@@ -19,7 +19,7 @@
 //!   load, PWM, voltage, temperature, Moving and Moving Status follow it.
 
 use crate::device::table::{Area, Bound, Item, Order, Refused, Sign, Table};
-use crate::device::{Bus, Device, Physics, Reply, Servo};
+use crate::device::{Bus, Device, Physics, Reply, Servo, Setup};
 use servoease::proto::Decoder as _;
 use servoease::proto::dynamixel::{self, Packet, inst};
 use std::collections::BTreeMap;
@@ -382,11 +382,16 @@ pub struct Xl430Bus {
 }
 
 impl Xl430Bus {
-    /// One servo at each of `ids`, at factory settings.
-    pub fn new(ids: &[u8]) -> Self {
+    /// One servo at each of `setup.ids`, at factory settings.
+    pub fn new(setup: &Setup) -> Self {
+        let servo = |id| {
+            let mut s = Xl430::new(id);
+            s.servo.instant = setup.instant;
+            (id, s)
+        };
         Xl430Bus {
             dec: dynamixel::Decoder::new(),
-            servos: ids.iter().map(|&id| (id, Xl430::new(id))).collect(),
+            servos: setup.ids.iter().map(|&id| servo(id)).collect(),
             raw: Vec::new(),
         }
     }

@@ -21,7 +21,7 @@
 //!   current and Moving follow it.
 
 use crate::device::table::{Area, Item, Order, Sign, Table};
-use crate::device::{Bus, Device, Physics, Reply, Servo};
+use crate::device::{Bus, Device, Physics, Reply, Servo, Setup};
 use servoease::proto::Decoder as _;
 use servoease::proto::feetech::{self, Packet, Series};
 use std::collections::BTreeMap;
@@ -302,15 +302,17 @@ pub struct FeetechBus {
 }
 
 impl FeetechBus {
-    /// One servo of `series` at each of `ids`.
-    pub fn new(series: Series, ids: &[u8]) -> Self {
+    /// One servo of `series` at each of `setup.ids`.
+    pub fn new(series: Series, setup: &Setup) -> Self {
+        let servo = |id| {
+            let mut s = FeetechServo::new(series, id);
+            s.servo.instant = setup.instant;
+            (id, s)
+        };
         FeetechBus {
             dec: feetech::Decoder::new(),
             series,
-            servos: ids
-                .iter()
-                .map(|&id| (id, FeetechServo::new(series, id)))
-                .collect(),
+            servos: setup.ids.iter().map(|&id| servo(id)).collect(),
         }
     }
 }

@@ -19,7 +19,7 @@
 //!   a lone servo answers with its ID, gets no answer when several share
 //!   the bus (they would all answer at once).
 
-use crate::device::{Bus, Device, Physics, Reply, Servo};
+use crate::device::{Bus, Device, Physics, Reply, Servo, Setup};
 use servoease::proto::lx16a::{self, Frame};
 use std::collections::BTreeMap;
 
@@ -138,11 +138,16 @@ pub struct Lx16aBus {
 }
 
 impl Lx16aBus {
-    /// One servo at factory settings at each of `ids`.
-    pub fn new(ids: &[u8]) -> Self {
+    /// One servo at factory settings at each of `setup.ids`.
+    pub fn new(setup: &Setup) -> Self {
+        let servo = |id| {
+            let mut s = Lx16aServo::default();
+            s.servo.instant = setup.instant;
+            (id, s)
+        };
         Lx16aBus {
             dec: lx16a::Decoder::new(),
-            servos: ids.iter().map(|&id| (id, Lx16aServo::default())).collect(),
+            servos: setup.ids.iter().map(|&id| servo(id)).collect(),
         }
     }
 }

@@ -1,0 +1,171 @@
+//! The vendors' own Python SDKs drive `servoease sim` as they drive real
+//! servos: ROBOTIS's dynamixel-sdk, Feetech's feetech-servo-sdk and
+//! pylx16a, from PyPI (tests/sdk/requirements.txt), each running a
+//! script in tests/sdk/ that scans the bus, sets servos up, moves them,
+//! polls until they arrive, syncs reads and writes, and provokes the
+//! device's error replies. Each check in a script is an assert against the
+//! manual's figures; here the simulator's record is checked too.
+//!
+//! The SDKs live in target/sdk-venv, made by scripts/sdk-venv.sh (the test
+//! command runs it; a test runs it too when the venv is missing).
+
+mod common;
+
+use common::*;
+use std::path::{Path, PathBuf};
+use std::process::Command;
+use std::sync::{Mutex, OnceLock};
+use std::time::Duration;
+
+fn root() -> &'static Path {
+    Path::new(env!("CARGO_MANIFEST_DIR")).parent().unwrap()
+}
+
+/// The venv's Python, made once per run.
+fn python() -> PathBuf {
+    static MADE: OnceLock<PathBuf> = OnceLock::new();
+    MADE.get_or_init(|| {
+        let status = Command::new(root().join("scripts/sdk-venv.sh"))
+            .status()
+            .expect("running scripts/sdk-venv.sh");
+        assert!(
+            status.success(),
+            "scripts/sdk-venv.sh could not install the SDKs from PyPI"
+        );
+        root().join("target/sdk-venv/bin/python")
+    })
+    .clone()
+}
+
+/// The scripts are timed against the simulator's clock: one at a time.
+static ONE_AT_A_TIME: Mutex<()> = Mutex::new(());
+
+/// Runs `tests/sdk/SCRIPT PORT ARGS` against `servoease sim --protocol P
+/// SIM_ARGS`; returns the simulator's record.
+fn drive(protocol: &str, sim_args: &[&str], script: &str, args: &[&str]) -> Vec<Row> {
+    let _one = ONE_AT_A_TIME.lock().unwrap_or_else(|e| e.into_inner());
+    let py = python();
+    let dir = scratch(&format!("sdk-{protocol}-{}", sim_args.join("")));
+    let sim = Sim::start_with(protocol, &dir, sim_args);
+    let out = Command::new(py)
+        .arg(root().join("tests/sdk").join(script))
+        .arg(&sim.path)
+        .args(args)
+        .output()
+        .expect("running the SDK script");
+    let said = String::from_utf8_lossy(&out.stdout).into_owned();
+    assert!(
+        out.status.success() && said.contains("all checks held"),
+        "{script} failed:\n{said}\n{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    sim.wait(Duration::from_secs(5))
+}
+
+fn ids_of(rec: &[Row], command: &str) -> Vec<String> {
+    let mut v: Vec<String> = rec
+        .iter()
+        .filter(|r| r.command == command)
+        .map(|r| r.id.clone())
+        .collect();
+    v.sort();
+    v.dedup();
+    v
+}
+
+#[test]
+fn dynamixel_sdk_drives_a_bus_of_xl430s() {
+    let rec = drive(
+        "dynamixel",
+        &["--ids", "1,2,5"],
+        "dynamixel_xl430.py",
+        &["57600"],
+    );
+    // The scan asked IDs 0–7; only 1, 2 and 5 were there to answer.
+    assert_eq!(ids_of(&rec, "no_servo"), ["0", "3", "4", "6", "7"]);
+    // The goals the script sent, to the tick.
+    let goal = |id: &str| {
+        rec.iter()
+            .filter(|r| r.command == "goal_position" && r.id == id)
+            .map(|r| r.value.parse::<i64>().unwrap())
+            .last()
+    };
+    assert_eq!(goal("1"), Some(1000));
+    assert_eq!(goal("2"), Some(3000));
+    assert_eq!(goal("5"), Some(2100));
+    // The refused writes: EEPROM under torque, out of range, past a limit.
+    let refused: Vec<&str> = rec
+        .iter()
+        .filter(|r| r.command == "write_refused")
+        .map(|r| r.arg.as_str())
+        .collect();
+    assert_eq!(refused, ["error 0x07", "error 0x04", "error 0x06"]);
+    assert_eq!(rec.iter().filter(|r| r.command == "rejected").count(), 1);
+}
+
+#[test]
+fn feetech_sdk_drives_a_bus_of_sts3215s() {
+    let rec = drive(
+        "feetech",
+        &["--ids", "1,2,5"],
+        "feetech_sts3215.py",
+        &["1000000"],
+    );
+    assert_eq!(ids_of(&rec, "no_servo"), ["0", "3", "4", "6", "7"]);
+    let last = |cmd: &str, id: &str| {
+        rec.iter()
+            .filter(|r| r.command == cmd && r.id == id)
+            .map(|r| r.value.clone())
+            .last()
+    };
+    // Goal 3500 is written as sent; the servo holds it at its limit.
+    assert_eq!(last("goal_position", "2").as_deref(), Some("2500"));
+    assert_eq!(last("max_angle_limit", "2").as_deref(), Some("3000"));
+    assert_eq!(ids_of(&rec, "write_refused"), ["2"]);
+    assert_eq!(rec.iter().filter(|r| r.command == "rejected").count(), 1);
+}
+
+#[test]
+fn feetech_sdk_drives_an_scs0009_in_big_endian() {
+    let rec = drive(
+        "feetech",
+        &["--series", "scs"],
+        "feetech_sts3215.py",
+        &["1000000", "scs"],
+    );
+    let goals: Vec<&str> = rec
+        .iter()
+        .filter(|r| r.command == "goal_position")
+        .map(|r| r.value.as_str())
+        .collect();
+    assert_eq!(goals, ["1000"]);
+}
+
+#[test]
+fn pylx16a_drives_a_bus_of_lx16as() {
+    let rec = drive("lx16a", &["--ids", "1,2,5"], "lx16a.py", &[]);
+    assert_eq!(ids_of(&rec, "no_servo"), ["0", "3", "4", "6", "7"]);
+    // The constructor's reads, for each servo found.
+    for cmd in [
+        "angle_offset_read",
+        "angle_limit_read",
+        "vin_limit_read",
+        "temp_max_limit_read",
+        "or_motor_mode_read",
+        "load_or_unload_read",
+        "led_ctrl_read",
+        "led_error_read",
+    ] {
+        assert_eq!(ids_of(&rec, cmd), ["1", "2", "5"], "{cmd}");
+    }
+    let moves: Vec<(String, String)> = rec
+        .iter()
+        .filter(|r| r.command == "move_time_write")
+        .map(|r| (r.value.clone(), r.arg.clone()))
+        .collect();
+    // 180° in 800 ms, then 60° at once: 750 and 250 units of 0.24°.
+    assert_eq!(
+        moves,
+        [("750".into(), "800".into()), ("250".into(), "0".into())]
+    );
+}
