@@ -28,6 +28,13 @@ if [ ! -e /usr/share/fonts/truetype/dejavu/DejaVuSans.ttf ]; then
   apt_install fonts-dejavu-core
 fi
 
+if ! python3 -m venv --help >/dev/null 2>&1; then
+  step "apt: python3-venv (the vendors' SDKs run in a virtual environment)"
+  apt_install python3-venv
+fi
+step "python: the vendors' SDKs from PyPI into target/sdk-venv (tests/sdk/requirements.txt)"
+scripts/sdk-venv.sh
+
 step "cargo fmt --check"
 cargo fmt --all --check
 (cd examples/firmware && cargo fmt --check)

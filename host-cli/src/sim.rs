@@ -1,6 +1,7 @@
 //! Simulated controllers on pseudo-terminals: each protocol's device (in
 //! its protocol module) behind a serial line of a given baud rate, served
-//! until the client closes the port.
+//! until the client closes the port. [`Simulator`] starts one for your own
+//! tests.
 
 use crate::device::{Bus, Device, Reply, Setup};
 use crate::protocol::Protocol;
@@ -240,6 +241,136 @@ pub fn pty() -> Result<(serialport::TTYPort, String)> {
         .context("the pseudo-terminal has no device path")?;
     drop(slave);
     Ok((master, path))
+}
+
+/// A simulated controller for your own tests: configure it, [`start`] it
+/// on a fresh pseudo-terminal, and open its [`Running::path`] with your
+/// code exactly as you would open the real port.
+///
+/// Everything `servoease sim` does is here: the protocol (and its
+/// `[controller]` options, such as `series = "scs"` or `crc = true`), the
+/// line's baud rate, the IDs on a bus, servos without mass, and a record
+/// of every command the device decoded.
+///
+/// ```
+/// # fn main() -> anyhow::Result<()> {
+/// use servoease::proto::Decoder as _;
+/// use servoease::proto::dynamixel::{self, Packet};
+/// use servoease_cli::sim::Simulator;
+/// use std::io::{Read, Write};
+/// use std::time::Duration;
+///
+/// // Two XL430-W250s at IDs 1 and 2.
+/// let sim = Simulator::new("dynamixel").ids(&[1, 2]).start()?;
+/// let mut port = serialport::new(&sim.path, 57_600)
+///     .timeout(Duration::from_secs(1))
+///     .open()?;
+///
+/// // Your code under test would do this: read Model Number (address 0,
+/// // 2 bytes) of ID 2.
+/// let mut buf = [0u8; 64];
+/// let n = dynamixel::encode(&Packet::read(2, 0, 2), &mut buf)?;
+/// port.write_all(&buf[..n])?;
+///
+/// // The status comes back after the servo's Return Delay Time.
+/// let mut dec = dynamixel::Decoder::new();
+/// let mut status = None;
+/// while status.is_none() {
+///     let mut b = [0u8; 1];
+///     port.read_exact(&mut b)?;
+///     status = dec.push(b[0]);
+/// }
+/// let status = status.unwrap()?;
+/// assert_eq!(status.id, 2);
+/// assert_eq!(status.as_status(), Some((0, &[0x24, 0x04][..]))); // 1060
+///
+/// drop(port);
+/// let (decoded, rejected) = sim.stop()?;
+/// assert_eq!((decoded, rejected), (1, 0));
+/// # Ok(())
+/// # }
+/// ```
+///
+/// [`start`]: Simulator::start
+#[derive(Debug, Clone)]
+pub struct Simulator {
+    protocol: String,
+    options: toml::Table,
+    baud: Option<u32>,
+    setup: Setup,
+    record: Option<std::path::PathBuf>,
+}
+
+impl Simulator {
+    /// The simulated device of `protocol` (`maestro`, `ssc32`,
+    /// `dynamixel`, `lx16a`, `feetech`, `link`), at its default baud
+    /// rate, a bus holding one servo at ID 1.
+    pub fn new(protocol: &str) -> Self {
+        Simulator {
+            protocol: protocol.to_string(),
+            options: toml::Table::new(),
+            baud: None,
+            setup: Setup::default(),
+            record: None,
+        }
+    }
+
+    /// A `[controller]` option, as a motion file gives it: `series`
+    /// (feetech), `crc`, `variant`, `device` (maestro).
+    pub fn option(mut self, key: &str, value: impl Into<toml::Value>) -> Self {
+        self.options.insert(key.to_string(), value.into());
+        self
+    }
+
+    /// The line's baud rate.
+    pub fn baud(mut self, baud: u32) -> Self {
+        self.baud = Some(baud);
+        self
+    }
+
+    /// The IDs on a bus of servos; the others stay silent.
+    pub fn ids(mut self, ids: &[u8]) -> Self {
+        self.setup.ids = ids.to_vec();
+        self
+    }
+
+    /// Servos reach each goal at once (for tests of what is sent rather
+    /// than of motion).
+    pub fn instant(mut self, instant: bool) -> Self {
+        self.setup.instant = instant;
+        self
+    }
+
+    /// Records every decoded command to a CSV file (`t, command, id,
+    /// value, arg`).
+    pub fn record(mut self, path: impl Into<std::path::PathBuf>) -> Self {
+        self.record = Some(path.into());
+        self
+    }
+
+    /// Starts it on a fresh pseudo-terminal.
+    ///
+    /// # Errors
+    /// An unknown protocol, an option or baud rate it does not take, an ID
+    /// past its highest, or no pseudo-terminal.
+    pub fn start(self) -> Result<Running> {
+        let (info, protocol) = crate::protocol::configure(&self.protocol, self.options)
+            .map_err(|e| anyhow::anyhow!("{}: {}", e.key, e.message))?;
+        let baud = match self.baud {
+            None => info.default_baud,
+            Some(b) => info
+                .check_baud(i64::from(b))
+                .map_err(|why| anyhow::anyhow!("baud: {why}"))?,
+        };
+        if let Some(id) = self.setup.ids.iter().find(|&&id| id > info.max_channel) {
+            anyhow::bail!(
+                "ids: {id} is not a {} ID (0 to {})",
+                info.name,
+                info.max_channel
+            );
+        }
+        Running::start(protocol.as_ref(), baud, &self.setup, self.record.as_deref())
+    }
 }
 
 /// A simulator on a fresh pseudo-terminal: the path a client opens, and a

@@ -8,6 +8,13 @@
 //!
 //! The SDKs live in target/sdk-venv, made by scripts/sdk-venv.sh (the test
 //! command runs it; a test runs it too when the venv is missing).
+#![allow(
+    clippy::unwrap_used,
+    clippy::expect_used,
+    clippy::panic,
+    clippy::indexing_slicing,
+    missing_docs
+)]
 
 mod common;
 
@@ -88,7 +95,7 @@ fn dynamixel_sdk_drives_a_bus_of_xl430s() {
         rec.iter()
             .filter(|r| r.command == "goal_position" && r.id == id)
             .map(|r| r.value.parse::<i64>().unwrap())
-            .last()
+            .next_back()
     };
     assert_eq!(goal("1"), Some(1000));
     assert_eq!(goal("2"), Some(3000));
@@ -116,7 +123,7 @@ fn feetech_sdk_drives_a_bus_of_sts3215s() {
         rec.iter()
             .filter(|r| r.command == cmd && r.id == id)
             .map(|r| r.value.clone())
-            .last()
+            .next_back()
     };
     // Goal 3500 is written as sent; the servo holds it at its limit.
     assert_eq!(last("goal_position", "2").as_deref(), Some("2500"));
@@ -167,5 +174,38 @@ fn pylx16a_drives_a_bus_of_lx16as() {
     assert_eq!(
         moves,
         [("750".into(), "800".into()), ("250".into(), "0".into())]
+    );
+}
+
+#[test]
+fn the_readmes_python_example_runs() {
+    let _one = ONE_AT_A_TIME.lock().unwrap_or_else(|e| e.into_inner());
+    let readme = std::fs::read_to_string(root().join("README.md")).unwrap();
+    let section = readme
+        .split("## Use the simulator in your own tests")
+        .nth(1)
+        .expect("the README's section");
+    let code = section
+        .split("```python\n")
+        .nth(1)
+        .and_then(|s| s.split("```").next())
+        .expect("its Python example");
+    let dir = scratch("readme-python");
+    let script = dir.join("example.py");
+    std::fs::write(&script, code).unwrap();
+    // `servoease` on the PATH, as the example says.
+    let path = std::env::var_os("PATH").unwrap_or_default();
+    let mut dirs = vec![bin().parent().unwrap().to_path_buf()];
+    dirs.extend(std::env::split_paths(&path));
+    let out = Command::new(python())
+        .arg(&script)
+        .env("PATH", std::env::join_paths(dirs).unwrap())
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}{}",
+        String::from_utf8_lossy(&out.stdout),
+        String::from_utf8_lossy(&out.stderr)
     );
 }

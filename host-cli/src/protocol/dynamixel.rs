@@ -185,7 +185,7 @@ mod tests {
             dev.receive(0.5, b, &mut bus, &mut reply);
         }
         let mut done = false;
-        for b in reply.to_vec() {
+        for b in reply.iter().copied() {
             done = r.push(b);
         }
         assert!(done);

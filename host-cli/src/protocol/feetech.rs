@@ -191,7 +191,7 @@ mod tests {
         let sum = !body.iter().map(|&b| u32::from(b)).sum::<u32>() as u8;
         assert_eq!(*reply, [0xFF, 0xFF, 2, 4, 0, 0x03, 0xFF, sum]);
         let mut done = false;
-        for b in reply.to_vec() {
+        for b in reply.iter().copied() {
             done = r.push(b);
         }
         assert!(done);

@@ -481,7 +481,7 @@ impl Xl430Bus {
                 };
                 let r = self.servos.get_mut(&id).map(|s| s.read(t, addr, len));
                 let r = r.unwrap_or(Err(err::ACCESS));
-                self.rec_read(t, bus, id, addr, len, r.as_deref().ok(), "");
+                self.rec_read(t, bus, id, (addr, len), r.as_deref().ok(), "");
                 self.answer(id, 1, r, reply);
             }
             inst::WRITE | more::REG_WRITE => {
@@ -592,7 +592,7 @@ impl Xl430Bus {
                         continue;
                     };
                     let r = s.read(t, addr, len);
-                    self.rec_read(t, bus, id, addr, len, r.as_deref().ok(), how);
+                    self.rec_read(t, bus, id, (addr, len), r.as_deref().ok(), how);
                     self.answer(id, 1, r, reply);
                 }
             }
@@ -661,8 +661,7 @@ impl Xl430Bus {
         t: f64,
         bus: &mut Bus,
         id: u8,
-        addr: u16,
-        len: u16,
+        (addr, len): (u16, u16),
         data: Option<&[u8]>,
         how: &str,
     ) {

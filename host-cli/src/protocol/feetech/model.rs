@@ -371,7 +371,7 @@ impl FeetechBus {
                     return bus.rec(t, "read", id, "", "bad length: no answer");
                 };
                 let data = self.servos.get_mut(&id).and_then(|s| s.read(t, addr, len));
-                self.rec_read(t, bus, id, addr, len, data.as_deref(), "");
+                self.rec_read(t, bus, id, (addr, len), data.as_deref(), "");
                 if data.is_some() {
                     self.answer(id, true, data, reply);
                 }
@@ -421,7 +421,7 @@ impl FeetechBus {
                 };
                 for &id in params.get(2..).unwrap_or(&[]) {
                     let data = self.servos.get_mut(&id).and_then(|s| s.read(t, addr, len));
-                    self.rec_read(t, bus, id, addr, len, data.as_deref(), "sync");
+                    self.rec_read(t, bus, id, (addr, len), data.as_deref(), "sync");
                     if data.is_some() {
                         self.answer(id, true, data, reply);
                     }
@@ -469,14 +469,12 @@ impl FeetechBus {
         }
     }
 
-    #[allow(clippy::too_many_arguments)]
     fn rec_read(
         &self,
         t: f64,
         bus: &mut Bus,
         id: u8,
-        addr: u16,
-        len: u16,
+        (addr, len): (u16, u16),
         data: Option<&[u8]>,
         how: &str,
     ) {
