@@ -922,3 +922,37 @@ fn more_moves_than_the_documented_cap_are_refused_before_parsing_them() {
         stderr(&out)
     );
 }
+
+#[test]
+fn sim_ids_are_checked_before_anything_starts() {
+    for (args, want) in [
+        (
+            &["--protocol", "maestro", "--ids", "1"][..],
+            "--ids applies to bus servos (dynamixel, lx16a, feetech); a maestro has its own channels",
+        ),
+        (
+            &["--protocol", "dynamixel", "--ids", "1,253"][..],
+            "--ids: 253 is not a dynamixel servo ID (0 to 252)",
+        ),
+        (
+            &["--protocol", "lx16a", "--ids", "5-2"][..],
+            "5-2 runs backwards",
+        ),
+        (
+            &["--protocol", "feetech", "--ids", "1,2,1"][..],
+            "1 is given twice",
+        ),
+        (
+            &["--protocol", "feetech", "--ids", "one"][..],
+            "\"one\" is not an ID (0 to 253)",
+        ),
+    ] {
+        let mut a = vec!["sim"];
+        a.extend(args);
+        let out = run(&a);
+        let err = stderr(&out);
+        assert_eq!(out.status.code(), Some(2), "{args:?}: {err}");
+        assert!(err.contains(want), "{args:?}: {err}");
+        assert!(out.stdout.is_empty(), "{args:?}: no port was opened");
+    }
+}

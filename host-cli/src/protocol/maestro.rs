@@ -397,5 +397,27 @@ mod tests {
         }
         assert_eq!(*reply, [0x10, 0x00]);
         assert_eq!(bus.rejected, 1);
+        // Channel 12 is not on a Mini Maestro 12: ignored, bit 4 again.
+        reply.clear();
+        for b in [0x84, 12, 0x70, 0x2E, 0x90, 12, 0xA1] {
+            dev.receive(0.0, b, &mut bus, &mut reply);
+        }
+        assert_eq!(*reply, [0, 0, 0x10, 0x00]);
+        // Speed 10 (0.25 µs / 10 ms: 1000 quarter-µs/s) from 6000 to 7000:
+        // 1 s, the position stepping on the 10 ms grid.
+        reply.clear();
+        for b in [0x87, 3, 10, 0, 0x84, 3, 0x58, 0x36] {
+            dev.receive(1.0, b, &mut bus, &mut reply);
+        }
+        for b in [0x90, 3] {
+            dev.receive(1.5049, b, &mut bus, &mut reply);
+        }
+        assert_eq!(u16::from_le_bytes([reply[0], reply[1]]), 6500);
+        // Target 0 switches it off: Get Position says 0 at once.
+        reply.clear();
+        for b in [0x84, 3, 0, 0, 0x90, 3] {
+            dev.receive(1.6, b, &mut bus, &mut reply);
+        }
+        assert_eq!(*reply, [0, 0]);
     }
 }

@@ -183,4 +183,28 @@ mod tests {
         assert_eq!(r.finish().positions, [(0, 1500), (5, 2250)]);
         assert!(Ssc32.off(&[0], &mut out).is_none());
     }
+
+    #[test]
+    fn a_group_arrives_together_and_ver_names_the_firmware() {
+        let mut dev = Ssc32.device(&crate::device::Setup::default());
+        let mut bus = Bus::new(None).unwrap();
+        let mut reply = Reply::default();
+        let mut send = |t: f64, line: &[u8], reply: &mut Reply| {
+            for &b in line {
+                dev.receive(t, b, &mut bus, reply);
+            }
+        };
+        send(0.0, b"#0P1000#1P1000\r", &mut reply);
+        // 1000 µs at 1000 µs/s and 500 µs at 2000 µs/s: both take 1 s,
+        // the slower's time, so halfway both are halfway.
+        send(1.0, b"#0P2000S1000#1P1500S2000\r", &mut reply);
+        send(1.5, b"QP0 QP1\r", &mut reply);
+        assert_eq!(*reply, [150, 125]);
+        reply.clear();
+        send(1.5, b"Q\r", &mut reply);
+        send(2.01, b"Q\r", &mut reply);
+        send(2.01, b"VER\r", &mut reply);
+        assert_eq!(&reply[..2], b"+.");
+        assert_eq!(&reply[2..], VERSION);
+    }
 }

@@ -500,3 +500,89 @@ impl FeetechBus {
         status(id, s.table.get(65) as u8, &data.unwrap_or_default(), reply);
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// `FF FF ID LEN INST params… ~sum` by hand.
+    fn frame(id: u8, inst: u8, params: &[u8]) -> Vec<u8> {
+        let mut body = vec![id, (params.len() + 2) as u8, inst];
+        body.extend_from_slice(params);
+        let sum = !body.iter().map(|&b| u32::from(b)).sum::<u32>() as u8;
+        let mut f = vec![0xFF, 0xFF];
+        f.extend_from_slice(&body);
+        f.push(sum);
+        f
+    }
+
+    fn feed(dev: &mut FeetechBus, t: f64, bytes: &[u8]) -> Vec<Vec<u8>> {
+        let mut bus = Bus::new(None).unwrap();
+        let mut reply = Reply::default();
+        for &b in bytes {
+            dev.receive(t, b, &mut bus, &mut reply);
+        }
+        reply.take().into_iter().map(|(_, b)| b).collect()
+    }
+
+    fn bus(series: Series, ids: &[u8]) -> FeetechBus {
+        FeetechBus::new(
+            series,
+            &Setup {
+                ids: ids.to_vec(),
+                instant: false,
+            },
+        )
+    }
+
+    #[test]
+    fn ping_and_model_number_in_each_series_byte_order() {
+        let mut sts = bus(Series::Sts, &[1, 2]);
+        assert_eq!(feed(&mut sts, 0.0, &frame(1, 1, &[])), [frame(1, 0, &[])]);
+        assert!(feed(&mut sts, 0.0, &frame(3, 1, &[])).is_empty());
+        // Model Number, address 3: 777 = 0x0309 low byte first.
+        assert_eq!(
+            feed(&mut sts, 0.0, &frame(2, 2, &[3, 2])),
+            [frame(2, 0, &[0x09, 0x03])]
+        );
+        let mut scs = bus(Series::Scs, &[1]);
+        // 1284 = 0x0504 high byte first.
+        assert_eq!(
+            feed(&mut scs, 0.0, &frame(1, 2, &[3, 2])),
+            [frame(1, 0, &[0x05, 0x04])]
+        );
+        // Sync Read, STS only: each servo in the order asked.
+        assert_eq!(
+            feed(&mut sts, 0.0, &frame(0xFE, 0x82, &[5, 1, 2, 1])),
+            [frame(2, 0, &[2]), frame(1, 0, &[1])]
+        );
+        assert!(feed(&mut scs, 0.0, &frame(0xFE, 0x82, &[5, 1, 1])).is_empty());
+        // A bad checksum, or an unknown instruction: silence.
+        let mut bad = frame(1, 1, &[]);
+        *bad.last_mut().unwrap() ^= 1;
+        assert!(feed(&mut sts, 0.0, &bad).is_empty());
+        assert!(feed(&mut sts, 0.0, &frame(1, 0x42, &[])).is_empty());
+    }
+
+    #[test]
+    fn a_move_runs_at_goal_speed_with_its_acceleration() {
+        let mut dev = bus(Series::Sts, &[1]);
+        feed(&mut dev, 0.0, &frame(1, 3, &[40, 1])); // torque on
+        feed(&mut dev, 0.0, &frame(1, 3, &[41, 20])); // 2000 steps/s²
+        feed(&mut dev, 0.0, &frame(1, 3, &[46, 0xE8, 0x03])); // 1000 steps/s
+        feed(&mut dev, 0.0, &frame(1, 3, &[42, 0xF0, 0x0A])); // goal 2800
+        // 752 steps: ramps of 0.5 s (250 steps each), 252 steps of cruise.
+        let total = 0.5 + 252.0 / 1000.0 + 0.5;
+        let pos = |dev: &mut FeetechBus, t: f64| {
+            let r = feed(dev, t, &frame(1, 2, &[56, 2]));
+            i32::from(u16::from_le_bytes([r[0][5], r[0][6]]))
+        };
+        assert_eq!(pos(&mut dev, 0.25), 2048 + 63); // ½·2000·0.25²
+        assert_eq!(pos(&mut dev, total / 2.0), 2424);
+        assert_eq!(pos(&mut dev, total + 0.01), 2800);
+        // The limits hold a goal past them.
+        feed(&mut dev, 2.0, &frame(1, 3, &[11, 0xB8, 0x0B])); // max 3000
+        feed(&mut dev, 2.0, &frame(1, 3, &[42, 0xAC, 0x0D])); // goal 3500
+        assert_eq!(pos(&mut dev, 9.0), 3000);
+    }
+}

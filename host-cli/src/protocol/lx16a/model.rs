@@ -391,3 +391,58 @@ impl Lx16aBus {
         }
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn frame(id: u8, command: u8, params: &[u8]) -> Vec<u8> {
+        let mut b = [0u8; 16];
+        let n = Frame::new(id, command, params)
+            .unwrap()
+            .encode(&mut b)
+            .unwrap();
+        b[..n].to_vec()
+    }
+
+    fn feed(dev: &mut Lx16aBus, t: f64, bytes: &[u8]) -> Vec<u8> {
+        let mut bus = Bus::new(None).unwrap();
+        let mut reply = Reply::default();
+        for &b in bytes {
+            dev.receive(t, b, &mut bus, &mut reply);
+        }
+        reply.to_vec()
+    }
+
+    #[test]
+    fn reads_answer_with_their_own_command_and_moves_take_their_time() {
+        let mut dev = Lx16aBus::new(&Setup {
+            ids: vec![1],
+            instant: false,
+        });
+        // SERVO_TEMP_READ: 55 55 01 04 1A 1C ~(01+04+1A+1C)=0xC4.
+        assert_eq!(
+            feed(&mut dev, 0.0, &frame(1, 26, &[])),
+            [0x55, 0x55, 1, 4, 26, 28, 0xC4]
+        );
+        assert!(feed(&mut dev, 0.0, &frame(2, 26, &[])).is_empty());
+        // To 1000 in 1000 ms: linear, halfway at 750.
+        feed(&mut dev, 0.0, &frame(1, 1, &[0xE8, 0x03, 0xE8, 0x03]));
+        let pos = |dev: &mut Lx16aBus, t: f64| {
+            let r = feed(dev, t, &frame(1, 28, &[]));
+            i16::from_le_bytes([r[5], r[6]])
+        };
+        assert_eq!(pos(&mut dev, 0.5), 750);
+        assert_eq!(pos(&mut dev, 1.0), 1000);
+        // Back to 500 in 0 ms: no faster than 1562.5 units/s, 0.32 s.
+        feed(&mut dev, 2.0, &frame(1, 1, &[0xF4, 0x01, 0, 0]));
+        assert_eq!(pos(&mut dev, 2.16), 750);
+        assert_eq!(pos(&mut dev, 2.32), 500);
+        // Angle limits out of order are ignored; in order, kept.
+        feed(&mut dev, 3.0, &frame(1, 20, &[0xE8, 0x03, 0, 0]));
+        assert_eq!(
+            feed(&mut dev, 3.0, &frame(1, 21, &[])),
+            frame(1, 21, &[0, 0, 0xE8, 0x03])
+        );
+    }
+}
