@@ -40,8 +40,10 @@ impl Sim {
         let info = protocol.info();
         let mut bus = Bus::new(record)?;
         bus.instant = setup.instant;
+        let mut device = protocol.device(setup);
+        device.line(baud);
         Ok(Sim {
-            device: protocol.device(setup),
+            device,
             bus,
             baud,
             reply_delay: info.reply_delay,

@@ -17,6 +17,11 @@ pub trait Device: Send {
     /// One byte that finished arriving at `t` (seconds since the simulator
     /// started).
     fn receive(&mut self, t: f64, byte: u8, bus: &mut Bus, reply: &mut Reply);
+
+    /// The line runs at `baud`: servos whose Baud Rate item can say so
+    /// start at that setting, and one set to another rate no longer hears
+    /// the line.
+    fn line(&mut self, _baud: u32) {}
 }
 
 /// What a simulated device holds, beyond its protocol's options.

@@ -371,8 +371,15 @@ impl Xl430 {
     }
 }
 
+/// The Baud Rate item's settings (e-Manual, address 8).
+const BAUDS: [u32; 8] = [
+    9600, 57_600, 115_200, 1_000_000, 2_000_000, 3_000_000, 4_000_000, 4_500_000,
+];
+
 /// A bus of simulated XL430-W250s.
 pub struct Xl430Bus {
+    /// The line's Baud Rate setting (`None`: a rate the servo cannot take).
+    line: Option<i32>,
     dec: dynamixel::Decoder,
     /// Its servos by ID.
     pub servos: BTreeMap<u8, Xl430>,
@@ -390,6 +397,7 @@ impl Xl430Bus {
             (id, s)
         };
         Xl430Bus {
+            line: Some(1),
             dec: dynamixel::Decoder::new(),
             servos: setup.ids.iter().map(|&id| servo(id)).collect(),
             raw: Vec::new(),
@@ -398,6 +406,13 @@ impl Xl430Bus {
 }
 
 impl Device for Xl430Bus {
+    fn line(&mut self, baud: u32) {
+        self.line = BAUDS.iter().position(|&b| b == baud).map(|k| k as i32);
+        for s in self.servos.values_mut() {
+            s.table.set(at::BAUD, self.line.unwrap_or(1));
+        }
+    }
+
     fn receive(&mut self, t: f64, byte: u8, bus: &mut Bus, reply: &mut Reply) {
         if self.raw.len() < 1024 {
             self.raw.push(byte);
@@ -455,12 +470,25 @@ impl Xl430Bus {
         let id = p.id;
         let broadcast = id == dynamixel::BROADCAST;
         let params = p.params.as_slice();
+        // Servos set to another baud rate than the line's hear noise.
+        let line = self.line;
+        let hears = |s: &Xl430| Some(s.table.get(at::BAUD)) == line;
+        let deaf: Vec<u8> = self
+            .servos
+            .iter()
+            .filter(|(_, s)| !hears(s))
+            .map(|(&id, _)| id)
+            .collect();
         let ids: Vec<u8> = if broadcast {
-            self.servos.keys().copied().collect()
-        } else if self.servos.contains_key(&id) {
+            self.servos
+                .keys()
+                .filter(|i| !deaf.contains(i))
+                .copied()
+                .collect()
+        } else if self.servos.contains_key(&id) && !deaf.contains(&id) {
             vec![id]
         } else {
-            // Not on the bus: silence.
+            // Not on the bus, or not at this rate: silence.
             bus.rec(t, "no_servo", id, p.instruction, "");
             return;
         };
@@ -588,7 +616,7 @@ impl Xl430Bus {
                     "bulk"
                 };
                 for (id, addr, len) in asks {
-                    let Some(s) = self.servos.get_mut(&id) else {
+                    let Some(s) = self.servos.get_mut(&id).filter(|_| !deaf.contains(&id)) else {
                         continue;
                     };
                     let r = s.read(t, addr, len);
@@ -621,7 +649,7 @@ impl Xl430Bus {
                     v
                 };
                 for (id, addr, data) in blocks {
-                    if self.servos.contains_key(&id) {
+                    if self.servos.contains_key(&id) && !deaf.contains(&id) {
                         let _ = self.write(t, bus, id, addr, &data);
                     }
                 }
@@ -843,6 +871,21 @@ mod tests {
         assert_eq!(moving(&mut dev, total - 0.01), 1);
         assert_eq!(moving(&mut dev, total + 0.01), 0);
         assert_eq!(at(&mut dev, total + 0.01), 3072);
+    }
+
+    #[test]
+    fn baud_rate_says_the_lines_and_a_new_one_leaves_the_line() {
+        let mut dev = bus(&[1, 2]);
+        dev.line(1_000_000);
+        let r = feed(&mut dev, 0.0, &packet(1, 0x02, &[8, 0, 1, 0]));
+        assert_eq!(r[0].1, status_of(1, 0, &[3])); // 3: 1 Mbps
+        // Set to 57600: answered at the old rate, then deaf to this line.
+        let r = feed(&mut dev, 0.0, &packet(1, 0x03, &[8, 0, 1]));
+        assert_eq!(r[0].1, status_of(1, 0, &[]));
+        assert!(feed(&mut dev, 0.0, &packet(1, 0x01, &[])).is_empty());
+        let r = feed(&mut dev, 0.0, &packet(0xFE, 0x01, &[]));
+        assert_eq!(r.len(), 1);
+        assert_eq!(r[0].1[4], 2);
     }
 
     #[test]

@@ -45,6 +45,7 @@ mod inst {
 /// Addresses the model uses (the same on both series but where noted).
 mod at {
     pub(super) const ID: u16 = 5;
+    pub(super) const BAUD: u16 = 6;
     pub(super) const RETURN_DELAY: u16 = 7;
     pub(super) const STATUS_LEVEL: u16 = 8;
     pub(super) const MIN_ANGLE: u16 = 9;
@@ -293,8 +294,15 @@ impl FeetechServo {
     }
 }
 
+/// The Baud Rate item's settings (address 6).
+const BAUDS: [u32; 8] = [
+    1_000_000, 500_000, 250_000, 128_000, 115_200, 76_800, 57_600, 38_400,
+];
+
 /// A bus of simulated Feetech servos of one series.
 pub struct FeetechBus {
+    /// The line's Baud Rate setting (`None`: a rate the servo cannot take).
+    line: Option<i32>,
     dec: feetech::Decoder,
     series: Series,
     /// Its servos by ID.
@@ -310,6 +318,7 @@ impl FeetechBus {
             (id, s)
         };
         FeetechBus {
+            line: Some(0),
             dec: feetech::Decoder::new(),
             series,
             servos: setup.ids.iter().map(|&id| servo(id)).collect(),
@@ -318,6 +327,13 @@ impl FeetechBus {
 }
 
 impl Device for FeetechBus {
+    fn line(&mut self, baud: u32) {
+        self.line = BAUDS.iter().position(|&b| b == baud).map(|k| k as i32);
+        for s in self.servos.values_mut() {
+            s.table.set(at::BAUD, self.line.unwrap_or(0));
+        }
+    }
+
     fn receive(&mut self, t: f64, byte: u8, bus: &mut Bus, reply: &mut Reply) {
         let mut got = None;
         self.dec.feed(&[byte], |r| got = Some(r));
@@ -351,12 +367,16 @@ impl FeetechBus {
         let id = p.id;
         let broadcast = id == feetech::BROADCAST;
         let params = p.params.as_slice();
-        if !broadcast && !self.servos.contains_key(&id) {
+        // Servos set to another baud rate than the line's hear noise.
+        let line = self.line;
+        let hears = |s: &FeetechServo| Some(s.table.get(at::BAUD)) == line;
+        if !broadcast && !self.servos.get(&id).is_some_and(hears) {
             bus.rec(t, "no_servo", id, p.instruction, "");
             return;
         }
         let ids: Vec<u8> = if broadcast {
-            self.servos.keys().copied().collect()
+            let all = self.servos.iter();
+            all.filter(|(_, s)| hears(s)).map(|(&id, _)| id).collect()
         } else {
             vec![id]
         };
@@ -420,6 +440,9 @@ impl FeetechBus {
                     return;
                 };
                 for &id in params.get(2..).unwrap_or(&[]) {
+                    if !ids.contains(&id) {
+                        continue;
+                    }
                     let data = self.servos.get_mut(&id).and_then(|s| s.read(t, addr, len));
                     self.rec_read(t, bus, id, (addr, len), data.as_deref(), "sync");
                     if data.is_some() {
@@ -438,7 +461,7 @@ impl FeetechBus {
                     .filter_map(|c| Some((*c.first()?, c.get(1..)?.to_vec())))
                     .collect();
                 for (id, data) in blocks {
-                    if self.servos.contains_key(&id) {
+                    if ids.contains(&id) {
                         self.write(t, bus, id, addr, &data);
                     }
                 }
