@@ -24,6 +24,17 @@ pub trait Device: Send {
     fn line(&mut self, _baud: u32) {}
 }
 
+/// Moves the servo at `id` in `servos` to `new` (a write of its ID),
+/// unless another is there.
+pub fn rekey<S>(servos: &mut BTreeMap<u8, S>, id: u8, new: u8) {
+    if new != id
+        && !servos.contains_key(&new)
+        && let Some(s) = servos.remove(&id)
+    {
+        servos.insert(new, s);
+    }
+}
+
 /// What a simulated device holds, beyond its protocol's options.
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub struct Setup {

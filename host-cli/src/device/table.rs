@@ -117,6 +117,19 @@ impl Item {
     pub const fn signed(self, sign: Sign) -> Self {
         Item { sign, ..self }
     }
+
+    /// Its name as a simulator's record spells it: `Goal Position` is
+    /// `goal_position`, `Secondary(Shadow) ID` `secondary_shadow_id`.
+    pub fn record_name(&self) -> String {
+        let mut out = String::new();
+        for w in self.name.split([' ', '(', ')']).filter(|w| !w.is_empty()) {
+            if !out.is_empty() {
+                out.push('_');
+            }
+            out.push_str(&w.to_ascii_lowercase());
+        }
+        out
+    }
 }
 
 /// Byte order of multi-byte items.
@@ -311,6 +324,13 @@ mod tests {
         Item::rw(120, 2, "Offset", Area::Ram, 0, -2047, 2047).signed(Sign::Bit(11)),
         Item::rw(122, 4, "Velocity", Area::Ram, 0, -1023, 1023).signed(Sign::Twos),
     ];
+
+    #[test]
+    fn record_names_are_snake_case() {
+        assert_eq!(ITEMS[4].record_name(), "goal_position");
+        let shadow = Item::rw(12, 1, "Secondary(Shadow) ID", Area::Eeprom, 255, 0, 255);
+        assert_eq!(shadow.record_name(), "secondary_shadow_id");
+    }
 
     #[test]
     fn items_read_as_their_bytes_in_either_order() {

@@ -122,7 +122,7 @@ mod tests {
     use super::*;
 
     /// CRC-16 of the e-Manual (polynomial 0x8005, MSB first), bit by bit.
-    fn crc(data: &[u8]) -> u16 {
+    pub(crate) fn crc(data: &[u8]) -> u16 {
         let mut c = 0u16;
         for &b in data {
             c ^= u16::from(b) << 8;

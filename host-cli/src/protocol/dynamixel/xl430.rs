@@ -455,16 +455,6 @@ fn word(p: &[u8], i: usize) -> Option<u16> {
     Some(u16::from_le_bytes([*p.get(i)?, *p.get(i + 1)?]))
 }
 
-/// How the record names a write of `item`: its name in snake case.
-fn name_of(item: &Item) -> String {
-    item.name
-        .to_ascii_lowercase()
-        .replace(['(', ')'], "_")
-        .replace(' ', "_")
-        .trim_end_matches('_')
-        .to_string()
-}
-
 impl Xl430Bus {
     fn packet(&mut self, t: f64, p: &Packet, bus: &mut Bus, reply: &mut Reply) {
         let id = p.id;
@@ -672,7 +662,7 @@ impl Xl430Bus {
             Ok(items) => {
                 for item in items {
                     let v = s.table.get(item.addr);
-                    bus.rec(t, &name_of(item), id, v, "");
+                    bus.rec(t, &item.record_name(), id, v, "");
                 }
                 self.rekey(id);
                 Ok(())
@@ -721,40 +711,17 @@ impl Xl430Bus {
 
     /// Moves servo `id` to the ID its table now holds.
     fn rekey(&mut self, id: u8) {
-        let Some(new) = self
-            .servos
-            .get(&id)
-            .and_then(|s| u8::try_from(s.table.get(at::ID)).ok())
-        else {
-            return;
-        };
-        if new != id
-            && let Some(s) = self.servos.remove(&id)
-        {
-            self.servos.insert(new, s);
+        let new = self.servos.get(&id).map(|s| s.table.get(at::ID));
+        if let Some(new) = new.and_then(|n| u8::try_from(n).ok()) {
+            crate::device::rekey(&mut self.servos, id, new);
         }
     }
 }
 
 #[cfg(test)]
 mod tests {
+    use super::super::tests::crc;
     use super::*;
-
-    /// CRC-16 of the e-Manual (polynomial 0x8005, MSB first), bit by bit.
-    fn crc(data: &[u8]) -> u16 {
-        let mut c = 0u16;
-        for &b in data {
-            c ^= u16::from(b) << 8;
-            for _ in 0..8 {
-                c = if c & 0x8000 != 0 {
-                    (c << 1) ^ 0x8005
-                } else {
-                    c << 1
-                };
-            }
-        }
-        c
-    }
 
     /// An instruction packet by hand: header, ID, length, instruction,
     /// parameters, CRC.

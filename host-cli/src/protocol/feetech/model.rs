@@ -357,11 +357,6 @@ fn status(id: u8, error: u8, data: &[u8], reply: &mut Reply) {
     }
 }
 
-/// How the record names a write of `item`.
-fn name_of(item: &Item) -> String {
-    item.name.to_ascii_lowercase().replace(' ', "_")
-}
-
 impl FeetechBus {
     fn packet(&mut self, t: f64, p: &Packet, bus: &mut Bus, reply: &mut Reply) {
         let id = p.id;
@@ -477,15 +472,12 @@ impl FeetechBus {
         match s.write(t, addr, data) {
             Ok(items) => {
                 for item in items {
-                    bus.rec(t, &name_of(item), id, s.table.get(item.addr), "");
+                    bus.rec(t, &item.record_name(), id, s.table.get(item.addr), "");
                 }
                 // A new ID moves the servo.
                 let new = s.table.get(at::ID);
-                if let Ok(new) = u8::try_from(new)
-                    && new != id
-                    && let Some(s) = self.servos.remove(&id)
-                {
-                    self.servos.insert(new, s);
+                if let Ok(new) = u8::try_from(new) {
+                    crate::device::rekey(&mut self.servos, id, new);
                 }
             }
             Err(()) => bus.rec(t, "write_refused", id, addr, data.len()),

@@ -382,11 +382,8 @@ impl Lx16aBus {
             if let Some(name) = name {
                 bus.rec(t, name, id, "", "");
             }
-            if let Some(n) = new_id
-                && n != id
-                && let Some(s) = self.servos.remove(&id)
-            {
-                self.servos.insert(n, s);
+            if let Some(n) = new_id {
+                crate::device::rekey(&mut self.servos, id, n);
             }
         }
     }
