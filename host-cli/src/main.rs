@@ -5,12 +5,12 @@ use servoease_cli::motion;
 use servoease_cli::output::{self, Format};
 use servoease_cli::protocol;
 use servoease_cli::stream::{self, OnStop, Outcome, Pacing, Target};
-use servoease_cli::{EXIT_INTERRUPTED, EXIT_PORT, EXIT_USAGE, ports, sim};
-use std::io::{IsTerminal, Write};
+use servoease_cli::{EXIT_INTERRUPTED, EXIT_PORT, EXIT_USAGE, ports};
+use std::io::IsTerminal;
 use std::path::PathBuf;
 use std::process::ExitCode;
 use std::sync::Arc;
-use std::sync::atomic::{AtomicBool, AtomicU32, Ordering};
+use std::sync::atomic::{AtomicU32, Ordering};
 
 #[derive(Parser)]
 #[command(
@@ -131,6 +131,60 @@ enum Command {
     },
     /// List serial ports.
     Ports,
+}
+
+/// `servoease sim`: the simulator on a fresh pseudo-terminal until Ctrl-C
+/// or until the client closes the port.
+#[cfg(unix)]
+fn serve_sim(
+    protocol: &dyn servoease_cli::protocol::Protocol,
+    baud: u32,
+    setup: &servoease_cli::device::Setup,
+    record: Option<&std::path::Path>,
+) -> anyhow::Result<ExitCode> {
+    use servoease_cli::sim;
+    use std::io::Write;
+    use std::sync::atomic::AtomicBool;
+    let (mut master, path) = sim::pty()?;
+    let mut s = sim::Sim::new(protocol, baud, setup, record)?;
+    s.bus.tell_rejections = true;
+    {
+        let mut out = std::io::stdout().lock();
+        writeln!(out, "{path}")?;
+        out.flush()?;
+    }
+    let presses = interrupts()?;
+    let stop = Arc::new(AtomicBool::new(false));
+    let flag = Arc::clone(&stop);
+    std::thread::spawn(move || {
+        while presses.load(Ordering::Relaxed) == 0 {
+            std::thread::sleep(std::time::Duration::from_millis(10));
+        }
+        flag.store(true, Ordering::Relaxed);
+    });
+    sim::serve(&mut s, &mut master, &stop)?;
+    eprintln!(
+        "servoease sim: {} commands decoded, {} frames rejected",
+        s.bus.commands, s.bus.rejected
+    );
+    Ok(ExitCode::SUCCESS)
+}
+
+/// `servoease sim` where there are no pseudo-terminals: says so.
+#[cfg(not(unix))]
+fn serve_sim(
+    _protocol: &dyn servoease_cli::protocol::Protocol,
+    _baud: u32,
+    _setup: &servoease_cli::device::Setup,
+    _record: Option<&std::path::Path>,
+) -> anyhow::Result<ExitCode> {
+    eprintln!(
+        "servoease: `sim` serves a pseudo-terminal, which this platform does not have. \
+         `stream --sim` runs the same simulator inside the stream; for other programs, \
+         run `servoease sim` on Linux or macOS (or in WSL), or join two virtual COM \
+         ports (com0com) by hand."
+    );
+    Ok(ExitCode::from(EXIT_USAGE))
 }
 
 /// The IDs of `--ids`.
@@ -481,30 +535,8 @@ fn run(cli: Cli) -> anyhow::Result<ExitCode> {
                 },
                 (None, _) => vec![1],
             };
-            let (mut master, path) = sim::pty()?;
             let setup = servoease_cli::device::Setup { ids, instant };
-            let mut s = sim::Sim::new(proto.as_ref(), baud, &setup, record.as_deref())?;
-            s.bus.tell_rejections = true;
-            {
-                let mut out = std::io::stdout().lock();
-                writeln!(out, "{path}")?;
-                out.flush()?;
-            }
-            let presses = interrupts()?;
-            let stop = Arc::new(AtomicBool::new(false));
-            let flag = Arc::clone(&stop);
-            std::thread::spawn(move || {
-                while presses.load(Ordering::Relaxed) == 0 {
-                    std::thread::sleep(std::time::Duration::from_millis(10));
-                }
-                flag.store(true, Ordering::Relaxed);
-            });
-            sim::serve(&mut s, &mut master, &stop)?;
-            eprintln!(
-                "servoease sim: {} commands decoded, {} frames rejected",
-                s.bus.commands, s.bus.rejected
-            );
-            Ok(ExitCode::SUCCESS)
+            serve_sim(proto.as_ref(), baud, &setup, record.as_deref())
         }
         Command::Ports => {
             ports::list(&mut std::io::stdout().lock())?;

@@ -65,9 +65,9 @@ ease = "cubic"
     )
 }
 
-#[test]
-fn every_protocol_receives_the_planned_setpoints_mapped_and_in_order() {
-    let cases = [
+/// One case per protocol and framing.
+fn cases() -> Vec<Case> {
+    vec![
         Case {
             protocol: "maestro",
             extra: "",
@@ -124,8 +124,12 @@ fn every_protocol_receives_the_planned_setpoints_mapped_and_in_order() {
             command: "goal_position",
             scale: 1.0,
         },
-    ];
-    for (n, c) in cases.iter().enumerate() {
+    ]
+}
+
+#[test]
+fn every_protocol_receives_the_planned_setpoints_mapped_and_in_order() {
+    for (n, c) in cases().iter().enumerate() {
         let dir = scratch(&format!("proto-{n}"));
         let file = motion(&dir, "m.toml", &file_for(c));
         let (ts, rows) = planned(&file);
@@ -437,6 +441,41 @@ fn ports_lists_each_port_with_its_type() {
                 "{l}"
             );
         }
+    }
+}
+
+#[test]
+fn the_in_process_simulator_takes_what_the_pseudo_terminal_one_takes() {
+    // `stream --sim` on Windows runs the simulator in the stream's own
+    // process behind serialport's SerialPort trait; SERVOEASE_SIM says to
+    // do so here, and both must see the same setpoints, and answer every
+    // query.
+    for (n, c) in cases().iter().enumerate() {
+        let dir = scratch(&format!("in-process-{n}"));
+        let file = motion(&dir, "m.toml", &file_for(c));
+        let setpoints = |in_process: bool| {
+            let rec = dir.join(format!("rec-{in_process}.csv"));
+            let mut cmd = std::process::Command::new(bin());
+            cmd.args(["stream", file.to_str().unwrap(), "--sim", "--verify", "-q"])
+                .arg("--sim-record")
+                .arg(&rec);
+            if in_process {
+                cmd.env("SERVOEASE_SIM", "in-process");
+            }
+            let out = cmd.output().unwrap();
+            let err = String::from_utf8_lossy(&out.stderr);
+            assert!(out.status.success(), "{}: {err}", c.protocol);
+            assert_eq!(err.contains("in this process"), in_process, "{err}");
+            assert!(err.contains("102 asked, 0 lost"), "{}: {err}", c.protocol);
+            read_record(&rec)
+                .into_iter()
+                .filter(|r| r.command == c.command)
+                .map(|r| (r.id, r.value))
+                .collect::<Vec<_>>()
+        };
+        let (pty, here) = (setpoints(false), setpoints(true));
+        assert_eq!(pty.len(), 102, "{}", c.protocol);
+        assert_eq!(pty, here, "{} {}", c.protocol, c.extra);
     }
 }
 

@@ -457,7 +457,7 @@ pub fn run(
                 }
             });
             // The simulated bus holds the motion's servos.
-            let r = sim::Running::start(
+            let r = sim::Attached::start(
                 link.ctl.protocol.as_ref(),
                 link.baud,
                 &crate::device::Setup {
@@ -466,17 +466,15 @@ pub fn run(
                 },
                 record.as_deref(),
             )?;
-            link.path = r.path.clone();
+            link.path = r.label();
             sims.push((link.ctl.name.clone(), r));
         }
     }
-    for link in &links {
-        let shown = if opts.dry_run {
-            "(dry run)".to_string()
-        } else if sims.is_empty() {
-            link.path.clone()
-        } else {
-            format!("simulated {} at {}", link.ctl.info().name, link.path)
+    for (k, link) in links.iter().enumerate() {
+        let shown = match sims.get(k) {
+            _ if opts.dry_run => "(dry run)".to_string(),
+            None => link.path.clone(),
+            Some((_, r)) => format!("simulated {} {}", link.ctl.info().name, r.place()),
         };
         summary.ports.push((link.ctl.name.clone(), shown, 0));
     }
@@ -488,7 +486,11 @@ pub fn run(
             let Some(link) = links.get_mut(k) else {
                 continue;
             };
-            match open(&link.path, link.baud) {
+            let opened = match sims.get(k) {
+                Some((_, r)) => r.open(link.baud),
+                None => open(&link.path, link.baud),
+            };
+            match opened {
                 Ok(port) => link.sink = Sink::Port(port),
                 Err(error) => {
                     drop(links);
@@ -558,7 +560,7 @@ pub fn run(
     })
 }
 
-fn stop_sims(sims: Vec<(String, sim::Running)>, summary: &mut Summary) {
+fn stop_sims(sims: Vec<(String, sim::Attached)>, summary: &mut Summary) {
     for (name, r) in sims {
         if let Ok((c, rj)) = r.stop() {
             summary.simulator.push((name, c, rj));

@@ -586,7 +586,7 @@ pub(super) fn run(
             .map(|(_, p)| p.clone())
             .ok_or_else(|| anyhow!("no port given"))?,
         Target::Sim => {
-            let r = crate::sim::Running::start(
+            let r = crate::sim::Attached::start(
                 ctl.protocol.as_ref(),
                 baud,
                 &crate::device::Setup {
@@ -595,7 +595,7 @@ pub(super) fn run(
                 },
                 None,
             )?;
-            let p = r.path.clone();
+            let p = r.label();
             sim = Some(r);
             p
         }
@@ -621,12 +621,16 @@ pub(super) fn run(
         ..Summary::default()
     };
     let shown = match (&sim, &qemu) {
-        (Some(_), _) => format!("the simulated MCU at {path}"),
+        (Some(r), _) => format!("the simulated MCU {}", r.place()),
         (_, Some(q)) => format!("the {} under QEMU at {path}", q.machine),
         _ => path.clone(),
     };
     summary.ports.push((ctl.name.clone(), shown, 0));
-    let port = match super::setup::open(&path, baud) {
+    let opened = match &sim {
+        Some(r) => r.open(baud),
+        None => super::setup::open(&path, baud),
+    };
+    let port = match opened {
         Ok(p) => p,
         Err(error) => return Ok(Err(StreamError { error, summary })),
     };

@@ -2,9 +2,9 @@
 //! the space bar when standard input is a terminal. Each one adds 1 to a
 //! counter the stream reads every frame: a hold, or a resume if held.
 
-use anyhow::{Context, Result};
+use anyhow::Result;
 use std::sync::Arc;
-use std::sync::atomic::{AtomicU32, Ordering};
+use std::sync::atomic::AtomicU32;
 
 /// The counter, and while it lives the terminal in key-at-a-time mode.
 pub struct Requests {
@@ -25,6 +25,8 @@ impl Requests {
         let count = Arc::new(AtomicU32::new(0));
         #[cfg(unix)]
         {
+            use anyhow::Context as _;
+            use std::sync::atomic::Ordering;
             let c = Arc::clone(&count);
             let mut signals = signal_hook::iterator::Signals::new([signal_hook::consts::SIGUSR1])
                 .context("installing the SIGUSR1 handler")?;
@@ -70,6 +72,7 @@ fn space_bar(count: &Arc<AtomicU32>) -> Option<nix::sys::termios::Termios> {
     use nix::sys::termios::{LocalFlags, SetArg, SpecialCharacterIndices, tcgetattr, tcsetattr};
     use std::io::{IsTerminal, Read};
     use std::os::fd::AsRawFd;
+    use std::sync::atomic::Ordering;
     let stdin = std::io::stdin();
     if !stdin.is_terminal() {
         return None;

@@ -13,9 +13,19 @@ use std::time::Duration;
 /// A missing port (with the list), or the open failing.
 pub fn open(path: &str, baud: u32) -> Result<Box<dyn serialport::SerialPort>> {
     use anyhow::Context;
-    if !std::path::Path::new(path).exists() {
-        let ports = serialport::available_ports().unwrap_or_default();
-        let names: Vec<String> = ports.into_iter().map(|p| p.port_name).collect();
+    // A Unix port is a file; a Windows one (COM3) is a name the system
+    // lists.
+    let ports = || serialport::available_ports().unwrap_or_default();
+    let exists = if cfg!(unix) {
+        std::path::Path::new(path).exists()
+    } else {
+        let bare = path.trim_start_matches(r"\\.\");
+        ports()
+            .iter()
+            .any(|p| p.port_name.eq_ignore_ascii_case(bare))
+    };
+    if !exists {
+        let names: Vec<String> = ports().into_iter().map(|p| p.port_name).collect();
         let avail = if names.is_empty() {
             "none found".to_string()
         } else {
