@@ -108,6 +108,19 @@ for elf in examples/firmware/target/thumbv6m-none-eabi/release/{fixed,small,onbo
   arm-none-eabi-nm "$elf" | grep -c ' [tT] ' | xargs printf "$elf: %s functions, none of them soft-float\n"
 done
 
+step "Windows and macOS: clippy for both, the Windows binary under wine (scripts/windows-macos.sh)"
+if ! command -v x86_64-w64-mingw32-gcc >/dev/null || [ ! -x /usr/lib/wine/wine64 ]; then
+  apt_install gcc-mingw-w64-x86-64 wine64
+fi
+scripts/windows-macos.sh
+
+step "installed like any Rust CLI: cargo install --path host-cli"
+root=$(mktemp -d)
+cargo install -q --locked --debug --path host-cli --root "$root" --target-dir target
+"$root/bin/servoease" --version
+"$root/bin/servoease" completions bash | grep -q "complete -F _servoease"
+rm -rf "$root"
+
 step "cargo doc (warnings denied)"
 RUSTDOCFLAGS="-D warnings" cargo doc --workspace --no-deps --all-features
 

@@ -1,6 +1,6 @@
 //! `servoease`: plan smooth servo motion and stream it to controllers.
 use anyhow::Context;
-use clap::{Parser, Subcommand};
+use clap::{CommandFactory, Parser, Subcommand};
 use servoease_cli::motion;
 use servoease_cli::output::{self, Format};
 use servoease_cli::protocol;
@@ -16,6 +16,7 @@ use std::sync::atomic::{AtomicU32, Ordering};
 #[command(
     name = "servoease",
     version,
+    propagate_version = true,
     about = "Smooth servo motion: plan motion files and stream them to servo controllers, real or simulated"
 )]
 struct Cli {
@@ -131,6 +132,20 @@ enum Command {
     },
     /// List serial ports.
     Ports,
+    /// Print a completion script for a shell (e.g. `servoease completions
+    /// bash > ~/.local/share/bash-completion/completions/servoease`).
+    Completions {
+        /// The shell.
+        #[arg(value_enum)]
+        shell: clap_complete::Shell,
+    },
+    /// Print the man page (roff; `servoease man | man -l -`), or write one
+    /// page per command into a folder.
+    Man {
+        /// Write servoease.1 and servoease-<command>.1 into this folder.
+        #[arg(long)]
+        dir: Option<PathBuf>,
+    },
 }
 
 /// `servoease sim`: the simulator on a fresh pseudo-terminal until Ctrl-C
@@ -540,6 +555,29 @@ fn run(cli: Cli) -> anyhow::Result<ExitCode> {
         }
         Command::Ports => {
             ports::list(&mut std::io::stdout().lock())?;
+            Ok(ExitCode::SUCCESS)
+        }
+        Command::Completions { shell } => {
+            let mut buf = Vec::new();
+            clap_complete::generate(shell, &mut Cli::command(), "servoease", &mut buf);
+            std::io::Write::write_all(&mut std::io::stdout().lock(), &buf)?;
+            Ok(ExitCode::SUCCESS)
+        }
+        Command::Man { dir } => {
+            match dir {
+                Some(d) => {
+                    if !d.is_dir() {
+                        eprintln!("servoease: --dir {}: not a folder", d.display());
+                        return Ok(ExitCode::from(EXIT_USAGE));
+                    }
+                    clap_mangen::generate_to(Cli::command(), &d)?;
+                }
+                None => {
+                    let mut buf = Vec::new();
+                    clap_mangen::Man::new(Cli::command()).render(&mut buf)?;
+                    std::io::Write::write_all(&mut std::io::stdout().lock(), &buf)?;
+                }
+            }
             Ok(ExitCode::SUCCESS)
         }
     }
