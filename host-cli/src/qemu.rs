@@ -65,6 +65,12 @@ impl Qemu {
     /// If cargo or QEMU is missing or fails, or QEMU names no
     /// pseudo-terminal.
     pub fn boot(machine: Machine) -> Result<Qemu> {
+        if cfg!(not(unix)) {
+            return Err(anyhow!(
+                "--qemu connects to QEMU's serial port on a pseudo-terminal, which this \
+                 platform does not have; run it on Linux or macOS (or in WSL)"
+            ));
+        }
         let dir = firmware_dir();
         let target = machine.target();
         let status = Command::new(std::env::var("CARGO").unwrap_or_else(|_| "cargo".into()))
@@ -103,9 +109,12 @@ impl Qemu {
         let mut lines = BufReader::new(out).lines();
         let path = loop {
             match lines.next() {
+                // "char device redirected to /dev/pts/3 (label serial0)"
+                // (/dev/ttys003 on macOS).
                 Some(Ok(l)) => {
-                    if let Some(i) = l.find("/dev/pts/") {
-                        let rest = &l[i..];
+                    const SAID: &str = "redirected to ";
+                    if let Some(i) = l.find(SAID) {
+                        let rest = &l[i + SAID.len()..];
                         let end = rest
                             .find(|c: char| c.is_whitespace() || c == ')')
                             .unwrap_or(rest.len());
