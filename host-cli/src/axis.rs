@@ -22,6 +22,8 @@ pub struct Axis {
     pub out_min: i32,
     /// Controller units at `max`.
     pub out_max: i32,
+    /// Controller units added to every value (`offset`).
+    pub offset: i32,
     /// Start position.
     pub home: f64,
     /// Velocity limit, units/s.
@@ -198,6 +200,7 @@ pub(crate) fn axis(
         max,
         out_min,
         out_max,
+        offset,
         home,
         max_velocity,
         max_acceleration,

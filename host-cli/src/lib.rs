@@ -10,6 +10,7 @@
 pub mod axis;
 pub mod device;
 pub mod error;
+pub mod jog;
 pub mod motion;
 pub mod moves;
 pub mod output;

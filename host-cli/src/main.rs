@@ -1,6 +1,7 @@
 //! `servoease`: plan smooth servo motion and stream it to controllers.
 use anyhow::Context;
 use clap::{CommandFactory, Parser, Subcommand};
+use servoease_cli::jog;
 use servoease_cli::motion;
 use servoease_cli::output::{self, Format};
 use servoease_cli::protocol;
@@ -101,6 +102,28 @@ enum Command {
         /// sleep wakes up more than 1 ms late, then spin.
         #[arg(long, value_enum, default_value = "auto")]
         pacing: Pacing,
+    },
+    /// Move each axis by hand in a terminal UI: find its ends and home,
+    /// then save them into the motion file (comments kept, FILE.bak the old
+    /// one). Every move is smooth and within the axis's limits.
+    Jog {
+        /// The motion file (TOML).
+        file: PathBuf,
+        /// Serial port, e.g. /dev/ttyACM0 or COM3.
+        #[arg(long, conflicts_with = "sim", required_unless_present = "sim")]
+        port: Option<String>,
+        /// A simulated controller instead of a port.
+        #[arg(long)]
+        sim: bool,
+        /// Override the file's baud rate.
+        #[arg(long)]
+        baud: Option<i64>,
+        /// What quitting (q, Ctrl-C) does first, as for stream.
+        #[arg(long, value_enum, default_value = "hold")]
+        on_stop: OnStop,
+        /// With --sim: record what the simulator decoded (CSV).
+        #[arg(long, requires = "sim")]
+        sim_record: Option<PathBuf>,
     },
     /// Run a simulated controller on a pseudo-terminal; prints its path first.
     Sim {
@@ -552,6 +575,73 @@ fn run(cli: Cli) -> anyhow::Result<ExitCode> {
             };
             let setup = servoease_cli::device::Setup { ids, instant };
             serve_sim(proto.as_ref(), baud, &setup, record.as_deref())
+        }
+        Command::Jog {
+            file,
+            port,
+            sim,
+            baud,
+            on_stop,
+            sim_record,
+        } => {
+            if let Err(c) = outputs(&[(sim_record.as_deref(), "--sim-record")]) {
+                return Ok(c);
+            }
+            if !std::io::stdin().is_terminal() || !std::io::stdout().is_terminal() {
+                eprintln!("servoease: jog is a full-screen UI: run it in a terminal");
+                return Ok(ExitCode::from(EXIT_USAGE));
+            }
+            let m = match load(&file, None) {
+                Ok(m) => m,
+                Err(c) => return Ok(c),
+            };
+            let baud = match (baud, m.controllers.as_slice()) {
+                (None, _) => None,
+                (Some(b), [c]) => match c.info().check_baud(b) {
+                    Ok(b) => Some(b),
+                    Err(why) => {
+                        eprintln!("servoease: --baud {why}");
+                        return Ok(ExitCode::from(EXIT_USAGE));
+                    }
+                },
+                (Some(_), _) => None,
+            };
+            let target = match (port, sim) {
+                (Some(p), _) => jog::Target::Port(p),
+                (None, _) => jog::Target::Sim { record: sim_record },
+            };
+            let interrupted = interrupts()?;
+            match jog::run(&file, &m, &target, baud, on_stop, &interrupted) {
+                Ok(end) => {
+                    eprintln!(
+                        "servoease jog: {} frames sent; on quit: {}",
+                        end.frames,
+                        format!("{:?}", end.on_stop).to_lowercase()
+                    );
+                    if let Some(f) = end.saved {
+                        eprintln!("servoease jog: calibration saved in {}", f.display());
+                    }
+                    if end.unsaved {
+                        eprintln!("servoease jog: the last changes were not saved");
+                    }
+                    if let Some((c, r)) = end.simulator {
+                        eprintln!("simulator: {c} commands decoded, {r} frames rejected");
+                    }
+                    Ok(ExitCode::from(if end.interrupted {
+                        EXIT_INTERRUPTED
+                    } else {
+                        0
+                    }))
+                }
+                Err(e) => {
+                    let code = if e.to_string().contains("failed after") {
+                        EXIT_PORT
+                    } else {
+                        EXIT_USAGE
+                    };
+                    Ok(fail(&e, code))
+                }
+            }
         }
         Command::Ports => {
             ports::list(&mut std::io::stdout().lock())?;

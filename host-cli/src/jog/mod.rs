@@ -1,0 +1,408 @@
+//! `servoease jog`: a full-screen terminal UI to move each axis of a motion
+//! file by hand, find its ends and home, and save them into the file.
+//!
+//! Every change of target is a smooth move: the core's time-optimal
+//! retarget from where the axis is and how fast it goes, under the axis's
+//! limits (or, without them, the controller's range in two seconds). The
+//! frames go out at the file's rate; a key held down only moves the
+//! target, so nothing queues.
+
+pub mod save;
+pub mod state;
+pub mod ui;
+
+use crate::motion::Motion;
+use crate::protocol::Protocol;
+use crate::stream::OnStop;
+use anyhow::{Context, Result, anyhow};
+use ratatui::crossterm::event::{self, Event, KeyCode, KeyEventKind, KeyModifiers};
+use servoease::{Limits, Profile, TimeOptimal};
+use state::{Action, Jog, JogAxis, Key};
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
+use std::sync::atomic::{AtomicU32, Ordering};
+use std::time::{Duration, Instant};
+
+/// How often the screen is drawn at most: the frames go out at the
+/// motion's rate whatever drawing takes.
+const DRAW: Duration = Duration::from_millis(40);
+
+/// Where the axes are.
+#[derive(Debug, Clone)]
+pub enum Target {
+    /// A serial port.
+    Port(String),
+    /// A simulated controller (in this process or on a pseudo-terminal).
+    Sim {
+        /// Record what it decodes.
+        record: Option<PathBuf>,
+    },
+}
+
+/// How a jog session ended.
+#[derive(Debug)]
+pub struct Ended {
+    /// Frames sent.
+    pub frames: u64,
+    /// The file saved and its backup, if it was.
+    pub saved: Option<PathBuf>,
+    /// Left with the calibration changed and not saved.
+    pub unsaved: bool,
+    /// The on-stop action done.
+    pub on_stop: OnStop,
+    /// Ended by Ctrl-C rather than `q`.
+    pub interrupted: bool,
+    /// What the simulator took (commands decoded, frames rejected).
+    pub simulator: Option<(u64, u64)>,
+}
+
+/// One axis's motion, in controller units.
+struct Mover {
+    t0: f64,
+    mv: Option<TimeOptimal<f64>>,
+    at: f64,
+    limits: Option<Limits<f64>>,
+}
+
+impl Mover {
+    fn eval(&self, t: f64) -> (f64, f64) {
+        match &self.mv {
+            Some(m) => {
+                let s = m.eval(t - self.t0);
+                (s.pos, s.vel)
+            }
+            None => (self.at, 0.0),
+        }
+    }
+
+    fn done(&self, t: f64) -> bool {
+        self.mv.as_ref().is_none_or(|m| t - self.t0 >= m.duration())
+    }
+
+    fn retarget(&mut self, t: f64, to: f64) {
+        let (p, v) = self.eval(t);
+        match self
+            .limits
+            .and_then(|l| TimeOptimal::retarget(p, v, to, l).ok())
+        {
+            Some(mv) => {
+                self.mv = Some(mv);
+                self.t0 = t;
+            }
+            None => {
+                self.mv = None;
+                self.at = to;
+            }
+        }
+    }
+}
+
+/// Runs the UI on `motion` from `file` until `q`, Ctrl-C or a failing
+/// port; `interrupts` counts Ctrl-C from outside the terminal.
+///
+/// # Errors
+/// A file jog cannot drive (several controllers, the link), a port that
+/// cannot be opened, or one that fails: the message says which and after
+/// how many frames, as `stream`'s does.
+pub fn run(
+    file: &Path,
+    motion: &Motion,
+    target: &Target,
+    baud: Option<u32>,
+    on_stop: OnStop,
+    interrupts: &Arc<AtomicU32>,
+) -> Result<Ended> {
+    let [ctl] = motion.controllers.as_slice() else {
+        return Err(anyhow!(
+            "jog drives one controller; {} has {}",
+            file.display(),
+            motion.controllers.len()
+        ));
+    };
+    let p = ctl.protocol.as_ref();
+    if p.onboard() {
+        return Err(anyhow!(
+            "jog sends setpoints; protocol = \"link\" runs its motion on the MCU"
+        ));
+    }
+    let baud = baud.unwrap_or(ctl.baud);
+    let channels: Vec<u8> = motion.axes.iter().map(|a| a.channel).collect();
+    let (sim, path) = match target {
+        Target::Port(path) => (None, path.clone()),
+        Target::Sim { record } => {
+            let setup = crate::device::Setup {
+                ids: channels.clone(),
+                instant: false,
+            };
+            let s = crate::sim::Attached::start(p, baud, &setup, record.as_deref())?;
+            let place = format!("simulated {} {}", ctl.info().name, s.place());
+            (Some(s), place)
+        }
+    };
+    let mut port = match &sim {
+        Some(s) => s.open(baud)?,
+        None => crate::stream::open(&path, baud)?,
+    };
+    let limits = p.out_limits();
+    let axes: Vec<JogAxis> = motion
+        .axes
+        .iter()
+        .map(|a| JogAxis::new(a, limits))
+        .collect();
+    let mut jog = Jog::new(axes, p.off(&channels, &mut Vec::new()).is_some());
+    let mut movers: Vec<Mover> = motion
+        .axes
+        .iter()
+        .zip(&jog.axes)
+        .map(|(a, j)| {
+            // The axis's limits in controller units; without them, the
+            // controller's range in about two seconds.
+            let per = f64::from((j.out_max - j.out_min).abs()) / (j.max - j.min);
+            let span = f64::from(limits.1 - limits.0);
+            let v = a.max_velocity.map_or(span / 2.0, |v| v * per);
+            let acc = a.max_acceleration.map_or(v * 4.0, |x| x * per);
+            Mover {
+                t0: 0.0,
+                mv: None,
+                at: f64::from(j.target),
+                limits: Limits::new(v, acc).ok(),
+            }
+        })
+        .collect();
+    let rate = motion.rate_hz;
+    let period = Duration::from_secs_f64(1.0 / rate);
+    let tick_ms = (1000.0 / rate).round().clamp(1.0, 65535.0) as u16;
+    let reads = p.query(&channels, &mut Vec::new()).is_some();
+    let mut frames = 0u64;
+    let mut buf = Vec::new();
+    let send = |port: &mut Box<dyn serialport::SerialPort>, bytes: &[u8], frames: u64| {
+        port.write_all(bytes).map_err(|e| {
+            anyhow!(
+                "{path} failed after {frames} frames: {e}; the port is gone or the controller stopped answering"
+            )
+        })
+    };
+    // Torque on first, as stream does.
+    p.preamble(&channels, &mut buf)?;
+    if !buf.is_empty() {
+        send(&mut port, &buf, frames)?;
+    }
+    let mut term = Screen::enter()?;
+    let t0 = Instant::now();
+    let mut next = t0;
+    let mut saved = None;
+    let mut tick = 0u64;
+    let mut interrupted = false;
+    let mut last_draw = t0;
+    let outcome: Result<()> = (|| {
+        loop {
+            let now = Instant::now();
+            if now >= next {
+                let t = now.duration_since(t0).as_secs_f64();
+                send_tick(p, &channels, &mut jog, &movers, t, tick_ms, &mut buf)?;
+                if jog.torque || !jog.can_switch_torque {
+                    send(&mut port, &buf, frames)?;
+                    frames += 1;
+                }
+                // Read back a few times a second where the protocol can.
+                if reads && tick.is_multiple_of((rate / 5.0).ceil().max(1.0) as u64) {
+                    let rb = crate::protocol::read_back(p, &channels, baud, port.as_mut())?;
+                    let scale = p.scale();
+                    for (a, v) in jog.axes.iter_mut().zip(rb.values) {
+                        if let Some(v) = v {
+                            a.read = Some(v / scale);
+                        }
+                    }
+                }
+                // The screen at 25 Hz at most: frames keep their rate.
+                if last_draw.elapsed() >= DRAW {
+                    term.draw(&jog, &path)?;
+                    last_draw = Instant::now();
+                }
+                tick += 1;
+                next += period;
+                if next < Instant::now() {
+                    next = Instant::now() + period;
+                }
+            }
+            if interrupts.load(Ordering::Relaxed) > 0 {
+                interrupted = true;
+                return Ok(());
+            }
+            let wait = next.saturating_duration_since(Instant::now());
+            if event::poll(wait)? {
+                let Event::Key(k) = event::read()? else {
+                    continue;
+                };
+                if k.kind == KeyEventKind::Release {
+                    continue;
+                }
+                if k.modifiers.contains(KeyModifiers::CONTROL) && k.code == KeyCode::Char('c') {
+                    interrupted = true;
+                    return Ok(());
+                }
+                let coarse = k.modifiers.contains(KeyModifiers::SHIFT);
+                let key = match k.code {
+                    KeyCode::Up => Key::Up,
+                    KeyCode::Down => Key::Down,
+                    KeyCode::Left => Key::Left { coarse },
+                    KeyCode::Right => Key::Right { coarse },
+                    KeyCode::PageDown => Key::Left { coarse: true },
+                    KeyCode::PageUp => Key::Right { coarse: true },
+                    KeyCode::Enter => Key::Enter,
+                    KeyCode::Backspace => Key::Backspace,
+                    KeyCode::Esc => Key::Esc,
+                    KeyCode::Tab => Key::Char('\t'),
+                    KeyCode::Char(c) => Key::Char(c),
+                    _ => continue,
+                };
+                let t = t0.elapsed().as_secs_f64();
+                match jog.key(key) {
+                    Action::None => {}
+                    Action::Retarget(k) => {
+                        if let (Some(m), Some(a)) = (movers.get_mut(k), jog.axes.get(k)) {
+                            m.retarget(t, f64::from(a.target));
+                        }
+                    }
+                    Action::Torque(on) => {
+                        buf.clear();
+                        if on {
+                            p.preamble(&channels, &mut buf)?;
+                        } else if let Some(r) = p.off(&channels, &mut buf) {
+                            r?;
+                        }
+                        if !buf.is_empty() {
+                            send(&mut port, &buf, frames)?;
+                        }
+                    }
+                    Action::Save => match jog.check() {
+                        Err(why) => jog.message = format!("not saved: {why}"),
+                        Ok(()) => match save::save(file, &jog.axes) {
+                            Ok(backup) => {
+                                jog.message = format!(
+                                    "saved {} (the old one is {})",
+                                    file.display(),
+                                    backup.display()
+                                );
+                                jog.dirty = false;
+                                saved = Some(file.to_path_buf());
+                            }
+                            Err(e) => jog.message = format!("not saved: {e:#}"),
+                        },
+                    },
+                    Action::Quit => return Ok(()),
+                }
+                term.draw(&jog, &path)?;
+                last_draw = Instant::now();
+            }
+        }
+    })();
+    // The on-stop action, as stream does it, unless the port is gone.
+    let mut stopped = outcome.and_then(|()| {
+        match on_stop {
+            OnStop::Hold => {}
+            OnStop::Off => {
+                buf.clear();
+                if let Some(r) = p.off(&channels, &mut buf) {
+                    r?;
+                    send(&mut port, &buf, frames)?;
+                }
+            }
+            OnStop::Home => {
+                let t = t0.elapsed().as_secs_f64();
+                for (m, a) in movers.iter_mut().zip(&mut jog.axes) {
+                    a.target = a.controller(a.home).clamp(limits.0, limits.1);
+                    m.retarget(t, f64::from(a.target));
+                }
+                let mut next = Instant::now();
+                loop {
+                    let t = t0.elapsed().as_secs_f64();
+                    send_tick(p, &channels, &mut jog, &movers, t, tick_ms, &mut buf)?;
+                    send(&mut port, &buf, frames)?;
+                    frames += 1;
+                    if movers.iter().all(|m| m.done(t)) {
+                        break;
+                    }
+                    next += period;
+                    std::thread::sleep(next.saturating_duration_since(Instant::now()));
+                }
+            }
+        }
+        port.flush().context("draining the port")?;
+        Ok(())
+    });
+    drop(term);
+    drop(port);
+    let simulator = sim.map(crate::sim::Attached::stop).transpose();
+    if let Err(e) = simulator.as_ref()
+        && stopped.is_ok()
+    {
+        stopped = Err(anyhow!("the simulator failed: {e}"));
+    }
+    stopped?;
+    Ok(Ended {
+        frames,
+        saved,
+        unsaved: jog.dirty,
+        on_stop,
+        interrupted,
+        simulator: simulator.ok().flatten(),
+    })
+}
+
+/// One tick's frame into `buf`: each axis where its move is at `t`.
+fn send_tick(
+    p: &dyn Protocol,
+    channels: &[u8],
+    jog: &mut Jog,
+    movers: &[Mover],
+    t: f64,
+    tick_ms: u16,
+    buf: &mut Vec<u8>,
+) -> Result<()> {
+    let scale = p.scale();
+    let values: Vec<i32> = movers
+        .iter()
+        .zip(&mut jog.axes)
+        .map(|(m, a)| {
+            let v = m.eval(t).0.round() as i32;
+            a.sent = Some(v);
+            v * scale
+        })
+        .collect();
+    buf.clear();
+    p.frame(channels, &values, tick_ms, buf)
+}
+
+/// The terminal in raw mode on the alternate screen while it lives.
+struct Screen {
+    term: ratatui::Terminal<ratatui::backend::CrosstermBackend<std::io::Stdout>>,
+}
+
+impl Screen {
+    fn enter() -> Result<Self> {
+        ratatui::crossterm::terminal::enable_raw_mode().context("the terminal")?;
+        let mut out = std::io::stdout();
+        ratatui::crossterm::execute!(out, ratatui::crossterm::terminal::EnterAlternateScreen)?;
+        let term = ratatui::Terminal::new(ratatui::backend::CrosstermBackend::new(out))?;
+        Ok(Screen { term })
+    }
+
+    fn draw(&mut self, jog: &Jog, title: &str) -> Result<()> {
+        self.term.draw(|f| ui::draw(f, jog, title))?;
+        Ok(())
+    }
+}
+
+impl Drop for Screen {
+    fn drop(&mut self) {
+        let _ = ratatui::crossterm::execute!(
+            self.term.backend_mut(),
+            ratatui::crossterm::terminal::LeaveAlternateScreen
+        );
+        let _ = ratatui::crossterm::terminal::disable_raw_mode();
+        let _ = self.term.show_cursor();
+    }
+}
+
+use std::io::Write as _;

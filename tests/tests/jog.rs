@@ -1,0 +1,345 @@
+//! `servoease jog` in a real terminal: tmux runs it against the simulator,
+//! keys are sent with send-keys and the screen read with capture-pane; what
+//! the simulator received and what the saved file holds are checked.
+#![allow(
+    clippy::unwrap_used,
+    clippy::expect_used,
+    clippy::panic,
+    clippy::indexing_slicing,
+    missing_docs
+)]
+
+mod common;
+
+use common::*;
+use std::path::{Path, PathBuf};
+use std::process::Command;
+use std::time::{Duration, Instant};
+
+const FILE: &str = "\
+# A pan-tilt head, calibration guessed.
+rate_hz = 100
+
+[controller]
+protocol = \"maestro\"
+
+[[axis]]
+name = \"pan\"
+channel = 0
+min = -90.0
+max = 90.0
+out_min = 1000       # µs at min (a guess)
+out_max = 2000       # µs at max
+home = 0.0
+max_velocity = 180.0      # °/s: 1000 µs/s on this calibration
+
+[[axis]]
+name = \"tilt\"     # the second servo
+channel = 1
+min = -45.0
+max = 45.0
+max_velocity = 90.0
+
+[[move]]
+to = { pan = 10.0 }
+duration = 1.0
+";
+
+/// A jog session in its own tmux server.
+struct Tmux {
+    socket: String,
+    dir: PathBuf,
+}
+
+impl Tmux {
+    /// `servoease ARGS` in a 130×16 terminal; its exit code and stderr go
+    /// to files in `dir`.
+    fn start(dir: &Path, args: &[&str]) -> Tmux {
+        let socket = format!("servoease-jog-{}-{}", std::process::id(), dir.display())
+            .replace(['/', '.'], "-");
+        let cmd = format!(
+            "{} {} 2>{}; echo $? >{}; sleep 60",
+            bin().display(),
+            args.join(" "),
+            dir.join("stderr").display(),
+            dir.join("exit").display()
+        );
+        let ok = Command::new("tmux")
+            .args([
+                "-L",
+                &socket,
+                "new-session",
+                "-d",
+                "-s",
+                "jog",
+                "-x",
+                "130",
+                "-y",
+                "16",
+            ])
+            .arg(cmd)
+            .status()
+            .unwrap();
+        assert!(ok.success());
+        let t = Tmux {
+            socket,
+            dir: dir.to_path_buf(),
+        };
+        t.wait_for("servoease jog");
+        t
+    }
+
+    fn screen(&self) -> String {
+        let out = Command::new("tmux")
+            .args(["-L", &self.socket, "capture-pane", "-p", "-t", "jog"])
+            .output()
+            .unwrap();
+        String::from_utf8_lossy(&out.stdout).into_owned()
+    }
+
+    fn wait_for(&self, text: &str) -> String {
+        let start = Instant::now();
+        loop {
+            let s = self.screen();
+            if s.contains(text) {
+                return s;
+            }
+            assert!(
+                start.elapsed() < Duration::from_secs(30),
+                "no {text:?} on:\n{s}"
+            );
+            std::thread::sleep(Duration::from_millis(50));
+        }
+    }
+
+    fn keys(&self, keys: &[&str]) {
+        for k in keys {
+            let ok = Command::new("tmux")
+                .args(["-L", &self.socket, "send-keys", "-t", "jog", k])
+                .status()
+                .unwrap();
+            assert!(ok.success());
+            std::thread::sleep(Duration::from_millis(30));
+        }
+    }
+
+    /// The row of `axis`: its cells split on blanks.
+    fn row(&self, axis: &str) -> Vec<String> {
+        let s = self.screen();
+        let line = s
+            .lines()
+            .find(|l| l.get(2..).is_some_and(|r| r.starts_with(axis)))
+            .unwrap_or_else(|| panic!("no row for {axis}:\n{s}"));
+        line[2..].split_whitespace().map(str::to_string).collect()
+    }
+
+    /// Waits until `axis` has been sent `value` (it arrived).
+    fn wait_sent(&self, axis: &str, value: &str) {
+        let start = Instant::now();
+        while self.row(axis)[3] != value {
+            assert!(
+                start.elapsed() < Duration::from_secs(30),
+                "{axis} never sent {value}:\n{}",
+                self.screen()
+            );
+            std::thread::sleep(Duration::from_millis(50));
+        }
+    }
+
+    /// Waits for the process to end: its exit code and stderr.
+    fn exit(&self) -> (i32, String) {
+        let start = Instant::now();
+        loop {
+            if let Ok(code) = std::fs::read_to_string(self.dir.join("exit")) {
+                let err = std::fs::read_to_string(self.dir.join("stderr")).unwrap();
+                return (code.trim().parse().unwrap(), err);
+            }
+            assert!(
+                start.elapsed() < Duration::from_secs(30),
+                "{}",
+                self.screen()
+            );
+            std::thread::sleep(Duration::from_millis(50));
+        }
+    }
+}
+
+impl Drop for Tmux {
+    fn drop(&mut self) {
+        let _ = Command::new("tmux")
+            .args(["-L", &self.socket, "kill-server"])
+            .status();
+    }
+}
+
+/// The set_target values sent to `channel`, in µs.
+fn targets(rec: &[Row], channel: &str) -> Vec<f64> {
+    timed(rec, channel).into_iter().map(|(_, v)| v).collect()
+}
+
+/// The same with the simulator's receive times.
+fn timed(rec: &[Row], channel: &str) -> Vec<(f64, f64)> {
+    rec.iter()
+        .filter(|r| r.command == "set_target" && r.id == channel)
+        .map(|r| (r.t, r.value.parse::<f64>().unwrap() / 4.0))
+        .collect()
+}
+
+#[test]
+fn keys_move_the_servos_smoothly_and_the_calibration_is_saved_with_the_comments() {
+    let dir = scratch("jog-save");
+    let file = motion(&dir, "head.toml", FILE);
+    let rec = dir.join("rec.csv");
+    let t = Tmux::start(
+        &dir,
+        &[
+            "jog",
+            file.to_str().unwrap(),
+            "--sim",
+            "--sim-record",
+            rec.to_str().unwrap(),
+        ],
+    );
+    // Both axes at home: pan 1500 µs, tilt (default 1000..2000) 1500.
+    assert_eq!(t.row("pan")[2], "1500");
+    // Pan up by two coarse steps (0.5 % of the Maestro's 0..4095 µs is 20
+    // µs; coarse ×10) and one fine step: 1920 µs. Call it max.
+    t.keys(&["S-Right", "S-Right", "Right"]);
+    assert_eq!(t.row("pan")[2], "1920");
+    std::thread::sleep(Duration::from_millis(700));
+    t.keys(&["]"]);
+    t.wait_for("pan: out_max = 1920");
+    // Tilt: type 1300 and call it min; then home at 1400.
+    t.keys(&["Down", "=", "1", "3", "0", "0", "Enter"]);
+    std::thread::sleep(Duration::from_millis(700));
+    t.keys(&["["]);
+    t.wait_for("tilt: out_min = 1300");
+    t.keys(&["=", "1", "4", "0", "0", "Enter"]);
+    std::thread::sleep(Duration::from_millis(300));
+    t.keys(&["h"]);
+    let s = t.wait_for("tilt: home = ");
+    assert!(s.contains("(not saved)"), "{s}");
+    // Out of the controller's range: refused, said.
+    t.keys(&["=", "5", "0", "0", "0", "Enter"]);
+    t.wait_for("5000 is outside the controller's range 0..4095");
+    t.keys(&["s"]);
+    t.wait_for("saved ");
+    // Both arrived before quitting.
+    t.wait_sent("pan", "1920");
+    t.wait_sent("tilt", "1400");
+    t.keys(&["q"]);
+    let (code, err) = t.exit();
+    assert_eq!(code, 0, "{err}");
+    assert!(err.contains("calibration saved in"), "{err}");
+
+    // The file: the same text but for the calibration lines; pan's home
+    // stays on its 1500 µs (now -90 + 180·500/920 = 7.826087°); tilt's
+    // home is at 1400 µs on 1300..2000 (-45 + 90·100/700).
+    let saved = std::fs::read_to_string(&file).unwrap();
+    let want = FILE
+        .replace(
+            "out_max = 2000       # µs at max",
+            "out_max = 1920       # µs at max",
+        )
+        .replace(
+            "home = 0.0\nmax_velocity = 180.0",
+            "home = 7.826087\nmax_velocity = 180.0",
+        )
+        .replace(
+            "max_velocity = 90.0\n",
+            "max_velocity = 90.0\nout_min = 1300\nout_max = 2000\nhome = -32.142857\n",
+        );
+    assert_eq!(saved, want);
+    assert_eq!(
+        std::fs::read_to_string(dir.join("head.toml.bak")).unwrap(),
+        FILE
+    );
+    // The saved file still plans.
+    let out = run(&["plan", file.to_str().unwrap()]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+
+    // What the simulated Maestro got: pan went to 1920 µs and tilt to
+    // 1400 µs, and between any two frames never faster than each axis's
+    // speed (pan 180°/s on 1000 µs per 180°: 1000 µs/s; tilt 90°/s on its
+    // default 1000 µs per 90°: the same), give or take the quarter-µs the
+    // values are rounded to and 20 ms of the simulator thread's wake-up in
+    // the receive times. A jump (a move sent at once) is hundreds of µs.
+    let rec = read_record(&rec);
+    let (pan, tilt) = (targets(&rec, "0"), targets(&rec, "1"));
+    assert_eq!(pan.last(), Some(&1920.0));
+    assert_eq!(tilt.last(), Some(&1400.0));
+    for (name, ch) in [("pan", "0"), ("tilt", "1")] {
+        let v = timed(&rec, ch);
+        assert!(v.len() > 50, "{name}: {} frames", v.len());
+        for w in v.windows(2) {
+            let ((t0, a), (t1, b)) = (w[0], w[1]);
+            let allowed = 1000.0 * (t1 - t0 + 0.02) + 0.5;
+            assert!(
+                (b - a).abs() <= allowed,
+                "{name}: {a} → {b} µs in {:.1} ms",
+                (t1 - t0) * 1e3
+            );
+        }
+        assert!(v.iter().all(|&(_, x)| x <= 2000.0), "{name}");
+    }
+}
+
+#[test]
+fn ctrl_c_does_the_on_stop_action_and_a_vanished_port_ends_it_like_stream() {
+    // Ctrl-C with --on-stop off: the Maestro's outputs go to 0, exit 130.
+    let dir = scratch("jog-ctrl-c");
+    let file = motion(&dir, "head.toml", FILE);
+    let rec = dir.join("rec.csv");
+    let t = Tmux::start(
+        &dir,
+        &[
+            "jog",
+            file.to_str().unwrap(),
+            "--sim",
+            "--on-stop",
+            "off",
+            "--sim-record",
+            rec.to_str().unwrap(),
+        ],
+    );
+    t.keys(&["Right"]);
+    std::thread::sleep(Duration::from_millis(300));
+    t.keys(&["C-c"]);
+    let (code, err) = t.exit();
+    assert_eq!(code, 130, "{err}");
+    assert!(err.contains("on quit: off"), "{err}");
+    let rec = read_record(&rec);
+    assert_eq!(targets(&rec, "0").last(), Some(&0.0));
+    assert_eq!(targets(&rec, "1").last(), Some(&0.0));
+    // Nothing was saved.
+    assert_eq!(std::fs::read_to_string(&file).unwrap(), FILE);
+    assert!(!dir.join("head.toml.bak").exists());
+
+    // A port that vanishes: the message and exit code stream gives.
+    let dir = scratch("jog-vanish");
+    let file = motion(&dir, "head.toml", FILE);
+    let mut sim = Sim::start("maestro", &dir);
+    let t = Tmux::start(&dir, &["jog", file.to_str().unwrap(), "--port", &sim.path]);
+    std::thread::sleep(Duration::from_millis(300));
+    sim.kill();
+    let (code, err) = t.exit();
+    assert_eq!(code, 1, "{err}");
+    assert!(
+        err.contains(&format!("{} failed after", sim.path))
+            && err.contains("the port is gone or the controller stopped answering"),
+        "{err}"
+    );
+}
+
+#[test]
+fn jog_needs_a_terminal_and_one_controller() {
+    let dir = scratch("jog-refusals");
+    let file = motion(&dir, "head.toml", FILE);
+    let out = run(&["jog", file.to_str().unwrap(), "--sim"]);
+    assert_eq!(out.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("run it in a terminal"));
+}
