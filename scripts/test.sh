@@ -28,6 +28,11 @@ if [ ! -e /usr/share/fonts/truetype/dejavu/DejaVuSans.ttf ]; then
   apt_install fonts-dejavu-core
 fi
 
+if ! command -v tmux >/dev/null; then
+  step "apt: tmux (the jog UI is tested in a real terminal)"
+  apt_install tmux
+fi
+
 if ! python3 -m venv --help >/dev/null 2>&1; then
   step "apt: python3-venv (the vendors' SDKs run in a virtual environment)"
   apt_install python3-venv
