@@ -54,6 +54,25 @@ done
 [ "$n" -ge 10 ] || fail "only $n plans compared"
 echo "windows: plan gave the same bytes as on Linux for $n example plans"
 
+# The frames each controller would get: stream --dry-run, byte for byte.
+n=0
+for f in examples/motions/*.toml; do
+  args=(stream "$f" --dry-run)
+  "$linux" "${args[@]}" 2>/dev/null | head -c 20000001 >"$out/linux" || true
+  [ -s "$out/linux" ] || continue # the link has no frames to print
+  if [ "$(stat -c %s "$out/linux")" -gt 20000000 ]; then
+    args+=(--rate 1)
+    "$linux" "${args[@]}" >"$out/linux" 2>/dev/null
+  fi
+  wine "${args[@]}" >"$out/windows" 2>"$out/windows.err" \
+    || fail "${args[*]} failed: $(cat "$out/windows.err")"
+  cmp -s "$out/linux" "$out/windows" \
+    || fail "${args[*]} differs from Linux's: $(cmp "$out/linux" "$out/windows")"
+  n=$((n + 1))
+done
+[ "$n" -ge 5 ] || fail "only $n dry runs compared"
+echo "windows: stream --dry-run gave the same frames as on Linux for $n examples"
+
 frames=$(($("$linux" plan examples/motions/pan-tilt.toml | wc -l) - 1))
 wine stream examples/motions/pan-tilt.toml --sim -q >"$out/stream" 2>&1 \
   || fail "stream --sim failed: $(cat "$out/stream")"
