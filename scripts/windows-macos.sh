@@ -33,33 +33,14 @@ fail() { echo "windows: $*" >&2; exit 1; }
 out=$(mktemp -d)
 trap 'rm -rf "$out"' EXIT
 
-n=0
-for f in examples/motions/*.toml; do
-  for format in csv json; do
-    args=(plan "$f" --format "$format")
-    "$linux" "${args[@]}" 2>"$out/linux.err" | head -c 20000001 >"$out/linux"
-    [ -s "$out/linux" ] || continue
-    # The hour-long example is 300 MB at its own rate: once a second.
-    if [ "$(stat -c %s "$out/linux")" -gt 20000000 ]; then
-      args+=(--rate 1)
-      "$linux" "${args[@]}" >"$out/linux"
-    fi
-    wine "${args[@]}" >"$out/windows" 2>"$out/windows.err" \
-      || fail "${args[*]} failed: $(cat "$out/windows.err")"
-    cmp -s "$out/linux" "$out/windows" \
-      || fail "${args[*]} differs from Linux's: $(cmp "$out/linux" "$out/windows")"
-    n=$((n + 1))
-  done
-done
-[ "$n" -ge 10 ] || fail "only $n plans compared"
-echo "windows: plan gave the same bytes as on Linux for $n example plans"
-
-# The frames each controller would get: stream --dry-run, byte for byte.
-n=0
-for f in examples/motions/*.toml; do
-  args=(stream "$f" --dry-run)
+# same ARGS…: the Windows binary prints what the Linux one prints, byte for
+# byte; returns 1 (skipped) where Linux prints nothing (the link has no
+# frames to print). Outputs past 20 MB (the hour-long example at its own
+# rate) are compared once a second instead.
+same() {
+  local args=("$@")
   "$linux" "${args[@]}" 2>/dev/null | head -c 20000001 >"$out/linux" || true
-  [ -s "$out/linux" ] || continue # the link has no frames to print
+  [ -s "$out/linux" ] || return 1
   if [ "$(stat -c %s "$out/linux")" -gt 20000000 ]; then
     args+=(--rate 1)
     "$linux" "${args[@]}" >"$out/linux" 2>/dev/null
@@ -68,10 +49,19 @@ for f in examples/motions/*.toml; do
     || fail "${args[*]} failed: $(cat "$out/windows.err")"
   cmp -s "$out/linux" "$out/windows" \
     || fail "${args[*]} differs from Linux's: $(cmp "$out/linux" "$out/windows")"
-  n=$((n + 1))
+}
+
+plans=0
+dry=0
+for f in examples/motions/*.toml; do
+  for format in csv json; do
+    same plan "$f" --format "$format" && plans=$((plans + 1))
+  done
+  # The frames each controller would get.
+  same stream "$f" --dry-run && dry=$((dry + 1))
 done
-[ "$n" -ge 5 ] || fail "only $n dry runs compared"
-echo "windows: stream --dry-run gave the same frames as on Linux for $n examples"
+[ "$plans" -ge 10 ] && [ "$dry" -ge 5 ] || fail "only $plans plans and $dry dry runs compared"
+echo "windows: the same bytes as on Linux for $plans example plans and $dry stream --dry-run"
 
 frames=$(($("$linux" plan examples/motions/pan-tilt.toml | wc -l) - 1))
 wine stream examples/motions/pan-tilt.toml --sim -q >"$out/stream" 2>&1 \

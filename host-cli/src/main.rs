@@ -306,6 +306,24 @@ fn load(file: &std::path::Path, protocol: Option<&str>) -> Result<motion::Motion
     Ok(m)
 }
 
+/// `--baud`, checked as the file's would be: a rate its one controller
+/// runs at (with several, each gives its own in the file).
+fn baud_for(baud: Option<i64>, m: &motion::Motion) -> Result<Option<u32>, ExitCode> {
+    match (baud, m.controllers.as_slice()) {
+        (None, _) => Ok(None),
+        (Some(b), [c]) => c.info().check_baud(b).map(Some).map_err(|why| {
+            eprintln!("servoease: --baud {why}");
+            ExitCode::from(EXIT_USAGE)
+        }),
+        (Some(_), _) => {
+            eprintln!(
+                "servoease: --baud: the file has several controllers; give each its baud in the file"
+            );
+            Err(ExitCode::from(EXIT_USAGE))
+        }
+    }
+}
+
 fn rate(r: Option<f64>, m: &motion::Motion) -> Result<f64, ExitCode> {
     match r {
         Some(r) if r.is_finite() && r > 0.0 && r <= 10_000.0 => Ok(r),
@@ -436,21 +454,9 @@ fn run(cli: Cli) -> anyhow::Result<ExitCode> {
                 Ok(h) => h,
                 Err(c) => return Ok(c),
             };
-            let baud = match (baud, m.controllers.as_slice()) {
-                (None, _) => None,
-                (Some(b), [c]) => match c.info().check_baud(b) {
-                    Ok(b) => Some(b),
-                    Err(why) => {
-                        eprintln!("servoease: --baud {why}");
-                        return Ok(ExitCode::from(EXIT_USAGE));
-                    }
-                },
-                (Some(_), _) => {
-                    eprintln!(
-                        "servoease: --baud: the file has several controllers; give each its baud in the file"
-                    );
-                    return Ok(ExitCode::from(EXIT_USAGE));
-                }
+            let baud = match baud_for(baud, &m) {
+                Ok(b) => b,
+                Err(c) => return Ok(c),
             };
             let interrupted = interrupts()?;
             // The space bar only where someone watches: not for a dry run.
@@ -595,16 +601,9 @@ fn run(cli: Cli) -> anyhow::Result<ExitCode> {
                 Ok(m) => m,
                 Err(c) => return Ok(c),
             };
-            let baud = match (baud, m.controllers.as_slice()) {
-                (None, _) => None,
-                (Some(b), [c]) => match c.info().check_baud(b) {
-                    Ok(b) => Some(b),
-                    Err(why) => {
-                        eprintln!("servoease: --baud {why}");
-                        return Ok(ExitCode::from(EXIT_USAGE));
-                    }
-                },
-                (Some(_), _) => None,
+            let baud = match baud_for(baud, &m) {
+                Ok(b) => b,
+                Err(c) => return Ok(c),
             };
             let target = match (port, sim) {
                 (Some(p), _) => jog::Target::Port(p),

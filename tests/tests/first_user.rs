@@ -841,9 +841,12 @@ fn a_late_reply_is_never_taken_for_the_answer_to_the_next_query() {
             "{protocol}: {err}"
         );
         // Past it: asked again, and the late replies still not misread.
+        // (One axis or both: a Dynamixel's statuses leave one by one, each
+        // after its Return Delay Time, and the stall may start between
+        // them.)
         let err = stalled(protocol, 400);
         assert!(
-            number_after(&err, " bad checksum, ") >= 2,
+            number_after(&err, " bad checksum, ") >= 1,
             "{protocol}: {err}"
         );
         assert!(

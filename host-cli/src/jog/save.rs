@@ -73,18 +73,10 @@ mod tests {
 
     fn axis(name: &str, out_min: i32, out_max: i32, home: f64) -> JogAxis {
         JogAxis {
-            name: name.into(),
-            channel: 0,
-            min: -90.0,
-            max: 90.0,
             out_min,
             out_max,
             home,
-            offset: 0,
-            limits: (500, 2500),
-            target: 1500,
-            sent: None,
-            read: None,
+            ..super::super::state::test_axis(name)
         }
     }
 

@@ -315,27 +315,32 @@ impl Jog {
     }
 }
 
+/// A Maestro-like axis for tests: -90..90° on 1000..2000 µs, home 0°,
+/// aimed at 1500, the controller taking 500..2500 µs.
+#[cfg(test)]
+pub(crate) fn test_axis(name: &str) -> JogAxis {
+    JogAxis {
+        name: name.into(),
+        channel: 0,
+        min: -90.0,
+        max: 90.0,
+        out_min: 1000,
+        out_max: 2000,
+        home: 0.0,
+        offset: 0,
+        limits: (500, 2500),
+        target: 1500,
+        sent: None,
+        read: None,
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
 
-    /// A Maestro-like axis: -90..90° on 1000..2000 µs, home 0°, the
-    /// controller taking 500..2500 µs.
     fn axis(name: &str) -> JogAxis {
-        JogAxis {
-            name: name.into(),
-            channel: 0,
-            min: -90.0,
-            max: 90.0,
-            out_min: 1000,
-            out_max: 2000,
-            home: 0.0,
-            offset: 0,
-            limits: (500, 2500),
-            target: 1500,
-            sent: None,
-            read: None,
-        }
+        test_axis(name)
     }
 
     fn jog() -> Jog {

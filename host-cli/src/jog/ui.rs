@@ -130,18 +130,8 @@ mod tests {
         // → 8, out_max 2000 at 22.5 → 23 (rounded half up), home 0° = 1500
         // at 15, aimed at 2500: the last cell.
         let a = JogAxis {
-            name: "pan".into(),
-            channel: 0,
-            min: -90.0,
-            max: 90.0,
-            out_min: 1000,
-            out_max: 2000,
-            home: 0.0,
-            offset: 0,
-            limits: (500, 2500),
             target: 2500,
-            sent: None,
-            read: None,
+            ..super::super::state::test_axis("pan")
         };
         let b = bar(&a);
         assert_eq!(b.chars().count(), BAR);
