@@ -618,6 +618,12 @@ impl<F: Float> SCurve<F> {
         if dur <= F::ZERO {
             return Ok((p, v, a));
         }
+        // Limits near the ends of the type can overflow a phase's state
+        // even where every duration is finite: refuse rather than sample
+        // infinities.
+        if !(p.is_finite() && v.is_finite() && a.is_finite()) {
+            return Err(Error::NotFinite);
+        }
         let phase = JerkPhase {
             t0: self.duration,
             dur,
@@ -629,6 +635,9 @@ impl<F: Float> SCurve<F> {
         self.phases.push(phase).map_err(|_| Error::TooManyKeys)?;
         self.duration += dur;
         let s = phase.eval(dur);
+        if !(s.pos.is_finite() && s.vel.is_finite() && s.acc.is_finite()) {
+            return Err(Error::NotFinite);
+        }
         Ok((s.pos, s.vel, s.acc))
     }
 
@@ -1000,6 +1009,24 @@ mod tests {
         }
         assert!(planned > 2900, "{planned}");
         std::eprintln!("f32 against f64: worst {worst:e} of the duration");
+    }
+
+    #[test]
+    fn limits_that_overflow_a_phase_are_refused() {
+        // Found by never_panics: every duration finite, but a phase's
+        // position past the type. Refused, not sampled as infinity.
+        let lim = Limits::new(4.033911801954926e247, 5.75479734778633e108).unwrap();
+        let from = Sample::new(0.0, 3.550512817845284e149, 0.0);
+        let r = SCurve::retarget(from, -2.3579061087499406e135, lim, 1.3546361343804475e-308);
+        match r {
+            Err(e) => assert_eq!(e, Error::NotFinite),
+            Ok(mv) => {
+                for k in 0..=16 {
+                    let s = mv.eval(mv.duration() * f64::from(k) / 16.0);
+                    assert!(s.pos.is_finite(), "{k}: {s:?}");
+                }
+            }
+        }
     }
 
     proptest::proptest! {
