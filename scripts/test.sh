@@ -2,9 +2,14 @@
 # Every test, on a fresh machine: sets up what it needs, then runs the lot.
 #   scripts/test.sh
 # Set SERVOEASE_SKIP_QEMU=1 to skip the firmware run under QEMU (the firmware
-# is still built and linked).
+# is still built and linked), PROPTEST_RNG_SEED=N for other property-test
+# inputs.
 set -euo pipefail
 cd "$(dirname "$0")/.."
+# The property tests draw from one fixed seed here, so that a run on a clean
+# clone is the run that was checked; set PROPTEST_RNG_SEED to another number
+# (or run `cargo test` directly) to explore new inputs.
+export PROPTEST_RNG_SEED="${PROPTEST_RNG_SEED:-20261217}"
 
 step() { printf '\n==> %s\n' "$*"; }
 # apt_install PACKAGE...: from Debian's archive, as root or through sudo.
