@@ -462,10 +462,7 @@ impl<F: Float> SCurve<F> {
             for (d, jk) in rest_to_rest_pieces(dist.abs(), vmax, amax, j) {
                 state = out.push(state, d, dir * jk)?;
             }
-            if !out.duration.is_finite() {
-                return Err(Error::NotFinite);
-            }
-            return Ok(out);
+            return out.finished(state);
         }
         // The best of: cruising at either velocity limit, and every profile
         // without a cruise that stops exactly at the target.
@@ -532,10 +529,7 @@ impl<F: Float> SCurve<F> {
         for &(d, jk) in &pieces {
             state = out.push(state, d, jk)?;
         }
-        if !out.duration.is_finite() {
-            return Err(Error::NotFinite);
-        }
-        Ok(out)
+        out.finished(state)
     }
 
     /// A rest-to-rest move from `start` to `end` that takes exactly
@@ -611,18 +605,26 @@ impl<F: Float> SCurve<F> {
             state = out.push(state, d, -dir * jk)?;
         }
         out.duration = t;
-        Ok(out)
+        out.finished(state)
+    }
+
+    /// The profile, if its duration and the state its last phase ends in
+    /// are finite. Limits near the ends of the type can overflow a phase's
+    /// state even where every duration is finite; each phase starts where
+    /// the one before ends, and an infinity or NaN carries through every
+    /// phase after it (each lasts longer than zero), so the last state
+    /// speaks for all.
+    fn finished(self, (p, v, a): (F, F, F)) -> Result<Self, Error> {
+        if self.duration.is_finite() && p.is_finite() && v.is_finite() && a.is_finite() {
+            Ok(self)
+        } else {
+            Err(Error::NotFinite)
+        }
     }
 
     fn push(&mut self, (p, v, a): (F, F, F), dur: F, jerk: F) -> Result<(F, F, F), Error> {
         if dur <= F::ZERO {
             return Ok((p, v, a));
-        }
-        // Limits near the ends of the type can overflow a phase's state
-        // even where every duration is finite: refuse rather than sample
-        // infinities.
-        if !(p.is_finite() && v.is_finite() && a.is_finite()) {
-            return Err(Error::NotFinite);
         }
         let phase = JerkPhase {
             t0: self.duration,
@@ -635,9 +637,6 @@ impl<F: Float> SCurve<F> {
         self.phases.push(phase).map_err(|_| Error::TooManyKeys)?;
         self.duration += dur;
         let s = phase.eval(dur);
-        if !(s.pos.is_finite() && s.vel.is_finite() && s.acc.is_finite()) {
-            return Err(Error::NotFinite);
-        }
         Ok((s.pos, s.vel, s.acc))
     }
 
