@@ -633,7 +633,7 @@ fn run(cli: Cli) -> anyhow::Result<ExitCode> {
                     }))
                 }
                 Err(e) => {
-                    let code = if e.to_string().contains("failed after") {
+                    let code = if e.is::<jog::PortGone>() {
                         EXIT_PORT
                     } else {
                         EXIT_USAGE

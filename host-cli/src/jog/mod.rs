@@ -18,6 +18,7 @@ use anyhow::{Context, Result, anyhow};
 use ratatui::crossterm::event::{self, Event, KeyCode, KeyEventKind, KeyModifiers};
 use servoease::{Limits, Profile, TimeOptimal};
 use state::{Action, Jog, JogAxis, Key};
+use std::io::Write as _;
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
 use std::sync::atomic::{AtomicU32, Ordering};
@@ -37,6 +38,27 @@ pub enum Target {
         /// Record what it decodes.
         record: Option<PathBuf>,
     },
+}
+
+/// The port failed or vanished (exit 1, as for `stream`), as opposed to a
+/// file or setup jog cannot take.
+#[derive(Debug)]
+pub struct PortGone(pub String);
+
+impl std::fmt::Display for PortGone {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(&self.0)
+    }
+}
+
+impl std::error::Error for PortGone {}
+
+/// The error for a port that failed after `frames` frames, worded as
+/// `stream` words it.
+fn gone(path: &str, frames: u64, e: impl std::fmt::Display) -> anyhow::Error {
+    anyhow::Error::new(PortGone(format!(
+        "{path} failed after {frames} frames: {e}; the port is gone or the controller stopped answering"
+    )))
 }
 
 /// How a jog session ended.
@@ -176,11 +198,7 @@ pub fn run(
     let mut frames = 0u64;
     let mut buf = Vec::new();
     let send = |port: &mut Box<dyn serialport::SerialPort>, bytes: &[u8], frames: u64| {
-        port.write_all(bytes).map_err(|e| {
-            anyhow!(
-                "{path} failed after {frames} frames: {e}; the port is gone or the controller stopped answering"
-            )
-        })
+        port.write_all(bytes).map_err(|e| gone(&path, frames, e))
     };
     // Torque on first, as stream does.
     p.preamble(&channels, &mut buf)?;
@@ -206,7 +224,8 @@ pub fn run(
                 }
                 // Read back a few times a second where the protocol can.
                 if reads && tick.is_multiple_of((rate / 5.0).ceil().max(1.0) as u64) {
-                    let rb = crate::protocol::read_back(p, &channels, baud, port.as_mut())?;
+                    let rb = crate::protocol::read_back(p, &channels, baud, port.as_mut())
+                        .map_err(|e| gone(&path, frames, format!("{e:#}")))?;
                     let scale = p.scale();
                     for (a, v) in jog.axes.iter_mut().zip(rb.values) {
                         if let Some(v) = v {
@@ -328,7 +347,7 @@ pub fn run(
                 }
             }
         }
-        port.flush().context("draining the port")?;
+        port.flush().map_err(|e| gone(&path, frames, e))?;
         Ok(())
     });
     drop(term);
@@ -404,5 +423,3 @@ impl Drop for Screen {
         let _ = self.term.show_cursor();
     }
 }
-
-use std::io::Write as _;

@@ -61,6 +61,7 @@ mod at {
     pub(super) const PRESENT_LOAD: u16 = 60;
     pub(super) const PRESENT_VOLTAGE: u16 = 62;
     pub(super) const PRESENT_TEMPERATURE: u16 = 63;
+    pub(super) const STATUS: u16 = 65;
     pub(super) const MOVING: u16 = 66;
     pub(super) const PRESENT_CURRENT: u16 = 69; // STS only
 }
@@ -512,7 +513,12 @@ impl FeetechBus {
             return;
         }
         reply.after(s.delay());
-        status(id, s.table.get(65) as u8, &data.unwrap_or_default(), reply);
+        status(
+            id,
+            s.table.get(at::STATUS) as u8,
+            &data.unwrap_or_default(),
+            reply,
+        );
     }
 }
 
