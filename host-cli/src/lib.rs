@@ -1,6 +1,8 @@
 //! The `servoease` tool as a library: motion files, planning output,
 //! real-time streaming over serial ports, simulated controllers and port
-//! listing. The binary (`src/main.rs`) only parses arguments.
+//! listing, and the command line itself ([`cli`]). The binary
+//! (`src/main.rs`) only parses arguments and maps the result to an exit
+//! code.
 // Host code: vectors are indexed where the bounds are plain; the core keeps
 // the stricter rule.
 #![allow(clippy::indexing_slicing)]
@@ -8,6 +10,7 @@
 #![cfg_attr(test, allow(clippy::unwrap_used, clippy::expect_used, clippy::panic))]
 
 pub mod axis;
+pub mod cli;
 pub mod device;
 pub mod error;
 pub mod jog;
@@ -20,12 +23,6 @@ pub mod ports;
 pub mod protocol;
 pub mod qemu;
 pub mod raw;
+pub mod signals;
 pub mod sim;
 pub mod stream;
-
-/// Exit code for bad input (motion files, options).
-pub const EXIT_USAGE: u8 = 2;
-/// Exit code for a port that failed or vanished.
-pub const EXIT_PORT: u8 = 1;
-/// Exit code after Ctrl-C.
-pub const EXIT_INTERRUPTED: u8 = 130;

@@ -266,7 +266,7 @@ fn controllers(
                 ));
             }
         };
-        let (info, configure) = protocol::find(pname).ok_or_else(|| {
+        let &protocol::Registered { info, configure } = protocol::find(pname).ok_or_else(|| {
             at(
                 "protocol",
                 format!("\"{pname}\" is not one of {}", protocol::names().join(", ")),

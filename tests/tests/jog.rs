@@ -52,17 +52,24 @@ struct Tmux {
 }
 
 impl Tmux {
-    /// `servoease ARGS` in a 130×16 terminal; its exit code and stderr go
-    /// to files in `dir`.
+    /// `servoease ARGS` in a 130×16 terminal; its process ID, exit code
+    /// and stderr go to files in `dir`.
     fn start(dir: &Path, args: &[&str]) -> Tmux {
+        Tmux::start_in(dir, args, "")
+    }
+
+    /// The same, the shell around it first running `prelude` (e.g. a trap
+    /// that keeps it alive to write the exit code when its terminal goes).
+    fn start_in(dir: &Path, args: &[&str], prelude: &str) -> Tmux {
         let socket = format!("servoease-jog-{}-{}", std::process::id(), dir.display())
             .replace(['/', '.'], "-");
         let cmd = format!(
-            "{} {} 2>{}; echo $? >{}; sleep 60",
-            bin().display(),
-            args.join(" "),
-            dir.join("stderr").display(),
-            dir.join("exit").display()
+            "sh -c '{prelude} sh -c \"echo \\$\\$ >{pid}; exec {bin} {args}\" 2>{err}; echo $? >{exit}; sleep 60'",
+            pid = dir.join("pid").display(),
+            bin = bin().display(),
+            args = args.join(" "),
+            err = dir.join("stderr").display(),
+            exit = dir.join("exit").display()
         );
         let ok = Command::new("tmux")
             .args([
@@ -87,6 +94,22 @@ impl Tmux {
         };
         t.wait_for("servoease jog");
         t
+    }
+
+    /// The jog process's ID.
+    fn pid(&self) -> u32 {
+        std::fs::read_to_string(self.dir.join("pid"))
+            .unwrap()
+            .trim()
+            .parse()
+            .unwrap()
+    }
+
+    /// Closes the terminal: the tmux server and its pseudo-terminal go.
+    fn close(&self) {
+        let _ = Command::new("tmux")
+            .args(["-L", &self.socket, "kill-server"])
+            .status();
     }
 
     fn screen(&self) -> String {
@@ -333,6 +356,89 @@ fn ctrl_c_does_the_on_stop_action_and_a_vanished_port_ends_it_like_stream() {
             && err.contains("the port is gone or the controller stopped answering"),
         "{err}"
     );
+}
+
+/// Whether process `pid` is still running (and not a zombie waiting for
+/// its parent).
+fn alive(pid: u32) -> bool {
+    std::fs::read_to_string(format!("/proc/{pid}/stat")).is_ok_and(|s| {
+        s.rsplit(')')
+            .next()
+            .is_some_and(|r| !r.trim_start().starts_with('Z'))
+    })
+}
+
+/// Waits until `pid` is gone; how long that took.
+fn gone_within(pid: u32, limit: Duration) -> Duration {
+    let start = Instant::now();
+    while alive(pid) {
+        assert!(start.elapsed() < limit, "jog still running after {limit:?}");
+        std::thread::sleep(Duration::from_millis(10));
+    }
+    start.elapsed()
+}
+
+#[test]
+fn sigterm_sighup_and_a_closed_terminal_end_jog_within_a_second_after_its_on_stop() {
+    // kill, and the SSH session or tmux pane closing: each ends jog with
+    // its on-stop action (off: the Maestro's outputs to 0) in under 1 s.
+    for (sig, code) in [("TERM", 143), ("HUP", 129)] {
+        let dir = scratch(&format!("jog-sig{sig}"));
+        let file = motion(&dir, "head.toml", FILE);
+        let rec = dir.join("rec.csv");
+        let args = [
+            "jog",
+            file.to_str().unwrap(),
+            "--sim",
+            "--on-stop",
+            "off",
+            "--sim-record",
+            rec.to_str().unwrap(),
+        ];
+        let t = Tmux::start(&dir, &args);
+        t.keys(&["Right"]);
+        std::thread::sleep(Duration::from_millis(300));
+        let pid = t.pid();
+        signal(pid, sig);
+        gone_within(pid, Duration::from_secs(1));
+        let (exit, err) = t.exit();
+        assert_eq!(exit, code, "SIG{sig}: {err}");
+        assert!(err.contains("on quit: off"), "SIG{sig}: {err}");
+        let rec = read_record(&rec);
+        assert_eq!(targets(&rec, "0").last(), Some(&0.0), "SIG{sig}");
+        assert_eq!(targets(&rec, "1").last(), Some(&0.0), "SIG{sig}");
+    }
+    // The terminal itself goes (its tmux server killed). The shell around
+    // jog ignores SIGHUP to live on and write the exit code. Jog sees its
+    // terminal hang up (exit 1) or, where the kernel also signals its
+    // process group, SIGHUP first (129).
+    let dir = scratch("jog-closed");
+    let file = motion(&dir, "head.toml", FILE);
+    let rec = dir.join("rec.csv");
+    let t = Tmux::start_in(
+        &dir,
+        &[
+            "jog",
+            file.to_str().unwrap(),
+            "--sim",
+            "--on-stop",
+            "off",
+            "--sim-record",
+            rec.to_str().unwrap(),
+        ],
+        "trap \"\" HUP;",
+    );
+    std::thread::sleep(Duration::from_millis(300));
+    let pid = t.pid();
+    t.close();
+    gone_within(pid, Duration::from_secs(1));
+    let (exit, err) = t.exit();
+    assert!(exit == 1 || exit == 129, "exit {exit}: {err}");
+    assert!(err.contains("on quit: off"), "{err}");
+    assert_eq!(exit == 1, err.contains("the terminal went away"), "{err}");
+    let rec = read_record(&rec);
+    assert_eq!(targets(&rec, "0").last(), Some(&0.0));
+    assert_eq!(targets(&rec, "1").last(), Some(&0.0));
 }
 
 #[test]

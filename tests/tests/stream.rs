@@ -339,12 +339,19 @@ fn simulator_killed_mid_stream_ends_it_within_a_second_with_a_complete_log() {
 }
 
 #[test]
-fn sigint_stops_with_code_130_and_the_on_stop_bytes() {
-    for (action, want_pan, want_tilt) in [("off", 0i64, 0i64), ("home", 6000, 6000)] {
-        let dir = scratch(&format!("sigint-{action}"));
+fn a_signal_stops_with_128_plus_its_number_and_the_on_stop_bytes() {
+    // Ctrl-C, `kill`, and the terminal or SSH session closing all take
+    // the same path.
+    for (sig, code, action, want_pan, want_tilt) in [
+        ("INT", 130, "off", 0i64, 0i64),
+        ("INT", 130, "home", 6000, 6000),
+        ("TERM", 143, "off", 0, 0),
+        ("HUP", 129, "home", 6000, 6000),
+    ] {
+        let dir = scratch(&format!("signal-{sig}-{action}"));
         let file = long_motion(&dir);
         let sim = Sim::start("maestro", &dir);
-        let out = interrupted(
+        let out = stopped_by(
             &[
                 "stream",
                 file.to_str().unwrap(),
@@ -355,13 +362,11 @@ fn sigint_stops_with_code_130_and_the_on_stop_bytes() {
                 action,
             ],
             Duration::from_millis(800),
+            sig,
         );
-        assert_eq!(
-            out.status.code(),
-            Some(130),
-            "{}",
-            String::from_utf8_lossy(&out.stderr)
-        );
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(code), "SIG{sig}: {err}");
+        assert!(err.contains(&format!("on-stop action: {action}")), "{err}");
         let rec = sim.wait(Duration::from_secs(5));
         let targets: Vec<&Row> = rec.iter().filter(|r| r.command == "set_target").collect();
         assert!(targets.len() < 2 * 501, "stopped early");
@@ -373,7 +378,25 @@ fn sigint_stops_with_code_130_and_the_on_stop_bytes() {
         assert_eq!(
             last,
             [("0".to_string(), want_pan), ("1".to_string(), want_tilt)],
-            "{action}"
+            "SIG{sig}, {action}"
+        );
+    }
+}
+
+#[test]
+fn the_simulator_ends_on_sigterm_and_sighup_with_its_counts() {
+    for sig in ["INT", "TERM", "HUP"] {
+        let dir = scratch(&format!("sim-{sig}"));
+        let mut sim = Sim::start("maestro", &dir);
+        std::thread::sleep(Duration::from_millis(200));
+        signal(sim.child.id(), sig);
+        let status = sim.child.wait().unwrap();
+        let mut err = String::new();
+        std::io::Read::read_to_string(sim.child.stderr.as_mut().unwrap(), &mut err).unwrap();
+        assert_eq!(status.code(), Some(0), "SIG{sig}: {err}");
+        assert!(
+            err.contains("0 commands decoded, 0 frames rejected"),
+            "SIG{sig}: {err}"
         );
     }
 }

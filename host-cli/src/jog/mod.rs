@@ -13,6 +13,7 @@ pub mod ui;
 
 use crate::motion::Motion;
 use crate::protocol::Protocol;
+use crate::signals::Stops;
 use crate::stream::OnStop;
 use anyhow::{Context, Result, anyhow};
 use ratatui::crossterm::event::{self, Event, KeyCode, KeyEventKind, KeyModifiers};
@@ -20,8 +21,7 @@ use servoease::{Limits, Profile, TimeOptimal};
 use state::{Action, Jog, JogAxis, Key};
 use std::io::Write as _;
 use std::path::{Path, PathBuf};
-use std::sync::Arc;
-use std::sync::atomic::{AtomicU32, Ordering};
+use std::sync::mpsc;
 use std::time::{Duration, Instant};
 
 /// How often the screen is drawn at most: the frames go out at the
@@ -72,8 +72,11 @@ pub struct Ended {
     pub unsaved: bool,
     /// The on-stop action done.
     pub on_stop: OnStop,
-    /// Ended by Ctrl-C rather than `q`.
+    /// Ended by Ctrl-C, SIGTERM or SIGHUP rather than `q`.
     pub interrupted: bool,
+    /// Ended because its terminal went away (end of input, or an error
+    /// reading it): nobody is left to press a key.
+    pub terminal_gone: bool,
     /// What the simulator took (commands decoded, frames rejected).
     pub simulator: Option<(u64, u64)>,
 }
@@ -119,8 +122,9 @@ impl Mover {
     }
 }
 
-/// Runs the UI on `motion` from `file` until `q`, Ctrl-C or a failing
-/// port; `interrupts` counts Ctrl-C from outside the terminal.
+/// Runs the UI on `motion` from `file` until `q`, Ctrl-C, SIGTERM, SIGHUP,
+/// the terminal going away, or a failing port; `stops` counts the signals.
+/// Every way out but a failed port sends the on-stop action first.
 ///
 /// # Errors
 /// A file jog cannot drive (several controllers, the link), a port that
@@ -132,7 +136,7 @@ pub fn run(
     target: &Target,
     baud: Option<u32>,
     on_stop: OnStop,
-    interrupts: &Arc<AtomicU32>,
+    stops: &Stops,
 ) -> Result<Ended> {
     let [ctl] = motion.controllers.as_slice() else {
         return Err(anyhow!(
@@ -163,7 +167,7 @@ pub fn run(
     };
     let mut port = match &sim {
         Some(s) => s.open(baud)?,
-        None => crate::stream::open(&path, baud)?,
+        None => crate::ports::open(&path, baud)?,
     };
     let limits = p.out_limits();
     let axes: Vec<JogAxis> = motion
@@ -211,6 +215,8 @@ pub fn run(
     let mut saved = None;
     let mut tick = 0u64;
     let mut interrupted = false;
+    let mut terminal_gone = false;
+    let keys = Keys::start();
     let mut last_draw = t0;
     let outcome: Result<()> = (|| {
         loop {
@@ -235,7 +241,10 @@ pub fn run(
                 }
                 // The screen at 25 Hz at most: frames keep their rate.
                 if last_draw.elapsed() >= DRAW {
-                    term.draw(&jog, &path)?;
+                    if term.draw(&jog, &path).is_err() {
+                        terminal_gone = true;
+                        return Ok(());
+                    }
                     last_draw = Instant::now();
                 }
                 tick += 1;
@@ -244,19 +253,24 @@ pub fn run(
                     next = Instant::now() + period;
                 }
             }
-            if interrupts.load(Ordering::Relaxed) > 0 {
+            if stops.asked() {
                 interrupted = true;
                 return Ok(());
             }
             let wait = next.saturating_duration_since(Instant::now());
-            if event::poll(wait)? {
-                let Event::Key(k) = event::read()? else {
+            let Ok(event) = keys.next(wait) else {
+                terminal_gone = true;
+                return Ok(());
+            };
+            if let Some(event) = event {
+                let Event::Key(k) = event else {
                     continue;
                 };
                 if k.kind == KeyEventKind::Release {
                     continue;
                 }
                 if k.modifiers.contains(KeyModifiers::CONTROL) && k.code == KeyCode::Char('c') {
+                    stops.press();
                     interrupted = true;
                     return Ok(());
                 }
@@ -311,7 +325,10 @@ pub fn run(
                     },
                     Action::Quit => return Ok(()),
                 }
-                term.draw(&jog, &path)?;
+                if term.draw(&jog, &path).is_err() {
+                    terminal_gone = true;
+                    return Ok(());
+                }
                 last_draw = Instant::now();
             }
         }
@@ -365,8 +382,73 @@ pub fn run(
         unsaved: jog.dirty,
         on_stop,
         interrupted,
+        terminal_gone,
         simulator: simulator.ok().flatten(),
     })
+}
+
+/// The terminal went away: end of input, or an error reading it.
+struct TerminalGone;
+
+/// Keys from the terminal, read on a thread of their own, so that the
+/// frame loop never blocks on the terminal, and a terminal that hangs up
+/// (its tmux pane or SSH session closed) is noticed by a look at the file
+/// descriptor rather than by crossterm, whose reader spins on a hung-up
+/// terminal instead of reporting it.
+struct Keys {
+    events: mpsc::Receiver<std::io::Result<Event>>,
+}
+
+impl Keys {
+    fn start() -> Keys {
+        let (tx, events) = mpsc::channel();
+        std::thread::spawn(move || {
+            loop {
+                let e = event::read();
+                let failed = e.is_err();
+                if tx.send(e).is_err() || failed {
+                    break;
+                }
+            }
+        });
+        Keys { events }
+    }
+
+    /// The next event within `wait`, `None` if none came.
+    fn next(&self, wait: Duration) -> Result<Option<Event>, TerminalGone> {
+        if hung_up() {
+            return Err(TerminalGone);
+        }
+        match self.events.recv_timeout(wait) {
+            Ok(Ok(e)) => Ok(Some(e)),
+            Ok(Err(_)) | Err(mpsc::RecvTimeoutError::Disconnected) => Err(TerminalGone),
+            Err(mpsc::RecvTimeoutError::Timeout) => Ok(None),
+        }
+    }
+}
+
+/// Whether the terminal on standard input has hung up (or is no longer a
+/// file at all).
+#[cfg(unix)]
+fn hung_up() -> bool {
+    use nix::poll::{PollFd, PollFlags, poll};
+    use std::os::fd::AsRawFd;
+    let mut fds = [PollFd::new(
+        std::io::stdin().as_raw_fd(),
+        PollFlags::empty(),
+    )];
+    match poll(&mut fds, 0) {
+        Ok(_) => fds[0].revents().is_some_and(|r| {
+            r.intersects(PollFlags::POLLHUP | PollFlags::POLLERR | PollFlags::POLLNVAL)
+        }),
+        Err(_) => true,
+    }
+}
+
+/// Windows consoles do not hang up under a running program.
+#[cfg(not(unix))]
+fn hung_up() -> bool {
+    false
 }
 
 /// One tick's frame into `buf`: each axis where its move is at `t`.
@@ -395,7 +477,7 @@ fn send_tick(
 
 /// The terminal in raw mode on the alternate screen while it lives.
 struct Screen {
-    term: ratatui::Terminal<ratatui::backend::CrosstermBackend<std::io::Stdout>>,
+    term: Option<ratatui::Terminal<ratatui::backend::CrosstermBackend<std::io::Stdout>>>,
 }
 
 impl Screen {
@@ -404,22 +486,35 @@ impl Screen {
         let mut out = std::io::stdout();
         ratatui::crossterm::execute!(out, ratatui::crossterm::terminal::EnterAlternateScreen)?;
         let term = ratatui::Terminal::new(ratatui::backend::CrosstermBackend::new(out))?;
-        Ok(Screen { term })
+        Ok(Screen { term: Some(term) })
     }
 
-    fn draw(&mut self, jog: &Jog, title: &str) -> Result<()> {
-        self.term.draw(|f| ui::draw(f, jog, title))?;
+    /// Draws `jog`; an error means the terminal is gone.
+    fn draw(&mut self, jog: &Jog, title: &str) -> std::io::Result<()> {
+        if let Some(t) = &mut self.term {
+            t.draw(|f| ui::draw(f, jog, title))?;
+        }
         Ok(())
     }
 }
 
 impl Drop for Screen {
+    /// Restores the terminal where it still can: on one that hung up,
+    /// nothing is written (ratatui's own drop would report the failure on
+    /// standard error, which may be gone too).
     fn drop(&mut self) {
-        let _ = ratatui::crossterm::execute!(
-            self.term.backend_mut(),
+        let Some(mut term) = self.term.take() else {
+            return;
+        };
+        let left = ratatui::crossterm::execute!(
+            term.backend_mut(),
             ratatui::crossterm::terminal::LeaveAlternateScreen
         );
         let _ = ratatui::crossterm::terminal::disable_raw_mode();
-        let _ = self.term.show_cursor();
+        if left.is_ok() && term.show_cursor().is_ok() {
+            drop(term);
+        } else {
+            std::mem::forget(term);
+        }
     }
 }

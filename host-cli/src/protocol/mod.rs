@@ -23,26 +23,48 @@ pub use replies::*;
 
 /// Every protocol: its facts, and how to configure it from a
 /// `[controller]` table.
-pub const REGISTRY: &[Entry] = &[
-    (&maestro::INFO, maestro::configure),
-    (&ssc32::INFO, ssc32::configure),
-    (&dynamixel::INFO, dynamixel::configure),
-    (&lx16a::INFO, lx16a::configure),
-    (&feetech::INFO, feetech::configure),
-    (&link::INFO, link::configure),
+pub const REGISTRY: &[Registered] = &[
+    Registered::new(&maestro::INFO, maestro::configure),
+    Registered::new(&ssc32::INFO, ssc32::configure),
+    Registered::new(&dynamixel::INFO, dynamixel::configure),
+    Registered::new(&lx16a::INFO, lx16a::configure),
+    Registered::new(&feetech::INFO, feetech::configure),
+    Registered::new(&link::INFO, link::configure),
 ];
 
-/// A protocol's facts and its constructor.
-pub type Entry = (
-    &'static Info,
-    fn(&mut Options<'_>) -> Result<Box<dyn Protocol>, MotionError>,
-);
+/// Builds a protocol from its `[controller]` options.
+pub type Configure = fn(&mut Options<'_>) -> Result<Box<dyn Protocol>, MotionError>;
+
+/// A protocol in the registry: its facts and its constructor.
+#[derive(Debug)]
+pub struct Registered {
+    /// What it is.
+    pub info: &'static Info,
+    /// How to build it.
+    pub configure: Configure,
+}
+
+impl Registered {
+    const fn new(info: &'static Info, configure: Configure) -> Self {
+        Registered { info, configure }
+    }
+}
 
 /// The protocol called `name` (or one of its aliases).
-pub fn find(name: &str) -> Option<&'static Entry> {
+pub fn find(name: &str) -> Option<&'static Registered> {
     REGISTRY
         .iter()
-        .find(|(i, _)| i.name == name || i.aliases.contains(&name))
+        .find(|r| r.info.name == name || r.info.aliases.contains(&name))
+}
+
+/// The names of the protocols that are buses of servos with IDs
+/// ([`Info::bus`]).
+pub fn buses() -> Vec<&'static str> {
+    REGISTRY
+        .iter()
+        .filter(|r| r.info.bus)
+        .map(|r| r.info.name)
+        .collect()
 }
 
 /// The protocol `name` configured with `options` (the keys a `[controller]`
@@ -57,21 +79,21 @@ pub fn configure(
     options.insert("protocol".into(), name.into());
     let text = toml::to_string(&options).unwrap_or_default();
     let loc = Locator::new(std::path::Path::new("options"), &text);
-    let (info, make) = find(name).ok_or_else(|| {
+    let &Registered { info, configure } = find(name).ok_or_else(|| {
         loc.nowhere(
             "protocol",
             format!("\"{name}\" is not one of {}", names().join(", ")),
         )
     })?;
     let mut opts = Options::new(&loc, &options, 0..text.len(), "options".into(), info.name);
-    let p = make(&mut opts)?;
+    let p = configure(&mut opts)?;
     opts.finish()?;
-    Ok((*info, p))
+    Ok((info, p))
 }
 
 /// The protocols' names, as motion files and `--protocol` spell them.
 pub fn names() -> Vec<&'static str> {
-    REGISTRY.iter().map(|(i, _)| i.name).collect()
+    REGISTRY.iter().map(|r| r.info.name).collect()
 }
 
 /// What a protocol is, whatever its options.
@@ -291,15 +313,15 @@ impl<'a> Options<'a> {
             }
             let owner = REGISTRY
                 .iter()
-                .find(|(i, _)| i.keys.contains(&key.as_str()));
+                .find(|r| r.info.keys.contains(&key.as_str()));
             let message = match owner {
-                Some((i, _)) => format!(
+                Some(r) => format!(
                     "only applies to protocol = \"{}\", not \"{}\"",
-                    i.name, self.protocol
+                    r.info.name, self.protocol
                 ),
                 None => {
                     let mut known = vec!["name", "protocol", "baud"];
-                    known.extend(REGISTRY.iter().flat_map(|(i, _)| i.keys.iter().copied()));
+                    known.extend(REGISTRY.iter().flat_map(|r| r.info.keys.iter().copied()));
                     format!("is not a controller key (they are {})", known.join(", "))
                 }
             };
@@ -343,10 +365,10 @@ mod tests {
             names,
             ["maestro", "ssc32", "dynamixel", "lx16a", "feetech", "link"]
         );
-        for (info, _) in REGISTRY {
-            assert_eq!(find(info.name).map(|e| e.0.name), Some(info.name));
+        for Registered { info, .. } in REGISTRY {
+            assert_eq!(find(info.name).map(|r| r.info.name), Some(info.name));
             for a in info.aliases {
-                assert_eq!(find(a).map(|e| e.0.name), Some(info.name));
+                assert_eq!(find(a).map(|r| r.info.name), Some(info.name));
             }
             // Its default baud rate is one it runs at.
             assert_eq!(
@@ -357,7 +379,7 @@ mod tests {
         // No key is claimed by two protocols with different meanings.
         let mut keys: Vec<&str> = REGISTRY
             .iter()
-            .flat_map(|(i, _)| i.keys.iter().copied())
+            .flat_map(|r| r.info.keys.iter().copied())
             .collect();
         let n = keys.len();
         keys.sort_unstable();
@@ -367,7 +389,7 @@ mod tests {
 
     #[test]
     fn baud_rates_are_the_manuals() {
-        let info = |n: &str| find(n).map(|e| e.0).unwrap();
+        let info = |n: &str| find(n).map(|r| r.info).unwrap();
         assert!(info("maestro").check_baud(300).is_ok());
         assert!(info("maestro").check_baud(200_000).is_ok());
         assert!(info("maestro").check_baud(200_001).is_err());

@@ -219,7 +219,7 @@ impl Attached {
     pub fn open(&self, baud: u32) -> Result<Box<dyn serialport::SerialPort>> {
         match self {
             #[cfg(unix)]
-            Attached::Pty(r) => crate::stream::open(&r.path, baud),
+            Attached::Pty(r) => crate::ports::open(&r.path, baud),
             Attached::InProcess(p) => {
                 let _ = baud;
                 Ok(p.port())

@@ -16,8 +16,7 @@ mod verify;
 
 pub use hold::{FeedReport, RATE_MAX};
 pub use pacer::Pacing;
-pub use requests::Requests;
-pub use setup::open;
+pub use requests::FeedHoldRequests;
 pub use summary::{Lateness, PacingReport, Replies, Summary};
 
 use crate::motion::{Controller, Motion};
@@ -488,7 +487,7 @@ pub fn run(
             };
             let opened = match sims.get(k) {
                 Some((_, r)) => r.open(link.baud),
-                None => open(&link.path, link.baud),
+                None => crate::ports::open(&link.path, link.baud),
             };
             match opened {
                 Ok(port) => link.sink = Sink::Port(port),

@@ -628,7 +628,7 @@ pub(super) fn run(
     summary.ports.push((ctl.name.clone(), shown, 0));
     let opened = match &sim {
         Some(r) => r.open(baud),
-        None => super::setup::open(&path, baud),
+        None => crate::ports::open(&path, baud),
     };
     let port = match opened {
         Ok(p) => p,

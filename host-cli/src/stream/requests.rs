@@ -7,13 +7,13 @@ use std::sync::Arc;
 use std::sync::atomic::AtomicU32;
 
 /// The counter, and while it lives the terminal in key-at-a-time mode.
-pub struct Requests {
+pub struct FeedHoldRequests {
     count: Arc<AtomicU32>,
     #[cfg(unix)]
     terminal: Option<nix::sys::termios::Termios>,
 }
 
-impl Requests {
+impl FeedHoldRequests {
     /// Counts SIGUSR1 (on Unix) and, with `keys` and a terminal on
     /// standard input, presses of the space bar: the terminal stops
     /// waiting for Enter and stops echoing until this is dropped. Ctrl-C
@@ -36,12 +36,12 @@ impl Requests {
                 }
             });
             let terminal = if keys { space_bar(&count) } else { None };
-            Ok(Requests { count, terminal })
+            Ok(FeedHoldRequests { count, terminal })
         }
         #[cfg(not(unix))]
         {
             let _ = keys;
-            Ok(Requests { count })
+            Ok(FeedHoldRequests { count })
         }
     }
 
@@ -98,7 +98,7 @@ fn space_bar(count: &Arc<AtomicU32>) -> Option<nix::sys::termios::Termios> {
     Some(saved)
 }
 
-impl Drop for Requests {
+impl Drop for FeedHoldRequests {
     fn drop(&mut self) {
         #[cfg(unix)]
         if let Some(saved) = self.terminal.take() {

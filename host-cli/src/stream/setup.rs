@@ -5,39 +5,6 @@ use super::{Options, Target};
 use crate::motion::{Controller, Motion};
 use crate::protocol::LineUse;
 use anyhow::{Result, anyhow};
-use std::time::Duration;
-
-/// Opens a port by path, listing the ports there are if it does not exist.
-///
-/// # Errors
-/// A missing port (with the list), or the open failing.
-pub fn open(path: &str, baud: u32) -> Result<Box<dyn serialport::SerialPort>> {
-    use anyhow::Context;
-    // A Unix port is a file; a Windows one (COM3) is a name the system
-    // lists.
-    let ports = || serialport::available_ports().unwrap_or_default();
-    let exists = if cfg!(unix) {
-        std::path::Path::new(path).exists()
-    } else {
-        let bare = path.trim_start_matches(r"\\.\");
-        ports()
-            .iter()
-            .any(|p| p.port_name.eq_ignore_ascii_case(bare))
-    };
-    if !exists {
-        let names: Vec<String> = ports().into_iter().map(|p| p.port_name).collect();
-        let avail = if names.is_empty() {
-            "none found".to_string()
-        } else {
-            names.join(", ")
-        };
-        return Err(anyhow!("no such port {path} (available: {avail})"));
-    }
-    serialport::new(path, baud)
-        .timeout(Duration::from_millis(100))
-        .open()
-        .with_context(|| format!("opening {path} at {baud} baud"))
-}
 
 /// The port path of each controller, in file order.
 pub(super) fn ports_for(motion: &Motion, target: &Target) -> Result<Vec<String>> {

@@ -79,9 +79,15 @@ pub fn spawn(args: &[&str]) -> Child {
 /// Runs `servoease ARGS` and sends it one Ctrl-C (SIGINT) `after` its
 /// start.
 pub fn interrupted(args: &[&str], after: Duration) -> Output {
+    stopped_by(args, after, "INT")
+}
+
+/// Runs `servoease ARGS`, sends it `sig` (`INT`, `TERM`, `HUP`) after
+/// `after`, and waits for it to end.
+pub fn stopped_by(args: &[&str], after: Duration, sig: &str) -> Output {
     let child = spawn(args);
     std::thread::sleep(after);
-    signal(child.id(), "INT");
+    signal(child.id(), sig);
     child.wait_with_output().expect("waiting for servoease")
 }
 
@@ -100,7 +106,8 @@ impl Sim {
     /// A bus of servos at `ids` (for a controller protocol, its own
     /// channels: no `--ids`).
     pub fn bus(protocol: &str, dir: &Path, ids: &str) -> Sim {
-        if ["dynamixel", "lx16a", "feetech"].contains(&protocol) {
+        let bus = servoease_cli::protocol::find(protocol).is_some_and(|r| r.info.bus);
+        if bus {
             Sim::start_with(protocol, dir, &["--ids", ids])
         } else {
             Sim::start(protocol, dir)

@@ -1,0 +1,234 @@
+//! The command line as clap reads it: the commands, their options and the
+//! checks of single raw values (an ID list, a protocol name). What needs
+//! the motion file to check (`--rate`, `--baud`, `--protocol` against the
+//! file's) is in [`super::checked`].
+
+use crate::output::Format;
+use crate::protocol;
+use crate::stream::{OnStop, Pacing};
+use clap::{Parser, Subcommand};
+use std::path::PathBuf;
+
+/// `servoease`'s arguments.
+#[derive(Parser)]
+#[command(
+    name = "servoease",
+    version,
+    propagate_version = true,
+    about = "Smooth servo motion: plan motion files and stream them to servo controllers, real or simulated"
+)]
+pub struct Cli {
+    #[command(subcommand)]
+    /// The command.
+    pub command: Command,
+}
+
+/// A command and its options.
+#[derive(Subcommand)]
+pub enum Command {
+    /// Plan a motion file and print its setpoints (CSV by default).
+    Plan(PlanArgs),
+    /// Stream a motion file to a controller in real time.
+    ///
+    /// Feed hold: `kill -USR1 PID` (or the space bar, when standard input
+    /// is a terminal) slows every axis to rest along its motion within its
+    /// limits; the same again resumes. Ctrl-C stops.
+    Stream(StreamArgs),
+    /// Move each axis by hand in a terminal UI: find its ends and home,
+    /// then save them into the motion file (comments kept, FILE.bak the old
+    /// one). Every move is smooth and within the axis's limits.
+    Jog(JogArgs),
+    /// Run a simulated controller on a pseudo-terminal; prints its path first.
+    Sim(SimArgs),
+    /// List serial ports.
+    Ports,
+    /// Print a completion script for a shell (e.g. `servoease completions
+    /// bash > ~/.local/share/bash-completion/completions/servoease`).
+    Completions {
+        /// The shell.
+        #[arg(value_enum)]
+        shell: clap_complete::Shell,
+    },
+    /// Print the man page (roff; `servoease man | man -l -`), or write one
+    /// page per command into a folder.
+    Man {
+        /// Write servoease.1 and servoease-<command>.1 into this folder.
+        #[arg(long)]
+        dir: Option<PathBuf>,
+    },
+}
+
+/// `servoease plan`'s options.
+#[derive(Debug, clap::Args)]
+pub struct PlanArgs {
+    /// The motion file (TOML).
+    pub file: PathBuf,
+    /// Setpoint rate in Hz (default: the file's rate_hz).
+    #[arg(long)]
+    pub rate: Option<f64>,
+    /// Output format.
+    #[arg(long, value_enum, default_value = "csv")]
+    pub format: Format,
+    /// Write to this file instead of stdout.
+    #[arg(short = 'o', long = "output")]
+    pub output: Option<PathBuf>,
+    /// Add `<axis>_vel` and `<axis>_acc` columns.
+    #[arg(long)]
+    pub derivatives: bool,
+    /// Also plot position, velocity and acceleration (.svg or .png).
+    #[arg(long)]
+    pub plot: Option<PathBuf>,
+}
+
+/// `servoease stream`'s options.
+#[derive(Debug, clap::Args)]
+pub struct StreamArgs {
+    /// The motion file (TOML).
+    pub file: PathBuf,
+    /// Serial port, e.g. /dev/ttyACM0; with several controllers one
+    /// `--port NAME=PATH` each.
+    #[arg(long, conflicts_with_all = ["sim", "qemu"], required_unless_present_any = ["sim", "dry_run", "qemu"])]
+    pub port: Vec<String>,
+    /// Stream to in-process simulated controllers (one per controller)
+    /// on pseudo-terminals.
+    #[arg(long, conflicts_with = "qemu")]
+    pub sim: bool,
+    /// Boot the onboard firmware under QEMU and stream to it over the
+    /// link (protocol = "link"): m4f (f32, the default) or m0 (fixed
+    /// point).
+    #[arg(long, value_enum, num_args = 0..=1, default_missing_value = "m4f")]
+    pub qemu: Option<crate::qemu::Machine>,
+    /// The protocol the controller must speak (a check against the
+    /// file's).
+    #[arg(long, value_parser = protocol_name)]
+    pub protocol: Option<String>,
+    /// Override the file's baud rate (checked like the file's: a rate
+    /// the controller runs at).
+    #[arg(long)]
+    pub baud: Option<i64>,
+    /// Override the file's setpoint rate (Hz).
+    #[arg(long)]
+    pub rate: Option<f64>,
+    /// Log every frame (scheduled and sent time, values, bytes) as CSV.
+    #[arg(long)]
+    pub log: Option<PathBuf>,
+    /// Read positions back and report the tracking error.
+    #[arg(long)]
+    pub verify: bool,
+    /// What Ctrl-C does before exiting (code 130).
+    #[arg(long, value_enum, default_value = "hold")]
+    pub on_stop: OnStop,
+    /// Plan and encode, print the frames, send nothing.
+    #[arg(long)]
+    pub dry_run: bool,
+    /// No progress bar, summary only.
+    #[arg(short, long)]
+    pub quiet: bool,
+    /// With --sim: record what the simulator decoded (CSV).
+    #[arg(long, requires = "sim")]
+    pub sim_record: Option<PathBuf>,
+    /// How to wait for each frame's deadline: sleep, spin (one core
+    /// busy, precise where sleeps wake up late), or auto: sleep until a
+    /// sleep wakes up more than 1 ms late, then spin.
+    #[arg(long, value_enum, default_value = "auto")]
+    pub pacing: Pacing,
+}
+
+/// `servoease jog`'s options.
+#[derive(Debug, clap::Args)]
+pub struct JogArgs {
+    /// The motion file (TOML).
+    pub file: PathBuf,
+    /// Serial port, e.g. /dev/ttyACM0 or COM3.
+    #[arg(long, conflicts_with = "sim", required_unless_present = "sim")]
+    pub port: Option<String>,
+    /// A simulated controller instead of a port.
+    #[arg(long)]
+    pub sim: bool,
+    /// Override the file's baud rate.
+    #[arg(long)]
+    pub baud: Option<i64>,
+    /// What quitting (q, Ctrl-C) does first, as for stream.
+    #[arg(long, value_enum, default_value = "hold")]
+    pub on_stop: OnStop,
+    /// With --sim: record what the simulator decoded (CSV).
+    #[arg(long, requires = "sim")]
+    pub sim_record: Option<PathBuf>,
+}
+
+/// `servoease sim`'s options.
+#[derive(Debug, clap::Args)]
+pub struct SimArgs {
+    /// Which controller.
+    #[arg(long, value_parser = protocol_name)]
+    pub protocol: String,
+    /// Record every decoded command with its receive time (CSV).
+    #[arg(long)]
+    pub record: Option<PathBuf>,
+    /// Maestro: expect CRC-7 bytes.
+    #[arg(long)]
+    pub crc: bool,
+    /// Feetech: the servo series (byte order of 16-bit values).
+    #[arg(long, value_enum, default_value = "sts")]
+    pub series: Series,
+    /// The line's baud rate (default: the protocol's); bytes are
+    /// delivered and answered at this speed.
+    #[arg(long)]
+    pub baud: Option<i64>,
+    /// Bus servos: the IDs on the bus, e.g. `1,2,5` or `1-6` (default
+    /// 1, a servo as it comes from the factory). The others stay
+    /// silent. A Maestro or SSC-32 has its own channels.
+    #[arg(long, value_parser = id_list)]
+    pub ids: Option<Ids>,
+    /// Servos reach each goal at once, as if they had no mass (for
+    /// tests of what is sent rather than of motion).
+    #[arg(long)]
+    pub instant: bool,
+}
+
+/// The IDs of `--ids`.
+#[derive(Debug, Clone)]
+pub struct Ids(pub Vec<u8>);
+
+/// `--ids`: IDs and ranges, `1,2,5` or `1-6`, each once.
+pub fn id_list(s: &str) -> Result<Ids, String> {
+    let id = |t: &str| {
+        t.trim()
+            .parse::<u8>()
+            .map_err(|_| format!("\"{}\" is not an ID (0 to 253)", t.trim()))
+    };
+    let mut ids = Vec::new();
+    for part in s.split(',') {
+        let (lo, hi) = match part.split_once('-') {
+            Some((a, b)) => (id(a)?, id(b)?),
+            None => (id(part)?, id(part)?),
+        };
+        if lo > hi {
+            return Err(format!("{lo}-{hi} runs backwards"));
+        }
+        for i in lo..=hi {
+            if ids.contains(&i) {
+                return Err(format!("{i} is given twice"));
+            }
+            ids.push(i);
+        }
+    }
+    ids.sort_unstable();
+    Ok(Ids(ids))
+}
+
+/// A Feetech servo series.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum Series {
+    /// STS (little-endian), e.g. STS3215.
+    Sts,
+    /// SCS (big-endian), e.g. SCS0009.
+    Scs,
+}
+
+/// `--protocol`: one of the registry's names or aliases, as its name.
+pub fn protocol_name(s: &str) -> Result<String, String> {
+    protocol::find(s)
+        .map(|r| r.info.name.to_string())
+        .ok_or_else(|| format!("\"{s}\" is not one of {}", protocol::names().join(", ")))
+}

@@ -1,0 +1,246 @@
+//! One function per command: each takes its checked options, does the
+//! work through the library, says what it did on standard error, and
+//! returns its exit code (0, or 128 + the signal that stopped it) or a
+//! [`Failure`].
+
+use super::args::{Ids, JogArgs, PlanArgs, Series, SimArgs, StreamArgs};
+use super::{Failure, checked};
+use crate::output;
+use crate::signals::Stops;
+use crate::stream::{self, Outcome};
+use crate::{jog, protocol, say};
+use anyhow::Context as _;
+use std::io::IsTerminal as _;
+use std::path::Path;
+
+/// `servoease plan`.
+///
+/// # Errors
+/// Usage errors before any work; a failed write after.
+pub fn plan(a: PlanArgs) -> Result<u8, Failure> {
+    let (output, plot) = (a.output.as_deref(), a.plot.as_deref());
+    checked::outputs(&[(output, "-o"), (plot, "--plot")])?;
+    let m = checked::load(&a.file, None)?;
+    let hz = checked::rate(a.rate, &m)?;
+    let (format, derivatives) = (a.format, a.derivatives);
+    match output {
+        Some(p) => {
+            let f =
+                std::fs::File::create(p).with_context(|| format!("creating {}", p.display()))?;
+            let mut w = std::io::BufWriter::new(f);
+            output::write(&m, hz, format, derivatives, &mut w)?;
+        }
+        None => {
+            let mut w = std::io::BufWriter::new(std::io::stdout().lock());
+            output::write(&m, hz, format, derivatives, &mut w)?;
+        }
+    }
+    if let Some(p) = plot {
+        output::plot(&m, p)?;
+    }
+    Ok(0)
+}
+
+/// `servoease stream`: exit 0 when every frame was sent, 128 + the signal
+/// after a stop (Ctrl-C, SIGTERM, SIGHUP) and its on-stop action.
+///
+/// # Errors
+/// Usage errors before anything opens; a port that failed, with the
+/// summary of what was sent.
+pub fn stream(a: StreamArgs) -> Result<u8, Failure> {
+    if a.verify && a.dry_run {
+        return Err(Failure::usage(
+            "--verify needs a port to read positions back from; --dry-run opens none (drop one of them)",
+        ));
+    }
+    checked::outputs(&[
+        (a.log.as_deref(), "--log"),
+        (a.sim_record.as_deref(), "--sim-record"),
+    ])?;
+    let m = checked::load(&a.file, a.protocol.as_deref())?;
+    let rate_hz = checked::rate(a.rate, &m)?;
+    let baud = checked::baud(a.baud, &m)?;
+    let stops = Stops::install()?;
+    // The space bar only where someone watches: not for a dry run.
+    let requests = stream::FeedHoldRequests::install(!a.dry_run)?;
+    if requests.keys() && !a.quiet {
+        say!("servoease: space pauses and resumes (feed hold); Ctrl-C stops");
+    }
+    let opts = stream::Options {
+        target: checked::target(a.qemu, a.sim, &a.port),
+        baud,
+        rate_hz,
+        log: a.log,
+        verify: a.verify,
+        on_stop: a.on_stop,
+        dry_run: a.dry_run,
+        progress: !a.quiet && std::io::stderr().is_terminal(),
+        sim_record: a.sim_record,
+        pacing: a.pacing,
+        feed_hold: requests.counter(),
+    };
+    let outcome = stream::run(&m, &opts, stops.counter()).map_err(Failure::Usage)?;
+    match outcome {
+        Ok(Outcome::Done(s)) => {
+            if !a.dry_run {
+                say!("{s}");
+            }
+            Ok(0)
+        }
+        Ok(Outcome::Interrupted(s)) => {
+            say!("{s}");
+            say!("servoease: interrupted; on-stop action: {}", s.on_stop_done);
+            Ok(stops.exit_code())
+        }
+        Err(se) => Err(Failure::Failed {
+            error: se.error,
+            then: se.summary.to_string(),
+        }),
+    }
+}
+
+/// `servoease sim`: the simulator on a fresh pseudo-terminal until
+/// Ctrl-C, SIGTERM or SIGHUP (exit 0), or until the client closes the
+/// port.
+///
+/// # Errors
+/// Usage errors before the pseudo-terminal opens; where there are none,
+/// a usage error saying what to use instead.
+pub fn sim(a: SimArgs) -> Result<u8, Failure> {
+    checked::outputs(&[(a.record.as_deref(), "--record")])?;
+    // The simulated device is configured as a motion file's [controller]
+    // table would configure it.
+    let mut options = toml::Table::new();
+    if a.crc {
+        options.insert("crc".into(), true.into());
+    }
+    if a.series == Series::Scs {
+        options.insert("series".into(), "scs".into());
+    }
+    let (info, proto) = protocol::configure(&a.protocol, options).map_err(|e| {
+        let flag = if e.key.ends_with("crc") {
+            "--crc"
+        } else {
+            "--series"
+        };
+        Failure::usage(format_args!("{flag}: {}", e.message))
+    })?;
+    let baud = match a.baud {
+        None => info.default_baud,
+        Some(b) => info
+            .check_baud(b)
+            .map_err(|why| Failure::usage(format_args!("--baud {why}")))?,
+    };
+    let ids = checked::ids(a.ids.map(|Ids(v)| v), info)?;
+    let setup = crate::device::Setup {
+        ids,
+        instant: a.instant,
+    };
+    serve_sim(proto.as_ref(), baud, &setup, a.record.as_deref())
+}
+
+#[cfg(unix)]
+fn serve_sim(
+    protocol: &dyn protocol::Protocol,
+    baud: u32,
+    setup: &crate::device::Setup,
+    record: Option<&Path>,
+) -> Result<u8, Failure> {
+    use crate::sim;
+    use std::io::Write as _;
+    use std::sync::Arc;
+    use std::sync::atomic::{AtomicBool, Ordering};
+    let (mut master, path) = sim::pty()?;
+    let mut s = sim::Sim::new(protocol, baud, setup, record)?;
+    s.bus.tell_rejections = true;
+    {
+        let mut out = std::io::stdout().lock();
+        writeln!(out, "{path}")?;
+        out.flush()?;
+    }
+    let stops = Stops::install()?;
+    let stop = Arc::new(AtomicBool::new(false));
+    let flag = Arc::clone(&stop);
+    std::thread::spawn(move || {
+        while !stops.asked() {
+            std::thread::sleep(std::time::Duration::from_millis(10));
+        }
+        flag.store(true, Ordering::Relaxed);
+    });
+    sim::serve(&mut s, &mut master, &stop)?;
+    say!(
+        "servoease sim: {} commands decoded, {} frames rejected",
+        s.bus.commands,
+        s.bus.rejected
+    );
+    Ok(0)
+}
+
+/// Where there are no pseudo-terminals: says so.
+#[cfg(not(unix))]
+fn serve_sim(
+    _protocol: &dyn protocol::Protocol,
+    _baud: u32,
+    _setup: &crate::device::Setup,
+    _record: Option<&Path>,
+) -> Result<u8, Failure> {
+    Err(Failure::usage(
+        "`sim` serves a pseudo-terminal, which this platform does not have. \
+         `stream --sim` runs the same simulator inside the stream; for other programs, \
+         run `servoease sim` on Linux or macOS (or in WSL), or join two virtual COM \
+         ports (com0com) by hand.",
+    ))
+}
+
+/// `servoease jog`: exit 0 after `q`, 128 + the signal after Ctrl-C,
+/// SIGTERM or SIGHUP, 1 when its terminal went away; the on-stop action
+/// done first in each case.
+///
+/// # Errors
+/// Usage errors before the screen opens; a port that failed (exit 1).
+pub fn jog(a: JogArgs) -> Result<u8, Failure> {
+    checked::outputs(&[(a.sim_record.as_deref(), "--sim-record")])?;
+    if !std::io::stdin().is_terminal() || !std::io::stdout().is_terminal() {
+        return Err(Failure::usage(
+            "jog is a full-screen UI: run it in a terminal",
+        ));
+    }
+    let m = checked::load(&a.file, None)?;
+    let baud = checked::baud(a.baud, &m)?;
+    let target = match a.port {
+        Some(p) => jog::Target::Port(p),
+        None => jog::Target::Sim {
+            record: a.sim_record,
+        },
+    };
+    let stops = Stops::install()?;
+    let end = jog::run(&a.file, &m, &target, baud, a.on_stop, &stops).map_err(|e| {
+        if e.is::<jog::PortGone>() {
+            Failure::from(e)
+        } else {
+            Failure::Usage(e)
+        }
+    })?;
+    say!(
+        "servoease jog: {} frames sent; on quit: {}",
+        end.frames,
+        format!("{:?}", end.on_stop).to_lowercase()
+    );
+    if let Some(f) = end.saved {
+        say!("servoease jog: calibration saved in {}", f.display());
+    }
+    if end.unsaved {
+        say!("servoease jog: the last changes were not saved");
+    }
+    if let Some((c, r)) = end.simulator {
+        say!("simulator: {c} commands decoded, {r} frames rejected");
+    }
+    Ok(if end.interrupted {
+        stops.exit_code()
+    } else if end.terminal_gone {
+        say!("servoease jog: the terminal went away");
+        super::EXIT_FAILED
+    } else {
+        0
+    })
+}
