@@ -3,339 +3,35 @@
 //! t0 + k/rate), one tick loop for the motion, its dry run and the on-stop
 //! action.
 
-mod hold;
+pub(crate) mod hold;
 mod log;
 mod onboard;
-mod pacer;
+mod options;
+pub(crate) mod pacer;
 mod requests;
-mod send;
 mod setup;
 mod stop;
 mod summary;
-mod verify;
+mod ticker;
 
 pub use hold::{FeedReport, RATE_MAX};
+pub use options::{OnStop, Options, Target};
 pub use pacer::Pacing;
 pub use requests::FeedHoldRequests;
-pub use summary::{Lateness, PacingReport, Replies, Summary};
+pub use summary::{Lateness, Outcome, PacingReport, Replies, StreamError, Summary};
+pub use ticker::MAX_MISSES;
 
-use crate::motion::{Controller, Motion};
-use crate::protocol::ReadBack;
+use crate::motion::Motion;
 use crate::sim;
 use anyhow::{Result, anyhow};
-use log::{Kind, Log, hex};
+use log::{Kind, Log};
 use pacer::Pacer;
 use servoease::Profile;
 use std::io::Write;
-use std::path::PathBuf;
 use std::sync::Arc;
-use std::sync::atomic::{AtomicU32, Ordering};
-use std::time::{Duration, Instant};
-
-/// What to do when a stream is stopped.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
-pub enum OnStop {
-    /// Keep the last setpoint (send nothing more).
-    Hold,
-    /// Switch the outputs off (servos go limp).
-    Off,
-    /// Move every axis to its home position.
-    Home,
-}
-
-/// Where to stream.
-#[derive(Debug, Clone)]
-pub enum Target {
-    /// Serial ports by path, one per controller: `(controller name, path)`,
-    /// the name optional when the file has one controller.
-    Ports(Vec<(Option<String>, String)>),
-    /// An in-process simulated controller per controller, on
-    /// pseudo-terminals.
-    Sim,
-    /// The onboard firmware under QEMU on a pseudo-terminal (the link).
-    Qemu(crate::qemu::Machine),
-}
-
-/// Options of `servoease stream`.
-#[derive(Debug, Clone)]
-pub struct Options {
-    /// Where.
-    pub target: Target,
-    /// Baud rate for a file with one controller (the file's, unless
-    /// overridden).
-    pub baud: Option<u32>,
-    /// Setpoint rate (the file's, unless overridden).
-    pub rate_hz: f64,
-    /// Per-frame log.
-    pub log: Option<PathBuf>,
-    /// Read positions back and report tracking error.
-    pub verify: bool,
-    /// What Ctrl-C does.
-    pub on_stop: OnStop,
-    /// Encode everything, send nothing, print the frames.
-    pub dry_run: bool,
-    /// Show a progress bar.
-    pub progress: bool,
-    /// For `--sim`: record what the simulator decoded (with several
-    /// controllers, one file each: `NAME-` before the file name).
-    pub sim_record: Option<PathBuf>,
-    /// How to wait for deadlines.
-    pub pacing: Pacing,
-    /// Feed hold: each increment asks for a hold, or a resume if held
-    /// (SIGUSR1, the space bar).
-    pub feed_hold: Arc<AtomicU32>,
-}
-
-/// How a stream ended.
-#[derive(Debug)]
-pub enum Outcome {
-    /// Every frame was sent.
-    Done(Summary),
-    /// Stopped by Ctrl-C after the on-stop action.
-    Interrupted(Summary),
-}
-
-/// An error that ends a stream, with what was sent.
-#[derive(Debug)]
-pub struct StreamError {
-    /// What happened.
-    pub error: anyhow::Error,
-    /// What had been sent by then.
-    pub summary: Summary,
-}
-
-/// After this many frames in a row with no position reply at all,
-/// `--verify` takes the device for gone and ends the stream.
-pub const MAX_MISSES: u32 = 10;
-
-/// Where one controller's frames go: a port, or stdout for `--dry-run`.
-enum Sink {
-    Port(Box<dyn serialport::SerialPort>),
-    Print,
-}
-
-/// One controller of the stream: its protocol, axes, port and counts.
-struct Link<'a> {
-    ctl: &'a Controller,
-    /// Indices of its axes in the motion's.
-    axes: Vec<usize>,
-    channels: Vec<u8>,
-    sink: Sink,
-    /// The port's path (or how the summary names it).
-    path: String,
-    baud: u32,
-    misses: u32,
-    /// Failed: nothing more is sent to it.
-    failed: bool,
-    /// Its last frame, for the log.
-    frame: Vec<u8>,
-}
-
-/// The one tick loop's state: the stream, its dry run and the on-stop
-/// action all send through it.
-pub(super) struct Ticker<'a> {
-    motion: &'a Motion,
-    links: Vec<Link<'a>>,
-    log: Option<Log>,
-    summary: Summary,
-    pacer: Pacer,
-    verify: bool,
-    tick_ms: u16,
-    bar: Option<indicatif::ProgressBar>,
-    /// When the motion started (the first frame's deadline).
-    t0: Instant,
-    out: Option<std::io::StdoutLock<'static>>,
-    /// Every axis's last setpoint sent (the on-stop move home starts
-    /// there).
-    last: Option<Vec<f64>>,
-}
-
-/// A failure that ends the stream (exit 1): a port failed or vanished, or a
-/// device stopped answering (that controller is marked failed: nothing more
-/// goes to it, and the on-stop action goes to the others).
-pub(super) struct PortFailed {
-    error: anyhow::Error,
-}
-
-pub(super) fn failed(error: anyhow::Error) -> PortFailed {
-    PortFailed { error }
-}
-
-impl Ticker<'_> {
-    fn several(&self) -> bool {
-        self.links.len() > 1
-    }
-
-    /// Plays `ticks` (planned time, positions of every axis) as frames of
-    /// `kind`, each due at `start + t` for every live controller, until they
-    /// run out or `interrupts` reaches `stop_at`. Returns whether it was
-    /// interrupted.
-    fn play(
-        &mut self,
-        kind: Kind,
-        ticks: impl Iterator<Item = (f64, Vec<f64>, Option<hold::Mark>)>,
-        start: Instant,
-        plan_offset: f64,
-        interrupts: &AtomicU32,
-        stop_at: u32,
-    ) -> Result<bool, PortFailed> {
-        let mut values: Vec<Option<i32>> = vec![None; self.motion.axes.len()];
-        for (t, pos, mark) in ticks {
-            if interrupts.load(Ordering::Relaxed) >= stop_at {
-                return Ok(true);
-            }
-            if let Some(mark) = mark {
-                self.mark(mark, plan_offset + t)?;
-            }
-            for ((v, a), &p) in values.iter_mut().zip(&self.motion.axes).zip(&pos) {
-                let m = a.calibration.map(p);
-                if kind == Kind::Setpoint {
-                    self.summary.clamped += u64::from(m.clamped);
-                    self.summary.saturated += u64::from(m.saturated);
-                }
-                *v = Some(m.value);
-            }
-            let planned = plan_offset + t;
-            if self.out.is_none() {
-                self.pacer.wait_until(start + Duration::from_secs_f64(t));
-            }
-            // Every controller's frame at the deadline, then the read-backs.
-            let mut sent_to = Vec::new();
-            let mut failure = None;
-            for k in 0..self.links.len() {
-                if self.links.get(k).is_none_or(|l| l.failed) {
-                    continue;
-                }
-                match self.send(k, planned, &values) {
-                    Ok(mine) => sent_to.push((k, mine)),
-                    Err(e) => {
-                        failure = Some(e);
-                        break;
-                    }
-                }
-            }
-            if sent_to.is_empty() {
-                return failure.map_or(Ok(false), Err);
-            }
-            let sent = self.t0.elapsed().as_secs_f64();
-            if self.out.is_none() {
-                self.summary.pacing = Some(self.pacer.report());
-                self.summary.elapsed = sent;
-            }
-            match kind {
-                Kind::Setpoint => {
-                    if self.out.is_none() {
-                        self.summary.lateness.add(sent - planned);
-                    }
-                    self.summary.frames += 1;
-                    self.summary.planned_elapsed = planned;
-                    if let Some(b) = &self.bar {
-                        if self.summary.frames > self.summary.planned {
-                            b.set_length(self.summary.frames);
-                        }
-                        b.inc(1);
-                    }
-                    self.last = Some(pos.clone());
-                }
-                _ => self.summary.on_stop_frames += 1,
-            }
-            for (k, mine) in &sent_to {
-                if failure.is_some() {
-                    // Still logged: the frame was sent.
-                    let frame = self
-                        .links
-                        .get(*k)
-                        .map(|l| l.frame.clone())
-                        .unwrap_or_default();
-                    let _ = self.log_row(*k, kind, planned, Some(&values), &frame, None);
-                    continue;
-                }
-                if let Err(e) = self.after(*k, kind, planned, &values, mine) {
-                    failure = Some(e);
-                }
-            }
-            if let Some(e) = failure {
-                return Err(e);
-            }
-        }
-        Ok(false)
-    }
-
-    /// One controller's frame of one tick: encoded and written. Returns
-    /// its values (calibration units, in its axis order).
-    fn send(
-        &mut self,
-        k: usize,
-        planned: f64,
-        values: &[Option<i32>],
-    ) -> Result<Vec<i32>, PortFailed> {
-        let Some(link) = self.links.get_mut(k) else {
-            return Ok(Vec::new());
-        };
-        let mine: Vec<i32> = link
-            .axes
-            .iter()
-            .map(|&i| values.get(i).copied().flatten().unwrap_or(0))
-            .collect();
-        link.frame.clear();
-        link.ctl
-            .protocol
-            .frame(&link.channels, &mine, self.tick_ms, &mut link.frame)
-            .map_err(failed)?;
-        let frame = std::mem::take(&mut link.frame);
-        let put = self.put(k, Some(planned), &frame);
-        if let Some(link) = self.links.get_mut(k) {
-            link.frame = frame;
-        }
-        put?;
-        Ok(mine)
-    }
-
-    /// After every controller's frame of a tick: this one's read-back
-    /// (with `--verify`) and its row of the log.
-    fn after(
-        &mut self,
-        k: usize,
-        kind: Kind,
-        planned: f64,
-        values: &[Option<i32>],
-        mine: &[i32],
-    ) -> Result<(), PortFailed> {
-        let read = (self.verify && kind == Kind::Setpoint).then(|| self.read_back(k, mine));
-        let nothing = ReadBack::nothing(mine.len());
-        let logged = read.as_ref().map(|r| r.as_ref().unwrap_or(&nothing));
-        let frame = self
-            .links
-            .get_mut(k)
-            .map(|l| std::mem::take(&mut l.frame))
-            .unwrap_or_default();
-        let row = self.log_row(k, kind, planned, Some(values), &frame, logged);
-        if let Some(link) = self.links.get_mut(k) {
-            link.frame = frame;
-        }
-        row?;
-        let Some(link) = self.links.get_mut(k) else {
-            return Ok(());
-        };
-        match read {
-            Some(Err(e)) => return Err(e),
-            Some(Ok(rb)) if rb.lost as usize == rb.values.len() => {
-                link.misses += 1;
-                if link.misses >= MAX_MISSES {
-                    link.failed = true;
-                    return Err(failed(anyhow!(
-                        "--verify: no position reply from {} to {MAX_MISSES} frames in a row; is the controller powered, connected and at {} baud?",
-                        link.path,
-                        link.baud
-                    )));
-                }
-            }
-            Some(Ok(_)) => link.misses = 0,
-            None => {}
-        }
-        Ok(())
-    }
-}
+use std::sync::atomic::AtomicU32;
+use std::time::Instant;
+use ticker::{Link, PortFailed, Sink, Ticker, failed};
 
 /// Streams `motion` as `opts` say. `interrupts` counts Ctrl-C presses: the
 /// first stops the motion at the next frame and performs the on-stop
@@ -611,6 +307,7 @@ mod tests {
     use super::*;
     use serialport::SerialPort;
     use std::io::Read;
+    use std::time::Duration;
 
     /// A motion of one Maestro axis, 0.1 s at 50 Hz (6 frames).
     fn motion() -> Motion {

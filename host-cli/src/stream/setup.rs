@@ -1,7 +1,7 @@
 //! What is checked and opened before a byte is sent: which port each
 //! controller is on, and whether its serial line can carry the motion.
 
-use super::{Options, Target};
+use super::options::{Options, Target};
 use crate::motion::{Controller, Motion};
 use crate::protocol::LineUse;
 use anyhow::{Result, anyhow};

@@ -1,7 +1,9 @@
 //! The on-stop action: hold, outputs off, or a limited move home, on every
 //! controller still there.
 
-use super::{Kind, OnStop, Options, PortFailed, Ticker, failed};
+use super::log::Kind;
+use super::options::{OnStop, Options};
+use super::ticker::{PortFailed, Ticker, failed};
 use crate::motion::Motion;
 use anyhow::{Result, anyhow};
 use servoease::{AnyEase, Profile};

@@ -37,9 +37,9 @@ pub struct Summary {
     pub simulator: Vec<(String, u64, u64)>,
     /// A stream to a microcontroller on the link: what it did instead of
     /// frames.
-    pub onboard: Option<super::onboard::OnboardReport>,
+    pub onboard: Option<super::onboard::report::OnboardReport>,
     /// Feed holds, if any was asked for.
-    pub feed: Option<super::FeedReport>,
+    pub feed: Option<super::hold::FeedReport>,
 }
 
 /// What `--verify` read back over a stream.
@@ -261,6 +261,24 @@ impl std::fmt::Display for Summary {
         }
         Ok(())
     }
+}
+
+/// How a stream ended.
+#[derive(Debug)]
+pub enum Outcome {
+    /// Every frame was sent.
+    Done(Summary),
+    /// Stopped by Ctrl-C after the on-stop action.
+    Interrupted(Summary),
+}
+
+/// An error that ends a stream, with what was sent.
+#[derive(Debug)]
+pub struct StreamError {
+    /// What happened.
+    pub error: anyhow::Error,
+    /// What had been sent by then.
+    pub summary: Summary,
 }
 
 #[cfg(test)]

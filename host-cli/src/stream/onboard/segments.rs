@@ -1,0 +1,80 @@
+//! The plan as the link carries it: segments timed in MCU ticks, numbers
+//! in the MCU's own type.
+
+use crate::plan::{LinkEase, LinkPiece};
+use anyhow::{Result, anyhow};
+use servoease::proto::link::{self, Numeric, Segment, Shape, Status, Target as LinkTarget};
+
+/// Longest linear piece a path or orientation move is cut into.
+pub(super) const MAX_LINEAR_S: f64 = 0.05;
+
+/// The 32-bit word of a number in the MCU's type.
+pub(super) fn word(numeric: Numeric, x: f64) -> Result<u32> {
+    match numeric {
+        Numeric::F32 => Ok((x as f32).to_bits()),
+        Numeric::I16F16 => servoease::fixed::to_fixed(x)
+            .map(|q| q.to_bits() as u32)
+            .map_err(|_| anyhow!("{x} does not fit the MCU's fixed point (±32768)")),
+    }
+}
+
+/// The link's segments of the plan from `base` (MCU ticks): every axis in
+/// every segment, durations rounded to whole ticks.
+pub(super) fn segments(
+    pieces: &[LinkPiece],
+    channels: &[u8],
+    base: u32,
+    hz: f64,
+    numeric: Numeric,
+) -> Result<Vec<Segment>> {
+    let mut out = Vec::new();
+    let mut id = 0u16;
+    for p in pieces {
+        let start = base + (p.t0 * hz).round() as u32;
+        let end = base + ((p.t0 + p.duration) * hz).round() as u32;
+        if end <= start {
+            continue;
+        }
+        let w = |x: f64| word(numeric, x);
+        let shape = match p.ease {
+            None => Shape::Dwell,
+            Some(LinkEase::Linear) => Shape::Linear,
+            Some(LinkEase::Sine) => Shape::Sine,
+            Some(LinkEase::Cubic) => Shape::Cubic,
+            Some(LinkEase::PiecewiseSine(a, b)) => Shape::PiecewiseSine {
+                k1: w(a)?,
+                k2: w(b)?,
+            },
+            Some(LinkEase::ConstAccel(a, b)) => Shape::ConstAccel {
+                t1: w(a)?,
+                t2: w(b)?,
+            },
+            Some(LinkEase::SineAccel(a, b)) => Shape::SineAccel {
+                t1: w(a)?,
+                t2: w(b)?,
+            },
+        };
+        let mut targets = servoease::heapless::Vec::new();
+        for ((&output, &from), &to) in channels.iter().zip(&p.from).zip(&p.to) {
+            targets
+                .push(LinkTarget {
+                    output,
+                    from: w(from)?,
+                    to: w(to)?,
+                })
+                .map_err(|_| anyhow!("more than {} axes on the link", link::MAX_OUTPUTS))?;
+        }
+        id = id.wrapping_add(1);
+        if id == Status::IDLE {
+            id = 1;
+        }
+        out.push(Segment {
+            id,
+            start,
+            duration: end - start,
+            shape,
+            targets,
+        });
+    }
+    Ok(out)
+}

@@ -1,0 +1,265 @@
+//! The upload and watch loop: segments sent a lookahead ahead of the
+//! MCU's clock, statuses checked against the mirror, feed hold as a
+//! change of pace, Ctrl-C as `Stop`, the MCU's silence as its loss.
+
+use super::clock::Clock;
+use super::mirror::Mirror;
+use super::segments::{segments, word};
+use super::session::{Session, WINDOW};
+use crate::motion::Motion;
+use crate::plan::LinkPiece;
+use crate::protocol::link::outputs;
+use crate::stream::hold::FeedReport;
+use crate::stream::options::{OnStop, Options};
+use crate::stream::summary::Summary;
+use anyhow::{Result, anyhow};
+use servoease::onboard::{Engine, Executor};
+use servoease::proto::link::{self, FaultCode, Identity, Message, OutputConfig, Pace, Status};
+use std::collections::VecDeque;
+use std::sync::atomic::{AtomicU32, Ordering};
+use std::time::{Duration, Instant};
+
+/// How far ahead of the MCU's clock segments go up.
+pub(super) const LOOKAHEAD_S: f64 = 1.0;
+/// How far ahead of the MCU's clock the motion starts.
+pub(super) const LEAD_S: f64 = 0.5;
+/// How far ahead of the MCU's clock a change of pace (feed hold) is set.
+pub(super) const PACE_LEAD_S: f64 = 0.1;
+
+#[allow(clippy::too_many_arguments)]
+pub(super) fn watch<E: Engine + Clone>(
+    motion: &Motion,
+    opts: &Options,
+    interrupts: &AtomicU32,
+    s: &mut Session,
+    pieces: &[LinkPiece],
+    channels: &[u8],
+    id: &Identity,
+    summary: &mut Summary,
+) -> Result<bool> {
+    let hz = f64::from(id.tick_hz);
+    let mut mirror = Mirror::<E> {
+        ex: Box::new(Executor::new(id.tick_hz)),
+        servos: outputs(),
+    };
+    let mut ignore = |_m: Message| {};
+    // Every axis calibrated on the MCU and in the mirror.
+    for (a, &ch) in motion.axes.iter().zip(channels) {
+        let (lo, hi) = a.calibration.user_range();
+        let (o0, o1) = a.calibration.out_range();
+        let fit16 = |v: i32| {
+            u16::try_from(v).map_err(|_| {
+                anyhow!(
+                    "axis \"{}\": {v} µs is not a pulse the link carries",
+                    a.name
+                )
+            })
+        };
+        let c = Message::Configure(OutputConfig {
+            output: ch,
+            user_min: word(id.numeric, lo)?,
+            user_max: word(id.numeric, hi)?,
+            out_min: fit16(o0)?,
+            out_max: fit16(o1)?,
+            offset: i16::try_from(a.calibration.offset())
+                .map_err(|_| anyhow!("axis \"{}\": offset too large", a.name))?,
+            home: word(id.numeric, a.home)?,
+        });
+        mirror.ex.handle(&c, &mut ignore);
+        s.send(&[c])?;
+    }
+    // The clock, from a few round trips.
+    let mut clock = Clock {
+        samples: VecDeque::new(),
+        hz,
+    };
+    // A sample from a slow round trip (a stalled line, or an answer to an
+    // earlier copy of the query) says little about when the MCU read its
+    // clock: kept only within 50 ms.
+    let sync = |s: &mut Session, clock: &mut Clock| -> Result<()> {
+        let (m, sent) = s.ask(Message::GetClock, Duration::from_secs(5), |m| {
+            matches!(m, Message::Clock(_))
+        })?;
+        let back = s.t0.elapsed().as_secs_f64();
+        if let Message::Clock(t) = m
+            && back - sent < 0.05
+        {
+            clock.add((sent + back) / 2.0, t);
+        }
+        Ok(())
+    };
+    for _ in 0..40 {
+        if clock.samples.len() >= 4 {
+            break;
+        }
+        sync(s, &mut clock)?;
+    }
+    if clock.samples.is_empty() {
+        return Err(anyhow!(
+            "no clock round trip of the MCU came back within 50 ms"
+        ));
+    }
+    let base = (clock.at(s.t0.elapsed().as_secs_f64()) + LEAD_S * hz).round() as u32;
+    let segs = segments(pieces, channels, base, hz, id.numeric)?;
+    s.report.segments = segs.len();
+    s.report.linear_moves = motion.plan.linear_on_the_link();
+    let end = segs.last().map_or(base, |g| g.start + g.duration);
+    let queue_room = usize::from(id.queue).saturating_sub(2).max(1);
+    // Progress in MCU ticks of the motion.
+    let bar = opts.progress.then(|| {
+        let pb = indicatif::ProgressBar::new(u64::from(end - base));
+        pb.set_style(
+            indicatif::ProgressStyle::with_template(
+                "{bar:40} {pos}/{len} MCU ticks  {elapsed_precise} elapsed, {eta_precise} left",
+            )
+            .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
+        );
+        pb
+    });
+    let (mut next, mut last_sync) = (0usize, Instant::now());
+    let mut last_status: Option<Status> = None;
+    let mut last_report = Instant::now();
+    let mut good = true;
+    // Feed hold: requests seen, the pace asked of the MCU, and until which
+    // wall tick its change runs.
+    // The counter starts at 0 with the process: a request made while the
+    // MCU was still being reached counts too.
+    let mut feed_seen = 0u32;
+    let (mut want_held, mut pace_to, mut pace_until) = (false, Pace::FULL, 0u32);
+    let mut feed = FeedReport::default();
+    let mut pace_retry = Instant::now();
+    loop {
+        let req = opts.feed_hold.load(Ordering::Relaxed);
+        while feed_seen != req {
+            feed_seen = feed_seen.wrapping_add(1);
+            want_held = !want_held;
+            if want_held {
+                feed.holds += 1;
+                s.log("hold", 0, &[])?;
+            } else {
+                feed.resumes += 1;
+                s.log("resume", 0, &[])?;
+            }
+            summary.feed = Some(feed);
+        }
+        let target = if want_held { 0 } else { Pace::FULL };
+        let wall_now = clock.at(s.t0.elapsed().as_secs_f64());
+        if target != pace_to && f64::from(pace_until) <= wall_now && Instant::now() >= pace_retry {
+            let at = (wall_now + PACE_LEAD_S * hz).round() as u32;
+            // No ramp fits from here (an axis at a limit): look again a
+            // little later rather than every pass.
+            pace_retry = Instant::now() + Duration::from_millis(50);
+            if let Some(ticks) = mirror.pace_ramp(motion, base, at, target) {
+                let m = Message::Pace(Pace {
+                    at,
+                    ticks,
+                    to: target,
+                });
+                mirror.ex.handle(&m, &mut ignore);
+                s.send(&[m])?;
+                if pace_to == 0 {
+                    // At rest from the end of the hold's change to this one.
+                    feed.held_s += f64::from(at.saturating_sub(pace_until)) / hz;
+                    summary.feed = Some(feed);
+                }
+                pace_to = target;
+                pace_until = at.saturating_add(u32::from(ticks));
+            }
+        }
+        if interrupts.load(Ordering::Relaxed) > 0 {
+            let action = match opts.on_stop {
+                OnStop::Hold => link::OnStop::Hold,
+                OnStop::Off => link::OnStop::Off,
+                OnStop::Home => link::OnStop::Home,
+            };
+            s.send(&[Message::Stop(action)])?;
+            let until = Instant::now() + Duration::from_secs(2);
+            while !s.pending.is_empty() && Instant::now() < until {
+                s.poll(Duration::from_millis(10))?;
+            }
+            return Ok(true);
+        }
+        let now_ticks = clock.at(s.t0.elapsed().as_secs_f64());
+        // Segments the MCU is still to finish, by its last status.
+        // Segments run back to back on the MCU's clock: those ended by its
+        // last status are done.
+        let done = last_status.as_ref().map_or(0, |st| {
+            segs[..next].partition_point(|g| g.start + g.duration <= st.ticks)
+        });
+        while let Some(g) = segs.get(next) {
+            let due = f64::from(g.start) <= now_ticks + LOOKAHEAD_S * hz;
+            if !due || s.pending.len() >= WINDOW || next - done >= queue_room {
+                break;
+            }
+            let m = Message::Segment(g.clone());
+            mirror.ex.handle(&m, &mut ignore);
+            s.send(&[m])?;
+            next += 1;
+            s.report.sent = next;
+        }
+        if last_sync.elapsed() > Duration::from_millis(500) && s.pending.len() < WINDOW {
+            sync(s, &mut clock)?;
+            last_sync = Instant::now();
+        } else {
+            // The firmware reports at 50 Hz by itself; a quiet MCU (the
+            // simulated one answers only what it is sent) is asked.
+            if last_report.elapsed() > Duration::from_millis(60) && s.pending.len() < WINDOW {
+                s.send(&[Message::GetStatus])?;
+                last_report = Instant::now();
+            }
+            s.poll(Duration::from_millis(10))?;
+        }
+        while let Some(m) = s.inbox.pop_front() {
+            match m {
+                Message::Status(st) => {
+                    last_report = Instant::now();
+                    if good && mirror.check(&st) {
+                        s.report.matched = st.executed;
+                    } else {
+                        good = false;
+                    }
+                    s.report.reported = st.executed;
+                    last_status = Some(st);
+                }
+                Message::Fault(f) => match f.code {
+                    FaultCode::LateSegment => {
+                        s.report.late += 1;
+                        s.report.late_ticks = s.report.late_ticks.max(f.detail);
+                    }
+                    code => {
+                        return Err(anyhow!(
+                            "the MCU refused segment {}: {code:?} (detail {})",
+                            f.segment,
+                            f.detail
+                        ));
+                    }
+                },
+                _ => {}
+            }
+        }
+        s.report.ticks_per_s = clock.fit().1;
+        summary.frames = next as u64;
+        if let (Some(pb), Some(st)) = (&bar, &last_status) {
+            pb.set_position(u64::from(st.ticks.saturating_sub(base).min(end - base)));
+        }
+        let finished = next == segs.len()
+            && s.pending.is_empty()
+            && last_status
+                .as_ref()
+                .is_some_and(|st| st.ticks > end && st.depth == 0);
+        if finished {
+            if let Some(pb) = &bar {
+                pb.finish_and_clear();
+            }
+            // With --verify, telemetry that left the plan fails the stream.
+            if opts.verify && s.report.matched != s.report.reported {
+                return Err(anyhow!(
+                    "--verify: the MCU's duties left the plan after tick {} of {}",
+                    s.report.matched,
+                    s.report.reported
+                ));
+            }
+            return Ok(false);
+        }
+    }
+}
