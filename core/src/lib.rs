@@ -49,7 +49,7 @@ pub use heapless;
 pub use path::{Frame, PathMotion, PathSample, frame_along, frenet, look_along, look_at};
 pub use profile::{
     AccelShape, AnyEase, JerkSyncMove, Limits, Move, Profile, ProfileEase, SCurve, SCurveEase,
-    Samples, Segment, SyncEase, SyncMove, TimeOptimal, TimeSync, Timeline,
+    Samples, Step, SyncEase, SyncMove, TimeOptimal, TimeSync, Timeline,
 };
 pub use quat::{OrientationMotion, OrientationSpline, PanTilt, Quat};
 pub use servo::{Calibration, DEFAULT_PERIOD_US, Mapped, PwmServo};
@@ -79,7 +79,7 @@ mod defmt_formats {
         formats::<crate::Calibration<f32>>();
         formats::<crate::Mapped>();
         formats::<crate::Quat<f32>>();
-        formats::<crate::proto::Error>();
+        formats::<crate::proto::CodecError>();
         formats::<crate::proto::link::Message>();
         formats::<crate::proto::maestro::Command>();
         formats::<crate::onboard::Endpoint>();

@@ -259,21 +259,8 @@ impl<P: SetDutyCycle> PwmServo<P> {
         self.set_mapped(cal.map(x))
     }
 
-    /// [`PwmServo::set`] in fixed point, through a
-    /// [`crate::fixed::FixedCalibration`] (integer instructions only).
-    ///
-    /// # Errors
-    /// The PWM's own error.
-    #[cfg(feature = "fixed")]
-    pub fn set_fixed(
-        &mut self,
-        cal: &crate::fixed::FixedCalibration,
-        x: crate::fixed::I16F16,
-    ) -> Result<Mapped, P::Error> {
-        self.set_mapped(cal.map(x))
-    }
-
-    fn set_mapped(&mut self, m: Mapped) -> Result<Mapped, P::Error> {
+    /// Sets the pulse of a calibration's mapping, keeping its flags.
+    pub(crate) fn set_mapped(&mut self, m: Mapped) -> Result<Mapped, P::Error> {
         let us = u32::try_from(m.value.max(0)).unwrap_or(0);
         let out = self.set_pulse_us(us)?;
         Ok(Mapped {
@@ -334,41 +321,6 @@ mod tests {
             self.log.push(duty);
             Ok(())
         }
-    }
-
-    #[cfg(feature = "fixed")]
-    #[test]
-    fn a_fixed_calibration_sets_the_duty_the_float_one_sets() {
-        use crate::fixed::{FixedCalibration, I16F16};
-        let cal = Calibration::new(-90.0_f64, 90.0, 1000, 2000)
-            .unwrap()
-            .with_offset(7);
-        let fx = FixedCalibration::from_float(&cal).unwrap();
-        let new = || {
-            PwmServo::new(
-                Recorder {
-                    max: 4095,
-                    log: std::vec::Vec::new(),
-                },
-                900,
-                2100,
-            )
-            .unwrap()
-        };
-        let (mut a, mut b) = (new(), new());
-        for k in -1000..=1000 {
-            let x = I16F16::from_bits(k * 6143);
-            let xf = x.to_num::<f64>();
-            // Where the exact pulse is a hair from a half, either rounding
-            // is right.
-            let exact = 1007.0 + (xf + 90.0) / 180.0 * 1000.0;
-            if (exact.fract() - 0.5).abs() < 1e-3 {
-                continue;
-            }
-            let (ma, mb) = (a.set(&cal, xf).unwrap(), b.set_fixed(&fx, x).unwrap());
-            assert_eq!(ma, mb, "{xf}");
-        }
-        assert_eq!(a.release().log, b.release().log);
     }
 
     #[test]

@@ -96,7 +96,7 @@ pub use fixed::types::I16F16;
 pub use keyed::{FixedAnyEase, FixedKeyed};
 pub use motion::{FixedCalibration, FixedMove};
 pub use table::FixedArcTable;
-pub use timeline::{FixedSegment, FixedTimeline};
+pub use timeline::{FixedStep, FixedTimeline};
 pub use trig::{cos, sin, sin_cos};
 
 use crate::{Error, Sample};

@@ -2,7 +2,7 @@
 
 use super::{FixedEase, FixedShape, I16F16, ONE16, Scale, mul_shr, to_fixed};
 use crate::profile::{Move, ProfileEase, SyncMove, TimeOptimal};
-use crate::servo::{Calibration, Mapped};
+use crate::servo::{Calibration, Mapped, PwmServo};
 use crate::{Error, Float, Sample};
 
 /// A move of `A` axes from `from` to `to` in `duration` seconds along one
@@ -358,6 +358,17 @@ impl FixedCalibration {
     }
 }
 
+impl<P: embedded_hal::pwm::SetDutyCycle> PwmServo<P> {
+    /// [`PwmServo::set`] in fixed point, through a
+    /// [`FixedCalibration`] (integer instructions only).
+    ///
+    /// # Errors
+    /// The PWM's own error.
+    pub fn set_fixed(&mut self, cal: &FixedCalibration, x: I16F16) -> Result<Mapped, P::Error> {
+        self.set_mapped(cal.map(x))
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -532,6 +543,29 @@ mod tests {
                     assert_eq!(got.value, want.value, "{xf}");
                 }
             }
+        }
+    }
+
+    #[test]
+    fn a_fixed_calibration_sets_the_duty_the_float_one_sets() {
+        let cal = Calibration::new(-90.0_f64, 90.0, 1000, 2000)
+            .unwrap()
+            .with_offset(7);
+        let fx = FixedCalibration::from_float(&cal).unwrap();
+        let new = || PwmServo::new(crate::onboard::RecordingPwm(0), 900, 2100).unwrap();
+        let (mut a, mut b) = (new(), new());
+        for k in -1000..=1000 {
+            let x = I16F16::from_bits(k * 6143);
+            let xf = x.to_num::<f64>();
+            // Where the exact pulse is a hair from a half, either rounding
+            // is right.
+            let exact = 1007.0 + (xf + 90.0) / 180.0 * 1000.0;
+            if (exact.fract() - 0.5).abs() < 1e-3 {
+                continue;
+            }
+            let (ma, mb) = (a.set(&cal, xf).unwrap(), b.set_fixed(&fx, x).unwrap());
+            assert_eq!(ma, mb, "{xf}");
+            assert_eq!(a.duty(), b.duty(), "{xf}");
         }
     }
 }

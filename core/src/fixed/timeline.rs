@@ -3,13 +3,13 @@
 use heapless::Vec;
 
 use super::{FixedAnyEase, FixedEase, FixedMove, FixedShape, I16F16, to_fixed};
-use crate::profile::{AnyEase, Segment, Timeline};
+use crate::profile::{AnyEase, Step, Timeline};
 use crate::{Error, Float, Sample};
 
 /// One entry of a [`FixedTimeline`].
 #[cfg_attr(feature = "defmt", derive(defmt::Format))]
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum FixedSegment<const A: usize, E = FixedEase> {
+pub enum FixedStep<const A: usize, E = FixedEase> {
     /// A move.
     Move(FixedMove<A, E>),
     /// Holding still at a position for a time.
@@ -23,28 +23,28 @@ pub enum FixedSegment<const A: usize, E = FixedEase> {
     },
 }
 
-impl<const A: usize, E: FixedShape> FixedSegment<A, E> {
+impl<const A: usize, E: FixedShape> FixedStep<A, E> {
     /// Seconds.
     pub fn duration(&self) -> I16F16 {
         match self {
-            FixedSegment::Move(m) => m.duration(),
-            FixedSegment::Dwell { duration, .. } => *duration,
+            FixedStep::Move(m) => m.duration(),
+            FixedStep::Dwell { duration, .. } => *duration,
         }
     }
 
     /// Where it ends.
     pub fn end(&self) -> [I16F16; A] {
         match self {
-            FixedSegment::Move(m) => m.end(),
-            FixedSegment::Dwell { at, .. } => *at,
+            FixedStep::Move(m) => m.end(),
+            FixedStep::Dwell { at, .. } => *at,
         }
     }
 
-    /// Each axis `t` seconds into the segment (clamped to it).
+    /// Each axis `t` seconds into the step (clamped to it).
     pub fn eval(&self, t: I16F16) -> [Sample<I16F16>; A] {
         match self {
-            FixedSegment::Move(m) => m.eval(t),
-            FixedSegment::Dwell { at, .. } => at.map(|p| Sample {
+            FixedStep::Move(m) => m.eval(t),
+            FixedStep::Dwell { at, .. } => at.map(|p| Sample {
                 pos: p,
                 ..Sample::default()
             }),
@@ -54,7 +54,7 @@ impl<const A: usize, E: FixedShape> FixedSegment<A, E> {
 
 /// Moves and dwells of `A` axes in sequence, at most `N` of them, along
 /// eases `E` ([`FixedEase`] unless said), in fixed point (as [`Timeline`]): each starts where the one before ended, and
-/// the start times are sums of the segments' `I16F16` durations, exact,
+/// the start times are sums of the steps' `I16F16` durations, exact,
 /// so a long timeline does not drift. A timeline is at most 32767 s long.
 ///
 /// ```
@@ -74,8 +74,8 @@ impl<const A: usize, E: FixedShape> FixedSegment<A, E> {
 pub struct FixedTimeline<const A: usize, const N: usize, E = FixedEase> {
     #[cfg_attr(feature = "defmt", defmt(Debug2Format))]
     start: [I16F16; A],
-    /// Raw Q16 start times with their segments.
-    segments: Vec<(i32, FixedSegment<A, E>), N>,
+    /// Raw Q16 start times with their steps.
+    steps: Vec<(i32, FixedStep<A, E>), N>,
     duration: i32,
 }
 
@@ -96,13 +96,13 @@ impl<const A: usize, const N: usize, const K: usize> FixedTimeline<A, N, FixedAn
             *s = to_fixed(x)?;
         }
         let mut out = FixedTimeline::new(start);
-        for (_, seg) in &tl.segments {
+        for (_, seg) in &tl.steps {
             match seg {
-                Segment::Move(mv) => {
+                Step::Move(mv) => {
                     let ease = FixedAnyEase::from_float(&mv.ease)?;
                     out.push_planned(FixedMove::from_move(mv, ease)?)?;
                 }
-                Segment::Dwell { duration, .. } => out.push_dwell(to_fixed(*duration)?)?,
+                Step::Dwell { duration, .. } => out.push_dwell(to_fixed(*duration)?)?,
             }
         }
         Ok(out)
@@ -114,37 +114,35 @@ impl<const A: usize, const N: usize, E: FixedShape> FixedTimeline<A, N, E> {
     pub fn new(start: [I16F16; A]) -> Self {
         FixedTimeline {
             start,
-            segments: Vec::new(),
+            steps: Vec::new(),
             duration: 0,
         }
     }
 
-    /// Seconds, from the start of the first segment to the end of the
+    /// Seconds, from the start of the first step to the end of the
     /// last.
     pub fn duration(&self) -> I16F16 {
         I16F16::from_bits(self.duration)
     }
 
-    /// Where the last segment ends (the start if there is none).
+    /// Where the last step ends (the start if there is none).
     pub fn end(&self) -> [I16F16; A] {
-        self.segments.last().map_or(self.start, |(_, s)| s.end())
+        self.steps.last().map_or(self.start, |(_, s)| s.end())
     }
 
-    /// The segments with their start times.
-    pub fn segments(&self) -> impl Iterator<Item = (I16F16, &FixedSegment<A, E>)> {
-        self.segments
-            .iter()
-            .map(|(t, s)| (I16F16::from_bits(*t), s))
+    /// The steps with their start times.
+    pub fn steps(&self) -> impl Iterator<Item = (I16F16, &FixedStep<A, E>)> {
+        self.steps.iter().map(|(t, s)| (I16F16::from_bits(*t), s))
     }
 
     /// Appends a move from the current end to `to`.
     ///
     /// # Errors
     /// As [`FixedMove::new`]; [`Error::OutOfRange`] past 32767 s;
-    /// [`Error::TooManyKeys`] when `N` segments are already there.
+    /// [`Error::TooManyKeys`] when `N` steps are already there.
     pub fn push_move(&mut self, to: [I16F16; A], duration: I16F16, ease: E) -> Result<(), Error> {
         let mv = FixedMove::new(self.end(), to, duration, ease)?;
-        self.push(FixedSegment::Move(mv))
+        self.push(FixedStep::Move(mv))
     }
 
     /// Appends a pre-built move; it must start where the timeline ends.
@@ -156,7 +154,7 @@ impl<const A: usize, const N: usize, E: FixedShape> FixedTimeline<A, N, E> {
         if mv.start() != self.end() {
             return Err(Error::NotContiguous);
         }
-        self.push(FixedSegment::Move(mv))
+        self.push(FixedStep::Move(mv))
     }
 
     /// Appends a dwell of `duration` seconds at the current end.
@@ -168,18 +166,18 @@ impl<const A: usize, const N: usize, E: FixedShape> FixedTimeline<A, N, E> {
         if duration <= I16F16::ZERO {
             return Err(Error::NonPositiveDuration);
         }
-        self.push(FixedSegment::Dwell {
+        self.push(FixedStep::Dwell {
             at: self.end(),
             duration,
         })
     }
 
-    fn push(&mut self, seg: FixedSegment<A, E>) -> Result<(), Error> {
+    fn push(&mut self, seg: FixedStep<A, E>) -> Result<(), Error> {
         let end = self
             .duration
             .checked_add(seg.duration().to_bits())
             .ok_or(Error::OutOfRange)?;
-        self.segments
+        self.steps
             .push((self.duration, seg))
             .map_err(|_| Error::TooManyKeys)?;
         self.duration = end;
@@ -187,13 +185,13 @@ impl<const A: usize, const N: usize, E: FixedShape> FixedTimeline<A, N, E> {
     }
 
     /// Each axis at `t` seconds (clamped to the timeline): at rest at the
-    /// start before the first segment, exactly at the end after the last.
+    /// start before the first step, exactly at the end after the last.
     pub fn eval(&self, t: I16F16) -> [Sample<I16F16>; A] {
         let t = t.to_bits().clamp(0, self.duration);
-        // The last segment that starts at or before t; at the very end,
+        // The last step that starts at or before t; at the very end,
         // the last one (a zero-length tail cannot exist).
-        let i = self.segments.partition_point(|(t0, _)| *t0 <= t);
-        match i.checked_sub(1).and_then(|i| self.segments.get(i)) {
+        let i = self.steps.partition_point(|(t0, _)| *t0 <= t);
+        match i.checked_sub(1).and_then(|i| self.steps.get(i)) {
             Some((t0, seg)) => seg.eval(I16F16::from_bits(t - t0)),
             None => self.start.map(|p| Sample {
                 pos: p,
@@ -227,7 +225,7 @@ mod tests {
             .unwrap();
         let fx = FixedTimeline::<2, 8, FixedAnyEase>::from_float(&tl).unwrap();
         assert_eq!(fx.duration(), q(7.25));
-        assert_eq!(fx.segments().count(), 6);
+        assert_eq!(fx.steps().count(), 6);
         for k in -10..=800 {
             let t = q(f64::from(k) * 0.01);
             let (got, want) = (fx.eval(t), tl.eval(t.to_num()));

@@ -92,6 +92,19 @@ pub(crate) struct Phase<F> {
     pub(crate) v1: F,
 }
 
+impl<F: Float> phases::Phase<F> for Phase<F> {
+    type Ctx = AccelShape;
+    fn start(&self) -> F {
+        self.t0
+    }
+    fn length(&self) -> F {
+        self.dur
+    }
+    fn sample(&self, tau: F, shape: AccelShape) -> Sample<F> {
+        self.eval(tau, shape)
+    }
+}
+
 impl<F: Float> Phase<F> {
     pub(crate) fn end_pos(&self) -> F {
         self.p0 + (self.v0 + self.v1) * F::HALF * self.dur
@@ -403,18 +416,6 @@ impl<F: Float> Profile<F> for TimeOptimal<F> {
     }
 
     fn eval(&self, t: F) -> Sample<F> {
-        let t = clamp_time(t, self.duration);
-        if t >= self.duration {
-            return Sample::at_rest(self.end);
-        }
-        let phase = self
-            .phases
-            .iter()
-            .find(|p| t < p.t0 + p.dur)
-            .or(self.phases.last());
-        match phase {
-            Some(p) => p.eval(t - p.t0, self.shape),
-            None => Sample::at_rest(self.end),
-        }
+        phases::eval(&self.phases, self.shape, self.duration, self.end, t)
     }
 }

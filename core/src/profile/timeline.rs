@@ -6,7 +6,7 @@ use super::*;
 /// One entry of a [`Timeline`].
 #[cfg_attr(feature = "defmt", derive(defmt::Format))]
 #[derive(Debug, Clone, PartialEq)]
-pub enum Segment<F, E, const A: usize> {
+pub enum Step<F, E, const A: usize> {
     /// A move.
     Move(Move<F, E, A>),
     /// Holding still at a position for a time.
@@ -18,34 +18,34 @@ pub enum Segment<F, E, const A: usize> {
     },
 }
 
-impl<F: Float, E: Ease<F>, const A: usize> Segment<F, E, A> {
+impl<F: Float, E: Ease<F>, const A: usize> Step<F, E, A> {
     pub(crate) fn duration(&self) -> F {
         match self {
-            Segment::Move(m) => m.duration,
-            Segment::Dwell { duration, .. } => *duration,
+            Step::Move(m) => m.duration,
+            Step::Dwell { duration, .. } => *duration,
         }
     }
 
     pub(crate) fn end(&self) -> [F; A] {
         match self {
-            Segment::Move(m) => m.end,
-            Segment::Dwell { at, .. } => *at,
+            Step::Move(m) => m.end,
+            Step::Dwell { at, .. } => *at,
         }
     }
 
     pub(crate) fn eval(&self, t: F) -> [Sample<F>; A] {
         match self {
-            Segment::Move(m) => m.eval(t),
-            Segment::Dwell { at, .. } => at.map(Sample::at_rest),
+            Step::Move(m) => m.eval(t),
+            Step::Dwell { at, .. } => at.map(Sample::at_rest),
         }
     }
 }
 
 /// Moves and dwells of `A` axes in sequence, at most `N` of them, evaluated
-/// at any time by binary search over the segment start times.
+/// at any time by binary search over the step start times.
 ///
-/// Each move starts where the previous segment ended, so position is
-/// continuous everywhere. Before the first segment (or in an empty timeline)
+/// Each move starts where the previous step ended, so position is
+/// continuous everywhere. Before the first step (or in an empty timeline)
 /// the axes rest at the start position.
 ///
 /// ```
@@ -62,7 +62,7 @@ impl<F: Float, E: Ease<F>, const A: usize> Segment<F, E, A> {
 #[derive(Debug, Clone, PartialEq)]
 pub struct Timeline<F, E, const A: usize, const N: usize> {
     pub(crate) start: [F; A],
-    pub(crate) segments: Vec<(F, Segment<F, E, A>), N>,
+    pub(crate) steps: Vec<(F, Step<F, E, A>), N>,
     pub(crate) duration: F,
 }
 
@@ -77,29 +77,29 @@ impl<F: Float, E: Ease<F>, const A: usize, const N: usize> Timeline<F, E, A, N> 
         }
         Ok(Timeline {
             start,
-            segments: Vec::new(),
+            steps: Vec::new(),
             duration: F::ZERO,
         })
     }
 
-    /// Where the last segment ends (the start if there is none).
+    /// Where the last step ends (the start if there is none).
     pub fn end(&self) -> [F; A] {
-        self.segments.last().map_or(self.start, |(_, s)| s.end())
+        self.steps.last().map_or(self.start, |(_, s)| s.end())
     }
 
-    /// The segments with their start times.
-    pub fn segments(&self) -> impl Iterator<Item = (F, &Segment<F, E, A>)> {
-        self.segments.iter().map(|(t, s)| (*t, s))
+    /// The steps with their start times.
+    pub fn steps(&self) -> impl Iterator<Item = (F, &Step<F, E, A>)> {
+        self.steps.iter().map(|(t, s)| (*t, s))
     }
 
     /// Appends a move from the current end to `to`.
     ///
     /// # Errors
     /// [`Error::NotFinite`], [`Error::NonPositiveDuration`],
-    /// [`Error::TooManyKeys`] when `N` segments are already there.
+    /// [`Error::TooManyKeys`] when `N` steps are already there.
     pub fn push_move(&mut self, to: [F; A], duration: F, ease: E) -> Result<(), Error> {
         let mv = Move::new(self.end(), to, duration, ease)?;
-        self.push(Segment::Move(mv))
+        self.push(Step::Move(mv))
     }
 
     /// Appends a pre-built move; it must start where the timeline ends.
@@ -110,7 +110,7 @@ impl<F: Float, E: Ease<F>, const A: usize, const N: usize> Timeline<F, E, A, N> 
         if mv.start != self.end() {
             return Err(Error::NotContiguous);
         }
-        self.push(Segment::Move(mv))
+        self.push(Step::Move(mv))
     }
 
     /// Appends a dwell of `duration` seconds at the current end.
@@ -120,19 +120,19 @@ impl<F: Float, E: Ease<F>, const A: usize, const N: usize> Timeline<F, E, A, N> 
     /// [`Error::TooManyKeys`].
     pub fn push_dwell(&mut self, duration: F) -> Result<(), Error> {
         let duration = positive_duration(duration)?;
-        self.push(Segment::Dwell {
+        self.push(Step::Dwell {
             at: self.end(),
             duration,
         })
     }
 
-    pub(crate) fn push(&mut self, seg: Segment<F, E, A>) -> Result<(), Error> {
+    pub(crate) fn push(&mut self, seg: Step<F, E, A>) -> Result<(), Error> {
         let d = seg.duration();
         let end = self.duration + d;
         if !end.is_finite() {
             return Err(Error::NotFinite);
         }
-        self.segments
+        self.steps
             .push((self.duration, seg))
             .map_err(|_| Error::TooManyKeys)?;
         self.duration = end;
@@ -151,14 +151,14 @@ impl<F: Float, E: Ease<F>, const A: usize, const N: usize> Profile<F> for Timeli
         let t = clamp_time(t, self.duration);
         if t >= self.duration {
             // The exact end: `duration - t0` can round below the last
-            // segment's own duration.
-            if let Some((_, seg)) = self.segments.last() {
+            // step's own duration.
+            if let Some((_, seg)) = self.steps.last() {
                 return seg.eval(seg.duration());
             }
         }
-        // The last segment that starts at or before t.
-        let i = self.segments.partition_point(|(t0, _)| *t0 <= t);
-        match i.checked_sub(1).and_then(|i| self.segments.get(i)) {
+        // The last step that starts at or before t.
+        let i = self.steps.partition_point(|(t0, _)| *t0 <= t);
+        match i.checked_sub(1).and_then(|i| self.steps.get(i)) {
             Some((t0, seg)) => seg.eval(t - *t0),
             None => self.start.map(Sample::at_rest),
         }

@@ -8,7 +8,7 @@
 //! `FF FF FD` gets an extra `FD` (byte stuffing), so the header cannot
 //! appear there.
 
-use super::{Error, Window, Writer};
+use super::{CodecError, Window, Writer};
 use heapless::Vec;
 
 /// Most parameter bytes a [`Packet`] holds.
@@ -54,16 +54,16 @@ pub struct Packet {
     pub params: Vec<u8, MAX_PARAMS>,
 }
 
-fn params(bytes: &[u8]) -> Result<Vec<u8, MAX_PARAMS>, Error> {
-    Vec::from_slice(bytes).map_err(|_| Error::OutOfRange)
+fn params(bytes: &[u8]) -> Result<Vec<u8, MAX_PARAMS>, CodecError> {
+    Vec::from_slice(bytes).map_err(|_| CodecError::OutOfRange)
 }
 
 impl Packet {
     /// A packet with raw parameters.
     ///
     /// # Errors
-    /// [`Error::OutOfRange`] for more than [`MAX_PARAMS`] bytes.
-    pub fn new(id: u8, instruction: u8, p: &[u8]) -> Result<Self, Error> {
+    /// [`CodecError::OutOfRange`] for more than [`MAX_PARAMS`] bytes.
+    pub fn new(id: u8, instruction: u8, p: &[u8]) -> Result<Self, CodecError> {
         Ok(Packet {
             id,
             instruction,
@@ -96,12 +96,13 @@ impl Packet {
     /// Write `data` at `address`.
     ///
     /// # Errors
-    /// [`Error::OutOfRange`] if the data does not fit.
-    pub fn write(id: u8, address: u16, data: &[u8]) -> Result<Self, Error> {
+    /// [`CodecError::OutOfRange`] if the data does not fit.
+    pub fn write(id: u8, address: u16, data: &[u8]) -> Result<Self, CodecError> {
         let mut p: Vec<u8, MAX_PARAMS> = Vec::new();
         p.extend_from_slice(&address.to_le_bytes())
-            .map_err(|_| Error::OutOfRange)?;
-        p.extend_from_slice(data).map_err(|_| Error::OutOfRange)?;
+            .map_err(|_| CodecError::OutOfRange)?;
+        p.extend_from_slice(data)
+            .map_err(|_| CodecError::OutOfRange)?;
         Ok(Packet {
             id,
             instruction: inst::WRITE,
@@ -113,18 +114,22 @@ impl Packet {
     /// `(id, data)` with `data.len() == length`; broadcast.
     ///
     /// # Errors
-    /// [`Error::OutOfRange`] if a data block has the wrong length or it does
+    /// [`CodecError::OutOfRange`] if a data block has the wrong length or it does
     /// not fit.
-    pub fn sync_write(address: u16, length: u16, blocks: &[(u8, &[u8])]) -> Result<Self, Error> {
+    pub fn sync_write(
+        address: u16,
+        length: u16,
+        blocks: &[(u8, &[u8])],
+    ) -> Result<Self, CodecError> {
         let mut p: Vec<u8, MAX_PARAMS> = Vec::new();
-        let e = |_| Error::OutOfRange;
+        let e = |_| CodecError::OutOfRange;
         p.extend_from_slice(&address.to_le_bytes()).map_err(e)?;
         p.extend_from_slice(&length.to_le_bytes()).map_err(e)?;
         for (id, data) in blocks {
             if data.len() != usize::from(length) {
-                return Err(Error::OutOfRange);
+                return Err(CodecError::OutOfRange);
             }
-            p.push(*id).map_err(|_| Error::OutOfRange)?;
+            p.push(*id).map_err(|_| CodecError::OutOfRange)?;
             p.extend_from_slice(data).map_err(e)?;
         }
         Ok(Packet {
@@ -138,10 +143,10 @@ impl Packet {
     /// broadcast. Each device answers with its own status packet.
     ///
     /// # Errors
-    /// [`Error::OutOfRange`] if it does not fit.
-    pub fn sync_read(address: u16, length: u16, ids: &[u8]) -> Result<Self, Error> {
+    /// [`CodecError::OutOfRange`] if it does not fit.
+    pub fn sync_read(address: u16, length: u16, ids: &[u8]) -> Result<Self, CodecError> {
         let mut p: Vec<u8, MAX_PARAMS> = Vec::new();
-        let e = |_| Error::OutOfRange;
+        let e = |_| CodecError::OutOfRange;
         p.extend_from_slice(&address.to_le_bytes()).map_err(e)?;
         p.extend_from_slice(&length.to_le_bytes()).map_err(e)?;
         p.extend_from_slice(ids).map_err(e)?;
@@ -155,11 +160,12 @@ impl Packet {
     /// A status packet (a device's reply) with its error byte and data.
     ///
     /// # Errors
-    /// [`Error::OutOfRange`] if it does not fit.
-    pub fn status(id: u8, error: u8, data: &[u8]) -> Result<Self, Error> {
+    /// [`CodecError::OutOfRange`] if it does not fit.
+    pub fn status(id: u8, error: u8, data: &[u8]) -> Result<Self, CodecError> {
         let mut p: Vec<u8, MAX_PARAMS> = Vec::new();
-        p.push(error).map_err(|_| Error::OutOfRange)?;
-        p.extend_from_slice(data).map_err(|_| Error::OutOfRange)?;
+        p.push(error).map_err(|_| CodecError::OutOfRange)?;
+        p.extend_from_slice(data)
+            .map_err(|_| CodecError::OutOfRange)?;
         Ok(Packet {
             id,
             instruction: inst::STATUS,
@@ -264,7 +270,7 @@ pub fn crc16(bytes: &[u8]) -> u16 {
 }
 
 /// Writes `bytes`, adding an `FD` after every `FF FF FD`.
-fn stuffed(w: &mut Writer<'_>, bytes: impl IntoIterator<Item = u8>) -> Result<(), Error> {
+fn stuffed(w: &mut Writer<'_>, bytes: impl IntoIterator<Item = u8>) -> Result<(), CodecError> {
     let mut run = 0u8; // how much of FF FF FD has just been written
     for b in bytes {
         w.byte(b)?;
@@ -282,7 +288,7 @@ fn stuffed(w: &mut Writer<'_>, bytes: impl IntoIterator<Item = u8>) -> Result<()
 }
 
 /// Removes the `FD` stuffed after each `FF FF FD`.
-fn unstuff(bytes: &[u8]) -> Result<Vec<u8, { MAX_PARAMS + 1 }>, Error> {
+fn unstuff(bytes: &[u8]) -> Result<Vec<u8, { MAX_PARAMS + 1 }>, CodecError> {
     let mut out: Vec<u8, { MAX_PARAMS + 1 }> = Vec::new();
     let mut run = 0u8;
     let mut skip = false;
@@ -290,11 +296,11 @@ fn unstuff(bytes: &[u8]) -> Result<Vec<u8, { MAX_PARAMS + 1 }>, Error> {
         if skip {
             skip = false;
             if b != 0xFD {
-                return Err(Error::Malformed);
+                return Err(CodecError::Malformed);
             }
             continue;
         }
-        out.push(b).map_err(|_| Error::TooLong)?;
+        out.push(b).map_err(|_| CodecError::TooLong)?;
         run = match (run, b) {
             (0, 0xFF) | (1, 0xFF) => run + 1,
             (2, 0xFF) => 2,
@@ -306,7 +312,7 @@ fn unstuff(bytes: &[u8]) -> Result<Vec<u8, { MAX_PARAMS + 1 }>, Error> {
         };
     }
     if skip {
-        return Err(Error::Malformed);
+        return Err(CodecError::Malformed);
     }
     Ok(out)
 }
@@ -318,8 +324,8 @@ fn needs_stuffing(bytes: &[u8]) -> bool {
 
 /// Fills in the length field of a packet written up to its body and
 /// appends the CRC; returns the packet's length.
-fn seal(w: &mut Writer<'_>) -> Result<usize, Error> {
-    let len = u16::try_from(w.len() - 7 + 2).map_err(|_| Error::OutOfRange)?;
+fn seal(w: &mut Writer<'_>) -> Result<usize, CodecError> {
+    let len = u16::try_from(w.len() - 7 + 2).map_err(|_| CodecError::OutOfRange)?;
     let [l0, l1] = len.to_le_bytes();
     w.set(5, l0)?;
     w.set(6, l1)?;
@@ -330,7 +336,7 @@ fn seal(w: &mut Writer<'_>) -> Result<usize, Error> {
 
 /// Header, ID, length, the stuffed `body` (instruction and parameters) and
 /// the CRC. The body is copied in one go unless it holds `FF FF FD`.
-fn frame(id: u8, body: &[u8], out: &mut [u8]) -> Result<usize, Error> {
+fn frame(id: u8, body: &[u8], out: &mut [u8]) -> Result<usize, CodecError> {
     let mut w = Writer::new(out);
     w.bytes(&[0xFF, 0xFF, 0xFD, 0x00, id, 0, 0])?;
     if needs_stuffing(body) {
@@ -344,11 +350,11 @@ fn frame(id: u8, body: &[u8], out: &mut [u8]) -> Result<usize, Error> {
 /// Encodes `p` into `out`, stuffing and adding the CRC; returns the length.
 ///
 /// # Errors
-/// [`Error::BufferTooSmall`].
-pub fn encode(p: &Packet, out: &mut [u8]) -> Result<usize, Error> {
+/// [`CodecError::BufferTooSmall`].
+pub fn encode(p: &Packet, out: &mut [u8]) -> Result<usize, CodecError> {
     let mut body = [0u8; MAX_PARAMS + 1];
     let n = p.params.len() + 1;
-    let dst = body.get_mut(..n).ok_or(Error::OutOfRange)?;
+    let dst = body.get_mut(..n).ok_or(CodecError::OutOfRange)?;
     if let Some((first, rest)) = dst.split_first_mut() {
         *first = p.instruction;
         rest.copy_from_slice(&p.params);
@@ -361,14 +367,14 @@ pub fn encode(p: &Packet, out: &mut [u8]) -> Result<usize, Error> {
 /// without building the packet first (the per-tick hot path).
 ///
 /// # Errors
-/// [`Error::OutOfRange`] if a block has the wrong length or they do not fit
-/// one packet; [`Error::BufferTooSmall`].
+/// [`CodecError::OutOfRange`] if a block has the wrong length or they do not fit
+/// one packet; [`CodecError::BufferTooSmall`].
 pub fn encode_sync_write(
     address: u16,
     length: u16,
     blocks: &[(u8, &[u8])],
     out: &mut [u8],
-) -> Result<usize, Error> {
+) -> Result<usize, CodecError> {
     // Written in place, unstuffed; stuffed afterwards only if needed (rare).
     let mut w = Writer::new(out);
     let [a0, a1] = address.to_le_bytes();
@@ -389,19 +395,19 @@ pub fn encode_sync_write(
     ])?;
     for (id, data) in blocks {
         if data.len() != usize::from(length) {
-            return Err(Error::OutOfRange);
+            return Err(CodecError::OutOfRange);
         }
         w.byte(*id)?;
         w.bytes(data)?;
     }
     if w.len() - 7 > MAX_PARAMS + 1 {
-        return Err(Error::OutOfRange);
+        return Err(CodecError::OutOfRange);
     }
     if needs_stuffing(w.written(7)) {
         let mut body = [0u8; MAX_PARAMS + 1];
         let n = w.len() - 7;
         body.get_mut(..n)
-            .ok_or(Error::OutOfRange)?
+            .ok_or(CodecError::OutOfRange)?
             .copy_from_slice(w.written(7));
         return frame(BROADCAST, body.get(..n).unwrap_or(&[]), out);
     }
@@ -424,7 +430,7 @@ impl Decoder {
     }
 
     /// Feeds one byte.
-    pub fn push(&mut self, byte: u8) -> Option<Result<Packet, Error>> {
+    pub fn push(&mut self, byte: u8) -> Option<Result<Packet, CodecError>> {
         if let Err(e) = self.window.push(byte) {
             self.resync();
             return Some(Err(e));
@@ -442,9 +448,9 @@ impl Decoder {
             self.window.drop_front(1);
             self.resync();
             return Some(Err(if len < 3 {
-                Error::Malformed
+                CodecError::Malformed
             } else {
-                Error::TooLong
+                CodecError::TooLong
             }));
         }
         let total = 7 + len;
@@ -459,20 +465,20 @@ impl Decoder {
         self.window.align(&HEADER);
     }
 
-    fn parse(frame: &[u8]) -> Result<Packet, Error> {
+    fn parse(frame: &[u8]) -> Result<Packet, CodecError> {
         let n = frame.len();
         let (body, crc) = frame.split_at(n.saturating_sub(2));
         let want = crc16(body);
         if crc != want.to_le_bytes() {
-            return Err(Error::Checksum);
+            return Err(CodecError::Checksum);
         }
-        let id = *body.get(4).ok_or(Error::Malformed)?;
+        let id = *body.get(4).ok_or(CodecError::Malformed)?;
         let rest = unstuff(body.get(7..).unwrap_or(&[]))?;
-        let (&instruction, p) = rest.split_first().ok_or(Error::Malformed)?;
+        let (&instruction, p) = rest.split_first().ok_or(CodecError::Malformed)?;
         Ok(Packet {
             id,
             instruction,
-            params: Vec::from_slice(p).map_err(|_| Error::TooLong)?,
+            params: Vec::from_slice(p).map_err(|_| CodecError::TooLong)?,
         })
     }
 }
@@ -480,7 +486,7 @@ impl Decoder {
 impl super::Decoder for Decoder {
     type Frame = Packet;
 
-    fn push(&mut self, byte: u8) -> Option<Result<Packet, Error>> {
+    fn push(&mut self, byte: u8) -> Option<Result<Packet, CodecError>> {
         Decoder::push(self, byte)
     }
 }
@@ -593,7 +599,7 @@ mod tests {
         stream.extend_from_slice(&good);
         let mut d = Decoder::new();
         let out = feed_all(|x| d.push(x), &stream);
-        assert!(out.contains(&Err(Error::Checksum)));
+        assert!(out.contains(&Err(CodecError::Checksum)));
         assert_eq!(out.last(), Some(&Ok(Packet::ping(7))));
     }
 

@@ -6,7 +6,7 @@
 //! 0xFF`. Goal Position is at address 42 (`0x2A`), two bytes: the STS series
 //! stores them little-endian, the SCS series big-endian.
 
-use super::{Error, Window, Writer, inverted_sum};
+use super::{CodecError, Window, Writer, inverted_sum};
 use heapless::Vec;
 
 /// Most parameter bytes in a packet.
@@ -97,10 +97,10 @@ impl Packet {
     /// 2, then `id, position` for each.
     ///
     /// # Errors
-    /// [`Error::OutOfRange`] if it does not fit.
-    pub fn sync_write_goal(targets: &[(u8, u16)], series: Series) -> Result<Self, Error> {
+    /// [`CodecError::OutOfRange`] if it does not fit.
+    pub fn sync_write_goal(targets: &[(u8, u16)], series: Series) -> Result<Self, CodecError> {
         let mut params: Vec<u8, MAX_PARAMS> = Vec::new();
-        let e = |_| Error::OutOfRange;
+        let e = |_| CodecError::OutOfRange;
         params.extend_from_slice(&[GOAL_POSITION, 2]).map_err(e)?;
         for &(id, pos) in targets {
             let [a, b] = series.word(pos);
@@ -138,9 +138,9 @@ impl Packet {
 /// Encodes `p` into `out`; returns the length.
 ///
 /// # Errors
-/// [`Error::BufferTooSmall`].
-pub fn encode(p: &Packet, out: &mut [u8]) -> Result<usize, Error> {
-    let len = u8::try_from(p.params.len() + 2).map_err(|_| Error::OutOfRange)?;
+/// [`CodecError::BufferTooSmall`].
+pub fn encode(p: &Packet, out: &mut [u8]) -> Result<usize, CodecError> {
+    let len = u8::try_from(p.params.len() + 2).map_err(|_| CodecError::OutOfRange)?;
     let mut w = Writer::new(out);
     w.bytes(&[0xFF, 0xFF, p.id, len, p.instruction])?;
     w.bytes(&p.params)?;
@@ -165,7 +165,7 @@ impl Decoder {
     }
 
     /// Feeds one byte.
-    pub fn push(&mut self, byte: u8) -> Option<Result<Packet, Error>> {
+    pub fn push(&mut self, byte: u8) -> Option<Result<Packet, CodecError>> {
         let _ = self.window.push(byte);
         self.resync();
         let buf = self.window.as_slice();
@@ -174,7 +174,7 @@ impl Decoder {
         if !(2..=MAX_PARAMS + 2).contains(&len) || buf.get(2) == Some(&0xFF) {
             self.window.drop_front(1);
             self.resync();
-            return Some(Err(Error::Malformed));
+            return Some(Err(CodecError::Malformed));
         }
         let total = len + 4;
         if buf.len() < total {
@@ -190,9 +190,9 @@ impl Decoder {
                     instruction: b(4),
                     params,
                 })
-                .map_err(|_| Error::TooLong)
+                .map_err(|_| CodecError::TooLong)
         } else {
-            Err(Error::Checksum)
+            Err(CodecError::Checksum)
         };
         Some(self.window.settle(r, total, &HEADER))
     }
@@ -205,7 +205,7 @@ impl Decoder {
 impl super::Decoder for Decoder {
     type Frame = Packet;
 
-    fn push(&mut self, byte: u8) -> Option<Result<Packet, Error>> {
+    fn push(&mut self, byte: u8) -> Option<Result<Packet, CodecError>> {
         Decoder::push(self, byte)
     }
 }

@@ -6,7 +6,7 @@
 //! `~(ID + Length + Cmd + Prm1 + … + PrmN) & 0xFF`. IDs are 0–253, 254
 //! broadcasts.
 
-use super::{Error, Window, Writer, inverted_sum};
+use super::{CodecError, Window, Writer, inverted_sum};
 
 /// SERVO_MOVE_TIME_WRITE: move to a position (0–1000, 0.24° each) in a time
 /// (0–30000 ms).
@@ -43,17 +43,17 @@ pub enum Message {
 /// Encodes `msg` for servo `id` into `out`; returns the length.
 ///
 /// # Errors
-/// [`Error::OutOfRange`] for an ID above 254, a position above 1000 or a
-/// time above 30000 ms; [`Error::BufferTooSmall`].
-pub fn encode(id: u8, msg: &Message, out: &mut [u8]) -> Result<usize, Error> {
+/// [`CodecError::OutOfRange`] for an ID above 254, a position above 1000 or a
+/// time above 30000 ms; [`CodecError::BufferTooSmall`].
+pub fn encode(id: u8, msg: &Message, out: &mut [u8]) -> Result<usize, CodecError> {
     if id > BROADCAST {
-        return Err(Error::OutOfRange);
+        return Err(CodecError::OutOfRange);
     }
     let mut p = [0u8; 4];
     let (cmd, n) = match *msg {
         Message::MoveTimeWrite { position, time_ms } => {
             if position > 1000 || time_ms > 30_000 {
-                return Err(Error::OutOfRange);
+                return Err(CodecError::OutOfRange);
             }
             let [a, b] = position.to_le_bytes();
             let [c, d] = time_ms.to_le_bytes();
@@ -101,11 +101,11 @@ impl Frame {
     /// A frame of `command` for `id` with up to four parameter bytes.
     ///
     /// # Errors
-    /// [`Error::OutOfRange`] for an ID above 254 or more than four bytes.
-    pub fn new(id: u8, command: u8, params: &[u8]) -> Result<Self, Error> {
+    /// [`CodecError::OutOfRange`] for an ID above 254 or more than four bytes.
+    pub fn new(id: u8, command: u8, params: &[u8]) -> Result<Self, CodecError> {
         let mut p = [0u8; 4];
         if id > BROADCAST || params.len() > p.len() {
-            return Err(Error::OutOfRange);
+            return Err(CodecError::OutOfRange);
         }
         for (d, s) in p.iter_mut().zip(params) {
             *d = *s;
@@ -126,8 +126,8 @@ impl Frame {
     /// Encodes it into `out`; returns the length.
     ///
     /// # Errors
-    /// [`Error::BufferTooSmall`].
-    pub fn encode(&self, out: &mut [u8]) -> Result<usize, Error> {
+    /// [`CodecError::BufferTooSmall`].
+    pub fn encode(&self, out: &mut [u8]) -> Result<usize, CodecError> {
         let mut w = Writer::new(out);
         w.bytes(&[0x55, 0x55, self.id, self.len + 3, self.command])?;
         w.bytes(self.params())?;
@@ -151,14 +151,14 @@ impl Decoder {
     }
 
     /// Feeds one byte; a good frame comes back as `(id, message)`.
-    pub fn push(&mut self, byte: u8) -> Option<Result<(u8, Message), Error>> {
+    pub fn push(&mut self, byte: u8) -> Option<Result<(u8, Message), CodecError>> {
         self.push_frame(byte)
             .map(|r| r.and_then(|f| Self::message(&f).map(|m| (f.id, m))))
     }
 
     /// Feeds one byte; a frame with a good checksum comes back whatever its
     /// command.
-    pub fn push_frame(&mut self, byte: u8) -> Option<Result<Frame, Error>> {
+    pub fn push_frame(&mut self, byte: u8) -> Option<Result<Frame, CodecError>> {
         let _ = self.window.push(byte);
         self.resync();
         let buf = self.window.as_slice();
@@ -166,7 +166,7 @@ impl Decoder {
         if !(3..=7).contains(&len) {
             self.window.drop_front(1);
             self.resync();
-            return Some(Err(Error::Malformed));
+            return Some(Err(CodecError::Malformed));
         }
         let total = len + 3;
         if buf.len() < total {
@@ -180,16 +180,16 @@ impl Decoder {
         self.window.align(&HEADER);
     }
 
-    fn parse(frame: &[u8]) -> Result<Frame, Error> {
+    fn parse(frame: &[u8]) -> Result<Frame, CodecError> {
         let (body, sum) = frame.split_at(frame.len().saturating_sub(1));
         if sum != [inverted_sum(body.get(2..).unwrap_or(&[]))] {
-            return Err(Error::Checksum);
+            return Err(CodecError::Checksum);
         }
         let b = |i: usize| body.get(i).copied().unwrap_or(0);
-        Frame::new(b(2), b(4), body.get(5..).unwrap_or(&[])).map_err(|_| Error::Malformed)
+        Frame::new(b(2), b(4), body.get(5..).unwrap_or(&[])).map_err(|_| CodecError::Malformed)
     }
 
-    fn message(f: &Frame) -> Result<Message, Error> {
+    fn message(f: &Frame) -> Result<Message, CodecError> {
         let b = |i: usize| f.params().get(i).copied().unwrap_or(0);
         let (len, cmd) = (f.len + 3, f.command);
         let word = |i: usize| u16::from_le_bytes([b(i), b(1 + i)]);
@@ -201,7 +201,7 @@ impl Decoder {
             (POS_READ, 3) => Message::PosRead,
             (POS_READ, 5) => Message::PosReply(word(0) as i16),
             (LOAD_OR_UNLOAD_WRITE, 4) if b(0) <= 1 => Message::LoadOrUnload(b(0) == 1),
-            _ => return Err(Error::Malformed),
+            _ => return Err(CodecError::Malformed),
         };
         Ok(msg)
     }
@@ -210,7 +210,7 @@ impl Decoder {
 impl super::Decoder for Decoder {
     type Frame = (u8, Message);
 
-    fn push(&mut self, byte: u8) -> Option<Result<(u8, Message), Error>> {
+    fn push(&mut self, byte: u8) -> Option<Result<(u8, Message), CodecError>> {
         Decoder::push(self, byte)
     }
 }
@@ -267,11 +267,11 @@ mod tests {
                 },
                 &mut b
             ),
-            Err(Error::OutOfRange)
+            Err(CodecError::OutOfRange)
         );
         assert_eq!(
             encode(255, &Message::PosRead, &mut b),
-            Err(Error::OutOfRange)
+            Err(CodecError::OutOfRange)
         );
     }
 
@@ -285,7 +285,7 @@ mod tests {
         stream.extend_from_slice(&good);
         let mut d = Decoder::new();
         let out = feed_all(|x| d.push(x), &stream);
-        assert!(out.contains(&Err(Error::Checksum)));
+        assert!(out.contains(&Err(CodecError::Checksum)));
         assert_eq!(out.last(), Some(&Ok((3, Message::PosRead))));
     }
 
@@ -303,8 +303,11 @@ mod tests {
         assert_eq!(&b[..n], [0x55, 0x55, 2, 7, 21, 0, 0, 0xE8, 3, 0xF6]);
         // A typed decoder refuses what it has no message for.
         let mut d = Decoder::new();
-        assert_eq!(feed_all(|x| d.push(x), &b[..n]), [Err(Error::Malformed)]);
-        assert_eq!(Frame::new(1, 1, &[0; 5]), Err(Error::OutOfRange));
+        assert_eq!(
+            feed_all(|x| d.push(x), &b[..n]),
+            [Err(CodecError::Malformed)]
+        );
+        assert_eq!(Frame::new(1, 1, &[0; 5]), Err(CodecError::OutOfRange));
     }
 
     fn arb() -> impl Strategy<Value = (u8, Message)> {

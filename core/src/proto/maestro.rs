@@ -6,7 +6,7 @@
 //! quarter-microseconds, sent as two 7-bit bytes, low first: 1500 µs is
 //! 6000 = `0x70, 0x2E`.
 
-use super::{Error, Window, Writer};
+use super::{CodecError, Window, Writer};
 use heapless::Vec;
 
 /// Most targets in one Set Multiple Targets command (the Mini Maestro 24 has
@@ -102,23 +102,23 @@ impl Command {
     }
 }
 
-fn seven(x: u8) -> Result<u8, Error> {
+fn seven(x: u8) -> Result<u8, CodecError> {
     if x < 0x80 {
         Ok(x)
     } else {
-        Err(Error::OutOfRange)
+        Err(CodecError::OutOfRange)
     }
 }
 
-fn fourteen(w: &mut Writer<'_>, v: u16) -> Result<(), Error> {
+fn fourteen(w: &mut Writer<'_>, v: u16) -> Result<(), CodecError> {
     if v > 0x3FFF {
-        return Err(Error::OutOfRange);
+        return Err(CodecError::OutOfRange);
     }
     w.byte((v & 0x7F) as u8)?;
     w.byte((v >> 7) as u8)
 }
 
-fn data(cmd: &Command, w: &mut Writer<'_>) -> Result<(), Error> {
+fn data(cmd: &Command, w: &mut Writer<'_>) -> Result<(), CodecError> {
     match cmd {
         Command::SetTarget { channel, target: v }
         | Command::SetSpeed { channel, speed: v }
@@ -130,9 +130,9 @@ fn data(cmd: &Command, w: &mut Writer<'_>) -> Result<(), Error> {
             fourteen(w, *v)
         }
         Command::SetMultipleTargets { first, targets } => {
-            let n = u8::try_from(targets.len()).map_err(|_| Error::OutOfRange)?;
+            let n = u8::try_from(targets.len()).map_err(|_| CodecError::OutOfRange)?;
             if n == 0 || usize::from(*first) + targets.len() > 128 {
-                return Err(Error::OutOfRange);
+                return Err(CodecError::OutOfRange);
             }
             w.byte(n)?;
             w.byte(seven(*first)?)?;
@@ -146,9 +146,9 @@ fn data(cmd: &Command, w: &mut Writer<'_>) -> Result<(), Error> {
 /// Encodes `cmd` with the given framing into `out`, returning its length.
 ///
 /// # Errors
-/// [`Error::OutOfRange`] for a channel above 127, a value above 16383, or an
-/// empty or over-long target list; [`Error::BufferTooSmall`].
-pub fn encode(cmd: &Command, framing: Framing, out: &mut [u8]) -> Result<usize, Error> {
+/// [`CodecError::OutOfRange`] for a channel above 127, a value above 16383, or an
+/// empty or over-long target list; [`CodecError::BufferTooSmall`].
+pub fn encode(cmd: &Command, framing: Framing, out: &mut [u8]) -> Result<usize, CodecError> {
     let mut w = Writer::new(out);
     match framing {
         Framing::Compact => w.byte(cmd.code())?,
@@ -167,10 +167,14 @@ pub fn encode(cmd: &Command, framing: Framing, out: &mut [u8]) -> Result<usize, 
 ///
 /// # Errors
 /// As [`encode`].
-pub fn encode_with_crc(cmd: &Command, framing: Framing, out: &mut [u8]) -> Result<usize, Error> {
+pub fn encode_with_crc(
+    cmd: &Command,
+    framing: Framing,
+    out: &mut [u8],
+) -> Result<usize, CodecError> {
     let n = encode(cmd, framing, out)?;
     let crc = crc7(out.get(..n).unwrap_or(&[]));
-    let slot = out.get_mut(n).ok_or(Error::BufferTooSmall)?;
+    let slot = out.get_mut(n).ok_or(CodecError::BufferTooSmall)?;
     *slot = crc;
     Ok(n + 1)
 }
@@ -179,11 +183,11 @@ pub fn encode_with_crc(cmd: &Command, framing: Framing, out: &mut [u8]) -> Resul
 /// offset), and a target 0–254 spanning the channel's configured range.
 ///
 /// # Errors
-/// [`Error::OutOfRange`] for a channel or target of 255 (which would be read
-/// as a new `0xFF` start byte); [`Error::BufferTooSmall`].
-pub fn encode_mini_ssc(channel: u8, target: u8, out: &mut [u8]) -> Result<usize, Error> {
+/// [`CodecError::OutOfRange`] for a channel or target of 255 (which would be read
+/// as a new `0xFF` start byte); [`CodecError::BufferTooSmall`].
+pub fn encode_mini_ssc(channel: u8, target: u8, out: &mut [u8]) -> Result<usize, CodecError> {
     if channel == 0xFF || target == 0xFF {
-        return Err(Error::OutOfRange);
+        return Err(CodecError::OutOfRange);
     }
     let mut w = Writer::new(out);
     w.bytes(&[0xFF, channel, target])?;
@@ -244,7 +248,7 @@ pub enum Received {
 /// Like the device, it needs a command byte (top bit set) to start a frame;
 /// data bytes have the top bit clear, so a command byte arriving where data
 /// was expected aborts the frame in progress (reported as
-/// [`Error::Malformed`]) and starts the new one. With CRC on, each frame's
+/// [`CodecError::Malformed`]) and starts the new one. With CRC on, each frame's
 /// CRC-7 byte is checked.
 #[cfg_attr(feature = "defmt", derive(defmt::Format))]
 #[derive(Debug, Clone)]
@@ -279,7 +283,7 @@ impl Decoder {
     ///
     /// After an error the bytes still held may already hold a complete
     /// frame; [`Decoder::poll`] returns it without waiting for another byte.
-    pub fn push(&mut self, byte: u8) -> Option<Result<Received, Error>> {
+    pub fn push(&mut self, byte: u8) -> Option<Result<Received, CodecError>> {
         if let Err(e) = self.window.push(byte) {
             return Some(Err(e));
         }
@@ -287,7 +291,7 @@ impl Decoder {
     }
 
     /// Looks for a frame in the bytes already held.
-    pub fn poll(&mut self) -> Option<Result<Received, Error>> {
+    pub fn poll(&mut self) -> Option<Result<Received, CodecError>> {
         match self.scan() {
             Scan::Need => None,
             Scan::Frame(n, r) => {
@@ -297,7 +301,7 @@ impl Decoder {
             Scan::Bad(n) => {
                 // Report once; what is left is rescanned on the next byte.
                 self.window.drop_front(n.max(1));
-                Some(Err(Error::Malformed))
+                Some(Err(CodecError::Malformed))
             }
         }
     }
@@ -408,11 +412,11 @@ impl Decoder {
 impl super::Decoder for Decoder {
     type Frame = Received;
 
-    fn push(&mut self, byte: u8) -> Option<Result<Received, Error>> {
+    fn push(&mut self, byte: u8) -> Option<Result<Received, CodecError>> {
         Decoder::push(self, byte)
     }
 
-    fn poll(&mut self) -> Option<Result<Received, Error>> {
+    fn poll(&mut self) -> Option<Result<Received, CodecError>> {
         Decoder::poll(self)
     }
 }
@@ -532,7 +536,7 @@ mod tests {
                 Framing::Compact,
                 &mut b
             ),
-            Err(Error::OutOfRange)
+            Err(CodecError::OutOfRange)
         );
         assert_eq!(
             encode(
@@ -543,7 +547,7 @@ mod tests {
                 Framing::Compact,
                 &mut b
             ),
-            Err(Error::OutOfRange)
+            Err(CodecError::OutOfRange)
         );
         assert_eq!(
             encode(
@@ -554,11 +558,11 @@ mod tests {
                 Framing::Compact,
                 &mut b[..3]
             ),
-            Err(Error::BufferTooSmall)
+            Err(CodecError::BufferTooSmall)
         );
         assert_eq!(
             encode(&Command::GoHome, Framing::Pololu { device: 200 }, &mut b),
-            Err(Error::OutOfRange)
+            Err(CodecError::OutOfRange)
         );
         assert_eq!(
             encode(
@@ -569,9 +573,9 @@ mod tests {
                 Framing::Compact,
                 &mut b
             ),
-            Err(Error::OutOfRange)
+            Err(CodecError::OutOfRange)
         );
-        assert_eq!(encode_mini_ssc(0, 255, &mut b), Err(Error::OutOfRange));
+        assert_eq!(encode_mini_ssc(0, 255, &mut b), Err(CodecError::OutOfRange));
     }
 
     #[test]
@@ -580,7 +584,7 @@ mod tests {
         // Garbage, a truncated command interrupted by a new one, then good frames.
         let bytes = [0x01, 0x02, 0x84, 0x00, 0x90, 0x03, 0xFF, 0x01, 0x10];
         let out = feed_all(|b| d.push(b), &bytes);
-        assert_eq!(out[0], Err(Error::Malformed));
+        assert_eq!(out[0], Err(CodecError::Malformed));
         assert!(out.contains(&Ok(Received::Command {
             device: None,
             command: Command::GetPosition { channel: 3 }
@@ -625,7 +629,7 @@ mod tests {
         // Found by the fuzzer: first 126 with 3 targets would reach channel 128.
         let mut d = Decoder::new(false);
         let out = feed_all(|b| d.push(b), &[0x9F, 0x03, 0x7E, 0, 0, 0, 0, 0, 0]);
-        assert_eq!(out.first(), Some(&Err(Error::Malformed)));
+        assert_eq!(out.first(), Some(&Err(CodecError::Malformed)));
         assert!(out.iter().all(|r| r.is_err()));
     }
 

@@ -17,7 +17,7 @@
 //! // Maestro user's guide: 1500 µs on channel 0 is 84 00 70 2E.
 //! let n = maestro::encode(&Command::SetTarget { channel: 0, target: 6000 }, Framing::Compact, &mut buf)?;
 //! assert_eq!(&buf[..n], &[0x84, 0x00, 0x70, 0x2E]);
-//! # Ok::<(), servoease::proto::Error>(())
+//! # Ok::<(), servoease::proto::CodecError>(())
 //! ```
 
 use core::fmt;
@@ -50,16 +50,16 @@ pub trait Decoder {
     /// Feeds one byte: `None` while a frame is incomplete, `Some(Ok(frame))`
     /// for a good one, `Some(Err(e))` for a bad one (the decoder has already
     /// resynchronized).
-    fn push(&mut self, byte: u8) -> Option<Result<Self::Frame, Error>>;
+    fn push(&mut self, byte: u8) -> Option<Result<Self::Frame, CodecError>>;
 
     /// A further frame the last byte completed, if the protocol can end two
     /// at once (the Maestro's, after a bad byte); `None` by default.
-    fn poll(&mut self) -> Option<Result<Self::Frame, Error>> {
+    fn poll(&mut self) -> Option<Result<Self::Frame, CodecError>> {
         None
     }
 
     /// Feeds `bytes`, handing every frame (or error) to `f` in order.
-    fn feed(&mut self, bytes: &[u8], mut f: impl FnMut(Result<Self::Frame, Error>))
+    fn feed(&mut self, bytes: &[u8], mut f: impl FnMut(Result<Self::Frame, CodecError>))
     where
         Self: Sized,
     {
@@ -77,7 +77,7 @@ pub trait Decoder {
 #[cfg_attr(feature = "defmt", derive(defmt::Format))]
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
 #[non_exhaustive]
-pub enum Error {
+pub enum CodecError {
     /// The output buffer is too small for the frame.
     BufferTooSmall,
     /// A value does not fit the field the protocol gives it (channel above
@@ -92,19 +92,19 @@ pub enum Error {
     TooLong,
 }
 
-impl fmt::Display for Error {
+impl fmt::Display for CodecError {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         f.write_str(match self {
-            Error::BufferTooSmall => "output buffer too small",
-            Error::OutOfRange => "value out of range for the protocol",
-            Error::Checksum => "checksum mismatch",
-            Error::Malformed => "malformed frame",
-            Error::TooLong => "frame longer than the decoder's buffer",
+            CodecError::BufferTooSmall => "output buffer too small",
+            CodecError::OutOfRange => "value out of range for the protocol",
+            CodecError::Checksum => "checksum mismatch",
+            CodecError::Malformed => "malformed frame",
+            CodecError::TooLong => "frame longer than the decoder's buffer",
         })
     }
 }
 
-impl core::error::Error for Error {}
+impl core::error::Error for CodecError {}
 
 /// Appends bytes to a caller's buffer.
 pub(crate) struct Writer<'a> {
@@ -117,22 +117,25 @@ impl<'a> Writer<'a> {
         Writer { buf, len: 0 }
     }
 
-    pub(crate) fn byte(&mut self, b: u8) -> Result<(), Error> {
-        let slot = self.buf.get_mut(self.len).ok_or(Error::BufferTooSmall)?;
+    pub(crate) fn byte(&mut self, b: u8) -> Result<(), CodecError> {
+        let slot = self
+            .buf
+            .get_mut(self.len)
+            .ok_or(CodecError::BufferTooSmall)?;
         *slot = b;
         self.len += 1;
         Ok(())
     }
 
-    pub(crate) fn bytes(&mut self, bs: &[u8]) -> Result<(), Error> {
+    pub(crate) fn bytes(&mut self, bs: &[u8]) -> Result<(), CodecError> {
         let end = self
             .len
             .checked_add(bs.len())
-            .ok_or(Error::BufferTooSmall)?;
+            .ok_or(CodecError::BufferTooSmall)?;
         let dst = self
             .buf
             .get_mut(self.len..end)
-            .ok_or(Error::BufferTooSmall)?;
+            .ok_or(CodecError::BufferTooSmall)?;
         dst.copy_from_slice(bs);
         self.len = end;
         Ok(())
@@ -148,11 +151,11 @@ impl<'a> Writer<'a> {
     }
 
     /// Overwrites a byte already written.
-    pub(crate) fn set(&mut self, at: usize, b: u8) -> Result<(), Error> {
+    pub(crate) fn set(&mut self, at: usize, b: u8) -> Result<(), CodecError> {
         if at >= self.len {
-            return Err(Error::BufferTooSmall);
+            return Err(CodecError::BufferTooSmall);
         }
-        let slot = self.buf.get_mut(at).ok_or(Error::BufferTooSmall)?;
+        let slot = self.buf.get_mut(at).ok_or(CodecError::BufferTooSmall)?;
         *slot = b;
         Ok(())
     }
@@ -185,11 +188,11 @@ impl<const N: usize> Window<N> {
 
     /// Appends a byte; when full, the oldest byte is dropped first and
     /// `Err(TooLong)` reported.
-    pub(crate) fn push(&mut self, b: u8) -> Result<(), Error> {
+    pub(crate) fn push(&mut self, b: u8) -> Result<(), CodecError> {
         if self.buf.is_full() {
             self.drop_front(1);
             let _ = self.buf.push(b);
-            return Err(Error::TooLong);
+            return Err(CodecError::TooLong);
         }
         let _ = self.buf.push(b);
         Ok(())
@@ -214,10 +217,10 @@ impl<const N: usize> Window<N> {
     /// way the window is then realigned on `header`.
     pub(crate) fn settle<T>(
         &mut self,
-        r: Result<T, Error>,
+        r: Result<T, CodecError>,
         total: usize,
         header: &[u8],
-    ) -> Result<T, Error> {
+    ) -> Result<T, CodecError> {
         self.drop_front(if r.is_ok() { total } else { 1 });
         self.align(header);
         r

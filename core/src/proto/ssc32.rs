@@ -9,7 +9,7 @@
 //! the pulse width divided by 10. Spaces between fields are optional; this
 //! encoder writes none.
 
-use super::{Error, Window, Writer};
+use super::{CodecError, Window, Writer};
 use heapless::Vec;
 
 /// Channels on an SSC-32: 0–31.
@@ -50,7 +50,7 @@ pub enum Command {
     Version,
 }
 
-fn number(w: &mut Writer<'_>, mut v: u16) -> Result<(), Error> {
+fn number(w: &mut Writer<'_>, mut v: u16) -> Result<(), CodecError> {
     let mut digits = [0u8; 5];
     let mut n = 0;
     loop {
@@ -72,18 +72,18 @@ fn number(w: &mut Writer<'_>, mut v: u16) -> Result<(), Error> {
 /// Encodes a command line (ending in `\r`); returns the length.
 ///
 /// # Errors
-/// [`Error::OutOfRange`] for a channel above 31, a pulse outside 500–2500,
-/// an empty move or query; [`Error::BufferTooSmall`].
-pub fn encode(cmd: &Command, out: &mut [u8]) -> Result<usize, Error> {
+/// [`CodecError::OutOfRange`] for a channel above 31, a pulse outside 500–2500,
+/// an empty move or query; [`CodecError::BufferTooSmall`].
+pub fn encode(cmd: &Command, out: &mut [u8]) -> Result<usize, CodecError> {
     let mut w = Writer::new(out);
     match cmd {
         Command::Move { servos, time_ms } => {
             if servos.is_empty() {
-                return Err(Error::OutOfRange);
+                return Err(CodecError::OutOfRange);
             }
             for s in servos {
                 if usize::from(s.channel) >= CHANNELS || !(500..=2500).contains(&s.pulse_us) {
-                    return Err(Error::OutOfRange);
+                    return Err(CodecError::OutOfRange);
                 }
                 w.byte(b'#')?;
                 number(&mut w, u16::from(s.channel))?;
@@ -103,11 +103,11 @@ pub fn encode(cmd: &Command, out: &mut [u8]) -> Result<usize, Error> {
         Command::Version => w.bytes(b"VER")?,
         Command::QueryPulse(chs) => {
             if chs.is_empty() {
-                return Err(Error::OutOfRange);
+                return Err(CodecError::OutOfRange);
             }
             for (i, &c) in chs.iter().enumerate() {
                 if usize::from(c) >= CHANNELS {
-                    return Err(Error::OutOfRange);
+                    return Err(CodecError::OutOfRange);
                 }
                 if i > 0 {
                     w.byte(b' ')?;
@@ -173,7 +173,7 @@ impl Cursor<'_> {
             false
         }
     }
-    fn number(&mut self) -> Result<u16, Error> {
+    fn number(&mut self) -> Result<u16, CodecError> {
         self.skip_spaces();
         let start = self.i;
         let mut v: u32 = 0;
@@ -183,14 +183,14 @@ impl Cursor<'_> {
             }
             v = v * 10 + u32::from(d - b'0');
             if v > u32::from(u16::MAX) {
-                return Err(Error::OutOfRange);
+                return Err(CodecError::OutOfRange);
             }
             self.i += 1;
         }
         if self.i == start {
-            return Err(Error::Malformed);
+            return Err(CodecError::Malformed);
         }
-        u16::try_from(v).map_err(|_| Error::OutOfRange)
+        u16::try_from(v).map_err(|_| CodecError::OutOfRange)
     }
     fn done(&mut self) -> bool {
         self.peek().is_none()
@@ -205,12 +205,12 @@ impl Decoder {
 
     /// Feeds one byte; at each `\r` the line is parsed. Line feeds are
     /// ignored, so `\r\n` works too.
-    pub fn push(&mut self, byte: u8) -> Option<Result<Command, Error>> {
+    pub fn push(&mut self, byte: u8) -> Option<Result<Command, CodecError>> {
         match byte {
             b'\n' => None,
             b'\r' => {
                 let r = if self.overflow {
-                    Err(Error::TooLong)
+                    Err(CodecError::TooLong)
                 } else {
                     Self::parse(self.line.as_slice())
                 };
@@ -227,7 +227,7 @@ impl Decoder {
         }
     }
 
-    fn parse(line: &[u8]) -> Result<Command, Error> {
+    fn parse(line: &[u8]) -> Result<Command, CodecError> {
         if line.trim_ascii().eq_ignore_ascii_case(b"VER") {
             return Ok(Command::Version);
         }
@@ -239,18 +239,18 @@ impl Decoder {
             let mut chs = Vec::new();
             loop {
                 if !c.eat(b'P') {
-                    return Err(Error::Malformed);
+                    return Err(CodecError::Malformed);
                 }
                 let ch = c.number()?;
                 if usize::from(ch) >= CHANNELS {
-                    return Err(Error::OutOfRange);
+                    return Err(CodecError::OutOfRange);
                 }
-                chs.push(ch as u8).map_err(|_| Error::TooLong)?;
+                chs.push(ch as u8).map_err(|_| CodecError::TooLong)?;
                 if c.done() {
                     return Ok(Command::QueryPulse(chs));
                 }
                 if !c.eat(b'Q') {
-                    return Err(Error::Malformed);
+                    return Err(CodecError::Malformed);
                 }
             }
         }
@@ -259,11 +259,11 @@ impl Decoder {
         while c.eat(b'#') {
             let ch = c.number()?;
             if usize::from(ch) >= CHANNELS || !c.eat(b'P') {
-                return Err(Error::Malformed);
+                return Err(CodecError::Malformed);
             }
             let pulse_us = c.number()?;
             if !(500..=2500).contains(&pulse_us) {
-                return Err(Error::OutOfRange);
+                return Err(CodecError::OutOfRange);
             }
             let speed = if c.eat(b'S') { Some(c.number()?) } else { None };
             servos
@@ -272,13 +272,13 @@ impl Decoder {
                     pulse_us,
                     speed,
                 })
-                .map_err(|_| Error::TooLong)?;
+                .map_err(|_| CodecError::TooLong)?;
         }
         if c.eat(b'T') {
             time_ms = Some(c.number()?);
         }
         if servos.is_empty() || !c.done() {
-            return Err(Error::Malformed);
+            return Err(CodecError::Malformed);
         }
         Ok(Command::Move { servos, time_ms })
     }
@@ -287,7 +287,7 @@ impl Decoder {
 impl super::Decoder for Decoder {
     type Frame = Command;
 
-    fn push(&mut self, byte: u8) -> Option<Result<Command, Error>> {
+    fn push(&mut self, byte: u8) -> Option<Result<Command, CodecError>> {
         Decoder::push(self, byte)
     }
 }
@@ -309,7 +309,10 @@ mod tests {
         assert_eq!(enc(&Command::Version), b"VER\r");
         let mut d = Decoder::new();
         assert_eq!(feed_all(|x| d.push(x), b"ver\r"), [Ok(Command::Version)]);
-        assert_eq!(feed_all(|x| d.push(x), b"VERS\r"), [Err(Error::Malformed)]);
+        assert_eq!(
+            feed_all(|x| d.push(x), b"VERS\r"),
+            [Err(CodecError::Malformed)]
+        );
     }
 
     fn mv(list: &[(u8, u16, Option<u16>)], t: Option<u16>) -> Command {
@@ -360,24 +363,24 @@ mod tests {
             |b| d.push(b),
             b"#5P1600X\r#40P1500\r#1P3000\rT100\rQP\r#1P1500\r",
         );
-        assert_eq!(out[0], Err(Error::Malformed));
-        assert_eq!(out[1], Err(Error::Malformed));
-        assert_eq!(out[2], Err(Error::OutOfRange));
-        assert_eq!(out[3], Err(Error::Malformed));
-        assert_eq!(out[4], Err(Error::Malformed));
+        assert_eq!(out[0], Err(CodecError::Malformed));
+        assert_eq!(out[1], Err(CodecError::Malformed));
+        assert_eq!(out[2], Err(CodecError::OutOfRange));
+        assert_eq!(out[3], Err(CodecError::Malformed));
+        assert_eq!(out[4], Err(CodecError::Malformed));
         assert_eq!(out[5], Ok(mv(&[(1, 1500, None)], None)));
         let long = [b'#'; 600];
         let out = feed_all(|b| d.push(b), &long);
         assert!(out.is_empty());
-        assert_eq!(d.push(b'\r'), Some(Err(Error::TooLong)));
+        assert_eq!(d.push(b'\r'), Some(Err(CodecError::TooLong)));
         let mut b = [0u8; 64];
         assert_eq!(
             encode(&mv(&[(32, 1500, None)], None), &mut b),
-            Err(Error::OutOfRange)
+            Err(CodecError::OutOfRange)
         );
         assert_eq!(
             encode(&mv(&[(1, 400, None)], None), &mut b),
-            Err(Error::OutOfRange)
+            Err(CodecError::OutOfRange)
         );
     }
 

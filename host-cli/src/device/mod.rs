@@ -387,7 +387,7 @@ impl Bus {
     }
 
     /// Records (and with [`Bus::tell_rejections`] says) a rejected frame.
-    pub fn reject(&mut self, t: f64, e: servoease::proto::Error) {
+    pub fn reject(&mut self, t: f64, e: servoease::proto::CodecError) {
         self.rejected += 1;
         if self.tell_rejections {
             match self.rejected {

@@ -217,7 +217,7 @@ impl Device for SimMaestro {
             Some(Ok(m)) => self.command(t, m, bus, reply),
             Some(Err(e)) => {
                 bus.reject(t, e);
-                self.errors |= if e == servoease::proto::Error::Checksum {
+                self.errors |= if e == servoease::proto::CodecError::Checksum {
                     bit::SERIAL_CRC
                 } else {
                     bit::SERIAL_PROTOCOL

@@ -338,7 +338,7 @@ impl<'a> Options<'a> {
 /// The encoder's error.
 pub fn append<const N: usize>(
     out: &mut Vec<u8>,
-    encode: impl FnOnce(&mut [u8]) -> Result<usize, servoease::proto::Error>,
+    encode: impl FnOnce(&mut [u8]) -> Result<usize, servoease::proto::CodecError>,
 ) -> Result<()> {
     let mut buf = [0u8; N];
     let n = encode(&mut buf)?;

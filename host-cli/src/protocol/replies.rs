@@ -102,7 +102,7 @@ impl<D: servoease::proto::Decoder> Replies for FramedReplies<D> {
                     self.left = self.left.saturating_sub(1);
                 }
             }
-            Some(Err(servoease::proto::Error::Checksum)) => {
+            Some(Err(servoease::proto::CodecError::Checksum)) => {
                 // A reply came, corrupted: not one to wait for any longer.
                 self.answer.bad_checksums += 1;
                 self.left = self.left.saturating_sub(1);

@@ -448,7 +448,7 @@ impl FeetechBus {
             }
             feetech::SYNC_WRITE if broadcast => {
                 let (Some(addr), Some(len)) = (two(0), two(1)) else {
-                    return bus.reject(t, servoease::proto::Error::Malformed);
+                    return bus.reject(t, servoease::proto::CodecError::Malformed);
                 };
                 let blocks: Vec<(u8, Vec<u8>)> = params
                     .get(2..)

@@ -1,224 +1,14 @@
-//! The servoease link: a host plans, a microcontroller executes on its own
-//! clock. Blocks, messages and a streaming block decoder; the
-//! retransmission state lives on the host (`servoease stream`), the
-//! executor on the MCU ([`crate::onboard`]).
-//!
-//! # Blocks
-//!
-//! Klipper's message block, byte for byte:
-//!
-//! ```text
-//! <len> <0x10 | seq> <payload …> <crc hi> <crc lo> <0x7E>
-//! ```
-//!
-//! `len` counts the whole block, 5 to [`MAX_BLOCK`] bytes; `seq` is 4
-//! bits; the CRC is Klipper's `crc16_ccitt` (CRC-16/MCRF4XX: reflected
-//! 0x1021, initial 0xFFFF) over the length, sequence and payload; 0x7E
-//! ends the block. Chosen over COBS because the length byte bounds the
-//! decoder's buffer before the end arrives, a lost byte costs one block
-//! (the decoder resynchronizes on the next 0x7E, as Klipper's does), the
-//! sequence number rides in the header so an ack is an empty block, and
-//! Klipper's retransmission scheme, which its users trust over flaky USB
-//! adapters, maps onto it unchanged. The block is longer than Klipper's
-//! 64 bytes so that a segment of [`MAX_OUTPUTS`] outputs fits one block.
-//!
-//! Host to MCU, `seq` numbers the block; MCU to host, it is the next
-//! sequence number the MCU expects: an empty block from the MCU is an ack,
-//! a repeated one a nak (the host retransmits at once).
-//!
-//! # Messages
-//!
-//! A payload holds whole messages back to back, each an id byte and
-//! fixed little-endian fields ([`Message`]). Positions and shape
-//! parameters travel as 32-bit words in the MCU's numeric type
-//! ([`Numeric`]): `f32` bits or `I16F16` bits, as its [`Identity`] says.
-//!
-//! ```
-//! use servoease::proto::link::{self, Message};
-//! let mut buf = [0u8; link::MAX_BLOCK];
-//! let mut payload = [0u8; link::MAX_PAYLOAD];
-//! let n = link::encode_messages(&[Message::GetClock], &mut payload)?;
-//! let len = link::encode_block(3, &payload[..n], &mut buf)?;
-//! // len, seq, GetClock, CRC-16/MCRF4XX, sync.
-//! assert_eq!(buf[..len], [6, 0x13, 0x02, buf[3], buf[4], 0x7E]);
-//! assert_eq!(u16::from_be_bytes([buf[3], buf[4]]), link::crc16(&[6, 0x13, 0x02]));
-//! # Ok::<(), servoease::proto::Error>(())
-//! ```
+//! The link's messages: every [`Message`], its fields and their
+//! little-endian encoding in a block's payload.
 
+use super::block::MAX_PAYLOAD;
+use crate::proto::{CodecError, Writer};
 use heapless::Vec;
-
-use super::{Error, Window, Writer};
 
 /// The protocol version an [`Identity`] reports.
 pub const VERSION: u8 = 1;
-/// The byte that ends every block.
-pub const SYNC: u8 = 0x7E;
-/// The high bits of every sequence byte.
-pub const DEST: u8 = 0x10;
-/// The sequence number's bits.
-pub const SEQ_MASK: u8 = 0x0F;
-/// The shortest block: header and trailer, no payload.
-pub const MIN_BLOCK: usize = 5;
-/// The longest block: below 0x7E, so that a length byte is never taken
-/// for a sync byte.
-pub const MAX_BLOCK: usize = 120;
-/// The most payload a block carries.
-pub const MAX_PAYLOAD: usize = MAX_BLOCK - MIN_BLOCK;
 /// The most outputs one segment moves.
 pub const MAX_OUTPUTS: usize = 8;
-
-/// Klipper's `crc16_ccitt` (CRC-16/MCRF4XX): reflected polynomial 0x1021,
-/// initial value 0xFFFF, no final xor.
-///
-/// ```
-/// // The catalogue's check value for CRC-16/MCRF4XX.
-/// assert_eq!(servoease::proto::link::crc16(b"123456789"), 0x6F91);
-/// ```
-pub fn crc16(bytes: &[u8]) -> u16 {
-    bytes.iter().fold(0xFFFF, |crc: u16, &b| {
-        let mut d = b ^ (crc as u8);
-        d ^= d << 4;
-        let d = u16::from(d);
-        ((d << 8) | (crc >> 8)) ^ (d >> 4) ^ (d << 3)
-    })
-}
-
-/// Writes one block of `payload` with sequence number `seq` (its low 4
-/// bits) into `out`; returns its length.
-///
-/// # Errors
-/// [`Error::TooLong`] for a payload over [`MAX_PAYLOAD`],
-/// [`Error::BufferTooSmall`].
-pub fn encode_block(seq: u8, payload: &[u8], out: &mut [u8]) -> Result<usize, Error> {
-    if payload.len() > MAX_PAYLOAD {
-        return Err(Error::TooLong);
-    }
-    let len = payload.len() + MIN_BLOCK;
-    let mut w = Writer::new(out);
-    w.byte(len as u8)?;
-    w.byte(DEST | (seq & SEQ_MASK))?;
-    w.bytes(payload)?;
-    let crc = crc16(w.written(0));
-    w.bytes(&crc.to_be_bytes())?;
-    w.byte(SYNC)?;
-    Ok(w.len())
-}
-
-/// A good block: its sequence number and payload.
-#[cfg_attr(feature = "defmt", derive(defmt::Format))]
-#[derive(Debug, Clone, PartialEq, Eq)]
-pub struct Block {
-    /// The 4-bit sequence number.
-    pub seq: u8,
-    /// The messages, encoded.
-    pub payload: Vec<u8, MAX_PAYLOAD>,
-}
-
-/// A streaming block decoder, fed a byte at a time: a good block comes out
-/// as its sync byte arrives; after a bad one it resynchronizes on the next
-/// 0x7E, as Klipper's `command_find_block` does (and, like it, takes a
-/// sync byte at the start of a block as padding, not an error).
-#[cfg_attr(feature = "defmt", derive(defmt::Format))]
-#[derive(Debug, Clone, Default)]
-pub struct BlockDecoder {
-    win: Window<MAX_BLOCK>,
-    /// Bytes are being dropped up to the next sync byte.
-    resync: bool,
-}
-
-impl BlockDecoder {
-    /// An empty decoder.
-    pub const fn new() -> Self {
-        BlockDecoder {
-            win: Window::new(),
-            resync: false,
-        }
-    }
-
-    /// What the window holds: a block, an error, or not yet.
-    fn parse(&self) -> Option<Result<Block, Error>> {
-        let buf = self.win.as_slice();
-        let (&len, &seq) = match buf {
-            [len, seq, ..] => (len, seq),
-            [len] if usize::from(*len) < MIN_BLOCK || usize::from(*len) > MAX_BLOCK => {
-                return Some(Err(Error::Malformed));
-            }
-            _ => return None,
-        };
-        let len = usize::from(len);
-        if !(MIN_BLOCK..=MAX_BLOCK).contains(&len) || seq & !SEQ_MASK != DEST {
-            return Some(Err(Error::Malformed));
-        }
-        let block = buf.get(..len)?;
-        let (body, trailer) = block.split_at(len - 3);
-        let [hi, lo, sync] = *trailer else {
-            return Some(Err(Error::Malformed));
-        };
-        if sync != SYNC {
-            return Some(Err(Error::Malformed));
-        }
-        if crc16(body) != u16::from_be_bytes([hi, lo]) {
-            return Some(Err(Error::Checksum));
-        }
-        let payload = Vec::from_slice(body.get(2..).unwrap_or(&[])).ok()?;
-        Some(Ok(Block {
-            seq: seq & SEQ_MASK,
-            payload,
-        }))
-    }
-}
-
-impl BlockDecoder {
-    /// Parses what the window holds; a bad block is dropped through the
-    /// next sync byte held (or all of it, and the bytes to the next sync
-    /// to come).
-    fn step(&mut self) -> Option<Result<Block, Error>> {
-        // Sync bytes between blocks are padding.
-        while self.win.as_slice().first() == Some(&SYNC) {
-            self.win.drop_front(1);
-        }
-        let r = self.parse()?;
-        match &r {
-            Ok(b) => self.win.drop_front(b.payload.len() + MIN_BLOCK),
-            Err(_) => match self.win.as_slice().iter().position(|&b| b == SYNC) {
-                Some(i) => self.win.drop_front(i + 1),
-                None => {
-                    self.win.clear();
-                    self.resync = true;
-                }
-            },
-        }
-        Some(r)
-    }
-}
-
-impl super::Decoder for BlockDecoder {
-    type Frame = Block;
-
-    fn push(&mut self, byte: u8) -> Option<Result<Block, Error>> {
-        if self.resync {
-            self.resync = byte != SYNC;
-            return None;
-        }
-        if self.win.push(byte).is_err() {
-            // Never: a block is decided by its length before the window
-            // fills. Start over at the next sync.
-            self.win.clear();
-            self.resync = byte != SYNC;
-            return Some(Err(Error::TooLong));
-        }
-        self.step()
-    }
-
-    /// A block the bytes held after a bad one complete (a corrupted
-    /// length can make the decoder wait through a whole good block).
-    fn poll(&mut self) -> Option<Result<Block, Error>> {
-        if self.resync {
-            return None;
-        }
-        self.step()
-    }
-}
 
 /// The MCU's numeric type: what a 32-bit position word means.
 #[cfg_attr(feature = "defmt", derive(defmt::Format))]
@@ -238,11 +28,11 @@ impl Numeric {
         }
     }
 
-    fn from_code(c: u8) -> Result<Self, Error> {
+    fn from_code(c: u8) -> Result<Self, CodecError> {
         match c {
             0 => Ok(Numeric::F32),
             1 => Ok(Numeric::I16F16),
-            _ => Err(Error::Malformed),
+            _ => Err(CodecError::Malformed),
         }
     }
 }
@@ -341,7 +131,7 @@ impl Shape {
         }
     }
 
-    fn from_parts(code: u8, a: u32, b: u32) -> Result<Self, Error> {
+    fn from_parts(code: u8, a: u32, b: u32) -> Result<Self, CodecError> {
         Ok(match code {
             0 => Shape::Dwell,
             1 => Shape::Linear,
@@ -350,7 +140,7 @@ impl Shape {
             4 => Shape::PiecewiseSine { k1: a, k2: b },
             5 => Shape::ConstAccel { t1: a, t2: b },
             6 => Shape::SineAccel { t1: a, t2: b },
-            _ => return Err(Error::Malformed),
+            _ => return Err(CodecError::Malformed),
         })
     }
 }
@@ -528,25 +318,25 @@ struct Reader<'a> {
 }
 
 impl<'a> Reader<'a> {
-    fn take<const K: usize>(&mut self) -> Result<[u8; K], Error> {
-        let (head, rest) = self.buf.split_at_checked(K).ok_or(Error::Malformed)?;
+    fn take<const K: usize>(&mut self) -> Result<[u8; K], CodecError> {
+        let (head, rest) = self.buf.split_at_checked(K).ok_or(CodecError::Malformed)?;
         self.buf = rest;
         let mut out = [0u8; K];
         out.copy_from_slice(head);
         Ok(out)
     }
-    fn u8(&mut self) -> Result<u8, Error> {
+    fn u8(&mut self) -> Result<u8, CodecError> {
         self.take::<1>().map(|[b]| b)
     }
-    fn u16(&mut self) -> Result<u16, Error> {
+    fn u16(&mut self) -> Result<u16, CodecError> {
         self.take().map(u16::from_le_bytes)
     }
-    fn u32(&mut self) -> Result<u32, Error> {
+    fn u32(&mut self) -> Result<u32, CodecError> {
         self.take().map(u32::from_le_bytes)
     }
 }
 
-fn put_message(w: &mut Writer<'_>, m: &Message) -> Result<(), Error> {
+fn put_message(w: &mut Writer<'_>, m: &Message) -> Result<(), CodecError> {
     let u16s = |w: &mut Writer<'_>, x: u16| w.bytes(&x.to_le_bytes());
     let u32s = |w: &mut Writer<'_>, x: u32| w.bytes(&x.to_le_bytes());
     match m {
@@ -637,7 +427,7 @@ fn put_message(w: &mut Writer<'_>, m: &Message) -> Result<(), Error> {
     }
 }
 
-fn read_message(r: &mut Reader<'_>) -> Result<Message, Error> {
+fn read_message(r: &mut Reader<'_>) -> Result<Message, CodecError> {
     Ok(match r.u8()? {
         0x01 => Message::Identify,
         0x02 => Message::GetClock,
@@ -656,7 +446,7 @@ fn read_message(r: &mut Reader<'_>) -> Result<Message, Error> {
             let shape = Shape::from_parts(code, a, b)?;
             let n = r.u8()?;
             if usize::from(n) > MAX_OUTPUTS {
-                return Err(Error::OutOfRange);
+                return Err(CodecError::OutOfRange);
             }
             let mut targets = Vec::new();
             for _ in 0..n {
@@ -665,7 +455,7 @@ fn read_message(r: &mut Reader<'_>) -> Result<Message, Error> {
                     from: r.u32()?,
                     to: r.u32()?,
                 };
-                targets.push(t).map_err(|_| Error::OutOfRange)?;
+                targets.push(t).map_err(|_| CodecError::OutOfRange)?;
             }
             Message::Segment(Segment {
                 id,
@@ -681,7 +471,7 @@ fn read_message(r: &mut Reader<'_>) -> Result<Message, Error> {
             0 => OnStop::Hold,
             1 => OnStop::Off,
             2 => OnStop::Home,
-            _ => return Err(Error::Malformed),
+            _ => return Err(CodecError::Malformed),
         }),
         0x08 => Message::GetStatus,
         0x09 => Message::Pace(Pace {
@@ -703,11 +493,11 @@ fn read_message(r: &mut Reader<'_>) -> Result<Message, Error> {
             let (executed, fold) = (r.u32()?, r.u32()?);
             let n = r.u8()?;
             if usize::from(n) > MAX_OUTPUTS {
-                return Err(Error::OutOfRange);
+                return Err(CodecError::OutOfRange);
             }
             let mut duties = Vec::new();
             for _ in 0..n {
-                duties.push(r.u16()?).map_err(|_| Error::OutOfRange)?;
+                duties.push(r.u16()?).map_err(|_| CodecError::OutOfRange)?;
             }
             Message::Status(Status {
                 ticks,
@@ -725,7 +515,7 @@ fn read_message(r: &mut Reader<'_>) -> Result<Message, Error> {
                 2 => FaultCode::BadSegment,
                 3 => FaultCode::LateSegment,
                 4 => FaultCode::BadMessage,
-                _ => return Err(Error::Malformed),
+                _ => return Err(CodecError::Malformed),
             };
             Message::Fault(Fault {
                 code,
@@ -733,7 +523,7 @@ fn read_message(r: &mut Reader<'_>) -> Result<Message, Error> {
                 detail: r.u32()?,
             })
         }
-        _ => return Err(Error::Malformed),
+        _ => return Err(CodecError::Malformed),
     })
 }
 
@@ -741,8 +531,8 @@ fn read_message(r: &mut Reader<'_>) -> Result<Message, Error> {
 /// the length.
 ///
 /// # Errors
-/// [`Error::BufferTooSmall`] if they do not fit.
-pub fn encode_messages(messages: &[Message], out: &mut [u8]) -> Result<usize, Error> {
+/// [`CodecError::BufferTooSmall`] if they do not fit.
+pub fn encode_messages(messages: &[Message], out: &mut [u8]) -> Result<usize, CodecError> {
     let mut w = Writer::new(out);
     for m in messages {
         put_message(&mut w, m)?;
@@ -777,7 +567,7 @@ pub struct Messages<'a> {
 }
 
 impl Iterator for Messages<'_> {
-    type Item = Result<Message, Error>;
+    type Item = Result<Message, CodecError>;
 
     fn next(&mut self) -> Option<Self::Item> {
         if self.failed || self.r.buf.is_empty() {
@@ -786,234 +576,5 @@ impl Iterator for Messages<'_> {
         let m = read_message(&mut self.r);
         self.failed = m.is_err();
         Some(m)
-    }
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-    use crate::proto::Decoder as _;
-    use crate::proto::testing::feed_all;
-    use std::vec::Vec as StdVec;
-
-    fn block(seq: u8, msgs: &[Message]) -> StdVec<u8> {
-        let mut p = [0u8; MAX_PAYLOAD];
-        let n = encode_messages(msgs, &mut p).unwrap();
-        let mut out = [0u8; MAX_BLOCK];
-        let len = encode_block(seq, &p[..n], &mut out).unwrap();
-        out[..len].to_vec()
-    }
-
-    fn every_message() -> StdVec<Message> {
-        let seg = Segment {
-            id: 513,
-            start: 0x0102_0304,
-            duration: 1500,
-            shape: Shape::SineAccel {
-                t1: 0x4000,
-                t2: 0xC000,
-            },
-            targets: (0..MAX_OUTPUTS as u8)
-                .map(|o| Target {
-                    output: o,
-                    from: u32::from(o) * 7,
-                    to: u32::MAX - u32::from(o),
-                })
-                .collect(),
-        };
-        std::vec![
-            Message::Identify,
-            Message::GetClock,
-            Message::Configure(OutputConfig {
-                output: 2,
-                user_min: (-90i32 << 16) as u32,
-                user_max: 90 << 16,
-                out_min: 2000,
-                out_max: 1000,
-                offset: -12,
-                home: 0,
-            }),
-            Message::Segment(seg),
-            Message::Hold,
-            Message::Resume,
-            Message::Stop(OnStop::Home),
-            Message::GetStatus,
-            Message::Pace(Pace {
-                at: 1234,
-                ticks: 250,
-                to: 0,
-            }),
-            Message::Identity(Identity {
-                version: VERSION,
-                capabilities: Identity::CAN_HOME | Identity::CAN_OFF,
-                tick_hz: 1000,
-                queue: 32,
-                outputs: 6,
-                numeric: Numeric::I16F16,
-            }),
-            Message::Clock(123_456),
-            Message::Status(Status {
-                ticks: 99,
-                active: Status::IDLE,
-                depth: 3,
-                flags: Status::HELD,
-                executed: 1000,
-                fold: 0xDEAD_BEEF,
-                duties: Vec::from_slice(&[1, 2, 65535]).unwrap(),
-            }),
-            Message::Fault(Fault {
-                code: FaultCode::LateSegment,
-                segment: 7,
-                detail: 12,
-            }),
-        ]
-    }
-
-    #[test]
-    fn the_crc_is_klippers() {
-        // Klipper's crc16_ccitt is CRC-16/MCRF4XX: its catalogue check
-        // value, and a bit-by-bit reflected CRC written out here.
-        assert_eq!(crc16(b"123456789"), 0x6F91);
-        let bitwise = |bytes: &[u8]| {
-            let mut crc = 0xFFFFu16;
-            for &b in bytes {
-                crc ^= u16::from(b);
-                for _ in 0..8 {
-                    crc = if crc & 1 != 0 {
-                        (crc >> 1) ^ 0x8408
-                    } else {
-                        crc >> 1
-                    };
-                }
-            }
-            crc
-        };
-        let data: StdVec<u8> = (0..=255u8).collect();
-        for n in 0..data.len() {
-            assert_eq!(crc16(&data[..n]), bitwise(&data[..n]), "{n} bytes");
-        }
-    }
-
-    #[test]
-    fn every_message_round_trips_and_has_its_documented_length() {
-        let lens = [
-            1,
-            1,
-            20,
-            21 + 9 * MAX_OUTPUTS,
-            1,
-            1,
-            2,
-            1,
-            11,
-            11,
-            5,
-            18 + 2 * 3,
-            8,
-        ];
-        for (m, len) in every_message().iter().zip(lens) {
-            assert_eq!(encoded_len(m), len, "{m:?}");
-            let bytes = block(5, core::slice::from_ref(m));
-            assert!(bytes.len() <= MAX_BLOCK);
-            let mut d = BlockDecoder::new();
-            let blocks = feed_all(|b| d.push(b), &bytes);
-            let [Ok(b)] = blocks.as_slice() else {
-                panic!("{blocks:?}")
-            };
-            assert_eq!(b.seq, 5);
-            let back: StdVec<_> = messages(&b.payload).collect();
-            assert_eq!(back, [Ok(m.clone())]);
-        }
-    }
-
-    #[test]
-    fn several_messages_share_a_block() {
-        let msgs = [
-            Message::GetClock,
-            Message::Stop(OnStop::Off),
-            Message::Clock(7),
-        ];
-        let bytes = block(15, &msgs);
-        let mut d = BlockDecoder::new();
-        let blocks = feed_all(|b| d.push(b), &bytes);
-        let [Ok(b)] = blocks.as_slice() else { panic!() };
-        let back: StdVec<_> = messages(&b.payload).map(Result::unwrap).collect();
-        assert_eq!(back, msgs);
-    }
-
-    #[test]
-    fn the_decoder_resynchronizes_after_damage_and_ignores_padding() {
-        let a = block(1, &[Message::GetClock]);
-        let b = block(2, &[Message::Clock(42)]);
-        // Padding sync bytes, a block with a flipped bit, a good block, a
-        // block cut short, a good block.
-        let mut bad = a.clone();
-        bad[2] ^= 0x01;
-        let cut = &a[..4];
-        let mut stream = std::vec![SYNC, SYNC];
-        stream.extend(&bad);
-        stream.extend(&b);
-        stream.extend(cut);
-        stream.push(SYNC);
-        stream.extend(&a);
-        let mut d = BlockDecoder::new();
-        let mut got = StdVec::new();
-        d.feed(&stream, |r| got.push(r));
-        let good: StdVec<u8> = got
-            .iter()
-            .filter_map(|r| r.as_ref().ok())
-            .map(|b| b.seq)
-            .collect();
-        assert_eq!(good, [2, 1], "{got:?}");
-        assert!(got.iter().any(|r| *r == Err(Error::Checksum)));
-    }
-
-    #[test]
-    fn a_block_behind_a_corrupted_length_is_not_lost() {
-        let a = block(1, &[Message::GetClock]);
-        let b = block(2, &[Message::Clock(42)]);
-        // The first block's length says 40: the decoder waits through four
-        // good blocks before it sees the first is bad, then finds them
-        // all in what it holds.
-        let mut bad = a.clone();
-        bad[0] = 40;
-        let mut stream = bad.clone();
-        for _ in 0..5 {
-            stream.extend(&b);
-        }
-        let mut d = BlockDecoder::new();
-        let mut got = StdVec::new();
-        d.feed(&stream, |r| got.push(r));
-        let good: StdVec<u8> = got
-            .iter()
-            .filter_map(|r| r.as_ref().ok())
-            .map(|b| b.seq)
-            .collect();
-        assert_eq!(good, [2; 5], "{got:?}");
-    }
-
-    #[test]
-    fn bad_payloads_are_errors_not_panics() {
-        // A segment claiming more outputs than it may hold; cut fields;
-        // an unknown id.
-        for payload in [
-            &[
-                0x04, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 1, 0, 0, 0, 0, 0, 0, 0, 0, 9,
-            ][..],
-            &[0x82, 1, 2],
-            &[0x99],
-        ] {
-            let got: StdVec<_> = messages(payload).collect();
-            assert!(matches!(got.last(), Some(Err(_))), "{payload:?}: {got:?}");
-        }
-        let mut out = [0u8; MAX_BLOCK];
-        assert_eq!(
-            encode_block(0, &[0u8; MAX_PAYLOAD + 1], &mut out),
-            Err(Error::TooLong)
-        );
-        assert_eq!(
-            encode_block(0, &[0u8; 10], &mut out[..12]),
-            Err(Error::BufferTooSmall)
-        );
     }
 }

@@ -1,0 +1,151 @@
+//! The MCU's end of the link ([`Endpoint`]), and a PWM that only
+//! remembers its duty ([`RecordingPwm`]), for the host's mirror of the
+//! MCU and for tests.
+
+use embedded_hal::pwm::SetDutyCycle;
+use heapless::Vec;
+
+use super::engine::Engine;
+use super::executor::Executor;
+use crate::proto::Decoder as _;
+use crate::proto::link::{self, BlockDecoder, Fault, FaultCode, Message, SEQ_MASK};
+use crate::servo::PwmServo;
+
+/// A PWM channel that only keeps its duty, for boards without a PWM
+/// peripheral (QEMU's), simulators and tests: 20 000 counts a period, one a
+/// microsecond of the 20 ms period `PwmServo` expects.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
+pub struct RecordingPwm(pub u16);
+
+impl embedded_hal::pwm::ErrorType for RecordingPwm {
+    type Error = core::convert::Infallible;
+}
+
+impl SetDutyCycle for RecordingPwm {
+    fn max_duty_cycle(&self) -> u16 {
+        20_000
+    }
+    fn set_duty_cycle(&mut self, duty: u16) -> Result<(), Self::Error> {
+        self.0 = duty;
+        Ok(())
+    }
+}
+
+/// The MCU's end of the link, whatever carries the bytes: blocks in, each
+/// in-order block's messages to the executor, one block back with the
+/// replies, its sequence field acking the block (Klipper's MCU: an empty
+/// block with the expected number naks one out of order or damaged, once
+/// per run of damage).
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
+#[derive(Debug, Clone, Default)]
+pub struct Endpoint {
+    dec: BlockDecoder,
+    /// The next sequence number expected from the host.
+    expect: u8,
+    /// A nak went out for the damage seen since the last good block.
+    naked: bool,
+}
+
+impl Endpoint {
+    /// A fresh endpoint, expecting sequence number 0.
+    pub const fn new() -> Self {
+        Endpoint {
+            dec: BlockDecoder::new(),
+            expect: 0,
+            naked: false,
+        }
+    }
+
+    /// One byte from the host; any block to send back goes to `send`.
+    pub fn receive<E: Engine, const Q: usize, const O: usize>(
+        &mut self,
+        byte: u8,
+        ex: &mut Executor<E, Q, O>,
+        send: &mut impl FnMut(&[u8]),
+    ) {
+        let mut r = self.dec.push(byte);
+        while let Some(block) = r {
+            match block {
+                Ok(block) => self.block(ex, &block, send),
+                Err(_) if !self.naked => {
+                    self.naked = true;
+                    self.send(&[], send);
+                }
+                Err(_) => {}
+            }
+            r = self.dec.poll();
+        }
+    }
+
+    fn block<E: Engine, const Q: usize, const O: usize>(
+        &mut self,
+        ex: &mut Executor<E, Q, O>,
+        block: &link::Block,
+        send: &mut impl FnMut(&[u8]),
+    ) {
+        self.naked = false;
+        if block.seq != self.expect {
+            // Lost or repeated: ask again for the expected one.
+            self.send(&[], send);
+            return;
+        }
+        self.expect = (self.expect + 1) & SEQ_MASK;
+        let mut replies: Vec<Message, 4> = Vec::new();
+        for m in link::messages(&block.payload) {
+            match m {
+                Ok(m) => ex.handle(&m, &mut |r| {
+                    let _ = replies.push(r);
+                }),
+                Err(_) => {
+                    let _ = replies.push(Message::Fault(Fault {
+                        code: FaultCode::BadMessage,
+                        segment: 0,
+                        detail: 0,
+                    }));
+                }
+            }
+        }
+        self.send(&replies, send);
+    }
+
+    /// Runs the executor's ticks from `done` up to `counted` (a tick
+    /// counter that wraps, as a SysTick handler keeps it), every one in
+    /// order, and sends a status every fiftieth of a second of them: the
+    /// firmware's main loop after it has read the link.
+    pub fn catch_up<E: Engine, const Q: usize, const O: usize, P: SetDutyCycle>(
+        &self,
+        ex: &mut Executor<E, Q, O>,
+        servos: &mut [PwmServo<P>],
+        done: &mut u32,
+        counted: u32,
+        send: &mut impl FnMut(&[u8]),
+    ) {
+        let every = (ex.tick_hz / 50).max(1);
+        while *done != counted {
+            let _ = ex.tick(servos);
+            *done = done.wrapping_add(1);
+            if done.is_multiple_of(every) {
+                self.send(&[Message::Status(ex.status())], send);
+            }
+        }
+    }
+
+    /// One block of `messages` (as many as fit), acking what came in.
+    pub fn send(&self, messages: &[Message], send: &mut impl FnMut(&[u8])) {
+        let mut payload = [0u8; link::MAX_PAYLOAD];
+        let mut n = 0;
+        for m in messages {
+            if let Some(rest) = payload.get_mut(n..)
+                && let Ok(k) = link::encode_messages(core::slice::from_ref(m), rest)
+            {
+                n += k;
+            }
+        }
+        let mut out = [0u8; link::MAX_BLOCK];
+        if let Ok(len) = link::encode_block(self.expect, payload.get(..n).unwrap_or(&[]), &mut out)
+        {
+            send(out.get(..len).unwrap_or(&[]));
+        }
+    }
+}

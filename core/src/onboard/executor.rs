@@ -1,0 +1,397 @@
+//! The [`Executor`]: the queue of segments on the motion clock, the
+//! outputs, the pace, and what each message does to them.
+
+use embedded_hal::pwm::SetDutyCycle;
+use heapless::{Deque, Vec};
+
+use super::engine::Engine;
+use crate::proto::link::{
+    Fault, FaultCode, Identity, MAX_OUTPUTS, Message, OnStop, Pace, Segment, Shape, Status, Target,
+    VERSION, fold_tick,
+};
+use crate::servo::PwmServo;
+
+/// A queued segment.
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
+#[derive(Debug, Clone)]
+pub(super) struct Queued<E: Engine> {
+    pub(super) id: u16,
+    pub(super) start: u32,
+    pub(super) duration: u32,
+    pub(super) outputs: Vec<u8, MAX_OUTPUTS>,
+    pub(super) plan: E::Plan,
+    pub(super) end: [u32; MAX_OUTPUTS],
+}
+
+impl<E: Engine> Queued<E> {
+    fn end_tick(&self) -> u32 {
+        self.start.saturating_add(self.duration)
+    }
+}
+
+/// One output's state.
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
+#[derive(Debug, Clone)]
+pub(super) struct Output<E: Engine> {
+    pub(super) cal: Option<E::Cal>,
+    pub(super) home: u32,
+    /// The last position word set; `None` while not driven (duty 0).
+    pub(super) pos: Option<u32>,
+}
+
+/// A change of pace under way ([`Message::Pace`]).
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub(super) struct PaceRamp {
+    pub(super) at: u32,
+    pub(super) ticks: u32,
+    pub(super) from: u32,
+    pub(super) to: u32,
+    /// Ticks of it done.
+    pub(super) k: u32,
+}
+
+impl PaceRamp {
+    /// The pace after `k` of its ticks: `from + (to − from)·S(k/ticks)`,
+    /// `S(x) = 3x² − 2x³`, in integers (the same on every MCU and host).
+    fn pace(&self) -> u32 {
+        let x = (u64::from(self.k.min(self.ticks)) << 16) / u64::from(self.ticks.max(1));
+        // S in 1/65536ths: x²·(3·65536 − 2x) / 65536².
+        let s = (x * x * (3 * 65536 - 2 * x)) >> 32;
+        let (from, to) = (i64::from(self.from), i64::from(self.to));
+        (from + (((to - from) * s as i64) >> 16)) as u32
+    }
+}
+
+/// How long a move home takes on [`OnStop::Home`]: one second.
+const HOME_SECONDS: u32 = 1;
+
+/// The executor: `Q` segments queued at most, `O` outputs (at most
+/// [`MAX_OUTPUTS`]).
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
+#[derive(Debug, Clone)]
+pub struct Executor<E: Engine, const Q: usize, const O: usize> {
+    pub(super) tick_hz: u32,
+    pub(super) now: u32,
+    /// The motion clock's fraction of a tick, in 1/65536ths.
+    pub(super) frac: u32,
+    /// Its pace, in 1/65536ths of full speed, and a change under way.
+    pub(super) pace: u32,
+    pub(super) ramp: Option<PaceRamp>,
+    /// Every tick counted ([`Message::Clock`]).
+    pub(super) wall: u32,
+    pub(super) queue: Deque<Queued<E>, Q>,
+    pub(super) outputs: [Output<E>; O],
+    pub(super) held: bool,
+    pub(super) stopped: bool,
+    pub(super) started: bool,
+    pub(super) executed: u32,
+    pub(super) fold: u32,
+    pub(super) active: u16,
+    pub(super) duties: [u16; O],
+}
+
+impl<E: Engine, const Q: usize, const O: usize> Executor<E, Q, O> {
+    /// An executor ticking `tick_hz` times a second, its outputs not
+    /// driven until a segment moves them.
+    pub fn new(tick_hz: u32) -> Self {
+        const { assert!(O <= MAX_OUTPUTS, "at most MAX_OUTPUTS outputs") };
+        Executor {
+            tick_hz: tick_hz.max(1),
+            now: 0,
+            frac: 0,
+            pace: Pace::FULL,
+            ramp: None,
+            wall: 0,
+            queue: Deque::new(),
+            outputs: core::array::from_fn(|_| Output {
+                cal: None,
+                home: 0,
+                pos: None,
+            }),
+            held: false,
+            stopped: false,
+            started: false,
+            executed: 0,
+            fold: 0,
+            active: Status::IDLE,
+            duties: [0; O],
+        }
+    }
+
+    /// What it says of itself.
+    pub fn identity(&self) -> Identity {
+        Identity {
+            version: VERSION,
+            capabilities: Identity::CAN_HOME | Identity::CAN_OFF,
+            tick_hz: self.tick_hz,
+            queue: u16::try_from(Q).unwrap_or(u16::MAX),
+            outputs: O as u8,
+            numeric: E::NUMERIC,
+        }
+    }
+
+    /// The motion clock, ticks.
+    pub fn now(&self) -> u32 {
+        self.now
+    }
+
+    /// Every tick counted, held or slowed or not ([`Message::Clock`]).
+    pub fn wall(&self) -> u32 {
+        self.wall
+    }
+
+    /// The motion clock with its fraction: ticks and 1/65536ths of one.
+    pub fn motion(&self) -> (u32, u16) {
+        (self.now, self.frac as u16)
+    }
+
+    /// The motion clock's pace, in 1/65536ths of full speed.
+    pub fn pace(&self) -> u32 {
+        self.pace
+    }
+
+    /// The position word output `output` was last set to (`None` while
+    /// not driven).
+    pub fn position(&self, output: usize) -> Option<u32> {
+        self.outputs.get(output).and_then(|o| o.pos)
+    }
+
+    /// The motion clock one tick on, at its pace (which a change under way
+    /// moves first).
+    fn advance(&mut self) {
+        // A change starts at its wall-clock tick.
+        if let Some(r) = self.ramp.as_mut()
+            && self.wall >= r.at
+        {
+            r.k += 1;
+            self.pace = r.pace();
+            if r.k >= r.ticks {
+                self.ramp = None;
+            }
+        }
+        let step = self.frac + self.pace;
+        self.now = self.now.wrapping_add(step >> 16);
+        self.frac = step & 0xFFFF;
+    }
+
+    /// Its state, as [`Message::Status`] reports it.
+    pub fn status(&self) -> Status {
+        let mut flags = 0;
+        if self.held {
+            flags |= Status::HELD;
+        }
+        if self.stopped {
+            flags |= Status::STOPPED;
+        }
+        if self.pace < Pace::FULL {
+            flags |= Status::SLOWED;
+        }
+        Status {
+            ticks: self.now,
+            active: self.active,
+            depth: u8::try_from(self.queue.len()).unwrap_or(u8::MAX),
+            flags,
+            executed: self.executed,
+            fold: self.fold,
+            duties: self.duties.iter().copied().collect(),
+        }
+    }
+
+    /// Carries out one host message; replies and faults go to `reply`.
+    pub fn handle(&mut self, msg: &Message, reply: &mut impl FnMut(Message)) {
+        let fault = |code, segment, detail| {
+            Message::Fault(Fault {
+                code,
+                segment,
+                detail,
+            })
+        };
+        match msg {
+            Message::Identify => reply(Message::Identity(self.identity())),
+            Message::GetClock => reply(Message::Clock(self.wall)),
+            Message::GetStatus => reply(Message::Status(self.status())),
+            Message::Configure(c) => {
+                let out = self.outputs.get_mut(usize::from(c.output));
+                match (out, E::calibration(c)) {
+                    (Some(o), Ok(cal)) => {
+                        o.cal = Some(cal);
+                        o.home = c.home;
+                    }
+                    _ => reply(fault(FaultCode::BadSegment, 0, u32::from(c.output))),
+                }
+            }
+            Message::Segment(s) => {
+                if let Err(code) = self.queue_segment(s) {
+                    let detail = if code == FaultCode::QueueFull {
+                        Q as u32
+                    } else {
+                        0
+                    };
+                    reply(fault(code, s.id, detail));
+                } else if s.start < self.now {
+                    reply(fault(FaultCode::LateSegment, s.id, self.now - s.start));
+                }
+            }
+            Message::Hold => self.held = true,
+            Message::Resume => self.held = false,
+            Message::Pace(p) => {
+                if p.ticks == 0 || p.to > Pace::FULL {
+                    reply(fault(FaultCode::BadMessage, 0, p.to));
+                } else {
+                    if p.at < self.wall {
+                        // Late: it starts now, and the host hears of it.
+                        reply(fault(FaultCode::LateSegment, 0, self.wall - p.at));
+                    }
+                    self.ramp = Some(PaceRamp {
+                        at: p.at,
+                        ticks: u32::from(p.ticks),
+                        from: self.pace,
+                        to: p.to,
+                        k: 0,
+                    });
+                }
+            }
+            Message::Stop(action) => self.stop(*action),
+            // The MCU's own messages mean nothing to it.
+            Message::Identity(_) | Message::Clock(_) | Message::Status(_) | Message::Fault(_) => {
+                reply(fault(FaultCode::BadMessage, 0, 0));
+            }
+        }
+    }
+
+    fn queue_segment(&mut self, s: &Segment) -> Result<(), FaultCode> {
+        if s.duration == 0 || s.targets.is_empty() {
+            return Err(FaultCode::BadSegment);
+        }
+        // After the last queued one, and only outputs that are calibrated.
+        if self.queue.back().is_some_and(|q| s.start < q.end_tick()) {
+            return Err(FaultCode::BadSegment);
+        }
+        for t in &s.targets {
+            let ok = self
+                .outputs
+                .get(usize::from(t.output))
+                .is_some_and(|o| o.cal.is_some());
+            if !ok || s.targets.iter().filter(|u| u.output == t.output).count() > 1 {
+                return Err(FaultCode::BadSegment);
+            }
+        }
+        if self.queue.is_full() {
+            return Err(FaultCode::QueueFull);
+        }
+        let plan = E::plan(s, self.tick_hz)?;
+        let end = E::positions(&plan, s.duration);
+        let q = Queued {
+            id: s.id,
+            start: s.start,
+            duration: s.duration,
+            outputs: s.targets.iter().map(|t| t.output).collect(),
+            plan,
+            end,
+        };
+        self.stopped = false;
+        self.queue.push_back(q).map_err(|_| FaultCode::QueueFull)
+    }
+
+    fn stop(&mut self, action: OnStop) {
+        self.queue.clear();
+        self.held = false;
+        self.pace = Pace::FULL;
+        self.ramp = None;
+        self.frac = 0;
+        self.stopped = true;
+        self.active = Status::IDLE;
+        match action {
+            OnStop::Hold => {}
+            OnStop::Off => self.outputs.iter_mut().for_each(|o| o.pos = None),
+            OnStop::Home => {
+                let targets: Vec<Target, MAX_OUTPUTS> = self
+                    .outputs
+                    .iter()
+                    .enumerate()
+                    .filter_map(|(i, o)| {
+                        o.pos.map(|p| Target {
+                            output: i as u8,
+                            from: p,
+                            to: o.home,
+                        })
+                    })
+                    .collect();
+                if targets.is_empty() {
+                    return;
+                }
+                let home = Segment {
+                    id: Status::IDLE,
+                    start: self.now,
+                    duration: self.tick_hz.saturating_mul(HOME_SECONDS),
+                    shape: Shape::Sine,
+                    targets,
+                };
+                // It cannot fail for outputs already driven but a home
+                // outside their range; those then hold.
+                let _ = self.queue_segment(&home);
+                self.stopped = true;
+            }
+        }
+    }
+
+    /// One servo tick: every output set for the motion clock's present
+    /// tick, then the clock advanced (unless held). The duties set come
+    /// back.
+    ///
+    /// # Errors
+    /// The first PWM error; the tick is then not counted.
+    pub fn tick<P: SetDutyCycle>(
+        &mut self,
+        servos: &mut [PwmServo<P>],
+    ) -> Result<[u16; O], P::Error> {
+        let now = self.now;
+        // Segments that have ended leave their end positions.
+        while let Some(q) = self.queue.front() {
+            if now < q.end_tick() {
+                break;
+            }
+            for (&o, &p) in q.outputs.iter().zip(&q.end) {
+                if let Some(out) = self.outputs.get_mut(usize::from(o)) {
+                    out.pos = Some(p);
+                }
+            }
+            self.started = true;
+            self.queue.pop_front();
+        }
+        self.active = Status::IDLE;
+        if let Some(q) = self.queue.front()
+            && now >= q.start
+        {
+            let pos = E::positions_at(&q.plan, now - q.start, self.frac as u16);
+            for (&o, &p) in q.outputs.iter().zip(&pos) {
+                if let Some(out) = self.outputs.get_mut(usize::from(o)) {
+                    out.pos = Some(p);
+                }
+            }
+            self.active = q.id;
+            self.started = true;
+        }
+        let mut duties = [0u16; O];
+        for ((d, out), servo) in duties.iter_mut().zip(&self.outputs).zip(servos.iter_mut()) {
+            match (&out.cal, out.pos) {
+                (Some(cal), Some(p)) => {
+                    servo.set_pulse_us(E::pulse(cal, p))?;
+                    *d = servo.duty();
+                }
+                _ => servo.off()?,
+            }
+        }
+        self.duties = duties;
+        if self.started {
+            self.executed = self.executed.wrapping_add(1);
+            self.fold = fold_tick(self.fold, &duties);
+        }
+        self.wall = self.wall.wrapping_add(1);
+        if !self.held {
+            self.advance();
+        }
+        Ok(duties)
+    }
+}

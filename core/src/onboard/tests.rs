@@ -1,0 +1,564 @@
+//! The executor against closed forms and the link's bytes: timing to the
+//! tick, every message's effect, faults, pace, the endpoint's acks.
+
+use super::*;
+use crate::proto::Decoder as _;
+use crate::proto::link::{
+    self, BlockDecoder, Fault, FaultCode, Message, OnStop, OutputConfig, Pace, Segment, Shape,
+    Status, Target, fold_tick,
+};
+use crate::servo::PwmServo;
+use embedded_hal::pwm::ErrorType;
+use embedded_hal::pwm::SetDutyCycle;
+use std::vec::Vec as StdVec;
+
+/// Keeps the last duty.
+#[derive(Debug, Default)]
+struct Pwm(u16);
+
+impl ErrorType for Pwm {
+    type Error = core::convert::Infallible;
+}
+
+impl SetDutyCycle for Pwm {
+    fn max_duty_cycle(&self) -> u16 {
+        20_000
+    }
+    fn set_duty_cycle(&mut self, d: u16) -> Result<(), Self::Error> {
+        self.0 = d;
+        Ok(())
+    }
+}
+
+fn servos<const O: usize>() -> [PwmServo<Pwm>; O] {
+    core::array::from_fn(|_| PwmServo::new(Pwm(0), 500, 2500).unwrap())
+}
+
+fn f(x: f32) -> u32 {
+    x.to_bits()
+}
+
+fn config(output: u8) -> Message {
+    Message::Configure(OutputConfig {
+        output,
+        user_min: f(-90.0),
+        user_max: f(90.0),
+        out_min: 1000,
+        out_max: 2000,
+        offset: 0,
+        home: f(0.0),
+    })
+}
+
+fn seg(id: u16, start: u32, duration: u32, shape: Shape, moves: &[(u8, f32, f32)]) -> Message {
+    Message::Segment(Segment {
+        id,
+        start,
+        duration,
+        shape,
+        targets: moves
+            .iter()
+            .map(|&(output, a, b)| Target {
+                output,
+                from: f(a),
+                to: f(b),
+            })
+            .collect(),
+    })
+}
+
+fn run<const Q: usize, const O: usize>(
+    ex: &mut Executor<F32Engine, Q, O>,
+    ticks: u32,
+) -> StdVec<[u16; O]> {
+    let mut s = servos::<O>();
+    (0..ticks).map(|_| ex.tick(&mut s).unwrap()).collect()
+}
+
+/// The duty for `deg` through the test calibration: 1000 + (deg + 90)/180
+/// · 1000 µs, of a 20 000 µs period at a max duty of 20 000.
+fn duty(deg: f64) -> u16 {
+    (1000.0 + (deg + 90.0) / 180.0 * 1000.0).round() as u16
+}
+
+#[test]
+fn segments_run_on_the_mcu_clock_and_a_dry_queue_holds() {
+    let mut ex = Executor::<F32Engine, 8, 2>::new(1000);
+    let mut faults = StdVec::new();
+    let mut r = |m| faults.push(m);
+    for m in [
+        config(0),
+        config(1),
+        seg(
+            1,
+            100,
+            1000,
+            Shape::Sine,
+            &[(0, 0.0, 90.0), (1, 0.0, -45.0)],
+        ),
+        seg(2, 1100, 500, Shape::Linear, &[(0, 90.0, 0.0)]),
+    ] {
+        ex.handle(&m, &mut r);
+    }
+    assert!(faults.is_empty(), "{faults:?}");
+    let d = run(&mut ex, 3000);
+    // Not driven before the first segment.
+    assert_eq!(d[99], [0, 0]);
+    assert_eq!(d[100], [duty(0.0), duty(0.0)]);
+    // Halfway through the sine move: half the travel, to the µs.
+    assert_eq!(d[600], [duty(45.0), duty(-22.5)]);
+    for k in 100..1100 {
+        // The closed form, rounded as the calibration rounds.
+        let s = (1.0 - (core::f64::consts::PI * f64::from(k - 100) / 1000.0).cos()) / 2.0;
+        let want = duty(90.0 * s);
+        assert!(
+            d[k as usize][0].abs_diff(want) <= 1,
+            "tick {k}: {} {want}",
+            d[k as usize][0]
+        );
+    }
+    // The second segment moves output 0 alone; output 1 holds.
+    assert_eq!(d[1100], [duty(90.0), duty(-45.0)]);
+    assert_eq!(d[1350], [duty(45.0), duty(-45.0)]);
+    // Dry queue: both hold, forever.
+    assert!(d[1600..].iter().all(|&x| x == [duty(0.0), duty(-45.0)]));
+    let st = ex.status();
+    assert_eq!(st.executed, 2900);
+    assert_eq!(st.fold, d[100..].iter().fold(0, |f, x| fold_tick(f, x)));
+    assert_eq!(st.depth, 0);
+    assert_eq!(st.active, Status::IDLE);
+}
+
+#[test]
+fn a_hold_stops_the_motion_clock_and_resume_continues_it() {
+    let mut ex = Executor::<F32Engine, 8, 1>::new(1000);
+    let mut r = |_| {};
+    ex.handle(&config(0), &mut r);
+    ex.handle(&seg(1, 0, 1000, Shape::Linear, &[(0, -90.0, 90.0)]), &mut r);
+    let a = run(&mut ex, 400);
+    ex.handle(&Message::Hold, &mut r);
+    let held = run(&mut ex, 300);
+    assert!(held.iter().all(|&x| x == held[0]));
+    assert_eq!(ex.now(), 400);
+    ex.handle(&Message::Resume, &mut r);
+    let b = run(&mut ex, 700);
+    // The same motion as without the hold, 300 ticks later.
+    let mut plain = Executor::<F32Engine, 8, 1>::new(1000);
+    plain.handle(&config(0), &mut r);
+    plain.handle(&seg(1, 0, 1000, Shape::Linear, &[(0, -90.0, 90.0)]), &mut r);
+    let want = run(&mut plain, 1100);
+    assert_eq!(a[..], want[..400]);
+    assert_eq!(b[..], want[400..]);
+}
+
+/// The smoothstep pace of a change over `ticks` ticks, independently:
+/// in f64, after `k` of them.
+fn smooth_pace(from: f64, to: f64, ticks: u32, k: u32) -> f64 {
+    let x = f64::from(k.min(ticks)) / f64::from(ticks);
+    from + (to - from) * (3.0 * x * x - 2.0 * x * x * x)
+}
+
+#[test]
+fn a_pace_change_slows_the_motion_smoothly_to_rest_and_back() {
+    let mut ex = Executor::<F32Engine, 8, 1>::new(1000);
+    let mut faults = StdVec::new();
+    let mut r = |m| faults.push(m);
+    ex.handle(&config(0), &mut r);
+    // 0.09° a tick for 2000 ticks.
+    ex.handle(&seg(1, 0, 2000, Shape::Linear, &[(0, -90.0, 90.0)]), &mut r);
+    ex.handle(
+        &Message::Pace(Pace {
+            at: 500,
+            ticks: 200,
+            to: 0,
+        }),
+        &mut r,
+    );
+    let mut servo = servos::<1>();
+    let mut pos = StdVec::new();
+    let mut clock = StdVec::new();
+    let mut flags = StdVec::new();
+    for w in 0..3000u32 {
+        if w == 1200 {
+            // Resume from where it stands, at once.
+            let at = ex.wall();
+            ex.handle(
+                &Message::Pace(Pace {
+                    at,
+                    ticks: 200,
+                    to: Pace::FULL,
+                }),
+                &mut r,
+            );
+        }
+        ex.tick(&mut servo).unwrap();
+        pos.push(f64::from(f32::from_bits(ex.outputs[0].pos.unwrap())));
+        clock.push(f64::from(ex.now()) + f64::from(ex.frac) / 65536.0);
+        flags.push(ex.status().flags);
+    }
+    assert!(faults.is_empty(), "{faults:?}");
+    // The motion clock against the pace integrated in f64 (the MCU's
+    // pace is rounded down to 1/65536 each tick): full speed to tick
+    // 500, the change down over 200 ticks, still, the change up from
+    // wall tick 1200.
+    let mut model = 0.0f64;
+    let mut pace = 1.0f64;
+    let (mut down, mut up) = (0u32, 0u32);
+    for w in 0..3000u32 {
+        if w + 1 >= 500 && down < 200 {
+            down += 1;
+            pace = smooth_pace(1.0, 0.0, 200, down);
+        }
+        if w >= 1200 && up < 200 {
+            up += 1;
+            pace = smooth_pace(0.0, 1.0, 200, up);
+        }
+        model += pace;
+        assert!(
+            (clock[w as usize] - model).abs() < 1e-2,
+            "wall {w}: {} vs {model}",
+            clock[w as usize]
+        );
+    }
+    // A smoothstep down loses half its length: rest at about 500 + 100.
+    // (It starts as the wall clock reaches 500, the motion clock at
+    // 499, and the discrete sum of the smoothstep is 99.5.)
+    assert!((clock[1100] - 598.5).abs() < 0.01, "{}", clock[1100]);
+    // Positions never go back, never faster than the plan, change
+    // their speed by at most 1.5/200 of it a tick, stand still while
+    // held, and reach the end.
+    let step = 180.0 / 2000.0;
+    let (mut worst_speed, mut worst_change) = (0.0f64, 0.0f64);
+    // (A linear segment stops dead at its end: windows before it.)
+    for w in pos.windows(3).filter(|w| w[2] < 90.0) {
+        let (v0, v1) = (w[1] - w[0], w[2] - w[1]);
+        assert!(v1 >= -1e-5, "{w:?}");
+        worst_speed = worst_speed.max(v1);
+        worst_change = worst_change.max((v1 - v0).abs());
+    }
+    assert!(worst_speed <= step * 1.0001 + 2e-5, "{worst_speed}");
+    assert!(
+        worst_change <= step * 1.5 / 200.0 * 1.01 + 3e-5,
+        "{worst_change}"
+    );
+    assert!(pos[800..1200].iter().all(|&p| p == pos[800]));
+    assert_eq!(pos[2999], 90.0);
+    // Slowed from the change's start to the end of the resume.
+    assert_eq!(flags[400] & Status::SLOWED, 0);
+    assert_ne!(flags[900] & Status::SLOWED, 0);
+    assert_eq!(flags[1500] & Status::SLOWED, 0);
+    // The wall clock counted every tick.
+    let mut clock_reply = None;
+    ex.handle(&Message::GetClock, &mut |m| clock_reply = Some(m));
+    assert_eq!(clock_reply, Some(Message::Clock(3000)));
+}
+
+#[test]
+fn a_bad_pace_is_refused_and_stop_runs_at_full_pace() {
+    let mut ex = Executor::<F32Engine, 8, 1>::new(1000);
+    let mut got = StdVec::new();
+    let mut r = |m| got.push(m);
+    for bad in [
+        Pace {
+            at: 0,
+            ticks: 0,
+            to: 0,
+        },
+        Pace {
+            at: 0,
+            ticks: 10,
+            to: Pace::FULL + 1,
+        },
+    ] {
+        ex.handle(&Message::Pace(bad), &mut r);
+    }
+    assert_eq!(got.len(), 2);
+    assert!(got.iter().all(|m| matches!(
+        m,
+        Message::Fault(Fault {
+            code: FaultCode::BadMessage,
+            ..
+        })
+    )));
+    ex.handle(
+        &Message::Pace(Pace {
+            at: 0,
+            ticks: 10,
+            to: 0,
+        }),
+        &mut |_| {},
+    );
+    let _ = run(&mut ex, 20);
+    assert_eq!(ex.pace(), 0);
+    ex.handle(&Message::Stop(OnStop::Hold), &mut |_| {});
+    assert_eq!(ex.pace(), Pace::FULL);
+}
+
+#[cfg(feature = "fixed")]
+#[test]
+fn the_fixed_engine_paces_the_same_way() {
+    let mut ex = Executor::<FixedEngine, 8, 1>::new(500);
+    let q = |x: f64| ((x * 65536.0).round() as i32) as u32;
+    ex.handle(
+        &Message::Configure(OutputConfig {
+            output: 0,
+            user_min: q(-90.0),
+            user_max: q(90.0),
+            out_min: 1000,
+            out_max: 2000,
+            offset: 0,
+            home: q(0.0),
+        }),
+        &mut |_| {},
+    );
+    let targets = [Target {
+        output: 0,
+        from: q(-90.0),
+        to: q(90.0),
+    }]
+    .into_iter()
+    .collect();
+    ex.handle(
+        &Message::Segment(Segment {
+            id: 1,
+            start: 0,
+            duration: 1000,
+            shape: Shape::Linear,
+            targets,
+        }),
+        &mut |_| {},
+    );
+    ex.handle(
+        &Message::Pace(Pace {
+            at: 300,
+            ticks: 100,
+            to: 0,
+        }),
+        &mut |_| {},
+    );
+    let mut servo = servos::<1>();
+    let mut pos = StdVec::new();
+    for w in 0..2000u32 {
+        if w == 700 {
+            let at = ex.wall();
+            ex.handle(
+                &Message::Pace(Pace {
+                    at,
+                    ticks: 100,
+                    to: Pace::FULL,
+                }),
+                &mut |_| {},
+            );
+        }
+        ex.tick(&mut servo).unwrap();
+        pos.push(f64::from(ex.outputs[0].pos.unwrap() as i32) / 65536.0);
+    }
+    let step = 180.0 / 1000.0;
+    // (A linear segment stops dead at its end: windows before it.)
+    for w in pos.windows(3).filter(|w| w[2] < 90.0) {
+        let (v0, v1) = (w[1] - w[0], w[2] - w[1]);
+        // I16F16 time steps a tick by 131 or 132 of its units at
+        // 500 Hz, and a fraction of a tick rounds to a unit: steps
+        // differ by up to 4 % of the plan's beside the pace's 1.5 %.
+        assert!(v1 >= -1e-4 && v1 <= step * 1.02, "{w:?}");
+        assert!((v1 - v0).abs() <= step * (1.5 / 100.0 + 0.04), "{w:?}");
+    }
+    assert!(pos[500..700].iter().all(|&p| p == pos[500]));
+    assert_eq!(pos[1999], 90.0);
+}
+
+#[test]
+fn faults_are_reported_and_nothing_is_half_done() {
+    let mut ex = Executor::<F32Engine, 2, 2>::new(1000);
+    let mut got = StdVec::new();
+    let mut r = |m| got.push(m);
+    ex.handle(&config(0), &mut r);
+    // Output 1 is not calibrated; 5 does not exist; zero duration.
+    ex.handle(&seg(1, 10, 10, Shape::Sine, &[(1, 0.0, 1.0)]), &mut r);
+    ex.handle(&seg(2, 10, 10, Shape::Sine, &[(5, 0.0, 1.0)]), &mut r);
+    ex.handle(&seg(3, 10, 0, Shape::Sine, &[(0, 0.0, 1.0)]), &mut r);
+    // Bad shape parameters (k1 > k2).
+    let pw = Shape::PiecewiseSine {
+        k1: f(0.8),
+        k2: f(0.2),
+    };
+    ex.handle(&seg(4, 10, 10, pw, &[(0, 0.0, 1.0)]), &mut r);
+    // Two good ones fill the queue; the third is refused; an
+    // overlapping one too.
+    ex.handle(&seg(5, 10, 10, Shape::Sine, &[(0, 0.0, 1.0)]), &mut r);
+    ex.handle(&seg(6, 15, 10, Shape::Sine, &[(0, 1.0, 2.0)]), &mut r);
+    ex.handle(&seg(7, 20, 10, Shape::Sine, &[(0, 1.0, 2.0)]), &mut r);
+    ex.handle(&seg(8, 30, 10, Shape::Sine, &[(0, 1.0, 2.0)]), &mut r);
+    let codes: StdVec<(FaultCode, u16)> = got
+        .iter()
+        .map(|m| match m {
+            Message::Fault(f) => (f.code, f.segment),
+            other => panic!("{other:?}"),
+        })
+        .collect();
+    use FaultCode::*;
+    assert_eq!(
+        codes,
+        [
+            (BadSegment, 1),
+            (BadSegment, 2),
+            (BadSegment, 3),
+            (BadSegment, 4),
+            (BadSegment, 6),
+            (QueueFull, 8)
+        ]
+    );
+    // A late segment runs on its own schedule, reported.
+    let mut ex = Executor::<F32Engine, 4, 1>::new(1000);
+    let mut got = StdVec::new();
+    let mut r = |m| got.push(m);
+    ex.handle(&config(0), &mut r);
+    run(&mut ex, 50);
+    ex.handle(&seg(9, 40, 100, Shape::Linear, &[(0, -90.0, 90.0)]), &mut r);
+    assert_eq!(
+        got,
+        [Message::Fault(Fault {
+            code: LateSegment,
+            segment: 9,
+            detail: 10
+        })]
+    );
+    let d = run(&mut ex, 1);
+    assert_eq!(d[0], [duty(-90.0 + 18.0)]);
+}
+
+#[test]
+fn stop_holds_switches_off_or_goes_home() {
+    for (action, want) in [
+        (OnStop::Hold, [duty(45.0)]),
+        (OnStop::Off, [0]),
+        (OnStop::Home, [duty(0.0)]),
+    ] {
+        let mut ex = Executor::<F32Engine, 4, 1>::new(1000);
+        let mut r = |_| {};
+        ex.handle(&config(0), &mut r);
+        ex.handle(&seg(1, 0, 1000, Shape::Linear, &[(0, -90.0, 90.0)]), &mut r);
+        // Ticks 0 to 750: the last at 45°.
+        run(&mut ex, 751);
+        ex.handle(&Message::Stop(action), &mut r);
+        let d = run(&mut ex, 1500);
+        assert_eq!(*d.last().unwrap(), want, "{action:?}");
+        // Home is a smooth move: no step over 5 µs a tick.
+        assert!(
+            d.windows(2)
+                .all(|w| w[0][0].abs_diff(w[1][0]) <= 5 || want == [0]),
+            "{action:?}"
+        );
+        assert_ne!(ex.status().flags & Status::STOPPED, 0);
+    }
+}
+
+/// Encodes `msgs` as block `seq`.
+fn block(seq: u8, msgs: &[Message]) -> StdVec<u8> {
+    let mut p = [0u8; link::MAX_PAYLOAD];
+    let n = link::encode_messages(msgs, &mut p).unwrap();
+    let mut out = [0u8; link::MAX_BLOCK];
+    let len = link::encode_block(seq, &p[..n], &mut out).unwrap();
+    out[..len].to_vec()
+}
+
+/// What the endpoint sends back for `bytes`: each block's sequence
+/// field and messages.
+fn exchange(
+    ep: &mut Endpoint,
+    ex: &mut Executor<F32Engine, 8, 1>,
+    bytes: &[u8],
+) -> StdVec<(u8, StdVec<Message>)> {
+    let mut sent = StdVec::new();
+    for &b in bytes {
+        ep.receive(b, ex, &mut |blk: &[u8]| sent.extend_from_slice(blk));
+    }
+    let mut d = BlockDecoder::new();
+    let mut out = StdVec::new();
+    d.feed(&sent, |r| {
+        let b = r.unwrap();
+        out.push((
+            b.seq,
+            link::messages(&b.payload).map(Result::unwrap).collect(),
+        ));
+    });
+    out
+}
+
+#[test]
+fn the_endpoint_acks_in_order_and_naks_the_rest() {
+    let mut ep = Endpoint::new();
+    let mut ex = Executor::<F32Engine, 8, 1>::new(1000);
+    // Block 0 answered and acked with 1.
+    let got = exchange(&mut ep, &mut ex, &block(0, &[Message::GetClock]));
+    assert_eq!(got, [(1, std::vec![Message::Clock(0)])]);
+    // Block 0 again (a retransmit whose ack was lost): not carried out
+    // twice, acked with 1.
+    let got = exchange(&mut ep, &mut ex, &block(0, &[config(0)]));
+    assert_eq!(got, [(1, std::vec![])]);
+    // Block 2 before 1: a nak (1 again), nothing done.
+    let got = exchange(&mut ep, &mut ex, &block(2, &[Message::GetClock]));
+    assert_eq!(got, [(1, std::vec![])]);
+    // Damage: one nak; then block 1 is carried out.
+    let mut bad = block(1, &[Message::GetClock]);
+    bad[2] ^= 0xFF;
+    let got = exchange(&mut ep, &mut ex, &bad);
+    assert_eq!(got, [(1, std::vec![])]);
+    let got = exchange(&mut ep, &mut ex, &block(1, &[Message::Identify]));
+    assert_eq!(got, [(2, std::vec![Message::Identity(ex.identity())])]);
+    // Sequence numbers wrap at 16.
+    for seq in 2..20u8 {
+        let got = exchange(&mut ep, &mut ex, &block(seq & 15, &[Message::GetClock]));
+        assert_eq!(got, [((seq + 1) & 15, std::vec![Message::Clock(0)])]);
+    }
+}
+
+#[cfg(feature = "fixed")]
+#[test]
+fn the_fixed_engine_sets_the_duties_of_the_f32_one_within_a_microsecond() {
+    let q = |x: f32| crate::fixed::I16F16::from_num(x).to_bits() as u32;
+    let msgs = |w: &dyn Fn(f32) -> u32| {
+        let cfg = Message::Configure(OutputConfig {
+            output: 0,
+            user_min: w(-90.0),
+            user_max: w(90.0),
+            out_min: 1000,
+            out_max: 2000,
+            offset: 5,
+            home: w(0.0),
+        });
+        let targets = [Target {
+            output: 0,
+            from: w(-30.0),
+            to: w(60.0),
+        }]
+        .into_iter()
+        .collect();
+        let s = Segment {
+            id: 1,
+            start: 5,
+            duration: 777,
+            shape: Shape::SineAccel {
+                t1: w(0.25),
+                t2: w(0.75),
+            },
+            targets,
+        };
+        [cfg, Message::Segment(s)]
+    };
+    let mut a = Executor::<F32Engine, 4, 1>::new(500);
+    let mut b = Executor::<FixedEngine, 4, 1>::new(500);
+    let mut r = |_| {};
+    for m in msgs(&|x| x.to_bits()) {
+        a.handle(&m, &mut r);
+    }
+    for m in msgs(&q) {
+        b.handle(&m, &mut r);
+    }
+    let (mut sa, mut sb) = (servos::<1>(), servos::<1>());
+    for k in 0..900 {
+        let (x, y) = (a.tick(&mut sa).unwrap(), b.tick(&mut sb).unwrap());
+        assert!(x[0].abs_diff(y[0]) <= 1, "tick {k}: {x:?} {y:?}");
+    }
+    assert_eq!(a.status().duties, b.status().duties);
+}
