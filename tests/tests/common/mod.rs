@@ -375,3 +375,74 @@ impl Drop for FaultyLine {
         }
     }
 }
+
+/// A 5 s, 100 Hz two-axis move (501 frames) for `protocol`, with extra
+/// controller keys and axis keys.
+pub fn two_axis_motion(dir: &Path, protocol: &str, controller: &str, axis: &str) -> PathBuf {
+    let (out_min, out_max) = match protocol {
+        "dynamixel" | "feetech" => (1024, 3072),
+        "lx16a" => (200, 800),
+        _ => (1200, 1800),
+    };
+    motion(
+        dir,
+        &format!("long-{protocol}.toml"),
+        &format!(
+            r#"
+rate_hz = 100
+[controller]
+protocol = "{protocol}"
+{controller}
+[[axis]]
+name = "pan"
+channel = 1
+min = -90.0
+max = 90.0
+out_min = {out_min}
+out_max = {out_max}
+{axis}
+[[axis]]
+name = "tilt"
+channel = 2
+min = -90.0
+max = 90.0
+out_min = {out_min}
+out_max = {out_max}
+[[move]]
+to = {{ pan = 80.0, tilt = 30.0 }}
+duration = 5.0
+ease = "sine"
+"#
+        ),
+    )
+}
+
+pub fn stderr(o: &std::process::Output) -> String {
+    String::from_utf8_lossy(&o.stderr).into_owned()
+}
+
+/// The number after `prefix` in `text`.
+pub fn number_after(text: &str, prefix: &str) -> u64 {
+    text.split(prefix)
+        .nth(1)
+        .and_then(|s| s.split(|c: char| !c.is_ascii_digit()).next())
+        .and_then(|n| n.parse().ok())
+        .unwrap_or_else(|| panic!("no number after {prefix:?} in {text}"))
+}
+
+/// Dynamixel Protocol 2.0 CRC-16 (polynomial 0x8005, MSB first, initial 0),
+/// bit by bit as the ROBOTIS e-Manual gives it.
+pub fn crc16_dynamixel(data: &[u8]) -> u16 {
+    let mut crc = 0u16;
+    for &b in data {
+        crc ^= (b as u16) << 8;
+        for _ in 0..8 {
+            crc = if crc & 0x8000 != 0 {
+                (crc << 1) ^ 0x8005
+            } else {
+                crc << 1
+            };
+        }
+    }
+    crc
+}
