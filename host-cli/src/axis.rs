@@ -1,9 +1,9 @@
 //! One `[[axis]]`, validated: its name, channel, limits and the map to its
 //! controller's units.
 
-use crate::error::{Locator, MotionError, num};
+use crate::error::{Locator, MotionError, plain_number};
 use crate::protocol::Protocol;
-use crate::raw::RawAxis;
+use crate::schema::RawAxis;
 use servoease::Calibration;
 use toml::Spanned;
 
@@ -100,7 +100,11 @@ pub(crate) fn axis(
         return Err(loc.at(
             a.max.span(),
             key("max"),
-            format!("= {} must be above min = {}", num(max), num(min)),
+            format!(
+                "= {} must be above min = {}",
+                plain_number(max),
+                plain_number(min)
+            ),
         ));
     }
     let (dmin, dmax) = c.default_out();
@@ -150,9 +154,9 @@ pub(crate) fn axis(
                     key("home"),
                     format!(
                         "= {} is outside min..max = {}..{}",
-                        num(v),
-                        num(min),
-                        num(max)
+                        plain_number(v),
+                        plain_number(min),
+                        plain_number(max)
                     ),
                 ));
             }
@@ -170,7 +174,7 @@ pub(crate) fn axis(
                     Err(loc.at(
                         s.span(),
                         key(k),
-                        format!("= {} must be a positive number", num(x)),
+                        format!("= {} must be a positive number", plain_number(x)),
                     ))
                 }
             }

@@ -38,7 +38,7 @@ impl std::error::Error for MotionError {}
 
 /// A number as a person reads it: plain when moderate, in exponent form
 /// when huge or tiny (`1e308`, not 309 digits).
-pub fn num(x: f64) -> String {
+pub fn plain_number(x: f64) -> String {
     let a = x.abs();
     if x.is_finite() && a != 0.0 && !(1e-4..1e9).contains(&a) {
         format!("{x:e}")
@@ -53,7 +53,7 @@ pub fn found(v: &toml::Value) -> String {
     match v {
         toml::Value::String(s) => format!("the text {}", toml::Value::from(s.as_str())),
         toml::Value::Integer(i) => format!("the whole number {i}"),
-        toml::Value::Float(f) => format!("the number {}", num(*f)),
+        toml::Value::Float(f) => format!("the number {}", plain_number(*f)),
         toml::Value::Boolean(b) => b.to_string(),
         toml::Value::Datetime(d) => format!("the date {d}"),
         toml::Value::Array(_) => "a list".into(),
@@ -62,7 +62,7 @@ pub fn found(v: &toml::Value) -> String {
 }
 
 /// A computed number to four significant digits (or in exponent form).
-pub fn num_sig(x: f64) -> String {
+pub fn rounded_number(x: f64) -> String {
     let a = x.abs();
     if !x.is_finite() || a == 0.0 {
         return format!("{x}");
@@ -278,7 +278,7 @@ fn plain_words(msg: &str) -> String {
     } else if found.starts_with("floating point ") {
         let n = between(found);
         n.parse::<f64>()
-            .map_or_else(|_| n.clone(), |x| format!("the number {}", num(x)))
+            .map_or_else(|_| n.clone(), |x| format!("the number {}", plain_number(x)))
     } else if found.starts_with("boolean ") {
         between(found)
     } else if found == "sequence" {
@@ -340,12 +340,12 @@ mod tests {
 
     #[test]
     fn numbers_print_readably() {
-        assert_eq!(num(1e308), "1e308");
-        assert_eq!(num(0.25), "0.25");
-        assert_eq!(num(-1e-12), "-1e-12");
-        assert_eq!(num_sig(0.740480), "0.7405");
-        assert_eq!(num_sig(39478.4), "39478");
-        assert_eq!(num_sig(2.0), "2");
-        assert_eq!(num_sig(3.168808e292), "3.169e292");
+        assert_eq!(plain_number(1e308), "1e308");
+        assert_eq!(plain_number(0.25), "0.25");
+        assert_eq!(plain_number(-1e-12), "-1e-12");
+        assert_eq!(rounded_number(0.740480), "0.7405");
+        assert_eq!(rounded_number(39478.4), "39478");
+        assert_eq!(rounded_number(2.0), "2");
+        assert_eq!(rounded_number(3.168808e292), "3.169e292");
     }
 }

@@ -22,7 +22,8 @@ pub mod plot;
 pub mod ports;
 pub mod protocol;
 pub mod qemu;
-pub mod raw;
+pub mod schema;
+
 pub mod signals;
 pub mod sim;
 pub mod stream;

@@ -3,11 +3,13 @@
 //! one move at a time; every error names the file, line, column and key.
 
 use crate::axis::{Axis, axis};
-use crate::error::{Locator, MotionError, found, from_toml, num};
+use crate::error::{Locator, MotionError, found, from_toml, plain_number};
 use crate::moves;
 use crate::plan::{self, Plan};
 use crate::protocol::{self, Info, Options, Protocol};
-use crate::raw::{MAX_MOVES, RawAxis, RawFile, RawMove, RawMoves, max_moves_exceeded, move_chunks};
+use crate::schema::{
+    MAX_MOVES, RawAxis, RawFile, RawMove, RawMoves, max_moves_exceeded, move_chunks,
+};
 use std::path::{Path, PathBuf};
 use toml::Spanned;
 
@@ -117,7 +119,10 @@ pub fn parse(file: &Path, text: &str) -> Result<Motion, MotionError> {
         return Err(loc.at(
             rate.span(),
             "rate_hz",
-            format!("= {} must be above 0 and at most 10000", num(rate_hz)),
+            format!(
+                "= {} must be above 0 and at most 10000",
+                plain_number(rate_hz)
+            ),
         ));
     }
 
@@ -367,7 +372,7 @@ fn controller_of(
 mod tests {
     use super::*;
     use crate::error::Locator;
-    use crate::raw::{RawFile, move_chunks};
+    use crate::schema::{RawFile, move_chunks};
     use servoease::Profile;
 
     const HEAD: &str = "rate_hz = 50\n[controller]\nprotocol = \"maestro\"\n[[axis]]\nname = \"pan\"\nchannel = 0\nmin = -90.0\nmax = 90.0\n";

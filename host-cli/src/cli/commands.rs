@@ -151,7 +151,7 @@ fn serve_sim(
     use std::sync::Arc;
     use std::sync::atomic::{AtomicBool, Ordering};
     let (mut master, path) = sim::pty()?;
-    let mut s = sim::Sim::new(protocol, baud, setup, record)?;
+    let mut s = sim::SimulatedLine::new(protocol, baud, setup, record)?;
     s.bus.tell_rejections = true;
     {
         let mut out = std::io::stdout().lock();

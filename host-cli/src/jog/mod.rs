@@ -160,7 +160,7 @@ pub fn run(
                 ids: channels.clone(),
                 instant: false,
             };
-            let s = crate::sim::Attached::start(p, baud, &setup, record.as_deref())?;
+            let s = crate::sim::Started::start(p, baud, &setup, record.as_deref())?;
             let place = format!("simulated {} {}", ctl.info().name, s.place());
             (Some(s), place)
         }
@@ -369,7 +369,7 @@ pub fn run(
     });
     drop(term);
     drop(port);
-    let simulator = sim.map(crate::sim::Attached::stop).transpose();
+    let simulator = sim.map(crate::sim::Started::stop).transpose();
     if let Err(e) = simulator.as_ref()
         && stopped.is_ok()
     {

@@ -276,7 +276,7 @@ impl Jog {
             return;
         }
         a.home = u;
-        self.message = format!("{}: home = {}", a.name, crate::error::num(u));
+        self.message = format!("{}: home = {}", a.name, crate::error::plain_number(u));
         self.dirty = true;
     }
 

@@ -3,7 +3,7 @@
 //! last and the keys.
 
 use super::state::{Jog, JogAxis};
-use crate::error::num;
+use crate::error::plain_number;
 use ratatui::Frame;
 use ratatui::layout::{Constraint, Layout};
 use ratatui::style::{Modifier, Style};
@@ -116,7 +116,7 @@ pub fn draw(f: &mut Frame<'_>, j: &Jog, title: &str) {
 
 /// A user value in at most 7 characters.
 fn num_short(v: f64) -> String {
-    let s = num((v * 100.0).round() / 100.0);
+    let s = plain_number((v * 100.0).round() / 100.0);
     if s.len() > 7 { format!("{v:.1}") } else { s }
 }
 

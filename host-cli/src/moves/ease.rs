@@ -1,7 +1,7 @@
 //! The ease a move asks for (`ease`, `k1`, `k2`, `t1`, `t2`, `keys`).
 
-use crate::error::{Locator, MotionError, num};
-use crate::raw::RawMove;
+use crate::error::{Locator, MotionError, plain_number};
+use crate::schema::RawMove;
 use servoease::AnyEase;
 use std::ops::Range;
 use toml::Spanned;
@@ -48,7 +48,7 @@ pub(crate) fn ease(
                         Err(loc.at(
                             s.span(),
                             key(k),
-                            format!("= {} must be between 0 and 1", num(x)),
+                            format!("= {} must be between 0 and 1", plain_number(x)),
                         ))
                     }
                 }
@@ -97,7 +97,11 @@ pub(crate) fn ease(
                 return Err(loc.at(
                     m.k1.as_ref().map_or(s2, Spanned::span),
                     key("k1"),
-                    format!("= {} must not exceed k2 = {}", num(k1), num(k2)),
+                    format!(
+                        "= {} must not exceed k2 = {}",
+                        plain_number(k1),
+                        plain_number(k2)
+                    ),
                 ));
             }
             AnyEase::PiecewiseSine(
@@ -113,7 +117,11 @@ pub(crate) fn ease(
                 return Err(loc.at(
                     m.t1.as_ref().map_or(s2, Spanned::span),
                     key("t1"),
-                    format!("= {} must not exceed t2 = {}", num(t1), num(t2)),
+                    format!(
+                        "= {} must not exceed t2 = {}",
+                        plain_number(t1),
+                        plain_number(t2)
+                    ),
                 ));
             }
             AnyEase::ConstAccel(
@@ -196,7 +204,7 @@ pub(crate) fn ease(
                         key("keys"),
                         format!(
                             "must start at [0, 0] and end at [1, 1] (the move starts where the axes are and ends at its `to`); they run from [{}, {}] to [{}, {}]",
-                            num(t0), num(s0), num(t1), num(s1)
+                            plain_number(t0), plain_number(s0), plain_number(t1), plain_number(s1)
                         ),
                     ));
                 }

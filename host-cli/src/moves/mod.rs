@@ -8,7 +8,7 @@ mod ease;
 
 use crate::axis::Axis;
 use crate::error::{Locator, MotionError};
-use crate::raw::RawMove;
+use crate::schema::RawMove;
 use servoease::{AnyEase, Quat, Tcb};
 use std::ops::Range;
 use toml::Spanned;
@@ -21,14 +21,14 @@ pub const QUAT_NORM_TOLERANCE: f64 = 1e-3;
 
 /// A value and where it is in the file.
 #[derive(Debug, Clone, PartialEq)]
-pub(crate) struct At<T> {
+pub(crate) struct Located<T> {
     pub(crate) value: T,
     pub(crate) span: Range<usize>,
 }
 
-impl<T: Clone> At<T> {
+impl<T: Clone> Located<T> {
     fn of(s: &Spanned<T>) -> Self {
-        At {
+        Located {
             value: s.get_ref().clone(),
             span: s.span(),
         }
@@ -43,9 +43,9 @@ pub(crate) struct MoveSpec {
     /// Where the key that says what kind of move it is stands.
     pub(crate) span: Range<usize>,
     /// Its duration, if it has one (a dwell's is its `wait`).
-    pub(crate) duration: Option<At<f64>>,
-    /// What it does.
-    pub(crate) what: What,
+    pub(crate) duration: Option<Located<f64>>,
+    /// MoveKind it does.
+    pub(crate) what: MoveKind,
 }
 
 /// How the axes of a time-optimal joint move arrive together (`sync`).
@@ -59,7 +59,7 @@ pub(crate) enum SyncMode {
 
 /// The kinds of move.
 #[derive(Debug, Clone)]
-pub(crate) enum What {
+pub(crate) enum MoveKind {
     /// `wait = seconds`.
     Dwell,
     /// `to = { axis = position, … }`: axis indices and positions (in range).
@@ -78,9 +78,9 @@ pub(crate) enum What {
         kind: PathKind,
         axes: Vec<usize>,
         axes_span: Range<usize>,
-        points: At<Vec<Vec<f64>>>,
+        points: Located<Vec<Vec<f64>>>,
         /// Hermite: one per point, checked.
-        tangents: Option<At<Vec<Vec<f64>>>>,
+        tangents: Option<Located<Vec<Vec<f64>>>>,
         tcb: Tcb<f64>,
         ease: AnyEase<f64>,
     },
@@ -88,7 +88,7 @@ pub(crate) enum What {
     Orientation {
         slerp: bool,
         axes: Vec<usize>,
-        keys: At<Vec<Quat<f64>>>,
+        keys: Located<Vec<Quat<f64>>>,
         /// `keys_ypr` or `keys`, for messages.
         keys_key: &'static str,
         ease: AnyEase<f64>,
@@ -157,9 +157,9 @@ pub(crate) fn spec(
         [] => return Err(loc.at(sm.span(), format!("moves[{i}]"), "is not a move: give one of to = {…}, wait = seconds, path = \"…\" or orientation = \"…\"")),
         [_, (second, span), ..] => return Err(loc.at(span.clone(), key(i, second), format!("a move is one of to, wait, path, orientation; this one has both {} and {second}", kinds.first().map_or("", |k| k.0)))),
     };
-    let duration = |required: Option<&str>| -> Result<Option<At<f64>>, MotionError> {
+    let duration = |required: Option<&str>| -> Result<Option<Located<f64>>, MotionError> {
         match (&m.duration, required) {
-            (Some(d), _) => Ok(Some(At {
+            (Some(d), _) => Ok(Some(Located {
                 value: positive(loc, d, key(i, "duration"))?,
                 span: d.span(),
             })),
@@ -182,11 +182,11 @@ pub(crate) fn spec(
             return Ok(MoveSpec {
                 i,
                 span,
-                duration: Some(At {
+                duration: Some(Located {
                     value: seconds,
                     span: w.span(),
                 }),
-                what: What::Dwell,
+                what: MoveKind::Dwell,
             });
         }
         "to" => {
@@ -247,7 +247,7 @@ pub(crate) fn spec(
                     mode
                 }
             };
-            What::Joint {
+            MoveKind::Joint {
                 to: targets,
                 to_span: to.span(),
                 ease,
@@ -259,8 +259,8 @@ pub(crate) fn spec(
         _ => orientation(loc, i, m, axes, span.clone())?,
     };
     let required = match what {
-        What::Path { .. } => Some("a path move"),
-        What::Orientation { .. } => Some("an orientation move"),
+        MoveKind::Path { .. } => Some("a path move"),
+        MoveKind::Orientation { .. } => Some("an orientation move"),
         _ => None,
     };
     let duration = duration(required)?;
@@ -278,7 +278,7 @@ fn path(
     m: &RawMove,
     axes: &[Axis],
     kspan: Range<usize>,
-) -> Result<What, MotionError> {
+) -> Result<MoveKind, MotionError> {
     reject(
         loc,
         i,
@@ -361,16 +361,16 @@ fn path(
                 ));
             }
             per_axis(loc, i, "tangents", t, idx.len())?;
-            Some(At::of(t))
+            Some(Located::of(t))
         }
         (_, _) => None,
     };
     let get = |v: &Option<Spanned<f64>>| v.as_ref().map_or(0.0, |x| *x.get_ref());
-    Ok(What::Path {
+    Ok(MoveKind::Path {
         kind,
         axes: idx,
         axes_span,
-        points: At::of(points),
+        points: Located::of(points),
         tangents,
         tcb: Tcb {
             tension: get(&m.tension),
@@ -407,7 +407,7 @@ fn orientation(
     m: &RawMove,
     axes: &[Axis],
     kspan: Range<usize>,
-) -> Result<What, MotionError> {
+) -> Result<MoveKind, MotionError> {
     reject(loc, i, m, "orientation", &["duration", "axes", "keys_ypr"])?;
     let kind = m.orientation.as_ref().map_or("", |p| p.get_ref().as_str());
     if kind != "slerp" && kind != "bezier" {
@@ -439,7 +439,7 @@ fn orientation(
                 let wxyz = <[f64; 4]>::try_from(k.as_slice()).map_err(|_| loc.at(q.span(), format!("moves[{i}].keys[{j}]"), format!("has {} numbers: each key is [w, x, y, z]", k.len())))?;
                 let norm = wxyz.iter().map(|c| c * c).sum::<f64>().sqrt();
                 if !(norm - 1.0).abs().le(&QUAT_NORM_TOLERANCE) {
-                    return Err(loc.at(q.span(), format!("moves[{i}].keys[{j}]"), format!("has length {}: a rotation quaternion [w, x, y, z] has length 1 (within {QUAT_NORM_TOLERANCE} it is normalized)", crate::error::num_sig(norm))));
+                    return Err(loc.at(q.span(), format!("moves[{i}].keys[{j}]"), format!("has length {}: a rotation quaternion [w, x, y, z] has length 1 (within {QUAT_NORM_TOLERANCE} it is normalized)", crate::error::rounded_number(norm))));
                 }
                 out.push(Quat::from_wxyz(wxyz).map_err(|_| loc.at(q.span(), format!("moves[{i}].keys[{j}]"), "is not a rotation (zero or not finite)"))?);
             }
@@ -463,10 +463,10 @@ fn orientation(
             return Err(loc.at(kspan2.clone(), format!("moves[{i}].{keys_key}[{j}]"), format!("has roll {:.3}° but the move drives only {} axes (pan, tilt): add a roll axis or make roll 0", ypr[2], idx.len())));
         }
     }
-    Ok(What::Orientation {
+    Ok(MoveKind::Orientation {
         slerp: kind == "slerp",
         axes: idx,
-        keys: At {
+        keys: Located {
             value: keys,
             span: kspan2,
         },
@@ -558,7 +558,7 @@ fn positive(loc: &Locator<'_>, v: &Spanned<f64>, k: String) -> Result<f64, Motio
             k,
             format!(
                 "= {} must be a positive number of seconds",
-                crate::error::num(x)
+                crate::error::plain_number(x)
             ),
         ))
     }
@@ -597,10 +597,10 @@ fn in_range(
             k,
             format!(
                 "= {} is outside {}'s range {}..{}",
-                crate::error::num(v),
+                crate::error::plain_number(v),
                 a.name,
-                crate::error::num(a.min),
-                crate::error::num(a.max)
+                crate::error::plain_number(a.min),
+                crate::error::plain_number(a.max)
             ),
         ));
     }

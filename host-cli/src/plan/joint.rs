@@ -4,7 +4,7 @@
 use super::{Kind, LinkEase, MAX_AXES, PieceEval, ease_peaks};
 use crate::axis::Axis;
 use crate::error::{Locator, MotionError};
-use crate::moves::{MoveSpec, SyncMode, What, key};
+use crate::moves::{MoveKind, MoveSpec, SyncMode, key};
 use servoease::{
     AccelShape, AnyEase, Ease, JerkSyncMove, Limits, Move, Profile, SCurveEase, Sample, SyncEase,
     SyncMove, TimeSync,
@@ -229,7 +229,7 @@ pub(crate) fn joint(
     here: &[f64],
 ) -> Result<(f64, Kind), MotionError> {
     let i = spec.i;
-    let What::Joint {
+    let MoveKind::Joint {
         to,
         to_span,
         ease,

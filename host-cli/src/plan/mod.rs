@@ -9,7 +9,7 @@ mod path;
 
 use crate::axis::Axis;
 use crate::error::{Locator, MotionError};
-use crate::moves::{At, MoveSpec, What, key};
+use crate::moves::{Located, MoveKind, MoveSpec, key};
 use servoease::{Profile, Sample};
 
 pub(crate) use ease::ease_peaks;
@@ -269,17 +269,20 @@ pub(crate) fn build(
         let spec = spec?;
         any = true;
         let i = spec.i;
-        if matches!(spec.what, What::Path { .. } | What::Orientation { .. }) {
+        if matches!(
+            spec.what,
+            MoveKind::Path { .. } | MoveKind::Orientation { .. }
+        ) {
             curves += 1;
             if curves > MAX_CURVE_MOVES {
                 return Err(loc.at(spec.span.clone(), format!("moves[{i}]"), format!("is path or orientation move number {curves}: a motion file may have at most {MAX_CURVE_MOVES} (split it into several files)")));
             }
         }
         let (duration, kind) = match &spec.what {
-            What::Dwell => (spec.duration.as_ref().map_or(0.0, |d| d.value), Kind::Dwell),
-            What::Joint { .. } => joint::joint(loc, &spec, axes, &here)?,
-            What::Path { .. } => path::path(loc, &spec, &here)?,
-            What::Orientation { .. } => orientation::orientation(loc, &spec, axes, &here)?,
+            MoveKind::Dwell => (spec.duration.as_ref().map_or(0.0, |d| d.value), Kind::Dwell),
+            MoveKind::Joint { .. } => joint::joint(loc, &spec, axes, &here)?,
+            MoveKind::Path { .. } => path::path(loc, &spec, &here)?,
+            MoveKind::Orientation { .. } => orientation::orientation(loc, &spec, axes, &here)?,
         };
         if duration <= 0.0 {
             // A joint move to where the axes already are, without duration.
@@ -293,7 +296,7 @@ pub(crate) fn build(
                 format!(
                     "the motion would last {} ({} s) by the end of this move; a motion file may last at most 24 h (86400 s)",
                     human_duration(total),
-                    crate::error::num(total)
+                    crate::error::plain_number(total)
                 ),
             ));
         }
@@ -336,7 +339,7 @@ pub(crate) fn human_duration(s: f64) -> String {
     } else {
         (s / (365.25 * 86_400.0), "years")
     };
-    format!("{} {unit}", crate::error::num_sig(v))
+    format!("{} {unit}", crate::error::rounded_number(v))
 }
 
 /// Refuses a move whose given `duration` needs more than an axis's
@@ -346,7 +349,7 @@ pub(crate) fn human_duration(s: f64) -> String {
 fn within_limits(
     loc: &Locator<'_>,
     i: usize,
-    d: &At<f64>,
+    d: &Located<f64>,
     axes: &[Axis],
     piece: &dyn PieceEval,
     duration: f64,
@@ -390,10 +393,10 @@ fn within_limits(
         key(i, "duration"),
         format!(
             "= {} s needs {noun} of {}{per} on axis \"{name}\", above its {what} = {}; the shortest duration within every axis's limits is {} s",
-            crate::error::num(duration),
-            crate::error::num_sig(peak),
-            crate::error::num(limit),
-            crate::error::num_sig(duration * stretch * (1.0 + 1e-9)),
+            crate::error::plain_number(duration),
+            crate::error::rounded_number(peak),
+            crate::error::plain_number(limit),
+            crate::error::rounded_number(duration * stretch * (1.0 + 1e-9)),
         ),
     ))
 }

@@ -4,7 +4,7 @@
 use super::{Kind, PieceEval};
 use crate::axis::Axis;
 use crate::error::{Locator, MotionError};
-use crate::moves::{MAX_KEYS, MoveSpec, What, key};
+use crate::moves::{MAX_KEYS, MoveKind, MoveSpec, key};
 use servoease::{AnyEase, Ease, OrientationMotion, OrientationSpline, Profile, Quat, Sample};
 
 enum Orient {
@@ -114,7 +114,7 @@ pub(crate) fn orientation(
     here: &[f64],
 ) -> Result<(f64, Kind), MotionError> {
     let i = spec.i;
-    let What::Orientation {
+    let MoveKind::Orientation {
         slerp,
         axes: idx,
         keys,

@@ -3,7 +3,7 @@
 
 use super::{Kind, PieceEval, TABLE};
 use crate::error::{Locator, MotionError};
-use crate::moves::{MAX_KEYS, MoveSpec, PathKind, What, key};
+use crate::moves::{MAX_KEYS, MoveKind, MoveSpec, PathKind, key};
 use servoease::{AnyEase, ArcLengthTable, Lagrange, Method, PathMotion, Profile, Sample, Spline};
 
 /// A path's curve.
@@ -62,7 +62,7 @@ fn build_path<const D: usize>(
     duration: f64,
 ) -> Result<Box<dyn PieceEval>, MotionError> {
     let i = spec.i;
-    let What::Path {
+    let MoveKind::Path {
         kind,
         axes,
         axes_span,
@@ -136,7 +136,7 @@ pub(crate) fn path(
     here: &[f64],
 ) -> Result<(f64, Kind), MotionError> {
     let i = spec.i;
-    let What::Path {
+    let MoveKind::Path {
         axes: idx, points, ..
     } = &spec.what
     else {

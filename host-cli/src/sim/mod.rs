@@ -16,10 +16,10 @@ mod pty;
 
 pub use port::InProcess;
 #[cfg(unix)]
-pub use pty::{Running, pty, serve};
+pub use pty::{OnPty, pty, serve};
 
 /// One simulated controller and the line it is on.
-pub struct Sim {
+pub struct SimulatedLine {
     device: Box<dyn Device>,
     /// Its servos and the record of what it decoded.
     pub bus: Bus,
@@ -29,7 +29,7 @@ pub struct Sim {
     t0: Instant,
 }
 
-impl Sim {
+impl SimulatedLine {
     /// `protocol`'s device, holding what `setup` says, on a line of
     /// `baud`; `record` writes every decoded command to a CSV file.
     ///
@@ -46,7 +46,7 @@ impl Sim {
         bus.instant = setup.instant;
         let mut device = protocol.device(setup);
         device.line(baud);
-        Ok(Sim {
+        Ok(SimulatedLine {
             device,
             bus,
             baud,
@@ -85,7 +85,7 @@ struct Line {
 }
 
 impl Line {
-    fn new(sim: &Sim) -> Self {
+    fn new(sim: &SimulatedLine) -> Self {
         let now = Instant::now();
         Line {
             byte: Duration::from_secs_f64(10.0 / f64::from(sim.baud.max(1))),
@@ -129,7 +129,7 @@ impl Line {
 
     /// Hands the device every byte that has arrived by `now` and queues its
     /// replies; returns the replies whose last byte has left by `now`.
-    fn run(&mut self, sim: &mut Sim, now: Instant) -> Vec<u8> {
+    fn run(&mut self, sim: &mut SimulatedLine, now: Instant) -> Vec<u8> {
         let mut reply = Reply::default();
         while let Some(&(due, b)) = self.inbox.front() {
             if due > now {
@@ -163,15 +163,15 @@ impl Line {
 /// A simulator `stream --sim` talks to: on a pseudo-terminal where there
 /// are (Unix), opened by path like a real port; in this process elsewhere,
 /// or where `SERVOEASE_SIM=in-process` says so.
-pub enum Attached {
+pub enum Started {
     /// On a pseudo-terminal, served by a thread.
     #[cfg(unix)]
-    Pty(Running),
+    Pty(OnPty),
     /// In this process.
     InProcess(InProcess),
 }
 
-impl Attached {
+impl Started {
     /// Starts `protocol`'s device holding what `setup` says on a line of
     /// `baud`.
     ///
@@ -186,19 +186,19 @@ impl Attached {
         let in_process = std::env::var("SERVOEASE_SIM").is_ok_and(|v| v == "in-process");
         #[cfg(unix)]
         if !in_process {
-            return Running::start(protocol, baud, setup, record).map(Attached::Pty);
+            return OnPty::start(protocol, baud, setup, record).map(Started::Pty);
         }
         let _ = in_process;
-        let sim = Sim::new(protocol, baud, setup, record)?;
-        Ok(Attached::InProcess(InProcess::new(sim)))
+        let sim = SimulatedLine::new(protocol, baud, setup, record)?;
+        Ok(Started::InProcess(InProcess::new(sim)))
     }
 
     /// Where it is, for messages: the device path, or "in-process".
     pub fn label(&self) -> String {
         match self {
             #[cfg(unix)]
-            Attached::Pty(r) => r.path.clone(),
-            Attached::InProcess(_) => "in-process".into(),
+            Started::Pty(r) => r.path.clone(),
+            Started::InProcess(_) => "in-process".into(),
         }
     }
 
@@ -206,8 +206,8 @@ impl Attached {
     pub fn place(&self) -> String {
         match self {
             #[cfg(unix)]
-            Attached::Pty(r) => format!("at {}", r.path),
-            Attached::InProcess(_) => "in this process".into(),
+            Started::Pty(r) => format!("at {}", r.path),
+            Started::InProcess(_) => "in this process".into(),
         }
     }
 
@@ -219,8 +219,8 @@ impl Attached {
     pub fn open(&self, baud: u32) -> Result<Box<dyn serialport::SerialPort>> {
         match self {
             #[cfg(unix)]
-            Attached::Pty(r) => crate::ports::open(&r.path, baud),
-            Attached::InProcess(p) => {
+            Started::Pty(r) => crate::ports::open(&r.path, baud),
+            Started::InProcess(p) => {
                 let _ = baud;
                 Ok(p.port())
             }
@@ -234,14 +234,14 @@ impl Attached {
     pub fn stop(self) -> Result<(u64, u64)> {
         match self {
             #[cfg(unix)]
-            Attached::Pty(r) => r.stop(),
-            Attached::InProcess(p) => p.stop(),
+            Started::Pty(r) => r.stop(),
+            Started::InProcess(p) => p.stop(),
         }
     }
 }
 
 /// A simulated controller for your own tests: configure it, [`start`] it
-/// on a fresh pseudo-terminal, and open its [`Running::path`] with your
+/// on a fresh pseudo-terminal, and open its [`OnPty::path`] with your
 /// code exactly as you would open the real port.
 ///
 /// Everything `servoease sim` does is here: the protocol (and its
@@ -351,9 +351,9 @@ impl Simulator {
     /// An unknown protocol, an option or baud rate it does not take, an ID
     /// past its highest, or no pseudo-terminal.
     #[cfg(unix)]
-    pub fn start(self) -> Result<Running> {
+    pub fn start(self) -> Result<OnPty> {
         let (protocol, baud) = self.check()?;
-        Running::start(protocol.as_ref(), baud, &self.setup, self.record.as_deref())
+        OnPty::start(protocol.as_ref(), baud, &self.setup, self.record.as_deref())
     }
 
     /// Runs it in this process, on any platform: [`InProcess::port`] is a
@@ -363,7 +363,7 @@ impl Simulator {
     /// As [`Simulator::start`], or a record file that cannot be created.
     pub fn in_process(self) -> Result<InProcess> {
         let (protocol, baud) = self.check()?;
-        let sim = Sim::new(protocol.as_ref(), baud, &self.setup, self.record.as_deref())?;
+        let sim = SimulatedLine::new(protocol.as_ref(), baud, &self.setup, self.record.as_deref())?;
         Ok(InProcess::new(sim))
     }
 

@@ -7,7 +7,7 @@
 //! pseudo-terminal (bytes 10 bits at the baud rate, each reply after its
 //! delay).
 
-use super::{Line, Sim};
+use super::{Line, SimulatedLine};
 use anyhow::Result;
 use serialport::{ClearBuffer, DataBits, FlowControl, Parity, SerialPort, StopBits};
 use std::io::{self, Read, Write};
@@ -16,7 +16,7 @@ use std::time::{Duration, Instant};
 
 /// The simulator and its line, shared by the port and its handle.
 struct Shared {
-    sim: Sim,
+    sim: SimulatedLine,
     line: Line,
     /// Reply bytes that have arrived and not been read.
     ready: Vec<u8>,
@@ -42,7 +42,7 @@ fn lock(m: &Mutex<Shared>) -> MutexGuard<'_, Shared> {
 
 impl InProcess {
     /// `sim` on a line of its baud rate.
-    pub fn new(sim: Sim) -> Self {
+    pub fn new(sim: SimulatedLine) -> Self {
         let baud = sim.baud;
         let line = Line::new(&sim);
         InProcess {
@@ -68,7 +68,7 @@ impl InProcess {
     /// frames rejected).
     ///
     /// # Errors
-    /// None so far; the signature is [`super::Running::stop`]'s.
+    /// None so far; the signature is [`super::OnPty::stop`]'s.
     pub fn stop(self) -> Result<(u64, u64)> {
         let mut s = lock(&self.shared);
         s.run(Instant::now() + Duration::from_secs(3600));

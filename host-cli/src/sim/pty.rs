@@ -1,7 +1,7 @@
 //! A simulator on a pseudo-terminal (Unix): its device path opens like a
 //! real port's, from this process or any other.
 
-use super::{Line, Setup, Sim};
+use super::{Line, Setup, SimulatedLine};
 use crate::protocol::Protocol;
 use anyhow::{Context, Result};
 use serialport::SerialPort;
@@ -18,7 +18,11 @@ use std::time::{Duration, Instant};
 ///
 /// # Errors
 /// I/O errors other than the client going away.
-pub fn serve(sim: &mut Sim, port: &mut serialport::TTYPort, stop: &AtomicBool) -> Result<()> {
+pub fn serve(
+    sim: &mut SimulatedLine,
+    port: &mut serialport::TTYPort,
+    stop: &AtomicBool,
+) -> Result<()> {
     let mut line = Line::new(sim);
     let res = serve_line(sim, port, stop, &mut line);
     // Bytes still on their way when the client closed, or when told to
@@ -28,7 +32,7 @@ pub fn serve(sim: &mut Sim, port: &mut serialport::TTYPort, stop: &AtomicBool) -
 }
 
 fn serve_line(
-    sim: &mut Sim,
+    sim: &mut SimulatedLine,
     port: &mut serialport::TTYPort,
     stop: &AtomicBool,
     line: &mut Line,
@@ -112,14 +116,14 @@ pub fn pty() -> Result<(serialport::TTYPort, String)> {
 
 /// A simulator on a fresh pseudo-terminal: the path a client opens, and a
 /// thread serving it.
-pub struct Running {
+pub struct OnPty {
     /// The device path (the pseudo-terminal's slave side).
     pub path: String,
     stop: Arc<AtomicBool>,
     handle: Option<std::thread::JoinHandle<Result<(u64, u64)>>>,
 }
 
-impl Running {
+impl OnPty {
     /// Starts a simulator of `protocol`'s device, holding what `setup`
     /// says, on a line of `baud` on a new pseudo-terminal.
     ///
@@ -132,14 +136,14 @@ impl Running {
         record: Option<&Path>,
     ) -> Result<Self> {
         let (mut master, path) = pty()?;
-        let mut sim = Sim::new(protocol, baud, setup, record)?;
+        let mut sim = SimulatedLine::new(protocol, baud, setup, record)?;
         let stop = Arc::new(AtomicBool::new(false));
         let flag = Arc::clone(&stop);
         let handle = std::thread::spawn(move || {
             serve(&mut sim, &mut master, &flag)?;
             Ok((sim.bus.commands, sim.bus.rejected))
         });
-        Ok(Running {
+        Ok(OnPty {
             path,
             stop,
             handle: Some(handle),

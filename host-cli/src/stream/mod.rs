@@ -152,7 +152,7 @@ pub fn run(
                 }
             });
             // The simulated bus holds the motion's servos.
-            let r = sim::Attached::start(
+            let r = sim::Started::start(
                 link.ctl.protocol.as_ref(),
                 link.baud,
                 &crate::device::Setup {
@@ -255,7 +255,7 @@ pub fn run(
     })
 }
 
-fn stop_sims(sims: Vec<(String, sim::Attached)>, summary: &mut Summary) {
+fn stop_sims(sims: Vec<(String, sim::Started)>, summary: &mut Summary) {
     for (name, r) in sims {
         if let Ok((c, rj)) = r.stop() {
             summary.simulator.push((name, c, rj));

@@ -62,7 +62,7 @@ pub(in crate::stream) fn run(
             .map(|(_, p)| p.clone())
             .ok_or_else(|| anyhow!("no port given"))?,
         Target::Sim => {
-            let r = crate::sim::Attached::start(
+            let r = crate::sim::Started::start(
                 ctl.protocol.as_ref(),
                 baud,
                 &crate::device::Setup {
