@@ -49,13 +49,36 @@ pub struct Qemu {
     pub machine: &'static str,
 }
 
-/// Where the firmware's crate is: `SERVOEASE_FIRMWARE_DIR`, or beside this
-/// crate in the workspace.
-fn firmware_dir() -> PathBuf {
-    std::env::var_os("SERVOEASE_FIRMWARE_DIR").map_or_else(
-        || PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../examples/firmware"),
-        PathBuf::from,
-    )
+/// Where the firmware's crate is: `SERVOEASE_FIRMWARE_DIR`, or the
+/// `examples/firmware` of the checkout this binary was built from, if it
+/// is still there (a binary from `cargo install` on another machine has
+/// none).
+///
+/// # Errors
+/// Neither names a folder with the firmware's `Cargo.toml`: the message
+/// says what `--qemu` needs.
+pub fn firmware_dir() -> Result<PathBuf> {
+    let has_crate = |d: &std::path::Path| d.join("Cargo.toml").is_file();
+    if let Some(d) = std::env::var_os("SERVOEASE_FIRMWARE_DIR").map(PathBuf::from) {
+        return if has_crate(&d) {
+            Ok(d)
+        } else {
+            Err(anyhow!(
+                "SERVOEASE_FIRMWARE_DIR={}: no firmware crate there (it should name the \
+                 examples/firmware folder of a servoease checkout)",
+                d.display()
+            ))
+        };
+    }
+    let built_from = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../examples/firmware");
+    if has_crate(&built_from) {
+        return Ok(built_from);
+    }
+    Err(anyhow!(
+        "--qemu builds the onboard firmware from a servoease checkout, and the one this \
+         binary was built from is not here; set SERVOEASE_FIRMWARE_DIR to the \
+         examples/firmware folder of a checkout (with QEMU and the thumb targets installed)"
+    ))
 }
 
 impl Qemu {
@@ -71,7 +94,7 @@ impl Qemu {
                  platform does not have; run it on Linux or macOS (or in WSL)"
             ));
         }
-        let dir = firmware_dir();
+        let dir = firmware_dir()?;
         let target = machine.target();
         let status = Command::new(std::env::var("CARGO").unwrap_or_else(|_| "cargo".into()))
             .args([

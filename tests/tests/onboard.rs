@@ -448,3 +448,21 @@ fn feed_hold_on_the_link_slows_the_mcu_to_rest_and_every_tick_still_matches() {
         assert_eq!(text.matches(",resume,").count(), 1, "{target:?}");
     }
 }
+
+#[test]
+fn qemu_without_the_firmware_sources_says_what_it_needs_and_exits_2() {
+    // What an installed binary meets away from its checkout: nothing to
+    // build the firmware from.
+    let out = std::process::Command::new(bin())
+        .args(["stream", DEMO, "--qemu", "m4f", "--quiet"])
+        .env("SERVOEASE_FIRMWARE_DIR", "/nonexistent/servoease/examples/firmware")
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "{err}");
+    assert!(
+        err.contains("SERVOEASE_FIRMWARE_DIR=/nonexistent/servoease/examples/firmware")
+            && err.contains("examples/firmware folder of a servoease checkout"),
+        "{err}"
+    );
+}

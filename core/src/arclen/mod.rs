@@ -235,8 +235,7 @@ mod tests {
     }
 
     /// Random cubics again, through a 64-entry table: `U(s)` never runs
-    /// backwards, even next to a near-cusp where `du/ds` is huge (before
-    /// its slopes were limited, 5 in 2000 such tables did), and the arc
+    /// backwards, even next to a near-cusp where `du/ds` is huge, and the arc
     /// length at `U(s)`, integrated independently, is within 1e-3 of `s`.
     #[test]
     fn table_lookup_is_monotone_on_random_cubics() {

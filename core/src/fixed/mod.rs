@@ -34,7 +34,7 @@
 //! M0 from four 16×16→32 multiplies (`muls`), and a constant's variable
 //! shift from the product's two words; the `fixed` crate's `I16F16 *
 //! I16F16` widens to `i64` and calls the compiler's 64×64 multiply
-//! (`scripts/firmware-bench.sh` measures both: 33 and 60 instructions).
+//! (BENCHMARKS.md counts the instructions of both).
 //! Elsewhere (a Cortex-M4 has `smull`) it is one widening multiply. Both
 //! give the exact floor, so the host and the microcontroller compute the
 //! same bits. The core's build script picks the M0 kernels by the target's

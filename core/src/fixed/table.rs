@@ -20,7 +20,7 @@ const MAX_TANGENT: i16 = 3 << 13;
 /// length (Q30) and `N` pairs of 16-bit tangents: 2 KiB for `N = 256`.
 ///
 /// Accuracy against the float table's own `u_at`: within 1 LSB of
-/// `I16F16` (measured 0.52 over every raw `s`, tested). Each tangent is kept relative to its interval's
+/// `I16F16` over every raw `s` (tested). Each tangent is kept relative to its interval's
 /// secant in Q13 (at most 3, so 16 bits hold it), which moves `u` by
 /// under 10⁻⁵ of an interval.
 ///

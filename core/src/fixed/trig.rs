@@ -50,7 +50,7 @@ pub(crate) fn quarter(x: u32) -> (i32, i32) {
 const TWO_OVER_PI: i32 = 683565276;
 
 /// Sine and cosine of `x` radians: within 1.4 LSB of `I16F16` (2·10⁻⁵)
-/// for |x| ≤ 2π and 3 LSB for every `x` of the type (measured against
+/// for |x| ≤ 2π and 3 LSB for every `x` of the type (tested against
 /// `f64` at every raw value in [−2π, 2π]). The angle is reduced in quarter
 /// turns with 2/π to 30 bits, so the error grows with |x| by up to 1.6
 /// LSB at |x| = 32768.
