@@ -210,6 +210,9 @@ fn timed(rec: &[Row], channel: &str) -> Vec<(f64, f64)> {
 
 #[test]
 fn keys_move_the_servos_smoothly_and_the_calibration_is_saved_with_the_comments() {
+    if !have(&[tmux()]) {
+        return;
+    }
     let dir = scratch("jog-save");
     let file = motion(&dir, "head.toml", FILE);
     let rec = dir.join("rec.csv");
@@ -313,6 +316,9 @@ fn keys_move_the_servos_smoothly_and_the_calibration_is_saved_with_the_comments(
 
 #[test]
 fn ctrl_c_does_the_on_stop_action_and_a_vanished_port_ends_it_like_stream() {
+    if !have(&[tmux()]) {
+        return;
+    }
     // Ctrl-C with --on-stop off: the Maestro's outputs go to 0, exit 130.
     let dir = scratch("jog-ctrl-c");
     let file = motion(&dir, "head.toml", FILE);
@@ -380,6 +386,9 @@ fn gone_within(pid: u32, limit: Duration) -> Duration {
 
 #[test]
 fn sigterm_sighup_and_a_closed_terminal_end_jog_within_a_second_after_its_on_stop() {
+    if !have(&[tmux()]) {
+        return;
+    }
     // kill, and the SSH session or tmux pane closing: each ends jog with
     // its on-stop action (off: the Maestro's outputs to 0) in under 1 s.
     for (sig, code) in [("TERM", 143), ("HUP", 129)] {

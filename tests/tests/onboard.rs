@@ -31,14 +31,14 @@ fn one_qemu() -> std::sync::MutexGuard<'static, ()> {
         .unwrap_or_else(std::sync::PoisonError::into_inner)
 }
 
-/// `scripts/test.sh`'s switch for machines without QEMU: the QEMU tests
-/// say they were skipped.
+/// Whether this machine cannot run the firmware under QEMU (no QEMU, or
+/// no thumb target to build it for); the test then says it is skipped.
 fn no_qemu() -> bool {
-    let skip = std::env::var("SERVOEASE_SKIP_QEMU").is_ok_and(|v| v == "1");
-    if skip {
-        eprintln!("skipped: SERVOEASE_SKIP_QEMU=1");
-    }
-    skip
+    !have(&[
+        qemu(),
+        thumb_target("thumbv7em-none-eabihf"),
+        thumb_target("thumbv6m-none-eabi"),
+    ])
 }
 
 const DEMO: &str = concat!(
@@ -455,7 +455,10 @@ fn qemu_without_the_firmware_sources_says_what_it_needs_and_exits_2() {
     // build the firmware from.
     let out = std::process::Command::new(bin())
         .args(["stream", DEMO, "--qemu", "m4f", "--quiet"])
-        .env("SERVOEASE_FIRMWARE_DIR", "/nonexistent/servoease/examples/firmware")
+        .env(
+            "SERVOEASE_FIRMWARE_DIR",
+            "/nonexistent/servoease/examples/firmware",
+        )
         .output()
         .unwrap();
     let err = String::from_utf8_lossy(&out.stderr);

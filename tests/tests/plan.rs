@@ -174,6 +174,9 @@ fn json_rate_output_file_and_plots() {
             && s.contains("<polyline"),
         "svg"
     );
+    if !have(&[font()]) {
+        return;
+    }
     let out = run(&[
         "plan",
         f,

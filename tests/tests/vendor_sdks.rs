@@ -7,7 +7,7 @@
 //! manual's figures; here the simulator's record is checked too.
 //!
 //! The SDKs live in target/sdk-venv, made by scripts/sdk-venv.sh (the test
-//! command runs it; a test runs it too when the venv is missing).
+//! command runs it); without them each test says it is skipped.
 #![allow(
     clippy::unwrap_used,
     clippy::expect_used,
@@ -21,37 +21,38 @@ mod common;
 use common::*;
 use std::path::{Path, PathBuf};
 use std::process::Command;
-use std::sync::{Mutex, OnceLock};
+use std::sync::Mutex;
 use std::time::Duration;
 
 fn root() -> &'static Path {
     Path::new(env!("CARGO_MANIFEST_DIR")).parent().unwrap()
 }
 
-/// The venv's Python, made once per run.
-fn python() -> PathBuf {
-    static MADE: OnceLock<PathBuf> = OnceLock::new();
-    MADE.get_or_init(|| {
-        let status = Command::new(root().join("scripts/sdk-venv.sh"))
-            .status()
-            .expect("running scripts/sdk-venv.sh");
-        assert!(
-            status.success(),
-            "scripts/sdk-venv.sh could not install the SDKs from PyPI"
-        );
-        root().join("target/sdk-venv/bin/python")
-    })
-    .clone()
+/// The venv's Python, if `scripts/sdk-venv.sh` has made it (the test
+/// command does; it installs from PyPI, which a test does not): `None`
+/// after saying the test is skipped.
+fn python() -> Option<PathBuf> {
+    let py = root().join("target/sdk-venv/bin/python");
+    let made = py.is_file() && runs(py.to_str().unwrap_or(""), &["--version"]);
+    have(&[(
+        made,
+        Needs {
+            what: "the vendors' Python SDKs in target/sdk-venv",
+            install: "scripts/sdk-venv.sh (python3 -m venv, then pip from PyPI)",
+        },
+    )])
+    .then_some(py)
 }
 
 /// The scripts are timed against the simulator's clock: one at a time.
 static ONE_AT_A_TIME: Mutex<()> = Mutex::new(());
 
 /// Runs `tests/sdk/SCRIPT PORT ARGS` against `servoease sim --protocol P
-/// SIM_ARGS`; returns the simulator's record.
-fn drive(protocol: &str, sim_args: &[&str], script: &str, args: &[&str]) -> Vec<Row> {
+/// SIM_ARGS`; returns the simulator's record, `None` where the SDKs are
+/// not installed (the test is skipped).
+fn drive(protocol: &str, sim_args: &[&str], script: &str, args: &[&str]) -> Option<Vec<Row>> {
+    let py = python()?;
     let _one = ONE_AT_A_TIME.lock().unwrap_or_else(|e| e.into_inner());
-    let py = python();
     let dir = scratch(&format!("sdk-{protocol}-{}", sim_args.join("")));
     let sim = Sim::start_with(protocol, &dir, sim_args);
     let out = Command::new(py)
@@ -66,7 +67,7 @@ fn drive(protocol: &str, sim_args: &[&str], script: &str, args: &[&str]) -> Vec<
         "{script} failed:\n{said}\n{}",
         String::from_utf8_lossy(&out.stderr)
     );
-    sim.wait(Duration::from_secs(5))
+    Some(sim.wait(Duration::from_secs(5)))
 }
 
 fn ids_of(rec: &[Row], command: &str) -> Vec<String> {
@@ -82,12 +83,14 @@ fn ids_of(rec: &[Row], command: &str) -> Vec<String> {
 
 #[test]
 fn dynamixel_sdk_drives_a_bus_of_xl430s() {
-    let rec = drive(
+    let Some(rec) = drive(
         "dynamixel",
         &["--ids", "1,2,5"],
         "dynamixel_xl430.py",
         &["57600"],
-    );
+    ) else {
+        return;
+    };
     // The scan asked IDs 0–7; only 1, 2 and 5 were there to answer.
     assert_eq!(ids_of(&rec, "no_servo"), ["0", "3", "4", "6", "7"]);
     // The goals the script sent, to the tick.
@@ -112,12 +115,14 @@ fn dynamixel_sdk_drives_a_bus_of_xl430s() {
 
 #[test]
 fn feetech_sdk_drives_a_bus_of_sts3215s() {
-    let rec = drive(
+    let Some(rec) = drive(
         "feetech",
         &["--ids", "1,2,5"],
         "feetech_sts3215.py",
         &["1000000"],
-    );
+    ) else {
+        return;
+    };
     assert_eq!(ids_of(&rec, "no_servo"), ["0", "3", "4", "6", "7"]);
     let last = |cmd: &str, id: &str| {
         rec.iter()
@@ -134,12 +139,14 @@ fn feetech_sdk_drives_a_bus_of_sts3215s() {
 
 #[test]
 fn feetech_sdk_drives_an_scs0009_in_big_endian() {
-    let rec = drive(
+    let Some(rec) = drive(
         "feetech",
         &["--series", "scs"],
         "feetech_sts3215.py",
         &["1000000", "scs"],
-    );
+    ) else {
+        return;
+    };
     let goals: Vec<&str> = rec
         .iter()
         .filter(|r| r.command == "goal_position")
@@ -150,7 +157,9 @@ fn feetech_sdk_drives_an_scs0009_in_big_endian() {
 
 #[test]
 fn pylx16a_drives_a_bus_of_lx16as() {
-    let rec = drive("lx16a", &["--ids", "1,2,5"], "lx16a.py", &[]);
+    let Some(rec) = drive("lx16a", &["--ids", "1,2,5"], "lx16a.py", &[]) else {
+        return;
+    };
     assert_eq!(ids_of(&rec, "no_servo"), ["0", "3", "4", "6", "7"]);
     // The constructor's reads, for each servo found.
     for cmd in [
@@ -179,6 +188,9 @@ fn pylx16a_drives_a_bus_of_lx16as() {
 
 #[test]
 fn the_readmes_python_example_runs() {
+    let Some(py) = python() else {
+        return;
+    };
     let _one = ONE_AT_A_TIME.lock().unwrap_or_else(|e| e.into_inner());
     let readme = std::fs::read_to_string(root().join("README.md")).unwrap();
     let section = readme
@@ -197,7 +209,7 @@ fn the_readmes_python_example_runs() {
     let path = std::env::var_os("PATH").unwrap_or_default();
     let mut dirs = vec![bin().parent().unwrap().to_path_buf()];
     dirs.extend(std::env::split_paths(&path));
-    let out = Command::new(python())
+    let out = Command::new(py)
         .arg(&script)
         .env("PATH", std::env::join_paths(dirs).unwrap())
         .output()

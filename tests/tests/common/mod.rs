@@ -15,10 +15,15 @@ use std::process::{Child, Command, Output, Stdio};
 use std::sync::OnceLock;
 use std::time::{Duration, Instant};
 
-/// The `servoease` binary, built once per test run.
+/// The `servoease` binary: `SERVOEASE_BIN` if set (scripts/test.sh builds
+/// it once for every test process nextest starts), else built once per
+/// test binary.
 pub fn bin() -> &'static Path {
     static BIN: OnceLock<PathBuf> = OnceLock::new();
     BIN.get_or_init(|| {
+        if let Some(b) = std::env::var_os("SERVOEASE_BIN") {
+            return PathBuf::from(b);
+        }
         let root = Path::new(env!("CARGO_MANIFEST_DIR"))
             .parent()
             .unwrap()
@@ -445,4 +450,111 @@ pub fn crc16_dynamixel(data: &[u8]) -> u16 {
         }
     }
     crc
+}
+
+/// A tool a test needs, and how to get it.
+pub struct Needs {
+    /// What is missing, in a few words.
+    pub what: &'static str,
+    /// The command that installs it.
+    pub install: &'static str,
+}
+
+/// Whether `needs` are met; for the first that is not, the test is
+/// skipped: one line on standard error (written past the test harness's
+/// capture, so plain `cargo test` shows it), and one in the file
+/// `SERVOEASE_SKIPPED` names, where `scripts/test.sh` counts skips and
+/// fails on any.
+pub fn have(needs: &[(bool, Needs)]) -> bool {
+    let Some((_, n)) = needs.iter().find(|(ok, _)| !ok) else {
+        return true;
+    };
+    let test = std::thread::current()
+        .name()
+        .unwrap_or("a test")
+        .to_string();
+    skipped(&test, n);
+    false
+}
+
+/// Says `test` was skipped for want of `n`.
+pub fn skipped(test: &str, n: &Needs) {
+    use std::io::Write as _;
+    let line = format!(
+        "skipped: {test}: needs {} (install: {})\n",
+        n.what, n.install
+    );
+    let _ = std::io::stderr().write_all(line.as_bytes());
+    if let Some(log) = std::env::var_os("SERVOEASE_SKIPPED") {
+        let _ = std::fs::OpenOptions::new()
+            .create(true)
+            .append(true)
+            .open(log)
+            .and_then(|mut f| f.write_all(line.as_bytes()));
+    }
+}
+
+/// Whether `cmd ARGS` runs and exits 0 here.
+pub fn runs(cmd: &str, args: &[&str]) -> bool {
+    Command::new(cmd)
+        .args(args)
+        .stdin(Stdio::null())
+        .stdout(Stdio::null())
+        .stderr(Stdio::null())
+        .status()
+        .is_ok_and(|s| s.success())
+}
+
+/// QEMU for the Cortex-M boards.
+pub fn qemu() -> (bool, Needs) {
+    (
+        runs("qemu-system-arm", &["--version"]),
+        Needs {
+            what: "qemu-system-arm",
+            install: "apt-get install qemu-system-arm",
+        },
+    )
+}
+
+/// The Rust standard library for a thumb target, to build the firmware.
+pub fn thumb_target(target: &'static str) -> (bool, Needs) {
+    let sysroot = Command::new(std::env::var_os("RUSTC").unwrap_or_else(|| "rustc".into()))
+        .args(["--print", "sysroot"])
+        .output()
+        .ok()
+        .map(|o| String::from_utf8_lossy(&o.stdout).trim().to_string());
+    let have = sysroot.is_some_and(|s| Path::new(&s).join("lib/rustlib").join(target).is_dir());
+    let install = match target {
+        "thumbv6m-none-eabi" => "rustup target add thumbv6m-none-eabi",
+        _ => "rustup target add thumbv7em-none-eabihf",
+    };
+    (
+        have,
+        Needs {
+            what: target,
+            install,
+        },
+    )
+}
+
+/// tmux, which gives `jog` a real terminal in the tests.
+pub fn tmux() -> (bool, Needs) {
+    (
+        runs("tmux", &["-V"]),
+        Needs {
+            what: "tmux",
+            install: "apt-get install tmux",
+        },
+    )
+}
+
+/// A font for the labels of PNG plots.
+pub fn font() -> (bool, Needs) {
+    (
+        servoease_cli::plot::register_font().is_ok(),
+        Needs {
+            what: "a system font for PNG plots",
+            install: "apt-get install fonts-dejavu-core",
+        },
+    )
 }
