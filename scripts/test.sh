@@ -52,25 +52,71 @@ for ws in examples/firmware examples/firmware-rp2040 core/fuzz; do
   (cd "$ws" && cargo fmt --check)
 done
 
-step "cargo clippy -D warnings: the workspace with every feature, the core with none"
-# The host tool already turns the core's `fixed` on, so the workspace with
-# and without features differs only in `defmt`; the core alone, without
-# `fixed`, is the build a float-only firmware gets.
-cargo clippy --workspace --all-targets --all-features -- -D warnings
-cargo clippy -p servoease --all-targets -- -D warnings
+# The builds go side by side, each cargo in its own target folder (one
+# cargo holds a folder's lock for its whole run): the host's lints, test
+# binaries, thumb builds of the core and docs; the firmware for both QEMU
+# boards and the RP2040, and the fuzz targets; the Windows and macOS lints
+# and the Windows binary. The tests then run alone, so that nothing else
+# takes the CPU from the clocks they measure.
+host_builds() {
+  step "cargo clippy -D warnings: the workspace with every feature, the core with none"
+  # The host tool already turns the core's `fixed` on, so the workspace
+  # with and without features differs only in `defmt`; the core alone,
+  # without `fixed`, is the build a float-only firmware gets.
+  cargo clippy --workspace --all-targets --all-features -- -D warnings
+  cargo clippy -p servoease --all-targets -- -D warnings
+  step "test binaries, and the servoease binary the end-to-end tests run"
+  cargo nextest run --workspace --no-run
+  cargo build -p servoease-cli --bin servoease
+  step "core for the thumb targets, with and without its features"
+  cargo build -p servoease --release --target thumbv6m-none-eabi
+  cargo build -p servoease --release --features fixed,defmt --target thumbv6m-none-eabi
+  cargo build -p servoease --release --features defmt --target thumbv7em-none-eabihf
+  step "cargo doc (warnings denied)"
+  RUSTDOCFLAGS="-D warnings" cargo doc --workspace --no-deps --all-features
+}
 
-step "firmware: clippy and release builds for both boards and the RP2040 (the QEMU tests boot these)"
-(cd examples/firmware && cargo clippy --release -- -D warnings && cargo build --release)
-(cd examples/firmware && cargo clippy --release --target thumbv6m-none-eabi -- -D warnings \
-  && cargo build --release --target thumbv6m-none-eabi)
-(cd examples/firmware-rp2040 && cargo clippy --release -- -D warnings && cargo build --release)
+firmware_builds() {
+  step "firmware: clippy and release builds for both QEMU boards (the QEMU tests boot these)"
+  (cd examples/firmware && cargo clippy --release --target thumbv7em-none-eabihf --target thumbv6m-none-eabi -- -D warnings \
+    && cargo build --release --target thumbv7em-none-eabihf --target thumbv6m-none-eabi)
+  step "firmware for a real board, built not run (Raspberry Pi Pico: rp2040-hal, the onboard executor)"
+  (cd examples/firmware-rp2040 && cargo clippy --release -- -D warnings && cargo build --release)
+  step "fuzz targets: built, not run (a decoder change that breaks one is caught)"
+  (cd core/fuzz && cargo build --bins)
+}
+
+cross_builds() {
+  step "Windows and macOS: clippy for both, the Windows binary (scripts/windows-macos.sh build)"
+  scripts/windows-macos.sh build
+}
+
+logs=$(mktemp -d)
+trap 'rm -rf "$logs"' EXIT
+# together FUNCTION...: runs each in the background, its output in a log;
+# then prints each log and fails if any of them failed.
+together() {
+  local pids=() failed=0 i
+  for f in "$@"; do
+    ( set -e; "$f" ) >"$logs/$f.log" 2>&1 &
+    pids+=($!)
+  done
+  for i in "${!pids[@]}"; do
+    local name=${*:i+1:1} status=ok
+    wait "${pids[$i]}" || { status=FAILED; failed=1; }
+    printf '\n--- %s: %s ---\n' "$name" "$status"
+    grep -v '^\s*\(Compiling\|Checking\|Fresh\)' "$logs/$name.log" || true
+  done
+  return $failed
+}
+
+step "builds, side by side: host, firmware, Windows and macOS"
+together host_builds firmware_builds cross_builds
 
 step "tests: unit, property and end-to-end (cargo nextest), then the doc tests"
-skipped=$(mktemp)
-log=$(mktemp)
-trap 'rm -f "$skipped" "$log"' EXIT
+skipped=$logs/skipped
+log=$logs/tests.log
 # The binary the end-to-end tests run, built once for all their processes.
-cargo build -q -p servoease-cli --bin servoease
 SERVOEASE_BIN="$PWD/target/debug/servoease" SERVOEASE_SKIPPED="$skipped" \
   cargo nextest run --workspace --no-fail-fast 2>&1 | tee "$log"
 cargo test --workspace --doc 2>&1 | tee -a "$log"
@@ -85,10 +131,8 @@ summary=$(awk '
   /^test result:/ { p += $4; f += $6 }
   END { printf "%d passed, %d failed", p, f }' "$log")
 
-step "core for the thumb targets, with and without its features"
-cargo build -p servoease --release --target thumbv6m-none-eabi
-cargo build -p servoease --release --features fixed,defmt --target thumbv6m-none-eabi
-cargo build -p servoease --release --features defmt --target thumbv7em-none-eabihf
+step "Windows: the binary under wine (scripts/windows-macos.sh run)"
+scripts/windows-macos.sh run
 
 step "firmware under QEMU: its output must be the host's, to the last bit"
 # The firmware prints its sample count and end position; compare with the
@@ -122,21 +166,12 @@ for elf in examples/firmware/target/thumbv6m-none-eabi/release/{fixed,small,onbo
   arm-none-eabi-nm "$elf" | grep -c ' [tT] ' | xargs printf "$elf: %s functions, none of them soft-float\n"
 done
 
-step "fuzz targets: built, not run (a decoder change that breaks one is caught)"
-(cd core/fuzz && cargo build -q --bins)
-
-step "Windows and macOS: clippy for both, the Windows binary under wine (scripts/windows-macos.sh)"
-scripts/windows-macos.sh
-
 step "installed like any Rust CLI: cargo install --path host-cli"
 root=$(mktemp -d)
 cargo install -q --locked --debug --path host-cli --root "$root" --target-dir target
 "$root/bin/servoease" --version
 "$root/bin/servoease" completions bash | grep -q "complete -F _servoease"
 rm -rf "$root"
-
-step "cargo doc (warnings denied)"
-RUSTDOCFLAGS="-D warnings" cargo doc --workspace --no-deps --all-features
 
 step "all checks passed"
 echo "tests: $summary"

@@ -10,22 +10,32 @@
 #     in-process simulator; `sim` says it is not available there; `ports`
 #     runs.
 # Needs gcc-mingw-w64-x86-64 and wine64 (scripts/test.sh installs them).
+#   scripts/windows-macos.sh [build|run]   (both, one after the other, by default)
+# `build` uses its own target folder (target/cross), so that scripts/test.sh
+# can run it beside the host's builds; `run` compares with the Linux binary
+# in target/debug.
 set -euo pipefail
 cd "$(dirname "$0")/.."
-
-rustup target add x86_64-pc-windows-gnu x86_64-apple-darwin
-cargo clippy -q -p servoease-cli --target x86_64-apple-darwin -- -D warnings
-cargo clippy -q -p servoease-cli --target x86_64-pc-windows-gnu -- -D warnings
-cargo build -q -p servoease-cli --bin servoease
-cargo build -q -p servoease-cli --bin servoease --target x86_64-pc-windows-gnu
-linux=target/debug/servoease
-windir=target/x86_64-pc-windows-gnu/debug
+what=${1:-all}
+cross=target/cross
+windir=$cross/x86_64-pc-windows-gnu/debug
 exe=$windir/servoease.exe
 
-# Wine 8.0 (Debian 12) has no bcryptprimitives.dll, whose ProcessPrng the
-# Rust standard library imports; a stand-in beside the .exe, for wine only.
-x86_64-w64-mingw32-gcc -shared -O2 -o "$windir/bcryptprimitives.dll" \
-  tests/windows/bcryptprimitives.c tests/windows/bcryptprimitives.def -lbcrypt
+if [ "$what" = build ] || [ "$what" = all ]; then
+  rustup target add x86_64-pc-windows-gnu x86_64-apple-darwin
+  CARGO_TARGET_DIR=$cross cargo clippy -q -p servoease-cli \
+    --target x86_64-apple-darwin --target x86_64-pc-windows-gnu -- -D warnings
+  CARGO_TARGET_DIR=$cross cargo build -q -p servoease-cli --bin servoease --target x86_64-pc-windows-gnu
+  # Wine 8.0 (Debian 12) has no bcryptprimitives.dll, whose ProcessPrng the
+  # Rust standard library imports; a stand-in beside the .exe, for wine only.
+  x86_64-w64-mingw32-gcc -shared -O2 -o "$windir/bcryptprimitives.dll" \
+    tests/windows/bcryptprimitives.c tests/windows/bcryptprimitives.def -lbcrypt
+  echo "windows and macos: clippy clean, servoease.exe built"
+fi
+[ "$what" = run ] || [ "$what" = all ] || exit 0
+
+cargo build -q -p servoease-cli --bin servoease
+linux=target/debug/servoease
 
 export WINEPREFIX="$PWD/target/wine" WINEDEBUG=-all
 wine() { /usr/lib/wine/wine64 "$exe" "$@"; }

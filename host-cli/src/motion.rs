@@ -1,4 +1,4 @@
-//! Motion files in two stages: the serde shapes of [`crate::raw`], then
+//! Motion files in two stages: the serde shapes of [`crate::schema`], then
 //! validated here (rate, controllers, axes) and planned by [`crate::plan`]
 //! one move at a time; every error names the file, line, column and key.
 

@@ -409,7 +409,8 @@ fn sigterm_sighup_and_a_closed_terminal_end_jog_within_a_second_after_its_on_sto
         std::thread::sleep(Duration::from_millis(300));
         let pid = t.pid();
         signal(pid, sig);
-        gone_within(pid, Duration::from_secs(1));
+        let took = gone_within(pid, Duration::from_secs(1));
+        eprintln!("SIG{sig}: gone after {took:?}");
         let (exit, err) = t.exit();
         assert_eq!(exit, code, "SIG{sig}: {err}");
         assert!(err.contains("on quit: off"), "SIG{sig}: {err}");
@@ -440,7 +441,8 @@ fn sigterm_sighup_and_a_closed_terminal_end_jog_within_a_second_after_its_on_sto
     std::thread::sleep(Duration::from_millis(300));
     let pid = t.pid();
     t.close();
-    gone_within(pid, Duration::from_secs(1));
+    let took = gone_within(pid, Duration::from_secs(1));
+    eprintln!("closed terminal: gone after {took:?}");
     let (exit, err) = t.exit();
     assert!(exit == 1 || exit == 129, "exit {exit}: {err}");
     assert!(err.contains("on quit: off"), "{err}");

@@ -39,7 +39,7 @@ pub trait Engine {
     }
 
     /// The same `elapsed + frac/65536` ticks in (clamped to the segment),
-    /// for a motion clock that runs below full pace ([`Message::Pace`]).
+    /// for a motion clock that runs below full pace ([`Message::Pace`](crate::proto::link::Message::Pace)).
     fn positions_at(p: &Self::Plan, elapsed: u32, frac: u16) -> [u32; MAX_OUTPUTS];
 
     /// The pulse for a position word, µs.

@@ -1,20 +1,20 @@
 //! The motion executor a microcontroller runs behind the link
 //! ([`crate::proto::link`]): a queue of segments timed on the MCU's own
 //! clock, evaluated every servo tick, each output driven through a
-//! [`PwmServo`]. The host runs the same executor to know every duty the
+//! [`PwmServo`](crate::PwmServo). The host runs the same executor to know every duty the
 //! MCU will set, bit for bit.
 //!
 //! Time is the MCU's *motion clock*, in ticks: it advances one per
 //! [`Executor::tick`] and stands still while the executor is held, so that
-//! after [`Message::Resume`] every queued segment runs as it would have,
+//! after [`Message::Resume`](crate::proto::link::Message::Resume) every queued segment runs as it would have,
 //! later by the length of the hold. Segments run one after another; a gap
 //! between them holds every output where the last left it, as does a queue
 //! that runs dry. A segment that arrives after its start time is reported
-//! ([`FaultCode::LateSegment`]) and runs on its own schedule, not shifted:
+//! ([`FaultCode::LateSegment`](crate::proto::link::FaultCode::LateSegment)) and runs on its own schedule, not shifted:
 //! its first part is skipped.
 //!
 //! Two numeric paths ([`Engine`]): [`F32Engine`] for a Cortex-M4F and,
-//! with the `fixed` feature, [`FixedEngine`] for a Cortex-M0.
+//! with the `fixed` feature, `FixedEngine` for a Cortex-M0.
 //!
 //! ```
 //! use servoease::onboard::{Executor, F32Engine};

@@ -52,7 +52,7 @@ pub enum Command {
     /// Print the man page (roff; `servoease man | man -l -`), or write one
     /// page per command into a folder.
     Man {
-        /// Write servoease.1 and servoease-<command>.1 into this folder.
+        /// Write servoease.1 and servoease-COMMAND.1 (one per command) into this folder.
         #[arg(long)]
         dir: Option<PathBuf>,
     },
