@@ -52,12 +52,10 @@ for ws in examples/firmware examples/firmware-rp2040 core/fuzz; do
   (cd "$ws" && cargo fmt --check)
 done
 
-# The builds go side by side, each cargo in its own target folder (one
-# cargo holds a folder's lock for its whole run): the host's lints, test
-# binaries, thumb builds of the core and docs; the firmware for both QEMU
-# boards and the RP2040, and the fuzz targets; the Windows and macOS lints
-# and the Windows binary. The tests then run alone, so that nothing else
-# takes the CPU from the clocks they measure.
+# The builds, one after another (run side by side on this two-core
+# machine they took longer in all: BENCHMARKS.md, "The test loop"), then
+# the tests with nothing beside them, so that no build takes the CPU from
+# the clocks they measure.
 host_builds() {
   step "cargo clippy -D warnings: the workspace with every feature, the core with none"
   # The host tool already turns the core's `fixed` on, so the workspace
@@ -93,25 +91,9 @@ cross_builds() {
 
 logs=$(mktemp -d)
 trap 'rm -rf "$logs"' EXIT
-# together FUNCTION...: runs each in the background, its output in a log;
-# then prints each log and fails if any of them failed.
-together() {
-  local pids=() failed=0 i
-  for f in "$@"; do
-    ( set -e; "$f" ) >"$logs/$f.log" 2>&1 &
-    pids+=($!)
-  done
-  for i in "${!pids[@]}"; do
-    local name=${*:i+1:1} status=ok
-    wait "${pids[$i]}" || { status=FAILED; failed=1; }
-    printf '\n--- %s: %s ---\n' "$name" "$status"
-    grep -v '^\s*\(Compiling\|Checking\|Fresh\)' "$logs/$name.log" || true
-  done
-  return $failed
-}
-
-step "builds, side by side: host, firmware, Windows and macOS"
-together host_builds firmware_builds cross_builds
+host_builds
+firmware_builds
+cross_builds
 
 step "tests: unit, property and end-to-end (cargo nextest), then the doc tests"
 skipped=$logs/skipped

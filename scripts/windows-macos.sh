@@ -11,21 +11,19 @@
 #     runs.
 # Needs gcc-mingw-w64-x86-64 and wine64 (scripts/test.sh installs them).
 #   scripts/windows-macos.sh [build|run]   (both, one after the other, by default)
-# `build` uses its own target folder (target/cross), so that scripts/test.sh
-# can run it beside the host's builds; `run` compares with the Linux binary
-# in target/debug.
+# `run` compares with the Linux binary in target/debug.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 what=${1:-all}
-cross=target/cross
+cross=target
 windir=$cross/x86_64-pc-windows-gnu/debug
 exe=$windir/servoease.exe
 
 if [ "$what" = build ] || [ "$what" = all ]; then
   rustup target add x86_64-pc-windows-gnu x86_64-apple-darwin
-  CARGO_TARGET_DIR=$cross cargo clippy -q -p servoease-cli \
-    --target x86_64-apple-darwin --target x86_64-pc-windows-gnu -- -D warnings
-  CARGO_TARGET_DIR=$cross cargo build -q -p servoease-cli --bin servoease --target x86_64-pc-windows-gnu
+  cargo clippy -q -p servoease-cli --target x86_64-apple-darwin --target x86_64-pc-windows-gnu \
+    -- -D warnings
+  cargo build -q -p servoease-cli --bin servoease --target x86_64-pc-windows-gnu
   # Wine 8.0 (Debian 12) has no bcryptprimitives.dll, whose ProcessPrng the
   # Rust standard library imports; a stand-in beside the .exe, for wine only.
   x86_64-w64-mingw32-gcc -shared -O2 -o "$windir/bcryptprimitives.dll" \

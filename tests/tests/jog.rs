@@ -158,14 +158,20 @@ impl Tmux {
 
     /// Waits until `axis` has been sent `value` (it arrived).
     fn wait_sent(&self, axis: &str, value: &str) {
+        self.wait_cell(axis, 3, value);
+    }
+
+    /// Waits until cell `col` of `axis`'s row shows `value` (the screen is
+    /// redrawn after each key, but a loaded machine may take a while).
+    fn wait_cell(&self, axis: &str, col: usize, value: &str) {
         let start = Instant::now();
-        while self.row(axis)[3] != value {
+        while self.row(axis)[col] != value {
             assert!(
                 start.elapsed() < Duration::from_secs(30),
-                "{axis} never sent {value}:\n{}",
+                "{axis}'s cell {col} never showed {value}:\n{}",
                 self.screen()
             );
-            std::thread::sleep(Duration::from_millis(50));
+            std::thread::sleep(Duration::from_millis(20));
         }
     }
 
@@ -227,11 +233,11 @@ fn keys_move_the_servos_smoothly_and_the_calibration_is_saved_with_the_comments(
         ],
     );
     // Both axes at home: pan 1500 µs, tilt (default 1000..2000) 1500.
-    assert_eq!(t.row("pan")[2], "1500");
+    t.wait_cell("pan", 2, "1500");
     // Pan up by two coarse steps (0.5 % of the Maestro's 0..4095 µs is 20
     // µs; coarse ×10) and one fine step: 1920 µs. Call it max.
     t.keys(&["S-Right", "S-Right", "Right"]);
-    assert_eq!(t.row("pan")[2], "1920");
+    t.wait_cell("pan", 2, "1920");
     std::thread::sleep(Duration::from_millis(700));
     t.keys(&["]"]);
     t.wait_for("pan: out_max = 1920");
@@ -314,39 +320,51 @@ fn keys_move_the_servos_smoothly_and_the_calibration_is_saved_with_the_comments(
     }
 }
 
+/// Jog on the simulator with `--on-stop off` in a tmux terminal, the
+/// shell around it first running `prelude`; the simulator's record path.
+fn jog_off(name: &str, prelude: &str) -> (Tmux, PathBuf) {
+    let dir = scratch(name);
+    let file = motion(&dir, "head.toml", FILE);
+    let rec = dir.join("rec.csv");
+    let args = [
+        "jog",
+        file.to_str().unwrap(),
+        "--sim",
+        "--on-stop",
+        "off",
+        "--sim-record",
+        rec.to_str().unwrap(),
+    ];
+    let t = Tmux::start_in(&dir, &args, prelude);
+    t.keys(&["Right"]);
+    std::thread::sleep(Duration::from_millis(300));
+    (t, rec)
+}
+
+/// Its stderr says the on-stop action was `off`, and the simulator's last
+/// target for both channels is 0 (the Maestro's outputs off).
+fn ended_off(err: &str, rec: &Path, how: &str) {
+    assert!(err.contains("on quit: off"), "{how}: {err}");
+    let rec = read_record(rec);
+    assert_eq!(targets(&rec, "0").last(), Some(&0.0), "{how}");
+    assert_eq!(targets(&rec, "1").last(), Some(&0.0), "{how}");
+}
+
 #[test]
 fn ctrl_c_does_the_on_stop_action_and_a_vanished_port_ends_it_like_stream() {
     if !have(&[tmux()]) {
         return;
     }
     // Ctrl-C with --on-stop off: the Maestro's outputs go to 0, exit 130.
-    let dir = scratch("jog-ctrl-c");
-    let file = motion(&dir, "head.toml", FILE);
-    let rec = dir.join("rec.csv");
-    let t = Tmux::start(
-        &dir,
-        &[
-            "jog",
-            file.to_str().unwrap(),
-            "--sim",
-            "--on-stop",
-            "off",
-            "--sim-record",
-            rec.to_str().unwrap(),
-        ],
-    );
-    t.keys(&["Right"]);
-    std::thread::sleep(Duration::from_millis(300));
+    let (t, rec) = jog_off("jog-ctrl-c", "");
     t.keys(&["C-c"]);
     let (code, err) = t.exit();
     assert_eq!(code, 130, "{err}");
-    assert!(err.contains("on quit: off"), "{err}");
-    let rec = read_record(&rec);
-    assert_eq!(targets(&rec, "0").last(), Some(&0.0));
-    assert_eq!(targets(&rec, "1").last(), Some(&0.0));
+    ended_off(&err, &rec, "Ctrl-C");
     // Nothing was saved.
+    let file = rec.with_file_name("head.toml");
     assert_eq!(std::fs::read_to_string(&file).unwrap(), FILE);
-    assert!(!dir.join("head.toml.bak").exists());
+    assert!(!rec.with_file_name("head.toml.bak").exists());
 
     // A port that vanishes: the message and exit code stream gives.
     let dir = scratch("jog-vanish");
@@ -392,64 +410,28 @@ fn sigterm_sighup_and_a_closed_terminal_end_jog_within_a_second_after_its_on_sto
     // kill, and the SSH session or tmux pane closing: each ends jog with
     // its on-stop action (off: the Maestro's outputs to 0) in under 1 s.
     for (sig, code) in [("TERM", 143), ("HUP", 129)] {
-        let dir = scratch(&format!("jog-sig{sig}"));
-        let file = motion(&dir, "head.toml", FILE);
-        let rec = dir.join("rec.csv");
-        let args = [
-            "jog",
-            file.to_str().unwrap(),
-            "--sim",
-            "--on-stop",
-            "off",
-            "--sim-record",
-            rec.to_str().unwrap(),
-        ];
-        let t = Tmux::start(&dir, &args);
-        t.keys(&["Right"]);
-        std::thread::sleep(Duration::from_millis(300));
+        let (t, rec) = jog_off(&format!("jog-sig{sig}"), "");
         let pid = t.pid();
         signal(pid, sig);
         let took = gone_within(pid, Duration::from_secs(1));
         eprintln!("SIG{sig}: gone after {took:?}");
         let (exit, err) = t.exit();
         assert_eq!(exit, code, "SIG{sig}: {err}");
-        assert!(err.contains("on quit: off"), "SIG{sig}: {err}");
-        let rec = read_record(&rec);
-        assert_eq!(targets(&rec, "0").last(), Some(&0.0), "SIG{sig}");
-        assert_eq!(targets(&rec, "1").last(), Some(&0.0), "SIG{sig}");
+        ended_off(&err, &rec, &format!("SIG{sig}"));
     }
     // The terminal itself goes (its tmux server killed). The shell around
     // jog ignores SIGHUP to live on and write the exit code. Jog sees its
     // terminal hang up (exit 1) or, where the kernel also signals its
     // process group, SIGHUP first (129).
-    let dir = scratch("jog-closed");
-    let file = motion(&dir, "head.toml", FILE);
-    let rec = dir.join("rec.csv");
-    let t = Tmux::start_in(
-        &dir,
-        &[
-            "jog",
-            file.to_str().unwrap(),
-            "--sim",
-            "--on-stop",
-            "off",
-            "--sim-record",
-            rec.to_str().unwrap(),
-        ],
-        "trap \"\" HUP;",
-    );
-    std::thread::sleep(Duration::from_millis(300));
+    let (t, rec) = jog_off("jog-closed", "trap \"\" HUP;");
     let pid = t.pid();
     t.close();
     let took = gone_within(pid, Duration::from_secs(1));
     eprintln!("closed terminal: gone after {took:?}");
     let (exit, err) = t.exit();
     assert!(exit == 1 || exit == 129, "exit {exit}: {err}");
-    assert!(err.contains("on quit: off"), "{err}");
     assert_eq!(exit == 1, err.contains("the terminal went away"), "{err}");
-    let rec = read_record(&rec);
-    assert_eq!(targets(&rec, "0").last(), Some(&0.0));
-    assert_eq!(targets(&rec, "1").last(), Some(&0.0));
+    ended_off(&err, &rec, "closed terminal");
 }
 
 #[test]
