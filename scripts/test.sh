@@ -14,6 +14,11 @@ cd "$(dirname "$0")/.."
 # clone is the run that was checked; set PROPTEST_RNG_SEED to another number
 # (or run `cargo test` directly) to explore new inputs.
 export PROPTEST_RNG_SEED="${PROPTEST_RNG_SEED:-20261217}"
+# Debug builds with line tables only (file and line in a backtrace, no
+# variables for a debugger): the test binaries and the Windows binary
+# build and link in less time. Every cargo here sees the same setting, so
+# none rebuilds another's output.
+export CARGO_PROFILE_DEV_DEBUG="${CARGO_PROFILE_DEV_DEBUG:-line-tables-only}"
 
 start=$SECONDS
 step() { printf '\n==> [%3d s] %s\n' $((SECONDS - start)) "$*"; }
@@ -66,10 +71,10 @@ host_builds() {
   step "test binaries, and the servoease binary the end-to-end tests run"
   cargo nextest run --workspace --no-run
   cargo build -p servoease-cli --bin servoease
-  step "core for the thumb targets, with and without its features"
-  cargo build -p servoease --release --target thumbv6m-none-eabi
-  cargo build -p servoease --release --features fixed,defmt --target thumbv6m-none-eabi
-  cargo build -p servoease --release --features defmt --target thumbv7em-none-eabihf
+  step "core for the thumb targets, with and without its features (cargo check: it compiles for no_std)"
+  cargo check -p servoease --release --target thumbv6m-none-eabi
+  cargo check -p servoease --release --features fixed,defmt --target thumbv6m-none-eabi
+  cargo check -p servoease --release --features defmt --target thumbv7em-none-eabihf
   step "cargo doc (warnings denied)"
   RUSTDOCFLAGS="-D warnings" cargo doc --workspace --no-deps --all-features
 }
