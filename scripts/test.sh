@@ -153,6 +153,9 @@ for elf in examples/firmware/target/thumbv6m-none-eabi/release/{fixed,small,onbo
   arm-none-eabi-nm "$elf" | grep -c ' [tT] ' | xargs printf "$elf: %s functions, none of them soft-float\n"
 done
 
+step "the published crates package cleanly (cargo package, servoease and servoease-cli)"
+cargo package -q --workspace --exclude servoease-e2e --no-verify
+
 step "installed like any Rust CLI: cargo install --path host-cli"
 root=$(mktemp -d)
 cargo install -q --locked --debug --path host-cli --root "$root" --target-dir target
