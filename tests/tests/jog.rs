@@ -295,29 +295,62 @@ fn keys_move_the_servos_smoothly_and_the_calibration_is_saved_with_the_comments(
     );
 
     // What the simulated Maestro got: pan went to 1920 µs and tilt to
-    // 1400 µs, and between any two frames never faster than each axis's
-    // speed (pan 180°/s on 1000 µs per 180°: 1000 µs/s; tilt 90°/s on its
-    // default 1000 µs per 90°: the same), give or take the quarter-µs the
-    // values are rounded to and 20 ms of the simulator thread's wake-up in
-    // the receive times. A jump (a move sent at once) is hundreds of µs.
+    // 1400 µs, and from one frame to the next never faster than each
+    // axis's speed (pan 180°/s on 1000 µs per 180°: 1000 µs/s; tilt 90°/s
+    // on its default 1000 µs per 90°: the same).
     let rec = read_record(&rec);
     let (pan, tilt) = (targets(&rec, "0"), targets(&rec, "1"));
     assert_eq!(pan.last(), Some(&1920.0));
     assert_eq!(tilt.last(), Some(&1400.0));
     for (name, ch) in [("pan", "0"), ("tilt", "1")] {
-        let v = timed(&rec, ch);
+        let v = targets(&rec, ch);
         assert!(v.len() > 50, "{name}: {} frames", v.len());
-        for w in v.windows(2) {
-            let ((t0, a), (t1, b)) = (w[0], w[1]);
-            let allowed = 1000.0 * (t1 - t0 + 0.02) + 0.5;
-            assert!(
-                (b - a).abs() <= allowed,
-                "{name}: {a} → {b} µs in {:.1} ms",
-                (t1 - t0) * 1e3
-            );
-        }
-        assert!(v.iter().all(|&(_, x)| x <= 2000.0), "{name}");
+        within_speed(name, &v);
+        assert!(v.iter().all(|&x| x <= 2000.0), "{name}");
     }
+}
+
+/// At most 1000 µs/s (both axes' speed in FILE) for one frame at 100 Hz,
+/// and 1 µs for the rounding of two whole-µs values: a step from one
+/// frame to the next, whatever their receive times say.
+fn within_speed(name: &str, v: &[f64]) {
+    for (k, w) in v.windows(2).enumerate() {
+        assert!(
+            (w[1] - w[0]).abs() <= 1000.0 / 100.0 + 1.0,
+            "{name}: frame {k}: {} → {} µs",
+            w[0],
+            w[1]
+        );
+    }
+}
+
+#[test]
+fn a_stalled_jog_goes_on_from_where_it_was_without_a_step() {
+    if !have(&[tmux()]) {
+        return;
+    }
+    // A 400 µs move (1520 to 1920 µs, 0.4 s at 1000 µs/s), and jog
+    // stopped for 300 ms in the middle of it, as a loaded host stalls it:
+    // the next frame takes the move on by one frame's worth, not by the
+    // 300 ms it missed.
+    let (t, rec) = jog_off("jog-stall", "");
+    t.keys(&["S-Right", "S-Right"]);
+    std::thread::sleep(Duration::from_millis(100));
+    let pid = t.pid();
+    signal(pid, "STOP");
+    std::thread::sleep(Duration::from_millis(300));
+    signal(pid, "CONT");
+    t.wait_sent("pan", "1920");
+    t.keys(&["q"]);
+    let (code, err) = t.exit();
+    assert_eq!(code, 0, "{err}");
+    // The last frame is the on-stop action's (off: 0).
+    let rec = read_record(&rec);
+    let pan = targets(&rec, "0");
+    let (off, moved) = pan.split_last().unwrap();
+    assert_eq!(*off, 0.0);
+    assert_eq!(moved.last(), Some(&1920.0));
+    within_speed("pan", moved);
 }
 
 /// Jog on the simulator with `--on-stop off` in a tmux terminal, the

@@ -212,6 +212,11 @@ pub fn run(
     let mut term = Screen::enter()?;
     let t0 = Instant::now();
     let mut next = t0;
+    // The motion's own clock: one period a frame. A host that stalls
+    // sends the next frame late rather than the motion it missed at once,
+    // so no frame steps further than the axis's limits allow.
+    let dt = 1.0 / rate;
+    let mut clock = 0.0f64;
     let mut saved = None;
     let mut tick = 0u64;
     let mut interrupted = false;
@@ -222,8 +227,8 @@ pub fn run(
         loop {
             let now = Instant::now();
             if now >= next {
-                let t = now.duration_since(t0).as_secs_f64();
-                send_tick(p, &channels, &mut jog, &movers, t, tick_ms, &mut buf)?;
+                send_tick(p, &channels, &mut jog, &movers, clock, tick_ms, &mut buf)?;
+                clock += dt;
                 if jog.torque || !jog.can_switch_torque {
                     send(&mut port, &buf, frames)?;
                     frames += 1;
@@ -289,7 +294,7 @@ pub fn run(
                     KeyCode::Char(c) => Key::Char(c),
                     _ => continue,
                 };
-                let t = t0.elapsed().as_secs_f64();
+                let t = clock;
                 match jog.key(key) {
                     Action::None => {}
                     Action::Retarget(k) => {
@@ -345,15 +350,16 @@ pub fn run(
                 }
             }
             OnStop::Home => {
-                let t = t0.elapsed().as_secs_f64();
+                let t = clock;
                 for (m, a) in movers.iter_mut().zip(&mut jog.axes) {
                     a.target = a.controller(a.home).clamp(limits.0, limits.1);
                     m.retarget(t, f64::from(a.target));
                 }
                 let mut next = Instant::now();
                 loop {
-                    let t = t0.elapsed().as_secs_f64();
+                    let t = clock;
                     send_tick(p, &channels, &mut jog, &movers, t, tick_ms, &mut buf)?;
+                    clock += dt;
                     send(&mut port, &buf, frames)?;
                     frames += 1;
                     if movers.iter().all(|m| m.done(t)) {
