@@ -19,6 +19,14 @@ export PROPTEST_RNG_SEED="${PROPTEST_RNG_SEED:-20261217}"
 # build and link in less time. Every cargo here sees the same setting, so
 # none rebuilds another's output.
 export CARGO_PROFILE_DEV_DEBUG="${CARGO_PROFILE_DEV_DEBUG:-line-tables-only}"
+# The firmware's release builds without debug info: nothing here reads it
+# (the symbols nm and QEMU need stay), and LTO with it takes longer.
+export CARGO_PROFILE_RELEASE_DEBUG="${CARGO_PROFILE_RELEASE_DEBUG:-false}"
+# A first build (a fresh clone) has nothing for incremental compilation to
+# reuse, and writing its caches costs time; later runs keep it on.
+if [ ! -d target/debug ] && [ -z "${CARGO_INCREMENTAL:-}" ]; then
+  export CARGO_INCREMENTAL=0
+fi
 
 start=$SECONDS
 step() { printf '\n==> [%3d s] %s\n' $((SECONDS - start)) "$*"; }
@@ -72,9 +80,9 @@ host_builds() {
   cargo nextest run --workspace --no-run
   cargo build -p servoease-cli --bin servoease
   step "core for the thumb targets, with and without its features (cargo check: it compiles for no_std)"
-  cargo check -p servoease --release --target thumbv6m-none-eabi
+  # Without `fixed` on both (the firmware builds compile it with `fixed`).
+  cargo check -p servoease --release --features defmt --target thumbv6m-none-eabi --target thumbv7em-none-eabihf
   cargo check -p servoease --release --features fixed,defmt --target thumbv6m-none-eabi
-  cargo check -p servoease --release --features defmt --target thumbv7em-none-eabihf
   step "cargo doc (warnings denied)"
   RUSTDOCFLAGS="-D warnings" cargo doc --workspace --no-deps --all-features
 }
@@ -122,26 +130,30 @@ step "Windows: the binary under wine (scripts/windows-macos.sh run)"
 scripts/windows-macos.sh run
 
 step "firmware under QEMU: its output must be the host's, to the last bit"
-# The firmware prints its sample count and end position; compare with the
-# plan the host computes for the same move.
+# Four firmwares, two at a time (each QEMU on one core; each output is
+# checked against the host's, not timed). The first two print the sample
+# count and end position of a move, to equal the host's plan of it; the
+# fixed-point one two lines, the move evaluated on the MCU and the plans
+# build.rs made on this host and wrote in as integers; the size goal's
+# firmware (one kind of move, the table lookup and one codec) one.
 want=$(cargo run -q -p servoease --example firmware_expect)
-out=$(cd examples/firmware && timeout 60 cargo run -q --release 2>&1 | tail -n 1)
-echo "Cortex-M4 (MPS2-AN386): $out"
-[ "$out" = "$want" ] || { echo "firmware said '$out', host expects '$want'" >&2; exit 1; }
-out=$(cd examples/firmware && timeout 60 cargo run -q --release --target thumbv6m-none-eabi 2>&1 | tail -n 1)
-echo "Cortex-M0 (micro:bit, f32 in soft float): $out"
-[ "$out" = "$want" ] || { echo "Cortex-M0 firmware said '$out', host expects '$want'" >&2; exit 1; }
-# Fixed point on the M0: two lines, the move evaluated on the MCU and the
-# plans build.rs made on this host and wrote into the firmware as
-# integers; then the size goal's firmware (one kind of move, the table
-# lookup and one codec).
 expect=$(cargo run -q -p servoease --features fixed --example fixed_expect)
-out=$(cd examples/firmware && timeout 60 cargo run -q --release --target thumbv6m-none-eabi --bin fixed 2>&1 | tail -n 2)
-echo "Cortex-M0, fixed point: $out"
-[ "$out" = "$(echo "$expect" | head -n 2)" ] || { echo "fixed firmware said '$out', host expects '$expect'" >&2; exit 1; }
-out=$(cd examples/firmware && timeout 60 cargo run -q --release --target thumbv6m-none-eabi --bin small 2>&1 | tail -n 1)
-echo "Cortex-M0, small: $out"
-[ "$out" = "$(echo "$expect" | tail -n 1)" ] || { echo "small firmware said '$out', host expects '$expect'" >&2; exit 1; }
+# on_qemu NAME LINES EXPECTED CARGO-RUN-ARGS…: runs one and compares.
+on_qemu() {
+  local name=$1 lines=$2 expected=$3 out
+  shift 3
+  out=$(cd examples/firmware && timeout 60 cargo run -q --release "$@" 2>&1 | tail -n "$lines")
+  echo "$name: $out"
+  [ "$out" = "$expected" ] || { echo "$name said '$out', the host expects '$expected'" >&2; return 1; }
+}
+on_qemu "Cortex-M4 (MPS2-AN386)" 1 "$want" &
+m4=$!
+on_qemu "Cortex-M0 (micro:bit, f32 in soft float)" 1 "$want" --target thumbv6m-none-eabi
+wait $m4
+on_qemu "Cortex-M0, fixed point" 2 "$(echo "$expect" | head -n 2)" --target thumbv6m-none-eabi --bin fixed &
+fixed=$!
+on_qemu "Cortex-M0, small" 1 "$(echo "$expect" | tail -n 1)" --target thumbv6m-none-eabi --bin small
+wait $fixed
 
 step "no soft-float routine in the fixed-point firmwares (nm)"
 for elf in examples/firmware/target/thumbv6m-none-eabi/release/{fixed,small,onboard}; do

@@ -41,39 +41,59 @@ fail() { echo "windows: $*" >&2; exit 1; }
 out=$(mktemp -d)
 trap 'rm -rf "$out"' EXIT
 
-# same ARGS…: the Windows binary prints what the Linux one prints, byte for
-# byte; returns 1 (skipped) where Linux prints nothing (the link has no
-# frames to print). Outputs past 20 MB (the hour-long example at its own
-# rate) are compared once a second instead.
+# same TAG ARGS…: the Windows binary prints what the Linux one prints, byte
+# for byte (TAG names the comparison's scratch files); returns 1 (skipped)
+# where Linux prints nothing (the link has no frames to print). Outputs past
+# 20 MB (the hour-long example at its own rate) are compared once a second
+# instead.
 same() {
-  local args=("$@")
-  "$linux" "${args[@]}" 2>/dev/null | head -c 20000001 >"$out/linux" || true
-  [ -s "$out/linux" ] || return 1
-  if [ "$(stat -c %s "$out/linux")" -gt 20000000 ]; then
+  local tag=$1
+  shift
+  local args=("$@") o="$out/$tag"
+  "$linux" "${args[@]}" 2>/dev/null | head -c 20000001 >"$o.linux" || true
+  [ -s "$o.linux" ] || return 1
+  if [ "$(stat -c %s "$o.linux")" -gt 20000000 ]; then
     args+=(--rate 1)
-    "$linux" "${args[@]}" >"$out/linux" 2>/dev/null
+    "$linux" "${args[@]}" >"$o.linux" 2>/dev/null
   fi
-  wine "${args[@]}" >"$out/windows" 2>"$out/windows.err" \
-    || fail "${args[*]} failed: $(cat "$out/windows.err")"
-  cmp -s "$out/linux" "$out/windows" \
-    || fail "${args[*]} differs from Linux's: $(cmp "$out/linux" "$out/windows")"
+  wine "${args[@]}" >"$o.windows" 2>"$o.windows.err" \
+    || fail "${args[*]} failed: $(cat "$o.windows.err")"
+  cmp -s "$o.linux" "$o.windows" \
+    || fail "${args[*]} differs from Linux's: $(cmp "$o.linux" "$o.windows")"
+  rm -f "$o.linux" "$o.windows" "$o.windows.err"
 }
 
-plans=0
-dry=0
-for f in examples/motions/*.toml; do
+# Every example in CSV, JSON and as the frames each controller would get;
+# two examples at a time (wine's start-up is most of the time, on one core
+# each). Each comparison that ran leaves a line in $out/compared.
+example() {
+  local f=$1 n
+  n=$(basename "$f" .toml)
   for format in csv json; do
-    same plan "$f" --format "$format" && plans=$((plans + 1))
+    if same "$n.$format" plan "$f" --format "$format"; then echo plan >>"$out/compared"; fi
   done
-  # The frames each controller would get.
-  same stream "$f" --dry-run && dry=$((dry + 1))
+  if same "$n.dry" stream "$f" --dry-run; then echo dry >>"$out/compared"; fi
+}
+# The README's first command, beside the comparisons: it streams in real
+# time (12.5 s) and mostly waits.
+wine stream examples/motions/pan-tilt.toml --sim -q >"$out/stream" 2>&1 &
+streaming=$!
+: >"$out/compared"
+pids=()
+for f in examples/motions/*.toml; do
+  example "$f" &
+  pids+=($!)
+  [ ${#pids[@]} -lt 2 ] || { wait "${pids[0]}" || exit 1; pids=("${pids[@]:1}"); }
 done
+for p in "${pids[@]}"; do wait "$p" || exit 1; done
+plans=$(grep -c '^plan$' "$out/compared" || true)
+dry=$(grep -c '^dry$' "$out/compared" || true)
 [ "$plans" -ge 10 ] && [ "$dry" -ge 5 ] || fail "only $plans plans and $dry dry runs compared"
 echo "windows: the same bytes as on Linux for $plans example plans and $dry stream --dry-run"
 
 frames=$(($("$linux" plan examples/motions/pan-tilt.toml | wc -l) - 1))
-wine stream examples/motions/pan-tilt.toml --sim -q >"$out/stream" 2>&1 \
-  || fail "stream --sim failed: $(cat "$out/stream")"
+wait "$streaming" || fail "stream --sim failed: $(cat "$out/stream")"
+
 grep -q "sent $frames of $frames frames" "$out/stream" \
   || fail "stream --sim did not send all $frames frames: $(cat "$out/stream")"
 grep -q "simulated maestro in this process" "$out/stream" \
