@@ -81,8 +81,9 @@ host_builds() {
   cargo build -p servoease-cli --bin servoease
   step "core for the thumb targets, with and without its features (cargo check: it compiles for no_std)"
   # Without `fixed` on both (the firmware builds compile it with `fixed`).
-  cargo check -p servoease --release --features defmt --target thumbv6m-none-eabi --target thumbv7em-none-eabihf
-  cargo check -p servoease --release --features fixed,defmt --target thumbv6m-none-eabi
+  # Dev profile: the proc macros (defmt's) are then the ones clippy built.
+  cargo check -p servoease --features defmt --target thumbv6m-none-eabi --target thumbv7em-none-eabihf
+  cargo check -p servoease --features fixed,defmt --target thumbv6m-none-eabi
   step "cargo doc (warnings denied)"
   RUSTDOCFLAGS="-D warnings" cargo doc --workspace --no-deps --all-features
 }

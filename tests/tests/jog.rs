@@ -98,11 +98,15 @@ impl Tmux {
 
     /// The jog process's ID.
     fn pid(&self) -> u32 {
-        std::fs::read_to_string(self.dir.join("pid"))
-            .unwrap()
-            .trim()
-            .parse()
-            .unwrap()
+        let start = Instant::now();
+        loop {
+            let pid = std::fs::read_to_string(self.dir.join("pid"));
+            if let Some(pid) = pid.ok().and_then(|p| p.trim().parse().ok()) {
+                return pid;
+            }
+            assert!(start.elapsed() < Duration::from_secs(30), "no pid");
+            std::thread::sleep(Duration::from_millis(10));
+        }
     }
 
     /// Closes the terminal: the tmux server and its pseudo-terminal go.
@@ -179,9 +183,11 @@ impl Tmux {
     fn exit(&self) -> (i32, String) {
         let start = Instant::now();
         loop {
-            if let Ok(code) = std::fs::read_to_string(self.dir.join("exit")) {
+            // The shell creates the file before it writes the code.
+            let code = std::fs::read_to_string(self.dir.join("exit"));
+            if let Some(code) = code.ok().and_then(|c| c.trim().parse().ok()) {
                 let err = std::fs::read_to_string(self.dir.join("stderr")).unwrap();
-                return (code.trim().parse().unwrap(), err);
+                return (code, err);
             }
             assert!(
                 start.elapsed() < Duration::from_secs(30),
