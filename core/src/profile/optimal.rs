@@ -408,6 +408,22 @@ impl<F: Float> TimeOptimal<F> {
     }
 }
 
+impl<F: Float> phases::Phased<F> for TimeOptimal<F> {
+    type Piece = Phase<F>;
+    fn pieces(&self) -> &[Phase<F>] {
+        &self.phases
+    }
+    fn ctx(&self) -> AccelShape {
+        self.shape
+    }
+    fn total(&self) -> F {
+        self.duration
+    }
+    fn rest(&self) -> F {
+        self.end
+    }
+}
+
 impl<F: Float> Profile<F> for TimeOptimal<F> {
     type Output = Sample<F>;
 
@@ -416,6 +432,6 @@ impl<F: Float> Profile<F> for TimeOptimal<F> {
     }
 
     fn eval(&self, t: F) -> Sample<F> {
-        phases::eval(&self.phases, self.shape, self.duration, self.end, t)
+        phases::eval(self, t)
     }
 }

@@ -19,26 +19,37 @@ pub(crate) trait Phase<F: Float> {
     fn sample(&self, tau: F, ctx: Self::Ctx) -> Sample<F>;
 }
 
-/// The sample at `t` of a move made of `phases` that lasts `duration` and
-/// rests at `end` after it: `t` clamped to the move, the phase it falls
-/// in (the last one for the final instant) evaluated at its own time.
-pub(crate) fn eval<F: Float, P: Phase<F>>(
-    phases: &[P],
-    ctx: P::Ctx,
-    duration: F,
-    end: F,
-    t: F,
-) -> Sample<F> {
-    let t = clamp_time(t, duration);
-    if t >= duration {
-        return Sample::at_rest(end);
+/// A move made of phases back to back: its phases, what they share, how
+/// long it lasts and where it rests after.
+pub(crate) trait Phased<F: Float> {
+    /// One of its phases.
+    type Piece: Phase<F>;
+    /// Its phases, in order.
+    fn pieces(&self) -> &[Self::Piece];
+    /// What every phase shares.
+    fn ctx(&self) -> <Self::Piece as Phase<F>>::Ctx;
+    /// Its length in seconds.
+    fn total(&self) -> F;
+    /// Where it rests after its end.
+    fn rest(&self) -> F;
+}
+
+/// The sample of `m` at `t`: `t` clamped to the move, the phase it falls
+/// in (the last one for the final instant) evaluated at its own time, at
+/// rest at its end after it. Each field of `m` is read where it is used.
+#[inline]
+pub(crate) fn eval<F: Float, M: Phased<F>>(m: &M, t: F) -> Sample<F> {
+    let t = clamp_time(t, m.total());
+    if t >= m.total() {
+        return Sample::at_rest(m.rest());
     }
+    let phases = m.pieces();
     match phases
         .iter()
         .find(|p| t < p.start() + p.length())
         .or(phases.last())
     {
-        Some(p) => p.sample(t - p.start(), ctx),
-        None => Sample::at_rest(end),
+        Some(p) => p.sample(t - p.start(), m.ctx()),
+        None => Sample::at_rest(m.rest()),
     }
 }

@@ -373,6 +373,20 @@ impl<F: Float> SCurve<F> {
     }
 }
 
+impl<F: Float> phases::Phased<F> for SCurve<F> {
+    type Piece = JerkPhase<F>;
+    fn pieces(&self) -> &[JerkPhase<F>] {
+        &self.phases
+    }
+    fn ctx(&self) {}
+    fn total(&self) -> F {
+        self.duration
+    }
+    fn rest(&self) -> F {
+        self.end
+    }
+}
+
 impl<F: Float> Profile<F> for SCurve<F> {
     type Output = Sample<F>;
 
@@ -381,7 +395,7 @@ impl<F: Float> Profile<F> for SCurve<F> {
     }
 
     fn eval(&self, t: F) -> Sample<F> {
-        phases::eval(&self.phases, (), self.duration, self.end, t)
+        phases::eval(self, t)
     }
 }
 
