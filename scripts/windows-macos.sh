@@ -15,8 +15,7 @@
 set -euo pipefail
 cd "$(dirname "$0")/.."
 what=${1:-all}
-cross=target
-windir=$cross/x86_64-pc-windows-gnu/debug
+windir=target/x86_64-pc-windows-gnu/debug
 exe=$windir/servoease.exe
 
 if [ "$what" = build ] || [ "$what" = all ]; then

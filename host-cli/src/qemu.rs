@@ -57,7 +57,7 @@ pub struct Qemu {
 /// # Errors
 /// Neither names a folder with the firmware's `Cargo.toml`: the message
 /// says what `--qemu` needs.
-pub fn firmware_dir() -> Result<PathBuf> {
+fn firmware_dir() -> Result<PathBuf> {
     let has_crate = |d: &std::path::Path| d.join("Cargo.toml").is_file();
     if let Some(d) = std::env::var_os("SERVOEASE_FIRMWARE_DIR").map(PathBuf::from) {
         return if has_crate(&d) {

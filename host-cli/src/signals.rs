@@ -52,14 +52,6 @@ impl Stops {
         Ok(stops)
     }
 
-    /// A counter of its own, for tests and for code that stops itself.
-    pub fn none() -> Self {
-        Stops {
-            count: Arc::new(AtomicU32::new(0)),
-            last: Arc::new(AtomicI32::new(0)),
-        }
-    }
-
     /// The counter the stream and jog read every frame.
     pub fn counter(&self) -> &Arc<AtomicU32> {
         &self.count

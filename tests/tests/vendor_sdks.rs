@@ -37,8 +37,8 @@ fn python() -> Option<PathBuf> {
     have(&[(
         made,
         Needs {
-            what: "the vendors' Python SDKs in target/sdk-venv",
-            install: "scripts/sdk-venv.sh (python3 -m venv, then pip from PyPI)",
+            what: "the vendors' Python SDKs in target/sdk-venv".into(),
+            install: "scripts/sdk-venv.sh (python3 -m venv, then pip from PyPI)".into(),
         },
     )])
     .then_some(py)

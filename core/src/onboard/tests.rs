@@ -1,5 +1,9 @@
 //! The executor against closed forms and the link's bytes: timing to the
 //! tick, every message's effect, faults, pace, the endpoint's acks.
+//!
+//! Compiled only for `cargo test` (`#[cfg(test)] mod tests;`), where the
+//! crate links `std` and may unwrap; the library itself stays `no_std`
+//! and panic-free.
 
 use super::*;
 use crate::proto::Decoder as _;

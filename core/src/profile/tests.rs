@@ -1,4 +1,8 @@
 //! The profiles against closed forms, and the suite every profile runs.
+//!
+//! Compiled only for `cargo test` (`#[cfg(test)] mod tests;`), where the
+//! crate links `std` and may unwrap; the library itself stays `no_std`
+//! and panic-free.
 
 use super::*;
 use crate::testing::diff;

@@ -1,5 +1,9 @@
 //! Quaternions against closed forms: rotations of known axes and angles,
 //! slerp at its ends and middle, the double/bisect construction.
+//!
+//! Compiled only for `cargo test` (`#[cfg(test)] mod tests;`), where the
+//! crate links `std` and may unwrap; the library itself stays `no_std`
+//! and panic-free.
 
 use super::*;
 use crate::ease::Linear;

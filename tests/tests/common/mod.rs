@@ -455,9 +455,9 @@ pub fn crc16_dynamixel(data: &[u8]) -> u16 {
 /// A tool a test needs, and how to get it.
 pub struct Needs {
     /// What is missing, in a few words.
-    pub what: &'static str,
+    pub what: String,
     /// The command that installs it.
-    pub install: &'static str,
+    pub install: String,
 }
 
 /// Whether `needs` are met; for the first that is not, the test is
@@ -510,29 +510,25 @@ pub fn qemu() -> (bool, Needs) {
     (
         runs("qemu-system-arm", &["--version"]),
         Needs {
-            what: "qemu-system-arm",
-            install: "apt-get install qemu-system-arm",
+            what: "qemu-system-arm".into(),
+            install: "apt-get install qemu-system-arm".into(),
         },
     )
 }
 
 /// The Rust standard library for a thumb target, to build the firmware.
-pub fn thumb_target(target: &'static str) -> (bool, Needs) {
+pub fn thumb_target(target: &str) -> (bool, Needs) {
     let sysroot = Command::new(std::env::var_os("RUSTC").unwrap_or_else(|| "rustc".into()))
         .args(["--print", "sysroot"])
         .output()
         .ok()
         .map(|o| String::from_utf8_lossy(&o.stdout).trim().to_string());
     let have = sysroot.is_some_and(|s| Path::new(&s).join("lib/rustlib").join(target).is_dir());
-    let install = match target {
-        "thumbv6m-none-eabi" => "rustup target add thumbv6m-none-eabi",
-        _ => "rustup target add thumbv7em-none-eabihf",
-    };
     (
         have,
         Needs {
-            what: target,
-            install,
+            what: target.into(),
+            install: format!("rustup target add {target}"),
         },
     )
 }
@@ -542,8 +538,8 @@ pub fn tmux() -> (bool, Needs) {
     (
         runs("tmux", &["-V"]),
         Needs {
-            what: "tmux",
-            install: "apt-get install tmux",
+            what: "tmux".into(),
+            install: "apt-get install tmux".into(),
         },
     )
 }
@@ -553,8 +549,8 @@ pub fn font() -> (bool, Needs) {
     (
         servoease_cli::plot::register_font().is_ok(),
         Needs {
-            what: "a system font for PNG plots",
-            install: "apt-get install fonts-dejavu-core",
+            what: "a system font for PNG plots".into(),
+            install: "apt-get install fonts-dejavu-core".into(),
         },
     )
 }

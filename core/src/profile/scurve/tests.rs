@@ -1,5 +1,9 @@
 //! S-curves against ruckig's output and closed forms: durations, limits
 //! never exceeded, every state reached exactly.
+//!
+//! Compiled only for `cargo test` (`#[cfg(test)] mod tests;`), where the
+//! crate links `std` and may unwrap; the library itself stays `no_std`
+//! and panic-free.
 
 use super::*;
 use std::vec::Vec as StdVec;

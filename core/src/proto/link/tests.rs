@@ -1,5 +1,9 @@
 //! The link's blocks and messages against Klipper's CRC, their
 //! documented lengths, and damage on the line.
+//!
+//! Compiled only for `cargo test` (`#[cfg(test)] mod tests;`), where the
+//! crate links `std` and may unwrap; the library itself stays `no_std`
+//! and panic-free.
 
 use super::*;
 use crate::proto::CodecError;
