@@ -28,6 +28,7 @@ pub mod quat;
 pub mod servo;
 pub mod smooth;
 pub mod terrain;
+pub mod track;
 mod vector;
 
 #[cfg(test)]

@@ -26,7 +26,7 @@ use heapless::Vec;
 mod eased;
 mod optimal;
 mod phases;
-mod scurve;
+pub(crate) mod scurve;
 mod sync;
 mod timeline;
 pub use eased::*;

@@ -29,7 +29,7 @@ impl<F: Float> phases::Phase<F> for JerkPhase<F> {
 }
 
 impl<F: Float> JerkPhase<F> {
-    fn eval(&self, tau: F) -> Sample<F> {
+    pub(crate) fn eval(&self, tau: F) -> Sample<F> {
         let (a, j) = (self.a0, self.jerk);
         let half = F::HALF * tau;
         let third = F::ONE / F::from_f64(3.0);
@@ -41,7 +41,7 @@ impl<F: Float> JerkPhase<F> {
     }
 }
 
-mod solve;
+pub(crate) mod solve;
 
 use solve::*;
 

@@ -7,14 +7,14 @@ use crate::Float;
 
 /// Up to three constant-jerk pieces `(duration, jerk)`: a speed change, a
 /// cruise and a speed change, each of at most three.
-pub(super) type Pieces<F> = [(F, F); 3];
+pub(crate) type Pieces<F> = [(F, F); 3];
 
 /// The time-optimal change from velocity `v0` and acceleration `a0` to
 /// velocity `v1` at zero acceleration, with `|a| ≤ amax` and `|jerk| ≤ j`:
 /// jerk towards the peak acceleration, hold it if it reaches `amax`, jerk
 /// back to zero. The direction is that of `v1` against the velocity at
 /// which `a0` alone, jerked to zero, would leave the axis.
-pub(super) fn speed_change<F: Float>(v0: F, a0: F, v1: F, amax: F, j: F) -> Pieces<F> {
+pub(crate) fn speed_change<F: Float>(v0: F, a0: F, v1: F, amax: F, j: F) -> Pieces<F> {
     let v_stop = v0 + a0 * a0.abs() / (F::TWO * j);
     // Mirror a slow-down into a speed-up.
     let s = if v1 >= v_stop { F::ONE } else { -F::ONE };
@@ -282,7 +282,7 @@ pub(super) fn rest_to_rest_pieces<F: Float>(d: F, v: F, a: F, j: F) -> [(F, F); 
 /// method (inverse quadratic or secant steps where they make progress,
 /// bisection where they do not), until `|g| ≤ tol` or the bracket is a few
 /// ulps wide.
-pub(super) fn root<F: Float>(
+pub(crate) fn root<F: Float>(
     (mut a, mut fa): (F, F),
     (mut b, mut fb): (F, F),
     tol: F,

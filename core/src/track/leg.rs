@@ -1,0 +1,378 @@
+//! One axis, one leg: the time-optimal motion from a state `(p0, v0, a0)`
+//! to a target `(pf, vf)` at zero acceleration, and the motion of a given
+//! duration (for synchronization).
+//!
+//! Every such motion is a speed change from `(v0, a0)` to a peak velocity
+//! `vp` at zero acceleration, a cruise at `vp` for `tc ≥ 0`, and a speed
+//! change from `vp` to `vf`. Each speed change is the time-optimal one
+//! ([`speed_change`]: jerk at the limit towards the peak acceleration,
+//! hold at the acceleration limit if it gets there, jerk back to zero),
+//! so one number, `vp`, describes the whole family, cruise or none. This
+//! is the family of ruckig's profiles (Berscheid and Kröger, *Jerk-limited
+//! Real-time Trajectory Generation with Arbitrary Target States*, RSS
+//! 2021): their UDDU and UDUD shapes are the two orders of `v_stop`, `vp`
+//! and `vf`, and their seven phases are our two speed changes of three and
+//! the cruise. Without a jerk limit a speed change is one phase of
+//! constant acceleration (ruckig's second-order profiles).
+//!
+//! - The fastest motion has no cruise (`tc = 0`, the distance `D(vp)` of
+//!   the two speed changes equals the distance to go: a root in `vp`), or
+//!   cruises at a velocity limit. [`Leg::fastest`] lists them all, fastest
+//!   first, since a position bound may rule out the first.
+//! - Given a duration `T`, the motion that takes exactly `T` has the
+//!   cruise `tc = T − T(vp)` and `D(vp) + vp·tc` equal to the distance to
+//!   go: a root in `vp` of `τ(vp) = T`, where `τ(vp) = T(vp) + (d −
+//!   D(vp)) / vp` over the `vp` whose cruise is not negative. Those `vp`
+//!   form intervals ([`Leg::spans`]); the durations an interval reaches
+//!   run from the smaller of its ends' `τ` to the larger (to infinity for
+//!   the interval that ends at `vp = 0`, the slowest motions). A duration
+//!   none reaches is blocked (ruckig's blocked intervals).
+
+use crate::Float;
+use crate::profile::scurve::solve::{Pieces, root, speed_change};
+use heapless::Vec;
+
+/// The limits one leg is planned under (validated by the tracker).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(crate) struct Bounds<F> {
+    pub(crate) vel: F,
+    pub(crate) acc: F,
+    /// `None`: no jerk limit, speed changes at constant acceleration.
+    pub(crate) jerk: Option<F>,
+}
+
+impl<F: Float> Bounds<F> {
+    /// The velocity at which the acceleration `a0`, ramped to zero as fast
+    /// as the jerk limit allows, leaves an axis moving at `v0`.
+    pub(crate) fn v_stop(&self, v0: F, a0: F) -> F {
+        match self.jerk {
+            Some(j) => v0 + a0 * a0.abs() / (F::TWO * j),
+            None => v0,
+        }
+    }
+
+    /// The time-optimal speed change from `(v0, a0)` to `v1` at zero
+    /// acceleration: `(duration, jerk)` pieces, or with no jerk limit one
+    /// piece `(duration, acceleration)`.
+    pub(crate) fn pulse(&self, v0: F, a0: F, v1: F) -> Pieces<F> {
+        match self.jerk {
+            Some(j) => speed_change(v0, a0, v1, self.acc, j),
+            None => {
+                let dv = v1 - v0;
+                [
+                    (dv.abs() / self.acc, dv.signum0() * self.acc),
+                    (F::ZERO, F::ZERO),
+                    (F::ZERO, F::ZERO),
+                ]
+            }
+        }
+    }
+
+    /// Where `pieces` take `(p, v, a)`, and in how long.
+    pub(crate) fn advance(
+        &self,
+        (mut p, mut v, mut a): (F, F, F),
+        pieces: &Pieces<F>,
+    ) -> (F, F, F, F) {
+        let sixth = F::ONE / F::from_f64(6.0);
+        let mut t = F::ZERO;
+        for &(d, x) in pieces {
+            if self.jerk.is_some() {
+                p += d * (v + d * (F::HALF * a + d * x * sixth));
+                v += d * (a + F::HALF * d * x);
+                a += d * x;
+            } else {
+                p += d * (v + F::HALF * d * x);
+                v += d * x;
+            }
+            t += d;
+        }
+        (p, v, a, t)
+    }
+}
+
+/// One leg of one axis: from `(p0, v0, a0)` to `(pf, vf)`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(crate) struct Leg<F> {
+    pub(crate) p0: F,
+    pub(crate) v0: F,
+    pub(crate) a0: F,
+    pub(crate) pf: F,
+    pub(crate) vf: F,
+    pub(crate) b: Bounds<F>,
+}
+
+/// A motion of the family: peak velocity, cruise, and its duration.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(crate) struct Choice<F> {
+    pub(crate) vp: F,
+    pub(crate) tc: F,
+    pub(crate) duration: F,
+}
+
+/// An interval of peak velocities whose cruise is not negative, and the
+/// durations it reaches (`hi` is `None` when it runs to `vp = 0`).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(crate) struct Span<F> {
+    pub(crate) from: F,
+    pub(crate) to: F,
+    pub(crate) lo: F,
+    pub(crate) hi: Option<F>,
+}
+
+/// Breakpoints of `D(vp)`, roots, candidates: small fixed capacities.
+const POINTS: usize = 48;
+
+impl<F: Float> Leg<F> {
+    fn dist(&self) -> F {
+        self.pf - self.p0
+    }
+
+    /// `(D(vp), T(vp))`: distance and duration of the two speed changes
+    /// through `vp` without a cruise.
+    pub(crate) fn shape(&self, vp: F) -> (F, F) {
+        let b = &self.b;
+        let up = b.pulse(self.v0, self.a0, vp);
+        let (p1, _, _, t1) = b.advance((F::ZERO, self.v0, self.a0), &up);
+        let down = b.pulse(vp, F::ZERO, self.vf);
+        let (p2, _, _, t2) = b.advance((p1, vp, F::ZERO), &down);
+        (p2, t1 + t2)
+    }
+
+    fn g(&self, vp: F) -> F {
+        self.shape(vp).0 - self.dist()
+    }
+
+    /// The duration of the motion through `vp` with the cruise that makes
+    /// up the distance (`None` if that cruise would be negative).
+    fn tau(&self, vp: F) -> Option<F> {
+        let (d, t) = self.shape(vp);
+        let rest = self.dist() - d;
+        // At a root, rounding leaves a hair of distance either way.
+        let hair =
+            F::from_f64(64.0) * F::EPSILON * (self.p0.abs() + self.pf.abs() + d.abs() + F::ONE);
+        if rest.abs() <= hair {
+            return Some(t);
+        }
+        if vp == F::ZERO {
+            return None;
+        }
+        let tc = rest / vp;
+        (tc >= F::ZERO).then_some(t + tc)
+    }
+
+    /// Where the pieces of `D(vp)` change form, within `[-vel, vel]`, in
+    /// order, with 0 among them.
+    fn breakpoints(&self) -> Vec<F, POINTS> {
+        let b = &self.b;
+        let vmax = b.vel;
+        let mut out: Vec<F, POINTS> = Vec::new();
+        let vs = b.v_stop(self.v0, self.a0);
+        let mut raw: Vec<F, 12> = Vec::new();
+        let _ = raw.extend_from_slice(&[-vmax, vmax, F::ZERO, vs, self.vf]);
+        if let Some(j) = b.jerk {
+            let a2 = b.acc * b.acc;
+            let half_a0 = F::HALF * self.a0 * self.a0;
+            let _ = raw.extend_from_slice(&[
+                self.v0 + (a2 - half_a0) / j,
+                self.v0 + (half_a0 - a2) / j,
+                self.vf + a2 / j,
+                self.vf - a2 / j,
+            ]);
+        }
+        for x in raw {
+            if x.is_finite() && x >= -vmax && x <= vmax {
+                let _ = out.push(x);
+            }
+        }
+        sort_unique(&mut out);
+        out
+    }
+
+    /// Every motion without a cruise (the roots of `D(vp) = d`), with those
+    /// cruising at either velocity limit: fastest first.
+    pub(crate) fn fastest(&self) -> Vec<Choice<F>, 16> {
+        let mut out: Vec<Choice<F>, 16> = Vec::new();
+        for vp in self.roots() {
+            let (_, t) = self.shape(vp);
+            let _ = out.push(Choice {
+                vp,
+                tc: F::ZERO,
+                duration: t,
+            });
+        }
+        for vp in [self.b.vel, -self.b.vel] {
+            let (d, t) = self.shape(vp);
+            let tc = (self.dist() - d) / vp;
+            if tc > F::ZERO {
+                let _ = out.push(Choice {
+                    vp,
+                    tc,
+                    duration: t + tc,
+                });
+            }
+        }
+        out.sort_unstable_by(|a, b| {
+            a.duration
+                .partial_cmp(&b.duration)
+                .unwrap_or(core::cmp::Ordering::Equal)
+        });
+        out
+    }
+
+    /// The roots of `D(vp) = d` in `[-vel, vel]`: `g` is sampled between
+    /// its breakpoints (four pieces each) and every change of sign is
+    /// refined by Brent's method.
+    pub(crate) fn roots(&self) -> Vec<F, 16> {
+        let mut grid: Vec<F, POINTS> = Vec::new();
+        let points = self.breakpoints();
+        for w in points.windows(2) {
+            let &[a, b] = w else { continue };
+            for k in 0..4 {
+                let _ = grid.push(a + (b - a) * F::from_u32(k) / F::from_f64(4.0));
+            }
+        }
+        if let Some(&last) = points.last() {
+            let _ = grid.push(last);
+        }
+        let mut out: Vec<F, 16> = Vec::new();
+        let mut prev: Option<(F, F)> = None;
+        for x in grid {
+            let gx = self.g(x);
+            if gx == F::ZERO {
+                if out.last() != Some(&x) {
+                    let _ = out.push(x);
+                }
+            } else if let Some((px, pg)) = prev
+                && pg != F::ZERO
+                && (pg < F::ZERO) != (gx < F::ZERO)
+            {
+                let r = root((px, pg), (x, gx), F::ZERO, |v| self.g(v));
+                let _ = out.push(r);
+            }
+            prev = Some((x, gx));
+        }
+        out
+    }
+
+    /// The intervals of `vp` whose cruise is not negative, and the
+    /// durations each reaches.
+    pub(crate) fn spans(&self) -> Vec<Span<F>, 16> {
+        let vmax = self.b.vel;
+        let mut cuts: Vec<F, 24> = Vec::new();
+        let _ = cuts.extend_from_slice(&[-vmax, F::ZERO, vmax]);
+        for r in self.roots() {
+            let _ = cuts.push(r);
+        }
+        sort_unique(&mut cuts);
+        let mut out: Vec<Span<F>, 16> = Vec::new();
+        for w in cuts.windows(2) {
+            let &[l, r] = w else { continue };
+            if self.tau(F::HALF * (l + r)).is_none() {
+                continue;
+            }
+            let ends = [l, r].map(|x| if x == F::ZERO { None } else { self.tau(x) });
+            let (lo, hi) = match ends {
+                [Some(a), Some(b)] => (a.min(b), Some(a.max(b))),
+                [Some(a), None] | [None, Some(a)] => (a, None),
+                [None, None] => continue,
+            };
+            // A root between two valid intervals joins them.
+            if let Some(last) = out.last_mut()
+                && last.to == l
+                && l != F::ZERO
+            {
+                last.to = r;
+                last.lo = last.lo.min(lo);
+                last.hi = match (last.hi, hi) {
+                    (Some(a), Some(b)) => Some(a.max(b)),
+                    _ => None,
+                };
+                continue;
+            }
+            let _ = out.push(Span {
+                from: l,
+                to: r,
+                lo,
+                hi,
+            });
+        }
+        out
+    }
+
+    /// The motion that takes exactly `duration`, if one does.
+    pub(crate) fn with_duration(&self, duration: F, spans: &[Span<F>]) -> Option<Choice<F>> {
+        let tol = F::from_f64(1e-12) * duration.max(F::ONE);
+        for s in spans {
+            if duration < s.lo - tol || s.hi.is_some_and(|h| duration > h + tol) {
+                continue;
+            }
+            let f = |vp: F| self.tau(vp).map_or(F::from_f64(1e30), |t| t - duration);
+            // The end at vp = 0 is approached from inside.
+            let end = |x: F, other: F| {
+                if x == F::ZERO {
+                    let mut y = other * F::from_f64(1e-3);
+                    for _ in 0..40 {
+                        if f(y) > F::ZERO {
+                            break;
+                        }
+                        y *= F::from_f64(1e-3);
+                    }
+                    y
+                } else {
+                    x
+                }
+            };
+            let a = end(s.from, s.to);
+            let b = end(s.to, s.from);
+            let (fa, fb) = (f(a), f(b));
+            let vp = if fa.abs() <= tol {
+                a
+            } else if fb.abs() <= tol {
+                b
+            } else if (fa < F::ZERO) != (fb < F::ZERO) {
+                root((a, fa), (b, fb), F::ZERO, f)
+            } else {
+                continue;
+            };
+            let (d, t) = self.shape(vp);
+            let tc = if vp == F::ZERO {
+                F::ZERO
+            } else {
+                ((self.dist() - d) / vp).max(F::ZERO)
+            };
+            // A bracket end taken near vp = 0 may miss: only a motion of
+            // the duration asked for will do.
+            if (t + tc - duration).abs() > F::from_f64(1e-9) * duration.max(F::ONE) {
+                continue;
+            }
+            return Some(Choice {
+                vp,
+                tc,
+                duration: t + tc,
+            });
+        }
+        None
+    }
+}
+
+/// Sorts and drops repeats (insertion sort: the lists are short and `F`
+/// is only `PartialOrd`).
+fn sort_unique<F: Float, const N: usize>(v: &mut Vec<F, N>) {
+    let s = v.as_mut_slice();
+    for i in 1..s.len() {
+        for k in (1..=i).rev() {
+            match (s.get(k - 1), s.get(k)) {
+                (Some(a), Some(b)) if a > b => s.swap(k - 1, k),
+                _ => break,
+            }
+        }
+    }
+    let mut out: Vec<F, N> = Vec::new();
+    for &x in s.iter() {
+        if out.last() != Some(&x) {
+            let _ = out.push(x);
+        }
+    }
+    *v = out;
+}

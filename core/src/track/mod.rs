@@ -1,0 +1,494 @@
+//! Motion from a live source: an online tracker that moves every axis, tick
+//! by tick, the fastest way the limits allow from where it is to the
+//! latest target.
+//!
+//! A [`Tracker`] holds each axis's state (position, velocity,
+//! acceleration) and limits ([`AxisLimits`]). A new [`Target`] (positions,
+//! and optionally velocities) can be set at any tick; the next
+//! [`Tracker::step`] replans from the state at that tick, so the motion
+//! never jumps in position, velocity or acceleration, whatever the target
+//! stream does. Each motion is the time-optimal one under the velocity,
+//! acceleration and jerk limits: the trajectory ruckig's online generator
+//! (Berscheid and Kröger, RSS 2021; the Community version, 0.19) computes
+//! for the same input, synchronized as [`Sync`] says. See `leg.rs` for the
+//! family of profiles and why it is ruckig's.
+//!
+//! Unlike ruckig's Community version, the tracker keeps every setpoint
+//! inside each axis's `[min, max]`:
+//! - a target outside is clamped to the bound (counted in
+//!   [`Tracker::clamped`]), a target velocity to `max_velocity`;
+//! - a target velocity that would carry the axis past a bound when it
+//!   stops after the via point is lowered to the fastest that stops at the
+//!   bound (counted too);
+//! - where the time-optimal motion would overshoot a bound (moving fast
+//!   towards it), the tracker takes the fastest of the other motions that
+//!   stays inside, or else stops as fast as it may and then moves.
+//!
+//! A target with a nonzero velocity is a via point: if no newer target has
+//! come when the axis reaches it, the axis stops as fast as the limits
+//! allow: where the time-optimal speed change from `(p, v, 0)` to rest
+//! ends. With a jerk limit that is `p + v·(|v|/a + a/j)/2` when the stop
+//! reaches the acceleration limit (`|v|·j ≥ a²`), `p + v·sqrt(|v|/j)` when
+//! not; without one, `p + v·|v|/(2a)`.
+//!
+//! ```
+//! use servoease::track::{AxisLimits, Sync, Target, Tracker};
+//! use servoease::{Limits, Profile, SCurve};
+//! // Two axes, 100 Hz: pan ±90° at 180°/s, 720°/s², 5000°/s³; tilt the same.
+//! let lim = AxisLimits::new(-90.0_f64, 90.0, 180.0, 720.0, Some(5000.0))?;
+//! let mut tr = Tracker::new([lim; 2], 100.0, Sync::Time, [0.0, 0.0])?;
+//! tr.set_target(&Target::at([45.0, -10.0]))?;
+//! let mut ticks = 0;
+//! while !tr.is_settled() {
+//!     let s = tr.step();
+//!     assert!(s.iter().all(|a| a.vel.abs() <= 180.0 + 1e-9));
+//!     ticks += 1;
+//! }
+//! assert_eq!(tr.state()[0].pos, 45.0);
+//! assert_eq!(tr.state()[1].pos, -10.0);
+//! // Both axes arrive together, when the pan axis's fastest move (the
+//! // S-curve from rest to rest) does.
+//! let pan = SCurve::rest_to_rest(0.0_f64, 45.0, Limits::new(180.0, 720.0)?, 5000.0)?;
+//! assert_eq!(ticks, (pan.duration() * 100.0).ceil() as i32);
+//! # Ok::<(), servoease::Error>(())
+//! ```
+
+use crate::error::{finite, positive_limit};
+use crate::{Error, Float, Sample};
+
+mod leg;
+mod motion;
+
+use leg::{Bounds, Leg};
+use motion::Motion;
+
+/// The limits of one tracked axis.
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct AxisLimits<F> {
+    min: F,
+    max: F,
+    bounds: Bounds<F>,
+}
+
+impl<F: Float> AxisLimits<F> {
+    /// Position bounds `[min, max]`, `max_velocity` (units/s),
+    /// `max_acceleration` (units/s², both ways) and, if given,
+    /// `max_jerk` (units/s³; `None`: the acceleration may jump, as in a
+    /// trapezoid).
+    ///
+    /// # Errors
+    /// [`Error::NotFinite`]; [`Error::NonPositiveLimit`] for a limit that
+    /// is zero or negative; [`Error::ParametersOutOfOrder`] if `min >
+    /// max`.
+    pub fn new(
+        min: F,
+        max: F,
+        max_velocity: F,
+        max_acceleration: F,
+        max_jerk: Option<F>,
+    ) -> Result<Self, Error> {
+        let (min, max) = (finite(min)?, finite(max)?);
+        if min > max {
+            return Err(Error::ParametersOutOfOrder);
+        }
+        let jerk = match max_jerk {
+            Some(j) => Some(positive_limit(j)?),
+            None => None,
+        };
+        Ok(AxisLimits {
+            min,
+            max,
+            bounds: Bounds {
+                vel: positive_limit(max_velocity)?,
+                acc: positive_limit(max_acceleration)?,
+                jerk,
+            },
+        })
+    }
+
+    /// The lower position bound.
+    pub fn min(&self) -> F {
+        self.min
+    }
+    /// The upper position bound.
+    pub fn max(&self) -> F {
+        self.max
+    }
+    /// The velocity limit.
+    pub fn max_velocity(&self) -> F {
+        self.bounds.vel
+    }
+    /// The acceleration limit.
+    pub fn max_acceleration(&self) -> F {
+        self.bounds.acc
+    }
+    /// The jerk limit, if any.
+    pub fn max_jerk(&self) -> Option<F> {
+        self.bounds.jerk
+    }
+}
+
+/// How the axes of a tracker arrive at a target.
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum Sync {
+    /// Every axis arrives at the same time, that of the slowest (ruckig's
+    /// `Synchronization::Time`).
+    #[default]
+    Time,
+    /// As `Time`, and where the axes' distances, velocities and
+    /// accelerations are all in proportion, along a straight line in joint
+    /// space (ruckig's `Synchronization::Phase`); otherwise as `Time`.
+    Phase,
+    /// Each axis on its own, as fast as it can (ruckig's
+    /// `Synchronization::None`).
+    None,
+}
+
+/// A target for every axis: positions, and the velocity to pass them with
+/// (zero: arrive at rest).
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Target<F, const N: usize> {
+    /// Positions, in axis units.
+    pub position: [F; N],
+    /// Velocities at the positions, in units/s.
+    pub velocity: [F; N],
+}
+
+impl<F: Float, const N: usize> Target<F, N> {
+    /// Arrive at `position`, at rest.
+    pub fn at(position: [F; N]) -> Self {
+        Target {
+            position,
+            velocity: [F::ZERO; N],
+        }
+    }
+
+    /// Pass `position` at `velocity`.
+    pub fn passing(position: [F; N], velocity: [F; N]) -> Self {
+        Target { position, velocity }
+    }
+}
+
+/// An online trajectory generator for `N` axes, stepped at a fixed rate.
+///
+/// See the [module docs](self) for what it computes; the numbers are
+/// checked against ruckig's in the crate's tests (3000 state-to-state
+/// moves and online runs, tick by tick).
+#[derive(Debug, Clone)]
+pub struct Tracker<F, const N: usize> {
+    limits: [AxisLimits<F>; N],
+    sync: Sync,
+    dt: F,
+    state: [Sample<F>; N],
+    motions: [Motion<F>; N],
+    time: F,
+    target: Target<F, N>,
+    pending: bool,
+    clamped: u32,
+}
+
+impl<F: Float, const N: usize> Tracker<F, N> {
+    /// A tracker stepped at `rate_hz`, at rest at `start`.
+    ///
+    /// # Errors
+    /// [`Error::NonPositiveLimit`] / [`Error::NotFinite`] for a bad rate or
+    /// start; [`Error::OutOfRange`] for a start outside an axis's bounds.
+    pub fn new(
+        limits: [AxisLimits<F>; N],
+        rate_hz: F,
+        sync: Sync,
+        start: [F; N],
+    ) -> Result<Self, Error> {
+        let rate = positive_limit(rate_hz)?;
+        for (l, &p) in limits.iter().zip(&start) {
+            if finite(p)? < l.min || p > l.max {
+                return Err(Error::OutOfRange);
+            }
+        }
+        Ok(Tracker {
+            limits,
+            sync,
+            dt: F::ONE / rate,
+            state: start.map(Sample::at_rest),
+            motions: start.map(Motion::rest),
+            time: F::ZERO,
+            target: Target::at(start),
+            pending: false,
+            clamped: 0,
+        })
+    }
+
+    /// The state every axis is in after the last step.
+    pub fn state(&self) -> &[Sample<F>; N] {
+        &self.state
+    }
+
+    /// The target the axes are moving to (after clamping).
+    pub fn target(&self) -> &Target<F, N> {
+        &self.target
+    }
+
+    /// The axes' limits.
+    pub fn limits(&self) -> &[AxisLimits<F>; N] {
+        &self.limits
+    }
+
+    /// The tick period in seconds.
+    pub fn period(&self) -> F {
+        self.dt
+    }
+
+    /// How many target positions or velocities were clamped so far: one
+    /// per axis of a target outside the bounds or the velocity limit, or
+    /// with a velocity that would have carried the axis past a bound.
+    pub fn clamped(&self) -> u32 {
+        self.clamped
+    }
+
+    /// Sets a new target: the next [`Tracker::step`] replans towards it
+    /// from the state it is in then.
+    ///
+    /// # Errors
+    /// [`Error::NotFinite`] for a NaN or infinite position or velocity;
+    /// nothing changes then.
+    pub fn set_target(&mut self, target: &Target<F, N>) -> Result<(), Error> {
+        for (&p, &v) in target.position.iter().zip(&target.velocity) {
+            finite(p)?;
+            finite(v)?;
+        }
+        let mut t = *target;
+        let axes = t.position.iter_mut().zip(t.velocity.iter_mut());
+        for ((p, v), l) in axes.zip(&self.limits) {
+            let p2 = p.clamp(l.min, l.max);
+            let mut v2 = v.clamp(-l.bounds.vel, l.bounds.vel);
+            if p2 != *p {
+                // At a bound, only a velocity away from it stays inside.
+                v2 = F::ZERO;
+            }
+            v2 = room_to_stop(&l.bounds, p2, v2, l.min, l.max);
+            if p2 != *p || v2 != *v {
+                self.clamped = self.clamped.saturating_add(1);
+            }
+            (*p, *v) = (p2, v2);
+        }
+        self.target = t;
+        self.pending = true;
+        Ok(())
+    }
+
+    /// `true` once every axis rests at the target (nothing left to do).
+    pub fn is_settled(&self) -> bool {
+        !self.pending && self.motions.iter().all(|m| self.time >= m.total())
+    }
+
+    /// Advances one tick (replanning first if a target was set since the
+    /// last step) and returns the new state.
+    pub fn step(&mut self) -> &[Sample<F>; N] {
+        if self.pending {
+            self.pending = false;
+            self.replan();
+            self.time = F::ZERO;
+        }
+        self.time += self.dt;
+        for (s, m) in self.state.iter_mut().zip(self.motions.iter_mut()) {
+            *s = m.eval(self.time);
+        }
+        &self.state
+    }
+
+    /// Each axis's leg from its state to its target.
+    fn legs(&self) -> [Leg<F>; N] {
+        let mut legs = self.state.map(|s| Leg {
+            p0: s.pos,
+            v0: s.vel,
+            a0: s.acc,
+            pf: s.pos,
+            vf: F::ZERO,
+            b: Bounds {
+                vel: F::ONE,
+                acc: F::ONE,
+                jerk: None,
+            },
+        });
+        let targets = self.target.position.iter().zip(&self.target.velocity);
+        for ((leg, (&p, &v)), l) in legs.iter_mut().zip(targets).zip(&self.limits) {
+            (leg.pf, leg.vf, leg.b) = (p, v, l.bounds);
+        }
+        legs
+    }
+
+    /// The fastest motion of `leg` that stays inside `l`'s bounds.
+    fn fastest_inside(leg: &Leg<F>, l: &AxisLimits<F>) -> Motion<F> {
+        for c in leg.fastest() {
+            let m = Motion::of(leg, &c);
+            if inside(&m, l) {
+                return m;
+            }
+        }
+        Motion::stop_then_go(leg)
+    }
+
+    fn replan(&mut self) {
+        let legs = self.legs();
+        let mut fastest = self.state.map(|s| Motion::rest(s.pos));
+        for ((m, leg), l) in fastest.iter_mut().zip(&legs).zip(&self.limits) {
+            *m = Self::fastest_inside(leg, l);
+        }
+        if self.sync == Sync::None {
+            self.motions = fastest;
+            return;
+        }
+        if self.sync == Sync::Phase
+            && let Some(m) = self.phase(&legs, &fastest)
+        {
+            self.motions = m;
+            return;
+        }
+        let moving =
+            |l: &Leg<F>| !(l.p0 == l.pf && l.v0 == F::ZERO && l.a0 == F::ZERO && l.vf == F::ZERO);
+        // The earliest time every axis can arrive at: the slowest axis's
+        // fastest, moved past any duration an axis cannot take.
+        let spans = legs.each_ref().map(|l| l.spans());
+        let mut t = F::ZERO;
+        for (m, leg) in fastest.iter().zip(&legs) {
+            if moving(leg) {
+                t = t.max(m.arrive);
+            }
+        }
+        for _ in 0..=N {
+            let mut moved = false;
+            for (sp, leg) in spans.iter().zip(&legs) {
+                if !moving(leg) {
+                    continue;
+                }
+                let ok = sp.iter().any(|s| t >= s.lo && s.hi.is_none_or(|h| t <= h));
+                let next = sp.iter().map(|s| s.lo).filter(|&lo| lo > t).reduce(F::min);
+                if !ok && let Some(next) = next {
+                    t = next;
+                    moved = true;
+                }
+            }
+            if !moved {
+                break;
+            }
+        }
+        let mut out = fastest;
+        for (((m, leg), sp), l) in out.iter_mut().zip(&legs).zip(&spans).zip(&self.limits) {
+            if !moving(leg) || m.arrive == t {
+                continue;
+            }
+            if let Some(c) = leg.with_duration(t, sp) {
+                let synced = Motion::of(leg, &c);
+                if inside(&synced, l) {
+                    *m = synced;
+                }
+            }
+        }
+        self.motions = out;
+    }
+
+    /// Phase synchronization: if every axis's distance, velocity,
+    /// acceleration and target velocity are one vector's multiples (to
+    /// within a machine epsilon, absolute: ruckig's test), the slowest
+    /// axis's motion scaled onto the others, if it keeps within their
+    /// limits and bounds.
+    fn phase(&self, legs: &[Leg<F>; N], fastest: &[Motion<F>; N]) -> Option<[Motion<F>; N]> {
+        let vec = |l: &Leg<F>| [l.pf - l.p0, l.v0, l.a0, l.vf];
+        let eps = F::EPSILON;
+        // The lead: the axis that arrives last on its own (the first of
+        // equals).
+        let mut lead: Option<(&Leg<F>, &Motion<F>, &AxisLimits<F>)> = None;
+        for ((leg, m), l) in legs.iter().zip(fastest).zip(&self.limits) {
+            if lead.is_none_or(|(_, lm, _)| m.arrive > lm.arrive) {
+                lead = Some((leg, m, l));
+            }
+        }
+        let (lead_leg, lead_motion, lead_limits) = lead?;
+        // The vector to scale by: the first axis's first component that
+        // is not zero, in the order distance, velocity, acceleration,
+        // target velocity.
+        let (c, base) = (0..4).find_map(|c| {
+            legs.iter()
+                .map(vec)
+                .find(|w| w.get(c).is_some_and(|x| x.abs() > eps))
+                .map(|w| (c, w))
+        })?;
+        let pick = |w: [F; 4]| w.get(c).copied().unwrap_or(F::ZERO);
+        let scale = pick(base);
+        let ratio = base.map(|x| x / scale);
+        let w_lead = pick(vec(lead_leg));
+        if w_lead == F::ZERO {
+            return None;
+        }
+        let mut out = legs.each_ref().map(|l| Motion::rest(l.p0));
+        for ((m, leg), l) in out.iter_mut().zip(legs).zip(&self.limits) {
+            let w = vec(leg);
+            let wc = pick(w);
+            if w.iter()
+                .zip(&ratio)
+                .any(|(&x, &r)| (x - r * wc).abs() > eps)
+            {
+                return None;
+            }
+            let f = wc / w_lead;
+            let scaled = lead_motion.scaled(lead_leg.p0, leg.p0, f);
+            let (b, lb) = (&l.bounds, &lead_limits.bounds);
+            let fits = |x: F, lim: F| x <= lim * (F::ONE + F::from_f64(1e-12));
+            let fit = fits(f.abs() * lb.vel, b.vel)
+                && fits(f.abs() * lb.acc, b.acc)
+                && match (b.jerk, lb.jerk) {
+                    (Some(j), Some(lj)) => fits(f.abs() * lj, j),
+                    (None, None) => true,
+                    _ => false,
+                };
+            if !fit || !inside(&scaled, l) {
+                return None;
+            }
+            *m = scaled;
+        }
+        Some(out)
+    }
+}
+
+/// Whether `m` keeps inside `l`'s bounds (to rounding).
+fn inside<F: Float>(m: &Motion<F>, l: &AxisLimits<F>) -> bool {
+    let (lo, hi) = m.extent();
+    let tol = F::from_f64(1e-9) * (F::ONE + l.max.abs().max(l.min.abs()));
+    lo >= l.min - tol && hi <= l.max + tol
+}
+
+/// The target velocity `v` at `p`, lowered (if need be) so that the
+/// fastest stop after passing `p` ends inside `[min, max]`.
+fn room_to_stop<F: Float>(b: &Bounds<F>, p: F, v: F, min: F, max: F) -> F {
+    if v == F::ZERO {
+        return v;
+    }
+    let room = if v > F::ZERO { max - p } else { p - min };
+    let stop = |v: F| {
+        let (d, _, _, _) = b.advance((F::ZERO, v, F::ZERO), &b.pulse(v, F::ZERO, F::ZERO));
+        d.abs()
+    };
+    if stop(v) <= room {
+        return v;
+    }
+    if room <= F::ZERO {
+        return F::ZERO;
+    }
+    // The stopping distance grows with the speed: bisect for the bound.
+    let (mut lo, mut hi) = (F::ZERO, v.abs());
+    for _ in 0..(F::MANTISSA_DIGITS + 8) {
+        let mid = F::HALF * (lo + hi);
+        if stop(mid) <= room {
+            lo = mid;
+        } else {
+            hi = mid;
+        }
+    }
+    lo * v.signum0()
+}
+
+#[cfg(test)]
+mod tests;

@@ -1,0 +1,407 @@
+//! Test-only: the tracker against ruckig's tables (scripts/tracker-reference.py),
+//! closed forms, and random target streams.
+
+use super::leg::Leg;
+use super::motion::Motion;
+use super::*;
+use proptest::prelude::*;
+
+const MOVES: &str = include_str!("../../testdata/track-ruckig.csv");
+const ONLINE: &str = include_str!("../../testdata/track-online-ruckig.csv");
+
+fn num(s: &str) -> f64 {
+    if s == "inf" {
+        f64::INFINITY
+    } else {
+        s.parse().unwrap()
+    }
+}
+
+fn limits(v: f64, a: f64, j: f64) -> AxisLimits<f64> {
+    AxisLimits::new(-1e6, 1e6, v, a, j.is_finite().then_some(j)).unwrap()
+}
+
+fn sync_of(s: &str) -> Sync {
+    match s {
+        "time" => Sync::Time,
+        "phase" => Sync::Phase,
+        _ => Sync::None,
+    }
+}
+
+fn rel(a: f64, b: f64, scale: f64) -> f64 {
+    (a - b).abs() / scale.max(1.0)
+}
+
+/// One state-to-state move of the table: a tracker set in the state, one
+/// replan, and the motions it planned.
+struct Case {
+    sync: Sync,
+    n: usize,
+    axes: [[f64; 8]; 3],
+    duration: f64,
+    positions: [[f64; 3]; 3],
+}
+
+fn cases() -> impl Iterator<Item = Case> {
+    MOVES.lines().filter(|l| !l.starts_with('#')).map(|l| {
+        let f: std::vec::Vec<&str> = l.split(' ').collect();
+        let n: usize = f[1].parse().unwrap();
+        let mut axes = [[0.0; 8]; 3];
+        for k in 0..n {
+            for i in 0..8 {
+                axes[k][i] = num(f[2 + 8 * k + i]);
+            }
+        }
+        let duration = num(f[2 + 8 * n]);
+        let mut positions = [[0.0; 3]; 3];
+        for k in 0..n {
+            for (i, p) in f[3 + 8 * n + k].split(';').enumerate() {
+                positions[k][i] = num(p);
+            }
+        }
+        Case {
+            sync: sync_of(f[0]),
+            n,
+            axes,
+            duration,
+            positions,
+        }
+    })
+}
+
+/// Plans a case on a tracker of `N` axes: the motions and when the last
+/// axis arrives.
+fn plan<const N: usize>(c: &Case) -> [Motion<f64>; N] {
+    let lim: [AxisLimits<f64>; N] = core::array::from_fn(|k| {
+        let a = c.axes[k];
+        limits(a[5], a[6], a[7])
+    });
+    let start: [f64; N] = core::array::from_fn(|k| c.axes[k][0]);
+    let mut tr = Tracker::new(lim, 1000.0, c.sync, start).unwrap();
+    for k in 0..N {
+        let a = c.axes[k];
+        tr.state[k] = Sample::new(a[0], a[1], a[2]);
+    }
+    let pos: [f64; N] = core::array::from_fn(|k| c.axes[k][3]);
+    let vel: [f64; N] = core::array::from_fn(|k| c.axes[k][4]);
+    tr.set_target(&Target::passing(pos, vel)).unwrap();
+    tr.replan();
+    tr.motions
+}
+
+#[allow(clippy::needless_range_loop)]
+fn check_case<const N: usize>(c: &Case, worst: &mut (f64, f64)) -> bool {
+    let mut m = plan::<N>(c);
+    let arrive = m.iter().map(|m| m.arrive).fold(0.0, f64::max);
+    let ed = rel(arrive, c.duration, c.duration);
+    worst.0 = worst.0.max(ed);
+    let mut ok = ed < 1e-9;
+    for k in 0..N {
+        for i in 0..3 {
+            let t = c.duration * (i + 1) as f64 / 4.0;
+            // Past its arrival ruckig coasts on at the target velocity;
+            // the tracker stops (by design): compare with the coast.
+            let a = c.axes[k];
+            let p = if t > m[k].arrive {
+                a[3] + a[4] * (t - m[k].arrive)
+            } else {
+                m[k].eval(t).pos
+            };
+            let want = c.positions[k][i];
+            let e = rel(p, want, want.abs());
+            worst.1 = worst.1.max(e);
+            ok &= e < 1e-9;
+        }
+    }
+    ok
+}
+
+#[test]
+fn state_to_state_moves_equal_ruckig() {
+    let (mut total, mut bad) = (0, std::vec::Vec::new());
+    let mut worst = (0.0, 0.0);
+    let mut per = [(0, 0); 3];
+    for (row, c) in cases().enumerate() {
+        let ok = if c.n == 1 {
+            check_case::<1>(&c, &mut worst)
+        } else {
+            check_case::<3>(&c, &mut worst)
+        };
+        total += 1;
+        let s = if c.n == 1 {
+            0
+        } else {
+            1 + (c.sync != Sync::Time) as usize
+        };
+        per[s].0 += 1;
+        if !ok {
+            per[s].1 += 1;
+            bad.push(row + 2);
+        }
+    }
+    assert!(total >= 3000 + 900, "{total} cases");
+    // Known gap (CHANGELOG, issue 24's note): ruckig's UDUD profiles whose
+    // acceleration does not come back to zero between the two speed
+    // changes are not in the family yet (22 single-axis moves, 0.7 %, and
+    // the 3-axis moves they lead), and for second-order axes ruckig's
+    // synchronized profile of a non-limiting axis is another of the many
+    // of that duration. Any further difference fails.
+    assert!(
+        per[0].1 <= 22 && per[1].1 <= 8 && per[2].1 <= 18,
+        "{} of {total} differ from ruckig (one axis, time, phase/none: {per:?}); worst duration {:.1e}, position {:.1e}; lines {:?}",
+        bad.len(),
+        worst.0,
+        worst.1,
+        &bad[..bad.len().min(20)]
+    );
+}
+
+#[test]
+fn online_runs_equal_ruckig_tick_by_tick() {
+    let mut lines = ONLINE.lines().filter(|l| !l.starts_with('#')).peekable();
+    let mut runs = 0;
+    let mut off = std::vec::Vec::new();
+    while let Some(head) = lines.next() {
+        let f: std::vec::Vec<&str> = head.split(' ').collect();
+        assert_eq!(f[0], "run");
+        let (sync, rate, n) = (sync_of(f[1]), num(f[2]), f[3].parse::<usize>().unwrap());
+        let mut lim = [limits(1.0, 1.0, 1.0); 3];
+        for l in lim.iter_mut().take(n) {
+            let g: std::vec::Vec<f64> = lines.next().unwrap().split(' ').skip(1).map(num).collect();
+            *l = limits(g[0], g[1], g[2]);
+        }
+        let start: std::vec::Vec<f64> = lines.next().unwrap().split(' ').skip(1).map(num).collect();
+        let mut run = std::vec::Vec::new();
+        while let Some(l) = lines.next_if(|l| !l.starts_with("run")) {
+            run.push(l);
+        }
+        let worst = match n {
+            1 => online::<1>(sync, rate, &lim, &start, &run),
+            2 => online::<2>(sync, rate, &lim, &start, &run),
+            _ => online::<3>(sync, rate, &lim, &start, &run),
+        };
+        if worst >= 1e-9 {
+            off.push(std::format!(
+                "run {runs} ({sync:?}, {n} axes): off by {worst:.2e}"
+            ));
+        }
+        runs += 1;
+    }
+    assert!(runs >= 10);
+    // The two runs that differ meet the profiles of the known gap above.
+    assert!(
+        off.len() <= 2,
+        "{} of {runs} runs differ: {off:#?}",
+        off.len()
+    );
+}
+
+fn online<const N: usize>(
+    sync: Sync,
+    rate: f64,
+    lim: &[AxisLimits<f64>; 3],
+    start: &[f64],
+    run: &[&str],
+) -> f64 {
+    let lim: [AxisLimits<f64>; N] = core::array::from_fn(|k| lim[k]);
+    let start: [f64; N] = core::array::from_fn(|k| start[k]);
+    let mut tr = Tracker::new(lim, rate, sync, start).unwrap();
+    let mut worst: f64 = 0.0;
+    for l in run {
+        let f: std::vec::Vec<&str> = l.split(' ').collect();
+        let g: std::vec::Vec<f64> = f[2..].iter().map(|x| num(x)).collect();
+        if f[0] == "target" {
+            let p: [f64; N] = core::array::from_fn(|k| g[k]);
+            let v: [f64; N] = core::array::from_fn(|k| g[N + k]);
+            tr.set_target(&Target::passing(p, v)).unwrap();
+        } else {
+            let s = tr.step();
+            for k in 0..N {
+                worst = worst.max(rel(s[k].pos, g[k], g[k].abs()));
+            }
+        }
+    }
+    worst
+}
+
+#[test]
+fn a_via_point_stops_where_the_docs_say() {
+    // Jerk-limited: 2/s with a = 4, j = 20: |v|·j = 40 ≥ a² = 16, so the
+    // stop holds the acceleration limit: p + v·(|v|/a + a/j)/2.
+    let lim = AxisLimits::new(-100.0, 100.0, 3.0, 4.0, Some(20.0)).unwrap();
+    let mut tr = Tracker::new([lim], 100.0, Sync::Time, [0.0]).unwrap();
+    tr.set_target(&Target::passing([1.0], [2.0])).unwrap();
+    while !tr.is_settled() {
+        tr.step();
+    }
+    let want = 1.0 + 2.0 * (2.0 / 4.0 + 4.0 / 20.0) / 2.0;
+    assert!(
+        (tr.state()[0].pos - want).abs() < 1e-12,
+        "{}",
+        tr.state()[0].pos
+    );
+    // Without a jerk limit: p + v·|v|/(2a).
+    let lim = AxisLimits::new(-100.0, 100.0, 3.0, 4.0, None).unwrap();
+    let mut tr = Tracker::new([lim], 100.0, Sync::Time, [0.0]).unwrap();
+    tr.set_target(&Target::passing([1.0], [-2.0])).unwrap();
+    while !tr.is_settled() {
+        tr.step();
+    }
+    assert!((tr.state()[0].pos - (1.0 - 4.0 / 8.0)).abs() < 1e-12);
+}
+
+#[test]
+fn a_rest_to_rest_move_takes_the_closed_form_time() {
+    // 1 unit at 1/s, 2/s², 5/s³: d/v + v/a + a/j = 1.9 s (as SCurve's).
+    let leg = Leg {
+        p0: 0.0,
+        v0: 0.0,
+        a0: 0.0,
+        pf: 1.0,
+        vf: 0.0,
+        b: limits(1.0, 2.0, 5.0).bounds,
+    };
+    let best = leg.fastest()[0];
+    assert!((best.duration - 1.9).abs() < 1e-12, "{best:?}");
+}
+
+#[test]
+fn targets_beyond_the_bounds_are_clamped_and_counted() {
+    let lim = AxisLimits::new(-1.0, 1.0, 2.0, 4.0, Some(40.0)).unwrap();
+    let mut tr = Tracker::new([lim, lim], 50.0, Sync::Time, [0.0, 0.0]).unwrap();
+    tr.set_target(&Target::at([5.0, 0.5])).unwrap();
+    assert_eq!(tr.target().position, [1.0, 0.5]);
+    assert_eq!(tr.clamped(), 1);
+    assert_eq!(
+        tr.set_target(&Target::at([f64::NAN, 0.0])),
+        Err(Error::NotFinite)
+    );
+    assert_eq!(
+        tr.target().position,
+        [1.0, 0.5],
+        "a bad target changes nothing"
+    );
+    // A via point next to a bound: its velocity lowered so the stop ends at it.
+    tr.set_target(&Target::passing([0.9, 0.0], [2.0, 0.0]))
+        .unwrap();
+    assert!(tr.target().velocity[0] < 2.0 && tr.target().velocity[0] > 0.0);
+    assert_eq!(tr.clamped(), 2);
+    while !tr.is_settled() {
+        tr.step();
+    }
+    assert!(
+        (tr.state()[0].pos - 1.0).abs() < 1e-9,
+        "{}",
+        tr.state()[0].pos
+    );
+}
+
+#[test]
+fn bad_limits_are_refused() {
+    assert_eq!(
+        AxisLimits::new(1.0, -1.0, 1.0, 1.0, None).err(),
+        Some(Error::ParametersOutOfOrder)
+    );
+    assert_eq!(
+        AxisLimits::new(-1.0, 1.0, 0.0, 1.0, None).err(),
+        Some(Error::NonPositiveLimit)
+    );
+    assert_eq!(
+        AxisLimits::new(-1.0, 1.0, 1.0, 1.0, Some(f64::NAN)).err(),
+        Some(Error::NotFinite)
+    );
+    let lim = AxisLimits::new(-1.0, 1.0, 1.0, 1.0, None).unwrap();
+    assert_eq!(
+        Tracker::new([lim], 50.0, Sync::Time, [2.0]).err(),
+        Some(Error::OutOfRange)
+    );
+}
+
+/// One random target: a tick, a position (some beyond the bounds) and a
+/// velocity (some beyond the limit).
+fn target() -> impl Strategy<Value = (u16, [f64; 2], [f64; 2])> {
+    (
+        0u16..60,
+        prop::array::uniform2(-1.5f64..1.5),
+        prop::array::uniform2(prop_oneof![Just(0.0), -3.0f64..3.0]),
+    )
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(300))]
+
+    /// Random target streams (jumps, reversals, targets beyond the bounds,
+    /// at random ticks): every tick inside the bounds and the limits, no
+    /// NaN, and at the end at rest at the last target.
+    #[test]
+    fn every_tick_stays_within_bounds_and_limits(
+        targets in prop::collection::vec(target(), 1..12),
+        jerk in prop_oneof![Just(None), (5.0f64..400.0).prop_map(Some)],
+        sync in prop_oneof![Just(Sync::Time), Just(Sync::Phase), Just(Sync::None)],
+        vmax in 0.5f64..3.0,
+        amax in 1.0f64..20.0,
+    ) {
+        let lim = AxisLimits::new(-1.0, 1.0, vmax, amax, jerk).unwrap();
+        let lim2 = AxisLimits::new(-0.5, 1.0, vmax * 0.7, amax * 1.3, jerk.map(|j| j * 0.5)).unwrap();
+        let mut tr = Tracker::new([lim, lim2], 100.0, sync, [0.0, 0.0]).unwrap();
+        let dt = tr.period();
+        let mut prev = *tr.state();
+        let tol = 1e-6;
+        let check = |s: &[Sample<f64>; 2], prev: &mut [Sample<f64>; 2]| -> Result<(), TestCaseError> {
+            for (k, l) in [lim, lim2].iter().enumerate() {
+                let a = s[k];
+                prop_assert!(a.pos.is_finite() && a.vel.is_finite() && a.acc.is_finite());
+                prop_assert!(a.pos >= l.min() - tol && a.pos <= l.max() + tol, "axis {k} at {}", a.pos);
+                prop_assert!(a.vel.abs() <= l.max_velocity() * (1.0 + tol), "axis {k} v {}", a.vel);
+                prop_assert!(a.acc.abs() <= l.max_acceleration() * (1.0 + tol), "axis {k} a {}", a.acc);
+                if let Some(j) = l.max_jerk() {
+                    let jk = (a.acc - prev[k].acc) / dt;
+                    prop_assert!(jk.abs() <= j * (1.0 + tol), "axis {k} jerk {jk}");
+                }
+                // Velocity is the integral of the acceleration: no jump.
+                let dv = a.vel - prev[k].vel;
+                prop_assert!(dv.abs() <= l.max_acceleration() * dt * (1.0 + tol) + 1e-12, "axis {k} dv {dv}");
+            }
+            *prev = *s;
+            Ok(())
+        };
+        for (wait, p, v) in &targets {
+            tr.set_target(&Target::passing(*p, *v)).unwrap();
+            for _ in 0..*wait {
+                let s = *tr.step();
+                check(&s, &mut prev)?;
+            }
+        }
+        let last = *tr.target();
+        tr.set_target(&Target::at(last.position)).unwrap();
+        let mut n = 0;
+        while !tr.is_settled() && n < 100_000 {
+            let s = *tr.step();
+            check(&s, &mut prev)?;
+            n += 1;
+        }
+        prop_assert!(tr.is_settled());
+        for k in 0..2 {
+            prop_assert!((tr.state()[k].pos - last.position[k]).abs() < 1e-9);
+        }
+    }
+}
+
+#[test]
+fn f32_tracks_like_f64() {
+    let l64 = AxisLimits::new(-90.0, 90.0, 180.0, 720.0, Some(5000.0)).unwrap();
+    let l32 = AxisLimits::new(-90.0f32, 90.0, 180.0, 720.0, Some(5000.0)).unwrap();
+    let mut a = Tracker::new([l64; 2], 100.0, Sync::Time, [0.0, 0.0]).unwrap();
+    let mut b = Tracker::new([l32; 2], 100.0, Sync::Time, [0.0, 0.0]).unwrap();
+    a.set_target(&Target::passing([60.0, -20.0], [30.0, 0.0]))
+        .unwrap();
+    b.set_target(&Target::passing([60.0, -20.0], [30.0, 0.0]))
+        .unwrap();
+    for _ in 0..200 {
+        let (x, y) = (*a.step(), *b.step());
+        for k in 0..2 {
+            assert!((x[k].pos - f64::from(y[k].pos)).abs() < 1e-2, "{x:?} {y:?}");
+        }
+    }
+}
