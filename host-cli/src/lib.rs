@@ -13,6 +13,7 @@ pub mod axis;
 pub mod cli;
 pub mod device;
 pub mod error;
+pub mod follow;
 pub mod jog;
 pub mod motion;
 pub mod moves;

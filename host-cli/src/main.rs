@@ -26,6 +26,7 @@ fn run(command: Command) -> Result<u8, Failure> {
     match command {
         Command::Plan(a) => commands::plan(a),
         Command::Stream(a) => commands::stream(a),
+        Command::Follow(a) => commands::follow(a),
         Command::Sim(a) => commands::sim(a),
         Command::Jog(a) => commands::jog(a),
         Command::Ports => {

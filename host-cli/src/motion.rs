@@ -66,6 +66,19 @@ impl Motion {
 /// # Errors
 /// A [`MotionError`] for anything wrong with it (I/O errors included).
 pub fn load(file: &Path) -> Result<Motion, MotionError> {
+    load_with(file, true)
+}
+
+/// As [`load`], for a file that may have no moves (its axes and
+/// controllers are what `follow` needs).
+///
+/// # Errors
+/// A [`MotionError`].
+pub fn load_axes(file: &Path) -> Result<Motion, MotionError> {
+    load_with(file, false)
+}
+
+fn load_with(file: &Path, need_moves: bool) -> Result<Motion, MotionError> {
     let fail = |line, column, message: String| MotionError {
         file: file.to_path_buf(),
         line,
@@ -89,7 +102,7 @@ pub fn load(file: &Path) -> Result<Motion, MotionError> {
                 .into(),
         )
     })?;
-    parse(file, &text)
+    parse_with(file, &text, need_moves)
 }
 
 /// Parses and validates motion-file text (`file` is only for messages).
@@ -101,6 +114,10 @@ pub fn load(file: &Path) -> Result<Motion, MotionError> {
 /// # Errors
 /// A [`MotionError`].
 pub fn parse(file: &Path, text: &str) -> Result<Motion, MotionError> {
+    parse_with(file, text, true)
+}
+
+fn parse_with(file: &Path, text: &str, need_moves: bool) -> Result<Motion, MotionError> {
     let loc = Locator::new(file, text);
     let chunks = move_chunks(text);
     let head = match &chunks {
@@ -206,7 +223,7 @@ pub fn parse(file: &Path, text: &str) -> Result<Motion, MotionError> {
     let specs = moves
         .enumerate()
         .map(|(i, m)| m.and_then(|m| moves::spec(&loc, i, &m, &axes)));
-    let plan = plan::build(&loc, &axes, specs)?;
+    let plan = plan::build(&loc, &axes, specs, need_moves)?;
     Ok(Motion {
         file: file.to_path_buf(),
         rate_hz,
@@ -426,7 +443,7 @@ mod tests {
                     .iter()
                     .enumerate()
                     .map(|(i, m)| crate::moves::spec(&loc, i, m, &axes));
-                plan::build(&loc, &axes, specs).unwrap()
+                plan::build(&loc, &axes, specs, true).unwrap()
             };
             if chunked.plan.duration() < 60.0 {
                 let a = rows(&chunked);

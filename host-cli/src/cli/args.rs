@@ -34,6 +34,14 @@ pub enum Command {
     /// is a terminal) slows every axis to rest along its motion within its
     /// limits; the same again resumes. Ctrl-C stops.
     Stream(StreamArgs),
+    /// Track targets from a live source (JSON lines on stdin, a file or
+    /// UDP): each axis moves the fastest way its limits allow to the
+    /// latest target, never outside [min, max]. End of input: arrive at
+    /// the last target, then stop; Ctrl-C: the on-stop action.
+    ///
+    /// A line: {"to": {"pan": 30.0}, "velocity": {"pan": 5.0}, "t": 1.25}
+    /// (velocity and t optional; an axis left out keeps its target).
+    Follow(FollowArgs),
     /// Move each axis by hand in a terminal UI: find its ends and home,
     /// then save them into the motion file (comments kept, FILE.bak the old
     /// one). Every move is smooth and within the axis's limits.
@@ -132,6 +140,74 @@ pub struct StreamArgs {
     /// sleep wakes up more than 1 ms late, then spin.
     #[arg(long, value_enum, default_value = "auto")]
     pub pacing: Pacing,
+}
+
+/// `servoease follow`'s options.
+#[derive(Debug, clap::Args)]
+pub struct FollowArgs {
+    /// The motion file (TOML): its axes, limits and controllers (its
+    /// moves, if any, are not played).
+    pub file: PathBuf,
+    /// Serial port, e.g. /dev/ttyACM0; with several controllers one
+    /// `--port NAME=PATH` each.
+    #[arg(long, conflicts_with = "sim", required_unless_present_any = ["sim", "dry_run"])]
+    pub port: Vec<String>,
+    /// Stream to in-process simulated controllers on pseudo-terminals.
+    #[arg(long)]
+    pub sim: bool,
+    /// Where targets come from: - (stdin), a file, or udp:HOST:PORT.
+    #[arg(long, default_value = "-")]
+    pub input: String,
+    /// Setpoint rate (Hz; default: the file's rate_hz).
+    #[arg(long)]
+    pub rate: Option<f64>,
+    /// How the axes arrive together: time (together), phase (and along a
+    /// straight line where the states allow) or none (each on its own).
+    #[arg(long, value_enum, default_value = "time")]
+    pub sync: SyncArg,
+    /// Override the file's baud rate.
+    #[arg(long)]
+    pub baud: Option<i64>,
+    /// Read positions back and report the tracking error.
+    #[arg(long)]
+    pub verify: bool,
+    /// Log every frame as CSV.
+    #[arg(long)]
+    pub log: Option<PathBuf>,
+    /// What Ctrl-C does before exiting (code 130).
+    #[arg(long, value_enum, default_value = "hold")]
+    pub on_stop: OnStop,
+    /// Replay a file of timed targets (--input PATH): print the setpoints
+    /// as CSV (t,<axis>,...), send nothing.
+    #[arg(long)]
+    pub dry_run: bool,
+    /// With --dry-run: plot the setpoints and targets (.svg).
+    #[arg(long, requires = "dry_run")]
+    pub plot: Option<PathBuf>,
+    /// With --sim: record what the simulator decoded (CSV).
+    #[arg(long, requires = "sim")]
+    pub sim_record: Option<PathBuf>,
+    /// A bad live line ends the run (after the on-stop action) instead of
+    /// being reported and skipped.
+    #[arg(long)]
+    pub strict: bool,
+    /// Summary only.
+    #[arg(short, long)]
+    pub quiet: bool,
+    /// How to wait for each frame's deadline (as for stream).
+    #[arg(long, value_enum, default_value = "auto")]
+    pub pacing: Pacing,
+}
+
+/// `--sync`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum SyncArg {
+    /// Every axis arrives together.
+    Time,
+    /// Together, along a straight line where the states allow.
+    Phase,
+    /// Each axis on its own.
+    None,
 }
 
 /// `servoease jog`'s options.

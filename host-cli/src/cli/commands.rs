@@ -3,7 +3,7 @@
 //! returns its exit code (0, or 128 + the signal that stopped it) or a
 //! [`Failure`].
 
-use super::args::{Ids, JogArgs, PlanArgs, Series, SimArgs, StreamArgs};
+use super::args::{FollowArgs, Ids, JogArgs, PlanArgs, Series, SimArgs, StreamArgs, SyncArg};
 use super::{Failure, checked};
 use crate::output;
 use crate::signals::Stops;
@@ -97,6 +97,101 @@ pub fn stream(a: StreamArgs) -> Result<u8, Failure> {
             then: se.summary.to_string(),
         }),
     }
+}
+
+/// `servoease follow`: exit 0 at the end of the input (every axis at its
+/// last target), 128 + the signal after a stop, 2 for a bad input file
+/// (nothing moves) or a bad live line with `--strict` (after the on-stop
+/// action).
+///
+/// # Errors
+/// Usage errors before anything moves; a port that failed, with the
+/// summary.
+pub fn follow(a: FollowArgs) -> Result<u8, Failure> {
+    use crate::follow;
+    if a.verify && a.dry_run {
+        return Err(Failure::usage(
+            "--verify needs a port to read positions back from; --dry-run opens none (drop one of them)",
+        ));
+    }
+    checked::outputs(&[
+        (a.log.as_deref(), "--log"),
+        (a.plot.as_deref(), "--plot"),
+        (a.sim_record.as_deref(), "--sim-record"),
+    ])?;
+    let input = follow::input::Source::parse(&a.input).map_err(Failure::usage)?;
+    let m = crate::motion::load_axes(&a.file).map_err(|e| Failure::Usage(anyhow::Error::new(e)))?;
+    let rate_hz = checked::rate(a.rate, &m)?;
+    let baud = checked::baud(a.baud, &m)?;
+    let sync = match a.sync {
+        SyncArg::Time => servoease::track::Sync::Time,
+        SyncArg::Phase => servoease::track::Sync::Phase,
+        SyncArg::None => servoease::track::Sync::None,
+    };
+    follow::limits(&m).map_err(Failure::Usage)?;
+    if m.plan.duration() > 0.0 && !a.quiet {
+        say!(
+            "servoease: {}: its moves are not played; follow tracks the input's targets",
+            a.file.display()
+        );
+    }
+    let stops = Stops::install()?;
+    let opts = follow::Options {
+        input,
+        strict: a.strict,
+        sync,
+        plot: a.plot,
+        stream: stream::Options {
+            target: checked::target(None, a.sim, &a.port),
+            baud,
+            rate_hz,
+            log: a.log,
+            verify: a.verify,
+            on_stop: a.on_stop,
+            dry_run: a.dry_run,
+            progress: false,
+            sim_record: a.sim_record,
+            pacing: a.pacing,
+            feed_hold: std::sync::Arc::default(),
+        },
+    };
+    if a.dry_run {
+        let mut out = std::io::BufWriter::new(std::io::stdout().lock());
+        let report = follow::replay(&m, &opts, &mut out).map_err(Failure::Usage)?;
+        std::io::Write::flush(&mut out).context("writing the setpoints")?;
+        if !a.quiet {
+            say!("{report}");
+        }
+        return Ok(0);
+    }
+    let (outcome, report, fatal) =
+        follow::run(&m, &opts, stops.counter()).map_err(Failure::Usage)?;
+    let code = match outcome {
+        Ok(Outcome::Done(s)) => {
+            say!("{s}");
+            0
+        }
+        Ok(Outcome::Interrupted(s)) => {
+            say!("{s}");
+            if fatal.is_none() {
+                say!("servoease: interrupted; on-stop action: {}", s.on_stop_done);
+            }
+            stops.exit_code()
+        }
+        Err(se) => {
+            say!("{report}");
+            return Err(Failure::Failed {
+                error: se.error,
+                then: se.summary.to_string(),
+            });
+        }
+    };
+    say!("{report}");
+    if let Some(f) = fatal {
+        say!("servoease: {f}; stopped after the on-stop action");
+        return Ok(2);
+    }
+    Ok(code)
 }
 
 /// `servoease sim`: the simulator on a fresh pseudo-terminal until

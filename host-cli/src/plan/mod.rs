@@ -254,6 +254,7 @@ pub(crate) fn build(
     loc: &Locator<'_>,
     axes: &[Axis],
     specs: impl Iterator<Item = Result<MoveSpec, MotionError>>,
+    need_moves: bool,
 ) -> Result<Plan, MotionError> {
     let start: Vec<f64> = axes.iter().map(|a| a.home).collect();
     let mut plan = Plan {
@@ -315,6 +316,9 @@ pub(crate) fn build(
         }
         plan.duration = total;
         plan.pieces.push(piece);
+    }
+    if !any && !need_moves {
+        return Ok(plan);
     }
     if !any {
         return Err(loc.nowhere("moves", "no [[move]] entries: nothing to do"));

@@ -52,6 +52,41 @@ pub fn run(
     if motion.controllers.iter().any(|c| c.protocol.onboard()) {
         return onboard::run(motion, opts, interrupts);
     }
+    run_with(motion, opts, interrupts, None)
+}
+
+/// The setpoints of one tick: `(t, position of every axis)`, `t` in
+/// seconds from the first tick.
+pub type Setpoint = (f64, Vec<f64>);
+
+/// Streams setpoints from a live source (`servoease follow`) with the very
+/// pacing, read-back, log and on-stop action of [`run`]: `ticks` gives one
+/// setpoint per tick at `opts.rate_hz` and ends when the motion does. Feed
+/// hold does not apply (the source decides where the axes go).
+///
+/// # Errors
+/// As [`run`]; the onboard link is refused (it streams segments, not
+/// setpoints).
+pub fn run_live(
+    motion: &Motion,
+    opts: &Options,
+    interrupts: &AtomicU32,
+    ticks: &mut dyn Iterator<Item = Setpoint>,
+) -> Result<Result<Outcome, StreamError>> {
+    if motion.controllers.iter().any(|c| c.protocol.onboard()) {
+        return Err(anyhow!(
+            "follow streams setpoints from the host; a controller with protocol = \"link\" (onboard) is not supported yet"
+        ));
+    }
+    run_with(motion, opts, interrupts, Some(ticks))
+}
+
+fn run_with(
+    motion: &Motion,
+    opts: &Options,
+    interrupts: &AtomicU32,
+    live: Option<&mut dyn Iterator<Item = Setpoint>>,
+) -> Result<Result<Outcome, StreamError>> {
     if matches!(opts.target, Target::Qemu(_)) {
         return Err(anyhow!(
             "--qemu boots the onboard firmware: the file's controller must have protocol = \"link\""
@@ -107,7 +142,11 @@ pub fn run(
         .map_err(|e| anyhow!("sampling at {} Hz: {e}", opts.rate_hz))?;
     let names: Vec<String> = motion.axes.iter().map(|a| a.name.clone()).collect();
     let mut summary = Summary {
-        planned: samples.len() as u64,
+        planned: if live.is_some() {
+            0
+        } else {
+            samples.len() as u64
+        },
         on_stop_done: format!("{:?}", opts.on_stop).to_lowercase(),
         ..Summary::default()
     };
@@ -195,7 +234,7 @@ pub fn run(
             }
         }
     }
-    let bar = (opts.progress && !opts.dry_run).then(|| {
+    let bar = (opts.progress && !opts.dry_run && live.is_none()).then(|| {
         let pb = indicatif::ProgressBar::new(summary.planned);
         pb.set_style(
             indicatif::ProgressStyle::with_template(
@@ -218,7 +257,7 @@ pub fn run(
         out,
         last: None,
     };
-    let outcome = stream_all(&mut tk, opts, samples, interrupts);
+    let outcome = stream_all(&mut tk, opts, samples, live, interrupts);
     if let Some(b) = &tk.bar {
         if outcome.is_err() {
             b.abandon();
@@ -270,24 +309,33 @@ fn stream_all(
     tk: &mut Ticker<'_>,
     opts: &Options,
     samples: servoease::Samples<'_, f64, crate::plan::Plan>,
+    live: Option<&mut dyn Iterator<Item = Setpoint>>,
     interrupts: &AtomicU32,
 ) -> Result<bool, PortFailed> {
     tk.preamble()?;
     let t0 = Instant::now();
     tk.t0 = t0;
-    let planned = samples.len() as u64;
-    let mut ticks = hold::FeedHold::new(
-        &tk.motion.plan,
-        &tk.motion.axes,
-        opts.rate_hz,
-        Arc::clone(&opts.feed_hold),
-        planned,
-    );
-    let played = tk.play(Kind::Setpoint, &mut ticks, t0, 0.0, interrupts, 1);
-    let report = ticks.report();
-    if report.holds > 0 {
-        tk.summary.feed = Some(report);
-    }
+    let played = if let Some(live) = live {
+        let ticks = live.map(|(t, p)| (t, p, None));
+        let played = tk.play(Kind::Setpoint, ticks, t0, 0.0, interrupts, 1);
+        tk.summary.planned = tk.summary.frames;
+        played
+    } else {
+        let planned = samples.len() as u64;
+        let mut ticks = hold::FeedHold::new(
+            &tk.motion.plan,
+            &tk.motion.axes,
+            opts.rate_hz,
+            Arc::clone(&opts.feed_hold),
+            planned,
+        );
+        let played = tk.play(Kind::Setpoint, &mut ticks, t0, 0.0, interrupts, 1);
+        let report = ticks.report();
+        if report.holds > 0 {
+            tk.summary.feed = Some(report);
+        }
+        played
+    };
     let stopped = match played {
         Ok(false) => return Ok(false),
         Ok(true) => true,

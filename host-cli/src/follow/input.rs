@@ -1,0 +1,273 @@
+//! Targets as JSON lines, and where they come from: stdin, a file, or UDP
+//! datagrams. A leaf: it knows axis names, not the tracker.
+
+use serde_json::Value;
+use std::io::BufRead;
+use std::net::{SocketAddr, UdpSocket};
+use std::path::PathBuf;
+use std::sync::mpsc::Sender;
+use std::time::Instant;
+
+/// The largest line or datagram taken, in bytes; a longer one is counted
+/// and skipped.
+pub const MAX_LINE: usize = 8192;
+
+/// One target line: `{"to": {"pan": 30.0}, "velocity": {"pan": 5.0},
+/// "t": 1.25}`, axes by index into the file's axes.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Line {
+    /// Positions of the axes it names.
+    pub to: Vec<(usize, f64)>,
+    /// Velocities at them (axes left out: zero).
+    pub velocity: Vec<(usize, f64)>,
+    /// When it takes effect, in seconds from the start.
+    pub t: Option<f64>,
+}
+
+/// Parses one line of input against the file's axis names.
+///
+/// # Errors
+/// What is wrong, in words that name the key: not JSON, not an object, an
+/// unknown key or axis, a value that is not a finite number, a negative
+/// `t`, a velocity for an axis without a position.
+pub fn parse_line(text: &str, axes: &[String]) -> Result<Line, String> {
+    let v: Value = serde_json::from_str(text).map_err(|e| format!("is not JSON: {e}"))?;
+    let Value::Object(map) = v else {
+        return Err("is not a JSON object: write {\"to\": {\"AXIS\": NUMBER, ...}}".into());
+    };
+    let mut line = Line {
+        to: Vec::new(),
+        velocity: Vec::new(),
+        t: None,
+    };
+    for (key, value) in &map {
+        match key.as_str() {
+            "to" => line.to = per_axis(value, "to", axes)?,
+            "velocity" => line.velocity = per_axis(value, "velocity", axes)?,
+            "t" => {
+                let t = number(value, "t")?;
+                if t < 0.0 {
+                    return Err(format!(
+                        "\"t\": {t} is before the start (seconds from it, 0 or more)"
+                    ));
+                }
+                line.t = Some(t);
+            }
+            other => {
+                return Err(format!(
+                    "has an unknown key \"{other}\": a target has \"to\", and optionally \"velocity\" and \"t\""
+                ));
+            }
+        }
+    }
+    if !map.contains_key("to") {
+        return Err(
+            "has no \"to\": give the target positions, {\"to\": {\"AXIS\": NUMBER}}".into(),
+        );
+    }
+    if let Some((k, _)) = line
+        .velocity
+        .iter()
+        .find(|(k, _)| !line.to.iter().any(|(j, _)| j == k))
+    {
+        let name = axes.get(*k).map_or("?", String::as_str);
+        return Err(format!(
+            "\"velocity\" names \"{name}\" but \"to\" does not: a velocity is the one to pass the target with"
+        ));
+    }
+    Ok(line)
+}
+
+fn number(v: &Value, key: &str) -> Result<f64, String> {
+    match v.as_f64() {
+        Some(x) if x.is_finite() => Ok(x),
+        _ => Err(format!("\"{key}\": {v} is not a finite number")),
+    }
+}
+
+fn per_axis(v: &Value, key: &str, axes: &[String]) -> Result<Vec<(usize, f64)>, String> {
+    let Value::Object(map) = v else {
+        return Err(format!(
+            "\"{key}\" is not an object of axis names and numbers"
+        ));
+    };
+    let mut out = Vec::new();
+    for (name, x) in map {
+        let Some(k) = axes.iter().position(|a| a == name) else {
+            return Err(format!(
+                "\"{key}\" names an unknown axis \"{name}\" (the file's axes: {})",
+                axes.join(", ")
+            ));
+        };
+        out.push((k, number(x, &format!("{key}.{name}"))?));
+    }
+    Ok(out)
+}
+
+/// Where targets come from (`--input`).
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub enum Source {
+    /// Standard input, line by line, as it arrives.
+    Stdin,
+    /// A file, read whole and checked before anything moves.
+    File(PathBuf),
+    /// UDP datagrams on this address, one JSON object each.
+    Udp(SocketAddr),
+}
+
+impl Source {
+    /// `-`, `udp:HOST:PORT` or a path.
+    ///
+    /// # Errors
+    /// An address after `udp:` that does not parse.
+    pub fn parse(s: &str) -> Result<Self, String> {
+        if s == "-" {
+            return Ok(Source::Stdin);
+        }
+        if let Some(addr) = s.strip_prefix("udp:") {
+            return addr.parse().map(Source::Udp).map_err(|_| {
+                format!(
+                    "--input {s}: give udp:HOST:PORT with a numeric host, e.g. udp:127.0.0.1:9870"
+                )
+            });
+        }
+        Ok(Source::File(PathBuf::from(s)))
+    }
+}
+
+/// What an input thread tells the tick loop.
+#[derive(Debug)]
+pub enum Event {
+    /// Line `n` (1-based) arrived at `at`: parsed, or what is wrong.
+    Line(u64, Instant, Result<Line, String>),
+    /// The input ended (end of file; never for UDP).
+    End,
+    /// The input could not be read any more.
+    Failed(String),
+}
+
+/// Reads stdin line by line into `tx` until it ends.
+pub fn stdin(axes: Vec<String>, tx: Sender<Event>) {
+    let stdin = std::io::stdin();
+    let mut lock = stdin.lock();
+    let mut n = 0;
+    let mut buf = Vec::new();
+    loop {
+        buf.clear();
+        match lock.read_until(b'\n', &mut buf) {
+            Ok(0) => break,
+            Ok(_) => {
+                n += 1;
+                let at = Instant::now();
+                let parsed = if buf.len() > MAX_LINE {
+                    Err(format!(
+                        "is {} bytes, more than the {MAX_LINE} a line may have",
+                        buf.len()
+                    ))
+                } else {
+                    match std::str::from_utf8(&buf) {
+                        Ok(s) if s.trim().is_empty() => continue,
+                        Ok(s) => parse_line(s.trim(), &axes),
+                        Err(_) => Err("is not UTF-8 text".into()),
+                    }
+                };
+                if tx.send(Event::Line(n, at, parsed)).is_err() {
+                    return;
+                }
+            }
+            Err(e) => {
+                let _ = tx.send(Event::Failed(format!("reading stdin: {e}")));
+                return;
+            }
+        }
+    }
+    let _ = tx.send(Event::End);
+}
+
+/// Binds `addr` (before anything moves, so a taken port is an error).
+///
+/// # Errors
+/// The bind's.
+pub fn bind(addr: SocketAddr) -> std::io::Result<UdpSocket> {
+    UdpSocket::bind(addr)
+}
+
+/// Receives datagrams into `tx` until the receiver goes away; each is one
+/// line, numbered in order of arrival.
+pub fn udp(sock: UdpSocket, axes: Vec<String>, tx: Sender<Event>) {
+    let mut buf = vec![0u8; MAX_LINE + 1];
+    let mut n = 0;
+    let _ = sock.set_read_timeout(Some(std::time::Duration::from_millis(200)));
+    loop {
+        match sock.recv(&mut buf) {
+            Ok(len) => {
+                n += 1;
+                let at = Instant::now();
+                let parsed = if len > MAX_LINE {
+                    Err(format!(
+                        "datagram is more than the {MAX_LINE} bytes a target may have"
+                    ))
+                } else {
+                    match std::str::from_utf8(buf.get(..len).unwrap_or(&[])) {
+                        Ok(s) => parse_line(s.trim(), &axes),
+                        Err(_) => Err("is not UTF-8 text".into()),
+                    }
+                };
+                if tx.send(Event::Line(n, at, parsed)).is_err() {
+                    return;
+                }
+            }
+            Err(e)
+                if matches!(
+                    e.kind(),
+                    std::io::ErrorKind::WouldBlock | std::io::ErrorKind::TimedOut
+                ) =>
+            {
+                // Still wanted? A send of nothing would not tell; the tick
+                // loop drops the receiver when it ends, and the next
+                // datagram's send fails. Keep waiting.
+            }
+            Err(e) => {
+                let _ = tx.send(Event::Failed(format!("receiving UDP: {e}")));
+                return;
+            }
+        }
+    }
+}
+
+/// Reads and checks a whole file of targets: every line, or the first
+/// error with its line number.
+///
+/// # Errors
+/// `line N: what is wrong`, or the read's error.
+pub fn file(path: &std::path::Path, axes: &[String]) -> Result<Vec<(u64, Line)>, String> {
+    let text = std::fs::read_to_string(path)
+        .map_err(|e| format!("{}: cannot read: {e}", path.display()))?;
+    let mut out = Vec::new();
+    let mut last_t = 0.0;
+    for (i, raw) in text.lines().enumerate() {
+        let n = i as u64 + 1;
+        let s = raw.trim();
+        if s.is_empty() {
+            continue;
+        }
+        let at = |m: String| format!("{}:{n}: {m}", path.display());
+        if s.len() > MAX_LINE {
+            return Err(at(format!(
+                "is {} bytes, more than the {MAX_LINE} a line may have",
+                s.len()
+            )));
+        }
+        let line = parse_line(s, axes).map_err(at)?;
+        if let Some(t) = line.t {
+            if t < last_t {
+                return Err(at(format!(
+                    "\"t\": {t} goes back in time (the line before says {last_t})"
+                )));
+            }
+            last_t = t;
+        }
+        out.push((n, line));
+    }
+    Ok(out)
+}
