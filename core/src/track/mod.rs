@@ -279,6 +279,47 @@ impl<F: Float, const N: usize> Tracker<F, N> {
         Ok(())
     }
 
+    /// Brings every axis to rest as soon as its limits allow: a feed hold,
+    /// or a stop on a fault. The target becomes, for each axis, the point
+    /// where its fastest stop from the present state ends (jerk to the
+    /// acceleration limit against the motion, hold, jerk back to zero; at
+    /// its bound if that stop would pass it), at rest; the next
+    /// [`Tracker::step`] replans towards it as for any target, in the
+    /// tracker's [`Sync`]. An axis at rest stays where it is. Set a target
+    /// again to go on.
+    ///
+    /// ```
+    /// use servoease::track::{AxisLimits, Sync, Target, Tracker};
+    /// let lim = AxisLimits::new(-100.0, 100.0, 50.0, 200.0, None).unwrap();
+    /// let mut tr = Tracker::new([lim], 100.0, Sync::Time, [0.0]).unwrap();
+    /// tr.set_target(&Target::at([90.0])).unwrap();
+    /// for _ in 0..50 {
+    ///     tr.step();
+    /// }
+    /// let (p, v) = (tr.state()[0].pos, tr.state()[0].vel);
+    /// tr.halt();
+    /// // Braking at 200 units/s² stops v²/(2a) further on.
+    /// assert!((tr.target().position[0] - (p + v * v / 400.0)).abs() < 1e-9);
+    /// while !tr.is_settled() {
+    ///     assert!(tr.step()[0].vel >= 0.0, "never turns back");
+    /// }
+    /// ```
+    pub fn halt(&mut self) {
+        let axes = self
+            .target
+            .position
+            .iter_mut()
+            .zip(self.target.velocity.iter_mut());
+        for (((p, v), l), s) in axes.zip(&self.limits).zip(&self.state) {
+            let b = &l.bounds;
+            let stop = b.pulse(s.vel, s.acc, F::ZERO);
+            let (at, _, _, _) = b.advance((s.pos, s.vel, s.acc), &stop);
+            *p = at.clamp(l.min, l.max);
+            *v = F::ZERO;
+        }
+        self.pending = true;
+    }
+
     /// `true` once every axis rests at the target (nothing left to do).
     pub fn is_settled(&self) -> bool {
         !self.pending && self.motions.iter().all(|m| self.time >= m.total())

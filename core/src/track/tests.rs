@@ -341,6 +341,7 @@ proptest! {
         sync in prop_oneof![Just(Sync::Time), Just(Sync::Phase), Just(Sync::None)],
         vmax in 0.5f64..3.0,
         amax in 1.0f64..20.0,
+        halt_after in prop::option::of(0usize..12),
     ) {
         let lim = AxisLimits::new(-1.0, 1.0, vmax, amax, jerk).unwrap();
         let lim2 = AxisLimits::new(-0.5, 1.0, vmax * 0.7, amax * 1.3, jerk.map(|j| j * 0.5)).unwrap();
@@ -366,11 +367,35 @@ proptest! {
             *prev = *s;
             Ok(())
         };
-        for (wait, p, v) in &targets {
+        for (i, (wait, p, v)) in targets.iter().enumerate() {
             tr.set_target(&Target::passing(*p, *v)).unwrap();
             for _ in 0..*wait {
                 let s = *tr.step();
                 check(&s, &mut prev)?;
+            }
+            if halt_after == Some(i) {
+                // A feed hold: to rest, within the limits, and (each axis
+                // on its own) without turning back, but where the present
+                // acceleration carries the velocity through zero first.
+                tr.halt();
+                let mut last_sign = tr.state().map(|s| s.vel.signum());
+                let mut flips = [0u32; 2];
+                let mut n = 0;
+                while !tr.is_settled() && n < 100_000 {
+                    let s = *tr.step();
+                    check(&s, &mut prev)?;
+                    for k in 0..2 {
+                        if s[k].vel.abs() > 1e-9 && s[k].vel.signum() != last_sign[k] {
+                            flips[k] += 1;
+                            last_sign[k] = s[k].vel.signum();
+                        }
+                    }
+                    n += 1;
+                }
+                if sync == Sync::None {
+                    prop_assert!(flips[0] <= 1 && flips[1] <= 1, "turns back: {flips:?}");
+                }
+                prop_assert!(tr.is_settled());
             }
         }
         let last = *tr.target();

@@ -37,7 +37,12 @@ pub enum Command {
     /// Track targets from a live source (JSON lines on stdin, a file or
     /// UDP): each axis moves the fastest way its limits allow to the
     /// latest target, never outside [min, max]. End of input: arrive at
-    /// the last target, then stop; Ctrl-C: the on-stop action.
+    /// the last target, then stop; Ctrl-C: brake to rest within the
+    /// limits, then the on-stop action (a second Ctrl-C: at once).
+    ///
+    /// Feed hold: `kill -USR1 PID` (or the space bar, when the targets do
+    /// not come on standard input and it is a terminal) brakes every axis
+    /// to rest; the same again resumes towards the latest target.
     ///
     /// A line: {"to": {"pan": 30.0}, "velocity": {"pan": 5.0}, "t": 1.25}
     /// (velocity and t optional; an axis left out keeps its target).
@@ -174,7 +179,8 @@ pub struct FollowArgs {
     /// Log every frame as CSV.
     #[arg(long)]
     pub log: Option<PathBuf>,
-    /// What Ctrl-C does before exiting (code 130).
+    /// What Ctrl-C does once the axes have braked to rest, before exiting
+    /// (code 130); a second Ctrl-C stops at once.
     #[arg(long, value_enum, default_value = "hold")]
     pub on_stop: OnStop,
     /// Replay a file of timed targets (--input PATH): print the setpoints

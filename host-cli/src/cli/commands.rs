@@ -136,6 +136,13 @@ pub fn follow(a: FollowArgs) -> Result<u8, Failure> {
         );
     }
     let stops = Stops::install()?;
+    // The space bar only where someone watches and standard input is not
+    // the targets' source; SIGUSR1 always.
+    let keys = !a.dry_run && !matches!(input, follow::input::Source::Stdin);
+    let requests = stream::FeedHoldRequests::install(keys)?;
+    if requests.keys() && !a.quiet {
+        say!("servoease: space pauses and resumes (feed hold); Ctrl-C stops");
+    }
     let opts = follow::Options {
         input,
         strict: a.strict,
@@ -152,7 +159,7 @@ pub fn follow(a: FollowArgs) -> Result<u8, Failure> {
             progress: false,
             sim_record: a.sim_record,
             pacing: a.pacing,
-            feed_hold: std::sync::Arc::default(),
+            feed_hold: requests.counter(),
         },
     };
     if a.dry_run {

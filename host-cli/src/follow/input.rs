@@ -271,3 +271,108 @@ pub fn file(path: &std::path::Path, axes: &[String]) -> Result<Vec<(u64, Line)>,
     }
     Ok(out)
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn axes() -> Vec<String> {
+        vec!["pan".into(), "tilt".into()]
+    }
+
+    #[test]
+    fn a_full_line_parses_to_axis_indices() {
+        let l = parse_line(
+            r#"{"t": 1.25, "to": {"tilt": -10.5, "pan": 30}, "velocity": {"pan": 5}}"#,
+            &axes(),
+        )
+        .unwrap();
+        assert_eq!(l.t, Some(1.25));
+        let mut to = l.to.clone();
+        to.sort_by_key(|x| x.0);
+        assert_eq!(to, vec![(0, 30.0), (1, -10.5)]);
+        assert_eq!(l.velocity, vec![(0, 5.0)]);
+    }
+
+    #[test]
+    fn each_fault_is_named() {
+        let cases = [
+            ("{\"to\": {\"pan\": 1}", "is not JSON"),
+            ("[1, 2]", "is not a JSON object"),
+            ("{\"t\": 1}", "has no \"to\""),
+            (
+                "{\"to\": {\"roll\": 1}}",
+                "unknown axis \"roll\" (the file's axes: pan, tilt)",
+            ),
+            (
+                "{\"to\": {\"pan\": \"x\"}}",
+                "\"to.pan\": \"x\" is not a finite number",
+            ),
+            (
+                "{\"to\": {\"pan\": null}}",
+                "\"to.pan\": null is not a finite number",
+            ),
+            ("{\"to\": {\"pan\": 1e999}}", "is not JSON"),
+            (
+                "{\"to\": {\"pan\": 1}, \"t\": -1}",
+                "\"t\": -1 is before the start",
+            ),
+            (
+                "{\"to\": {\"pan\": 1}, \"speed\": 1}",
+                "unknown key \"speed\"",
+            ),
+            ("{\"to\": 3}", "\"to\" is not an object"),
+            (
+                "{\"to\": {\"pan\": 1}, \"velocity\": {\"tilt\": 2}}",
+                "\"velocity\" names \"tilt\" but \"to\" does not",
+            ),
+        ];
+        for (text, want) in cases {
+            let e = parse_line(text, &axes()).unwrap_err();
+            assert!(e.contains(want), "{text}: {e}");
+        }
+    }
+
+    #[test]
+    fn sources_parse_and_a_bad_address_is_refused() {
+        assert_eq!(Source::parse("-"), Ok(Source::Stdin));
+        assert_eq!(
+            Source::parse("udp:127.0.0.1:9870"),
+            Ok(Source::Udp("127.0.0.1:9870".parse().unwrap()))
+        );
+        assert_eq!(Source::parse("t.jsonl"), Ok(Source::File("t.jsonl".into())));
+        assert!(
+            Source::parse("udp:localhost")
+                .unwrap_err()
+                .contains("udp:HOST:PORT")
+        );
+    }
+
+    #[test]
+    fn a_file_is_checked_whole_with_line_numbers() {
+        let dir = std::env::temp_dir().join(format!("servoease-input-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let p = dir.join("t.jsonl");
+        std::fs::write(
+            &p,
+            "{\"to\": {\"pan\": 1}}\n\n{\"to\": {\"pan\": 2}, \"t\": 0.5}\n",
+        )
+        .unwrap();
+        let lines = file(&p, &axes()).unwrap();
+        assert_eq!(lines.iter().map(|x| x.0).collect::<Vec<_>>(), [1, 3]);
+        std::fs::write(
+            &p,
+            format!("{{\"to\": {{\"pan\": {}}}}}\n", "1".repeat(MAX_LINE)),
+        )
+        .unwrap();
+        let e = file(&p, &axes()).unwrap_err();
+        assert!(
+            e.ends_with(&format!(
+                "t.jsonl:1: is {} bytes, more than the 8192 a line may have",
+                MAX_LINE + 17
+            )),
+            "{e}"
+        );
+        let _ = std::fs::remove_dir_all(&dir);
+    }
+}

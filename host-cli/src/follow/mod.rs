@@ -15,9 +15,10 @@ use crate::motion::Motion;
 use crate::stream::{self, Lateness, Outcome, StreamError};
 use anyhow::{Result, anyhow};
 use input::{Event, Line, Source};
-use servoease::track::{AxisLimits, Sync, Tracker};
+use servoease::track::{AxisLimits, Sync, Target, Tracker};
 use std::collections::VecDeque;
 use std::io::Write;
+use std::sync::Arc;
 use std::sync::atomic::{AtomicU32, Ordering};
 use std::sync::mpsc::{Receiver, channel};
 use std::time::Instant;
@@ -54,6 +55,8 @@ pub struct Report {
     pub latency: Lateness,
     /// Per axis: name, peak |v|, |a|, |j| sent, and the limits.
     pub peaks: Vec<(String, [f64; 3], [Option<f64>; 3])>,
+    /// Feed holds (each brought the axes to rest until resumed).
+    pub holds: u32,
 }
 
 impl std::fmt::Display for Report {
@@ -63,6 +66,13 @@ impl std::fmt::Display for Report {
             "targets: {} received, {} skipped, {} clamped",
             self.received, self.skipped, self.clamped
         )?;
+        if self.holds > 0 {
+            writeln!(
+                f,
+                "feed hold: {} (the targets that came meanwhile were taken on resume)",
+                self.holds
+            )?;
+        }
         if self.latency.count() > 0 {
             writeln!(
                 f,
@@ -142,22 +152,36 @@ pub struct Live<'a> {
     pub targets: Vec<(f64, Vec<(usize, f64)>)>,
     /// `--dry-run`: every line is there at the start (a file).
     replay: bool,
+    /// Feed-hold requests: odd while held.
+    feed: Arc<AtomicU32>,
+    held: bool,
+    /// The target the input asks for (the tracker's own while not held).
+    wanted: Target<f64, MAX_AXES>,
+    /// A stop (Ctrl-C, a fatal line, a failed input): the axes are being
+    /// brought to rest, then the iteration ends.
+    stopping: bool,
 }
 
 impl<'a> Live<'a> {
-    /// A tracker for `m`'s axes, at home.
+    /// A tracker for `m`'s axes, at home, at `opts`' rate and sync,
+    /// taking lines from `rx`. `replay`: a dry run of a file (every line
+    /// there at the start, times from `t`, no feed hold).
     ///
     /// # Errors
     /// As [`limits`]; a home outside an axis's bounds.
     pub fn new(
         m: &Motion,
-        rate: f64,
-        sync: Sync,
+        opts: &Options,
         rx: Receiver<Event>,
-        strict: bool,
         interrupts: &'a AtomicU32,
         replay: bool,
     ) -> Result<Self> {
+        let (rate, sync, strict) = (opts.stream.rate_hz, opts.sync, opts.strict);
+        let feed = if replay {
+            Arc::default()
+        } else {
+            Arc::clone(&opts.stream.feed_hold)
+        };
         let lim = limits(m)?;
         let n = lim.len();
         // Axes past the file's stay at rest at 0 and take no part.
@@ -168,6 +192,10 @@ impl<'a> Live<'a> {
         let tracker = Tracker::new(all, rate, sync, start)
             .map_err(|e| anyhow!("starting the tracker at home: {e}"))?;
         Ok(Live {
+            wanted: *tracker.target(),
+            feed,
+            held: false,
+            stopping: false,
             prev: tracker.state().iter().take(n).copied().collect(),
             tracker,
             n,
@@ -255,7 +283,7 @@ impl<'a> Live<'a> {
 
     /// Sets every queued line due by `t` (seconds from the start).
     fn apply(&mut self, t: f64, now: f64) {
-        let mut target = *self.tracker.target();
+        let mut target = self.wanted;
         let mut changed = false;
         while let Some((_, at, line)) = self.queue.front() {
             if line.t.is_some_and(|due| due > t + 1e-9 / self.rate) {
@@ -289,7 +317,35 @@ impl<'a> Live<'a> {
             changed = true;
             self.queue.pop_front();
         }
-        if changed && self.tracker.set_target(&target).is_ok() {
+        if changed {
+            self.wanted = target;
+            if !self.held && self.tracker.set_target(&target).is_ok() {
+                self.report.clamped = self.tracker.clamped();
+            }
+        }
+    }
+
+    /// A stop or a feed hold asked for since the last tick: brings the
+    /// axes to rest ([`Tracker::halt`]); a resume sets the input's target
+    /// again.
+    fn requests(&mut self) {
+        let stop = self.interrupts.load(Ordering::Relaxed) > 0 || self.fatal.is_some();
+        if stop && !self.stopping {
+            self.stopping = true;
+            self.tracker.halt();
+        }
+        if self.stopping {
+            return;
+        }
+        let held = self.feed.load(Ordering::Relaxed) % 2 == 1;
+        if held == self.held {
+            return;
+        }
+        self.held = held;
+        if held {
+            self.report.holds += 1;
+            self.tracker.halt();
+        } else if self.tracker.set_target(&self.wanted).is_ok() {
             self.report.clamped = self.tracker.clamped();
         }
     }
@@ -299,9 +355,6 @@ impl Iterator for Live<'_> {
     type Item = stream::Setpoint;
 
     fn next(&mut self) -> Option<stream::Setpoint> {
-        if self.fatal.is_some() {
-            return None;
-        }
         let start = *self.start.get_or_insert_with(Instant::now);
         let t = self.k as f64 / self.rate;
         if self.k == 0 {
@@ -314,9 +367,16 @@ impl Iterator for Live<'_> {
         } else {
             start.elapsed().as_secs_f64().max(t)
         };
-        self.apply(t, now);
-        if self.ended && self.queue.is_empty() && self.tracker.is_settled() {
-            return None;
+        self.requests();
+        if self.stopping {
+            if self.tracker.is_settled() {
+                return None;
+            }
+        } else {
+            self.apply(t, now);
+            if self.ended && self.queue.is_empty() && !self.held && self.tracker.is_settled() {
+                return None;
+            }
         }
         let dt = self.tracker.period();
         let state = *self.tracker.step();
@@ -366,7 +426,7 @@ pub fn replay(m: &Motion, opts: &Options, out: &mut dyn Write) -> Result<Report>
     }
     let _ = tx.send(Event::End);
     let stop = AtomicU32::new(0);
-    let mut live = Live::new(m, opts.stream.rate_hz, opts.sync, rx, true, &stop, true)?;
+    let mut live = Live::new(m, opts, rx, &stop, true)?;
     let mut text = String::from("t");
     for a in &m.axes {
         text.push(',');
@@ -476,15 +536,7 @@ pub fn run(
             });
         }
     }
-    let mut live = Live::new(
-        m,
-        opts.stream.rate_hz,
-        opts.sync,
-        rx,
-        opts.strict,
-        interrupts,
-        false,
-    )?;
+    let mut live = Live::new(m, opts, rx, interrupts, false)?;
     let outcome = stream::run_live(m, &opts.stream, interrupts, &mut live)?;
     let fatal = live.fatal.take();
     Ok((outcome, std::mem::take(&mut live.report), fatal))

@@ -29,7 +29,7 @@ use pacer::Pacer;
 use servoease::Profile;
 use std::io::Write;
 use std::sync::Arc;
-use std::sync::atomic::AtomicU32;
+use std::sync::atomic::{AtomicU32, Ordering};
 use std::time::Instant;
 use ticker::{Link, PortFailed, Sink, Ticker, failed};
 
@@ -61,8 +61,11 @@ pub type Setpoint = (f64, Vec<f64>);
 
 /// Streams setpoints from a live source (`servoease follow`) with the very
 /// pacing, read-back, log and on-stop action of [`run`]: `ticks` gives one
-/// setpoint per tick at `opts.rate_hz` and ends when the motion does. Feed
-/// hold does not apply (the source decides where the axes go).
+/// setpoint per tick at `opts.rate_hz` and ends when the motion does.
+/// The source answers a first stop (`interrupts` at 1) and a feed hold
+/// itself, bringing its axes to rest before it ends or while held; its
+/// end with `interrupts` above 0 is a stop (the on-stop action follows),
+/// and a second stop ends the stream at once.
 ///
 /// # Errors
 /// As [`run`]; the onboard link is refused (it streams segments, not
@@ -316,10 +319,15 @@ fn stream_all(
     let t0 = Instant::now();
     tk.t0 = t0;
     let played = if let Some(live) = live {
+        // The source answers the first stop itself (it brings the axes
+        // to rest, then ends); a second one stops at once.
         let ticks = live.map(|(t, p)| (t, p, None));
-        let played = tk.play(Kind::Setpoint, ticks, t0, 0.0, interrupts, 1);
+        let played = tk.play(Kind::Setpoint, ticks, t0, 0.0, interrupts, 2);
         tk.summary.planned = tk.summary.frames;
-        played
+        match played {
+            Ok(false) if interrupts.load(Ordering::Relaxed) > 0 => Ok(true),
+            other => other,
+        }
     } else {
         let planned = samples.len() as u64;
         let mut ticks = hold::FeedHold::new(
