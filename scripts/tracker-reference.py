@@ -8,14 +8,17 @@ ruckig==0.19.4, the Community version):
   position and velocity. One row per move:
       sync n  (p0 v0 a0 pf vf vmax amax jmax)*n  duration  (positions)*n
   where `positions` are each axis's 3 positions at k/4 of the duration
-  (k = 1..3), ';'-separated, and jmax is `inf` for a move without a jerk
-  limit (ruckig's second-order profiles).
+  (k = 1..3) and how far ruckig's own profile ends from the target
+  position (its phases integrated in exact rational arithmetic: ruckig
+  accepts a profile within 1e-8), ';'-separated, and jmax is `inf` for a
+  move without a jerk limit (ruckig's second-order profiles).
 - core/testdata/track-online-ruckig.csv: online runs, ruckig's `update`
   loop at a fixed rate with a new target every 33 ms:
       run SYNC RATE_HZ N
       limit VMAX AMAX JMAX          (one per axis)
       start P...
-      target K P... V...            (set before the K-th update)
+      target K P... V... D          (set before the K-th update; D the
+                                    duration ruckig planned from it)
       tick K P...                   (new_position after the K-th update)
   Runs where a via point (target velocity not zero) is reached before the
   next target comes are drawn again: there ruckig coasts on at the target
@@ -25,6 +28,7 @@ Run from the repository root: python3 scripts/tracker-reference.py
 """
 import math
 import random
+from fractions import Fraction
 
 from ruckig import InputParameter, OutputParameter, Result, Ruckig, Synchronization, Trajectory
 
@@ -86,7 +90,26 @@ def plan(sync, cases):
         p, _, _ = traj.at_time(traj.duration * i / 4.0)
         for k in range(n):
             positions[k].append(p[k])
+    for k in range(n):
+        positions[k].append(miss(cases[k], traj.profiles[0][k]))
     return traj.duration, positions
+
+
+def miss(case, prof):
+    """Where ruckig's profile for one axis ends, less the target position,
+    exactly: its phases integrated from the start in rationals."""
+    p, v, a = (Fraction(x) for x in case[0:3])
+    second_order = math.isinf(case[7])
+    for i, t in enumerate(prof.t):
+        t = Fraction(t)
+        if second_order:
+            a, j = Fraction(prof.a[i]), Fraction(0)
+        else:
+            j = Fraction(prof.j[i])
+        p += t * (v + t * (a / 2 + t * j / 6))
+        v += t * (a + t * j / 2)
+        a += t * j
+    return float(p - Fraction(case[3]))
 
 
 def moves(rng):
@@ -172,10 +195,12 @@ def online(rng, sync, n, rate, seconds):
             p, v = at[k]
             inp.target_position = p
             inp.target_velocity = v
-            lines.append(f"target {k} " + " ".join(repr(x) for x in p + v))
         res = otg.update(inp, out)
         if res not in (Result.Working, Result.Finished):
             return None
+        if k in at:
+            d = out.trajectory.duration
+            lines.append(f"target {k} " + " ".join(repr(x) for x in p + v + [d]))
         # Each axis's own duration (they differ without synchronization).
         own = out.trajectory.independent_min_durations if sync == "none" else [out.trajectory.duration] * n
         if any(v[k] != 0.0 and out.time >= own[k] for k in range(n)):
@@ -189,7 +214,7 @@ def main():
     rng = random.Random(20261218)
     rows = moves(rng)
     with open("core/testdata/track-ruckig.csv", "w") as f:
-        f.write("# sync n (p0 v0 a0 pf vf vmax amax jmax)*n duration (positions at k/4)*n"
+        f.write("# sync n (p0 v0 a0 pf vf vmax amax jmax)*n duration (positions at k/4;miss)*n"
                 " (ruckig 0.19.4; scripts/tracker-reference.py)\n")
         f.write("\n".join(rows) + "\n")
     runs = []

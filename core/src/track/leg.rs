@@ -102,9 +102,14 @@ pub(crate) struct Leg<F> {
     pub(crate) b: Bounds<F>,
 }
 
-/// A motion of the family: peak velocity, cruise, and its duration.
+/// A motion of the family: an optional dip, peak velocity, cruise, and
+/// its duration.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub(crate) struct Choice<F> {
+    /// How long the acceleration first ramps towards zero at the jerk
+    /// limit (without reaching it) before the speed changes: see
+    /// [`Leg::dips`]. Zero for most motions.
+    pub(crate) dip: F,
     pub(crate) vp: F,
     pub(crate) tc: F,
     pub(crate) duration: F,
@@ -161,6 +166,26 @@ impl<F: Float> Leg<F> {
         (tc >= F::ZERO).then_some(t + tc)
     }
 
+    /// The motion through `vp` with the cruise that makes up the distance,
+    /// if that cruise is not negative.
+    pub(crate) fn through(&self, vp: F) -> Option<Choice<F>> {
+        let duration = self.tau(vp)?;
+        let (d, t) = self.shape(vp);
+        let tc = if vp == F::ZERO {
+            F::ZERO
+        } else {
+            ((self.dist() - d) / vp).max(F::ZERO)
+        };
+        // `tau` took a hair of distance for a root: no cruise then.
+        let tc = if duration == t { F::ZERO } else { tc };
+        Some(Choice {
+            dip: F::ZERO,
+            vp,
+            tc,
+            duration,
+        })
+    }
+
     /// Where the pieces of `D(vp)` change form, within `[-vel, vel]`, in
     /// order, with 0 among them.
     fn breakpoints(&self) -> Vec<F, POINTS> {
@@ -191,11 +216,12 @@ impl<F: Float> Leg<F> {
 
     /// Every motion without a cruise (the roots of `D(vp) = d`), with those
     /// cruising at either velocity limit: fastest first.
-    pub(crate) fn fastest(&self) -> Vec<Choice<F>, 16> {
-        let mut out: Vec<Choice<F>, 16> = Vec::new();
+    pub(crate) fn fastest(&self) -> Vec<Choice<F>, 24> {
+        let mut out: Vec<Choice<F>, 24> = Vec::new();
         for vp in self.roots() {
             let (_, t) = self.shape(vp);
             let _ = out.push(Choice {
+                dip: F::ZERO,
                 vp,
                 tc: F::ZERO,
                 duration: t,
@@ -206,17 +232,102 @@ impl<F: Float> Leg<F> {
             let tc = (self.dist() - d) / vp;
             if tc > F::ZERO {
                 let _ = out.push(Choice {
+                    dip: F::ZERO,
                     vp,
                     tc,
                     duration: t + tc,
                 });
             }
         }
+        for c in self.dips() {
+            let _ = out.push(c);
+        }
         out.sort_unstable_by(|a, b| {
             a.duration
                 .partial_cmp(&b.duration)
                 .unwrap_or(core::cmp::Ordering::Equal)
         });
+        out
+    }
+
+    /// The jerk of a dip: against the present acceleration.
+    pub(crate) fn dip_jerk(&self) -> F {
+        match self.b.jerk {
+            Some(j) => -self.a0.signum0() * j,
+            None => F::ZERO,
+        }
+    }
+
+    /// The leg from where a dip of `t1` leaves the axis.
+    fn dipped(&self, t1: F) -> Leg<F> {
+        let (p, v, a, _) = self.b.advance(
+            (self.p0, self.v0, self.a0),
+            &[
+                (t1, self.dip_jerk()),
+                (F::ZERO, F::ZERO),
+                (F::ZERO, F::ZERO),
+            ],
+        );
+        Leg {
+            p0: p,
+            v0: v,
+            a0: a,
+            ..*self
+        }
+    }
+
+    /// The motions outside the family above that ruckig's profiles hold
+    /// (its UDUD shapes whose acceleration has a corner away from zero):
+    /// the acceleration first ramps towards zero for `t1` (less than
+    /// `|a0| / j`), then one speed change goes straight to the target
+    /// velocity. They fill the distances between the direct speed change
+    /// (`t1 = 0`) and the one that first brings the acceleration to zero,
+    /// faster than the family's two speed changes through a peak between
+    /// them. The roots of their distance, refined as [`Leg::roots`].
+    pub(crate) fn dips(&self) -> Vec<Choice<F>, 4> {
+        let mut out: Vec<Choice<F>, 4> = Vec::new();
+        let Some(j) = self.b.jerk else {
+            return out;
+        };
+        let t_max = self.a0.abs() / j;
+        if t_max <= F::ZERO {
+            return out;
+        }
+        let g = |t1: F| {
+            let l = self.dipped(t1);
+            l.shape(l.vf).0 - l.dist()
+        };
+        const K: u32 = 8;
+        // From t1 = 0 (the family's direct speed change, not taken again).
+        let mut prev: Option<(F, F)> = Some((F::ZERO, g(F::ZERO)));
+        for k in 1..=K {
+            let x = t_max * F::from_u32(k) / F::from_u32(K);
+            let gx = g(x);
+            let root_at = if gx == F::ZERO {
+                Some(x)
+            } else if let Some((px, pg)) = prev
+                && (pg < F::ZERO) != (gx < F::ZERO)
+                && pg != F::ZERO
+            {
+                Some(root((px, pg), (x, gx), F::ZERO, g))
+            } else {
+                None
+            };
+            if let Some(t1) = root_at
+                && t1 > F::ZERO
+                && t1 < t_max
+            {
+                let l = self.dipped(t1);
+                let (_, t) = l.shape(l.vf);
+                let _ = out.push(Choice {
+                    dip: t1,
+                    vp: self.vf,
+                    tc: F::ZERO,
+                    duration: t1 + t,
+                });
+            }
+            prev = Some((x, gx));
+        }
         out
     }
 
@@ -347,6 +458,7 @@ impl<F: Float> Leg<F> {
                 continue;
             }
             return Some(Choice {
+                dip: F::ZERO,
                 vp,
                 tc,
                 duration: t + tc,

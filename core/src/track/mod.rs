@@ -11,15 +11,31 @@
 //! acceleration and jerk limits: the trajectory ruckig's online generator
 //! (Berscheid and Kröger, RSS 2021; the Community version, 0.19) computes
 //! for the same input, synchronized as [`Sync`] says. See `leg.rs` for the
-//! family of profiles and why it is ruckig's.
+//! family of profiles and why it is ruckig's, and `second.rs` for the
+//! motion of a given duration ruckig picks for an axis without a jerk
+//! limit.
+//!
+//! The crate's tests hold the tracker to tables made with ruckig 0.19.4
+//! (`scripts/tracker-reference.py`): 4100 state-to-state moves (one axis
+//! and three, each synchronization, with and without a jerk limit) equal
+//! in duration and positions to 1e-9, beyond the up to 1e-8 by which
+//! ruckig's own profile may miss its target; and online runs at 250 Hz
+//! with a new target every 33 ms equal tick by tick. One difference is by
+//! design: with [`Sync::Time`], ruckig takes every duration between two of
+//! an axis's time-optimal candidates as blocked, and waits for the longer
+//! one; where a motion of a shorter duration exists (a lower cruise), the
+//! tracker takes it, and the axes arrive sooner (one of the ten online
+//! runs meets such a replan; the test checks that motion against the
+//! limits).
 //!
 //! Unlike ruckig's Community version, the tracker keeps every setpoint
 //! inside each axis's `[min, max]`:
 //! - a target outside is clamped to the bound (counted in
 //!   [`Tracker::clamped`]), a target velocity to `max_velocity`;
 //! - a target velocity that would carry the axis past a bound when it
-//!   stops after the via point is lowered to the fastest that stops at the
-//!   bound (counted too);
+//!   stops after the via point, or that the axis could not have reached
+//!   from rest inside the bounds behind it, is lowered to the fastest
+//!   that can (counted too);
 //! - where the time-optimal motion would overshoot a bound (moving fast
 //!   towards it), the tracker takes the fastest of the other motions that
 //!   stays inside, or else stops as fast as it may and then moves.
@@ -58,6 +74,7 @@ use crate::{Error, Float, Sample};
 
 mod leg;
 mod motion;
+mod second;
 
 use leg::{Bounds, Leg};
 use motion::Motion;
@@ -187,6 +204,8 @@ pub struct Tracker<F, const N: usize> {
     time: F,
     target: Target<F, N>,
     pending: bool,
+    /// [`Tracker::halt`]: each replan stops from the state it starts in.
+    halting: bool,
     clamped: u32,
 }
 
@@ -217,6 +236,7 @@ impl<F: Float, const N: usize> Tracker<F, N> {
             time: F::ZERO,
             target: Target::at(start),
             pending: false,
+            halting: false,
             clamped: 0,
         })
     }
@@ -276,6 +296,7 @@ impl<F: Float, const N: usize> Tracker<F, N> {
         }
         self.target = t;
         self.pending = true;
+        self.halting = false;
         Ok(())
     }
 
@@ -290,7 +311,7 @@ impl<F: Float, const N: usize> Tracker<F, N> {
     ///
     /// ```
     /// use servoease::track::{AxisLimits, Sync, Target, Tracker};
-    /// let lim = AxisLimits::new(-100.0, 100.0, 50.0, 200.0, None).unwrap();
+    /// let lim = AxisLimits::new(-100.0_f64, 100.0, 50.0, 200.0, None).unwrap();
     /// let mut tr = Tracker::new([lim], 100.0, Sync::Time, [0.0]).unwrap();
     /// tr.set_target(&Target::at([90.0])).unwrap();
     /// for _ in 0..50 {
@@ -305,6 +326,13 @@ impl<F: Float, const N: usize> Tracker<F, N> {
     /// }
     /// ```
     pub fn halt(&mut self) {
+        self.halting = true;
+        self.pending = true;
+        self.stop_here();
+    }
+
+    /// Where each axis's fastest stop from its state ends, as the target.
+    fn stop_here(&mut self) {
         let axes = self
             .target
             .position
@@ -317,7 +345,6 @@ impl<F: Float, const N: usize> Tracker<F, N> {
             *p = at.clamp(l.min, l.max);
             *v = F::ZERO;
         }
-        self.pending = true;
     }
 
     /// `true` once every axis rests at the target (nothing left to do).
@@ -362,47 +389,121 @@ impl<F: Float, const N: usize> Tracker<F, N> {
     }
 
     /// The fastest motion of `leg` that stays inside `l`'s bounds.
-    fn fastest_inside(leg: &Leg<F>, l: &AxisLimits<F>) -> Motion<F> {
+    /// `None` if no motion of the family does (the axis keeps the motion
+    /// it is on, which does, and tries again next tick).
+    fn fastest_inside(leg: &Leg<F>, l: &AxisLimits<F>) -> Option<Motion<F>> {
         for c in leg.fastest() {
             let m = Motion::of(leg, &c);
             if inside(&m, l) {
-                return m;
+                return Some(m);
             }
         }
-        Motion::stop_then_go(leg)
+        if let Some(m) = Self::scan_inside(leg, l) {
+            return Some(m);
+        }
+        let m = Motion::stop_then_go(leg);
+        inside(&m, l).then_some(m)
+    }
+
+    /// The fastest motion of the family, over every peak velocity, that
+    /// stays inside (when the fastest ones do not): peak velocities
+    /// sampled across `[-vel, vel]`, and between a sample inside and one
+    /// outside, the boundary found by bisection.
+    fn scan_inside(leg: &Leg<F>, l: &AxisLimits<F>) -> Option<Motion<F>> {
+        const SAMPLES: u32 = 64;
+        let at = |vp: F| -> Option<(F, Motion<F>)> {
+            let c = leg.through(vp)?;
+            let m = Motion::of(leg, &c);
+            inside(&m, l).then_some((c.duration, m))
+        };
+        let mut best: Option<(F, Motion<F>)> = None;
+        let mut take = |found: Option<(F, Motion<F>)>| {
+            if let Some((d, m)) = found
+                && best.as_ref().is_none_or(|(b, _)| d < *b)
+            {
+                best = Some((d, m));
+            }
+        };
+        let vmax = leg.b.vel;
+        let mut prev: Option<(F, bool)> = None;
+        for k in 0..=SAMPLES {
+            let vp = -vmax + F::TWO * vmax * F::from_u32(k) / F::from_u32(SAMPLES);
+            let here = at(vp);
+            let ok = here.is_some();
+            take(here);
+            if let Some((pv, pok)) = prev
+                && pok != ok
+            {
+                let (mut good, mut bad) = if pok { (pv, vp) } else { (vp, pv) };
+                for _ in 0..40 {
+                    let mid = F::HALF * (good + bad);
+                    if at(mid).is_some() {
+                        good = mid;
+                    } else {
+                        bad = mid;
+                    }
+                }
+                take(at(good));
+            }
+            prev = Some((vp, ok));
+        }
+        best.map(|(_, m)| m)
     }
 
     fn replan(&mut self) {
+        if self.halting {
+            // Again from here: an axis that could not stop in its bounds
+            // at the last try has moved on since.
+            self.stop_here();
+        }
         let legs = self.legs();
         let mut fastest = self.state.map(|s| Motion::rest(s.pos));
-        for ((m, leg), l) in fastest.iter_mut().zip(&legs).zip(&self.limits) {
-            *m = Self::fastest_inside(leg, l);
+        // An axis with no motion inside its bounds to the target keeps
+        // the one it is on (inside, by induction) and tries again.
+        let mut kept = [false; N];
+        let axes = fastest.iter_mut().zip(&legs).zip(&self.limits);
+        for (((m, leg), l), (keep, old)) in axes.zip(kept.iter_mut().zip(&self.motions)) {
+            match Self::fastest_inside(leg, l) {
+                Some(f) => *m = f,
+                None => {
+                    *m = old.since(self.time);
+                    *keep = true;
+                }
+            }
+        }
+        if kept.iter().any(|&k| k) {
+            self.pending = true;
         }
         if self.sync == Sync::None {
             self.motions = fastest;
             return;
         }
         if self.sync == Sync::Phase
+            && !kept.iter().any(|&k| k)
             && let Some(m) = self.phase(&legs, &fastest)
         {
             self.motions = m;
             return;
         }
-        let moving =
-            |l: &Leg<F>| !(l.p0 == l.pf && l.v0 == F::ZERO && l.a0 == F::ZERO && l.vf == F::ZERO);
+        // The axes that take part: moving to their target (not kept).
+        let mut active = kept;
+        for (a, l) in active.iter_mut().zip(&legs) {
+            let still = l.p0 == l.pf && l.v0 == F::ZERO && l.a0 == F::ZERO && l.vf == F::ZERO;
+            *a = !(*a || still);
+        }
         // The earliest time every axis can arrive at: the slowest axis's
         // fastest, moved past any duration an axis cannot take.
         let spans = legs.each_ref().map(|l| l.spans());
         let mut t = F::ZERO;
-        for (m, leg) in fastest.iter().zip(&legs) {
-            if moving(leg) {
+        for (m, &a) in fastest.iter().zip(&active) {
+            if a {
                 t = t.max(m.arrive);
             }
         }
         for _ in 0..=N {
             let mut moved = false;
-            for (sp, leg) in spans.iter().zip(&legs) {
-                if !moving(leg) {
+            for (sp, &a) in spans.iter().zip(&active) {
+                if !a {
                     continue;
                 }
                 let ok = sp.iter().any(|s| t >= s.lo && s.hi.is_none_or(|h| t <= h));
@@ -417,11 +518,24 @@ impl<F: Float, const N: usize> Tracker<F, N> {
             }
         }
         let mut out = fastest;
-        for (((m, leg), sp), l) in out.iter_mut().zip(&legs).zip(&spans).zip(&self.limits) {
-            if !moving(leg) || m.arrive == t {
+        let axes = out.iter_mut().zip(&legs).zip(&spans).zip(&self.limits);
+        for ((((m, leg), sp), l), &a) in axes.zip(&active) {
+            if !a || m.arrive == t {
                 continue;
             }
-            if let Some(c) = leg.with_duration(t, sp) {
+            // A second-order axis takes ruckig's pick of the many motions
+            // of that duration; a jerk-limited one has one family.
+            let ruckig = leg
+                .b
+                .jerk
+                .is_none()
+                .then(|| second::timed(leg, t))
+                .flatten()
+                .map(|ph| Motion::of_phases(leg, &ph))
+                .filter(|m| inside(m, l));
+            if let Some(synced) = ruckig {
+                *m = synced;
+            } else if let Some(c) = leg.with_duration(t, sp) {
                 let synced = Motion::of(leg, &c);
                 if inside(&synced, l) {
                     *m = synced;
@@ -502,12 +616,15 @@ fn inside<F: Float>(m: &Motion<F>, l: &AxisLimits<F>) -> bool {
 }
 
 /// The target velocity `v` at `p`, lowered (if need be) so that the
-/// fastest stop after passing `p` ends inside `[min, max]`.
+/// fastest stop after passing `p` ends inside `[min, max]`, and so that
+/// the axis can have got up to that speed from rest inside them: an axis
+/// that must turn to pass `p` at `v` (coming from the far side) turns
+/// `stop(v)` behind it, the same distance as a stop.
 fn room_to_stop<F: Float>(b: &Bounds<F>, p: F, v: F, min: F, max: F) -> F {
     if v == F::ZERO {
         return v;
     }
-    let room = if v > F::ZERO { max - p } else { p - min };
+    let room = (max - p).min(p - min);
     let stop = |v: F| {
         let (d, _, _, _) = b.advance((F::ZERO, v, F::ZERO), &b.pulse(v, F::ZERO, F::ZERO));
         d.abs()

@@ -7,9 +7,9 @@ use crate::Sample;
 use crate::profile::scurve::JerkPhase;
 use heapless::Vec;
 
-/// Phases of one axis's motion: two speed changes of three and a cruise
-/// to the target, and a speed change of three to rest after a via point;
-/// or a stop of three and a move of seven when a bound forces it.
+/// Phases of one axis's motion: a dip, two speed changes of three and a
+/// cruise to the target, and a speed change of three to rest after a via
+/// point; or a stop of three and a move of seven when a bound forces it.
 pub(crate) const PHASES: usize = 12;
 
 /// One axis's motion: its phases, and the rest it ends at.
@@ -33,6 +33,18 @@ impl<F: Float> Motion<F> {
             rest: pos,
             cursor: 0,
         }
+    }
+
+    /// The same motion with its time counted from `t` on (an axis that
+    /// keeps its motion through a replan).
+    pub(crate) fn since(&self, t: F) -> Self {
+        let mut m = self.clone();
+        for p in m.phases.iter_mut() {
+            p.t0 -= t;
+        }
+        m.arrive = (m.arrive - t).max(F::ZERO);
+        m.cursor = 0;
+        m
     }
 
     /// When the axis comes to rest.
@@ -78,13 +90,28 @@ impl<F: Float> Motion<F> {
     pub(crate) fn of(leg: &Leg<F>, choice: &Choice<F>) -> Self {
         let b = leg.b;
         let mut m = Motion::rest(leg.pf);
-        let start = ((leg.p0, leg.v0, leg.a0), F::ZERO);
-        let up = b.pulse(leg.v0, leg.a0, choice.vp);
-        let ((p, _, _), t) = m.push(&b, start, &up);
+        let mut start = ((leg.p0, leg.v0, leg.a0), F::ZERO);
+        if choice.dip > F::ZERO {
+            start = m.push(&b, start, &[(choice.dip, leg.dip_jerk())]);
+        }
+        let ((p, v, a), t) = start;
+        let up = b.pulse(v, a, choice.vp);
+        let ((p, _, _), t) = m.push(&b, ((p, v, a), t), &up);
         // Each speed change ends at its velocity with no acceleration.
         let (s, t) = m.push(&b, ((p, choice.vp, F::ZERO), t), &[(choice.tc, F::ZERO)]);
         let down = b.pulse(choice.vp, F::ZERO, leg.vf);
         let (_, t) = m.push(&b, ((s.0, choice.vp, F::ZERO), t), &down);
+        m.arrive = t;
+        m.stop_after(&b, (leg.pf, leg.vf), t);
+        m
+    }
+
+    /// The motion of `leg` (no jerk limit) through phases of constant
+    /// acceleration, and the stop after a via point.
+    pub(crate) fn of_phases(leg: &Leg<F>, phases: &[(F, F)]) -> Self {
+        let b = leg.b;
+        let mut m = Motion::rest(leg.pf);
+        let (_, t) = m.push(&b, ((leg.p0, leg.v0, leg.a0), F::ZERO), phases);
         m.arrive = t;
         m.stop_after(&b, (leg.pf, leg.vf), t);
         m

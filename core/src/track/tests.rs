@@ -41,6 +41,8 @@ struct Case {
     axes: [[f64; 8]; 3],
     duration: f64,
     positions: [[f64; 3]; 3],
+    /// How far ruckig's own profile of each axis ends from its target.
+    miss: [f64; 3],
 }
 
 fn cases() -> impl Iterator<Item = Case> {
@@ -55,10 +57,11 @@ fn cases() -> impl Iterator<Item = Case> {
         }
         let duration = num(f[2 + 8 * n]);
         let mut positions = [[0.0; 3]; 3];
+        let mut miss = [0.0; 3];
         for k in 0..n {
-            for (i, p) in f[3 + 8 * n + k].split(';').enumerate() {
-                positions[k][i] = num(p);
-            }
+            let g: std::vec::Vec<f64> = f[3 + 8 * n + k].split(';').map(num).collect();
+            positions[k] = [g[0], g[1], g[2]];
+            miss[k] = g[3];
         }
         Case {
             sync: sync_of(f[0]),
@@ -66,6 +69,7 @@ fn cases() -> impl Iterator<Item = Case> {
             axes,
             duration,
             positions,
+            miss,
         }
     })
 }
@@ -98,18 +102,23 @@ fn check_case<const N: usize>(c: &Case, worst: &mut (f64, f64)) -> bool {
     worst.0 = worst.0.max(ed);
     let mut ok = ed < 1e-9;
     for k in 0..N {
+        // Ours arrives at the target to rounding.
+        let a = c.axes[k];
+        let end = m[k].eval(m[k].arrive);
+        ok &= rel(end.pos, a[3], a[3].abs()) < 1e-12 && (end.vel - a[4]).abs() < 1e-12;
         for i in 0..3 {
             let t = c.duration * (i + 1) as f64 / 4.0;
             // Past its arrival ruckig coasts on at the target velocity;
             // the tracker stops (by design): compare with the coast.
-            let a = c.axes[k];
             let p = if t > m[k].arrive {
                 a[3] + a[4] * (t - m[k].arrive)
             } else {
                 m[k].eval(t).pos
             };
             let want = c.positions[k][i];
-            let e = rel(p, want, want.abs());
+            // Ruckig accepts a profile that ends up to 1e-8 from its
+            // target; where it does, ours may differ by as much.
+            let e = rel(p, want, want.abs()) - c.miss[k].abs() / want.abs().max(1.0);
             worst.1 = worst.1.max(e);
             ok &= e < 1e-9;
         }
@@ -141,14 +150,8 @@ fn state_to_state_moves_equal_ruckig() {
         }
     }
     assert!(total >= 3000 + 900, "{total} cases");
-    // Known gap (CHANGELOG, issue 24's note): ruckig's UDUD profiles whose
-    // acceleration does not come back to zero between the two speed
-    // changes are not in the family yet (22 single-axis moves, 0.7 %, and
-    // the 3-axis moves they lead), and for second-order axes ruckig's
-    // synchronized profile of a non-limiting axis is another of the many
-    // of that duration. Any further difference fails.
     assert!(
-        per[0].1 <= 22 && per[1].1 <= 8 && per[2].1 <= 18,
+        bad.is_empty(),
         "{} of {total} differ from ruckig (one axis, time, phase/none: {per:?}); worst duration {:.1e}, position {:.1e}; lines {:?}",
         bad.len(),
         worst.0,
@@ -157,11 +160,28 @@ fn state_to_state_moves_equal_ruckig() {
     );
 }
 
+/// How one online run compared with ruckig's (its fields are read in the
+/// failure message).
+#[derive(Debug)]
+#[allow(dead_code)]
+enum Online {
+    /// Every tick within 1e-9.
+    Equal,
+    /// Equal up to a replan where ruckig's synchronized duration is longer
+    /// than needed and ours, shorter, was checked against the limits: ruckig
+    /// takes the durations between two of an axis's time-optimal
+    /// candidates as blocked (its `Block::calculate_block`), where the
+    /// family here shows a motion of every such duration. The ticks after
+    /// it differ, as they must.
+    Faster { tick: usize, ours: f64, ruckig: f64 },
+    /// A tick off by this much.
+    Off(f64),
+}
+
 #[test]
 fn online_runs_equal_ruckig_tick_by_tick() {
     let mut lines = ONLINE.lines().filter(|l| !l.starts_with('#')).peekable();
-    let mut runs = 0;
-    let mut off = std::vec::Vec::new();
+    let mut runs = std::vec::Vec::new();
     while let Some(head) = lines.next() {
         let f: std::vec::Vec<&str> = head.split(' ').collect();
         assert_eq!(f[0], "run");
@@ -176,25 +196,21 @@ fn online_runs_equal_ruckig_tick_by_tick() {
         while let Some(l) = lines.next_if(|l| !l.starts_with("run")) {
             run.push(l);
         }
-        let worst = match n {
+        let got = match n {
             1 => online::<1>(sync, rate, &lim, &start, &run),
             2 => online::<2>(sync, rate, &lim, &start, &run),
             _ => online::<3>(sync, rate, &lim, &start, &run),
         };
-        if worst >= 1e-9 {
-            off.push(std::format!(
-                "run {runs} ({sync:?}, {n} axes): off by {worst:.2e}"
-            ));
-        }
-        runs += 1;
+        runs.push((sync, n, got));
     }
-    assert!(runs >= 10);
-    // The two runs that differ meet the profiles of the known gap above.
+    assert!(runs.len() >= 10);
+    let equal = runs.iter().filter(|r| matches!(r.2, Online::Equal)).count();
     assert!(
-        off.len() <= 2,
-        "{} of {runs} runs differ: {off:#?}",
-        off.len()
+        runs.iter().all(|r| !matches!(r.2, Online::Off(_))),
+        "{runs:#?}"
     );
+    // Most runs never meet a blocked interval of ruckig's.
+    assert!(equal * 4 >= runs.len() * 3, "{runs:#?}");
 }
 
 fn online<const N: usize>(
@@ -203,11 +219,12 @@ fn online<const N: usize>(
     lim: &[AxisLimits<f64>; 3],
     start: &[f64],
     run: &[&str],
-) -> f64 {
+) -> Online {
     let lim: [AxisLimits<f64>; N] = core::array::from_fn(|k| lim[k]);
     let start: [f64; N] = core::array::from_fn(|k| start[k]);
     let mut tr = Tracker::new(lim, rate, sync, start).unwrap();
     let mut worst: f64 = 0.0;
+    let mut planned: Option<f64> = None;
     for l in run {
         let f: std::vec::Vec<&str> = l.split(' ').collect();
         let g: std::vec::Vec<f64> = f[2..].iter().map(|x| num(x)).collect();
@@ -215,14 +232,78 @@ fn online<const N: usize>(
             let p: [f64; N] = core::array::from_fn(|k| g[k]);
             let v: [f64; N] = core::array::from_fn(|k| g[N + k]);
             tr.set_target(&Target::passing(p, v)).unwrap();
-        } else {
-            let s = tr.step();
-            for k in 0..N {
-                worst = worst.max(rel(s[k].pos, g[k], g[k].abs()));
+            planned = Some(g[2 * N]);
+            continue;
+        }
+        let before = tr.clone();
+        let s = *tr.step();
+        if let Some(ruckig) = planned.take() {
+            let ours = tr.motions.iter().map(|m| m.arrive).fold(0.0, f64::max);
+            if rel(ours, ruckig, ruckig) >= 1e-9 {
+                assert!(ours < ruckig, "{l}: ours {ours} s, ruckig's {ruckig} s");
+                check_motions(&before, &tr, ours);
+                return Online::Faster {
+                    tick: f[1].parse().unwrap(),
+                    ours,
+                    ruckig,
+                };
             }
         }
+        for k in 0..N {
+            worst = worst.max(rel(s[k].pos, g[k], g[k].abs()));
+        }
     }
-    worst
+    if worst < 1e-9 {
+        Online::Equal
+    } else {
+        Online::Off(worst)
+    }
+}
+
+/// `after`'s motions, just planned from `before`'s state: sampled
+/// finely, inside every limit, and each axis at its target at `arrive`.
+#[allow(clippy::needless_range_loop)]
+fn check_motions<const N: usize>(before: &Tracker<f64, N>, after: &Tracker<f64, N>, arrive: f64) {
+    let mut m = after.motions.clone();
+    let h = 1e-4;
+    for k in 0..N {
+        let l = after.limits[k];
+        let mut prev = before.state[k];
+        let mut t = 0.0;
+        while t < arrive {
+            t += h;
+            let s = m[k].eval(t.min(arrive));
+            assert!(
+                s.vel.abs() <= l.max_velocity() * (1.0 + 1e-9),
+                "axis {k} at {t}: v {}",
+                s.vel
+            );
+            assert!(
+                s.acc.abs() <= l.max_acceleration() * (1.0 + 1e-9),
+                "axis {k} at {t}: a {}",
+                s.acc
+            );
+            if let Some(j) = l.max_jerk() {
+                assert!(
+                    (s.acc - prev.acc).abs() <= j * h * (1.0 + 1e-6),
+                    "axis {k} at {t}: jerk"
+                );
+            }
+            prev = s;
+        }
+        let end = m[k].eval(arrive);
+        let target = after.target;
+        assert!(
+            (end.pos - target.position[k]).abs() < 1e-9,
+            "axis {k} ends at {}",
+            end.pos
+        );
+        assert!(
+            (end.vel - target.velocity[k]).abs() < 1e-9,
+            "axis {k} ends at v {}",
+            end.vel
+        );
+    }
 }
 
 #[test]
@@ -429,4 +510,47 @@ fn f32_tracks_like_f64() {
             assert!((x[k].pos - f64::from(y[k].pos)).abs() < 1e-2, "{x:?} {y:?}");
         }
     }
+}
+
+/// Found by the property test: a via point moving away from a bound
+/// close behind it (the axis must turn beyond it to pass at that speed)
+/// has its velocity lowered, and from a state whose own motion turns
+/// short of the other bound (with an acceleration no stop to rest allows),
+/// the axis keeps that motion until it can stop inside.
+#[test]
+fn a_via_point_needs_room_behind_it_too() {
+    let (vmax, amax, jerk) = (2.1866071513486975, 8.732727091651183, 40.646690153060746);
+    let lim = AxisLimits::new(-0.5, 1.0, vmax * 0.7, amax * 1.3, Some(jerk * 0.5)).unwrap();
+    let mut tr = Tracker::new([lim], 100.0, Sync::Time, [0.0]).unwrap();
+    tr.set_target(&Target::passing(
+        [-0.22004625319402304],
+        [1.2006681716015368],
+    ))
+    .unwrap();
+    let stops = |v: f64| {
+        // The jerk-limited stop from v without reaching the acceleration
+        // limit: v·sqrt(v/j) (the module docs).
+        v * (v / (jerk * 0.5)).sqrt()
+    };
+    let v = tr.target().velocity[0];
+    assert!(v < 1.2006681716015368, "lowered: {v}");
+    assert!(
+        (-0.22004625319402304 - stops(v) - -0.5).abs() < 1e-9,
+        "to the room behind: {v}"
+    );
+    let mut low: f64 = 0.0;
+    for _ in 0..24 {
+        low = low.min(tr.step()[0].pos);
+    }
+    tr.set_target(&Target::passing(
+        [0.7326619928995838],
+        [-2.9830838426515918],
+    ))
+    .unwrap();
+    while !tr.is_settled() {
+        let s = tr.step()[0];
+        low = low.min(s.pos);
+        assert!(s.pos <= 1.0 + 1e-9, "{s:?}");
+    }
+    assert!(low >= -0.5 - 1e-9, "{low}");
 }
