@@ -23,7 +23,7 @@
 //!   cruise `tc = T − T(vp)` and `D(vp) + vp·tc` equal to the distance to
 //!   go: a root in `vp` of `τ(vp) = T`, where `τ(vp) = T(vp) + (d −
 //!   D(vp)) / vp` over the `vp` whose cruise is not negative. Those `vp`
-//!   form intervals ([`Leg::spans`]); the durations an interval reaches
+//!   form intervals ([`Leg::spans_of`]); the durations an interval reaches
 //!   run from the smaller of its ends' `τ` to the larger (to infinity for
 //!   the interval that ends at `vp = 0`, the slowest motions). A duration
 //!   none reaches is blocked (ruckig's blocked intervals).
@@ -217,8 +217,13 @@ impl<F: Float> Leg<F> {
     /// Every motion without a cruise (the roots of `D(vp) = d`), with those
     /// cruising at either velocity limit: fastest first.
     pub(crate) fn fastest(&self) -> Vec<Choice<F>, 24> {
+        self.fastest_of(&self.roots())
+    }
+
+    /// As [`Leg::fastest`], with the roots already found.
+    pub(crate) fn fastest_of(&self, roots: &[F]) -> Vec<Choice<F>, 24> {
         let mut out: Vec<Choice<F>, 24> = Vec::new();
-        for vp in self.roots() {
+        for &vp in roots {
             let (_, t) = self.shape(vp);
             let _ = out.push(Choice {
                 dip: F::ZERO,
@@ -367,12 +372,12 @@ impl<F: Float> Leg<F> {
     }
 
     /// The intervals of `vp` whose cruise is not negative, and the
-    /// durations each reaches.
-    pub(crate) fn spans(&self) -> Vec<Span<F>, 16> {
+    /// durations each reaches, from the leg's [`Leg::roots`].
+    pub(crate) fn spans_of(&self, roots: &[F]) -> Vec<Span<F>, 16> {
         let vmax = self.b.vel;
         let mut cuts: Vec<F, 24> = Vec::new();
         let _ = cuts.extend_from_slice(&[-vmax, F::ZERO, vmax]);
-        for r in self.roots() {
+        for &r in roots {
             let _ = cuts.push(r);
         }
         sort_unique(&mut cuts);

@@ -347,6 +347,40 @@ impl<F: Float, const N: usize> Tracker<F, N> {
         }
     }
 
+    /// Puts every axis in `state` (where a read-back found it, or a
+    /// state carried over from another planner): the next
+    /// [`Tracker::step`] replans from there towards the target.
+    ///
+    /// # Errors
+    /// [`Error::NotFinite`] for a NaN or infinite value,
+    /// [`Error::OutOfRange`] for a position outside an axis's bounds, a
+    /// velocity above its limit or an acceleration above its limit;
+    /// nothing changes then.
+    ///
+    /// ```
+    /// use servoease::Sample;
+    /// use servoease::track::{AxisLimits, Sync, Target, Tracker};
+    /// let lim = AxisLimits::new(-90.0_f64, 90.0, 180.0, 720.0, Some(5000.0)).unwrap();
+    /// let mut tr = Tracker::new([lim], 100.0, Sync::Time, [0.0]).unwrap();
+    /// // Found moving at 40°/s at 10°: it brakes and comes back to 0.
+    /// tr.set_state([Sample::new(10.0, 40.0, 0.0)]).unwrap();
+    /// tr.set_target(&Target::at([0.0])).unwrap();
+    /// assert!(tr.step()[0].pos > 10.0);
+    /// ```
+    pub fn set_state(&mut self, state: [Sample<F>; N]) -> Result<(), Error> {
+        for (s, l) in state.iter().zip(&self.limits) {
+            let (p, v, a) = (finite(s.pos)?, finite(s.vel)?, finite(s.acc)?);
+            if p < l.min || p > l.max || v.abs() > l.bounds.vel || a.abs() > l.bounds.acc {
+                return Err(Error::OutOfRange);
+            }
+        }
+        self.state = state;
+        self.motions = state.map(|s| Motion::rest(s.pos));
+        self.time = F::ZERO;
+        self.pending = true;
+        Ok(())
+    }
+
     /// `true` once every axis rests at the target (nothing left to do).
     pub fn is_settled(&self) -> bool {
         !self.pending && self.motions.iter().all(|m| self.time >= m.total())
@@ -391,8 +425,8 @@ impl<F: Float, const N: usize> Tracker<F, N> {
     /// The fastest motion of `leg` that stays inside `l`'s bounds.
     /// `None` if no motion of the family does (the axis keeps the motion
     /// it is on, which does, and tries again next tick).
-    fn fastest_inside(leg: &Leg<F>, l: &AxisLimits<F>) -> Option<Motion<F>> {
-        for c in leg.fastest() {
+    fn fastest_inside(leg: &Leg<F>, roots: &[F], l: &AxisLimits<F>) -> Option<Motion<F>> {
+        for c in leg.fastest_of(roots) {
             let m = Motion::of(leg, &c);
             if inside(&m, l) {
                 return Some(m);
@@ -457,13 +491,16 @@ impl<F: Float, const N: usize> Tracker<F, N> {
             self.stop_here();
         }
         let legs = self.legs();
+        // Found once: the fastest motions and the durations each axis can
+        // take (synchronization) both start from them.
+        let roots = legs.each_ref().map(|l| l.roots());
         let mut fastest = self.state.map(|s| Motion::rest(s.pos));
         // An axis with no motion inside its bounds to the target keeps
         // the one it is on (inside, by induction) and tries again.
         let mut kept = [false; N];
-        let axes = fastest.iter_mut().zip(&legs).zip(&self.limits);
-        for (((m, leg), l), (keep, old)) in axes.zip(kept.iter_mut().zip(&self.motions)) {
-            match Self::fastest_inside(leg, l) {
+        let axes = fastest.iter_mut().zip(&legs).zip(&roots).zip(&self.limits);
+        for ((((m, leg), r), l), (keep, old)) in axes.zip(kept.iter_mut().zip(&self.motions)) {
+            match Self::fastest_inside(leg, r, l) {
                 Some(f) => *m = f,
                 None => {
                     *m = old.since(self.time);
@@ -493,7 +530,10 @@ impl<F: Float, const N: usize> Tracker<F, N> {
         }
         // The earliest time every axis can arrive at: the slowest axis's
         // fastest, moved past any duration an axis cannot take.
-        let spans = legs.each_ref().map(|l| l.spans());
+        let mut spans = [(); N].map(|()| heapless::Vec::<leg::Span<F>, 16>::new());
+        for ((sp, l), r) in spans.iter_mut().zip(&legs).zip(&roots) {
+            *sp = l.spans_of(r);
+        }
         let mut t = F::ZERO;
         for (m, &a) in fastest.iter().zip(&active) {
             if a {

@@ -173,5 +173,36 @@ fn bench() -> Result<(), servoease::Error> {
     region(|_| {
         black_box(ex.tick(&mut servos).ok());
     });
+    #[cfg(target_abi = "eabihf")]
+    tracker()?;
+    Ok(())
+}
+
+/// The six-axis online tracker in f32: regions 12 and 13, in their own
+/// frame, on the Cortex-M4F only: a six-axis replan's temporaries (some
+/// 10 KiB of stack) do not fit in the micro:bit's 16 KiB of RAM beside
+/// the rest of this firmware.
+#[cfg(target_abi = "eabihf")]
+#[inline(never)]
+fn tracker() -> Result<(), servoease::Error> {
+    use servoease::track::{AxisLimits, Sync, Target, Tracker};
+    let lim = AxisLimits::new(-90.0_f32, 90.0, 180.0, 720.0, Some(5000.0))?;
+    let mut tr = Tracker::new([lim; 6], 100.0, Sync::Time, [0.0; 6])?;
+    tr.set_target(&Target::at([80.0, -60.0, 45.0, -30.0, 20.0, 70.0]))?;
+    for _ in 0..10 {
+        tr.step();
+    }
+    // 12. One tick of six axes under way (no replan).
+    region(|_| {
+        black_box(tr.step()[5].pos);
+    });
+    // 13. A new target for six moving axes and the tick that replans
+    // towards it (synchronized in time; minus region 12: the replan).
+    region(|i| {
+        let x = i as f32 * 0.3;
+        let to = [70.0 - x, -50.0 + x, 40.0, -20.0 - x, 30.0 + x, 60.0 - x];
+        black_box(tr.set_target(&Target::at(to)).ok());
+        black_box(tr.step()[5].pos);
+    });
     Ok(())
 }

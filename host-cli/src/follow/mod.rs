@@ -361,6 +361,14 @@ impl Iterator for Live<'_> {
             self.k = 1;
             return Some((0.0, self.prev.iter().map(|s| s.pos).collect()));
         }
+        if !self.replay {
+            // Take the lines as late as the tick allows: a line that comes
+            // before this tick's deadline (less a margin for the replan
+            // and the pacer) moves this tick's setpoint.
+            let margin = (0.25 / self.rate).min(0.002);
+            let due = start + std::time::Duration::from_secs_f64((t - margin).max(0.0));
+            std::thread::sleep(due.saturating_duration_since(Instant::now()));
+        }
         self.drain();
         let now = if self.replay {
             t
