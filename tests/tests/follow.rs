@@ -472,3 +472,49 @@ fn dry_runs_of_the_examples_are_byte_stable_and_end_at_the_last_targets() {
         within_limits(&p, name);
     }
 }
+
+/// With `--verify` the axes start where the servos are, not at home: the
+/// simulated STS3215s power up at 2048, which this shoulder's calibration
+/// puts at 60.02°, 60° from its home.
+#[test]
+fn verify_starts_from_where_the_servos_are() {
+    let dir = scratch("follow-verify");
+    let file = ARM.replacen("min = -90.0\nmax = 90.0", "min = -30.0\nmax = 150.0", 1);
+    assert!(file.contains("min = -30.0"));
+    let path = motion(&dir, "arm.toml", &file);
+    let rec = dir.join("record.csv");
+    let mut child = Command::new(bin())
+        .arg("follow")
+        .arg(&path)
+        .args(["--sim", "--verify", "--sim-record"])
+        .arg(&rec)
+        .stdin(Stdio::piped())
+        .stdout(Stdio::null())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let mut stdin = child.stdin.take().unwrap();
+    writeln!(stdin, r#"{{"to": {{"shoulder": 70.0}}}}"#).unwrap();
+    drop(stdin);
+    let (code, err) = finish(child, Duration::from_secs(30));
+    assert_eq!(code, Some(0), "{err}");
+    assert!(
+        err.contains("start: 2 axes where --verify read them"),
+        "{err}"
+    );
+    let rows = read_record(&rec);
+    let shoulder: Vec<i64> = rows
+        .iter()
+        .filter(|r| r.command == "goal_position" && r.id == "1")
+        .map(|r| r.value.parse().unwrap())
+        .collect();
+    // The first setpoint is where the servo was (home would be raw 683).
+    assert_eq!(shoulder[0], 2048, "{:?}", &shoulder[..5]);
+    // 10° at 120°/s in 0.01 s ticks: no step over 1.2° (27.3 raw) + 1.
+    let step = 120.0 * 0.01 * 4095.0 / 180.0;
+    for w in shoulder.windows(2) {
+        assert!(((w[1] - w[0]) as f64).abs() <= step + 1.0, "{w:?}");
+    }
+    let want: f64 = (70.0 + 30.0) / 180.0 * 4095.0;
+    assert_eq!(*shoulder.last().unwrap(), want.round() as i64);
+}

@@ -173,7 +173,8 @@ pub struct FollowArgs {
     /// Override the file's baud rate.
     #[arg(long)]
     pub baud: Option<i64>,
-    /// Read positions back and report the tracking error.
+    /// Start where the servos are (read back before the first frame),
+    /// and read positions back after each frame for the tracking error.
     #[arg(long)]
     pub verify: bool,
     /// Log every frame as CSV.

@@ -57,6 +57,8 @@ pub struct Report {
     pub peaks: Vec<(String, [f64; 3], [Option<f64>; 3])>,
     /// Feed holds (each brought the axes to rest until resumed).
     pub holds: u32,
+    /// Axes that started where `--verify` read them (the rest at home).
+    pub started_at: usize,
 }
 
 impl std::fmt::Display for Report {
@@ -66,6 +68,13 @@ impl std::fmt::Display for Report {
             "targets: {} received, {} skipped, {} clamped",
             self.received, self.skipped, self.clamped
         )?;
+        if self.started_at > 0 {
+            writeln!(
+                f,
+                "start: {} axes where --verify read them",
+                self.started_at
+            )?;
+        }
         if self.holds > 0 {
             writeln!(
                 f,
@@ -347,6 +356,34 @@ impl<'a> Live<'a> {
             self.tracker.halt();
         } else if self.tracker.set_target(&self.wanted).is_ok() {
             self.report.clamped = self.tracker.clamped();
+        }
+    }
+}
+
+impl stream::Live for Live<'_> {
+    fn start_at(&mut self, found: &[Option<f64>]) {
+        let mut state = *self.tracker.state();
+        for (k, (s, f)) in state.iter_mut().zip(found).enumerate() {
+            let Some(p) = *f else { continue };
+            let l = self.tracker.limits().get(k).copied();
+            let Some(l) = l else { continue };
+            let at = p.clamp(l.min(), l.max());
+            if at != p {
+                let name = self.report.peaks.get(k).map_or("?", |x| x.0.as_str());
+                crate::say!(
+                    "servoease: --verify: {name} reads {p:.3}, outside [{}, {}]: it starts from {at}",
+                    l.min(),
+                    l.max()
+                );
+            }
+            *s = servoease::Sample::at_rest(at);
+        }
+        if self.tracker.set_state(state).is_ok() {
+            self.prev = state.iter().take(self.n).copied().collect();
+            // Until a target comes, the axes stay where they were found.
+            self.wanted = servoease::track::Target::at(state.map(|s| s.pos));
+            let _ = self.tracker.set_target(&self.wanted);
+            self.report.started_at = found.iter().filter(|f| f.is_some()).count();
         }
     }
 }

@@ -59,6 +59,15 @@ pub fn run(
 /// seconds from the first tick.
 pub type Setpoint = (f64, Vec<f64>);
 
+/// A live source of setpoints ([`run_live`]): one per tick, and where to
+/// start.
+pub trait Live: Iterator<Item = Setpoint> {
+    /// Where `--verify` found the axes before the first setpoint, in axis
+    /// units and the file's axis order (`None` where a controller did not
+    /// answer): the source's motion starts there, not at home.
+    fn start_at(&mut self, found: &[Option<f64>]);
+}
+
 /// Streams setpoints from a live source (`servoease follow`) with the very
 /// pacing, read-back, log and on-stop action of [`run`]: `ticks` gives one
 /// setpoint per tick at `opts.rate_hz` and ends when the motion does.
@@ -74,7 +83,7 @@ pub fn run_live(
     motion: &Motion,
     opts: &Options,
     interrupts: &AtomicU32,
-    ticks: &mut dyn Iterator<Item = Setpoint>,
+    ticks: &mut dyn Live,
 ) -> Result<Result<Outcome, StreamError>> {
     if motion.controllers.iter().any(|c| c.protocol.onboard()) {
         return Err(anyhow!(
@@ -88,7 +97,7 @@ fn run_with(
     motion: &Motion,
     opts: &Options,
     interrupts: &AtomicU32,
-    live: Option<&mut dyn Iterator<Item = Setpoint>>,
+    live: Option<&mut dyn Live>,
 ) -> Result<Result<Outcome, StreamError>> {
     if matches!(opts.target, Target::Qemu(_)) {
         return Err(anyhow!(
@@ -312,10 +321,19 @@ fn stream_all(
     tk: &mut Ticker<'_>,
     opts: &Options,
     samples: servoease::Samples<'_, f64, crate::plan::Plan>,
-    live: Option<&mut dyn Iterator<Item = Setpoint>>,
+    live: Option<&mut dyn Live>,
     interrupts: &AtomicU32,
 ) -> Result<bool, PortFailed> {
     tk.preamble()?;
+    let mut live = live;
+    // A live source starts where `--verify` finds the axes: read before
+    // the clock starts, so that the first frame is not late.
+    if let Some(l) = live.as_mut()
+        && opts.verify
+    {
+        let found = tk.read_start()?;
+        l.start_at(&found);
+    }
     let t0 = Instant::now();
     tk.t0 = t0;
     let played = if let Some(live) = live {

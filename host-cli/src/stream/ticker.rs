@@ -355,6 +355,41 @@ impl Ticker<'_> {
 }
 
 impl Ticker<'_> {
+    /// `--verify` before the first frame of a live source: where every
+    /// axis is, in its units (`None` where its controller did not answer,
+    /// or its protocol cannot say).
+    pub(super) fn read_start(&mut self) -> Result<Vec<Option<f64>>, PortFailed> {
+        let mut found = vec![None; self.motion.axes.len()];
+        for link in self.links.iter_mut().filter(|l| !l.failed) {
+            let Sink::Port(port) = &mut link.sink else {
+                continue;
+            };
+            let rb = protocol::read_back(
+                link.ctl.protocol.as_ref(),
+                &link.channels,
+                link.baud,
+                port.as_mut(),
+            )
+            .map_err(|e| {
+                link.failed = true;
+                PortFailed {
+                    error: e.context(format!(
+                        "--verify: reading the start positions from {}",
+                        link.path
+                    )),
+                }
+            })?;
+            for (&i, v) in link.axes.iter().zip(&rb.values) {
+                if let (Some(slot), Some(a), Some(v)) =
+                    (found.get_mut(i), self.motion.axes.get(i), v)
+                {
+                    *slot = Some(a.calibration.unmap(*v));
+                }
+            }
+        }
+        Ok(found)
+    }
+
     /// `--verify` after one frame of link `k`: reads positions back, counts
     /// what was lost, keeps the largest |sent − read| per axis.
     pub(super) fn read_back(&mut self, k: usize, sent: &[i32]) -> Result<ReadBack, PortFailed> {
