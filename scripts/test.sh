@@ -59,9 +59,9 @@ if ! cargo nextest --version >/dev/null 2>&1; then
   cargo install --locked cargo-nextest
 fi
 
-step "cargo fmt --check (the workspace, both firmwares, the fuzz targets)"
+step "cargo fmt --check (the workspace, both firmwares, the fuzz targets, the ruckig benchmark)"
 cargo fmt --all --check
-for ws in examples/firmware examples/firmware-rp2040 core/fuzz; do
+for ws in examples/firmware examples/firmware-rp2040 core/fuzz benches/ruckig-compare; do
   (cd "$ws" && cargo fmt --check)
 done
 

@@ -258,7 +258,7 @@ fn a_30_hz_stream_on_stdin_stays_within_the_limits_and_ends_at_the_last_target()
 }
 
 #[test]
-fn udp_datagrams_are_followed_the_bad_skipped_and_ctrl_c_brakes_then_stops() {
+fn udp_datagrams_are_followed_the_bad_skipped_and_the_last_target_reached() {
     let dir = scratch("follow-udp");
     let port = std::net::UdpSocket::bind("127.0.0.1:0")
         .unwrap()
@@ -281,7 +281,6 @@ fn udp_datagrams_are_followed_the_bad_skipped_and_ctrl_c_brakes_then_stops() {
         let msg = match n {
             15 => format!(r#"{{"to": {{"shoulder": {}}}}}"#, "1".repeat(9000)),
             30 => r#"{"to": {"elbow": "up"}}"#.to_string(),
-            // The last: a fast pass through, so Ctrl-C finds the axes moving.
             60 => r#"{"to": {"shoulder": 80.0, "elbow": -50.0}}"#.to_string(),
             _ => policy_line(&mut rng),
         };
@@ -289,6 +288,31 @@ fn udp_datagrams_are_followed_the_bad_skipped_and_ctrl_c_brakes_then_stops() {
         sent += 1;
         std::thread::sleep(Duration::from_millis(33));
     }
+    // UDP has no end: once the record shows both at the last target, Ctrl-C.
+    let at = |k: usize, x: f64| map(x, LIMITS[k].0, LIMITS[k].1, 0.0, RAW).to_string();
+    let (s_at, e_at) = (at(0, 80.0), at(1, -50.0));
+    let start = Instant::now();
+    loop {
+        let text = std::fs::read_to_string(&rec).unwrap_or_default();
+        let last = |id: &str| {
+            text.lines()
+                .rfind(|l| {
+                    l.split(',').nth(1) == Some("goal_position") && l.split(',').nth(2) == Some(id)
+                })
+                .and_then(|l| l.split(',').nth(3).map(str::to_string))
+        };
+        if last("1").as_deref() == Some(s_at.as_str())
+            && last("2").as_deref() == Some(e_at.as_str())
+        {
+            break;
+        }
+        assert!(
+            start.elapsed() < Duration::from_secs(20),
+            "never reached the last target"
+        );
+        std::thread::sleep(Duration::from_millis(10));
+    }
+    std::thread::sleep(Duration::from_millis(200));
     signal(child.id(), "INT");
     let (code, err) = finish(child, Duration::from_secs(30));
     assert_eq!(code, Some(130), "{err}");
@@ -311,15 +335,48 @@ fn udp_datagrams_are_followed_the_bad_skipped_and_ctrl_c_brakes_then_stops() {
         .unwrap_or_else(|| panic!("no torque off after Ctrl-C: {err}"));
     let p = goals(&rows[..off]);
     within_limits(&p, "udp");
-    // Braked to rest before the outputs went off: the last frames agree.
-    for k in 0..2 {
-        let tail = &p[k][p[k].len() - 3..];
-        assert!(tail.iter().all(|x| *x == tail[0]), "axis {k}: {tail:?}");
-    }
+    // At the last target when the outputs went off.
+    assert_eq!(*p[0].last().unwrap(), raw(0, 80.0));
+    assert_eq!(*p[1].last().unwrap(), raw(1, -50.0));
     assert!(
         rows[off..].iter().all(|r| r.command != "goal_position"),
         "nothing moves after the off"
     );
+}
+
+/// Ctrl-C mid-motion: every axis brakes to rest within its limits, short
+/// of its target, then the on-stop action (outputs off), exit 130.
+#[test]
+fn ctrl_c_brakes_to_rest_within_the_limits_then_stops() {
+    let dir = scratch("follow-ctrl-c");
+    let (mut child, rec) = follow(&dir, &["--on-stop", "off"]);
+    let mut stdin = child.stdin.take().unwrap();
+    writeln!(stdin, r#"{{"to": {{"shoulder": 85.0, "elbow": -55.0}}}}"#).unwrap();
+    stdin.flush().unwrap();
+    wait_past(&rec, 20.0);
+    signal(child.id(), "INT");
+    let (code, err) = finish(child, Duration::from_secs(30));
+    drop(stdin);
+    assert_eq!(code, Some(130), "{err}");
+    let rows = read_record(&rec);
+    let off = rows
+        .iter()
+        .position(|r| r.command == "torque_enable" && r.value == "0")
+        .unwrap_or_else(|| panic!("no torque off after Ctrl-C: {err}"));
+    let p = goals(&rows[..off]);
+    within_limits(&p, "ctrl-c");
+    let last = *p[0].last().unwrap();
+    assert!(
+        last > raw(0, 20.0) && last < raw(0, 85.0),
+        "stopped at {last}"
+    );
+    for k in 0..2 {
+        let tail = &p[k][p[k].len() - 3..];
+        assert!(
+            tail.iter().all(|x| *x == tail[0]),
+            "axis {k} at rest: {tail:?}"
+        );
+    }
 }
 
 #[test]

@@ -185,7 +185,7 @@ pub struct FollowArgs {
     #[arg(long, value_enum, default_value = "hold")]
     pub on_stop: OnStop,
     /// Replay a file of timed targets (--input PATH): print the setpoints
-    /// as CSV (t,<axis>,...), send nothing.
+    /// as CSV (t,AXIS,...), send nothing.
     #[arg(long)]
     pub dry_run: bool,
     /// With --dry-run: plot the setpoints and targets (.svg).
