@@ -139,9 +139,12 @@ impl<F: Float> Leg<F> {
         let b = &self.b;
         let up = b.pulse(self.v0, self.a0, vp);
         let (p1, _, _, t1) = b.advance((F::ZERO, self.v0, self.a0), &up);
+        // The second speed change starts and ends at zero acceleration: its
+        // acceleration is symmetric in time, so it covers the mean of its
+        // two velocities times its duration (no need to integrate it).
         let down = b.pulse(vp, F::ZERO, self.vf);
-        let (p2, _, _, t2) = b.advance((p1, vp, F::ZERO), &down);
-        (p2, t1 + t2)
+        let t2 = down.iter().fold(F::ZERO, |t, &(d, _)| t + d);
+        (p1 + F::HALF * (vp + self.vf) * t2, t1 + t2)
     }
 
     fn g(&self, vp: F) -> F {
@@ -459,7 +462,10 @@ impl<F: Float> Leg<F> {
             };
             // A bracket end taken near vp = 0 may miss: only a motion of
             // the duration asked for will do.
-            if (t + tc - duration).abs() > F::from_f64(1e-9) * duration.max(F::ONE) {
+            // To 1e-9, or (f32) to what the float resolves after a root
+            // search and a division by `vp`.
+            let close = F::from_f64(1e-9).max(F::from_f64(256.0) * F::EPSILON);
+            if (t + tc - duration).abs() > close * duration.max(F::ONE) {
                 continue;
             }
             return Some(Choice {

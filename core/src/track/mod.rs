@@ -395,8 +395,11 @@ impl<F: Float, const N: usize> Tracker<F, N> {
             self.time = F::ZERO;
         }
         self.time += self.dt;
-        for (s, m) in self.state.iter_mut().zip(self.motions.iter_mut()) {
+        let axes = self.state.iter_mut().zip(self.motions.iter_mut());
+        for ((s, m), l) in axes.zip(&self.limits) {
             *s = m.eval(self.time);
+            // A motion may touch a bound to within rounding: never past it.
+            s.pos = s.pos.clamp(l.min, l.max);
         }
         &self.state
     }
@@ -631,7 +634,8 @@ impl<F: Float, const N: usize> Tracker<F, N> {
             let f = wc / w_lead;
             let scaled = lead_motion.scaled(lead_leg.p0, leg.p0, f);
             let (b, lb) = (&l.bounds, &lead_limits.bounds);
-            let fits = |x: F, lim: F| x <= lim * (F::ONE + F::from_f64(1e-12));
+            let eps = F::from_f64(1e-12).max(F::from_f64(4.0) * F::EPSILON);
+            let fits = |x: F, lim: F| x <= lim * (F::ONE + eps);
             let fit = fits(f.abs() * lb.vel, b.vel)
                 && fits(f.abs() * lb.acc, b.acc)
                 && match (b.jerk, lb.jerk) {
@@ -651,7 +655,10 @@ impl<F: Float, const N: usize> Tracker<F, N> {
 /// Whether `m` keeps inside `l`'s bounds (to rounding).
 fn inside<F: Float>(m: &Motion<F>, l: &AxisLimits<F>) -> bool {
     let (lo, hi) = m.extent();
-    let tol = F::from_f64(1e-9) * (F::ONE + l.max.abs().max(l.min.abs()));
+    // Rounding: 1e-9 of the bounds' size, or (f32) a few of its steps;
+    // `step` clamps what this lets through.
+    let rel = F::from_f64(1e-9).max(F::from_f64(64.0) * F::EPSILON);
+    let tol = rel * (F::ONE + l.max.abs().max(l.min.abs()));
     lo >= l.min - tol && hi <= l.max + tol
 }
 

@@ -554,3 +554,46 @@ fn a_via_point_needs_room_behind_it_too() {
     }
     assert!(low >= -0.5 - 1e-9, "{low}");
 }
+
+/// f32 against f64 over many target streams (a firmware's type against
+/// the host's): the same motions, to f32's rounding, synchronization and
+/// all (a tolerance fixed at 1e-9 once made f32 drop the sync).
+#[test]
+fn f32_tracks_like_f64_over_many_streams() {
+    let mut seed = 0x05ee_df32_u64;
+    let mut next = move || {
+        seed ^= seed << 13;
+        seed ^= seed >> 7;
+        seed ^= seed << 17;
+        (seed >> 11) as f64 / (1u64 << 53) as f64
+    };
+    let l64 = AxisLimits::new(-90.0, 90.0, 180.0, 720.0, Some(5000.0)).unwrap();
+    let l32 = AxisLimits::new(-90.0f32, 90.0, 180.0, 720.0, Some(5000.0)).unwrap();
+    let mut worst: f64 = 0.0;
+    for sync in [Sync::Time, Sync::Phase, Sync::None] {
+        let mut a = Tracker::new([l64; 3], 100.0, sync, [0.0; 3]).unwrap();
+        let mut b = Tracker::new([l32; 3], 100.0, sync, [0.0; 3]).unwrap();
+        for _ in 0..40 {
+            let p: [f64; 3] = core::array::from_fn(|_| next() * 160.0 - 80.0);
+            let v: [f64; 3] = core::array::from_fn(|_| {
+                if next() < 0.5 {
+                    0.0
+                } else {
+                    next() * 60.0 - 30.0
+                }
+            });
+            a.set_target(&Target::passing(p, v)).unwrap();
+            b.set_target(&Target::passing(p.map(|x| x as f32), v.map(|x| x as f32)))
+                .unwrap();
+            let ticks = 3 + (next() * 40.0) as usize;
+            for _ in 0..ticks {
+                let (x, y) = (*a.step(), *b.step());
+                for k in 0..3 {
+                    worst = worst.max((x[k].pos - f64::from(y[k].pos)).abs());
+                }
+            }
+        }
+    }
+    // Degrees: f32 resolves 90° to 8e-6; the replans compound it.
+    assert!(worst < 0.05, "{worst}");
+}
