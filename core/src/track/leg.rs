@@ -68,6 +68,11 @@ impl<F: Float> Bounds<F> {
         }
     }
 
+    /// Where the fastest stop from `(p, v, a)` ends.
+    pub(crate) fn stops_at(&self, p: F, v: F, a: F) -> F {
+        self.advance((p, v, a), &self.pulse(v, a, F::ZERO)).0
+    }
+
     /// Where `pieces` take `(p, v, a)`, and in how long.
     pub(crate) fn advance(
         &self,
@@ -154,38 +159,30 @@ impl<F: Float> Leg<F> {
     /// The duration of the motion through `vp` with the cruise that makes
     /// up the distance (`None` if that cruise would be negative).
     fn tau(&self, vp: F) -> Option<F> {
-        let (d, t) = self.shape(vp);
-        let rest = self.dist() - d;
-        // At a root, rounding leaves a hair of distance either way.
-        let hair =
-            F::from_f64(64.0) * F::EPSILON * (self.p0.abs() + self.pf.abs() + d.abs() + F::ONE);
-        if rest.abs() <= hair {
-            return Some(t);
-        }
-        if vp == F::ZERO {
-            return None;
-        }
-        let tc = rest / vp;
-        (tc >= F::ZERO).then_some(t + tc)
+        self.through(vp).map(|c| c.duration)
     }
 
     /// The motion through `vp` with the cruise that makes up the distance,
     /// if that cruise is not negative.
     pub(crate) fn through(&self, vp: F) -> Option<Choice<F>> {
-        let duration = self.tau(vp)?;
         let (d, t) = self.shape(vp);
-        let tc = if vp == F::ZERO {
+        let rest = self.dist() - d;
+        // At a root, rounding leaves a hair of distance either way: no
+        // cruise then.
+        let hair =
+            F::from_f64(64.0) * F::EPSILON * (self.p0.abs() + self.pf.abs() + d.abs() + F::ONE);
+        let tc = if rest.abs() <= hair {
             F::ZERO
+        } else if vp == F::ZERO {
+            return None;
         } else {
-            ((self.dist() - d) / vp).max(F::ZERO)
+            rest / vp
         };
-        // `tau` took a hair of distance for a root: no cruise then.
-        let tc = if duration == t { F::ZERO } else { tc };
-        Some(Choice {
+        (tc >= F::ZERO).then_some(Choice {
             dip: F::ZERO,
             vp,
             tc,
-            duration,
+            duration: t + tc,
         })
     }
 
@@ -236,15 +233,10 @@ impl<F: Float> Leg<F> {
             });
         }
         for vp in [self.b.vel, -self.b.vel] {
-            let (d, t) = self.shape(vp);
-            let tc = (self.dist() - d) / vp;
-            if tc > F::ZERO {
-                let _ = out.push(Choice {
-                    dip: F::ZERO,
-                    vp,
-                    tc,
-                    duration: t + tc,
-                });
+            if let Some(c) = self.through(vp)
+                && c.tc > F::ZERO
+            {
+                let _ = out.push(c);
             }
         }
         for c in self.dips() {
@@ -454,26 +446,16 @@ impl<F: Float> Leg<F> {
             } else {
                 continue;
             };
-            let (d, t) = self.shape(vp);
-            let tc = if vp == F::ZERO {
-                F::ZERO
-            } else {
-                ((self.dist() - d) / vp).max(F::ZERO)
-            };
             // A bracket end taken near vp = 0 may miss: only a motion of
-            // the duration asked for will do.
-            // To 1e-9, or (f32) to what the float resolves after a root
-            // search and a division by `vp`.
+            // the duration asked for will do, to 1e-9 or (f32) to what the
+            // float resolves after a root search and a division by `vp`.
             let close = F::from_f64(1e-9).max(F::from_f64(256.0) * F::EPSILON);
-            if (t + tc - duration).abs() > close * duration.max(F::ONE) {
-                continue;
+            match self.through(vp) {
+                Some(c) if (c.duration - duration).abs() <= close * duration.max(F::ONE) => {
+                    return Some(c);
+                }
+                _ => continue,
             }
-            return Some(Choice {
-                dip: F::ZERO,
-                vp,
-                tc,
-                duration: t + tc,
-            });
         }
         None
     }

@@ -339,10 +339,7 @@ impl<F: Float, const N: usize> Tracker<F, N> {
             .iter_mut()
             .zip(self.target.velocity.iter_mut());
         for (((p, v), l), s) in axes.zip(&self.limits).zip(&self.state) {
-            let b = &l.bounds;
-            let stop = b.pulse(s.vel, s.acc, F::ZERO);
-            let (at, _, _, _) = b.advance((s.pos, s.vel, s.acc), &stop);
-            *p = at.clamp(l.min, l.max);
+            *p = l.bounds.stops_at(s.pos, s.vel, s.acc).clamp(l.min, l.max);
             *v = F::ZERO;
         }
     }
@@ -379,6 +376,26 @@ impl<F: Float, const N: usize> Tracker<F, N> {
         self.time = F::ZERO;
         self.pending = true;
         Ok(())
+    }
+
+    /// Seconds from the last [`Tracker::step`] until each axis is at its
+    /// target (at the target velocity, for a via point; 0 once there), as
+    /// planned at the last replan: after [`Tracker::set_target`] the next
+    /// step plans anew.
+    ///
+    /// ```
+    /// use servoease::track::{AxisLimits, Sync, Target, Tracker};
+    /// // 1 unit at 1/s, 2/s², 5/s³: d/v + v/a + a/j = 1.9 s.
+    /// let lim = AxisLimits::new(-10.0_f64, 10.0, 1.0, 2.0, Some(5.0)).unwrap();
+    /// let mut tr = Tracker::new([lim], 100.0, Sync::Time, [0.0]).unwrap();
+    /// tr.set_target(&Target::at([1.0])).unwrap();
+    /// tr.step();
+    /// assert!((tr.time_to_target()[0] - (1.9 - 0.01)).abs() < 1e-12);
+    /// ```
+    pub fn time_to_target(&self) -> [F; N] {
+        self.motions
+            .each_ref()
+            .map(|m| (m.arrive - self.time).max(F::ZERO))
     }
 
     /// `true` once every axis rests at the target (nothing left to do).
@@ -672,10 +689,7 @@ fn room_to_stop<F: Float>(b: &Bounds<F>, p: F, v: F, min: F, max: F) -> F {
         return v;
     }
     let room = (max - p).min(p - min);
-    let stop = |v: F| {
-        let (d, _, _, _) = b.advance((F::ZERO, v, F::ZERO), &b.pulse(v, F::ZERO, F::ZERO));
-        d.abs()
-    };
+    let stop = |v: F| b.stops_at(F::ZERO, v, F::ZERO).abs();
     if stop(v) <= room {
         return v;
     }
@@ -694,6 +708,3 @@ fn room_to_stop<F: Float>(b: &Bounds<F>, p: F, v: F, min: F, max: F) -> F {
     }
     lo * v.signum0()
 }
-
-#[cfg(test)]
-mod tests;

@@ -1,13 +1,20 @@
-//! Test-only: the tracker against ruckig's tables (scripts/tracker-reference.py),
-//! closed forms, and random target streams.
+//! The tracker, through its public API, against ruckig's tables
+//! (scripts/tracker-reference.py), closed forms, and random target
+//! streams. An integration test: its own crate, with `std`; the library
+//! stays `no_std` and panic-free.
+#![allow(
+    clippy::unwrap_used,
+    clippy::indexing_slicing,
+    clippy::needless_range_loop,
+    missing_docs
+)]
 
-use super::leg::Leg;
-use super::motion::Motion;
-use super::*;
 use proptest::prelude::*;
+use servoease::track::{AxisLimits, Sync, Target, Tracker};
+use servoease::{Error, Sample};
 
-const MOVES: &str = include_str!("../../testdata/track-ruckig.csv");
-const ONLINE: &str = include_str!("../../testdata/track-online-ruckig.csv");
+const MOVES: &str = include_str!("../testdata/track-ruckig.csv");
+const ONLINE: &str = include_str!("../testdata/track-online-ruckig.csv");
 
 fn num(s: &str) -> f64 {
     if s == "inf" {
@@ -47,7 +54,7 @@ struct Case {
 
 fn cases() -> impl Iterator<Item = Case> {
     MOVES.lines().filter(|l| !l.starts_with('#')).map(|l| {
-        let f: std::vec::Vec<&str> = l.split(' ').collect();
+        let f: Vec<&str> = l.split(' ').collect();
         let n: usize = f[1].parse().unwrap();
         let mut axes = [[0.0; 8]; 3];
         for k in 0..n {
@@ -59,7 +66,7 @@ fn cases() -> impl Iterator<Item = Case> {
         let mut positions = [[0.0; 3]; 3];
         let mut miss = [0.0; 3];
         for k in 0..n {
-            let g: std::vec::Vec<f64> = f[3 + 8 * n + k].split(';').map(num).collect();
+            let g: Vec<f64> = f[3 + 8 * n + k].split(';').map(num).collect();
             positions[k] = [g[0], g[1], g[2]];
             miss[k] = g[3];
         }
@@ -74,46 +81,64 @@ fn cases() -> impl Iterator<Item = Case> {
     })
 }
 
-/// Plans a case on a tracker of `N` axes: the motions and when the last
-/// axis arrives.
-fn plan<const N: usize>(c: &Case) -> [Motion<f64>; N] {
-    let lim: [AxisLimits<f64>; N] = core::array::from_fn(|k| {
+/// A tracker of `N` axes in `state`, moving to `target`, stepped at
+/// `rate_hz`: the plan does not depend on the rate, so the first step
+/// lands where the plan is at `1 / rate_hz`.
+fn placed<const N: usize>(
+    lim: [AxisLimits<f64>; N],
+    sync: Sync,
+    rate_hz: f64,
+    state: [Sample<f64>; N],
+    target: &Target<f64, N>,
+) -> Tracker<f64, N> {
+    let mut tr = Tracker::new(lim, rate_hz, sync, state.map(|s| s.pos)).unwrap();
+    tr.set_state(state).unwrap();
+    tr.set_target(target).unwrap();
+    tr
+}
+
+/// A case on a tracker of `N` axes at `rate_hz`, before its first step.
+fn plan<const N: usize>(c: &Case, rate_hz: f64) -> Tracker<f64, N> {
+    let lim = core::array::from_fn(|k| {
         let a = c.axes[k];
         limits(a[5], a[6], a[7])
     });
-    let start: [f64; N] = core::array::from_fn(|k| c.axes[k][0]);
-    let mut tr = Tracker::new(lim, 1000.0, c.sync, start).unwrap();
-    for k in 0..N {
-        let a = c.axes[k];
-        tr.state[k] = Sample::new(a[0], a[1], a[2]);
-    }
+    let state = core::array::from_fn(|k| Sample::new(c.axes[k][0], c.axes[k][1], c.axes[k][2]));
     let pos: [f64; N] = core::array::from_fn(|k| c.axes[k][3]);
     let vel: [f64; N] = core::array::from_fn(|k| c.axes[k][4]);
-    tr.set_target(&Target::passing(pos, vel)).unwrap();
-    tr.replan();
-    tr.motions
+    placed(lim, c.sync, rate_hz, state, &Target::passing(pos, vel))
 }
 
-#[allow(clippy::needless_range_loop)]
+/// Where the plan of a case has each axis after `t` seconds.
+fn at<const N: usize>(c: &Case, t: f64) -> [Sample<f64>; N] {
+    *plan::<N>(c, 1.0 / t).step()
+}
+
 fn check_case<const N: usize>(c: &Case, worst: &mut (f64, f64)) -> bool {
-    let mut m = plan::<N>(c);
-    let arrive = m.iter().map(|m| m.arrive).fold(0.0, f64::max);
+    // When each axis arrives: after the first step of 1 ms, what is left.
+    let mut first = plan::<N>(c, 1000.0);
+    first.step();
+    let arrives = first.time_to_target().map(|t| t + 1e-3);
+    let arrive = arrives.iter().copied().fold(0.0, f64::max);
     let ed = rel(arrive, c.duration, c.duration);
     worst.0 = worst.0.max(ed);
     let mut ok = ed < 1e-9;
+    // Ticks at the quarters of ruckig's duration.
+    let mut quarters = plan::<N>(c, 4.0 / c.duration);
+    let q: [[Sample<f64>; N]; 3] = core::array::from_fn(|_| *quarters.step());
     for k in 0..N {
         // Ours arrives at the target to rounding.
         let a = c.axes[k];
-        let end = m[k].eval(m[k].arrive);
+        let end = at::<N>(c, arrives[k])[k];
         ok &= rel(end.pos, a[3], a[3].abs()) < 1e-12 && (end.vel - a[4]).abs() < 1e-12;
         for i in 0..3 {
             let t = c.duration * (i + 1) as f64 / 4.0;
             // Past its arrival ruckig coasts on at the target velocity;
             // the tracker stops (by design): compare with the coast.
-            let p = if t > m[k].arrive {
-                a[3] + a[4] * (t - m[k].arrive)
+            let p = if t > arrives[k] {
+                a[3] + a[4] * (t - arrives[k])
             } else {
-                m[k].eval(t).pos
+                q[i][k].pos
             };
             let want = c.positions[k][i];
             // Ruckig accepts a profile that ends up to 1e-8 from its
@@ -128,7 +153,7 @@ fn check_case<const N: usize>(c: &Case, worst: &mut (f64, f64)) -> bool {
 
 #[test]
 fn state_to_state_moves_equal_ruckig() {
-    let (mut total, mut bad) = (0, std::vec::Vec::new());
+    let (mut total, mut bad) = (0, Vec::new());
     let mut worst = (0.0, 0.0);
     let mut per = [(0, 0); 3];
     for (row, c) in cases().enumerate() {
@@ -181,18 +206,18 @@ enum Online {
 #[test]
 fn online_runs_equal_ruckig_tick_by_tick() {
     let mut lines = ONLINE.lines().filter(|l| !l.starts_with('#')).peekable();
-    let mut runs = std::vec::Vec::new();
+    let mut runs = Vec::new();
     while let Some(head) = lines.next() {
-        let f: std::vec::Vec<&str> = head.split(' ').collect();
+        let f: Vec<&str> = head.split(' ').collect();
         assert_eq!(f[0], "run");
         let (sync, rate, n) = (sync_of(f[1]), num(f[2]), f[3].parse::<usize>().unwrap());
         let mut lim = [limits(1.0, 1.0, 1.0); 3];
         for l in lim.iter_mut().take(n) {
-            let g: std::vec::Vec<f64> = lines.next().unwrap().split(' ').skip(1).map(num).collect();
+            let g: Vec<f64> = lines.next().unwrap().split(' ').skip(1).map(num).collect();
             *l = limits(g[0], g[1], g[2]);
         }
-        let start: std::vec::Vec<f64> = lines.next().unwrap().split(' ').skip(1).map(num).collect();
-        let mut run = std::vec::Vec::new();
+        let start: Vec<f64> = lines.next().unwrap().split(' ').skip(1).map(num).collect();
+        let mut run = Vec::new();
         while let Some(l) = lines.next_if(|l| !l.starts_with("run")) {
             run.push(l);
         }
@@ -226,8 +251,8 @@ fn online<const N: usize>(
     let mut worst: f64 = 0.0;
     let mut planned: Option<f64> = None;
     for l in run {
-        let f: std::vec::Vec<&str> = l.split(' ').collect();
-        let g: std::vec::Vec<f64> = f[2..].iter().map(|x| num(x)).collect();
+        let f: Vec<&str> = l.split(' ').collect();
+        let g: Vec<f64> = f[2..].iter().map(|x| num(x)).collect();
         if f[0] == "target" {
             let p: [f64; N] = core::array::from_fn(|k| g[k]);
             let v: [f64; N] = core::array::from_fn(|k| g[N + k]);
@@ -235,13 +260,14 @@ fn online<const N: usize>(
             planned = Some(g[2 * N]);
             continue;
         }
-        let before = tr.clone();
+        let before = *tr.state();
         let s = *tr.step();
         if let Some(ruckig) = planned.take() {
-            let ours = tr.motions.iter().map(|m| m.arrive).fold(0.0, f64::max);
+            let arrives = tr.time_to_target().map(|t| t + tr.period());
+            let ours = arrives.iter().copied().fold(0.0, f64::max);
             if rel(ours, ruckig, ruckig) >= 1e-9 {
                 assert!(ours < ruckig, "{l}: ours {ours} s, ruckig's {ruckig} s");
-                check_motions(&before, &tr, ours);
+                check_motions(lim, sync, before, tr.target(), arrives);
                 return Online::Faster {
                     tick: f[1].parse().unwrap(),
                     ours,
@@ -260,39 +286,46 @@ fn online<const N: usize>(
     }
 }
 
-/// `after`'s motions, just planned from `before`'s state: sampled
-/// finely, inside every limit, and each axis at its target at `arrive`.
-#[allow(clippy::needless_range_loop)]
-fn check_motions<const N: usize>(before: &Tracker<f64, N>, after: &Tracker<f64, N>, arrive: f64) {
-    let mut m = after.motions.clone();
+/// The motions planned from `state` to `target`: sampled finely, inside
+/// every limit, and each axis at its target when it `arrives`.
+fn check_motions<const N: usize>(
+    lim: [AxisLimits<f64>; N],
+    sync: Sync,
+    state: [Sample<f64>; N],
+    target: &Target<f64, N>,
+    arrives: [f64; N],
+) {
     let h = 1e-4;
-    for k in 0..N {
-        let l = after.limits[k];
-        let mut prev = before.state[k];
-        let mut t = 0.0;
-        while t < arrive {
-            t += h;
-            let s = m[k].eval(t.min(arrive));
+    let mut fine = placed(lim, sync, 1.0 / h, state, target);
+    let mut prev = state;
+    let last = arrives.iter().copied().fold(0.0, f64::max);
+    let mut t = 0.0;
+    while t < last {
+        t += h;
+        let s = *fine.step();
+        for k in 0..N {
+            let l = lim[k];
             assert!(
-                s.vel.abs() <= l.max_velocity() * (1.0 + 1e-9),
+                s[k].vel.abs() <= l.max_velocity() * (1.0 + 1e-9),
                 "axis {k} at {t}: v {}",
-                s.vel
+                s[k].vel
             );
             assert!(
-                s.acc.abs() <= l.max_acceleration() * (1.0 + 1e-9),
+                s[k].acc.abs() <= l.max_acceleration() * (1.0 + 1e-9),
                 "axis {k} at {t}: a {}",
-                s.acc
+                s[k].acc
             );
             if let Some(j) = l.max_jerk() {
                 assert!(
-                    (s.acc - prev.acc).abs() <= j * h * (1.0 + 1e-6),
+                    (s[k].acc - prev[k].acc).abs() <= j * h * (1.0 + 1e-6),
                     "axis {k} at {t}: jerk"
                 );
             }
-            prev = s;
         }
-        let end = m[k].eval(arrive);
-        let target = after.target;
+        prev = s;
+    }
+    for k in 0..N {
+        let end = placed(lim, sync, 1.0 / arrives[k], state, target).step()[k];
         assert!(
             (end.pos - target.position[k]).abs() < 1e-9,
             "axis {k} ends at {}",
@@ -310,7 +343,7 @@ fn check_motions<const N: usize>(before: &Tracker<f64, N>, after: &Tracker<f64, 
 fn a_via_point_stops_where_the_docs_say() {
     // Jerk-limited: 2/s with a = 4, j = 20: |v|·j = 40 ≥ a² = 16, so the
     // stop holds the acceleration limit: p + v·(|v|/a + a/j)/2.
-    let lim = AxisLimits::new(-100.0, 100.0, 3.0, 4.0, Some(20.0)).unwrap();
+    let lim = AxisLimits::new(-100.0_f64, 100.0, 3.0, 4.0, Some(20.0)).unwrap();
     let mut tr = Tracker::new([lim], 100.0, Sync::Time, [0.0]).unwrap();
     tr.set_target(&Target::passing([1.0], [2.0])).unwrap();
     while !tr.is_settled() {
@@ -323,7 +356,7 @@ fn a_via_point_stops_where_the_docs_say() {
         tr.state()[0].pos
     );
     // Without a jerk limit: p + v·|v|/(2a).
-    let lim = AxisLimits::new(-100.0, 100.0, 3.0, 4.0, None).unwrap();
+    let lim = AxisLimits::new(-100.0_f64, 100.0, 3.0, 4.0, None).unwrap();
     let mut tr = Tracker::new([lim], 100.0, Sync::Time, [0.0]).unwrap();
     tr.set_target(&Target::passing([1.0], [-2.0])).unwrap();
     while !tr.is_settled() {
@@ -334,17 +367,15 @@ fn a_via_point_stops_where_the_docs_say() {
 
 #[test]
 fn a_rest_to_rest_move_takes_the_closed_form_time() {
-    // 1 unit at 1/s, 2/s², 5/s³: d/v + v/a + a/j = 1.9 s (as SCurve's).
-    let leg = Leg {
-        p0: 0.0,
-        v0: 0.0,
-        a0: 0.0,
-        pf: 1.0,
-        vf: 0.0,
-        b: limits(1.0, 2.0, 5.0).bounds,
-    };
-    let best = leg.fastest()[0];
-    assert!((best.duration - 1.9).abs() < 1e-12, "{best:?}");
+    // 1 unit at 1/s, 2/s², 5/s³: d/v + v/a + a/j = 1.9 s, as SCurve's.
+    use servoease::{Limits, Profile, SCurve};
+    let mut tr = Tracker::new([limits(1.0, 2.0, 5.0)], 1000.0, Sync::Time, [0.0]).unwrap();
+    tr.set_target(&Target::at([1.0])).unwrap();
+    tr.step();
+    let took = tr.time_to_target()[0] + tr.period();
+    assert!((took - 1.9).abs() < 1e-12, "{took}");
+    let sc = SCurve::rest_to_rest(0.0, 1.0, Limits::new(1.0, 2.0).unwrap(), 5.0).unwrap();
+    assert!((took - sc.duration()).abs() < 1e-12);
 }
 
 #[test]
