@@ -13,7 +13,7 @@ mod common;
 use common::*;
 use std::io::Write;
 use std::path::{Path, PathBuf};
-use std::process::{Child, Command, Stdio};
+use std::process::{Child, ChildStdin, Command, Stdio};
 use std::time::{Duration, Instant};
 
 /// Two jerk-limited joints on a Feetech bus; raw 0–4095 over each range.
@@ -157,32 +157,76 @@ fn raw(k: usize, x: f64) -> f64 {
     min + r * (max - min) / RAW
 }
 
-/// Waits (up to 20 s) until the record shows the shoulder past `deg`:
-/// the motion is under way, however slow the machine.
-fn wait_past(rec: &Path, deg: f64) {
-    let start = Instant::now();
-    let (min, max, ..) = LIMITS[0];
-    let want = (deg - min) / (max - min) * RAW;
-    while start.elapsed() < Duration::from_secs(20) {
-        let text = std::fs::read_to_string(rec).unwrap_or_default();
-        let past = text.lines().any(|l| {
-            let f: Vec<&str> = l.split(',').collect();
-            f.len() == 5
-                && f[1] == "goal_position"
-                && f[2] == "1"
-                && f[3].parse::<f64>().is_ok_and(|v| v > want)
-        });
-        if past {
-            return;
+/// The raw goal positions of servos 1 and 2 in the record so far, read
+/// while it grows (a half-written last line is left out).
+fn raw_goals(rec: &Path) -> [Vec<i64>; 2] {
+    let mut out = [Vec::new(), Vec::new()];
+    for l in std::fs::read_to_string(rec).unwrap_or_default().lines() {
+        let f: Vec<&str> = l.split(',').collect();
+        if f.len() != 5 || f[1] != "goal_position" {
+            continue;
         }
+        if let (Some(k), Ok(v)) = (["1", "2"].iter().position(|id| *id == f[2]), f[3].parse()) {
+            out[k].push(v);
+        }
+    }
+    out
+}
+
+/// Waits (up to 20 s, however slow the machine) until the record's goals
+/// meet `cond`.
+fn wait_for(rec: &Path, what: &str, cond: impl Fn(&[Vec<i64>; 2]) -> bool) {
+    let start = Instant::now();
+    while !cond(&raw_goals(rec)) {
+        assert!(start.elapsed() < Duration::from_secs(20), "never {what}");
         std::thread::sleep(Duration::from_millis(10));
     }
-    panic!("the shoulder never passed {deg}");
+}
+
+/// Waits until the shoulder has passed `deg`: the motion is under way.
+fn wait_past(rec: &Path, deg: f64) {
+    let (min, max, ..) = LIMITS[0];
+    let want = (deg - min) / (max - min) * RAW;
+    wait_for(rec, &format!("past {deg}"), |g| {
+        g[0].iter().any(|&v| v as f64 > want)
+    });
+}
+
+/// One line to the tool's stdin, now.
+fn send(stdin: &mut ChildStdin, line: &str) {
+    writeln!(stdin, "{line}").unwrap();
+    stdin.flush().unwrap();
+}
+
+/// The record up to the outputs-off frame (Feetech Torque Enable 0), and
+/// from it on.
+fn split_at_off<'a>(rows: &'a [Row], err: &str) -> (&'a [Row], &'a [Row]) {
+    let off = rows
+        .iter()
+        .position(|r| r.command == "torque_enable" && r.value == "0")
+        .unwrap_or_else(|| panic!("no torque off after Ctrl-C: {err}"));
+    rows.split_at(off)
+}
+
+/// Every axis at rest at the end: its last three frames the same.
+fn at_rest(p: &[Vec<f64>; 2], what: &str) {
+    for (k, p) in p.iter().enumerate() {
+        let tail = &p[p.len() - 3..];
+        assert!(
+            tail.iter().all(|x| *x == tail[0]),
+            "{what}: axis {k} at rest: {tail:?}"
+        );
+    }
 }
 
 /// `servoease follow ARM --sim --sim-record REC ARGS` with stdin piped.
 fn follow(dir: &Path, args: &[&str]) -> (Child, PathBuf) {
-    let file = motion(dir, "arm.toml", ARM);
+    follow_file(dir, ARM, args)
+}
+
+/// The same with another motion file.
+fn follow_file(dir: &Path, text: &str, args: &[&str]) -> (Child, PathBuf) {
+    let file = motion(dir, "arm.toml", text);
     let rec = dir.join("record.csv");
     let child = Command::new(bin())
         .arg("follow")
@@ -233,8 +277,7 @@ fn a_30_hz_stream_on_stdin_stays_within_the_limits_and_ends_at_the_last_target()
             60 => r#"{"to": {"shoulder": 25.0, "elbow": -15.0}}"#.to_string(),
             _ => policy_line(&mut rng),
         };
-        writeln!(stdin, "{line}").unwrap();
-        stdin.flush().unwrap();
+        send(&mut stdin, &line);
         std::thread::sleep(Duration::from_millis(33));
     }
     drop(stdin);
@@ -252,9 +295,8 @@ fn a_30_hz_stream_on_stdin_stays_within_the_limits_and_ends_at_the_last_target()
     assert!(peaks[0][0] > 0.8 * 120.0, "{peaks:?}");
     assert_eq!(*p[0].last().unwrap(), raw(0, 25.0));
     assert_eq!(*p[1].last().unwrap(), raw(1, -15.0));
-    // And rest there: the last frames are the same.
-    let tail = &p[0][p[0].len() - 3..];
-    assert!(tail.iter().all(|x| *x == tail[0]), "{tail:?}");
+    // And rest there.
+    at_rest(&p, "stdin");
 }
 
 #[test]
@@ -289,29 +331,11 @@ fn udp_datagrams_are_followed_the_bad_skipped_and_the_last_target_reached() {
         std::thread::sleep(Duration::from_millis(33));
     }
     // UDP has no end: once the record shows both at the last target, Ctrl-C.
-    let at = |k: usize, x: f64| map(x, LIMITS[k].0, LIMITS[k].1, 0.0, RAW).to_string();
+    let at = |k: usize, x: f64| map(x, LIMITS[k].0, LIMITS[k].1, 0.0, RAW);
     let (s_at, e_at) = (at(0, 80.0), at(1, -50.0));
-    let start = Instant::now();
-    loop {
-        let text = std::fs::read_to_string(&rec).unwrap_or_default();
-        let last = |id: &str| {
-            text.lines()
-                .rfind(|l| {
-                    l.split(',').nth(1) == Some("goal_position") && l.split(',').nth(2) == Some(id)
-                })
-                .and_then(|l| l.split(',').nth(3).map(str::to_string))
-        };
-        if last("1").as_deref() == Some(s_at.as_str())
-            && last("2").as_deref() == Some(e_at.as_str())
-        {
-            break;
-        }
-        assert!(
-            start.elapsed() < Duration::from_secs(20),
-            "never reached the last target"
-        );
-        std::thread::sleep(Duration::from_millis(10));
-    }
+    wait_for(&rec, "at the last target", |g| {
+        g[0].last() == Some(&s_at) && g[1].last() == Some(&e_at)
+    });
     std::thread::sleep(Duration::from_millis(200));
     signal(child.id(), "INT");
     let (code, err) = finish(child, Duration::from_secs(30));
@@ -329,17 +353,14 @@ fn udp_datagrams_are_followed_the_bad_skipped_and_the_last_target_reached() {
         "{err}"
     );
     let rows = read_record(&rec);
-    let off = rows
-        .iter()
-        .position(|r| r.command == "torque_enable" && r.value == "0")
-        .unwrap_or_else(|| panic!("no torque off after Ctrl-C: {err}"));
-    let p = goals(&rows[..off]);
+    let (before, after) = split_at_off(&rows, &err);
+    let p = goals(before);
     within_limits(&p, "udp");
     // At the last target when the outputs went off.
     assert_eq!(*p[0].last().unwrap(), raw(0, 80.0));
     assert_eq!(*p[1].last().unwrap(), raw(1, -50.0));
     assert!(
-        rows[off..].iter().all(|r| r.command != "goal_position"),
+        after.iter().all(|r| r.command != "goal_position"),
         "nothing moves after the off"
     );
 }
@@ -351,32 +372,21 @@ fn ctrl_c_brakes_to_rest_within_the_limits_then_stops() {
     let dir = scratch("follow-ctrl-c");
     let (mut child, rec) = follow(&dir, &["--on-stop", "off"]);
     let mut stdin = child.stdin.take().unwrap();
-    writeln!(stdin, r#"{{"to": {{"shoulder": 85.0, "elbow": -55.0}}}}"#).unwrap();
-    stdin.flush().unwrap();
+    send(&mut stdin, r#"{"to": {"shoulder": 85.0, "elbow": -55.0}}"#);
     wait_past(&rec, 20.0);
     signal(child.id(), "INT");
     let (code, err) = finish(child, Duration::from_secs(30));
     drop(stdin);
     assert_eq!(code, Some(130), "{err}");
     let rows = read_record(&rec);
-    let off = rows
-        .iter()
-        .position(|r| r.command == "torque_enable" && r.value == "0")
-        .unwrap_or_else(|| panic!("no torque off after Ctrl-C: {err}"));
-    let p = goals(&rows[..off]);
+    let p = goals(split_at_off(&rows, &err).0);
     within_limits(&p, "ctrl-c");
     let last = *p[0].last().unwrap();
     assert!(
         last > raw(0, 20.0) && last < raw(0, 85.0),
         "stopped at {last}"
     );
-    for k in 0..2 {
-        let tail = &p[k][p[k].len() - 3..];
-        assert!(
-            tail.iter().all(|x| *x == tail[0]),
-            "axis {k} at rest: {tail:?}"
-        );
-    }
+    at_rest(&p, "ctrl-c");
 }
 
 #[test]
@@ -384,13 +394,11 @@ fn a_feed_hold_brakes_to_rest_and_the_resume_takes_the_latest_target() {
     let dir = scratch("follow-hold");
     let (mut child, rec) = follow(&dir, &[]);
     let mut stdin = child.stdin.take().unwrap();
-    writeln!(stdin, r#"{{"to": {{"shoulder": 80.0, "elbow": 50.0}}}}"#).unwrap();
-    stdin.flush().unwrap();
+    send(&mut stdin, r#"{"to": {"shoulder": 80.0, "elbow": 50.0}}"#);
     wait_past(&rec, 20.0);
     signal(child.id(), "USR1");
     std::thread::sleep(Duration::from_millis(100));
-    writeln!(stdin, r#"{{"to": {{"shoulder": -70.0, "elbow": -40.0}}}}"#).unwrap();
-    stdin.flush().unwrap();
+    send(&mut stdin, r#"{"to": {"shoulder": -70.0, "elbow": -40.0}}"#);
     std::thread::sleep(Duration::from_millis(900));
     signal(child.id(), "USR1");
     drop(stdin);
@@ -421,11 +429,9 @@ fn strict_makes_a_bad_live_line_fatal_after_braking() {
     let dir = scratch("follow-strict");
     let (mut child, rec) = follow(&dir, &["--strict"]);
     let mut stdin = child.stdin.take().unwrap();
-    writeln!(stdin, r#"{{"to": {{"shoulder": 80.0}}}}"#).unwrap();
-    stdin.flush().unwrap();
+    send(&mut stdin, r#"{"to": {"shoulder": 80.0}}"#);
     wait_past(&rec, 20.0);
-    writeln!(stdin, r#"{{"to": {{"shoulder": 1}}, "speed": 3}}"#).unwrap();
-    stdin.flush().unwrap();
+    send(&mut stdin, r#"{"to": {"shoulder": 1}, "speed": 3}"#);
     let (code, err) = finish(child, Duration::from_secs(30));
     drop(stdin);
     assert_eq!(code, Some(2), "{err}");
@@ -442,30 +448,29 @@ fn strict_makes_a_bad_live_line_fatal_after_braking() {
 #[test]
 fn a_bad_line_in_an_input_file_sends_nothing_and_names_the_line() {
     let dir = scratch("follow-badfile");
-    let input = dir.join("targets.jsonl");
-    std::fs::write(
-        &input,
+    // Follows a file of targets that must be refused: exit 2, nothing
+    // sent; returns what the tool said.
+    let refused = |text: &str| {
+        let input = dir.join("targets.jsonl");
+        std::fs::write(&input, text).unwrap();
+        let (child, rec) = follow(&dir, &["--input", input.to_str().unwrap()]);
+        let (code, err) = finish(child, Duration::from_secs(30));
+        assert_eq!(code, Some(2), "{err}");
+        let sent = rec.exists()
+            && read_record(&rec)
+                .iter()
+                .any(|r| r.command == "goal_position");
+        assert!(!sent, "nothing is sent: {err}");
+        err
+    };
+    let err = refused(
         "{\"t\": 0.0, \"to\": {\"shoulder\": 10}}\n\n{\"t\": 0.5, \"to\": {\"shoulder\": 1e999}}\n",
-    )
-    .unwrap();
-    let (child, rec) = follow(&dir, &["--input", input.to_str().unwrap()]);
-    let (code, err) = finish(child, Duration::from_secs(30));
-    assert_eq!(code, Some(2), "{err}");
+    );
     assert!(err.contains("targets.jsonl:3: "), "{err}");
-    let sent = rec.exists()
-        && read_record(&rec)
-            .iter()
-            .any(|r| r.command == "goal_position");
-    assert!(!sent, "nothing is sent");
     // Time going backwards, the same.
-    std::fs::write(
-        &input,
+    let err = refused(
         "{\"t\": 1.0, \"to\": {\"shoulder\": 10}}\n{\"t\": 0.5, \"to\": {\"shoulder\": 0}}\n",
-    )
-    .unwrap();
-    let (child, _) = follow(&dir, &["--input", input.to_str().unwrap()]);
-    let (code, err) = finish(child, Duration::from_secs(30));
-    assert_eq!(code, Some(2), "{err}");
+    );
     assert!(
         err.contains("targets.jsonl:2: \"t\": 0.5 goes back in time"),
         "{err}"
@@ -538,20 +543,9 @@ fn verify_starts_from_where_the_servos_are() {
     let dir = scratch("follow-verify");
     let file = ARM.replacen("min = -90.0\nmax = 90.0", "min = -30.0\nmax = 150.0", 1);
     assert!(file.contains("min = -30.0"));
-    let path = motion(&dir, "arm.toml", &file);
-    let rec = dir.join("record.csv");
-    let mut child = Command::new(bin())
-        .arg("follow")
-        .arg(&path)
-        .args(["--sim", "--verify", "--sim-record"])
-        .arg(&rec)
-        .stdin(Stdio::piped())
-        .stdout(Stdio::null())
-        .stderr(Stdio::piped())
-        .spawn()
-        .unwrap();
+    let (mut child, rec) = follow_file(&dir, &file, &["--verify"]);
     let mut stdin = child.stdin.take().unwrap();
-    writeln!(stdin, r#"{{"to": {{"shoulder": 70.0}}}}"#).unwrap();
+    send(&mut stdin, r#"{"to": {"shoulder": 70.0}}"#);
     drop(stdin);
     let (code, err) = finish(child, Duration::from_secs(30));
     assert_eq!(code, Some(0), "{err}");
@@ -559,12 +553,7 @@ fn verify_starts_from_where_the_servos_are() {
         err.contains("start: 2 axes where --verify read them"),
         "{err}"
     );
-    let rows = read_record(&rec);
-    let shoulder: Vec<i64> = rows
-        .iter()
-        .filter(|r| r.command == "goal_position" && r.id == "1")
-        .map(|r| r.value.parse().unwrap())
-        .collect();
+    let [shoulder, _] = raw_goals(&rec);
     // The first setpoint is where the servo was (home would be raw 683).
     assert_eq!(shoulder[0], 2048, "{:?}", &shoulder[..5]);
     // 10° at 120°/s in 0.01 s ticks: no step over 1.2° (27.3 raw) + 1.

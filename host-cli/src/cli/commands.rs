@@ -62,10 +62,7 @@ pub fn stream(a: StreamArgs) -> Result<u8, Failure> {
     let baud = checked::baud(a.baud, &m)?;
     let stops = Stops::install()?;
     // The space bar only where someone watches: not for a dry run.
-    let requests = stream::FeedHoldRequests::install(!a.dry_run)?;
-    if requests.keys() && !a.quiet {
-        say!("servoease: space pauses and resumes (feed hold); Ctrl-C stops");
-    }
+    let requests = feed_hold_requests(!a.dry_run, a.quiet)?;
     let opts = stream::Options {
         target: checked::target(a.qemu, a.sim, &a.port),
         baud,
@@ -97,6 +94,16 @@ pub fn stream(a: StreamArgs) -> Result<u8, Failure> {
             then: se.summary.to_string(),
         }),
     }
+}
+
+/// SIGUSR1 and, with `keys`, the space bar as feed-hold requests; says so
+/// when the space bar is read (unless `quiet`).
+fn feed_hold_requests(keys: bool, quiet: bool) -> Result<stream::FeedHoldRequests, Failure> {
+    let requests = stream::FeedHoldRequests::install(keys)?;
+    if requests.keys() && !quiet {
+        say!("servoease: space pauses and resumes (feed hold); Ctrl-C stops");
+    }
+    Ok(requests)
 }
 
 /// `servoease follow`: exit 0 at the end of the input (every axis at its
@@ -139,10 +146,7 @@ pub fn follow(a: FollowArgs) -> Result<u8, Failure> {
     // The space bar only where someone watches and standard input is not
     // the targets' source; SIGUSR1 always.
     let keys = !a.dry_run && !matches!(input, follow::input::Source::Stdin);
-    let requests = stream::FeedHoldRequests::install(keys)?;
-    if requests.keys() && !a.quiet {
-        say!("servoease: space pauses and resumes (feed hold); Ctrl-C stops");
-    }
+    let requests = feed_hold_requests(keys, a.quiet)?;
     let opts = follow::Options {
         input,
         strict: a.strict,

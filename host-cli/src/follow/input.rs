@@ -153,16 +153,14 @@ pub fn stdin(axes: Vec<String>, tx: Sender<Event>) {
     let mut n = 0;
     let mut buf = Vec::new();
     loop {
-        buf.clear();
-        match lock.read_until(b'\n', &mut buf) {
+        match read_bounded(&mut lock, &mut buf) {
             Ok(0) => break,
-            Ok(_) => {
+            Ok(len) => {
                 n += 1;
                 let at = Instant::now();
-                let parsed = if buf.len() > MAX_LINE {
+                let parsed = if len > MAX_LINE {
                     Err(format!(
-                        "is {} bytes, more than the {MAX_LINE} a line may have",
-                        buf.len()
+                        "is {len} bytes, more than the {MAX_LINE} a line may have"
                     ))
                 } else {
                     match std::str::from_utf8(&buf) {
@@ -182,6 +180,29 @@ pub fn stdin(axes: Vec<String>, tx: Sender<Event>) {
         }
     }
     let _ = tx.send(Event::End);
+}
+
+/// Reads one line (through its `\n`) into `buf`, keeping no more than
+/// `MAX_LINE + 1` bytes of it, so that a line without an end cannot fill
+/// the memory: returns the line's whole length (0 at the end of input).
+fn read_bounded(r: &mut impl BufRead, buf: &mut Vec<u8>) -> std::io::Result<usize> {
+    buf.clear();
+    let mut total = 0;
+    loop {
+        let chunk = r.fill_buf()?;
+        if chunk.is_empty() {
+            return Ok(total);
+        }
+        let end = chunk.iter().position(|&b| b == b'\n');
+        let take = end.map_or(chunk.len(), |i| i + 1);
+        let room = (MAX_LINE + 1).saturating_sub(buf.len());
+        buf.extend_from_slice(chunk.get(..take.min(room)).unwrap_or(&[]));
+        total += take;
+        r.consume(take);
+        if end.is_some() {
+            return Ok(total);
+        }
+    }
 }
 
 /// Binds `addr` (before anything moves, so a taken port is an error).
@@ -331,6 +352,18 @@ mod tests {
             let e = parse_line(text, &axes()).unwrap_err();
             assert!(e.contains(want), "{text}: {e}");
         }
+    }
+
+    #[test]
+    fn a_long_line_is_measured_not_kept() {
+        let text = format!("{}\n{{\"to\": {{\"pan\": 1}}}}\n", "x".repeat(100_000));
+        let mut r = std::io::BufReader::with_capacity(64, text.as_bytes());
+        let mut buf = Vec::new();
+        assert_eq!(read_bounded(&mut r, &mut buf).unwrap(), 100_001);
+        assert_eq!(buf.len(), MAX_LINE + 1);
+        assert_eq!(read_bounded(&mut r, &mut buf).unwrap(), 19);
+        assert_eq!(buf, b"{\"to\": {\"pan\": 1}}\n");
+        assert_eq!(read_bounded(&mut r, &mut buf).unwrap(), 0);
     }
 
     #[test]

@@ -363,10 +363,9 @@ impl<'a> Live<'a> {
 impl stream::Live for Live<'_> {
     fn start_at(&mut self, found: &[Option<f64>]) {
         let mut state = *self.tracker.state();
-        for (k, (s, f)) in state.iter_mut().zip(found).enumerate() {
+        let axes = state.iter_mut().zip(self.tracker.limits()).zip(found);
+        for (k, ((s, l), f)) in axes.enumerate() {
             let Some(p) = *f else { continue };
-            let l = self.tracker.limits().get(k).copied();
-            let Some(l) = l else { continue };
             let at = p.clamp(l.min(), l.max());
             if at != p {
                 let name = self.report.peaks.get(k).map_or("?", |x| x.0.as_str());
@@ -450,7 +449,8 @@ impl Iterator for Live<'_> {
 ///
 /// # Errors
 /// A line of the file without `t` (a replay needs the time of each), and
-/// any error of the file ([`input::file`]): nothing is written then.
+/// any error of the file ([`input::file`]): nothing is written then. A
+/// failed write, or plot (after the rows).
 pub fn replay(m: &Motion, opts: &Options, out: &mut dyn Write) -> Result<Report> {
     let Source::File(path) = &opts.input else {
         return Err(anyhow!(
@@ -472,32 +472,27 @@ pub fn replay(m: &Motion, opts: &Options, out: &mut dyn Write) -> Result<Report>
     let _ = tx.send(Event::End);
     let stop = AtomicU32::new(0);
     let mut live = Live::new(m, opts, rx, &stop, true)?;
-    let mut text = String::from("t");
+    // Rows go out as they are computed (as `plan`'s do): the file was
+    // checked whole before, and memory does not grow with the replay.
+    write!(out, "t")?;
     for a in &m.axes {
-        text.push(',');
-        text.push_str(&a.name);
+        write!(out, ",{}", a.name)?;
     }
-    text.push('\n');
+    writeln!(out)?;
     let mut rows = Vec::new();
     for (t, pos) in live.by_ref() {
-        text.push_str(&format!("{t}"));
+        write!(out, "{t}")?;
         for p in &pos {
-            text.push_str(&format!(",{p}"));
+            write!(out, ",{p}")?;
         }
-        text.push('\n');
+        writeln!(out)?;
         if opts.plot.is_some() {
             rows.push((t, pos));
-        }
-        if rows.len() > 10_000_000 {
-            return Err(anyhow!(
-                "more than 10 million ticks: the targets never settle"
-            ));
         }
     }
     if let Some(p) = &opts.plot {
         plot(m, &rows, &live.targets, p)?;
     }
-    out.write_all(text.as_bytes())?;
     Ok(std::mem::take(&mut live.report))
 }
 

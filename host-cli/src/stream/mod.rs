@@ -321,11 +321,10 @@ fn stream_all(
     tk: &mut Ticker<'_>,
     opts: &Options,
     samples: servoease::Samples<'_, f64, crate::plan::Plan>,
-    live: Option<&mut dyn Live>,
+    mut live: Option<&mut dyn Live>,
     interrupts: &AtomicU32,
 ) -> Result<bool, PortFailed> {
     tk.preamble()?;
-    let mut live = live;
     // A live source starts where `--verify` finds the axes: read before
     // the clock starts, so that the first frame is not late.
     if let Some(l) = live.as_mut()

@@ -354,6 +354,28 @@ impl Ticker<'_> {
     }
 }
 
+impl Link<'_> {
+    /// Reads its channels' positions back (`--verify`); a port that fails
+    /// marks the link failed, the error saying `doing` and where.
+    fn read_positions(&mut self, doing: &str) -> Result<ReadBack, PortFailed> {
+        let Sink::Port(port) = &mut self.sink else {
+            return Err(failed(anyhow!("--verify needs a port")));
+        };
+        protocol::read_back(
+            self.ctl.protocol.as_ref(),
+            &self.channels,
+            self.baud,
+            port.as_mut(),
+        )
+        .map_err(|e| {
+            self.failed = true;
+            PortFailed {
+                error: e.context(format!("--verify: {doing} from {}", self.path)),
+            }
+        })
+    }
+}
+
 impl Ticker<'_> {
     /// `--verify` before the first frame of a live source: where every
     /// axis is, in its units (`None` where its controller did not answer,
@@ -361,24 +383,10 @@ impl Ticker<'_> {
     pub(super) fn read_start(&mut self) -> Result<Vec<Option<f64>>, PortFailed> {
         let mut found = vec![None; self.motion.axes.len()];
         for link in self.links.iter_mut().filter(|l| !l.failed) {
-            let Sink::Port(port) = &mut link.sink else {
+            if !matches!(link.sink, Sink::Port(_)) {
                 continue;
-            };
-            let rb = protocol::read_back(
-                link.ctl.protocol.as_ref(),
-                &link.channels,
-                link.baud,
-                port.as_mut(),
-            )
-            .map_err(|e| {
-                link.failed = true;
-                PortFailed {
-                    error: e.context(format!(
-                        "--verify: reading the start positions from {}",
-                        link.path
-                    )),
-                }
-            })?;
+            }
+            let rb = link.read_positions("reading the start positions")?;
             for (&i, v) in link.axes.iter().zip(&rb.values) {
                 if let (Some(slot), Some(a), Some(v)) =
                     (found.get_mut(i), self.motion.axes.get(i), v)
@@ -396,24 +404,7 @@ impl Ticker<'_> {
         let Some(link) = self.links.get_mut(k) else {
             return Err(failed(anyhow!("no such controller")));
         };
-        let Sink::Port(port) = &mut link.sink else {
-            return Err(failed(anyhow!("--verify needs a port")));
-        };
-        let rb = protocol::read_back(
-            link.ctl.protocol.as_ref(),
-            &link.channels,
-            link.baud,
-            port.as_mut(),
-        )
-        .map_err(|e| {
-            link.failed = true;
-            PortFailed {
-                error: e.context(format!(
-                    "--verify: reading positions back from {}",
-                    link.path
-                )),
-            }
-        })?;
+        let rb = link.read_positions("reading positions back")?;
         let axes = &self.motion.axes;
         let Some((_, r)) = self.summary.replies.get_mut(k) else {
             return Ok(rb);
