@@ -8,6 +8,8 @@ Every check is an assert; the exit status says whether all held.
 import sys
 import time
 
+import dynamixel_sdk.port_handler
+
 from dynamixel_sdk import (
     COMM_SUCCESS,
     GroupSyncRead,
@@ -25,6 +27,11 @@ PRESENT_VELOCITY, PRESENT_POSITION, PRESENT_VOLTAGE = 128, 132, 144
 PRESENT_TEMPERATURE = 146
 DATA_RANGE_ERROR, DATA_LIMIT_ERROR, ACCESS_ERROR, CRC_ERROR = 4, 6, 7, 3
 
+# The SDK waits for a reply twice its LATENCY_TIMER (16 ms, an FTDI
+# adapter's) plus the line time. The simulator on a pseudo-terminal of a
+# busy two-core machine can be descheduled longer than that; a user with a
+# slow adapter raises it the same way.
+dynamixel_sdk.port_handler.LATENCY_TIMER = 100
 port = PortHandler(PORT)
 assert port.openPort() and port.setBaudRate(BAUD)
 ph = PacketHandler(2.0)

@@ -9,6 +9,8 @@ Every check is an assert; the exit status says whether all held.
 import sys
 import time
 
+import scservo_sdk.port_handler
+
 from scservo_sdk import (
     COMM_SUCCESS,
     GroupSyncRead,
@@ -25,6 +27,11 @@ ACCELERATION, GOAL_POSITION, GOAL_SPEED = 41, 42, 46
 PRESENT_POSITION, PRESENT_SPEED, PRESENT_VOLTAGE = 56, 58, 62
 PRESENT_TEMPERATURE, MOVING = 63, 66
 
+# The SDK waits for a reply twice its LATENCY_TIMER (16 ms, an FTDI
+# adapter's) plus the line time. The simulator on a pseudo-terminal of a
+# busy two-core machine can be descheduled longer than that; a user with a
+# slow adapter raises it the same way.
+scservo_sdk.port_handler.LATENCY_TIMER = 100
 port = PortHandler(PORT)
 assert port.openPort() and port.setBaudRate(BAUD)
 # protocol_end: 0 for STS (low byte first), 1 for SCS.

@@ -11,7 +11,9 @@ import time
 from pylx16a.lx16a import LX16A, ServoTimeoutError
 
 PORT = sys.argv[1]
-LX16A.initialize(PORT, 0.05)
+# The read timeout, generous: the simulator on a pseudo-terminal of a busy
+# two-core machine can be descheduled for tens of milliseconds.
+LX16A.initialize(PORT, 0.2)
 
 # Scan: the constructor reads offset, limits, voltage and temperature
 # limits, mode, torque and LED state; exactly 1, 2 and 5 answer.

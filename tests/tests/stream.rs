@@ -528,6 +528,16 @@ fn feetech_positions_are_read_back_with_verify() {
         // within a few frames' steps. A word read in the wrong byte order
         // would be off by thousands.
         let (_, rows) = planned(&file);
+        // A host descheduled for a while (a busy machine) sends its next
+        // goal that much later: the servo is behind by the goals' travel
+        // meanwhile too, in frames of 20 ms.
+        let late_ms: f64 = err
+            .lines()
+            .find_map(|l| l.strip_prefix("lateness: "))
+            .and_then(|l| l.split_once("max ").and_then(|(_, r)| r.split_once(" ms")))
+            .map(|(n, _)| n.parse().unwrap())
+            .expect(&err);
+        let stalled = (late_ms / 20.0).ceil();
         let top = if series == "sts" { 4095.0 } else { 1023.0 };
         let units = |deg: f64| ((deg + 90.0) / 180.0 * top).round();
         for (k, name) in ["a", "b"].iter().enumerate() {
@@ -546,7 +556,7 @@ fn feetech_positions_are_read_back_with_verify() {
                 .map(|(n, _)| n.parse().unwrap())
                 .expect(&err);
             assert!(
-                shown > 0.0 && shown <= 3.0 * step && step >= 5.0,
+                shown > 0.0 && shown <= (3.0 + stalled) * step && step >= 5.0,
                 "{series} {name}: read back {shown} from the goal, steps up to {step}: {err}"
             );
         }
