@@ -438,14 +438,84 @@ fn feed_hold_on_the_link_slows_the_mcu_to_rest_and_every_tick_still_matches() {
         // all.
         let (matched, reported) = telemetry(&err);
         assert_eq!(matched, reported, "{target:?}: {err}");
+        // The MCU's count of ticks takes in the time it stood at rest, by
+        // the host's account of the ticks between the two changes of pace
+        // (on a busy machine QEMU's clock runs slow: the 1.5 s apart the
+        // signals were sent can be fewer of its ticks).
+        let at_rest: f64 = err
+            .split_once("s at rest")
+            .and_then(|(before, _)| before.rsplit_once("; "))
+            .and_then(|(_, n)| n.trim().parse().ok())
+            .unwrap_or_else(|| panic!("{target:?}: no time at rest in:\n{err}"));
+        assert!(at_rest > 0.1, "{target:?}: {err}");
         let planned = (demo_duration() * hz).round() as u32;
         assert!(
-            f64::from(reported) >= f64::from(planned) + 0.5 * hz,
-            "{target:?}: {reported} ticks, {planned} planned:\n{err}"
+            f64::from(reported) >= f64::from(planned) + at_rest * hz - 1.0,
+            "{target:?}: {reported} ticks, {planned} planned, {at_rest} s at rest:\n{err}"
         );
         let text = std::fs::read_to_string(&log).unwrap();
         assert_eq!(text.matches(",hold,").count(), 1, "{target:?}");
         assert_eq!(text.matches(",resume,").count(), 1, "{target:?}");
+    }
+}
+
+#[test]
+fn a_host_stalled_past_its_lookahead_sends_late_segments_and_every_tick_still_matches() {
+    // The tool stopped for 2.5 s, a second of segments ahead: the MCU runs
+    // its queue dry, holds, and takes the next segments after their start.
+    // It says when it took each; the host's mirror takes them then too, and
+    // every tick's duties still equal the MCU's (--verify fails the stream
+    // otherwise). On the simulated MCU, which stops with the tool: its
+    // clock then jumps by the stall, so segments are late every time. (On
+    // QEMU the same passes on an idle machine; on a busy one QEMU's clock
+    // slows until nothing is late, or the burst after the stall ends in a
+    // storm of copies whose sequence numbers come round: issue 25's.)
+    let targets: [(&[&str], f64); 1] = [(&["--sim"], 1000.0)];
+    // S-curves go up as 50 ms linear pieces: whatever the moment of the
+    // stall, some start during it.
+    let dir = scratch("onboard-stalled-host");
+    let axis = |name: &str, ch: u8| {
+        format!(
+            "[[axis]]\nname = \"{name}\"\nchannel = {ch}\nmin = -90.0\nmax = 90.0\nout_min = 1000\nout_max = 2000\nmax_velocity = 90.0\nmax_acceleration = 360.0\nmax_jerk = 3600.0\n"
+        )
+    };
+    let file = motion(
+        &dir,
+        "s-curves.toml",
+        &format!(
+            "rate_hz = 100\n[controller]\nprotocol = \"link\"\n{}{}[[move]]\nto = {{ a = 80.0, b = 40.0 }}\n[[move]]\nto = {{ a = -80.0, b = -40.0 }}\n[[move]]\nto = {{ a = 0.0, b = 0.0 }}\n",
+            axis("a", 0),
+            axis("b", 1)
+        ),
+    );
+    let duration = *planned(&file).0.last().unwrap();
+    for (target, hz) in targets {
+        let log = dir.join("link.csv");
+        let log_arg = log.to_str().unwrap().to_string();
+        let file_arg = file.to_str().unwrap();
+        let mut args = vec!["stream", file_arg, "--quiet", "--verify", "--log", &log_arg];
+        args.extend_from_slice(target);
+        let child = spawn(&args);
+        wait_moving(&log);
+        std::thread::sleep(Duration::from_millis(300));
+        // Longer than the lookahead on a QEMU starved to 0.6 of real time.
+        signal(child.id(), "STOP");
+        std::thread::sleep(Duration::from_millis(2500));
+        signal(child.id(), "CONT");
+        let out = child.wait_with_output().unwrap();
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert!(out.status.success(), "{target:?}: {err}");
+        assert!(
+            err.contains("late: ") && err.contains("segments or changes of pace reached the MCU"),
+            "{target:?}: {err}"
+        );
+        let (matched, reported) = telemetry(&err);
+        assert_eq!(matched, reported, "{target:?}: {err}");
+        let planned = (duration * hz).round() as u32;
+        assert!(
+            reported >= planned,
+            "{target:?}: {reported} of {planned}:\n{err}"
+        );
     }
 }
 

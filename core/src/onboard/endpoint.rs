@@ -111,8 +111,11 @@ impl Endpoint {
 
     /// Runs the executor's ticks from `done` up to `counted` (a tick
     /// counter that wraps, as a SysTick handler keeps it), every one in
-    /// order, and sends a status every fiftieth of a second of them: the
-    /// firmware's main loop after it has read the link.
+    /// order, and sends a status when they cross a fiftieth of a second:
+    /// the firmware's main loop after it has read the link. One status
+    /// however many ticks it caught up (a main loop held up for a while):
+    /// its count and fold cover every tick before it, and a burst of stale
+    /// ones would only delay the acks behind them.
     pub fn catch_up<E: Engine, const Q: usize, const O: usize, P: SetDutyCycle>(
         &self,
         ex: &mut Executor<E, Q, O>,
@@ -122,12 +125,14 @@ impl Endpoint {
         send: &mut impl FnMut(&[u8]),
     ) {
         let every = (ex.tick_hz / 50).max(1);
+        let mut due = false;
         while *done != counted {
             let _ = ex.tick(servos);
             *done = done.wrapping_add(1);
-            if done.is_multiple_of(every) {
-                self.send(&[Message::Status(ex.status())], send);
-            }
+            due |= done.is_multiple_of(every);
+        }
+        if due {
+            self.send(&[Message::Status(ex.status())], send);
         }
     }
 

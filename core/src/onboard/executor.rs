@@ -230,7 +230,7 @@ impl<E: Engine, const Q: usize, const O: usize> Executor<E, Q, O> {
                     };
                     reply(fault(code, s.id, detail));
                 } else if s.start < self.now {
-                    reply(fault(FaultCode::LateSegment, s.id, self.now - s.start));
+                    reply(fault(FaultCode::LateSegment, s.id, self.wall));
                 }
             }
             Message::Hold => self.held = true,
@@ -240,8 +240,8 @@ impl<E: Engine, const Q: usize, const O: usize> Executor<E, Q, O> {
                     reply(fault(FaultCode::BadMessage, 0, p.to));
                 } else {
                     if p.at < self.wall {
-                        // Late: it starts now, and the host hears of it.
-                        reply(fault(FaultCode::LateSegment, 0, self.wall - p.at));
+                        // Late: it starts now, and the host hears when.
+                        reply(fault(FaultCode::LateSegment, 0, self.wall));
                     }
                     self.ramp = Some(PaceRamp {
                         at: p.at,

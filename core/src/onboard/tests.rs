@@ -412,19 +412,26 @@ fn faults_are_reported_and_nothing_is_half_done() {
             (QueueFull, 8)
         ]
     );
-    // A late segment runs on its own schedule, reported.
+    // A late segment runs on its own schedule, reported with the wall tick
+    // that took it (the wall clock runs on through a hold; the motion clock
+    // stood still for 20 ticks of it).
     let mut ex = Executor::<F32Engine, 4, 1>::new(1000);
     let mut got = StdVec::new();
     let mut r = |m| got.push(m);
     ex.handle(&config(0), &mut r);
-    run(&mut ex, 50);
+    run(&mut ex, 30);
+    ex.handle(&Message::Hold, &mut r);
+    run(&mut ex, 20);
+    ex.handle(&Message::Resume, &mut r);
+    run(&mut ex, 20);
+    assert_eq!((ex.now(), ex.wall()), (50, 70));
     ex.handle(&seg(9, 40, 100, Shape::Linear, &[(0, -90.0, 90.0)]), &mut r);
     assert_eq!(
         got,
         [Message::Fault(Fault {
             code: LateSegment,
             segment: 9,
-            detail: 10
+            detail: 70
         })]
     );
     let d = run(&mut ex, 1);
@@ -565,4 +572,36 @@ fn the_fixed_engine_sets_the_duties_of_the_f32_one_within_a_microsecond() {
         assert!(x[0].abs_diff(y[0]) <= 1, "tick {k}: {x:?} {y:?}");
     }
     assert_eq!(a.status().duties, b.status().duties);
+}
+
+#[test]
+fn catching_up_sends_one_status_for_however_many_ticks() {
+    let statuses = |steps: &[u32]| {
+        let (ep, mut ex) = (Endpoint::new(), Executor::<F32Engine, 8, 1>::new(1000));
+        let mut s = servos::<1>();
+        let (mut done, mut sent) = (0u32, StdVec::new());
+        for &counted in steps {
+            ep.catch_up(&mut ex, &mut s, &mut done, counted, &mut |blk: &[u8]| {
+                sent.extend_from_slice(blk);
+            });
+        }
+        let mut out = StdVec::new();
+        BlockDecoder::new().feed(&sent, |r| {
+            for m in link::messages(&r.unwrap().payload) {
+                if let Ok(Message::Status(st)) = m {
+                    out.push(st.ticks);
+                }
+            }
+        });
+        out
+    };
+    // One tick at a time: a status every 20 (50 Hz at 1 kHz).
+    let one_by_one: StdVec<u32> = (1..=100).collect();
+    assert_eq!(statuses(&one_by_one), [20, 40, 60, 80, 100]);
+    // Held up for 95 ticks, then 5 more: one for the 95 (the latest state,
+    // its count covering all of them), then none until the next 20th.
+    assert_eq!(statuses(&[95, 100]), [95, 100]);
+    assert_eq!(statuses(&[95, 99]), [95]);
+    // Fewer than 20 and no twentieth crossed: none.
+    assert_eq!(statuses(&[19]), StdVec::<u32>::new());
 }

@@ -6,7 +6,7 @@ use crate::proto::{CodecError, Writer};
 use heapless::Vec;
 
 /// The protocol version an [`Identity`] reports.
-pub const VERSION: u8 = 1;
+pub const VERSION: u8 = 2;
 /// The most outputs one segment moves.
 pub const MAX_OUTPUTS: usize = 8;
 
@@ -257,8 +257,12 @@ pub enum FaultCode {
     QueueFull,
     /// The segment cannot be executed (range, shape, outputs): dropped.
     BadSegment,
-    /// The segment arrived after its start: it runs from its start time,
-    /// late; `detail` is how many ticks.
+    /// The segment (or, with `segment` 0, the [`Pace`]) arrived after its
+    /// start: a segment runs on its own schedule, its first part skipped;
+    /// a change of pace starts at once. `detail` is the MCU's wall-clock
+    /// tick ([`Message::Clock`]) when it took the message, which is all the
+    /// host needs to follow the MCU exactly: how late that was, on either
+    /// clock, follows from it.
     LateSegment,
     /// A message could not be decoded.
     BadMessage,

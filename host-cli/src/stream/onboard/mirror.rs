@@ -18,9 +18,16 @@ impl<E: Engine + Clone> Mirror<E> {
     /// whose ticks keep every axis of `motion` within its limits, by the
     /// differences of the plan's positions at the motion clock the MCU will
     /// show (the mirror's clone, ticked): velocity, acceleration and jerk.
-    /// `base` is the motion tick of the plan's start. `None` if none of up
-    /// to 16 s fits.
-    pub(super) fn pace_ramp(&self, motion: &Motion, base: u32, at: u32, to: u32) -> Option<u16> {
+    /// `base` is the motion tick of the plan's start; `in_flight` what was
+    /// sent that the MCU is not known to have taken yet (taken as on
+    /// time). `None` if none of up to 16 s fits.
+    pub(super) fn pace_ramp<'a>(
+        &self,
+        motion: &Motion,
+        base: u32,
+        (at, to): (u32, u32),
+        in_flight: impl Iterator<Item = &'a Message> + Clone,
+    ) -> Option<u16> {
         let hz = f64::from(self.ex.identity().tick_hz);
         let limits = crate::stream::hold::limits_of(&motion.axes);
         let fits = |ticks: u16| -> bool {
@@ -28,6 +35,9 @@ impl<E: Engine + Clone> Mirror<E> {
             let mut servos = self.servos.clone();
             let mut frames: Vec<Vec<f64>> = Vec::new();
             let mut ignore = |_m: Message| {};
+            for m in in_flight.clone() {
+                ex.handle(m, &mut ignore);
+            }
             let stop = at.saturating_add(u32::from(ticks)).saturating_add(4);
             let mut guard = 0u32;
             while ex.wall() < stop && guard < 1_000_000 {
@@ -65,6 +75,30 @@ impl<E: Engine + Clone> Mirror<E> {
             }
         }
         Some(hi)
+    }
+
+    /// Takes `m` as the MCU took it: at once (it came in time, and when
+    /// exactly makes no difference), or, where the MCU reported it late,
+    /// at the wall tick the report names. The mirror is not past that
+    /// tick: everything the MCU sent after it took `m` is still to be
+    /// checked. Returns how late it came, in ticks (of the wall clock for
+    /// a change of pace, of the motion clock for a segment).
+    pub(super) fn take(&mut self, m: &Message, late_at: Option<u32>) -> u32 {
+        let mut late = 0;
+        if let Some(wall) = late_at {
+            let mut guard = 0u32;
+            while self.ex.wall() < wall && guard < 10_000_000 {
+                let _ = self.ex.tick(&mut self.servos);
+                guard += 1;
+            }
+            late = match m {
+                Message::Pace(p) => wall.saturating_sub(p.at),
+                Message::Segment(g) => self.ex.now().saturating_sub(g.start),
+                _ => 0,
+            };
+        }
+        self.ex.handle(m, &mut |_m: Message| {});
+        late
     }
 
     /// Ticks to `status.ticks`; whether the MCU's count and fold are its.
@@ -153,7 +187,7 @@ mod tests {
                     ex: ex.clone(),
                     servos: servos.clone(),
                 };
-                if let Some(t) = probe.pace_ramp(&m, base, at, 0) {
+                if let Some(t) = probe.pace_ramp(&m, base, (at, 0), [].iter()) {
                     break t;
                 }
                 at += 50;

@@ -16,7 +16,8 @@ pub struct OnboardReport {
     pub retransmits: u64,
     /// Naks received.
     pub naks: u64,
-    /// Segments the MCU reported late, and by how many ticks at most.
+    /// Segments and changes of pace the MCU reported late, and by how many
+    /// ticks at most (as the mirror took them).
     pub late: u64,
     pub late_ticks: u32,
     /// The clock fit: MCU ticks per host second.
@@ -52,7 +53,7 @@ impl std::fmt::Display for OnboardReport {
         if self.late > 0 {
             writeln!(
                 f,
-                "late: {} segments reached the MCU after their start (by up to {} ticks)",
+                "late: {} segments or changes of pace reached the MCU after their start (by up to {} ticks)",
                 self.late, self.late_ticks
             )?;
         }

@@ -44,11 +44,22 @@ pub(super) struct Session {
     pub(super) log: Option<csv::Writer<std::fs::File>>,
     pub(super) t0: Instant,
     pub(super) report: OnboardReport,
-    pub(super) inbox: VecDeque<Message>,
+    /// Messages heard, each with its block's ack: the host blocks the MCU
+    /// had taken when it sent it are those numbered below.
+    pub(super) inbox: VecDeque<(u64, Message)>,
     /// The sequence field of the last block heard.
     pub(super) heard_seq: Option<u8>,
     /// When blocks were last sent again.
     pub(super) last_retransmit: Option<Instant>,
+    /// When the last poll ended: the MCU's silence counts only while the
+    /// host listens.
+    pub(super) listened: Instant,
+    /// When the last byte written will have left at the line's baud rate
+    /// (Klipper's `idle_time`): a block's timer starts then, not when it
+    /// was handed to the port.
+    line_free: Instant,
+    /// One byte's time on the line.
+    byte_time: Duration,
 }
 
 impl Session {
@@ -57,6 +68,7 @@ impl Session {
         log: Option<csv::Writer<std::fs::File>>,
     ) -> Self {
         let now = Instant::now();
+        let baud = port.baud_rate().unwrap_or(115_200).max(1);
         Session {
             port,
             dec: BlockDecoder::new(),
@@ -73,6 +85,9 @@ impl Session {
             inbox: VecDeque::new(),
             heard_seq: None,
             last_retransmit: None,
+            listened: now,
+            line_free: now,
+            byte_time: Duration::from_secs_f64(10.0 / f64::from(baud)),
         }
     }
 
@@ -97,10 +112,11 @@ impl Session {
         let bytes = buf[..len].to_vec();
         self.write(&bytes)?;
         self.log("sent", seq, &bytes)?;
+        let sent = self.on_the_line(bytes.len());
         self.pending.push_back(Pending {
             seq,
             bytes,
-            sent: Instant::now(),
+            sent,
             again: false,
         });
         self.send_seq += 1;
@@ -128,37 +144,54 @@ impl Session {
             .map_err(|e| anyhow!("the MCU's line is gone ({e})"))
     }
 
-    /// Sends every unacked block again.
+    /// When `n` bytes written now will have left at the line's rate.
+    fn on_the_line(&mut self, n: usize) -> Instant {
+        let start = self.line_free.max(Instant::now());
+        self.line_free = start + self.byte_time * u32::try_from(n).unwrap_or(u32::MAX);
+        self.line_free
+    }
+
+    /// Sends every unacked block again; each one's timer starts when its
+    /// copy has left.
     pub(super) fn retransmit(&mut self) -> Result<()> {
-        self.last_retransmit = Some(Instant::now());
         let blocks: Vec<(u64, Vec<u8>)> = self
             .pending
             .iter()
             .map(|p| (p.seq, p.bytes.clone()))
             .collect();
-        let now = Instant::now();
+        let mut left = Vec::with_capacity(blocks.len());
         for (seq, bytes) in blocks {
             self.write(&bytes)?;
             self.log("sent again", seq, &bytes)?;
             self.report.retransmits += 1;
+            left.push(self.on_the_line(bytes.len()));
         }
-        for p in &mut self.pending {
-            p.sent = now;
+        for (p, at) in self.pending.iter_mut().zip(left) {
+            p.sent = at;
             p.again = true;
         }
+        self.last_retransmit = Some(self.line_free);
         Ok(())
     }
 
     /// Reads for up to `wait`, handling acks; messages go to the inbox.
     pub(super) fn poll(&mut self, wait: Duration) -> Result<()> {
+        // A host that was not listening (stopped, or starved of the CPU)
+        // heard nothing: that time is not the MCU's silence.
+        let away = self.listened.elapsed();
+        self.away(away);
         let until = Instant::now() + wait;
         let mut buf = [0u8; 512];
         loop {
             let left = until
                 .saturating_duration_since(Instant::now())
                 .max(Duration::from_millis(1));
-            self.port.set_timeout(left.min(Duration::from_millis(20)))?;
-            match self.port.read(&mut buf) {
+            let timeout = left.min(Duration::from_millis(20));
+            self.port.set_timeout(timeout)?;
+            let reading = Instant::now();
+            let read = self.port.read(&mut buf);
+            self.away(reading.elapsed().saturating_sub(timeout));
+            match read {
                 Ok(0) => {}
                 Ok(n) => {
                     let mut blocks = Vec::new();
@@ -190,7 +223,22 @@ impl Session {
                 ));
             }
             if Instant::now() >= until {
+                self.listened = Instant::now();
                 return Ok(());
+            }
+        }
+    }
+
+    /// Takes `gap` (time the host was not scheduled) out of the MCU's
+    /// silence, if it is long enough to be a stall rather than jitter.
+    /// Blocks in flight are timed from now: their round trips were not
+    /// being listened for either.
+    fn away(&mut self, gap: Duration) {
+        if gap > Duration::from_millis(100) {
+            let now = Instant::now();
+            self.last_heard = (self.last_heard + gap).min(now);
+            for p in &mut self.pending {
+                p.sent = (p.sent + gap).min(now);
             }
         }
     }
@@ -242,12 +290,11 @@ impl Session {
             self.log("received", seq, &b.payload)?;
         }
         for m in link::messages(&b.payload).flatten() {
-            self.inbox.push_back(m);
+            self.inbox.push_back((self.acked, m));
         }
         Ok(())
     }
 
-    /// Sends `msg` until its answer (`want`) arrives, for up to `within`.
     /// Sends the query `msg` until its answer (`want`) arrives, for up to
     /// `within`: the MCU does not send an answer twice, so a lost one is
     /// asked for again (queries are idempotent). Returns the answer and
@@ -266,8 +313,8 @@ impl Session {
             let asked = Instant::now();
             while asked.elapsed() < again {
                 self.poll(Duration::from_millis(5))?;
-                if let Some(i) = self.inbox.iter().position(&want)
-                    && let Some(m) = self.inbox.remove(i)
+                if let Some(i) = self.inbox.iter().position(|(_, m)| want(m))
+                    && let Some((_, m)) = self.inbox.remove(i)
                 {
                     return Ok((m, sent));
                 }

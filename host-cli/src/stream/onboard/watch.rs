@@ -128,6 +128,11 @@ pub(super) fn watch<E: Engine + Clone>(
     let (mut want_held, mut pace_to, mut pace_until) = (false, Pace::FULL, 0u32);
     let mut feed = FeedReport::default();
     let mut pace_retry = Instant::now();
+    // Segments and changes of pace sent, with their blocks' numbers, that
+    // the MCU is not known to have taken: the mirror takes each when it
+    // hears that the MCU has, as the MCU did (on time, or late at the
+    // tick the MCU names).
+    let mut in_flight: VecDeque<(u64, Message)> = VecDeque::new();
     loop {
         let req = opts.feed_hold.load(Ordering::Relaxed);
         while feed_seen != req {
@@ -149,14 +154,14 @@ pub(super) fn watch<E: Engine + Clone>(
             // No ramp fits from here (an axis at a limit): look again a
             // little later rather than every pass.
             pace_retry = Instant::now() + Duration::from_millis(50);
-            if let Some(ticks) = mirror.pace_ramp(motion, base, at, target) {
+            let sent = in_flight.iter().map(|(_, m)| m);
+            if let Some(ticks) = mirror.pace_ramp(motion, base, (at, target), sent) {
                 let m = Message::Pace(Pace {
                     at,
                     ticks,
                     to: target,
                 });
-                mirror.ex.handle(&m, &mut ignore);
-                s.send(&[m])?;
+                send_taken(s, &mut in_flight, m)?;
                 if pace_to == 0 {
                     // At rest from the end of the hold's change to this one.
                     feed.held_s += f64::from(at.saturating_sub(pace_until)) / hz;
@@ -191,9 +196,7 @@ pub(super) fn watch<E: Engine + Clone>(
             if !due || s.pending.len() >= WINDOW || next - done >= queue_room {
                 break;
             }
-            let m = Message::Segment(g.clone());
-            mirror.ex.handle(&m, &mut ignore);
-            s.send(&[m])?;
+            send_taken(s, &mut in_flight, Message::Segment(g.clone()))?;
             next += 1;
             s.report.sent = next;
         }
@@ -209,7 +212,42 @@ pub(super) fn watch<E: Engine + Clone>(
             }
             s.poll(Duration::from_millis(10))?;
         }
-        while let Some(m) = s.inbox.pop_front() {
+        while let Some((ack, m)) = s.inbox.pop_front() {
+            // The MCU had taken every block below `ack` when it sent this;
+            // its word on the last of them (late or not) is in the block
+            // that acked it, the first heard with this ack.
+            if in_flight.front().is_some_and(|(seq, _)| *seq < ack) {
+                let lates: Vec<(u16, u32)> = std::iter::once(&m)
+                    .chain(
+                        s.inbox
+                            .iter()
+                            .take_while(|(a, _)| *a == ack)
+                            .map(|(_, m)| m),
+                    )
+                    .filter_map(|m| match m {
+                        Message::Fault(f) if f.code == FaultCode::LateSegment => {
+                            Some((f.segment, f.detail))
+                        }
+                        _ => None,
+                    })
+                    .collect();
+                while let Some((seq, sent)) = in_flight.front().filter(|(seq, _)| *seq < ack) {
+                    // Those before it were acked by blocks of their own,
+                    // with nothing to say.
+                    let id = match sent {
+                        Message::Segment(g) if *seq + 1 == ack => Some(g.id),
+                        Message::Pace(_) if *seq + 1 == ack => Some(0),
+                        _ => None,
+                    };
+                    let late_at = lates
+                        .iter()
+                        .find(|(segment, _)| Some(*segment) == id)
+                        .map(|&(_, wall)| wall);
+                    let late = mirror.take(sent, late_at);
+                    s.report.late_ticks = s.report.late_ticks.max(late);
+                    in_flight.pop_front();
+                }
+            }
             match m {
                 Message::Status(st) => {
                     last_report = Instant::now();
@@ -222,10 +260,8 @@ pub(super) fn watch<E: Engine + Clone>(
                     last_status = Some(st);
                 }
                 Message::Fault(f) => match f.code {
-                    FaultCode::LateSegment => {
-                        s.report.late += 1;
-                        s.report.late_ticks = s.report.late_ticks.max(f.detail);
-                    }
+                    // How late: counted where the mirror took it.
+                    FaultCode::LateSegment => s.report.late += 1,
                     code => {
                         return Err(anyhow!(
                             "the MCU refused segment {}: {code:?} (detail {})",
@@ -262,4 +298,13 @@ pub(super) fn watch<E: Engine + Clone>(
             return Ok(false);
         }
     }
+}
+
+/// Sends `m` in a block of its own, remembered as in flight until the MCU
+/// is heard to have taken it.
+fn send_taken(s: &mut Session, in_flight: &mut VecDeque<(u64, Message)>, m: Message) -> Result<()> {
+    let seq = s.send_seq;
+    s.send(std::slice::from_ref(&m))?;
+    in_flight.push_back((seq, m));
+    Ok(())
 }
