@@ -20,8 +20,14 @@ pub struct OnboardReport {
     /// ticks at most (as the mirror took them).
     pub late: u64,
     pub late_ticks: u32,
-    /// The clock fit: MCU ticks per host second.
+    /// The clock fit: MCU ticks per host second, as the tool scheduled
+    /// by; the rate the round trips measured (`None`: they spanned too
+    /// short a time); the MCU's nominal rate; the fit's bounds, as
+    /// fractions of it.
     pub ticks_per_s: f64,
+    pub measured_per_s: Option<f64>,
+    pub nominal_hz: f64,
+    pub bounds: (f64, f64),
     /// Ticks whose every duty equalled the host's, of those reported.
     pub matched: u32,
     pub reported: u32,
@@ -45,11 +51,22 @@ impl std::fmt::Display for OnboardReport {
                 (MAX_LINEAR_S * 1000.0).round()
             )?;
         }
-        writeln!(
-            f,
-            "clock: {:.3} MCU ticks per host second",
-            self.ticks_per_s
-        )?;
+        match self.measured_per_s {
+            None => writeln!(
+                f,
+                "clock: {:.3} MCU ticks per host second, nominal (the round trips spanned under the 2 s a fit needs)",
+                self.ticks_per_s
+            )?,
+            Some(m) if (m - self.ticks_per_s).abs() > 1e-9 => writeln!(
+                f,
+                "clock: {m:.3} MCU ticks per host second measured, {:.2} of nominal, beyond the fit's bounds ({} to {} of nominal): the tool scheduled by {:.3}",
+                m / self.nominal_hz.max(1.0),
+                self.bounds.0,
+                self.bounds.1,
+                self.ticks_per_s
+            )?,
+            Some(m) => writeln!(f, "clock: {m:.3} MCU ticks per host second")?,
+        }
         if self.late > 0 {
             writeln!(
                 f,
@@ -62,5 +79,39 @@ impl std::fmt::Display for OnboardReport {
             "telemetry: {} of {} ticks equal to the plan",
             self.matched, self.reported
         )
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_clock_line_never_shows_a_bound_as_a_measurement() {
+        let line = |used: f64, measured: Option<f64>| {
+            let r = OnboardReport {
+                ticks_per_s: used,
+                measured_per_s: measured,
+                nominal_hz: 1000.0,
+                bounds: (0.75, 1.25),
+                ..OnboardReport::default()
+            };
+            r.to_string()
+                .lines()
+                .find(|l| l.starts_with("clock: "))
+                .unwrap_or_default()
+                .to_string()
+        };
+        assert_eq!(
+            line(987.5, Some(987.5)),
+            "clock: 987.500 MCU ticks per host second"
+        );
+        let held = line(750.0, Some(601.25));
+        assert!(
+            held.starts_with("clock: 601.250 MCU ticks per host second measured, 0.60 of nominal")
+                && held.ends_with("(0.75 to 1.25 of nominal): the tool scheduled by 750.000"),
+            "{held}"
+        );
+        assert!(line(1000.0, None).contains("nominal (the round trips spanned under"));
     }
 }

@@ -274,6 +274,9 @@ pub(super) fn watch<E: Engine + Clone>(
             }
         }
         s.report.ticks_per_s = clock.fit().1;
+        s.report.measured_per_s = clock.measured();
+        s.report.nominal_hz = hz;
+        s.report.bounds = super::clock::BOUND;
         summary.frames = next as u64;
         if let (Some(pb), Some(st)) = (&bar, &last_status) {
             pb.set_position(u64::from(st.ticks.saturating_sub(base).min(end - base)));
