@@ -465,12 +465,17 @@ fn a_host_stalled_past_its_lookahead_sends_late_segments_and_every_tick_still_ma
     // its queue dry, holds, and takes the next segments after their start.
     // It says when it took each; the host's mirror takes them then too, and
     // every tick's duties still equal the MCU's (--verify fails the stream
-    // otherwise). On the simulated MCU, which stops with the tool: its
-    // clock then jumps by the stall, so segments are late every time. (On
-    // QEMU the same passes on an idle machine; on a busy one QEMU's clock
-    // slows until nothing is late, or the burst after the stall ends in a
-    // storm of copies whose sequence numbers come round: issue 25's.)
-    let targets: [(&[&str], f64); 1] = [(&["--sim"], 1000.0)];
+    // otherwise). The simulated MCU stops with the tool, so its clock
+    // jumps by the stall: segments are late every time. QEMU runs on; on a
+    // busy machine its clock can slow until none is late, but the burst
+    // after the stall must still cross the link whole (it once ended in
+    // hundreds of copies and a stale one taken for a new block).
+    let _one = one_qemu();
+    let mut targets: Vec<(&[&str], f64)> = vec![(&["--sim"], 1000.0)];
+    if !no_qemu() {
+        targets.push((&["--qemu", "m4f"], 1000.0));
+        targets.push((&["--qemu", "m0"], 500.0));
+    }
     // S-curves go up as 50 ms linear pieces: whatever the moment of the
     // stall, some start during it.
     let dir = scratch("onboard-stalled-host");
@@ -505,10 +510,13 @@ fn a_host_stalled_past_its_lookahead_sends_late_segments_and_every_tick_still_ma
         let out = child.wait_with_output().unwrap();
         let err = String::from_utf8_lossy(&out.stderr);
         assert!(out.status.success(), "{target:?}: {err}");
-        assert!(
-            err.contains("late: ") && err.contains("segments or changes of pace reached the MCU"),
-            "{target:?}: {err}"
-        );
+        if target == ["--sim"] {
+            assert!(
+                err.contains("late: ")
+                    && err.contains("segments or changes of pace reached the MCU"),
+                "{target:?}: {err}"
+            );
+        }
         let (matched, reported) = telemetry(&err);
         assert_eq!(matched, reported, "{target:?}: {err}");
         let planned = (duration * hz).round() as u32;
