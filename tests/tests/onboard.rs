@@ -527,6 +527,68 @@ fn a_host_stalled_past_its_lookahead_sends_late_segments_and_every_tick_still_ma
     }
 }
 
+/// The MCU's statuses in a `--log`, in order.
+fn logged_statuses(log: &Path) -> Vec<link::Status> {
+    let text = std::fs::read_to_string(log).unwrap();
+    let mut out = Vec::new();
+    for l in text.lines() {
+        let f: Vec<&str> = l.split(',').collect();
+        if f.len() != 4 || f[1] != "received" {
+            continue;
+        }
+        let bytes: Vec<u8> = (0..f[3].len() / 2)
+            .map(|i| u8::from_str_radix(&f[3][2 * i..2 * i + 2], 16).unwrap())
+            .collect();
+        for m in link::messages(&bytes).flatten() {
+            if let Message::Status(st) = m {
+                out.push(st);
+            }
+        }
+    }
+    out
+}
+
+#[test]
+fn a_configured_output_is_driven_home_before_the_first_segment() {
+    // The demo starts at home and ends there (`servoease plan`: its first
+    // and last rows): the duties the MCU holds after the motion are home's.
+    // Between Configure and the first segment (half a second of lead) the
+    // MCU reports those duties already, not 0 (limp).
+    let (t, rows) = planned(Path::new(DEMO));
+    assert!(rows[0] == rows[rows.len() - 1] && t.len() > 2, "{rows:?}");
+    let _one = one_qemu();
+    let mut targets: Vec<&[&str]> = vec![&["--sim"]];
+    if !no_qemu() {
+        targets.push(&["--qemu", "m4f"]);
+        targets.push(&["--qemu", "m0"]);
+    }
+    for target in targets {
+        let log = scratch("onboard-boot-home").join("link.csv");
+        let log_arg = log.to_str().unwrap().to_string();
+        let mut args = vec!["stream", DEMO, "--quiet", "--log", &log_arg];
+        args.extend_from_slice(target);
+        let out = run(&args);
+        assert!(out.status.success(), "{target:?}: {}", stderr(&out));
+        let st = logged_statuses(&log);
+        let first = st
+            .iter()
+            .position(|s| s.active != link::Status::IDLE)
+            .unwrap_or_else(|| panic!("{target:?}: no segment ran"));
+        let before = &st[first - 1];
+        let last = st.last().unwrap();
+        assert_eq!(last.depth, 0, "{target:?}: {last:?}");
+        assert!(
+            last.duties[..2].iter().all(|&d| d > 0),
+            "{target:?}: {last:?}"
+        );
+        assert_eq!(
+            before.duties[..2],
+            last.duties[..2],
+            "{target:?}: {before:?}"
+        );
+    }
+}
+
 #[test]
 fn qemu_without_the_firmware_sources_says_what_it_needs_and_exits_2() {
     // What an installed binary meets away from its checkout: nothing to

@@ -217,6 +217,12 @@ impl<E: Engine, const Q: usize, const O: usize> Executor<E, Q, O> {
                     (Some(o), Ok(cal)) => {
                         o.cal = Some(cal);
                         o.home = c.home;
+                        // Driven to its home from the next tick rather
+                        // than left limp until the first segment; one
+                        // already driven stays where it is.
+                        if o.pos.is_none() {
+                            o.pos = Some(c.home);
+                        }
                     }
                     _ => reply(fault(FaultCode::BadSegment, 0, u32::from(c.output))),
                 }

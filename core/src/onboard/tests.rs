@@ -106,8 +106,9 @@ fn segments_run_on_the_mcu_clock_and_a_dry_queue_holds() {
     }
     assert!(faults.is_empty(), "{faults:?}");
     let d = run(&mut ex, 3000);
-    // Not driven before the first segment.
-    assert_eq!(d[99], [0, 0]);
+    // At home (0°) from the Configure on, before the first segment.
+    assert_eq!(d[0], [duty(0.0), duty(0.0)]);
+    assert_eq!(d[99], [duty(0.0), duty(0.0)]);
     assert_eq!(d[100], [duty(0.0), duty(0.0)]);
     // Halfway through the sine move: half the travel, to the µs.
     assert_eq!(d[600], [duty(45.0), duty(-22.5)]);
@@ -604,4 +605,42 @@ fn catching_up_sends_one_status_for_however_many_ticks() {
     assert_eq!(statuses(&[95, 99]), [95]);
     // Fewer than 20 and no twentieth crossed: none.
     assert_eq!(statuses(&[19]), StdVec::<u32>::new());
+}
+
+#[test]
+fn configure_drives_an_output_home_unless_it_is_already_driven() {
+    let at_home = |home: f32| {
+        Message::Configure(OutputConfig {
+            home: f(home),
+            ..match config(0) {
+                Message::Configure(c) => c,
+                _ => unreachable!(),
+            }
+        })
+    };
+    let mut ex = Executor::<F32Engine, 4, 1>::new(1000);
+    let mut r = |_m: Message| {};
+    // Unconfigured: limp.
+    assert_eq!(run(&mut ex, 1)[0], [0]);
+    ex.handle(&at_home(30.0), &mut r);
+    assert_eq!(run(&mut ex, 1)[0], [duty(30.0)]);
+    // A move, then a new calibration mid-way: it stays where it is.
+    ex.handle(
+        &seg(1, ex.now(), 100, Shape::Linear, &[(0, 30.0, 60.0)]),
+        &mut r,
+    );
+    let d = run(&mut ex, 50);
+    ex.handle(&at_home(-60.0), &mut r);
+    let next = run(&mut ex, 1)[0];
+    assert!(
+        next[0].abs_diff(d[49][0]) <= 2,
+        "{next:?} after {:?}",
+        d[49]
+    );
+    // Switched off, then configured again: home once more.
+    run(&mut ex, 100);
+    ex.handle(&Message::Stop(OnStop::Off), &mut r);
+    assert_eq!(run(&mut ex, 1)[0], [0]);
+    ex.handle(&at_home(-60.0), &mut r);
+    assert_eq!(run(&mut ex, 1)[0], [duty(-60.0)]);
 }

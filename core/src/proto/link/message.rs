@@ -78,7 +78,9 @@ pub struct OutputConfig {
     pub out_max: u16,
     /// Added to the pulse, µs.
     pub offset: i16,
-    /// Where "home" is, in user units (numeric type).
+    /// Where "home" is, in user units (numeric type). An output not yet
+    /// driven is driven there from the `Configure` on (one already driven
+    /// stays where it is); `Stop` with [`OnStop::Home`] returns there.
     pub home: u32,
 }
 
@@ -288,7 +290,8 @@ pub enum Message {
     Identify,
     /// Host: what time is it? Answered by [`Message::Clock`].
     GetClock,
-    /// Host: calibrate an output.
+    /// Host: calibrate an output, and drive it home if it is not driven
+    /// yet ([`OutputConfig::home`]).
     Configure(OutputConfig),
     /// Host: queue a segment.
     Segment(Segment),
