@@ -590,6 +590,118 @@ fn a_configured_output_is_driven_home_before_the_first_segment() {
 }
 
 #[test]
+fn the_trace_is_proved_by_the_telemetry_follows_the_plan_and_keeps_the_limits() {
+    // `--trace`: every MCU tick's positions from the host's run of the
+    // executor. Checked against the plan (`servoease plan`, 100 Hz) at
+    // the ticks its rows fall on, and, tick by tick, against the axes'
+    // max_velocity and max_acceleration (first and second differences),
+    // less what the MCU's number type resolves. The M0's fixed-point
+    // positions wobble by up to some 0.004° from tick to tick (within the
+    // engine's stated 1e-4 of the travel), which second differences at
+    // 500 Hz read as up to 1800°/s² against a limit of 720: its limits are
+    // checked over 10 ticks (20 ms), where the motion's own acceleration
+    // shows (725°/s² there, measured).
+    let (t, rows) = planned(Path::new(DEMO));
+    let limits = [(180.0, 720.0), (90.0, 360.0)];
+    let _one = one_qemu();
+    let mut targets: Vec<(&[&str], f64, f64, usize)> = vec![(&["--sim"], 1000.0, 8e-6, 1)];
+    if !no_qemu() {
+        targets.push((&["--qemu", "m4f"], 1000.0, 8e-6, 1));
+        targets.push((&["--qemu", "m0"], 500.0, 1.6e-5, 10));
+    }
+    for (target, hz, eps, stride) in targets {
+        let dir = scratch("onboard-trace");
+        let trace = dir.join("trace.csv");
+        let mut args = vec![
+            "stream",
+            DEMO,
+            "--quiet",
+            "--trace",
+            trace.to_str().unwrap(),
+        ];
+        args.extend_from_slice(target);
+        let out = run(&args);
+        let err = stderr(&out);
+        assert!(out.status.success(), "{target:?}: {err}");
+        let (matched, reported) = telemetry(&err);
+        assert_eq!(matched, reported, "{target:?}: {err}");
+        assert!(
+            err.contains(&format!("trace: {reported} ticks in ")) && err.contains(", proved: "),
+            "{target:?}: {err}"
+        );
+        let text = std::fs::read_to_string(&trace).unwrap();
+        let mut lines = text.lines();
+        assert_eq!(lines.next(), Some("tick,t_s,pan,tilt"));
+        let ticks: Vec<Vec<f64>> = lines
+            .map(|l| l.split(',').map(|x| x.parse().unwrap()).collect())
+            .collect();
+        assert_eq!(ticks.len(), reported as usize, "{target:?}");
+        for (k, row) in ticks.iter().enumerate() {
+            assert_eq!(row[0], k as f64);
+            assert!((row[1] - k as f64 / hz).abs() < 1e-6);
+        }
+        // The plan's rows, at the ticks they fall on.
+        let per_row = (hz / 100.0).round() as usize;
+        for (i, (ti, want)) in t.iter().zip(&rows).enumerate() {
+            let k = (ti * hz).round() as usize;
+            if i + 1 == t.len() || (ti * hz - k as f64).abs() > 1e-6 {
+                continue;
+            }
+            assert_eq!(k, i * per_row);
+            // Segments start and end on whole ticks: within a tick's
+            // travel at the axis's top speed.
+            for a in 0..2 {
+                let got = ticks[k][2 + a];
+                assert!(
+                    (got - want[a]).abs() <= limits[a].0 / hz,
+                    "{target:?} t = {ti}, axis {a}: {got} against the plan's {}",
+                    want[a]
+                );
+            }
+        }
+        for (a, &(v_max, a_max)) in limits.iter().enumerate() {
+            let x: Vec<f64> = ticks.iter().map(|r| r[2 + a]).collect();
+            let h = hz / stride as f64;
+            for k in stride..x.len() - stride {
+                let (before, here, after) = (x[k - stride], x[k], x[k + stride]);
+                let v = (after - here) * h;
+                let acc = (after - 2.0 * here + before) * h * h;
+                assert!(
+                    v.abs() <= v_max * 1.001 + 2.0 * eps * h,
+                    "{target:?} axis {a}, tick {k}: {v}/s"
+                );
+                assert!(
+                    acc.abs() <= a_max * 1.02 + 4.0 * eps * h * h,
+                    "{target:?} axis {a}, tick {k}: {acc}/s²"
+                );
+            }
+        }
+    }
+}
+
+#[test]
+fn trace_off_the_link_is_refused_before_anything_is_sent() {
+    let dir = scratch("trace-refused");
+    let file = two_axis_motion(&dir, "maestro", "", "");
+    let trace = dir.join("t.csv");
+    let out = run(&[
+        "stream",
+        file.to_str().unwrap(),
+        "--sim",
+        "--trace",
+        trace.to_str().unwrap(),
+    ]);
+    let err = stderr(&out);
+    assert_eq!(out.status.code(), Some(2), "{err}");
+    assert!(
+        err.contains("only the onboard link (protocol = \"link\") has MCU ticks to trace")
+            && err.contains("speaks maestro"),
+        "{err}"
+    );
+    assert!(!trace.exists());
+}
+
+#[test]
 fn qemu_without_the_firmware_sources_says_what_it_needs_and_exits_2() {
     // What an installed binary meets away from its checkout: nothing to
     // build the firmware from.

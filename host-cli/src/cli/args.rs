@@ -128,6 +128,11 @@ pub struct StreamArgs {
     /// Read positions back and report the tracking error.
     #[arg(long)]
     pub verify: bool,
+    /// On the onboard link: every MCU tick of the motion as CSV
+    /// (tick,t_s,AXIS,...), positions from the host's run of the MCU's
+    /// executor; the summary says whether the MCU's telemetry proves it.
+    #[arg(long)]
+    pub trace: Option<PathBuf>,
     /// What Ctrl-C does before exiting (code 130).
     #[arg(long, value_enum, default_value = "hold")]
     pub on_stop: OnStop,

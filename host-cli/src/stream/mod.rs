@@ -52,6 +52,13 @@ pub fn run(
     if motion.controllers.iter().any(|c| c.protocol.onboard()) {
         return onboard::run(motion, opts, interrupts);
     }
+    if let (Some(t), Some(c)) = (&opts.trace, motion.controllers.first()) {
+        return Err(anyhow!(
+            "--trace {}: only the onboard link (protocol = \"link\") has MCU ticks to trace; this file's controller speaks {} (--log records every frame sent)",
+            t.display(),
+            c.protocol.info().name
+        ));
+    }
     run_with(motion, opts, interrupts, None)
 }
 
@@ -394,6 +401,7 @@ mod tests {
             baud: None,
             rate_hz: 50.0,
             log: None,
+            trace: None,
             verify: false,
             on_stop,
             dry_run: false,

@@ -43,6 +43,9 @@ pub struct Options {
     pub rate_hz: f64,
     /// Per-frame log.
     pub log: Option<PathBuf>,
+    /// On the onboard link: every MCU tick's positions, from the host's
+    /// run of its executor (CSV).
+    pub trace: Option<PathBuf>,
     /// Read positions back and report tracking error.
     pub verify: bool,
     /// What Ctrl-C does.

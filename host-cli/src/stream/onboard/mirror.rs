@@ -2,15 +2,53 @@
 //! MCU sends: what every tick's duties must be, and the shortest change
 //! of pace that keeps the MCU's motion within the limits.
 
+use super::segments::value;
 use crate::motion::Motion;
 use servoease::PwmServo;
 use servoease::onboard::{Engine, Executor};
-use servoease::proto::link::{Message, Pace, Status};
+use servoease::proto::link::{Message, Numeric, Pace, Status};
 
 /// The host's run of the MCU's executor, ticked to each status.
 pub(super) struct Mirror<E: Engine> {
     pub(super) ex: Box<Executor<E, 64, 6>>,
     pub(super) servos: [PwmServo<servoease::onboard::RecordingPwm>; 6],
+    pub(super) trace: Option<Trace>,
+}
+
+/// `--trace`: a row for every tick of the motion the mirror runs
+/// (`tick,t_s,AXIS,...`, positions in the axes' units), the tick counted
+/// as the MCU counts `executed`.
+pub(super) struct Trace {
+    pub(super) w: csv::Writer<std::fs::File>,
+    pub(super) channels: Vec<u8>,
+    pub(super) numeric: Numeric,
+    pub(super) hz: f64,
+    /// Rows written.
+    pub(super) rows: u32,
+    /// The first write that failed.
+    pub(super) failed: Option<csv::Error>,
+}
+
+impl Trace {
+    fn row<E: Engine>(&mut self, ex: &Executor<E, 64, 6>) {
+        if self.failed.is_some() {
+            return;
+        }
+        let mut rec = vec![
+            self.rows.to_string(),
+            format!("{:.6}", f64::from(self.rows) / self.hz),
+        ];
+        for &ch in &self.channels {
+            rec.push(
+                ex.position(usize::from(ch))
+                    .map_or(String::new(), |w| value(self.numeric, w).to_string()),
+            );
+        }
+        if let Err(e) = self.w.write_record(&rec) {
+            self.failed = Some(e);
+        }
+        self.rows += 1;
+    }
 }
 
 impl<E: Engine + Clone> Mirror<E> {
@@ -88,7 +126,7 @@ impl<E: Engine + Clone> Mirror<E> {
         if let Some(wall) = late_at {
             let mut guard = 0u32;
             while self.ex.wall() < wall && guard < 10_000_000 {
-                let _ = self.ex.tick(&mut self.servos);
+                self.step();
                 guard += 1;
             }
             late = match m {
@@ -101,6 +139,16 @@ impl<E: Engine + Clone> Mirror<E> {
         late
     }
 
+    /// One tick, traced if it is one of the motion's.
+    fn step(&mut self) {
+        let _ = self.ex.tick(&mut self.servos);
+        if let Some(t) = &mut self.trace
+            && self.ex.status().executed > t.rows
+        {
+            t.row(&self.ex);
+        }
+    }
+
     /// Ticks to `status.ticks`; whether the MCU's count and fold are its.
     pub(super) fn check(&mut self, status: &Status) -> bool {
         let mut guard = 0u32;
@@ -109,7 +157,7 @@ impl<E: Engine + Clone> Mirror<E> {
         while (self.ex.now() < status.ticks || self.ex.status().executed < status.executed)
             && guard < 10_000_000
         {
-            let _ = self.ex.tick(&mut self.servos);
+            self.step();
             guard += 1;
         }
         let mine = self.ex.status();
@@ -153,6 +201,7 @@ mod tests {
         let mut mirror = Mirror::<F32Engine> {
             ex: Box::new(Executor::new(1000)),
             servos: outputs(),
+            trace: None,
         };
         let mut ignore = |_m: Message| {};
         for ch in 0..2u8 {
@@ -186,6 +235,7 @@ mod tests {
                 let probe = Mirror::<F32Engine> {
                     ex: ex.clone(),
                     servos: servos.clone(),
+                    trace: None,
                 };
                 if let Some(t) = probe.pace_ramp(&m, base, (at, 0), [].iter()) {
                     break t;

@@ -33,6 +33,8 @@ pub struct OnboardReport {
     pub reported: u32,
     /// Moves with no closed form on the link, sent as linear pieces.
     pub linear_moves: usize,
+    /// `--trace`: where, and how many ticks it holds.
+    pub trace: Option<(String, u32)>,
 }
 
 impl std::fmt::Display for OnboardReport {
@@ -78,7 +80,22 @@ impl std::fmt::Display for OnboardReport {
             f,
             "telemetry: {} of {} ticks equal to the plan",
             self.matched, self.reported
-        )
+        )?;
+        if let Some((path, rows)) = &self.trace {
+            if self.matched == self.reported && *rows == self.reported {
+                writeln!(
+                    f,
+                    "trace: {rows} ticks in {path}, proved: the MCU's fold of every tick's duties equals the host's"
+                )?;
+            } else {
+                writeln!(
+                    f,
+                    "trace: {rows} ticks in {path}, not proved: the MCU's telemetry equals it for {} of {} ticks",
+                    self.matched, self.reported
+                )?;
+            }
+        }
+        Ok(())
     }
 }
 

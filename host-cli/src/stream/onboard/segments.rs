@@ -18,6 +18,15 @@ pub(super) fn word(numeric: Numeric, x: f64) -> Result<u32> {
     }
 }
 
+/// The number a 32-bit word in the MCU's type stands for ([`word`]'s
+/// inverse).
+pub(super) fn value(numeric: Numeric, w: u32) -> f64 {
+    match numeric {
+        Numeric::F32 => f64::from(f32::from_bits(w)),
+        Numeric::I16F16 => f64::from(w as i32) / 65536.0,
+    }
+}
+
 /// The link's segments of the plan from `base` (MCU ticks): every axis in
 /// every segment, durations rounded to whole ticks.
 pub(super) fn segments(

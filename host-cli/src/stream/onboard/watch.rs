@@ -3,7 +3,7 @@
 //! change of pace, Ctrl-C as `Stop`, the MCU's silence as its loss.
 
 use super::clock::Clock;
-use super::mirror::Mirror;
+use super::mirror::{Mirror, Trace};
 use super::segments::{segments, word};
 use super::session::{Session, WINDOW};
 use crate::motion::Motion;
@@ -12,7 +12,7 @@ use crate::protocol::link::outputs;
 use crate::stream::hold::FeedReport;
 use crate::stream::options::{OnStop, Options};
 use crate::stream::summary::Summary;
-use anyhow::{Result, anyhow};
+use anyhow::{Context, Result, anyhow};
 use servoease::onboard::{Engine, Executor};
 use servoease::proto::link::{self, FaultCode, Identity, Message, OutputConfig, Pace, Status};
 use std::collections::VecDeque;
@@ -38,9 +38,28 @@ pub(super) fn watch<E: Engine + Clone>(
     summary: &mut Summary,
 ) -> Result<bool> {
     let hz = f64::from(id.tick_hz);
+    let trace = match &opts.trace {
+        Some(path) => {
+            let mut w = csv::Writer::from_path(path)
+                .with_context(|| format!("--trace: creating {}", path.display()))?;
+            let mut head = vec!["tick".to_string(), "t_s".to_string()];
+            head.extend(motion.axes.iter().map(|a| a.name.clone()));
+            w.write_record(&head)?;
+            Some(Trace {
+                w,
+                channels: channels.to_vec(),
+                numeric: id.numeric,
+                hz,
+                rows: 0,
+                failed: None,
+            })
+        }
+        None => None,
+    };
     let mut mirror = Mirror::<E> {
         ex: Box::new(Executor::new(id.tick_hz)),
         servos: outputs(),
+        trace,
     };
     let mut ignore = |_m: Message| {};
     // Every axis calibrated on the MCU and in the mirror.
@@ -273,6 +292,9 @@ pub(super) fn watch<E: Engine + Clone>(
                 _ => {}
             }
         }
+        if let (Some(t), Some(path)) = (&mirror.trace, &opts.trace) {
+            s.report.trace = Some((path.display().to_string(), t.rows));
+        }
         s.report.ticks_per_s = clock.fit().1;
         s.report.measured_per_s = clock.measured();
         s.report.nominal_hz = hz;
@@ -289,6 +311,15 @@ pub(super) fn watch<E: Engine + Clone>(
         if finished {
             if let Some(pb) = &bar {
                 pb.finish_and_clear();
+            }
+            if let (Some(t), Some(path)) = (&mut mirror.trace, &opts.trace) {
+                let failed = match t.failed.take() {
+                    Some(e) => Some(e.to_string()),
+                    None => t.w.flush().err().map(|e| e.to_string()),
+                };
+                if let Some(e) = failed {
+                    return Err(anyhow!("--trace {}: {e}", path.display()));
+                }
             }
             // With --verify, telemetry that left the plan fails the stream.
             if opts.verify && s.report.matched != s.report.reported {
