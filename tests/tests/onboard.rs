@@ -549,48 +549,7 @@ fn logged_statuses(log: &Path) -> Vec<link::Status> {
 }
 
 #[test]
-fn a_configured_output_is_driven_home_before_the_first_segment() {
-    // The demo starts at home and ends there (`servoease plan`: its first
-    // and last rows): the duties the MCU holds after the motion are home's.
-    // Between Configure and the first segment (half a second of lead) the
-    // MCU reports those duties already, not 0 (limp).
-    let (t, rows) = planned(Path::new(DEMO));
-    assert!(rows[0] == rows[rows.len() - 1] && t.len() > 2, "{rows:?}");
-    let _one = one_qemu();
-    let mut targets: Vec<&[&str]> = vec![&["--sim"]];
-    if !no_qemu() {
-        targets.push(&["--qemu", "m4f"]);
-        targets.push(&["--qemu", "m0"]);
-    }
-    for target in targets {
-        let log = scratch("onboard-boot-home").join("link.csv");
-        let log_arg = log.to_str().unwrap().to_string();
-        let mut args = vec!["stream", DEMO, "--quiet", "--log", &log_arg];
-        args.extend_from_slice(target);
-        let out = run(&args);
-        assert!(out.status.success(), "{target:?}: {}", stderr(&out));
-        let st = logged_statuses(&log);
-        let first = st
-            .iter()
-            .position(|s| s.active != link::Status::IDLE)
-            .unwrap_or_else(|| panic!("{target:?}: no segment ran"));
-        let before = &st[first - 1];
-        let last = st.last().unwrap();
-        assert_eq!(last.depth, 0, "{target:?}: {last:?}");
-        assert!(
-            last.duties[..2].iter().all(|&d| d > 0),
-            "{target:?}: {last:?}"
-        );
-        assert_eq!(
-            before.duties[..2],
-            last.duties[..2],
-            "{target:?}: {before:?}"
-        );
-    }
-}
-
-#[test]
-fn the_trace_is_proved_by_the_telemetry_follows_the_plan_and_keeps_the_limits() {
+fn the_trace_is_proved_follows_the_plan_keeps_the_limits_and_starts_at_home() {
     // `--trace`: every MCU tick's positions from the host's run of the
     // executor. Checked against the plan (`servoease plan`, 100 Hz) at
     // the ticks its rows fall on, and, tick by tick, against the axes'
@@ -601,7 +560,13 @@ fn the_trace_is_proved_by_the_telemetry_follows_the_plan_and_keeps_the_limits() 
     // 500 Hz read as up to 1800°/s² against a limit of 720: its limits are
     // checked over 10 ticks (20 ms), where the motion's own acceleration
     // shows (725°/s² there, measured).
+    //
+    // Boot state, from the same run: the demo starts at home and ends
+    // there (its plan's first and last rows), so the duties the MCU holds
+    // after the motion are home's; between Configure and the first segment
+    // (half a second of lead) the MCU reports those already, not 0 (limp).
     let (t, rows) = planned(Path::new(DEMO));
+    assert!(rows[0] == rows[rows.len() - 1] && t.len() > 2, "{rows:?}");
     let limits = [(180.0, 720.0), (90.0, 360.0)];
     let _one = one_qemu();
     let mut targets: Vec<(&[&str], f64, f64, usize)> = vec![(&["--sim"], 1000.0, 8e-6, 1)];
@@ -612,12 +577,15 @@ fn the_trace_is_proved_by_the_telemetry_follows_the_plan_and_keeps_the_limits() 
     for (target, hz, eps, stride) in targets {
         let dir = scratch("onboard-trace");
         let trace = dir.join("trace.csv");
+        let log = dir.join("link.csv");
         let mut args = vec![
             "stream",
             DEMO,
             "--quiet",
             "--trace",
             trace.to_str().unwrap(),
+            "--log",
+            log.to_str().unwrap(),
         ];
         args.extend_from_slice(target);
         let out = run(&args);
@@ -628,6 +596,22 @@ fn the_trace_is_proved_by_the_telemetry_follows_the_plan_and_keeps_the_limits() 
         assert!(
             err.contains(&format!("trace: {reported} ticks in ")) && err.contains(", proved: "),
             "{target:?}: {err}"
+        );
+        let st = logged_statuses(&log);
+        let first = st
+            .iter()
+            .position(|s| s.active != link::Status::IDLE)
+            .unwrap_or_else(|| panic!("{target:?}: no segment ran"));
+        let (before, last) = (&st[first - 1], st.last().unwrap());
+        assert_eq!(last.depth, 0, "{target:?}: {last:?}");
+        assert!(
+            last.duties[..2].iter().all(|&d| d > 0),
+            "{target:?}: {last:?}"
+        );
+        assert_eq!(
+            before.duties[..2],
+            last.duties[..2],
+            "{target:?}: {before:?}"
         );
         let text = std::fs::read_to_string(&trace).unwrap();
         let mut lines = text.lines();
