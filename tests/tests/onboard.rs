@@ -101,18 +101,31 @@ fn under_qemu_every_tick_s_duty_equals_the_host_s_on_both_boards() {
     }
 }
 
-/// Between the tool and QEMU: `share` of the bytes each way get a bit
-/// flipped; host to MCU, a block in ten is dropped and one in ten sent
-/// twice; once, after a second, nothing goes to the MCU for 200 ms.
-struct Proxy {
+/// What a [`ByteProxy`] does to the bytes, each way, seeded.
+#[derive(Debug, Clone, Copy)]
+struct Faults {
+    /// Chance of a byte having one bit flipped, being dropped, being sent
+    /// twice.
+    flip: f64,
+    drop: f64,
+    double: f64,
+    /// Once, a second after the first byte from the tool, nothing goes to
+    /// the MCU for this long.
+    stall_ms: u64,
+    seed: u64,
+}
+
+/// Between the tool and QEMU, both ways: bytes flipped, dropped and
+/// doubled at [`Faults`]' rates, and one stall of the tool's direction.
+struct ByteProxy {
     path: String,
     stop: Arc<AtomicBool>,
-    /// Bytes flipped, blocks dropped, blocks doubled.
+    /// Bytes flipped, dropped, doubled.
     counts: Arc<[AtomicU64; 3]>,
 }
 
-impl Proxy {
-    fn start(device: &str, share: f64) -> Proxy {
+impl ByteProxy {
+    fn start(device: &str, f: Faults) -> ByteProxy {
         use serialport::SerialPort;
         let (master, slave) = serialport::TTYPort::pair().unwrap();
         let path = slave.name().unwrap();
@@ -134,125 +147,192 @@ impl Proxy {
             let (stop, counts) = (stop.clone(), counts.clone());
             from.set_timeout(Duration::from_millis(5)).unwrap();
             std::thread::spawn(move || {
-                let mut s = 0x1234_5678u64 + dir as u64;
+                let mut s = f.seed.wrapping_mul(0x9E37_79B9_7F4A_7C15) ^ (dir as u64 + 1);
                 let mut lcg = move || {
                     s = s
                         .wrapping_mul(6364136223846793005)
                         .wrapping_add(1442695040888963407);
                     (s >> 11) as f64 / (1u64 << 53) as f64
                 };
-                let (mut buf, mut block) = ([0u8; 256], Vec::new());
-                let start = Instant::now();
+                let mut buf = [0u8; 256];
+                let mut first: Option<Instant> = None;
                 let mut stalled = false;
                 while !stop.load(Ordering::Relaxed) {
                     match from.read(&mut buf) {
                         Ok(n) if n > 0 => {
+                            let t0 = *first.get_or_insert_with(Instant::now);
+                            if dir == 0 && !stalled && t0.elapsed() > Duration::from_secs(1) {
+                                stalled = true;
+                                std::thread::sleep(Duration::from_millis(f.stall_ms));
+                            }
+                            let mut out = Vec::with_capacity(2 * n);
                             for &b in &buf[..n] {
+                                let r = lcg();
+                                if r < f.drop {
+                                    counts[1].fetch_add(1, Ordering::Relaxed);
+                                    continue;
+                                }
                                 let mut b = b;
-                                if lcg() < share {
+                                if lcg() < f.flip {
                                     b ^= 1 << ((lcg() * 8.0) as u32 % 8);
                                     counts[0].fetch_add(1, Ordering::Relaxed);
                                 }
-                                block.push(b);
-                                if b != link::SYNC {
-                                    continue;
-                                }
-                                let chunk = std::mem::take(&mut block);
-                                if dir == 0 && !stalled && start.elapsed() > Duration::from_secs(1)
-                                {
-                                    stalled = true;
-                                    std::thread::sleep(Duration::from_millis(200));
-                                }
-                                let r = lcg();
-                                let times = if dir == 0 && r < 0.1 {
-                                    counts[1].fetch_add(1, Ordering::Relaxed);
-                                    0
-                                } else if dir == 0 && r < 0.2 {
+                                out.push(b);
+                                if r < f.drop + f.double {
                                     counts[2].fetch_add(1, Ordering::Relaxed);
-                                    2
-                                } else {
-                                    1
-                                };
-                                // Before the tool opens its end, the
-                                // MCU's reports go nowhere.
-                                for _ in 0..times {
-                                    let _ = to.write_all(&chunk);
+                                    out.push(b);
                                 }
                             }
+                            // Before the tool opens its end, the MCU's
+                            // reports go nowhere.
+                            let _ = to.write_all(&out);
                         }
                         Ok(_) => {}
-                        // Before the tool opens its end, after it closes
-                        // it, or a pseudo-terminal's passing hiccup: wait.
                         Err(_) => std::thread::sleep(Duration::from_millis(2)),
                     }
                 }
                 stop.store(true, Ordering::Relaxed);
             });
         }
-        Proxy { path, stop, counts }
+        ByteProxy { path, stop, counts }
     }
 }
 
-impl Drop for Proxy {
+impl Drop for ByteProxy {
     fn drop(&mut self) {
         self.stop.store(true, Ordering::Relaxed);
     }
 }
 
-#[test]
-fn a_faulty_line_loses_no_segment_and_runs_none_twice() {
-    if no_qemu() {
-        return;
-    }
-    let _one = one_qemu();
-    let dir = scratch("onboard-faulty");
-    let log = dir.join("link.csv");
-    let qemu = Qemu::boot(Machine::M4f).unwrap();
-    let proxy = Proxy::start(&qemu.path, 0.01);
+/// Where [`through_faults`] keeps the `--log` of seed `seed`.
+fn faults_log(seed: u64) -> std::path::PathBuf {
+    std::env::temp_dir().join(format!(
+        "servoease-e2e-{}-faults-{seed}.csv",
+        std::process::id()
+    ))
+}
+
+/// The onboard demo through a [`ByteProxy`] on `machine`: the tool's exit
+/// code, its summary, and the proxy's counts; its `--log` is
+/// [`faults_log`].
+fn through_faults(machine: Machine, f: Faults) -> (Option<i32>, String, [u64; 3]) {
+    let qemu = Qemu::boot(machine).unwrap();
+    let proxy = ByteProxy::start(&qemu.path, f);
+    let log = faults_log(f.seed);
     let out = run(&[
         "stream",
         DEMO,
         "--port",
         &proxy.path,
         "--quiet",
+        "--verify",
         "--log",
         log.to_str().unwrap(),
     ]);
-    let err = String::from_utf8_lossy(&out.stderr);
-    assert!(out.status.success(), "{err}");
-    let [flipped, dropped, doubled] = [0, 1, 2].map(|i| proxy.counts[i].load(Ordering::Relaxed));
-    assert!(
-        flipped > 0 && dropped > 0 && doubled > 0,
-        "{flipped} {dropped} {doubled}"
-    );
-    // A segment lost or carried out twice would change the duties: every
-    // tick still equals the plan, and the motion ends on the MCU's clock.
-    assert_all_ticks(&err, 1000.0);
-    let again: u64 = err
-        .lines()
-        .find_map(|l| l.strip_prefix("uploaded "))
-        .and_then(|l| l.split(" (").nth(1))
-        .and_then(|l| l.split(' ').next())
-        .unwrap()
-        .parse()
-        .unwrap();
-    assert!(again > 0, "{err}");
-    // The log holds every block sent, its retransmissions too.
-    let text = std::fs::read_to_string(&log).unwrap();
-    let sent = text.lines().filter(|l| l.contains(",sent,")).count() as u64;
-    let blocks: u64 = err
-        .lines()
-        .find_map(|l| l.strip_prefix("uploaded "))
-        .and_then(|l| l.split(" in ").nth(1))
-        .and_then(|l| l.split(' ').next())
-        .unwrap()
-        .parse()
-        .unwrap();
-    assert_eq!(sent, blocks, "{err}");
-    assert_eq!(
-        text.lines().filter(|l| l.contains(",sent again,")).count() as u64,
-        again
-    );
+    let counts = [0, 1, 2].map(|i| proxy.counts[i].load(Ordering::Relaxed));
+    (out.status.code(), stderr(&out), counts)
+}
+
+#[test]
+fn the_link_survives_one_percent_byte_faults_each_way_and_a_stall() {
+    // 1 % of the bytes flipped, 1 % dropped and 1 % doubled in both
+    // directions, and 300 ms of silence towards the MCU: the stream still
+    // ends cleanly (--verify: every tick's duties equal the host's run of
+    // the executor). Two seeds a board here; BENCHMARKS.md gives ten
+    // (`measure_the_link_under_byte_faults`).
+    if no_qemu() {
+        return;
+    }
+    let _one = one_qemu();
+    for machine in [Machine::M4f, Machine::M0] {
+        for seed in [1, 2] {
+            let f = Faults {
+                flip: 0.01,
+                drop: 0.01,
+                double: 0.01,
+                stall_ms: 300,
+                seed,
+            };
+            let (code, err, counts) = through_faults(machine, f);
+            assert_eq!(code, Some(0), "{machine:?} seed {seed}: {err}");
+            assert!(counts.iter().all(|&n| n > 0), "{counts:?}");
+            // Nothing lost, nothing run twice: every tick equals the plan,
+            // and the motion ends on the MCU's clock.
+            assert_all_ticks(
+                &err,
+                if machine == Machine::M0 {
+                    500.0
+                } else {
+                    1000.0
+                },
+            );
+            // The log holds every block sent and every copy sent again.
+            let uploaded = err
+                .lines()
+                .find_map(|l| l.strip_prefix("uploaded "))
+                .unwrap();
+            let number_before = |word: &str| -> usize {
+                uploaded
+                    .split(word)
+                    .next()
+                    .and_then(|l| l.rsplit([' ', '(']).next())
+                    .unwrap()
+                    .parse()
+                    .unwrap()
+            };
+            let (blocks, again) = (number_before(" blocks"), number_before(" sent again"));
+            assert!(again > 0, "{err}");
+            let log = faults_log(seed);
+            let text = std::fs::read_to_string(log).unwrap();
+            assert_eq!(
+                text.lines().filter(|l| l.contains(",sent,")).count(),
+                blocks
+            );
+            assert_eq!(
+                text.lines().filter(|l| l.contains(",sent again,")).count(),
+                again
+            );
+        }
+    }
+}
+
+#[test]
+#[ignore = "a measurement for BENCHMARKS.md (the link under faults), some minutes: SERVOEASE_FAULTS=flip,drop,double,stall_ms,seeds,m4f|m0"]
+fn measure_the_link_under_byte_faults() {
+    let spec =
+        std::env::var("SERVOEASE_FAULTS").unwrap_or_else(|_| "0.01,0.01,0.01,300,10,m4f".into());
+    let v: Vec<&str> = spec.split(',').collect();
+    let num = |i: usize| v[i].parse::<f64>().unwrap();
+    let machine = if v[5] == "m0" {
+        Machine::M0
+    } else {
+        Machine::M4f
+    };
+    let _one = one_qemu();
+    let mut clean = 0;
+    for seed in 0..num(4) as u64 {
+        let f = Faults {
+            flip: num(0),
+            drop: num(1),
+            double: num(2),
+            stall_ms: num(3) as u64,
+            seed,
+        };
+        let (code, err, counts) = through_faults(machine, f);
+        let ok = code == Some(0);
+        clean += u32::from(ok);
+        let brief: Vec<&str> = err
+            .lines()
+            .filter(|l| {
+                ["servoease:", "uploaded", "late", "clock", "telemetry"]
+                    .iter()
+                    .any(|p| l.starts_with(p))
+            })
+            .collect();
+        eprintln!("seed {seed}: exit {code:?}, {counts:?} flipped/dropped/doubled; {brief:?}");
+    }
+    eprintln!("{spec}: {clean} clean");
+    assert_eq!(f64::from(clean), num(4), "{spec}");
 }
 
 #[test]

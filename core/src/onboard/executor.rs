@@ -6,8 +6,8 @@ use heapless::{Deque, Vec};
 
 use super::engine::Engine;
 use crate::proto::link::{
-    Fault, FaultCode, Identity, MAX_OUTPUTS, Message, OnStop, Pace, Segment, Shape, Status, Target,
-    VERSION, fold_tick,
+    Fault, FaultCode, Identity, LateTake, MAX_OUTPUTS, Message, OnStop, Pace, Segment, Shape,
+    Status, Target, VERSION, fold_tick,
 };
 use crate::servo::PwmServo;
 
@@ -89,11 +89,13 @@ pub struct Executor<E: Engine, const Q: usize, const O: usize> {
     pub(super) fold: u32,
     pub(super) active: u16,
     pub(super) duties: [u16; O],
+    /// The last message taken late ([`Status::late`]).
+    pub(super) late: Option<LateTake>,
 }
 
 impl<E: Engine, const Q: usize, const O: usize> Executor<E, Q, O> {
     /// An executor ticking `tick_hz` times a second, its outputs not
-    /// driven until a segment moves them.
+    /// driven until configured ([`Message::Configure`]).
     pub fn new(tick_hz: u32) -> Self {
         const { assert!(O <= MAX_OUTPUTS, "at most MAX_OUTPUTS outputs") };
         Executor {
@@ -116,6 +118,7 @@ impl<E: Engine, const Q: usize, const O: usize> Executor<E, Q, O> {
             fold: 0,
             active: Status::IDLE,
             duties: [0; O],
+            late: None,
         }
     }
 
@@ -195,6 +198,7 @@ impl<E: Engine, const Q: usize, const O: usize> Executor<E, Q, O> {
             executed: self.executed,
             fold: self.fold,
             duties: self.duties.iter().copied().collect(),
+            late: self.late,
         }
     }
 
@@ -236,6 +240,7 @@ impl<E: Engine, const Q: usize, const O: usize> Executor<E, Q, O> {
                     };
                     reply(fault(code, s.id, detail));
                 } else if s.start < self.now {
+                    self.took_late(s.id);
                     reply(fault(FaultCode::LateSegment, s.id, self.wall));
                 }
             }
@@ -247,6 +252,7 @@ impl<E: Engine, const Q: usize, const O: usize> Executor<E, Q, O> {
                 } else {
                     if p.at < self.wall {
                         // Late: it starts now, and the host hears when.
+                        self.took_late(0);
                         reply(fault(FaultCode::LateSegment, 0, self.wall));
                     }
                     self.ramp = Some(PaceRamp {
@@ -264,6 +270,16 @@ impl<E: Engine, const Q: usize, const O: usize> Executor<E, Q, O> {
                 reply(fault(FaultCode::BadMessage, 0, 0));
             }
         }
+    }
+
+    /// Remembers a message taken late, for every status to repeat.
+    fn took_late(&mut self, segment: u16) {
+        let count = self.late.map_or(1, |l| l.count.wrapping_add(1));
+        self.late = Some(LateTake {
+            count,
+            segment,
+            wall: self.wall,
+        });
     }
 
     fn queue_segment(&mut self, s: &Segment) -> Result<(), FaultCode> {

@@ -435,8 +435,27 @@ fn faults_are_reported_and_nothing_is_half_done() {
             detail: 70
         })]
     );
+    // Every status repeats it, counted, until the next late one.
+    let late = |count, segment, wall| {
+        Some(crate::proto::link::LateTake {
+            count,
+            segment,
+            wall,
+        })
+    };
+    assert_eq!(ex.status().late, late(1, 9, 70));
     let d = run(&mut ex, 1);
     assert_eq!(d[0], [duty(-90.0 + 18.0)]);
+    assert_eq!(ex.status().late, late(1, 9, 70));
+    ex.handle(
+        &Message::Pace(Pace {
+            at: 5,
+            ticks: 10,
+            to: Pace::FULL,
+        }),
+        &mut |_m| {},
+    );
+    assert_eq!(ex.status().late, late(2, 0, 71));
 }
 
 #[test]

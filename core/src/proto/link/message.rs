@@ -207,6 +207,23 @@ pub struct Status {
     pub fold: u32,
     /// Each output's last duty.
     pub duties: Vec<u16, MAX_OUTPUTS>,
+    /// The last message the MCU took late, if any: repeated in every
+    /// status, so that the host learns when it was taken even where the
+    /// [`FaultCode::LateSegment`] fault saying so was lost on the line.
+    pub late: Option<LateTake>,
+}
+
+/// A message taken late ([`FaultCode::LateSegment`]), as [`Status::late`]
+/// repeats it.
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct LateTake {
+    /// How many messages the MCU has taken late so far (wrapping).
+    pub count: u16,
+    /// The segment's id; 0 for a change of pace.
+    pub segment: u16,
+    /// The MCU's wall-clock tick when it took it.
+    pub wall: u32,
 }
 
 impl Status {
@@ -418,7 +435,15 @@ fn put_message(w: &mut Writer<'_>, m: &Message) -> Result<(), CodecError> {
             for &d in &s.duties {
                 u16s(w, d)?;
             }
-            Ok(())
+            match s.late {
+                None => w.byte(0),
+                Some(l) => {
+                    w.byte(1)?;
+                    u16s(w, l.count)?;
+                    u16s(w, l.segment)?;
+                    u32s(w, l.wall)
+                }
+            }
         }
         Message::Fault(f) => {
             w.byte(0x84)?;
@@ -506,6 +531,15 @@ fn read_message(r: &mut Reader<'_>) -> Result<Message, CodecError> {
             for _ in 0..n {
                 duties.push(r.u16()?).map_err(|_| CodecError::OutOfRange)?;
             }
+            let late = match r.u8()? {
+                0 => None,
+                1 => Some(LateTake {
+                    count: r.u16()?,
+                    segment: r.u16()?,
+                    wall: r.u32()?,
+                }),
+                _ => return Err(CodecError::OutOfRange),
+            };
             Message::Status(Status {
                 ticks,
                 active,
@@ -514,6 +548,7 @@ fn read_message(r: &mut Reader<'_>) -> Result<Message, CodecError> {
                 executed,
                 fold,
                 duties,
+                late,
             })
         }
         0x84 => {

@@ -76,6 +76,21 @@ fn every_message() -> StdVec<Message> {
             executed: 1000,
             fold: 0xDEAD_BEEF,
             duties: Vec::from_slice(&[1, 2, 65535]).unwrap(),
+            late: None,
+        }),
+        Message::Status(Status {
+            ticks: 100,
+            active: 4,
+            depth: 1,
+            flags: Status::SLOWED,
+            executed: 1,
+            fold: 2,
+            duties: Vec::new(),
+            late: Some(LateTake {
+                count: 65535,
+                segment: 4,
+                wall: 0xFEDC_BA98,
+            }),
         }),
         Message::Fault(Fault {
             code: FaultCode::LateSegment,
@@ -124,7 +139,8 @@ fn every_message_round_trips_and_has_its_documented_length() {
         11,
         11,
         5,
-        18 + 2 * 3,
+        19 + 2 * 3,
+        19 + 8,
         8,
     ];
     for (m, len) in every_message().iter().zip(lens) {

@@ -153,14 +153,11 @@ fn session(
     }
     s.inbox.clear();
     // QEMU's first bytes can take a second to come through.
-    let id = match s
-        .ask(Message::Identify, Duration::from_secs(10), |m| {
-            matches!(m, Message::Identity(_))
-        })?
-        .0
-    {
-        Message::Identity(i) => i,
-        _ => unreachable!("asked for an identity"),
+    let id = match s.ask(Message::Identify, Duration::from_secs(10), |m| {
+        matches!(m, Message::Identity(_))
+    })? {
+        Some((Message::Identity(i), _)) => i,
+        _ => return Err(anyhow!("no answer from the MCU within 10.0 s")),
     };
     s.report.mcu = describe(&id);
     if id.version != link::VERSION {

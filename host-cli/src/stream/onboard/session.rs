@@ -101,8 +101,16 @@ impl Session {
         Ok(())
     }
 
-    /// Sends `messages` in one new block.
+    /// Sends `messages` in one new block, once fewer than [`WINDOW`]
+    /// blocks are in flight (reading meanwhile). Never more: sequence
+    /// numbers are 4 bits, and a block 16 ahead of the MCU's next would be
+    /// taken for that one (a query asked again and again while a lost
+    /// segment was being sent again once did exactly that, and the segment
+    /// never ran).
     pub(super) fn send(&mut self, messages: &[Message]) -> Result<()> {
+        while self.send_seq - self.acked >= WINDOW as u64 {
+            self.poll(Duration::from_millis(5))?;
+        }
         let mut payload = [0u8; link::MAX_PAYLOAD];
         let n = link::encode_messages(messages, &mut payload).map_err(|e| anyhow!("{e}"))?;
         let mut buf = [0u8; link::MAX_BLOCK];
@@ -298,13 +306,14 @@ impl Session {
     /// Sends the query `msg` until its answer (`want`) arrives, for up to
     /// `within`: the MCU does not send an answer twice, so a lost one is
     /// asked for again (queries are idempotent). Returns the answer and
-    /// when the query it answers was sent (host seconds).
+    /// when the query it answers was sent (host seconds); `None` if none
+    /// came within `within`.
     pub(super) fn ask(
         &mut self,
         msg: Message,
         within: Duration,
         want: impl Fn(&Message) -> bool,
-    ) -> Result<(Message, f64)> {
+    ) -> Result<Option<(Message, f64)>> {
         let start = Instant::now();
         let again = Duration::from_secs_f64((4.0 * self.srtt).clamp(0.05, 0.5));
         loop {
@@ -316,14 +325,11 @@ impl Session {
                 if let Some(i) = self.inbox.iter().position(|(_, m)| want(m))
                     && let Some((_, m)) = self.inbox.remove(i)
                 {
-                    return Ok((m, sent));
+                    return Ok(Some((m, sent)));
                 }
             }
             if start.elapsed() > within {
-                return Err(anyhow!(
-                    "no answer from the MCU within {:.1} s",
-                    within.as_secs_f64()
-                ));
+                return Ok(None);
             }
         }
     }

@@ -4,6 +4,7 @@
 
 use super::clock::Clock;
 use super::mirror::{Mirror, Trace};
+use super::report::OnboardReport;
 use super::segments::{segments, word};
 use super::session::{Session, WINDOW};
 use crate::motion::Motion;
@@ -95,23 +96,29 @@ pub(super) fn watch<E: Engine + Clone>(
     // A sample from a slow round trip (a stalled line, or an answer to an
     // earlier copy of the query) says little about when the MCU read its
     // clock: kept only within 50 ms.
-    let sync = |s: &mut Session, clock: &mut Clock| -> Result<()> {
-        let (m, sent) = s.ask(Message::GetClock, Duration::from_secs(5), |m| {
+    // Whether an answer came within `within`.
+    let sync = |s: &mut Session, clock: &mut Clock, within: Duration| -> Result<bool> {
+        let Some((m, sent)) = s.ask(Message::GetClock, within, |m| {
             matches!(m, Message::Clock(_))
-        })?;
+        })?
+        else {
+            return Ok(false);
+        };
         let back = s.t0.elapsed().as_secs_f64();
         if let Message::Clock(t) = m
             && back - sent < 0.05
         {
             clock.add((sent + back) / 2.0, t);
         }
-        Ok(())
+        Ok(true)
     };
     for _ in 0..40 {
         if clock.samples.len() >= 4 {
             break;
         }
-        sync(s, &mut clock)?;
+        if !sync(s, &mut clock, Duration::from_secs(5))? {
+            return Err(anyhow!("no answer from the MCU within 5.0 s"));
+        }
     }
     if clock.samples.is_empty() {
         return Err(anyhow!(
@@ -152,6 +159,8 @@ pub(super) fn watch<E: Engine + Clone>(
     // hears that the MCU has, as the MCU did (on time, or late at the
     // tick the MCU names).
     let mut in_flight: VecDeque<(u64, Message)> = VecDeque::new();
+    // Messages the MCU took late that the host has heard of.
+    let mut late_seen = 0u16;
     loop {
         let req = opts.feed_hold.load(Ordering::Relaxed);
         while feed_seen != req {
@@ -220,7 +229,9 @@ pub(super) fn watch<E: Engine + Clone>(
             s.report.sent = next;
         }
         if last_sync.elapsed() > Duration::from_millis(500) && s.pending.len() < WINDOW {
-            sync(s, &mut clock)?;
+            // Under way, a round trip that does not come back soon costs
+            // only its sample: the fit keeps the others.
+            sync(s, &mut clock, Duration::from_millis(250))?;
             last_sync = Instant::now();
         } else {
             // The firmware reports at 50 Hz by itself; a quiet MCU (the
@@ -232,40 +243,26 @@ pub(super) fn watch<E: Engine + Clone>(
             s.poll(Duration::from_millis(10))?;
         }
         while let Some((ack, m)) = s.inbox.pop_front() {
-            // The MCU had taken every block below `ack` when it sent this;
-            // its word on the last of them (late or not) is in the block
-            // that acked it, the first heard with this ack.
-            if in_flight.front().is_some_and(|(seq, _)| *seq < ack) {
-                let lates: Vec<(u16, u32)> = std::iter::once(&m)
+            // The MCU had taken every block below `ack` when it sent this
+            // (a status or a fault: the mirror ticks only to statuses).
+            if matches!(m, Message::Status(_) | Message::Fault(_))
+                && in_flight.front().is_some_and(|(seq, _)| *seq < ack)
+            {
+                let group: Vec<&Message> = std::iter::once(&m)
                     .chain(
                         s.inbox
                             .iter()
                             .take_while(|(a, _)| *a == ack)
                             .map(|(_, m)| m),
                     )
-                    .filter_map(|m| match m {
-                        Message::Fault(f) if f.code == FaultCode::LateSegment => {
-                            Some((f.segment, f.detail))
-                        }
-                        _ => None,
-                    })
                     .collect();
-                while let Some((seq, sent)) = in_flight.front().filter(|(seq, _)| *seq < ack) {
-                    // Those before it were acked by blocks of their own,
-                    // with nothing to say.
-                    let id = match sent {
-                        Message::Segment(g) if *seq + 1 == ack => Some(g.id),
-                        Message::Pace(_) if *seq + 1 == ack => Some(0),
-                        _ => None,
-                    };
-                    let late_at = lates
-                        .iter()
-                        .find(|(segment, _)| Some(*segment) == id)
-                        .map(|&(_, wall)| wall);
-                    let late = mirror.take(sent, late_at);
-                    s.report.late_ticks = s.report.late_ticks.max(late);
-                    in_flight.pop_front();
-                }
+                take_acked(
+                    &mut mirror,
+                    &mut in_flight,
+                    (ack, &group),
+                    &mut late_seen,
+                    &mut s.report,
+                );
             }
             match m {
                 Message::Status(st) => {
@@ -280,7 +277,10 @@ pub(super) fn watch<E: Engine + Clone>(
                 }
                 Message::Fault(f) => match f.code {
                     // How late: counted where the mirror took it.
-                    FaultCode::LateSegment => s.report.late += 1,
+                    FaultCode::LateSegment => {
+                        s.report.late += 1;
+                        late_seen = late_seen.wrapping_add(1);
+                    }
                     code => {
                         return Err(anyhow!(
                             "the MCU refused segment {}: {code:?} (detail {})",
@@ -341,4 +341,61 @@ fn send_taken(s: &mut Session, in_flight: &mut VecDeque<(u64, Message)>, m: Mess
     s.send(std::slice::from_ref(&m))?;
     in_flight.push_back((seq, m));
     Ok(())
+}
+
+/// The mirror takes what the MCU had taken when it sent a message acking
+/// `ack` (`group`: that message and those after it with the same ack), each
+/// as the MCU did: on time, or late at the wall tick it named in the fault
+/// of the block that acked it or, where that fault was lost on the line,
+/// in the record its statuses repeat ([`Status::late`]).
+fn take_acked<E: Engine + Clone>(
+    mirror: &mut Mirror<E>,
+    in_flight: &mut VecDeque<(u64, Message)>,
+    (ack, group): (u64, &[&Message]),
+    late_seen: &mut u16,
+    report: &mut OnboardReport,
+) {
+    let faults: Vec<(u16, u32)> = group
+        .iter()
+        .filter_map(|m| match m {
+            Message::Fault(f) if f.code == FaultCode::LateSegment => Some((f.segment, f.detail)),
+            _ => None,
+        })
+        .collect();
+    let heard = late_seen.wrapping_add(faults.len() as u16);
+    // A late take the statuses record and no fault has told of.
+    let mut record = group
+        .iter()
+        .rev()
+        .find_map(|m| match m {
+            Message::Status(st) => st.late,
+            _ => None,
+        })
+        .filter(|l| l.count != heard);
+    while let Some((seq, sent)) = in_flight.front().filter(|(seq, _)| *seq < ack) {
+        let id = match sent {
+            Message::Segment(g) => Some(g.id),
+            Message::Pace(_) => Some(0),
+            _ => None,
+        };
+        // The fault is in the block that acked the last of them; those
+        // before were acked by blocks of their own, with nothing to say.
+        let from_fault = faults
+            .iter()
+            .find(|(segment, _)| *seq + 1 == ack && Some(*segment) == id)
+            .map(|&(_, wall)| wall);
+        let from_record = record
+            .filter(|l| Some(l.segment) == id && l.wall >= mirror.ex.wall())
+            .map(|l| l.wall);
+        if from_fault.is_none()
+            && from_record.is_some()
+            && let Some(l) = record.take()
+        {
+            report.late += 1;
+            *late_seen = l.count;
+        }
+        let late = mirror.take(sent, from_fault.or(from_record));
+        report.late_ticks = report.late_ticks.max(late);
+        in_flight.pop_front();
+    }
 }
