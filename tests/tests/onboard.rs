@@ -113,6 +113,9 @@ struct Faults {
     /// the MCU for this long.
     stall_ms: u64,
     seed: u64,
+    /// From this many seconds after the first byte from the tool on,
+    /// nothing goes to the MCU at all.
+    mute_after_s: Option<f64>,
 }
 
 /// Between the tool and QEMU, both ways: bytes flipped, dropped and
@@ -164,6 +167,12 @@ impl ByteProxy {
                             if dir == 0 && !stalled && t0.elapsed() > Duration::from_secs(1) {
                                 stalled = true;
                                 std::thread::sleep(Duration::from_millis(f.stall_ms));
+                            }
+                            let muted = f
+                                .mute_after_s
+                                .is_some_and(|m| t0.elapsed().as_secs_f64() > m);
+                            if dir == 0 && muted {
+                                continue;
                             }
                             let mut out = Vec::with_capacity(2 * n);
                             for &b in &buf[..n] {
@@ -252,6 +261,7 @@ fn the_link_survives_one_percent_byte_faults_each_way_and_a_stall() {
                 double: 0.01,
                 stall_ms: 300,
                 seed,
+                mute_after_s: None,
             };
             let (code, err, counts) = through_faults(machine, f);
             assert_eq!(code, Some(0), "{machine:?} seed {seed}: {err}");
@@ -297,6 +307,35 @@ fn the_link_survives_one_percent_byte_faults_each_way_and_a_stall() {
 }
 
 #[test]
+fn an_mcu_that_reports_but_takes_nothing_ends_the_stream_with_a_clear_error() {
+    // Nothing reaches the MCU after 1.5 s (its receive side stuck, as once
+    // seen under 2 % faults); it goes on reporting at 50 Hz, so it is not
+    // silent. The stream ends (exit 1) once no block has been taken for
+    // 10 s, saying so, rather than asking forever.
+    if no_qemu() {
+        return;
+    }
+    let _one = one_qemu();
+    let f = Faults {
+        flip: 0.0,
+        drop: 0.0,
+        double: 0.0,
+        stall_ms: 0,
+        seed: 0,
+        mute_after_s: Some(1.5),
+    };
+    let t = Instant::now();
+    let (code, err, _) = through_faults(Machine::M4f, f);
+    assert_eq!(code, Some(1), "{err}");
+    assert!(
+        err.contains("the MCU has taken none of the blocks sent to it for 10.")
+            && err.contains("though it still reports"),
+        "{err}"
+    );
+    assert!(t.elapsed() < Duration::from_secs(30), "{:?}", t.elapsed());
+}
+
+#[test]
 #[ignore = "a measurement for BENCHMARKS.md (the link under faults), some minutes: SERVOEASE_FAULTS=flip,drop,double,stall_ms,seeds,m4f|m0"]
 fn measure_the_link_under_byte_faults() {
     let spec =
@@ -317,6 +356,7 @@ fn measure_the_link_under_byte_faults() {
             double: num(2),
             stall_ms: num(3) as u64,
             seed,
+            mute_after_s: None,
         };
         let (code, err, counts) = through_faults(machine, f);
         let ok = code == Some(0);

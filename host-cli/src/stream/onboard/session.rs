@@ -14,11 +14,17 @@ use std::time::{Duration, Instant};
 
 /// Blocks in flight at most (Klipper's `MAX_PENDING_BLOCKS`).
 pub(super) const WINDOW: usize = 12;
-/// Retransmission timeout bounds (Klipper's `MIN_RTO`, `MAX_RTO`).
+/// Retransmission timeout bounds: Klipper's `MIN_RTO`; its `MAX_RTO` is
+/// 5 s, but here a second without a copy is a second of motion not sent
+/// (on a line losing one byte in a hundred, two backed-off rounds of 5 s
+/// left an M4F without a new block for 10 s).
 const MIN_RTO: f64 = 0.025;
-const MAX_RTO: f64 = 5.0;
+const MAX_RTO: f64 = 1.0;
 /// Silence after which the MCU is taken for gone.
 pub(super) const GONE_S: f64 = 1.0;
+/// Time without an ack that advances, blocks waiting, after which the
+/// link is taken for broken though the MCU still reports.
+pub(super) const STUCK_S: f64 = 10.0;
 
 /// A block waiting for its ack.
 pub(super) struct Pending {
@@ -60,6 +66,8 @@ pub(super) struct Session {
     line_free: Instant,
     /// One byte's time on the line.
     byte_time: Duration,
+    /// When an ack last advanced, or blocks began to wait for one.
+    progress: Instant,
 }
 
 impl Session {
@@ -88,6 +96,7 @@ impl Session {
             listened: now,
             line_free: now,
             byte_time: Duration::from_secs_f64(10.0 / f64::from(baud)),
+            progress: now,
         }
     }
 
@@ -110,6 +119,9 @@ impl Session {
     pub(super) fn send(&mut self, messages: &[Message]) -> Result<()> {
         while self.send_seq - self.acked >= WINDOW as u64 {
             self.poll(Duration::from_millis(5))?;
+        }
+        if self.pending.is_empty() {
+            self.progress = Instant::now();
         }
         let mut payload = [0u8; link::MAX_PAYLOAD];
         let n = link::encode_messages(messages, &mut payload).map_err(|e| anyhow!("{e}"))?;
@@ -230,6 +242,16 @@ impl Session {
                     self.pending.len()
                 ));
             }
+            // It reports, but takes nothing: its receive side is stuck,
+            // or nothing gets through the line towards it.
+            let waiting = self.progress.elapsed().as_secs_f64();
+            if !self.pending.is_empty() && waiting > STUCK_S {
+                return Err(anyhow!(
+                    "the MCU has taken none of the blocks sent to it for {waiting:.1} s, though it still reports ({} blocks unacknowledged, {} sent again in all): its receive side is stuck, or the line towards it loses everything",
+                    self.pending.len(),
+                    self.report.retransmits
+                ));
+            }
             if Instant::now() >= until {
                 self.listened = Instant::now();
                 return Ok(());
@@ -245,6 +267,7 @@ impl Session {
         if gap > Duration::from_millis(100) {
             let now = Instant::now();
             self.last_heard = (self.last_heard + gap).min(now);
+            self.progress = (self.progress + gap).min(now);
             for p in &mut self.pending {
                 p.sent = (p.sent + gap).min(now);
             }
@@ -274,6 +297,7 @@ impl Session {
                 self.pending.pop_front();
             }
             self.acked = seq;
+            self.progress = Instant::now();
             // New ground: the backed-off timeout returns to the measured
             // one (a lossy line would otherwise double it to 5 s).
             if self.srtt > 0.0 {
