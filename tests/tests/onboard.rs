@@ -41,6 +41,17 @@ fn no_qemu() -> bool {
     ])
 }
 
+/// The MCUs a link stream can run on here, with their tick rates: the
+/// simulated one, and both QEMU boards where QEMU is installed.
+fn mcus() -> Vec<(&'static [&'static str], f64)> {
+    let mut out: Vec<(&[&str], f64)> = vec![(&["--sim"], 1000.0)];
+    if !no_qemu() {
+        out.push((&["--qemu", "m4f"], 1000.0));
+        out.push((&["--qemu", "m0"], 500.0));
+    }
+    out
+}
+
 const DEMO: &str = concat!(
     env!("CARGO_MANIFEST_DIR"),
     "/../examples/motions/onboard.toml"
@@ -526,11 +537,7 @@ fn wait_moving(log: &Path) {
 #[test]
 fn feed_hold_on_the_link_slows_the_mcu_to_rest_and_every_tick_still_matches() {
     let _one = one_qemu();
-    let mut targets: Vec<(&[&str], f64)> = vec![(&["--sim"], 1000.0)];
-    if !no_qemu() {
-        targets.push((&["--qemu", "m4f"], 1000.0));
-        targets.push((&["--qemu", "m0"], 500.0));
-    }
+    let targets = mcus();
     for (target, hz) in targets {
         let log = scratch("onboard-feed-hold").join("link.csv");
         let log_arg = log.to_str().unwrap().to_string();
@@ -591,11 +598,7 @@ fn a_host_stalled_past_its_lookahead_sends_late_segments_and_every_tick_still_ma
     // after the stall must still cross the link whole (it once ended in
     // hundreds of copies and a stale one taken for a new block).
     let _one = one_qemu();
-    let mut targets: Vec<(&[&str], f64)> = vec![(&["--sim"], 1000.0)];
-    if !no_qemu() {
-        targets.push((&["--qemu", "m4f"], 1000.0));
-        targets.push((&["--qemu", "m0"], 500.0));
-    }
+    let targets = mcus();
     // S-curves go up as 50 ms linear pieces: whatever the moment of the
     // stall, some start during it.
     let dir = scratch("onboard-stalled-host");
@@ -689,12 +692,10 @@ fn the_trace_is_proved_follows_the_plan_keeps_the_limits_and_starts_at_home() {
     assert!(rows[0] == rows[rows.len() - 1] && t.len() > 2, "{rows:?}");
     let limits = [(180.0, 720.0), (90.0, 360.0)];
     let _one = one_qemu();
-    let mut targets: Vec<(&[&str], f64, f64, usize)> = vec![(&["--sim"], 1000.0, 8e-6, 1)];
-    if !no_qemu() {
-        targets.push((&["--qemu", "m4f"], 1000.0, 8e-6, 1));
-        targets.push((&["--qemu", "m0"], 500.0, 1.6e-5, 10));
-    }
-    for (target, hz, eps, stride) in targets {
+    for (target, hz) in mcus() {
+        // What a position word resolves near ±90° (f32, or the M0's
+        // fixed point at 500 Hz), and the ticks the limits are checked over.
+        let (eps, stride) = if hz < 1000.0 { (1.6e-5, 10) } else { (8e-6, 1) };
         let dir = scratch("onboard-trace");
         let trace = dir.join("trace.csv");
         let log = dir.join("link.csv");

@@ -59,7 +59,7 @@ pub(super) struct Session {
     pub(super) last_retransmit: Option<Instant>,
     /// When the last poll ended: the MCU's silence counts only while the
     /// host listens.
-    pub(super) listened: Instant,
+    listened: Instant,
     /// When the last byte written will have left at the line's baud rate
     /// (Klipper's `idle_time`): a block's timer starts then, not when it
     /// was handed to the port.

@@ -159,6 +159,7 @@ pub(super) fn watch<E: Engine + Clone>(
     // hears that the MCU has, as the MCU did (on time, or late at the
     // tick the MCU names).
     let mut in_flight: VecDeque<(u64, Message)> = VecDeque::new();
+    (s.report.nominal_hz, s.report.bounds) = (hz, super::clock::BOUND);
     // Messages the MCU took late that the host has heard of.
     let mut late_seen = 0u16;
     loop {
@@ -297,8 +298,6 @@ pub(super) fn watch<E: Engine + Clone>(
         }
         s.report.ticks_per_s = clock.fit().1;
         s.report.measured_per_s = clock.measured();
-        s.report.nominal_hz = hz;
-        s.report.bounds = super::clock::BOUND;
         summary.frames = next as u64;
         if let (Some(pb), Some(st)) = (&bar, &last_status) {
             pb.set_position(u64::from(st.ticks.saturating_sub(base).min(end - base)));
