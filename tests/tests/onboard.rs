@@ -235,11 +235,11 @@ fn faults_log(seed: u64) -> std::path::PathBuf {
 /// The onboard demo through a [`ByteProxy`] on `machine`: the tool's exit
 /// code, its summary, and the proxy's counts; its `--log` is
 /// [`faults_log`].
-fn through_faults(machine: Machine, f: Faults) -> (Option<i32>, String, [u64; 3]) {
+fn through_faults(machine: Machine, f: Faults, extra: &[&str]) -> (Option<i32>, String, [u64; 3]) {
     let qemu = Qemu::boot(machine).unwrap();
     let proxy = ByteProxy::start(&qemu.path, f);
     let log = faults_log(f.seed);
-    let out = run(&[
+    let mut args = vec![
         "stream",
         DEMO,
         "--port",
@@ -248,7 +248,9 @@ fn through_faults(machine: Machine, f: Faults) -> (Option<i32>, String, [u64; 3]
         "--verify",
         "--log",
         log.to_str().unwrap(),
-    ]);
+    ];
+    args.extend_from_slice(extra);
+    let out = run(&args);
     let counts = [0, 1, 2].map(|i| proxy.counts[i].load(Ordering::Relaxed));
     (out.status.code(), stderr(&out), counts)
 }
@@ -274,7 +276,7 @@ fn the_link_survives_one_percent_byte_faults_each_way_and_a_stall() {
                 seed,
                 mute_after_s: None,
             };
-            let (code, err, counts) = through_faults(machine, f);
+            let (code, err, counts) = through_faults(machine, f, &[]);
             assert_eq!(code, Some(0), "{machine:?} seed {seed}: {err}");
             assert!(counts.iter().all(|&n| n > 0), "{counts:?}");
             // Nothing lost, nothing run twice: every tick equals the plan,
@@ -334,8 +336,10 @@ fn the_link_survives_one_percent_byte_faults_each_way_and_a_stall() {
 fn an_mcu_that_reports_but_takes_nothing_ends_the_stream_with_a_clear_error() {
     // Nothing reaches the MCU after 1.5 s (its receive side stuck, as once
     // seen under 2 % faults); it goes on reporting at 50 Hz, so it is not
-    // silent. The stream ends (exit 1) once no block has been taken for
-    // 10 s, saying so, rather than asking forever.
+    // silent. It hears nothing past its deadline, brings the motion to rest
+    // and says so (LOST): the stream ends, exit 1, with that reason. With
+    // no deadline (--deadline 0), the tool ends it once no block has been
+    // taken for 10 s, saying so, rather than asking forever.
     if no_qemu() {
         return;
     }
@@ -349,7 +353,15 @@ fn an_mcu_that_reports_but_takes_nothing_ends_the_stream_with_a_clear_error() {
         mute_after_s: Some(1.5),
     };
     let t = Instant::now();
-    let (code, err, _) = through_faults(Machine::M4f, f);
+    let (code, err, _) = through_faults(Machine::M4f, f, &[]);
+    assert_eq!(code, Some(1), "{err}");
+    assert!(
+        err.contains("the MCU heard nothing from this tool for over 500 ms"),
+        "{err}"
+    );
+    assert!(t.elapsed() < Duration::from_secs(15), "{:?}", t.elapsed());
+    let t = Instant::now();
+    let (code, err, _) = through_faults(Machine::M4f, f, &["--deadline", "0"]);
     assert_eq!(code, Some(1), "{err}");
     assert!(
         err.contains("the MCU has taken none of the blocks sent to it for 10.")
@@ -382,7 +394,7 @@ fn measure_the_link_under_byte_faults() {
             seed,
             mute_after_s: None,
         };
-        let (code, err, counts) = through_faults(machine, f);
+        let (code, err, counts) = through_faults(machine, f, &[]);
         let ok = code == Some(0);
         clean += u32::from(ok);
         let brief: Vec<&str> = err
@@ -424,29 +436,46 @@ fn qemu_killed_mid_move_ends_the_stream_within_a_second() {
 }
 
 #[test]
-fn the_host_killed_mid_move_leaves_the_mcu_running_out_its_queue_and_holding() {
+fn the_host_killed_mid_move_brings_the_mcu_to_rest_then_home_within_the_deadline() {
+    // Klipper's max_duration for the whole motion: the tool killed 0.3 s
+    // into the demo (a second of it queued), the MCU hears nothing for the
+    // guard's 500 ms, slows to rest along its 375-tick ramp (the demo's
+    // axes: 1.5 · 180/720 s) and then takes the safe state, --on-stop
+    // home: a smooth move home (pan and tilt at 0: 1500 µs), and holds.
     if no_qemu() {
         return;
     }
     let _one = one_qemu();
     let qemu = Qemu::boot(Machine::M4f).unwrap();
-    let mut child = stream_moving(&qemu, "onboard-host-killed", &[]);
+    let log = scratch("onboard-host-killed").join("link.csv");
+    let mut child = stream_moving(&qemu, "onboard-host-killed", &["--on-stop", "home"]);
     child.kill().unwrap();
     let _ = child.wait();
+    let heard = logged_statuses(&log);
+    let last_heard = heard.last().unwrap().executed;
     // The MCU's own status reports, until it has held still for 40 of
     // them (0.8 s) with its queue empty.
     let statuses = held_statuses(&qemu.path);
     assert!(holds(&statuses), "{:?}", statuses.last());
-    // It ran on after the host died, through what it had queued (the
-    // servos are driven, at the last segment's end), then held, its clock
-    // going on.
-    let tail = &statuses[statuses.len() - 40..];
-    assert!(tail[0].duties.iter().take(2).all(|&d| d > 0), "{tail:?}");
-    assert!(tail.windows(2).all(|w| w[1].ticks > w[0].ticks));
-    assert!(
-        statuses.iter().any(|s| s.depth > 0),
-        "it had nothing queued when the host died"
-    );
+    let lost = statuses
+        .iter()
+        .find(|s| s.flags & link::Status::LOST != 0)
+        .unwrap_or_else(|| panic!("never lost the host: {:?}", statuses.last()));
+    let stopped = statuses
+        .iter()
+        .find(|s| s.flags & link::Status::STOPPED != 0)
+        .unwrap();
+    assert!(lost.depth > 0, "{lost:?}");
+    // In ticks counted since the motion began (the MCU's wall clock from
+    // there): not before the deadline after the last status the tool read,
+    // at rest within the deadline plus the ramp (and the 20 ms between
+    // statuses, and the killed tool's last 100 ms of heartbeat).
+    let (to_lost, to_stopped) = (lost.executed - last_heard, stopped.executed - last_heard);
+    assert!(to_lost >= 380, "{to_lost}");
+    assert!(to_stopped <= 500 + 375 + 150, "{to_stopped}");
+    let last = statuses.last().unwrap();
+    assert_eq!(last.duties[..2], [1500, 1500], "{last:?}");
+    assert_ne!(last.flags & link::Status::STOPPED, 0, "{last:?}");
 }
 
 /// Whether the last 40 statuses have an empty queue and the same duties.
@@ -634,7 +663,18 @@ fn a_host_stalled_past_its_lookahead_sends_late_segments_and_every_tick_still_ma
         let log = dir.join("link.csv");
         let log_arg = log.to_str().unwrap().to_string();
         let file_arg = file.to_str().unwrap();
-        let mut args = vec!["stream", file_arg, "--quiet", "--verify", "--log", &log_arg];
+        // Past the MCU's 500 ms deadline for the tool's silence too: set
+        // longer here (the default's test is the one below).
+        let mut args = vec![
+            "stream",
+            file_arg,
+            "--quiet",
+            "--verify",
+            "--log",
+            &log_arg,
+            "--deadline",
+            "5000",
+        ];
         args.extend_from_slice(target);
         let child = spawn(&args);
         wait_moving(&log);
@@ -647,11 +687,9 @@ fn a_host_stalled_past_its_lookahead_sends_late_segments_and_every_tick_still_ma
         let err = String::from_utf8_lossy(&out.stderr);
         assert!(out.status.success(), "{target:?}: {err}");
         if target == ["--sim"] {
-            assert!(
-                err.contains("late: ")
-                    && err.contains("segments or changes of pace reached the MCU"),
-                "{target:?}: {err}"
-            );
+            // The queue ran dry on linear pieces: an underrun, the motion
+            // slowed to rest and resumed when the segments came.
+            assert!(err.contains("underruns: "), "{target:?}: {err}");
         }
         let (matched, reported) = telemetry(&err);
         assert_eq!(matched, reported, "{target:?}: {err}");
@@ -661,6 +699,36 @@ fn a_host_stalled_past_its_lookahead_sends_late_segments_and_every_tick_still_ma
             "{target:?}: {reported} of {planned}:\n{err}"
         );
     }
+}
+
+#[test]
+fn a_host_stalled_past_the_deadline_finds_the_mcu_at_rest_and_says_so() {
+    // The simulated MCU, whose clock jumps by the tool's 1.5 s stop: it
+    // heard nothing for longer than the default 500 ms, slowed to rest and
+    // took the safe state; the tool, back, ends the stream with the reason
+    // (exit 1) instead of streaming into a stopped MCU.
+    let log = scratch("onboard-past-deadline").join("link.csv");
+    let log_arg = log.to_str().unwrap().to_string();
+    let child = spawn(&["stream", DEMO, "--quiet", "--sim", "--log", &log_arg]);
+    wait_moving(&log);
+    std::thread::sleep(Duration::from_millis(300));
+    signal(child.id(), "STOP");
+    std::thread::sleep(Duration::from_millis(1500));
+    signal(child.id(), "CONT");
+    let out = child.wait_with_output().unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(1), "{err}");
+    assert!(
+        err.contains("the MCU heard nothing from this tool for over 500 ms (--deadline) and brought the motion to rest, then to its safe state (hold)"),
+        "{err}"
+    );
+    // It had: its statuses say so.
+    assert!(
+        logged_statuses(&log)
+            .iter()
+            .any(|s| s.flags & (link::Status::LOST | link::Status::STOPPED) != 0),
+        "{err}"
+    );
 }
 
 /// The MCU's statuses in a `--log`, in order.

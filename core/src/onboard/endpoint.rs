@@ -85,6 +85,8 @@ impl Endpoint {
         send: &mut impl FnMut(&[u8]),
     ) {
         self.naked = false;
+        // Any good block, a repeat too, says the host is there.
+        ex.heard();
         if block.seq != self.expect {
             // Lost or repeated: ask again for the expected one.
             self.send(&[], send);

@@ -44,6 +44,10 @@ pub trait Engine {
 
     /// The pulse for a position word, µs.
     fn pulse(cal: &Self::Cal, pos: u32) -> u32;
+
+    /// A positive word (a limit) in 1/65536ths, at most 32767 whole;
+    /// `None` for zero, a negative number or, in `f32`, not a number.
+    fn q16(w: u32) -> Option<u64>;
 }
 
 /// The closed-form eases a segment's shape names, in float.
@@ -167,6 +171,13 @@ impl Engine for F32Engine {
     fn pulse(cal: &Calibration<f32>, pos: u32) -> u32 {
         u32::try_from(cal.map(f32::from_bits(pos)).value).unwrap_or(0)
     }
+
+    fn q16(w: u32) -> Option<u64> {
+        let x = f32::from_bits(w);
+        // NaN casts to 0; ∞ is clamped like any large limit.
+        let q = (x.clamp(0.0, 32767.0) * 65536.0) as u64;
+        (q > 0).then_some(q)
+    }
 }
 
 /// The fixed-point path (a Cortex-M0, feature `fixed`): position words
@@ -248,5 +259,10 @@ impl Engine for FixedEngine {
     fn pulse(cal: &Self::Cal, pos: u32) -> u32 {
         let m = cal.map(crate::fixed::I16F16::from_bits(pos as i32));
         u32::try_from(m.value).unwrap_or(0)
+    }
+
+    fn q16(w: u32) -> Option<u64> {
+        let bits = w as i32;
+        (bits > 0).then_some(bits as u64)
     }
 }

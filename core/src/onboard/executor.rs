@@ -6,8 +6,8 @@ use heapless::{Deque, Vec};
 
 use super::engine::Engine;
 use crate::proto::link::{
-    Fault, FaultCode, Identity, LateTake, MAX_OUTPUTS, Message, OnStop, Pace, Segment, Shape,
-    Status, Target, VERSION, fold_tick,
+    Fault, FaultCode, Identity, LateTake, MAX_OUTPUTS, Message, OnStop, OutputConfig, Pace,
+    Segment, Shape, Status, Target, VERSION, fold_tick,
 };
 use crate::servo::PwmServo;
 
@@ -21,6 +21,9 @@ pub(super) struct Queued<E: Engine> {
     pub(super) outputs: Vec<u8, MAX_OUTPUTS>,
     pub(super) plan: E::Plan,
     pub(super) end: [u32; MAX_OUTPUTS],
+    /// It ends moving (a linear piece): a queue that ends with it must not
+    /// run dry at full pace.
+    pub(super) coasts: bool,
 }
 
 impl<E: Engine> Queued<E> {
@@ -37,6 +40,44 @@ pub(super) struct Output<E: Engine> {
     pub(super) home: u32,
     /// The last position word set; `None` while not driven (duty 0).
     pub(super) pos: Option<u32>,
+    /// Ticks a change of pace from full speed to rest takes within its
+    /// limits ([`ramp_ticks`]; 0: none given).
+    pub(super) ramp: u32,
+}
+
+/// What the motion clock lost to the line, tick by tick
+/// ([`Executor::shifts`]).
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct Shifts {
+    /// Times the MCU slowed for want of segments (an underrun).
+    pub underruns: u32,
+    /// Ticks it then stood at rest.
+    pub at_rest: u32,
+    /// Ticks the motion clock was set back to run late segments whole.
+    pub late: u32,
+}
+
+/// Ticks a smoothstep change of pace from full speed to rest (or back)
+/// takes so that an output moving at up to `max_velocity` stays within its
+/// acceleration and jerk limits: the pace's steepest slope is 1.5/T and its
+/// sharpest bend 6/T², so T = max(1.5·v/a, √(6·v/j)) seconds. 0 if the
+/// output gives no velocity or neither other limit; at most 65535.
+pub(super) fn ramp_ticks<E: Engine>(c: &OutputConfig, tick_hz: u32) -> u32 {
+    let Some(v) = E::q16(c.max_velocity) else {
+        return 0;
+    };
+    let hz = u64::from(tick_hz);
+    let mut t = 0u64;
+    if let Some(a) = E::q16(c.max_acceleration) {
+        t = t.max(v.saturating_mul(3 * hz).div_ceil(2 * a));
+    }
+    if let Some(j) = E::q16(c.max_jerk) {
+        let n = v.saturating_mul(6).saturating_mul(hz * hz).div_ceil(j);
+        let r = n.isqrt();
+        t = t.max(if r * r < n { r + 1 } else { r });
+    }
+    t.min(u64::from(u16::MAX)) as u32
 }
 
 /// A change of pace under way ([`Message::Pace`]).
@@ -78,6 +119,8 @@ pub struct Executor<E: Engine, const Q: usize, const O: usize> {
     /// Its pace, in 1/65536ths of full speed, and a change under way.
     pub(super) pace: u32,
     pub(super) ramp: Option<PaceRamp>,
+    /// The host's change of pace, until its tick comes.
+    pub(super) pending: Option<Pace>,
     /// Every tick counted ([`Message::Clock`]).
     pub(super) wall: u32,
     pub(super) queue: Deque<Queued<E>, Q>,
@@ -91,6 +134,21 @@ pub struct Executor<E: Engine, const Q: usize, const O: usize> {
     pub(super) duties: [u16; O],
     /// The last message taken late ([`Status::late`]).
     pub(super) late: Option<LateTake>,
+    /// The pace the host last asked for ([`Message::Pace`]): where a
+    /// resumption after an underrun goes.
+    pub(super) target: u32,
+    /// Slowing to rest, or at rest, for want of segments.
+    pub(super) starved: bool,
+    /// Slowing to rest for want of the host, then the safe state.
+    pub(super) lost: bool,
+    /// The guard: ticks of silence allowed (0: any), what to do after,
+    /// the wall tick the host was last heard, and whether that silence
+    /// counts (not again once it has fired, until the host is heard).
+    pub(super) deadline: u32,
+    pub(super) safe: OnStop,
+    pub(super) heard: u32,
+    pub(super) armed: bool,
+    pub(super) shifts: Shifts,
 }
 
 impl<E: Engine, const Q: usize, const O: usize> Executor<E, Q, O> {
@@ -104,12 +162,14 @@ impl<E: Engine, const Q: usize, const O: usize> Executor<E, Q, O> {
             frac: 0,
             pace: Pace::FULL,
             ramp: None,
+            pending: None,
             wall: 0,
             queue: Deque::new(),
             outputs: core::array::from_fn(|_| Output {
                 cal: None,
                 home: 0,
                 pos: None,
+                ramp: 0,
             }),
             held: false,
             stopped: false,
@@ -119,7 +179,43 @@ impl<E: Engine, const Q: usize, const O: usize> Executor<E, Q, O> {
             active: Status::IDLE,
             duties: [0; O],
             late: None,
+            target: Pace::FULL,
+            starved: false,
+            lost: false,
+            deadline: 0,
+            safe: OnStop::Hold,
+            heard: 0,
+            armed: false,
+            shifts: Shifts::default(),
         }
+    }
+
+    /// What the motion clock lost to the line so far: underruns, the ticks
+    /// at rest in them, the ticks it was set back for late segments.
+    pub fn shifts(&self) -> Shifts {
+        self.shifts
+    }
+
+    /// Ticks the MCU's own changes of pace take (an underrun's, a lost
+    /// host's): the longest any configured output needs
+    /// ([`OutputConfig::max_velocity`]), a quarter second if none says.
+    pub fn ramp_len(&self) -> u32 {
+        let need = self
+            .outputs
+            .iter()
+            .filter(|o| o.cal.is_some())
+            .map(|o| o.ramp)
+            .max()
+            .unwrap_or(0);
+        let len = if need == 0 { self.tick_hz / 4 } else { need };
+        len.clamp(1, u32::from(u16::MAX))
+    }
+
+    /// The host was heard from (a good block arrived): the guard's
+    /// deadline starts again.
+    pub fn heard(&mut self) {
+        self.heard = self.wall;
+        self.armed = true;
     }
 
     /// What it says of itself.
@@ -163,7 +259,21 @@ impl<E: Engine, const Q: usize, const O: usize> Executor<E, Q, O> {
     /// The motion clock one tick on, at its pace (which a change under way
     /// moves first).
     fn advance(&mut self) {
-        // A change starts at its wall-clock tick.
+        // The host's change starts at its wall-clock tick, from the pace
+        // then (unless the MCU is slowing by itself: it goes there after).
+        if let Some(p) = self.pending.filter(|p| self.wall >= p.at) {
+            self.pending = None;
+            self.target = p.to;
+            if !self.starved && !self.lost {
+                self.ramp = Some(PaceRamp {
+                    at: p.at,
+                    ticks: u32::from(p.ticks),
+                    from: self.pace,
+                    to: p.to,
+                    k: 0,
+                });
+            }
+        }
         if let Some(r) = self.ramp.as_mut()
             && self.wall >= r.at
         {
@@ -190,6 +300,12 @@ impl<E: Engine, const Q: usize, const O: usize> Executor<E, Q, O> {
         if self.pace < Pace::FULL {
             flags |= Status::SLOWED;
         }
+        if self.starved {
+            flags |= Status::STARVED;
+        }
+        if self.lost {
+            flags |= Status::LOST;
+        }
         Status {
             ticks: self.now,
             active: self.active,
@@ -211,6 +327,7 @@ impl<E: Engine, const Q: usize, const O: usize> Executor<E, Q, O> {
                 detail,
             })
         };
+        self.heard();
         match msg {
             Message::Identify => reply(Message::Identity(self.identity())),
             Message::GetClock => reply(Message::Clock(self.wall)),
@@ -221,6 +338,7 @@ impl<E: Engine, const Q: usize, const O: usize> Executor<E, Q, O> {
                     (Some(o), Ok(cal)) => {
                         o.cal = Some(cal);
                         o.home = c.home;
+                        o.ramp = ramp_ticks::<E>(c, self.tick_hz);
                         // Driven to its home from the next tick rather
                         // than left limp until the first segment; one
                         // already driven stays where it is.
@@ -240,6 +358,26 @@ impl<E: Engine, const Q: usize, const O: usize> Executor<E, Q, O> {
                     };
                     reply(fault(code, s.id, detail));
                 } else if s.start < self.now {
+                    // Run whole from its start: the motion clock goes back
+                    // to it. The outputs hold where the last segment left
+                    // them, which is where this one starts.
+                    self.shifts.late = self.shifts.late.saturating_add(self.now - s.start);
+                    self.now = s.start;
+                    self.frac = 0;
+                    if s.shape == Shape::Linear && !self.lost {
+                        // It starts moving: from rest, along a ramp.
+                        self.pace = 0;
+                        self.pace_to(self.target);
+                    }
+                    self.took_late(s.id);
+                    reply(fault(FaultCode::LateSegment, s.id, self.wall));
+                } else if self.starved {
+                    // Taken in an underrun: when matters, so the host
+                    // hears it as it hears a late one.
+                    if self.can_resume() {
+                        self.starved = false;
+                        self.pace_to(self.target);
+                    }
                     self.took_late(s.id);
                     reply(fault(FaultCode::LateSegment, s.id, self.wall));
                 }
@@ -255,16 +393,16 @@ impl<E: Engine, const Q: usize, const O: usize> Executor<E, Q, O> {
                         self.took_late(0);
                         reply(fault(FaultCode::LateSegment, 0, self.wall));
                     }
-                    self.ramp = Some(PaceRamp {
-                        at: p.at,
-                        ticks: u32::from(p.ticks),
-                        from: self.pace,
-                        to: p.to,
-                        k: 0,
-                    });
+                    // Begun at its tick, so that when it came before then
+                    // makes no difference.
+                    self.pending = Some(*p);
                 }
             }
             Message::Stop(action) => self.stop(*action),
+            Message::Guard(g) => {
+                self.deadline = u32::from(g.deadline_ms).saturating_mul(self.tick_hz) / 1000;
+                self.safe = g.safe;
+            }
             // The MCU's own messages mean nothing to it.
             Message::Identity(_) | Message::Clock(_) | Message::Status(_) | Message::Fault(_) => {
                 reply(fault(FaultCode::BadMessage, 0, 0));
@@ -311,6 +449,7 @@ impl<E: Engine, const Q: usize, const O: usize> Executor<E, Q, O> {
             outputs: s.targets.iter().map(|t| t.output).collect(),
             plan,
             end,
+            coasts: s.shape == Shape::Linear && s.targets.iter().any(|t| t.from != t.to),
         };
         self.stopped = false;
         self.queue.push_back(q).map_err(|_| FaultCode::QueueFull)
@@ -320,8 +459,12 @@ impl<E: Engine, const Q: usize, const O: usize> Executor<E, Q, O> {
         self.queue.clear();
         self.held = false;
         self.pace = Pace::FULL;
+        self.target = Pace::FULL;
         self.ramp = None;
+        self.pending = None;
         self.frac = 0;
+        self.starved = false;
+        self.lost = false;
         self.stopped = true;
         self.active = Status::IDLE;
         match action {
@@ -411,9 +554,92 @@ impl<E: Engine, const Q: usize, const O: usize> Executor<E, Q, O> {
             self.fold = fold_tick(self.fold, &duties);
         }
         self.wall = self.wall.wrapping_add(1);
+        self.guard();
         if !self.held {
+            if self.starved && self.pace == 0 {
+                self.shifts.at_rest = self.shifts.at_rest.saturating_add(1);
+            }
             self.advance();
         }
         Ok(duties)
+    }
+
+    /// A change of pace from now to `to` over [`Executor::ramp_len`].
+    fn pace_to(&mut self, to: u32) {
+        self.ramp = Some(PaceRamp {
+            at: self.wall,
+            ticks: self.ramp_len(),
+            from: self.pace,
+            to,
+            k: 0,
+        });
+    }
+
+    /// 1/65536ths of a tick from the motion clock to the end of the queue
+    /// (0 if none is queued).
+    fn queued_left(&self) -> u64 {
+        let Some(back) = self.queue.back() else {
+            return 0;
+        };
+        let end = u64::from(back.end_tick()) << 16;
+        end.saturating_sub((u64::from(self.now) << 16) | u64::from(self.frac))
+    }
+
+    /// How far the motion clock moves, 1/65536ths of a tick, as its pace
+    /// goes from `s` to rest along [`Executor::ramp_len`]'s smoothstep:
+    /// `s·(len − 1)/2` (the steps are `s·(1 − S(k/len))`, k = 1…len, and
+    /// `S(x) + S(1 − x) = 1`), plus a step, what the integer steps can add
+    /// and a tick, so that it stops short of where it must.
+    fn reach(&self, s: u32) -> u64 {
+        let (s, len) = (u64::from(s), u64::from(self.ramp_len()));
+        s * len.saturating_sub(1) / 2 + s + 4 * len + 65536
+    }
+
+    /// Whether a queue that ends moving is long enough to speed up from
+    /// the present pace to the asked-for one and slow back to rest.
+    fn can_resume(&self) -> bool {
+        if !self.queue.back().is_some_and(|q| q.coasts) {
+            return true;
+        }
+        let (from, to) = (u64::from(self.pace), u64::from(self.target));
+        let len = u64::from(self.ramp_len());
+        // Speeding up moves the clock from·len + (to − from)·(len + 1)/2.
+        let up = from * len + to.saturating_sub(from) * (len + 1) / 2 + 4 * len;
+        self.queued_left() >= up + self.reach(self.target)
+    }
+
+    /// The MCU's own changes of pace, each tick: once the host has been
+    /// silent past the guard's deadline with motion queued, a slowing to
+    /// rest, then the safe state; and, when the queued motion ends moving
+    /// and would reach its end before a slowing to rest could finish, that
+    /// slowing (an underrun), so that it comes to rest within the limits
+    /// short of the end instead of stopping dead there.
+    fn guard(&mut self) {
+        if self.lost {
+            if self.held || (self.pace == 0 && self.ramp.is_none()) {
+                self.stop(self.safe);
+            }
+            return;
+        }
+        let silent = self.wall.wrapping_sub(self.heard);
+        if self.armed && self.deadline > 0 && silent > self.deadline && !self.queue.is_empty() {
+            self.lost = true;
+            self.armed = false;
+            if !self.starved {
+                self.pace_to(0);
+            }
+            self.starved = false;
+            return;
+        }
+        if self.starved || self.held || !self.queue.back().is_some_and(|q| q.coasts) {
+            return;
+        }
+        // The fastest the pace gets before a slowing would start.
+        let s = self.ramp.map_or(self.pace, |r| r.to.max(self.pace));
+        if self.queued_left() <= self.reach(s) {
+            self.starved = true;
+            self.shifts.underruns = self.shifts.underruns.saturating_add(1);
+            self.pace_to(0);
+        }
     }
 }

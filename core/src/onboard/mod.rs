@@ -9,9 +9,33 @@
 //! after [`Message::Resume`](crate::proto::link::Message::Resume) every queued segment runs as it would have,
 //! later by the length of the hold. Segments run one after another; a gap
 //! between them holds every output where the last left it, as does a queue
-//! that runs dry. A segment that arrives after its start time is reported
-//! ([`FaultCode::LateSegment`](crate::proto::link::FaultCode::LateSegment)) and runs on its own schedule, not shifted:
-//! its first part is skipped.
+//! that runs dry at rest.
+//!
+//! # When the line fails
+//!
+//! No fault of the line makes an output jump or stop dead; the motion is
+//! shifted in time, never cut ([`Executor::shifts`] counts what it lost):
+//! - **Underrun.** A queue that ends moving (a linear piece: the host cuts
+//!   paths and S-curves so) would stop dead at its end. Before the motion
+//!   clock gets there, the executor slows it to rest along a smoothstep
+//!   of [`Executor::ramp_len`] ticks, `max(1.5·v/a, √(6·v/j))` from the
+//!   limits in each output's `Configure`, which keeps an output moving at
+//!   up to `v` within `a` and `j`; it waits there
+//!   ([`Status::STARVED`](crate::proto::link::Status::STARVED)) and speeds
+//!   up again along the same ramp once the queue is long enough to slow
+//!   down again. A segment taken meanwhile is reported like a late one, so
+//!   that the host can follow to the tick.
+//! - **A late segment** (its start passed) runs whole from its start: the
+//!   motion clock is set back to it; a linear one starts from rest along
+//!   the ramp. Reported ([`FaultCode::LateSegment`](crate::proto::link::FaultCode::LateSegment))
+//!   with the wall tick that took it.
+//! - **The host's loss.** With a [`Guard`](crate::proto::link::Guard)
+//!   (none until one arrives), motion queued and no block for its deadline
+//!   ([`Executor::heard`]; every message counts too), the executor slows
+//!   to rest along the ramp
+//!   ([`Status::LOST`](crate::proto::link::Status::LOST)), then does the
+//!   guard's [`OnStop`](crate::proto::link::OnStop): hold, off, or a
+//!   smooth move home. An executor with nothing queued stays as it is.
 //!
 //! Two numeric paths ([`Engine`]): [`F32Engine`] for a Cortex-M4F and,
 //! with the `fixed` feature, `FixedEngine` for a Cortex-M0.
@@ -32,6 +56,7 @@
 //! let mut replies = |_m: Message| {};
 //! ex.handle(&Message::Configure(OutputConfig {
 //!     output: 0, user_min: f(-90.0), user_max: f(90.0), out_min: 1000, out_max: 2000, offset: 0, home: f(0.0),
+//!     max_velocity: f(180.0), max_acceleration: f(720.0), max_jerk: 0,
 //! }), &mut replies);
 //! let targets = [Target { output: 0, from: f(0.0), to: f(90.0) }].into_iter().collect();
 //! ex.handle(&Message::Segment(Segment { id: 1, start: 10, duration: 500, shape: Shape::Sine, targets }), &mut replies);
@@ -49,7 +74,10 @@ mod executor;
 
 pub use endpoint::{Endpoint, RecordingPwm};
 pub use engine::*;
-pub use executor::Executor;
+pub use executor::{Executor, Shifts};
 
 #[cfg(test)]
 mod tests;
+
+#[cfg(test)]
+mod line_tests;

@@ -51,6 +51,9 @@ fn config(output: u8) -> Message {
         out_max: 2000,
         offset: 0,
         home: f(0.0),
+        max_velocity: 0,
+        max_acceleration: 0,
+        max_jerk: 0,
     })
 }
 
@@ -101,6 +104,9 @@ fn segments_run_on_the_mcu_clock_and_a_dry_queue_holds() {
             &[(0, 0.0, 90.0), (1, 0.0, -45.0)],
         ),
         seg(2, 1100, 500, Shape::Linear, &[(0, 90.0, 0.0)]),
+        // A queue ends at rest (a linear piece last would be an underrun
+        // to come: the host ends a stream so).
+        seg(3, 1600, 1, Shape::Dwell, &[(0, 0.0, 0.0)]),
     ] {
         ex.handle(&m, &mut r);
     }
@@ -169,8 +175,9 @@ fn a_pace_change_slows_the_motion_smoothly_to_rest_and_back() {
     let mut faults = StdVec::new();
     let mut r = |m| faults.push(m);
     ex.handle(&config(0), &mut r);
-    // 0.09° a tick for 2000 ticks.
+    // 0.09° a tick for 2000 ticks, and the end.
     ex.handle(&seg(1, 0, 2000, Shape::Linear, &[(0, -90.0, 90.0)]), &mut r);
+    ex.handle(&seg(2, 2000, 1, Shape::Dwell, &[(0, 90.0, 90.0)]), &mut r);
     ex.handle(
         &Message::Pace(Pace {
             at: 500,
@@ -313,6 +320,9 @@ fn the_fixed_engine_paces_the_same_way() {
             out_max: 2000,
             offset: 0,
             home: q(0.0),
+            max_velocity: 0,
+            max_acceleration: 0,
+            max_jerk: 0,
         }),
         &mut |_| {},
     );
@@ -330,6 +340,23 @@ fn the_fixed_engine_paces_the_same_way() {
             duration: 1000,
             shape: Shape::Linear,
             targets,
+        }),
+        &mut |_| {},
+    );
+    let end = [Target {
+        output: 0,
+        from: q(90.0),
+        to: q(90.0),
+    }]
+    .into_iter()
+    .collect();
+    ex.handle(
+        &Message::Segment(Segment {
+            id: 2,
+            start: 1000,
+            duration: 1,
+            shape: Shape::Dwell,
+            targets: end,
         }),
         &mut |_| {},
     );
@@ -413,9 +440,9 @@ fn faults_are_reported_and_nothing_is_half_done() {
             (QueueFull, 8)
         ]
     );
-    // A late segment runs on its own schedule, reported with the wall tick
-    // that took it (the wall clock runs on through a hold; the motion clock
-    // stood still for 20 ticks of it).
+    // A late segment runs whole from its start, the motion clock set back
+    // to it, reported with the wall tick that took it (the wall clock runs
+    // on through a hold; the motion clock stood still for 20 ticks of it).
     let mut ex = Executor::<F32Engine, 4, 1>::new(1000);
     let mut got = StdVec::new();
     let mut r = |m| got.push(m);
@@ -444,8 +471,11 @@ fn faults_are_reported_and_nothing_is_half_done() {
         })
     };
     assert_eq!(ex.status().late, late(1, 9, 70));
+    assert_eq!((ex.now(), ex.shifts().late), (40, 10));
+    // A linear piece starts moving: from rest, along a ramp.
+    assert_eq!(ex.pace(), 0);
     let d = run(&mut ex, 1);
-    assert_eq!(d[0], [duty(-90.0 + 18.0)]);
+    assert_eq!(d[0], [duty(-90.0)]);
     assert_eq!(ex.status().late, late(1, 9, 70));
     ex.handle(
         &Message::Pace(Pace {
@@ -557,6 +587,9 @@ fn the_fixed_engine_sets_the_duties_of_the_f32_one_within_a_microsecond() {
             out_max: 2000,
             offset: 5,
             home: w(0.0),
+            max_velocity: 0,
+            max_acceleration: 0,
+            max_jerk: 0,
         });
         let targets = [Target {
             output: 0,

@@ -133,6 +133,12 @@ pub struct StreamArgs {
     /// executor; the summary says whether the MCU's telemetry proves it.
     #[arg(long)]
     pub trace: Option<PathBuf>,
+    /// On the onboard link: if no block reaches the MCU for this many ms
+    /// while motion is queued (the tool killed, the cable pulled), it slows
+    /// to rest within the axes' limits and then does the --on-stop action
+    /// by itself. 0: never. [default: 500]
+    #[arg(long, value_name = "MS")]
+    pub deadline: Option<u16>,
     /// What Ctrl-C does before exiting (code 130).
     #[arg(long, value_enum, default_value = "hold")]
     pub on_stop: OnStop,

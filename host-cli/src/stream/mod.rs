@@ -52,6 +52,12 @@ pub fn run(
     if motion.controllers.iter().any(|c| c.protocol.onboard()) {
         return onboard::run(motion, opts, interrupts);
     }
+    if let (Some(ms), Some(c)) = (opts.deadline_ms, motion.controllers.first()) {
+        return Err(anyhow!(
+            "--deadline {ms}: only the onboard link (protocol = \"link\") has an MCU that acts on the host's silence; this file's controller speaks {}",
+            c.protocol.info().name
+        ));
+    }
     if let (Some(t), Some(c)) = (&opts.trace, motion.controllers.first()) {
         return Err(anyhow!(
             "--trace {}: only the onboard link (protocol = \"link\") has MCU ticks to trace; this file's controller speaks {} (--log records every frame sent)",
@@ -402,6 +408,7 @@ mod tests {
             rate_hz: 50.0,
             log: None,
             trace: None,
+            deadline_ms: None,
             verify: false,
             on_stop,
             dry_run: false,

@@ -46,6 +46,9 @@ pub struct Options {
     /// On the onboard link: every MCU tick's positions, from the host's
     /// run of its executor (CSV).
     pub trace: Option<PathBuf>,
+    /// On the link: the MCU's deadline for the host's silence, ms (0:
+    /// none; `None`: [`servoease::proto::link::Guard::DEFAULT_MS`]).
+    pub deadline_ms: Option<u16>,
     /// Read positions back and report tracking error.
     pub verify: bool,
     /// What Ctrl-C does.

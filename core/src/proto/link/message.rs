@@ -6,7 +6,7 @@ use crate::proto::{CodecError, Writer};
 use heapless::Vec;
 
 /// The protocol version an [`Identity`] reports.
-pub const VERSION: u8 = 2;
+pub const VERSION: u8 = 3;
 /// The most outputs one segment moves.
 pub const MAX_OUTPUTS: usize = 8;
 
@@ -82,6 +82,32 @@ pub struct OutputConfig {
     /// driven is driven there from the `Configure` on (one already driven
     /// stays where it is); `Stop` with [`OnStop::Home`] returns there.
     pub home: u32,
+    /// The axis's top speed, user units per second, in the numeric type
+    /// (0: none given). With the acceleration and jerk below, it sets how
+    /// long the MCU's own changes of pace take (an underrun, the host's
+    /// loss: see [`crate::onboard`]).
+    pub max_velocity: u32,
+    /// Its top acceleration, user units/s² (0: none given).
+    pub max_acceleration: u32,
+    /// Its top jerk, user units/s³ (0: none given).
+    pub max_jerk: u32,
+}
+
+/// What the MCU does when the host goes quiet ([`Message::Guard`]).
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Guard {
+    /// If no block arrives for this long while motion is queued, ms (0:
+    /// never), the MCU slows its motion to rest within the axes' limits and
+    /// then does `safe`, as Klipper's `max_duration` shuts a pin down.
+    pub deadline_ms: u16,
+    /// What it does then.
+    pub safe: OnStop,
+}
+
+impl Guard {
+    /// The deadline `servoease stream` sets unless told otherwise.
+    pub const DEFAULT_MS: u16 = 500;
 }
 
 /// How a segment's outputs move from `from` to `to`.
@@ -188,6 +214,25 @@ pub enum OnStop {
     Home,
 }
 
+impl OnStop {
+    fn code(self) -> u8 {
+        match self {
+            OnStop::Hold => 0,
+            OnStop::Off => 1,
+            OnStop::Home => 2,
+        }
+    }
+
+    fn from_code(c: u8) -> Result<Self, CodecError> {
+        match c {
+            0 => Ok(OnStop::Hold),
+            1 => Ok(OnStop::Off),
+            2 => Ok(OnStop::Home),
+            _ => Err(CodecError::Malformed),
+        }
+    }
+}
+
 /// The MCU's state, sent when asked and at its own rate while it runs.
 #[cfg_attr(feature = "defmt", derive(defmt::Format))]
 #[derive(Debug, Clone, PartialEq, Eq)]
@@ -198,7 +243,8 @@ pub struct Status {
     pub active: u16,
     /// Segments queued, the active one included.
     pub depth: u8,
-    /// Bits: [`Status::HELD`], [`Status::STOPPED`], [`Status::SLOWED`].
+    /// Bits: [`Status::HELD`], [`Status::STOPPED`], [`Status::SLOWED`],
+    /// [`Status::STARVED`], [`Status::LOST`].
     pub flags: u8,
     /// Ticks executed since the first segment began: the host recomputes
     /// this and `fold` from its plan.
@@ -231,8 +277,15 @@ impl Status {
     pub const HELD: u8 = 1;
     /// Stopped by [`Message::Stop`].
     pub const STOPPED: u8 = 2;
-    /// The motion clock runs below full pace ([`Message::Pace`]).
+    /// The motion clock runs below full pace ([`Message::Pace`], or an
+    /// underrun's or a lost host's own slowing).
     pub const SLOWED: u8 = 4;
+    /// Slowing to rest, or at rest, for want of segments: the queued
+    /// motion ends moving and nothing has come to follow it (an underrun).
+    pub const STARVED: u8 = 8;
+    /// The host went quiet past the [`Guard`]'s deadline: the MCU slows to
+    /// rest and then takes the safe state.
+    pub const LOST: u8 = 16;
     /// No segment has been active: at rest before the first.
     pub const IDLE: u16 = u16::MAX;
 }
@@ -277,11 +330,13 @@ pub enum FaultCode {
     /// The segment cannot be executed (range, shape, outputs): dropped.
     BadSegment,
     /// The segment (or, with `segment` 0, the [`Pace`]) arrived after its
-    /// start: a segment runs on its own schedule, its first part skipped;
-    /// a change of pace starts at once. `detail` is the MCU's wall-clock
-    /// tick ([`Message::Clock`]) when it took the message, which is all the
-    /// host needs to follow the MCU exactly: how late that was, on either
-    /// clock, follows from it.
+    /// start, or while the MCU slowed for want of it ([`Status::STARVED`]):
+    /// a segment runs whole from its start, the motion clock shifted back
+    /// to it (nothing is skipped), and ends an underrun's slowing; a change
+    /// of pace starts at once. `detail` is the MCU's wall-clock tick
+    /// ([`Message::Clock`]) when it took the message, which is all the host
+    /// needs to follow the MCU exactly: how late that was, on either clock,
+    /// follows from it.
     LateSegment,
     /// A message could not be decoded.
     BadMessage,
@@ -324,6 +379,8 @@ pub enum Message {
     /// Host: change the pace of the motion clock smoothly ([`Pace`]), for a
     /// feed hold that slows down instead of freezing.
     Pace(Pace),
+    /// Host: what to do if it goes quiet ([`Guard`]).
+    Guard(Guard),
     /// MCU: itself.
     Identity(Identity),
     /// MCU: its time, ticks: every tick counted, held or slowed or not
@@ -374,7 +431,10 @@ fn put_message(w: &mut Writer<'_>, m: &Message) -> Result<(), CodecError> {
             u16s(w, c.out_min)?;
             u16s(w, c.out_max)?;
             w.bytes(&c.offset.to_le_bytes())?;
-            u32s(w, c.home)
+            u32s(w, c.home)?;
+            u32s(w, c.max_velocity)?;
+            u32s(w, c.max_acceleration)?;
+            u32s(w, c.max_jerk)
         }
         Message::Segment(s) => {
             w.byte(0x04)?;
@@ -397,11 +457,7 @@ fn put_message(w: &mut Writer<'_>, m: &Message) -> Result<(), CodecError> {
         Message::Resume => w.byte(0x06),
         Message::Stop(a) => {
             w.byte(0x07)?;
-            w.byte(match a {
-                OnStop::Hold => 0,
-                OnStop::Off => 1,
-                OnStop::Home => 2,
-            })
+            w.byte(a.code())
         }
         Message::GetStatus => w.byte(0x08),
         Message::Pace(p) => {
@@ -409,6 +465,11 @@ fn put_message(w: &mut Writer<'_>, m: &Message) -> Result<(), CodecError> {
             u32s(w, p.at)?;
             u16s(w, p.ticks)?;
             u32s(w, p.to)
+        }
+        Message::Guard(g) => {
+            w.byte(0x0A)?;
+            u16s(w, g.deadline_ms)?;
+            w.byte(g.safe.code())
         }
         Message::Identity(i) => {
             w.byte(0x81)?;
@@ -471,6 +532,9 @@ fn read_message(r: &mut Reader<'_>) -> Result<Message, CodecError> {
             out_max: r.u16()?,
             offset: i16::from_le_bytes(r.take()?),
             home: r.u32()?,
+            max_velocity: r.u32()?,
+            max_acceleration: r.u32()?,
+            max_jerk: r.u32()?,
         }),
         0x04 => {
             let (id, start, duration) = (r.u16()?, r.u32()?, r.u32()?);
@@ -499,17 +563,16 @@ fn read_message(r: &mut Reader<'_>) -> Result<Message, CodecError> {
         }
         0x05 => Message::Hold,
         0x06 => Message::Resume,
-        0x07 => Message::Stop(match r.u8()? {
-            0 => OnStop::Hold,
-            1 => OnStop::Off,
-            2 => OnStop::Home,
-            _ => return Err(CodecError::Malformed),
-        }),
+        0x07 => Message::Stop(OnStop::from_code(r.u8()?)?),
         0x08 => Message::GetStatus,
         0x09 => Message::Pace(Pace {
             at: r.u32()?,
             ticks: r.u16()?,
             to: r.u32()?,
+        }),
+        0x0A => Message::Guard(Guard {
+            deadline_ms: r.u16()?,
+            safe: OnStop::from_code(r.u8()?)?,
         }),
         0x81 => Message::Identity(Identity {
             version: r.u8()?,

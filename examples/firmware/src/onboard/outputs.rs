@@ -38,6 +38,9 @@ pub fn busy<E: Engine, const Q: usize>(
             out_max: 2000,
             offset: 0,
             home: deg(0),
+            max_velocity: 0,
+            max_acceleration: 0,
+            max_jerk: 0,
         };
         ex.handle(&Message::Configure(cfg), &mut ignore);
         let _ = targets.push(Target {

@@ -152,11 +152,14 @@ impl<E: Engine + Clone> Mirror<E> {
     /// Ticks to `status.ticks`; whether the MCU's count and fold are its.
     pub(super) fn check(&mut self, status: &Status) -> bool {
         let mut guard = 0u32;
-        // The motion clock stands still while held: the count of ticks
-        // executed says how far the MCU got.
-        while (self.ex.now() < status.ticks || self.ex.status().executed < status.executed)
-            && guard < 10_000_000
-        {
+        // The motion clock stands still while held or at rest: once the
+        // motion has begun, the count of ticks executed says how far the
+        // MCU got (a mirror that left the MCU's clock must not chase it).
+        let behind = |ex: &Executor<E, 64, 6>| {
+            let executed = ex.status().executed;
+            executed < status.executed || (status.executed == 0 && ex.now() < status.ticks)
+        };
+        while behind(&self.ex) && guard < 10_000_000 {
             self.step();
             guard += 1;
         }
@@ -213,6 +216,9 @@ mod tests {
                 out_max: 2000,
                 offset: 0,
                 home: 0.0f32.to_bits(),
+                max_velocity: 0,
+                max_acceleration: 0,
+                max_jerk: 0,
             });
             mirror.ex.handle(&c, &mut ignore);
         }

@@ -20,6 +20,14 @@ pub struct OnboardReport {
     /// ticks at most (as the mirror took them).
     pub late: u64,
     pub late_ticks: u32,
+    /// Underruns (the MCU slowed to rest for want of segments), the time
+    /// it stood at rest in them, the time its clock was set back to run
+    /// late segments whole, and how long after the plan's end, by the
+    /// MCU's wall clock, the motion ended (`None`: not seen to end).
+    pub underruns: u32,
+    pub at_rest_s: f64,
+    pub set_back_s: f64,
+    pub finished_late_s: Option<f64>,
     /// The clock fit: MCU ticks per host second, as the tool scheduled
     /// by; the rate the round trips measured (`None`: they spanned too
     /// short a time); the MCU's nominal rate; the fit's bounds, as
@@ -75,6 +83,25 @@ impl std::fmt::Display for OnboardReport {
                 "late: {} segments or changes of pace reached the MCU after their start (by up to {} ticks)",
                 self.late, self.late_ticks
             )?;
+        }
+        if self.underruns > 0 || self.set_back_s > 0.0 {
+            let mut parts = Vec::new();
+            if self.underruns > 0 {
+                parts.push(format!(
+                    "underruns: {}, {:.2} s at rest",
+                    self.underruns, self.at_rest_s
+                ));
+            }
+            if self.set_back_s > 0.0 {
+                parts.push(format!(
+                    "late segments run whole, the clock set back {:.2} s",
+                    self.set_back_s
+                ));
+            }
+            if let Some(late) = self.finished_late_s {
+                parts.push(format!("motion finished {late:.2} s late"));
+            }
+            writeln!(f, "{}", parts.join("; "))?;
         }
         writeln!(
             f,

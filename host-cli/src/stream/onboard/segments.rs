@@ -85,5 +85,26 @@ pub(super) fn segments(
             targets,
         });
     }
+    // A motion that ends on a linear piece ends moving; the MCU takes a
+    // queue that ends so for an underrun to come and slows to rest short
+    // of it, waiting. A tick's dwell says the motion ends there.
+    if let Some(last) = out.last()
+        && last.shape == Shape::Linear
+        && last.targets.iter().any(|t| t.from != t.to)
+    {
+        let mut end = last.clone();
+        end.id = if id.wrapping_add(1) == Status::IDLE {
+            1
+        } else {
+            id.wrapping_add(1)
+        };
+        end.start = last.start + last.duration;
+        end.duration = 1;
+        end.shape = Shape::Dwell;
+        for t in &mut end.targets {
+            t.from = t.to;
+        }
+        out.push(end);
+    }
     Ok(out)
 }

@@ -66,6 +66,9 @@ pub(super) struct Session {
     line_free: Instant,
     /// One byte's time on the line.
     byte_time: Duration,
+    /// When a block was last written (the MCU's deadline for the tool's
+    /// silence counts from its arrival).
+    pub(super) last_sent: Instant,
     /// When an ack last advanced, or blocks began to wait for one.
     progress: Instant,
 }
@@ -96,6 +99,7 @@ impl Session {
             listened: now,
             line_free: now,
             byte_time: Duration::from_secs_f64(10.0 / f64::from(baud)),
+            last_sent: now,
             progress: now,
         }
     }
@@ -167,6 +171,7 @@ impl Session {
     /// When `n` bytes written now will have left at the line's rate.
     fn on_the_line(&mut self, n: usize) -> Instant {
         let start = self.line_free.max(Instant::now());
+        self.last_sent = Instant::now();
         self.line_free = start + self.byte_time * u32::try_from(n).unwrap_or(u32::MAX);
         self.line_free
     }

@@ -15,7 +15,9 @@ use crate::stream::options::{OnStop, Options};
 use crate::stream::summary::Summary;
 use anyhow::{Context, Result, anyhow};
 use servoease::onboard::{Engine, Executor};
-use servoease::proto::link::{self, FaultCode, Identity, Message, OutputConfig, Pace, Status};
+use servoease::proto::link::{
+    self, FaultCode, Guard, Identity, Message, OutputConfig, Pace, Status,
+};
 use std::collections::VecDeque;
 use std::sync::atomic::{AtomicU32, Ordering};
 use std::time::{Duration, Instant};
@@ -26,6 +28,8 @@ pub(super) const LOOKAHEAD_S: f64 = 1.0;
 pub(super) const LEAD_S: f64 = 0.5;
 /// How far ahead of the MCU's clock a change of pace (feed hold) is set.
 pub(super) const PACE_LEAD_S: f64 = 0.1;
+/// The longest the tool stays silent towards the MCU.
+const HEARTBEAT: Duration = Duration::from_millis(100);
 
 #[allow(clippy::too_many_arguments)]
 pub(super) fn watch<E: Engine + Clone>(
@@ -67,6 +71,8 @@ pub(super) fn watch<E: Engine + Clone>(
     for (a, &ch) in motion.axes.iter().zip(channels) {
         let (lo, hi) = a.calibration.user_range();
         let (o0, o1) = a.calibration.out_range();
+        // An axis's limits, 0 where the file gives none.
+        let limit = |x: Option<f64>| x.map_or(Ok(0), |x| word(id.numeric, x.min(32767.0)));
         let fit16 = |v: i32| {
             u16::try_from(v).map_err(|_| {
                 anyhow!(
@@ -84,10 +90,23 @@ pub(super) fn watch<E: Engine + Clone>(
             offset: i16::try_from(a.calibration.offset())
                 .map_err(|_| anyhow!("axis \"{}\": offset too large", a.name))?,
             home: word(id.numeric, a.home)?,
+            max_velocity: limit(a.max_velocity)?,
+            max_acceleration: limit(a.max_acceleration)?,
+            max_jerk: limit(a.max_jerk)?,
         });
         mirror.ex.handle(&c, &mut ignore);
         s.send(&[c])?;
     }
+    // What the MCU does if this tool goes quiet: the mirror is not told
+    // (it runs only what the MCU is heard to take; an MCU that acted on
+    // its own shows as telemetry that left the plan, and as LOST).
+    let safe = match opts.on_stop {
+        OnStop::Hold => link::OnStop::Hold,
+        OnStop::Off => link::OnStop::Off,
+        OnStop::Home => link::OnStop::Home,
+    };
+    let deadline_ms = opts.deadline_ms.unwrap_or(Guard::DEFAULT_MS);
+    s.send(&[Message::Guard(Guard { deadline_ms, safe })])?;
     // The clock, from a few round trips.
     let mut clock = Clock {
         samples: VecDeque::new(),
@@ -201,12 +220,7 @@ pub(super) fn watch<E: Engine + Clone>(
             }
         }
         if interrupts.load(Ordering::Relaxed) > 0 {
-            let action = match opts.on_stop {
-                OnStop::Hold => link::OnStop::Hold,
-                OnStop::Off => link::OnStop::Off,
-                OnStop::Home => link::OnStop::Home,
-            };
-            s.send(&[Message::Stop(action)])?;
+            s.send(&[Message::Stop(safe)])?;
             let until = Instant::now() + Duration::from_secs(2);
             while !s.pending.is_empty() && Instant::now() < until {
                 s.poll(Duration::from_millis(10))?;
@@ -236,8 +250,12 @@ pub(super) fn watch<E: Engine + Clone>(
             last_sync = Instant::now();
         } else {
             // The firmware reports at 50 Hz by itself; a quiet MCU (the
-            // simulated one answers only what it is sent) is asked.
-            if last_report.elapsed() > Duration::from_millis(60) && s.pending.len() < WINDOW {
+            // simulated one answers only what it is sent) is asked, and
+            // every MCU hears from the tool at least every 100 ms, well
+            // inside its deadline for the tool's silence.
+            let quiet = last_report.elapsed() > Duration::from_millis(60)
+                || s.last_sent.elapsed() > HEARTBEAT;
+            if quiet && s.pending.len() < WINDOW {
                 s.send(&[Message::GetStatus])?;
                 last_report = Instant::now();
             }
@@ -268,6 +286,19 @@ pub(super) fn watch<E: Engine + Clone>(
             match m {
                 Message::Status(st) => {
                     last_report = Instant::now();
+                    // The MCU gave up on this tool (it was stalled past the
+                    // deadline, or the line was silent that long): its
+                    // motion is at rest or getting there, then in the safe
+                    // state; what was planned cannot go on.
+                    let stopped_alone = st.flags & Status::STOPPED != 0
+                        && mirror.ex.status().flags & Status::STOPPED == 0
+                        && next > 0;
+                    if st.flags & Status::LOST != 0 || stopped_alone {
+                        return Err(anyhow!(
+                            "the MCU heard nothing from this tool for over {deadline_ms} ms (--deadline) and brought the motion to rest, then to its safe state ({}); the stream ends here",
+                            format!("{:?}", opts.on_stop).to_lowercase()
+                        ));
+                    }
                     if good && mirror.check(&st) {
                         s.report.matched = st.executed;
                     } else {
@@ -277,11 +308,9 @@ pub(super) fn watch<E: Engine + Clone>(
                     last_status = Some(st);
                 }
                 Message::Fault(f) => match f.code {
-                    // How late: counted where the mirror took it.
-                    FaultCode::LateSegment => {
-                        s.report.late += 1;
-                        late_seen = late_seen.wrapping_add(1);
-                    }
+                    // Late, or taken in an underrun: counted where the
+                    // mirror took it.
+                    FaultCode::LateSegment => late_seen = late_seen.wrapping_add(1),
                     code => {
                         return Err(anyhow!(
                             "the MCU refused segment {}: {code:?} (detail {})",
@@ -295,6 +324,16 @@ pub(super) fn watch<E: Engine + Clone>(
         }
         if let (Some(t), Some(path)) = (&mirror.trace, &opts.trace) {
             s.report.trace = Some((path.display().to_string(), t.rows));
+        }
+        let shifts = mirror.ex.shifts();
+        s.report.underruns = shifts.underruns;
+        s.report.at_rest_s = f64::from(shifts.at_rest) / hz;
+        s.report.set_back_s = f64::from(shifts.late) / hz;
+        if s.report.finished_late_s.is_none()
+            && mirror.ex.now() >= end
+            && mirror.ex.status().depth == 0
+        {
+            s.report.finished_late_s = Some((f64::from(mirror.ex.wall()) - f64::from(end)) / hz);
         }
         s.report.ticks_per_s = clock.fit().1;
         s.report.measured_per_s = clock.measured();
@@ -390,10 +429,14 @@ fn take_acked<E: Engine + Clone>(
             && from_record.is_some()
             && let Some(l) = record.take()
         {
-            report.late += 1;
             *late_seen = l.count;
         }
-        let late = mirror.take(sent, from_fault.or(from_record));
+        let at = from_fault.or(from_record);
+        let late = mirror.take(sent, at);
+        // Told of, and not late: taken in an underrun.
+        if at.is_some() && late > 0 {
+            report.late += 1;
+        }
         report.late_ticks = report.late_ticks.max(late);
         in_flight.pop_front();
     }

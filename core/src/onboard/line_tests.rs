@@ -1,0 +1,414 @@
+//! What the executor does when the line fails it, in f32 and fixed point:
+//! a queue that runs dry while moving slows to rest within the limits and
+//! resumes, a late segment runs whole from its start, a silent host brings
+//! the motion to rest and then to the safe state. Each trace is checked
+//! against the straight line or sine it must follow, read at the motion
+//! clock the executor reports (nothing skipped), and against the axis's
+//! velocity, acceleration and jerk limits by differences over a stride.
+
+use super::*;
+use crate::proto::link::{Guard, Message, OnStop, OutputConfig, Segment, Shape, Status, Target};
+use crate::servo::PwmServo;
+use std::vec::Vec as StdVec;
+
+const V_MAX: f64 = 180.0;
+const A_MAX: f64 = 720.0;
+const J_MAX: f64 = 7200.0;
+
+/// A numeric path's words, and how closely the test reads them.
+struct Num {
+    word: fn(f64) -> u32,
+    value: fn(u32) -> f64,
+    /// Position against the closed form, degrees.
+    pos_tol: f64,
+    /// Tick-to-tick noise of a position, degrees (what differences read
+    /// beside the motion).
+    noise: f64,
+}
+
+fn f32_word(x: f64) -> u32 {
+    (x as f32).to_bits()
+}
+fn f32_value(w: u32) -> f64 {
+    f64::from(f32::from_bits(w))
+}
+const F32: Num = Num {
+    word: f32_word,
+    value: f32_value,
+    pos_tol: 1e-4,
+    noise: 1e-5,
+};
+
+#[cfg(feature = "fixed")]
+fn q16_word(x: f64) -> u32 {
+    ((x * 65536.0).round() as i32) as u32
+}
+#[cfg(feature = "fixed")]
+fn q16_value(w: u32) -> f64 {
+    f64::from(w as i32) / 65536.0
+}
+/// The fixed path's positions wobble by some 0.004° tick to tick.
+#[cfg(feature = "fixed")]
+const Q16: Num = Num {
+    word: q16_word,
+    value: q16_value,
+    pos_tol: 5e-3,
+    noise: 5e-3,
+};
+
+struct Rig<E: Engine> {
+    ex: Executor<E, 64, 1>,
+    servos: [PwmServo<RecordingPwm>; 1],
+    hz: f64,
+    /// Per tick: the motion clock it was evaluated at, the position set.
+    trace: StdVec<(f64, f64)>,
+    flags: StdVec<u8>,
+}
+
+impl<E: Engine> Rig<E> {
+    fn new(n: &Num, hz: u32) -> Self {
+        let mut ex = Executor::new(hz);
+        let w = n.word;
+        ex.handle(
+            &Message::Configure(OutputConfig {
+                output: 0,
+                user_min: w(-90.0),
+                user_max: w(90.0),
+                out_min: 1000,
+                out_max: 2000,
+                offset: 0,
+                home: w(0.0),
+                max_velocity: w(V_MAX),
+                max_acceleration: w(A_MAX),
+                max_jerk: w(J_MAX),
+            }),
+            &mut |m| panic!("{m:?}"),
+        );
+        let servo = PwmServo::new(RecordingPwm(0), 500, 2500).unwrap();
+        Rig {
+            ex,
+            servos: [servo],
+            hz: f64::from(hz),
+            trace: StdVec::new(),
+            flags: StdVec::new(),
+        }
+    }
+
+    /// Queues a segment; returns its faults.
+    fn send(
+        &mut self,
+        n: &Num,
+        id: u16,
+        (start, duration): (u32, u32),
+        shape: Shape,
+        (a, b): (f64, f64),
+    ) -> StdVec<Message> {
+        let targets = [Target {
+            output: 0,
+            from: (n.word)(a),
+            to: (n.word)(b),
+        }]
+        .into_iter()
+        .collect();
+        let mut got = StdVec::new();
+        self.ex.handle(
+            &Message::Segment(Segment {
+                id,
+                start,
+                duration,
+                shape,
+                targets,
+            }),
+            &mut |m| got.push(m),
+        );
+        got
+    }
+
+    fn run(&mut self, n: &Num, ticks: u32) {
+        for _ in 0..ticks {
+            let (now, frac) = self.ex.motion();
+            self.ex.tick(&mut self.servos).unwrap();
+            let p = self.ex.position(0).map_or(f64::NAN, n.value);
+            self.trace
+                .push((f64::from(now) + f64::from(frac) / 65536.0, p));
+            self.flags.push(self.ex.status().flags);
+        }
+    }
+
+    /// Every difference over `stride` ticks within the limits, less what
+    /// the positions' noise makes of it.
+    /// Jerk too with `jerk` (a sine move's own acceleration steps at its
+    /// ends).
+    fn within_limits(&self, n: &Num, (from, to): (usize, usize), jerk: bool) {
+        let x: StdVec<f64> = self.trace[from..to].iter().map(|t| t.1).collect();
+        let check = |stride: usize, order: i32, limit: f64, what: &str| {
+            let h = self.hz / stride as f64;
+            let noise = n.noise * 2f64.powi(order) * h.powi(order);
+            for k in 0..x.len().saturating_sub(order as usize * stride) {
+                let d = match order {
+                    1 => x[k + stride] - x[k],
+                    2 => x[k + 2 * stride] - 2.0 * x[k + stride] + x[k],
+                    _ => x[k + 3 * stride] - 3.0 * x[k + 2 * stride] + 3.0 * x[k + stride] - x[k],
+                } * h.powi(order);
+                assert!(
+                    d.abs() <= limit * 1.02 + noise,
+                    "{what} at tick {}: {d} against {limit}",
+                    from + k
+                );
+            }
+        };
+        let s = (self.hz / 100.0) as usize;
+        check(1.max(s / 10), 1, V_MAX, "velocity");
+        check(s, 2, A_MAX, "acceleration");
+        if jerk {
+            check(2 * s, 3, J_MAX, "jerk");
+        }
+    }
+}
+
+/// A straight line at 150°/s from −90° cut into 50 ms linear pieces (as
+/// the host cuts paths), the queue running dry after 8 of them and the
+/// rest coming 0.4 s after that: the motion slows to rest within the
+/// limits short of the queue's end, waits, resumes, and every position is
+/// the line's at the motion clock it was set for.
+fn underrun_slows_to_rest_and_resumes<E: Engine>(n: &Num, hz: u32) {
+    let mut rig = Rig::<E>::new(n, hz);
+    let piece = hz / 20;
+    let speed = 150.0;
+    let step = speed / 20.0;
+    let line = |m: f64| (-90.0 + speed * m / f64::from(hz)).clamp(-90.0, 90.0);
+    let send = |rig: &mut Rig<E>, k: u32| {
+        let a = -90.0 + step * f64::from(k);
+        let got = rig.send(
+            n,
+            k as u16 + 1,
+            (k * piece, piece),
+            Shape::Linear,
+            (a, a + step),
+        );
+        got.len()
+    };
+    for k in 0..8 {
+        assert_eq!(send(&mut rig, k), 0);
+    }
+    rig.run(n, 8 * piece + hz * 4 / 10);
+    let sh = rig.ex.shifts();
+    assert_eq!(sh.underruns, 1, "{sh:?}");
+    assert!(sh.at_rest > 0, "{sh:?}");
+    assert_ne!(rig.ex.status().flags & Status::STARVED, 0);
+    // At rest short of the queue's end, not at it.
+    let (m, p) = *rig.trace.last().unwrap();
+    assert!(
+        m < f64::from(8 * piece) && m > f64::from(8 * piece) - 4.0,
+        "{m}"
+    );
+    assert!((p - line(m)).abs() <= n.pos_tol);
+    // The rest, then the end of the stream at rest. Taken in an underrun:
+    // told as a late take, with the wall tick.
+    // It stays slow until the queue is long enough to speed up and slow
+    // down again (those pieces too are told so), then resumes.
+    let replies = (8..24).map(|k| send(&mut rig, k)).collect::<StdVec<_>>();
+    let told = replies.iter().take_while(|&&r| r == 1).count();
+    assert!((1..16).contains(&told), "{replies:?}");
+    assert!(replies[told..].iter().all(|&r| r == 0), "{replies:?}");
+    rig.send(n, 100, (24 * piece, 1), Shape::Dwell, (90.0, 90.0));
+    rig.run(n, 2 * hz);
+    assert_eq!(rig.ex.status().depth, 0);
+    assert_eq!(rig.ex.status().flags & Status::STARVED, 0);
+    // Nothing skipped: on the line at every tick's motion clock, to its
+    // end.
+    for (k, &(m, p)) in rig.trace.iter().enumerate() {
+        assert!(
+            (p - line(m)).abs() <= n.pos_tol,
+            "tick {k}: {p} at {m}, the line {}",
+            line(m)
+        );
+    }
+    assert_eq!(rig.trace.last().unwrap().1, 90.0);
+    assert_eq!(rig.ex.shifts().underruns, 1);
+    // Within the limits from the start of the line to its end (the line
+    // itself stops dead at 90°: the checks end before).
+    let end = rig.trace.iter().position(|t| t.1 >= 90.0).unwrap();
+    rig.within_limits(n, (0, end), true);
+}
+
+#[test]
+fn f32_underrun_slows_to_rest_and_resumes() {
+    underrun_slows_to_rest_and_resumes::<F32Engine>(&F32, 1000);
+}
+
+#[cfg(feature = "fixed")]
+#[test]
+fn fixed_underrun_slows_to_rest_and_resumes() {
+    underrun_slows_to_rest_and_resumes::<FixedEngine>(&Q16, 500);
+}
+
+/// Sine moves: 0 → 30° from tick 100, then, after the queue ran dry, one
+/// 30 → −30° that arrives 200 ticks after its start, and a linear piece
+/// −30 → 0° late by 50. Each runs whole from its start, the clock set
+/// back; the linear one starts from rest along a ramp.
+fn late_segments_run_whole<E: Engine>(n: &Num, hz: u32) {
+    let mut rig = Rig::<E>::new(n, hz);
+    let half = hz;
+    let sine = |m: f64, start: u32, a: f64, b: f64| {
+        let x = ((m - f64::from(start)) / f64::from(half)).clamp(0.0, 1.0);
+        a + (b - a) * (1.0 - (core::f64::consts::PI * x).cos()) / 2.0
+    };
+    assert!(
+        rig.send(n, 1, (100, half), Shape::Sine, (0.0, 30.0))
+            .is_empty()
+    );
+    rig.run(n, 100 + half + hz / 5);
+    let late_by = 200;
+    let start = rig.ex.now() - late_by;
+    let first = rig.trace.len();
+    let got = rig.send(n, 2, (start, half), Shape::Sine, (30.0, -30.0));
+    assert!(matches!(got[..], [Message::Fault(_)]), "{got:?}");
+    assert_eq!(rig.ex.shifts().late, late_by);
+    rig.run(n, half + hz / 5);
+    for (k, &(m, p)) in rig.trace[first..].iter().enumerate() {
+        let want = sine(m, start, 30.0, -30.0);
+        assert!(
+            (p - want).abs() <= n.pos_tol,
+            "tick {k}: {p} at {m}, the sine {want}"
+        );
+    }
+    // A linear piece, late: from rest, along the ramp.
+    let start = rig.ex.now() - 50;
+    let second = rig.trace.len();
+    let got = rig.send(n, 3, (start, hz / 5), Shape::Linear, (-30.0, 0.0));
+    assert_eq!(got.len(), 1);
+    rig.send(n, 4, (start + hz / 5, 1), Shape::Dwell, (0.0, 0.0));
+    assert_eq!(rig.ex.pace(), 0);
+    rig.run(n, 2 * hz);
+    let line =
+        |m: f64| (-30.0 + 30.0 * (m - f64::from(start)) / f64::from(hz / 5)).clamp(-30.0, 0.0);
+    for &(m, p) in &rig.trace[second..] {
+        assert!((p - line(m)).abs() <= n.pos_tol, "{p} at {m}");
+    }
+    assert_eq!(rig.ex.shifts().late, late_by + 50);
+    // No jump anywhere: within the limits up to the line's dead stop at 0°
+    // (a linear piece that ends the motion ends it so).
+    let end = second + rig.trace[second..].iter().position(|t| t.1 >= 0.0).unwrap();
+    rig.within_limits(n, (0, end), false);
+}
+
+#[test]
+fn f32_late_segments_run_whole_from_their_start() {
+    late_segments_run_whole::<F32Engine>(&F32, 1000);
+}
+
+#[cfg(feature = "fixed")]
+#[test]
+fn fixed_late_segments_run_whole_from_their_start() {
+    late_segments_run_whole::<FixedEngine>(&Q16, 500);
+}
+
+/// A 1.5 s line across the range and a host that goes silent: after the
+/// guard's 100 ms the motion slows to rest within the limits, then the
+/// safe state: home (a smooth move there) or off.
+fn a_silent_host_brings_the_motion_to_rest<E: Engine>(n: &Num, hz: u32, safe: OnStop) {
+    let mut rig = Rig::<E>::new(n, hz);
+    rig.ex.handle(
+        &Message::Guard(Guard {
+            deadline_ms: 100,
+            safe,
+        }),
+        &mut |m| panic!("{m:?}"),
+    );
+    let long = hz * 3 / 2;
+    rig.send(n, 1, (0, long), Shape::Linear, (-90.0, 90.0));
+    rig.send(n, 2, (long, 1), Shape::Dwell, (90.0, 90.0));
+    // Heard every 50 ms for the first 0.3 s: nothing happens.
+    for _ in 0..6 {
+        rig.run(n, hz / 20);
+        rig.ex.handle(&Message::GetStatus, &mut |_| {});
+    }
+    assert_eq!(rig.ex.status().flags & Status::LOST, 0);
+    let silent_from = rig.trace.len();
+    rig.run(n, 3 * hz);
+    let lost = rig
+        .flags
+        .iter()
+        .position(|f| f & Status::LOST != 0)
+        .unwrap();
+    assert_eq!(lost - silent_from, (hz / 10) as usize);
+    let stopped = rig
+        .flags
+        .iter()
+        .position(|f| f & Status::STOPPED != 0)
+        .unwrap();
+    let ramp = rig.ex.ramp_len() as usize;
+    assert!(stopped <= lost + ramp + 2, "{lost} {stopped} {ramp}");
+    // At rest where it stopped, on the line (nothing skipped up to there).
+    let line = |m: f64| -90.0 + 180.0 * m / f64::from(long);
+    for &(m, p) in &rig.trace[..stopped] {
+        assert!((p - line(m)).abs() <= n.pos_tol, "{p} at {m}");
+    }
+    let (before, after) = (rig.trace[stopped - 1].1, rig.trace[stopped - 2].1);
+    assert!((before - after).abs() < 1e-3);
+    match safe {
+        OnStop::Home => {
+            assert_eq!(rig.trace.last().unwrap().1, 0.0);
+            rig.within_limits(n, (0, stopped), true);
+            rig.within_limits(n, (0, rig.trace.len()), false);
+        }
+        _ => {
+            rig.within_limits(n, (0, stopped), true);
+            assert_eq!(rig.ex.status().duties[0], 0);
+        }
+    }
+    // It does not fire again before the host is heard.
+    assert_eq!(
+        rig.flags.iter().filter(|f| *f & Status::LOST != 0).count(),
+        stopped - lost
+    );
+}
+
+#[test]
+fn f32_a_silent_host_brings_the_motion_to_rest_then_home() {
+    a_silent_host_brings_the_motion_to_rest::<F32Engine>(&F32, 1000, OnStop::Home);
+}
+
+#[test]
+fn f32_a_silent_host_brings_the_motion_to_rest_then_off() {
+    a_silent_host_brings_the_motion_to_rest::<F32Engine>(&F32, 1000, OnStop::Off);
+}
+
+#[cfg(feature = "fixed")]
+#[test]
+fn fixed_a_silent_host_brings_the_motion_to_rest_then_home() {
+    a_silent_host_brings_the_motion_to_rest::<FixedEngine>(&Q16, 500, OnStop::Home);
+}
+
+#[test]
+fn the_ramp_follows_the_limits() {
+    // 1.5·v/a = 0.375 s, √(6·v/j) = √0.15 = 0.3873 s: 388 ticks at 1 kHz.
+    let rig = Rig::<F32Engine>::new(&F32, 1000);
+    assert_eq!(rig.ex.ramp_len(), 388);
+    // Without a jerk limit: 375; with none: a quarter second.
+    let mut ex = Executor::<F32Engine, 4, 1>::new(1000);
+    let cfg = |v: f64, a: f64, j: f64| {
+        Message::Configure(OutputConfig {
+            output: 0,
+            user_min: f32_word(-90.0),
+            user_max: f32_word(90.0),
+            out_min: 1000,
+            out_max: 2000,
+            offset: 0,
+            home: 0,
+            max_velocity: f32_word(v),
+            max_acceleration: f32_word(a),
+            max_jerk: f32_word(j),
+        })
+    };
+    ex.handle(&cfg(180.0, 720.0, 0.0), &mut |_| {});
+    assert_eq!(ex.ramp_len(), 375);
+    ex.handle(&cfg(0.0, 720.0, 0.0), &mut |_| {});
+    assert_eq!(ex.ramp_len(), 250);
+    ex.handle(&cfg(f64::NAN, f64::INFINITY, -1.0), &mut |_| {});
+    assert_eq!(ex.ramp_len(), 250);
+    // A huge velocity and a tiny acceleration: capped, not overflowed.
+    ex.handle(&cfg(1e30, 1e-3, 0.0), &mut |_| {});
+    assert_eq!(ex.ramp_len(), 65535);
+}
