@@ -232,13 +232,44 @@ fn faults_log(seed: u64) -> std::path::PathBuf {
     ))
 }
 
-/// The onboard demo through a [`ByteProxy`] on `machine`: the tool's exit
+/// Where a [`ByteProxy`] leads: the firmware under QEMU, or the
+/// simulated MCU in a `servoease sim --protocol link` of its own (whose
+/// clock runs on whatever the tool does).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Board {
+    Qemu(Machine),
+    Sim,
+}
+
+impl Board {
+    /// Its tick rate.
+    fn hz(self) -> f64 {
+        match self {
+            Board::Qemu(Machine::M0) => 500.0,
+            _ => 1000.0,
+        }
+    }
+}
+
+/// Where [`through_faults`] keeps the `--trace` of seed `seed`.
+fn faults_trace(seed: u64) -> std::path::PathBuf {
+    faults_log(seed).with_extension("trace.csv")
+}
+
+/// The onboard demo through a [`ByteProxy`] to `board`: the tool's exit
 /// code, its summary, and the proxy's counts; its `--log` is
-/// [`faults_log`].
-fn through_faults(machine: Machine, f: Faults, extra: &[&str]) -> (Option<i32>, String, [u64; 3]) {
-    let qemu = Qemu::boot(machine).unwrap();
-    let proxy = ByteProxy::start(&qemu.path, f);
-    let log = faults_log(f.seed);
+/// [`faults_log`], its `--trace` [`faults_trace`].
+fn through_faults(board: Board, f: Faults, extra: &[&str]) -> (Option<i32>, String, [u64; 3]) {
+    let (mut _qemu, mut _sim) = (None, None);
+    let device = match board {
+        Board::Qemu(machine) => _qemu.insert(Qemu::boot(machine).unwrap()).path.clone(),
+        Board::Sim => _sim
+            .insert(Sim::start("link", &scratch("onboard-faults-sim")))
+            .path
+            .clone(),
+    };
+    let proxy = ByteProxy::start(&device, f);
+    let (log, trace) = (faults_log(f.seed), faults_trace(f.seed));
     let mut args = vec![
         "stream",
         DEMO,
@@ -248,6 +279,8 @@ fn through_faults(machine: Machine, f: Faults, extra: &[&str]) -> (Option<i32>, 
         "--verify",
         "--log",
         log.to_str().unwrap(),
+        "--trace",
+        trace.to_str().unwrap(),
     ];
     args.extend_from_slice(extra);
     let out = run(&args);
@@ -260,13 +293,15 @@ fn the_link_survives_one_percent_byte_faults_each_way_and_a_stall() {
     // 1 % of the bytes flipped, 1 % dropped and 1 % doubled in both
     // directions, and 300 ms of silence towards the MCU: the stream still
     // ends cleanly (--verify: every tick's duties equal the host's run of
-    // the executor). Two seeds a board here; BENCHMARKS.md gives ten
-    // (`measure_the_link_under_byte_faults`).
-    if no_qemu() {
-        return;
-    }
+    // the executor), and its trace keeps the axes' limits. Two seeds a
+    // board here, on both QEMU boards and the simulated MCU; BENCHMARKS.md
+    // gives ten (`measure_the_link_under_byte_faults`).
     let _one = one_qemu();
-    for machine in [Machine::M4f, Machine::M0] {
+    let mut boards = vec![Board::Sim];
+    if !no_qemu() {
+        boards.extend([Board::Qemu(Machine::M4f), Board::Qemu(Machine::M0)]);
+    }
+    for machine in boards {
         for seed in [1, 2] {
             let f = Faults {
                 flip: 0.01,
@@ -279,29 +314,20 @@ fn the_link_survives_one_percent_byte_faults_each_way_and_a_stall() {
             let (code, err, counts) = through_faults(machine, f, &[]);
             assert_eq!(code, Some(0), "{machine:?} seed {seed}: {err}");
             assert!(counts.iter().all(|&n| n > 0), "{counts:?}");
-            // Nothing lost, nothing run twice: every tick equals the plan,
-            // and the motion ends on the MCU's clock. A segment that came
-            // late runs on its schedule with its first part skipped (issue
-            // 25 is to shift it instead); if the first one did, the count
-            // starts that much later: by no more than the summary's
-            // lateness.
-            let hz = if machine == Machine::M0 {
-                500.0
-            } else {
-                1000.0
-            };
+            // Nothing lost, nothing run twice, nothing skipped: every tick
+            // equals the plan, and the motion takes at least its planned
+            // ticks (a late segment runs whole, later).
+            let hz = machine.hz();
             let (matched, reported) = telemetry(&err);
             assert_eq!(matched, reported, "{machine:?} seed {seed}: {err}");
-            let late = if err.contains("late: ") {
-                number_after(&err, "(by up to ")
-            } else {
-                0
-            };
-            let planned = (demo_duration() * hz).round() as u64;
+            let planned = (demo_duration() * hz).round() as u32;
             assert!(
-                u64::from(reported) + late >= planned,
-                "{machine:?} seed {seed}: {reported} ticks, {late} late, {planned} planned: {err}"
+                reported >= planned,
+                "{machine:?} seed {seed}: {reported} ticks, {planned} planned: {err}"
             );
+            assert!(err.contains(", proved: "), "{machine:?} seed {seed}: {err}");
+            let trace = std::fs::read_to_string(faults_trace(seed)).unwrap();
+            assert_trace_within_limits(&trace, hz, &format!("{machine:?} seed {seed}"));
             // The log holds every block sent and every copy sent again.
             let uploaded = err
                 .lines()
@@ -353,7 +379,7 @@ fn an_mcu_that_reports_but_takes_nothing_ends_the_stream_with_a_clear_error() {
         mute_after_s: Some(1.5),
     };
     let t = Instant::now();
-    let (code, err, _) = through_faults(Machine::M4f, f, &[]);
+    let (code, err, _) = through_faults(Board::Qemu(Machine::M4f), f, &[]);
     assert_eq!(code, Some(1), "{err}");
     assert!(
         err.contains("the MCU heard nothing from this tool for over 500 ms"),
@@ -361,7 +387,7 @@ fn an_mcu_that_reports_but_takes_nothing_ends_the_stream_with_a_clear_error() {
     );
     assert!(t.elapsed() < Duration::from_secs(15), "{:?}", t.elapsed());
     let t = Instant::now();
-    let (code, err, _) = through_faults(Machine::M4f, f, &["--deadline", "0"]);
+    let (code, err, _) = through_faults(Board::Qemu(Machine::M4f), f, &["--deadline", "0"]);
     assert_eq!(code, Some(1), "{err}");
     assert!(
         err.contains("the MCU has taken none of the blocks sent to it for 10.")
@@ -372,16 +398,16 @@ fn an_mcu_that_reports_but_takes_nothing_ends_the_stream_with_a_clear_error() {
 }
 
 #[test]
-#[ignore = "a measurement for BENCHMARKS.md (the link under faults), some minutes: SERVOEASE_FAULTS=flip,drop,double,stall_ms,seeds,m4f|m0"]
+#[ignore = "a measurement for BENCHMARKS.md (the link under faults), some minutes: SERVOEASE_FAULTS=flip,drop,double,stall_ms,seeds,m4f|m0|sim"]
 fn measure_the_link_under_byte_faults() {
     let spec =
         std::env::var("SERVOEASE_FAULTS").unwrap_or_else(|_| "0.01,0.01,0.01,300,10,m4f".into());
     let v: Vec<&str> = spec.split(',').collect();
     let num = |i: usize| v[i].parse::<f64>().unwrap();
-    let machine = if v[5] == "m0" {
-        Machine::M0
-    } else {
-        Machine::M4f
+    let machine = match v[5] {
+        "m0" => Board::Qemu(Machine::M0),
+        "sim" => Board::Sim,
+        _ => Board::Qemu(Machine::M4f),
     };
     let _one = one_qemu();
     let mut clean = 0;
@@ -731,6 +757,43 @@ fn a_host_stalled_past_the_deadline_finds_the_mcu_at_rest_and_says_so() {
     );
 }
 
+/// The demo's axes' limits: pan, tilt (max_velocity, max_acceleration).
+const DEMO_LIMITS: [(f64, f64); 2] = [(180.0, 720.0), (90.0, 360.0)];
+
+/// A `--trace` of the demo at `hz` within its axes' limits, tick by tick:
+/// first and second differences, less what the MCU's number type
+/// resolves (f32, or the M0's fixed point at 500 Hz, whose positions
+/// wobble by up to some 0.004° from tick to tick, within the engine's
+/// stated 1e-4 of the travel: second differences at 500 Hz read that as
+/// up to 1800°/s² against a limit of 720, so its limits are checked over
+/// 10 ticks, 20 ms, where the motion's own acceleration shows: 725°/s²
+/// there, measured).
+fn assert_trace_within_limits(text: &str, hz: f64, what: &str) {
+    let (eps, stride) = if hz < 1000.0 { (1.6e-5, 10) } else { (8e-6, 1) };
+    let ticks: Vec<Vec<f64>> = text
+        .lines()
+        .skip(1)
+        .map(|l| l.split(',').map(|x| x.parse().unwrap()).collect())
+        .collect();
+    for (a, &(v_max, a_max)) in DEMO_LIMITS.iter().enumerate() {
+        let x: Vec<f64> = ticks.iter().map(|r| r[2 + a]).collect();
+        let h = hz / stride as f64;
+        for k in stride..x.len() - stride {
+            let (before, here, after) = (x[k - stride], x[k], x[k + stride]);
+            let v = (after - here) * h;
+            let acc = (after - 2.0 * here + before) * h * h;
+            assert!(
+                v.abs() <= v_max * 1.001 + 2.0 * eps * h,
+                "{what} axis {a}, tick {k}: {v}/s"
+            );
+            assert!(
+                acc.abs() <= a_max * 1.02 + 4.0 * eps * h * h,
+                "{what} axis {a}, tick {k}: {acc}/s²"
+            );
+        }
+    }
+}
+
 /// The MCU's statuses in a `--log`, in order.
 fn logged_statuses(log: &Path) -> Vec<link::Status> {
     let text = std::fs::read_to_string(log).unwrap();
@@ -757,13 +820,7 @@ fn the_trace_is_proved_follows_the_plan_keeps_the_limits_and_starts_at_home() {
     // `--trace`: every MCU tick's positions from the host's run of the
     // executor. Checked against the plan (`servoease plan`, 100 Hz) at
     // the ticks its rows fall on, and, tick by tick, against the axes'
-    // max_velocity and max_acceleration (first and second differences),
-    // less what the MCU's number type resolves. The M0's fixed-point
-    // positions wobble by up to some 0.004° from tick to tick (within the
-    // engine's stated 1e-4 of the travel), which second differences at
-    // 500 Hz read as up to 1800°/s² against a limit of 720: its limits are
-    // checked over 10 ticks (20 ms), where the motion's own acceleration
-    // shows (725°/s² there, measured).
+    // max_velocity and max_acceleration ([`assert_trace_within_limits`]).
     //
     // Boot state, from the same run: the demo starts at home and ends
     // there (its plan's first and last rows), so the duties the MCU holds
@@ -771,12 +828,8 @@ fn the_trace_is_proved_follows_the_plan_keeps_the_limits_and_starts_at_home() {
     // (half a second of lead) the MCU reports those already, not 0 (limp).
     let (t, rows) = planned(Path::new(DEMO));
     assert!(rows[0] == rows[rows.len() - 1] && t.len() > 2, "{rows:?}");
-    let limits = [(180.0, 720.0), (90.0, 360.0)];
     let _one = one_qemu();
     for (target, hz) in mcus() {
-        // What a position word resolves near ±90° (f32, or the M0's
-        // fixed point at 500 Hz), and the ticks the limits are checked over.
-        let (eps, stride) = if hz < 1000.0 { (1.6e-5, 10) } else { (8e-6, 1) };
         let dir = scratch("onboard-trace");
         let trace = dir.join("trace.csv");
         let log = dir.join("link.csv");
@@ -839,29 +892,13 @@ fn the_trace_is_proved_follows_the_plan_keeps_the_limits_and_starts_at_home() {
             for a in 0..2 {
                 let got = ticks[k][2 + a];
                 assert!(
-                    (got - want[a]).abs() <= limits[a].0 / hz,
+                    (got - want[a]).abs() <= DEMO_LIMITS[a].0 / hz,
                     "{target:?} t = {ti}, axis {a}: {got} against the plan's {}",
                     want[a]
                 );
             }
         }
-        for (a, &(v_max, a_max)) in limits.iter().enumerate() {
-            let x: Vec<f64> = ticks.iter().map(|r| r[2 + a]).collect();
-            let h = hz / stride as f64;
-            for k in stride..x.len() - stride {
-                let (before, here, after) = (x[k - stride], x[k], x[k + stride]);
-                let v = (after - here) * h;
-                let acc = (after - 2.0 * here + before) * h * h;
-                assert!(
-                    v.abs() <= v_max * 1.001 + 2.0 * eps * h,
-                    "{target:?} axis {a}, tick {k}: {v}/s"
-                );
-                assert!(
-                    acc.abs() <= a_max * 1.02 + 4.0 * eps * h * h,
-                    "{target:?} axis {a}, tick {k}: {acc}/s²"
-                );
-            }
-        }
+        assert_trace_within_limits(&text, hz, &format!("{target:?}"));
     }
 }
 

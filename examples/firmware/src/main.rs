@@ -173,12 +173,24 @@ fn bench() -> Result<(), servoease::Error> {
     region(|_| {
         black_box(ex.tick(&mut servos).ok());
     });
+    // 12, 13. A linear segment ending moving (the underrun check in full)
+    // and one standing still (its first test alone).
+    for moving in [true, false] {
+        let mut ex = outputs::coasting::<servoease::onboard::F32Engine, 4>(
+            1000,
+            |d| (d as f32).to_bits(),
+            moving,
+        );
+        region(|_| {
+            black_box(ex.tick(&mut servos).ok());
+        });
+    }
     #[cfg(target_abi = "eabihf")]
     tracker()?;
     Ok(())
 }
 
-/// The six-axis online tracker in f32: regions 12 and 13, in their own
+/// The six-axis online tracker in f32: regions 14 and 15, in their own
 /// frame, on the Cortex-M4F only: a six-axis replan's temporaries (some
 /// 10 KiB of stack) do not fit in the micro:bit's 16 KiB of RAM beside
 /// the rest of this firmware.
@@ -192,12 +204,12 @@ fn tracker() -> Result<(), servoease::Error> {
     for _ in 0..10 {
         tr.step();
     }
-    // 12. One tick of six axes under way (no replan).
+    // 14. One tick of six axes under way (no replan).
     region(|_| {
         black_box(tr.step()[5].pos);
     });
-    // 13. A new target for six moving axes and the tick that replans
-    // towards it (synchronized in time; minus region 12: the replan).
+    // 15. A new target for six moving axes and the tick that replans
+    // towards it (synchronized in time; minus region 14: the replan).
     region(|i| {
         let x = i as f32 * 0.3;
         let to = [70.0 - x, -50.0 + x, 40.0, -20.0 - x, 30.0 + x, 60.0 - x];

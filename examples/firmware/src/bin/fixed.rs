@@ -139,5 +139,17 @@ fn bench() -> Result<(), servoease::Error> {
     region(|_| {
         black_box(ex.tick(&mut servos).ok());
     });
+    // 13, 14. A linear segment ending moving (the underrun check in full)
+    // and one standing still (its first test alone).
+    for moving in [true, false] {
+        let mut ex = outputs::coasting::<servoease::onboard::FixedEngine, 4>(
+            1000,
+            |d| (d << 16) as u32,
+            moving,
+        );
+        region(|_| {
+            black_box(ex.tick(&mut servos).ok());
+        });
+    }
     Ok(())
 }

@@ -62,3 +62,49 @@ pub fn busy<E: Engine, const Q: usize>(
     ex.handle(&Message::Segment(seg), &mut ignore);
     ex
 }
+
+/// As [`busy`], the outputs given limits (180°/s, 720°/s², 7200°/s³) and
+/// one linear segment: `moving`, it ends moving, so that every tick runs
+/// the executor's whole underrun check (the queue's end is a minute off:
+/// it never slows); not, from = to, the same evaluation and the check's
+/// first test alone. The difference is the check's cost per tick.
+#[allow(dead_code)] // The onboard firmware runs the host's queue instead.
+pub fn coasting<E: Engine, const Q: usize>(
+    hz: u32,
+    deg: impl Fn(i32) -> u32,
+    moving: bool,
+) -> Executor<E, Q, OUTPUTS> {
+    let mut ex = Executor::<E, Q, OUTPUTS>::new(hz);
+    let mut ignore = |_m: Message| {};
+    let mut targets = servoease::heapless::Vec::new();
+    for o in 0..OUTPUTS as u8 {
+        let cfg = OutputConfig {
+            output: o,
+            user_min: deg(-90),
+            user_max: deg(90),
+            out_min: 1000,
+            out_max: 2000,
+            offset: 0,
+            home: deg(0),
+            max_velocity: deg(180),
+            max_acceleration: deg(720),
+            max_jerk: deg(7200),
+        };
+        ex.handle(&Message::Configure(cfg), &mut ignore);
+        let from = deg(-80 + i32::from(o));
+        let _ = targets.push(Target {
+            output: o,
+            from,
+            to: if moving { deg(70 - i32::from(o)) } else { from },
+        });
+    }
+    let seg = Segment {
+        id: 1,
+        start: 0,
+        duration: hz * 60,
+        shape: Shape::Linear,
+        targets,
+    };
+    ex.handle(&Message::Segment(seg), &mut ignore);
+    ex
+}
