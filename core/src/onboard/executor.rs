@@ -45,6 +45,26 @@ pub(super) struct Output<E: Engine> {
     pub(super) ramp: u32,
 }
 
+/// ⌊√n⌋, digit by digit: a few instructions a bit and no table (core's
+/// `isqrt` brings one of 512 bytes into the firmware).
+pub(super) fn isqrt(n: u64) -> u64 {
+    let (mut rest, mut root) = (n, 0u64);
+    let mut bit = 1u64 << 62;
+    while bit > n {
+        bit >>= 2;
+    }
+    while bit != 0 {
+        if rest >= root + bit {
+            rest -= root + bit;
+            root = (root >> 1) + bit;
+        } else {
+            root >>= 1;
+        }
+        bit >>= 2;
+    }
+    root
+}
+
 /// What the motion clock lost to the line, tick by tick
 /// ([`Executor::shifts`]).
 #[cfg_attr(feature = "defmt", derive(defmt::Format))]
@@ -74,7 +94,7 @@ pub(super) fn ramp_ticks<E: Engine>(c: &OutputConfig, tick_hz: u32) -> u32 {
     }
     if let Some(j) = E::q16(c.max_jerk) {
         let n = v.saturating_mul(6).saturating_mul(hz * hz).div_ceil(j);
-        let r = n.isqrt();
+        let r = isqrt(n);
         t = t.max(if r * r < n { r + 1 } else { r });
     }
     t.min(u64::from(u16::MAX)) as u32
@@ -149,6 +169,10 @@ pub struct Executor<E: Engine, const Q: usize, const O: usize> {
     pub(super) heard: u32,
     pub(super) armed: bool,
     pub(super) shifts: Shifts,
+    /// [`Executor::ramp_len`], and how far the motion clock moves in a
+    /// slowing from full speed ([`Executor::reach`]).
+    pub(super) brake: u32,
+    pub(super) reach_full: u64,
 }
 
 impl<E: Engine, const Q: usize, const O: usize> Executor<E, Q, O> {
@@ -156,7 +180,7 @@ impl<E: Engine, const Q: usize, const O: usize> Executor<E, Q, O> {
     /// driven until configured ([`Message::Configure`]).
     pub fn new(tick_hz: u32) -> Self {
         const { assert!(O <= MAX_OUTPUTS, "at most MAX_OUTPUTS outputs") };
-        Executor {
+        let mut ex = Executor {
             tick_hz: tick_hz.max(1),
             now: 0,
             frac: 0,
@@ -187,7 +211,11 @@ impl<E: Engine, const Q: usize, const O: usize> Executor<E, Q, O> {
             heard: 0,
             armed: false,
             shifts: Shifts::default(),
-        }
+            brake: 1,
+            reach_full: 0,
+        };
+        ex.configured();
+        ex
     }
 
     /// What the motion clock lost to the line so far: underruns, the ticks
@@ -200,6 +228,12 @@ impl<E: Engine, const Q: usize, const O: usize> Executor<E, Q, O> {
     /// host's): the longest any configured output needs
     /// ([`OutputConfig::max_velocity`]), a quarter second if none says.
     pub fn ramp_len(&self) -> u32 {
+        self.brake
+    }
+
+    /// [`Executor::ramp_len`] from the outputs, and the reach of a slowing
+    /// from full speed: kept, so that a tick checks one number.
+    fn configured(&mut self) {
         let need = self
             .outputs
             .iter()
@@ -208,7 +242,8 @@ impl<E: Engine, const Q: usize, const O: usize> Executor<E, Q, O> {
             .max()
             .unwrap_or(0);
         let len = if need == 0 { self.tick_hz / 4 } else { need };
-        len.clamp(1, u32::from(u16::MAX))
+        self.brake = len.clamp(1, u32::from(u16::MAX));
+        self.reach_full = self.reach(Pace::FULL);
     }
 
     /// The host was heard from (a good block arrived): the guard's
@@ -345,6 +380,7 @@ impl<E: Engine, const Q: usize, const O: usize> Executor<E, Q, O> {
                         if o.pos.is_none() {
                             o.pos = Some(c.home);
                         }
+                        self.configured();
                     }
                     _ => reply(fault(FaultCode::BadSegment, 0, u32::from(c.output))),
                 }
@@ -568,7 +604,7 @@ impl<E: Engine, const Q: usize, const O: usize> Executor<E, Q, O> {
     fn pace_to(&mut self, to: u32) {
         self.ramp = Some(PaceRamp {
             at: self.wall,
-            ticks: self.ramp_len(),
+            ticks: self.brake,
             from: self.pace,
             to,
             k: 0,
@@ -591,7 +627,7 @@ impl<E: Engine, const Q: usize, const O: usize> Executor<E, Q, O> {
     /// `S(x) + S(1 − x) = 1`), plus a step, what the integer steps can add
     /// and a tick, so that it stops short of where it must.
     fn reach(&self, s: u32) -> u64 {
-        let (s, len) = (u64::from(s), u64::from(self.ramp_len()));
+        let (s, len) = (u64::from(s), u64::from(self.brake));
         s * len.saturating_sub(1) / 2 + s + 4 * len + 65536
     }
 
@@ -602,7 +638,7 @@ impl<E: Engine, const Q: usize, const O: usize> Executor<E, Q, O> {
             return true;
         }
         let (from, to) = (u64::from(self.pace), u64::from(self.target));
-        let len = u64::from(self.ramp_len());
+        let len = u64::from(self.brake);
         // Speeding up moves the clock from·len + (to − from)·(len + 1)/2.
         let up = from * len + to.saturating_sub(from) * (len + 1) / 2 + 4 * len;
         self.queued_left() >= up + self.reach(self.target)
@@ -634,9 +670,13 @@ impl<E: Engine, const Q: usize, const O: usize> Executor<E, Q, O> {
         if self.starved || self.held || !self.queue.back().is_some_and(|q| q.coasts) {
             return;
         }
+        let left = self.queued_left();
+        if left > self.reach_full {
+            return;
+        }
         // The fastest the pace gets before a slowing would start.
         let s = self.ramp.map_or(self.pace, |r| r.to.max(self.pace));
-        if self.queued_left() <= self.reach(s) {
+        if left <= self.reach(s) {
             self.starved = true;
             self.shifts.underruns = self.shifts.underruns.saturating_add(1);
             self.pace_to(0);

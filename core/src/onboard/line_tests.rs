@@ -382,6 +382,18 @@ fn fixed_a_silent_host_brings_the_motion_to_rest_then_home() {
 }
 
 #[test]
+fn isqrt_is_the_floor_of_the_square_root() {
+    for n in (0..10_000u64).chain([u64::MAX, u64::MAX - 1, 1 << 62, (1 << 32) - 1]) {
+        let r = super::executor::isqrt(n);
+        assert!(
+            r * r <= n && (r + 1).checked_mul(r + 1).is_none_or(|q| q > n),
+            "{n}: {r}"
+        );
+        assert_eq!(r, n.isqrt());
+    }
+}
+
+#[test]
 fn the_ramp_follows_the_limits() {
     // 1.5·v/a = 0.375 s, √(6·v/j) = √0.15 = 0.3873 s: 388 ticks at 1 kHz.
     let rig = Rig::<F32Engine>::new(&F32, 1000);
