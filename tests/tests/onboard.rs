@@ -880,6 +880,14 @@ fn the_trace_is_proved_follows_the_plan_keeps_the_limits_and_starts_at_home() {
             assert!((row[1] - k as f64 / hz).abs() < 1e-6);
         }
         // The plan's rows, at the ticks they fall on.
+        // The trace starts with the lead: half a second at the motion's
+        // first positions (a dwell the MCU runs from when it arrives),
+        // then the plan.
+        let lead = (0.5 * hz).round() as usize;
+        assert!(
+            ticks[..lead].iter().all(|r| r[2..] == ticks[0][2..]),
+            "{target:?}"
+        );
         let per_row = (hz / 100.0).round() as usize;
         for (i, (ti, want)) in t.iter().zip(&rows).enumerate() {
             let k = (ti * hz).round() as usize;
@@ -890,7 +898,7 @@ fn the_trace_is_proved_follows_the_plan_keeps_the_limits_and_starts_at_home() {
             // Segments start and end on whole ticks: within a tick's
             // travel at the axis's top speed.
             for a in 0..2 {
-                let got = ticks[k][2 + a];
+                let got = ticks[lead + k][2 + a];
                 assert!(
                     (got - want[a]).abs() <= DEMO_LIMITS[a].0 / hz,
                     "{target:?} t = {ti}, axis {a}: {got} against the plan's {}",

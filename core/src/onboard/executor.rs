@@ -65,6 +65,12 @@ pub(super) fn isqrt(n: u64) -> u64 {
     root
 }
 
+/// [`Executor::reach`] over a ramp of `len` ticks.
+fn reach(s: u32, len: u32) -> u64 {
+    let (s, len) = (u64::from(s), u64::from(len));
+    s * len.saturating_sub(1) / 2 + s + 4 * len + 65536
+}
+
 /// What the motion clock lost to the line, tick by tick
 /// ([`Executor::shifts`]).
 #[cfg_attr(feature = "defmt", derive(defmt::Format))]
@@ -180,7 +186,10 @@ impl<E: Engine, const Q: usize, const O: usize> Executor<E, Q, O> {
     /// driven until configured ([`Message::Configure`]).
     pub fn new(tick_hz: u32) -> Self {
         const { assert!(O <= MAX_OUTPUTS, "at most MAX_OUTPUTS outputs") };
-        let mut ex = Executor {
+        // Built in place (a firmware's executor can be most of its RAM: a
+        // copy on the stack overflowed the micro:bit's).
+        let brake = (tick_hz.max(1) / 4).clamp(1, u32::from(u16::MAX));
+        Executor {
             tick_hz: tick_hz.max(1),
             now: 0,
             frac: 0,
@@ -211,11 +220,9 @@ impl<E: Engine, const Q: usize, const O: usize> Executor<E, Q, O> {
             heard: 0,
             armed: false,
             shifts: Shifts::default(),
-            brake: 1,
-            reach_full: 0,
-        };
-        ex.configured();
-        ex
+            brake,
+            reach_full: reach(Pace::FULL, brake),
+        }
     }
 
     /// What the motion clock lost to the line so far: underruns, the ticks
@@ -627,8 +634,7 @@ impl<E: Engine, const Q: usize, const O: usize> Executor<E, Q, O> {
     /// `S(x) + S(1 − x) = 1`), plus a step, what the integer steps can add
     /// and a tick, so that it stops short of where it must.
     fn reach(&self, s: u32) -> u64 {
-        let (s, len) = (u64::from(s), u64::from(self.brake));
-        s * len.saturating_sub(1) / 2 + s + 4 * len + 65536
+        reach(s, self.brake)
     }
 
     /// Whether a queue that ends moving is long enough to speed up from

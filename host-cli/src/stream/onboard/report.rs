@@ -28,6 +28,9 @@ pub struct OnboardReport {
     pub at_rest_s: f64,
     pub set_back_s: f64,
     pub finished_late_s: Option<f64>,
+    /// Ticks the lead's dwell was taken after its start (it is timed to
+    /// be: not a late segment).
+    pub lead_set_back: u32,
     /// The clock fit: MCU ticks per host second, as the tool scheduled
     /// by; the rate the round trips measured (`None`: they spanned too
     /// short a time); the MCU's nominal rate; the fit's bounds, as

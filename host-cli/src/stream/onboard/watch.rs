@@ -28,6 +28,8 @@ pub(super) const LOOKAHEAD_S: f64 = 1.0;
 pub(super) const LEAD_S: f64 = 0.5;
 /// How far ahead of the MCU's clock a change of pace (feed hold) is set.
 pub(super) const PACE_LEAD_S: f64 = 0.1;
+/// The lead's dwell's segment id (the plan's count up from 1).
+const LEAD_ID: u16 = Status::IDLE - 1;
 /// The longest the tool stays silent towards the MCU.
 const HEARTBEAT: Duration = Duration::from_millis(100);
 
@@ -144,8 +146,23 @@ pub(super) fn watch<E: Engine + Clone>(
             "no clock round trip of the MCU came back within 50 ms"
         ));
     }
-    let base = (clock.at(s.t0.elapsed().as_secs_f64()) + LEAD_S * hz).round() as u32;
-    let segs = segments(pieces, channels, base, hz, id.numeric)?;
+    // The lead: a dwell where the motion starts, timed at the MCU's
+    // present tick or just before, so that it runs from when it arrives
+    // (taken late, its start is set to then: the MCU says when); the motion
+    // follows it a lead time later. However long the line takes to carry
+    // the first blocks, the motion starts a lead after the first is in.
+    let lead_start = (clock.at(s.t0.elapsed().as_secs_f64()).floor() as u32).saturating_sub(1);
+    let base = lead_start + (LEAD_S * hz).round() as u32;
+    let mut segs = segments(pieces, channels, base, hz, id.numeric)?;
+    if let Some(first) = segs.first() {
+        let mut lead = first.clone();
+        (lead.id, lead.start, lead.duration) = (LEAD_ID, lead_start, base - lead_start);
+        lead.shape = link::Shape::Dwell;
+        for t in &mut lead.targets {
+            t.to = t.from;
+        }
+        segs.insert(0, lead);
+    }
     s.report.segments = segs.len();
     s.report.linear_moves = motion.plan.linear_on_the_link();
     let end = segs.last().map_or(base, |g| g.start + g.duration);
@@ -328,7 +345,7 @@ pub(super) fn watch<E: Engine + Clone>(
         let shifts = mirror.ex.shifts();
         s.report.underruns = shifts.underruns;
         s.report.at_rest_s = f64::from(shifts.at_rest) / hz;
-        s.report.set_back_s = f64::from(shifts.late) / hz;
+        s.report.set_back_s = f64::from(shifts.late.saturating_sub(s.report.lead_set_back)) / hz;
         if s.report.finished_late_s.is_none()
             && mirror.ex.now() >= end
             && mirror.ex.status().depth == 0
@@ -433,11 +450,14 @@ fn take_acked<E: Engine + Clone>(
         }
         let at = from_fault.or(from_record);
         let late = mirror.take(sent, at);
-        // Told of, and not late: taken in an underrun.
-        if at.is_some() && late > 0 {
+        if id == Some(LEAD_ID) {
+            // The lead is meant to be late: it starts on arrival.
+            report.lead_set_back = late;
+        } else if at.is_some() && late > 0 {
+            // (Told of, and not late: taken in an underrun.)
             report.late += 1;
+            report.late_ticks = report.late_ticks.max(late);
         }
-        report.late_ticks = report.late_ticks.max(late);
         in_flight.pop_front();
     }
 }
