@@ -20,6 +20,9 @@ pub(super) const WINDOW: usize = 12;
 /// left an M4F without a new block for 10 s).
 const MIN_RTO: f64 = 0.025;
 const MAX_RTO: f64 = 1.0;
+/// The longest the tool stays silent towards an MCU once it has a
+/// deadline ([`Session::keepalive`]): a fifth of the default 500 ms.
+const KEEPALIVE: Duration = Duration::from_millis(100);
 /// Silence after which the MCU is taken for gone.
 pub(super) const GONE_S: f64 = 1.0;
 /// Time without an ack that advances, blocks waiting, after which the
@@ -69,6 +72,9 @@ pub(super) struct Session {
     /// When a block was last written (the MCU's deadline for the tool's
     /// silence counts from its arrival).
     pub(super) last_sent: Instant,
+    /// Keep the MCU hearing from the tool ([`KEEPALIVE`]): set once its
+    /// `Guard` is sent.
+    pub(super) keepalive: bool,
     /// When an ack last advanced, or blocks began to wait for one.
     progress: Instant,
 }
@@ -100,6 +106,7 @@ impl Session {
             line_free: now,
             byte_time: Duration::from_secs_f64(10.0 / f64::from(baud)),
             last_sent: now,
+            keepalive: false,
             progress: now,
         }
     }
@@ -124,6 +131,13 @@ impl Session {
         while self.send_seq - self.acked >= WINDOW as u64 {
             self.poll(Duration::from_millis(5))?;
         }
+        self.send_now(messages)
+    }
+
+    /// [`Session::send`] without waiting for room: for the keepalive
+    /// alone, which may take the sequence numbers between [`WINDOW`] and
+    /// 15 (never 16: [`Session::send`] says why).
+    fn send_now(&mut self, messages: &[Message]) -> Result<()> {
         if self.pending.is_empty() {
             self.progress = Instant::now();
         }
@@ -230,6 +244,18 @@ impl Session {
                 // A hang-up reads as a broken pipe: said in words, so that
                 // it is not taken for stdout closing.
                 Err(e) => return Err(anyhow!("the MCU's line is gone ({e})")),
+            }
+            // The MCU acts on this tool's silence after its deadline
+            // (`Guard`): however full the window and however backed off
+            // the timer, a short block goes out every `KEEPALIVE`. A
+            // status query, answered like any: taken in order, it is heard;
+            // out of order (a block before it lost), its nak brings the
+            // copies sooner.
+            if self.keepalive
+                && self.last_sent.elapsed() > KEEPALIVE
+                && self.send_seq - self.acked < u64::from(SEQ_MASK)
+            {
+                self.send_now(&[Message::GetStatus])?;
             }
             // The oldest block's timer.
             if let Some(p) = self.pending.front()

@@ -30,8 +30,6 @@ pub(super) const LEAD_S: f64 = 0.5;
 pub(super) const PACE_LEAD_S: f64 = 0.1;
 /// The lead's dwell's segment id (the plan's count up from 1).
 const LEAD_ID: u16 = Status::IDLE - 1;
-/// The longest the tool stays silent towards the MCU.
-const HEARTBEAT: Duration = Duration::from_millis(100);
 
 #[allow(clippy::too_many_arguments)]
 pub(super) fn watch<E: Engine + Clone>(
@@ -109,6 +107,7 @@ pub(super) fn watch<E: Engine + Clone>(
     };
     let deadline_ms = opts.deadline_ms.unwrap_or(Guard::DEFAULT_MS);
     s.send(&[Message::Guard(Guard { deadline_ms, safe })])?;
+    s.keepalive = deadline_ms > 0;
     // The clock, from a few round trips.
     let mut clock = Clock {
         samples: VecDeque::new(),
@@ -267,12 +266,9 @@ pub(super) fn watch<E: Engine + Clone>(
             last_sync = Instant::now();
         } else {
             // The firmware reports at 50 Hz by itself; a quiet MCU (the
-            // simulated one answers only what it is sent) is asked, and
-            // every MCU hears from the tool at least every 100 ms, well
-            // inside its deadline for the tool's silence.
-            let quiet = last_report.elapsed() > Duration::from_millis(60)
-                || s.last_sent.elapsed() > HEARTBEAT;
-            if quiet && s.pending.len() < WINDOW {
+            // simulated one answers only what it is sent) is asked. (The
+            // session keeps every MCU hearing from the tool besides.)
+            if last_report.elapsed() > Duration::from_millis(60) && s.pending.len() < WINDOW {
                 s.send(&[Message::GetStatus])?;
                 last_report = Instant::now();
             }
