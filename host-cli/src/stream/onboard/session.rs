@@ -213,6 +213,20 @@ impl Session {
         Ok(())
     }
 
+    /// Sends the shortest unacked block again (its timer as it was).
+    fn resend_shortest(&mut self) -> Result<()> {
+        let Some(p) = self.pending.iter_mut().min_by_key(|p| p.bytes.len()) else {
+            return Ok(());
+        };
+        p.again = true;
+        let (seq, bytes) = (p.seq, p.bytes.clone());
+        self.write(&bytes)?;
+        self.log("sent again", seq, &bytes)?;
+        self.report.retransmits += 1;
+        self.on_the_line(bytes.len());
+        Ok(())
+    }
+
     /// Reads for up to `wait`, handling acks; messages go to the inbox.
     pub(super) fn poll(&mut self, wait: Duration) -> Result<()> {
         // A host that was not listening (stopped, or starved of the CPU)
@@ -251,11 +265,14 @@ impl Session {
             // status query, answered like any: taken in order, it is heard;
             // out of order (a block before it lost), its nak brings the
             // copies sooner.
-            if self.keepalive
-                && self.last_sent.elapsed() > KEEPALIVE
-                && self.send_seq - self.acked < u64::from(SEQ_MASK)
-            {
-                self.send_now(&[Message::GetStatus])?;
+            if self.keepalive && self.last_sent.elapsed() > KEEPALIVE {
+                if self.send_seq - self.acked < u64::from(SEQ_MASK) {
+                    self.send_now(&[Message::GetStatus])?;
+                } else {
+                    // No sequence number left: the shortest block in
+                    // flight once more (a repeat is heard too).
+                    self.resend_shortest()?;
+                }
             }
             // The oldest block's timer.
             if let Some(p) = self.pending.front()
