@@ -156,6 +156,25 @@ fixed=$!
 on_qemu "Cortex-M0, small" 1 "$(echo "$expect" | tail -n 1)" --target thumbv6m-none-eabi --bin small
 wait $fixed
 
+step "the link under faults: 10 seeds on each MCU, idle and beside two busy loops"
+# Issue 25's matrix, alone on the machine: the onboard demo through the
+# byte-fault proxy (1 % of the bytes flipped, 1 % dropped, 1 % doubled each
+# way, a 300 ms stall) to either QEMU board and to `servoease sim`, ten
+# seeds each; every run must exit 0 with every tick equal to the plan and
+# its trace within the limits (the test's assertions). Some 6 minutes.
+faults() {
+  SERVOEASE_BIN="$PWD/target/debug/servoease" SERVOEASE_FAULTS="0.01,0.01,0.01,300,10,$1" \
+    cargo test -q -p servoease-e2e --test onboard measure_the_link_under_byte_faults -- --ignored --nocapture 2>&1 \
+    | grep -E '^(seed|0\.01)|panicked'
+}
+for mcu in m4f m0 sim; do faults "$mcu"; done
+busy=()
+for _ in 1 2; do sh -c 'while :; do :; done' & busy+=($!); done
+trap 'kill "${busy[@]}" 2>/dev/null; rm -rf "$logs"' EXIT
+for mcu in m4f m0 sim; do faults "$mcu"; done
+kill "${busy[@]}"
+trap 'rm -rf "$logs"' EXIT
+
 step "no soft-float routine in the fixed-point firmwares (nm)"
 for elf in examples/firmware/target/thumbv6m-none-eabi/release/{fixed,small,onboard}; do
   # The compiler-builtins names for float arithmetic, comparison and

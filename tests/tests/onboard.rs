@@ -398,7 +398,7 @@ fn an_mcu_that_reports_but_takes_nothing_ends_the_stream_with_a_clear_error() {
 }
 
 #[test]
-#[ignore = "a measurement for BENCHMARKS.md (the link under faults), some minutes: SERVOEASE_FAULTS=flip,drop,double,stall_ms,seeds,m4f|m0|sim"]
+#[ignore = "issue 25's fault matrix (scripts/test.sh runs it alone, idle and beside two busy loops; BENCHMARKS.md), a minute or more a board: SERVOEASE_FAULTS=flip,drop,double,stall_ms,seeds,m4f|m0|sim"]
 fn measure_the_link_under_byte_faults() {
     let spec =
         std::env::var("SERVOEASE_FAULTS").unwrap_or_else(|_| "0.01,0.01,0.01,300,10,m4f".into());
@@ -423,12 +423,31 @@ fn measure_the_link_under_byte_faults() {
         let (code, err, counts) = through_faults(machine, f, &[]);
         let ok = code == Some(0);
         clean += u32::from(ok);
+        if ok {
+            // Clean is clean throughout: nothing skipped, the trace
+            // within the limits.
+            let (matched, reported) = telemetry(&err);
+            let planned = (demo_duration() * machine.hz()).round() as u32;
+            assert!(
+                matched == reported && reported >= planned,
+                "seed {seed}: {err}"
+            );
+            let trace = std::fs::read_to_string(faults_trace(seed)).unwrap();
+            assert_trace_within_limits(&trace, machine.hz(), &format!("seed {seed}"));
+        }
         let brief: Vec<&str> = err
             .lines()
             .filter(|l| {
-                ["servoease:", "uploaded", "late", "clock", "telemetry"]
-                    .iter()
-                    .any(|p| l.starts_with(p))
+                [
+                    "servoease:",
+                    "uploaded",
+                    "late",
+                    "clock",
+                    "underruns",
+                    "telemetry",
+                ]
+                .iter()
+                .any(|p| l.starts_with(p))
             })
             .collect();
         eprintln!("seed {seed}: exit {code:?}, {counts:?} flipped/dropped/doubled; {brief:?}");

@@ -31,6 +31,9 @@ pub struct OnboardReport {
     /// Ticks the lead's dwell was taken after its start (it is timed to
     /// be: not a late segment).
     pub lead_set_back: u32,
+    /// Late takes were lost on the line (their faults and the statuses'
+    /// record of the last): the mirror no longer follows the MCU.
+    pub unfollowed: bool,
     /// The clock fit: MCU ticks per host second, as the tool scheduled
     /// by; the rate the round trips measured (`None`: they spanned too
     /// short a time); the MCU's nominal rate; the fit's bounds, as

@@ -295,6 +295,15 @@ pub(super) fn watch<E: Engine + Clone>(
                     &mut late_seen,
                     &mut s.report,
                 );
+                if s.report.unfollowed {
+                    good = false;
+                    if opts.verify {
+                        return Err(anyhow!(
+                            "--verify: the MCU took segments late whose reports were all lost on the line; the host cannot follow its clock from there (telemetry equal for {} ticks)",
+                            s.report.matched
+                        ));
+                    }
+                }
             }
             match m {
                 Message::Status(st) => {
@@ -423,6 +432,18 @@ fn take_acked<E: Engine + Clone>(
             _ => None,
         })
         .filter(|l| l.count != heard);
+    // A late take told of neither by a fault nor by the record (which
+    // repeats only the last): two or more untold,
+    // or one where the record is a take a fault did tell of. When the MCU
+    // took it is lost, and the mirror cannot follow it from here.
+    if record.is_some_and(|l| {
+        let told = faults
+            .iter()
+            .any(|&(g, wall)| (g, wall) == (l.segment, l.wall));
+        l.count.wrapping_sub(heard) > 1 || told
+    }) {
+        report.unfollowed = true;
+    }
     while let Some((seq, sent)) = in_flight.front().filter(|(seq, _)| *seq < ack) {
         let id = match sent {
             Message::Segment(g) => Some(g.id),
