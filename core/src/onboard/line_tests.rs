@@ -424,3 +424,71 @@ fn the_ramp_follows_the_limits() {
     ex.handle(&cfg(1e30, 1e-3, 0.0), &mut |_| {});
     assert_eq!(ex.ramp_len(), 65535);
 }
+
+/// A trapezoid at its limits (180°/s, 720°/s², −90 → 90°) cut into 50 ms
+/// linear pieces, as the host cuts S-curves and time-synchronized moves,
+/// its queue run dry after each piece in turn: the underrun's slowing adds
+/// its own acceleration to the plan's, which a change of pace alone cannot
+/// take back where the plan brakes at its limit. The worst over every
+/// moment, by second differences over one piece (the scale at which a
+/// piecewise-linear plan has an acceleration), is measured and bounded
+/// here: within the limit on the plan's straight stretch; where the plan
+/// itself brakes, 1016°/s² against 720 (1.41 times) measured, bounded at
+/// 1.5 times. A known limit of slowing the clock alone (issue 25 stays
+/// open on it; the module's docs say so).
+#[test]
+fn an_underrun_on_a_braking_plan_adds_at_most_half_the_limit() {
+    let hz = 1000u32;
+    let (v, a) = (V_MAX, A_MAX);
+    // The trapezoid: 0.25 s up, 0.75 s at speed, 0.25 s down.
+    let (t1, t2, tf) = (0.25, 1.0, 1.25);
+    let p = |t: f64| {
+        let t = t.clamp(0.0, tf);
+        -90.0
+            + if t < t1 {
+                0.5 * a * t * t
+            } else if t < t2 {
+                0.5 * a * t1 * t1 + v * (t - t1)
+            } else {
+                let d = tf - t;
+                180.0 - 0.5 * a * d * d
+            }
+    };
+    let piece = hz / 20;
+    let n = (tf * f64::from(hz)) as u32 / piece;
+    let (mut worst_straight, mut worst_braking) = (0.0f64, 0.0f64);
+    for dry in 4..n {
+        let mut rig = Rig::<F32Engine>::new(&F32, hz);
+        let at = |k: u32| p(f64::from(k * piece) / f64::from(hz));
+        for k in 0..dry {
+            rig.send(
+                &F32,
+                k as u16 + 1,
+                (k * piece, piece),
+                Shape::Linear,
+                (at(k), at(k + 1)),
+            );
+        }
+        rig.run(&F32, dry * piece + hz);
+        let x: StdVec<f64> = rig.trace.iter().map(|t| t.1).collect();
+        let h = f64::from(hz) / f64::from(piece);
+        let s = piece as usize;
+        let start = (dry as usize).saturating_sub(10) * s;
+        let mut worst = 0.0f64;
+        for k in start..x.len() - 2 * s {
+            let acc = (x[k + 2 * s] - 2.0 * x[k + s] + x[k]) * h * h;
+            worst = worst.max(acc.abs());
+        }
+        let braking = f64::from(dry * piece) / f64::from(hz) > t2 - 0.3;
+        if braking {
+            worst_braking = worst_braking.max(worst);
+        } else {
+            worst_straight = worst_straight.max(worst);
+        }
+    }
+    std::eprintln!(
+        "worst |acc| over one piece: {worst_straight:.1} on the straight, {worst_braking:.1} near the plan's braking (limit {a})"
+    );
+    assert!(worst_straight <= a * 1.02, "{worst_straight}");
+    assert!(worst_braking <= a * 1.5, "{worst_braking}");
+}

@@ -20,7 +20,11 @@
 //!   clock gets there, the executor slows it to rest along a smoothstep
 //!   of [`Executor::ramp_len`] ticks, `max(1.5·v/a, √(6·v/j))` from the
 //!   limits in each output's `Configure`, which keeps an output moving at
-//!   up to `v` within `a` and `j`; it waits there
+//!   up to `v` within `a` and `j` on a straight line (a path's pieces at
+//!   constant speed); where the plan itself accelerates, the two add, and
+//!   a slowing during the plan's own braking at its limit reaches up to
+//!   1.41 times the limit (measured on a trapezoid cut into 50 ms pieces:
+//!   a change of pace alone cannot take that back); it waits there
 //!   ([`Status::STARVED`](crate::proto::link::Status::STARVED)) and speeds
 //!   up again along the same ramp once the queue is long enough to slow
 //!   down again. A segment taken meanwhile is reported like a late one, so
