@@ -433,11 +433,12 @@ fn the_ramp_follows_the_limits() {
 /// moment, by second differences over one piece (the scale at which a
 /// piecewise-linear plan has an acceleration), is measured and bounded
 /// here: within the limit on the plan's straight stretch; where the plan
-/// itself brakes, 1016°/s² against 720 (1.41 times) measured, bounded at
-/// 1.5 times. A known limit of slowing the clock alone (issue 25 stays
-/// open on it; the module's docs say so).
+/// itself brakes, 1016°/s² against 720 (1.41 times) measured, and 857
+/// (1.19 times) where it speeds up again during the plan's own speeding
+/// up; bounded at 1.5 times. A known limit of changing the clock's pace
+/// alone (issue 25 stays open on it; the module's docs say so).
 #[test]
-fn an_underrun_on_a_braking_plan_adds_at_most_half_the_limit() {
+fn an_underrun_on_a_plan_at_its_limits_adds_at_most_half_the_limit() {
     let hz = 1000u32;
     let (v, a) = (V_MAX, A_MAX);
     // The trapezoid: 0.25 s up, 0.75 s at speed, 0.25 s down.
@@ -457,6 +458,7 @@ fn an_underrun_on_a_braking_plan_adds_at_most_half_the_limit() {
     let piece = hz / 20;
     let n = (tf * f64::from(hz)) as u32 / piece;
     let (mut worst_straight, mut worst_braking) = (0.0f64, 0.0f64);
+    let mut worst_resume = (0.0f64, 0);
     for dry in 4..n {
         let mut rig = Rig::<F32Engine>::new(&F32, hz);
         let at = |k: u32| p(f64::from(k * piece) / f64::from(hz));
@@ -485,10 +487,35 @@ fn an_underrun_on_a_braking_plan_adds_at_most_half_the_limit() {
         } else {
             worst_straight = worst_straight.max(worst);
         }
+        // The rest comes: the speeding up again, to the line's last piece
+        // (whose own dead stop at 90° is the plan's).
+        let resumed = x.len();
+        for k in dry..n {
+            rig.send(
+                &F32,
+                k as u16 + 1,
+                (k * piece, piece),
+                Shape::Linear,
+                (at(k), at(k + 1)),
+            );
+        }
+        rig.send(&F32, 999, (n * piece, 1), Shape::Dwell, (at(n), at(n)));
+        rig.run(&F32, 2 * hz);
+        let x: StdVec<f64> = rig.trace.iter().map(|t| t.1).collect();
+        let end = x.iter().position(|&p| p >= at(n) - 1e-3).unwrap();
+        for k in resumed.saturating_sub(2 * s)..end.saturating_sub(3 * s) {
+            let acc = (x[k + 2 * s] - 2.0 * x[k + s] + x[k]) * h * h;
+            if acc.abs() > worst_resume.0 {
+                worst_resume = (acc.abs(), dry);
+            }
+        }
     }
     std::eprintln!(
-        "worst |acc| over one piece: {worst_straight:.1} on the straight, {worst_braking:.1} near the plan's braking (limit {a})"
+        "worst |acc| over one piece: {worst_straight:.1} on the straight, {worst_braking:.1} near the plan's braking, {:.1} speeding up again (dry after piece {}) (limit {a})",
+        worst_resume.0,
+        worst_resume.1
     );
     assert!(worst_straight <= a * 1.02, "{worst_straight}");
     assert!(worst_braking <= a * 1.5, "{worst_braking}");
+    assert!(worst_resume.0 <= a * 1.5, "{worst_resume:?}");
 }

@@ -23,8 +23,10 @@
 //!   up to `v` within `a` and `j` on a straight line (a path's pieces at
 //!   constant speed); where the plan itself accelerates, the two add, and
 //!   a slowing during the plan's own braking at its limit reaches up to
-//!   1.41 times the limit (measured on a trapezoid cut into 50 ms pieces:
-//!   a change of pace alone cannot take that back); it waits there
+//!   1.41 times the limit, and speeding up again during the plan's own
+//!   speeding up 1.19 times (measured on a trapezoid at its limits cut
+//!   into 50 ms pieces: a change of pace alone cannot take that back);
+//!   it waits there
 //!   ([`Status::STARVED`](crate::proto::link::Status::STARVED)) and speeds
 //!   up again along the same ramp once the queue is long enough to slow
 //!   down again. A segment taken meanwhile is reported like a late one, so
