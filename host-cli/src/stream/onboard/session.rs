@@ -21,8 +21,12 @@ pub(super) const WINDOW: usize = 12;
 const MIN_RTO: f64 = 0.025;
 const MAX_RTO: f64 = 1.0;
 /// The longest the tool stays silent towards an MCU once it has a
-/// deadline ([`Session::keepalive`]): a fifth of the default 500 ms.
-const KEEPALIVE: Duration = Duration::from_millis(100);
+/// deadline ([`Session::keepalive`]). A 300 ms stall of the line leaves
+/// 200 ms of the default 500 for a block to get through whole: at 1 % of
+/// the bytes flipped, dropped and doubled each way, two 100 ms keepalives
+/// both lost cost a run in 60 (measured); eight 5-byte blocks cannot all
+/// be lost but one in millions. 200 bytes a second each way.
+const KEEPALIVE: Duration = Duration::from_millis(25);
 /// Silence after which the MCU is taken for gone.
 pub(super) const GONE_S: f64 = 1.0;
 /// Time without an ack that advances, blocks waiting, after which the
@@ -261,13 +265,13 @@ impl Session {
             }
             // The MCU acts on this tool's silence after its deadline
             // (`Guard`): however full the window and however backed off
-            // the timer, a short block goes out every `KEEPALIVE`. A
-            // status query, answered like any: taken in order, it is heard;
-            // out of order (a block before it lost), its nak brings the
-            // copies sooner.
+            // the timer, a short block goes out every `KEEPALIVE`: an
+            // empty one, the shortest there is, taken and acked like any
+            // (in order, it is heard; out of order, a block before it
+            // lost, its nak brings the copies sooner).
             if self.keepalive && self.last_sent.elapsed() > KEEPALIVE {
                 if self.send_seq - self.acked < u64::from(SEQ_MASK) {
-                    self.send_now(&[Message::GetStatus])?;
+                    self.send_now(&[])?;
                 } else {
                     // No sequence number left: the shortest block in
                     // flight once more (a repeat is heard too).
