@@ -79,6 +79,10 @@ pub(super) struct Session {
     /// Keep the MCU hearing from the tool ([`KEEPALIVE`]): set once its
     /// `Guard` is sent.
     pub(super) keepalive: bool,
+    /// What ends the stream once a status says the MCU lost this tool
+    /// (`Status::LOST`), and whether one has.
+    pub(super) on_lost: Option<String>,
+    lost_seen: bool,
     /// When an ack last advanced, or blocks began to wait for one.
     progress: Instant,
 }
@@ -111,6 +115,8 @@ impl Session {
             byte_time: Duration::from_secs_f64(10.0 / f64::from(baud)),
             last_sent: now,
             keepalive: false,
+            on_lost: None,
+            lost_seen: false,
             progress: now,
         }
     }
@@ -278,6 +284,13 @@ impl Session {
                     self.resend_shortest()?;
                 }
             }
+            // The MCU gave up on this tool: nothing sent now is taken
+            // for the plan, and a caller waiting for room must not wait.
+            if self.lost_seen
+                && let Some(why) = &self.on_lost
+            {
+                return Err(anyhow!("{why}"));
+            }
             // The oldest block's timer.
             if let Some(p) = self.pending.front()
                 && p.sent.elapsed().as_secs_f64() > self.rto
@@ -374,6 +387,11 @@ impl Session {
             self.log("received", seq, &b.payload)?;
         }
         for m in link::messages(&b.payload).flatten() {
+            if let Message::Status(st) = &m
+                && st.flags & link::Status::LOST != 0
+            {
+                self.lost_seen = true;
+            }
             self.inbox.push_back((self.acked, m));
         }
         Ok(())

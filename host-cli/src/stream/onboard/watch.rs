@@ -108,6 +108,11 @@ pub(super) fn watch<E: Engine + Clone>(
     let deadline_ms = opts.deadline_ms.unwrap_or(Guard::DEFAULT_MS);
     s.send(&[Message::Guard(Guard { deadline_ms, safe })])?;
     s.keepalive = deadline_ms > 0;
+    let lost = format!(
+        "the MCU heard nothing from this tool for over {deadline_ms} ms (--deadline) and brought the motion to rest, then to its safe state ({}); the stream ends here",
+        format!("{:?}", opts.on_stop).to_lowercase()
+    );
+    s.on_lost = Some(lost.clone());
     // The clock, from a few round trips.
     let mut clock = Clock {
         samples: VecDeque::new(),
@@ -316,10 +321,7 @@ pub(super) fn watch<E: Engine + Clone>(
                         && mirror.ex.status().flags & Status::STOPPED == 0
                         && next > 0;
                     if st.flags & Status::LOST != 0 || stopped_alone {
-                        return Err(anyhow!(
-                            "the MCU heard nothing from this tool for over {deadline_ms} ms (--deadline) and brought the motion to rest, then to its safe state ({}); the stream ends here",
-                            format!("{:?}", opts.on_stop).to_lowercase()
-                        ));
+                        return Err(anyhow!("{lost}"));
                     }
                     if good && mirror.check(&st) {
                         s.report.matched = st.executed;
