@@ -5,6 +5,10 @@
 //! against the straight line or sine it must follow, read at the motion
 //! clock the executor reports (nothing skipped), and against the axis's
 //! velocity, acceleration and jerk limits by differences over a stride.
+//!
+//! Compiled only for `cargo test` (`#[cfg(test)] mod line_tests;`, as
+//! `tests.rs`), where the crate links `std` and may unwrap; the library
+//! itself stays `no_std` and panic-free.
 
 use super::*;
 use crate::proto::link::{Guard, Message, OnStop, OutputConfig, Segment, Shape, Status, Target};

@@ -15,6 +15,23 @@ pub fn servos() -> Option<[PwmServo<RecordingPwm>; OUTPUTS]> {
     Some(core::array::from_fn(|_| servo.clone()))
 }
 
+/// Output `o` calibrated −90..90 onto 1000..2000 µs, home 0, with
+/// `[max_velocity, max_acceleration, max_jerk]` words (0: none).
+fn configure(o: u8, deg: &impl Fn(i32) -> u32, [v, a, j]: [u32; 3]) -> Message {
+    Message::Configure(OutputConfig {
+        output: o,
+        user_min: deg(-90),
+        user_max: deg(90),
+        out_min: 1000,
+        out_max: 2000,
+        offset: 0,
+        home: deg(0),
+        max_velocity: v,
+        max_acceleration: a,
+        max_jerk: j,
+    })
+}
+
 /// An executor at `hz` with all six outputs calibrated (−90..90 onto
 /// 1000..2000 µs) and one half-sine-acceleration segment moving all six,
 /// started: what one tick of a busy MCU costs. `deg` writes whole degrees
@@ -30,19 +47,7 @@ pub fn busy<E: Engine, const Q: usize>(
     let mut ignore = |_m: Message| {};
     let mut targets = servoease::heapless::Vec::new();
     for o in 0..OUTPUTS as u8 {
-        let cfg = OutputConfig {
-            output: o,
-            user_min: deg(-90),
-            user_max: deg(90),
-            out_min: 1000,
-            out_max: 2000,
-            offset: 0,
-            home: deg(0),
-            max_velocity: 0,
-            max_acceleration: 0,
-            max_jerk: 0,
-        };
-        ex.handle(&Message::Configure(cfg), &mut ignore);
+        ex.handle(&configure(o, &deg, [0; 3]), &mut ignore);
         let _ = targets.push(Target {
             output: o,
             from: deg(-80 + i32::from(o)),
@@ -78,19 +83,8 @@ pub fn coasting<E: Engine, const Q: usize>(
     let mut ignore = |_m: Message| {};
     let mut targets = servoease::heapless::Vec::new();
     for o in 0..OUTPUTS as u8 {
-        let cfg = OutputConfig {
-            output: o,
-            user_min: deg(-90),
-            user_max: deg(90),
-            out_min: 1000,
-            out_max: 2000,
-            offset: 0,
-            home: deg(0),
-            max_velocity: deg(180),
-            max_acceleration: deg(720),
-            max_jerk: deg(7200),
-        };
-        ex.handle(&Message::Configure(cfg), &mut ignore);
+        let limits = [deg(180), deg(720), deg(7200)];
+        ex.handle(&configure(o, &deg, limits), &mut ignore);
         let from = deg(-80 + i32::from(o));
         let _ = targets.push(Target {
             output: o,

@@ -73,10 +73,7 @@ pub(super) fn segments(
                 })
                 .map_err(|_| anyhow!("more than {} axes on the link", link::MAX_OUTPUTS))?;
         }
-        id = id.wrapping_add(1);
-        if id == Status::IDLE {
-            id = 1;
-        }
+        id = next_id(id);
         out.push(Segment {
             id,
             start,
@@ -92,19 +89,36 @@ pub(super) fn segments(
         && last.shape == Shape::Linear
         && last.targets.iter().any(|t| t.from != t.to)
     {
-        let mut end = last.clone();
-        end.id = if id.wrapping_add(1) == Status::IDLE {
-            1
-        } else {
-            id.wrapping_add(1)
-        };
-        end.start = last.start + last.duration;
-        end.duration = 1;
-        end.shape = Shape::Dwell;
-        for t in &mut end.targets {
-            t.from = t.to;
-        }
+        let end = dwell(last, next_id(id), (last.start + last.duration, 1), false);
         out.push(end);
     }
     Ok(out)
+}
+
+/// The segment id after `id` (never [`Status::IDLE`], never 0).
+fn next_id(id: u16) -> u16 {
+    match id.wrapping_add(1) {
+        Status::IDLE | 0 => 1,
+        n => n,
+    }
+}
+
+/// A dwell of `g`'s outputs over `(start, duration)`: where `g` starts
+/// (`at_start`) or where it ends.
+pub(super) fn dwell(
+    g: &Segment,
+    id: u16,
+    (start, duration): (u32, u32),
+    at_start: bool,
+) -> Segment {
+    let mut d = g.clone();
+    (d.id, d.start, d.duration, d.shape) = (id, start, duration, Shape::Dwell);
+    for t in &mut d.targets {
+        if at_start {
+            t.to = t.from;
+        } else {
+            t.from = t.to;
+        }
+    }
+    d
 }

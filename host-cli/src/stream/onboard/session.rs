@@ -210,10 +210,7 @@ impl Session {
             .collect();
         let mut left = Vec::with_capacity(blocks.len());
         for (seq, bytes) in blocks {
-            self.write(&bytes)?;
-            self.log("sent again", seq, &bytes)?;
-            self.report.retransmits += 1;
-            left.push(self.on_the_line(bytes.len()));
+            left.push(self.send_again(seq, &bytes)?);
         }
         for (p, at) in self.pending.iter_mut().zip(left) {
             p.sent = at;
@@ -230,11 +227,16 @@ impl Session {
         };
         p.again = true;
         let (seq, bytes) = (p.seq, p.bytes.clone());
-        self.write(&bytes)?;
-        self.log("sent again", seq, &bytes)?;
+        self.send_again(seq, &bytes).map(|_| ())
+    }
+
+    /// Writes a copy of block `seq`, logged and counted; returns when it
+    /// will have left.
+    fn send_again(&mut self, seq: u64, bytes: &[u8]) -> Result<Instant> {
+        self.write(bytes)?;
+        self.log("sent again", seq, bytes)?;
         self.report.retransmits += 1;
-        self.on_the_line(bytes.len());
-        Ok(())
+        Ok(self.on_the_line(bytes.len()))
     }
 
     /// Reads for up to `wait`, handling acks; messages go to the inbox.

@@ -5,7 +5,7 @@
 use super::clock::Clock;
 use super::mirror::{Mirror, Trace};
 use super::report::OnboardReport;
-use super::segments::{segments, word};
+use super::segments::{dwell, segments, word};
 use super::session::{Session, WINDOW};
 use crate::motion::Motion;
 use crate::plan::LinkPiece;
@@ -159,12 +159,7 @@ pub(super) fn watch<E: Engine + Clone>(
     let base = lead_start + (LEAD_S * hz).round() as u32;
     let mut segs = segments(pieces, channels, base, hz, id.numeric)?;
     if let Some(first) = segs.first() {
-        let mut lead = first.clone();
-        (lead.id, lead.start, lead.duration) = (LEAD_ID, lead_start, base - lead_start);
-        lead.shape = link::Shape::Dwell;
-        for t in &mut lead.targets {
-            t.to = t.from;
-        }
+        let lead = dwell(first, LEAD_ID, (lead_start, base - lead_start), true);
         segs.insert(0, lead);
     }
     s.report.segments = segs.len();
