@@ -48,6 +48,10 @@ pub trait Engine {
     /// A positive word (a limit) in 1/65536ths, at most 32767 whole;
     /// `None` for zero, a negative number or, in `f32`, not a number.
     fn q16(w: u32) -> Option<u64>;
+
+    /// A position word in 1/65536ths, signed (the executor's speed
+    /// bounds and distances: integers, the same on the MCU and the host).
+    fn q16_position(w: u32) -> i64;
 }
 
 /// The closed-form eases a segment's shape names, in float.
@@ -178,6 +182,11 @@ impl Engine for F32Engine {
         let q = (x.clamp(0.0, 32767.0) * 65536.0) as u64;
         (q > 0).then_some(q)
     }
+
+    fn q16_position(w: u32) -> i64 {
+        // NaN casts to 0, and a huge value saturates.
+        (f32::from_bits(w) * 65536.0) as i64
+    }
 }
 
 /// The fixed-point path (a Cortex-M0, feature `fixed`): position words
@@ -264,5 +273,9 @@ impl Engine for FixedEngine {
     fn q16(w: u32) -> Option<u64> {
         let bits = w as i32;
         (bits > 0).then_some(bits as u64)
+    }
+
+    fn q16_position(w: u32) -> i64 {
+        i64::from(w as i32)
     }
 }

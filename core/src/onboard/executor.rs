@@ -21,8 +21,10 @@ pub(super) struct Queued<E: Engine> {
     pub(super) outputs: Vec<u8, MAX_OUTPUTS>,
     pub(super) plan: E::Plan,
     pub(super) end: [u32; MAX_OUTPUTS],
-    /// It ends moving (a linear piece): a queue that ends with it must not
-    /// run dry at full pace.
+    /// A linear piece (its outputs move at constant speed).
+    pub(super) linear: bool,
+    /// It ends moving (a linear piece that moves): a queue that ends with
+    /// it must not run dry at full pace.
     pub(super) coasts: bool,
 }
 
@@ -43,6 +45,9 @@ pub(super) struct Output<E: Engine> {
     /// Ticks a change of pace from full speed to rest takes within its
     /// limits ([`ramp_ticks`]; 0: none given).
     pub(super) ramp: u32,
+    /// Its greatest speed ([`OutputConfig::max_velocity`]) in the units
+    /// of [`Glide`]; [`FREE`] if none given.
+    pub(super) vmax: u64,
 }
 
 /// ⌊√n⌋, digit by digit: a few instructions a bit and no table (core's
@@ -65,10 +70,81 @@ pub(super) fn isqrt(n: u64) -> u64 {
     root
 }
 
-/// [`Executor::reach`] over a ramp of `len` ticks.
-fn reach(s: u32, len: u32) -> u64 {
-    let (s, len) = (u64::from(s), u64::from(len));
-    s * len.saturating_sub(1) / 2 + s + 4 * len + 65536
+/// `S(k/ticks)` in 1/65536ths, `S(x) = 3x² − 2x³`, in integers (the
+/// same on every MCU and host).
+fn smooth(k: u32, ticks: u32) -> u64 {
+    let x = (u64::from(k.min(ticks)) << 16) / u64::from(ticks.max(1));
+    (x * x * (3 * 65536 - 2 * x)) >> 32
+}
+
+/// No bound on an output's speed ([`Glide`]).
+pub(super) const FREE: u64 = u64::MAX;
+
+/// How far apart two position words are, in 1/65536ths.
+fn distance<E: Engine>(a: u32, b: u32) -> u64 {
+    E::q16_position(a).abs_diff(E::q16_position(b))
+}
+
+/// An output's speed, in 1/2²⁴ of its unit a tick, along `len` (in
+/// 1/65536ths) over `ticks`.
+fn speed(len: u64, ticks: u32) -> u64 {
+    len.saturating_mul(256) / u64::from(ticks.max(1))
+}
+
+/// `a·b/65536`, saturating.
+fn scale(a: u64, b: u64) -> u64 {
+    a.saturating_mul(b) >> 16
+}
+
+/// The MCU's own change of speed: an underrun's slowing to rest, a lost
+/// host's, a speeding up again. Each output's speed (1/2²⁴ of its unit a
+/// tick) is bounded by a smoothstep from `from` to `to` over `len` ticks
+/// ([`FREE`]: not bounded), and on a linear segment the pace is the
+/// greatest at which no moving output exceeds its bound: each output's
+/// own speed, not the pace, follows the smoothstep, so that the plan's own
+/// changes of speed from piece to piece do not add to it. Where no output
+/// moves at constant speed (other shapes start and end at rest, a gap, a
+/// piece that moves nothing) the pace itself follows the smoothstep, from
+/// `pace` to rest or to the host's pace.
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub(super) struct Glide<const O: usize> {
+    pub(super) k: u32,
+    pub(super) len: u32,
+    pub(super) from: [u64; O],
+    pub(super) to: [u64; O],
+    pub(super) pace: u32,
+    /// Speeding up (to the host's pace), not slowing to rest.
+    pub(super) up: bool,
+}
+
+impl<const O: usize> Glide<O> {
+    fn done(&self) -> bool {
+        self.k >= self.len
+    }
+
+    /// Output `o`'s bound now.
+    fn bound(&self, o: usize) -> u64 {
+        let (Some(&a), Some(&b)) = (self.from.get(o), self.to.get(o)) else {
+            return FREE;
+        };
+        if a == FREE || b == FREE {
+            return FREE;
+        }
+        let x = smooth(self.k, self.len);
+        if b >= a {
+            a + scale(b - a, x)
+        } else {
+            a - scale(a - b, x)
+        }
+    }
+
+    /// The pace alone along the smoothstep, to rest or to `base`.
+    fn pace(&self, base: u32) -> u64 {
+        let (p, x) = (i64::from(self.pace), smooth(self.k, self.len) as i64);
+        let to = if self.up { i64::from(base) } else { 0 };
+        (p + (((to - p) * x) >> 16)).max(0) as u64
+    }
 }
 
 /// What the motion clock lost to the line, tick by tick
@@ -122,12 +198,16 @@ impl PaceRamp {
     /// The pace after `k` of its ticks: `from + (to − from)·S(k/ticks)`,
     /// `S(x) = 3x² − 2x³`, in integers (the same on every MCU and host).
     fn pace(&self) -> u32 {
-        let x = (u64::from(self.k.min(self.ticks)) << 16) / u64::from(self.ticks.max(1));
-        // S in 1/65536ths: x²·(3·65536 − 2x) / 65536².
-        let s = (x * x * (3 * 65536 - 2 * x)) >> 32;
+        let s = smooth(self.k, self.ticks);
         let (from, to) = (i64::from(self.from), i64::from(self.to));
         (from + (((to - from) * s as i64) >> 16)) as u32
     }
+}
+
+/// [`Executor::zone`] for a slowing of `len` ticks: those, and a few
+/// more for the integer steps.
+fn zone(len: u32) -> u64 {
+    (u64::from(len) + 8) << 16
 }
 
 /// How long a move home takes on [`OnStop::Home`]: one second.
@@ -142,9 +222,12 @@ pub struct Executor<E: Engine, const Q: usize, const O: usize> {
     pub(super) now: u32,
     /// The motion clock's fraction of a tick, in 1/65536ths.
     pub(super) frac: u32,
-    /// Its pace, in 1/65536ths of full speed, and a change under way.
+    /// Its pace, in 1/65536ths of full speed: the host's (`base`, and its
+    /// change under way), or less while the MCU changes speed by itself.
     pub(super) pace: u32,
+    pub(super) base: u32,
     pub(super) ramp: Option<PaceRamp>,
+    pub(super) glide: Option<Glide<O>>,
     /// The host's change of pace, until its tick comes.
     pub(super) pending: Option<Pace>,
     /// Every tick counted ([`Message::Clock`]).
@@ -160,9 +243,14 @@ pub struct Executor<E: Engine, const Q: usize, const O: usize> {
     pub(super) duties: [u16; O],
     /// The last message taken late ([`Status::late`]).
     pub(super) late: Option<LateTake>,
-    /// The pace the host last asked for ([`Message::Pace`]): where a
-    /// resumption after an underrun goes.
-    pub(super) target: u32,
+    /// The front segment's speed per output (linear only; [`Glide`]'s
+    /// units), and whether it is the present front's.
+    pub(super) speeds: [u64; O],
+    pub(super) speeds_known: bool,
+    /// Per output, over the queue after its front: its path along linear
+    /// segments (1/65536ths), and whether the last segment moves it.
+    pub(super) tail: [u64; O],
+    pub(super) ends_moving: [bool; O],
     /// Slowing to rest, or at rest, for want of segments.
     pub(super) starved: bool,
     /// Slowing to rest for want of the host, then the safe state.
@@ -175,10 +263,11 @@ pub struct Executor<E: Engine, const Q: usize, const O: usize> {
     pub(super) heard: u32,
     pub(super) armed: bool,
     pub(super) shifts: Shifts,
-    /// [`Executor::ramp_len`], and how far the motion clock moves in a
-    /// slowing from full speed ([`Executor::reach`]).
+    /// [`Executor::ramp_len`], and the queue's length (1/65536 ticks)
+    /// beyond which no slowing need start yet, whatever the speeds: a
+    /// slowing moves the clock by at most its length.
     pub(super) brake: u32,
-    pub(super) reach_full: u64,
+    pub(super) zone: u64,
 }
 
 impl<E: Engine, const Q: usize, const O: usize> Executor<E, Q, O> {
@@ -194,7 +283,9 @@ impl<E: Engine, const Q: usize, const O: usize> Executor<E, Q, O> {
             now: 0,
             frac: 0,
             pace: Pace::FULL,
+            base: Pace::FULL,
             ramp: None,
+            glide: None,
             pending: None,
             wall: 0,
             queue: Deque::new(),
@@ -203,6 +294,7 @@ impl<E: Engine, const Q: usize, const O: usize> Executor<E, Q, O> {
                 home: 0,
                 pos: None,
                 ramp: 0,
+                vmax: FREE,
             }),
             held: false,
             stopped: false,
@@ -212,7 +304,10 @@ impl<E: Engine, const Q: usize, const O: usize> Executor<E, Q, O> {
             active: Status::IDLE,
             duties: [0; O],
             late: None,
-            target: Pace::FULL,
+            speeds: [0; O],
+            speeds_known: false,
+            tail: [0; O],
+            ends_moving: [false; O],
             starved: false,
             lost: false,
             deadline: 0,
@@ -221,7 +316,7 @@ impl<E: Engine, const Q: usize, const O: usize> Executor<E, Q, O> {
             armed: false,
             shifts: Shifts::default(),
             brake,
-            reach_full: reach(Pace::FULL, brake),
+            zone: zone(brake),
         }
     }
 
@@ -238,8 +333,8 @@ impl<E: Engine, const Q: usize, const O: usize> Executor<E, Q, O> {
         self.brake
     }
 
-    /// [`Executor::ramp_len`] from the outputs, and the reach of a slowing
-    /// from full speed: kept, so that a tick checks one number.
+    /// [`Executor::ramp_len`] from the outputs, and the zone it makes:
+    /// kept, so that a tick checks one number.
     fn configured(&mut self) {
         let need = self
             .outputs
@@ -250,7 +345,7 @@ impl<E: Engine, const Q: usize, const O: usize> Executor<E, Q, O> {
             .unwrap_or(0);
         let len = if need == 0 { self.tick_hz / 4 } else { need };
         self.brake = len.clamp(1, u32::from(u16::MAX));
-        self.reach_full = self.reach(Pace::FULL);
+        self.zone = zone(self.brake);
     }
 
     /// The host was heard from (a good block arrived): the guard's
@@ -301,30 +396,35 @@ impl<E: Engine, const Q: usize, const O: usize> Executor<E, Q, O> {
     /// The motion clock one tick on, at its pace (which a change under way
     /// moves first).
     fn advance(&mut self) {
-        // The host's change starts at its wall-clock tick, from the pace
-        // then (unless the MCU is slowing by itself: it goes there after).
+        // The host's change starts at its wall-clock tick, from its pace
+        // then (the MCU's own change of speed bounds it).
         if let Some(p) = self.pending.filter(|p| self.wall >= p.at) {
             self.pending = None;
-            self.target = p.to;
-            if !self.starved && !self.lost {
-                self.ramp = Some(PaceRamp {
-                    at: p.at,
-                    ticks: u32::from(p.ticks),
-                    from: self.pace,
-                    to: p.to,
-                    k: 0,
-                });
-            }
+            self.ramp = Some(PaceRamp {
+                at: p.at,
+                ticks: u32::from(p.ticks),
+                from: self.base,
+                to: p.to,
+                k: 0,
+            });
         }
         if let Some(r) = self.ramp.as_mut()
             && self.wall >= r.at
         {
             r.k += 1;
-            self.pace = r.pace();
+            self.base = r.pace();
             if r.k >= r.ticks {
                 self.ramp = None;
             }
         }
+        let up_done = self.glide.as_mut().is_some_and(|g| {
+            g.k = (g.k + 1).min(g.len);
+            g.up && g.done()
+        });
+        if up_done {
+            self.sped_up();
+        }
+        self.pace = self.glided();
         let step = self.frac + self.pace;
         self.now = self.now.wrapping_add(step >> 16);
         self.frac = step & 0xFFFF;
@@ -381,6 +481,7 @@ impl<E: Engine, const Q: usize, const O: usize> Executor<E, Q, O> {
                         o.cal = Some(cal);
                         o.home = c.home;
                         o.ramp = ramp_ticks::<E>(c, self.tick_hz);
+                        o.vmax = E::q16(c.max_velocity).map_or(FREE, |v| speed(v, self.tick_hz));
                         // Driven to its home from the next tick rather
                         // than left limp until the first segment; one
                         // already driven stays where it is.
@@ -407,10 +508,16 @@ impl<E: Engine, const Q: usize, const O: usize> Executor<E, Q, O> {
                     self.shifts.late = self.shifts.late.saturating_add(self.now - s.start);
                     self.now = s.start;
                     self.frac = 0;
-                    if s.shape == Shape::Linear && !self.lost {
-                        // It starts moving: from rest, along a ramp.
-                        self.pace = 0;
-                        self.pace_to(self.target);
+                    if !self.lost {
+                        self.starved = false;
+                        self.glide = None;
+                        if s.shape == Shape::Linear {
+                            // It starts moving: from rest, each output
+                            // along a smoothstep. (Every other shape
+                            // starts at rest.)
+                            self.pace = 0;
+                            self.speed_up();
+                        }
                     }
                     self.took_late(s.id);
                     reply(fault(FaultCode::LateSegment, s.id, self.wall));
@@ -419,7 +526,7 @@ impl<E: Engine, const Q: usize, const O: usize> Executor<E, Q, O> {
                     // hears it as it hears a late one.
                     if self.can_resume() {
                         self.starved = false;
-                        self.pace_to(self.target);
+                        self.speed_up();
                     }
                     self.took_late(s.id);
                     reply(fault(FaultCode::LateSegment, s.id, self.wall));
@@ -492,17 +599,27 @@ impl<E: Engine, const Q: usize, const O: usize> Executor<E, Q, O> {
             outputs: s.targets.iter().map(|t| t.output).collect(),
             plan,
             end,
+            linear: s.shape == Shape::Linear,
             coasts: s.shape == Shape::Linear && s.targets.iter().any(|t| t.from != t.to),
         };
         self.stopped = false;
-        self.queue.push_back(q).map_err(|_| FaultCode::QueueFull)
+        if self.queue.is_empty() {
+            self.speeds_known = false;
+        }
+        self.queue.push_back(q).map_err(|_| FaultCode::QueueFull)?;
+        self.scan();
+        Ok(())
     }
 
     fn stop(&mut self, action: OnStop) {
         self.queue.clear();
+        self.speeds_known = false;
+        self.tail = [0; O];
+        self.ends_moving = [false; O];
         self.held = false;
         self.pace = Pace::FULL;
-        self.target = Pace::FULL;
+        self.base = Pace::FULL;
+        self.glide = None;
         self.ramp = None;
         self.pending = None;
         self.frac = 0;
@@ -556,6 +673,7 @@ impl<E: Engine, const Q: usize, const O: usize> Executor<E, Q, O> {
     ) -> Result<[u16; O], P::Error> {
         let now = self.now;
         // Segments that have ended leave their end positions.
+        let mut popped = false;
         while let Some(q) = self.queue.front() {
             if now < q.end_tick() {
                 break;
@@ -567,6 +685,11 @@ impl<E: Engine, const Q: usize, const O: usize> Executor<E, Q, O> {
             }
             self.started = true;
             self.queue.pop_front();
+            popped = true;
+        }
+        if popped {
+            self.speeds_known = false;
+            self.scan();
         }
         self.active = Status::IDLE;
         if let Some(q) = self.queue.front()
@@ -607,14 +730,222 @@ impl<E: Engine, const Q: usize, const O: usize> Executor<E, Q, O> {
         Ok(duties)
     }
 
-    /// A change of pace from now to `to` over [`Executor::ramp_len`].
-    fn pace_to(&mut self, to: u32) {
-        self.ramp = Some(PaceRamp {
-            at: self.wall,
-            ticks: self.brake,
-            from: self.pace,
-            to,
+    /// Whether the front segment is a linear one under way (its outputs
+    /// move at [`Executor::speeds`] times the pace).
+    fn linear_front(&self) -> bool {
+        self.queue
+            .front()
+            .is_some_and(|q| q.linear && self.now >= q.start)
+    }
+
+    /// [`Executor::speeds`] of the present front, worked out once.
+    fn front_speeds(&mut self) {
+        if self.speeds_known {
+            return;
+        }
+        self.speeds = [0; O];
+        if let Some(q) = self.queue.front()
+            && q.linear
+        {
+            let start = E::positions(&q.plan, 0);
+            for ((&o, &a), &b) in q.outputs.iter().zip(&start).zip(&q.end) {
+                if let Some(v) = self.speeds.get_mut(usize::from(o)) {
+                    *v = speed(distance::<E>(a, b), q.duration);
+                }
+            }
+        }
+        self.speeds_known = true;
+    }
+
+    /// [`Executor::tail`] and [`Executor::ends_moving`] from the queue;
+    /// returns the greatest speed each output has in a linear segment of
+    /// it, the front's included.
+    fn scan(&mut self) -> [u64; O] {
+        self.front_speeds();
+        let mut last: [i64; O] = core::array::from_fn(|o| {
+            self.outputs
+                .get(o)
+                .and_then(|x| x.pos)
+                .map_or(0, E::q16_position)
+        });
+        let (mut tail, mut moving, mut fastest) = ([0u64; O], [false; O], self.speeds);
+        let n = self.queue.len();
+        for (k, q) in self.queue.iter().enumerate() {
+            for (&o, &e) in q.outputs.iter().zip(&q.end) {
+                let o = usize::from(o);
+                let (Some(l), Some(t), Some(m), Some(f)) = (
+                    last.get_mut(o),
+                    tail.get_mut(o),
+                    moving.get_mut(o),
+                    fastest.get_mut(o),
+                ) else {
+                    continue;
+                };
+                let e = E::q16_position(e);
+                let d = l.abs_diff(e);
+                if k > 0 && q.linear {
+                    *t = t.saturating_add(d);
+                    *f = (*f).max(speed(d, q.duration));
+                }
+                if k + 1 == n {
+                    *m = q.linear && d > 0;
+                }
+                *l = e;
+            }
+        }
+        self.tail = tail;
+        self.ends_moving = moving;
+        fastest
+    }
+
+    /// Output `o`'s path from where it is to the queue's end along linear
+    /// segments, in 1/65536ths (the other shapes' paths run at the
+    /// host's pace: a slowing covers none of them).
+    fn path_left(&self, o: usize) -> u64 {
+        let mut d = self.tail.get(o).copied().unwrap_or(0);
+        if let Some(q) = self.queue.front()
+            && q.linear
+            && let Some(p) = self.outputs.get(o).and_then(|x| x.pos)
+            && let Some(e) = q
+                .outputs
+                .iter()
+                .position(|&x| usize::from(x) == o)
+                .and_then(|i| q.end.get(i))
+        {
+            d = d.saturating_add(distance::<E>(p, *e));
+        }
+        d
+    }
+
+    /// How far an output at speed `w` goes, in 1/65536ths times 2⁸, as
+    /// it slows to rest over [`Executor::ramp_len`]: `w·(len − 1)/2` (the
+    /// steps are `w·(1 − S(k/len))`, k = 1…len, and `S(x) + S(1 − x) =
+    /// 1`), plus the tick before, what the integer steps can add and a
+    /// little, so that it stops short of where it must.
+    fn reach(&self, w: u64) -> u64 {
+        let t = u64::from(self.brake);
+        w.saturating_mul(t + 5) / 2 + (w.saturating_mul(t) >> 14) + (64 << 8)
+    }
+
+    /// Output `o`'s speed as a slowing would start now: its own on a
+    /// linear segment under way, else its bound, else its greatest.
+    fn speed_now(&self, o: usize) -> u64 {
+        let own = self.speeds.get(o).copied().unwrap_or(0);
+        if own > 0 && self.linear_front() {
+            return scale(own, u64::from(self.pace));
+        }
+        match self.glide.map_or(FREE, |g| g.bound(o)) {
+            FREE => self.outputs.get(o).map_or(FREE, |x| x.vmax),
+            b => b,
+        }
+    }
+
+    /// Output `o`'s speed a tick on, as far as the queue says: as now,
+    /// or, where the motion clock reaches the next segment by then and it
+    /// is linear, the faster of its speed there (at the pace now) and
+    /// now's. A slowing that starts a tick later starts from there.
+    fn speed_ahead(&self, o: usize) -> u64 {
+        let w = self.speed_now(o);
+        let (Some(front), Some(next)) = (self.queue.front(), self.queue.get(1)) else {
+            return w;
+        };
+        let clock = (u64::from(self.now) << 16) | u64::from(self.frac);
+        let crossing = clock + u64::from(self.pace) >= u64::from(front.end_tick()) << 16;
+        let slot = |q: &Queued<E>| {
+            q.outputs
+                .iter()
+                .position(|&x| usize::from(x) == o)
+                .and_then(|i| q.end.get(i))
+                .copied()
+        };
+        if w == FREE || !crossing || !next.linear {
+            return w;
+        }
+        let (Some(b), Some(a)) = (
+            slot(next),
+            slot(front).or(self.outputs.get(o).and_then(|x| x.pos)),
+        ) else {
+            return w;
+        };
+        let there = speed(distance::<E>(a, b), next.duration);
+        w.max(scale(there, u64::from(self.pace)))
+    }
+
+    /// The pace for this tick: the host's, or less along the glide.
+    fn glided(&mut self) -> u32 {
+        let Some(g) = self.glide else {
+            return self.base;
+        };
+        self.front_speeds();
+        let mut s = FREE;
+        if self.linear_front() {
+            for (o, &v) in self.speeds.iter().enumerate() {
+                let b = g.bound(o);
+                if v > 0 && b != FREE {
+                    s = s.min(b.saturating_mul(65536) / v);
+                }
+            }
+        }
+        if s == FREE {
+            s = g.pace(self.base);
+        }
+        s.min(u64::from(self.base)) as u32
+    }
+
+    /// Slowing to rest from every output's present speed.
+    fn slow_down(&mut self) {
+        self.front_speeds();
+        let from = core::array::from_fn(|o| self.speed_now(o));
+        self.glide = Some(Glide {
             k: 0,
+            len: self.brake,
+            from,
+            to: [0; O],
+            pace: self.pace,
+            up: false,
+        });
+    }
+
+    /// Speeding up to the host's pace: each output from its bound (rest
+    /// if none) to the greatest speed the queue gives it at that pace.
+    fn speed_up(&mut self) {
+        let fastest = self.scan();
+        let base = u64::from(self.base);
+        let from: [u64; O] = core::array::from_fn(|o| self.glide.map_or(0, |g| g.bound(o)));
+        let to = core::array::from_fn(|o| match (from.get(o), fastest.get(o)) {
+            (Some(&f), Some(&v)) if f != FREE => scale(v, base),
+            _ => FREE,
+        });
+        self.glide = Some(Glide {
+            k: 0,
+            len: self.brake,
+            from,
+            to,
+            pace: self.pace,
+            up: true,
+        });
+    }
+
+    /// A speeding up at its end: done, unless segments taken meanwhile
+    /// move an output faster than it went to; then on to those, from
+    /// there.
+    fn sped_up(&mut self) {
+        let Some(g) = self.glide else {
+            return;
+        };
+        let fastest = self.scan();
+        let base = u64::from(self.base);
+        let to: [u64; O] = core::array::from_fn(|o| match (g.to.get(o), fastest.get(o)) {
+            (Some(&t), Some(&v)) if t != FREE => t.max(scale(v, base)),
+            _ => FREE,
+        });
+        self.glide = (to != g.to).then_some(Glide {
+            k: 0,
+            len: self.brake,
+            from: g.to,
+            to,
+            pace: self.pace,
+            up: true,
         });
     }
 
@@ -628,37 +959,51 @@ impl<E: Engine, const Q: usize, const O: usize> Executor<E, Q, O> {
         end.saturating_sub((u64::from(self.now) << 16) | u64::from(self.frac))
     }
 
-    /// How far the motion clock moves, 1/65536ths of a tick, as its pace
-    /// goes from `s` to rest along [`Executor::ramp_len`]'s smoothstep:
-    /// `s·(len − 1)/2` (the steps are `s·(1 − S(k/len))`, k = 1…len, and
-    /// `S(x) + S(1 − x) = 1`), plus a step, what the integer steps can add
-    /// and a tick, so that it stops short of where it must.
-    fn reach(&self, s: u32) -> u64 {
-        reach(s, self.brake)
+    /// Whether some output the queue's last segment moves, slowing to
+    /// rest from its speed a tick on, would stop short of its end: then
+    /// the motion clock does too, and the slowing can wait a tick.
+    fn stops_short(&self) -> bool {
+        (0..O).any(|o| {
+            let w = self.speed_ahead(o);
+            self.ends_moving.get(o) == Some(&true)
+                && w != FREE
+                && self.path_left(o).saturating_mul(256) > self.reach(w)
+        })
     }
 
-    /// Whether a queue that ends moving is long enough to speed up from
-    /// the present pace to the asked-for one and slow back to rest.
-    fn can_resume(&self) -> bool {
+    /// Whether a queue that ends moving is long enough for some output it
+    /// moves at its end to speed up from its bound to the queue's
+    /// greatest speed and slow back to rest short of the end.
+    fn can_resume(&mut self) -> bool {
         if !self.queue.back().is_some_and(|q| q.coasts) {
             return true;
         }
-        let (from, to) = (u64::from(self.pace), u64::from(self.target));
-        let len = u64::from(self.brake);
-        // Speeding up moves the clock from·len + (to − from)·(len + 1)/2.
-        let up = from * len + to.saturating_sub(from) * (len + 1) / 2 + 4 * len;
-        self.queued_left() >= up + self.reach(self.target)
+        let fastest = self.scan();
+        let (base, t) = (u64::from(self.base), u64::from(self.brake));
+        (0..O).any(|o| {
+            let u = fastest.get(o).map_or(0, |&f| scale(f, base));
+            let from = match self.glide.map_or(0, |g| g.bound(o)) {
+                FREE => u,
+                b => b,
+            };
+            // Speeding up covers (from + u)·len/2 at most.
+            let up = from.saturating_add(u).saturating_mul(t + 1) / 2;
+            self.ends_moving.get(o) == Some(&true)
+                && self.path_left(o).saturating_mul(256) > up.saturating_add(self.reach(u))
+        })
     }
 
-    /// The MCU's own changes of pace, each tick: once the host has been
+    /// The MCU's own changes of speed, each tick: once the host has been
     /// silent past the guard's deadline with motion queued, a slowing to
     /// rest, then the safe state; and, when the queued motion ends moving
-    /// and would reach its end before a slowing to rest could finish, that
-    /// slowing (an underrun), so that it comes to rest within the limits
-    /// short of the end instead of stopping dead there.
+    /// and no output it moves at its end could slow to rest short of it
+    /// from a tick later, that slowing (an underrun), so that it comes to
+    /// rest within the limits short of the end instead of stopping dead
+    /// there.
     fn guard(&mut self) {
         if self.lost {
-            if self.held || (self.pace == 0 && self.ramp.is_none()) {
+            let rest = self.pace == 0 && self.glide.is_some_and(|g| !g.up && g.done());
+            if self.held || rest || self.queue.is_empty() {
                 self.stop(self.safe);
             }
             return;
@@ -667,8 +1012,8 @@ impl<E: Engine, const Q: usize, const O: usize> Executor<E, Q, O> {
         if self.armed && self.deadline > 0 && silent > self.deadline && !self.queue.is_empty() {
             self.lost = true;
             self.armed = false;
-            if !self.starved {
-                self.pace_to(0);
+            if self.glide.is_none_or(|g| g.up) {
+                self.slow_down();
             }
             self.starved = false;
             return;
@@ -676,16 +1021,12 @@ impl<E: Engine, const Q: usize, const O: usize> Executor<E, Q, O> {
         if self.starved || self.held || !self.queue.back().is_some_and(|q| q.coasts) {
             return;
         }
-        let left = self.queued_left();
-        if left > self.reach_full {
+        // The common case: one comparison.
+        if self.queued_left() > self.zone || self.stops_short() {
             return;
         }
-        // The fastest the pace gets before a slowing would start.
-        let s = self.ramp.map_or(self.pace, |r| r.to.max(self.pace));
-        if left <= self.reach(s) {
-            self.starved = true;
-            self.shifts.underruns = self.shifts.underruns.saturating_add(1);
-            self.pace_to(0);
-        }
+        self.starved = true;
+        self.shifts.underruns = self.shifts.underruns.saturating_add(1);
+        self.slow_down();
     }
 }

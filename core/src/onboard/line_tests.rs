@@ -431,19 +431,15 @@ fn the_ramp_follows_the_limits() {
 
 /// A trapezoid at its limits (180°/s, 720°/s², −90 → 90°) cut into 50 ms
 /// linear pieces, as the host cuts S-curves and time-synchronized moves,
-/// its queue run dry after each piece in turn: the underrun's slowing adds
-/// its own acceleration to the plan's, which a change of pace alone cannot
-/// take back where the plan brakes at its limit. The worst over every
-/// moment, by second differences over one piece (the scale at which a
-/// piecewise-linear plan has an acceleration), is measured and bounded
-/// here: within the limit on the plan's straight stretch; where the plan
-/// itself brakes, 1016°/s² against 720 (1.41 times) measured, and 857
-/// (1.19 times) where it speeds up again during the plan's own speeding
-/// up; bounded at 1.5 times. A known limit of changing the clock's pace
-/// alone (issue 25 stays open on it; the module's docs say so).
-#[test]
-fn an_underrun_on_a_plan_at_its_limits_adds_at_most_half_the_limit() {
-    let hz = 1000u32;
+/// its queue run dry after each piece in turn, then the rest sent: the
+/// worst acceleration of what the MCU sets over every moment, by second
+/// differences over one piece (the scale at which a piecewise-linear plan
+/// has an acceleration), within the limit, where the plan cruises, where
+/// it brakes itself and where it speeds up again during its own speeding
+/// up. (A slowing of the pace alone adds to the plan's own: 1.41 times
+/// the limit where it brakes, measured before the slowing went by each
+/// output's speed.) Velocity within its limit at every tick.
+fn an_underrun_on_a_plan_at_its_limits_keeps_them<E: Engine>(n: &Num, hz: u32) {
     let (v, a) = (V_MAX, A_MAX);
     // The trapezoid: 0.25 s up, 0.75 s at speed, 0.25 s down.
     let (t1, t2, tf) = (0.25, 1.0, 1.25);
@@ -460,66 +456,118 @@ fn an_underrun_on_a_plan_at_its_limits_adds_at_most_half_the_limit() {
             }
     };
     let piece = hz / 20;
-    let n = (tf * f64::from(hz)) as u32 / piece;
-    let (mut worst_straight, mut worst_braking) = (0.0f64, 0.0f64);
-    let mut worst_resume = (0.0f64, 0);
-    for dry in 4..n {
-        let mut rig = Rig::<F32Engine>::new(&F32, hz);
-        let at = |k: u32| p(f64::from(k * piece) / f64::from(hz));
+    let n_pieces = (tf * f64::from(hz)) as u32 / piece;
+    let at = |k: u32| p(f64::from(k * piece) / f64::from(hz));
+    let h = f64::from(hz) / f64::from(piece);
+    let s = piece as usize;
+    let worst_over = |x: &[f64], from: usize, to: usize| {
+        (from..to.min(x.len().saturating_sub(2 * s)))
+            .map(|k| ((x[k + 2 * s] - 2.0 * x[k + s] + x[k]) * h * h).abs())
+            .fold(0.0f64, f64::max)
+    };
+    let fastest = |x: &[f64]| {
+        x.windows(2)
+            .map(|w| (w[1] - w[0]).abs() * f64::from(hz))
+            .fold(0.0f64, f64::max)
+    };
+    let (mut cruising, mut braking, mut again) = ((0.0f64, 0), (0.0f64, 0), (0.0f64, 0));
+    for dry in 2..n_pieces {
+        let mut rig = Rig::<E>::new(n, hz);
         for k in 0..dry {
             rig.send(
-                &F32,
+                n,
                 k as u16 + 1,
                 (k * piece, piece),
                 Shape::Linear,
                 (at(k), at(k + 1)),
             );
         }
-        rig.run(&F32, dry * piece + hz);
+        rig.run(n, dry * piece + hz);
+        assert_eq!(rig.ex.shifts().underruns, 1, "dry after {dry}");
         let x: StdVec<f64> = rig.trace.iter().map(|t| t.1).collect();
-        let h = f64::from(hz) / f64::from(piece);
-        let s = piece as usize;
-        let start = (dry as usize).saturating_sub(10) * s;
-        let mut worst = 0.0f64;
-        for k in start..x.len() - 2 * s {
-            let acc = (x[k + 2 * s] - 2.0 * x[k + s] + x[k]) * h * h;
-            worst = worst.max(acc.abs());
-        }
-        let braking = f64::from(dry * piece) / f64::from(hz) > t2 - 0.3;
-        if braking {
-            worst_braking = worst_braking.max(worst);
+        // Short of the queue's end, at rest.
+        let last = *x.last().unwrap();
+        assert!(
+            last < at(dry) && last > at(dry - 1),
+            "dry after {dry}: {last}"
+        );
+        let worst = worst_over(&x, 0, x.len());
+        let slot = if f64::from(dry * piece) / f64::from(hz) > t2 - 0.3 {
+            &mut braking
         } else {
-            worst_straight = worst_straight.max(worst);
+            &mut cruising
+        };
+        if worst > slot.0 {
+            *slot = (worst, dry);
         }
         // The rest comes: the speeding up again, to the line's last piece
         // (whose own dead stop at 90° is the plan's).
         let resumed = x.len();
-        for k in dry..n {
+        for k in dry..n_pieces {
             rig.send(
-                &F32,
+                n,
                 k as u16 + 1,
                 (k * piece, piece),
                 Shape::Linear,
                 (at(k), at(k + 1)),
             );
         }
-        rig.send(&F32, 999, (n * piece, 1), Shape::Dwell, (at(n), at(n)));
-        rig.run(&F32, 2 * hz);
+        rig.send(
+            n,
+            999,
+            (n_pieces * piece, 1),
+            Shape::Dwell,
+            (at(n_pieces), at(n_pieces)),
+        );
+        rig.run(n, 2 * hz);
         let x: StdVec<f64> = rig.trace.iter().map(|t| t.1).collect();
-        let end = x.iter().position(|&p| p >= at(n) - 1e-3).unwrap();
-        for k in resumed.saturating_sub(2 * s)..end.saturating_sub(3 * s) {
-            let acc = (x[k + 2 * s] - 2.0 * x[k + s] + x[k]) * h * h;
-            if acc.abs() > worst_resume.0 {
-                worst_resume = (acc.abs(), dry);
-            }
+        let end = x.iter().position(|&p| p >= at(n_pieces) - 1e-3).unwrap();
+        let worst = worst_over(&x, resumed.saturating_sub(2 * s), end.saturating_sub(3 * s));
+        if worst > again.0 {
+            again = (worst, dry);
+        }
+        let top = fastest(&x[..end]);
+        assert!(
+            top <= v * 1.001 + n.noise * f64::from(hz),
+            "dry after {dry}: {top}°/s"
+        );
+        // Nothing skipped: every position the pieces' at its motion clock.
+        for (k, &(m, got)) in rig.trace.iter().enumerate() {
+            let i = ((m / f64::from(piece)) as u32).min(n_pieces - 1);
+            let f = (m - f64::from(i * piece)) / f64::from(piece);
+            let want = at(i) + (at(i + 1) - at(i)) * f.min(1.0);
+            assert!(
+                (got - want).abs() <= n.pos_tol * 4.0,
+                "dry after {dry}, tick {k}: {got} at {m}, {want}"
+            );
         }
     }
     std::eprintln!(
-        "worst |acc| over one piece: {worst_straight:.1} on the straight, {worst_braking:.1} near the plan's braking, {:.1} speeding up again (dry after piece {}) (limit {a})",
-        worst_resume.0,
-        worst_resume.1
+        "worst |acc| over one piece at {hz} Hz (limit {a}): {:.1} cruising (dry after piece {}), {:.1} near the plan's braking (after {}), {:.1} speeding up again (after {})",
+        cruising.0,
+        cruising.1,
+        braking.0,
+        braking.1,
+        again.0,
+        again.1
     );
-    assert!(worst_straight <= a * 1.02, "{worst_straight}");
-    assert!(worst_braking <= a * 1.5, "{worst_braking}");
-    assert!(worst_resume.0 <= a * 1.5, "{worst_resume:?}");
+    let noise = n.noise * 4.0 * h * h;
+    for (what, (got, dry)) in [
+        ("cruising", cruising),
+        ("braking", braking),
+        ("again", again),
+    ] {
+        assert!(got <= a * 1.02 + noise, "{what}: {got} (dry after {dry})");
+    }
+}
+
+#[test]
+fn f32_an_underrun_on_a_plan_at_its_limits_keeps_them() {
+    an_underrun_on_a_plan_at_its_limits_keeps_them::<F32Engine>(&F32, 1000);
+}
+
+#[cfg(feature = "fixed")]
+#[test]
+fn fixed_an_underrun_on_a_plan_at_its_limits_keeps_them() {
+    an_underrun_on_a_plan_at_its_limits_keeps_them::<FixedEngine>(&Q16, 500);
 }

@@ -17,28 +17,35 @@
 //! shifted in time, never cut ([`Executor::shifts`] counts what it lost):
 //! - **Underrun.** A queue that ends moving (a linear piece: the host cuts
 //!   paths and S-curves so) would stop dead at its end. Before the motion
-//!   clock gets there, the executor slows it to rest along a smoothstep
-//!   of [`Executor::ramp_len`] ticks, `max(1.5·v/a, √(6·v/j))` from the
-//!   limits in each output's `Configure`, which keeps an output moving at
-//!   up to `v` within `a` and `j` on a straight line (a path's pieces at
-//!   constant speed); where the plan itself accelerates, the two add, and
-//!   a slowing during the plan's own braking at its limit reaches up to
-//!   1.41 times the limit, and speeding up again during the plan's own
-//!   speeding up 1.19 times (measured on a trapezoid at its limits cut
-//!   into 50 ms pieces: a change of pace alone cannot take that back);
-//!   it waits there
+//!   clock gets there, the executor slows to rest: each output's *speed*
+//!   (not the clock's pace) follows a smoothstep from where it is to rest
+//!   over [`Executor::ramp_len`] ticks, `max(1.5·v/a, √(6·v/j))` from the
+//!   limits in each output's `Configure`, and the pace on each linear
+//!   piece is the greatest at which no output exceeds its bound. So the
+//!   plan's own changes of speed from piece to piece do not add to the
+//!   slowing's: an output alone, or outputs moving in proportion, stay
+//!   within `a` and `j` wherever the plan is, braking or speeding up at
+//!   its limit included (an earlier version changed the pace alone and
+//!   reached 1.41 times the limit there). The slowing starts at the last
+//!   tick from which some output the queue's last piece moves would still
+//!   stop short of the end, its speed a tick on (across a corner of the
+//!   plan, the next piece's) taken into account. Other shapes start and
+//!   end at rest and run at the host's pace; a slowing covers only linear
+//!   pieces. It waits at rest
 //!   ([`Status::STARVED`](crate::proto::link::Status::STARVED)) and speeds
-//!   up again along the same ramp once the queue is long enough to slow
-//!   down again. A segment taken meanwhile is reported like a late one, so
-//!   that the host can follow to the tick.
+//!   up again, each output from rest to the fastest the queue then moves
+//!   it, once the queue is long enough to slow down again. A segment taken
+//!   meanwhile is reported like a late one, so that the host can follow to
+//!   the tick.
 //! - **A late segment** (its start passed) runs whole from its start: the
-//!   motion clock is set back to it; a linear one starts from rest along
-//!   the ramp. Reported ([`FaultCode::LateSegment`](crate::proto::link::FaultCode::LateSegment))
+//!   motion clock is set back to it; a linear one starts from rest, each
+//!   output's speed along the smoothstep. Reported ([`FaultCode::LateSegment`](crate::proto::link::FaultCode::LateSegment))
 //!   with the wall tick that took it.
 //! - **The host's loss.** With a [`Guard`](crate::proto::link::Guard)
 //!   (none until one arrives), motion queued and no block for its deadline
 //!   ([`Executor::heard`]; every message counts too), the executor slows
-//!   to rest along the ramp
+//!   to rest as in an underrun (on other shapes than linear pieces, the
+//!   pace along the smoothstep)
 //!   ([`Status::LOST`](crate::proto::link::Status::LOST)), then does the
 //!   guard's [`OnStop`](crate::proto::link::OnStop): hold, off, or a
 //!   smooth move home. An executor with nothing queued stays as it is.
