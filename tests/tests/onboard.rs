@@ -260,6 +260,16 @@ fn faults_trace(seed: u64) -> std::path::PathBuf {
 /// code, its summary, and the proxy's counts; its `--log` is
 /// [`faults_log`], its `--trace` [`faults_trace`].
 fn through_faults(board: Board, f: Faults, extra: &[&str]) -> (Option<i32>, String, [u64; 3]) {
+    through_faults_with(DEMO, board, f, extra)
+}
+
+/// [`through_faults`] with the motion file `file`.
+fn through_faults_with(
+    file: &str,
+    board: Board,
+    f: Faults,
+    extra: &[&str],
+) -> (Option<i32>, String, [u64; 3]) {
     let (mut _qemu, mut _sim) = (None, None);
     let device = match board {
         Board::Qemu(machine) => _qemu.insert(Qemu::boot(machine).unwrap()).path.clone(),
@@ -272,7 +282,7 @@ fn through_faults(board: Board, f: Faults, extra: &[&str]) -> (Option<i32>, Stri
     let (log, trace) = (faults_log(f.seed), faults_trace(f.seed));
     let mut args = vec![
         "stream",
-        DEMO,
+        file,
         "--port",
         &proxy.path,
         "--quiet",
@@ -673,6 +683,78 @@ fn feed_hold_on_the_link_slows_the_mcu_to_rest_and_every_tick_still_matches() {
     }
 }
 
+/// Two axes of [`S_CURVE_LIMITS`], three phase-synchronized S-curves (the
+/// axes in proportion: the MCU slows them by their own speeds, and keeps
+/// their limits; out of proportion, by the pace alone, it may not: the
+/// core's `two_outputs_out_of_proportion_measured`): the link carries them
+/// as 50 ms linear pieces.
+fn s_curves(dir: &Path) -> std::path::PathBuf {
+    let axis = |name: &str, ch: u8| {
+        format!(
+            "[[axis]]\nname = \"{name}\"\nchannel = {ch}\nmin = -90.0\nmax = 90.0\nout_min = 1000\nout_max = 2000\nmax_velocity = 90.0\nmax_acceleration = 360.0\nmax_jerk = 3600.0\n"
+        )
+    };
+    motion(
+        dir,
+        "s-curves.toml",
+        &format!(
+            "rate_hz = 100\n[controller]\nprotocol = \"link\"\n{}{}[[move]]\nto = {{ a = 80.0, b = 40.0 }}\nsync = \"phase\"\n[[move]]\nto = {{ a = -80.0, b = -40.0 }}\nsync = \"phase\"\n[[move]]\nto = {{ a = 0.0, b = 0.0 }}\nsync = \"phase\"\n",
+            axis("a", 0),
+            axis("b", 1)
+        ),
+    )
+}
+
+/// [`s_curves`]' axes' limits (max_velocity, max_acceleration).
+const S_CURVE_LIMITS: [(f64, f64); 2] = [(90.0, 360.0); 2];
+
+/// A `--trace` of [`s_curves`] at `hz` within its limits, the acceleration
+/// over two pieces (a move's pieces are equal but for whole ticks, up to
+/// 50 ms: a window of one straddles two corners and reads up to 2 % over
+/// the plan's own acceleration, 367°/s² on the M0, measured).
+fn assert_s_curves_within_limits(text: &str, hz: f64, what: &str) {
+    assert_trace_within(text, hz, &S_CURVE_LIMITS, Some(0.1), what);
+}
+
+#[test]
+#[ignore = "a measurement, not yet clean (the closing note of 2026-12-24): DRY_SEED=N DRY_STALL=MS, default 7 and 800"]
+fn byte_faults_and_a_stall_past_the_lookahead_run_dry_within_the_limits() {
+    // 1 % of the bytes flipped, dropped and doubled each way, and 800 ms
+    // of silence towards the MCU (its deadline set past it): the queue of
+    // linear pieces runs dry, the MCU slows to rest within the limits,
+    // waits, and speeds up again as the segments come back through the
+    // faults. Exit 0, every tick equal to the host's run, the trace
+    // within the limits through it, on the simulated MCU and both boards.
+    // Measured: seeds 7 and 9 clean on all three; seed 8's simulated MCU
+    // left the host's run after tick 552 (10 underruns: the queue, refilled
+    // through the faults, kept falling short again).
+    let _one = one_qemu();
+    let mut boards = vec![Board::Sim];
+    if !no_qemu() {
+        boards.extend([Board::Qemu(Machine::M4f), Board::Qemu(Machine::M0)]);
+    }
+    let file = s_curves(&scratch("onboard-faults-dry"));
+    for machine in boards {
+        let f = Faults {
+            flip: 0.01,
+            drop: 0.01,
+            double: 0.01,
+            stall_ms: std::env::var("DRY_STALL").map_or(800, |v| v.parse().unwrap()),
+            seed: std::env::var("DRY_SEED").map_or(7, |v| v.parse().unwrap()),
+            mute_after_s: None,
+        };
+        let (code, err, _) =
+            through_faults_with(file.to_str().unwrap(), machine, f, &["--deadline", "3000"]);
+        assert_eq!(code, Some(0), "{machine:?}: {err}");
+        assert!(err.contains("underruns: "), "{machine:?}: {err}");
+        let (matched, reported) = telemetry(&err);
+        assert_eq!(matched, reported, "{machine:?}: {err}");
+        assert!(err.contains(", proved: "), "{machine:?}: {err}");
+        let trace = std::fs::read_to_string(faults_trace(f.seed)).unwrap();
+        assert_s_curves_within_limits(&trace, machine.hz(), &format!("{machine:?}"));
+    }
+}
+
 #[test]
 fn a_host_stalled_past_its_lookahead_sends_late_segments_and_every_tick_still_matches() {
     // The tool stopped for 2.5 s, a second of segments ahead: the MCU runs
@@ -689,24 +771,13 @@ fn a_host_stalled_past_its_lookahead_sends_late_segments_and_every_tick_still_ma
     // S-curves go up as 50 ms linear pieces: whatever the moment of the
     // stall, some start during it.
     let dir = scratch("onboard-stalled-host");
-    let axis = |name: &str, ch: u8| {
-        format!(
-            "[[axis]]\nname = \"{name}\"\nchannel = {ch}\nmin = -90.0\nmax = 90.0\nout_min = 1000\nout_max = 2000\nmax_velocity = 90.0\nmax_acceleration = 360.0\nmax_jerk = 3600.0\n"
-        )
-    };
-    let file = motion(
-        &dir,
-        "s-curves.toml",
-        &format!(
-            "rate_hz = 100\n[controller]\nprotocol = \"link\"\n{}{}[[move]]\nto = {{ a = 80.0, b = 40.0 }}\n[[move]]\nto = {{ a = -80.0, b = -40.0 }}\n[[move]]\nto = {{ a = 0.0, b = 0.0 }}\n",
-            axis("a", 0),
-            axis("b", 1)
-        ),
-    );
+    let file = s_curves(&dir);
     let duration = *planned(&file).0.last().unwrap();
     for (target, hz) in targets {
         let log = dir.join("link.csv");
         let log_arg = log.to_str().unwrap().to_string();
+        let trace = dir.join("trace.csv");
+        let trace_arg = trace.to_str().unwrap().to_string();
         let file_arg = file.to_str().unwrap();
         // Past the MCU's 500 ms deadline for the tool's silence too: set
         // longer here (the default's test is the one below).
@@ -719,6 +790,8 @@ fn a_host_stalled_past_its_lookahead_sends_late_segments_and_every_tick_still_ma
             &log_arg,
             "--deadline",
             "5000",
+            "--trace",
+            &trace_arg,
         ];
         args.extend_from_slice(target);
         let child = spawn(&args);
@@ -731,11 +804,11 @@ fn a_host_stalled_past_its_lookahead_sends_late_segments_and_every_tick_still_ma
         let out = child.wait_with_output().unwrap();
         let err = String::from_utf8_lossy(&out.stderr);
         assert!(out.status.success(), "{target:?}: {err}");
-        if target == ["--sim"] {
-            // The queue ran dry on linear pieces: an underrun, the motion
-            // slowed to rest and resumed when the segments came.
-            assert!(err.contains("underruns: "), "{target:?}: {err}");
-        }
+        // The queue ran dry on linear pieces (even a QEMU slowed to 0.6 of
+        // real time runs 1.5 s of its 1 s lookahead in the stop): an
+        // underrun, the motion slowed to rest and resumed when the
+        // segments came.
+        assert!(err.contains("underruns: "), "{target:?}: {err}");
         let (matched, reported) = telemetry(&err);
         assert_eq!(matched, reported, "{target:?}: {err}");
         let planned = (duration * hz).round() as u32;
@@ -743,6 +816,11 @@ fn a_host_stalled_past_its_lookahead_sends_late_segments_and_every_tick_still_ma
             reported >= planned,
             "{target:?}: {reported} of {planned}:\n{err}"
         );
+        // Within the axes' limits through it all, the underrun's slowing
+        // and speeding up again included.
+        assert!(err.contains(", proved: "), "{target:?}: {err}");
+        let text = std::fs::read_to_string(&trace).unwrap();
+        assert_s_curves_within_limits(&text, hz, &format!("{target:?}"));
     }
 }
 
@@ -788,23 +866,35 @@ const DEMO_LIMITS: [(f64, f64); 2] = [(180.0, 720.0), (90.0, 360.0)];
 /// 10 ticks, 20 ms, where the motion's own acceleration shows: 725°/s²
 /// there, measured).
 fn assert_trace_within_limits(text: &str, hz: f64, what: &str) {
+    assert_trace_within(text, hz, &DEMO_LIMITS, None, what);
+}
+
+/// A `--trace` at `hz` within `limits` (per axis: max_velocity,
+/// max_acceleration), as [`assert_trace_within_limits`] checks it; with
+/// `piece` (seconds), the acceleration by second differences over that
+/// long instead, for a plan the host cut into linear pieces of it (whose
+/// corners are the plan's own velocity steps: issue 26 makes them native).
+fn assert_trace_within(text: &str, hz: f64, limits: &[(f64, f64)], piece: Option<f64>, what: &str) {
     let (eps, stride) = if hz < 1000.0 { (1.6e-5, 10) } else { (8e-6, 1) };
+    let acc_stride = piece.map_or(stride, |p| (p * hz).round() as usize);
     let ticks: Vec<Vec<f64>> = text
         .lines()
         .skip(1)
         .map(|l| l.split(',').map(|x| x.parse().unwrap()).collect())
         .collect();
-    for (a, &(v_max, a_max)) in DEMO_LIMITS.iter().enumerate() {
+    for (a, &(v_max, a_max)) in limits.iter().enumerate() {
         let x: Vec<f64> = ticks.iter().map(|r| r[2 + a]).collect();
         let h = hz / stride as f64;
         for k in stride..x.len() - stride {
-            let (before, here, after) = (x[k - stride], x[k], x[k + stride]);
-            let v = (after - here) * h;
-            let acc = (after - 2.0 * here + before) * h * h;
+            let v = (x[k + stride] - x[k]) * h;
             assert!(
                 v.abs() <= v_max * 1.001 + 2.0 * eps * h,
                 "{what} axis {a}, tick {k}: {v}/s"
             );
+        }
+        let (s, h) = (acc_stride, hz / acc_stride as f64);
+        for k in s..x.len() - s {
+            let acc = (x[k + s] - 2.0 * x[k] + x[k - s]) * h * h;
             assert!(
                 acc.abs() <= a_max * 1.02 + 4.0 * eps * h * h,
                 "{what} axis {a}, tick {k}: {acc}/s²"

@@ -91,6 +91,24 @@ fn speed(len: u64, ticks: u32) -> u64 {
     len.saturating_mul(256) / u64::from(ticks.max(1))
 }
 
+/// Whether `d` goes along the line of `r` (either way): every cross
+/// product `d_o·r_m − r_o·d_m` against `r`'s largest part `m` within a
+/// 128th of `d_m·r_m` and a few units of rounding.
+fn parallel<const O: usize>(r: &[i64; O], d: &[i64; O]) -> bool {
+    let Some((rm, dm)) = r
+        .iter()
+        .zip(d)
+        .max_by_key(|(a, _)| a.unsigned_abs())
+        .map(|(&a, &b)| (i128::from(a), i128::from(b)))
+    else {
+        return true;
+    };
+    let slack = (rm * dm).abs() / 128 + 4 * (rm.abs() + dm.abs());
+    r.iter()
+        .zip(d)
+        .all(|(&ro, &dd)| (i128::from(dd) * rm - i128::from(ro) * dm).abs() <= slack)
+}
+
 /// `a·b/65536`, saturating.
 fn scale(a: u64, b: u64) -> u64 {
     a.saturating_mul(b) >> 16
@@ -116,6 +134,9 @@ pub(super) struct Glide<const O: usize> {
     pub(super) pace: u32,
     /// Speeding up (to the host's pace), not slowing to rest.
     pub(super) up: bool,
+    /// By each output's speed on linear pieces (the queue's outputs move
+    /// in proportion); else by the pace alone everywhere.
+    pub(super) by_speed: bool,
 }
 
 impl<const O: usize> Glide<O> {
@@ -247,12 +268,12 @@ pub struct Executor<E: Engine, const Q: usize, const O: usize> {
     /// units), and whether it is the present front's.
     pub(super) speeds: [u64; O],
     pub(super) speeds_known: bool,
-    /// Per output, over the queue after its front: its path along linear
-    /// segments (1/65536ths), and whether the last segment moves it.
-    pub(super) tail: [u64; O],
-    pub(super) ends_moving: [bool; O],
-    /// Slowing to rest, or at rest, for want of segments.
+    /// Slowing to rest, or at rest, for want of segments; whether a take
+    /// since has been told of, and whether the rest was checked for a
+    /// queue long enough to go on.
     pub(super) starved: bool,
+    pub(super) told: bool,
+    pub(super) rest_checked: bool,
     /// Slowing to rest for want of the host, then the safe state.
     pub(super) lost: bool,
     /// The guard: ticks of silence allowed (0: any), what to do after,
@@ -268,6 +289,8 @@ pub struct Executor<E: Engine, const Q: usize, const O: usize> {
     /// slowing moves the clock by at most its length.
     pub(super) brake: u32,
     pub(super) zone: u64,
+    /// Segments it holds at most: `Q`, or fewer ([`Executor::limit_queue`]).
+    pub(super) capacity: usize,
 }
 
 impl<E: Engine, const Q: usize, const O: usize> Executor<E, Q, O> {
@@ -306,9 +329,9 @@ impl<E: Engine, const Q: usize, const O: usize> Executor<E, Q, O> {
             late: None,
             speeds: [0; O],
             speeds_known: false,
-            tail: [0; O],
-            ends_moving: [false; O],
             starved: false,
+            told: false,
+            rest_checked: false,
             lost: false,
             deadline: 0,
             safe: OnStop::Hold,
@@ -317,7 +340,15 @@ impl<E: Engine, const Q: usize, const O: usize> Executor<E, Q, O> {
             shifts: Shifts::default(),
             brake,
             zone: zone(brake),
+            capacity: Q,
         }
+    }
+
+    /// Holds at most `n` segments (at most `Q`): the host's run of an
+    /// MCU's executor with a shorter queue than its own takes, refuses and
+    /// decides as that MCU's does.
+    pub fn limit_queue(&mut self, n: usize) {
+        self.capacity = n.clamp(1, Q);
     }
 
     /// What the motion clock lost to the line so far: underruns, the ticks
@@ -361,7 +392,7 @@ impl<E: Engine, const Q: usize, const O: usize> Executor<E, Q, O> {
             version: VERSION,
             capabilities: Identity::CAN_HOME | Identity::CAN_OFF,
             tick_hz: self.tick_hz,
-            queue: u16::try_from(Q).unwrap_or(u16::MAX),
+            queue: u16::try_from(self.capacity).unwrap_or(u16::MAX),
             outputs: O as u8,
             numeric: E::NUMERIC,
         }
@@ -496,7 +527,7 @@ impl<E: Engine, const Q: usize, const O: usize> Executor<E, Q, O> {
             Message::Segment(s) => {
                 if let Err(code) = self.queue_segment(s) {
                     let detail = if code == FaultCode::QueueFull {
-                        Q as u32
+                        self.capacity as u32
                     } else {
                         0
                     };
@@ -522,14 +553,23 @@ impl<E: Engine, const Q: usize, const O: usize> Executor<E, Q, O> {
                     self.took_late(s.id);
                     reply(fault(FaultCode::LateSegment, s.id, self.wall));
                 } else if self.starved {
-                    // Taken in an underrun: when matters, so the host
-                    // hears it as it hears a late one.
-                    if self.can_resume() {
+                    // Taken in an underrun. The host hears when of the
+                    // first (the host's run of the executor, which may
+                    // have taken it before the slowing began, must not)
+                    // and of the one that starts the speeding up again,
+                    // which only a take at rest does: when one taken
+                    // while slowing came makes no difference.
+                    let rest = self.glide.is_some_and(|g| !g.up && g.done());
+                    let resumes = rest && self.can_resume();
+                    if resumes {
                         self.starved = false;
                         self.speed_up();
                     }
-                    self.took_late(s.id);
-                    reply(fault(FaultCode::LateSegment, s.id, self.wall));
+                    if resumes || !self.told {
+                        self.told = true;
+                        self.took_late(s.id);
+                        reply(fault(FaultCode::LateSegment, s.id, self.wall));
+                    }
                 }
             }
             Message::Hold => self.held = true,
@@ -587,7 +627,7 @@ impl<E: Engine, const Q: usize, const O: usize> Executor<E, Q, O> {
                 return Err(FaultCode::BadSegment);
             }
         }
-        if self.queue.is_full() {
+        if self.queue.len() >= self.capacity {
             return Err(FaultCode::QueueFull);
         }
         let plan = E::plan(s, self.tick_hz)?;
@@ -606,16 +646,12 @@ impl<E: Engine, const Q: usize, const O: usize> Executor<E, Q, O> {
         if self.queue.is_empty() {
             self.speeds_known = false;
         }
-        self.queue.push_back(q).map_err(|_| FaultCode::QueueFull)?;
-        self.scan();
-        Ok(())
+        self.queue.push_back(q).map_err(|_| FaultCode::QueueFull)
     }
 
     fn stop(&mut self, action: OnStop) {
         self.queue.clear();
         self.speeds_known = false;
-        self.tail = [0; O];
-        self.ends_moving = [false; O];
         self.held = false;
         self.pace = Pace::FULL;
         self.base = Pace::FULL;
@@ -689,7 +725,6 @@ impl<E: Engine, const Q: usize, const O: usize> Executor<E, Q, O> {
         }
         if popped {
             self.speeds_known = false;
-            self.scan();
         }
         self.active = Status::IDLE;
         if let Some(q) = self.queue.front()
@@ -757,10 +792,12 @@ impl<E: Engine, const Q: usize, const O: usize> Executor<E, Q, O> {
         self.speeds_known = true;
     }
 
-    /// [`Executor::tail`] and [`Executor::ends_moving`] from the queue;
-    /// returns the greatest speed each output has in a linear segment of
-    /// it, the front's included.
-    fn scan(&mut self) -> [u64; O] {
+    /// The greatest speed each output has in a linear segment of the
+    /// queue (the front's included), at full pace; and whether every
+    /// linear segment that moves moves the outputs in the same proportion
+    /// (one straight line, forwards or back: a single output, a straight
+    /// path, a phase-synchronized move), to a 128th and a few 1/65536ths.
+    fn scan(&mut self) -> ([u64; O], bool) {
         self.front_speeds();
         let mut last: [i64; O] = core::array::from_fn(|o| {
             self.outputs
@@ -768,67 +805,46 @@ impl<E: Engine, const Q: usize, const O: usize> Executor<E, Q, O> {
                 .and_then(|x| x.pos)
                 .map_or(0, E::q16_position)
         });
-        let (mut tail, mut moving, mut fastest) = ([0u64; O], [false; O], self.speeds);
-        let n = self.queue.len();
+        // The front's own start, for its direction.
+        if let Some(q) = self.queue.front() {
+            let start = E::positions(&q.plan, 0);
+            for (&o, &a) in q.outputs.iter().zip(&start) {
+                if let Some(l) = last.get_mut(usize::from(o)) {
+                    *l = E::q16_position(a);
+                }
+            }
+        }
+        let (mut fastest, mut along) = (self.speeds, true);
+        let mut line: Option<[i64; O]> = None;
         for (k, q) in self.queue.iter().enumerate() {
+            let mut d = [0i64; O];
             for (&o, &e) in q.outputs.iter().zip(&q.end) {
                 let o = usize::from(o);
-                let (Some(l), Some(t), Some(m), Some(f)) = (
-                    last.get_mut(o),
-                    tail.get_mut(o),
-                    moving.get_mut(o),
-                    fastest.get_mut(o),
-                ) else {
+                let (Some(l), Some(f), Some(x)) =
+                    (last.get_mut(o), fastest.get_mut(o), d.get_mut(o))
+                else {
                     continue;
                 };
                 let e = E::q16_position(e);
-                let d = l.abs_diff(e);
+                *x = e - *l;
                 if k > 0 && q.linear {
-                    *t = t.saturating_add(d);
-                    *f = (*f).max(speed(d, q.duration));
-                }
-                if k + 1 == n {
-                    *m = q.linear && d > 0;
+                    *f = (*f).max(speed(l.abs_diff(e), q.duration));
                 }
                 *l = e;
             }
+            if !q.linear || d.iter().all(|&x| x == 0) {
+                continue;
+            }
+            match &line {
+                None => line = Some(d),
+                Some(r) => along &= parallel(r, &d),
+            }
         }
-        self.tail = tail;
-        self.ends_moving = moving;
-        fastest
+        (fastest, along)
     }
 
-    /// Output `o`'s path from where it is to the queue's end along linear
-    /// segments, in 1/65536ths (the other shapes' paths run at the
-    /// host's pace: a slowing covers none of them).
-    fn path_left(&self, o: usize) -> u64 {
-        let mut d = self.tail.get(o).copied().unwrap_or(0);
-        if let Some(q) = self.queue.front()
-            && q.linear
-            && let Some(p) = self.outputs.get(o).and_then(|x| x.pos)
-            && let Some(e) = q
-                .outputs
-                .iter()
-                .position(|&x| usize::from(x) == o)
-                .and_then(|i| q.end.get(i))
-        {
-            d = d.saturating_add(distance::<E>(p, *e));
-        }
-        d
-    }
-
-    /// How far an output at speed `w` goes, in 1/65536ths times 2⁸, as
-    /// it slows to rest over [`Executor::ramp_len`]: `w·(len − 1)/2` (the
-    /// steps are `w·(1 − S(k/len))`, k = 1…len, and `S(x) + S(1 − x) =
-    /// 1`), plus the tick before, what the integer steps can add and a
-    /// little, so that it stops short of where it must.
-    fn reach(&self, w: u64) -> u64 {
-        let t = u64::from(self.brake);
-        w.saturating_mul(t + 5) / 2 + (w.saturating_mul(t) >> 14) + (64 << 8)
-    }
-
-    /// Output `o`'s speed as a slowing would start now: its own on a
-    /// linear segment under way, else its bound, else its greatest.
+    /// Output `o`'s speed now: its own on a linear segment under way,
+    /// else its bound, else its greatest.
     fn speed_now(&self, o: usize) -> u64 {
         let own = self.speeds.get(o).copied().unwrap_or(0);
         if own > 0 && self.linear_front() {
@@ -840,37 +856,6 @@ impl<E: Engine, const Q: usize, const O: usize> Executor<E, Q, O> {
         }
     }
 
-    /// Output `o`'s speed a tick on, as far as the queue says: as now,
-    /// or, where the motion clock reaches the next segment by then and it
-    /// is linear, the faster of its speed there (at the pace now) and
-    /// now's. A slowing that starts a tick later starts from there.
-    fn speed_ahead(&self, o: usize) -> u64 {
-        let w = self.speed_now(o);
-        let (Some(front), Some(next)) = (self.queue.front(), self.queue.get(1)) else {
-            return w;
-        };
-        let clock = (u64::from(self.now) << 16) | u64::from(self.frac);
-        let crossing = clock + u64::from(self.pace) >= u64::from(front.end_tick()) << 16;
-        let slot = |q: &Queued<E>| {
-            q.outputs
-                .iter()
-                .position(|&x| usize::from(x) == o)
-                .and_then(|i| q.end.get(i))
-                .copied()
-        };
-        if w == FREE || !crossing || !next.linear {
-            return w;
-        }
-        let (Some(b), Some(a)) = (
-            slot(next),
-            slot(front).or(self.outputs.get(o).and_then(|x| x.pos)),
-        ) else {
-            return w;
-        };
-        let there = speed(distance::<E>(a, b), next.duration);
-        w.max(scale(there, u64::from(self.pace)))
-    }
-
     /// The pace for this tick: the host's, or less along the glide.
     fn glided(&mut self) -> u32 {
         let Some(g) = self.glide else {
@@ -878,7 +863,7 @@ impl<E: Engine, const Q: usize, const O: usize> Executor<E, Q, O> {
         };
         self.front_speeds();
         let mut s = FREE;
-        if self.linear_front() {
+        if g.by_speed && self.linear_front() {
             for (o, &v) in self.speeds.iter().enumerate() {
                 let b = g.bound(o);
                 if v > 0 && b != FREE {
@@ -892,10 +877,23 @@ impl<E: Engine, const Q: usize, const O: usize> Executor<E, Q, O> {
         s.min(u64::from(self.base)) as u32
     }
 
-    /// Slowing to rest from every output's present speed.
+    /// Slowing to rest: each output from the fastest it goes, now or in
+    /// the queue at the pace now (an output slow now, along a plan that
+    /// speeds up, must not hold the others to its speed); by each
+    /// output's speed where the queue moves them in proportion, else by
+    /// the pace alone (outputs out of proportion, as on a curve, cannot
+    /// all follow their own smoothstep on one clock: by their speeds, the
+    /// pace would rise and fall with their changing ratio).
     fn slow_down(&mut self) {
-        self.front_speeds();
-        let from = core::array::from_fn(|o| self.speed_now(o));
+        let (fastest, by_speed) = self.scan();
+        let pace = u64::from(self.pace);
+        let from = core::array::from_fn(|o| {
+            let now = self.speed_now(o);
+            match fastest.get(o) {
+                Some(&f) if now != FREE => now.max(scale(f, pace)),
+                _ => now,
+            }
+        });
         self.glide = Some(Glide {
             k: 0,
             len: self.brake,
@@ -903,19 +901,37 @@ impl<E: Engine, const Q: usize, const O: usize> Executor<E, Q, O> {
             to: [0; O],
             pace: self.pace,
             up: false,
+            by_speed,
         });
     }
 
-    /// Speeding up to the host's pace: each output from its bound (rest
-    /// if none) to the greatest speed the queue gives it at that pace.
-    fn speed_up(&mut self) {
-        let fastest = self.scan();
-        let base = u64::from(self.base);
-        let from: [u64; O] = core::array::from_fn(|o| self.glide.map_or(0, |g| g.bound(o)));
-        let to = core::array::from_fn(|o| match (from.get(o), fastest.get(o)) {
-            (Some(&f), Some(&v)) if f != FREE => scale(v, base),
+    /// The speed each output of a linear front under way has at the
+    /// host's pace; [`FREE`] for the others (they start from rest, as the
+    /// plan has them, or are not bounded).
+    fn front_targets(&mut self) -> [u64; O] {
+        self.front_speeds();
+        let (base, linear) = (u64::from(self.base), self.linear_front());
+        core::array::from_fn(|o| match self.speeds.get(o) {
+            Some(&v) if linear && v > 0 => scale(v, base),
             _ => FREE,
-        });
+        })
+    }
+
+    /// Speeding up to the host's pace: each output from its bound (rest
+    /// if none) to its speed on the front at that pace (on to faster
+    /// pieces after, [`Executor::sped_up`]). Only what is under way counts,
+    /// not what else is queued: when the rest came must not matter.
+    /// The glide's way (by speed or by pace) is the slowing's before it,
+    /// decided where the queue was the same for the host's run of the
+    /// executor (a segment taken late, which the host hears of, decides
+    /// its own).
+    fn speed_up(&mut self) {
+        let from: [u64; O] = core::array::from_fn(|o| self.glide.map_or(0, |g| g.bound(o)));
+        let by_speed = match self.glide {
+            Some(g) => g.by_speed,
+            None => self.scan().1,
+        };
+        let to = self.front_targets();
         self.glide = Some(Glide {
             k: 0,
             len: self.brake,
@@ -923,29 +939,30 @@ impl<E: Engine, const Q: usize, const O: usize> Executor<E, Q, O> {
             to,
             pace: self.pace,
             up: true,
+            by_speed,
         });
     }
 
-    /// A speeding up at its end: done, unless segments taken meanwhile
-    /// move an output faster than it went to; then on to those, from
-    /// there.
+    /// A speeding up at its end: done, unless the front now moves an
+    /// output faster than it went to; then on to that, from there.
     fn sped_up(&mut self) {
         let Some(g) = self.glide else {
             return;
         };
-        let fastest = self.scan();
-        let base = u64::from(self.base);
-        let to: [u64; O] = core::array::from_fn(|o| match (g.to.get(o), fastest.get(o)) {
-            (Some(&t), Some(&v)) if t != FREE => t.max(scale(v, base)),
+        let now = self.front_targets();
+        let to: [u64; O] = core::array::from_fn(|o| match (g.to.get(o), now.get(o)) {
+            (Some(&t), Some(&v)) if t != FREE && v != FREE => t.max(v),
+            (Some(&t), _) => t,
             _ => FREE,
         });
-        self.glide = (to != g.to).then_some(Glide {
+        self.glide = (g.by_speed && to != g.to).then_some(Glide {
             k: 0,
             len: self.brake,
             from: g.to,
             to,
             pace: self.pace,
             up: true,
+            by_speed: true,
         });
     }
 
@@ -959,47 +976,28 @@ impl<E: Engine, const Q: usize, const O: usize> Executor<E, Q, O> {
         end.saturating_sub((u64::from(self.now) << 16) | u64::from(self.frac))
     }
 
-    /// Whether some output the queue's last segment moves, slowing to
-    /// rest from its speed a tick on, would stop short of its end: then
-    /// the motion clock does too, and the slowing can wait a tick.
-    fn stops_short(&self) -> bool {
-        (0..O).any(|o| {
-            let w = self.speed_ahead(o);
-            self.ends_moving.get(o) == Some(&true)
-                && w != FREE
-                && self.path_left(o).saturating_mul(256) > self.reach(w)
-        })
-    }
-
-    /// Whether a queue that ends moving is long enough for some output it
-    /// moves at its end to speed up from its bound to the queue's
-    /// greatest speed and slow back to rest short of the end.
-    fn can_resume(&mut self) -> bool {
-        if !self.queue.back().is_some_and(|q| q.coasts) {
-            return true;
-        }
-        let fastest = self.scan();
-        let (base, t) = (u64::from(self.base), u64::from(self.brake));
-        (0..O).any(|o| {
-            let u = fastest.get(o).map_or(0, |&f| scale(f, base));
-            let from = match self.glide.map_or(0, |g| g.bound(o)) {
-                FREE => u,
-                b => b,
-            };
-            // Speeding up covers (from + u)·len/2 at most.
-            let up = from.saturating_add(u).saturating_mul(t + 1) / 2;
-            self.ends_moving.get(o) == Some(&true)
-                && self.path_left(o).saturating_mul(256) > up.saturating_add(self.reach(u))
-        })
+    /// Whether a queue that ends moving is long enough to speed up (which
+    /// moves the motion clock some `(len + 1)/2` ticks at a constant
+    /// speed) before it must slow down again ([`Executor::zone`]), or as
+    /// full as it gets (the tool keeps two places free): nothing more can
+    /// come before it moves on.
+    fn can_resume(&self) -> bool {
+        let up = (u64::from(self.brake) + 1) << 15;
+        !self.queue.back().is_some_and(|q| q.coasts)
+            || self.queued_left() > self.zone + up
+            || self.queue.len() + 2 >= self.capacity
     }
 
     /// The MCU's own changes of speed, each tick: once the host has been
     /// silent past the guard's deadline with motion queued, a slowing to
     /// rest, then the safe state; and, when the queued motion ends moving
-    /// and no output it moves at its end could slow to rest short of it
-    /// from a tick later, that slowing (an underrun), so that it comes to
-    /// rest within the limits short of the end instead of stopping dead
-    /// there.
+    /// and its end is no further than a slowing can move the motion clock
+    /// ([`Executor::zone`]: at most one tick a tick over
+    /// [`Executor::ramp_len`]), that slowing (an underrun), so that it
+    /// comes to rest within the limits short of the end instead of
+    /// stopping dead there. (Only the queue's length decides: the host's
+    /// run of the executor, which may have taken a segment sooner than the
+    /// MCU, slows at the same tick.)
     fn guard(&mut self) {
         if self.lost {
             let rest = self.pace == 0 && self.glide.is_some_and(|g| !g.up && g.done());
@@ -1018,14 +1016,28 @@ impl<E: Engine, const Q: usize, const O: usize> Executor<E, Q, O> {
             self.starved = false;
             return;
         }
-        if self.starved || self.held || !self.queue.back().is_some_and(|q| q.coasts) {
+        if self.starved {
+            // At rest: once, whether what came while slowing is enough to
+            // go on (then a take at rest decides).
+            if !self.rest_checked && self.glide.is_some_and(|g| !g.up && g.done()) {
+                self.rest_checked = true;
+                if self.can_resume() {
+                    self.starved = false;
+                    self.speed_up();
+                }
+            }
             return;
         }
         // The common case: one comparison.
-        if self.queued_left() > self.zone || self.stops_short() {
+        if self.held
+            || self.queued_left() > self.zone
+            || !self.queue.back().is_some_and(|q| q.coasts)
+        {
             return;
         }
         self.starved = true;
+        self.told = false;
+        self.rest_checked = false;
         self.shifts.underruns = self.shifts.underruns.saturating_add(1);
         self.slow_down();
     }

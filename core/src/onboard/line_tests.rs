@@ -200,21 +200,31 @@ fn underrun_slows_to_rest_and_resumes<E: Engine>(n: &Num, hz: u32) {
     assert_eq!(sh.underruns, 1, "{sh:?}");
     assert!(sh.at_rest > 0, "{sh:?}");
     assert_ne!(rig.ex.status().flags & Status::STARVED, 0);
-    // At rest short of the queue's end, not at it.
+    // At rest short of the queue's end: the slowing began as the queue
+    // came within its ramp and 8 ticks (as far as a slowing can move the
+    // clock), and moved it (T − 1)/2 ticks (the smoothstep's mean).
     let (m, p) = *rig.trace.last().unwrap();
-    assert!(
-        m < f64::from(8 * piece) && m > f64::from(8 * piece) - 4.0,
-        "{m}"
-    );
+    let t = f64::from(rig.ex.ramp_len());
+    let rest = f64::from(8 * piece) - (t + 8.0) + (t - 1.0) / 2.0;
+    assert!((m - rest).abs() <= 3.0, "{m} against {rest}");
     assert!((p - line(m)).abs() <= n.pos_tol);
     // The rest, then the end of the stream at rest. Taken in an underrun:
-    // told as a late take, with the wall tick.
-    // It stays slow until the queue is long enough to speed up and slow
-    // down again (those pieces too are told so), then resumes.
-    let replies = (8..24).map(|k| send(&mut rig, k)).collect::<StdVec<_>>();
-    let told = replies.iter().take_while(|&&r| r == 1).count();
-    assert!((1..16).contains(&told), "{replies:?}");
-    assert!(replies[told..].iter().all(|&r| r == 0), "{replies:?}");
+    // the first told as a late take, with the wall tick, and the one that
+    // makes the queue long enough to speed up and slow down again, which
+    // starts the speeding up (here a later one: one piece is not enough);
+    // those between and after, not.
+    let mut replies = StdVec::new();
+    let mut resumed_at = None;
+    for k in 8..24 {
+        replies.push(send(&mut rig, k));
+        if resumed_at.is_none() && rig.ex.status().flags & Status::STARVED == 0 {
+            resumed_at = Some(replies.len() - 1);
+        }
+    }
+    let r = resumed_at.unwrap();
+    assert!(r > 0, "{replies:?}");
+    let told: StdVec<usize> = (0..replies.len()).filter(|&i| replies[i] == 1).collect();
+    assert_eq!(told, [0, r], "{replies:?}");
     rig.send(n, 100, (24 * piece, 1), Shape::Dwell, (90.0, 90.0));
     rig.run(n, 2 * hz);
     assert_eq!(rig.ex.status().depth, 0);
@@ -441,20 +451,9 @@ fn the_ramp_follows_the_limits() {
 /// output's speed.) Velocity within its limit at every tick.
 fn an_underrun_on_a_plan_at_its_limits_keeps_them<E: Engine>(n: &Num, hz: u32) {
     let (v, a) = (V_MAX, A_MAX);
-    // The trapezoid: 0.25 s up, 0.75 s at speed, 0.25 s down.
-    let (t1, t2, tf) = (0.25, 1.0, 1.25);
-    let p = |t: f64| {
-        let t = t.clamp(0.0, tf);
-        -90.0
-            + if t < t1 {
-                0.5 * a * t * t
-            } else if t < t2 {
-                0.5 * a * t1 * t1 + v * (t - t1)
-            } else {
-                let d = tf - t;
-                180.0 - 0.5 * a * d * d
-            }
-    };
+    // 0.25 s up, 0.75 s at speed, 0.25 s down.
+    let (t2, tf) = (1.0, 1.25);
+    let p = trapezoid;
     let piece = hz / 20;
     let n_pieces = (tf * f64::from(hz)) as u32 / piece;
     let at = |k: u32| p(f64::from(k * piece) / f64::from(hz));
@@ -471,7 +470,10 @@ fn an_underrun_on_a_plan_at_its_limits_keeps_them<E: Engine>(n: &Num, hz: u32) {
             .fold(0.0f64, f64::max)
     };
     let (mut cruising, mut braking, mut again) = ((0.0f64, 0), (0.0f64, 0), (0.0f64, 0));
-    for dry in 2..n_pieces {
+    // From a queue longer than a slowing can take (a shorter one, at the
+    // very start, cannot be helped), while the plan still speeds up.
+    let first = Rig::<E>::new(n, hz).ex.ramp_len() / piece + 1;
+    for dry in first..n_pieces {
         let mut rig = Rig::<E>::new(n, hz);
         for k in 0..dry {
             rig.send(
@@ -487,10 +489,8 @@ fn an_underrun_on_a_plan_at_its_limits_keeps_them<E: Engine>(n: &Num, hz: u32) {
         let x: StdVec<f64> = rig.trace.iter().map(|t| t.1).collect();
         // Short of the queue's end, at rest.
         let last = *x.last().unwrap();
-        assert!(
-            last < at(dry) && last > at(dry - 1),
-            "dry after {dry}: {last}"
-        );
+        assert!(last < at(dry), "dry after {dry}: {last}");
+        assert_eq!(x[x.len() - 1], x[x.len() - 2], "dry after {dry}");
         let worst = worst_over(&x, 0, x.len());
         let slot = if f64::from(dry * piece) / f64::from(hz) > t2 - 0.3 {
             &mut braking
@@ -570,4 +570,167 @@ fn f32_an_underrun_on_a_plan_at_its_limits_keeps_them() {
 #[test]
 fn fixed_an_underrun_on_a_plan_at_its_limits_keeps_them() {
     an_underrun_on_a_plan_at_its_limits_keeps_them::<FixedEngine>(&Q16, 500);
+}
+
+/// Two outputs along `plan` (seconds → positions) cut into 50 ms linear
+/// pieces over `tf` seconds, the queue run dry after each piece in turn,
+/// then the rest sent: the worst acceleration of each output over one
+/// piece, and the piece after which the queue ran dry for it.
+fn two_outputs_run_dry(plan: &dyn Fn(f64) -> [f64; 2], tf: f64) -> [(f64, u32); 2] {
+    let hz = 1000u32;
+    let piece = hz / 20;
+    let n_pieces = (tf * f64::from(hz)).round() as u32 / piece;
+    let at = |k: u32| plan(f64::from(k * piece) / f64::from(hz));
+    let (h, s) = (f64::from(hz) / f64::from(piece), piece as usize);
+    let mut worst = [(0.0f64, 0u32); 2];
+    // From a queue longer than a slowing can take (its ramp: 388 ticks).
+    let ramp = (1.5 * V_MAX / A_MAX).max((6.0 * V_MAX / J_MAX).sqrt());
+    let first = (ramp * f64::from(hz)) as u32 / piece + 2;
+    for dry in first..n_pieces {
+        let mut ex = Executor::<F32Engine, 64, 2>::new(hz);
+        for o in 0..2u8 {
+            ex.handle(
+                &Message::Configure(OutputConfig {
+                    output: o,
+                    user_min: f32_word(-90.0),
+                    user_max: f32_word(90.0),
+                    out_min: 1000,
+                    out_max: 2000,
+                    offset: 0,
+                    home: f32_word(at(0)[usize::from(o)]),
+                    max_velocity: f32_word(V_MAX),
+                    max_acceleration: f32_word(A_MAX),
+                    max_jerk: f32_word(J_MAX),
+                }),
+                &mut |m| panic!("{m:?}"),
+            );
+        }
+        let mut servos = [0, 1].map(|_| PwmServo::new(RecordingPwm(0), 500, 2500).unwrap());
+        let mut xs: [StdVec<f64>; 2] = [StdVec::new(), StdVec::new()];
+        let send = |ex: &mut Executor<F32Engine, 64, 2>, k: u32| {
+            let (a, b) = (at(k), at(k + 1));
+            let targets = (0..2)
+                .map(|o| Target {
+                    output: o as u8,
+                    from: f32_word(a[o]),
+                    to: f32_word(b[o]),
+                })
+                .collect();
+            ex.handle(
+                &Message::Segment(Segment {
+                    id: k as u16 + 1,
+                    start: k * piece,
+                    duration: piece,
+                    shape: Shape::Linear,
+                    targets,
+                }),
+                &mut |_| {},
+            );
+        };
+        let mut run =
+            |ex: &mut Executor<F32Engine, 64, 2>, xs: &mut [StdVec<f64>; 2], ticks: u32| {
+                for _ in 0..ticks {
+                    ex.tick(&mut servos).unwrap();
+                    for (o, x) in xs.iter_mut().enumerate() {
+                        x.push(ex.position(o).map_or(f64::NAN, f32_value));
+                    }
+                }
+            };
+        for k in 0..dry {
+            send(&mut ex, k);
+        }
+        run(&mut ex, &mut xs, dry * piece + hz);
+        assert_eq!(ex.shifts().underruns, 1, "dry after {dry}");
+        for k in dry..n_pieces {
+            send(&mut ex, k);
+        }
+        run(&mut ex, &mut xs, n_pieces * piece + 2 * hz);
+        // Up to the last piece (whose dead stop is the plan's).
+        let end = xs[0].len() - hz as usize - 3 * s;
+        for (x, worst) in xs.iter().zip(worst.iter_mut()) {
+            let w = (s..end)
+                .map(|k| ((x[k + s] - 2.0 * x[k] + x[k - s]) * h * h).abs())
+                .fold(0.0f64, f64::max);
+            if w > worst.0 {
+                *worst = (w, dry);
+            }
+        }
+    }
+    worst
+}
+
+/// The trapezoid of [`an_underrun_on_a_plan_at_its_limits_keeps_them`]
+/// at 1 kHz.
+fn trapezoid(t: f64) -> f64 {
+    let (v, a) = (V_MAX, A_MAX);
+    let (t1, t2, tf) = (0.25, 1.0, 1.25);
+    let t = t.clamp(0.0, tf);
+    -90.0
+        + if t < t1 {
+            0.5 * a * t * t
+        } else if t < t2 {
+            0.5 * a * t1 * t1 + v * (t - t1)
+        } else {
+            let d = tf - t;
+            180.0 - 0.5 * a * d * d
+        }
+}
+
+#[test]
+fn two_outputs_in_proportion_keep_their_limits() {
+    // The trapezoid on output 0, and a third of it backwards on output 1
+    // (a straight path; a phase-synchronized move): both slow by their
+    // own speed, and keep the limit wherever the queue runs dry.
+    let worst = two_outputs_run_dry(&|t| [trapezoid(t), -trapezoid(t) / 3.0], 1.25);
+    std::eprintln!("in proportion: {worst:?} (limit {A_MAX})");
+    assert!(worst[0].0 <= A_MAX * 1.02, "{worst:?}");
+    assert!(worst[1].0 <= A_MAX / 3.0 * 1.02 + 1e-3, "{worst:?}");
+}
+
+/// Outputs out of proportion slow by the pace alone (by their speeds, the
+/// pace would rise and fall with their ratio: 1.8 times the limit on a
+/// circle, measured), whose own acceleration adds to the plan's: measured
+/// here, the worst over one piece wherever the queue runs dry, on a
+/// time-synchronized move (a trapezoid at its limits beside a sine ease
+/// of the same duration) and a circle at 150°/s of 60° radius (375°/s²
+/// of its own): 854°/s² against 720 (1.19 times) on the trapezoid,
+/// speeding up again while it speeds up itself; 605 on the circle. A
+/// known limit (issue 25 stays open on it; the module's docs say so).
+#[test]
+fn two_outputs_out_of_proportion_measured() {
+    let tf = 1.25;
+    let sine = move |t: f64| {
+        let u = (t / tf).clamp(0.0, 1.0);
+        -45.0 + 90.0 * (1.0 - (core::f64::consts::PI * u).cos()) / 2.0
+    };
+    let synced = two_outputs_run_dry(&|t| [trapezoid(t), sine(t)], tf);
+    let (r, speed) = (60.0, 150.0);
+    let w = speed / r;
+    let circle = two_outputs_run_dry(
+        &|t| [r * (w * t).cos() - 20.0, r * (w * t).sin()],
+        2.0 * core::f64::consts::PI / w,
+    );
+    std::eprintln!(
+        "time-synchronized trapezoid and sine: {synced:?}; circle at 150°/s, r 60°: {circle:?} (limit {A_MAX})"
+    );
+    assert!(circle.iter().all(|w| w.0 <= A_MAX * 1.02), "{circle:?}");
+    assert!(synced.iter().all(|w| w.0 <= A_MAX * 1.25), "{synced:?}");
+}
+
+#[test]
+fn a_queue_limited_to_the_mcus_refuses_as_it_does() {
+    // The host's run of a 16-segment MCU's executor on a longer queue of
+    // its own: the 17th segment is refused as the MCU refuses it.
+    let mut rig = Rig::<F32Engine>::new(&F32, 1000);
+    rig.ex.limit_queue(16);
+    assert_eq!(rig.ex.identity().queue, 16);
+    for k in 0..16u32 {
+        let got = rig.send(&F32, k as u16 + 1, (k * 50, 50), Shape::Linear, (0.0, 1.0));
+        assert!(got.is_empty(), "{k}: {got:?}");
+    }
+    let got = rig.send(&F32, 17, (16 * 50, 50), Shape::Linear, (1.0, 2.0));
+    assert!(
+        matches!(got.as_slice(), [Message::Fault(f)] if f.code == crate::proto::link::FaultCode::QueueFull && f.detail == 16),
+        "{got:?}"
+    );
 }

@@ -124,8 +124,12 @@ impl Plan {
     /// moves along a closed-form ease as they are, anything else (a path,
     /// an orientation, a keyed ease, an S-curve, a time-synchronized move
     /// whose axes' shapes differ) cut into linear pieces of at most
-    /// `max_linear` seconds.
-    pub fn link_pieces(&self, max_linear: f64) -> Vec<LinkPiece> {
+    /// `max_linear` seconds, cut where a tick of `tick_hz` falls: each
+    /// piece's positions are the plan's at the ticks the MCU runs it
+    /// between, so its speed is the plan's chord's (cut at fractions of a
+    /// tick, a 50 ms piece rounded to 49 ticks went 2 % over the plan's
+    /// speed, and its neighbour as much under).
+    pub fn link_pieces(&self, max_linear: f64, tick_hz: f64) -> Vec<LinkPiece> {
         let mut out = Vec::new();
         let n = self.start.len();
         let mut buf = vec![Sample::default(); n];
@@ -152,13 +156,22 @@ impl Plan {
                     }),
                     None => {
                         let k = (p.duration / max_linear).ceil().max(1.0) as usize;
+                        // Seconds into the move of cut j: its ends as
+                        // they are, the cuts between on a tick.
+                        let cut = |j: usize| {
+                            if j == 0 || j == k {
+                                return p.duration * j as f64 / k as f64;
+                            }
+                            let t = p.t0 + p.duration * j as f64 / k as f64;
+                            ((t * tick_hz).round() / tick_hz - p.t0).clamp(0.0, p.duration)
+                        };
                         for j in 0..k {
-                            let (a, b) = (j as f64 / k as f64, (j + 1) as f64 / k as f64);
+                            let (a, b) = (cut(j), cut(j + 1));
                             out.push(LinkPiece {
-                                t0: p.t0 + p.duration * a,
-                                duration: p.duration * (b - a),
-                                from: at(p, p.duration * a),
-                                to: at(p, p.duration * b),
+                                t0: p.t0 + a,
+                                duration: b - a,
+                                from: at(p, a),
+                                to: at(p, b),
                                 ease: Some(LinkEase::Linear),
                             });
                         }
@@ -438,6 +451,41 @@ mod tests {
         // Clamped outside, and exactly the target at the end.
         assert_eq!(m.plan.at(-1.0), vec![0.0, 10.0]);
         assert_eq!(m.plan.at(5.0), vec![90.0, 10.0]);
+    }
+
+    #[test]
+    fn linear_pieces_are_cut_on_ticks_and_keep_the_plans_speed() {
+        // Time-synchronized S-curves (no closed form on the link): 50 ms pieces, each move of a duration that is no
+        // whole number of ticks. Every cut between a move's ends falls on
+        // a tick, and each piece's chord speed over the ticks the MCU runs
+        // it (its ends rounded, as the link's segments are) is within the
+        // axis's 100°/s, at the plan's positions there.
+        let axis = |name: &str, ch: u8| {
+            format!(
+                "[[axis]]\nname = \"{name}\"\nchannel = {ch}\nmin = -90.0\nmax = 90.0\nmax_velocity = 100.0\nmax_acceleration = 400.0\nmax_jerk = 3000.0\n"
+            )
+        };
+        let text = format!(
+            "rate_hz = 100\n[controller]\nprotocol = \"maestro\"\n{}{}[[move]]\nto = {{ a = 80.0, b = 40.0 }}\n[[move]]\nto = {{ a = -77.7, b = -41.3 }}\n",
+            axis("a", 0),
+            axis("b", 1)
+        );
+        let m = parse(Path::new("t.toml"), &text).unwrap();
+        for hz in [1000.0, 500.0, 981.3] {
+            let pieces = m.plan.link_pieces(0.05, hz);
+            assert!(pieces.len() > 40, "{}", pieces.len());
+            for (i, p) in pieces.iter().enumerate() {
+                let (a, b) = ((p.t0 * hz).round(), ((p.t0 + p.duration) * hz).round());
+                // A move's own start stays where it is.
+                let ends = m.plan.pieces.iter().any(|q| q.t0 == p.t0);
+                let on_tick = |t: f64| ((t * hz).round() - t * hz).abs() < 1e-6;
+                assert!(ends || on_tick(p.t0), "{hz} Hz, piece {i} at {}", p.t0);
+                assert_eq!(p.from, m.plan.at(p.t0), "{hz} Hz, piece {i}");
+                assert_eq!(p.to, m.plan.at(p.t0 + p.duration), "{hz} Hz, piece {i}");
+                let v = (p.to[0] - p.from[0]).abs() / ((b - a) / hz);
+                assert!(v <= 100.0 * (1.0 + 1e-9), "{hz} Hz, piece {i}: {v}°/s");
+            }
+        }
     }
 
     #[test]

@@ -199,7 +199,7 @@ mod tests {
         let m = motion();
         let hz = 1000.0;
         let base = 100;
-        let pieces = m.plan.link_pieces(MAX_LINEAR_S);
+        let pieces = m.plan.link_pieces(MAX_LINEAR_S, hz);
         let segs = segments(&pieces, &[0, 1], base, hz, Numeric::F32).unwrap();
         let mut mirror = Mirror::<F32Engine> {
             ex: Box::new(Executor::new(1000)),

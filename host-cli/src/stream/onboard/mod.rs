@@ -27,7 +27,6 @@ use watch::watch;
 use super::options::{Options, Target};
 use super::summary::{Outcome, StreamError, Summary};
 use crate::motion::Motion;
-use crate::plan::LinkPiece;
 use anyhow::{Context, Result, anyhow};
 use servoease::onboard::{F32Engine, FixedEngine};
 use servoease::proto::link::{self, Identity, Message, Numeric};
@@ -51,7 +50,9 @@ pub(in crate::stream) fn run(
         ));
     }
     let channels: Vec<u8> = motion.axes.iter().map(|a| a.channel).collect();
-    let pieces = motion.plan.link_pieces(MAX_LINEAR_S);
+    // How many pieces (the count does not depend on the tick rate, which
+    // the MCU tells: `watch` cuts them at its ticks).
+    let planned = motion.plan.link_pieces(MAX_LINEAR_S, 1000.0).len();
     let baud = opts.baud.unwrap_or(ctl.baud);
     // Where the MCU is.
     let mut sim = None;
@@ -92,7 +93,7 @@ pub(in crate::stream) fn run(
         None => None,
     };
     let mut summary = Summary {
-        planned: pieces.len() as u64,
+        planned: planned as u64,
         on_stop_done: format!("{:?}", opts.on_stop).to_lowercase(),
         ..Summary::default()
     };
@@ -111,15 +112,7 @@ pub(in crate::stream) fn run(
         Err(error) => return Ok(Err(StreamError { error, summary })),
     };
     let mut s = Session::new(port, log);
-    let r = session(
-        motion,
-        opts,
-        interrupts,
-        &mut s,
-        &pieces,
-        &channels,
-        &mut summary,
-    );
+    let r = session(motion, opts, interrupts, &mut s, &channels, &mut summary);
     summary.elapsed = s.t0.elapsed().as_secs_f64();
     summary.planned_elapsed = motion.plan.duration();
     summary.bytes = s.report.blocks;
@@ -141,7 +134,6 @@ fn session(
     opts: &Options,
     interrupts: &AtomicU32,
     s: &mut Session,
-    pieces: &[LinkPiece],
     channels: &[u8],
     summary: &mut Summary,
 ) -> Result<bool> {
@@ -175,11 +167,9 @@ fn session(
         ));
     }
     match id.numeric {
-        Numeric::F32 => {
-            watch::<F32Engine>(motion, opts, interrupts, s, pieces, channels, &id, summary)
-        }
+        Numeric::F32 => watch::<F32Engine>(motion, opts, interrupts, s, channels, &id, summary),
         Numeric::I16F16 => {
-            watch::<FixedEngine>(motion, opts, interrupts, s, pieces, channels, &id, summary)
+            watch::<FixedEngine>(motion, opts, interrupts, s, channels, &id, summary)
         }
     }
 }

@@ -2,13 +2,13 @@
 //! MCU's clock, statuses checked against the mirror, feed hold as a
 //! change of pace, Ctrl-C as `Stop`, the MCU's silence as its loss.
 
+use super::MAX_LINEAR_S;
 use super::clock::Clock;
 use super::mirror::{Mirror, Trace};
 use super::report::OnboardReport;
 use super::segments::{dwell, segments, word};
 use super::session::{Session, WINDOW};
 use crate::motion::Motion;
-use crate::plan::LinkPiece;
 use crate::protocol::link::outputs;
 use crate::stream::hold::FeedReport;
 use crate::stream::options::{OnStop, Options};
@@ -37,7 +37,6 @@ pub(super) fn watch<E: Engine + Clone>(
     opts: &Options,
     interrupts: &AtomicU32,
     s: &mut Session,
-    pieces: &[LinkPiece],
     channels: &[u8],
     id: &Identity,
     summary: &mut Summary,
@@ -66,6 +65,9 @@ pub(super) fn watch<E: Engine + Clone>(
         servos: outputs(),
         trace,
     };
+    // As long a queue as the MCU's: what it refuses and when it speeds up
+    // again after an underrun depend on it.
+    mirror.ex.limit_queue(usize::from(id.queue));
     let mut ignore = |_m: Message| {};
     // Every axis calibrated on the MCU and in the mirror.
     for (a, &ch) in motion.axes.iter().zip(channels) {
@@ -157,7 +159,8 @@ pub(super) fn watch<E: Engine + Clone>(
     // the first blocks, the motion starts a lead after the first is in.
     let lead_start = (clock.at(s.t0.elapsed().as_secs_f64()).floor() as u32).saturating_sub(1);
     let base = lead_start + (LEAD_S * hz).round() as u32;
-    let mut segs = segments(pieces, channels, base, hz, id.numeric)?;
+    let pieces = motion.plan.link_pieces(MAX_LINEAR_S, hz);
+    let mut segs = segments(&pieces, channels, base, hz, id.numeric)?;
     if let Some(first) = segs.first() {
         let lead = dwell(first, LEAD_ID, (lead_start, base - lead_start), true);
         segs.insert(0, lead);
