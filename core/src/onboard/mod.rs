@@ -16,27 +16,30 @@
 //! No fault of the line makes an output jump or stop dead; the motion is
 //! shifted in time, never cut ([`Executor::shifts`] counts what it lost):
 //! - **Underrun.** A queue that ends moving (a linear piece: the host cuts
-//!   paths and S-curves so) would stop dead at its end. Before the motion
-//!   clock gets there, the executor slows to rest: each output's *speed*
-//!   (not the clock's pace) follows a smoothstep from where it is to rest
-//!   over [`Executor::ramp_len`] ticks, `max(1.5·v/a, √(6·v/j))` from the
-//!   limits in each output's `Configure`, and the pace on each linear
-//!   piece is the greatest at which no output exceeds its bound. So the
-//!   plan's own changes of speed from piece to piece do not add to the
-//!   slowing's: an output alone, or outputs moving in proportion, stay
-//!   within `a` and `j` wherever the plan is, braking or speeding up at
-//!   its limit included (an earlier version changed the pace alone and
-//!   reached 1.41 times the limit there). The slowing starts at the last
-//!   tick from which some output the queue's last piece moves would still
-//!   stop short of the end, its speed a tick on (across a corner of the
-//!   plan, the next piece's) taken into account. Other shapes start and
-//!   end at rest and run at the host's pace; a slowing covers only linear
-//!   pieces. It waits at rest
-//!   ([`Status::STARVED`](crate::proto::link::Status::STARVED)) and speeds
-//!   up again, each output from rest to the fastest the queue then moves
-//!   it, once the queue is long enough to slow down again. A segment taken
-//!   meanwhile is reported like a late one, so that the host can follow to
-//!   the tick.
+//!   paths and S-curves so) would stop dead at its end. Once less of it is
+//!   left than a slowing can take ([`Executor::ramp_len`] ticks and 8, at
+//!   most a tick of motion a tick), the executor slows to rest over
+//!   `max(1.5·v/a, √(6·v/j))` from the limits in each output's
+//!   `Configure`. Where every queued linear piece moves the outputs along
+//!   one line (one output, a straight path, a phase-synchronized move),
+//!   each output's *speed* follows the smoothstep, from the fastest it
+//!   goes now or in the queue, and the pace on a linear piece is the
+//!   greatest at which none exceeds its bound: the plan's own changes of
+//!   speed do not add to it, and the outputs keep `a` and `j` wherever the
+//!   plan is, braking or speeding up at its limit included. Outputs out of
+//!   proportion (a curve, a time-synchronized move whose axes' shapes
+//!   differ) cannot all follow their own smoothstep on one clock; there
+//!   the pace itself follows it, and its acceleration adds to the plan's:
+//!   within the limit on a circle at 150°/s of 60° radius, 1.19 times it
+//!   on a trapezoid at its limits beside a sine of the same duration
+//!   (measured, `two_outputs_out_of_proportion_measured`). It waits at
+//!   rest ([`Status::STARVED`](crate::proto::link::Status::STARVED)) and
+//!   speeds up again (each output to its speed on the piece under way,
+//!   then on to faster ones) once the queue is long enough to speed up
+//!   before it must slow again, or as full as the tool lets it get. Of the
+//!   segments taken meanwhile, the first and the one that starts the
+//!   speeding up again (only a take at rest does) are reported like late
+//!   ones, so that the host can follow to the tick.
 //! - **A late segment** (its start passed) runs whole from its start: the
 //!   motion clock is set back to it; a linear one starts from rest, each
 //!   output's speed along the smoothstep. Reported ([`FaultCode::LateSegment`](crate::proto::link::FaultCode::LateSegment))
