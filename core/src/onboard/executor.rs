@@ -1028,10 +1028,10 @@ impl<E: Engine, const Q: usize, const O: usize> Executor<E, Q, O> {
             }
             return;
         }
-        // The common case: one comparison.
+        // The common cases: a queue that ends at rest, one comparison.
         if self.held
-            || self.queued_left() > self.zone
             || !self.queue.back().is_some_and(|q| q.coasts)
+            || self.queued_left() > self.zone
         {
             return;
         }
