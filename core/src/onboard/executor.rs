@@ -289,7 +289,8 @@ pub struct Executor<E: Engine, const Q: usize, const O: usize> {
     /// slowing moves the clock by at most its length.
     pub(super) brake: u32,
     pub(super) zone: u64,
-    /// Segments it holds at most: `Q`, or fewer ([`Executor::limit_queue`]).
+    /// The queue's length it decides by: `Q`, or fewer
+    /// ([`Executor::limit_queue`]).
     pub(super) capacity: usize,
 }
 
@@ -344,9 +345,12 @@ impl<E: Engine, const Q: usize, const O: usize> Executor<E, Q, O> {
         }
     }
 
-    /// Holds at most `n` segments (at most `Q`): the host's run of an
-    /// MCU's executor with a shorter queue than its own takes, refuses and
-    /// decides as that MCU's does.
+    /// Decides as an executor of `n` segments (at most `Q`) does: the
+    /// host's run of an MCU's executor with a shorter queue than its own
+    /// speeds up again after an underrun when that MCU's queue is as full
+    /// as it gets, and says `n` in its identity. It still takes up to `Q`
+    /// (lagging behind the MCU, it may hold more at once; the MCU's own
+    /// refusals are the MCU's to report).
     pub fn limit_queue(&mut self, n: usize) {
         self.capacity = n.clamp(1, Q);
     }
@@ -527,7 +531,7 @@ impl<E: Engine, const Q: usize, const O: usize> Executor<E, Q, O> {
             Message::Segment(s) => {
                 if let Err(code) = self.queue_segment(s) {
                     let detail = if code == FaultCode::QueueFull {
-                        self.capacity as u32
+                        Q as u32
                     } else {
                         0
                     };
@@ -627,7 +631,7 @@ impl<E: Engine, const Q: usize, const O: usize> Executor<E, Q, O> {
                 return Err(FaultCode::BadSegment);
             }
         }
-        if self.queue.len() >= self.capacity {
+        if self.queue.is_full() {
             return Err(FaultCode::QueueFull);
         }
         let plan = E::plan(s, self.tick_hz)?;

@@ -718,19 +718,46 @@ fn two_outputs_out_of_proportion_measured() {
 }
 
 #[test]
-fn a_queue_limited_to_the_mcus_refuses_as_it_does() {
-    // The host's run of a 16-segment MCU's executor on a longer queue of
-    // its own: the 17th segment is refused as the MCU refuses it.
-    let mut rig = Rig::<F32Engine>::new(&F32, 1000);
-    rig.ex.limit_queue(16);
-    assert_eq!(rig.ex.identity().queue, 16);
-    for k in 0..16u32 {
-        let got = rig.send(&F32, k as u16 + 1, (k * 50, 50), Shape::Linear, (0.0, 1.0));
-        assert!(got.is_empty(), "{k}: {got:?}");
+fn a_queue_as_full_as_it_gets_speeds_up_again() {
+    // At rest in an underrun, short pieces come (5 ticks each, far less
+    // than a speeding up needs): an executor deciding as a 16-segment MCU
+    // speeds up again once 14 are queued (the tool keeps two places
+    // free: nothing more can come), one of 64 waits on.
+    for (limit, resumes_at) in [(Some(16), Some(14)), (None, None)] {
+        let mut rig = Rig::<F32Engine>::new(&F32, 1000);
+        if let Some(n) = limit {
+            rig.ex.limit_queue(n);
+            assert_eq!(rig.ex.identity().queue, 16);
+        }
+        for k in 0..8u32 {
+            let a = f64::from(k);
+            rig.send(
+                &F32,
+                k as u16 + 1,
+                (k * 50, 50),
+                Shape::Linear,
+                (a, a + 1.0),
+            );
+        }
+        rig.run(&F32, 1000);
+        assert_ne!(rig.ex.status().flags & Status::STARVED, 0);
+        let mut resumed = None;
+        for k in 0..20u32 {
+            let a = 8.0 + 0.1 * f64::from(k);
+            rig.send(
+                &F32,
+                k as u16 + 9,
+                (400 + k * 5, 5),
+                Shape::Linear,
+                (a, a + 0.1),
+            );
+            if resumed.is_none() && rig.ex.status().flags & Status::STARVED == 0 {
+                resumed = Some(rig.ex.status().depth);
+            }
+            if rig.ex.status().depth >= 16 {
+                break;
+            }
+        }
+        assert_eq!(resumed, resumes_at.map(|n: u8| n), "{limit:?}");
     }
-    let got = rig.send(&F32, 17, (16 * 50, 50), Shape::Linear, (1.0, 2.0));
-    assert!(
-        matches!(got.as_slice(), [Message::Fault(f)] if f.code == crate::proto::link::FaultCode::QueueFull && f.detail == 16),
-        "{got:?}"
-    );
 }

@@ -65,8 +65,8 @@ pub(super) fn watch<E: Engine + Clone>(
         servos: outputs(),
         trace,
     };
-    // As long a queue as the MCU's: what it refuses and when it speeds up
-    // again after an underrun depend on it.
+    // Deciding by as long a queue as the MCU's: when it speeds up again
+    // after an underrun depends on it.
     mirror.ex.limit_queue(usize::from(id.queue));
     let mut ignore = |_m: Message| {};
     // Every axis calibrated on the MCU and in the mirror.
@@ -200,6 +200,8 @@ pub(super) fn watch<E: Engine + Clone>(
     (s.report.nominal_hz, s.report.bounds) = (hz, super::clock::BOUND);
     // Messages the MCU took late that the host has heard of.
     let mut late_seen = 0u16;
+    // Late takes told of by a fault, not yet matched to what was sent.
+    let mut told: Vec<(u16, u32)> = Vec::new();
     loop {
         let req = opts.feed_hold.load(Ordering::Relaxed);
         while feed_seen != req {
@@ -278,24 +280,23 @@ pub(super) fn watch<E: Engine + Clone>(
             s.poll(Duration::from_millis(10))?;
         }
         while let Some((ack, m)) = s.inbox.pop_front() {
+            if let Message::Fault(f) = &m
+                && f.code == FaultCode::LateSegment
+            {
+                told.push((f.segment, f.detail));
+                late_seen = late_seen.wrapping_add(1);
+            }
             // The MCU had taken every block below `ack` when it sent this
-            // (a status or a fault: the mirror ticks only to statuses).
-            if matches!(m, Message::Status(_) | Message::Fault(_))
+            // status, and its record of the last late take says whether
+            // one went untold: only a status settles when they were taken.
+            if let Message::Status(st) = &m
                 && in_flight.front().is_some_and(|(seq, _)| *seq < ack)
             {
-                let group: Vec<&Message> = std::iter::once(&m)
-                    .chain(
-                        s.inbox
-                            .iter()
-                            .take_while(|(a, _)| *a == ack)
-                            .map(|(_, m)| m),
-                    )
-                    .collect();
                 take_acked(
                     &mut mirror,
                     &mut in_flight,
-                    (ack, &group),
-                    &mut late_seen,
+                    (ack, st.late),
+                    (&mut told, &mut late_seen),
                     &mut s.report,
                 );
                 if s.report.unfollowed {
@@ -330,9 +331,8 @@ pub(super) fn watch<E: Engine + Clone>(
                     last_status = Some(st);
                 }
                 Message::Fault(f) => match f.code {
-                    // Late, or taken in an underrun: counted where the
-                    // mirror took it.
-                    FaultCode::LateSegment => late_seen = late_seen.wrapping_add(1),
+                    // Late, or taken in an underrun: told above.
+                    FaultCode::LateSegment => {}
                     code => {
                         return Err(anyhow!(
                             "the MCU refused segment {}: {code:?} (detail {})",
@@ -403,67 +403,46 @@ fn send_taken(s: &mut Session, in_flight: &mut VecDeque<(u64, Message)>, m: Mess
     Ok(())
 }
 
-/// The mirror takes what the MCU had taken when it sent a message acking
-/// `ack` (`group`: that message and those after it with the same ack), each
-/// as the MCU did: on time, or late at the wall tick it named in the fault
-/// of the block that acked it or, where that fault was lost on the line,
-/// in the record its statuses repeat ([`Status::late`]).
+/// The mirror takes what the MCU had taken when it sent a status acking
+/// `ack`, each as the MCU did: on time, or late at the wall tick a fault
+/// named (`told`, by segment) or, where that fault was lost on the line,
+/// the status's record of the last late take (`late`). A take is on time
+/// only once a status sent after it says no late take went untold; two or
+/// more untold, or a record the mirror is already past, cannot be
+/// followed (`report.unfollowed`).
 fn take_acked<E: Engine + Clone>(
     mirror: &mut Mirror<E>,
     in_flight: &mut VecDeque<(u64, Message)>,
-    (ack, group): (u64, &[&Message]),
-    late_seen: &mut u16,
+    (ack, late): (u64, Option<servoease::proto::link::LateTake>),
+    (told, late_seen): (&mut Vec<(u16, u32)>, &mut u16),
     report: &mut OnboardReport,
 ) {
-    let faults: Vec<(u16, u32)> = group
-        .iter()
-        .filter_map(|m| match m {
-            Message::Fault(f) if f.code == FaultCode::LateSegment => Some((f.segment, f.detail)),
-            _ => None,
-        })
-        .collect();
-    let heard = late_seen.wrapping_add(faults.len() as u16);
-    // A late take the statuses record and no fault has told of.
-    let mut record = group
-        .iter()
-        .rev()
-        .find_map(|m| match m {
-            Message::Status(st) => st.late,
-            _ => None,
-        })
-        .filter(|l| l.count != heard);
-    // A late take told of neither by a fault nor by the record (which
-    // repeats only the last): two or more untold,
-    // or one where the record is a take a fault did tell of. When the MCU
-    // took it is lost, and the mirror cannot follow it from here.
-    if record.is_some_and(|l| {
-        let told = faults
-            .iter()
-            .any(|&(g, wall)| (g, wall) == (l.segment, l.wall));
-        l.count.wrapping_sub(heard) > 1 || told
-    }) {
+    let heard = *late_seen;
+    // A late take the record holds and no fault has told of.
+    let mut record = late.filter(|l| l.count != heard);
+    if record
+        .is_some_and(|l| l.count.wrapping_sub(heard) > 1 || told.contains(&(l.segment, l.wall)))
+    {
         report.unfollowed = true;
     }
-    while let Some((seq, sent)) = in_flight.front().filter(|(seq, _)| *seq < ack) {
-        let id = match sent {
-            Message::Segment(g) => Some(g.id),
-            Message::Pace(_) => Some(0),
-            _ => None,
-        };
-        // The fault is in the block that acked the last of them; those
-        // before were acked by blocks of their own, with nothing to say.
-        let from_fault = faults
+    while let Some((_, sent)) = in_flight.front().filter(|(seq, _)| *seq < ack) {
+        let id = sent_id(sent);
+        let from_fault = told
             .iter()
-            .find(|(segment, _)| *seq + 1 == ack && Some(*segment) == id)
-            .map(|&(_, wall)| wall);
-        let from_record = record
-            .filter(|l| Some(l.segment) == id && l.wall >= mirror.ex.wall())
-            .map(|l| l.wall);
-        if from_fault.is_none()
-            && from_record.is_some()
+            .position(|&(segment, _)| Some(segment) == id)
+            .map(|i| told.remove(i).1);
+        let from_record = if from_fault.is_none() {
+            record.filter(|l| Some(l.segment) == id).map(|l| l.wall)
+        } else {
+            None
+        };
+        if from_record.is_some()
             && let Some(l) = record.take()
         {
             *late_seen = l.count;
+            if l.wall < mirror.ex.wall() {
+                report.unfollowed = true;
+            }
         }
         let at = from_fault.or(from_record);
         let late = mirror.take(sent, at);
@@ -476,5 +455,23 @@ fn take_acked<E: Engine + Clone>(
             report.late_ticks = report.late_ticks.max(late);
         }
         in_flight.pop_front();
+    }
+    // The record's take, or a fault's, not among what this status acked:
+    // the mirror took it already, as on time.
+    if record.is_some()
+        || told
+            .iter()
+            .any(|&(g, _)| !in_flight.iter().any(|(_, m)| sent_id(m) == Some(g)))
+    {
+        report.unfollowed = true;
+    }
+}
+
+/// The id a take is told of by: a segment's, 0 for a change of pace.
+fn sent_id(m: &Message) -> Option<u16> {
+    match m {
+        Message::Segment(g) => Some(g.id),
+        Message::Pace(_) => Some(0),
+        _ => None,
     }
 }
