@@ -529,6 +529,7 @@ impl<E: Engine, const Q: usize, const O: usize> Executor<E, Q, O> {
                 }
             }
             Message::Segment(s) => {
+                let coasted = self.queue.back().is_some_and(|q| q.coasts);
                 if let Err(code) = self.queue_segment(s) {
                     let detail = if code == FaultCode::QueueFull {
                         Q as u32
@@ -574,6 +575,16 @@ impl<E: Engine, const Q: usize, const O: usize> Executor<E, Q, O> {
                         self.took_late(s.id);
                         reply(fault(FaultCode::LateSegment, s.id, self.wall));
                     }
+                } else if !coasted
+                    && self.queue.back().is_some_and(|q| q.coasts)
+                    && self.queued_left() <= self.zone
+                {
+                    // It makes the queue end moving, already within a
+                    // slowing's reach: the slowing starts at the next
+                    // tick, so when it came matters too. (Taken after one
+                    // that did, or with the end further off, it does not.)
+                    self.took_late(s.id);
+                    reply(fault(FaultCode::LateSegment, s.id, self.wall));
                 }
             }
             Message::Hold => self.held = true,

@@ -192,8 +192,11 @@ fn underrun_slows_to_rest_and_resumes<E: Engine>(n: &Num, hz: u32) {
         );
         got.len()
     };
+    // The first makes the queue end moving within a slowing's reach (its
+    // ramp and 8 ticks): told of with its wall tick, as the slowing would
+    // start at the next tick; those after it, not.
     for k in 0..8 {
-        assert_eq!(send(&mut rig, k), 0);
+        assert_eq!(send(&mut rig, k), usize::from(k == 0), "piece {k}");
     }
     rig.run(n, 8 * piece + hz * 4 / 10);
     let sh = rig.ex.shifts();
