@@ -725,11 +725,10 @@ fn byte_faults_and_a_stall_past_the_lookahead_run_dry_within_the_limits() {
     // waits, and speeds up again as the segments come back through the
     // faults. Exit 0, every tick equal to the host's run, the trace
     // within the limits through it, on the simulated MCU and both boards.
-    // Measured: seeds 7 and 9 clean on all three. Seed 8 ends on the M4F
-    // with "the MCU took segments late whose reports were all lost"
-    // (exit 1, said so): the stall there fell at the motion's start, two
-    // late takes came 52 ticks apart and both reports were lost (the
-    // statuses repeat only the last).
+    // Measured: seeds 1, 2, 3, 7, 8 and 9 clean on all three (seed 8 once
+    // lost two late reports in a row, 52 ticks apart: the statuses now
+    // repeat the last two takes). Ignored for its time (a minute or more)
+    // and until more seeds say it is never flaky.
     let _one = one_qemu();
     let mut boards = vec![Board::Sim];
     if !no_qemu() {

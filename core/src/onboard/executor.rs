@@ -262,8 +262,10 @@ pub struct Executor<E: Engine, const Q: usize, const O: usize> {
     pub(super) fold: u32,
     pub(super) active: u16,
     pub(super) duties: [u16; O],
-    /// The last message taken late ([`Status::late`]).
+    /// The last message taken late ([`Status::late`]), and the one before
+    /// ([`Status::before`]).
     pub(super) late: Option<LateTake>,
+    pub(super) before: Option<LateTake>,
     /// The front segment's speed per output (linear only; [`Glide`]'s
     /// units), and whether it is the present front's.
     pub(super) speeds: [u64; O],
@@ -328,6 +330,7 @@ impl<E: Engine, const Q: usize, const O: usize> Executor<E, Q, O> {
             active: Status::IDLE,
             duties: [0; O],
             late: None,
+            before: None,
             speeds: [0; O],
             speeds_known: false,
             starved: false,
@@ -492,6 +495,7 @@ impl<E: Engine, const Q: usize, const O: usize> Executor<E, Q, O> {
             fold: self.fold,
             duties: self.duties.iter().copied().collect(),
             late: self.late,
+            before: self.before,
         }
     }
 
@@ -618,6 +622,7 @@ impl<E: Engine, const Q: usize, const O: usize> Executor<E, Q, O> {
     /// Remembers a message taken late, for every status to repeat.
     fn took_late(&mut self, segment: u16) {
         let count = self.late.map_or(1, |l| l.count.wrapping_add(1));
+        self.before = self.late;
         self.late = Some(LateTake {
             count,
             segment,

@@ -6,7 +6,7 @@ use crate::proto::{CodecError, Writer};
 use heapless::Vec;
 
 /// The protocol version an [`Identity`] reports.
-pub const VERSION: u8 = 3;
+pub const VERSION: u8 = 4;
 /// The most outputs one segment moves.
 pub const MAX_OUTPUTS: usize = 8;
 
@@ -257,6 +257,9 @@ pub struct Status {
     /// status, so that the host learns when it was taken even where the
     /// [`FaultCode::LateSegment`] fault saying so was lost on the line.
     pub late: Option<LateTake>,
+    /// The one taken late before it, repeated too: two faults lost in a
+    /// row (a burst after a stall) can still be followed.
+    pub before: Option<LateTake>,
 }
 
 /// A message taken late ([`FaultCode::LateSegment`]), as [`Status::late`]
@@ -496,15 +499,18 @@ fn put_message(w: &mut Writer<'_>, m: &Message) -> Result<(), CodecError> {
             for &d in &s.duties {
                 u16s(w, d)?;
             }
-            match s.late {
-                None => w.byte(0),
-                Some(l) => {
-                    w.byte(1)?;
-                    u16s(w, l.count)?;
-                    u16s(w, l.segment)?;
-                    u32s(w, l.wall)
-                }
+            // 0: none, 1: the last, 2: the one before and the last.
+            let takes = match (s.before, s.late) {
+                (Some(b), Some(l)) => [Some(b), Some(l)],
+                (_, l) => [None, l],
+            };
+            w.byte(takes.iter().flatten().count() as u8)?;
+            for l in takes.iter().flatten() {
+                u16s(w, l.count)?;
+                u16s(w, l.segment)?;
+                u32s(w, l.wall)?;
             }
+            Ok(())
         }
         Message::Fault(f) => {
             w.byte(0x84)?;
@@ -594,14 +600,21 @@ fn read_message(r: &mut Reader<'_>) -> Result<Message, CodecError> {
             for _ in 0..n {
                 duties.push(r.u16()?).map_err(|_| CodecError::OutOfRange)?;
             }
-            let late = match r.u8()? {
-                0 => None,
-                1 => Some(LateTake {
+            let n = r.u8()?;
+            if n > 2 {
+                return Err(CodecError::OutOfRange);
+            }
+            let mut takes = [None, None];
+            for t in takes.iter_mut().take(usize::from(n)) {
+                *t = Some(LateTake {
                     count: r.u16()?,
                     segment: r.u16()?,
                     wall: r.u32()?,
-                }),
-                _ => return Err(CodecError::OutOfRange),
+                });
+            }
+            let (before, late) = match takes {
+                [Some(b), Some(l)] => (Some(b), Some(l)),
+                [l, _] => (None, l),
             };
             Message::Status(Status {
                 ticks,
@@ -612,6 +625,7 @@ fn read_message(r: &mut Reader<'_>) -> Result<Message, CodecError> {
                 fold,
                 duties,
                 late,
+                before,
             })
         }
         0x84 => {

@@ -84,6 +84,7 @@ fn every_message() -> StdVec<Message> {
             fold: 0xDEAD_BEEF,
             duties: Vec::from_slice(&[1, 2, 65535]).unwrap(),
             late: None,
+            before: None,
         }),
         Message::Status(Status {
             ticks: 100,
@@ -94,6 +95,26 @@ fn every_message() -> StdVec<Message> {
             fold: 2,
             duties: Vec::new(),
             late: Some(LateTake {
+                count: 65535,
+                segment: 4,
+                wall: 0xFEDC_BA98,
+            }),
+            before: None,
+        }),
+        Message::Status(Status {
+            ticks: 101,
+            active: 5,
+            depth: 2,
+            flags: Status::STARVED,
+            executed: 2,
+            fold: 3,
+            duties: Vec::from_slice(&[7]).unwrap(),
+            late: Some(LateTake {
+                count: 0,
+                segment: 5,
+                wall: 0x0102_0304,
+            }),
+            before: Some(LateTake {
                 count: 65535,
                 segment: 4,
                 wall: 0xFEDC_BA98,
@@ -149,6 +170,7 @@ fn every_message_round_trips_and_has_its_documented_length() {
         5,
         19 + 2 * 3,
         19 + 8,
+        19 + 2 + 2 * 8,
         8,
     ];
     for (m, len) in every_message().iter().zip(lens) {

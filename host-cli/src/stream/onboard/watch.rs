@@ -16,7 +16,7 @@ use crate::stream::summary::Summary;
 use anyhow::{Context, Result, anyhow};
 use servoease::onboard::{Engine, Executor};
 use servoease::proto::link::{
-    self, FaultCode, Guard, Identity, Message, OutputConfig, Pace, Status,
+    self, FaultCode, Guard, Identity, LateTake, Message, OutputConfig, Pace, Status,
 };
 use std::collections::VecDeque;
 use std::sync::atomic::{AtomicU32, Ordering};
@@ -200,8 +200,10 @@ pub(super) fn watch<E: Engine + Clone>(
     (s.report.nominal_hz, s.report.bounds) = (hz, super::clock::BOUND);
     // Messages the MCU took late that the host has heard of.
     let mut late_seen = 0u16;
-    // Late takes told of by a fault, not yet matched to what was sent.
+    // Late takes told of by a fault, not yet matched to what was sent,
+    // and the last few settled.
     let mut told: Vec<(u16, u32)> = Vec::new();
+    let mut settled: VecDeque<(u16, u32)> = VecDeque::new();
     loop {
         let req = opts.feed_hold.load(Ordering::Relaxed);
         while feed_seen != req {
@@ -295,8 +297,8 @@ pub(super) fn watch<E: Engine + Clone>(
                 take_acked(
                     &mut mirror,
                     &mut in_flight,
-                    (ack, st.late),
-                    (&mut told, &mut late_seen),
+                    (ack, [st.before, st.late]),
+                    (&mut told, &mut settled, &mut late_seen),
                     &mut s.report,
                 );
                 if s.report.unfollowed {
@@ -406,23 +408,28 @@ fn send_taken(s: &mut Session, in_flight: &mut VecDeque<(u64, Message)>, m: Mess
 /// The mirror takes what the MCU had taken when it sent a status acking
 /// `ack`, each as the MCU did: on time, or late at the wall tick a fault
 /// named (`told`, by segment) or, where that fault was lost on the line,
-/// the status's record of the last late take (`late`). A take is on time
-/// only once a status sent after it says no late take went untold; two or
-/// more untold, or a record the mirror is already past, cannot be
-/// followed (`report.unfollowed`).
+/// the status's records of the last two late takes (`late`: the one
+/// before, the last). A take is on time only once a status sent after it
+/// says no late take went untold; more untold than the records hold, or a
+/// record the mirror is already past, cannot be followed
+/// (`report.unfollowed`).
 fn take_acked<E: Engine + Clone>(
     mirror: &mut Mirror<E>,
     in_flight: &mut VecDeque<(u64, Message)>,
-    (ack, late): (u64, Option<servoease::proto::link::LateTake>),
-    (told, late_seen): (&mut Vec<(u16, u32)>, &mut u16),
+    (ack, late): (u64, [Option<LateTake>; 2]),
+    (told, settled, late_seen): Told<'_>,
     report: &mut OnboardReport,
 ) {
-    let heard = *late_seen;
-    // A late take the record holds and no fault has told of.
-    let mut record = late.filter(|l| l.count != heard);
-    if record
-        .is_some_and(|l| l.count.wrapping_sub(heard) > 1 || told.contains(&(l.segment, l.wall)))
-    {
+    // How many late takes no fault told of, and those the records hold:
+    // neither told nor settled before.
+    let missing = late[1].map_or(0, |l| l.count.wrapping_sub(*late_seen));
+    let mut untold: Vec<LateTake> = late
+        .iter()
+        .flatten()
+        .filter(|l| !told.contains(&(l.segment, l.wall)) && !settled.contains(&(l.segment, l.wall)))
+        .copied()
+        .collect();
+    if usize::from(missing) != untold.len() {
         report.unfollowed = true;
     }
     while let Some((_, sent)) = in_flight.front().filter(|(seq, _)| *seq < ack) {
@@ -430,17 +437,25 @@ fn take_acked<E: Engine + Clone>(
         let from_fault = told
             .iter()
             .position(|&(segment, _)| Some(segment) == id)
-            .map(|i| told.remove(i).1);
-        let from_record = if from_fault.is_none() {
-            record.filter(|l| Some(l.segment) == id).map(|l| l.wall)
-        } else {
-            None
+            .map(|i| told.remove(i));
+        let from_fault = from_fault.map(|t| {
+            remember(settled, t);
+            t.1
+        });
+        let from_record = match from_fault {
+            Some(_) => None,
+            None => untold
+                .iter()
+                .position(|l| Some(l.segment) == id)
+                .map(|i| untold.remove(i))
+                .map(|l| {
+                    remember(settled, (l.segment, l.wall));
+                    l.wall
+                }),
         };
-        if from_record.is_some()
-            && let Some(l) = record.take()
-        {
-            *late_seen = l.count;
-            if l.wall < mirror.ex.wall() {
+        if let Some(wall) = from_record {
+            *late_seen = late_seen.wrapping_add(1);
+            if wall < mirror.ex.wall() {
                 report.unfollowed = true;
             }
         }
@@ -456,15 +471,32 @@ fn take_acked<E: Engine + Clone>(
         }
         in_flight.pop_front();
     }
-    // The record's take, or a fault's, not among what this status acked:
+    // A record's take, or a fault's, not among what this status acked:
     // the mirror took it already, as on time.
-    if record.is_some()
+    if !untold.is_empty()
         || told
             .iter()
             .any(|&(g, _)| !in_flight.iter().any(|(_, m)| sent_id(m) == Some(g)))
     {
         report.unfollowed = true;
     }
+}
+
+/// What [`take_acked`] knows of late takes: faults not yet matched to
+/// what was sent (segment, wall tick), the last few it settled, and how
+/// many it has heard of.
+type Told<'a> = (
+    &'a mut Vec<(u16, u32)>,
+    &'a mut VecDeque<(u16, u32)>,
+    &'a mut u16,
+);
+
+/// Keeps the last 8 settled late takes (the statuses repeat two).
+fn remember(settled: &mut VecDeque<(u16, u32)>, take: (u16, u32)) {
+    if settled.len() == 8 {
+        settled.pop_front();
+    }
+    settled.push_back(take);
 }
 
 /// The id a take is told of by: a segment's, 0 for a change of pace.
