@@ -437,11 +437,11 @@ fn take_acked<E: Engine + Clone>(
         let from_fault = told
             .iter()
             .position(|&(segment, _)| Some(segment) == id)
-            .map(|i| told.remove(i));
-        let from_fault = from_fault.map(|t| {
-            remember(settled, t);
-            t.1
-        });
+            .map(|i| {
+                let t = told.remove(i);
+                remember(settled, t);
+                t.1
+            });
         let from_record = match from_fault {
             Some(_) => None,
             None => untold
