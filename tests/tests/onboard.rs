@@ -683,11 +683,11 @@ fn feed_hold_on_the_link_slows_the_mcu_to_rest_and_every_tick_still_matches() {
     }
 }
 
-/// Two axes of [`S_CURVE_LIMITS`], three phase-synchronized S-curves (the
-/// axes in proportion: the MCU slows them by their own speeds, and keeps
-/// their limits; out of proportion, by the pace alone, it may not: the
-/// core's `two_outputs_out_of_proportion_measured`): the link carries them
-/// as 50 ms linear pieces.
+/// Two axes of [`S_CURVE_LIMITS`], three S-curves: the first and last
+/// phase-synchronized (the axes in proportion: the MCU slows them by their
+/// own speeds), the second time-synchronized with the axes' shapes apart
+/// (out of proportion: by the pace, which waits while the plan brakes or
+/// speeds up at its limit). The link carries them as 50 ms linear pieces.
 fn s_curves(dir: &Path) -> std::path::PathBuf {
     let axis = |name: &str, ch: u8| {
         format!(
@@ -698,7 +698,7 @@ fn s_curves(dir: &Path) -> std::path::PathBuf {
         dir,
         "s-curves.toml",
         &format!(
-            "rate_hz = 100\n[controller]\nprotocol = \"link\"\n{}{}[[move]]\nto = {{ a = 80.0, b = 40.0 }}\nsync = \"phase\"\n[[move]]\nto = {{ a = -80.0, b = -40.0 }}\nsync = \"phase\"\n[[move]]\nto = {{ a = 0.0, b = 0.0 }}\nsync = \"phase\"\n",
+            "rate_hz = 100\n[controller]\nprotocol = \"link\"\n{}{}[[move]]\nto = {{ a = 80.0, b = 40.0 }}\nsync = \"phase\"\n[[move]]\nto = {{ a = -80.0, b = 20.0 }}\nsync = \"time\"\n[[move]]\nto = {{ a = 0.0, b = 0.0 }}\nsync = \"phase\"\n",
             axis("a", 0),
             axis("b", 1)
         ),
@@ -776,6 +776,8 @@ fn a_host_stalled_past_its_lookahead_sends_late_segments_and_every_tick_still_ma
     let duration = *planned(&file).0.last().unwrap();
     for (target, hz) in targets {
         let log = dir.join("link.csv");
+        // Not the last target's log: waiting for the motion reads it.
+        let _ = std::fs::remove_file(&log);
         let log_arg = log.to_str().unwrap().to_string();
         let trace = dir.join("trace.csv");
         let trace_arg = trace.to_str().unwrap().to_string();

@@ -48,6 +48,9 @@ pub(super) struct Output<E: Engine> {
     /// Its greatest speed ([`OutputConfig::max_velocity`]) in the units
     /// of [`Glide`]; [`FREE`] if none given.
     pub(super) vmax: u64,
+    /// Its greatest acceleration ([`OutputConfig::max_acceleration`]), in
+    /// 1/2³² of its unit a tick a tick; [`FREE`] if none given.
+    pub(super) amax: u64,
 }
 
 /// ⌊√n⌋, digit by digit: a few instructions a bit and no table (core's
@@ -73,22 +76,52 @@ pub(super) fn isqrt(n: u64) -> u64 {
 /// `S(k/ticks)` in 1/65536ths, `S(x) = 3x² − 2x³`, in integers (the
 /// same on every MCU and host).
 fn smooth(k: u32, ticks: u32) -> u64 {
-    let x = (u64::from(k.min(ticks)) << 16) / u64::from(ticks.max(1));
+    smoothstep((u64::from(k.min(ticks)) << 16) / u64::from(ticks.max(1)))
+}
+
+/// `S(x)` for `x` in 1/65536ths (at most 65536).
+fn smoothstep(x: u64) -> u64 {
     (x * x * (3 * 65536 - 2 * x)) >> 32
 }
 
+/// A [`Glide`]'s tick, in its own steps: a glide may go slower than one
+/// tick a tick ([`Executor::glide_step`]).
+const STEP: u32 = 256;
+
 /// No bound on an output's speed ([`Glide`]).
 pub(super) const FREE: u64 = u64::MAX;
-
-/// How far apart two position words are, in 1/65536ths.
-fn distance<E: Engine>(a: u32, b: u32) -> u64 {
-    E::q16_position(a).abs_diff(E::q16_position(b))
-}
 
 /// An output's speed, in 1/2²⁴ of its unit a tick, along `len` (in
 /// 1/65536ths) over `ticks`.
 fn speed(len: u64, ticks: u32) -> u64 {
     len.saturating_mul(256) / u64::from(ticks.max(1))
+}
+
+/// Each output's velocity along linear segment `q` ([`speed`]'s units,
+/// signed); 0 for the others and for every other shape (which start and
+/// end at rest).
+fn velocities<E: Engine, const O: usize>(q: &Queued<E>) -> [i64; O] {
+    let mut v = [0i64; O];
+    if q.linear {
+        let start = E::positions(&q.plan, 0);
+        for ((&o, &a), &b) in q.outputs.iter().zip(&start).zip(&q.end) {
+            if let Some(x) = v.get_mut(usize::from(o)) {
+                let d = E::q16_position(b) - E::q16_position(a);
+                *x = d.saturating_mul(256) / i64::from(q.duration.max(1));
+            }
+        }
+    }
+    v
+}
+
+/// The acceleration of a change of velocity from `a` to `b` ([`speed`]'s
+/// units) between linear pieces of `ta` and `tb` ticks, spread over the
+/// half of each beside it (the scale at which a plan of linear pieces has
+/// an acceleration), in 1/2³² of the unit a tick a tick, and bounded.
+fn bend(a: i64, b: i64, ta: u32, tb: u32) -> i64 {
+    const MOST: i64 = 1 << 40;
+    let ticks = (i64::from(ta) + i64::from(tb)).max(1);
+    (b.saturating_sub(a).saturating_mul(512) / ticks).clamp(-MOST, MOST)
 }
 
 /// Whether `d` goes along the line of `r` (either way): every cross
@@ -120,13 +153,17 @@ fn scale(a: u64, b: u64) -> u64 {
 /// ([`FREE`]: not bounded), and on a linear segment the pace is the
 /// greatest at which no moving output exceeds its bound: each output's
 /// own speed, not the pace, follows the smoothstep, so that the plan's own
-/// changes of speed from piece to piece do not add to it. Where no output
-/// moves at constant speed (other shapes start and end at rest, a gap, a
-/// piece that moves nothing) the pace itself follows the smoothstep, from
-/// `pace` to rest or to the host's pace.
+/// changes of speed from piece to piece do not add to it. Where the
+/// outputs move out of proportion (`by_speed` false), or none moves at
+/// constant speed (other shapes start and end at rest, a gap, a piece
+/// that moves nothing), the pace itself follows the smoothstep, from
+/// `pace` to rest or to the host's pace; on a linear piece it goes more
+/// slowly along it where the plan's own acceleration leaves less room
+/// ([`Executor::glide_step`]).
 #[cfg_attr(feature = "defmt", derive(defmt::Format))]
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub(super) struct Glide<const O: usize> {
+    /// How far it is, in 1/[`STEP`]ths of its `len` ticks.
     pub(super) k: u32,
     pub(super) len: u32,
     pub(super) from: [u64; O],
@@ -137,11 +174,20 @@ pub(super) struct Glide<const O: usize> {
     /// By each output's speed on linear pieces (the queue's outputs move
     /// in proportion); else by the pace alone everywhere.
     pub(super) by_speed: bool,
+    /// The end of the queue when it began: what it may look ahead to (a
+    /// segment taken after, perhaps sooner by the host's run of the
+    /// executor, must not change it), and where a slowing must end by.
+    pub(super) horizon: u32,
 }
 
 impl<const O: usize> Glide<O> {
     fn done(&self) -> bool {
-        self.k >= self.len
+        self.k >= self.len * STEP
+    }
+
+    /// How far along it is, in 1/65536ths.
+    fn x(&self) -> u64 {
+        ((u64::from(self.k) << 8) / u64::from(self.len.max(1))).min(65536)
     }
 
     /// Output `o`'s bound now.
@@ -152,7 +198,7 @@ impl<const O: usize> Glide<O> {
         if a == FREE || b == FREE {
             return FREE;
         }
-        let x = smooth(self.k, self.len);
+        let x = smoothstep(self.x());
         if b >= a {
             a + scale(b - a, x)
         } else {
@@ -162,7 +208,7 @@ impl<const O: usize> Glide<O> {
 
     /// The pace alone along the smoothstep, to rest or to `base`.
     fn pace(&self, base: u32) -> u64 {
-        let (p, x) = (i64::from(self.pace), smooth(self.k, self.len) as i64);
+        let (p, x) = (i64::from(self.pace), smoothstep(self.x()) as i64);
         let to = if self.up { i64::from(base) } else { 0 };
         (p + (((to - p) * x) >> 16)).max(0) as u64
     }
@@ -270,6 +316,17 @@ pub struct Executor<E: Engine, const Q: usize, const O: usize> {
     /// units), and whether it is the present front's.
     pub(super) speeds: [u64; O],
     pub(super) speeds_known: bool,
+    /// The plan's own acceleration along each output's motion on the
+    /// front, least and greatest over its two ends ([`bend`]; 0 for an
+    /// output it does not move), for a glide by the pace
+    /// ([`Executor::glide_step`]).
+    pub(super) least: [i64; O],
+    pub(super) most: [i64; O],
+    /// The last segment to leave the queue: its velocities, ticks and end
+    /// tick (`prev_end` 0: none yet).
+    pub(super) prev: [i64; O],
+    pub(super) prev_len: u32,
+    pub(super) prev_end: u32,
     /// Slowing to rest, or at rest, for want of segments; whether a take
     /// since has been told of, and whether the rest was checked for a
     /// queue long enough to go on.
@@ -321,6 +378,7 @@ impl<E: Engine, const Q: usize, const O: usize> Executor<E, Q, O> {
                 pos: None,
                 ramp: 0,
                 vmax: FREE,
+                amax: FREE,
             }),
             held: false,
             stopped: false,
@@ -333,6 +391,11 @@ impl<E: Engine, const Q: usize, const O: usize> Executor<E, Q, O> {
             before: None,
             speeds: [0; O],
             speeds_known: false,
+            least: [0; O],
+            most: [0; O],
+            prev: [0; O],
+            prev_len: 0,
+            prev_end: 0,
             starved: false,
             told: false,
             rest_checked: false,
@@ -455,8 +518,9 @@ impl<E: Engine, const Q: usize, const O: usize> Executor<E, Q, O> {
                 self.ramp = None;
             }
         }
+        let step = self.glide_step();
         let up_done = self.glide.as_mut().is_some_and(|g| {
-            g.k = (g.k + 1).min(g.len);
+            g.k = (g.k + step).min(g.len * STEP);
             g.up && g.done()
         });
         if up_done {
@@ -521,6 +585,9 @@ impl<E: Engine, const Q: usize, const O: usize> Executor<E, Q, O> {
                         o.home = c.home;
                         o.ramp = ramp_ticks::<E>(c, self.tick_hz);
                         o.vmax = E::q16(c.max_velocity).map_or(FREE, |v| speed(v, self.tick_hz));
+                        let hz = u64::from(self.tick_hz);
+                        o.amax = E::q16(c.max_acceleration)
+                            .map_or(FREE, |a| a.saturating_mul(65536) / (hz * hz).max(1));
                         // Driven to its home from the next tick rather
                         // than left limp until the first segment; one
                         // already driven stays where it is.
@@ -672,6 +739,7 @@ impl<E: Engine, const Q: usize, const O: usize> Executor<E, Q, O> {
     fn stop(&mut self, action: OnStop) {
         self.queue.clear();
         self.speeds_known = false;
+        self.prev_end = 0;
         self.held = false;
         self.pace = Pace::FULL;
         self.base = Pace::FULL;
@@ -739,6 +807,11 @@ impl<E: Engine, const Q: usize, const O: usize> Executor<E, Q, O> {
                     out.pos = Some(p);
                 }
             }
+            // What a glide by the pace looks back to (one evaluation a
+            // linear segment).
+            self.prev = velocities::<E, O>(q);
+            self.prev_len = q.duration;
+            self.prev_end = q.end_tick();
             self.started = true;
             self.queue.pop_front();
             popped = true;
@@ -793,23 +866,121 @@ impl<E: Engine, const Q: usize, const O: usize> Executor<E, Q, O> {
             .is_some_and(|q| q.linear && self.now >= q.start)
     }
 
-    /// [`Executor::speeds`] of the present front, worked out once.
+    /// [`Executor::speeds`] of the present front, and its ends'
+    /// accelerations ([`Executor::least`]), worked out once. An end counts
+    /// where its neighbour is known the same way to the host's run of the
+    /// executor: the segment before, the one after if the glide's
+    /// [`Glide::horizon`] includes it.
     fn front_speeds(&mut self) {
         if self.speeds_known {
             return;
         }
         self.speeds = [0; O];
-        if let Some(q) = self.queue.front()
-            && q.linear
-        {
-            let start = E::positions(&q.plan, 0);
-            for ((&o, &a), &b) in q.outputs.iter().zip(&start).zip(&q.end) {
-                if let Some(v) = self.speeds.get_mut(usize::from(o)) {
-                    *v = speed(distance::<E>(a, b), q.duration);
-                }
+        self.least = [0; O];
+        self.most = [0; O];
+        self.speeds_known = true;
+        let Some(q) = self.queue.front() else {
+            return;
+        };
+        if !q.linear {
+            return;
+        }
+        let v = velocities::<E, O>(q);
+        let horizon = self.glide.map_or(0, |g| g.horizon);
+        let before = (self.prev_end != 0 && self.prev_end == q.start).then_some(self.prev);
+        let after = self
+            .queue
+            .get(1)
+            .filter(|n| n.start == q.end_tick() && n.end_tick() <= horizon)
+            .map(|n| (velocities::<E, O>(n), n.duration));
+        for (o, &vo) in v.iter().enumerate() {
+            let sign = vo.signum();
+            let ends = [
+                before
+                    .as_ref()
+                    .and_then(|b| b.get(o))
+                    .map(|&b| bend(b, vo, self.prev_len, q.duration)),
+                after
+                    .as_ref()
+                    .and_then(|(w, d)| w.get(o).map(|&w| bend(vo, w, q.duration, *d))),
+            ];
+            let (mut lo, mut hi) = (0i64, 0i64);
+            for (k, a) in ends.into_iter().flatten().enumerate() {
+                let a = a * sign;
+                (lo, hi) = if k == 0 {
+                    (a, a)
+                } else {
+                    (lo.min(a), hi.max(a))
+                };
+            }
+            if let (Some(s), Some(l), Some(m)) = (
+                self.speeds.get_mut(o),
+                self.least.get_mut(o),
+                self.most.get_mut(o),
+            ) {
+                *s = vo.unsigned_abs();
+                *l = lo;
+                *m = hi;
             }
         }
-        self.speeds_known = true;
+    }
+
+    /// How far the glide goes this tick, in its steps ([`STEP`] a tick at
+    /// most, a 64th of that at least). A glide by the pace on a linear
+    /// front changes every output's velocity by its velocity times the
+    /// pace's change, on top of the plan's own acceleration at the pace:
+    /// it goes no faster than keeps each output within its
+    /// `max_acceleration` against the front's ends ([`Executor::least`]),
+    /// so that it waits while the plan itself brakes (or, speeding up
+    /// again, speeds up) at its limit. A slowing that could then no longer
+    /// come to rest within its [`Glide::horizon`] goes at its full rate.
+    fn glide_step(&mut self) -> u32 {
+        let Some(g) = self.glide else {
+            return STEP;
+        };
+        if g.done() || !self.linear_front() {
+            return STEP;
+        }
+        self.front_speeds();
+        if g.by_speed {
+            return STEP;
+        }
+        let to = if g.up { self.base } else { 0 };
+        let x = g.x();
+        // The pace's change a tick at full rate, times 65536·len.
+        let slope = (u64::from(g.pace.abs_diff(to)) * 6 * x * (65536 - x)) >> 16;
+        if slope == 0 || (!g.up && self.must_go(&g)) {
+            return STEP;
+        }
+        let pace = i64::from(self.pace);
+        let mut allowed = u64::MAX;
+        let each = self.speeds.iter().zip(&self.least).zip(&self.most);
+        for (((&v, &lo), &hi), out) in each.zip(&self.outputs) {
+            if v == 0 || out.amax == FREE {
+                continue;
+            }
+            // a·65536 ± (the plan's own)·pace, against 256·v a unit of
+            // pace a tick.
+            let own = if g.up { -hi } else { lo };
+            let a = out.amax.min(1 << 40) as i64;
+            let room = (a * 65536 + own * pace).max(0).unsigned_abs();
+            allowed = allowed.min(room / v.saturating_mul(256));
+        }
+        let step = allowed.saturating_mul(u64::from(STEP) * 65536 * u64::from(g.len)) / slope;
+        step.clamp(u64::from(STEP / 64), u64::from(STEP)) as u32
+    }
+
+    /// Whether slowing `g` on at its full rate only just comes to rest
+    /// (4 ticks) short of its horizon: the pace `P·(1 − S(x))` moves the
+    /// motion clock `len·P·(1/2 − x + x³ − x⁴/2)` ticks more.
+    fn must_go(&self, g: &Glide<O>) -> bool {
+        let x = g.x() as i64;
+        let x3 = (((x * x) >> 16) * x) >> 16;
+        let x4 = (x3 * x) >> 16;
+        let f = (32768 - x + x3 - x4 / 2).max(0).unsigned_abs();
+        let more = (u64::from(g.len) * u64::from(g.pace) * f) >> 16;
+        let clock = (u64::from(self.now) << 16) | u64::from(self.frac);
+        clock + more + (4 << 16) >= u64::from(g.horizon) << 16
     }
 
     /// The greatest speed each output has in a linear segment of the
@@ -903,7 +1074,8 @@ impl<E: Engine, const Q: usize, const O: usize> Executor<E, Q, O> {
     /// output's speed where the queue moves them in proportion, else by
     /// the pace alone (outputs out of proportion, as on a curve, cannot
     /// all follow their own smoothstep on one clock: by their speeds, the
-    /// pace would rise and fall with their changing ratio).
+    /// pace would rise and fall with their changing ratio), waiting while
+    /// the plan itself brakes at its limit ([`Executor::glide_step`]).
     fn slow_down(&mut self) {
         let (fastest, by_speed) = self.scan();
         let pace = u64::from(self.pace);
@@ -922,7 +1094,9 @@ impl<E: Engine, const Q: usize, const O: usize> Executor<E, Q, O> {
             pace: self.pace,
             up: false,
             by_speed,
+            horizon: self.queue_end(),
         });
+        self.speeds_known = false;
     }
 
     /// The speed each output of a linear front under way has at the
@@ -960,7 +1134,11 @@ impl<E: Engine, const Q: usize, const O: usize> Executor<E, Q, O> {
             pace: self.pace,
             up: true,
             by_speed,
+            // The front's end: what else is queued at the rest must not
+            // matter.
+            horizon: self.queue.front().map_or(self.now, Queued::end_tick),
         });
+        self.speeds_known = false;
     }
 
     /// A speeding up at its end: done, unless the front now moves an
@@ -983,7 +1161,13 @@ impl<E: Engine, const Q: usize, const O: usize> Executor<E, Q, O> {
             pace: self.pace,
             up: true,
             by_speed: true,
+            horizon: g.horizon,
         });
+    }
+
+    /// The tick the queue ends at (the motion clock if empty).
+    fn queue_end(&self) -> u32 {
+        self.queue.back().map_or(self.now, Queued::end_tick)
     }
 
     /// 1/65536ths of a tick from the motion clock to the end of the queue

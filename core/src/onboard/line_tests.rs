@@ -578,9 +578,15 @@ fn fixed_an_underrun_on_a_plan_at_its_limits_keeps_them() {
 /// Two outputs along `plan` (seconds → positions) cut into 50 ms linear
 /// pieces over `tf` seconds, the queue run dry after each piece in turn,
 /// then the rest sent: the worst acceleration of each output over one
-/// piece, and the piece after which the queue ran dry for it.
-fn two_outputs_run_dry(plan: &dyn Fn(f64) -> [f64; 2], tf: f64) -> [(f64, u32); 2] {
-    let hz = 1000u32;
+/// piece, less what the positions' noise makes of it, and the piece after
+/// which the queue ran dry for it.
+fn two_outputs_run_dry<E: Engine>(
+    n: &Num,
+    hz: u32,
+    plan: &dyn Fn(f64) -> [f64; 2],
+    tf: f64,
+) -> [(f64, u32); 2] {
+    let w = n.word;
     let piece = hz / 20;
     let n_pieces = (tf * f64::from(hz)).round() as u32 / piece;
     let at = |k: u32| plan(f64::from(k * piece) / f64::from(hz));
@@ -590,33 +596,33 @@ fn two_outputs_run_dry(plan: &dyn Fn(f64) -> [f64; 2], tf: f64) -> [(f64, u32); 
     let ramp = (1.5 * V_MAX / A_MAX).max((6.0 * V_MAX / J_MAX).sqrt());
     let first = (ramp * f64::from(hz)) as u32 / piece + 2;
     for dry in first..n_pieces {
-        let mut ex = Executor::<F32Engine, 64, 2>::new(hz);
+        let mut ex = Executor::<E, 64, 2>::new(hz);
         for o in 0..2u8 {
             ex.handle(
                 &Message::Configure(OutputConfig {
                     output: o,
-                    user_min: f32_word(-90.0),
-                    user_max: f32_word(90.0),
+                    user_min: w(-90.0),
+                    user_max: w(90.0),
                     out_min: 1000,
                     out_max: 2000,
                     offset: 0,
-                    home: f32_word(at(0)[usize::from(o)]),
-                    max_velocity: f32_word(V_MAX),
-                    max_acceleration: f32_word(A_MAX),
-                    max_jerk: f32_word(J_MAX),
+                    home: w(at(0)[usize::from(o)]),
+                    max_velocity: w(V_MAX),
+                    max_acceleration: w(A_MAX),
+                    max_jerk: w(J_MAX),
                 }),
                 &mut |m| panic!("{m:?}"),
             );
         }
         let mut servos = [0, 1].map(|_| PwmServo::new(RecordingPwm(0), 500, 2500).unwrap());
         let mut xs: [StdVec<f64>; 2] = [StdVec::new(), StdVec::new()];
-        let send = |ex: &mut Executor<F32Engine, 64, 2>, k: u32| {
+        let send = |ex: &mut Executor<E, 64, 2>, k: u32| {
             let (a, b) = (at(k), at(k + 1));
             let targets = (0..2)
                 .map(|o| Target {
                     output: o as u8,
-                    from: f32_word(a[o]),
-                    to: f32_word(b[o]),
+                    from: w(a[o]),
+                    to: w(b[o]),
                 })
                 .collect();
             ex.handle(
@@ -630,15 +636,14 @@ fn two_outputs_run_dry(plan: &dyn Fn(f64) -> [f64; 2], tf: f64) -> [(f64, u32); 
                 &mut |_| {},
             );
         };
-        let mut run =
-            |ex: &mut Executor<F32Engine, 64, 2>, xs: &mut [StdVec<f64>; 2], ticks: u32| {
-                for _ in 0..ticks {
-                    ex.tick(&mut servos).unwrap();
-                    for (o, x) in xs.iter_mut().enumerate() {
-                        x.push(ex.position(o).map_or(f64::NAN, f32_value));
-                    }
+        let mut run = |ex: &mut Executor<E, 64, 2>, xs: &mut [StdVec<f64>; 2], ticks: u32| {
+            for _ in 0..ticks {
+                ex.tick(&mut servos).unwrap();
+                for (o, x) in xs.iter_mut().enumerate() {
+                    x.push(ex.position(o).map_or(f64::NAN, n.value));
                 }
-            };
+            }
+        };
         for k in 0..dry {
             send(&mut ex, k);
         }
@@ -653,7 +658,8 @@ fn two_outputs_run_dry(plan: &dyn Fn(f64) -> [f64; 2], tf: f64) -> [(f64, u32); 
         for (x, worst) in xs.iter().zip(worst.iter_mut()) {
             let w = (s..end)
                 .map(|k| ((x[k + s] - 2.0 * x[k] + x[k - s]) * h * h).abs())
-                .fold(0.0f64, f64::max);
+                .fold(0.0f64, f64::max)
+                - n.noise * 4.0 * h * h;
             if w > worst.0 {
                 *worst = (w, dry);
             }
@@ -679,45 +685,95 @@ fn trapezoid(t: f64) -> f64 {
         }
 }
 
-#[test]
-fn two_outputs_in_proportion_keep_their_limits() {
-    // The trapezoid on output 0, and a third of it backwards on output 1
-    // (a straight path; a phase-synchronized move): both slow by their
-    // own speed, and keep the limit wherever the queue runs dry.
-    let worst = two_outputs_run_dry(&|t| [trapezoid(t), -trapezoid(t) / 3.0], 1.25);
-    std::eprintln!("in proportion: {worst:?} (limit {A_MAX})");
+/// The trapezoid on output 0, and a third of it backwards on output 1 (a
+/// straight path; a phase-synchronized move): both slow by their own
+/// speed, and keep the limit wherever the queue runs dry.
+fn two_outputs_in_proportion_keep_their_limits<E: Engine>(n: &Num, hz: u32) {
+    let worst = two_outputs_run_dry::<E>(n, hz, &|t| [trapezoid(t), -trapezoid(t) / 3.0], 1.25);
+    std::eprintln!("in proportion at {hz} Hz: {worst:?} (limit {A_MAX})");
     assert!(worst[0].0 <= A_MAX * 1.02, "{worst:?}");
     assert!(worst[1].0 <= A_MAX / 3.0 * 1.02 + 1e-3, "{worst:?}");
 }
 
-/// Outputs out of proportion slow by the pace alone (by their speeds, the
-/// pace would rise and fall with their ratio: 1.8 times the limit on a
-/// circle, measured), whose own acceleration adds to the plan's: measured
-/// here, the worst over one piece wherever the queue runs dry, on a
-/// time-synchronized move (a trapezoid at its limits beside a sine ease
-/// of the same duration) and a circle at 150°/s of 60° radius (375°/s²
-/// of its own): 854°/s² against 720 (1.19 times) on the trapezoid,
-/// speeding up again while it speeds up itself; 605 on the circle. A
-/// known limit (issue 25 stays open on it; the module's docs say so).
 #[test]
-fn two_outputs_out_of_proportion_measured() {
+fn f32_two_outputs_in_proportion_keep_their_limits() {
+    two_outputs_in_proportion_keep_their_limits::<F32Engine>(&F32, 1000);
+}
+
+#[cfg(feature = "fixed")]
+#[test]
+fn fixed_two_outputs_in_proportion_keep_their_limits() {
+    two_outputs_in_proportion_keep_their_limits::<FixedEngine>(&Q16, 500);
+}
+
+/// Output 0 at its limits up to 180°/s, braking at 720°/s² to 90°/s at
+/// 0.6 s and going on at that: a queue that runs dry soon after must still
+/// come to rest short of its end while the plan brakes.
+fn brakes_to_half(t: f64) -> f64 {
+    let a = A_MAX;
+    let t = t.clamp(0.0, 1.25);
+    let (up, cruise, down) = (0.25, 0.6, 0.725);
+    -90.0
+        + if t < up {
+            0.5 * a * t * t
+        } else if t < cruise {
+            22.5 + V_MAX * (t - up)
+        } else if t < down {
+            let d = t - cruise;
+            22.5 + V_MAX * (cruise - up) + V_MAX * d - 0.5 * a * d * d
+        } else {
+            let d = down - cruise;
+            22.5 + V_MAX * (cruise - up) + V_MAX * d - 0.5 * a * d * d + V_MAX / 2.0 * (t - down)
+        }
+}
+
+/// Outputs out of proportion (a curve, a time-synchronized move whose
+/// axes' shapes differ) slow by the pace alone: by their speeds, the pace
+/// would rise and fall with their ratio (1.8 times the limit on a circle,
+/// measured). The pace's own change adds to the plan's acceleration, so
+/// it waits while the plan brakes (or speeds up) at its limit. Measured
+/// wherever the queue runs dry, and where it ends moving as the plan
+/// brakes (the last piece, no dwell after it): a time-synchronized move
+/// (a trapezoid at its limits beside a sine ease of the same duration;
+/// 854°/s² against 720, 1.19 times, before the waiting), a circle at
+/// 150°/s of 60° radius (375°/s² of its own), and a plan that brakes to
+/// half speed beside a sine.
+fn two_outputs_out_of_proportion_keep_their_limits<E: Engine>(n: &Num, hz: u32) {
     let tf = 1.25;
     let sine = move |t: f64| {
         let u = (t / tf).clamp(0.0, 1.0);
         -45.0 + 90.0 * (1.0 - (core::f64::consts::PI * u).cos()) / 2.0
     };
-    let synced = two_outputs_run_dry(&|t| [trapezoid(t), sine(t)], tf);
+    let synced = two_outputs_run_dry::<E>(n, hz, &|t| [trapezoid(t), sine(t)], tf);
+    let half = two_outputs_run_dry::<E>(n, hz, &|t| [brakes_to_half(t), sine(t)], tf);
     let (r, speed) = (60.0, 150.0);
     let w = speed / r;
-    let circle = two_outputs_run_dry(
+    let circle = two_outputs_run_dry::<E>(
+        n,
+        hz,
         &|t| [r * (w * t).cos() - 20.0, r * (w * t).sin()],
         2.0 * core::f64::consts::PI / w,
     );
     std::eprintln!(
-        "time-synchronized trapezoid and sine: {synced:?}; circle at 150°/s, r 60°: {circle:?} (limit {A_MAX})"
+        "at {hz} Hz: time-synchronized trapezoid and sine: {synced:?}; braking to half speed: {half:?}; circle at 150°/s, r 60°: {circle:?} (limit {A_MAX})"
     );
-    assert!(circle.iter().all(|w| w.0 <= A_MAX * 1.02), "{circle:?}");
-    assert!(synced.iter().all(|w| w.0 <= A_MAX * 1.25), "{synced:?}");
+    for (what, worst) in [("synced", synced), ("half", half), ("circle", circle)] {
+        assert!(
+            worst.iter().all(|w| w.0 <= A_MAX * 1.02),
+            "{what}: {worst:?}"
+        );
+    }
+}
+
+#[test]
+fn f32_two_outputs_out_of_proportion_keep_their_limits() {
+    two_outputs_out_of_proportion_keep_their_limits::<F32Engine>(&F32, 1000);
+}
+
+#[cfg(feature = "fixed")]
+#[test]
+fn fixed_two_outputs_out_of_proportion_keep_their_limits() {
+    two_outputs_out_of_proportion_keep_their_limits::<FixedEngine>(&Q16, 500);
 }
 
 #[test]

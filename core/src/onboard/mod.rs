@@ -29,10 +29,13 @@
 //!   plan is, braking or speeding up at its limit included. Outputs out of
 //!   proportion (a curve, a time-synchronized move whose axes' shapes
 //!   differ) cannot all follow their own smoothstep on one clock; there
-//!   the pace itself follows it, and its acceleration adds to the plan's:
-//!   within the limit on a circle at 150°/s of 60° radius, 1.19 times it
-//!   on a trapezoid at its limits beside a sine of the same duration
-//!   (measured, `two_outputs_out_of_proportion_measured`). It waits at
+//!   the pace itself follows it, and since the pace's change adds to the
+//!   plan's own acceleration, it goes along the smoothstep only as fast as
+//!   leaves every output within `a` against the plan's acceleration at the
+//!   ends of the piece under way: it waits while the plan brakes (or,
+//!   speeding up again, speeds up) at its limit, and goes on at its full
+//!   rate where it could otherwise not come to rest short of the queue's
+//!   end. It waits at
 //!   rest ([`Status::STARVED`](crate::proto::link::Status::STARVED)) and
 //!   speeds up again (each output to its speed on the piece under way,
 //!   then on to faster ones) once the queue is long enough to speed up
@@ -48,7 +51,8 @@
 //!   (none until one arrives), motion queued and no block for its deadline
 //!   ([`Executor::heard`]; every message counts too), the executor slows
 //!   to rest as in an underrun (on other shapes than linear pieces, the
-//!   pace along the smoothstep)
+//!   pace along the smoothstep; out of proportion, later by as long as the
+//!   plan itself brakes at its limit meanwhile)
 //!   ([`Status::LOST`](crate::proto::link::Status::LOST)), then does the
 //!   guard's [`OnStop`](crate::proto::link::OnStop): hold, off, or a
 //!   smooth move home. An executor with nothing queued stays as it is.
