@@ -717,7 +717,6 @@ fn assert_s_curves_within_limits(text: &str, hz: f64, what: &str) {
 }
 
 #[test]
-#[ignore = "a measurement, not yet clean (the closing note of 2026-12-24): DRY_SEED=N DRY_STALL=MS, default 7 and 800"]
 fn byte_faults_and_a_stall_past_the_lookahead_run_dry_within_the_limits() {
     // 1 % of the bytes flipped, dropped and doubled each way, and 800 ms
     // of silence towards the MCU (its deadline set past it): the queue of
@@ -725,10 +724,9 @@ fn byte_faults_and_a_stall_past_the_lookahead_run_dry_within_the_limits() {
     // waits, and speeds up again as the segments come back through the
     // faults. Exit 0, every tick equal to the host's run, the trace
     // within the limits through it, on the simulated MCU and both boards.
-    // Measured: seeds 1, 2, 3, 7, 8 and 9 clean on all three (seed 8 once
-    // lost two late reports in a row, 52 ticks apart: the statuses now
-    // repeat the last two takes). Ignored for its time (a minute or more)
-    // and until more seeds say it is never flaky.
+    // One seed here (DRY_SEED=N, DRY_STALL=MS for others; 7 and 800 by
+    // default): seeds 1 to 10 were clean on all three, idle, and 1 to 5
+    // beside two busy loops (BENCHMARKS.md, fourteenth session).
     let _one = one_qemu();
     let mut boards = vec![Board::Sim];
     if !no_qemu() {
