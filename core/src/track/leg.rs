@@ -19,6 +19,12 @@
 //!   the two speed changes equals the distance to go: a root in `vp`), or
 //!   cruises at a velocity limit. [`Leg::fastest`] lists them all, fastest
 //!   first, since a position bound may rule out the first.
+//! - Between two breakpoints (where a speed change turns round or starts
+//!   to reach the acceleration limit) `D(vp) − d` is a polynomial of
+//!   degree four at most in the right variable (a peak acceleration, or
+//!   `vp`), or one plus another times a square root; its roots are found
+//!   in closed form there ([`Leg::roots`], [`super::poly`]), as ruckig
+//!   solves each of its profiles' polynomials, not by sampling the leg.
 //! - Given a duration `T`, the motion that takes exactly `T` has the
 //!   cruise `tc = T − T(vp)` and `D(vp) + vp·tc` equal to the distance to
 //!   go: a root in `vp` of `τ(vp) = T`, where `τ(vp) = T(vp) + (d −
@@ -28,6 +34,7 @@
 //!   the interval that ends at `vp = 0`, the slowest motions). A duration
 //!   none reaches is blocked (ruckig's blocked intervals).
 
+use super::poly::{Poly, refine};
 use crate::Float;
 use crate::profile::scurve::solve::{Pieces, root, speed_change};
 use heapless::Vec;
@@ -133,6 +140,23 @@ pub(crate) struct Span<F> {
 /// Breakpoints of `D(vp)`, roots, candidates: small fixed capacities.
 const POINTS: usize = 48;
 
+/// `D(vp) − d` between two breakpoints in a variable `z` over `range`,
+/// with `vp` a polynomial in `z`: `z` is the first speed change's peak
+/// acceleration where it does not reach the limit, else the second's,
+/// else `vp` itself.
+struct Piece<F> {
+    g: Form<F>,
+    vp: Poly<F, 3>,
+    range: (F, F),
+}
+
+/// `D(vp) − d` as a polynomial in `z`, or (neither speed change at the
+/// limit) as `P + Q·√Y`, the second change's peak acceleration being `√Y`.
+enum Form<F> {
+    Poly(Poly<F, 5>),
+    Root(Poly<F, 4>, Poly<F, 3>, Poly<F, 3>),
+}
+
 impl<F: Float> Leg<F> {
     fn dist(&self) -> F {
         self.pf - self.p0
@@ -152,6 +176,7 @@ impl<F: Float> Leg<F> {
         (p1 + F::HALF * (vp + self.vf) * t2, t1 + t2)
     }
 
+    #[cfg(test)]
     fn g(&self, vp: F) -> F {
         self.shape(vp).0 - self.dist()
     }
@@ -187,7 +212,8 @@ impl<F: Float> Leg<F> {
     }
 
     /// Where the pieces of `D(vp)` change form, within `[-vel, vel]`, in
-    /// order, with 0 among them.
+    /// order, with 0 among them (the distance does not change form there,
+    /// the durations' spans do).
     fn breakpoints(&self) -> Vec<F, POINTS> {
         let b = &self.b;
         let vmax = b.vel;
@@ -212,6 +238,168 @@ impl<F: Float> Leg<F> {
         }
         sort_unique(&mut out);
         out
+    }
+
+    /// [`Piece`] for the peak velocities between breakpoints `lo` and `hi`
+    /// (each speed change keeps one form there: its direction, and whether
+    /// it reaches the acceleration limit, are those at the middle).
+    fn piece(&self, lo: F, hi: F) -> Piece<F> {
+        let (v0, a0, vf, d) = (self.v0, self.a0, self.vf, self.dist());
+        let am = self.b.acc;
+        let mid = F::HALF * (lo + hi);
+        let sign = |c: bool| if c { F::ONE } else { -F::ONE };
+        let s2 = sign(vf >= mid);
+        let line = Poly::from([F::ZERO, F::ONE, F::ZERO]);
+        let Some(j) = self.b.jerk else {
+            // Constant acceleration each way: (v1² − v0²)/(2·±am).
+            let (k1, k2) = (sign(mid >= v0) / (F::TWO * am), s2 / (F::TWO * am));
+            let g = [
+                k2 * vf * vf - k1 * v0 * v0 - d,
+                F::ZERO,
+                k1 - k2,
+                F::ZERO,
+                F::ZERO,
+            ];
+            return Piece {
+                g: Form::Poly(Poly::from(g)),
+                vp: line,
+                range: (lo, hi),
+            };
+        };
+        let s1 = sign(mid >= self.b.v_stop(v0, a0));
+        // The first speed change mirrored into a speeding up.
+        let (m0, n0) = (s1 * v0, s1 * a0);
+        let (a2, n2) = (am * am, F::HALF * n0 * n0);
+        let sat1 = j * (s1 * mid - m0) + n2 > a2;
+        let sat2 = j * (vf - mid).abs() > a2;
+        let ordered = |a: F, b: F| if a <= b { (a, b) } else { (b, a) };
+        // The second change held at the limit covers ½·(s2·(vf² − vp²)/am
+        // + (vp + vf)·am/j): its part without vp, for vp's own `c`.
+        let held = |c: F| F::HALF * (s2 * (vf * vf - c * c) / am + (c + vf) * am / j);
+        if !sat1 {
+            // z: the first change's peak acceleration x (jerk up to it,
+            // then down to zero); vp = c0 + c2·x².
+            let (c0, c2) = (s1 * (m0 - n2 / j), s1 / j);
+            let range = ordered(
+                (j * (s1 * lo - m0) + n2).max(F::ZERO).sqrt(),
+                (j * (s1 * hi - m0) + n2).max(F::ZERO).sqrt(),
+            );
+            let k = s1 / (j * j);
+            // Its distance: s1/j²·(x³ + (2·j·m0 − n0²)·x + n0³/3 − j·m0·n0).
+            let (p0, p1) = (
+                k * (n0 * n0 * n0 / F::from_f64(3.0) - j * m0 * n0) - d,
+                k * (F::TWO * j * m0 - n0 * n0),
+            );
+            let p = [p0, p1, F::ZERO, k];
+            let vp = Poly::from([c0, F::ZERO, c2]);
+            if sat2 {
+                let g = [
+                    p0 + held(c0),
+                    p1,
+                    F::HALF * (-F::TWO * s2 * c0 * c2 / am + c2 * am / j),
+                    k,
+                    -s2 * c2 * c2 / (F::TWO * am),
+                ];
+                return Piece {
+                    g: Form::Poly(Poly::from(g)),
+                    vp,
+                    range,
+                };
+            }
+            // The second change's peak is √Y: (vp + vf)·√Y/j more.
+            let q = Poly::from([(c0 + vf) / j, F::ZERO, c2 / j]);
+            let y = Poly::from([j * s2 * (vf - c0), F::ZERO, -j * s2 * c2]);
+            return Piece {
+                g: Form::Root(Poly::from(p), q, y),
+                vp,
+                range,
+            };
+        }
+        // The first change held at the limit: its distance s1·(α + β·vp +
+        // γ·vp²), its hold t2 = τ0 + τ1·vp long.
+        let (t1, t3) = ((am - n0) / j, am / j);
+        let sixth = F::ONE / F::from_f64(6.0);
+        let v1 = m0 + (a2 - n0 * n0) / (F::TWO * j);
+        let ends =
+            m0 * t1 + F::HALF * n0 * t1 * t1 + j * t1 * t1 * t1 * sixth + F::HALF * am * t3 * t3
+                - j * t3 * t3 * t3 * sixth;
+        let (tau0, tau1) = ((-m0 - (F::TWO * a2 - n0 * n0) / (F::TWO * j)) / am, s1 / am);
+        let w = v1 + am * t3;
+        let alpha = ends + v1 * t3 + w * tau0 + F::HALF * am * tau0 * tau0;
+        let beta = w * tau1 + am * tau0 * tau1;
+        let gamma = F::HALF * am * tau1 * tau1;
+        if sat2 {
+            let g = [
+                s1 * alpha + held(F::ZERO) - d,
+                s1 * beta + F::HALF * am / j,
+                s1 * gamma - F::HALF * s2 / am,
+                F::ZERO,
+                F::ZERO,
+            ];
+            return Piece {
+                g: Form::Poly(Poly::from(g)),
+                vp: line,
+                range: (lo, hi),
+            };
+        }
+        // z: the second change's peak acceleration y; vp = vf − s2·y²/j,
+        // its distance (vp + vf)·y/j.
+        let (e0, e2) = (vf, -s2 / j);
+        let range = ordered(
+            (j * s2 * (vf - lo)).max(F::ZERO).sqrt(),
+            (j * s2 * (vf - hi)).max(F::ZERO).sqrt(),
+        );
+        let g = Poly::from([
+            s1 * (alpha + beta * e0 + gamma * e0 * e0) - d,
+            F::TWO * vf / j,
+            s1 * (beta * e2 + F::TWO * gamma * e0 * e2),
+            e2 / j,
+            s1 * gamma * e2 * e2,
+        ]);
+        Piece {
+            g: Form::Poly(g),
+            vp: Poly::from([e0, F::ZERO, e2]),
+            range,
+        }
+    }
+
+    /// The roots of `D(vp) = d` in `[-vel, vel]`, in order: on each
+    /// interval between breakpoints, the roots of its [`Piece`]
+    /// (no evaluation of the leg itself).
+    pub(crate) fn roots(&self) -> Vec<F, 16> {
+        let points = self.breakpoints();
+        let mut out: Vec<F, 16> = Vec::new();
+        for w in points.windows(2) {
+            let &[lo, hi] = w else { continue };
+            let piece = self.piece(lo, hi);
+            let (a, b) = piece.range;
+            let found = match &piece.g {
+                Form::Poly(g) => g.roots_in(a, b),
+                Form::Root(p, q, y) if clear(p, q, y, (a, b)) => Vec::new(),
+                Form::Root(p, q, y) => {
+                    // Its roots are among those of its square, P² − Q²·Y:
+                    // between the midpoints of those it keeps one sign.
+                    let square = squared(p, q, y);
+                    let (p, q, y) = (p.grown(), q.grown(), y.grown());
+                    branch_roots((&p, &q, &y), &square.roots_in(a, b), (a, b))
+                }
+            };
+            for r in found {
+                let _ = out.push(piece.vp.eval(r).max(lo).min(hi));
+            }
+        }
+        // A root at a breakpoint is found on both sides of it. (Not closer
+        // than that: merging roots 1e-8 apart made one motion 1.2e-9
+        // slower than ruckig's, `benches/ruckig-compare`'s `agree`.)
+        sort_unique(&mut out);
+        let near = F::from_f64(1024.0) * F::EPSILON * (self.b.vel + self.v0.abs() + self.vf.abs());
+        let mut kept: Vec<F, 16> = Vec::new();
+        for r in out {
+            if kept.last().is_none_or(|&l| r - l > near) {
+                let _ = kept.push(r);
+            }
+        }
+        kept
     }
 
     /// Every motion without a cruise (the roots of `D(vp) = d`), with those
@@ -331,10 +519,11 @@ impl<F: Float> Leg<F> {
         out
     }
 
-    /// The roots of `D(vp) = d` in `[-vel, vel]`: `g` is sampled between
-    /// its breakpoints (four pieces each) and every change of sign is
-    /// refined by Brent's method.
-    pub(crate) fn roots(&self) -> Vec<F, 16> {
+    /// [`Leg::roots`] the way it was found before: `g` sampled between
+    /// its breakpoints (four pieces each), every change of sign refined by
+    /// Brent's method on the leg's distance. The tests' second answer.
+    #[cfg(test)]
+    pub(crate) fn sampled_roots(&self) -> Vec<F, 16> {
         let mut grid: Vec<F, POINTS> = Vec::new();
         let points = self.breakpoints();
         for w in points.windows(2) {
@@ -480,4 +669,82 @@ fn sort_unique<F: Float, const N: usize>(v: &mut Vec<F, N>) {
         }
     }
     *v = out;
+}
+
+/// Whether `P + Q·√Y` keeps clear of zero over `range` for certain (then
+/// its square need not be solved): `P`'s values there lie within its
+/// reach of its middle's, and `Q` and `Y` (even in `x`, `x ≥ 0`) are
+/// monotone, so `Q·√Y` lies between its products at the ends.
+fn clear<F: Float>(p: &Poly<F, 4>, q: &Poly<F, 3>, y: &Poly<F, 3>, (lo, hi): (F, F)) -> bool {
+    let (mid, reach) = p.around(lo, hi);
+    let [(qa, ra), (qb, rb)] = [lo, hi].map(|x| (q.eval(x), y.eval(x).max(F::ZERO).sqrt()));
+    let corners = [qa * ra, qa * rb, qb * ra, qb * rb];
+    let (mut low, mut high) = (qa * ra, qa * ra);
+    for c in corners {
+        low = low.min(c);
+        high = high.max(c);
+    }
+    let slack = F::from_f64(16.0) * F::EPSILON * (mid.abs() + reach + high.abs() + low.abs());
+    mid - reach + low > slack || mid + reach + high < -slack
+}
+
+/// `P² − Q²·Y` for `P = p0 + p1·x + p3·x³` and the even `Q`, `Y` of a
+/// [`Form::Root`], term by term.
+fn squared<F: Float>(p: &Poly<F, 4>, q: &Poly<F, 3>, y: &Poly<F, 3>) -> Poly<F, 7> {
+    let [p0, p1, _, p3] = p.coefficients();
+    let [q0, _, q2] = q.coefficients();
+    let [y0, _, y2] = y.coefficients();
+    let (qq0, qq2, qq4) = (q0 * q0, F::TWO * q0 * q2, q2 * q2);
+    Poly::from([
+        p0 * p0 - qq0 * y0,
+        F::TWO * p0 * p1,
+        p1 * p1 - (qq0 * y2 + qq2 * y0),
+        F::TWO * p0 * p3,
+        F::TWO * p1 * p3 - (qq2 * y2 + qq4 * y0),
+        F::ZERO,
+        p3 * p3 - qq4 * y2,
+    ])
+}
+
+/// The roots of `P + Q·√Y` in `range`, from those of its square
+/// (`squared`, in order): each lies at one of them, so between the
+/// midpoints around each it changes sign or has none (the other sign's,
+/// `P − Q·√Y`), and is refined on that bracket, however roughly the
+/// square's root came out (its coefficients round more).
+fn branch_roots<F: Float>(
+    (p, q, y): (&Poly<F, 7>, &Poly<F, 7>, &Poly<F, 7>),
+    squared: &[F],
+    (lo, hi): (F, F),
+) -> Vec<F, 8> {
+    let (dp, dq, dy) = (p.derivative(), q.derivative(), y.derivative());
+    let root = |x: F| y.eval(x).max(F::ZERO).sqrt();
+    let h = |x: F| p.eval(x) + q.eval(x) * root(x);
+    let dh = |x: F| {
+        let r = root(x);
+        let side = if r > F::ZERO {
+            q.eval(x) * dy.eval(x) / (F::TWO * r)
+        } else {
+            F::ZERO
+        };
+        dp.eval(x) + dq.eval(x) * r + side
+    };
+    let mut out: Vec<F, 8> = Vec::new();
+    let mut prev = (lo, h(lo));
+    if prev.1 == F::ZERO {
+        let _ = out.push(lo);
+    }
+    let mids = squared.windows(2).filter_map(|w| match w {
+        &[a, b] => Some(F::HALF * (a + b)),
+        _ => None,
+    });
+    for x in mids.chain(core::iter::once(hi)) {
+        let hx = h(x);
+        if hx == F::ZERO {
+            let _ = out.push(x);
+        } else if prev.1 != F::ZERO && (prev.1 < F::ZERO) != (hx < F::ZERO) {
+            let _ = out.push(refine(&h, &dh, prev, (x, hx)));
+        }
+        prev = (x, hx);
+    }
+    out
 }

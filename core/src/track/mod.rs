@@ -74,7 +74,10 @@ use crate::{Error, Float, Sample};
 
 mod leg;
 mod motion;
+mod poly;
 mod second;
+#[cfg(test)]
+mod tests;
 
 use leg::{Bounds, Leg};
 use motion::Motion;
