@@ -380,8 +380,7 @@ impl<F: Float> Leg<F> {
                     // Its roots are among those of its square, P² − Q²·Y:
                     // between the midpoints of those it keeps one sign.
                     let square = squared(p, q, y);
-                    let (p, q, y) = (p.grown(), q.grown(), y.grown());
-                    branch_roots((&p, &q, &y), &square.roots_in(a, b), (a, b))
+                    branch_roots((p, q, y), &square.roots_in(a, b), (a, b))
                 }
             };
             for r in found {
@@ -712,21 +711,21 @@ fn squared<F: Float>(p: &Poly<F, 4>, q: &Poly<F, 3>, y: &Poly<F, 3>) -> Poly<F, 
 /// `P − Q·√Y`), and is refined on that bracket, however roughly the
 /// square's root came out (its coefficients round more).
 fn branch_roots<F: Float>(
-    (p, q, y): (&Poly<F, 7>, &Poly<F, 7>, &Poly<F, 7>),
+    (p, q, y): (&Poly<F, 4>, &Poly<F, 3>, &Poly<F, 3>),
     squared: &[F],
     (lo, hi): (F, F),
 ) -> Vec<F, 8> {
     let (dp, dq, dy) = (p.derivative(), q.derivative(), y.derivative());
-    let root = |x: F| y.eval(x).max(F::ZERO).sqrt();
-    let h = |x: F| p.eval(x) + q.eval(x) * root(x);
-    let dh = |x: F| {
-        let r = root(x);
+    let h = |x: F| p.eval(x) + q.eval(x) * y.eval(x).max(F::ZERO).sqrt();
+    // Its value and slope, one square root for both.
+    let both = |x: F| {
+        let (qx, r) = (q.eval(x), y.eval(x).max(F::ZERO).sqrt());
         let side = if r > F::ZERO {
-            q.eval(x) * dy.eval(x) / (F::TWO * r)
+            qx * dy.eval(x) / (F::TWO * r)
         } else {
             F::ZERO
         };
-        dp.eval(x) + dq.eval(x) * r + side
+        (p.eval(x) + qx * r, dp.eval(x) + dq.eval(x) * r + side)
     };
     let mut out: Vec<F, 8> = Vec::new();
     let mut prev = (lo, h(lo));
@@ -742,7 +741,7 @@ fn branch_roots<F: Float>(
         if hx == F::ZERO {
             let _ = out.push(x);
         } else if prev.1 != F::ZERO && (prev.1 < F::ZERO) != (hx < F::ZERO) {
-            let _ = out.push(refine(&h, &dh, prev, (x, hx)));
+            let _ = out.push(refine(&both, prev, (x, hx)));
         }
         prev = (x, hx);
     }

@@ -20,13 +20,6 @@ impl<F: Float, const N: usize> From<[F; N]> for Poly<F, N> {
 }
 
 impl<F: Float, const N: usize> Poly<F, N> {
-    /// The same with seven terms (degree six at most).
-    pub(crate) fn grown(&self) -> Poly<F, 7> {
-        Poly {
-            c: core::array::from_fn(|k| self.c.get(k).copied().unwrap_or(F::ZERO)),
-        }
-    }
-
     pub(crate) fn coefficients(&self) -> [F; N] {
         self.c
     }
@@ -76,12 +69,27 @@ impl<F: Float, const N: usize> Poly<F, N> {
         if self.clear_of_zero(lo, hi) {
             return out;
         }
+        self.isolate(lo, hi)
+    }
+
+    /// [`Poly::roots_in`] without the bound first (its derivative's roots:
+    /// turning points, which the bound seldom rules out).
+    fn isolate(&self, lo: F, hi: F) -> Vec<F, 8> {
+        let mut out: Vec<F, 8> = Vec::new();
+        if self.degree() <= 2 {
+            for r in self.quadratic() {
+                if r >= lo && r <= hi && out.last() != Some(&r) {
+                    let _ = out.push(r);
+                }
+            }
+            return out;
+        }
         let slope = self.derivative();
         let mut prev = (lo, self.eval(lo));
         if prev.1 == F::ZERO {
             let _ = out.push(lo);
         }
-        let turns = slope.roots_in(lo, hi);
+        let turns = slope.isolate(lo, hi);
         let ends = turns.iter().copied().filter(|&t| t > lo && t < hi);
         for x in ends.chain(core::iter::once(hi)) {
             let fx = self.eval(x);
@@ -90,7 +98,8 @@ impl<F: Float, const N: usize> Poly<F, N> {
                     let _ = out.push(x);
                 }
             } else if prev.1 != F::ZERO && (prev.1 < F::ZERO) != (fx < F::ZERO) {
-                let _ = out.push(refine(&|z| self.eval(z), &|z| slope.eval(z), prev, (x, fx)));
+                let both = |z| (self.eval(z), slope.eval(z));
+                let _ = out.push(refine(&both, prev, (x, fx)));
             }
             prev = (x, fx);
         }
@@ -163,11 +172,11 @@ impl<F: Float, const N: usize> Poly<F, N> {
     }
 }
 
-/// The root between `a` and `b`, where `f` changes sign: Newton's steps
-/// from the bracket's middle, each kept inside it (else a halving).
+/// The root between `a` and `b`, where `f` changes sign (`f` gives its
+/// value and slope): Newton's steps from the bracket's middle, each kept
+/// inside it (else a halving).
 pub(crate) fn refine<F: Float>(
-    f: &impl Fn(F) -> F,
-    df: &impl Fn(F) -> F,
+    f: &impl Fn(F) -> (F, F),
     (mut a, fa): (F, F),
     (mut b, _): (F, F),
 ) -> F {
@@ -177,7 +186,7 @@ pub(crate) fn refine<F: Float>(
     }
     let mut x = F::HALF * (a + b);
     for _ in 0..60 {
-        let fx = f(x);
+        let (fx, d) = f(x);
         if fx == F::ZERO {
             return x;
         }
@@ -186,7 +195,6 @@ pub(crate) fn refine<F: Float>(
         } else {
             b = x;
         }
-        let d = df(x);
         let newton = if d == F::ZERO { a } else { x - fx / d };
         let next = if (newton - a) * (newton - b) < F::ZERO {
             newton
