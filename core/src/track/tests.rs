@@ -4,7 +4,8 @@
 //! and every root found is one (the leg's own distance there is the
 //! distance to go). Measured on 400 000 legs with a jerk limit, in f64 and
 //! in f32: the closed form found 82 roots the grid missed (two close
-//! together between its samples), and missed none.
+//! together between its samples), and missed none. And the polynomials'
+//! own roots against the roots they were multiplied out of.
 #![allow(clippy::unwrap_used, clippy::indexing_slicing)]
 
 use super::leg::{Bounds, Leg};
@@ -93,5 +94,66 @@ fn closed_form_roots_are_the_grids_and_roots_f32() {
         let (found, extra) = roots_agree::<f32>(jerk, 2e-3);
         std::eprintln!("f32, jerk {jerk}: {found} roots as the grid's, {extra} more");
         assert!(found > 3_000, "{found}");
+    }
+}
+
+/// The coefficients of `Π (z − r)` over `roots`, lowest first.
+fn from_roots(roots: &[f64]) -> [f64; 7] {
+    let mut c = [0.0; 7];
+    c[0] = 1.0;
+    for &r in roots {
+        for k in (0..7).rev() {
+            c[k] = if k > 0 { c[k - 1] } else { 0.0 } - r * c[k];
+        }
+    }
+    c
+}
+
+#[test]
+fn polynomial_roots_are_the_roots_it_was_made_of() {
+    // Degrees 1 to 6 from random simple roots, some close together, the
+    // interval cutting some off: exactly the roots inside.
+    let mut r = Rng(0x5EED);
+    for case in 0..20_000 {
+        let n = 1 + case % 6;
+        let mut roots: std::vec::Vec<f64> = (0..n).map(|_| r.within(-3.0, 3.0)).collect();
+        if n > 1 && case % 3 == 0 {
+            roots[1] = roots[0] + r.within(1e-4, 1e-2);
+        }
+        roots.sort_by(f64::total_cmp);
+        if roots.windows(2).any(|w| w[1] - w[0] < 1e-4) {
+            continue;
+        }
+        let (lo, hi) = (r.within(-4.0, 0.0), r.within(0.0, 4.0));
+        let inside: std::vec::Vec<f64> = roots
+            .iter()
+            .copied()
+            .filter(|&x| x > lo + 1e-6 && x < hi - 1e-6)
+            .collect();
+        let scale = r.within(0.1, 10.0);
+        let p = super::poly::Poly::from(from_roots(&roots).map(|c| c * scale));
+        let got = p.roots_in(lo, hi);
+        assert_eq!(
+            got.len(),
+            inside.len(),
+            "{roots:?} in [{lo}, {hi}]: {got:?}"
+        );
+        // Each the one it was made of (a root of a clustered sixth degree
+        // is ill-conditioned in the coefficients themselves, so to 1e-6),
+        // and a root to rounding: its value within what rounding the
+        // terms at it makes.
+        let c = from_roots(&roots).map(|c| c * scale);
+        for (&g, w) in got.iter().zip(&inside) {
+            assert!((g - w).abs() <= 1e-6, "{roots:?}: {got:?}");
+            let terms: f64 = c
+                .iter()
+                .enumerate()
+                .map(|(k, x)| (x * g.powi(k as i32)).abs())
+                .sum();
+            assert!(
+                p.eval(g).abs() <= 64.0 * f64::EPSILON * terms,
+                "{roots:?}: {g}"
+            );
+        }
     }
 }
