@@ -6,6 +6,24 @@
 
 use crate::{Ease, Float, Sample};
 
+/// xorshift64*: the same numbers on every run, no dependency.
+pub(crate) struct Rng(pub(crate) u64);
+
+impl Rng {
+    /// The next number in `[0, 1)`.
+    pub(crate) fn next(&mut self) -> f64 {
+        self.0 ^= self.0 >> 12;
+        self.0 ^= self.0 << 25;
+        self.0 ^= self.0 >> 27;
+        (self.0.wrapping_mul(0x2545_F491_4F6C_DD1D) >> 11) as f64 / (1u64 << 53) as f64
+    }
+
+    /// The next number in `[a, b)`.
+    pub(crate) fn within(&mut self, a: f64, b: f64) -> f64 {
+        a + (b - a) * self.next()
+    }
+}
+
 /// Central-difference derivative of `f` at `t`.
 pub(crate) fn diff(f: impl Fn(f64) -> f64, t: f64, h: f64) -> f64 {
     (f(t + h) - f(t - h)) / (2.0 * h)

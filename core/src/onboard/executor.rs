@@ -895,24 +895,18 @@ impl<E: Engine, const Q: usize, const O: usize> Executor<E, Q, O> {
             .map(|n| (velocities::<E, O>(n), n.duration));
         for (o, &vo) in v.iter().enumerate() {
             let sign = vo.signum();
-            let ends = [
-                before
-                    .as_ref()
-                    .and_then(|b| b.get(o))
-                    .map(|&b| bend(b, vo, self.prev_len, q.duration)),
-                after
-                    .as_ref()
-                    .and_then(|(w, d)| w.get(o).map(|&w| bend(vo, w, q.duration, *d))),
-            ];
-            let (mut lo, mut hi) = (0i64, 0i64);
-            for (k, a) in ends.into_iter().flatten().enumerate() {
-                let a = a * sign;
-                (lo, hi) = if k == 0 {
-                    (a, a)
-                } else {
-                    (lo.min(a), hi.max(a))
-                };
-            }
+            let start = before
+                .as_ref()
+                .and_then(|b| b.get(o))
+                .map(|&b| sign * bend(b, vo, self.prev_len, q.duration));
+            let end = after
+                .as_ref()
+                .and_then(|(w, d)| w.get(o).map(|&w| sign * bend(vo, w, q.duration, *d)));
+            let (lo, hi) = match (start, end) {
+                (Some(a), Some(b)) => (a.min(b), a.max(b)),
+                (Some(a), None) | (None, Some(a)) => (a, a),
+                (None, None) => (0, 0),
+            };
             if let (Some(s), Some(l), Some(m)) = (
                 self.speeds.get_mut(o),
                 self.least.get_mut(o),

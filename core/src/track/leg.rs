@@ -249,22 +249,16 @@ impl<F: Float> Leg<F> {
         let mid = F::HALF * (lo + hi);
         let sign = |c: bool| if c { F::ONE } else { -F::ONE };
         let s2 = sign(vf >= mid);
-        let line = Poly::from([F::ZERO, F::ONE, F::ZERO]);
+        // A quadratic in vp itself.
+        let in_vp = |[g0, g1, g2]: [F; 3]| Piece {
+            g: Form::Poly(Poly::from([g0, g1, g2, F::ZERO, F::ZERO])),
+            vp: Poly::from([F::ZERO, F::ONE, F::ZERO]),
+            range: (lo, hi),
+        };
         let Some(j) = self.b.jerk else {
             // Constant acceleration each way: (v1² − v0²)/(2·±am).
             let (k1, k2) = (sign(mid >= v0) / (F::TWO * am), s2 / (F::TWO * am));
-            let g = [
-                k2 * vf * vf - k1 * v0 * v0 - d,
-                F::ZERO,
-                k1 - k2,
-                F::ZERO,
-                F::ZERO,
-            ];
-            return Piece {
-                g: Form::Poly(Poly::from(g)),
-                vp: line,
-                range: (lo, hi),
-            };
+            return in_vp([k2 * vf * vf - k1 * v0 * v0 - d, F::ZERO, k1 - k2]);
         };
         let s1 = sign(mid >= self.b.v_stop(v0, a0));
         // The first speed change mirrored into a speeding up.
@@ -272,7 +266,6 @@ impl<F: Float> Leg<F> {
         let (a2, n2) = (am * am, F::HALF * n0 * n0);
         let sat1 = j * (s1 * mid - m0) + n2 > a2;
         let sat2 = j * (vf - mid).abs() > a2;
-        let ordered = |a: F, b: F| if a <= b { (a, b) } else { (b, a) };
         // The second change held at the limit covers ½·(s2·(vf² − vp²)/am
         // + (vp + vf)·am/j): its part without vp, for vp's own `c`.
         let held = |c: F| F::HALF * (s2 * (vf * vf - c * c) / am + (c + vf) * am / j);
@@ -280,10 +273,7 @@ impl<F: Float> Leg<F> {
             // z: the first change's peak acceleration x (jerk up to it,
             // then down to zero); vp = c0 + c2·x².
             let (c0, c2) = (s1 * (m0 - n2 / j), s1 / j);
-            let range = ordered(
-                (j * (s1 * lo - m0) + n2).max(F::ZERO).sqrt(),
-                (j * (s1 * hi - m0) + n2).max(F::ZERO).sqrt(),
-            );
+            let range = peaks(|v| j * (s1 * v - m0) + n2, (lo, hi));
             let k = s1 / (j * j);
             // Its distance: s1/j²·(x³ + (2·j·m0 − n0²)·x + n0³/3 − j·m0·n0).
             let (p0, p1) = (
@@ -329,26 +319,16 @@ impl<F: Float> Leg<F> {
         let beta = w * tau1 + am * tau0 * tau1;
         let gamma = F::HALF * am * tau1 * tau1;
         if sat2 {
-            let g = [
+            return in_vp([
                 s1 * alpha + held(F::ZERO) - d,
                 s1 * beta + F::HALF * am / j,
                 s1 * gamma - F::HALF * s2 / am,
-                F::ZERO,
-                F::ZERO,
-            ];
-            return Piece {
-                g: Form::Poly(Poly::from(g)),
-                vp: line,
-                range: (lo, hi),
-            };
+            ]);
         }
         // z: the second change's peak acceleration y; vp = vf − s2·y²/j,
         // its distance (vp + vf)·y/j.
         let (e0, e2) = (vf, -s2 / j);
-        let range = ordered(
-            (j * s2 * (vf - lo)).max(F::ZERO).sqrt(),
-            (j * s2 * (vf - hi)).max(F::ZERO).sqrt(),
-        );
+        let range = peaks(|v| j * s2 * (vf - v), (lo, hi));
         let g = Poly::from([
             s1 * (alpha + beta * e0 + gamma * e0 * e0) - d,
             F::TWO * vf / j,
@@ -685,6 +665,13 @@ fn clear<F: Float>(p: &Poly<F, 4>, q: &Poly<F, 3>, y: &Poly<F, 3>, (lo, hi): (F,
     }
     let slack = F::from_f64(16.0) * F::EPSILON * (mid.abs() + reach + high.abs() + low.abs());
     mid - reach + low > slack || mid + reach + high < -slack
+}
+
+/// The range of a peak acceleration `√f(vp)` over `[lo, hi]` (`f` linear
+/// in `vp`, so the peak is monotone there).
+fn peaks<F: Float>(f: impl Fn(F) -> F, (lo, hi): (F, F)) -> (F, F) {
+    let (a, b) = (f(lo).max(F::ZERO).sqrt(), f(hi).max(F::ZERO).sqrt());
+    if a <= b { (a, b) } else { (b, a) }
 }
 
 /// `P² − Q²·Y` for `P = p0 + p1·x + p3·x³` and the even `Q`, `Y` of a

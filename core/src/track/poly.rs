@@ -50,24 +50,12 @@ impl<F: Float, const N: usize> Poly<F, N> {
     /// refined by [`refine`]. A root where it touches zero without
     /// crossing is missed unless it is zero there to the bit.
     pub(crate) fn roots_in(&self, lo: F, hi: F) -> Vec<F, 8> {
-        let mut out: Vec<F, 8> = Vec::new();
         // Not `lo > hi` alone: a NaN end gives no roots either.
-        if lo
+        let empty = lo
             .partial_cmp(&hi)
-            .is_none_or(|o| o == core::cmp::Ordering::Greater)
-        {
-            return out;
-        }
-        if self.degree() <= 2 {
-            for r in self.quadratic() {
-                if r >= lo && r <= hi && out.last() != Some(&r) {
-                    let _ = out.push(r);
-                }
-            }
-            return out;
-        }
-        if self.clear_of_zero(lo, hi) {
-            return out;
+            .is_none_or(|o| o == core::cmp::Ordering::Greater);
+        if empty || (self.degree() > 2 && self.clear_of_zero(lo, hi)) {
+            return Vec::new();
         }
         self.isolate(lo, hi)
     }

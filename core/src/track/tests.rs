@@ -2,30 +2,18 @@
 //! found them before ([`Leg::sampled_roots`]): over random legs, in f64 and
 //! f32, with and without a jerk limit, every root the grid finds is found,
 //! and every root found is one (the leg's own distance there is the
-//! distance to go). Measured on 400 000 legs with a jerk limit, in f64 and
-//! in f32: the closed form found 82 roots the grid missed (two close
-//! together between its samples), and missed none. And the polynomials'
+//! distance to go). Measured once on 400 000 legs with a jerk limit (a
+//! count beside these assertions, BENCHMARKS.md), in f64 and in f32: the
+//! closed form found 82 roots the grid missed (two close together between
+//! its samples), and missed none. And the polynomials'
 //! own roots against the roots they were multiplied out of.
 #![allow(clippy::unwrap_used, clippy::indexing_slicing)]
 
 use super::leg::{Bounds, Leg};
+use super::poly::Poly;
 use crate::Float;
-
-/// xorshift64*: the same legs on every run.
-struct Rng(u64);
-
-impl Rng {
-    fn next(&mut self) -> f64 {
-        self.0 ^= self.0 >> 12;
-        self.0 ^= self.0 << 25;
-        self.0 ^= self.0 >> 27;
-        (self.0.wrapping_mul(0x2545_F491_4F6C_DD1D) >> 11) as f64 / (1u64 << 53) as f64
-    }
-
-    fn within(&mut self, a: f64, b: f64) -> f64 {
-        a + (b - a) * self.next()
-    }
-}
+use crate::testing::Rng;
+use heapless::Vec;
 
 fn legs<F: Float>(n: usize, jerk: bool) -> impl Iterator<Item = Leg<F>> {
     let mut r = Rng(0x9E37_79B9_7F4A_7C15 ^ n as u64 ^ u64::from(jerk));
@@ -52,8 +40,18 @@ fn legs<F: Float>(n: usize, jerk: bool) -> impl Iterator<Item = Leg<F>> {
     })
 }
 
-fn roots_agree<F: Float>(jerk: bool, tol: f64) -> (usize, usize) {
-    let (mut found, mut extra) = (0, 0);
+/// [`Leg::roots`] against [`Leg::sampled_roots`] on 30 000 legs with a
+/// jerk limit and 30 000 without; `tol` the float's, relative.
+fn roots_agree<F: Float>(tol: f64) {
+    for jerk in [true, false] {
+        let found = roots_agree_on::<F>(jerk, tol);
+        assert!(found > 3_000, "jerk {jerk}: {found} roots");
+    }
+}
+
+/// How many of the grid's roots it checked.
+fn roots_agree_on<F: Float>(jerk: bool, tol: f64) -> usize {
+    let mut found = 0;
     for leg in legs::<F>(30_000, jerk) {
         let new = leg.roots();
         let old = leg.sampled_roots();
@@ -74,27 +72,18 @@ fn roots_agree<F: Float>(jerk: bool, tol: f64) -> (usize, usize) {
             let miss = (d - (leg.pf - leg.p0)).to_f64().abs();
             assert!(miss <= tol * dist * 10.0, "{leg:?}: {n:?} misses by {miss}");
         }
-        extra += new.len().saturating_sub(old.len());
     }
-    (found, extra)
+    found
 }
 
 #[test]
 fn closed_form_roots_are_the_grids_and_roots_f64() {
-    for jerk in [true, false] {
-        let (found, extra) = roots_agree::<f64>(jerk, 1e-9);
-        std::eprintln!("f64, jerk {jerk}: {found} roots as the grid's, {extra} more");
-        assert!(found > 3_000, "{found}");
-    }
+    roots_agree::<f64>(1e-9);
 }
 
 #[test]
 fn closed_form_roots_are_the_grids_and_roots_f32() {
-    for jerk in [true, false] {
-        let (found, extra) = roots_agree::<f32>(jerk, 2e-3);
-        std::eprintln!("f32, jerk {jerk}: {found} roots as the grid's, {extra} more");
-        assert!(found > 3_000, "{found}");
-    }
+    roots_agree::<f32>(2e-3);
 }
 
 /// The coefficients of `Π (z − r)` over `roots`, lowest first.
@@ -116,22 +105,23 @@ fn polynomial_roots_are_the_roots_it_was_made_of() {
     let mut r = Rng(0x5EED);
     for case in 0..20_000 {
         let n = 1 + case % 6;
-        let mut roots: std::vec::Vec<f64> = (0..n).map(|_| r.within(-3.0, 3.0)).collect();
+        let mut roots: Vec<f64, 6> = (0..n).map(|_| r.within(-3.0, 3.0)).collect();
         if n > 1 && case % 3 == 0 {
             roots[1] = roots[0] + r.within(1e-4, 1e-2);
         }
-        roots.sort_by(f64::total_cmp);
+        roots.sort_unstable_by(f64::total_cmp);
         if roots.windows(2).any(|w| w[1] - w[0] < 1e-4) {
             continue;
         }
         let (lo, hi) = (r.within(-4.0, 0.0), r.within(0.0, 4.0));
-        let inside: std::vec::Vec<f64> = roots
+        let inside: Vec<f64, 6> = roots
             .iter()
             .copied()
             .filter(|&x| x > lo + 1e-6 && x < hi - 1e-6)
             .collect();
         let scale = r.within(0.1, 10.0);
-        let p = super::poly::Poly::from(from_roots(&roots).map(|c| c * scale));
+        let c = from_roots(&roots).map(|c| c * scale);
+        let p = Poly::from(c);
         let got = p.roots_in(lo, hi);
         assert_eq!(
             got.len(),
@@ -142,14 +132,10 @@ fn polynomial_roots_are_the_roots_it_was_made_of() {
         // is ill-conditioned in the coefficients themselves, so to 1e-6),
         // and a root to rounding: its value within what rounding the
         // terms at it makes.
-        let c = from_roots(&roots).map(|c| c * scale);
         for (&g, w) in got.iter().zip(&inside) {
             assert!((g - w).abs() <= 1e-6, "{roots:?}: {got:?}");
-            let terms: f64 = c
-                .iter()
-                .enumerate()
-                .map(|(k, x)| (x * g.powi(k as i32)).abs())
-                .sum();
+            // Σ |c_k|·|g|^k.
+            let terms = c.iter().rev().fold(0.0, |acc, x| acc * g.abs() + x.abs());
             assert!(
                 p.eval(g).abs() <= 64.0 * f64::EPSILON * terms,
                 "{roots:?}: {g}"
