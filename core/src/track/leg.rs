@@ -34,7 +34,7 @@
 //!   the interval that ends at `vp = 0`, the slowest motions). A duration
 //!   none reaches is blocked (ruckig's blocked intervals).
 
-use super::poly::{Poly, refine};
+use super::poly::{Poly, between};
 use crate::Float;
 use crate::profile::scurve::solve::{Pieces, root, speed_change};
 use heapless::Vec;
@@ -714,23 +714,9 @@ fn branch_roots<F: Float>(
         };
         (p.eval(x) + qx * r, dp.eval(x) + dq.eval(x) * r + side)
     };
-    let mut out: Vec<F, 8> = Vec::new();
-    let mut prev = (lo, h(lo));
-    if prev.1 == F::ZERO {
-        let _ = out.push(lo);
-    }
     let mids = squared.windows(2).filter_map(|w| match w {
         &[a, b] => Some(F::HALF * (a + b)),
         _ => None,
     });
-    for x in mids.chain(core::iter::once(hi)) {
-        let hx = h(x);
-        if hx == F::ZERO {
-            let _ = out.push(x);
-        } else if prev.1 != F::ZERO && (prev.1 < F::ZERO) != (hx < F::ZERO) {
-            let _ = out.push(refine(&both, prev, (x, hx)));
-        }
-        prev = (x, hx);
-    }
-    out
+    between(h, both, lo, mids.chain(core::iter::once(hi)))
 }

@@ -73,25 +73,14 @@ impl<F: Float, const N: usize> Poly<F, N> {
             return out;
         }
         let slope = self.derivative();
-        let mut prev = (lo, self.eval(lo));
-        if prev.1 == F::ZERO {
-            let _ = out.push(lo);
-        }
         let turns = slope.isolate(lo, hi);
-        let ends = turns.iter().copied().filter(|&t| t > lo && t < hi);
-        for x in ends.chain(core::iter::once(hi)) {
-            let fx = self.eval(x);
-            if fx == F::ZERO {
-                if out.last() != Some(&x) {
-                    let _ = out.push(x);
-                }
-            } else if prev.1 != F::ZERO && (prev.1 < F::ZERO) != (fx < F::ZERO) {
-                let both = |z| (self.eval(z), slope.eval(z));
-                let _ = out.push(refine(&both, prev, (x, fx)));
-            }
-            prev = (x, fx);
-        }
-        out
+        let inside = turns.iter().copied().filter(|&t| t > lo && t < hi);
+        between(
+            |z| self.eval(z),
+            |z| (self.eval(z), slope.eval(z)),
+            lo,
+            inside.chain(core::iter::once(hi)),
+        )
     }
 
     /// Whether it has no root in `[lo, hi]` for certain: about the middle
@@ -160,14 +149,39 @@ impl<F: Float, const N: usize> Poly<F, N> {
     }
 }
 
+/// The roots of `f` from `lo` through `cuts` (in order, the last the
+/// interval's end), between each two of which it has one root at most: a
+/// zero at a point, or a change of sign between two, refined by [`refine`]
+/// (`both` gives `f`'s value and slope).
+pub(crate) fn between<F: Float>(
+    f: impl Fn(F) -> F,
+    both: impl Fn(F) -> (F, F),
+    lo: F,
+    cuts: impl Iterator<Item = F>,
+) -> Vec<F, 8> {
+    let mut out: Vec<F, 8> = Vec::new();
+    let mut prev = (lo, f(lo));
+    if prev.1 == F::ZERO {
+        let _ = out.push(lo);
+    }
+    for x in cuts {
+        let fx = f(x);
+        if fx == F::ZERO {
+            if out.last() != Some(&x) {
+                let _ = out.push(x);
+            }
+        } else if prev.1 != F::ZERO && (prev.1 < F::ZERO) != (fx < F::ZERO) {
+            let _ = out.push(refine(&both, prev, (x, fx)));
+        }
+        prev = (x, fx);
+    }
+    out
+}
+
 /// The root between `a` and `b`, where `f` changes sign (`f` gives its
 /// value and slope): Newton's steps from the bracket's middle, each kept
 /// inside it (else a halving).
-pub(crate) fn refine<F: Float>(
-    f: &impl Fn(F) -> (F, F),
-    (mut a, fa): (F, F),
-    (mut b, _): (F, F),
-) -> F {
+fn refine<F: Float>(f: &impl Fn(F) -> (F, F), (mut a, fa): (F, F), (mut b, _): (F, F)) -> F {
     // Keep f(a) < 0 < f(b).
     if fa > F::ZERO {
         (a, b) = (b, a);
