@@ -426,7 +426,8 @@ impl<F: Float> Leg<F> {
     }
 
     /// The leg from where a dip of `t1` leaves the axis.
-    fn dipped(&self, t1: F) -> Leg<F> {
+    #[cfg(test)]
+    pub(crate) fn dipped(&self, t1: F) -> Leg<F> {
         let (p, v, a, _) = self.b.advance(
             (self.p0, self.v0, self.a0),
             &[
@@ -450,8 +451,96 @@ impl<F: Float> Leg<F> {
     /// velocity. They fill the distances between the direct speed change
     /// (`t1 = 0`) and the one that first brings the acceleration to zero,
     /// faster than the family's two speed changes through a peak between
-    /// them. The roots of their distance, refined as [`Leg::roots`].
+    /// them.
+    ///
+    /// In closed form, mirrored so that `a0 > 0`: along the ramp the
+    /// velocity at which the acceleration would reach zero, `v_stop`,
+    /// stays the same, so only a speed change upwards (`vf > v_stop`) has
+    /// a corner. With `x` the acceleration at the corner and `u = 1/j`,
+    /// its peak is `√(K + x²)`, `K = j·(vf − v0) − a0²/2`, and the
+    /// distance is `P + Q·√(K + x²)` with `P = u·v0·a0 + u²·a0³/3 −
+    /// (2u·v0 + u²·a0²)·x + u²·x³`, `Q = u·(v0 + vf) + u²·a0²/2 − u²·x²`
+    /// (the peak's cubes cancel), or where the peak is held at the limit
+    /// `A`, a quartic in `x`. Their roots are found as [`Leg::roots`]
+    /// finds a piece's.
     pub(crate) fn dips(&self) -> Vec<Choice<F>, 4> {
+        let mut out: Vec<Choice<F>, 4> = Vec::new();
+        let Some(j) = self.b.jerk else {
+            return out;
+        };
+        let sg = self.a0.signum0();
+        if sg == F::ZERO {
+            return out;
+        }
+        let (m0, n0, mf, d) = (sg * self.v0, sg * self.a0, sg * self.vf, sg * self.dist());
+        let u = F::ONE / j;
+        let k = j * (mf - m0) - F::HALF * n0 * n0;
+        if k <= F::ZERO {
+            // Towards or through zero: one speed change, no corner.
+            return out;
+        }
+        let (am, uu) = (self.b.acc, u * u);
+        // Below `split` the peak stays under the limit.
+        let split = (am * am - k).max(F::ZERO).sqrt().min(n0);
+        let third = F::ONE / F::from_f64(3.0);
+        let (p0, p1) = (
+            u * m0 * n0 + uu * n0 * n0 * n0 * third - d,
+            -F::TWO * u * m0 - uu * n0 * n0,
+        );
+        let mut push = |x: F, t: F| {
+            if x > F::ZERO && x < n0 {
+                let t1 = (n0 - x) * u;
+                let _ = out.push(Choice {
+                    dip: t1,
+                    vp: self.vf,
+                    tc: F::ZERO,
+                    duration: t1 + t,
+                });
+            }
+        };
+        if split > F::ZERO {
+            let p = Poly::from([p0, p1, F::ZERO, uu]);
+            let q = Poly::from([u * (m0 + mf) + F::HALF * uu * n0 * n0, F::ZERO, -uu]);
+            let y = Poly::from([k, F::ZERO, F::ONE]);
+            if !clear(&p, &q, &y, (F::ZERO, split)) {
+                let square = squared(&p, &q, &y);
+                let found = branch_roots(
+                    (&p, &q, &y),
+                    &square.roots_in(F::ZERO, split),
+                    (F::ZERO, split),
+                );
+                for x in found {
+                    push(x, (F::TWO * (k + x * x).sqrt() - x) * u);
+                }
+            }
+        }
+        if split < n0 {
+            // The peak held at `am` for (K + x² − am²)·u/am.
+            let (c, mm, nn) = (
+                u / (F::TWO * am),
+                m0 + mf + F::HALF * n0 * n0 * u,
+                m0 + F::HALF * n0 * n0 * u,
+            );
+            let held = k - am * am;
+            let g = Poly::from([
+                p0 + u * am * (nn + mf) + c * held * mm,
+                p1,
+                -uu * am + c * (mm - held * u),
+                uu,
+                -c * u,
+            ]);
+            for x in g.roots_in(split, n0) {
+                push(x, (F::TWO * am - x) * u + (held + x * x) * u / am);
+            }
+        }
+        out
+    }
+
+    /// [`Leg::dips`] the way they were found before: the distance after a
+    /// dip sampled at eight ramp times, each change of sign refined by
+    /// Brent's method on the leg itself. The tests' second answer.
+    #[cfg(test)]
+    pub(crate) fn sampled_dips(&self) -> Vec<Choice<F>, 4> {
         let mut out: Vec<Choice<F>, 4> = Vec::new();
         let Some(j) = self.b.jerk else {
             return out;
@@ -460,10 +549,7 @@ impl<F: Float> Leg<F> {
         if t_max <= F::ZERO {
             return out;
         }
-        let g = |t1: F| {
-            let l = self.dipped(t1);
-            l.shape(l.vf).0 - l.dist()
-        };
+        let g = |t1: F| self.after_dip(t1);
         const K: u32 = 8;
         // From t1 = 0 (the family's direct speed change, not taken again).
         let mut prev: Option<(F, F)> = Some((F::ZERO, g(F::ZERO)));
@@ -496,6 +582,14 @@ impl<F: Float> Leg<F> {
             prev = Some((x, gx));
         }
         out
+    }
+
+    /// The distance left to go after a dip of `t1` and the speed change
+    /// straight to the target velocity.
+    #[cfg(test)]
+    pub(crate) fn after_dip(&self, t1: F) -> F {
+        let l = self.dipped(t1);
+        l.shape(l.vf).0 - l.dist()
     }
 
     /// [`Leg::roots`] the way it was found before: `g` sampled between

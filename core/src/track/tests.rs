@@ -86,6 +86,52 @@ fn closed_form_roots_are_the_grids_and_roots_f32() {
     roots_agree::<f32>(2e-3);
 }
 
+/// [`Leg::dips`] in closed form against [`Leg::sampled_dips`] (eight ramp
+/// times on the leg itself, Brent's method between): every dip the grid
+/// finds is found, with its duration, and every dip found leaves no
+/// distance to go.
+fn dips_agree<F: Float>(tol: f64) {
+    let (mut found, mut new_found) = (0, 0);
+    for leg in legs::<F>(200_000, true) {
+        let new = leg.dips();
+        let old = leg.sampled_dips();
+        let t_max = (leg.a0.abs() / leg.b.jerk.unwrap()).to_f64();
+        for o in &old {
+            assert!(
+                new.iter()
+                    .any(|n| (n.dip - o.dip).to_f64().abs() <= tol * t_max
+                        && (n.duration - o.duration).to_f64().abs() <= tol * o.duration.to_f64()),
+                "{leg:?}: the grid's dip {o:?} not among {new:?}"
+            );
+            found += 1;
+        }
+        let dist = (leg.pf - leg.p0).to_f64().abs() + 1.0;
+        for n in &new {
+            let miss = leg.after_dip(n.dip).to_f64().abs();
+            assert!(miss <= tol * dist * 10.0, "{leg:?}: {n:?} misses by {miss}");
+            let l = leg.dipped(n.dip);
+            let t = n.dip + l.shape(l.vf).1;
+            assert!(
+                (t - n.duration).to_f64().abs() <= tol * t.to_f64(),
+                "{leg:?}: {n:?}, {t:?}"
+            );
+            new_found += 1;
+        }
+    }
+    assert!(found > 500, "{found} dips");
+    assert!(new_found >= found, "{new_found} of {found}");
+}
+
+#[test]
+fn closed_form_dips_are_the_grids_f64() {
+    dips_agree::<f64>(1e-9);
+}
+
+#[test]
+fn closed_form_dips_are_the_grids_f32() {
+    dips_agree::<f32>(2e-3);
+}
+
 /// The coefficients of `Π (z − r)` over `roots`, lowest first.
 fn from_roots(roots: &[f64]) -> [f64; 7] {
     let mut c = [0.0; 7];
