@@ -81,25 +81,28 @@ impl<F: Float> Bounds<F> {
     }
 
     /// Where `pieces` take `(p, v, a)`, and in how long.
-    pub(crate) fn advance(
-        &self,
-        (mut p, mut v, mut a): (F, F, F),
-        pieces: &Pieces<F>,
-    ) -> (F, F, F, F) {
-        let sixth = F::ONE / F::from_f64(6.0);
+    pub(crate) fn advance(&self, mut state: (F, F, F), pieces: &Pieces<F>) -> (F, F, F, F) {
         let mut t = F::ZERO;
-        for &(d, x) in pieces {
-            if self.jerk.is_some() {
-                p += d * (v + d * (F::HALF * a + d * x * sixth));
-                v += d * (a + F::HALF * d * x);
-                a += d * x;
-            } else {
-                p += d * (v + F::HALF * d * x);
-                v += d * x;
-            }
-            t += d;
+        for &piece in pieces {
+            state = self.step(state, piece);
+            t += piece.0;
         }
-        (p, v, a, t)
+        (state.0, state.1, state.2, t)
+    }
+
+    /// Where one piece `(duration, jerk or acceleration)` takes `(p, v, a)`
+    /// (without a jerk limit, `a` stays as it is).
+    pub(crate) fn step(&self, (p, v, a): (F, F, F), (d, x): (F, F)) -> (F, F, F) {
+        if self.jerk.is_some() {
+            let sixth = F::ONE / F::from_f64(6.0);
+            (
+                p + d * (v + d * (F::HALF * a + d * x * sixth)),
+                v + d * (a + F::HALF * d * x),
+                a + d * x,
+            )
+        } else {
+            (p + d * (v + F::HALF * d * x), v + d * x, a)
+        }
     }
 }
 

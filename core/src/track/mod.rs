@@ -79,7 +79,7 @@ mod second;
 #[cfg(test)]
 mod tests;
 
-use leg::{Bounds, Leg};
+use leg::{Bounds, Choice, Leg};
 use motion::Motion;
 
 /// The limits of one tracked axis.
@@ -448,18 +448,21 @@ impl<F: Float, const N: usize> Tracker<F, N> {
     /// The fastest motion of `leg` that stays inside `l`'s bounds.
     /// `None` if no motion of the family does (the axis keeps the motion
     /// it is on, which does, and tries again next tick).
-    fn fastest_inside(leg: &Leg<F>, roots: &[F], l: &AxisLimits<F>) -> Option<Motion<F>> {
+    fn fastest_inside(leg: &Leg<F>, roots: &[F], l: &AxisLimits<F>) -> Option<Pick<F>> {
         for c in leg.fastest_of(roots) {
+            if surely_inside(leg, &c, l) {
+                return Some(Pick::Of(c));
+            }
             let m = Motion::of(leg, &c);
             if inside(&m, l) {
-                return Some(m);
+                return Some(Pick::Built(m));
             }
         }
         if let Some(m) = Self::scan_inside(leg, l) {
-            return Some(m);
+            return Some(Pick::Built(m));
         }
         let m = Motion::stop_then_go(leg);
-        inside(&m, l).then_some(m)
+        inside(&m, l).then_some(Pick::Built(m))
     }
 
     /// The fastest motion of the family, over every peak velocity, that
@@ -517,7 +520,9 @@ impl<F: Float, const N: usize> Tracker<F, N> {
         // Found once: the fastest motions and the durations each axis can
         // take (synchronization) both start from them.
         let roots = legs.each_ref().map(|l| l.roots());
-        let mut fastest = self.state.map(|s| Motion::rest(s.pos));
+        // Each axis's fastest motion, built only once it is sure to be
+        // the one it takes (most are replaced when synchronized).
+        let mut fastest: [Pick<F>; N] = self.state.map(|s| Pick::Built(Motion::rest(s.pos)));
         // An axis with no motion inside its bounds to the target keeps
         // the one it is on (inside, by induction) and tries again.
         let mut kept = [false; N];
@@ -526,7 +531,7 @@ impl<F: Float, const N: usize> Tracker<F, N> {
             match Self::fastest_inside(leg, r, l) {
                 Some(f) => *m = f,
                 None => {
-                    *m = old.since(self.time);
+                    *m = Pick::Built(old.since(self.time));
                     *keep = true;
                 }
             }
@@ -534,31 +539,59 @@ impl<F: Float, const N: usize> Tracker<F, N> {
         if kept.iter().any(|&k| k) {
             self.pending = true;
         }
-        if self.sync == Sync::None {
-            self.motions = fastest;
+        if self.sync == Sync::Phase && !kept.iter().any(|&k| k) {
+            let built = self.build(&legs, fastest);
+            if let Some(m) = self.phase(&legs, &built) {
+                self.motions = m;
+            } else {
+                self.motions = built;
+                self.synchronize(&legs, &roots, &kept);
+            }
             return;
         }
-        if self.sync == Sync::Phase
-            && !kept.iter().any(|&k| k)
-            && let Some(m) = self.phase(&legs, &fastest)
-        {
-            self.motions = m;
-            return;
+        self.motions = self.build(&legs, fastest);
+        if self.sync != Sync::None {
+            self.synchronize(&legs, &roots, &kept);
         }
+    }
+
+    /// Each axis's picked motion, built.
+    fn build(&self, legs: &[Leg<F>; N], picks: [Pick<F>; N]) -> [Motion<F>; N] {
+        let mut k = 0;
+        picks.map(|p| {
+            let m = match (p, legs.get(k)) {
+                (Pick::Of(c), Some(leg)) => Motion::of(leg, &c),
+                (Pick::Of(_), None) => Motion::rest(F::ZERO),
+                (Pick::Built(m), _) => m,
+            };
+            k += 1;
+            m
+        })
+    }
+
+    /// Time synchronization of the fastest motions in `self.motions`: the
+    /// axes not `kept` arrive when the slowest does, or as soon after as
+    /// every one of them can.
+    fn synchronize(
+        &mut self,
+        legs: &[Leg<F>; N],
+        roots: &[heapless::Vec<F, 16>; N],
+        kept: &[bool; N],
+    ) {
         // The axes that take part: moving to their target (not kept).
-        let mut active = kept;
-        for (a, l) in active.iter_mut().zip(&legs) {
+        let mut active = *kept;
+        for (a, l) in active.iter_mut().zip(legs) {
             let still = l.p0 == l.pf && l.v0 == F::ZERO && l.a0 == F::ZERO && l.vf == F::ZERO;
             *a = !(*a || still);
         }
         // The earliest time every axis can arrive at: the slowest axis's
         // fastest, moved past any duration an axis cannot take.
         let mut spans = [(); N].map(|()| heapless::Vec::<leg::Span<F>, 16>::new());
-        for ((sp, l), r) in spans.iter_mut().zip(&legs).zip(&roots) {
+        for ((sp, l), r) in spans.iter_mut().zip(legs).zip(roots) {
             *sp = l.spans_of(r);
         }
         let mut t = F::ZERO;
-        for (m, &a) in fastest.iter().zip(&active) {
+        for (m, &a) in self.motions.iter().zip(&active) {
             if a {
                 t = t.max(m.arrive);
             }
@@ -580,8 +613,12 @@ impl<F: Float, const N: usize> Tracker<F, N> {
                 break;
             }
         }
-        let mut out = fastest;
-        let axes = out.iter_mut().zip(&legs).zip(&spans).zip(&self.limits);
+        let axes = self
+            .motions
+            .iter_mut()
+            .zip(legs)
+            .zip(&spans)
+            .zip(&self.limits);
         for ((((m, leg), sp), l), &a) in axes.zip(&active) {
             if !a || m.arrive == t {
                 continue;
@@ -599,13 +636,16 @@ impl<F: Float, const N: usize> Tracker<F, N> {
             if let Some(synced) = ruckig {
                 *m = synced;
             } else if let Some(c) = leg.with_duration(t, sp) {
-                let synced = Motion::of(leg, &c);
-                if inside(&synced, l) {
-                    *m = synced;
+                if surely_inside(leg, &c, l) {
+                    *m = Motion::of(leg, &c);
+                } else {
+                    let synced = Motion::of(leg, &c);
+                    if inside(&synced, l) {
+                        *m = synced;
+                    }
                 }
             }
         }
-        self.motions = out;
     }
 
     /// Phase synchronization: if every axis's distance, velocity,
@@ -670,6 +710,26 @@ impl<F: Float, const N: usize> Tracker<F, N> {
         }
         Some(out)
     }
+}
+
+/// The motion an axis takes: one of the family, to build, or one built.
+enum Pick<F> {
+    Of(Choice<F>),
+    Built(Motion<F>),
+}
+
+/// Whether the motion of `leg` through `c` keeps inside `l`'s bounds for
+/// certain, without building it: no speed along it exceeds the faster of
+/// the velocity limit and the state's (its velocity, and where its
+/// acceleration ramped to zero leaves it), so it moves no further than
+/// that times its duration and that of a stop from the target velocity
+/// (`|vf|/a + a/j` at most).
+fn surely_inside<F: Float>(leg: &Leg<F>, c: &Choice<F>, l: &AxisLimits<F>) -> bool {
+    let b = &leg.b;
+    let v = b.vel.max(leg.v0.abs()).max(b.v_stop(leg.v0, leg.a0).abs());
+    let stop = leg.vf.abs() / b.acc + b.jerk.map_or(F::ZERO, |j| b.acc / j);
+    let reach = v * (c.duration + stop);
+    leg.p0 - reach >= l.min && leg.p0 + reach <= l.max
 }
 
 /// Whether `m` keeps inside `l`'s bounds (to rounding).

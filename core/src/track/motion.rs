@@ -77,8 +77,7 @@ impl<F: Float> Motion<F> {
                 a0,
                 jerk,
             });
-            let (p, v, a, _) = b.advance(state, &[(d, x), (F::ZERO, F::ZERO), (F::ZERO, F::ZERO)]);
-            state = (p, v, if b.jerk.is_some() { a } else { F::ZERO });
+            state = b.step(state, (d, x));
             t += d;
         }
         (state, t)

@@ -189,3 +189,35 @@ fn polynomial_roots_are_the_roots_it_was_made_of() {
         }
     }
 }
+
+/// [`super::surely_inside`] (a bound from the fastest speed and the
+/// duration) never passes a motion whose extent leaves the bounds: over
+/// random legs, every motion of the family they list, with bounds drawn
+/// around the start, some tight.
+#[test]
+fn surely_inside_is_sure() {
+    let mut r = Rng(0x1A2B);
+    let (mut sure, mut checked) = (0, 0);
+    for (n, leg) in legs::<f64>(20_000, true)
+        .chain(legs::<f64>(20_000, false))
+        .enumerate()
+    {
+        let reach = r.within(0.0, 20.0);
+        let lo = leg.p0.min(leg.pf) - reach * r.next();
+        let hi = leg.p0.max(leg.pf) + reach * r.next();
+        let b = &leg.b;
+        let l = super::AxisLimits::new(lo, hi, b.vel, b.acc, b.jerk).unwrap();
+        for c in leg.fastest() {
+            let (min, max) = super::Motion::of(&leg, &c).extent();
+            if super::surely_inside(&leg, &c, &l) {
+                assert!(
+                    min >= lo && max <= hi,
+                    "{n}: {leg:?} {c:?}: [{min}, {max}] in [{lo}, {hi}]"
+                );
+                sure += 1;
+            }
+            checked += 1;
+        }
+    }
+    assert!(sure > checked / 10 && sure < checked, "{sure} of {checked}");
+}
