@@ -34,7 +34,7 @@
 //!   the interval that ends at `vp = 0`, the slowest motions). A duration
 //!   none reaches is blocked (ruckig's blocked intervals).
 
-use super::poly::{Poly, between};
+use super::poly::{Poly, between, refine};
 use crate::Float;
 use crate::profile::scurve::solve::{Pieces, root, speed_change};
 use heapless::Vec;
@@ -140,8 +140,25 @@ pub(crate) struct Span<F> {
     pub(crate) hi: Option<F>,
 }
 
-/// Breakpoints of `D(vp)`, roots, candidates: small fixed capacities.
-const POINTS: usize = 48;
+/// A leg's breakpoints ([`Piece`]s lie between them) and the roots of
+/// its distance, found once a replan.
+#[derive(Debug, Clone, PartialEq)]
+pub(crate) struct Found<F> {
+    pub(crate) points: Vec<F, POINTS>,
+    pub(crate) roots: Vec<F, 16>,
+}
+
+/// A peak velocity where a span of durations may end, and its duration
+/// `τ` if its cruise is not negative ([`Leg::cuts`]).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(crate) struct Cut<F> {
+    pub(crate) vp: F,
+    pub(crate) tau: Option<F>,
+}
+
+/// Breakpoints of `D(vp)`: the velocity limits, zero, `v_stop`, `vf` and
+/// four where a speed change starts to reach the acceleration limit.
+const POINTS: usize = 9;
 
 /// `D(vp) − d` between two breakpoints in a variable `z` over `range`,
 /// with `vp` a polynomial in `z`: `z` is the first speed change's peak
@@ -150,11 +167,15 @@ const POINTS: usize = 48;
 struct Piece<F> {
     g: Form<F>,
     vp: Poly<F, 3>,
+    /// `T(vp)`, the two speed changes' duration: this polynomial in `z`,
+    /// plus (a [`Form::Root`]) `2·√Y/j`.
+    t: Poly<F, 3>,
     range: (F, F),
 }
 
 /// `D(vp) − d` as a polynomial in `z`, or (neither speed change at the
-/// limit) as `P + Q·√Y`, the second change's peak acceleration being `√Y`.
+/// limit) as `P + Q·√Y`, the second change's peak acceleration being `√Y`
+/// (`Q` and `Y` even in `z`).
 enum Form<F> {
     Poly(Poly<F, 5>),
     Root(Poly<F, 4>, Poly<F, 3>, Poly<F, 3>),
@@ -217,26 +238,25 @@ impl<F: Float> Leg<F> {
     /// Where the pieces of `D(vp)` change form, within `[-vel, vel]`, in
     /// order, with 0 among them (the distance does not change form there,
     /// the durations' spans do).
-    fn breakpoints(&self) -> Vec<F, POINTS> {
+    pub(crate) fn breakpoints(&self) -> Vec<F, POINTS> {
         let b = &self.b;
         let vmax = b.vel;
         let mut out: Vec<F, POINTS> = Vec::new();
         let vs = b.v_stop(self.v0, self.a0);
-        let mut raw: Vec<F, 12> = Vec::new();
-        let _ = raw.extend_from_slice(&[-vmax, vmax, F::ZERO, vs, self.vf]);
+        let mut keep = |x: F| {
+            if x.is_finite() && x >= -vmax && x <= vmax {
+                let _ = out.push(x);
+            }
+        };
+        for x in [-vmax, vmax, F::ZERO, vs, self.vf] {
+            keep(x);
+        }
         if let Some(j) = b.jerk {
             let a2 = b.acc * b.acc;
             let half_a0 = F::HALF * self.a0 * self.a0;
-            let _ = raw.extend_from_slice(&[
-                self.v0 + (a2 - half_a0) / j,
-                self.v0 + (half_a0 - a2) / j,
-                self.vf + a2 / j,
-                self.vf - a2 / j,
-            ]);
-        }
-        for x in raw {
-            if x.is_finite() && x >= -vmax && x <= vmax {
-                let _ = out.push(x);
+            let (k0, kf) = ((a2 - half_a0) / j, a2 / j);
+            for x in [self.v0 + k0, self.v0 - k0, self.vf + kf, self.vf - kf] {
+                keep(x);
             }
         }
         sort_unique(&mut out);
@@ -252,16 +272,22 @@ impl<F: Float> Leg<F> {
         let mid = F::HALF * (lo + hi);
         let sign = |c: bool| if c { F::ONE } else { -F::ONE };
         let s2 = sign(vf >= mid);
-        // A quadratic in vp itself.
-        let in_vp = |[g0, g1, g2]: [F; 3]| Piece {
+        // A quadratic in vp itself, its duration linear.
+        let in_vp = |[g0, g1, g2]: [F; 3], [t0, t1]: [F; 2]| Piece {
             g: Form::Poly(Poly::from([g0, g1, g2, F::ZERO, F::ZERO])),
             vp: Poly::from([F::ZERO, F::ONE, F::ZERO]),
+            t: Poly::from([t0, t1, F::ZERO]),
             range: (lo, hi),
         };
         let Some(j) = self.b.jerk else {
-            // Constant acceleration each way: (v1² − v0²)/(2·±am).
-            let (k1, k2) = (sign(mid >= v0) / (F::TWO * am), s2 / (F::TWO * am));
-            return in_vp([k2 * vf * vf - k1 * v0 * v0 - d, F::ZERO, k1 - k2]);
+            // Constant acceleration each way: (v1² − v0²)/(2·±am), for
+            // |v1 − v0|/am.
+            let s1 = sign(mid >= v0);
+            let (k1, k2) = (s1 / (F::TWO * am), s2 / (F::TWO * am));
+            return in_vp(
+                [k2 * vf * vf - k1 * v0 * v0 - d, F::ZERO, k1 - k2],
+                [(s2 * vf - s1 * v0) / am, (s1 - s2) / am],
+            );
         };
         let s1 = sign(mid >= self.b.v_stop(v0, a0));
         // The first speed change mirrored into a speeding up.
@@ -285,6 +311,8 @@ impl<F: Float> Leg<F> {
             );
             let p = [p0, p1, F::ZERO, k];
             let vp = Poly::from([c0, F::ZERO, c2]);
+            // Up to x and back: (2x − n0)/j.
+            let t_up = [-n0 / j, F::TWO / j];
             if sat2 {
                 let g = [
                     p0 + held(c0),
@@ -293,9 +321,11 @@ impl<F: Float> Leg<F> {
                     k,
                     -s2 * c2 * c2 / (F::TWO * am),
                 ];
+                let [u0, u1] = t_up;
                 return Piece {
                     g: Form::Poly(Poly::from(g)),
                     vp,
+                    t: Poly::from([u0 + s2 * (vf - c0) / am + am / j, u1, -s2 * c2 / am]),
                     range,
                 };
             }
@@ -305,6 +335,7 @@ impl<F: Float> Leg<F> {
             return Piece {
                 g: Form::Root(Poly::from(p), q, y),
                 vp,
+                t: Poly::from([t_up[0], t_up[1], F::ZERO]),
                 range,
             };
         }
@@ -321,12 +352,17 @@ impl<F: Float> Leg<F> {
         let alpha = ends + v1 * t3 + w * tau0 + F::HALF * am * tau0 * tau0;
         let beta = w * tau1 + am * tau0 * tau1;
         let gamma = F::HALF * am * tau1 * tau1;
+        // Its duration: both ramps and the hold.
+        let t_first = (F::TWO * am - n0) / j + tau0;
         if sat2 {
-            return in_vp([
-                s1 * alpha + held(F::ZERO) - d,
-                s1 * beta + F::HALF * am / j,
-                s1 * gamma - F::HALF * s2 / am,
-            ]);
+            return in_vp(
+                [
+                    s1 * alpha + held(F::ZERO) - d,
+                    s1 * beta + F::HALF * am / j,
+                    s1 * gamma - F::HALF * s2 / am,
+                ],
+                [t_first + s2 * vf / am + am / j, tau1 - s2 / am],
+            );
         }
         // z: the second change's peak acceleration y; vp = vf − s2·y²/j,
         // its distance (vp + vf)·y/j.
@@ -342,6 +378,7 @@ impl<F: Float> Leg<F> {
         Piece {
             g: Form::Poly(g),
             vp: Poly::from([e0, F::ZERO, e2]),
+            t: Poly::from([t_first + tau1 * e0, F::TWO / j, tau1 * e2]),
             range,
         }
     }
@@ -350,6 +387,11 @@ impl<F: Float> Leg<F> {
     /// interval between breakpoints, the roots of its [`Piece`]
     /// (no evaluation of the leg itself).
     pub(crate) fn roots(&self) -> Vec<F, 16> {
+        self.found().roots
+    }
+
+    /// The leg's breakpoints and [`Leg::roots`].
+    pub(crate) fn found(&self) -> Found<F> {
         let points = self.breakpoints();
         let mut out: Vec<F, 16> = Vec::new();
         for w in points.windows(2) {
@@ -358,13 +400,7 @@ impl<F: Float> Leg<F> {
             let (a, b) = piece.range;
             let found = match &piece.g {
                 Form::Poly(g) => g.roots_in(a, b),
-                Form::Root(p, q, y) if clear(p, q, y, (a, b)) => Vec::new(),
-                Form::Root(p, q, y) => {
-                    // Its roots are among those of its square, P² − Q²·Y:
-                    // between the midpoints of those it keeps one sign.
-                    let square = squared(p, q, y);
-                    branch_roots((p, q, y), &square.roots_in(a, b), (a, b))
-                }
+                Form::Root(p, q, y) => root_form_roots(p, q, y, (a, b)),
             };
             for r in found {
                 let _ = out.push(piece.vp.eval(r).max(lo).min(hi));
@@ -381,7 +417,10 @@ impl<F: Float> Leg<F> {
                 let _ = kept.push(r);
             }
         }
-        kept
+        Found {
+            points,
+            roots: kept,
+        }
     }
 
     /// Every motion without a cruise (the roots of `D(vp) = d`), with those
@@ -600,7 +639,7 @@ impl<F: Float> Leg<F> {
     /// Brent's method on the leg's distance. The tests' second answer.
     #[cfg(test)]
     pub(crate) fn sampled_roots(&self) -> Vec<F, 16> {
-        let mut grid: Vec<F, POINTS> = Vec::new();
+        let mut grid: Vec<F, { 4 * POINTS }> = Vec::new();
         let points = self.breakpoints();
         for w in points.windows(2) {
             let &[a, b] = w else { continue };
@@ -631,34 +670,46 @@ impl<F: Float> Leg<F> {
         out
     }
 
-    /// The intervals of `vp` whose cruise is not negative, and the
-    /// durations each reaches, from the leg's [`Leg::roots`].
-    pub(crate) fn spans_of(&self, roots: &[F]) -> Vec<Span<F>, 16> {
+    /// The peak velocities where the spans of durations may start or
+    /// end, in order: the velocity limits, zero and the leg's `roots`,
+    /// each with its duration `τ` (none at zero, or where the cruise
+    /// would be negative).
+    pub(crate) fn cuts(&self, roots: &[F]) -> Vec<Cut<F>, 24> {
         let vmax = self.b.vel;
-        let mut cuts: Vec<F, 24> = Vec::new();
-        let _ = cuts.extend_from_slice(&[-vmax, F::ZERO, vmax]);
+        let mut at: Vec<F, 24> = Vec::new();
+        let _ = at.extend_from_slice(&[-vmax, F::ZERO, vmax]);
         for &r in roots {
-            let _ = cuts.push(r);
+            let _ = at.push(r);
         }
-        sort_unique(&mut cuts);
+        sort_unique(&mut at);
+        at.iter()
+            .map(|&vp| Cut {
+                vp,
+                tau: if vp == F::ZERO { None } else { self.tau(vp) },
+            })
+            .collect()
+    }
+
+    /// The intervals of `vp` whose cruise is not negative, and the
+    /// durations each reaches, from the leg's [`Leg::cuts`].
+    pub(crate) fn spans_of(&self, cuts: &[Cut<F>]) -> Vec<Span<F>, 16> {
         let mut out: Vec<Span<F>, 16> = Vec::new();
         for w in cuts.windows(2) {
             let &[l, r] = w else { continue };
-            if self.tau(F::HALF * (l + r)).is_none() {
+            if self.tau(F::HALF * (l.vp + r.vp)).is_none() {
                 continue;
             }
-            let ends = [l, r].map(|x| if x == F::ZERO { None } else { self.tau(x) });
-            let (lo, hi) = match ends {
-                [Some(a), Some(b)] => (a.min(b), Some(a.max(b))),
-                [Some(a), None] | [None, Some(a)] => (a, None),
-                [None, None] => continue,
+            let (lo, hi) = match (l.tau, r.tau) {
+                (Some(a), Some(b)) => (a.min(b), Some(a.max(b))),
+                (Some(a), None) | (None, Some(a)) => (a, None),
+                (None, None) => continue,
             };
             // A root between two valid intervals joins them.
             if let Some(last) = out.last_mut()
-                && last.to == l
-                && l != F::ZERO
+                && last.to == l.vp
+                && l.vp != F::ZERO
             {
-                last.to = r;
+                last.to = r.vp;
                 last.lo = last.lo.min(lo);
                 last.hi = match (last.hi, hi) {
                     (Some(a), Some(b)) => Some(a.max(b)),
@@ -667,8 +718,8 @@ impl<F: Float> Leg<F> {
                 continue;
             }
             let _ = out.push(Span {
-                from: l,
-                to: r,
+                from: l.vp,
+                to: r.vp,
                 lo,
                 hi,
             });
@@ -676,8 +727,141 @@ impl<F: Float> Leg<F> {
         out
     }
 
-    /// The motion that takes exactly `duration`, if one does.
-    pub(crate) fn with_duration(&self, duration: F, spans: &[Span<F>]) -> Option<Choice<F>> {
+    /// The motion that takes exactly `duration`, if one does:
+    /// [`Leg::timed`], or if that finds none (in f32, where the
+    /// polynomials' coefficients round more than the leg's own distance
+    /// does, one time in a few hundred), [`Leg::bracketed`] on the leg's
+    /// spans of durations.
+    pub(crate) fn with_duration(
+        &self,
+        duration: F,
+        points: &[F],
+        cuts: &[Cut<F>],
+        spans: &[Span<F>],
+    ) -> Option<Choice<F>> {
+        self.timed(duration, points, cuts, spans)
+            .or_else(|| self.bracketed(duration, spans))
+    }
+
+    /// The motion that takes exactly `duration`, if one does, in closed
+    /// form: on each span that reaches the duration (in order of peak
+    /// velocity), one of its [`Leg::cuts`] whose duration it is, or a
+    /// root of `h(vp) = vp·(T(vp) − duration) − (D(vp) − d)` (a cruise
+    /// of `(d − D)/vp` makes up the rest) on a piece of the span where
+    /// `h` changes sign. On a piece `h` is a polynomial in its variable,
+    /// or `P + Q·√Y` again (`T` is linear in `√Y` there), so that the root
+    /// is refined on it, not on the leg. (At a cut, the end of a span, the
+    /// durations' curve may touch the duration rather than cross it, and
+    /// a root come out a hair to the side where the cruise is negative.)
+    pub(crate) fn timed(
+        &self,
+        duration: F,
+        points: &[F],
+        cuts: &[Cut<F>],
+        spans: &[Span<F>],
+    ) -> Option<Choice<F>> {
+        // Only a motion of the duration asked for will do, to 1e-9 or
+        // (f32) to what the float resolves after a root and a division by
+        // `vp`.
+        let close = F::from_f64(1e-9).max(F::from_f64(256.0) * F::EPSILON);
+        let tol = close * duration.max(F::ONE);
+        let near = |t: F| (t - duration).abs() <= tol;
+        let fits = |vp: F| self.through(vp).filter(|c| near(c.duration));
+        let reach =
+            |s: &&Span<F>| duration >= s.lo - tol && s.hi.is_none_or(|h| duration <= h + tol);
+        for s in spans.iter().filter(reach) {
+            for c in cuts.iter().filter(|c| c.vp >= s.from && c.vp <= s.to) {
+                if c.tau.is_some_and(near)
+                    && let Some(m) = fits(c.vp)
+                {
+                    return Some(m);
+                }
+            }
+            for w in points.windows(2) {
+                let &[lo, hi] = w else { continue };
+                let (lo, hi) = (lo.max(s.from), hi.min(s.to));
+                if lo >= hi {
+                    continue;
+                }
+                if let Some(vp) = self.crossing(duration, lo, hi) {
+                    let vp = vp.max(lo).min(hi);
+                    if let Some(m) = fits(vp).or_else(|| fits(self.polish(duration, vp, (lo, hi))))
+                    {
+                        return Some(m);
+                    }
+                }
+            }
+        }
+        None
+    }
+
+    /// Where `h(vp) = vp·(T(vp) − duration) − (D(vp) − d)` changes sign
+    /// between `lo` and `hi` (within one piece), refined on the piece's
+    /// form of it.
+    fn crossing(&self, duration: F, lo: F, hi: F) -> Option<F> {
+        let piece = self.piece(lo, hi);
+        let [t0, t1, t2] = piece.t.coefficients();
+        let rest = Poly::from([t0 - duration, t1, t2]);
+        let (a, b) = piece.range;
+        let z = match &piece.g {
+            Form::Poly(g) => {
+                let h = piece.vp.times::<3, 5>(&rest).minus(g);
+                let dh = h.derivative();
+                sign_change(|z| (h.eval(z), dh.eval(z)), a, b)
+            }
+            Form::Root(p, q, y) => {
+                let two_u = F::TWO / self.b.jerk.unwrap_or(F::ONE);
+                let ph = piece.vp.times::<3, 4>(&rest).minus(p);
+                let [c0, _, c2] = piece.vp.coefficients();
+                let qh = Poly::from([two_u * c0, F::ZERO, two_u * c2]).minus(q);
+                sign_change(root_form(&ph, &qh, y), a, b)
+            }
+        }?;
+        Some(piece.vp.eval(z))
+    }
+
+    /// A root `vp` of `vp·(T(vp) − duration) − (D(vp) − d)` from a
+    /// piece's polynomial, refined by secant steps on the leg itself
+    /// (close roots of a quadratic, or the coefficients' rounding, leave
+    /// it off: in f64 by up to 1e-13, which at a cruise of zero is the
+    /// difference between a motion and none; in f32 near `vp = 0`, where
+    /// the cruise `(d − D)/vp` is long, by a thousandth of the duration).
+    /// The best of the points tried.
+    fn polish(&self, duration: F, vp: F, (lo, hi): (F, F)) -> F {
+        let h = |v: F| {
+            let (d, t) = self.shape(v);
+            v * (t - duration) - (d - self.dist())
+        };
+        let (mut x0, mut h0) = (vp, h(vp));
+        let mut best = (x0, h0.abs());
+        let step = F::EPSILON.sqrt() * (vp.abs() + F::EPSILON * self.b.vel);
+        let mut x1 = if vp + step <= hi {
+            vp + step
+        } else {
+            vp - step
+        };
+        for _ in 0..4 {
+            if best.1 == F::ZERO {
+                break;
+            }
+            let h1 = h(x1);
+            if h1.abs() < best.1 {
+                best = (x1, h1.abs());
+            }
+            if h1 == h0 || x1 == x0 {
+                break;
+            }
+            let x2 = (x1 - h1 * (x1 - x0) / (h1 - h0)).max(lo).min(hi);
+            (x0, h0, x1) = (x1, h1, x2);
+        }
+        best.0
+    }
+
+    /// The motion that takes exactly `duration`, the way it was found
+    /// before [`Leg::timed`]: on each span that reaches the duration,
+    /// Brent's method on `τ(vp) − duration` between its ends. Slower, but
+    /// on the leg's own distance and duration. (The tests' second answer.)
+    pub(crate) fn bracketed(&self, duration: F, spans: &[Span<F>]) -> Option<Choice<F>> {
         let tol = F::from_f64(1e-12) * duration.max(F::ONE);
         for s in spans {
             if duration < s.lo - tol || s.hi.is_some_and(|h| duration > h + tol) {
@@ -726,25 +910,23 @@ impl<F: Float> Leg<F> {
     }
 }
 
-/// Sorts and drops repeats (insertion sort: the lists are short and `F`
-/// is only `PartialOrd`).
+/// Sorts and drops repeats, in place (the values are not NaN).
 fn sort_unique<F: Float, const N: usize>(v: &mut Vec<F, N>) {
+    v.sort_unstable_by(|a, b| a.partial_cmp(b).unwrap_or(core::cmp::Ordering::Equal));
     let s = v.as_mut_slice();
-    for i in 1..s.len() {
-        for k in (1..=i).rev() {
-            match (s.get(k - 1), s.get(k)) {
-                (Some(a), Some(b)) if a > b => s.swap(k - 1, k),
-                _ => break,
+    let mut kept: usize = 0;
+    for i in 0..s.len() {
+        let (Some(&x), last) = (s.get(i), kept.checked_sub(1).and_then(|k| s.get(k))) else {
+            continue;
+        };
+        if last != Some(&x) {
+            if let Some(slot) = s.get_mut(kept) {
+                *slot = x;
             }
+            kept += 1;
         }
     }
-    let mut out: Vec<F, N> = Vec::new();
-    for &x in s.iter() {
-        if out.last() != Some(&x) {
-            let _ = out.push(x);
-        }
-    }
-    *v = out;
+    v.truncate(kept);
 }
 
 /// Whether `P + Q·√Y` keeps clear of zero over `range` for certain (then
@@ -771,22 +953,72 @@ fn peaks<F: Float>(f: impl Fn(F) -> F, (lo, hi): (F, F)) -> (F, F) {
     if a <= b { (a, b) } else { (b, a) }
 }
 
-/// `P² − Q²·Y` for `P = p0 + p1·x + p3·x³` and the even `Q`, `Y` of a
-/// [`Form::Root`], term by term.
+/// `P² − Q²·Y` for a cubic `P` and the even `Q`, `Y` of a [`Form::Root`],
+/// term by term.
 fn squared<F: Float>(p: &Poly<F, 4>, q: &Poly<F, 3>, y: &Poly<F, 3>) -> Poly<F, 7> {
-    let [p0, p1, _, p3] = p.coefficients();
+    let [p0, p1, p2, p3] = p.coefficients();
     let [q0, _, q2] = q.coefficients();
     let [y0, _, y2] = y.coefficients();
     let (qq0, qq2, qq4) = (q0 * q0, F::TWO * q0 * q2, q2 * q2);
     Poly::from([
         p0 * p0 - qq0 * y0,
         F::TWO * p0 * p1,
-        p1 * p1 - (qq0 * y2 + qq2 * y0),
-        F::TWO * p0 * p3,
-        F::TWO * p1 * p3 - (qq2 * y2 + qq4 * y0),
-        F::ZERO,
+        p1 * p1 + F::TWO * p0 * p2 - (qq0 * y2 + qq2 * y0),
+        F::TWO * (p0 * p3 + p1 * p2),
+        p2 * p2 + F::TWO * p1 * p3 - (qq2 * y2 + qq4 * y0),
+        F::TWO * p2 * p3,
         p3 * p3 - qq4 * y2,
     ])
+}
+
+/// The roots of `P + Q·√Y` (a [`Form::Root`]) in `range`: none if it
+/// keeps [`clear`] of zero there, else from those of its square.
+fn root_form_roots<F: Float>(
+    p: &Poly<F, 4>,
+    q: &Poly<F, 3>,
+    y: &Poly<F, 3>,
+    (a, b): (F, F),
+) -> Vec<F, 8> {
+    if clear(p, q, y, (a, b)) {
+        return Vec::new();
+    }
+    // Its roots are among those of its square, P² − Q²·Y: between the
+    // midpoints of those it keeps one sign.
+    let square = squared(p, q, y);
+    branch_roots((p, q, y), &square.roots_in(a, b), (a, b))
+}
+
+/// `P + Q·√Y`'s value and slope at `x`, one square root for both.
+fn root_form<'a, F: Float>(
+    p: &'a Poly<F, 4>,
+    q: &'a Poly<F, 3>,
+    y: &'a Poly<F, 3>,
+) -> impl Fn(F) -> (F, F) + 'a {
+    let (dp, dq, dy) = (p.derivative(), q.derivative(), y.derivative());
+    move |x: F| {
+        let (qx, r) = (q.eval(x), y.eval(x).max(F::ZERO).sqrt());
+        let side = if r > F::ZERO {
+            qx * dy.eval(x) / (F::TWO * r)
+        } else {
+            F::ZERO
+        };
+        (p.eval(x) + qx * r, dp.eval(x) + dq.eval(x) * r + side)
+    }
+}
+
+/// The root of `f` (value and slope) between `a` and `b` if it changes
+/// sign there (or is zero at one end).
+fn sign_change<F: Float>(f: impl Fn(F) -> (F, F), a: F, b: F) -> Option<F> {
+    let (fa, fb) = (f(a).0, f(b).0);
+    if fa == F::ZERO {
+        Some(a)
+    } else if fb == F::ZERO {
+        Some(b)
+    } else if (fa < F::ZERO) != (fb < F::ZERO) {
+        Some(refine(&f, (a, fa), (b, fb)))
+    } else {
+        None
+    }
 }
 
 /// The roots of `P + Q·√Y` in `range`, from those of its square
@@ -799,18 +1031,8 @@ fn branch_roots<F: Float>(
     squared: &[F],
     (lo, hi): (F, F),
 ) -> Vec<F, 8> {
-    let (dp, dq, dy) = (p.derivative(), q.derivative(), y.derivative());
     let h = |x: F| p.eval(x) + q.eval(x) * y.eval(x).max(F::ZERO).sqrt();
-    // Its value and slope, one square root for both.
-    let both = |x: F| {
-        let (qx, r) = (q.eval(x), y.eval(x).max(F::ZERO).sqrt());
-        let side = if r > F::ZERO {
-            qx * dy.eval(x) / (F::TWO * r)
-        } else {
-            F::ZERO
-        };
-        (p.eval(x) + qx * r, dp.eval(x) + dq.eval(x) * r + side)
-    };
+    let both = root_form(p, q, y);
     let mids = squared.windows(2).filter_map(|w| match w {
         &[a, b] => Some(F::HALF * (a + b)),
         _ => None,

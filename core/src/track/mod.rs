@@ -519,16 +519,16 @@ impl<F: Float, const N: usize> Tracker<F, N> {
         let legs = self.legs();
         // Found once: the fastest motions and the durations each axis can
         // take (synchronization) both start from them.
-        let roots = legs.each_ref().map(|l| l.roots());
+        let found = legs.each_ref().map(|l| l.found());
         // Each axis's fastest motion, built only once it is sure to be
         // the one it takes (most are replaced when synchronized).
         let mut fastest: [Pick<F>; N] = self.state.map(|s| Pick::Built(Motion::rest(s.pos)));
         // An axis with no motion inside its bounds to the target keeps
         // the one it is on (inside, by induction) and tries again.
         let mut kept = [false; N];
-        let axes = fastest.iter_mut().zip(&legs).zip(&roots).zip(&self.limits);
+        let axes = fastest.iter_mut().zip(&legs).zip(&found).zip(&self.limits);
         for ((((m, leg), r), l), (keep, old)) in axes.zip(kept.iter_mut().zip(&self.motions)) {
-            match Self::fastest_inside(leg, r, l) {
+            match Self::fastest_inside(leg, &r.roots, l) {
                 Some(f) => *m = f,
                 None => {
                     *m = Pick::Built(old.since(self.time));
@@ -545,13 +545,13 @@ impl<F: Float, const N: usize> Tracker<F, N> {
                 self.motions = m;
             } else {
                 self.motions = built;
-                self.synchronize(&legs, &roots, &kept);
+                self.synchronize(&legs, &found, &kept);
             }
             return;
         }
         self.motions = self.build(&legs, fastest);
         if self.sync != Sync::None {
-            self.synchronize(&legs, &roots, &kept);
+            self.synchronize(&legs, &found, &kept);
         }
     }
 
@@ -572,12 +572,7 @@ impl<F: Float, const N: usize> Tracker<F, N> {
     /// Time synchronization of the fastest motions in `self.motions`: the
     /// axes not `kept` arrive when the slowest does, or as soon after as
     /// every one of them can.
-    fn synchronize(
-        &mut self,
-        legs: &[Leg<F>; N],
-        roots: &[heapless::Vec<F, 16>; N],
-        kept: &[bool; N],
-    ) {
+    fn synchronize(&mut self, legs: &[Leg<F>; N], found: &[leg::Found<F>; N], kept: &[bool; N]) {
         // The axes that take part: moving to their target (not kept).
         let mut active = *kept;
         for (a, l) in active.iter_mut().zip(legs) {
@@ -586,9 +581,11 @@ impl<F: Float, const N: usize> Tracker<F, N> {
         }
         // The earliest time every axis can arrive at: the slowest axis's
         // fastest, moved past any duration an axis cannot take.
+        let mut cuts = [(); N].map(|()| heapless::Vec::<leg::Cut<F>, 24>::new());
         let mut spans = [(); N].map(|()| heapless::Vec::<leg::Span<F>, 16>::new());
-        for ((sp, l), r) in spans.iter_mut().zip(legs).zip(roots) {
-            *sp = l.spans_of(r);
+        for (((c, sp), l), r) in cuts.iter_mut().zip(spans.iter_mut()).zip(legs).zip(found) {
+            *c = l.cuts(&r.roots);
+            *sp = l.spans_of(c);
         }
         let mut t = F::ZERO;
         for (m, &a) in self.motions.iter().zip(&active) {
@@ -613,13 +610,14 @@ impl<F: Float, const N: usize> Tracker<F, N> {
                 break;
             }
         }
+        let solved = found.iter().zip(&cuts).zip(&spans);
         let axes = self
             .motions
             .iter_mut()
             .zip(legs)
-            .zip(&spans)
+            .zip(solved)
             .zip(&self.limits);
-        for ((((m, leg), sp), l), &a) in axes.zip(&active) {
+        for ((((m, leg), ((f, c), sp)), l), &a) in axes.zip(&active) {
             if !a || m.arrive == t {
                 continue;
             }
@@ -635,7 +633,7 @@ impl<F: Float, const N: usize> Tracker<F, N> {
                 .filter(|m| inside(m, l));
             if let Some(synced) = ruckig {
                 *m = synced;
-            } else if let Some(c) = leg.with_duration(t, sp) {
+            } else if let Some(c) = leg.with_duration(t, &f.points, c, sp) {
                 if surely_inside(leg, &c, l) {
                     *m = Motion::of(leg, &c);
                 } else {

@@ -34,6 +34,28 @@ impl<F: Float, const N: usize> Poly<F, N> {
         self.c.iter().rposition(|&x| x != F::ZERO).unwrap_or(0)
     }
 
+    /// Its product with `other`, in `M` terms (those beyond dropped: the
+    /// caller knows the degree).
+    pub(crate) fn times<const K: usize, const M: usize>(&self, other: &Poly<F, K>) -> Poly<F, M> {
+        let mut c = [F::ZERO; M];
+        for (i, &a) in self.c.iter().enumerate() {
+            for (k, &b) in other.c.iter().enumerate() {
+                if let Some(x) = c.get_mut(i + k) {
+                    *x += a * b;
+                }
+            }
+        }
+        Poly { c }
+    }
+
+    /// `self − other` (`other` no longer than it).
+    pub(crate) fn minus<const K: usize>(mut self, other: &Poly<F, K>) -> Self {
+        for (x, &y) in self.c.iter_mut().zip(&other.c) {
+            *x -= y;
+        }
+        self
+    }
+
     pub(crate) fn derivative(&self) -> Self {
         Poly {
             c: core::array::from_fn(|k| {
@@ -181,7 +203,11 @@ pub(crate) fn between<F: Float>(
 /// The root between `a` and `b`, where `f` changes sign (`f` gives its
 /// value and slope): Newton's steps from the bracket's middle, each kept
 /// inside it (else a halving).
-fn refine<F: Float>(f: &impl Fn(F) -> (F, F), (mut a, fa): (F, F), (mut b, _): (F, F)) -> F {
+pub(crate) fn refine<F: Float>(
+    f: &impl Fn(F) -> (F, F),
+    (mut a, fa): (F, F),
+    (mut b, _): (F, F),
+) -> F {
     // Keep f(a) < 0 < f(b).
     if fa > F::ZERO {
         (a, b) = (b, a);

@@ -221,3 +221,66 @@ fn surely_inside_is_sure() {
     }
     assert!(sure > checked / 10 && sure < checked, "{sure} of {checked}");
 }
+
+/// [`Leg::timed`] (in closed form) against [`Leg::bracketed`] (Brent's
+/// method on each span of durations): over random legs and durations
+/// (inside the spans, at their ends, and past the fastest), in f64 it
+/// finds a motion wherever the bracket does, of the duration asked for,
+/// and the same one; in f32 it misses one in `misses` at most (2 in
+/// 121 524 when measured; and
+/// [`Leg::with_duration`], falling back on the bracket, none).
+fn durations_agree<F: Float>(tol: f64, misses: usize) {
+    let mut r = Rng(0xD0_0D);
+    let (mut both, mut more, mut missed) = (0, 0, 0);
+    for jerk in [true, false] {
+        for leg in legs::<F>(20_000, jerk) {
+            let found = leg.found();
+            let cuts = leg.cuts(&found.roots);
+            let spans = leg.spans_of(&cuts);
+            let mut ts: Vec<F, 40> = Vec::new();
+            for s in &spans {
+                let hi = s.hi.unwrap_or(s.lo + F::from_f64(5.0));
+                let _ =
+                    ts.extend_from_slice(&[s.lo, hi, s.lo + (hi - s.lo) * F::from_f64(r.next())]);
+            }
+            for &t in &ts {
+                let old = leg.bracketed(t, &spans);
+                let new = leg.timed(t, &found.points, &cuts, &spans);
+                if let Some(n) = new {
+                    let e = (n.duration - t).to_f64().abs() / t.to_f64().max(1.0);
+                    assert!(e <= tol, "{leg:?} at {t:?}: {n:?}");
+                }
+                match (old, new) {
+                    (Some(o), Some(n)) => {
+                        both += 1;
+                        let scale = (leg.b.vel + leg.v0.abs()).to_f64();
+                        assert!(
+                            (o.vp - n.vp).to_f64().abs() <= 1e-6f64.max(tol.sqrt()) * scale,
+                            "{leg:?} at {t:?}: {o:?} but {n:?}"
+                        );
+                    }
+                    (Some(o), None) => {
+                        assert!(misses > 0, "{leg:?} at {t:?}: {o:?} not found");
+                        assert!(leg.with_duration(t, &found.points, &cuts, &spans).is_some());
+                        missed += 1;
+                    }
+                    (None, Some(_)) => more += 1,
+                    (None, None) => {}
+                }
+            }
+        }
+    }
+    assert!(both > 50_000, "{both} found by both");
+    assert!(more < both / 100, "{more} more than the bracket's");
+    assert!(missed * misses.max(1) <= both, "{missed} missed of {both}");
+}
+
+#[test]
+fn closed_form_durations_are_the_brackets_f64() {
+    durations_agree::<f64>(1e-9, 0);
+}
+
+#[test]
+fn closed_form_durations_are_the_brackets_f32() {
+    durations_agree::<f32>(2e-3, 10_000);
+}
