@@ -156,9 +156,9 @@ pub(crate) struct Cut<F> {
     pub(crate) tau: Option<F>,
 }
 
-/// Breakpoints of `D(vp)`: the velocity limits, zero, `v_stop`, `vf` and
-/// four where a speed change starts to reach the acceleration limit.
-const POINTS: usize = 9;
+/// Breakpoints of `D(vp)`: the velocity limits, `v_stop`, `vf` and four
+/// where a speed change starts to reach the acceleration limit.
+const POINTS: usize = 8;
 
 /// `D(vp) − d` between two breakpoints in a variable `z` over `range`,
 /// with `vp` a polynomial in `z`: `z` is the first speed change's peak
@@ -236,8 +236,8 @@ impl<F: Float> Leg<F> {
     }
 
     /// Where the pieces of `D(vp)` change form, within `[-vel, vel]`, in
-    /// order, with 0 among them (the distance does not change form there,
-    /// the durations' spans do).
+    /// order. (Not 0: the distance does not change form there, only the
+    /// durations' spans do, and [`Leg::cuts`] has it.)
     pub(crate) fn breakpoints(&self) -> Vec<F, POINTS> {
         let b = &self.b;
         let vmax = b.vel;
@@ -248,7 +248,7 @@ impl<F: Float> Leg<F> {
                 let _ = out.push(x);
             }
         };
-        for x in [-vmax, vmax, F::ZERO, vs, self.vf] {
+        for x in [-vmax, vmax, vs, self.vf] {
             keep(x);
         }
         if let Some(j) = b.jerk {
@@ -269,6 +269,8 @@ impl<F: Float> Leg<F> {
     fn piece(&self, lo: F, hi: F) -> Piece<F> {
         let (v0, a0, vf, d) = (self.v0, self.a0, self.vf, self.dist());
         let am = self.b.acc;
+        // Divided by once each, multiplied by after.
+        let ia = F::ONE / am;
         let mid = F::HALF * (lo + hi);
         let sign = |c: bool| if c { F::ONE } else { -F::ONE };
         let s2 = sign(vf >= mid);
@@ -283,12 +285,13 @@ impl<F: Float> Leg<F> {
             // Constant acceleration each way: (v1² − v0²)/(2·±am), for
             // |v1 − v0|/am.
             let s1 = sign(mid >= v0);
-            let (k1, k2) = (s1 / (F::TWO * am), s2 / (F::TWO * am));
+            let (k1, k2) = (s1 * (F::HALF * ia), s2 * (F::HALF * ia));
             return in_vp(
                 [k2 * vf * vf - k1 * v0 * v0 - d, F::ZERO, k1 - k2],
-                [(s2 * vf - s1 * v0) / am, (s1 - s2) / am],
+                [(s2 * vf - s1 * v0) * ia, (s1 - s2) * ia],
             );
         };
+        let u = F::ONE / j;
         let s1 = sign(mid >= self.b.v_stop(v0, a0));
         // The first speed change mirrored into a speeding up.
         let (m0, n0) = (s1 * v0, s1 * a0);
@@ -297,13 +300,13 @@ impl<F: Float> Leg<F> {
         let sat2 = j * (vf - mid).abs() > a2;
         // The second change held at the limit covers ½·(s2·(vf² − vp²)/am
         // + (vp + vf)·am/j): its part without vp, for vp's own `c`.
-        let held = |c: F| F::HALF * (s2 * (vf * vf - c * c) / am + (c + vf) * am / j);
+        let held = |c: F| F::HALF * (s2 * (vf * vf - c * c) * ia + (c + vf) * am * u);
         if !sat1 {
             // z: the first change's peak acceleration x (jerk up to it,
             // then down to zero); vp = c0 + c2·x².
-            let (c0, c2) = (s1 * (m0 - n2 / j), s1 / j);
+            let (c0, c2) = (s1 * (m0 - n2 * u), s1 * u);
             let range = peaks(|v| j * (s1 * v - m0) + n2, (lo, hi));
-            let k = s1 / (j * j);
+            let k = s1 * (u * u);
             // Its distance: s1/j²·(x³ + (2·j·m0 − n0²)·x + n0³/3 − j·m0·n0).
             let (p0, p1) = (
                 k * (n0 * n0 * n0 / F::from_f64(3.0) - j * m0 * n0) - d,
@@ -312,25 +315,25 @@ impl<F: Float> Leg<F> {
             let p = [p0, p1, F::ZERO, k];
             let vp = Poly::from([c0, F::ZERO, c2]);
             // Up to x and back: (2x − n0)/j.
-            let t_up = [-n0 / j, F::TWO / j];
+            let t_up = [-n0 * u, F::TWO * u];
             if sat2 {
                 let g = [
                     p0 + held(c0),
                     p1,
-                    F::HALF * (-F::TWO * s2 * c0 * c2 / am + c2 * am / j),
+                    F::HALF * (-F::TWO * s2 * c0 * c2 * ia + c2 * am * u),
                     k,
-                    -s2 * c2 * c2 / (F::TWO * am),
+                    -s2 * c2 * c2 * (F::HALF * ia),
                 ];
                 let [u0, u1] = t_up;
                 return Piece {
                     g: Form::Poly(Poly::from(g)),
                     vp,
-                    t: Poly::from([u0 + s2 * (vf - c0) / am + am / j, u1, -s2 * c2 / am]),
+                    t: Poly::from([u0 + s2 * (vf - c0) * ia + am * u, u1, -s2 * c2 * ia]),
                     range,
                 };
             }
             // The second change's peak is √Y: (vp + vf)·√Y/j more.
-            let q = Poly::from([(c0 + vf) / j, F::ZERO, c2 / j]);
+            let q = Poly::from([(c0 + vf) * u, F::ZERO, c2 * u]);
             let y = Poly::from([j * s2 * (vf - c0), F::ZERO, -j * s2 * c2]);
             return Piece {
                 g: Form::Root(Poly::from(p), q, y),
@@ -341,44 +344,47 @@ impl<F: Float> Leg<F> {
         }
         // The first change held at the limit: its distance s1·(α + β·vp +
         // γ·vp²), its hold t2 = τ0 + τ1·vp long.
-        let (t1, t3) = ((am - n0) / j, am / j);
+        let (t1, t3) = ((am - n0) * u, am * u);
         let sixth = F::ONE / F::from_f64(6.0);
-        let v1 = m0 + (a2 - n0 * n0) / (F::TWO * j);
+        let v1 = m0 + (a2 - n0 * n0) * (F::HALF * u);
         let ends =
             m0 * t1 + F::HALF * n0 * t1 * t1 + j * t1 * t1 * t1 * sixth + F::HALF * am * t3 * t3
                 - j * t3 * t3 * t3 * sixth;
-        let (tau0, tau1) = ((-m0 - (F::TWO * a2 - n0 * n0) / (F::TWO * j)) / am, s1 / am);
+        let (tau0, tau1) = (
+            (-m0 - (F::TWO * a2 - n0 * n0) * (F::HALF * u)) * ia,
+            s1 * ia,
+        );
         let w = v1 + am * t3;
         let alpha = ends + v1 * t3 + w * tau0 + F::HALF * am * tau0 * tau0;
         let beta = w * tau1 + am * tau0 * tau1;
         let gamma = F::HALF * am * tau1 * tau1;
         // Its duration: both ramps and the hold.
-        let t_first = (F::TWO * am - n0) / j + tau0;
+        let t_first = (F::TWO * am - n0) * u + tau0;
         if sat2 {
             return in_vp(
                 [
                     s1 * alpha + held(F::ZERO) - d,
-                    s1 * beta + F::HALF * am / j,
-                    s1 * gamma - F::HALF * s2 / am,
+                    s1 * beta + F::HALF * am * u,
+                    s1 * gamma - F::HALF * s2 * ia,
                 ],
-                [t_first + s2 * vf / am + am / j, tau1 - s2 / am],
+                [t_first + s2 * vf * ia + am * u, tau1 - s2 * ia],
             );
         }
         // z: the second change's peak acceleration y; vp = vf − s2·y²/j,
         // its distance (vp + vf)·y/j.
-        let (e0, e2) = (vf, -s2 / j);
+        let (e0, e2) = (vf, -s2 * u);
         let range = peaks(|v| j * s2 * (vf - v), (lo, hi));
         let g = Poly::from([
             s1 * (alpha + beta * e0 + gamma * e0 * e0) - d,
-            F::TWO * vf / j,
+            F::TWO * vf * u,
             s1 * (beta * e2 + F::TWO * gamma * e0 * e2),
-            e2 / j,
+            e2 * u,
             s1 * gamma * e2 * e2,
         ]);
         Piece {
             g: Form::Poly(g),
             vp: Poly::from([e0, F::ZERO, e2]),
-            t: Poly::from([t_first + tau1 * e0, F::TWO / j, tau1 * e2]),
+            t: Poly::from([t_first + tau1 * e0, F::TWO * u, tau1 * e2]),
             range,
         }
     }
