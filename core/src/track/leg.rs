@@ -149,11 +149,13 @@ pub(crate) struct Found<F> {
 }
 
 /// A peak velocity where a span of durations may end, and its duration
-/// `τ` if its cruise is not negative ([`Leg::cuts`]).
+/// `τ` if its cruise is not negative ([`Leg::cuts`]), with the motion
+/// through it.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub(crate) struct Cut<F> {
     pub(crate) vp: F,
     pub(crate) tau: Option<F>,
+    pub(crate) motion: Option<Choice<F>>,
 }
 
 /// Breakpoints of `D(vp)`: the velocity limits, `v_stop`, `vf` and four
@@ -679,8 +681,10 @@ impl<F: Float> Leg<F> {
     /// The peak velocities where the spans of durations may start or
     /// end, in order: the velocity limits, zero and the leg's `roots`,
     /// each with its duration `τ` (none at zero, or where the cruise
-    /// would be negative).
-    pub(crate) fn cuts(&self, roots: &[F]) -> Vec<Cut<F>, 24> {
+    /// would be negative), taken from `fastest` ([`Leg::fastest_of`] the
+    /// roots: the roots' motions, and the cruises at a limit that are
+    /// not negative) where it has them.
+    pub(crate) fn cuts(&self, roots: &[F], fastest: &[Choice<F>]) -> Vec<Cut<F>, 24> {
         let vmax = self.b.vel;
         let mut at: Vec<F, 24> = Vec::new();
         let _ = at.extend_from_slice(&[-vmax, F::ZERO, vmax]);
@@ -689,9 +693,21 @@ impl<F: Float> Leg<F> {
         }
         sort_unique(&mut at);
         at.iter()
-            .map(|&vp| Cut {
-                vp,
-                tau: if vp == F::ZERO { None } else { self.tau(vp) },
+            .map(|&vp| {
+                let known = fastest.iter().find(|c| c.vp == vp && c.dip == F::ZERO);
+                let motion = match known {
+                    Some(&c) => Some(c),
+                    // A limit that is no root, and whose cruise would be
+                    // negative.
+                    None if vp == vmax || vp == -vmax => None,
+                    None if vp == F::ZERO => None,
+                    None => self.through(vp),
+                };
+                Cut {
+                    vp,
+                    tau: motion.map(|c| c.duration),
+                    motion,
+                }
             })
             .collect()
     }
@@ -777,8 +793,8 @@ impl<F: Float> Leg<F> {
             |s: &&Span<F>| duration >= s.lo - tol && s.hi.is_none_or(|h| duration <= h + tol);
         for s in spans.iter().filter(reach) {
             for c in cuts.iter().filter(|c| c.vp >= s.from && c.vp <= s.to) {
-                if c.tau.is_some_and(near)
-                    && let Some(m) = fits(c.vp)
+                if let Some(m) = c.motion
+                    && near(m.duration)
                 {
                     return Some(m);
                 }

@@ -445,24 +445,34 @@ impl<F: Float, const N: usize> Tracker<F, N> {
         legs
     }
 
-    /// The fastest motion of `leg` that stays inside `l`'s bounds.
-    /// `None` if no motion of the family does (the axis keeps the motion
-    /// it is on, which does, and tries again next tick).
-    fn fastest_inside(leg: &Leg<F>, roots: &[F], l: &AxisLimits<F>) -> Option<Pick<F>> {
-        for c in leg.fastest_of(roots) {
-            if surely_inside(leg, &c, l) {
-                return Some(Pick::Of(c));
+    /// The fastest motion of `leg` that stays inside `l`'s bounds, of the
+    /// candidates `fastest` (in order) or else any: a choice of the family
+    /// to build, or (`None`) one built into `out`. `Err` if no motion does
+    /// (the axis keeps the motion it is on, which does, and tries again
+    /// next tick); `out` is as it was then.
+    fn fastest_inside(
+        leg: &Leg<F>,
+        fastest: &[Choice<F>],
+        l: &AxisLimits<F>,
+        out: &mut Motion<F>,
+    ) -> Result<Option<Choice<F>>, ()> {
+        for c in fastest {
+            if surely_inside(leg, c, l) {
+                return Ok(Some(*c));
             }
-            let m = Motion::of(leg, &c);
+            let m = Motion::of(leg, c);
             if inside(&m, l) {
-                return Some(Pick::Built(m));
+                *out = m;
+                return Ok(None);
             }
         }
-        if let Some(m) = Self::scan_inside(leg, l) {
-            return Some(Pick::Built(m));
+        let m = Self::scan_inside(leg, l).unwrap_or_else(|| Motion::stop_then_go(leg));
+        if inside(&m, l) {
+            *out = m;
+            Ok(None)
+        } else {
+            Err(())
         }
-        let m = Motion::stop_then_go(leg);
-        inside(&m, l).then_some(Pick::Built(m))
     }
 
     /// The fastest motion of the family, over every peak velocity, that
@@ -520,18 +530,29 @@ impl<F: Float, const N: usize> Tracker<F, N> {
         // Found once: the fastest motions and the durations each axis can
         // take (synchronization) both start from them.
         let found = legs.each_ref().map(|l| l.found());
-        // Each axis's fastest motion, built only once it is sure to be
-        // the one it takes (most are replaced when synchronized).
-        let mut fastest: [Pick<F>; N] = self.state.map(|s| Pick::Built(Motion::rest(s.pos)));
+        let mut cands = [(); N].map(|()| heapless::Vec::<Choice<F>, 24>::new());
+        for ((c, leg), f) in cands.iter_mut().zip(&legs).zip(&found) {
+            *c = leg.fastest_of(&f.roots);
+        }
+        // Each axis's motion: a choice of the family, built only once it
+        // is sure to be the one it takes (time sync replaces most), or
+        // (`None`) the one built in `self.motions`.
+        let mut picks: [Option<Choice<F>>; N] = [None; N];
         // An axis with no motion inside its bounds to the target keeps
         // the one it is on (inside, by induction) and tries again.
         let mut kept = [false; N];
-        let axes = fastest.iter_mut().zip(&legs).zip(&found).zip(&self.limits);
-        for ((((m, leg), r), l), (keep, old)) in axes.zip(kept.iter_mut().zip(&self.motions)) {
-            match Self::fastest_inside(leg, &r.roots, l) {
-                Some(f) => *m = f,
-                None => {
-                    *m = Pick::Built(old.since(self.time));
+        let time = self.time;
+        let axes = picks
+            .iter_mut()
+            .zip(kept.iter_mut())
+            .zip(self.motions.iter_mut());
+        for (((pick, keep), m), ((leg, c), l)) in
+            axes.zip(legs.iter().zip(&cands).zip(&self.limits))
+        {
+            match Self::fastest_inside(leg, c, l, m) {
+                Ok(p) => *pick = p,
+                Err(()) => {
+                    m.shift(time);
                     *keep = true;
                 }
             }
@@ -540,39 +561,38 @@ impl<F: Float, const N: usize> Tracker<F, N> {
             self.pending = true;
         }
         if self.sync == Sync::Phase && !kept.iter().any(|&k| k) {
-            let built = self.build(&legs, fastest);
-            if let Some(m) = self.phase(&legs, &built) {
+            self.build(&legs, &mut picks);
+            if let Some(m) = self.phase(&legs, &self.motions) {
                 self.motions = m;
-            } else {
-                self.motions = built;
-                self.synchronize(&legs, &found, &kept);
+                return;
             }
-            return;
         }
-        self.motions = self.build(&legs, fastest);
         if self.sync != Sync::None {
-            self.synchronize(&legs, &found, &kept);
+            self.synchronize(&legs, &found, &cands, &kept, &mut picks);
+        }
+        self.build(&legs, &mut picks);
+    }
+
+    /// Builds, in place, each axis's picked choice.
+    fn build(&mut self, legs: &[Leg<F>; N], picks: &mut [Option<Choice<F>>; N]) {
+        for ((m, leg), p) in self.motions.iter_mut().zip(legs).zip(picks.iter_mut()) {
+            if let Some(c) = p.take() {
+                m.set_of(leg, &c);
+            }
         }
     }
 
-    /// Each axis's picked motion, built.
-    fn build(&self, legs: &[Leg<F>; N], picks: [Pick<F>; N]) -> [Motion<F>; N] {
-        let mut k = 0;
-        picks.map(|p| {
-            let m = match (p, legs.get(k)) {
-                (Pick::Of(c), Some(leg)) => Motion::of(leg, &c),
-                (Pick::Of(_), None) => Motion::rest(F::ZERO),
-                (Pick::Built(m), _) => m,
-            };
-            k += 1;
-            m
-        })
-    }
-
-    /// Time synchronization of the fastest motions in `self.motions`: the
-    /// axes not `kept` arrive when the slowest does, or as soon after as
-    /// every one of them can.
-    fn synchronize(&mut self, legs: &[Leg<F>; N], found: &[leg::Found<F>; N], kept: &[bool; N]) {
+    /// Time synchronization of the fastest motions (`picks`, or where
+    /// `None`, `self.motions`): the axes not `kept` arrive when the
+    /// slowest does, or as soon after as every one of them can.
+    fn synchronize(
+        &mut self,
+        legs: &[Leg<F>; N],
+        found: &[leg::Found<F>; N],
+        cands: &[heapless::Vec<Choice<F>, 24>; N],
+        kept: &[bool; N],
+        picks: &mut [Option<Choice<F>>; N],
+    ) {
         // The axes that take part: moving to their target (not kept).
         let mut active = *kept;
         for (a, l) in active.iter_mut().zip(legs) {
@@ -583,14 +603,17 @@ impl<F: Float, const N: usize> Tracker<F, N> {
         // fastest, moved past any duration an axis cannot take.
         let mut cuts = [(); N].map(|()| heapless::Vec::<leg::Cut<F>, 24>::new());
         let mut spans = [(); N].map(|()| heapless::Vec::<leg::Span<F>, 16>::new());
-        for (((c, sp), l), r) in cuts.iter_mut().zip(spans.iter_mut()).zip(legs).zip(found) {
-            *c = l.cuts(&r.roots);
+        let axes = cuts.iter_mut().zip(spans.iter_mut()).zip(legs);
+        for (((c, sp), l), (f, k)) in axes.zip(found.iter().zip(cands)) {
+            *c = l.cuts(&f.roots, k);
             *sp = l.spans_of(c);
         }
+        let arrive =
+            |p: &Option<Choice<F>>, m: &Motion<F>| p.as_ref().map_or(m.arrive, |c| c.duration);
         let mut t = F::ZERO;
-        for (m, &a) in self.motions.iter().zip(&active) {
+        for ((p, m), &a) in picks.iter().zip(&self.motions).zip(&active) {
             if a {
-                t = t.max(m.arrive);
+                t = t.max(arrive(p, m));
             }
         }
         for _ in 0..=N {
@@ -611,14 +634,10 @@ impl<F: Float, const N: usize> Tracker<F, N> {
             }
         }
         let solved = found.iter().zip(&cuts).zip(&spans);
-        let axes = self
-            .motions
-            .iter_mut()
-            .zip(legs)
-            .zip(solved)
-            .zip(&self.limits);
-        for ((((m, leg), ((f, c), sp)), l), &a) in axes.zip(&active) {
-            if !a || m.arrive == t {
+        let axes = picks.iter_mut().zip(self.motions.iter_mut()).zip(legs);
+        let axes = axes.zip(solved).zip(&self.limits).zip(&active);
+        for (((((p, m), leg), ((f, c), sp)), l), &a) in axes {
+            if !a || arrive(p, m) == t {
                 continue;
             }
             // A second-order axis takes ruckig's pick of the many motions
@@ -632,14 +651,14 @@ impl<F: Float, const N: usize> Tracker<F, N> {
                 .map(|ph| Motion::of_phases(leg, &ph))
                 .filter(|m| inside(m, l));
             if let Some(synced) = ruckig {
-                *m = synced;
+                (*p, *m) = (None, synced);
             } else if let Some(c) = leg.with_duration(t, &f.points, c, sp) {
                 if surely_inside(leg, &c, l) {
-                    *m = Motion::of(leg, &c);
+                    *p = Some(c);
                 } else {
                     let synced = Motion::of(leg, &c);
                     if inside(&synced, l) {
-                        *m = synced;
+                        (*p, *m) = (None, synced);
                     }
                 }
             }
@@ -708,12 +727,6 @@ impl<F: Float, const N: usize> Tracker<F, N> {
         }
         Some(out)
     }
-}
-
-/// The motion an axis takes: one of the family, to build, or one built.
-enum Pick<F> {
-    Of(Choice<F>),
-    Built(Motion<F>),
 }
 
 /// Whether the motion of `leg` through `c` keeps inside `l`'s bounds for

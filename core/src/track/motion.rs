@@ -35,16 +35,14 @@ impl<F: Float> Motion<F> {
         }
     }
 
-    /// The same motion with its time counted from `t` on (an axis that
-    /// keeps its motion through a replan).
-    pub(crate) fn since(&self, t: F) -> Self {
-        let mut m = self.clone();
-        for p in m.phases.iter_mut() {
+    /// Counts its time from `t` on (an axis that keeps its motion
+    /// through a replan).
+    pub(crate) fn shift(&mut self, t: F) {
+        for p in self.phases.iter_mut() {
             p.t0 -= t;
         }
-        m.arrive = (m.arrive - t).max(F::ZERO);
-        m.cursor = 0;
-        m
+        self.arrive = (self.arrive - t).max(F::ZERO);
+        self.cursor = 0;
     }
 
     /// When the axis comes to rest.
@@ -87,8 +85,18 @@ impl<F: Float> Motion<F> {
     /// `choice`, and if the target velocity is not zero, the time-optimal
     /// stop after it.
     pub(crate) fn of(leg: &Leg<F>, choice: &Choice<F>) -> Self {
-        let b = leg.b;
         let mut m = Motion::rest(leg.pf);
+        m.set_of(leg, choice);
+        m
+    }
+
+    /// Makes it [`Motion::of`] `leg` and `choice`, in place.
+    pub(crate) fn set_of(&mut self, leg: &Leg<F>, choice: &Choice<F>) {
+        let b = leg.b;
+        let m = self;
+        m.phases.clear();
+        m.rest = leg.pf;
+        m.cursor = 0;
         let mut start = ((leg.p0, leg.v0, leg.a0), F::ZERO);
         if choice.dip > F::ZERO {
             start = m.push(&b, start, &[(choice.dip, leg.dip_jerk())]);
@@ -102,7 +110,6 @@ impl<F: Float> Motion<F> {
         let (_, t) = m.push(&b, ((s.0, choice.vp, F::ZERO), t), &down);
         m.arrive = t;
         m.stop_after(&b, (leg.pf, leg.vf), t);
-        m
     }
 
     /// The motion of `leg` (no jerk limit) through phases of constant

@@ -235,7 +235,7 @@ fn durations_agree<F: Float>(tol: f64, misses: usize) {
     for jerk in [true, false] {
         for leg in legs::<F>(20_000, jerk) {
             let found = leg.found();
-            let cuts = leg.cuts(&found.roots);
+            let cuts = leg.cuts(&found.roots, &leg.fastest_of(&found.roots));
             let spans = leg.spans_of(&cuts);
             let mut ts: Vec<F, 40> = Vec::new();
             for s in &spans {
