@@ -140,12 +140,16 @@ pub(crate) struct Span<F> {
     pub(crate) hi: Option<F>,
 }
 
-/// A leg's breakpoints ([`Piece`]s lie between them) and the roots of
-/// its distance, found once a replan.
+/// A leg's breakpoints ([`Piece`]s lie between them), the roots of its
+/// distance with the durations of their motions, and the motions
+/// cruising at `+vel` and `-vel` (where not negative): found once a
+/// replan.
 #[derive(Debug, Clone, PartialEq)]
 pub(crate) struct Found<F> {
     pub(crate) points: Vec<F, POINTS>,
     pub(crate) roots: Vec<F, 16>,
+    pub(crate) times: Vec<F, 16>,
+    pub(crate) ends: [Option<Choice<F>>; 2],
 }
 
 /// A peak velocity where a span of durations may end, and its duration
@@ -173,6 +177,40 @@ struct Piece<F> {
     /// plus (a [`Form::Root`]) `2·√Y/j`.
     t: Poly<F, 3>,
     range: (F, F),
+}
+
+impl<F: Float> Piece<F> {
+    /// `T` at `z` (`u` the inverse of the jerk limit).
+    fn duration(&self, z: F, u: F) -> F {
+        let t = self.t.eval(z);
+        match &self.g {
+            Form::Poly(_) => t,
+            Form::Root(_, _, y) => t + F::TWO * u * y.eval(z).max(F::ZERO).sqrt(),
+        }
+    }
+
+    /// The `z` at which the piece's peak velocity is `vp` (at one end of
+    /// its range: `vp` is `z` itself, or `c0 + c2·z²` with `z ≥ 0`).
+    fn z_of(&self, vp: F) -> Option<F> {
+        let [c0, c1, c2] = self.vp.coefficients();
+        if c1 != F::ZERO {
+            Some((vp - c0) / c1)
+        } else if c2 != F::ZERO {
+            Some(((vp - c0) / c2).max(F::ZERO).sqrt())
+        } else {
+            None
+        }
+    }
+}
+
+impl<F: Float> Form<F> {
+    /// `D − d` at `z`.
+    fn eval(&self, z: F) -> F {
+        match self {
+            Form::Poly(g) => g.eval(z),
+            Form::Root(p, q, y) => p.eval(z) + q.eval(z) * y.eval(z).max(F::ZERO).sqrt(),
+        }
+    }
 }
 
 /// `D(vp) − d` as a polynomial in `z`, or (neither speed change at the
@@ -394,6 +432,7 @@ impl<F: Float> Leg<F> {
     /// The roots of `D(vp) = d` in `[-vel, vel]`, in order: on each
     /// interval between breakpoints, the roots of its [`Piece`]
     /// (no evaluation of the leg itself).
+    #[cfg(test)]
     pub(crate) fn roots(&self) -> Vec<F, 16> {
         self.found().roots
     }
@@ -401,8 +440,12 @@ impl<F: Float> Leg<F> {
     /// The leg's breakpoints and [`Leg::roots`].
     pub(crate) fn found(&self) -> Found<F> {
         let points = self.breakpoints();
-        let mut out: Vec<F, 16> = Vec::new();
-        for w in points.windows(2) {
+        let u = self.b.jerk.map_or(F::ZERO, |j| F::ONE / j);
+        // Each root with its duration, from the piece's own forms.
+        let mut out: Vec<(F, F), 16> = Vec::new();
+        let mut ends = [None, None];
+        let last = points.len().saturating_sub(2);
+        for (k, w) in points.windows(2).enumerate() {
             let &[lo, hi] = w else { continue };
             let piece = self.piece(lo, hi);
             let (a, b) = piece.range;
@@ -411,37 +454,69 @@ impl<F: Float> Leg<F> {
                 Form::Root(p, q, y) => root_form_roots(p, q, y, (a, b)),
             };
             for r in found {
-                let _ = out.push(piece.vp.eval(r).max(lo).min(hi));
+                let vp = piece.vp.eval(r).max(lo).min(hi);
+                let _ = out.push((vp, piece.duration(r, u)));
+            }
+            // A cruise at either velocity limit, where it is not negative.
+            for (end, vp, at_end) in ends
+                .iter_mut()
+                .zip([(hi, k == last), (lo, k == 0)])
+                .map(|(e, (v, a))| (e, v, a))
+            {
+                if at_end && let Some(z) = piece.z_of(vp) {
+                    *end = self.cruise(vp, piece.g.eval(z), piece.duration(z, u));
+                }
             }
         }
+        out.sort_unstable_by(|x, y| x.0.partial_cmp(&y.0).unwrap_or(core::cmp::Ordering::Equal));
         // A root at a breakpoint is found on both sides of it. (Not closer
         // than that: merging roots 1e-8 apart made one motion 1.2e-9
         // slower than ruckig's, `benches/ruckig-compare`'s `agree`.)
-        sort_unique(&mut out);
         let near = F::from_f64(1024.0) * F::EPSILON * (self.b.vel + self.v0.abs() + self.vf.abs());
-        let mut kept: Vec<F, 16> = Vec::new();
-        for r in out {
-            if kept.last().is_none_or(|&l| r - l > near) {
-                let _ = kept.push(r);
+        let (mut roots, mut times): (Vec<F, 16>, Vec<F, 16>) = (Vec::new(), Vec::new());
+        for (r, t) in out {
+            if roots.last().is_none_or(|&l| r - l > near) {
+                let _ = roots.push(r);
+                let _ = times.push(t);
             }
         }
         Found {
             points,
-            roots: kept,
+            roots,
+            times,
+            ends,
         }
+    }
+
+    /// The motion cruising at `vp` where the speed changes through it
+    /// cover `g` more than the distance in `t`: if its cruise is longer
+    /// than rounding's hair.
+    fn cruise(&self, vp: F, g: F, t: F) -> Option<Choice<F>> {
+        let d = g + self.dist();
+        let hair =
+            F::from_f64(64.0) * F::EPSILON * (self.p0.abs() + self.pf.abs() + d.abs() + F::ONE);
+        if vp == F::ZERO || g.abs() <= hair {
+            return None;
+        }
+        let tc = -g / vp;
+        (tc > F::ZERO).then_some(Choice {
+            dip: F::ZERO,
+            vp,
+            tc,
+            duration: t + tc,
+        })
     }
 
     /// Every motion without a cruise (the roots of `D(vp) = d`), with those
     /// cruising at either velocity limit: fastest first.
     pub(crate) fn fastest(&self) -> Vec<Choice<F>, 24> {
-        self.fastest_of(&self.roots())
+        self.fastest_of(&self.found())
     }
 
-    /// As [`Leg::fastest`], with the roots already found.
-    pub(crate) fn fastest_of(&self, roots: &[F]) -> Vec<Choice<F>, 24> {
+    /// As [`Leg::fastest`], from what [`Leg::found`] found.
+    pub(crate) fn fastest_of(&self, found: &Found<F>) -> Vec<Choice<F>, 24> {
         let mut out: Vec<Choice<F>, 24> = Vec::new();
-        for &vp in roots {
-            let (_, t) = self.shape(vp);
+        for (&vp, &t) in found.roots.iter().zip(&found.times) {
             let _ = out.push(Choice {
                 dip: F::ZERO,
                 vp,
@@ -449,12 +524,8 @@ impl<F: Float> Leg<F> {
                 duration: t,
             });
         }
-        for vp in [self.b.vel, -self.b.vel] {
-            if let Some(c) = self.through(vp)
-                && c.tc > F::ZERO
-            {
-                let _ = out.push(c);
-            }
+        for c in found.ends.iter().flatten() {
+            let _ = out.push(*c);
         }
         for c in self.dips() {
             let _ = out.push(c);

@@ -532,7 +532,7 @@ impl<F: Float, const N: usize> Tracker<F, N> {
         let found = legs.each_ref().map(|l| l.found());
         let mut cands = [(); N].map(|()| heapless::Vec::<Choice<F>, 24>::new());
         for ((c, leg), f) in cands.iter_mut().zip(&legs).zip(&found) {
-            *c = leg.fastest_of(&f.roots);
+            *c = leg.fastest_of(f);
         }
         // Each axis's motion: a choice of the family, built only once it
         // is sure to be the one it takes (time sync replaces most), or

@@ -226,16 +226,19 @@ fn surely_inside_is_sure() {
 /// method on each span of durations): over random legs and durations
 /// (inside the spans, at their ends, and past the fastest), in f64 it
 /// finds a motion wherever the bracket does, of the duration asked for,
-/// and the same one; in f32 it misses one in `misses` at most (2 in
-/// 121 524 when measured; and
-/// [`Leg::with_duration`], falling back on the bracket, none).
-fn durations_agree<F: Float>(tol: f64, misses: usize) {
+/// and the same one; in f32 it misses one in `misses` at most (and
+/// [`Leg::with_duration`], falling back on the bracket, none). It finds
+/// one where the bracket does not once in `more_than` at most: at a
+/// span's end, whose duration the cuts take from the pieces' closed
+/// forms, the bracket evaluates the leg, which in f32 rounds to another
+/// duration.
+fn durations_agree<F: Float>(tol: f64, misses: usize, more_than: usize) {
     let mut r = Rng(0xD0_0D);
     let (mut both, mut more, mut missed) = (0, 0, 0);
     for jerk in [true, false] {
         for leg in legs::<F>(20_000, jerk) {
             let found = leg.found();
-            let cuts = leg.cuts(&found.roots, &leg.fastest_of(&found.roots));
+            let cuts = leg.cuts(&found.roots, &leg.fastest_of(&found));
             let spans = leg.spans_of(&cuts);
             let mut ts: Vec<F, 40> = Vec::new();
             for s in &spans {
@@ -271,16 +274,16 @@ fn durations_agree<F: Float>(tol: f64, misses: usize) {
         }
     }
     assert!(both > 50_000, "{both} found by both");
-    assert!(more < both / 100, "{more} more than the bracket's");
+    assert!(more * more_than <= both, "{more} more than the bracket's");
     assert!(missed * misses.max(1) <= both, "{missed} missed of {both}");
 }
 
 #[test]
 fn closed_form_durations_are_the_brackets_f64() {
-    durations_agree::<f64>(1e-9, 0);
+    durations_agree::<f64>(1e-9, 0, 100);
 }
 
 #[test]
 fn closed_form_durations_are_the_brackets_f32() {
-    durations_agree::<f32>(2e-3, 10_000);
+    durations_agree::<f32>(2e-3, 10_000, 10);
 }
