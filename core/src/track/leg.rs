@@ -152,13 +152,12 @@ pub(crate) struct Found<F> {
     pub(crate) ends: [Option<Choice<F>>; 2],
 }
 
-/// A peak velocity where a span of durations may end, and its duration
-/// `τ` if its cruise is not negative ([`Leg::cuts`]), with the motion
-/// through it.
+/// A peak velocity where a span of durations may end, and the motion
+/// through it if its cruise is not negative ([`Leg::cuts`]); its
+/// duration is `τ(vp)`.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub(crate) struct Cut<F> {
     pub(crate) vp: F,
-    pub(crate) tau: Option<F>,
     pub(crate) motion: Option<Choice<F>>,
 }
 
@@ -510,12 +509,14 @@ impl<F: Float> Leg<F> {
     /// Every motion without a cruise (the roots of `D(vp) = d`), with those
     /// cruising at either velocity limit: fastest first.
     pub(crate) fn fastest(&self) -> Vec<Choice<F>, 24> {
-        self.fastest_of(&self.found())
+        let mut out = Vec::new();
+        self.fastest_of(&self.found(), &mut out);
+        out
     }
 
-    /// As [`Leg::fastest`], from what [`Leg::found`] found.
-    pub(crate) fn fastest_of(&self, found: &Found<F>) -> Vec<Choice<F>, 24> {
-        let mut out: Vec<Choice<F>, 24> = Vec::new();
+    /// As [`Leg::fastest`], from what [`Leg::found`] found, into `out`.
+    pub(crate) fn fastest_of(&self, found: &Found<F>, out: &mut Vec<Choice<F>, 24>) {
+        out.clear();
         for (&vp, &t) in found.roots.iter().zip(&found.times) {
             let _ = out.push(Choice {
                 dip: F::ZERO,
@@ -535,7 +536,6 @@ impl<F: Float> Leg<F> {
                 .partial_cmp(&b.duration)
                 .unwrap_or(core::cmp::Ordering::Equal)
         });
-        out
     }
 
     /// The jerk of a dip: against the present acceleration.
@@ -755,46 +755,56 @@ impl<F: Float> Leg<F> {
     /// would be negative), taken from `fastest` ([`Leg::fastest_of`] the
     /// roots: the roots' motions, and the cruises at a limit that are
     /// not negative) where it has them.
-    pub(crate) fn cuts(&self, roots: &[F], fastest: &[Choice<F>]) -> Vec<Cut<F>, 24> {
+    pub(crate) fn cuts(&self, roots: &[F], fastest: &[Choice<F>], out: &mut Vec<Cut<F>, 24>) {
         let vmax = self.b.vel;
-        let mut at: Vec<F, 24> = Vec::new();
-        let _ = at.extend_from_slice(&[-vmax, F::ZERO, vmax]);
+        out.clear();
+        let mut at = |vp: F| {
+            let known = fastest.iter().find(|c| c.vp == vp && c.dip == F::ZERO);
+            let motion = match known {
+                // Zero: the end of the slowest motions, endless.
+                _ if vp == F::ZERO => None,
+                Some(&c) => Some(c),
+                // A limit that is no root, and whose cruise would be
+                // negative.
+                None if vp == vmax || vp == -vmax => None,
+                None => self.through(vp),
+            };
+            let _ = out.push(Cut { vp, motion });
+        };
+        // The roots are in order, inside the limits.
+        at(-vmax);
+        let mut zero = false;
         for &r in roots {
-            let _ = at.push(r);
-        }
-        sort_unique(&mut at);
-        at.iter()
-            .map(|&vp| {
-                let known = fastest.iter().find(|c| c.vp == vp && c.dip == F::ZERO);
-                let motion = match known {
-                    Some(&c) => Some(c),
-                    // A limit that is no root, and whose cruise would be
-                    // negative.
-                    None if vp == vmax || vp == -vmax => None,
-                    None if vp == F::ZERO => None,
-                    None => self.through(vp),
-                };
-                Cut {
-                    vp,
-                    tau: motion.map(|c| c.duration),
-                    motion,
+            if !zero && r >= F::ZERO {
+                if r > F::ZERO {
+                    at(F::ZERO);
                 }
-            })
-            .collect()
+                zero = true;
+            }
+            if r > -vmax && r < vmax {
+                at(r);
+            }
+        }
+        if !zero {
+            at(F::ZERO);
+        }
+        at(vmax);
     }
 
     /// The intervals of `vp` whose cruise is not negative, and the
-    /// durations each reaches, from the leg's [`Leg::cuts`].
-    pub(crate) fn spans_of(&self, cuts: &[Cut<F>]) -> Vec<Span<F>, 16> {
-        let mut out: Vec<Span<F>, 16> = Vec::new();
+    /// durations each reaches, from the leg's [`Leg::cuts`], into `out`.
+    pub(crate) fn spans_of(&self, cuts: &[Cut<F>], out: &mut Vec<Span<F>, 16>) {
+        out.clear();
         for w in cuts.windows(2) {
             let &[l, r] = w else { continue };
             if self.tau(F::HALF * (l.vp + r.vp)).is_none() {
                 continue;
             }
-            let (lo, hi) = match (l.tau, r.tau) {
-                (Some(a), Some(b)) => (a.min(b), Some(a.max(b))),
-                (Some(a), None) | (None, Some(a)) => (a, None),
+            let (lo, hi) = match (l.motion, r.motion) {
+                (Some(a), Some(b)) => {
+                    (a.duration.min(b.duration), Some(a.duration.max(b.duration)))
+                }
+                (Some(a), None) | (None, Some(a)) => (a.duration, None),
                 (None, None) => continue,
             };
             // A root between two valid intervals joins them.
@@ -817,7 +827,6 @@ impl<F: Float> Leg<F> {
                 hi,
             });
         }
-        out
     }
 
     /// The motion that takes exactly `duration`, if one does:

@@ -532,7 +532,7 @@ impl<F: Float, const N: usize> Tracker<F, N> {
         let found = legs.each_ref().map(|l| l.found());
         let mut cands = [(); N].map(|()| heapless::Vec::<Choice<F>, 24>::new());
         for ((c, leg), f) in cands.iter_mut().zip(&legs).zip(&found) {
-            *c = leg.fastest_of(f);
+            leg.fastest_of(f, c);
         }
         // Each axis's motion: a choice of the family, built only once it
         // is sure to be the one it takes (time sync replaces most), or
@@ -605,8 +605,8 @@ impl<F: Float, const N: usize> Tracker<F, N> {
         let mut spans = [(); N].map(|()| heapless::Vec::<leg::Span<F>, 16>::new());
         let axes = cuts.iter_mut().zip(spans.iter_mut()).zip(legs);
         for (((c, sp), l), (f, k)) in axes.zip(found.iter().zip(cands)) {
-            *c = l.cuts(&f.roots, k);
-            *sp = l.spans_of(c);
+            l.cuts(&f.roots, k, c);
+            l.spans_of(c, sp);
         }
         let arrive =
             |p: &Option<Choice<F>>, m: &Motion<F>| p.as_ref().map_or(m.arrive, |c| c.duration);

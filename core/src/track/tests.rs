@@ -238,8 +238,10 @@ fn durations_agree<F: Float>(tol: f64, misses: usize, more_than: usize) {
     for jerk in [true, false] {
         for leg in legs::<F>(20_000, jerk) {
             let found = leg.found();
-            let cuts = leg.cuts(&found.roots, &leg.fastest_of(&found));
-            let spans = leg.spans_of(&cuts);
+            let (mut fastest, mut cuts, mut spans) = (Vec::new(), Vec::new(), Vec::new());
+            leg.fastest_of(&found, &mut fastest);
+            leg.cuts(&found.roots, &fastest, &mut cuts);
+            leg.spans_of(&cuts, &mut spans);
             let mut ts: Vec<F, 40> = Vec::new();
             for s in &spans {
                 let hi = s.hi.unwrap_or(s.lo + F::from_f64(5.0));
