@@ -144,7 +144,7 @@ pub(crate) struct Span<F> {
 /// distance with the durations of their motions, and the motions
 /// cruising at `+vel` and `-vel` (where not negative): found once a
 /// replan.
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, PartialEq, Default)]
 pub(crate) struct Found<F> {
     pub(crate) points: Vec<F, POINTS>,
     pub(crate) roots: Vec<F, 16>,
@@ -438,6 +438,13 @@ impl<F: Float> Leg<F> {
 
     /// The leg's breakpoints and [`Leg::roots`].
     pub(crate) fn found(&self) -> Found<F> {
+        let mut f = Found::default();
+        self.find(&mut f);
+        f
+    }
+
+    /// [`Leg::found`], into `f`.
+    pub(crate) fn find(&self, f: &mut Found<F>) {
         let points = self.breakpoints();
         let u = self.b.jerk.map_or(F::ZERO, |j| F::ONE / j);
         // Each root with its duration, from the piece's own forms.
@@ -472,19 +479,15 @@ impl<F: Float> Leg<F> {
         // than that: merging roots 1e-8 apart made one motion 1.2e-9
         // slower than ruckig's, `benches/ruckig-compare`'s `agree`.)
         let near = F::from_f64(1024.0) * F::EPSILON * (self.b.vel + self.v0.abs() + self.vf.abs());
-        let (mut roots, mut times): (Vec<F, 16>, Vec<F, 16>) = (Vec::new(), Vec::new());
+        f.roots.clear();
+        f.times.clear();
         for (r, t) in out {
-            if roots.last().is_none_or(|&l| r - l > near) {
-                let _ = roots.push(r);
-                let _ = times.push(t);
+            if f.roots.last().is_none_or(|&l| r - l > near) {
+                let _ = f.roots.push(r);
+                let _ = f.times.push(t);
             }
         }
-        Found {
-            points,
-            roots,
-            times,
-            ends,
-        }
+        (f.points, f.ends) = (points, ends);
     }
 
     /// The motion cruising at `vp` where the speed changes through it

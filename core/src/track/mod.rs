@@ -529,7 +529,10 @@ impl<F: Float, const N: usize> Tracker<F, N> {
         let legs = self.legs();
         // Found once: the fastest motions and the durations each axis can
         // take (synchronization) both start from them.
-        let found = legs.each_ref().map(|l| l.found());
+        let mut found = [(); N].map(|()| leg::Found::default());
+        for (f, l) in found.iter_mut().zip(&legs) {
+            l.find(f);
+        }
         let mut cands = [(); N].map(|()| heapless::Vec::<Choice<F>, 24>::new());
         for ((c, leg), f) in cands.iter_mut().zip(&legs).zip(&found) {
             leg.fastest_of(f, c);
