@@ -141,15 +141,16 @@ pub(crate) struct Span<F> {
 }
 
 /// A leg's breakpoints ([`Piece`]s lie between them), the roots of its
-/// distance with the durations of their motions, and the motions
-/// cruising at `+vel` and `-vel` (where not negative): found once a
-/// replan.
+/// distance with the durations of their motions, and at `+vel` and
+/// `-vel` the motions cruising there (where not negative) and `D − d`:
+/// found once a replan.
 #[derive(Debug, Clone, PartialEq, Default)]
 pub(crate) struct Found<F> {
     pub(crate) points: Vec<F, POINTS>,
     pub(crate) roots: Vec<F, 16>,
     pub(crate) times: Vec<F, 16>,
     pub(crate) ends: [Option<Choice<F>>; 2],
+    pub(crate) g_ends: [F; 2],
 }
 
 /// A peak velocity where a span of durations may end, and the motion
@@ -450,6 +451,7 @@ impl<F: Float> Leg<F> {
         // Each root with its duration, from the piece's own forms.
         let mut out: Vec<(F, F), 16> = Vec::new();
         let mut ends = [None, None];
+        let mut g_ends = [F::ZERO; 2];
         let last = points.len().saturating_sub(2);
         for (k, w) in points.windows(2).enumerate() {
             let &[lo, hi] = w else { continue };
@@ -464,13 +466,11 @@ impl<F: Float> Leg<F> {
                 let _ = out.push((vp, piece.duration(r, u)));
             }
             // A cruise at either velocity limit, where it is not negative.
-            for (end, vp, at_end) in ends
-                .iter_mut()
-                .zip([(hi, k == last), (lo, k == 0)])
-                .map(|(e, (v, a))| (e, v, a))
-            {
+            let at = ends.iter_mut().zip(g_ends.iter_mut());
+            for ((end, g_end), (vp, at_end)) in at.zip([(hi, k == last), (lo, k == 0)]) {
                 if at_end && let Some(z) = piece.z_of(vp) {
-                    *end = self.cruise(vp, piece.g.eval(z), piece.duration(z, u));
+                    *g_end = piece.g.eval(z);
+                    *end = self.cruise(vp, *g_end, piece.duration(z, u));
                 }
             }
         }
@@ -487,7 +487,7 @@ impl<F: Float> Leg<F> {
                 let _ = f.times.push(t);
             }
         }
-        (f.points, f.ends) = (points, ends);
+        (f.points, f.ends, f.g_ends) = (points, ends, g_ends);
     }
 
     /// The motion cruising at `vp` where the speed changes through it
@@ -796,11 +796,30 @@ impl<F: Float> Leg<F> {
 
     /// The intervals of `vp` whose cruise is not negative, and the
     /// durations each reaches, from the leg's [`Leg::cuts`], into `out`.
-    pub(crate) fn spans_of(&self, cuts: &[Cut<F>], out: &mut Vec<Span<F>, 16>) {
+    /// Between two cuts `D − d` keeps one sign: next to a velocity limit,
+    /// that at the limit (`g_ends`, at `+vel` and `-vel`) where it is
+    /// clear of rounding; elsewhere, the middle's.
+    pub(crate) fn spans_of(&self, cuts: &[Cut<F>], g_ends: [F; 2], out: &mut Vec<Span<F>, 16>) {
         out.clear();
+        let vmax = self.b.vel;
+        let hair = |g: F| {
+            let d = self.dist();
+            F::from_f64(64.0)
+                * F::EPSILON
+                * (self.p0.abs() + self.pf.abs() + (g + d).abs() + F::ONE)
+        };
+        let [g_hi, g_lo] = g_ends;
         for w in cuts.windows(2) {
             let &[l, r] = w else { continue };
-            if self.tau(F::HALF * (l.vp + r.vp)).is_none() {
+            // The cruise (d − D)/vp is not negative.
+            let valid = if l.vp == -vmax && g_lo.abs() > hair(g_lo) {
+                g_lo > F::ZERO
+            } else if r.vp == vmax && g_hi.abs() > hair(g_hi) {
+                g_hi < F::ZERO
+            } else {
+                self.tau(F::HALF * (l.vp + r.vp)).is_some()
+            };
+            if !valid {
                 continue;
             }
             let (lo, hi) = match (l.motion, r.motion) {

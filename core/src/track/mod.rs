@@ -609,7 +609,7 @@ impl<F: Float, const N: usize> Tracker<F, N> {
         let axes = cuts.iter_mut().zip(spans.iter_mut()).zip(legs);
         for (((c, sp), l), (f, k)) in axes.zip(found.iter().zip(cands)) {
             l.cuts(&f.roots, k, c);
-            l.spans_of(c, sp);
+            l.spans_of(c, f.g_ends, sp);
         }
         let arrive =
             |p: &Option<Choice<F>>, m: &Motion<F>| p.as_ref().map_or(m.arrive, |c| c.duration);

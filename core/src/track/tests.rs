@@ -241,7 +241,7 @@ fn durations_agree<F: Float>(tol: f64, misses: usize, more_than: usize) {
             let (mut fastest, mut cuts, mut spans) = (Vec::new(), Vec::new(), Vec::new());
             leg.fastest_of(&found, &mut fastest);
             leg.cuts(&found.roots, &fastest, &mut cuts);
-            leg.spans_of(&cuts, &mut spans);
+            leg.spans_of(&cuts, found.g_ends, &mut spans);
             let mut ts: Vec<F, 40> = Vec::new();
             for s in &spans {
                 let hi = s.hi.unwrap_or(s.lo + F::from_f64(5.0));
@@ -288,4 +288,32 @@ fn closed_form_durations_are_the_brackets_f64() {
 #[test]
 fn closed_form_durations_are_the_brackets_f32() {
     durations_agree::<f32>(2e-3, 10_000, 10);
+}
+
+/// [`Leg::spans_of`] with the sign of `D − d` at the velocity limits
+/// (from the pieces) gives the spans that evaluating the leg between
+/// every two cuts gives (`g_ends` of zero: no sign known), over random
+/// legs in f64 and f32, with and without a jerk limit.
+fn spans_agree<F: Float>() {
+    let mut told = 0;
+    for jerk in [true, false] {
+        for leg in legs::<F>(20_000, jerk) {
+            let found = leg.found();
+            let (mut fastest, mut cuts) = (Vec::new(), Vec::new());
+            leg.fastest_of(&found, &mut fastest);
+            leg.cuts(&found.roots, &fastest, &mut cuts);
+            let (mut told_spans, mut evaluated) = (Vec::new(), Vec::new());
+            leg.spans_of(&cuts, found.g_ends, &mut told_spans);
+            leg.spans_of(&cuts, [F::ZERO; 2], &mut evaluated);
+            assert_eq!(told_spans, evaluated, "{leg:?}");
+            told += told_spans.len();
+        }
+    }
+    assert!(told > 40_000, "{told} spans");
+}
+
+#[test]
+fn spans_from_the_limits_signs_are_the_evaluated_ones() {
+    spans_agree::<f64>();
+    spans_agree::<f32>();
 }
