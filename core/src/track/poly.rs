@@ -201,33 +201,57 @@ pub(crate) fn between<F: Float>(
 }
 
 /// The root between `a` and `b`, where `f` changes sign (`f` gives its
-/// value and slope): Newton's steps from the bracket's middle, each kept
-/// inside it (else a halving).
+/// value and slope): Newton's steps from where the chord between the ends
+/// crosses zero, each kept inside the bracket; where a step would leave
+/// it (near a turning point, as at a root that is nearly double), the
+/// chord's zero instead, the Illinois way (the value at an end kept twice
+/// in a row halved, so that a root at the bracket's end does not take a
+/// halving a bit).
 pub(crate) fn refine<F: Float>(
     f: &impl Fn(F) -> (F, F),
-    (mut a, fa): (F, F),
-    (mut b, _): (F, F),
+    (mut a, mut fa): (F, F),
+    (mut b, mut fb): (F, F),
 ) -> F {
     // Keep f(a) < 0 < f(b).
     if fa > F::ZERO {
-        (a, b) = (b, a);
+        (a, fa, b, fb) = (b, fb, a, fa);
     }
-    let mut x = F::HALF * (a + b);
+    let chord = |a: F, fa: F, b: F, fb: F| a - fa * (b - a) / (fb - fa);
+    let strictly = |x: F, a: F, b: F| (x - a) * (x - b) < F::ZERO;
+    let mut x = chord(a, fa, b, fb);
+    if !strictly(x, a, b) {
+        x = F::HALF * (a + b);
+    }
+    // Which end the last step replaced: -1 for `a`, 1 for `b`.
+    let mut last = 0;
     for _ in 0..60 {
         let (fx, d) = f(x);
         if fx == F::ZERO {
             return x;
         }
         if fx < F::ZERO {
-            a = x;
+            (a, fa) = (x, fx);
+            if last == -1 {
+                fb *= F::HALF;
+            }
+            last = -1;
         } else {
-            b = x;
+            (b, fb) = (x, fx);
+            if last == 1 {
+                fa *= F::HALF;
+            }
+            last = 1;
         }
         let newton = if d == F::ZERO { a } else { x - fx / d };
-        let next = if (newton - a) * (newton - b) < F::ZERO {
+        let next = if strictly(newton, a, b) {
             newton
         } else {
-            F::HALF * (a + b)
+            let c = chord(a, fa, b, fb);
+            if strictly(c, a, b) {
+                c
+            } else {
+                F::HALF * (a + b)
+            }
         };
         if (next - x).abs() <= F::from_f64(4.0) * F::EPSILON * x.abs().max(F::EPSILON)
             || next == a
