@@ -474,7 +474,7 @@ impl<F: Float> Leg<F> {
                 }
             }
         }
-        out.sort_unstable_by(|x, y| x.0.partial_cmp(&y.0).unwrap_or(core::cmp::Ordering::Equal));
+        insertion_sort(&mut out, |x, y| x.0 < y.0);
         // A root at a breakpoint is found on both sides of it. (Not closer
         // than that: merging roots 1e-8 apart made one motion 1.2e-9
         // slower than ruckig's, `benches/ruckig-compare`'s `agree`.)
@@ -534,11 +534,7 @@ impl<F: Float> Leg<F> {
         for c in self.dips() {
             let _ = out.push(c);
         }
-        out.sort_unstable_by(|a, b| {
-            a.duration
-                .partial_cmp(&b.duration)
-                .unwrap_or(core::cmp::Ordering::Equal)
-        });
+        insertion_sort(out, |a, b| a.duration < b.duration);
     }
 
     /// The jerk of a dip: against the present acceleration.
@@ -1034,9 +1030,30 @@ impl<F: Float> Leg<F> {
     }
 }
 
+/// Sorts `s` by `less`, stably: a few elements, and far less code than
+/// `core`'s sort (which took 9 KiB of the Cortex-M4F's flash).
+fn insertion_sort<T: Copy>(s: &mut [T], less: impl Fn(&T, &T) -> bool) {
+    for i in 1..s.len() {
+        let Some(&x) = s.get(i) else { break };
+        let mut k = i;
+        while let Some(&prev) = k.checked_sub(1).and_then(|p| s.get(p)) {
+            if !less(&x, &prev) {
+                break;
+            }
+            if let Some(slot) = s.get_mut(k) {
+                *slot = prev;
+            }
+            k -= 1;
+        }
+        if let Some(slot) = s.get_mut(k) {
+            *slot = x;
+        }
+    }
+}
+
 /// Sorts and drops repeats, in place (the values are not NaN).
 fn sort_unique<F: Float, const N: usize>(v: &mut Vec<F, N>) {
-    v.sort_unstable_by(|a, b| a.partial_cmp(b).unwrap_or(core::cmp::Ordering::Equal));
+    insertion_sort(v, |a, b| a < b);
     let s = v.as_mut_slice();
     let mut kept: usize = 0;
     for i in 0..s.len() {
