@@ -23,8 +23,12 @@
 //!   to reach the acceleration limit) `D(vp) − d` is a polynomial of
 //!   degree four at most in the right variable (a peak acceleration, or
 //!   `vp`), or one plus another times a square root; its roots are found
-//!   in closed form there ([`Leg::roots`], [`super::poly`]), as ruckig
+//!   in closed form there ([`Leg::find`], [`super::poly`]), as ruckig
 //!   solves each of its profiles' polynomials, not by sampling the leg.
+//!   The duration `T(vp)` is a polynomial in the same variable (plus
+//!   `2·√Y/j`), so a root's motion needs no evaluation of the leg either.
+//!   The motions that dip first ([`Leg::dips`]) are the same forms in the
+//!   acceleration at the dip's corner.
 //! - Given a duration `T`, the motion that takes exactly `T` has the
 //!   cruise `tc = T − T(vp)` and `D(vp) + vp·tc` equal to the distance to
 //!   go: a root in `vp` of `τ(vp) = T`, where `τ(vp) = T(vp) + (d −
@@ -32,7 +36,9 @@
 //!   form intervals ([`Leg::spans_of`]); the durations an interval reaches
 //!   run from the smaller of its ends' `τ` to the larger (to infinity for
 //!   the interval that ends at `vp = 0`, the slowest motions). A duration
-//!   none reaches is blocked (ruckig's blocked intervals).
+//!   none reaches is blocked (ruckig's blocked intervals). The root is
+//!   that of `vp·(T(vp) − T) − (D(vp) − d)`, again a polynomial or `P +
+//!   Q·√Y` on each piece ([`Leg::timed`]).
 
 use super::poly::{Poly, between, refine};
 use crate::Float;
@@ -429,15 +435,16 @@ impl<F: Float> Leg<F> {
         }
     }
 
-    /// The roots of `D(vp) = d` in `[-vel, vel]`, in order: on each
-    /// interval between breakpoints, the roots of its [`Piece`]
-    /// (no evaluation of the leg itself).
+    /// [`Leg::found`]'s roots alone (the tests').
     #[cfg(test)]
     pub(crate) fn roots(&self) -> Vec<F, 16> {
         self.found().roots
     }
 
-    /// The leg's breakpoints and [`Leg::roots`].
+    /// The leg's [`Found`]: the roots of `D(vp) = d` in `[-vel, vel]`, in
+    /// order, on each interval between breakpoints those of its [`Piece`]
+    /// (no evaluation of the leg itself), with their durations, and the
+    /// cruises at the velocity limits.
     pub(crate) fn found(&self) -> Found<F> {
         let mut f = Found::default();
         self.find(&mut f);
@@ -581,7 +588,7 @@ impl<F: Float> Leg<F> {
     /// distance is `P + Q·√(K + x²)` with `P = u·v0·a0 + u²·a0³/3 −
     /// (2u·v0 + u²·a0²)·x + u²·x³`, `Q = u·(v0 + vf) + u²·a0²/2 − u²·x²`
     /// (the peak's cubes cancel), or where the peak is held at the limit
-    /// `A`, a quartic in `x`. Their roots are found as [`Leg::roots`]
+    /// `A`, a quartic in `x`. Their roots are found as [`Leg::find`]
     /// finds a piece's.
     pub(crate) fn dips(&self) -> Vec<Choice<F>, 4> {
         let mut out: Vec<Choice<F>, 4> = Vec::new();
