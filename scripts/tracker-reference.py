@@ -12,6 +12,10 @@ ruckig==0.19.4, the Community version):
   position (its phases integrated in exact rational arithmetic: ruckig
   accepts a profile within 1e-8), ';'-separated, and jmax is `inf` for a
   move without a jerk limit (ruckig's second-order profiles).
+- core/testdata/track-brake-ruckig.csv: the same rows, from states the
+  first table leaves out: the acceleration ramped to zero would leave the
+  velocity beyond its limit, and ruckig brakes first (its `brake`
+  pre-trajectory); one axis and three in time sync.
 - core/testdata/track-online-ruckig.csv: online runs, ruckig's `update`
   loop at a fixed rate with a new target every 33 ms:
       run SYNC RATE_HZ N
@@ -42,6 +46,16 @@ def limits(rng, second_order):
     return vmax, amax, jmax
 
 
+def beyond(rng, vmax, amax, jmax):
+    """A state inside the limits whose acceleration, ramped to zero,
+    would carry the velocity past its limit."""
+    while True:
+        v0 = rng.uniform(-vmax, vmax)
+        a0 = rng.uniform(-amax, amax)
+        if abs(v0 + a0 * abs(a0) / (2.0 * jmax)) > vmax:
+            return v0, a0
+
+
 def state(rng, vmax, amax, jmax):
     """A state an axis under these limits can be in: the acceleration
     ramped to zero leaves the velocity within the limit."""
@@ -69,7 +83,10 @@ def set_limits(inp, axes):
     inp.max_jerk = [a[2] for a in axes]
 
 
-def plan(sync, cases):
+def plan(sync, cases, brake=None):
+    """Ruckig's plan of a move: its duration and each axis's positions at
+    the quarters, or None if it fails or (brake None) an axis brakes
+    first, or (brake "first") the first axis does not."""
     n = len(cases)
     inp = InputParameter(n)
     inp.current_position = [c[0] for c in cases]
@@ -82,9 +99,9 @@ def plan(sync, cases):
     traj = Trajectory(n)
     if Ruckig(n).calculate(inp, traj) != Result.Working:
         return None
-    for k in range(n):
-        if traj.profiles[0][k].brake.duration != 0.0:
-            return None
+    brakes = [traj.profiles[0][k].brake.duration != 0.0 for k in range(n)]
+    if (brake is None and any(brakes)) or (brake == "first" and not brakes[0]):
+        return None
     positions = [[] for _ in range(n)]
     for i in range(1, 4):
         p, _, _ = traj.at_time(traj.duration * i / 4.0)
@@ -100,6 +117,13 @@ def miss(case, prof):
     exactly: its phases integrated from the start in rationals."""
     p, v, a = (Fraction(x) for x in case[0:3])
     second_order = math.isinf(case[7])
+    if not second_order:
+        # The brake first, if any.
+        for t, j in zip(prof.brake.t, prof.brake.j):
+            t, j = Fraction(t), Fraction(j)
+            p += t * (v + t * (a / 2 + t * j / 6))
+            v += t * (a + t * j / 2)
+            a += t * j
     for i, t in enumerate(prof.t):
         t = Fraction(t)
         if second_order:
@@ -147,6 +171,31 @@ def moves(rng):
                 continue
             rows.append((sync, cases, got))
             made += 1
+    return rows_out(rows)
+
+
+def brake_moves(rng):
+    """Rows from states past the velocity limit's reach (one axis 400,
+    three in time sync 200 with the first axis so): ruckig brakes first."""
+    rows = []
+    while len(rows) < 400:
+        c = axis_case(rng, second_order=False)
+        c[1], c[2] = beyond(rng, c[5], c[6], c[7])
+        got = plan("none", [c], brake="first")
+        if got is not None:
+            rows.append(("none", [c], got))
+    made = 0
+    while made < 200:
+        cases = [axis_case(rng, False) for _ in range(3)]
+        cases[0][1], cases[0][2] = beyond(rng, cases[0][5], cases[0][6], cases[0][7])
+        got = plan("time", cases, brake="first")
+        if got is not None:
+            rows.append(("time", cases, got))
+            made += 1
+    return rows_out(rows)
+
+
+def rows_out(rows):
     out = []
     for sync, cases, (duration, positions) in rows:
         fields = [sync, str(len(cases))]
@@ -229,6 +278,12 @@ def main():
     with open("core/testdata/track-online-ruckig.csv", "w") as f:
         f.write("# ruckig 0.19.4 online runs; scripts/tracker-reference.py\n")
         f.write("\n".join(runs) + "\n")
+    # Drawn apart, so that the tables above stay as they were.
+    brake = brake_moves(random.Random(20261224))
+    with open("core/testdata/track-brake-ruckig.csv", "w") as f:
+        f.write("# as track-ruckig.csv, from states ruckig brakes from first"
+                " (ruckig 0.19.4; scripts/tracker-reference.py)\n")
+        f.write("\n".join(brake) + "\n")
 
 
 if __name__ == "__main__":

@@ -15,6 +15,9 @@ use servoease::{Error, Sample};
 
 const MOVES: &str = include_str!("../testdata/track-ruckig.csv");
 const ONLINE: &str = include_str!("../testdata/track-online-ruckig.csv");
+/// As `MOVES`, from states whose velocity would pass its limit: ruckig
+/// brakes first.
+const BRAKES: &str = include_str!("../testdata/track-brake-ruckig.csv");
 
 fn num(s: &str) -> f64 {
     if s == "inf" {
@@ -53,7 +56,11 @@ struct Case {
 }
 
 fn cases() -> impl Iterator<Item = Case> {
-    MOVES.lines().filter(|l| !l.starts_with('#')).map(|l| {
+    cases_of(MOVES)
+}
+
+fn cases_of(table: &'static str) -> impl Iterator<Item = Case> {
+    table.lines().filter(|l| !l.starts_with('#')).map(|l| {
         let f: Vec<&str> = l.split(' ').collect();
         let n: usize = f[1].parse().unwrap();
         let mut axes = [[0.0; 8]; 3];
@@ -178,6 +185,37 @@ fn state_to_state_moves_equal_ruckig() {
     assert!(
         bad.is_empty(),
         "{} of {total} differ from ruckig (one axis, time, phase/none: {per:?}); worst duration {:.1e}, position {:.1e}; lines {:?}",
+        bad.len(),
+        worst.0,
+        worst.1,
+        &bad[..bad.len().min(20)]
+    );
+}
+
+#[test]
+fn moves_from_states_past_the_velocity_limit_equal_ruckig_and_its_brake() {
+    // The first table's states ramp their acceleration to zero within the
+    // velocity limit; these would pass it (set_state accepts them: the
+    // velocity and acceleration are within their limits), and ruckig
+    // brakes back to the limit first. 400 one-axis moves, 200 three-axis
+    // in time sync whose first axis so starts.
+    let (mut total, mut bad) = (0, Vec::new());
+    let mut worst = (0.0, 0.0);
+    for (row, c) in cases_of(BRAKES).enumerate() {
+        let ok = if c.n == 1 {
+            check_case::<1>(&c, &mut worst)
+        } else {
+            check_case::<3>(&c, &mut worst)
+        };
+        total += 1;
+        if !ok {
+            bad.push(row + 2);
+        }
+    }
+    assert!(total >= 600, "{total} cases");
+    assert!(
+        bad.is_empty(),
+        "{} of {total} differ from ruckig; worst duration {:.1e}, position {:.1e}; lines {:?}",
         bad.len(),
         worst.0,
         worst.1,

@@ -5,7 +5,9 @@
 //! durations differ by more than 1e-9 relative, and by how much at worst.
 //!
 //! `cargo run --release --manifest-path benches/ruckig-compare/Cargo.toml
-//! --example agree -- [MOVES] [SEED]` (200 000 and 1 by default).
+//! --example agree -- [MOVES] [SEED] [brake]` (200 000 and 1 by default;
+//! `brake`: only the states whose velocity would pass its limit, which
+//! ruckig brakes from first).
 #![allow(clippy::unwrap_used, clippy::indexing_slicing, missing_docs)]
 
 use servoease::Sample;
@@ -31,6 +33,10 @@ fn main() {
     let args: Vec<String> = std::env::args().collect();
     let moves: usize = args.get(1).map_or(200_000, |a| a.parse().unwrap());
     let seed: u64 = args.get(2).map_or(1, |a| a.parse().unwrap());
+    // `brake`: only the states the table leaves out, whose acceleration
+    // ramped to zero would leave the velocity beyond its limit (ruckig
+    // brakes first).
+    let brake = args.get(3).is_some_and(|a| a == "brake");
     let mut r = Rng(0x9E37_79B9_7F4A_7C15 ^ seed);
     let mut otg = ruckig::Ruckig::new_direct_and_offline(1);
     let mut traj = ruckig::Trajectory::new_direct(1);
@@ -52,7 +58,7 @@ fn main() {
         );
         // As the reference table's states: the acceleration ramped to zero
         // leaves the velocity within its limit.
-        if (v0 + a0 * a0.abs() / (2.0 * jerk)).abs() > vel {
+        if ((v0 + a0 * a0.abs() / (2.0 * jerk)).abs() > vel) != brake {
             continue;
         }
         let lim = AxisLimits::new(-1e6, 1e6, vel, acc, Some(jerk)).unwrap();

@@ -81,6 +81,29 @@ impl<F: Float> Bounds<F> {
         }
     }
 
+    /// Ruckig's brake before a motion from `(v0, a0)` whose acceleration,
+    /// ramped to zero as fast as the jerk limit allows, would leave the
+    /// velocity beyond its limit (`v_stop` past `±vel`): jerk against the
+    /// acceleration until the velocity is back at the limit, holding the
+    /// acceleration at its limit if it gets there first (ruckig's
+    /// `BrakeProfile::velocity_brake`, the same times to its `eps`). Its
+    /// two pieces `(duration, jerk)`, or `None` where none is needed (or
+    /// without a jerk limit: the velocity is within its limit, which is
+    /// all ruckig's second-order brake looks at).
+    pub(crate) fn brake(&self, v0: F, a0: F) -> Option<[(F, F); 2]> {
+        let j = self.jerk?;
+        let (vmax, amax) = (self.vel, self.acc);
+        // Ruckig's v_at_a_zero with a jerk of either sign.
+        let at_zero = |j: F| v0 + a0 * a0 / (F::TWO * j);
+        if (v0 > vmax && at_zero(-j) > -vmax) || (a0 > F::ZERO && at_zero(j) > vmax) {
+            Some(velocity_brake(v0, a0, (vmax, -vmax), -amax, j))
+        } else if (v0 < -vmax && at_zero(j) < vmax) || (a0 < F::ZERO && at_zero(-j) < -vmax) {
+            Some(velocity_brake(v0, a0, (-vmax, vmax), amax, -j))
+        } else {
+            None
+        }
+    }
+
     /// Where the fastest stop from `(p, v, a)` ends.
     pub(crate) fn stops_at(&self, p: F, v: F, a: F) -> F {
         self.advance((p, v, a), &self.pulse(v, a, F::ZERO)).0
@@ -1034,6 +1057,37 @@ impl<F: Float> Leg<F> {
             }
         }
         None
+    }
+}
+
+/// Ruckig's `velocity_brake` from `(v0, a0)` towards `v_to` (the other
+/// limit `v_other`), with jerk `-j` and the acceleration held at `a_min`
+/// if it gets there: `[(t0, -j), (t1, 0)]`.
+fn velocity_brake<F: Float>(v0: F, a0: F, (v_to, v_other): (F, F), a_min: F, j: F) -> [(F, F); 2] {
+    // Ruckig's margin, so that the brake ends just inside the limits.
+    let eps = F::from_f64(2.2e-14);
+    let t_to_a_min = (a0 - a_min) / j;
+    let root = |x: F| x.max(F::ZERO).sqrt() / j.abs();
+    let t_to_v_max = a0 / j + root(a0 * a0 + F::TWO * j * (v0 - v_to));
+    let t_to_v_min = a0 / j + root(a0 * a0 * F::HALF + j * (v0 - v_other));
+    let t_min_to_v_max = t_to_v_max.min(t_to_v_min);
+    if t_to_a_min < t_min_to_v_max {
+        let t = t_to_a_min;
+        let v_at_a_min = v0 + t * (a0 - j * t * F::HALF);
+        let with_constant_max = -(v_at_a_min - v_to) / a_min;
+        let with_constant_min = a_min / (F::TWO * j) - (v_at_a_min - v_other) / a_min;
+        [
+            ((t_to_a_min - eps).max(F::ZERO), -j),
+            (
+                with_constant_max.min(with_constant_min).max(F::ZERO),
+                F::ZERO,
+            ),
+        ]
+    } else {
+        [
+            ((t_min_to_v_max - eps).max(F::ZERO), -j),
+            (F::ZERO, F::ZERO),
+        ]
     }
 }
 

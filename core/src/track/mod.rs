@@ -19,8 +19,18 @@
 //! (`scripts/tracker-reference.py`): 4100 state-to-state moves (one axis
 //! and three, each synchronization, with and without a jerk limit) equal
 //! in duration and positions to 1e-9, beyond the up to 1e-8 by which
-//! ruckig's own profile may miss its target; and online runs at 250 Hz
-//! with a new target every 33 ms equal tick by tick. One difference is by
+//! ruckig's own profile may miss its target; 600 more from states whose
+//! velocity would pass its limit (below); and online runs at 250 Hz with
+//! a new target every 33 ms equal tick by tick.
+//!
+//! A state whose acceleration, ramped to zero as fast as the jerk limit
+//! allows, would carry the velocity past its limit (one
+//! [`Tracker::set_state`] accepts: velocity and acceleration are each
+//! within their limits) cannot keep within the velocity limit: as ruckig
+//! does, the axis first brakes (jerk against the acceleration until the
+//! velocity is back at its limit, holding the acceleration at its limit
+//! if it gets there first) and moves on from there, unless that brake
+//! would leave the position bounds. One difference is by
 //! design: with [`Sync::Time`], ruckig takes every duration between two of
 //! an axis's time-optimal candidates as blocked, and waits for the longer
 //! one; where a motion of a shorter duration exists (a lower cruise), the
@@ -526,7 +536,23 @@ impl<F: Float, const N: usize> Tracker<F, N> {
             // at the last try has moved on since.
             self.stop_here();
         }
-        let legs = self.legs();
+        let mut legs = self.legs();
+        // Ruckig's brake first where the state's velocity would pass its
+        // limit (set_state can put an axis there), if it stays inside the
+        // bounds: the leg starts where it ends.
+        let mut brakes: [Option<Brake<F>>; N] = [None; N];
+        for ((leg, br), l) in legs.iter_mut().zip(brakes.iter_mut()).zip(&self.limits) {
+            if let Some(pieces) = leg.b.brake(leg.v0, leg.a0) {
+                let start = (leg.p0, leg.v0, leg.a0);
+                let (lo, hi) = Motion::extent_of(start, &pieces);
+                if lo >= l.min && hi <= l.max {
+                    let [first, second] = pieces;
+                    let (p, v, a, t) = leg.b.advance(start, &[first, second, (F::ZERO, F::ZERO)]);
+                    (leg.p0, leg.v0, leg.a0) = (p, v, a);
+                    *br = Some(Brake { start, pieces, t });
+                }
+            }
+        }
         // Found once: the fastest motions and the durations each axis can
         // take (synchronization) both start from them.
         let mut found = [(); N].map(|()| leg::Found::default());
@@ -560,10 +586,18 @@ impl<F: Float, const N: usize> Tracker<F, N> {
                 }
             }
         }
+        for (br, &k) in brakes.iter_mut().zip(&kept) {
+            if k {
+                *br = None;
+            }
+        }
         if kept.iter().any(|&k| k) {
             self.pending = true;
         }
-        if self.sync == Sync::Phase && !kept.iter().any(|&k| k) {
+        // (Phase synchronization scales one motion onto the others: not
+        // with a brake first.)
+        let braking = brakes.iter().any(Option::is_some);
+        if self.sync == Sync::Phase && !kept.iter().any(|&k| k) && !braking {
             self.build(&legs, &mut picks);
             if let Some(m) = self.phase(&legs, &self.motions) {
                 self.motions = m;
@@ -571,9 +605,15 @@ impl<F: Float, const N: usize> Tracker<F, N> {
             }
         }
         if self.sync != Sync::None {
-            self.synchronize(&legs, &found, &cands, &kept, &mut picks);
+            let before = brakes.map(|b| b.map_or(F::ZERO, |b| b.t));
+            self.synchronize(&legs, &found, &cands, &kept, &before, &mut picks);
         }
         self.build(&legs, &mut picks);
+        for (m, br) in self.motions.iter_mut().zip(&brakes) {
+            if let Some(b) = br {
+                m.after(b.start, &b.pieces);
+            }
+        }
     }
 
     /// Builds, in place, each axis's picked choice.
@@ -594,6 +634,7 @@ impl<F: Float, const N: usize> Tracker<F, N> {
         found: &[leg::Found<F>; N],
         cands: &[heapless::Vec<Choice<F>, 24>; N],
         kept: &[bool; N],
+        before: &[F; N],
         picks: &mut [Option<Choice<F>>; N],
     ) {
         // The axes that take part: moving to their target (not kept).
@@ -613,22 +654,26 @@ impl<F: Float, const N: usize> Tracker<F, N> {
         }
         let arrive =
             |p: &Option<Choice<F>>, m: &Motion<F>| p.as_ref().map_or(m.arrive, |c| c.duration);
+        // When each axis arrives, after its brake (`before`).
         let mut t = F::ZERO;
-        for ((p, m), &a) in picks.iter().zip(&self.motions).zip(&active) {
+        for (((p, m), &a), &b) in picks.iter().zip(&self.motions).zip(&active).zip(before) {
             if a {
-                t = t.max(arrive(p, m));
+                t = t.max(b + arrive(p, m));
             }
         }
         for _ in 0..=N {
             let mut moved = false;
-            for (sp, &a) in spans.iter().zip(&active) {
+            for ((sp, &a), &b) in spans.iter().zip(&active).zip(before) {
                 if !a {
                     continue;
                 }
-                let ok = sp.iter().any(|s| t >= s.lo && s.hi.is_none_or(|h| t <= h));
-                let next = sp.iter().map(|s| s.lo).filter(|&lo| lo > t).reduce(F::min);
+                let tl = t - b;
+                let ok = sp
+                    .iter()
+                    .any(|s| tl >= s.lo && s.hi.is_none_or(|h| tl <= h));
+                let next = sp.iter().map(|s| s.lo).filter(|&lo| lo > tl).reduce(F::min);
                 if !ok && let Some(next) = next {
-                    t = next;
+                    t = next + b;
                     moved = true;
                 }
             }
@@ -638,8 +683,13 @@ impl<F: Float, const N: usize> Tracker<F, N> {
         }
         let solved = found.iter().zip(&cuts).zip(&spans);
         let axes = picks.iter_mut().zip(self.motions.iter_mut()).zip(legs);
-        let axes = axes.zip(solved).zip(&self.limits).zip(&active);
-        for (((((p, m), leg), ((f, c), sp)), l), &a) in axes {
+        let axes = axes
+            .zip(solved)
+            .zip(&self.limits)
+            .zip(active.iter().zip(before));
+        for (((((p, m), leg), ((f, c), sp)), l), (&a, &b)) in axes {
+            // The leg's own duration, after the brake.
+            let t = t - b;
             if !a || arrive(p, m) == t {
                 continue;
             }
@@ -730,6 +780,15 @@ impl<F: Float, const N: usize> Tracker<F, N> {
         }
         Some(out)
     }
+}
+
+/// Ruckig's brake before an axis's leg: from `start`, `pieces`
+/// `(duration, jerk)` lasting `t` in all.
+#[derive(Debug, Clone, Copy)]
+struct Brake<F> {
+    start: (F, F, F),
+    pieces: [(F, F); 2],
+    t: F,
 }
 
 /// Whether the motion of `leg` through `c` keeps inside `l`'s bounds for

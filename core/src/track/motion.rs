@@ -7,10 +7,12 @@ use crate::Sample;
 use crate::profile::scurve::JerkPhase;
 use heapless::Vec;
 
-/// Phases of one axis's motion: a dip, two speed changes of three and a
-/// cruise to the target, and a speed change of three to rest after a via
-/// point; or a stop of three and a move of seven when a bound forces it.
-pub(crate) const PHASES: usize = 12;
+/// Phases of one axis's motion: a brake of two (from a state whose
+/// velocity would pass its limit), a dip, two speed changes of three and
+/// a cruise to the target, and a speed change of three to rest after a
+/// via point; or a stop of three and a move of seven when a bound forces
+/// it.
+pub(crate) const PHASES: usize = 13;
 
 /// One axis's motion: its phases, and the rest it ends at.
 #[derive(Debug, Clone, PartialEq)]
@@ -43,6 +45,41 @@ impl<F: Float> Motion<F> {
         }
         self.arrive = (self.arrive - t).max(F::ZERO);
         self.cursor = 0;
+    }
+
+    /// The motion after `pieces` (a brake, `(duration, jerk)`) from
+    /// `state`: those first, and this one after them.
+    pub(crate) fn after(&mut self, state: (F, F, F), pieces: &[(F, F)]) {
+        let t: F = pieces.iter().fold(F::ZERO, |t, p| t + p.0);
+        for p in self.phases.iter_mut() {
+            p.t0 += t;
+        }
+        self.arrive += t;
+        self.cursor = 0;
+        let b = Bounds {
+            vel: F::ONE,
+            acc: F::ONE,
+            jerk: Some(F::ONE),
+        };
+        let mut first = Motion::rest(F::ZERO);
+        first.push(&b, (state, F::ZERO), pieces);
+        for (k, ph) in first.phases.iter().enumerate() {
+            let _ = self.phases.insert(k, *ph);
+        }
+    }
+
+    /// The lowest and highest position `pieces` (a brake) from `state` pass
+    /// through.
+    pub(crate) fn extent_of(state: (F, F, F), pieces: &[(F, F)]) -> (F, F) {
+        let b = Bounds {
+            vel: F::ONE,
+            acc: F::ONE,
+            jerk: Some(F::ONE),
+        };
+        let mut m = Motion::rest(state.0);
+        let (end, _) = m.push(&b, (state, F::ZERO), pieces);
+        m.rest = end.0;
+        m.extent()
     }
 
     /// When the axis comes to rest.
