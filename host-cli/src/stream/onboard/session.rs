@@ -172,12 +172,24 @@ impl Session {
         Ok(())
     }
 
-    /// Writes all of `bytes`, waiting up to a second for a slow line.
+    /// Writes all of `bytes`, waiting up to a second for a slow line (a
+    /// second of the host's own time: a stall of the host, stopped or
+    /// starved, in the middle does not count, nor towards the MCU's
+    /// silence).
     pub(super) fn write(&mut self, bytes: &[u8]) -> Result<()> {
-        let until = Instant::now() + Duration::from_secs(1);
+        let mut until = Instant::now() + Duration::from_secs(1);
         let mut rest = bytes;
         while !rest.is_empty() {
-            match self.port.write(rest) {
+            let writing = Instant::now();
+            let wrote = self.port.write(rest);
+            let stall = writing
+                .elapsed()
+                .saturating_sub(self.port.timeout() + Duration::from_millis(100));
+            if !stall.is_zero() {
+                until += stall;
+                self.away(stall);
+            }
+            match wrote {
                 Ok(n) => rest = rest.get(n..).unwrap_or(&[]),
                 Err(e)
                     if matches!(
@@ -256,6 +268,7 @@ impl Session {
             let reading = Instant::now();
             let read = self.port.read(&mut buf);
             self.away(reading.elapsed().saturating_sub(timeout));
+            let heard = Instant::now();
             match read {
                 Ok(0) => {}
                 Ok(n) => {
@@ -300,6 +313,9 @@ impl Session {
                 self.rto = (self.rto * 2.0).min(MAX_RTO);
                 self.retransmit()?;
             }
+            // A stall since the read (the host stopped while it handled
+            // what it read, or sent) is not the MCU's silence either.
+            self.away(heard.elapsed());
             // It reports at 50 Hz and answers every block: a second of
             // silence is a gone MCU (the first answer may take longer).
             let quiet = self.last_heard.elapsed().as_secs_f64();
