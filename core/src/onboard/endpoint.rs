@@ -121,7 +121,7 @@ impl Endpoint {
     pub fn catch_up<E: Engine, const Q: usize, const O: usize, P: SetDutyCycle>(
         &self,
         ex: &mut Executor<E, Q, O>,
-        servos: &mut [PwmServo<P>],
+        servos: &mut [PwmServo<P>; O],
         done: &mut u32,
         counted: u32,
         send: &mut impl FnMut(&[u8]),

@@ -787,13 +787,34 @@ impl<E: Engine, const Q: usize, const O: usize> Executor<E, Q, O> {
 
     /// One servo tick: every output set for the motion clock's present
     /// tick, then the clock advanced (unless held). The duties set come
-    /// back.
+    /// back. `servos` are the `O` outputs' servos, in order: exactly as
+    /// many as the executor has outputs (a slice of fewer once left an
+    /// output undriven without a word).
+    ///
+    /// ```
+    /// use servoease::PwmServo;
+    /// use servoease::onboard::{Executor, F32Engine, RecordingPwm};
+    /// let mut ex = Executor::<F32Engine, 8, 2>::new(1000);
+    /// let servo = || PwmServo::new(RecordingPwm(0), 500, 2500);
+    /// let mut servos = [servo()?, servo()?];
+    /// // Nothing configured yet: both outputs undriven, duty 0.
+    /// assert_eq!(ex.tick(&mut servos).unwrap(), [0, 0]);
+    /// # Ok::<(), servoease::Error>(())
+    /// ```
+    ///
+    /// ```compile_fail
+    /// # use servoease::PwmServo;
+    /// # use servoease::onboard::{Executor, F32Engine, RecordingPwm};
+    /// let mut ex = Executor::<F32Engine, 8, 2>::new(1000);
+    /// let mut one = [PwmServo::new(RecordingPwm(0), 500, 2500).unwrap()];
+    /// ex.tick(&mut one); // two outputs, one servo: does not compile
+    /// ```
     ///
     /// # Errors
     /// The first PWM error; the tick is then not counted.
     pub fn tick<P: SetDutyCycle>(
         &mut self,
-        servos: &mut [PwmServo<P>],
+        servos: &mut [PwmServo<P>; O],
     ) -> Result<[u16; O], P::Error> {
         let now = self.now;
         // Segments that have ended leave their end positions.
