@@ -13,6 +13,7 @@
 //! | [`crate::Timeline`] | [`FixedTimeline`] |
 //! | [`crate::ArcLengthTable`] lookup | [`FixedArcTable`] |
 //! | [`crate::Calibration`], [`crate::PwmServo::set`] | [`FixedCalibration`], [`crate::PwmServo::set_fixed`] |
+//! | ticks as seconds (`k as f32 / hz`) | [`TickClock`] (exact to 2⁻¹⁶ s, for a wrapping counter) |
 //!
 //! The codecs of [`crate::proto`] take integers already: they encode on a
 //! Cortex-M0 without a float instruction as they are.
@@ -84,6 +85,7 @@
 //! - Calibration: the float calibration's value, but where the exact value
 //!   is within 10⁻³ of a half.
 
+mod clock;
 mod ease;
 mod keyed;
 mod motion;
@@ -91,6 +93,7 @@ mod table;
 mod timeline;
 mod trig;
 
+pub use clock::TickClock;
 pub use ease::FixedEase;
 pub use fixed::types::I16F16;
 pub use keyed::{FixedAnyEase, FixedKeyed};
