@@ -154,14 +154,25 @@ fn round_half_away<F: Float>(x: F) -> i32 {
 /// overflow for any `max_duty_cycle` (a `u16`) and any period up to
 /// `u32::MAX` µs.
 ///
+/// Any `embedded-hal` 1.0 [`SetDutyCycle`] drives it: a HAL's PWM channel
+/// on a board (an `embassy-rp` or `stm32` channel, a PCA9685's), or, as
+/// here, a stand-in that records the duty (a 12-bit counter):
+///
 /// ```
-/// # use embedded_hal::pwm::{ErrorType, SetDutyCycle};
-/// # struct Pwm(u16);
-/// # impl ErrorType for Pwm { type Error = core::convert::Infallible; }
-/// # impl SetDutyCycle for Pwm {
-/// #     fn max_duty_cycle(&self) -> u16 { 4095 }
-/// #     fn set_duty_cycle(&mut self, d: u16) -> Result<(), Self::Error> { self.0 = d; Ok(()) }
-/// # }
+/// use embedded_hal::pwm::{ErrorType, SetDutyCycle};
+/// struct Pwm(u16);
+/// impl ErrorType for Pwm {
+///     type Error = core::convert::Infallible;
+/// }
+/// impl SetDutyCycle for Pwm {
+///     fn max_duty_cycle(&self) -> u16 {
+///         4095
+///     }
+///     fn set_duty_cycle(&mut self, d: u16) -> Result<(), Self::Error> {
+///         self.0 = d;
+///         Ok(())
+///     }
+/// }
 /// use servoease::PwmServo;
 /// let mut servo = PwmServo::new(Pwm(0), 1000, 2000)?; // 20 ms period
 /// let applied = servo.set_pulse_us(1500).unwrap();

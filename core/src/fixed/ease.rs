@@ -50,7 +50,10 @@ pub enum FixedEase {
 }
 
 /// The constants of a three-piece ease (ease-in up to `k1`, a constant
-/// velocity to `k2`, ease-out after it), as [`Scale`]s and raw values.
+/// velocity to `k2`, ease-out after it), worked out once by its
+/// constructor ([`FixedEase::piecewise_sine`], [`FixedEase::const_accel`],
+/// [`FixedEase::sine_accel`]) so that evaluation only multiplies: opaque,
+/// compared and copied as a whole; [`Pieces::breaks`] gives `k1` and `k2`.
 #[cfg_attr(feature = "defmt", derive(defmt::Format))]
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub struct Pieces {
@@ -339,6 +342,20 @@ fn cubic(u: i32) -> (i32, i32, i32) {
 }
 
 impl Pieces {
+    /// Where the ease-in ends and the ease-out starts (`k1`, `k2`, or
+    /// `t1`, `t2`), as the ease's normalized time.
+    ///
+    /// ```
+    /// use servoease::fixed::{FixedEase, I16F16};
+    /// let e = FixedEase::piecewise_sine(I16F16::from_num(0.25), I16F16::from_num(0.75))?;
+    /// let FixedEase::PiecewiseSine(p) = e else { unreachable!() };
+    /// assert_eq!(p.breaks(), (I16F16::from_num(0.25), I16F16::from_num(0.75)));
+    /// # Ok::<(), servoease::Error>(())
+    /// ```
+    pub fn breaks(&self) -> (I16F16, I16F16) {
+        (I16F16::from_bits(self.k1), I16F16::from_bits(self.k2))
+    }
+
     /// The parts of a constant-acceleration or half-sine-acceleration
     /// ease that do not depend on the ramp's shape: the checked switching
     /// fractions and the cruise at `V = 2/(1 + t2 − t1)` (each ramp covers
