@@ -45,6 +45,9 @@ pub struct Endpoint {
     expect: u8,
     /// A nak went out for the damage seen since the last good block.
     naked: bool,
+    /// Blocks `send` failed to write, and ticks whose PWM failed.
+    send_errors: u32,
+    tick_errors: u32,
 }
 
 impl Endpoint {
@@ -54,43 +57,67 @@ impl Endpoint {
             dec: BlockDecoder::new(),
             expect: 0,
             naked: false,
+            send_errors: 0,
+            tick_errors: 0,
         }
     }
 
-    /// One byte from the host; any block to send back goes to `send`.
-    pub fn receive<E: Engine, const Q: usize, const O: usize>(
+    /// How many blocks the `send` closures failed to write so far (each
+    /// one the host times out and sends again, or naks).
+    pub const fn send_errors(&self) -> u32 {
+        self.send_errors
+    }
+
+    /// How many of [`Endpoint::catch_up`]'s ticks failed on a PWM (the
+    /// tick then not counted: the executor runs it again next time).
+    pub const fn tick_errors(&self) -> u32 {
+        self.tick_errors
+    }
+
+    /// One byte from the host; any block to send back goes to `send` (a
+    /// UART write, say).
+    ///
+    /// # Errors
+    /// The first error `send` returned; the byte is taken all the same
+    /// (the host sends again what was not acked), and every failure is
+    /// counted in [`Endpoint::send_errors`].
+    pub fn receive<E: Engine, const Q: usize, const O: usize, W>(
         &mut self,
         byte: u8,
         ex: &mut Executor<E, Q, O>,
-        send: &mut impl FnMut(&[u8]),
-    ) {
+        send: &mut impl FnMut(&[u8]) -> Result<(), W>,
+    ) -> Result<(), W> {
+        let mut first = Ok(());
         let mut r = self.dec.push(byte);
         while let Some(block) = r {
-            match block {
+            let sent = match block {
                 Ok(block) => self.block(ex, &block, send),
                 Err(_) if !self.naked => {
                     self.naked = true;
-                    self.send(&[], send);
+                    self.send(&[], send)
                 }
-                Err(_) => {}
+                Err(_) => Ok(()),
+            };
+            if first.is_ok() {
+                first = sent;
             }
             r = self.dec.poll();
         }
+        first
     }
 
-    fn block<E: Engine, const Q: usize, const O: usize>(
+    fn block<E: Engine, const Q: usize, const O: usize, W>(
         &mut self,
         ex: &mut Executor<E, Q, O>,
         block: &link::Block,
-        send: &mut impl FnMut(&[u8]),
-    ) {
+        send: &mut impl FnMut(&[u8]) -> Result<(), W>,
+    ) -> Result<(), W> {
         self.naked = false;
         // Any good block, a repeat too, says the host is there.
         ex.heard();
         if block.seq != self.expect {
             // Lost or repeated: ask again for the expected one.
-            self.send(&[], send);
-            return;
+            return self.send(&[], send);
         }
         self.expect = (self.expect + 1) & SEQ_MASK;
         let mut replies: Vec<Message, 4> = Vec::new();
@@ -108,7 +135,7 @@ impl Endpoint {
                 }
             }
         }
-        self.send(&replies, send);
+        self.send(&replies, send)
     }
 
     /// Runs the executor's ticks from `done` up to `counted` (a tick
@@ -118,28 +145,45 @@ impl Endpoint {
     /// however many ticks it caught up (a main loop held up for a while):
     /// its count and fold cover every tick before it, and a burst of stale
     /// ones would only delay the acks behind them.
-    pub fn catch_up<E: Engine, const Q: usize, const O: usize, P: SetDutyCycle>(
-        &self,
+    ///
+    /// # Errors
+    /// As [`Endpoint::receive`], for the status block. A tick whose PWM
+    /// fails is counted in [`Endpoint::tick_errors`], and `done` moves on
+    /// past it all the same (the motion's clock does not wait for a
+    /// servo).
+    pub fn catch_up<E: Engine, const Q: usize, const O: usize, P: SetDutyCycle, W>(
+        &mut self,
         ex: &mut Executor<E, Q, O>,
         servos: &mut [PwmServo<P>; O],
         done: &mut u32,
         counted: u32,
-        send: &mut impl FnMut(&[u8]),
-    ) {
+        send: &mut impl FnMut(&[u8]) -> Result<(), W>,
+    ) -> Result<(), W> {
         let every = (ex.tick_hz / 50).max(1);
         let mut due = false;
         while *done != counted {
-            let _ = ex.tick(servos);
+            if ex.tick(servos).is_err() {
+                self.tick_errors = self.tick_errors.saturating_add(1);
+            }
             *done = done.wrapping_add(1);
             due |= done.is_multiple_of(every);
         }
         if due {
-            self.send(&[Message::Status(ex.status())], send);
+            self.send(&[Message::Status(ex.status())], send)
+        } else {
+            Ok(())
         }
     }
 
     /// One block of `messages` (as many as fit), acking what came in.
-    pub fn send(&self, messages: &[Message], send: &mut impl FnMut(&[u8])) {
+    ///
+    /// # Errors
+    /// What `send` returned (counted in [`Endpoint::send_errors`]).
+    pub fn send<W>(
+        &mut self,
+        messages: &[Message],
+        send: &mut impl FnMut(&[u8]) -> Result<(), W>,
+    ) -> Result<(), W> {
         let mut payload = [0u8; link::MAX_PAYLOAD];
         let mut n = 0;
         for m in messages {
@@ -150,9 +194,14 @@ impl Endpoint {
             }
         }
         let mut out = [0u8; link::MAX_BLOCK];
-        if let Ok(len) = link::encode_block(self.expect, payload.get(..n).unwrap_or(&[]), &mut out)
-        {
-            send(out.get(..len).unwrap_or(&[]));
+        let Ok(len) = link::encode_block(self.expect, payload.get(..n).unwrap_or(&[]), &mut out)
+        else {
+            return Ok(());
+        };
+        let sent = send(out.get(..len).unwrap_or(&[]));
+        if sent.is_err() {
+            self.send_errors = self.send_errors.saturating_add(1);
         }
+        sent
     }
 }

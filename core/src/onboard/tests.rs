@@ -12,6 +12,7 @@ use crate::proto::link::{
     Status, Target, fold_tick,
 };
 use crate::servo::PwmServo;
+use core::convert::Infallible;
 use embedded_hal::pwm::ErrorType;
 use embedded_hal::pwm::SetDutyCycle;
 use std::vec::Vec as StdVec;
@@ -532,7 +533,11 @@ fn exchange(
 ) -> StdVec<(u8, StdVec<Message>)> {
     let mut sent = StdVec::new();
     for &b in bytes {
-        ep.receive(b, ex, &mut |blk: &[u8]| sent.extend_from_slice(blk));
+        let taken = ep.receive(b, ex, &mut |blk: &[u8]| {
+            sent.extend_from_slice(blk);
+            Ok::<(), Infallible>(())
+        });
+        assert_eq!(taken, Ok(()));
     }
     let mut d = BlockDecoder::new();
     let mut out = StdVec::new();
@@ -544,6 +549,44 @@ fn exchange(
         ));
     });
     out
+}
+
+#[test]
+fn a_send_that_fails_is_returned_counted_and_the_next_block_still_taken() {
+    // A UART that refuses the first write: receive says so, the endpoint
+    // counts it, and the next block (the host's resend of the lost ack's
+    // block is a repeat, acked again) still goes through.
+    let mut ep = Endpoint::new();
+    let mut ex = Executor::<F32Engine, 8, 1>::new(1000);
+    let (mut fail, mut sent) = (true, StdVec::new());
+    let mut uart = |blk: &[u8]| {
+        if core::mem::take(&mut fail) {
+            return Err("tx full");
+        }
+        sent.extend_from_slice(blk);
+        Ok(())
+    };
+    let first = block(0, &[Message::GetClock]);
+    let results: StdVec<_> = first
+        .iter()
+        .map(|&b| ep.receive(b, &mut ex, &mut uart))
+        .collect();
+    assert_eq!(
+        results.last(),
+        Some(&Err("tx full")),
+        "the byte that ends the block"
+    );
+    assert!(results.iter().rev().skip(1).all(Result::is_ok));
+    assert_eq!(ep.send_errors(), 1);
+    // The host sends block 0 again: a repeat now, answered with an ack of
+    // 1 (the block was taken); then block 1 as usual.
+    for &b in first.iter().chain(&block(1, &[Message::GetClock])) {
+        assert_eq!(ep.receive(b, &mut ex, &mut uart), Ok(()));
+    }
+    assert_eq!(ep.send_errors(), 1);
+    let mut seqs = StdVec::new();
+    BlockDecoder::new().feed(&sent, |r| seqs.push(r.unwrap().seq));
+    assert_eq!(seqs, [1, 2]);
 }
 
 #[test]
@@ -630,13 +673,15 @@ fn the_fixed_engine_sets_the_duties_of_the_f32_one_within_a_microsecond() {
 #[test]
 fn catching_up_sends_one_status_for_however_many_ticks() {
     let statuses = |steps: &[u32]| {
-        let (ep, mut ex) = (Endpoint::new(), Executor::<F32Engine, 8, 1>::new(1000));
+        let (mut ep, mut ex) = (Endpoint::new(), Executor::<F32Engine, 8, 1>::new(1000));
         let mut s = servos::<1>();
         let (mut done, mut sent) = (0u32, StdVec::new());
         for &counted in steps {
-            ep.catch_up(&mut ex, &mut s, &mut done, counted, &mut |blk: &[u8]| {
+            let sent_ok = ep.catch_up(&mut ex, &mut s, &mut done, counted, &mut |blk: &[u8]| {
                 sent.extend_from_slice(blk);
+                Ok::<(), Infallible>(())
             });
+            assert_eq!(sent_ok, Ok(()));
         }
         let mut out = StdVec::new();
         BlockDecoder::new().feed(&sent, |r| {

@@ -161,14 +161,14 @@ fn main() -> ! {
         while uart.read_ready().unwrap_or(false) {
             let n = uart.read(&mut buf).unwrap_or(0);
             for &b in buf.get(..n).unwrap_or(&[]) {
-                ep.receive(b, &mut ex, &mut |blk| {
-                    let _ = uart.write_all(blk);
-                });
+                // A failed write is counted (`ep.send_errors()`): the
+                // host sends again what goes unacked.
+                let _ = ep.receive(b, &mut ex, &mut |blk| uart.write_all(blk));
             }
         }
         let counted = TICKS.load(Ordering::Relaxed);
-        ep.catch_up(&mut ex, &mut servos, &mut done, counted, &mut |blk| {
-            let _ = uart.write_all(blk);
+        let _ = ep.catch_up(&mut ex, &mut servos, &mut done, counted, &mut |blk| {
+            uart.write_all(blk)
         });
     }
 }

@@ -111,15 +111,19 @@ impl SimMcu {
 impl Device for SimMcu {
     fn receive(&mut self, t: f64, byte: u8, bus: &mut Bus, reply: &mut Reply) {
         let due = (t * f64::from(SIM_TICK_HZ)) as u32;
-        self.ep.catch_up(
+        // Replies go into a Vec: they cannot fail.
+        let mut out = |b: &[u8]| {
+            reply.extend_from_slice(b);
+            Ok::<(), std::convert::Infallible>(())
+        };
+        let _ = self.ep.catch_up(
             &mut self.ex,
             &mut self.servos,
             &mut self.done,
             due,
-            &mut |b| reply.extend_from_slice(b),
+            &mut out,
         );
         let _ = bus;
-        self.ep
-            .receive(byte, &mut self.ex, &mut |b| reply.extend_from_slice(b));
+        let _ = self.ep.receive(byte, &mut self.ex, &mut out);
     }
 }
