@@ -273,8 +273,8 @@ impl PaceRamp {
 
 /// [`Executor::zone`] for a slowing of `len` ticks: those, and a few
 /// more for the integer steps.
-fn zone(len: u32) -> u64 {
-    (u64::from(len) + 8) << 16
+const fn zone(len: u32) -> u64 {
+    (len as u64 + 8) << 16
 }
 
 /// How long a move home takes on [`OnStop::Home`]: one second.
@@ -282,6 +282,20 @@ const HOME_SECONDS: u32 = 1;
 
 /// The executor: `Q` segments queued at most, `O` outputs (at most
 /// [`MAX_OUTPUTS`]).
+///
+/// # RAM
+///
+/// Its size, `core::mem::size_of` on a Cortex-M (`thumbv6m-none-eabi` and
+/// `thumbv7em-none-eabihf` alike), mostly the queue's segments (each
+/// holds every output's evaluator, sized for [`MAX_OUTPUTS`]):
+///
+/// | engine | 16 segments × 2 outputs | 16 × 8 |
+/// |---|---|---|
+/// | [`F32Engine`](super::F32Engine) | 2 768 B | 3 408 B |
+/// | `FixedEngine` | 6 696 B | 7 376 B |
+///
+/// [`Executor::new`] is `const`: place it in a `static` rather than on a
+/// small MCU's stack.
 #[cfg_attr(feature = "defmt", derive(defmt::Format))]
 #[derive(Debug, Clone)]
 pub struct Executor<E: Engine, const Q: usize, const O: usize> {
@@ -354,15 +368,42 @@ pub struct Executor<E: Engine, const Q: usize, const O: usize> {
 }
 
 impl<E: Engine, const Q: usize, const O: usize> Executor<E, Q, O> {
+    /// An output not driven yet.
+    const UNDRIVEN: Output<E> = Output {
+        cal: None,
+        home: 0,
+        pos: None,
+        ramp: 0,
+        vmax: FREE,
+        amax: FREE,
+    };
+
     /// An executor ticking `tick_hz` times a second, its outputs not
     /// driven until configured ([`Message::Configure`]).
-    pub fn new(tick_hz: u32) -> Self {
+    ///
+    /// `const`: a firmware can place it in a `static` (a
+    /// `static_cell::StaticCell`, a `critical_section::Mutex`, or
+    /// `cortex_m::singleton!`) instead of `main`'s stack, where an
+    /// executor, often most of a small MCU's RAM, is copied about.
+    ///
+    /// ```
+    /// use servoease::onboard::{Executor, F32Engine};
+    /// static EXECUTOR: Executor<F32Engine, 16, 2> = Executor::new(1000);
+    /// assert_eq!(EXECUTOR.status().ticks, 0);
+    /// ```
+    pub const fn new(tick_hz: u32) -> Self {
         const { assert!(O <= MAX_OUTPUTS, "at most MAX_OUTPUTS outputs") };
-        // Built in place (a firmware's executor can be most of its RAM: a
-        // copy on the stack overflowed the micro:bit's).
-        let brake = (tick_hz.max(1) / 4).clamp(1, u32::from(u16::MAX));
+        let tick_hz = if tick_hz == 0 { 1 } else { tick_hz };
+        let brake = tick_hz / 4;
+        let brake = if brake < 1 {
+            1
+        } else if brake > u16::MAX as u32 {
+            u16::MAX as u32
+        } else {
+            brake
+        };
         Executor {
-            tick_hz: tick_hz.max(1),
+            tick_hz,
             now: 0,
             frac: 0,
             pace: Pace::FULL,
@@ -372,14 +413,7 @@ impl<E: Engine, const Q: usize, const O: usize> Executor<E, Q, O> {
             pending: None,
             wall: 0,
             queue: Deque::new(),
-            outputs: core::array::from_fn(|_| Output {
-                cal: None,
-                home: 0,
-                pos: None,
-                ramp: 0,
-                vmax: FREE,
-                amax: FREE,
-            }),
+            outputs: [Self::UNDRIVEN; O],
             held: false,
             stopped: false,
             started: false,
@@ -404,7 +438,11 @@ impl<E: Engine, const Q: usize, const O: usize> Executor<E, Q, O> {
             safe: OnStop::Hold,
             heard: 0,
             armed: false,
-            shifts: Shifts::default(),
+            shifts: Shifts {
+                underruns: 0,
+                at_rest: 0,
+                late: 0,
+            },
             brake,
             zone: zone(brake),
             capacity: Q,
@@ -1261,3 +1299,36 @@ impl<E: Engine, const Q: usize, const O: usize> Executor<E, Q, O> {
         self.slow_down();
     }
 }
+
+// The RAM table in [`Executor`]'s docs, held to the truth wherever the
+// core is built for a Cortex-M (both firmwares, in the test command).
+#[cfg(all(target_arch = "arm", target_os = "none"))]
+const _: () = {
+    use core::mem::size_of;
+    let table = "the RAM table in Executor's docs is out of date";
+    assert!(
+        size_of::<Executor<super::F32Engine, 16, 2>>() == 2768,
+        "{}",
+        table
+    );
+    assert!(
+        size_of::<Executor<super::F32Engine, 16, 8>>() == 3408,
+        "{}",
+        table
+    );
+};
+#[cfg(all(target_arch = "arm", target_os = "none", feature = "fixed"))]
+const _: () = {
+    use core::mem::size_of;
+    let table = "the RAM table in Executor's docs is out of date";
+    assert!(
+        size_of::<Executor<super::FixedEngine, 16, 2>>() == 6696,
+        "{}",
+        table
+    );
+    assert!(
+        size_of::<Executor<super::FixedEngine, 16, 8>>() == 7376,
+        "{}",
+        table
+    );
+};
