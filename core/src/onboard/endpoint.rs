@@ -146,6 +146,32 @@ impl Endpoint {
     /// its count and fold cover every tick before it, and a burst of stale
     /// ones would only delay the acks behind them.
     ///
+    /// The status traffic: a block of `24 + 2·O` bytes 50 times a second
+    /// (`O` outputs; 8 more for each of the up to two late takes it
+    /// repeats), so `1200 + 100·O` bytes a second: for two outputs 1 400
+    /// (12 % of a 115 200-baud line's 11 520 bytes a second), for eight
+    /// 2 000 (17 %). The host's blocks are acked by the same blocks, or by
+    /// an empty one of 5 bytes.
+    ///
+    /// ```
+    /// use servoease::PwmServo;
+    /// use servoease::onboard::{Endpoint, Executor, F32Engine, RecordingPwm};
+    /// let (mut ep, mut ex) = (Endpoint::new(), Executor::<F32Engine, 8, 2>::new(1000));
+    /// let servo = || PwmServo::new(RecordingPwm(0), 500, 2500);
+    /// let mut servos = [servo()?, servo()?];
+    /// let (mut done, mut bytes) = (0u32, 0usize);
+    /// // A second of ticks, caught up 10 ms at a time.
+    /// for counted in (10..=1000).step_by(10) {
+    ///     ep.catch_up(&mut ex, &mut servos, &mut done, counted, &mut |blk: &[u8]| {
+    ///         bytes += blk.len();
+    ///         Ok::<(), core::convert::Infallible>(())
+    ///     })
+    ///     .unwrap();
+    /// }
+    /// assert_eq!(bytes, 1200 + 100 * 2);
+    /// # Ok::<(), servoease::Error>(())
+    /// ```
+    ///
     /// # Errors
     /// As [`Endpoint::receive`], for the status block. A tick whose PWM
     /// fails is counted in [`Endpoint::tick_errors`], and `done` moves on
