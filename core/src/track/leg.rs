@@ -878,10 +878,11 @@ impl<F: Float> Leg<F> {
     }
 
     /// The motion that takes exactly `duration`, if one does:
-    /// [`Leg::timed`], or if that finds none (in f32, where the
-    /// polynomials' coefficients round more than the leg's own distance
-    /// does, one time in a few hundred), [`Leg::bracketed`] on the leg's
-    /// spans of durations.
+    /// [`Leg::timed`], or if that finds none, [`Leg::bracketed`] on the
+    /// leg's spans of durations. (A fallback for f32, whose polynomials'
+    /// coefficients round more than the leg's own distance does: an early
+    /// version of `timed` missed 2 of 121 524 durations the bracket found
+    /// in the tests; the present one, none in f64 or f32.)
     pub(crate) fn with_duration(
         &self,
         duration: F,
