@@ -72,7 +72,6 @@ impl TickClock {
 
 #[cfg(test)]
 mod tests {
-    #![allow(clippy::unwrap_used)]
     use super::*;
     use crate::testing::Rng;
 
@@ -92,9 +91,10 @@ mod tests {
                 _ => 32_760 + (r.next() * 20.0) as u32,
             };
             let from = (r.next() * f64::from(u32::MAX)) as u32;
-            let got = TickClock::new(hz)
-                .unwrap()
-                .seconds(from, from.wrapping_add(k));
+            let clock = TickClock::new(hz);
+            assert!(clock.is_ok(), "{hz} Hz refused");
+            let Ok(clock) = clock else { continue };
+            let got = clock.seconds(from, from.wrapping_add(k));
             // The exact k/hz in units of 2⁻¹⁶, rounded half up, in u128.
             let want = ((u128::from(k) << 17) / u128::from(hz)).div_ceil(2);
             let want = i32::try_from(want).unwrap_or(i32::MAX);

@@ -348,8 +348,11 @@ impl Pieces {
     /// ```
     /// use servoease::fixed::{FixedEase, I16F16};
     /// let e = FixedEase::piecewise_sine(I16F16::from_num(0.25), I16F16::from_num(0.75))?;
-    /// let FixedEase::PiecewiseSine(p) = e else { unreachable!() };
-    /// assert_eq!(p.breaks(), (I16F16::from_num(0.25), I16F16::from_num(0.75)));
+    /// let breaks = match e {
+    ///     FixedEase::PiecewiseSine(p) => Some(p.breaks()),
+    ///     _ => None,
+    /// };
+    /// assert_eq!(breaks, Some((I16F16::from_num(0.25), I16F16::from_num(0.75))));
     /// # Ok::<(), servoease::Error>(())
     /// ```
     pub fn breaks(&self) -> (I16F16, I16F16) {

@@ -162,11 +162,11 @@ impl Endpoint {
     /// let (mut done, mut bytes) = (0u32, 0usize);
     /// // A second of ticks, caught up 10 ms at a time.
     /// for counted in (10..=1000).step_by(10) {
-    ///     ep.catch_up(&mut ex, &mut servos, &mut done, counted, &mut |blk: &[u8]| {
+    ///     let sent = ep.catch_up(&mut ex, &mut servos, &mut done, counted, &mut |blk: &[u8]| {
     ///         bytes += blk.len();
     ///         Ok::<(), core::convert::Infallible>(())
-    ///     })
-    ///     .unwrap();
+    ///     });
+    ///     assert_eq!(sent, Ok(()));
     /// }
     /// assert_eq!(bytes, 1200 + 100 * 2);
     /// # Ok::<(), servoease::Error>(())

@@ -836,7 +836,7 @@ impl<E: Engine, const Q: usize, const O: usize> Executor<E, Q, O> {
     /// let servo = || PwmServo::new(RecordingPwm(0), 500, 2500);
     /// let mut servos = [servo()?, servo()?];
     /// // Nothing configured yet: both outputs undriven, duty 0.
-    /// assert_eq!(ex.tick(&mut servos).unwrap(), [0, 0]);
+    /// assert_eq!(ex.tick(&mut servos), Ok([0, 0]));
     /// # Ok::<(), servoease::Error>(())
     /// ```
     ///
@@ -844,8 +844,9 @@ impl<E: Engine, const Q: usize, const O: usize> Executor<E, Q, O> {
     /// # use servoease::PwmServo;
     /// # use servoease::onboard::{Executor, F32Engine, RecordingPwm};
     /// let mut ex = Executor::<F32Engine, 8, 2>::new(1000);
-    /// let mut one = [PwmServo::new(RecordingPwm(0), 500, 2500).unwrap()];
-    /// ex.tick(&mut one); // two outputs, one servo: does not compile
+    /// let mut one = [PwmServo::new(RecordingPwm(0), 500, 2500)?];
+    /// let _ = ex.tick(&mut one); // two outputs, one servo: does not compile
+    /// # Ok::<(), servoease::Error>(())
     /// ```
     ///
     /// # Errors
@@ -1303,32 +1304,23 @@ impl<E: Engine, const Q: usize, const O: usize> Executor<E, Q, O> {
 // The RAM table in [`Executor`]'s docs, held to the truth wherever the
 // core is built for a Cortex-M (both firmwares, in the test command).
 #[cfg(all(target_arch = "arm", target_os = "none"))]
+const fn as_documented(size: usize, table: usize) {
+    assert!(
+        size == table,
+        "the RAM table in Executor's docs is out of date"
+    );
+}
+#[cfg(all(target_arch = "arm", target_os = "none"))]
 const _: () = {
+    use super::F32Engine;
     use core::mem::size_of;
-    let table = "the RAM table in Executor's docs is out of date";
-    assert!(
-        size_of::<Executor<super::F32Engine, 16, 2>>() == 2768,
-        "{}",
-        table
-    );
-    assert!(
-        size_of::<Executor<super::F32Engine, 16, 8>>() == 3408,
-        "{}",
-        table
-    );
+    as_documented(size_of::<Executor<F32Engine, 16, 2>>(), 2768);
+    as_documented(size_of::<Executor<F32Engine, 16, 8>>(), 3408);
 };
 #[cfg(all(target_arch = "arm", target_os = "none", feature = "fixed"))]
 const _: () = {
+    use super::FixedEngine;
     use core::mem::size_of;
-    let table = "the RAM table in Executor's docs is out of date";
-    assert!(
-        size_of::<Executor<super::FixedEngine, 16, 2>>() == 6696,
-        "{}",
-        table
-    );
-    assert!(
-        size_of::<Executor<super::FixedEngine, 16, 8>>() == 7376,
-        "{}",
-        table
-    );
+    as_documented(size_of::<Executor<FixedEngine, 16, 2>>(), 6696);
+    as_documented(size_of::<Executor<FixedEngine, 16, 8>>(), 7376);
 };

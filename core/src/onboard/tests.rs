@@ -585,8 +585,8 @@ fn a_send_that_fails_is_returned_counted_and_the_next_block_still_taken() {
     }
     assert_eq!(ep.send_errors(), 1);
     let mut seqs = StdVec::new();
-    BlockDecoder::new().feed(&sent, |r| seqs.push(r.unwrap().seq));
-    assert_eq!(seqs, [1, 2]);
+    BlockDecoder::new().feed(&sent, |r| seqs.push(r.map(|b| b.seq)));
+    assert_eq!(seqs, [Ok(1), Ok(2)]);
 }
 
 #[test]

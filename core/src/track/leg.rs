@@ -237,7 +237,7 @@ impl<F: Float> Form<F> {
     fn eval(&self, z: F) -> F {
         match self {
             Form::Poly(g) => g.eval(z),
-            Form::Root(p, q, y) => p.eval(z) + q.eval(z) * y.eval(z).max(F::ZERO).sqrt(),
+            Form::Root(p, q, y) => root_value((p, q, y), z),
         }
     }
 }
@@ -274,6 +274,12 @@ impl<F: Float> Leg<F> {
         self.shape(vp).0 - self.dist()
     }
 
+    /// What rounding leaves of the distance to go where the speed changes
+    /// cover `d` (at a root, either way): no cruise is within it.
+    fn hair(&self, d: F) -> F {
+        F::from_f64(64.0) * F::EPSILON * (self.p0.abs() + self.pf.abs() + d.abs() + F::ONE)
+    }
+
     /// The duration of the motion through `vp` with the cruise that makes
     /// up the distance (`None` if that cruise would be negative).
     fn tau(&self, vp: F) -> Option<F> {
@@ -287,9 +293,7 @@ impl<F: Float> Leg<F> {
         let rest = self.dist() - d;
         // At a root, rounding leaves a hair of distance either way: no
         // cruise then.
-        let hair =
-            F::from_f64(64.0) * F::EPSILON * (self.p0.abs() + self.pf.abs() + d.abs() + F::ONE);
-        let tc = if rest.abs() <= hair {
+        let tc = if rest.abs() <= self.hair(d) {
             F::ZERO
         } else if vp == F::ZERO {
             return None;
@@ -524,10 +528,7 @@ impl<F: Float> Leg<F> {
     /// cover `g` more than the distance in `t`: if its cruise is longer
     /// than rounding's hair.
     fn cruise(&self, vp: F, g: F, t: F) -> Option<Choice<F>> {
-        let d = g + self.dist();
-        let hair =
-            F::from_f64(64.0) * F::EPSILON * (self.p0.abs() + self.pf.abs() + d.abs() + F::ONE);
-        if vp == F::ZERO || g.abs() <= hair {
+        if vp == F::ZERO || g.abs() <= self.hair(g + self.dist()) {
             return None;
         }
         let tc = -g / vp;
@@ -652,16 +653,8 @@ impl<F: Float> Leg<F> {
             let p = Poly::from([p0, p1, F::ZERO, uu]);
             let q = Poly::from([u * (m0 + mf) + F::HALF * uu * n0 * n0, F::ZERO, -uu]);
             let y = Poly::from([k, F::ZERO, F::ONE]);
-            if !clear(&p, &q, &y, (F::ZERO, split)) {
-                let square = squared(&p, &q, &y);
-                let found = branch_roots(
-                    (&p, &q, &y),
-                    &square.roots_in(F::ZERO, split),
-                    (F::ZERO, split),
-                );
-                for x in found {
-                    push(x, (F::TWO * (k + x * x).sqrt() - x) * u);
-                }
+            for x in root_form_roots(&p, &q, &y, (F::ZERO, split)) {
+                push(x, (F::TWO * (k + x * x).sqrt() - x) * u);
             }
         }
         if split < n0 {
@@ -828,12 +821,7 @@ impl<F: Float> Leg<F> {
     pub(crate) fn spans_of(&self, cuts: &[Cut<F>], g_ends: [F; 2], out: &mut Vec<Span<F>, 16>) {
         out.clear();
         let vmax = self.b.vel;
-        let hair = |g: F| {
-            let d = self.dist();
-            F::from_f64(64.0)
-                * F::EPSILON
-                * (self.p0.abs() + self.pf.abs() + (g + d).abs() + F::ONE)
-        };
+        let hair = |g: F| self.hair(g + self.dist());
         let [g_hi, g_lo] = g_ends;
         for w in cuts.windows(2) {
             let &[l, r] = w else { continue };
@@ -1191,6 +1179,11 @@ fn root_form_roots<F: Float>(
     branch_roots((p, q, y), &square.roots_in(a, b), (a, b))
 }
 
+/// `P + Q·√Y` at `x`.
+fn root_value<F: Float>((p, q, y): (&Poly<F, 4>, &Poly<F, 3>, &Poly<F, 3>), x: F) -> F {
+    p.eval(x) + q.eval(x) * y.eval(x).max(F::ZERO).sqrt()
+}
+
 /// `P + Q·√Y`'s value and slope at `x`, one square root for both.
 fn root_form<'a, F: Float>(
     p: &'a Poly<F, 4>,
@@ -1234,7 +1227,7 @@ fn branch_roots<F: Float>(
     squared: &[F],
     (lo, hi): (F, F),
 ) -> Vec<F, 8> {
-    let h = |x: F| p.eval(x) + q.eval(x) * y.eval(x).max(F::ZERO).sqrt();
+    let h = |x: F| root_value((p, q, y), x);
     let both = root_form(p, q, y);
     let mids = squared.windows(2).filter_map(|w| match w {
         &[a, b] => Some(F::HALF * (a + b)),

@@ -544,12 +544,15 @@ impl<F: Float, const N: usize> Tracker<F, N> {
         for ((leg, br), l) in legs.iter_mut().zip(brakes.iter_mut()).zip(&self.limits) {
             if let Some(pieces) = leg.b.brake(leg.v0, leg.a0) {
                 let start = (leg.p0, leg.v0, leg.a0);
-                let (lo, hi) = Motion::extent_of(start, &pieces);
+                let (m, end) = Motion::of_pieces(&leg.b, start, &pieces);
+                let (lo, hi) = m.extent();
                 if lo >= l.min && hi <= l.max {
-                    let [first, second] = pieces;
-                    let (p, v, a, t) = leg.b.advance(start, &[first, second, (F::ZERO, F::ZERO)]);
-                    (leg.p0, leg.v0, leg.a0) = (p, v, a);
-                    *br = Some(Brake { start, pieces, t });
+                    (leg.p0, leg.v0, leg.a0) = end;
+                    *br = Some(Brake {
+                        start,
+                        pieces,
+                        t: m.arrive,
+                    });
                 }
             }
         }
@@ -609,9 +612,11 @@ impl<F: Float, const N: usize> Tracker<F, N> {
             self.synchronize(&legs, &found, &cands, &kept, &before, &mut picks);
         }
         self.build(&legs, &mut picks);
-        for (m, br) in self.motions.iter_mut().zip(&brakes) {
+        for ((m, br), l) in self.motions.iter_mut().zip(&brakes).zip(&self.limits) {
             if let Some(b) = br {
-                m.after(b.start, &b.pieces);
+                // Built again here, where it is taken (rarely): the
+                // brakes array of every replan stays small.
+                m.after(&Motion::of_pieces(&l.bounds, b.start, &b.pieces).0);
             }
         }
     }

@@ -47,39 +47,30 @@ impl<F: Float> Motion<F> {
         self.cursor = 0;
     }
 
-    /// The motion after `pieces` (a brake, `(duration, jerk)`) from
-    /// `state`: those first, and this one after them.
-    pub(crate) fn after(&mut self, state: (F, F, F), pieces: &[(F, F)]) {
-        let t: F = pieces.iter().fold(F::ZERO, |t, p| t + p.0);
+    /// `pieces` (a brake, `(duration, jerk)`) from `state` under `b`, and
+    /// the state they leave the axis in.
+    pub(crate) fn of_pieces(
+        b: &Bounds<F>,
+        state: (F, F, F),
+        pieces: &[(F, F)],
+    ) -> (Self, (F, F, F)) {
+        let mut m = Motion::rest(state.0);
+        let (end, t) = m.push(b, (state, F::ZERO), pieces);
+        (m.rest, m.arrive) = (end.0, t);
+        (m, end)
+    }
+
+    /// The motion after `first` (a brake): its phases first, then this
+    /// one's.
+    pub(crate) fn after(&mut self, first: &Motion<F>) {
         for p in self.phases.iter_mut() {
-            p.t0 += t;
+            p.t0 += first.arrive;
         }
-        self.arrive += t;
+        self.arrive += first.arrive;
         self.cursor = 0;
-        let b = Bounds {
-            vel: F::ONE,
-            acc: F::ONE,
-            jerk: Some(F::ONE),
-        };
-        let mut first = Motion::rest(F::ZERO);
-        first.push(&b, (state, F::ZERO), pieces);
         for (k, ph) in first.phases.iter().enumerate() {
             let _ = self.phases.insert(k, *ph);
         }
-    }
-
-    /// The lowest and highest position `pieces` (a brake) from `state` pass
-    /// through.
-    pub(crate) fn extent_of(state: (F, F, F), pieces: &[(F, F)]) -> (F, F) {
-        let b = Bounds {
-            vel: F::ONE,
-            acc: F::ONE,
-            jerk: Some(F::ONE),
-        };
-        let mut m = Motion::rest(state.0);
-        let (end, _) = m.push(&b, (state, F::ZERO), pieces);
-        m.rest = end.0;
-        m.extent()
     }
 
     /// When the axis comes to rest.

@@ -91,11 +91,14 @@ fn closed_form_roots_are_the_grids_and_roots_f32() {
 /// finds is found, with its duration, and every dip found leaves no
 /// distance to go.
 fn dips_agree<F: Float>(tol: f64) {
-    let (mut found, mut new_found) = (0, 0);
+    let (mut found, mut new_found, mut legs_seen) = (0, 0, 0);
     for leg in legs::<F>(200_000, true) {
+        // Every leg here has a jerk limit (counted below).
+        let Some(j) = leg.b.jerk else { continue };
+        legs_seen += 1;
         let new = leg.dips();
         let old = leg.sampled_dips();
-        let t_max = (leg.a0.abs() / leg.b.jerk.unwrap()).to_f64();
+        let t_max = (leg.a0.abs() / j).to_f64();
         for o in &old {
             assert!(
                 new.iter()
@@ -118,6 +121,7 @@ fn dips_agree<F: Float>(tol: f64) {
             new_found += 1;
         }
     }
+    assert_eq!(legs_seen, 200_000, "legs with a jerk limit");
     assert!(found > 500, "{found} dips");
     assert!(new_found >= found, "{new_found} of {found}");
 }
@@ -197,7 +201,7 @@ fn polynomial_roots_are_the_roots_it_was_made_of() {
 #[test]
 fn surely_inside_is_sure() {
     let mut r = Rng(0x1A2B);
-    let (mut sure, mut checked) = (0, 0);
+    let (mut sure, mut checked, mut bounded) = (0, 0, 0);
     for (n, leg) in legs::<f64>(20_000, true)
         .chain(legs::<f64>(20_000, false))
         .enumerate()
@@ -206,7 +210,11 @@ fn surely_inside_is_sure() {
         let lo = leg.p0.min(leg.pf) - reach * r.next();
         let hi = leg.p0.max(leg.pf) + reach * r.next();
         let b = &leg.b;
-        let l = super::AxisLimits::new(lo, hi, b.vel, b.acc, b.jerk).unwrap();
+        // Valid limits, every one (counted below).
+        let Ok(l) = super::AxisLimits::new(lo, hi, b.vel, b.acc, b.jerk) else {
+            continue;
+        };
+        bounded += 1;
         for c in leg.fastest() {
             let (min, max) = super::Motion::of(&leg, &c).extent();
             if super::surely_inside(&leg, &c, &l) {
@@ -219,6 +227,7 @@ fn surely_inside_is_sure() {
             checked += 1;
         }
     }
+    assert_eq!(bounded, 40_000, "legs whose limits were accepted");
     assert!(sure > checked / 10 && sure < checked, "{sure} of {checked}");
 }
 
