@@ -112,6 +112,77 @@ fn under_qemu_every_tick_s_duty_equals_the_host_s_on_both_boards() {
     }
 }
 
+/// The example motion files without a path or an orientation, each as
+/// the link carries it: its controller made `protocol = "link"` (the
+/// axes' channels are MCU outputs already), and the 60 s pacing example
+/// at a tenth of its moves' durations (the same shapes, sine and cubic).
+fn examples_on_the_link(dir: &Path) -> Vec<std::path::PathBuf> {
+    let examples = concat!(env!("CARGO_MANIFEST_DIR"), "/../examples/motions");
+    let mut out = Vec::new();
+    for name in [
+        "onboard.toml",
+        "link-s-curves.toml",
+        "lx16a-leg.toml",
+        "s-curves.toml",
+        "pacing-500hz.toml",
+    ] {
+        let text = std::fs::read_to_string(Path::new(examples).join(name)).unwrap();
+        assert!(
+            !text.contains("path = ") && !text.contains("orientation = "),
+            "{name} has a path or an orientation"
+        );
+        let text: String = text
+            .lines()
+            .map(|l| {
+                if l.starts_with("protocol = ") {
+                    "protocol = \"link\"".to_string()
+                } else if name == "pacing-500hz.toml" && l == "duration = 30.0" {
+                    "duration = 3.0".to_string()
+                } else {
+                    l.to_string()
+                }
+            })
+            .collect::<Vec<_>>()
+            .join("\n");
+        out.push(motion(dir, name, &text));
+    }
+    out
+}
+
+#[test]
+fn every_example_without_a_path_streams_in_its_own_shapes_and_every_tick_matches() {
+    // Eases, time-optimal trapezoids and S-curves, time- and
+    // phase-synchronized, keyed and velocity-keyed eases: each move one
+    // segment (keyed ones a cubic piece between keys), each output its own
+    // shape, on the simulated MCU and both boards (f32 and fixed point):
+    // no `paths:` line, every tick of the motion reported and equal.
+    let _one = one_qemu();
+    let dir = scratch("onboard-examples");
+    for file in examples_on_the_link(&dir) {
+        let (t, _) = planned(&file);
+        let duration = *t.last().unwrap();
+        for (machine, hz) in mcus() {
+            let mut args = vec!["stream", file.to_str().unwrap(), "--quiet"];
+            args.extend_from_slice(machine);
+            let out = run(&args);
+            let err = String::from_utf8_lossy(&out.stderr);
+            let what = format!("{} {machine:?}", file.display());
+            assert!(out.status.success(), "{what}: {err}");
+            assert!(
+                !err.contains("paths: ") && !err.contains("linear"),
+                "{what}: {err}"
+            );
+            let (matched, reported) = telemetry(&err);
+            assert_eq!(matched, reported, "{what}: {err}");
+            let planned = (duration * hz).round() as u32;
+            assert!(
+                reported >= planned,
+                "{what}: {reported} of {planned} ticks: {err}"
+            );
+        }
+    }
+}
+
 /// What a [`ByteProxy`] does to the bytes, each way, seeded.
 #[derive(Debug, Clone, Copy)]
 struct Faults {
@@ -683,44 +754,58 @@ fn feed_hold_on_the_link_slows_the_mcu_to_rest_and_every_tick_still_matches() {
     }
 }
 
-/// Two axes of [`S_CURVE_LIMITS`], three S-curves: the first and last
-/// phase-synchronized (the axes in proportion: the MCU slows them by their
-/// own speeds), the second time-synchronized with the axes' shapes apart
-/// (out of proportion: by the pace, which waits while the plan brakes or
-/// speeds up at its limit). The link carries them as 50 ms linear pieces.
-fn s_curves(dir: &Path) -> std::path::PathBuf {
+/// Two axes of [`CURVE_LIMITS`], three paths at about their shortest
+/// durations: the first and last straight (the axes in proportion: the MCU
+/// slows them by their own speeds), the second a Catmull-Rom curve (out of
+/// proportion: by the pace, which waits while the plan brakes or speeds
+/// up). The link carries them as 50 ms Hermite pieces, which end moving:
+/// a queue of them runs dry in a stall. (Every other move goes whole, and
+/// ends at rest.)
+fn curves(dir: &Path) -> std::path::PathBuf {
     let axis = |name: &str, ch: u8| {
         format!(
             "[[axis]]\nname = \"{name}\"\nchannel = {ch}\nmin = -90.0\nmax = 90.0\nout_min = 1000\nout_max = 2000\nmax_velocity = 90.0\nmax_acceleration = 360.0\nmax_jerk = 3600.0\n"
         )
     };
+    let path = |kind: &str, points: &str, duration: f64| {
+        format!(
+            "[[move]]\npath = \"{kind}\"\naxes = [\"a\", \"b\"]\npoints = {points}\nduration = {duration}\nease = \"sine\"\n"
+        )
+    };
     motion(
         dir,
-        "s-curves.toml",
+        "curves.toml",
         &format!(
-            "rate_hz = 100\n[controller]\nprotocol = \"link\"\n{}{}[[move]]\nto = {{ a = 80.0, b = 40.0 }}\nsync = \"phase\"\n[[move]]\nto = {{ a = -80.0, b = 20.0 }}\nsync = \"time\"\n[[move]]\nto = {{ a = 0.0, b = 0.0 }}\nsync = \"phase\"\n",
+            "rate_hz = 100\n[controller]\nprotocol = \"link\"\n{}{}{}{}{}",
             axis("a", 0),
-            axis("b", 1)
+            axis("b", 1),
+            path("linear", "[[0.0, 0.0], [80.0, 40.0]]", 1.4),
+            path(
+                "catmull-rom",
+                "[[80.0, 40.0], [10.0, 70.0], [-80.0, 20.0]]",
+                3.2
+            ),
+            path("linear", "[[-80.0, 20.0], [0.0, 0.0]]", 1.4),
         ),
     )
 }
 
-/// [`s_curves`]' axes' limits (max_velocity, max_acceleration).
-const S_CURVE_LIMITS: [(f64, f64); 2] = [(90.0, 360.0); 2];
+/// [`curves`]' axes' limits (max_velocity, max_acceleration).
+const CURVE_LIMITS: [(f64, f64); 2] = [(90.0, 360.0); 2];
 
-/// A `--trace` of [`s_curves`] at `hz` within its limits, the acceleration
+/// A `--trace` of [`curves`] at `hz` within its limits, the acceleration
 /// over two pieces (a move's pieces are equal but for whole ticks, up to
 /// 50 ms: a window of one straddles two corners and reads up to 2 % over
 /// the plan's own acceleration, 367°/s² on the M0, measured).
-fn assert_s_curves_within_limits(text: &str, hz: f64, what: &str) {
-    assert_trace_within(text, hz, &S_CURVE_LIMITS, Some(0.1), what);
+fn assert_curves_within_limits(text: &str, hz: f64, what: &str) {
+    assert_trace_within(text, hz, &CURVE_LIMITS, Some(0.1), what);
 }
 
 #[test]
 fn byte_faults_and_a_stall_past_the_lookahead_run_dry_within_the_limits() {
     // 1 % of the bytes flipped, dropped and doubled each way, and 800 ms
     // of silence towards the MCU (its deadline set past it): the queue of
-    // linear pieces runs dry, the MCU slows to rest within the limits,
+    // path pieces runs dry, the MCU slows to rest within the limits,
     // waits, and speeds up again as the segments come back through the
     // faults. Exit 0, every tick equal to the host's run, the trace
     // within the limits through it, on the simulated MCU and both boards.
@@ -732,7 +817,7 @@ fn byte_faults_and_a_stall_past_the_lookahead_run_dry_within_the_limits() {
     if !no_qemu() {
         boards.extend([Board::Qemu(Machine::M4f), Board::Qemu(Machine::M0)]);
     }
-    let file = s_curves(&scratch("onboard-faults-dry"));
+    let file = curves(&scratch("onboard-faults-dry"));
     for machine in boards {
         let f = Faults {
             flip: 0.01,
@@ -750,7 +835,7 @@ fn byte_faults_and_a_stall_past_the_lookahead_run_dry_within_the_limits() {
         assert_eq!(matched, reported, "{machine:?}: {err}");
         assert!(err.contains(", proved: "), "{machine:?}: {err}");
         let trace = std::fs::read_to_string(faults_trace(f.seed)).unwrap();
-        assert_s_curves_within_limits(&trace, machine.hz(), &format!("{machine:?}"));
+        assert_curves_within_limits(&trace, machine.hz(), &format!("{machine:?}"));
     }
 }
 
@@ -767,10 +852,10 @@ fn a_host_stalled_past_its_lookahead_sends_late_segments_and_every_tick_still_ma
     // hundreds of copies and a stale one taken for a new block).
     let _one = one_qemu();
     let targets = mcus();
-    // S-curves go up as 50 ms linear pieces: whatever the moment of the
+    // Paths go up as 50 ms Hermite pieces: whatever the moment of the
     // stall, some start during it.
     let dir = scratch("onboard-stalled-host");
-    let file = s_curves(&dir);
+    let file = curves(&dir);
     let duration = *planned(&file).0.last().unwrap();
     for (target, hz) in targets {
         let log = dir.join("link.csv");
@@ -805,7 +890,7 @@ fn a_host_stalled_past_its_lookahead_sends_late_segments_and_every_tick_still_ma
         let out = child.wait_with_output().unwrap();
         let err = String::from_utf8_lossy(&out.stderr);
         assert!(out.status.success(), "{target:?}: {err}");
-        // The queue ran dry on linear pieces (even a QEMU slowed to 0.6 of
+        // The queue ran dry on path pieces (even a QEMU slowed to 0.6 of
         // real time runs 1.5 s of its 1 s lookahead in the stop): an
         // underrun, the motion slowed to rest and resumed when the
         // segments came.
@@ -821,7 +906,7 @@ fn a_host_stalled_past_its_lookahead_sends_late_segments_and_every_tick_still_ma
         // and speeding up again included.
         assert!(err.contains(", proved: "), "{target:?}: {err}");
         let text = std::fs::read_to_string(&trace).unwrap();
-        assert_s_curves_within_limits(&text, hz, &format!("{target:?}"));
+        assert_curves_within_limits(&text, hz, &format!("{target:?}"));
     }
 }
 

@@ -78,6 +78,20 @@ impl<F: Float, const N: usize> VelocityCurve<F, N> {
     pub fn area(&self) -> F {
         F::ONE / self.inv_area
     }
+
+    /// The keys as `(t, v)`, as given (unscaled): between two the
+    /// velocity is linear and the position a quadratic.
+    ///
+    /// ```
+    /// use servoease::VelocityCurve;
+    /// let ease = VelocityCurve::<f64, 4>::new(&[[0.0, 0.0], [0.5, 1.0], [1.0, 0.0]])?;
+    /// let times: Vec<f64> = ease.keys().map(|(t, _)| t).collect();
+    /// assert_eq!(times, [0.0, 0.5, 1.0]);
+    /// # Ok::<(), servoease::Error>(())
+    /// ```
+    pub fn keys(&self) -> impl Iterator<Item = (F, F)> + '_ {
+        self.keys.iter().map(|&[t, v, _]| (t, v))
+    }
 }
 
 impl<F: Float, const N: usize> Ease<F> for VelocityCurve<F, N> {

@@ -47,6 +47,33 @@ pub enum FixedEase {
     /// (velocity `V·(1 − cos(πu/t1))/2`), then a constant velocity `V`,
     /// and from `t2` the mirror image; `V = 2/(1 + t2 − t1)`.
     SineAccel(Pieces),
+    /// [`crate::SCurveEase`]: a jerk-limited move's seven phases
+    /// ([`FixedEase::s_curve`]).
+    SCurve(Jerks),
+}
+
+/// The constants of a fixed-point S-curve ([`FixedEase::s_curve`]):
+/// each phase's position and velocity where it starts, worked out once so
+/// that evaluation multiplies by the phase's own fraction of a ramp.
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct Jerks {
+    /// The jerk ramp and the acceleration hold, Q16 fractions of the move.
+    ramp: i32,
+    hold: i32,
+    /// `x = t/ramp` in Q30 from `t` in Q16.
+    per_ramp: Scale,
+    /// Cruise velocity and peak acceleration, Q16.
+    vel: i32,
+    acc: i32,
+    /// Velocity (Q16) and position (Q30) at the end of the first ramp and
+    /// of the hold; the first ramp's position, and the position where the
+    /// cruise starts (Q30).
+    v1: i32,
+    v2: i32,
+    p1: i32,
+    p2: i32,
+    p3: i32,
 }
 
 /// The constants of a three-piece ease (ease-in up to `k1`, a constant
@@ -199,6 +226,59 @@ impl FixedEase {
         Ok(FixedEase::SineAccel(p))
     }
 
+    /// [`crate::SCurveEase::new`] in fixed point: jerk ramps of `ramp`
+    /// and acceleration holds of `hold`, as fractions of the move.
+    ///
+    /// ```
+    /// use servoease::fixed::{FixedEase, I16F16};
+    /// use servoease::{Ease, SCurveEase};
+    /// let (r, h) = (I16F16::from_num(0.125), I16F16::from_num(0.125));
+    /// let fx = FixedEase::s_curve(r, h)?;
+    /// let fl = SCurveEase::new(0.125f64, 0.125)?;
+    /// let u = 0.3;
+    /// let got = fx.eval(I16F16::from_num(u)).pos.to_num::<f64>();
+    /// assert!((got - fl.eval(u).pos).abs() < 2e-5);
+    /// assert_eq!(fx.split(), Some((r, h)));
+    /// # Ok::<(), servoease::Error>(())
+    /// ```
+    ///
+    /// # Errors
+    /// [`Error::OutOfRange`] unless `ramp > 0`, `hold ≥ 0` and
+    /// `4·ramp + 2·hold ≤ 1`, or if the peak acceleration reaches 32768.
+    pub fn s_curve(ramp: I16F16, hold: I16F16) -> Result<Self, Error> {
+        let (r, h) = (ramp.to_bits(), hold.to_bits());
+        if r <= 0 || h < 0 || i64::from(r) * 4 + i64::from(h) * 2 > i64::from(ONE16) {
+            return Err(Error::OutOfRange);
+        }
+        // v = 1/(1 − 2r − h), a = v/(r + h) (the cruise's half covers ½).
+        let den = i64::from(ONE16 - 2 * r - h);
+        let vel = (1i64 << 32) / den;
+        let acc = (vel << 16) / i64::from(r + h);
+        if acc >= 1 << 31 {
+            return Err(Error::OutOfRange);
+        }
+        let (vel, acc) = (vel as i32, acc as i32);
+        let ar = i64::from(acc) * i64::from(r);
+        let mut j = Jerks {
+            ramp: r,
+            hold: h,
+            per_ramp: Scale::ratio(1 << 30, i64::from(r))?,
+            vel,
+            acc,
+            // a·r/2; a·r²/6 (Q24·Q16 = Q40, to Q30).
+            v1: (ar >> 17) as i32,
+            p1: ((((ar >> 8) * i64::from(r)) / 6) >> 10) as i32,
+            ..Jerks::default()
+        };
+        // Where each phase ends is where the next starts: the phases'
+        // own formulas at their ends, so that no step is left between.
+        let (p2, v2, _) = j.hold_phase(h);
+        (j.p2, j.v2) = (p2, v2);
+        let (p3, _, _) = j.ramp_down(r);
+        j.p3 = p3;
+        Ok(FixedEase::SCurve(j))
+    }
+
     /// The shape of a rest-to-rest time-optimal move, its switching
     /// fractions `t1` (end of the speed-up) and `t2` (start of the
     /// slow-down) rounded to `I16F16`: [`FixedEase::ConstAccel`] or
@@ -254,6 +334,7 @@ impl FixedEase {
             FixedEase::PiecewiseSine(p) | FixedEase::ConstAccel(p) | FixedEase::SineAccel(p) => {
                 Some((I16F16::from_bits(p.k1), I16F16::from_bits(p.k2)))
             }
+            FixedEase::SCurve(j) => Some((I16F16::from_bits(j.ramp), I16F16::from_bits(j.hold))),
         }
     }
 
@@ -268,6 +349,7 @@ impl FixedEase {
             FixedEase::PiecewiseSine(p) | FixedEase::ConstAccel(p) | FixedEase::SineAccel(p) => {
                 (p.peak_v, p.peak_a)
             }
+            FixedEase::SCurve(j) => (i64::from(j.vel), i64::from(j.acc)),
         }
     }
 
@@ -293,6 +375,7 @@ impl FixedEase {
             FixedEase::PiecewiseSine(p) => p.sines(u),
             FixedEase::ConstAccel(p) => p.parabolas(u),
             FixedEase::SineAccel(p) => p.half_sines(u),
+            FixedEase::SCurve(j) => j.eval_raw(u),
         };
         let s = if u == 0 {
             0
@@ -463,6 +546,72 @@ impl Pieces {
     }
 }
 
+impl Jerks {
+    /// Both halves: the second is the first's mirror image.
+    #[inline]
+    fn eval_raw(&self, u: i32) -> (i32, i32, i32) {
+        if u <= ONE16 / 2 {
+            self.half(u)
+        } else {
+            let (s, v, a) = self.half(ONE16 - u);
+            (ONE30 - s, v, -a)
+        }
+    }
+
+    /// `(s` Q30, `v` Q16, `a` Q16`)` at `t ≤ ½` (Q16).
+    fn half(&self, t: i32) -> (i32, i32, i32) {
+        let (r, h) = (self.ramp, self.hold);
+        if t < r {
+            // s = p1·x³, v = v1·x², a = a·x with x = t/r.
+            let x = self.per_ramp.apply(t).min(ONE30);
+            let x2 = mul_shr(x, x, 30);
+            let x3 = mul_shr(x2, x, 30);
+            return (
+                mul_shr(self.p1, x3, 30),
+                mul_shr(self.v1, x2, 30),
+                mul_shr(self.acc, x, 30),
+            );
+        }
+        let d = t - r;
+        if d < h {
+            return self.hold_phase(d);
+        }
+        let d = d - h;
+        if d < r {
+            return self.ramp_down(d);
+        }
+        let c = i64::from(d - r);
+        (
+            self.p3 + ((i64::from(self.vel) * c) >> 2) as i32,
+            self.vel,
+            0,
+        )
+    }
+
+    /// `d` (Q16) into the hold: `s = p1 + v1·d + a·d²/2`.
+    fn hold_phase(&self, d: i32) -> (i32, i32, i32) {
+        let d = i64::from(d);
+        let ad = (i64::from(self.acc) * d) >> 16;
+        let s = i64::from(self.p1) + ((i64::from(self.v1) * d) >> 2) + ((ad * d) >> 3);
+        (s as i32, self.v1 + ad as i32, self.acc)
+    }
+
+    /// `d` (Q16) into the ramp down of the acceleration:
+    /// `s = p2 + v2·d + p1·(3x² − x³)`, `v = v2 + v1·(2x − x²)`,
+    /// `a = a·(1 − x)`, `x = d/r`.
+    fn ramp_down(&self, d: i32) -> (i32, i32, i32) {
+        let x = i64::from(self.per_ramp.apply(d).min(ONE30));
+        let x2 = (x * x) >> 30;
+        let x3 = (x2 * x) >> 30;
+        let s = i64::from(self.p2)
+            + ((i64::from(self.v2) * i64::from(d)) >> 2)
+            + ((i64::from(self.p1) * (3 * x2 - x3)) >> 30);
+        let v = i64::from(self.v2) + ((i64::from(self.v1) * (2 * x - x2)) >> 30);
+        let a = i64::from(self.acc) - ((i64::from(self.acc) * x) >> 30);
+        (s as i32, v as i32, a as i32)
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -606,6 +755,54 @@ mod tests {
         }
         std::println!(
             "worst: position {worst_p:e}, velocity {worst_v:e}, acceleration {worst_a:e} of the peak beyond the switch slack"
+        );
+    }
+
+    /// S-curves against the f64 [`crate::SCurveEase`] at the same
+    /// (rounded) ramp and hold: short ramps, no hold, no cruise.
+    #[test]
+    fn s_curves_are_within_their_stated_bounds_of_f64() {
+        let mut n = 0;
+        for (r, h) in [
+            (0.125, 0.125),
+            (0.25, 0.0),
+            (0.05, 0.3),
+            (0.01, 0.05),
+            (0.2, 0.1),
+            (0.003, 0.0),
+            (0.1, 0.0),
+        ] {
+            let fx = FixedEase::s_curve(q(r), q(h));
+            let fl = crate::SCurveEase::new(q(r).to_num::<f64>(), q(h).to_num());
+            let (Ok(fx), Ok(fl)) = (fx, fl) else {
+                panic!("{r} {h}: refused");
+            };
+            let (ep, ev, ea) = errors(&fx, &fl, &[]);
+            assert!(ep <= 2e-5, "{r} {h}: position {ep}");
+            assert!(ev <= 5e-4, "{r} {h}: velocity {ev} of the peak");
+            assert!(ea <= 2e-3, "{r} {h}: acceleration {ea} of the peak");
+            assert_eq!(fx.eval(I16F16::ONE).pos, I16F16::ONE);
+            assert_eq!(fx.eval(I16F16::ZERO).pos, I16F16::ZERO);
+            let [pv, pa, _] = fl.peaks();
+            let (qv, qa) = FixedEase::peaks(&fx);
+            assert!(
+                (qv as f64 / 65536.0 - pv).abs() <= 1e-4 * pv,
+                "{r} {h}: peak v"
+            );
+            assert!(
+                (qa as f64 / 65536.0 - pa).abs() <= 1e-3 * pa,
+                "{r} {h}: peak a"
+            );
+            n += 1;
+        }
+        assert_eq!(n, 7);
+        assert_eq!(FixedEase::s_curve(q(0.3), q(0.0)), Err(Error::OutOfRange));
+        assert_eq!(FixedEase::s_curve(q(0.0), q(0.2)), Err(Error::OutOfRange));
+        assert_eq!(FixedEase::s_curve(q(0.1), q(-0.1)), Err(Error::OutOfRange));
+        // A ramp of 2⁻¹⁶: acceleration ~3·10⁴·…, beyond I16F16.
+        assert_eq!(
+            FixedEase::s_curve(I16F16::from_bits(1), q(0.0)),
+            Err(Error::OutOfRange)
         );
     }
 

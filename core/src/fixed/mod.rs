@@ -94,7 +94,7 @@ mod timeline;
 mod trig;
 
 pub use clock::TickClock;
-pub use ease::{FixedEase, Pieces};
+pub use ease::{FixedEase, Jerks, Pieces};
 pub use fixed::types::I16F16;
 pub use keyed::{FixedAnyEase, FixedKeyed};
 pub use motion::{FixedCalibration, FixedMove};

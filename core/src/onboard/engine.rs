@@ -4,18 +4,26 @@
 //! ([`FixedEngine`]).
 
 use crate::ease::{ConstAccel, Cubic, Ease, Linear, PiecewiseSine, Sine, SineAccel};
-use crate::profile::{Move, Profile};
-use crate::proto::link::{FaultCode, MAX_OUTPUTS, Numeric, OutputConfig, Segment, Shape};
+use crate::profile::{Move, Profile, SCurveEase};
+use crate::proto::link::{FaultCode, Numeric, OutputConfig, Shape, Target};
 use crate::servo::Calibration;
 use crate::{Float, Sample};
 
-/// A numeric path of the executor: how a segment and a calibration are
-/// built from the link's words and evaluated.
+/// A numeric path of the executor: how a segment's outputs and a
+/// calibration are built from the link's words and evaluated.
+///
+/// A segment is queued as its words; the outputs of the segment under way
+/// are built once ([`Engine::plan`]), so that a queue of many segments
+/// costs their words, not their evaluators.
 pub trait Engine {
     /// What the position words mean.
     const NUMERIC: Numeric;
-    /// One segment, ready to evaluate.
+    /// One output's motion over a segment, ready to evaluate.
     type Plan: Clone + core::fmt::Debug;
+    /// A segment's clock: its ticks in the engine's time.
+    type Clock: Copy + core::fmt::Debug;
+    /// A time within a segment.
+    type Time: Copy;
     /// One output's calibration.
     type Cal: Clone + core::fmt::Debug;
 
@@ -25,22 +33,26 @@ pub trait Engine {
     /// [`FaultCode::BadSegment`] if the MCU's type cannot hold it.
     fn calibration(c: &OutputConfig) -> Result<Self::Cal, FaultCode>;
 
-    /// The plan of `seg`'s targets (at most [`MAX_OUTPUTS`]) at `tick_hz`.
+    /// The clock of a segment of `duration` ticks at `tick_hz`.
     ///
     /// # Errors
-    /// [`FaultCode::BadSegment`] for a shape, range or duration the type
+    /// [`FaultCode::BadSegment`] for a duration the type cannot time.
+    fn clock(duration: u32, tick_hz: u32) -> Result<Self::Clock, FaultCode>;
+
+    /// Output `t`'s motion over a segment of clock `c`.
+    ///
+    /// # Errors
+    /// [`FaultCode::BadSegment`] for a shape, range or speed the type
     /// cannot execute.
-    fn plan(seg: &Segment, tick_hz: u32) -> Result<Self::Plan, FaultCode>;
+    fn plan(t: &Target, c: &Self::Clock) -> Result<Self::Plan, FaultCode>;
 
-    /// The position word of each of the plan's targets `elapsed` ticks in
-    /// (clamped to the segment).
-    fn positions(p: &Self::Plan, elapsed: u32) -> [u32; MAX_OUTPUTS] {
-        Self::positions_at(p, elapsed, 0)
-    }
+    /// The time `elapsed + frac/65536` ticks into the segment (clamped to
+    /// it), for a motion clock that runs below full pace
+    /// ([`Message::Pace`](crate::proto::link::Message::Pace)).
+    fn time(c: &Self::Clock, elapsed: u32, frac: u16) -> Self::Time;
 
-    /// The same `elapsed + frac/65536` ticks in (clamped to the segment),
-    /// for a motion clock that runs below full pace ([`Message::Pace`](crate::proto::link::Message::Pace)).
-    fn positions_at(p: &Self::Plan, elapsed: u32, frac: u16) -> [u32; MAX_OUTPUTS];
+    /// The position word of plan `p` at `t`.
+    fn position(p: &Self::Plan, t: Self::Time) -> u32;
 
     /// The pulse for a position word, µs.
     fn pulse(cal: &Self::Cal, pos: u32) -> u32;
@@ -70,6 +82,8 @@ pub enum LinkEase<F> {
     ConstAccel(ConstAccel<F>),
     /// [`SineAccel`].
     SineAccel(SineAccel<F>),
+    /// [`SCurveEase`].
+    SCurve(SCurveEase<F>),
 }
 
 impl<F: Float> Ease<F> for LinkEase<F> {
@@ -81,26 +95,20 @@ impl<F: Float> Ease<F> for LinkEase<F> {
             LinkEase::PiecewiseSine(e) => e.eval(t),
             LinkEase::ConstAccel(e) => e.eval(t),
             LinkEase::SineAccel(e) => e.eval(t),
+            LinkEase::SCurve(e) => e.eval(t),
         }
     }
 }
 
-/// Each slot's start and end in the engine's type (`word` reads a link
-/// word), the unused slots at `zero`; a dwell starts where it ends.
-fn endpoints<T: Copy>(
-    seg: &Segment,
-    zero: T,
-    word: impl Fn(u32) -> T,
-) -> ([T; MAX_OUTPUTS], [T; MAX_OUTPUTS]) {
-    let (mut from, mut to) = ([zero; MAX_OUTPUTS], [zero; MAX_OUTPUTS]);
-    for ((a, b), t) in from.iter_mut().zip(to.iter_mut()).zip(&seg.targets) {
-        *b = word(t.to);
-        *a = if seg.shape == Shape::Dwell {
-            *b
-        } else {
-            word(t.from)
-        };
-    }
+/// A target's ends in the engine's type (`word` reads a link word); a
+/// dwell starts where it ends.
+fn ends<T: Copy>(t: &Target, word: impl Fn(u32) -> T) -> (T, T) {
+    let to = word(t.to);
+    let from = if t.shape == Shape::Dwell {
+        to
+    } else {
+        word(t.from)
+    };
     (from, to)
 }
 
@@ -110,18 +118,47 @@ fn endpoints<T: Copy>(
 #[derive(Debug, Clone, Copy)]
 pub struct F32Engine;
 
-/// An `f32` segment.
+/// An `f32` segment's clock.
 #[cfg_attr(feature = "defmt", derive(defmt::Format))]
-#[derive(Debug, Clone)]
-pub struct F32Plan {
-    mv: Move<f32, LinkEase<f32>, MAX_OUTPUTS>,
+#[derive(Debug, Clone, Copy)]
+pub struct F32Clock {
     hz: f32,
     duration: u32,
+}
+
+/// One output's `f32` motion over a segment.
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
+#[derive(Debug, Clone)]
+pub enum F32Plan {
+    /// Along a closed-form ease.
+    Eased(Move<f32, LinkEase<f32>, 1>),
+    /// A cubic Hermite piece, `p(u) = a + b·u + c·u² + d·u³` over
+    /// `u = t/T`.
+    Hermite {
+        /// The coefficients `a`, `b`, `c`, `d`.
+        coeffs: [f32; 4],
+        /// `1/T`, per second.
+        per_s: f32,
+    },
+}
+
+/// The coefficients of the cubic from `p0` at `m0` to `p1` at `m1`
+/// (velocities times the duration), over `u` in `[0, 1]`.
+fn hermite<T>(p0: T, p1: T, m0: T, m1: T) -> [T; 4]
+where
+    T: Copy + core::ops::Add<Output = T> + core::ops::Sub<Output = T> + core::ops::Mul<Output = T>,
+    T: From<i8>,
+{
+    let d = p1 - p0;
+    let (two, three) = (T::from(2), T::from(3));
+    [p0, m0, three * d - two * m0 - m1, m0 + m1 - two * d]
 }
 
 impl Engine for F32Engine {
     const NUMERIC: Numeric = Numeric::F32;
     type Plan = F32Plan;
+    type Clock = F32Clock;
+    type Time = f32;
     type Cal = Calibration<f32>;
 
     fn calibration(c: &OutputConfig) -> Result<Calibration<f32>, FaultCode> {
@@ -135,10 +172,21 @@ impl Engine for F32Engine {
         .map_err(|_| FaultCode::BadSegment)
     }
 
-    fn plan(seg: &Segment, tick_hz: u32) -> Result<F32Plan, FaultCode> {
+    fn clock(duration: u32, tick_hz: u32) -> Result<F32Clock, FaultCode> {
+        if duration == 0 || tick_hz == 0 {
+            return Err(FaultCode::BadSegment);
+        }
+        Ok(F32Clock {
+            hz: tick_hz as f32,
+            duration,
+        })
+    }
+
+    fn plan(t: &Target, c: &F32Clock) -> Result<F32Plan, FaultCode> {
         let bad = |_| FaultCode::BadSegment;
         let f = f32::from_bits;
-        let ease = match seg.shape {
+        let seconds = c.duration as f32 / c.hz;
+        let ease = match t.shape {
             Shape::Dwell | Shape::Linear => LinkEase::Linear,
             Shape::Sine => LinkEase::Sine,
             Shape::Cubic => LinkEase::Cubic,
@@ -151,25 +199,47 @@ impl Engine for F32Engine {
             Shape::SineAccel { t1, t2 } => {
                 LinkEase::SineAccel(SineAccel::new(f(t1), f(t2)).map_err(bad)?)
             }
+            Shape::SCurve { ramp, hold } => {
+                LinkEase::SCurve(SCurveEase::new(f(ramp), f(hold)).map_err(bad)?)
+            }
+            Shape::Hermite { start, end } => {
+                let (p0, p1, m0, m1) = (f(t.from), f(t.to), f(start), f(end));
+                let coeffs = hermite(p0, p1, m0, m1);
+                if !coeffs.iter().all(|x| x.is_finite()) {
+                    return Err(FaultCode::BadSegment);
+                }
+                return Ok(F32Plan::Hermite {
+                    coeffs,
+                    per_s: 1.0 / seconds,
+                });
+            }
         };
-        let (from, to) = endpoints(seg, 0.0, f);
-        let hz = tick_hz as f32;
-        let mv = Move::new(from, to, seg.duration as f32 / hz, ease).map_err(bad)?;
-        Ok(F32Plan {
-            mv,
-            hz,
-            duration: seg.duration,
-        })
+        let (from, to) = ends(t, f);
+        let mv = Move::new([from], [to], seconds, ease).map_err(bad)?;
+        Ok(F32Plan::Eased(mv))
     }
 
-    fn positions_at(p: &F32Plan, elapsed: u32, frac: u16) -> [u32; MAX_OUTPUTS] {
-        let ticks = if elapsed >= p.duration {
-            p.duration as f32
+    fn time(c: &F32Clock, elapsed: u32, frac: u16) -> f32 {
+        let ticks = if elapsed >= c.duration {
+            c.duration as f32
         } else {
             // (A zero fraction adds exactly nothing.)
             elapsed as f32 + f32::from(frac) / 65536.0
         };
-        p.mv.eval(ticks / p.hz).map(|s| s.pos.to_bits())
+        ticks / c.hz
+    }
+
+    fn position(p: &F32Plan, t: f32) -> u32 {
+        match p {
+            F32Plan::Eased(mv) => mv.eval(t)[0].pos.to_bits(),
+            F32Plan::Hermite {
+                coeffs: [a, b, c, d],
+                per_s,
+            } => {
+                let u = (t * per_s).clamp(0.0, 1.0);
+                (a + u * (b + u * (c + u * d))).to_bits()
+            }
+        }
     }
 
     fn pulse(cal: &Calibration<f32>, pos: u32) -> u32 {
@@ -196,21 +266,50 @@ impl Engine for F32Engine {
 #[derive(Debug, Clone, Copy)]
 pub struct FixedEngine;
 
-/// A fixed-point segment.
+/// A fixed-point segment's clock.
+#[cfg(feature = "fixed")]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
+#[derive(Debug, Clone, Copy)]
+pub struct FixedClock {
+    /// Q16 seconds per tick, and Q16 of the segment per tick.
+    per_tick: crate::fixed::Scale,
+    per_duration: crate::fixed::Scale,
+    duration: u32,
+    #[cfg_attr(feature = "defmt", defmt(Debug2Format))]
+    seconds: crate::fixed::I16F16,
+}
+
+/// A time in a fixed-point segment: seconds, and the fraction of the
+/// segment (both Q16; the fraction from the ticks themselves, not the
+/// seconds, which a tick at most rates is no whole number of).
+#[cfg(feature = "fixed")]
+#[derive(Debug, Clone, Copy)]
+pub struct FixedTime {
+    seconds: crate::fixed::I16F16,
+    u: i32,
+}
+
+/// One output's fixed-point motion over a segment.
 #[cfg(feature = "fixed")]
 #[cfg_attr(feature = "defmt", derive(defmt::Format))]
 #[derive(Debug, Clone)]
-pub struct FixedPlan {
-    mv: crate::fixed::FixedMove<MAX_OUTPUTS>,
-    /// Q16 seconds per tick.
-    per_tick: crate::fixed::Scale,
-    duration: u32,
+pub enum FixedPlan {
+    /// Along a closed-form ease.
+    Eased(crate::fixed::FixedMove<1>),
+    /// A cubic Hermite piece, `p(u) = a + b·u + c·u² + d·u³` (raw Q16)
+    /// over the fraction `u` of the segment (Q16).
+    Hermite {
+        /// The coefficients `a`, `b`, `c`, `d`.
+        coeffs: [i64; 4],
+    },
 }
 
 #[cfg(feature = "fixed")]
 impl Engine for FixedEngine {
     const NUMERIC: Numeric = Numeric::I16F16;
     type Plan = FixedPlan;
+    type Clock = FixedClock;
+    type Time = FixedTime;
     type Cal = crate::fixed::FixedCalibration;
 
     fn calibration(c: &OutputConfig) -> Result<Self::Cal, FaultCode> {
@@ -226,11 +325,28 @@ impl Engine for FixedEngine {
         .map_err(|_| FaultCode::BadSegment)
     }
 
-    fn plan(seg: &Segment, tick_hz: u32) -> Result<FixedPlan, FaultCode> {
-        use crate::fixed::{FixedEase, FixedMove, I16F16, Scale};
+    fn clock(duration: u32, tick_hz: u32) -> Result<FixedClock, FaultCode> {
+        use crate::fixed::{I16F16, Scale};
+        let per_tick =
+            Scale::ratio(1 << 16, i64::from(tick_hz)).map_err(|_| FaultCode::BadSegment)?;
+        // Seconds in Q16, below 2¹⁴ s for the rounding's range.
+        if duration == 0 || u64::from(duration) >= u64::from(tick_hz) << 14 {
+            return Err(FaultCode::BadSegment);
+        }
+        Ok(FixedClock {
+            per_tick,
+            per_duration: Scale::ratio(1 << 16, i64::from(duration))
+                .map_err(|_| FaultCode::BadSegment)?,
+            duration,
+            seconds: I16F16::from_bits(per_tick.apply_round(duration as i32)),
+        })
+    }
+
+    fn plan(t: &Target, c: &FixedClock) -> Result<FixedPlan, FaultCode> {
+        use crate::fixed::{FixedEase, FixedMove, I16F16};
         let bad = |_| FaultCode::BadSegment;
         let q = |x: u32| I16F16::from_bits(x as i32);
-        let ease = match seg.shape {
+        let ease = match t.shape {
             Shape::Dwell | Shape::Linear => FixedEase::Linear,
             Shape::Sine => FixedEase::Sine,
             Shape::Cubic => FixedEase::Cubic,
@@ -239,30 +355,45 @@ impl Engine for FixedEngine {
             }
             Shape::ConstAccel { t1, t2 } => FixedEase::const_accel(q(t1), q(t2)).map_err(bad)?,
             Shape::SineAccel { t1, t2 } => FixedEase::sine_accel(q(t1), q(t2)).map_err(bad)?,
+            Shape::SCurve { ramp, hold } => FixedEase::s_curve(q(ramp), q(hold)).map_err(bad)?,
+            Shape::Hermite { start, end } => {
+                let w = |x: u32| i64::from(x as i32);
+                let coeffs = hermite(w(t.from), w(t.to), w(start), w(end));
+                return Ok(FixedPlan::Hermite { coeffs });
+            }
         };
-        let (from, to) = endpoints(seg, I16F16::ZERO, q);
-        let per_tick = Scale::ratio(1 << 16, i64::from(tick_hz)).map_err(bad)?;
-        // Seconds in Q16, below 2¹⁴ s for the rounding's range.
-        if u64::from(seg.duration) >= u64::from(tick_hz) << 14 {
-            return Err(FaultCode::BadSegment);
-        }
-        let duration = I16F16::from_bits(per_tick.apply_round(seg.duration as i32));
-        let mv = FixedMove::new(from, to, duration, ease).map_err(bad)?;
-        Ok(FixedPlan {
-            mv,
-            per_tick,
-            duration: seg.duration,
-        })
+        let (from, to) = ends(t, q);
+        let mv = FixedMove::new([from], [to], c.seconds, ease).map_err(bad)?;
+        Ok(FixedPlan::Eased(mv))
     }
 
-    fn positions_at(p: &FixedPlan, elapsed: u32, frac: u16) -> [u32; MAX_OUTPUTS] {
-        let frac = if elapsed >= p.duration { 0 } else { frac };
-        // Q16 seconds of the whole ticks, plus of the fraction: the scale
-        // of a tick applied to frac/65536 of one, rounded (0 for none).
-        let whole = p.per_tick.apply_round(elapsed.min(p.duration) as i32);
-        let part = (p.per_tick.apply_round(i32::from(frac)) + (1 << 15)) >> 16;
-        p.mv.eval(crate::fixed::I16F16::from_bits(whole + part))
-            .map(|s| s.pos.to_bits() as u32)
+    fn time(c: &FixedClock, elapsed: u32, frac: u16) -> FixedTime {
+        let frac = if elapsed >= c.duration { 0 } else { frac };
+        let elapsed = elapsed.min(c.duration) as i32;
+        // Q16 of the whole ticks, plus of the fraction: the scale of a
+        // tick applied to frac/65536 of one, rounded (0 for none).
+        let of = |s: crate::fixed::Scale| {
+            s.apply_round(elapsed) + ((s.apply_round(i32::from(frac)) + (1 << 15)) >> 16)
+        };
+        FixedTime {
+            seconds: crate::fixed::I16F16::from_bits(of(c.per_tick)),
+            u: of(c.per_duration).clamp(0, 1 << 16),
+        }
+    }
+
+    fn position(p: &FixedPlan, t: FixedTime) -> u32 {
+        match p {
+            FixedPlan::Eased(mv) => mv.positions(t.seconds)[0].to_bits() as u32,
+            FixedPlan::Hermite {
+                coeffs: [a, b, c, d],
+            } => {
+                let u = i64::from(t.u);
+                let acc = c + ((d * u) >> 16);
+                let acc = b + ((acc * u) >> 16);
+                let p = a + ((acc * u) >> 16);
+                p.clamp(i64::from(i32::MIN), i64::from(i32::MAX)) as i32 as u32
+            }
+        }
     }
 
     fn pulse(cal: &Self::Cal, pos: u32) -> u32 {

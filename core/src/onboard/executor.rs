@@ -11,27 +11,36 @@ use crate::proto::link::{
 };
 use crate::servo::PwmServo;
 
-/// A queued segment.
+/// A queued segment: its words, the compact form (each output's
+/// evaluator is built when the segment comes to the front).
 #[cfg_attr(feature = "defmt", derive(defmt::Format))]
 #[derive(Debug, Clone)]
-pub(super) struct Queued<E: Engine> {
+pub(super) struct Queued<const O: usize> {
     pub(super) id: u16,
     pub(super) start: u32,
     pub(super) duration: u32,
-    pub(super) outputs: Vec<u8, MAX_OUTPUTS>,
-    pub(super) plan: E::Plan,
-    pub(super) end: [u32; MAX_OUTPUTS],
-    /// A linear piece (its outputs move at constant speed).
+    /// Its outputs, a dwell's `from` set to its `to`.
+    pub(super) targets: Vec<Target, O>,
+    /// A piece of a path (its outputs linear or Hermite pieces): the
+    /// executor takes its speeds as its chord's.
     pub(super) linear: bool,
-    /// It ends moving (a linear piece that moves): a queue that ends with
-    /// it must not run dry at full pace.
+    /// It ends moving (a piece that moves): a queue that ends with it
+    /// must not run dry at full pace.
     pub(super) coasts: bool,
 }
 
-impl<E: Engine> Queued<E> {
+impl<const O: usize> Queued<O> {
     fn end_tick(&self) -> u32 {
         self.start.saturating_add(self.duration)
     }
+}
+
+/// The segment under way, its outputs' evaluators built.
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
+#[derive(Debug, Clone)]
+pub(super) struct Front<E: Engine, const O: usize> {
+    pub(super) clock: Option<E::Clock>,
+    pub(super) plans: Vec<E::Plan, O>,
 }
 
 /// One output's state.
@@ -100,13 +109,12 @@ fn speed(len: u64, ticks: u32) -> u64 {
 /// Each output's velocity along linear segment `q` ([`speed`]'s units,
 /// signed); 0 for the others and for every other shape (which start and
 /// end at rest).
-fn velocities<E: Engine, const O: usize>(q: &Queued<E>) -> [i64; O] {
+fn velocities<E: Engine, const O: usize>(q: &Queued<O>) -> [i64; O] {
     let mut v = [0i64; O];
     if q.linear {
-        let start = E::positions(&q.plan, 0);
-        for ((&o, &a), &b) in q.outputs.iter().zip(&start).zip(&q.end) {
-            if let Some(x) = v.get_mut(usize::from(o)) {
-                let d = E::q16_position(b) - E::q16_position(a);
+        for t in &q.targets {
+            if let Some(x) = v.get_mut(usize::from(t.output)) {
+                let d = E::q16_position(t.to) - E::q16_position(t.from);
                 *x = d.saturating_mul(256) / i64::from(q.duration.max(1));
             }
         }
@@ -277,6 +285,29 @@ const fn zone(len: u32) -> u64 {
     (len as u64 + 8) << 16
 }
 
+/// Whether `part` continues the segment staged as `q`.
+fn continues<const O: usize>(q: &Queued<O>, part: &Segment) -> bool {
+    part.continued && (q.id, q.start, q.duration) == (part.id, part.start, part.duration)
+}
+
+/// The evaluators of `q`'s outputs (checked when it was queued: none
+/// fails then; one that did would leave its output holding).
+fn built<E: Engine, const O: usize>(q: &Queued<O>, tick_hz: u32) -> Front<E, O> {
+    let clock = E::clock(q.duration, tick_hz).ok();
+    let mut plans = Vec::new();
+    if let Some(clock) = &clock {
+        for t in &q.targets {
+            match E::plan(t, clock) {
+                Ok(p) => {
+                    let _ = plans.push(p);
+                }
+                Err(_) => break,
+            }
+        }
+    }
+    Front { clock, plans }
+}
+
 /// How long a move home takes on [`OnStop::Home`]: one second.
 const HOME_SECONDS: u32 = 1;
 
@@ -286,13 +317,15 @@ const HOME_SECONDS: u32 = 1;
 /// # RAM
 ///
 /// Its size, `core::mem::size_of` on a Cortex-M (`thumbv6m-none-eabi` and
-/// `thumbv7em-none-eabihf` alike), mostly the queue's segments (each
-/// holds every output's evaluator, sized for [`MAX_OUTPUTS`]):
+/// `thumbv7em-none-eabihf` alike). A queued segment keeps its link words
+/// (24 bytes an output: its shape, parameters and ends), sized by `O`;
+/// only the segment under way has its outputs' evaluators built (a
+/// fixed-point ease's constants are some 130 bytes):
 ///
 /// | engine | 16 segments × 2 outputs | 16 × 8 |
 /// |---|---|---|
-/// | [`F32Engine`](super::F32Engine) | 2 768 B | 3 408 B |
-/// | `FixedEngine` | 6 696 B | 7 376 B |
+/// | [`F32Engine`](super::F32Engine) | 1 576 B | 4 880 B |
+/// | `FixedEngine` | 1 848 B | 5 896 B |
 ///
 /// [`Executor::new`] is `const`: place it in a `static` rather than on a
 /// small MCU's stack.
@@ -313,7 +346,11 @@ pub struct Executor<E: Engine, const Q: usize, const O: usize> {
     pub(super) pending: Option<Pace>,
     /// Every tick counted ([`Message::Clock`]).
     pub(super) wall: u32,
-    pub(super) queue: Deque<Queued<E>, Q>,
+    pub(super) queue: Deque<Queued<O>, Q>,
+    /// The front's evaluators, once built.
+    pub(super) front: Option<Front<E, O>>,
+    /// A segment's parts so far, until its last comes.
+    pub(super) staged: Option<Queued<O>>,
     pub(super) outputs: [Output<E>; O],
     pub(super) held: bool,
     pub(super) stopped: bool,
@@ -413,6 +450,8 @@ impl<E: Engine, const Q: usize, const O: usize> Executor<E, Q, O> {
             pending: None,
             wall: 0,
             queue: Deque::new(),
+            front: None,
+            staged: None,
             outputs: [Self::UNDRIVEN; O],
             held: false,
             stopped: false,
@@ -637,7 +676,21 @@ impl<E: Engine, const Q: usize, const O: usize> Executor<E, Q, O> {
                     _ => reply(fault(FaultCode::BadSegment, 0, u32::from(c.output))),
                 }
             }
-            Message::Segment(s) => {
+            Message::Segment(part) => {
+                // A segment interrupted by another is refused whole.
+                if let Some(q) = self.staged.take_if(|q| !continues(q, part)) {
+                    reply(fault(FaultCode::BadSegment, q.id, 0));
+                }
+                let s = match self.assemble(part) {
+                    Ok(Some(s)) => s,
+                    // More of it to come.
+                    Ok(None) => return,
+                    Err(code) => {
+                        reply(fault(code, part.id, 0));
+                        return;
+                    }
+                };
+                let (start, id) = (s.start, s.id);
                 let coasted = self.queue.back().is_some_and(|q| q.coasts);
                 if let Err(code) = self.queue_segment(s) {
                     let detail = if code == FaultCode::QueueFull {
@@ -645,18 +698,18 @@ impl<E: Engine, const Q: usize, const O: usize> Executor<E, Q, O> {
                     } else {
                         0
                     };
-                    reply(fault(code, s.id, detail));
-                } else if s.start < self.now {
+                    reply(fault(code, id, detail));
+                } else if start < self.now {
                     // Run whole from its start: the motion clock goes back
                     // to it. The outputs hold where the last segment left
                     // them, which is where this one starts.
-                    self.shifts.late = self.shifts.late.saturating_add(self.now - s.start);
-                    self.now = s.start;
+                    self.shifts.late = self.shifts.late.saturating_add(self.now - start);
+                    self.now = start;
                     self.frac = 0;
                     if !self.lost {
                         self.starved = false;
                         self.glide = None;
-                        if s.shape == Shape::Linear {
+                        if self.queue.back().is_some_and(|q| q.linear) {
                             // It starts moving: from rest, each output
                             // along a smoothstep. (Every other shape
                             // starts at rest.)
@@ -664,8 +717,8 @@ impl<E: Engine, const Q: usize, const O: usize> Executor<E, Q, O> {
                             self.speed_up();
                         }
                     }
-                    self.took_late(s.id);
-                    reply(fault(FaultCode::LateSegment, s.id, self.wall));
+                    self.took_late(id);
+                    reply(fault(FaultCode::LateSegment, id, self.wall));
                 } else if self.starved {
                     // Taken in an underrun. The host hears when of the
                     // first (the host's run of the executor, which may
@@ -681,8 +734,8 @@ impl<E: Engine, const Q: usize, const O: usize> Executor<E, Q, O> {
                     }
                     if resumes || !self.told {
                         self.told = true;
-                        self.took_late(s.id);
-                        reply(fault(FaultCode::LateSegment, s.id, self.wall));
+                        self.took_late(id);
+                        reply(fault(FaultCode::LateSegment, id, self.wall));
                     }
                 } else if !coasted
                     && self.queue.back().is_some_and(|q| q.coasts)
@@ -692,8 +745,8 @@ impl<E: Engine, const Q: usize, const O: usize> Executor<E, Q, O> {
                     // slowing's reach: the slowing starts at the next
                     // tick, so when it came matters too. (Taken after one
                     // that did, or with the end further off, it does not.)
-                    self.took_late(s.id);
-                    reply(fault(FaultCode::LateSegment, s.id, self.wall));
+                    self.took_late(id);
+                    reply(fault(FaultCode::LateSegment, id, self.wall));
                 }
             }
             Message::Hold => self.held = true,
@@ -735,47 +788,88 @@ impl<E: Engine, const Q: usize, const O: usize> Executor<E, Q, O> {
         });
     }
 
-    fn queue_segment(&mut self, s: &Segment) -> Result<(), FaultCode> {
-        if s.duration == 0 || s.targets.is_empty() {
+    /// A segment's part taken: the whole segment once its last part has
+    /// come (`None` until then). A part that continues none staged is
+    /// refused.
+    fn assemble(&mut self, part: &Segment) -> Result<Option<Queued<O>>, FaultCode> {
+        let mut q = match self.staged.take() {
+            Some(q) => q,
+            None if part.continued => return Err(FaultCode::BadSegment),
+            None => Queued {
+                id: part.id,
+                start: part.start,
+                duration: part.duration,
+                targets: Vec::new(),
+                linear: false,
+                coasts: false,
+            },
+        };
+        for t in &part.targets {
+            let mut t = *t;
+            if t.shape == Shape::Dwell {
+                t.from = t.to;
+            }
+            q.targets.push(t).map_err(|_| FaultCode::BadSegment)?;
+        }
+        if part.more {
+            self.staged = Some(q);
+            return Ok(None);
+        }
+        Ok(Some(q))
+    }
+
+    /// Queues `q` after checking it whole: every output calibrated and
+    /// moved once, every shape one the engine executes, and the outputs
+    /// all path pieces (linear or Hermite) or none (a dwell is either).
+    fn queue_segment(&mut self, mut q: Queued<O>) -> Result<(), FaultCode> {
+        if q.duration == 0 || q.targets.is_empty() {
             return Err(FaultCode::BadSegment);
         }
         // After the last queued one, and only outputs that are calibrated.
-        if self.queue.back().is_some_and(|q| s.start < q.end_tick()) {
+        if self.queue.back().is_some_and(|b| q.start < b.end_tick()) {
             return Err(FaultCode::BadSegment);
         }
-        for t in &s.targets {
+        let clock = E::clock(q.duration, self.tick_hz)?;
+        let (mut pieces, mut shaped) = (0, 0);
+        for t in &q.targets {
             let ok = self
                 .outputs
                 .get(usize::from(t.output))
                 .is_some_and(|o| o.cal.is_some());
-            if !ok || s.targets.iter().filter(|u| u.output == t.output).count() > 1 {
+            if !ok || q.targets.iter().filter(|u| u.output == t.output).count() > 1 {
                 return Err(FaultCode::BadSegment);
             }
+            E::plan(t, &clock)?;
+            match t.shape {
+                Shape::Dwell => {}
+                Shape::Linear | Shape::Hermite { .. } => pieces += 1,
+                _ => shaped += 1,
+            }
+        }
+        if pieces > 0 && shaped > 0 {
+            return Err(FaultCode::BadSegment);
         }
         if self.queue.is_full() {
             return Err(FaultCode::QueueFull);
         }
-        let plan = E::plan(s, self.tick_hz)?;
-        let end = E::positions(&plan, s.duration);
-        let q = Queued {
-            id: s.id,
-            start: s.start,
-            duration: s.duration,
-            outputs: s.targets.iter().map(|t| t.output).collect(),
-            plan,
-            end,
-            linear: s.shape == Shape::Linear,
-            coasts: s.shape == Shape::Linear && s.targets.iter().any(|t| t.from != t.to),
-        };
+        q.linear = pieces > 0;
+        q.coasts = q.linear
+            && q.targets.iter().any(|t| match t.shape {
+                Shape::Hermite { end, .. } => E::q16_position(end) != 0,
+                _ => t.from != t.to,
+            });
         self.stopped = false;
         if self.queue.is_empty() {
             self.speeds_known = false;
+            self.front = None;
         }
         self.queue.push_back(q).map_err(|_| FaultCode::QueueFull)
     }
 
     fn stop(&mut self, action: OnStop) {
         self.queue.clear();
+        self.front = None;
+        self.staged = None;
         self.speeds_known = false;
         self.prev_end = 0;
         self.held = false;
@@ -793,13 +887,14 @@ impl<E: Engine, const Q: usize, const O: usize> Executor<E, Q, O> {
             OnStop::Hold => {}
             OnStop::Off => self.outputs.iter_mut().for_each(|o| o.pos = None),
             OnStop::Home => {
-                let targets: Vec<Target, MAX_OUTPUTS> = self
+                let targets: Vec<Target, O> = self
                     .outputs
                     .iter()
                     .enumerate()
                     .filter_map(|(i, o)| {
                         o.pos.map(|p| Target {
                             output: i as u8,
+                            shape: Shape::Sine,
                             from: p,
                             to: o.home,
                         })
@@ -808,16 +903,17 @@ impl<E: Engine, const Q: usize, const O: usize> Executor<E, Q, O> {
                 if targets.is_empty() {
                     return;
                 }
-                let home = Segment {
+                let home = Queued {
                     id: Status::IDLE,
                     start: self.now,
                     duration: self.tick_hz.saturating_mul(HOME_SECONDS),
-                    shape: Shape::Sine,
                     targets,
+                    linear: false,
+                    coasts: false,
                 };
                 // It cannot fail for outputs already driven but a home
                 // outside their range; those then hold.
-                let _ = self.queue_segment(&home);
+                let _ = self.queue_segment(home);
                 self.stopped = true;
             }
         }
@@ -862,9 +958,9 @@ impl<E: Engine, const Q: usize, const O: usize> Executor<E, Q, O> {
             if now < q.end_tick() {
                 break;
             }
-            for (&o, &p) in q.outputs.iter().zip(&q.end) {
-                if let Some(out) = self.outputs.get_mut(usize::from(o)) {
-                    out.pos = Some(p);
+            for t in &q.targets {
+                if let Some(out) = self.outputs.get_mut(usize::from(t.output)) {
+                    out.pos = Some(t.to);
                 }
             }
             // What a glide by the pace looks back to (one evaluation a
@@ -874,6 +970,7 @@ impl<E: Engine, const Q: usize, const O: usize> Executor<E, Q, O> {
             self.prev_end = q.end_tick();
             self.started = true;
             self.queue.pop_front();
+            self.front = None;
             popped = true;
         }
         if popped {
@@ -883,10 +980,15 @@ impl<E: Engine, const Q: usize, const O: usize> Executor<E, Q, O> {
         if let Some(q) = self.queue.front()
             && now >= q.start
         {
-            let pos = E::positions_at(&q.plan, now - q.start, self.frac as u16);
-            for (&o, &p) in q.outputs.iter().zip(&pos) {
-                if let Some(out) = self.outputs.get_mut(usize::from(o)) {
-                    out.pos = Some(p);
+            let front = self
+                .front
+                .get_or_insert_with(|| built::<E, O>(q, self.tick_hz));
+            if let Some(clock) = &front.clock {
+                let t = E::time(clock, now - q.start, self.frac as u16);
+                for (tg, plan) in q.targets.iter().zip(&front.plans) {
+                    if let Some(out) = self.outputs.get_mut(usize::from(tg.output)) {
+                        out.pos = Some(E::position(plan, t));
+                    }
                 }
             }
             self.active = q.id;
@@ -1052,10 +1154,9 @@ impl<E: Engine, const Q: usize, const O: usize> Executor<E, Q, O> {
         });
         // The front's own start, for its direction.
         if let Some(q) = self.queue.front() {
-            let start = E::positions(&q.plan, 0);
-            for (&o, &a) in q.outputs.iter().zip(&start) {
-                if let Some(l) = last.get_mut(usize::from(o)) {
-                    *l = E::q16_position(a);
+            for t in &q.targets {
+                if let Some(l) = last.get_mut(usize::from(t.output)) {
+                    *l = E::q16_position(t.from);
                 }
             }
         }
@@ -1063,8 +1164,7 @@ impl<E: Engine, const Q: usize, const O: usize> Executor<E, Q, O> {
         let mut line: Option<[i64; O]> = None;
         for (k, q) in self.queue.iter().enumerate() {
             let mut d = [0i64; O];
-            for (&o, &e) in q.outputs.iter().zip(&q.end) {
-                let o = usize::from(o);
+            for (o, e) in q.targets.iter().map(|t| (usize::from(t.output), t.to)) {
                 let (Some(l), Some(f), Some(x)) =
                     (last.get_mut(o), fastest.get_mut(o), d.get_mut(o))
                 else {
@@ -1314,13 +1414,13 @@ const fn as_documented(size: usize, table: usize) {
 const _: () = {
     use super::F32Engine;
     use core::mem::size_of;
-    as_documented(size_of::<Executor<F32Engine, 16, 2>>(), 2768);
-    as_documented(size_of::<Executor<F32Engine, 16, 8>>(), 3408);
+    as_documented(size_of::<Executor<F32Engine, 16, 2>>(), 1576);
+    as_documented(size_of::<Executor<F32Engine, 16, 8>>(), 4880);
 };
 #[cfg(all(target_arch = "arm", target_os = "none", feature = "fixed"))]
 const _: () = {
     use super::FixedEngine;
     use core::mem::size_of;
-    as_documented(size_of::<Executor<FixedEngine, 16, 2>>(), 6696);
-    as_documented(size_of::<Executor<FixedEngine, 16, 8>>(), 7376);
+    as_documented(size_of::<Executor<FixedEngine, 16, 2>>(), 1848);
+    as_documented(size_of::<Executor<FixedEngine, 16, 8>>(), 5896);
 };

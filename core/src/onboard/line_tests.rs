@@ -109,6 +109,7 @@ impl<E: Engine> Rig<E> {
     ) -> StdVec<Message> {
         let targets = [Target {
             output: 0,
+            shape,
             from: (n.word)(a),
             to: (n.word)(b),
         }]
@@ -120,8 +121,9 @@ impl<E: Engine> Rig<E> {
                 id,
                 start,
                 duration,
-                shape,
                 targets,
+                more: false,
+                continued: false,
             }),
             &mut |m| got.push(m),
         );
@@ -621,6 +623,7 @@ fn two_outputs_run_dry<E: Engine>(
             let targets = (0..2)
                 .map(|o| Target {
                     output: o as u8,
+                    shape: Shape::Linear,
                     from: w(a[o]),
                     to: w(b[o]),
                 })
@@ -630,8 +633,9 @@ fn two_outputs_run_dry<E: Engine>(
                     id: k as u16 + 1,
                     start: k * piece,
                     duration: piece,
-                    shape: Shape::Linear,
                     targets,
+                    more: false,
+                    continued: false,
                 }),
                 &mut |_| {},
             );

@@ -15,20 +15,20 @@
 //!
 //! No fault of the line makes an output jump or stop dead; the motion is
 //! shifted in time, never cut ([`Executor::shifts`] counts what it lost):
-//! - **Underrun.** A queue that ends moving (a linear piece: the host cuts
-//!   paths and S-curves so) would stop dead at its end. Once less of it is
+//! - **Underrun.** A queue that ends moving (a linear or Hermite piece:
+//!   the host cuts paths and orientations so) would stop dead at its end. Once less of it is
 //!   left than a slowing can take ([`Executor::ramp_len`] ticks and 8, at
 //!   most a tick of motion a tick), the executor slows to rest over
 //!   `max(1.5·v/a, √(6·v/j))` from the limits in each output's
-//!   `Configure`. Where every queued linear piece moves the outputs along
-//!   one line (one output, a straight path, a phase-synchronized move),
+//!   `Configure`. Where every queued piece moves the outputs along one
+//!   line (one output, a straight path), taking a piece's speed as its
+//!   chord's,
 //!   each output's *speed* follows the smoothstep, from the fastest it
 //!   goes now or in the queue, and the pace on a linear piece is the
 //!   greatest at which none exceeds its bound: the plan's own changes of
 //!   speed do not add to it, and the outputs keep `a` and `j` wherever the
 //!   plan is, braking or speeding up at its limit included. Outputs out of
-//!   proportion (a curve, a time-synchronized move whose axes' shapes
-//!   differ) cannot all follow their own smoothstep on one clock; there
+//!   proportion (a curve) cannot all follow their own smoothstep on one clock; there
 //!   the pace itself follows it, and since the pace's change adds to the
 //!   plan's own acceleration, it goes along the smoothstep only as fast as
 //!   leaves every output within `a` against the plan's acceleration at the
@@ -62,7 +62,7 @@
 //!
 //! ```
 //! use servoease::onboard::{Executor, F32Engine};
-//! use servoease::proto::link::{Message, OutputConfig, Segment, Shape, Target};
+//! use servoease::proto::link::{Message, OutputConfig, Segment, Shape};
 //! # use embedded_hal::pwm::{ErrorType, SetDutyCycle};
 //! # struct Pwm(u16);
 //! # impl ErrorType for Pwm { type Error = core::convert::Infallible; }
@@ -78,8 +78,8 @@
 //!     output: 0, user_min: f(-90.0), user_max: f(90.0), out_min: 1000, out_max: 2000, offset: 0, home: f(0.0),
 //!     max_velocity: f(180.0), max_acceleration: f(720.0), max_jerk: 0,
 //! }), &mut replies);
-//! let targets = [Target { output: 0, from: f(0.0), to: f(90.0) }].into_iter().collect();
-//! ex.handle(&Message::Segment(Segment { id: 1, start: 10, duration: 500, shape: Shape::Sine, targets }), &mut replies);
+//! let seg = Segment::uniform(1, 10, 500, Shape::Sine, &[(0, f(0.0), f(90.0))]);
+//! ex.handle(&Message::Segment(seg), &mut replies);
 //! for _ in 0..600 {
 //!     ex.tick(&mut servos).unwrap();
 //! }

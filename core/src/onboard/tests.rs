@@ -15,6 +15,7 @@ use crate::servo::PwmServo;
 use core::convert::Infallible;
 use embedded_hal::pwm::ErrorType;
 use embedded_hal::pwm::SetDutyCycle;
+use std::boxed::Box;
 use std::vec::Vec as StdVec;
 
 /// Keeps the last duty.
@@ -63,15 +64,17 @@ fn seg(id: u16, start: u32, duration: u32, shape: Shape, moves: &[(u8, f32, f32)
         id,
         start,
         duration,
-        shape,
         targets: moves
             .iter()
             .map(|&(output, a, b)| Target {
                 output,
+                shape,
                 from: f(a),
                 to: f(b),
             })
             .collect(),
+        more: false,
+        continued: false,
     })
 }
 
@@ -329,6 +332,7 @@ fn the_fixed_engine_paces_the_same_way() {
     );
     let targets = [Target {
         output: 0,
+        shape: Shape::Linear,
         from: q(-90.0),
         to: q(90.0),
     }]
@@ -339,13 +343,15 @@ fn the_fixed_engine_paces_the_same_way() {
             id: 1,
             start: 0,
             duration: 1000,
-            shape: Shape::Linear,
             targets,
+            more: false,
+            continued: false,
         }),
         &mut |_| {},
     );
     let end = [Target {
         output: 0,
+        shape: Shape::Dwell,
         from: q(90.0),
         to: q(90.0),
     }]
@@ -356,8 +362,9 @@ fn the_fixed_engine_paces_the_same_way() {
             id: 2,
             start: 1000,
             duration: 1,
-            shape: Shape::Dwell,
             targets: end,
+            more: false,
+            continued: false,
         }),
         &mut |_| {},
     );
@@ -636,6 +643,10 @@ fn the_fixed_engine_sets_the_duties_of_the_f32_one_within_a_microsecond() {
         });
         let targets = [Target {
             output: 0,
+            shape: Shape::SineAccel {
+                t1: w(0.25),
+                t2: w(0.75),
+            },
             from: w(-30.0),
             to: w(60.0),
         }]
@@ -645,11 +656,9 @@ fn the_fixed_engine_sets_the_duties_of_the_f32_one_within_a_microsecond() {
             id: 1,
             start: 5,
             duration: 777,
-            shape: Shape::SineAccel {
-                t1: w(0.25),
-                t2: w(0.75),
-            },
             targets,
+            more: false,
+            continued: false,
         };
         [cfg, Message::Segment(s)]
     };
@@ -740,4 +749,369 @@ fn configure_drives_an_output_home_unless_it_is_already_driven() {
     assert_eq!(run(&mut ex, 1)[0], [0]);
     ex.handle(&at_home(-60.0), &mut r);
     assert_eq!(run(&mut ex, 1)[0], [duty(-60.0)]);
+}
+
+/// Eight outputs, each along its own shape (an S-curve, time-optimal
+/// shapes, eases, a dwell): too long for a block, so sent as its two
+/// parts. Every tick each output is its f64 ease's position (f32 within
+/// 10⁻³°, fixed point within 10⁻²°), on both engines.
+fn own_shapes<E: Engine>(
+    word: &dyn Fn(f64) -> u32,
+    back: &dyn Fn(u32) -> f64,
+    tol: f64,
+) -> Result<(), crate::Error> {
+    use crate::{ConstAccel, Ease, PiecewiseSine, SCurveEase, Sine, SineAccel};
+    let shapes: [(Shape, Box<dyn Ease<f64>>); 8] = [
+        (
+            Shape::SCurve {
+                ramp: word(0.125),
+                hold: word(0.125),
+            },
+            Box::new(SCurveEase::new(0.125, 0.125)?),
+        ),
+        (
+            Shape::SCurve {
+                ramp: word(0.0625),
+                hold: word(0.0),
+            },
+            Box::new(SCurveEase::new(0.0625, 0.0)?),
+        ),
+        (
+            Shape::ConstAccel {
+                t1: word(0.25),
+                t2: word(0.5),
+            },
+            Box::new(ConstAccel::new(0.25, 0.5)?),
+        ),
+        (
+            Shape::SineAccel {
+                t1: word(0.375),
+                t2: word(0.75),
+            },
+            Box::new(SineAccel::new(0.375, 0.75)?),
+        ),
+        (
+            Shape::PiecewiseSine {
+                k1: word(0.25),
+                k2: word(0.625),
+            },
+            Box::new(PiecewiseSine::new(0.25, 0.625)?),
+        ),
+        (Shape::Sine, Box::new(Sine)),
+        (Shape::Cubic, Box::new(crate::Cubic)),
+        (Shape::Dwell, Box::new(crate::Linear)),
+    ];
+    let ends = |o: usize| (-60.0 + 10.0 * o as f64, 70.0 - 15.0 * o as f64);
+    let mut ex = Executor::<E, 4, 8>::new(1000);
+    let mut got = StdVec::new();
+    let mut r = |m| got.push(m);
+    for o in 0..8 {
+        ex.handle(
+            &Message::Configure(OutputConfig {
+                output: o,
+                user_min: word(-90.0),
+                user_max: word(90.0),
+                out_min: 1000,
+                out_max: 2000,
+                offset: 0,
+                home: word(0.0),
+                max_velocity: 0,
+                max_acceleration: 0,
+                max_jerk: 0,
+            }),
+            &mut r,
+        );
+    }
+    let (start, duration) = (10u32, 1500u32);
+    let seg = Segment {
+        id: 3,
+        start,
+        duration,
+        targets: shapes
+            .iter()
+            .enumerate()
+            .map(|(o, (shape, _))| Target {
+                output: o as u8,
+                shape: *shape,
+                from: word(ends(o).0),
+                to: word(ends(o).1),
+            })
+            .collect(),
+        more: false,
+        continued: false,
+    };
+    let parts: StdVec<Segment> = seg.parts(0).collect();
+    assert_eq!(parts.len(), 2);
+    for p in &parts {
+        let m = Message::Segment(p.clone());
+        assert!(link::encoded_len(&m) <= link::MAX_PAYLOAD);
+        // Through the bytes, as the MCU takes it.
+        let mut buf = [0u8; link::MAX_PAYLOAD];
+        let n = link::encode_messages(core::slice::from_ref(&m), &mut buf);
+        let bytes = buf.get(..n.unwrap_or(0)).unwrap_or_default();
+        let taken: StdVec<_> = link::messages(bytes).collect();
+        assert_eq!(taken, [Ok(m.clone())]);
+        assert_eq!(ex.status().depth, 0, "queued before its last part");
+        ex.handle(&m, &mut r);
+    }
+    assert!(got.is_empty(), "{got:?}");
+    assert_eq!(ex.status().depth, 1);
+    let mut s = servos::<8>();
+    let mut worst = 0.0f64;
+    for k in 0..duration + 20 {
+        let now = ex.now();
+        let Ok(_) = ex.tick(&mut s);
+        for (o, (_, ease)) in shapes.iter().enumerate() {
+            let (a, b) = ends(o);
+            let u = (f64::from(now) - f64::from(start)) / f64::from(duration);
+            let want = if o == 7 {
+                // A dwell holds at its end.
+                if now >= start { b } else { 0.0 }
+            } else if now < start {
+                0.0
+            } else {
+                a + (b - a) * ease.eval(u.clamp(0.0, 1.0)).pos
+            };
+            let pos = ex.position(o).map_or(f64::NAN, back);
+            worst = worst.max((pos - want).abs());
+            assert!(
+                (pos - want).abs() <= tol,
+                "tick {k}, output {o}: {pos} {want}"
+            );
+        }
+    }
+    std::println!("worst {worst:e}");
+    Ok(())
+}
+
+/// A number's `I16F16` word (0 for one out of its range: no test's).
+#[cfg(feature = "fixed")]
+fn q16_word(x: f64) -> u32 {
+    crate::fixed::to_fixed(x).map_or(0, |q| q.to_bits() as u32)
+}
+
+#[test]
+fn f32_every_output_moves_along_its_own_shape() -> Result<(), crate::Error> {
+    own_shapes::<F32Engine>(
+        &|x| (x as f32).to_bits(),
+        &|w| f64::from(f32::from_bits(w)),
+        1e-3,
+    )
+}
+
+#[cfg(feature = "fixed")]
+#[test]
+fn fixed_every_output_moves_along_its_own_shape() -> Result<(), crate::Error> {
+    own_shapes::<FixedEngine>(&q16_word, &|w| f64::from(w as i32) / 65536.0, 1e-2)
+}
+
+#[test]
+fn a_part_out_of_turn_is_refused_with_the_segment_it_interrupts() {
+    let mut ex = Executor::<F32Engine, 4, 2>::new(1000);
+    let mut got = StdVec::new();
+    let mut r = |m| got.push(m);
+    ex.handle(&config(0), &mut r);
+    ex.handle(&config(1), &mut r);
+    let t = |o: u8| Target {
+        output: o,
+        shape: Shape::Sine,
+        from: f(0.0),
+        to: f(10.0),
+    };
+    let part = |id, targets: &[u8], more, continued| {
+        Message::Segment(Segment {
+            id,
+            start: 100,
+            duration: 100,
+            targets: targets.iter().map(|&o| t(o)).collect(),
+            more,
+            continued,
+        })
+    };
+    // 5's first part, then a whole 6: 5 is refused, 6 queued; 5's last
+    // part, continuing nothing, is refused too.
+    ex.handle(&part(5, &[0], true, false), &mut r);
+    ex.handle(&part(6, &[0, 1], false, false), &mut r);
+    ex.handle(&part(5, &[1], false, true), &mut r);
+    let faults: StdVec<(FaultCode, u16)> = got
+        .iter()
+        .filter_map(|m| match m {
+            Message::Fault(f) => Some((f.code, f.segment)),
+            _ => None,
+        })
+        .collect();
+    assert_eq!(
+        faults,
+        [(FaultCode::BadSegment, 5), (FaultCode::BadSegment, 5)]
+    );
+    assert_eq!(ex.status().depth, 1);
+    // A part continuing another id (or start) does not join it either.
+    let mut got = StdVec::new();
+    let mut r = |m| got.push(m);
+    ex.handle(&part(7, &[0], true, false), &mut r);
+    ex.handle(&part(8, &[1], false, true), &mut r);
+    assert_eq!(got.len(), 2, "{got:?}");
+    assert_eq!(ex.status().depth, 1);
+    // A Hermite piece beside an eased output: refused (a path's pieces
+    // end moving; an ease ends at rest: one segment cannot be both).
+    let mut got = StdVec::new();
+    let mut r = |m| got.push(m);
+    let mixed = Segment {
+        id: 9,
+        start: 300,
+        duration: 50,
+        targets: [
+            t(0),
+            Target {
+                output: 1,
+                shape: Shape::Hermite {
+                    start: f(1.0),
+                    end: f(1.0),
+                },
+                from: f(0.0),
+                to: f(1.0),
+            },
+        ]
+        .into_iter()
+        .collect(),
+        more: false,
+        continued: false,
+    };
+    ex.handle(&Message::Segment(mixed), &mut r);
+    assert!(
+        matches!(
+            got[..],
+            [Message::Fault(Fault {
+                code: FaultCode::BadSegment,
+                segment: 9,
+                ..
+            })]
+        ),
+        "{got:?}"
+    );
+}
+
+/// A sine ease cut into 40 Hermite pieces (its positions and velocities
+/// at the cuts): every tick within 10⁻³° of it in f32 (10⁻²° fixed),
+/// each piece the cubic of its ends, and the motion C1 (its velocity
+/// from one tick to the next changes by less than a tick's worth of the
+/// sine's acceleration across every cut).
+fn hermite_pieces<E: Engine>(word: &dyn Fn(f64) -> u32, back: &dyn Fn(u32) -> f64, tol: f64) {
+    let (ulp, hermite) = curve_pieces::<E>(word, back, tol, true);
+    let (_, linear) = curve_pieces::<E>(word, back, f64::INFINITY, false);
+    // The sine ease's own second difference is amp·(π/T)²/2/hz² at most,
+    // 3.0·10⁻⁴° here; linear pieces step the velocity at every corner by
+    // about that times the piece's ticks.
+    let peak = 60.0 * (std::f64::consts::PI).powi(2) / 2.0 / 1e6;
+    assert!(
+        hermite <= peak * 1.1 + 4.0 * ulp,
+        "{hermite} against {peak}"
+    );
+    assert!(linear > 10.0 * peak, "linear pieces: {linear}");
+}
+
+/// [`hermite_pieces`]' run, of Hermite pieces or linear ones: the
+/// position's resolution and the greatest second difference.
+fn curve_pieces<E: Engine>(
+    word: &dyn Fn(f64) -> u32,
+    back: &dyn Fn(u32) -> f64,
+    tol: f64,
+    hermite: bool,
+) -> (f64, f64) {
+    use std::f64::consts::PI;
+    let hz = 1000u32;
+    let (amp, len, n) = (60.0, 25u32, 40u32);
+    let total = f64::from(len * n) / f64::from(hz);
+    let pos = |t: f64| amp * (1.0 - (PI * t / total).cos()) / 2.0;
+    let vel = |t: f64| amp * PI / total * (PI * t / total).sin() / 2.0;
+    let mut ex = Executor::<E, 64, 1>::new(hz);
+    let mut got = StdVec::new();
+    let mut r = |m| got.push(m);
+    ex.handle(
+        &Message::Configure(OutputConfig {
+            output: 0,
+            user_min: word(-90.0),
+            user_max: word(90.0),
+            out_min: 1000,
+            out_max: 2000,
+            offset: 0,
+            home: word(0.0),
+            max_velocity: 0,
+            max_acceleration: 0,
+            max_jerk: 0,
+        }),
+        &mut r,
+    );
+    let piece_s = f64::from(len) / f64::from(hz);
+    for k in 0..n {
+        let (a, b) = (f64::from(k) * piece_s, f64::from(k + 1) * piece_s);
+        let shape = if hermite {
+            Shape::Hermite {
+                start: word(vel(a) * piece_s),
+                end: word(vel(b) * piece_s),
+            }
+        } else {
+            Shape::Linear
+        };
+        let t = Target {
+            output: 0,
+            shape,
+            from: word(pos(a)),
+            to: word(pos(b)),
+        };
+        let s = Segment {
+            id: k as u16 + 1,
+            start: k * len,
+            duration: len,
+            targets: [t].into_iter().collect(),
+            more: false,
+            continued: false,
+        };
+        ex.handle(&Message::Segment(s), &mut r);
+    }
+    // Only the first piece is told of: the queue then ended moving within
+    // a slowing's reach (the rest came before it had to slow).
+    assert!(
+        matches!(
+            got[..],
+            [Message::Fault(Fault {
+                code: FaultCode::LateSegment,
+                segment: 1,
+                ..
+            })]
+        ),
+        "{got:?}"
+    );
+    let mut s = servos::<1>();
+    let mut xs = StdVec::new();
+    for k in 0..len * n {
+        let Ok(_) = ex.tick(&mut s);
+        let x = ex.position(0).map_or(f64::NAN, back);
+        let want = pos(f64::from(k) / f64::from(hz));
+        assert!((x - want).abs() <= tol, "tick {k}: {x} {want}");
+        xs.push(x);
+    }
+    // Hermite pieces end at the ease's rest; linear ones end moving.
+    assert_eq!(ex.shifts().underruns, u32::from(!hermite));
+    let ulp = back(word(amp)) - back(word(amp) - 1);
+    let worst = xs
+        .windows(3)
+        .map(|w| (w[2] - 2.0 * w[1] + w[0]).abs())
+        .fold(0.0, f64::max);
+    (ulp, worst)
+}
+
+#[test]
+fn f32_hermite_pieces_follow_the_curve_without_corners() {
+    hermite_pieces::<F32Engine>(
+        &|x| (x as f32).to_bits(),
+        &|w| f64::from(f32::from_bits(w)),
+        1e-3,
+    );
+}
+
+#[cfg(feature = "fixed")]
+#[test]
+fn fixed_hermite_pieces_follow_the_curve_without_corners() {
+    hermite_pieces::<FixedEngine>(&q16_word, &|w| f64::from(w as i32) / 65536.0, 1e-2);
 }

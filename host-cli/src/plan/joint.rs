@@ -43,6 +43,8 @@ struct JointPiece<const A: usize> {
     ease_peaks: (f64, f64),
     /// The ease as the link carries it, if it can.
     closed: Option<LinkEase>,
+    /// Where its ease is a cubic between ([`PieceEval::cubic_breaks`]).
+    breaks: Option<Vec<f64>>,
 }
 
 impl<const A: usize> PieceEval for JointPiece<A> {
@@ -52,8 +54,12 @@ impl<const A: usize> PieceEval for JointPiece<A> {
         }
     }
 
-    fn closed_form(&self) -> Option<LinkEase> {
-        self.closed
+    fn closed_forms(&self) -> Option<Vec<Option<LinkEase>>> {
+        self.closed.map(|e| vec![Some(e); A])
+    }
+
+    fn cubic_breaks(&self) -> Option<Vec<f64>> {
+        self.breaks.clone()
     }
 
     fn peaks(&self, duration: f64, out: &mut [(f64, f64)]) {
@@ -71,6 +77,10 @@ trait Shape: Ease<f64> + Clone {
     fn boxed(self) -> BoxedEase;
     fn peaks(&self) -> (f64, f64);
     fn closed(&self) -> Option<LinkEase>;
+    /// Where it is a cubic between, as fractions of the move.
+    fn breaks(&self) -> Option<Vec<f64>> {
+        None
+    }
 }
 
 /// The closed form of a time-optimal shape.
@@ -99,6 +109,13 @@ impl Shape for AnyEase<f64> {
             _ => None,
         }
     }
+    fn breaks(&self) -> Option<Vec<f64>> {
+        match self {
+            AnyEase::Keyed(k) => Some(k.keys().map(|(t, _, _)| t).collect()),
+            AnyEase::Velocity(v) => Some(v.keys().map(|(t, _)| t).collect()),
+            _ => None,
+        }
+    }
 }
 
 impl Shape for servoease::ProfileEase<f64> {
@@ -123,7 +140,7 @@ impl Shape for SCurveEase<f64> {
         (v, a)
     }
     fn closed(&self) -> Option<LinkEase> {
-        None
+        Some(LinkEase::SCurve(self.ramp(), self.hold()))
     }
 }
 
@@ -139,26 +156,21 @@ impl<const A: usize> PieceEval for TimePiece<A> {
         }
     }
 
-    /// One closed form if every moving axis has the same shape (one axis
-    /// moving, or axes whose limits scale with their distances).
-    fn closed_form(&self) -> Option<LinkEase> {
+    /// Each moving axis along its own shape; the others hold.
+    fn closed_forms(&self) -> Option<Vec<Option<LinkEase>>> {
         let (s, e) = (self.ts.start(), self.ts.end());
-        let mut moving = self
-            .ts
-            .eases()
-            .iter()
-            .zip(s.iter().zip(&e))
-            .filter(|(_, (p0, p1))| p0 != p1)
-            .map(|(ease, _)| *ease);
-        let first = moving.next()?;
-        if moving.any(|other| other != first) {
-            return None;
-        }
-        match first {
-            SyncEase::ConstAccel(c) => Some(LinkEase::ConstAccel(c.t1(), c.t2())),
-            SyncEase::SineAccel(c) => Some(LinkEase::SineAccel(c.t1(), c.t2())),
-            _ => None,
-        }
+        let eases = self.ts.eases().iter().zip(s.iter().zip(&e));
+        Some(
+            eases
+                .map(|(ease, (p0, p1))| {
+                    (p0 != p1).then_some(match *ease {
+                        SyncEase::ConstAccel(c) => LinkEase::ConstAccel(c.t1(), c.t2()),
+                        SyncEase::SineAccel(c) => LinkEase::SineAccel(c.t1(), c.t2()),
+                        SyncEase::SCurve(c) => LinkEase::SCurve(c.ramp(), c.hold()),
+                    })
+                })
+                .collect(),
+        )
     }
 }
 
@@ -204,12 +216,13 @@ fn joint_piece<E: Shape>(
         let take = |v: &[f64; MAX_AXES]| -> [f64; A] { std::array::from_fn(|k| v[k]) };
         let ease = mv.ease().clone();
         let ease_peaks = ease.peaks();
-        let closed = ease.closed();
+        let (closed, breaks) = (ease.closed(), ease.breaks());
         let mv = Move::new(take(&s), take(&e), mv.duration(), ease.boxed())?;
         Ok(Box::new(JointPiece {
             mv,
             ease_peaks,
             closed,
+            breaks,
         }))
     }
     macro_rules! by_axes {

@@ -50,10 +50,19 @@ pub(crate) enum Kind {
 pub(crate) trait PieceEval: Send + Sync {
     fn eval(&self, t: f64, out: &mut [Sample<f64>]);
 
-    /// The piece as one closed-form ease of every axis from its start to
-    /// its end, for a microcontroller to execute (`protocol = "link"`);
-    /// `None` for what has no such form (paths, orientations, keyed eases).
-    fn closed_form(&self) -> Option<LinkEase> {
+    /// The piece as a closed-form ease of each axis from its start to its
+    /// end (`None` in an axis's place: it holds), for a microcontroller to
+    /// execute (`protocol = "link"`); `None` for what has no such form
+    /// (paths, orientations, keyed eases).
+    fn closed_forms(&self) -> Option<Vec<Option<LinkEase>>> {
+        None
+    }
+
+    /// Where, as fractions of the piece, it is a cubic in time between
+    /// (keyed eases: between keys; velocity curves: a quadratic), so that
+    /// Hermite pieces cut there are the piece itself; `None` for a curve
+    /// (a path, an orientation), cut on a grid.
+    fn cubic_breaks(&self) -> Option<Vec<f64>> {
         None
     }
 
@@ -93,6 +102,11 @@ pub enum LinkEase {
     ConstAccel(f64, f64),
     /// Half-sine acceleration (t1, t2), the sinusoidal time-optimal shape.
     SineAccel(f64, f64),
+    /// A jerk-limited S-curve (ramp, hold).
+    SCurve(f64, f64),
+    /// A cubic Hermite piece: velocity at the start and at the end times
+    /// the piece's duration (position units).
+    Hermite(f64, f64),
 }
 
 /// One piece of the plan as the link sees it.
@@ -106,37 +120,97 @@ pub struct LinkPiece {
     pub from: Vec<f64>,
     /// Every axis at its end.
     pub to: Vec<f64>,
-    /// How it moves between (`None`: a dwell).
-    pub ease: Option<LinkEase>,
+    /// How each axis moves between (`None`: it holds).
+    pub eases: Vec<Option<LinkEase>>,
+    /// It starts where the piece before of the same move ends (a cut).
+    pub cut: bool,
+}
+
+impl LinkPiece {
+    /// Each axis's acceleration at the piece's start and end, where it is
+    /// a Hermite piece (units/s²).
+    pub fn hermite_accelerations(&self) -> Vec<Option<(f64, f64)>> {
+        let t2 = self.duration * self.duration;
+        self.eases
+            .iter()
+            .zip(self.from.iter().zip(&self.to))
+            .map(|(e, (&p0, &p1))| match e {
+                Some(LinkEase::Hermite(m0, m1)) => {
+                    let [_, _, c, d] = hermite(p0, p1, *m0, *m1);
+                    Some((2.0 * c / t2, (2.0 * c + 6.0 * d) / t2))
+                }
+                _ => None,
+            })
+            .collect()
+    }
+}
+
+/// The coefficients of the cubic `a + b·u + c·u² + d·u³` from `p0` at
+/// `m0` to `p1` at `m1` (velocities times the duration), `u` in [0, 1].
+pub fn hermite(p0: f64, p1: f64, m0: f64, m1: f64) -> [f64; 4] {
+    let d = p1 - p0;
+    [p0, m0, 3.0 * d - 2.0 * m0 - m1, m0 + m1 - 2.0 * d]
+}
+
+/// The steepest step of acceleration where one Hermite piece meets the
+/// next of its move (a cut), and its axis: the MCU's motion there is C1,
+/// its acceleration steps by this much (the curve's own steps, at a
+/// Catmull-Rom path's points, included).
+pub fn hermite_steps(pieces: &[LinkPiece]) -> Option<(usize, f64)> {
+    let mut worst: Option<(usize, f64)> = None;
+    for w in pieces.windows(2) {
+        let [a, b] = w else { continue };
+        if !b.cut {
+            continue;
+        }
+        for (k, (x, y)) in a
+            .hermite_accelerations()
+            .into_iter()
+            .zip(b.hermite_accelerations())
+            .enumerate()
+        {
+            if let (Some((_, end)), Some((start, _))) = (x, y) {
+                let step = (end - start).abs();
+                if worst.is_none_or(|(_, s)| step > s) {
+                    worst = Some((k, step));
+                }
+            }
+        }
+    }
+    worst
 }
 
 impl Plan {
-    /// How many of its moves have no closed form on the link and go as
-    /// linear pieces ([`Plan::link_pieces`]).
-    pub fn linear_on_the_link(&self) -> usize {
+    /// How many of its moves are curves (paths, orientations) that go to
+    /// the link as Hermite pieces on a grid ([`Plan::link_pieces`]).
+    pub fn curves_on_the_link(&self) -> usize {
         self.pieces
             .iter()
-            .filter(|p| matches!(&p.kind, Kind::Drive(d) if d.closed_form().is_none()))
+            .filter(|p| {
+                matches!(&p.kind, Kind::Drive(d)
+                    if d.closed_forms().is_none() && d.cubic_breaks().is_none())
+            })
             .count()
     }
 
     /// The plan as pieces a microcontroller can execute: dwells and joint
-    /// moves along a closed-form ease as they are, anything else (a path,
-    /// an orientation, a keyed ease, an S-curve, a time-synchronized move
-    /// whose axes' shapes differ) cut into linear pieces of at most
-    /// `max_linear` seconds, cut where a tick of `tick_hz` falls: each
-    /// piece's positions are the plan's at the ticks the MCU runs it
-    /// between, so its speed is the plan's chord's (cut at fractions of a
-    /// tick, a 50 ms piece rounded to 49 ticks went 2 % over the plan's
-    /// speed, and its neighbour as much under).
-    pub fn link_pieces(&self, max_linear: f64, tick_hz: f64) -> Vec<LinkPiece> {
+    /// moves along closed-form eases as they are (each axis its own);
+    /// keyed eases and velocity curves as cubic Hermite pieces between
+    /// their keys (exactly the plan there); paths and orientations as
+    /// Hermite pieces of at most `max_piece` seconds. A piece's ends are
+    /// the plan's positions and velocities, so one piece starts as the one
+    /// before ends (C1), and the cuts between a move's ends fall where a
+    /// tick of `tick_hz` does: each piece's ends are the plan's at the
+    /// ticks the MCU runs it between.
+    pub fn link_pieces(&self, max_piece: f64, tick_hz: f64) -> Vec<LinkPiece> {
         let mut out = Vec::new();
         let n = self.start.len();
         let mut buf = vec![Sample::default(); n];
-        let mut at = |piece: &Piece, t: f64| -> Vec<f64> {
+        let mut at = |piece: &Piece, t: f64| -> Vec<Sample<f64>> {
             piece.eval(t, &mut buf);
-            buf.iter().map(|s| s.pos).collect()
+            buf.clone()
         };
+        let pos = |s: &[Sample<f64>]| s.iter().map(|x| x.pos).collect::<Vec<f64>>();
         for p in &self.pieces {
             match &p.kind {
                 Kind::Dwell => out.push(LinkPiece {
@@ -144,35 +218,55 @@ impl Plan {
                     duration: p.duration,
                     from: p.hold.to_vec(),
                     to: p.hold.to_vec(),
-                    ease: None,
+                    eases: vec![None; n],
+                    cut: false,
                 }),
-                Kind::Drive(d) => match d.closed_form() {
-                    Some(ease) => out.push(LinkPiece {
+                Kind::Drive(d) => match d.closed_forms() {
+                    Some(eases) => out.push(LinkPiece {
                         t0: p.t0,
                         duration: p.duration,
-                        from: at(p, 0.0),
-                        to: at(p, p.duration),
-                        ease: Some(ease),
+                        from: pos(&at(p, 0.0)),
+                        to: pos(&at(p, p.duration)),
+                        eases,
+                        cut: false,
                     }),
                     None => {
-                        let k = (p.duration / max_linear).ceil().max(1.0) as usize;
-                        // Seconds into the move of cut j: its ends as
+                        let on_tick = |t: f64| ((p.t0 + t) * tick_hz).round() / tick_hz - p.t0;
+                        // Seconds into the move of each cut: its ends as
                         // they are, the cuts between on a tick.
-                        let cut = |j: usize| {
-                            if j == 0 || j == k {
-                                return p.duration * j as f64 / k as f64;
+                        let mut cuts: Vec<f64> = match d.cubic_breaks() {
+                            Some(b) => b.iter().map(|&u| on_tick(u * p.duration)).collect(),
+                            None => {
+                                let k = (p.duration / max_piece).ceil().max(1.0) as usize;
+                                (1..k)
+                                    .map(|j| on_tick(p.duration * j as f64 / k as f64))
+                                    .collect()
                             }
-                            let t = p.t0 + p.duration * j as f64 / k as f64;
-                            ((t * tick_hz).round() / tick_hz - p.t0).clamp(0.0, p.duration)
                         };
-                        for j in 0..k {
-                            let (a, b) = (cut(j), cut(j + 1));
+                        let half = 0.5 / tick_hz;
+                        cuts.retain(|&t| t > half && t < p.duration - half);
+                        cuts.dedup_by(|a, b| (*a - *b).abs() < half);
+                        cuts.insert(0, 0.0);
+                        cuts.push(p.duration);
+                        for w in cuts.windows(2) {
+                            let [a, b] = w else { continue };
+                            let (sa, sb) = (at(p, *a), at(p, *b));
+                            let len = b - a;
+                            let eases = sa
+                                .iter()
+                                .zip(&sb)
+                                .map(|(x, y)| {
+                                    let still = x.pos == y.pos && x.vel == 0.0 && y.vel == 0.0;
+                                    (!still).then_some(LinkEase::Hermite(x.vel * len, y.vel * len))
+                                })
+                                .collect();
                             out.push(LinkPiece {
                                 t0: p.t0 + a,
-                                duration: b - a,
-                                from: at(p, a),
-                                to: at(p, b),
-                                ease: Some(LinkEase::Linear),
+                                duration: len,
+                                from: pos(&sa),
+                                to: pos(&sb),
+                                eases,
+                                cut: *a > 0.0,
                             });
                         }
                     }
@@ -453,39 +547,144 @@ mod tests {
         assert_eq!(m.plan.at(5.0), vec![90.0, 10.0]);
     }
 
-    #[test]
-    fn linear_pieces_are_cut_on_ticks_and_keep_the_plans_speed() {
-        // Time-synchronized S-curves (no closed form on the link): 50 ms pieces, each move of a duration that is no
-        // whole number of ticks. Every cut between a move's ends falls on
-        // a tick, and each piece's chord speed over the ticks the MCU runs
-        // it (its ends rounded, as the link's segments are) is within the
-        // axis's 100°/s, at the plan's positions there.
-        let axis = |name: &str, ch: u8| {
-            format!(
-                "[[axis]]\nname = \"{name}\"\nchannel = {ch}\nmin = -90.0\nmax = 90.0\nmax_velocity = 100.0\nmax_acceleration = 400.0\nmax_jerk = 3000.0\n"
-            )
+    /// The cubic of a Hermite link piece's axis `k` at `u` (its own
+    /// formula, not [`super::hermite`]'s).
+    fn cubic(p: &super::LinkPiece, k: usize, u: f64) -> Option<f64> {
+        let Some(super::LinkEase::Hermite(m0, m1)) = p.eases[k] else {
+            return None;
         };
-        let text = format!(
-            "rate_hz = 100\n[controller]\nprotocol = \"maestro\"\n{}{}[[move]]\nto = {{ a = 80.0, b = 40.0 }}\n[[move]]\nto = {{ a = -77.7, b = -41.3 }}\n",
-            axis("a", 0),
-            axis("b", 1)
+        let (h00, h10) = (
+            2.0 * u.powi(3) - 3.0 * u * u + 1.0,
+            u.powi(3) - 2.0 * u * u + u,
         );
-        let m = parse(Path::new("t.toml"), &text).unwrap();
+        let (h01, h11) = (-2.0 * u.powi(3) + 3.0 * u * u, u.powi(3) - u * u);
+        Some(h00 * p.from[k] + h10 * m0 + h01 * p.to[k] + h11 * m1)
+    }
+
+    #[test]
+    fn paths_go_as_hermite_pieces_cut_on_ticks_each_starting_as_the_last_ends() {
+        // A Catmull-Rom path of two axes over 4.51 s: pieces of at most
+        // 50 ms, every cut between its ends on a tick, each piece's ends
+        // the plan's positions and (times its duration) velocities there,
+        // so that one piece leaves at the velocity the one before arrives
+        // with; between its ends the cubic stays within 0.05° of the plan.
+        let m = plan(
+            "[[move]]\npath = \"catmull-rom\"\naxes = [\"a\", \"b\"]\npoints = [[0.0, 10.0], [30.0, 40.0], [60.0, 0.0], [20.0, -20.0]]\nduration = 4.51\nease = \"sine\"\n",
+        );
+        assert_eq!(m.plan.curves_on_the_link(), 1);
         for hz in [1000.0, 500.0, 981.3] {
             let pieces = m.plan.link_pieces(0.05, hz);
-            assert!(pieces.len() > 40, "{}", pieces.len());
+            assert!(pieces.len() >= 91, "{}", pieces.len());
+            let mut worst = 0.0f64;
             for (i, p) in pieces.iter().enumerate() {
-                let (a, b) = ((p.t0 * hz).round(), ((p.t0 + p.duration) * hz).round());
-                // A move's own start stays where it is.
-                let ends = m.plan.pieces.iter().any(|q| q.t0 == p.t0);
+                assert!(p.duration <= 0.05 + 1.0 / hz, "{hz} Hz, piece {i}");
                 let on_tick = |t: f64| ((t * hz).round() - t * hz).abs() < 1e-6;
-                assert!(ends || on_tick(p.t0), "{hz} Hz, piece {i} at {}", p.t0);
-                assert_eq!(p.from, m.plan.at(p.t0), "{hz} Hz, piece {i}");
-                assert_eq!(p.to, m.plan.at(p.t0 + p.duration), "{hz} Hz, piece {i}");
-                let v = (p.to[0] - p.from[0]).abs() / ((b - a) / hz);
-                assert!(v <= 100.0 * (1.0 + 1e-9), "{hz} Hz, piece {i}: {v}°/s");
+                assert!(i == 0 || on_tick(p.t0), "{hz} Hz, piece {i} at {}", p.t0);
+                let (s0, s1) = (m.plan.eval(p.t0), m.plan.eval(p.t0 + p.duration));
+                for k in 0..2 {
+                    assert_eq!(p.from[k], s0[k].pos);
+                    assert_eq!(p.to[k], s1[k].pos);
+                    let Some(super::LinkEase::Hermite(m0, m1)) = p.eases[k] else {
+                        panic!("{hz} Hz, piece {i}, axis {k}: {:?}", p.eases[k]);
+                    };
+                    assert!((m0 - s0[k].vel * p.duration).abs() < 1e-9);
+                    assert!((m1 - s1[k].vel * p.duration).abs() < 1e-9);
+                    for j in 1..10 {
+                        let u = f64::from(j) / 10.0;
+                        let want = m.plan.eval(p.t0 + u * p.duration)[k].pos;
+                        worst = worst.max((cubic(p, k, u).unwrap_or(f64::NAN) - want).abs());
+                    }
+                }
+                if let Some(q) = pieces.get(i + 1) {
+                    for k in 0..2 {
+                        let (
+                            Some(super::LinkEase::Hermite(_, end)),
+                            Some(super::LinkEase::Hermite(start, _)),
+                        ) = (p.eases[k], q.eases[k])
+                        else {
+                            panic!("not Hermite");
+                        };
+                        let (v1, v0) = (end / p.duration, start / q.duration);
+                        assert!(
+                            (v1 - v0).abs() <= 1e-9 * v1.abs().max(1.0),
+                            "{hz} Hz, {i}: {v1} {v0}"
+                        );
+                    }
+                }
+            }
+            assert!(worst < 0.05, "{hz} Hz: {worst}°");
+        }
+    }
+
+    #[test]
+    fn keyed_eases_go_as_hermite_pieces_between_their_keys_exactly() {
+        // Keys at 0.3 and 0.55 of a 4 s move fall on ticks of 1 kHz: three
+        // pieces, each the monotone cubic itself (to 1e-9 anywhere), and
+        // not counted as a curve. A velocity curve likewise (a quadratic).
+        for (ease, breaks) in [
+            (
+                "ease = \"keyed\"\nkeys = [[0.0, 0.0], [0.3, 0.7], [0.55, 0.6], [1.0, 1.0]]",
+                4,
+            ),
+            (
+                "ease = \"velocity\"\nkeys = [[0.0, 0.0], [0.3, 1.0], [0.55, 1.0], [1.0, 0.0]]",
+                4,
+            ),
+        ] {
+            let m = plan(&format!(
+                "[[move]]\nto = {{ a = 90.0 }}\nduration = 4.0\n{ease}\n"
+            ));
+            assert_eq!(m.plan.curves_on_the_link(), 0, "{ease}");
+            let pieces = m.plan.link_pieces(0.05, 1000.0);
+            assert_eq!(pieces.len(), breaks - 1, "{ease}");
+            for p in &pieces {
+                assert_eq!(p.eases[1], None, "b holds");
+                for j in 0..=20 {
+                    let u = f64::from(j) / 20.0;
+                    let want = m.plan.eval(p.t0 + u * p.duration)[0].pos;
+                    let got = cubic(p, 0, u).unwrap_or(f64::NAN);
+                    assert!(
+                        (got - want).abs() < 1e-9,
+                        "{ease} at {}: {got} {want}",
+                        p.t0 + u * p.duration
+                    );
+                }
             }
         }
+    }
+
+    #[test]
+    fn time_synchronized_moves_give_each_axis_its_own_shape() {
+        // Two axes, one with a jerk limit: an S-curve beside a trapezoid,
+        // in the common time, as TimeSync plans them; b's next move holds a.
+        let text = "rate_hz = 100\n[controller]\nprotocol = \"maestro\"\n[[axis]]\nname = \"a\"\nchannel = 0\nmin = -90.0\nmax = 90.0\nmax_velocity = 100.0\nmax_acceleration = 400.0\nmax_jerk = 3000.0\n[[axis]]\nname = \"b\"\nchannel = 1\nmin = -90.0\nmax = 90.0\nmax_velocity = 50.0\nmax_acceleration = 100.0\n[[move]]\nto = { a = 80.0, b = 10.0 }\n[[move]]\nto = { b = -20.0 }\n";
+        let m = parse(Path::new("t.toml"), text).unwrap();
+        let pieces = m.plan.link_pieces(0.05, 1000.0);
+        assert_eq!(pieces.len(), 2);
+        let lim = |v, a| servoease::Limits::new(v, a).unwrap();
+        let ts = servoease::TimeSync::with_jerk(
+            [0.0, 0.0],
+            [80.0, 10.0],
+            [lim(100.0, 400.0), lim(50.0, 100.0)],
+            servoease::AccelShape::Constant,
+            [Some(3000.0), None],
+        )
+        .unwrap();
+        let want: Vec<_> = ts
+            .eases()
+            .iter()
+            .map(|e| match *e {
+                servoease::SyncEase::SCurve(c) => super::LinkEase::SCurve(c.ramp(), c.hold()),
+                servoease::SyncEase::ConstAccel(c) => super::LinkEase::ConstAccel(c.t1(), c.t2()),
+                servoease::SyncEase::SineAccel(c) => super::LinkEase::SineAccel(c.t1(), c.t2()),
+            })
+            .map(Some)
+            .collect();
+        assert!(matches!(want[0], Some(super::LinkEase::SCurve(..))));
+        assert!(matches!(want[1], Some(super::LinkEase::ConstAccel(..))));
+        assert_eq!(pieces[0].eases, want);
+        assert_eq!(pieces[0].duration, ts.duration());
+        assert!(matches!(pieces[1].eases[..], [None, Some(_)]));
     }
 
     #[test]

@@ -6,7 +6,7 @@ use crate::proto::{CodecError, Writer};
 use heapless::Vec;
 
 /// The protocol version an [`Identity`] reports.
-pub const VERSION: u8 = 4;
+pub const VERSION: u8 = 5;
 /// The most outputs one segment moves.
 pub const MAX_OUTPUTS: usize = 8;
 
@@ -110,7 +110,8 @@ impl Guard {
     pub const DEFAULT_MS: u16 = 500;
 }
 
-/// How a segment's outputs move from `from` to `to`.
+/// How one output of a segment moves from `from` to `to`. The
+/// parameters are words in the MCU's numeric type ([`Numeric`]).
 #[cfg_attr(feature = "defmt", derive(defmt::Format))]
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Shape {
@@ -122,7 +123,7 @@ pub enum Shape {
     Sine,
     /// [`crate::Cubic`].
     Cubic,
-    /// [`crate::PiecewiseSine`], its parameters in the numeric type.
+    /// [`crate::PiecewiseSine`].
     PiecewiseSine {
         /// End of the ease-in.
         k1: u32,
@@ -144,22 +145,47 @@ pub enum Shape {
         /// Start of the slow-down.
         t2: u32,
     },
+    /// [`crate::SCurveEase`]: a jerk-limited move's seven phases.
+    SCurve {
+        /// Each jerk ramp, a fraction of the segment.
+        ramp: u32,
+        /// Each acceleration hold, a fraction of the segment.
+        hold: u32,
+    },
+    /// A cubic Hermite piece: the output leaves `from` at velocity
+    /// `start / T` and reaches `to` at `end / T` (`T` the segment's
+    /// duration; `start` and `end` in position units, the velocities
+    /// times the duration). A path cut into such pieces, each starting at
+    /// the velocity its neighbour ends with, moves without a corner.
+    Hermite {
+        /// Velocity at `from` times the duration.
+        start: u32,
+        /// Velocity at `to` times the duration.
+        end: u32,
+    },
 }
 
 impl Shape {
-    fn code_and_params(self) -> (u8, u32, u32) {
+    fn code_and_params(self) -> (u8, Option<(u32, u32)>) {
         match self {
-            Shape::Dwell => (0, 0, 0),
-            Shape::Linear => (1, 0, 0),
-            Shape::Sine => (2, 0, 0),
-            Shape::Cubic => (3, 0, 0),
-            Shape::PiecewiseSine { k1, k2 } => (4, k1, k2),
-            Shape::ConstAccel { t1, t2 } => (5, t1, t2),
-            Shape::SineAccel { t1, t2 } => (6, t1, t2),
+            Shape::Dwell => (0, None),
+            Shape::Linear => (1, None),
+            Shape::Sine => (2, None),
+            Shape::Cubic => (3, None),
+            Shape::PiecewiseSine { k1, k2 } => (4, Some((k1, k2))),
+            Shape::ConstAccel { t1, t2 } => (5, Some((t1, t2))),
+            Shape::SineAccel { t1, t2 } => (6, Some((t1, t2))),
+            Shape::SCurve { ramp, hold } => (7, Some((ramp, hold))),
+            Shape::Hermite { start, end } => (8, Some((start, end))),
         }
     }
 
-    fn from_parts(code: u8, a: u32, b: u32) -> Result<Self, CodecError> {
+    /// Whether the code's shape has parameters.
+    fn has_params(code: u8) -> bool {
+        (4..=8).contains(&code)
+    }
+
+    fn from_parts(code: u8, (a, b): (u32, u32)) -> Result<Self, CodecError> {
         Ok(match code {
             0 => Shape::Dwell,
             1 => Shape::Linear,
@@ -168,25 +194,51 @@ impl Shape {
             4 => Shape::PiecewiseSine { k1: a, k2: b },
             5 => Shape::ConstAccel { t1: a, t2: b },
             6 => Shape::SineAccel { t1: a, t2: b },
+            7 => Shape::SCurve { ramp: a, hold: b },
+            8 => Shape::Hermite { start: a, end: b },
             _ => return Err(CodecError::Malformed),
         })
     }
+
+    /// The bytes one target of this shape takes in a segment.
+    pub const fn target_len(&self) -> usize {
+        match self {
+            Shape::Dwell | Shape::Linear | Shape::Sine | Shape::Cubic => TARGET_LEN,
+            _ => TARGET_LEN + 8,
+        }
+    }
 }
 
-/// One output of a segment.
+/// One output of a segment, along its own shape.
 #[cfg_attr(feature = "defmt", derive(defmt::Format))]
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct Target {
     /// The output's index.
     pub output: u8,
+    /// How it moves.
+    pub shape: Shape,
     /// Where it starts, user units in the numeric type.
     pub from: u32,
     /// Where it ends.
     pub to: u32,
 }
 
-/// Work for the MCU's queue: outputs moving along a shape from `start`
-/// (MCU ticks) for `duration` ticks.
+/// The bytes of a segment message before its targets: the id byte, `id`,
+/// `start`, `duration` and the count.
+pub const SEGMENT_HEAD: usize = 12;
+/// The bytes of a target without shape parameters (`output`, the shape's
+/// code, `from`, `to`); a shape with parameters adds 8.
+pub const TARGET_LEN: usize = 10;
+
+/// Work for the MCU's queue: outputs moving, each along its own shape,
+/// from `start` (MCU ticks) for `duration` ticks.
+///
+/// A segment whose targets do not fit one block goes as parts
+/// ([`Segment::parts`]): the same `id`, `start` and `duration`, `more`
+/// set on all but the last, `continued` on all but the first. The MCU
+/// queues it when the last part comes, as one segment; a part out of turn
+/// is refused, and so is the segment it interrupted
+/// ([`FaultCode::BadSegment`]): nothing of either runs.
 #[cfg_attr(feature = "defmt", derive(defmt::Format))]
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub struct Segment {
@@ -196,10 +248,111 @@ pub struct Segment {
     pub start: u32,
     /// Ticks it lasts (at least 1).
     pub duration: u32,
-    /// How it moves.
-    pub shape: Shape,
-    /// What moves.
+    /// What moves, and how.
     pub targets: Vec<Target, MAX_OUTPUTS>,
+    /// More targets of this segment follow in the next part.
+    pub more: bool,
+    /// This part continues the one before.
+    pub continued: bool,
+}
+
+impl Segment {
+    /// A segment of whole outputs moving along one shape, in one part.
+    ///
+    /// ```
+    /// use servoease::proto::link::{Segment, Shape};
+    /// let s = Segment::uniform(1, 100, 500, Shape::Sine, &[(0, 0, 90), (1, 0, 45)]);
+    /// assert_eq!(s.targets.len(), 2);
+    /// assert!(s.targets.iter().all(|t| t.shape == Shape::Sine));
+    /// ```
+    ///
+    /// Targets past [`MAX_OUTPUTS`] are left out.
+    pub fn uniform(
+        id: u16,
+        start: u32,
+        duration: u32,
+        shape: Shape,
+        targets: &[(u8, u32, u32)],
+    ) -> Self {
+        Segment {
+            id,
+            start,
+            duration,
+            targets: targets
+                .iter()
+                .take(MAX_OUTPUTS)
+                .map(|&(output, from, to)| Target {
+                    output,
+                    shape,
+                    from,
+                    to,
+                })
+                .collect(),
+            more: false,
+            continued: false,
+        }
+    }
+
+    /// The encoded length of this segment's message.
+    pub fn encoded_len(&self) -> usize {
+        SEGMENT_HEAD
+            + self
+                .targets
+                .iter()
+                .map(|t| t.shape.target_len())
+                .sum::<usize>()
+    }
+
+    /// This segment as parts that each fit a block's payload with `room`
+    /// bytes of it taken by other messages (0 for a block of its own):
+    /// itself if it fits, else its targets in order, as many a part as
+    /// fit, `more` set on all but the last. Every part fits when `room`
+    /// leaves [`SEGMENT_HEAD`] and one target with parameters.
+    ///
+    /// ```
+    /// use servoease::proto::link::{MAX_PAYLOAD, Segment, Shape, Target};
+    /// let t = |o| Target { output: o, shape: Shape::SCurve { ramp: 1, hold: 2 }, from: 0, to: 9 };
+    /// let targets = (0..8).map(t).collect();
+    /// let s = Segment { id: 7, start: 0, duration: 10, targets, more: false, continued: false };
+    /// assert!(s.encoded_len() > MAX_PAYLOAD);
+    /// let parts: Vec<_> = s.parts(0).collect();
+    /// assert_eq!(parts.len(), 2);
+    /// assert!(parts[0].more && !parts[1].more);
+    /// assert!(!parts[0].continued && parts[1].continued);
+    /// assert!(parts.iter().all(|p| p.encoded_len() <= MAX_PAYLOAD && p.id == 7));
+    /// assert_eq!(parts.iter().map(|p| p.targets.len()).sum::<usize>(), 8);
+    /// ```
+    pub fn parts(&self, room: usize) -> impl Iterator<Item = Segment> + '_ {
+        let limit = MAX_PAYLOAD.saturating_sub(room);
+        let mut rest = self.targets.as_slice();
+        let mut continued = self.continued;
+        core::iter::from_fn(move || {
+            if rest.is_empty() {
+                return None;
+            }
+            let mut len = SEGMENT_HEAD;
+            let mut n = 0;
+            for t in rest {
+                if n > 0 && len + t.shape.target_len() > limit {
+                    break;
+                }
+                len += t.shape.target_len();
+                n += 1;
+            }
+            let (now, later) = rest.split_at(n);
+            rest = later;
+            let part = Segment {
+                id: self.id,
+                start: self.start,
+                duration: self.duration,
+                targets: now.iter().copied().collect(),
+                more: !later.is_empty() || self.more,
+                continued,
+            };
+            continued = true;
+            Some(part)
+        })
+    }
 }
 
 /// What the MCU does on [`Message::Stop`].
@@ -396,6 +549,11 @@ pub enum Message {
     Fault(Fault),
 }
 
+/// The count byte's bits for a segment part with more to come, and for
+/// one that continues the part before.
+const MORE: u8 = 0x80;
+const CONTINUED: u8 = 0x40;
+
 /// Reads little-endian fields.
 struct Reader<'a> {
     buf: &'a [u8],
@@ -444,15 +602,20 @@ fn put_message(w: &mut Writer<'_>, m: &Message) -> Result<(), CodecError> {
             u16s(w, s.id)?;
             u32s(w, s.start)?;
             u32s(w, s.duration)?;
-            let (code, a, b) = s.shape.code_and_params();
-            w.byte(code)?;
-            u32s(w, a)?;
-            u32s(w, b)?;
-            w.byte(s.targets.len() as u8)?;
+            // The count, and bits for a part with more to come and one
+            // that continues another.
+            let bits = if s.more { MORE } else { 0 } | if s.continued { CONTINUED } else { 0 };
+            w.byte(s.targets.len() as u8 | bits)?;
             for t in &s.targets {
+                let (code, params) = t.shape.code_and_params();
                 w.byte(t.output)?;
+                w.byte(code)?;
                 u32s(w, t.from)?;
                 u32s(w, t.to)?;
+                if let Some((a, b)) = params {
+                    u32s(w, a)?;
+                    u32s(w, b)?;
+                }
             }
             Ok(())
         }
@@ -544,18 +707,25 @@ fn read_message(r: &mut Reader<'_>) -> Result<Message, CodecError> {
         }),
         0x04 => {
             let (id, start, duration) = (r.u16()?, r.u32()?, r.u32()?);
-            let (code, a, b) = (r.u8()?, r.u32()?, r.u32()?);
-            let shape = Shape::from_parts(code, a, b)?;
-            let n = r.u8()?;
+            let count = r.u8()?;
+            let n = count & !(MORE | CONTINUED);
             if usize::from(n) > MAX_OUTPUTS {
                 return Err(CodecError::OutOfRange);
             }
             let mut targets = Vec::new();
             for _ in 0..n {
+                let (output, code) = (r.u8()?, r.u8()?);
+                let (from, to) = (r.u32()?, r.u32()?);
+                let params = if Shape::has_params(code) {
+                    (r.u32()?, r.u32()?)
+                } else {
+                    (0, 0)
+                };
                 let t = Target {
-                    output: r.u8()?,
-                    from: r.u32()?,
-                    to: r.u32()?,
+                    output,
+                    shape: Shape::from_parts(code, params)?,
+                    from,
+                    to,
                 };
                 targets.push(t).map_err(|_| CodecError::OutOfRange)?;
             }
@@ -563,8 +733,9 @@ fn read_message(r: &mut Reader<'_>) -> Result<Message, CodecError> {
                 id,
                 start,
                 duration,
-                shape,
                 targets,
+                more: count & MORE != 0,
+                continued: count & CONTINUED != 0,
             })
         }
         0x05 => Message::Hold,

@@ -21,22 +21,52 @@ fn block(seq: u8, msgs: &[Message]) -> StdVec<u8> {
 }
 
 fn every_message() -> StdVec<Message> {
-    let seg = Segment {
-        id: 513,
-        start: 0x0102_0304,
-        duration: 1500,
-        shape: Shape::SineAccel {
+    // Every shape: one segment of every output (two with parameters),
+    // and a part of one with the other four and more to come.
+    let plain = [
+        Shape::Dwell,
+        Shape::Linear,
+        Shape::Sine,
+        Shape::Cubic,
+        Shape::SineAccel {
             t1: 0x4000,
             t2: 0xC000,
         },
-        targets: (0..MAX_OUTPUTS as u8)
-            .map(|o| Target {
+        Shape::Linear,
+        Shape::SCurve {
+            ramp: 0x1000,
+            hold: 0x2000,
+        },
+        Shape::Dwell,
+    ];
+    let params = [
+        Shape::PiecewiseSine { k1: 1, k2: 2 },
+        Shape::ConstAccel { t1: 3, t2: 4 },
+        Shape::SineAccel { t1: 5, t2: 6 },
+        Shape::SCurve { ramp: 7, hold: 8 },
+        Shape::Hermite {
+            start: u32::MAX,
+            end: 0x8000_0000,
+        },
+    ];
+    let seg = |id, shapes: &[Shape], more| Segment {
+        id,
+        start: 0x0102_0304,
+        duration: 1500,
+        targets: shapes
+            .iter()
+            .zip(0u8..)
+            .map(|(&shape, o)| Target {
                 output: o,
+                shape,
                 from: u32::from(o) * 7,
                 to: u32::MAX - u32::from(o),
             })
             .collect(),
+        more,
+        continued: more,
     };
+    let (seg, part) = (seg(513, &plain, false), seg(514, &params, true));
     std::vec![
         Message::Identify,
         Message::GetClock,
@@ -53,6 +83,7 @@ fn every_message() -> StdVec<Message> {
             max_jerk: 0,
         }),
         Message::Segment(seg),
+        Message::Segment(part),
         Message::Hold,
         Message::Resume,
         Message::Stop(OnStop::Home),
@@ -159,7 +190,8 @@ fn every_message_round_trips_and_has_its_documented_length() {
         1,
         1,
         32,
-        21 + 9 * MAX_OUTPUTS,
+        12 + 6 * 10 + 2 * 18,
+        12 + 5 * 18,
         1,
         1,
         2,

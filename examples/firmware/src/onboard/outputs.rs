@@ -50,6 +50,10 @@ pub fn busy<E: Engine, const Q: usize>(
         ex.handle(&configure(o, &deg, [0; 3]), &mut ignore);
         let _ = targets.push(Target {
             output: o,
+            shape: Shape::SineAccel {
+                t1: milli(250),
+                t2: milli(750),
+            },
             from: deg(-80 + i32::from(o)),
             to: deg(70 - i32::from(o)),
         });
@@ -58,11 +62,9 @@ pub fn busy<E: Engine, const Q: usize>(
         id: 1,
         start: 0,
         duration: hz * 60,
-        shape: Shape::SineAccel {
-            t1: milli(250),
-            t2: milli(750),
-        },
         targets,
+        more: false,
+        continued: false,
     };
     ex.handle(&Message::Segment(seg), &mut ignore);
     ex
@@ -88,6 +90,7 @@ pub fn coasting<E: Engine, const Q: usize>(
         let from = deg(-80 + i32::from(o));
         let _ = targets.push(Target {
             output: o,
+            shape: Shape::Linear,
             from,
             to: if moving { deg(70 - i32::from(o)) } else { from },
         });
@@ -96,8 +99,9 @@ pub fn coasting<E: Engine, const Q: usize>(
         id: 1,
         start: 0,
         duration: hz * 60,
-        shape: Shape::Linear,
         targets,
+        more: false,
+        continued: false,
     };
     ex.handle(&Message::Segment(seg), &mut ignore);
     ex

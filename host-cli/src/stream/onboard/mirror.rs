@@ -172,7 +172,7 @@ impl<E: Engine + Clone> Mirror<E> {
 mod tests {
     use super::*;
     use crate::protocol::link::outputs;
-    use crate::stream::onboard::segments::{MAX_LINEAR_S, segments};
+    use crate::stream::onboard::segments::{MAX_PIECE_S, segments};
     use servoease::onboard::F32Engine;
     use servoease::proto::link::{Numeric, OutputConfig};
     use std::path::Path;
@@ -199,7 +199,7 @@ mod tests {
         let m = motion();
         let hz = 1000.0;
         let base = 100;
-        let pieces = m.plan.link_pieces(MAX_LINEAR_S, hz);
+        let pieces = m.plan.link_pieces(MAX_PIECE_S, hz);
         let segs = segments(&pieces, &[0, 1], base, hz, Numeric::F32).unwrap();
         let mut mirror = Mirror::<F32Engine> {
             ex: Box::new(Executor::new(1000)),

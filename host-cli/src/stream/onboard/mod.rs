@@ -20,7 +20,7 @@ mod segments;
 mod session;
 mod watch;
 
-use segments::MAX_LINEAR_S;
+use segments::MAX_PIECE_S;
 use session::Session;
 use watch::watch;
 
@@ -52,7 +52,7 @@ pub(in crate::stream) fn run(
     let channels: Vec<u8> = motion.axes.iter().map(|a| a.channel).collect();
     // How many pieces (the count does not depend on the tick rate, which
     // the MCU tells: `watch` cuts them at its ticks).
-    let planned = motion.plan.link_pieces(MAX_LINEAR_S, 1000.0).len();
+    let planned = motion.plan.link_pieces(MAX_PIECE_S, 1000.0).len();
     let baud = opts.baud.unwrap_or(ctl.baud);
     // Where the MCU is.
     let mut sim = None;

@@ -1,7 +1,7 @@
 //! What the onboard stream did, as the summary prints it: a leaf that
 //! imports nothing of the stream.
 
-use super::segments::MAX_LINEAR_S;
+use super::segments::MAX_PIECE_S;
 
 /// What the onboard stream did, for the summary.
 #[derive(Debug, Default, Clone)]
@@ -45,8 +45,10 @@ pub struct OnboardReport {
     /// Ticks whose every duty equalled the host's, of those reported.
     pub matched: u32,
     pub reported: u32,
-    /// Moves with no closed form on the link, sent as linear pieces.
-    pub linear_moves: usize,
+    /// Curves (paths, orientations) sent as Hermite pieces, and the
+    /// steepest step of acceleration where two meet: its axis, units/s².
+    pub curves: usize,
+    pub steps: Option<(String, f64)>,
     /// `--trace`: where, and how many ticks it holds.
     pub trace: Option<(String, u32)>,
 }
@@ -59,12 +61,18 @@ impl std::fmt::Display for OnboardReport {
             "uploaded {} of {} segments in {} blocks ({} sent again, {} naks)",
             self.sent, self.segments, self.blocks, self.retransmits, self.naks
         )?;
-        if self.linear_moves > 0 {
+        if self.curves > 0 {
+            let steps = match &self.steps {
+                Some((axis, a)) => format!(
+                    "; where two meet the acceleration steps by up to {a:.1}/s² (axis \"{axis}\")"
+                ),
+                None => String::new(),
+            };
             writeln!(
                 f,
-                "linear: {} moves as {} ms linear pieces (paths, orientations, keyed eases, S-curves and time-synchronized moves whose axes' shapes differ have no closed form on the link; sync = \"phase\" on axes without max_jerk gives one)",
-                self.linear_moves,
-                (MAX_LINEAR_S * 1000.0).round()
+                "paths: {} moves as cubic Hermite pieces of at most {} ms (each starts at the velocity the one before ends with{steps})",
+                self.curves,
+                (MAX_PIECE_S * 1000.0).round()
             )?;
         }
         match self.measured_per_s {

@@ -5,8 +5,8 @@ use crate::plan::{LinkEase, LinkPiece};
 use anyhow::{Result, anyhow};
 use servoease::proto::link::{self, Numeric, Segment, Shape, Status, Target as LinkTarget};
 
-/// Longest linear piece a path or orientation move is cut into.
-pub(super) const MAX_LINEAR_S: f64 = 0.05;
+/// Longest Hermite piece a path or orientation move is cut into.
+pub(super) const MAX_PIECE_S: f64 = 0.05;
 
 /// The 32-bit word of a number in the MCU's type.
 pub(super) fn word(numeric: Numeric, x: f64) -> Result<u32> {
@@ -27,8 +27,52 @@ pub(super) fn value(numeric: Numeric, w: u32) -> f64 {
     }
 }
 
+/// The link's shape of an axis's ease (`None`: it holds), its words in
+/// the MCU's type.
+fn shape(numeric: Numeric, ease: Option<LinkEase>) -> Result<Shape> {
+    let w = |x: f64| word(numeric, x);
+    Ok(match ease {
+        None => Shape::Dwell,
+        Some(LinkEase::Linear) => Shape::Linear,
+        Some(LinkEase::Sine) => Shape::Sine,
+        Some(LinkEase::Cubic) => Shape::Cubic,
+        Some(LinkEase::PiecewiseSine(a, b)) => Shape::PiecewiseSine {
+            k1: w(a)?,
+            k2: w(b)?,
+        },
+        Some(LinkEase::ConstAccel(a, b)) => Shape::ConstAccel {
+            t1: w(a)?,
+            t2: w(b)?,
+        },
+        Some(LinkEase::SineAccel(a, b)) => Shape::SineAccel {
+            t1: w(a)?,
+            t2: w(b)?,
+        },
+        Some(LinkEase::SCurve(a, b)) => Shape::SCurve {
+            ramp: w(a)?,
+            hold: w(b)?,
+        },
+        Some(LinkEase::Hermite(a, b)) => Shape::Hermite {
+            start: w(a)?,
+            end: w(b)?,
+        },
+    })
+}
+
+/// Whether segment `g` ends moving (a linear or Hermite piece that
+/// does): the MCU takes a queue that ends so for an underrun to come.
+pub(super) fn coasts(g: &Segment, numeric: Numeric) -> bool {
+    g.targets.iter().any(|t| match t.shape {
+        Shape::Linear => t.from != t.to,
+        Shape::Hermite { end, .. } => value(numeric, end) != 0.0,
+        _ => false,
+    })
+}
+
 /// The link's segments of the plan from `base` (MCU ticks): every axis in
-/// every segment, durations rounded to whole ticks.
+/// every segment, each along its own shape, durations rounded to whole
+/// ticks. A segment may be longer than a block: send it as its
+/// [`Segment::parts`].
 pub(super) fn segments(
     pieces: &[LinkPiece],
     channels: &[u8],
@@ -45,29 +89,14 @@ pub(super) fn segments(
             continue;
         }
         let w = |x: f64| word(numeric, x);
-        let shape = match p.ease {
-            None => Shape::Dwell,
-            Some(LinkEase::Linear) => Shape::Linear,
-            Some(LinkEase::Sine) => Shape::Sine,
-            Some(LinkEase::Cubic) => Shape::Cubic,
-            Some(LinkEase::PiecewiseSine(a, b)) => Shape::PiecewiseSine {
-                k1: w(a)?,
-                k2: w(b)?,
-            },
-            Some(LinkEase::ConstAccel(a, b)) => Shape::ConstAccel {
-                t1: w(a)?,
-                t2: w(b)?,
-            },
-            Some(LinkEase::SineAccel(a, b)) => Shape::SineAccel {
-                t1: w(a)?,
-                t2: w(b)?,
-            },
-        };
         let mut targets = servoease::heapless::Vec::new();
-        for ((&output, &from), &to) in channels.iter().zip(&p.from).zip(&p.to) {
+        for (((&output, &from), &to), &ease) in
+            channels.iter().zip(&p.from).zip(&p.to).zip(&p.eases)
+        {
             targets
                 .push(LinkTarget {
                     output,
+                    shape: shape(numeric, ease)?,
                     from: w(from)?,
                     to: w(to)?,
                 })
@@ -78,16 +107,16 @@ pub(super) fn segments(
             id,
             start,
             duration: end - start,
-            shape,
             targets,
+            more: false,
+            continued: false,
         });
     }
-    // A motion that ends on a linear piece ends moving; the MCU takes a
-    // queue that ends so for an underrun to come and slows to rest short
-    // of it, waiting. A tick's dwell says the motion ends there.
+    // A motion that ends on a piece that moves ends moving; the MCU takes
+    // a queue that ends so for an underrun to come and slows to rest
+    // short of it, waiting. A tick's dwell says the motion ends there.
     if let Some(last) = out.last()
-        && last.shape == Shape::Linear
-        && last.targets.iter().any(|t| t.from != t.to)
+        && coasts(last, numeric)
     {
         let end = dwell(last, next_id(id), (last.start + last.duration, 1), false);
         out.push(end);
@@ -112,8 +141,9 @@ pub(super) fn dwell(
     at_start: bool,
 ) -> Segment {
     let mut d = g.clone();
-    (d.id, d.start, d.duration, d.shape) = (id, start, duration, Shape::Dwell);
+    (d.id, d.start, d.duration) = (id, start, duration);
     for t in &mut d.targets {
+        t.shape = Shape::Dwell;
         if at_start {
             t.to = t.from;
         } else {

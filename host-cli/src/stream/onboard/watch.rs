@@ -2,7 +2,7 @@
 //! MCU's clock, statuses checked against the mirror, feed hold as a
 //! change of pace, Ctrl-C as `Stop`, the MCU's silence as its loss.
 
-use super::MAX_LINEAR_S;
+use super::MAX_PIECE_S;
 use super::clock::Clock;
 use super::mirror::{Mirror, Trace};
 use super::report::OnboardReport;
@@ -159,14 +159,21 @@ pub(super) fn watch<E: Engine + Clone>(
     // the first blocks, the motion starts a lead after the first is in.
     let lead_start = (clock.at(s.t0.elapsed().as_secs_f64()).floor() as u32).saturating_sub(1);
     let base = lead_start + (LEAD_S * hz).round() as u32;
-    let pieces = motion.plan.link_pieces(MAX_LINEAR_S, hz);
+    let pieces = motion.plan.link_pieces(MAX_PIECE_S, hz);
     let mut segs = segments(&pieces, channels, base, hz, id.numeric)?;
+    s.report.curves = motion.plan.curves_on_the_link();
+    s.report.steps = crate::plan::hermite_steps(&pieces).map(|(k, a)| {
+        let name = motion
+            .axes
+            .get(k)
+            .map_or_else(|| k.to_string(), |x| x.name.clone());
+        (name, a)
+    });
     if let Some(first) = segs.first() {
         let lead = dwell(first, LEAD_ID, (lead_start, base - lead_start), true);
         segs.insert(0, lead);
     }
     s.report.segments = segs.len();
-    s.report.linear_moves = motion.plan.linear_on_the_link();
     let end = segs.last().map_or(base, |g| g.start + g.duration);
     let queue_room = usize::from(id.queue).saturating_sub(2).max(1);
     // Progress in MCU ticks of the motion.
@@ -262,7 +269,11 @@ pub(super) fn watch<E: Engine + Clone>(
             if !due || s.pending.len() >= WINDOW || next - done >= queue_room {
                 break;
             }
-            send_taken(s, &mut in_flight, Message::Segment(g.clone()))?;
+            // A segment longer than a block goes as parts, the MCU
+            // queueing it as its last arrives.
+            for part in g.parts(0) {
+                send_taken(s, &mut in_flight, Message::Segment(part))?;
+            }
             next += 1;
             s.report.sent = next;
         }
@@ -502,7 +513,9 @@ fn remember(settled: &mut VecDeque<(u16, u32)>, take: (u16, u32)) {
 /// The id a take is told of by: a segment's, 0 for a change of pace.
 fn sent_id(m: &Message) -> Option<u16> {
     match m {
-        Message::Segment(g) => Some(g.id),
+        // Only a segment's last part is taken, and told of.
+        Message::Segment(g) if !g.more => Some(g.id),
+        Message::Segment(_) => None,
         Message::Pace(_) => Some(0),
         _ => None,
     }
