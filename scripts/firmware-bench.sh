@@ -18,8 +18,8 @@ plugin=$("$tools/qemu-insn-count/build.sh" target/insn_count.so)
 mkdir -p target
 # The regions of examples/firmware/src/main.rs `bench` (f32) and of
 # src/bin/fixed.rs `bench` (I16F16), in order.
-f32_names="piecewise-sine|trapezoid-plan|slerp|table-lookup-256|encode-maestro-6|sync3-eval|sine|const-accel|trapezoid-eval|calibrate-6|onboard-tick-6|onboard-coast-6|onboard-still-6|tracker-tick-6|tracker-replan-6"
-fixed_names="piecewise-sine|sine|const-accel|eased3-eval|calibrate-and-encode-maestro-6|trapezoid-eval|sync3-eval|table-lookup-256|keyed5-eval|mul-fixed-crate|mul-core|onboard-tick-6|onboard-coast-6|onboard-still-6"
+f32_names="piecewise-sine|trapezoid-plan|slerp|table-lookup-256|encode-maestro-6|sync3-eval|sine|const-accel|trapezoid-eval|calibrate-6|onboard-tick-6|onboard-coast-6|onboard-still-6|onboard-segment-6|tracker-tick-6|tracker-replan-6"
+fixed_names="piecewise-sine|sine|const-accel|eased3-eval|calibrate-and-encode-maestro-6|trapezoid-eval|sync3-eval|table-lookup-256|keyed5-eval|mul-fixed-crate|mul-core|onboard-tick-6|onboard-coast-6|onboard-still-6|onboard-segment-6"
 # measure TARGET SHORT BIN TYPE NAMES QEMU-MACHINE-ARGS: size and
 # instructions per operation.
 measure() {

@@ -229,6 +229,11 @@ impl<P: SetDutyCycle> PwmServo<P> {
     pub fn duty_for(&self, us: u32) -> u16 {
         let us = us.clamp(self.min_us, self.max_us);
         let max = self.pwm.max_duty_cycle();
+        // A timer counting microseconds (its top the period): the duty is
+        // the pulse itself, `(us·p + p/2)/p`, with no division at all.
+        if u32::from(max) == self.period_us {
+            return u16::try_from(us).unwrap_or(max);
+        }
         // Every servo period fits 16 bits of µs: then the product and the
         // rounding fit 32 bits, and the division is one instruction on a
         // Cortex-M3/M4 (a short routine on an M0) instead of a 64-bit
@@ -241,6 +246,20 @@ impl<P: SetDutyCycle> PwmServo<P> {
         let period = u64::from(self.period_us);
         let duty = (u64::from(us) * u64::from(max) + period / 2) / period;
         u16::try_from(duty.min(u64::from(max))).unwrap_or(u16::MAX)
+    }
+
+    /// Sets a pulse of `us` microseconds, limited to the servo's range,
+    /// as [`PwmServo::set_pulse_us`]; the duty set comes back (an executor's
+    /// every tick: nothing else worked out).
+    ///
+    /// # Errors
+    /// The PWM's own error.
+    #[inline]
+    pub fn drive_us(&mut self, us: u32) -> Result<u16, P::Error> {
+        let duty = self.duty_for(us);
+        self.pwm.set_duty_cycle(duty)?;
+        self.duty = duty;
+        Ok(duty)
     }
 
     /// Sets a pulse of `us` microseconds, limited to the servo's range; the

@@ -353,6 +353,25 @@ impl FixedEase {
         }
     }
 
+    /// Whether a move of `travel` (raw Q16) in `duration` (raw Q16
+    /// seconds) along this ease keeps its peak velocity and acceleration
+    /// below 32768 units/s (units/s²), as [`FixedMove::new`](super::FixedMove::new)
+    /// requires: products compared, no division (an MCU's check of every
+    /// output of every segment it takes).
+    pub(crate) fn fits(&self, travel: i64, duration: i64) -> bool {
+        if duration <= 0 {
+            return false;
+        }
+        let (pv, pa) = self.peaks();
+        let (t, d) = (
+            u128::from(travel.unsigned_abs()),
+            u128::from(duration.unsigned_abs()),
+        );
+        let (pv, pa) = (u128::from(pv.unsigned_abs()), u128::from(pa.unsigned_abs()));
+        // |travel|/d · pv < 2³¹ and |travel|·2¹⁶/d² · pa < 2³¹ (raw Q16).
+        t * pv < (d << 31) && t * pa < (d * d) << 15
+    }
+
     /// Position, velocity and acceleration at `u` (clamped to `[0, 1]`).
     pub fn eval(&self, u: I16F16) -> Sample<I16F16> {
         let (s, v, a) = self.eval_raw(u.to_bits());
@@ -803,6 +822,56 @@ mod tests {
         assert_eq!(
             FixedEase::s_curve(I16F16::from_bits(1), q(0.0)),
             Err(Error::OutOfRange)
+        );
+    }
+
+    /// `fits` (products compared) against what `FixedMove::new` accepts
+    /// (its rounded constants), for moves not within 10⁻³ of the limit.
+    #[test]
+    fn fits_accepts_what_a_move_accepts() {
+        use crate::fixed::FixedMove;
+        let mut seed = 0xf175_u64;
+        let mut next = |n: u64| {
+            seed = seed
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            (seed >> 20) % n
+        };
+        let eases = [
+            Ok(FixedEase::Sine),
+            Ok(FixedEase::Cubic),
+            Ok(FixedEase::Linear),
+            FixedEase::const_accel(q(0.01), q(0.9)),
+            FixedEase::sine_accel(q(0.2), q(0.7)),
+            FixedEase::s_curve(q(0.01), q(0.02)),
+        ];
+        let (mut agreed, mut near, mut refused) = (0, 0, 0);
+        for e in eases.iter().flatten() {
+            let (pv, pa) = e.peaks();
+            for _ in 0..20_000 {
+                let travel = next(1 << 31) as i64 - (1 << 30);
+                let bits = 8 + next(20);
+                let d = 1 + next(1 << bits) as i64;
+                let r = (travel.unsigned_abs() as f64 * pv as f64 / (d as f64 * 2f64.powi(31)))
+                    .max(
+                        travel.unsigned_abs() as f64 * pa as f64 / ((d * d) as f64 * 2f64.powi(15)),
+                    );
+                if (r - 1.0).abs() < 1e-3 {
+                    near += 1;
+                    continue;
+                }
+                let from = I16F16::from_bits(-(1 << 30) + (1 << 29));
+                let to = I16F16::from_bits(from.to_bits() + travel as i32);
+                let mv = FixedMove::new([from], [to], I16F16::from_bits(d as i32), *e);
+                assert_eq!(e.fits(travel, d), mv.is_ok(), "{e:?}: {travel} in {d}");
+                agreed += 1;
+                refused += usize::from(mv.is_err());
+            }
+        }
+        assert_eq!(agreed + near, 6 * 20_000);
+        assert!(
+            refused > 10_000 && agreed - refused > 10_000,
+            "{refused} of {agreed}"
         );
     }
 

@@ -364,7 +364,15 @@ impl Scale {
                 u128::from(den.unsigned_abs()) << -sh,
             )
         };
-        let q = long_div(n, d);
+        // Within 64 bits (every constructor's ratio but the widest), one
+        // 64-bit division: a tenth of the shifts and subtractions.
+        let q = match (u64::try_from(n), u64::try_from(d)) {
+            (Ok(n), Ok(d)) if d > 0 => match n / d {
+                q if q >> 32 == 0 => q,
+                _ => u64::MAX,
+            },
+            _ => long_div(n, d),
+        };
         let q = if num < 0 { -(q as i128) } else { q as i128 };
         let q = i64::try_from(q).map_err(|_| Error::OutOfRange)?;
         let frac = u32::try_from(sh + k as i32).map_err(|_| Error::OutOfRange)?;
@@ -442,6 +450,30 @@ pub fn to_fixed<F: crate::Float>(x: F) -> Result<I16F16, Error> {
 
 #[cfg(test)]
 mod tests {
+    /// The 64-bit division [`Scale::ratio_shr`] takes where it can
+    /// against the shifts and subtractions it takes for the rest.
+    #[test]
+    fn the_64_bit_division_is_the_long_one() {
+        let mut seed = 0xd1f_u64;
+        let mut next = || {
+            seed = seed
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            seed
+        };
+        let mut checked = 0;
+        for k in 0..100_000u32 {
+            let (n, d) = (next() >> (k % 40), (next() >> (k % 61 + 2)).max(1));
+            let fast = match n / d {
+                q if q >> 32 == 0 => q,
+                _ => u64::MAX,
+            };
+            assert_eq!(fast, long_div(u128::from(n), u128::from(d)), "{n} / {d}");
+            checked += 1;
+        }
+        assert_eq!(checked, 100_000);
+    }
+
     use super::*;
 
     #[test]

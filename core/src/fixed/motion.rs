@@ -272,6 +272,11 @@ pub struct FixedCalibration {
     offset: i32,
     /// Q16 controller units per raw Q16 user unit.
     per_unit: Scale,
+    /// Q16: `out_min + offset`, and the controller range's low and high
+    /// ends (worked out once for [`FixedCalibration::value`]).
+    base: i32,
+    lo: i32,
+    hi: i32,
 }
 
 impl FixedCalibration {
@@ -313,6 +318,9 @@ impl FixedCalibration {
             out_min,
             out_max,
             offset,
+            base: (out_min + offset) << 16,
+            lo: omin << 16,
+            hi: omax << 16,
             per_unit: Scale::ratio(
                 (i64::from(out_max) - i64::from(out_min)) << 16,
                 i64::from(hi) - i64::from(lo),
@@ -329,6 +337,19 @@ impl FixedCalibration {
         let (lo, hi) = cal.user_range();
         let (o0, o1) = cal.out_range();
         FixedCalibration::new(to_fixed(lo)?, to_fixed(hi)?, o0, o1, cal.offset())
+    }
+
+    /// [`FixedCalibration::map`]'s value alone (an executor's every tick).
+    #[inline]
+    pub fn value(&self, x: I16F16) -> i32 {
+        let x = x.to_bits().clamp(self.user_min, self.user_max);
+        let raw = (self.base + self.per_unit.apply(x - self.user_min)).clamp(self.lo, self.hi);
+        // Halves away from zero.
+        if raw >= 0 {
+            (raw + (1 << 15)) >> 16
+        } else {
+            -((-raw + (1 << 15)) >> 16)
+        }
     }
 
     /// `x` in controller units, as [`Calibration::map`].
@@ -567,5 +588,36 @@ mod tests {
             assert_eq!(ma, mb, "{xf}");
             assert_eq!(a.duty(), b.duty(), "{xf}");
         }
+    }
+
+    /// The executor's `value` against `map` (and, through it, the float
+    /// calibration's tests): every user value, reversed and offset
+    /// ranges, clamped at both ends.
+    #[test]
+    fn the_value_alone_is_the_mapped_value() {
+        let mut seed = 0x0ca1_u64;
+        let mut next = || {
+            seed = seed
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            (seed >> 33) as i32
+        };
+        let mut checked = 0;
+        for (lo, hi, o0, o1, off) in [
+            (-90.0, 90.0, 1000, 2000, 0),
+            (-45.0, 135.0, 2500, 500, -12),
+            (0.0, 300.0, -1000, 30000, 7),
+            (-1.0, 1.0, 0, 4095, 0),
+        ] {
+            let Ok(cal) = FixedCalibration::new(q(lo), q(hi), o0, o1, off) else {
+                continue;
+            };
+            for _ in 0..20_000 {
+                let x = I16F16::from_bits(next() % (400 << 16));
+                assert_eq!(cal.value(x), cal.map(x).value, "{x} on {lo}..{hi}");
+                checked += 1;
+            }
+        }
+        assert_eq!(checked, 80_000);
     }
 }

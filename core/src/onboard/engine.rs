@@ -4,7 +4,7 @@
 //! ([`FixedEngine`]).
 
 use crate::ease::{ConstAccel, Cubic, Ease, Linear, PiecewiseSine, Sine, SineAccel};
-use crate::profile::{Move, Profile, SCurveEase};
+use crate::profile::{Move, SCurveEase};
 use crate::proto::link::{FaultCode, Numeric, OutputConfig, Shape, Target};
 use crate::servo::Calibration;
 use crate::{Float, Sample};
@@ -39,20 +39,63 @@ pub trait Engine {
     /// [`FaultCode::BadSegment`] for a duration the type cannot time.
     fn clock(duration: u32, tick_hz: u32) -> Result<Self::Clock, FaultCode>;
 
-    /// Output `t`'s motion over a segment of clock `c`.
+    /// Whether output `t` can move so over a segment of clock `c` (when
+    /// it is queued: its plan is built when it comes to the front).
     ///
     /// # Errors
     /// [`FaultCode::BadSegment`] for a shape, range or speed the type
     /// cannot execute.
+    fn check(t: &Target, c: &Self::Clock) -> Result<(), FaultCode> {
+        Self::fits(&Self::plan(t, c)?, t, c)
+    }
+
+    /// Whether output `t` can move along `p`'s shape (an output's of the
+    /// same segment, or its own) within the type's range and speeds.
+    ///
+    /// # Errors
+    /// [`FaultCode::BadSegment`] if it cannot.
+    fn fits(p: &Self::Plan, t: &Target, c: &Self::Clock) -> Result<(), FaultCode> {
+        let _ = (p, t, c);
+        Ok(())
+    }
+
+    /// Output `t`'s motion over a segment of clock `c`, checked before.
+    ///
+    /// # Errors
+    /// [`FaultCode::BadSegment`] for a shape the type cannot execute.
     fn plan(t: &Target, c: &Self::Clock) -> Result<Self::Plan, FaultCode>;
+
+    /// Output `t`'s motion along the same shape as `like` (an output of
+    /// the same segment): its ends alone are new, the shape's constants
+    /// copied, not worked out again.
+    ///
+    /// # Errors
+    /// As [`Engine::plan`].
+    fn reuse(like: &Self::Plan, t: &Target, c: &Self::Clock) -> Result<Self::Plan, FaultCode> {
+        let _ = like;
+        Self::plan(t, c)
+    }
 
     /// The time `elapsed + frac/65536` ticks into the segment (clamped to
     /// it), for a motion clock that runs below full pace
     /// ([`Message::Pace`](crate::proto::link::Message::Pace)).
     fn time(c: &Self::Clock, elapsed: u32, frac: u16) -> Self::Time;
 
+    /// How far along its shape plan `p` is at `t`: what outputs of one
+    /// shape share, so that it is evaluated once a tick for all of them
+    /// (a Hermite piece's is its position itself: it shares with none).
+    type Progress: Copy + Default;
+
+    /// Plan `p`'s progress at `t`.
+    fn progress(p: &Self::Plan, t: Self::Time) -> Self::Progress;
+
+    /// The position word of plan `p` at progress `s`.
+    fn place(p: &Self::Plan, s: Self::Progress) -> u32;
+
     /// The position word of plan `p` at `t`.
-    fn position(p: &Self::Plan, t: Self::Time) -> u32;
+    fn position(p: &Self::Plan, t: Self::Time) -> u32 {
+        Self::place(p, Self::progress(p, t))
+    }
 
     /// The pulse for a position word, µs.
     fn pulse(cal: &Self::Cal, pos: u32) -> u32;
@@ -110,6 +153,18 @@ fn ends<T: Copy>(t: &Target, word: impl Fn(u32) -> T) -> (T, T) {
         word(t.from)
     };
     (from, to)
+}
+
+/// A fixed-point target's start and travel (raw Q16; a dwell's start is
+/// its end), the travel within `i32`.
+#[cfg(feature = "fixed")]
+fn travel(t: &Target) -> Result<(i32, i32), FaultCode> {
+    let (from, to) = ends(t, |x| x as i32);
+    i32::try_from(i64::from(to) - i64::from(from))
+        .ok()
+        .filter(|&d| d != i32::MIN)
+        .map(|d| (from, d))
+        .ok_or(FaultCode::BadSegment)
 }
 
 /// The `f32` path (a Cortex-M4F): position words are `f32` bits, time is
@@ -219,6 +274,18 @@ impl Engine for F32Engine {
         Ok(F32Plan::Eased(mv))
     }
 
+    fn reuse(like: &F32Plan, t: &Target, c: &F32Clock) -> Result<F32Plan, FaultCode> {
+        match like {
+            F32Plan::Eased(mv) => {
+                let (from, to) = ends(t, f32::from_bits);
+                Move::new([from], [to], mv.duration, mv.ease)
+                    .map(F32Plan::Eased)
+                    .map_err(|_| FaultCode::BadSegment)
+            }
+            F32Plan::Hermite { .. } => Self::plan(t, c),
+        }
+    }
+
     fn time(c: &F32Clock, elapsed: u32, frac: u16) -> f32 {
         let ticks = if elapsed >= c.duration {
             c.duration as f32
@@ -229,16 +296,30 @@ impl Engine for F32Engine {
         ticks / c.hz
     }
 
-    fn position(p: &F32Plan, t: f32) -> u32 {
+    type Progress = f32;
+
+    fn progress(p: &F32Plan, t: f32) -> f32 {
         match p {
-            F32Plan::Eased(mv) => mv.eval(t)[0].pos.to_bits(),
+            // As `Move::eval`: the ease at the clamped time's fraction.
+            F32Plan::Eased(mv) => mv.ease.eval(t.clamp(0.0, mv.duration) / mv.duration).pos,
             F32Plan::Hermite {
                 coeffs: [a, b, c, d],
                 per_s,
             } => {
                 let u = (t * per_s).clamp(0.0, 1.0);
-                (a + u * (b + u * (c + u * d))).to_bits()
+                a + u * (b + u * (c + u * d))
             }
+        }
+    }
+
+    fn place(p: &F32Plan, s: f32) -> u32 {
+        match p {
+            F32Plan::Eased(mv) => {
+                let (p0, p1) = (mv.start[0], mv.end[0]);
+                // Exactly the end at the ease's end, as `Move::eval`.
+                if s == 1.0 { p1 } else { p0 + (p1 - p0) * s }.to_bits()
+            }
+            F32Plan::Hermite { .. } => s.to_bits(),
         }
     }
 
@@ -271,22 +352,12 @@ pub struct FixedEngine;
 #[cfg_attr(feature = "defmt", derive(defmt::Format))]
 #[derive(Debug, Clone, Copy)]
 pub struct FixedClock {
-    /// Q16 seconds per tick, and Q16 of the segment per tick.
-    per_tick: crate::fixed::Scale,
+    /// Q16 of the segment per tick.
     per_duration: crate::fixed::Scale,
     duration: u32,
+    /// Its length in Q16 seconds.
     #[cfg_attr(feature = "defmt", defmt(Debug2Format))]
     seconds: crate::fixed::I16F16,
-}
-
-/// A time in a fixed-point segment: seconds, and the fraction of the
-/// segment (both Q16; the fraction from the ticks themselves, not the
-/// seconds, which a tick at most rates is no whole number of).
-#[cfg(feature = "fixed")]
-#[derive(Debug, Clone, Copy)]
-pub struct FixedTime {
-    seconds: crate::fixed::I16F16,
-    u: i32,
 }
 
 /// One output's fixed-point motion over a segment.
@@ -294,8 +365,15 @@ pub struct FixedTime {
 #[cfg_attr(feature = "defmt", derive(defmt::Format))]
 #[derive(Debug, Clone)]
 pub enum FixedPlan {
-    /// Along a closed-form ease.
-    Eased(crate::fixed::FixedMove<1>),
+    /// Along a closed-form ease: `from + travel·s(u)` (raw Q16).
+    Eased {
+        /// The ease.
+        ease: crate::fixed::FixedEase,
+        /// Where it starts and how far it goes.
+        from: i32,
+        /// How far it goes.
+        travel: i32,
+    },
     /// A cubic Hermite piece, `p(u) = a + b·u + c·u² + d·u³` (raw Q16)
     /// over the fraction `u` of the segment (Q16).
     Hermite {
@@ -309,7 +387,10 @@ impl Engine for FixedEngine {
     const NUMERIC: Numeric = Numeric::I16F16;
     type Plan = FixedPlan;
     type Clock = FixedClock;
-    type Time = FixedTime;
+    /// The fraction of the segment, Q16 (from the ticks themselves, not
+    /// from Q16 seconds, which a tick at most rates is no whole number
+    /// of).
+    type Time = i32;
     type Cal = crate::fixed::FixedCalibration;
 
     fn calibration(c: &OutputConfig) -> Result<Self::Cal, FaultCode> {
@@ -334,7 +415,6 @@ impl Engine for FixedEngine {
             return Err(FaultCode::BadSegment);
         }
         Ok(FixedClock {
-            per_tick,
             per_duration: Scale::ratio(1 << 16, i64::from(duration))
                 .map_err(|_| FaultCode::BadSegment)?,
             duration,
@@ -342,8 +422,38 @@ impl Engine for FixedEngine {
         })
     }
 
-    fn plan(t: &Target, c: &FixedClock) -> Result<FixedPlan, FaultCode> {
-        use crate::fixed::{FixedEase, FixedMove, I16F16};
+    fn fits(p: &FixedPlan, t: &Target, c: &FixedClock) -> Result<(), FaultCode> {
+        match p {
+            // Its peak speed and acceleration within the type.
+            FixedPlan::Eased { ease, .. } => {
+                let (_, travel) = travel(t)?;
+                let ok = ease.fits(i64::from(travel), i64::from(c.seconds.to_bits()));
+                if ok {
+                    Ok(())
+                } else {
+                    Err(FaultCode::BadSegment)
+                }
+            }
+            FixedPlan::Hermite { .. } => Ok(()),
+        }
+    }
+
+    fn reuse(like: &FixedPlan, t: &Target, c: &FixedClock) -> Result<FixedPlan, FaultCode> {
+        match like {
+            FixedPlan::Eased { ease, .. } => {
+                let (from, travel) = travel(t)?;
+                Ok(FixedPlan::Eased {
+                    ease: *ease,
+                    from,
+                    travel,
+                })
+            }
+            FixedPlan::Hermite { .. } => Self::plan(t, c),
+        }
+    }
+
+    fn plan(t: &Target, _c: &FixedClock) -> Result<FixedPlan, FaultCode> {
+        use crate::fixed::{FixedEase, I16F16};
         let bad = |_| FaultCode::BadSegment;
         let q = |x: u32| I16F16::from_bits(x as i32);
         let ease = match t.shape {
@@ -362,43 +472,54 @@ impl Engine for FixedEngine {
                 return Ok(FixedPlan::Hermite { coeffs });
             }
         };
-        let (from, to) = ends(t, q);
-        let mv = FixedMove::new([from], [to], c.seconds, ease).map_err(bad)?;
-        Ok(FixedPlan::Eased(mv))
+        let (from, travel) = travel(t)?;
+        Ok(FixedPlan::Eased { ease, from, travel })
     }
 
-    fn time(c: &FixedClock, elapsed: u32, frac: u16) -> FixedTime {
-        let frac = if elapsed >= c.duration { 0 } else { frac };
-        let elapsed = elapsed.min(c.duration) as i32;
-        // Q16 of the whole ticks, plus of the fraction: the scale of a
-        // tick applied to frac/65536 of one, rounded (0 for none).
-        let of = |s: crate::fixed::Scale| {
-            s.apply_round(elapsed) + ((s.apply_round(i32::from(frac)) + (1 << 15)) >> 16)
-        };
-        FixedTime {
-            seconds: crate::fixed::I16F16::from_bits(of(c.per_tick)),
-            u: of(c.per_duration).clamp(0, 1 << 16),
+    fn time(c: &FixedClock, elapsed: u32, frac: u16) -> i32 {
+        if elapsed >= c.duration {
+            return 1 << 16;
         }
+        // Q16 of the whole ticks, plus of the fraction: the scale of a
+        // tick applied to frac/65536 of one, rounded (none at full pace).
+        let whole = c.per_duration.apply_round(elapsed as i32);
+        let part = match frac {
+            0 => 0,
+            f => (c.per_duration.apply_round(i32::from(f)) + (1 << 15)) >> 16,
+        };
+        (whole + part).clamp(0, 1 << 16)
     }
 
-    fn position(p: &FixedPlan, t: FixedTime) -> u32 {
+    type Progress = i32;
+
+    fn progress(p: &FixedPlan, u: i32) -> i32 {
         match p {
-            FixedPlan::Eased(mv) => mv.positions(t.seconds)[0].to_bits() as u32,
+            // The ease's position, Q30: exactly 0 and 1 at the ends.
+            FixedPlan::Eased { ease, .. } => ease.eval_raw(u).0,
             FixedPlan::Hermite {
                 coeffs: [a, b, c, d],
             } => {
-                let u = i64::from(t.u);
+                let u = i64::from(u);
                 let acc = c + ((d * u) >> 16);
                 let acc = b + ((acc * u) >> 16);
                 let p = a + ((acc * u) >> 16);
-                p.clamp(i64::from(i32::MIN), i64::from(i32::MAX)) as i32 as u32
+                p.clamp(i64::from(i32::MIN), i64::from(i32::MAX)) as i32
             }
         }
     }
 
+    fn place(p: &FixedPlan, s: i32) -> u32 {
+        match p {
+            FixedPlan::Eased { from, travel, .. } => {
+                from.wrapping_add(crate::fixed::mul_shr(*travel, s, 30)) as u32
+            }
+            FixedPlan::Hermite { .. } => s as u32,
+        }
+    }
+
     fn pulse(cal: &Self::Cal, pos: u32) -> u32 {
-        let m = cal.map(crate::fixed::I16F16::from_bits(pos as i32));
-        u32::try_from(m.value).unwrap_or(0)
+        let v = cal.value(crate::fixed::I16F16::from_bits(pos as i32));
+        u32::try_from(v).unwrap_or(0)
     }
 
     fn q16(w: u32) -> Option<u64> {

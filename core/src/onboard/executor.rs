@@ -41,6 +41,10 @@ impl<const O: usize> Queued<O> {
 pub(super) struct Front<E: Engine, const O: usize> {
     pub(super) clock: Option<E::Clock>,
     pub(super) plans: Vec<E::Plan, O>,
+    /// For each plan, whether the output before it moves along the same
+    /// shape (not a Hermite piece's, which is its own): its progress is
+    /// this one's.
+    pub(super) same: [bool; O],
 }
 
 /// One output's state.
@@ -290,22 +294,36 @@ fn continues<const O: usize>(q: &Queued<O>, part: &Segment) -> bool {
     part.continued && (q.id, q.start, q.duration) == (part.id, part.start, part.duration)
 }
 
-/// The evaluators of `q`'s outputs (checked when it was queued: none
-/// fails then; one that did would leave its output holding).
-fn built<E: Engine, const O: usize>(q: &Queued<O>, tick_hz: u32) -> Front<E, O> {
-    let clock = E::clock(q.duration, tick_hz).ok();
-    let mut plans = Vec::new();
-    if let Some(clock) = &clock {
-        for t in &q.targets {
-            match E::plan(t, clock) {
-                Ok(p) => {
-                    let _ = plans.push(p);
-                }
-                Err(_) => break,
-            }
+/// Builds the evaluators of `q`'s outputs into `front` (checked when it
+/// was queued: none fails then; one that did would leave its output
+/// holding), in place: a front is most of a kilobyte on a small MCU.
+fn build<E: Engine, const O: usize>(front: &mut Front<E, O>, q: &Queued<O>, tick_hz: u32) {
+    front.clock = E::clock(q.duration, tick_hz).ok();
+    front.plans.clear();
+    front.same = [false; O];
+    for ((same, t), before) in front
+        .same
+        .iter_mut()
+        .skip(1)
+        .zip(q.targets.iter().skip(1))
+        .zip(&q.targets)
+    {
+        *same = t.shape == before.shape && !matches!(t.shape, Shape::Hermite { .. });
+    }
+    let Some(clock) = &front.clock else {
+        return;
+    };
+    for (t, &same) in q.targets.iter().zip(&front.same) {
+        let like = front.plans.last().filter(|_| same);
+        let plan = match like {
+            Some(like) => E::reuse(like, t, clock),
+            None => E::plan(t, clock),
+        };
+        let pushed = plan.map(|p| front.plans.push(p).is_ok());
+        if pushed != Ok(true) {
+            break;
         }
     }
-    Front { clock, plans }
 }
 
 /// How long a move home takes on [`OnStop::Home`]: one second.
@@ -324,8 +342,8 @@ const HOME_SECONDS: u32 = 1;
 ///
 /// | engine | 16 segments × 2 outputs | 16 × 8 |
 /// |---|---|---|
-/// | [`F32Engine`](super::F32Engine) | 1 576 B | 4 880 B |
-/// | `FixedEngine` | 1 848 B | 5 896 B |
+/// | [`F32Engine`](super::F32Engine) | 1 584 B | 4 888 B |
+/// | `FixedEngine` | 1 808 B | 5 768 B |
 ///
 /// [`Executor::new`] is `const`: place it in a `static` rather than on a
 /// small MCU's stack.
@@ -831,6 +849,8 @@ impl<E: Engine, const Q: usize, const O: usize> Executor<E, Q, O> {
         }
         let clock = E::clock(q.duration, self.tick_hz)?;
         let (mut pieces, mut shaped) = (0, 0);
+        // A shape is built once for the outputs after each other along it.
+        let mut last: Option<(Shape, E::Plan)> = None;
         for t in &q.targets {
             let ok = self
                 .outputs
@@ -839,7 +859,14 @@ impl<E: Engine, const Q: usize, const O: usize> Executor<E, Q, O> {
             if !ok || q.targets.iter().filter(|u| u.output == t.output).count() > 1 {
                 return Err(FaultCode::BadSegment);
             }
-            E::plan(t, &clock)?;
+            match &last {
+                Some((shape, p)) if *shape == t.shape => E::fits(p, t, &clock)?,
+                _ => {
+                    let p = E::plan(t, &clock)?;
+                    E::fits(&p, t, &clock)?;
+                    last = Some((t.shape, p));
+                }
+            }
             match t.shape {
                 Shape::Dwell => {}
                 Shape::Linear | Shape::Hermite { .. } => pieces += 1,
@@ -980,14 +1007,31 @@ impl<E: Engine, const Q: usize, const O: usize> Executor<E, Q, O> {
         if let Some(q) = self.queue.front()
             && now >= q.start
         {
-            let front = self
-                .front
-                .get_or_insert_with(|| built::<E, O>(q, self.tick_hz));
+            let front = match &mut self.front {
+                Some(f) => f,
+                none => {
+                    let f = none.insert(Front {
+                        clock: None,
+                        plans: Vec::new(),
+                        same: [false; O],
+                    });
+                    build(f, q, self.tick_hz);
+                    f
+                }
+            };
             if let Some(clock) = &front.clock {
                 let t = E::time(clock, now - q.start, self.frac as u16);
-                for (tg, plan) in q.targets.iter().zip(&front.plans) {
+                // Each shape evaluated once: an output along the same
+                // shape as the one before it takes its progress.
+                let mut last = None;
+                for ((tg, plan), &same) in q.targets.iter().zip(&front.plans).zip(&front.same) {
+                    let s = match last {
+                        Some(s) if same => s,
+                        _ => E::progress(plan, t),
+                    };
+                    last = Some(s);
                     if let Some(out) = self.outputs.get_mut(usize::from(tg.output)) {
-                        out.pos = Some(E::position(plan, t));
+                        out.pos = Some(E::place(plan, s));
                     }
                 }
             }
@@ -997,10 +1041,7 @@ impl<E: Engine, const Q: usize, const O: usize> Executor<E, Q, O> {
         let mut duties = [0u16; O];
         for ((d, out), servo) in duties.iter_mut().zip(&self.outputs).zip(servos.iter_mut()) {
             match (&out.cal, out.pos) {
-                (Some(cal), Some(p)) => {
-                    servo.set_pulse_us(E::pulse(cal, p))?;
-                    *d = servo.duty();
-                }
+                (Some(cal), Some(p)) => *d = servo.drive_us(E::pulse(cal, p))?,
                 _ => servo.off()?,
             }
         }
@@ -1414,13 +1455,13 @@ const fn as_documented(size: usize, table: usize) {
 const _: () = {
     use super::F32Engine;
     use core::mem::size_of;
-    as_documented(size_of::<Executor<F32Engine, 16, 2>>(), 1576);
-    as_documented(size_of::<Executor<F32Engine, 16, 8>>(), 4880);
+    as_documented(size_of::<Executor<F32Engine, 16, 2>>(), 1584);
+    as_documented(size_of::<Executor<F32Engine, 16, 8>>(), 4888);
 };
 #[cfg(all(target_arch = "arm", target_os = "none", feature = "fixed"))]
 const _: () = {
     use super::FixedEngine;
     use core::mem::size_of;
-    as_documented(size_of::<Executor<FixedEngine, 16, 2>>(), 1848);
-    as_documented(size_of::<Executor<FixedEngine, 16, 8>>(), 5896);
+    as_documented(size_of::<Executor<FixedEngine, 16, 2>>(), 1808);
+    as_documented(size_of::<Executor<FixedEngine, 16, 8>>(), 5768);
 };

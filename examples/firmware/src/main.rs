@@ -170,6 +170,9 @@ fn bench() -> Result<(), servoease::Error> {
         |k| (k as f32 / 1000.0).to_bits(),
     );
     let mut servos = outputs::servos().ok_or(servoease::Error::OutOfRange)?;
+    // Past its first tick, which builds the segment's evaluators (region
+    // 15 counts that).
+    black_box(ex.tick(&mut servos).ok());
     region(|_| {
         black_box(ex.tick(&mut servos).ok());
     });
@@ -181,10 +184,26 @@ fn bench() -> Result<(), servoease::Error> {
             |d| (d as f32).to_bits(),
             moving,
         );
+        black_box(ex.tick(&mut servos).ok());
         region(|_| {
             black_box(ex.tick(&mut servos).ok());
         });
     }
+    // A new six-output segment taken (checked) and started (its
+    // evaluators built): the latency of a segment's first tick.
+    let (deg, milli) = (|d| (d as f32).to_bits(), |k| (k as f32 / 1000.0).to_bits());
+    region(|_| {
+        let mut ignore = |_m: servoease::proto::link::Message| {};
+        ex.handle(
+            &servoease::proto::link::Message::Stop(servoease::proto::link::OnStop::Hold),
+            &mut ignore,
+        );
+        ex.handle(
+            &outputs::busy_segment(1000, ex.now(), &deg, &milli),
+            &mut ignore,
+        );
+        black_box(ex.tick(&mut servos).ok());
+    });
     #[cfg(target_abi = "eabihf")]
     tracker()?;
     Ok(())

@@ -32,22 +32,16 @@ fn configure(o: u8, deg: &impl Fn(i32) -> u32, [v, a, j]: [u32; 3]) -> Message {
     })
 }
 
-/// An executor at `hz` with all six outputs calibrated (−90..90 onto
-/// 1000..2000 µs) and one half-sine-acceleration segment moving all six,
-/// started: what one tick of a busy MCU costs. `deg` writes whole degrees
-/// in the engine's type, `milli` thousandths (integers in, so that the
-/// fixed-point firmware stays free of float).
-#[allow(dead_code)] // The onboard firmware runs the host's queue instead.
-pub fn busy<E: Engine, const Q: usize>(
+/// The busy executor's segment: all six outputs along one
+/// half-sine-acceleration shape for a minute from `start`.
+pub fn busy_segment(
     hz: u32,
-    deg: impl Fn(i32) -> u32,
-    milli: impl Fn(i32) -> u32,
-) -> Executor<E, Q, OUTPUTS> {
-    let mut ex = Executor::<E, Q, OUTPUTS>::new(hz);
-    let mut ignore = |_m: Message| {};
+    start: u32,
+    deg: &impl Fn(i32) -> u32,
+    milli: &impl Fn(i32) -> u32,
+) -> Message {
     let mut targets = servoease::heapless::Vec::new();
     for o in 0..OUTPUTS as u8 {
-        ex.handle(&configure(o, &deg, [0; 3]), &mut ignore);
         let _ = targets.push(Target {
             output: o,
             shape: Shape::SineAccel {
@@ -58,15 +52,33 @@ pub fn busy<E: Engine, const Q: usize>(
             to: deg(70 - i32::from(o)),
         });
     }
-    let seg = Segment {
+    Message::Segment(Segment {
         id: 1,
-        start: 0,
+        start,
         duration: hz * 60,
         targets,
         more: false,
         continued: false,
-    };
-    ex.handle(&Message::Segment(seg), &mut ignore);
+    })
+}
+
+/// An executor at `hz` with all six outputs calibrated (−90..90 onto
+/// 1000..2000 µs) and one half-sine-acceleration segment moving all six
+/// ([`busy_segment`]), started: what one tick of a busy MCU costs. `deg`
+/// writes whole degrees in the engine's type, `milli` thousandths
+/// (integers in, so that the fixed-point firmware stays free of float).
+#[allow(dead_code)] // The onboard firmware runs the host's queue instead.
+pub fn busy<E: Engine, const Q: usize>(
+    hz: u32,
+    deg: impl Fn(i32) -> u32,
+    milli: impl Fn(i32) -> u32,
+) -> Executor<E, Q, OUTPUTS> {
+    let mut ex = Executor::<E, Q, OUTPUTS>::new(hz);
+    let mut ignore = |_m: Message| {};
+    for o in 0..OUTPUTS as u8 {
+        ex.handle(&configure(o, &deg, [0; 3]), &mut ignore);
+    }
+    ex.handle(&busy_segment(hz, 0, &deg, &milli), &mut ignore);
     ex
 }
 
