@@ -5,9 +5,11 @@
 
 use crate::ease::{ConstAccel, Cubic, Ease, Linear, PiecewiseSine, Sine, SineAccel};
 use crate::profile::{Move, SCurveEase};
-use crate::proto::link::{FaultCode, Numeric, OutputConfig, Shape, Target};
+use crate::proto::link::{FaultCode, Numeric, OutputConfig, Shape, Target, Track};
 use crate::servo::Calibration;
+use crate::track::{AxisLimits, Sync, Tracker};
 use crate::{Float, Sample};
+use heapless::Deque;
 
 /// A numeric path of the executor: how a segment's outputs and a
 /// calibration are built from the link's words and evaluated.
@@ -107,6 +109,223 @@ pub trait Engine {
     /// A position word in 1/65536ths, signed (the executor's speed
     /// bounds and distances: integers, the same on the MCU and the host).
     fn q16_position(w: u32) -> i64;
+
+    /// Whether the MCU runs the online tracker on this path
+    /// ([`Message::Track`](crate::proto::link::Message::Track)).
+    const TRACKS: bool;
+
+    /// One output's limits for the tracker, from its `Configure`.
+    type Limits: Copy + core::fmt::Debug;
+
+    /// The limits of `c` (none without a `max_velocity` and a
+    /// `max_acceleration`, or where the path has no tracker).
+    fn limits(c: &OutputConfig) -> Option<Self::Limits>;
+
+    /// The tracker of `O` outputs ([`Untracked`] where the path has
+    /// none).
+    type Tracker<const O: usize>: OnboardTracker<Self::Limits, O>;
+}
+
+/// The MCU's tracker behind [`Message::Track`](crate::proto::link::Message::Track):
+/// its targets waiting for their tick, and the motion.
+pub trait OnboardTracker<L, const O: usize>: Clone + core::fmt::Debug + Sized {
+    /// A tracker at `tick_hz` for the outputs configured as `outputs`
+    /// says (`None`: not configured; `Some(None)`: no limits), at rest
+    /// where they are (`at`, a position word each).
+    ///
+    /// # Errors
+    /// The output that cannot be tracked (255: none in particular, the
+    /// path has no tracker).
+    fn start(outputs: &[Option<Option<L>>; O], tick_hz: u32, at: &[u32; O]) -> Result<Self, u8>;
+
+    /// Takes target `t` at wall tick `wall`: to wait for its tick, or at
+    /// once if that has passed (`Ok(true)`).
+    ///
+    /// # Errors
+    /// An output it names that is not tracked.
+    fn take(&mut self, t: &Track, wall: u32) -> Result<bool, u8>;
+
+    /// The targets whose tick `wall` is, taken.
+    fn due(&mut self, wall: u32);
+
+    /// The last target taken (its id; [`Status::IDLE`](crate::proto::link::Status::IDLE): none yet).
+    fn applied(&self) -> u16;
+
+    /// Targets waiting for their tick.
+    fn waiting(&self) -> usize;
+
+    /// Every target dropped, the motion brought to rest as fast as it may.
+    fn halt(&mut self);
+
+    /// One tick: every output's position word.
+    fn step(&mut self) -> [u32; O];
+
+    /// Whether every output is at rest at its target, none waiting.
+    fn settled(&self) -> bool;
+}
+
+/// The tracker of a path that has none: no value of it exists.
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
+#[derive(Debug, Clone, Copy)]
+pub enum Untracked {}
+
+/// The `f32` path's tracker: the core's, with the outputs it tracks and
+/// the targets waiting for their tick.
+#[derive(Debug, Clone)]
+pub struct F32Tracker<const O: usize> {
+    tr: Tracker<f32, O>,
+    /// The outputs configured (the others stay at rest at 0 and take no
+    /// part).
+    live: [bool; O],
+    waiting: Deque<Track, 4>,
+    applied: u16,
+}
+
+impl<const O: usize> F32Tracker<O> {
+    /// Sets `t`'s targets (checked when taken).
+    fn set(&mut self, t: &Track) -> Result<(), u8> {
+        self.applied = t.id;
+        if t.targets.is_empty() {
+            self.tr.halt();
+            return Ok(());
+        }
+        let mut target = *self.tr.target();
+        for x in &t.targets {
+            let o = usize::from(x.output);
+            match (target.position.get_mut(o), target.velocity.get_mut(o)) {
+                (Some(p), Some(v)) => {
+                    *p = f32::from_bits(x.position);
+                    *v = f32::from_bits(x.velocity);
+                }
+                _ => return Err(x.output),
+            }
+        }
+        self.tr.set_target(&target).map_err(|_| 255)
+    }
+}
+
+impl<const O: usize> OnboardTracker<AxisLimits<f32>, O> for F32Tracker<O> {
+    fn start(
+        outputs: &[Option<Option<AxisLimits<f32>>>; O],
+        tick_hz: u32,
+        at: &[u32; O],
+    ) -> Result<Self, u8> {
+        let idle = AxisLimits::new(0.0, 0.0, 1.0, 1.0, None).map_err(|_| 255u8)?;
+        let mut limits = [idle; O];
+        let mut start = [0.0f32; O];
+        let mut live = [false; O];
+        let each = limits.iter_mut().zip(&mut start).zip(&mut live).enumerate();
+        for (o, ((l, s), live)) in each {
+            match outputs.get(o) {
+                Some(Some(Some(x))) => {
+                    *l = *x;
+                    let p = at.get(o).map_or(0.0, |&w| f32::from_bits(w));
+                    // Where it is, within its bounds (NaN: its low end).
+                    *s = if p.is_nan() {
+                        x.min()
+                    } else {
+                        p.clamp(x.min(), x.max())
+                    };
+                    *live = true;
+                }
+                Some(Some(None)) => return Err(o as u8),
+                _ => {}
+            }
+        }
+        let tr = Tracker::new(limits, tick_hz as f32, Sync::Time, start).map_err(|_| 255u8)?;
+        Ok(F32Tracker {
+            tr,
+            live,
+            waiting: Deque::new(),
+            applied: crate::proto::link::Status::IDLE,
+        })
+    }
+
+    fn take(&mut self, t: &Track, wall: u32) -> Result<bool, u8> {
+        for x in &t.targets {
+            if !self
+                .live
+                .get(usize::from(x.output))
+                .copied()
+                .unwrap_or(false)
+            {
+                return Err(x.output);
+            }
+        }
+        if t.at < wall {
+            self.set(t)?;
+            return Ok(true);
+        }
+        if self.waiting.is_full() {
+            // The oldest waiting takes effect now (a host that sends
+            // faster than its lead).
+            if let Some(old) = self.waiting.pop_front() {
+                self.set(&old)?;
+            }
+        }
+        self.waiting.push_back(t.clone()).map_err(|_| 255u8)?;
+        Ok(false)
+    }
+
+    fn due(&mut self, wall: u32) {
+        while let Some(t) = self.waiting.front() {
+            if t.at > wall {
+                break;
+            }
+            if let Some(t) = self.waiting.pop_front() {
+                // Checked when taken.
+                let _ = self.set(&t);
+            }
+        }
+    }
+
+    fn applied(&self) -> u16 {
+        self.applied
+    }
+
+    fn waiting(&self) -> usize {
+        self.waiting.len()
+    }
+
+    fn halt(&mut self) {
+        self.waiting.clear();
+        self.tr.halt();
+    }
+
+    fn step(&mut self) -> [u32; O] {
+        self.tr.step().map(|s| s.pos.to_bits())
+    }
+
+    fn settled(&self) -> bool {
+        self.waiting.is_empty() && self.tr.is_settled()
+    }
+}
+
+impl<L, const O: usize> OnboardTracker<L, O> for Untracked {
+    fn start(_: &[Option<Option<L>>; O], _: u32, _: &[u32; O]) -> Result<Self, u8> {
+        Err(255)
+    }
+    fn take(&mut self, _: &Track, _: u32) -> Result<bool, u8> {
+        match *self {}
+    }
+    fn due(&mut self, _: u32) {
+        match *self {}
+    }
+    fn applied(&self) -> u16 {
+        match *self {}
+    }
+    fn waiting(&self) -> usize {
+        match *self {}
+    }
+    fn halt(&mut self) {
+        match *self {}
+    }
+    fn step(&mut self) -> [u32; O] {
+        match *self {}
+    }
+    fn settled(&self) -> bool {
+        match *self {}
+    }
 }
 
 /// The closed-form eases a segment's shape names, in float.
@@ -338,6 +557,21 @@ impl Engine for F32Engine {
         // NaN casts to 0, and a huge value saturates.
         (f32::from_bits(w) * 65536.0) as i64
     }
+
+    const TRACKS: bool = true;
+    type Limits = AxisLimits<f32>;
+
+    fn limits(c: &OutputConfig) -> Option<AxisLimits<f32>> {
+        let f = f32::from_bits;
+        let (v, a, j) = (f(c.max_velocity), f(c.max_acceleration), f(c.max_jerk));
+        if !(v > 0.0 && a > 0.0) {
+            return None;
+        }
+        let jerk = (j > 0.0).then_some(j);
+        AxisLimits::new(f(c.user_min), f(c.user_max), v, a, jerk).ok()
+    }
+
+    type Tracker<const O: usize> = F32Tracker<O>;
 }
 
 /// The fixed-point path (a Cortex-M0, feature `fixed`): position words
@@ -530,4 +764,15 @@ impl Engine for FixedEngine {
     fn q16_position(w: u32) -> i64 {
         i64::from(w as i32)
     }
+
+    /// No tracker in fixed point: the core's is `f32` (on a Cortex-M0 a
+    /// soft-float six-axis replan, and some 10 KiB of stack for it).
+    const TRACKS: bool = false;
+    type Limits = ();
+
+    fn limits(_: &OutputConfig) -> Option<()> {
+        None
+    }
+
+    type Tracker<const O: usize> = Untracked;
 }

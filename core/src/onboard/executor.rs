@@ -4,10 +4,10 @@
 use embedded_hal::pwm::SetDutyCycle;
 use heapless::{Deque, Vec};
 
-use super::engine::Engine;
+use super::engine::{Engine, OnboardTracker};
 use crate::proto::link::{
     Fault, FaultCode, Identity, LateTake, MAX_OUTPUTS, Message, OnStop, OutputConfig, Pace,
-    Segment, Shape, Status, Target, VERSION, fold_tick,
+    Segment, Shape, Status, Target, Track, VERSION, fold_tick,
 };
 use crate::servo::PwmServo;
 
@@ -64,6 +64,8 @@ pub(super) struct Output<E: Engine> {
     /// Its greatest acceleration ([`OutputConfig::max_acceleration`]), in
     /// 1/2³² of its unit a tick a tick; [`FREE`] if none given.
     pub(super) amax: u64,
+    /// Its limits for the tracker (none given, or none on this path).
+    pub(super) limits: Option<E::Limits>,
 }
 
 /// ⌊√n⌋, digit by digit: a few instructions a bit and no table (core's
@@ -338,11 +340,14 @@ const HOME_SECONDS: u32 = 1;
 /// `thumbv7em-none-eabihf` alike). A queued segment keeps its link words
 /// (24 bytes an output: its shape, parameters and ends), sized by `O`;
 /// only the segment under way has its outputs' evaluators built (a
-/// fixed-point ease's constants are some 130 bytes):
+/// fixed-point ease's constants are some 100 bytes). The `f32` path also
+/// holds the online tracker ([`Message::Track`]: 760 B for two outputs,
+/// 2 248 B for six) and four targets waiting for their tick; the fixed
+/// point path has none:
 ///
 /// | engine | 16 segments × 2 outputs | 16 × 8 |
 /// |---|---|---|
-/// | [`F32Engine`](super::F32Engine) | 1 584 B | 4 888 B |
+/// | [`F32Engine`](super::F32Engine) | 2 840 B | 8 528 B |
 /// | `FixedEngine` | 1 808 B | 5 768 B |
 ///
 /// [`Executor::new`] is `const`: place it in a `static` rather than on a
@@ -369,6 +374,8 @@ pub struct Executor<E: Engine, const Q: usize, const O: usize> {
     pub(super) front: Option<Front<E, O>>,
     /// A segment's parts so far, until its last comes.
     pub(super) staged: Option<Queued<O>>,
+    /// Tracking targets, instead of running segments.
+    pub(super) tracking: Option<E::Tracker<O>>,
     pub(super) outputs: [Output<E>; O],
     pub(super) held: bool,
     pub(super) stopped: bool,
@@ -431,6 +438,7 @@ impl<E: Engine, const Q: usize, const O: usize> Executor<E, Q, O> {
         ramp: 0,
         vmax: FREE,
         amax: FREE,
+        limits: None,
     };
 
     /// An executor ticking `tick_hz` times a second, its outputs not
@@ -470,6 +478,7 @@ impl<E: Engine, const Q: usize, const O: usize> Executor<E, Q, O> {
             queue: Deque::new(),
             front: None,
             staged: None,
+            tracking: None,
             outputs: [Self::UNDRIVEN; O],
             held: false,
             stopped: false,
@@ -555,7 +564,9 @@ impl<E: Engine, const Q: usize, const O: usize> Executor<E, Q, O> {
     pub fn identity(&self) -> Identity {
         Identity {
             version: VERSION,
-            capabilities: Identity::CAN_HOME | Identity::CAN_OFF,
+            capabilities: Identity::CAN_HOME
+                | Identity::CAN_OFF
+                | if E::TRACKS { Identity::CAN_TRACK } else { 0 },
             tick_hz: self.tick_hz,
             queue: u16::try_from(self.capacity).unwrap_or(u16::MAX),
             outputs: O as u8,
@@ -645,10 +656,18 @@ impl<E: Engine, const Q: usize, const O: usize> Executor<E, Q, O> {
         if self.lost {
             flags |= Status::LOST;
         }
+        let mut depth = self.queue.len();
+        if let Some(t) = &self.tracking {
+            flags |= Status::TRACKING;
+            if t.settled() {
+                flags |= Status::SETTLED;
+            }
+            depth = t.waiting();
+        }
         Status {
             ticks: self.now,
             active: self.active,
-            depth: u8::try_from(self.queue.len()).unwrap_or(u8::MAX),
+            depth: u8::try_from(depth).unwrap_or(u8::MAX),
             flags,
             executed: self.executed,
             fold: self.fold,
@@ -683,6 +702,7 @@ impl<E: Engine, const Q: usize, const O: usize> Executor<E, Q, O> {
                         let hz = u64::from(self.tick_hz);
                         o.amax = E::q16(c.max_acceleration)
                             .map_or(FREE, |a| a.saturating_mul(65536) / (hz * hz).max(1));
+                        o.limits = E::limits(c);
                         // Driven to its home from the next tick rather
                         // than left limp until the first segment; one
                         // already driven stays where it is.
@@ -692,6 +712,20 @@ impl<E: Engine, const Q: usize, const O: usize> Executor<E, Q, O> {
                         self.configured();
                     }
                     _ => reply(fault(FaultCode::BadSegment, 0, u32::from(c.output))),
+                }
+            }
+            Message::Track(t) => match self.take_track(t) {
+                Ok(false) => {}
+                Ok(true) => {
+                    self.took_late(t.id);
+                    reply(fault(FaultCode::LateSegment, t.id, self.wall));
+                }
+                Err(output) => reply(fault(FaultCode::BadTarget, t.id, u32::from(output))),
+            },
+            Message::Segment(_) if self.tracking.is_some() => {
+                // Tracking: segments wait for a Stop.
+                if let Message::Segment(part) = msg {
+                    reply(fault(FaultCode::BadSegment, part.id, 0));
                 }
             }
             Message::Segment(part) => {
@@ -793,6 +827,30 @@ impl<E: Engine, const Q: usize, const O: usize> Executor<E, Q, O> {
                 reply(fault(FaultCode::BadMessage, 0, 0));
             }
         }
+    }
+
+    /// Takes a target: to wait for its tick (starting the tracking from
+    /// where the outputs are), or at once if that has passed (`Ok(true)`).
+    fn take_track(&mut self, t: &Track) -> Result<bool, u8> {
+        if !self.queue.is_empty() || t.id == 0 {
+            return Err(255);
+        }
+        let tracking = match &mut self.tracking {
+            Some(tr) => tr,
+            none => {
+                let outputs: [Option<Option<E::Limits>>; O] = core::array::from_fn(|o| {
+                    let x = self.outputs.get(o)?;
+                    x.cal.as_ref().map(|_| x.limits)
+                });
+                let at: [u32; O] = core::array::from_fn(|o| {
+                    self.outputs.get(o).map_or(0, |x| x.pos.unwrap_or(x.home))
+                });
+                let tr = E::Tracker::<O>::start(&outputs, self.tick_hz, &at)?;
+                self.stopped = false;
+                none.insert(tr)
+            }
+        };
+        tracking.take(t, self.wall)
     }
 
     /// Remembers a message taken late, for every status to repeat.
@@ -897,6 +955,7 @@ impl<E: Engine, const Q: usize, const O: usize> Executor<E, Q, O> {
         self.queue.clear();
         self.front = None;
         self.staged = None;
+        self.tracking = None;
         self.speeds_known = false;
         self.prev_end = 0;
         self.held = false;
@@ -1037,6 +1096,18 @@ impl<E: Engine, const Q: usize, const O: usize> Executor<E, Q, O> {
             }
             self.active = q.id;
             self.started = true;
+        }
+        if let Some(tr) = self.tracking.as_mut() {
+            // Targets whose tick has come, then one step of the tracker.
+            tr.due(self.wall);
+            let pos = tr.step();
+            for (out, &p) in self.outputs.iter_mut().zip(&pos) {
+                if out.cal.is_some() && out.limits.is_some() {
+                    out.pos = Some(p);
+                }
+            }
+            self.active = tr.applied();
+            self.started |= self.active != Status::IDLE;
         }
         let mut duties = [0u16; O];
         for ((d, out), servo) in duties.iter_mut().zip(&self.outputs).zip(servos.iter_mut()) {
@@ -1398,6 +1469,23 @@ impl<E: Engine, const Q: usize, const O: usize> Executor<E, Q, O> {
     /// run of the executor, which may have taken a segment sooner than the
     /// MCU, slows at the same tick.)
     fn guard(&mut self) {
+        if let Some(tr) = self.tracking.as_mut() {
+            // Tracking: a lost host brings every output to rest (as a
+            // target would), then the safe state.
+            if self.lost {
+                if tr.settled() {
+                    self.stop(self.safe);
+                }
+                return;
+            }
+            let silent = self.wall.wrapping_sub(self.heard);
+            if self.armed && self.deadline > 0 && silent > self.deadline {
+                self.lost = true;
+                self.armed = false;
+                tr.halt();
+            }
+            return;
+        }
         if self.lost {
             let rest = self.pace == 0 && self.glide.is_some_and(|g| !g.up && g.done());
             if self.held || rest || self.queue.is_empty() {
@@ -1455,8 +1543,8 @@ const fn as_documented(size: usize, table: usize) {
 const _: () = {
     use super::F32Engine;
     use core::mem::size_of;
-    as_documented(size_of::<Executor<F32Engine, 16, 2>>(), 1584);
-    as_documented(size_of::<Executor<F32Engine, 16, 8>>(), 4888);
+    as_documented(size_of::<Executor<F32Engine, 16, 2>>(), 2840);
+    as_documented(size_of::<Executor<F32Engine, 16, 8>>(), 8528);
 };
 #[cfg(all(target_arch = "arm", target_os = "none", feature = "fixed"))]
 const _: () = {

@@ -1115,3 +1115,181 @@ fn f32_hermite_pieces_follow_the_curve_without_corners() {
 fn fixed_hermite_pieces_follow_the_curve_without_corners() {
     hermite_pieces::<FixedEngine>(&q16_word, &|w| f64::from(w as i32) / 65536.0, 1e-2);
 }
+
+/// `config` with the tracker's limits: 180°/s, 720°/s², 7200°/s³.
+fn tracked(output: u8) -> Message {
+    match config(output) {
+        Message::Configure(c) => Message::Configure(OutputConfig {
+            max_velocity: f(180.0),
+            max_acceleration: f(720.0),
+            max_jerk: f(7200.0),
+            ..c
+        }),
+        other => other,
+    }
+}
+
+fn track(id: u16, at: u32, targets: &[(u8, f32)]) -> Message {
+    Message::Track(link::Track {
+        id,
+        at,
+        targets: targets
+            .iter()
+            .map(|&(output, p)| link::TrackTarget {
+                output,
+                position: f(p),
+                velocity: 0,
+            })
+            .collect(),
+    })
+}
+
+#[test]
+fn targets_at_30_hz_are_tracked_on_the_mcu_as_the_core_s_tracker_tracks_them() {
+    use crate::track::{AxisLimits, Sync, Target, Tracker};
+    // Two outputs, 1 kHz, a target every 33 ticks with jumps: every
+    // tick's position within 0.01° of the core's tracker in f64 given the
+    // same targets at the same ticks, and within 180°/s.
+    let mut ex = Executor::<F32Engine, 4, 2>::new(1000);
+    let mut got = StdVec::new();
+    let mut r = |m| got.push(m);
+    ex.handle(&tracked(0), &mut r);
+    ex.handle(&tracked(1), &mut r);
+    assert_ne!(ex.identity().capabilities & link::Identity::CAN_TRACK, 0);
+    let lim = AxisLimits::new(-90.0, 90.0, 180.0, 720.0, Some(7200.0));
+    let Ok(lim) = lim else { panic!("{lim:?}") };
+    let reference = Tracker::new([lim; 2], 1000.0, Sync::Time, [0.0, 0.0]);
+    let Ok(mut reference) = reference else {
+        panic!("{reference:?}")
+    };
+    let mut s = servos::<2>();
+    let goals = [
+        (60.0, -30.0),
+        (-70.0, 20.0),
+        (10.0, 85.0),
+        (-10.0, -85.0),
+        (0.0, 0.0),
+    ];
+    let (mut prev, mut worst, mut fastest) = ([0.0f64; 2], 0.0f64, 0.0f64);
+    for k in 0..4000u32 {
+        // Sent 20 ticks ahead of when it takes effect.
+        if k % 33 == 0 && (k / 33) < 60 {
+            let (a, b) = goals[(k / 33) as usize % goals.len()];
+            let (a, b) = (a * (1.0 - f32::from(k as u16 % 7) / 10.0), b);
+            ex.handle(
+                &track((k / 33) as u16 + 1, k + 20, &[(0, a), (1, b)]),
+                &mut r,
+            );
+        }
+        if k >= 20 && (k - 20) % 33 == 0 && ((k - 20) / 33) < 60 {
+            let (a, b) = goals[((k - 20) / 33) as usize % goals.len()];
+            let a = a * (1.0 - f32::from((k - 20) as u16 % 7) / 10.0);
+            let set = reference.set_target(&Target::at([f64::from(a), f64::from(b)]));
+            assert_eq!(set, Ok(()));
+        }
+        let Ok(_) = ex.tick(&mut s);
+        let want = reference.step();
+        for o in 0..2 {
+            let x = ex
+                .position(o)
+                .map_or(f64::NAN, |w| f64::from(f32::from_bits(w)));
+            worst = worst.max((x - want[o].pos).abs());
+            fastest = fastest.max((x - prev[o]).abs() * 1000.0);
+            prev[o] = x;
+        }
+    }
+    assert!(got.is_empty(), "{got:?}");
+    assert!(worst < 0.01, "{worst}° from the f64 tracker");
+    assert!(fastest <= 180.0 * 1.001, "{fastest}°/s");
+    let st = ex.status();
+    assert_ne!(st.flags & Status::TRACKING, 0);
+    assert_ne!(st.flags & Status::SETTLED, 0, "{st:?}");
+    assert_eq!(st.active, 60);
+    // A late target is taken at once and told of with the wall tick.
+    let mut got = StdVec::new();
+    ex.handle(&track(61, 10, &[(0, 5.0)]), &mut |m| got.push(m));
+    assert_eq!(
+        got,
+        [Message::Fault(Fault {
+            code: FaultCode::LateSegment,
+            segment: 61,
+            detail: ex.wall()
+        })]
+    );
+    // Segments wait for a Stop, which ends the tracking.
+    let mut got = StdVec::new();
+    ex.handle(
+        &seg(70, ex.now(), 100, Shape::Sine, &[(0, 5.0, 6.0)]),
+        &mut |m| got.push(m),
+    );
+    assert!(
+        matches!(
+            got[..],
+            [Message::Fault(Fault {
+                code: FaultCode::BadSegment,
+                segment: 70,
+                ..
+            })]
+        ),
+        "{got:?}"
+    );
+    ex.handle(&Message::Stop(OnStop::Hold), &mut |_| {});
+    assert_eq!(ex.status().flags & Status::TRACKING, 0);
+}
+
+#[test]
+fn a_host_lost_while_tracking_brings_the_outputs_to_rest_then_the_safe_state() {
+    let mut ex = Executor::<F32Engine, 4, 1>::new(1000);
+    ex.handle(&tracked(0), &mut |_| {});
+    ex.handle(
+        &Message::Guard(link::Guard {
+            deadline_ms: 100,
+            safe: OnStop::Off,
+        }),
+        &mut |_| {},
+    );
+    ex.handle(&track(1, 0, &[(0, 80.0)]), &mut |_| {});
+    let mut s = servos::<1>();
+    let (mut prev, mut fastest, mut lost_at, mut off_at) = (0.0f64, 0.0f64, None, None);
+    for k in 0..3000u32 {
+        let Ok(_) = ex.tick(&mut s);
+        let st = ex.status();
+        if st.flags & Status::LOST != 0 && lost_at.is_none() {
+            lost_at = Some(k);
+        }
+        match ex.position(0) {
+            Some(w) => {
+                let x = f64::from(f32::from_bits(w));
+                fastest = fastest.max((x - prev).abs() * 1000.0);
+                prev = x;
+            }
+            None if off_at.is_none() => off_at = Some(k),
+            None => {}
+        }
+    }
+    // Silent past 100 ms: lost, slowed to rest within 180°/s (not at its
+    // 80° target), then off.
+    assert_eq!(lost_at, Some(100));
+    assert!(off_at.is_some_and(|t| t > 150), "{off_at:?}");
+    assert!(prev > 0.5 && prev < 80.0, "{prev}");
+    assert!(fastest <= 180.0 * 1.001, "{fastest}");
+}
+
+#[cfg(feature = "fixed")]
+#[test]
+fn the_fixed_point_mcu_refuses_targets() {
+    let mut ex = Executor::<FixedEngine, 4, 1>::new(500);
+    ex.handle(&config(0), &mut |_| {});
+    assert_eq!(ex.identity().capabilities & link::Identity::CAN_TRACK, 0);
+    let mut got = StdVec::new();
+    ex.handle(&track(1, 0, &[(0, 1.0)]), &mut |m| got.push(m));
+    assert_eq!(
+        got,
+        [Message::Fault(Fault {
+            code: FaultCode::BadTarget,
+            segment: 1,
+            detail: 255
+        })]
+    );
+    assert_eq!(ex.status().flags & Status::TRACKING, 0);
+}

@@ -60,6 +60,8 @@ impl Identity {
     pub const CAN_HOME: u8 = 1;
     /// The MCU can switch its outputs off on stop.
     pub const CAN_OFF: u8 = 2;
+    /// The MCU runs the online tracker ([`Message::Track`]).
+    pub const CAN_TRACK: u8 = 4;
 }
 
 /// One output's calibration: user units to a pulse in µs, and its home.
@@ -355,6 +357,40 @@ impl Segment {
     }
 }
 
+/// One output's target for the MCU's tracker.
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct TrackTarget {
+    /// The output's index.
+    pub output: u8,
+    /// Where it goes, user units in the numeric type.
+    pub position: u32,
+    /// The velocity to pass it with, units/s in the numeric type (0:
+    /// arrive at rest).
+    pub velocity: u32,
+}
+
+/// A target for the MCU's online tracker ([`crate::track::Tracker`]),
+/// taking effect at wall-clock tick `at` ([`Message::Clock`]; at once,
+/// with a [`FaultCode::LateSegment`] fault naming `id`, if that has
+/// passed): from that tick the MCU moves every output it names, the
+/// fastest way its limits (its [`OutputConfig`]) allow, towards it, and
+/// keeps the others' targets. No targets: come to rest where the motion
+/// can stop (a feed hold). The first one starts tracking: the outputs
+/// move on from where they are, every tick, with no segment queued and
+/// no host clock in the loop; `Stop` ends it.
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct Track {
+    /// The host's number for it (never 0), as [`Status::active`] and
+    /// faults report it.
+    pub id: u16,
+    /// Wall-clock tick at which it takes effect.
+    pub at: u32,
+    /// The outputs' targets.
+    pub targets: Vec<TrackTarget, MAX_OUTPUTS>,
+}
+
 /// What the MCU does on [`Message::Stop`].
 #[cfg_attr(feature = "defmt", derive(defmt::Format))]
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -442,6 +478,10 @@ impl Status {
     /// The host went quiet past the [`Guard`]'s deadline: the MCU slows to
     /// rest and then takes the safe state.
     pub const LOST: u8 = 16;
+    /// Tracking targets ([`Message::Track`]).
+    pub const TRACKING: u8 = 32;
+    /// Tracking, and every output at rest at its target.
+    pub const SETTLED: u8 = 64;
     /// No segment has been active: at rest before the first.
     pub const IDLE: u16 = u16::MAX;
 }
@@ -496,6 +536,11 @@ pub enum FaultCode {
     LateSegment,
     /// A message could not be decoded.
     BadMessage,
+    /// A target the MCU cannot track ([`Message::Track`]): it has no
+    /// tracker, segments are queued, or an output it names is not
+    /// configured with a `max_velocity` and `max_acceleration`. `detail`:
+    /// the output (255: none in particular).
+    BadTarget,
 }
 
 /// A fault the MCU reports.
@@ -537,6 +582,8 @@ pub enum Message {
     Pace(Pace),
     /// Host: what to do if it goes quiet ([`Guard`]).
     Guard(Guard),
+    /// Host: a target for the MCU's tracker ([`Track`]).
+    Track(Track),
     /// MCU: itself.
     Identity(Identity),
     /// MCU: its time, ticks: every tick counted, held or slowed or not
@@ -637,6 +684,18 @@ fn put_message(w: &mut Writer<'_>, m: &Message) -> Result<(), CodecError> {
             u16s(w, g.deadline_ms)?;
             w.byte(g.safe.code())
         }
+        Message::Track(t) => {
+            w.byte(0x0B)?;
+            u16s(w, t.id)?;
+            u32s(w, t.at)?;
+            w.byte(t.targets.len() as u8)?;
+            for x in &t.targets {
+                w.byte(x.output)?;
+                u32s(w, x.position)?;
+                u32s(w, x.velocity)?;
+            }
+            Ok(())
+        }
         Message::Identity(i) => {
             w.byte(0x81)?;
             w.byte(i.version)?;
@@ -682,6 +741,7 @@ fn put_message(w: &mut Writer<'_>, m: &Message) -> Result<(), CodecError> {
                 FaultCode::BadSegment => 2,
                 FaultCode::LateSegment => 3,
                 FaultCode::BadMessage => 4,
+                FaultCode::BadTarget => 5,
             })?;
             u16s(w, f.segment)?;
             u32s(w, f.detail)
@@ -751,6 +811,22 @@ fn read_message(r: &mut Reader<'_>) -> Result<Message, CodecError> {
             deadline_ms: r.u16()?,
             safe: OnStop::from_code(r.u8()?)?,
         }),
+        0x0B => {
+            let (id, at, n) = (r.u16()?, r.u32()?, r.u8()?);
+            if usize::from(n) > MAX_OUTPUTS {
+                return Err(CodecError::OutOfRange);
+            }
+            let mut targets = Vec::new();
+            for _ in 0..n {
+                let x = TrackTarget {
+                    output: r.u8()?,
+                    position: r.u32()?,
+                    velocity: r.u32()?,
+                };
+                targets.push(x).map_err(|_| CodecError::OutOfRange)?;
+            }
+            Message::Track(Track { id, at, targets })
+        }
         0x81 => Message::Identity(Identity {
             version: r.u8()?,
             capabilities: r.u8()?,
@@ -805,6 +881,7 @@ fn read_message(r: &mut Reader<'_>) -> Result<Message, CodecError> {
                 2 => FaultCode::BadSegment,
                 3 => FaultCode::LateSegment,
                 4 => FaultCode::BadMessage,
+                5 => FaultCode::BadTarget,
                 _ => return Err(CodecError::Malformed),
             };
             Message::Fault(Fault {

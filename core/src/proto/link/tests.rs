@@ -156,6 +156,27 @@ fn every_message() -> StdVec<Message> {
             segment: 7,
             detail: 12,
         }),
+        Message::Track(Track {
+            id: 9,
+            at: 0x0A0B_0C0D,
+            targets: (0..MAX_OUTPUTS as u8)
+                .map(|o| TrackTarget {
+                    output: o,
+                    position: u32::from(o) << 20,
+                    velocity: u32::MAX - u32::from(o),
+                })
+                .collect(),
+        }),
+        Message::Track(Track {
+            id: 10,
+            at: 3,
+            targets: Vec::new(),
+        }),
+        Message::Fault(Fault {
+            code: FaultCode::BadTarget,
+            segment: 9,
+            detail: 255,
+        }),
     ]
 }
 
@@ -204,7 +225,11 @@ fn every_message_round_trips_and_has_its_documented_length() {
         19 + 8,
         19 + 2 + 2 * 8,
         8,
+        8 + 9 * MAX_OUTPUTS,
+        8,
+        8,
     ];
+    assert_eq!(every_message().len(), lens.len());
     for (m, len) in every_message().iter().zip(lens) {
         assert_eq!(encoded_len(m), len, "{m:?}");
         let bytes = block(5, core::slice::from_ref(m));
