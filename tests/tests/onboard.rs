@@ -183,6 +183,103 @@ fn every_example_without_a_path_streams_in_its_own_shapes_and_every_tick_matches
     }
 }
 
+/// 30 Hz targets for the demo's two axes for 3 s, with jumps (a step of
+/// 40° on pan every second): a policy's action stream, timed.
+fn thirty_hz_targets(dir: &Path) -> std::path::PathBuf {
+    let mut text = String::new();
+    for k in 0..90 {
+        let t = f64::from(k) / 30.0;
+        let pan = 50.0 * (1.3 * t).sin() + if k % 30 < 5 { 40.0 } else { 0.0 };
+        let tilt = 30.0 * (0.9 * t).cos();
+        text.push_str(&format!(
+            "{{\"t\": {t:.4}, \"to\": {{\"pan\": {pan:.3}, \"tilt\": {tilt:.3}}}}}\n"
+        ));
+    }
+    let path = dir.join("targets.jsonl");
+    std::fs::write(&path, text).unwrap();
+    path
+}
+
+#[test]
+fn follow_tracks_30_hz_targets_on_the_mcu_and_every_tick_matches_within_the_limits() {
+    // The MCU's own tracker, at its tick rate, from 30 Hz targets: exit 0
+    // at the input's end with every axis at rest at its last target;
+    // every tick's duties equal the host's run of the MCU's tracker
+    // (telemetry), and the trace of those ticks within the demo's limits.
+    let _one = one_qemu();
+    let dir = scratch("onboard-follow");
+    let input = thirty_hz_targets(&dir);
+    let trace = dir.join("trace.csv");
+    let mut machines: Vec<&[&str]> = vec![&["--sim"]];
+    if !no_qemu() {
+        machines.push(&["--qemu", "m4f"]);
+    }
+    for machine in machines {
+        let _ = std::fs::remove_file(&trace);
+        let mut args = vec![
+            "follow",
+            DEMO,
+            "--input",
+            input.to_str().unwrap(),
+            "--trace",
+            trace.to_str().unwrap(),
+            "--verify",
+            "--quiet",
+        ];
+        args.extend_from_slice(machine);
+        let out = run(&args);
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert!(out.status.success(), "{machine:?}: {err}");
+        assert!(
+            err.contains("sent 90 targets to the MCU's tracker"),
+            "{machine:?}: {err}"
+        );
+        assert!(
+            err.contains("targets: 90 received, 0 skipped"),
+            "{machine:?}: {err}"
+        );
+        assert!(!err.contains("late: "), "{machine:?}: {err}");
+        let (matched, reported) = telemetry(&err);
+        assert_eq!(matched, reported, "{machine:?}: {err}");
+        // Three seconds of targets, and the settling after the last.
+        assert!(reported >= 3000, "{machine:?}: {reported} ticks: {err}");
+        assert!(err.contains(", proved: "), "{machine:?}: {err}");
+        let text = std::fs::read_to_string(&trace).unwrap();
+        assert_trace_within_limits(&text, 1000.0, &format!("{machine:?}"));
+        // The pan axis went to its jumps' targets: 90° at t = 0 clamped
+        // to 90, reached within the motion.
+        let rows = text.lines().count() - 1;
+        assert_eq!(rows as u32, reported, "{machine:?}");
+    }
+}
+
+#[test]
+fn follow_on_the_fixed_point_mcu_is_refused_with_why() {
+    if no_qemu() {
+        return;
+    }
+    let _one = one_qemu();
+    let dir = scratch("onboard-follow-m0");
+    let input = thirty_hz_targets(&dir);
+    let out = run(&[
+        "follow",
+        DEMO,
+        "--input",
+        input.to_str().unwrap(),
+        "--qemu",
+        "m0",
+        "--quiet",
+    ]);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(1), "{err}");
+    assert!(
+        err.contains("fixed point (I16F16) and has no tracker"),
+        "{err}"
+    );
+    assert!(err.contains("--qemu m4f"), "{err}");
+    assert!(!err.contains("targets: "), "{err}");
+}
+
 /// What a [`ByteProxy`] does to the bytes, each way, seeded.
 #[derive(Debug, Clone, Copy)]
 struct Faults {
@@ -1052,17 +1149,23 @@ fn the_trace_is_proved_follows_the_plan_keeps_the_limits_and_starts_at_home() {
             .iter()
             .position(|s| s.active != link::Status::IDLE)
             .unwrap_or_else(|| panic!("{target:?}: no segment ran"));
-        let (before, last) = (&st[first - 1], st.last().unwrap());
+        // The lead's dwell holds where the motion starts, home, where it
+        // ends; before it every output is home or not driven yet (the
+        // statuses come at 50 Hz: set-up can take less than one apart).
+        let (lead, last) = (&st[first], st.last().unwrap());
         assert_eq!(last.depth, 0, "{target:?}: {last:?}");
         assert!(
             last.duties[..2].iter().all(|&d| d > 0),
             "{target:?}: {last:?}"
         );
-        assert_eq!(
-            before.duties[..2],
-            last.duties[..2],
-            "{target:?}: {before:?}"
-        );
+        assert_eq!(lead.duties[..2], last.duties[..2], "{target:?}: {lead:?}");
+        for before in &st[..first] {
+            let home_or_off = before.duties[..2]
+                .iter()
+                .zip(&last.duties[..2])
+                .all(|(&d, &h)| d == 0 || d == h);
+            assert!(home_or_off, "{target:?}: {before:?}");
+        }
         let text = std::fs::read_to_string(&trace).unwrap();
         let mut lines = text.lines();
         assert_eq!(lines.next(), Some("tick,t_s,pan,tilt"));

@@ -142,8 +142,10 @@ pub trait OnboardTracker<L, const O: usize>: Clone + core::fmt::Debug + Sized {
     /// once if that has passed (`Ok(true)`).
     ///
     /// # Errors
-    /// An output it names that is not tracked.
-    fn take(&mut self, t: &Track, wall: u32) -> Result<bool, u8>;
+    /// [`FaultCode::BadTarget`] and the output it names that is not
+    /// tracked; [`FaultCode::QueueFull`] and the capacity where as many
+    /// wait already (the host sends each no sooner than its lead).
+    fn take(&mut self, t: &Track, wall: u32) -> Result<bool, (FaultCode, u32)>;
 
     /// The targets whose tick `wall` is, taken.
     fn due(&mut self, wall: u32);
@@ -241,7 +243,7 @@ impl<const O: usize> OnboardTracker<AxisLimits<f32>, O> for F32Tracker<O> {
         })
     }
 
-    fn take(&mut self, t: &Track, wall: u32) -> Result<bool, u8> {
+    fn take(&mut self, t: &Track, wall: u32) -> Result<bool, (FaultCode, u32)> {
         for x in &t.targets {
             if !self
                 .live
@@ -249,21 +251,21 @@ impl<const O: usize> OnboardTracker<AxisLimits<f32>, O> for F32Tracker<O> {
                 .copied()
                 .unwrap_or(false)
             {
-                return Err(x.output);
+                return Err((FaultCode::BadTarget, u32::from(x.output)));
             }
         }
         if t.at < wall {
-            self.set(t)?;
+            self.set(t)
+                .map_err(|o| (FaultCode::BadTarget, u32::from(o)))?;
             return Ok(true);
         }
-        if self.waiting.is_full() {
-            // The oldest waiting takes effect now (a host that sends
-            // faster than its lead).
-            if let Some(old) = self.waiting.pop_front() {
-                self.set(&old)?;
-            }
-        }
-        self.waiting.push_back(t.clone()).map_err(|_| 255u8)?;
+        // Where it came among the others is the MCU's alone to know: a
+        // full queue refuses (the host's run of it could decide
+        // otherwise, taking it later).
+        let cap = self.waiting.capacity() as u32;
+        self.waiting
+            .push_back(t.clone())
+            .map_err(|_| (FaultCode::QueueFull, cap))?;
         Ok(false)
     }
 
@@ -305,7 +307,7 @@ impl<L, const O: usize> OnboardTracker<L, O> for Untracked {
     fn start(_: &[Option<Option<L>>; O], _: u32, _: &[u32; O]) -> Result<Self, u8> {
         Err(255)
     }
-    fn take(&mut self, _: &Track, _: u32) -> Result<bool, u8> {
+    fn take(&mut self, _: &Track, _: u32) -> Result<bool, (FaultCode, u32)> {
         match *self {}
     }
     fn due(&mut self, _: u32) {

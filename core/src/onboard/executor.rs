@@ -720,7 +720,7 @@ impl<E: Engine, const Q: usize, const O: usize> Executor<E, Q, O> {
                     self.took_late(t.id);
                     reply(fault(FaultCode::LateSegment, t.id, self.wall));
                 }
-                Err(output) => reply(fault(FaultCode::BadTarget, t.id, u32::from(output))),
+                Err((code, detail)) => reply(fault(code, t.id, detail)),
             },
             Message::Segment(_) if self.tracking.is_some() => {
                 // Tracking: segments wait for a Stop.
@@ -831,9 +831,10 @@ impl<E: Engine, const Q: usize, const O: usize> Executor<E, Q, O> {
 
     /// Takes a target: to wait for its tick (starting the tracking from
     /// where the outputs are), or at once if that has passed (`Ok(true)`).
-    fn take_track(&mut self, t: &Track) -> Result<bool, u8> {
+    fn take_track(&mut self, t: &Track) -> Result<bool, (FaultCode, u32)> {
+        let no = (FaultCode::BadTarget, 255);
         if !self.queue.is_empty() || t.id == 0 {
-            return Err(255);
+            return Err(no);
         }
         let tracking = match &mut self.tracking {
             Some(tr) => tr,
@@ -845,7 +846,8 @@ impl<E: Engine, const Q: usize, const O: usize> Executor<E, Q, O> {
                 let at: [u32; O] = core::array::from_fn(|o| {
                     self.outputs.get(o).map_or(0, |x| x.pos.unwrap_or(x.home))
                 });
-                let tr = E::Tracker::<O>::start(&outputs, self.tick_hz, &at)?;
+                let tr = E::Tracker::<O>::start(&outputs, self.tick_hz, &at)
+                    .map_err(|o| (FaultCode::BadTarget, u32::from(o)))?;
                 self.stopped = false;
                 none.insert(tr)
             }

@@ -166,15 +166,30 @@ pub struct FollowArgs {
     pub file: PathBuf,
     /// Serial port, e.g. /dev/ttyACM0; with several controllers one
     /// `--port NAME=PATH` each.
-    #[arg(long, conflicts_with = "sim", required_unless_present_any = ["sim", "dry_run"])]
+    #[arg(long, conflicts_with_all = ["sim", "qemu"], required_unless_present_any = ["sim", "dry_run", "qemu"])]
     pub port: Vec<String>,
     /// Stream to in-process simulated controllers on pseudo-terminals.
-    #[arg(long)]
+    #[arg(long, conflicts_with = "qemu")]
     pub sim: bool,
+    /// With protocol = "link": boot the onboard firmware under QEMU, whose
+    /// own tracker follows the targets: m4f (f32, the default); m0 (fixed
+    /// point) has no tracker and is refused.
+    #[arg(long, value_enum, num_args = 0..=1, default_missing_value = "m4f")]
+    pub qemu: Option<crate::qemu::Machine>,
+    /// On the link: every MCU tick as CSV (tick,t_s,AXIS,...), from the
+    /// host's run of the MCU's tracker, which the telemetry proves.
+    #[arg(long)]
+    pub trace: Option<PathBuf>,
+    /// On the link: if no block reaches the MCU for this many ms, its
+    /// tracker brings the axes to rest and then does the --on-stop
+    /// action by itself. 0: never. [default: 500]
+    #[arg(long, value_name = "MS")]
+    pub deadline: Option<u16>,
     /// Where targets come from: - (stdin), a file, or udp:HOST:PORT.
     #[arg(long, default_value = "-")]
     pub input: String,
-    /// Setpoint rate (Hz; default: the file's rate_hz).
+    /// Setpoint rate (Hz; default: the file's rate_hz). On the link the
+    /// MCU's own tick rate.
     #[arg(long)]
     pub rate: Option<f64>,
     /// How the axes arrive together: time (together), phase (and along a

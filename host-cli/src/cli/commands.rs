@@ -127,6 +127,7 @@ pub fn follow(a: FollowArgs) -> Result<u8, Failure> {
         (a.log.as_deref(), "--log"),
         (a.plot.as_deref(), "--plot"),
         (a.sim_record.as_deref(), "--sim-record"),
+        (a.trace.as_deref(), "--trace"),
     ])?;
     let input = follow::input::Source::parse(&a.input).map_err(Failure::usage)?;
     let m = crate::motion::load_axes(&a.file).map_err(|e| Failure::Usage(anyhow::Error::new(e)))?;
@@ -155,12 +156,12 @@ pub fn follow(a: FollowArgs) -> Result<u8, Failure> {
         sync,
         plot: a.plot,
         stream: stream::Options {
-            target: checked::target(None, a.sim, &a.port),
+            target: checked::target(a.qemu, a.sim, &a.port),
             baud,
             rate_hz,
             log: a.log,
-            trace: None,
-            deadline_ms: None,
+            trace: a.trace,
+            deadline_ms: a.deadline,
             verify: a.verify,
             on_stop: a.on_stop,
             dry_run: a.dry_run,
@@ -194,7 +195,10 @@ pub fn follow(a: FollowArgs) -> Result<u8, Failure> {
             stops.exit_code()
         }
         Err(se) => {
-            say!("{report}");
+            // (Nothing received: refused before any target, or no line.)
+            if report.received + report.skipped > 0 {
+                say!("{report}");
+            }
             return Err(Failure::Failed {
                 error: se.error,
                 then: se.summary.to_string(),

@@ -220,17 +220,7 @@ impl<'a> Live<'a> {
             last_t: 0.0,
             waiting: Vec::new(),
             report: Report {
-                peaks: m
-                    .axes
-                    .iter()
-                    .map(|a| {
-                        (
-                            a.name.clone(),
-                            [0.0; 3],
-                            [a.max_velocity, a.max_acceleration, a.max_jerk],
-                        )
-                    })
-                    .collect(),
+                peaks: peaks(m),
                 ..Report::default()
             },
             targets: Vec::new(),
@@ -496,6 +486,20 @@ pub fn replay(m: &Motion, opts: &Options, out: &mut dyn Write) -> Result<Report>
     Ok(std::mem::take(&mut live.report))
 }
 
+/// Every axis's name, no peaks yet, and its limits.
+fn peaks(m: &Motion) -> Vec<(String, [f64; 3], [Option<f64>; 3])> {
+    m.axes
+        .iter()
+        .map(|a| {
+            (
+                a.name.clone(),
+                [0.0; 3],
+                [a.max_velocity, a.max_acceleration, a.max_jerk],
+            )
+        })
+        .collect()
+}
+
 fn names(m: &Motion) -> Vec<String> {
     m.axes.iter().map(|a| a.name.clone()).collect()
 }
@@ -575,6 +579,38 @@ pub fn run(
                 let _ = tx.send(Event::End);
             });
         }
+    }
+    if m.controllers.iter().any(|c| c.protocol.onboard()) {
+        // The MCU tracks: the targets go up as they come.
+        if opts.sync != Sync::Time {
+            return Err(anyhow!(
+                "--sync {}: on the link the MCU's tracker synchronizes the axes in time (--sync time)",
+                format!("{:?}", opts.sync).to_lowercase()
+            ));
+        }
+        let mut input = stream::Targets {
+            rx,
+            strict: opts.strict,
+            interrupts,
+            report: Report {
+                peaks: peaks(m),
+                ..Report::default()
+            },
+            fatal: None,
+        };
+        let outcome = stream::run_targets(m, &opts.stream, interrupts, &mut input)?;
+        return Ok((outcome, input.report, input.fatal));
+    }
+    if let Some(t) = &opts.stream.trace {
+        return Err(anyhow!(
+            "--trace {}: only the onboard link (protocol = \"link\") has MCU ticks to trace (--log records every frame sent)",
+            t.display()
+        ));
+    }
+    if let Some(ms) = opts.stream.deadline_ms {
+        return Err(anyhow!(
+            "--deadline {ms}: only the onboard link (protocol = \"link\") has an MCU that acts on the host's silence"
+        ));
     }
     let mut live = Live::new(m, opts, rx, interrupts, false)?;
     let outcome = stream::run_live(m, &opts.stream, interrupts, &mut live)?;

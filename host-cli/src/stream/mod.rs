@@ -6,6 +6,7 @@
 pub(crate) mod hold;
 mod log;
 mod onboard;
+pub use onboard::follow::Targets;
 mod options;
 pub(crate) mod pacer;
 mod requests;
@@ -100,10 +101,25 @@ pub fn run_live(
 ) -> Result<Result<Outcome, StreamError>> {
     if motion.controllers.iter().any(|c| c.protocol.onboard()) {
         return Err(anyhow!(
-            "follow streams setpoints from the host; a controller with protocol = \"link\" (onboard) is not supported yet"
+            "a controller with protocol = \"link\" tracks targets on the MCU: use run_targets"
         ));
     }
     run_with(motion, opts, interrupts, Some(ticks))
+}
+
+/// Tracks live targets on the MCU (`follow` on a file with `protocol =
+/// "link"`): the MCU's tracker moves the outputs; see
+/// [`onboard::follow`].
+///
+/// # Errors
+/// As [`run`]; an MCU without a tracker, before anything moves.
+pub fn run_targets(
+    motion: &Motion,
+    opts: &Options,
+    interrupts: &AtomicU32,
+    input: &mut Targets<'_>,
+) -> Result<Result<Outcome, StreamError>> {
+    onboard::run_targets(motion, opts, interrupts, input)
 }
 
 fn run_with(

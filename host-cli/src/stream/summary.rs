@@ -158,11 +158,15 @@ impl std::fmt::Display for Summary {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         if let Some(o) = &self.onboard {
             let to = self.ports.first().map_or("", |p| p.1.as_str());
-            writeln!(
-                f,
-                "streamed to {to} in {:.3} s (the motion: {:.3} s)",
-                self.elapsed, self.planned_elapsed
-            )?;
+            if o.targets.is_some() {
+                writeln!(f, "followed targets on {to} for {:.3} s", self.elapsed)?;
+            } else {
+                writeln!(
+                    f,
+                    "streamed to {to} in {:.3} s (the motion: {:.3} s)",
+                    self.elapsed, self.planned_elapsed
+                )?;
+            }
             if let Some(h) = &self.feed {
                 writeln!(f, "{h}")?;
             }

@@ -7,12 +7,66 @@ use crate::motion::Motion;
 use servoease::PwmServo;
 use servoease::onboard::{Engine, Executor};
 use servoease::proto::link::{Message, Numeric, Pace, Status};
+use std::collections::VecDeque;
 
 /// The host's run of the MCU's executor, ticked to each status.
 pub(super) struct Mirror<E: Engine> {
     pub(super) ex: Box<Executor<E, 64, 6>>,
     pub(super) servos: [PwmServo<servoease::onboard::RecordingPwm>; 6],
     pub(super) trace: Option<Trace>,
+    pub(super) peaks: Option<Peaks>,
+}
+
+/// The peak |velocity|, |acceleration| and |jerk| of each axis over the
+/// ticks of the motion, from its positions: velocity over one tick,
+/// acceleration and jerk over steps of 10 ms (at one tick an `f32`
+/// position's rounding, a few millionths of a degree, would read as
+/// 10 °/s² and 10⁴ °/s³): what `follow` reports of the MCU's tracker.
+pub(super) struct Peaks {
+    channels: Vec<u8>,
+    numeric: Numeric,
+    hz: f64,
+    /// Ticks a step, and each axis's last `3·step + 1` positions.
+    step: usize,
+    last: Vec<VecDeque<f64>>,
+    pub(super) peak: Vec<[f64; 3]>,
+}
+
+impl Peaks {
+    pub(super) fn new(channels: &[u8], numeric: Numeric, hz: f64) -> Self {
+        Peaks {
+            channels: channels.to_vec(),
+            numeric,
+            hz,
+            step: ((hz / 100.0).round() as usize).max(1),
+            last: vec![VecDeque::new(); channels.len()],
+            peak: vec![[0.0; 3]; channels.len()],
+        }
+    }
+
+    fn add<E: Engine>(&mut self, ex: &Executor<E, 64, 6>) {
+        let (hz, h) = (self.hz, self.step);
+        let dt = h as f64 / hz;
+        for ((&ch, last), peak) in self.channels.iter().zip(&mut self.last).zip(&mut self.peak) {
+            let Some(x) = ex.position(usize::from(ch)).map(|w| value(self.numeric, w)) else {
+                continue;
+            };
+            last.push_back(x);
+            if last.len() > 3 * h + 1 {
+                last.pop_front();
+            }
+            let at = |k: usize| last.get(last.len().wrapping_sub(1 + k * h)).copied();
+            if let (Some(a), Some(b)) = (last.back(), last.get(last.len().wrapping_sub(2))) {
+                peak[0] = peak[0].max((a - b).abs() * hz);
+            }
+            if let (Some(a), Some(b), Some(c)) = (at(0), at(1), at(2)) {
+                peak[1] = peak[1].max((a - 2.0 * b + c).abs() / (dt * dt));
+                if let Some(d) = at(3) {
+                    peak[2] = peak[2].max((a - 3.0 * b + 3.0 * c - d).abs() / (dt * dt * dt));
+                }
+            }
+        }
+    }
 }
 
 /// `--trace`: a row for every tick of the motion the mirror runs
@@ -132,6 +186,7 @@ impl<E: Engine + Clone> Mirror<E> {
             late = match m {
                 Message::Pace(p) => wall.saturating_sub(p.at),
                 Message::Segment(g) => self.ex.now().saturating_sub(g.start),
+                Message::Track(t) => wall.saturating_sub(t.at),
                 _ => 0,
             };
         }
@@ -142,10 +197,16 @@ impl<E: Engine + Clone> Mirror<E> {
     /// One tick, traced if it is one of the motion's.
     fn step(&mut self) {
         let _ = self.ex.tick(&mut self.servos);
+        let executed = self.ex.status().executed;
         if let Some(t) = &mut self.trace
-            && self.ex.status().executed > t.rows
+            && executed > t.rows
         {
             t.row(&self.ex);
+        }
+        if let Some(p) = &mut self.peaks
+            && executed > 0
+        {
+            p.add(&self.ex);
         }
     }
 
@@ -205,6 +266,7 @@ mod tests {
             ex: Box::new(Executor::new(1000)),
             servos: outputs(),
             trace: None,
+            peaks: None,
         };
         let mut ignore = |_m: Message| {};
         for ch in 0..2u8 {
@@ -242,6 +304,7 @@ mod tests {
                     ex: ex.clone(),
                     servos: servos.clone(),
                     trace: None,
+                    peaks: None,
                 };
                 if let Some(t) = probe.pace_ramp(&m, base, (at, 0), [].iter()) {
                     break t;

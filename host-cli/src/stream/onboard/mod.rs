@@ -14,6 +14,7 @@
 //! - Ctrl-C: `Stop` with the on-stop action, sent until it is acked.
 
 mod clock;
+pub(crate) mod follow;
 mod mirror;
 pub(super) mod report;
 mod segments;
@@ -39,20 +40,69 @@ pub(in crate::stream) fn run(
     opts: &Options,
     interrupts: &AtomicU32,
 ) -> Result<Result<Outcome, StreamError>> {
-    let [ctl] = motion.controllers.as_slice() else {
-        return Err(anyhow!(
-            "protocol \"link\": the file must have that controller alone (the MCU executes the whole motion on its clock)"
-        ));
-    };
     if opts.dry_run {
         return Err(anyhow!(
             "--dry-run: the link uploads segments, there are no frames to print"
         ));
     }
-    let channels: Vec<u8> = motion.axes.iter().map(|a| a.channel).collect();
     // How many pieces (the count does not depend on the tick rate, which
     // the MCU tells: `watch` cuts them at its ticks).
     let planned = motion.plan.link_pieces(MAX_PIECE_S, 1000.0).len();
+    on_the_link(motion, opts, planned, |s, channels, id, summary| {
+        match id.numeric {
+            Numeric::F32 => watch::<F32Engine>(motion, opts, interrupts, s, channels, id, summary),
+            Numeric::I16F16 => {
+                watch::<FixedEngine>(motion, opts, interrupts, s, channels, id, summary)
+            }
+        }
+    })
+}
+
+/// Tracks the live targets of `input` on the MCU (`servoease follow` on
+/// the link): each goes up as a [`Message::Track`] a moment ahead of the
+/// MCU's clock, and the MCU's tracker moves the outputs at its tick rate.
+///
+/// # Errors
+/// As [`run`]; an MCU without a tracker (the fixed-point one) before
+/// anything moves.
+pub(in crate::stream) fn run_targets(
+    motion: &Motion,
+    opts: &Options,
+    interrupts: &AtomicU32,
+    input: &mut follow::Targets<'_>,
+) -> Result<Result<Outcome, StreamError>> {
+    if opts.dry_run {
+        return Err(anyhow!(
+            "--dry-run on the link: the MCU runs the tracker; a dry run of the host's tracker needs a file of another protocol"
+        ));
+    }
+    on_the_link(motion, opts, 0, |s, channels, id, summary| {
+        match id.numeric {
+            Numeric::F32 => follow::follow::<F32Engine>(
+                motion, opts, interrupts, s, channels, id, summary, input,
+            ),
+            Numeric::I16F16 => Err(anyhow!(
+                "the MCU computes in fixed point (I16F16) and has no tracker: the core's tracker is f32, which a Cortex-M0 runs in soft float with some 10 KiB of stack for a six-axis replan, beyond the micro:bit's 16 KiB; follow needs an MCU with an FPU (--qemu m4f), or stream a planned motion to this one"
+            )),
+        }
+    })
+}
+
+/// The MCU reached (`--port`, `--sim` or `--qemu`), identified and
+/// checked, and `body` run on the session with its channels, identity
+/// and summary: `Ok(true)` from it for an interrupted run.
+fn on_the_link(
+    motion: &Motion,
+    opts: &Options,
+    planned: usize,
+    body: impl FnOnce(&mut Session, &[u8], &Identity, &mut Summary) -> Result<bool>,
+) -> Result<Result<Outcome, StreamError>> {
+    let [ctl] = motion.controllers.as_slice() else {
+        return Err(anyhow!(
+            "protocol \"link\": the file must have that controller alone (the MCU executes the whole motion on its clock)"
+        ));
+    };
+    let channels: Vec<u8> = motion.axes.iter().map(|a| a.channel).collect();
     let baud = opts.baud.unwrap_or(ctl.baud);
     // Where the MCU is.
     let mut sim = None;
@@ -112,7 +162,7 @@ pub(in crate::stream) fn run(
         Err(error) => return Ok(Err(StreamError { error, summary })),
     };
     let mut s = Session::new(port, log);
-    let r = session(motion, opts, interrupts, &mut s, &channels, &mut summary);
+    let r = identify(&mut s, &channels).and_then(|id| body(&mut s, &channels, &id, &mut summary));
     summary.elapsed = s.t0.elapsed().as_secs_f64();
     summary.planned_elapsed = motion.plan.duration();
     summary.bytes = s.report.blocks;
@@ -128,15 +178,8 @@ pub(in crate::stream) fn run(
     })
 }
 
-/// Identify, configure, sync, upload and watch; `Ok(true)` if interrupted.
-fn session(
-    motion: &Motion,
-    opts: &Options,
-    interrupts: &AtomicU32,
-    s: &mut Session,
-    channels: &[u8],
-    summary: &mut Summary,
-) -> Result<bool> {
+/// Who the MCU is, checked against this tool and the file's channels.
+fn identify(s: &mut Session, channels: &[u8]) -> Result<Identity> {
     // An MCU that already runs (a host before this one, killed) sends its
     // status with the sequence number it expects: start from that one.
     s.poll(Duration::from_millis(100))?;
@@ -166,12 +209,7 @@ fn session(
             id.outputs.saturating_sub(1)
         ));
     }
-    match id.numeric {
-        Numeric::F32 => watch::<F32Engine>(motion, opts, interrupts, s, channels, &id, summary),
-        Numeric::I16F16 => {
-            watch::<FixedEngine>(motion, opts, interrupts, s, channels, &id, summary)
-        }
-    }
+    Ok(id)
 }
 
 fn describe(id: &Identity) -> String {

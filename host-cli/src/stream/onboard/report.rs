@@ -51,16 +51,25 @@ pub struct OnboardReport {
     pub steps: Option<(String, f64)>,
     /// `--trace`: where, and how many ticks it holds.
     pub trace: Option<(String, u32)>,
+    /// `follow`: targets sent to the MCU's tracker (no segments).
+    pub targets: Option<u64>,
 }
 
 impl std::fmt::Display for OnboardReport {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         writeln!(f, "mcu: {}", self.mcu)?;
-        writeln!(
-            f,
-            "uploaded {} of {} segments in {} blocks ({} sent again, {} naks)",
-            self.sent, self.segments, self.blocks, self.retransmits, self.naks
-        )?;
+        match self.targets {
+            Some(n) => writeln!(
+                f,
+                "sent {n} targets to the MCU's tracker in {} blocks ({} sent again, {} naks)",
+                self.blocks, self.retransmits, self.naks
+            )?,
+            None => writeln!(
+                f,
+                "uploaded {} of {} segments in {} blocks ({} sent again, {} naks)",
+                self.sent, self.segments, self.blocks, self.retransmits, self.naks
+            )?,
+        }
         if self.curves > 0 {
             let steps = match &self.steps {
                 Some((axis, a)) => format!(

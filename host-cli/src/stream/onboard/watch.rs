@@ -42,116 +42,9 @@ pub(super) fn watch<E: Engine + Clone>(
     summary: &mut Summary,
 ) -> Result<bool> {
     let hz = f64::from(id.tick_hz);
-    let trace = match &opts.trace {
-        Some(path) => {
-            let mut w = csv::Writer::from_path(path)
-                .with_context(|| format!("--trace: creating {}", path.display()))?;
-            let mut head = vec!["tick".to_string(), "t_s".to_string()];
-            head.extend(motion.axes.iter().map(|a| a.name.clone()));
-            w.write_record(&head)?;
-            Some(Trace {
-                w,
-                channels: channels.to_vec(),
-                numeric: id.numeric,
-                hz,
-                rows: 0,
-                failed: None,
-            })
-        }
-        None => None,
-    };
-    let mut mirror = Mirror::<E> {
-        ex: Box::new(Executor::new(id.tick_hz)),
-        servos: outputs(),
-        trace,
-    };
-    // Deciding by as long a queue as the MCU's: when it speeds up again
-    // after an underrun depends on it.
-    mirror.ex.limit_queue(usize::from(id.queue));
-    let mut ignore = |_m: Message| {};
-    // Every axis calibrated on the MCU and in the mirror.
-    for (a, &ch) in motion.axes.iter().zip(channels) {
-        let (lo, hi) = a.calibration.user_range();
-        let (o0, o1) = a.calibration.out_range();
-        // An axis's limits, 0 where the file gives none.
-        let limit = |x: Option<f64>| x.map_or(Ok(0), |x| word(id.numeric, x.min(32767.0)));
-        let fit16 = |v: i32| {
-            u16::try_from(v).map_err(|_| {
-                anyhow!(
-                    "axis \"{}\": {v} µs is not a pulse the link carries",
-                    a.name
-                )
-            })
-        };
-        let c = Message::Configure(OutputConfig {
-            output: ch,
-            user_min: word(id.numeric, lo)?,
-            user_max: word(id.numeric, hi)?,
-            out_min: fit16(o0)?,
-            out_max: fit16(o1)?,
-            offset: i16::try_from(a.calibration.offset())
-                .map_err(|_| anyhow!("axis \"{}\": offset too large", a.name))?,
-            home: word(id.numeric, a.home)?,
-            max_velocity: limit(a.max_velocity)?,
-            max_acceleration: limit(a.max_acceleration)?,
-            max_jerk: limit(a.max_jerk)?,
-        });
-        mirror.ex.handle(&c, &mut ignore);
-        s.send(&[c])?;
-    }
-    // What the MCU does if this tool goes quiet: the mirror is not told
-    // (it runs only what the MCU is heard to take; an MCU that acted on
-    // its own shows as telemetry that left the plan, and as LOST).
-    let safe = match opts.on_stop {
-        OnStop::Hold => link::OnStop::Hold,
-        OnStop::Off => link::OnStop::Off,
-        OnStop::Home => link::OnStop::Home,
-    };
-    let deadline_ms = opts.deadline_ms.unwrap_or(Guard::DEFAULT_MS);
-    s.send(&[Message::Guard(Guard { deadline_ms, safe })])?;
-    s.keepalive = deadline_ms > 0;
-    let lost = format!(
-        "the MCU heard nothing from this tool for over {deadline_ms} ms (--deadline) and brought the motion to rest, then to its safe state ({}); the stream ends here",
-        format!("{:?}", opts.on_stop).to_lowercase()
-    );
-    s.on_lost = Some(lost.clone());
-    // The clock, from a few round trips.
-    let mut clock = Clock {
-        samples: VecDeque::new(),
-        hz,
-    };
-    // A sample from a slow round trip (a stalled line, or an answer to an
-    // earlier copy of the query) says little about when the MCU read its
-    // clock: kept only within 50 ms.
-    // Whether an answer came within `within`.
-    let sync = |s: &mut Session, clock: &mut Clock, within: Duration| -> Result<bool> {
-        let Some((m, sent)) = s.ask(Message::GetClock, within, |m| {
-            matches!(m, Message::Clock(_))
-        })?
-        else {
-            return Ok(false);
-        };
-        let back = s.t0.elapsed().as_secs_f64();
-        if let Message::Clock(t) = m
-            && back - sent < 0.05
-        {
-            clock.add((sent + back) / 2.0, t);
-        }
-        Ok(true)
-    };
-    for _ in 0..40 {
-        if clock.samples.len() >= 4 {
-            break;
-        }
-        if !sync(s, &mut clock, Duration::from_secs(5))? {
-            return Err(anyhow!("no answer from the MCU within 5.0 s"));
-        }
-    }
-    if clock.samples.is_empty() {
-        return Err(anyhow!(
-            "no clock round trip of the MCU came back within 50 ms"
-        ));
-    }
+    let (mut mirror, safe) = prepare::<E>(motion, opts, s, channels, id)?;
+    let lost = s.on_lost.clone().unwrap_or_default();
+    let mut clock = start_clock(s, hz)?;
     // The lead: a dwell where the motion starts, timed at the MCU's
     // present tick or just before, so that it runs from when it arrives
     // (taken late, its start is set to then: the MCU says when); the motion
@@ -407,9 +300,143 @@ pub(super) fn watch<E: Engine + Clone>(
     }
 }
 
+/// The mirror (with `--trace`), every axis configured on the MCU and in
+/// the mirror, and the MCU's guard set: what it does if this tool goes
+/// quiet (`s.on_lost` says it). Returns the mirror and the safe action.
+pub(super) fn prepare<E: Engine + Clone>(
+    motion: &Motion,
+    opts: &Options,
+    s: &mut Session,
+    channels: &[u8],
+    id: &Identity,
+) -> Result<(Mirror<E>, link::OnStop)> {
+    let hz = f64::from(id.tick_hz);
+    let trace = match &opts.trace {
+        Some(path) => {
+            let mut w = csv::Writer::from_path(path)
+                .with_context(|| format!("--trace: creating {}", path.display()))?;
+            let mut head = vec!["tick".to_string(), "t_s".to_string()];
+            head.extend(motion.axes.iter().map(|a| a.name.clone()));
+            w.write_record(&head)?;
+            Some(Trace {
+                w,
+                channels: channels.to_vec(),
+                numeric: id.numeric,
+                hz,
+                rows: 0,
+                failed: None,
+            })
+        }
+        None => None,
+    };
+    let mut mirror = Mirror::<E> {
+        ex: Box::new(Executor::new(id.tick_hz)),
+        servos: outputs(),
+        trace,
+        peaks: None,
+    };
+    // Deciding by as long a queue as the MCU's: when it speeds up again
+    // after an underrun depends on it.
+    mirror.ex.limit_queue(usize::from(id.queue));
+    let mut ignore = |_m: Message| {};
+    // Every axis calibrated on the MCU and in the mirror.
+    for (a, &ch) in motion.axes.iter().zip(channels) {
+        let (lo, hi) = a.calibration.user_range();
+        let (o0, o1) = a.calibration.out_range();
+        // An axis's limits, 0 where the file gives none.
+        let limit = |x: Option<f64>| x.map_or(Ok(0), |x| word(id.numeric, x.min(32767.0)));
+        let fit16 = |v: i32| {
+            u16::try_from(v).map_err(|_| {
+                anyhow!(
+                    "axis \"{}\": {v} µs is not a pulse the link carries",
+                    a.name
+                )
+            })
+        };
+        let c = Message::Configure(OutputConfig {
+            output: ch,
+            user_min: word(id.numeric, lo)?,
+            user_max: word(id.numeric, hi)?,
+            out_min: fit16(o0)?,
+            out_max: fit16(o1)?,
+            offset: i16::try_from(a.calibration.offset())
+                .map_err(|_| anyhow!("axis \"{}\": offset too large", a.name))?,
+            home: word(id.numeric, a.home)?,
+            max_velocity: limit(a.max_velocity)?,
+            max_acceleration: limit(a.max_acceleration)?,
+            max_jerk: limit(a.max_jerk)?,
+        });
+        mirror.ex.handle(&c, &mut ignore);
+        s.send(&[c])?;
+    }
+    // What the MCU does if this tool goes quiet: the mirror is not told
+    // (it runs only what the MCU is heard to take; an MCU that acted on
+    // its own shows as telemetry that left the plan, and as LOST).
+    let safe = match opts.on_stop {
+        OnStop::Hold => link::OnStop::Hold,
+        OnStop::Off => link::OnStop::Off,
+        OnStop::Home => link::OnStop::Home,
+    };
+    let deadline_ms = opts.deadline_ms.unwrap_or(Guard::DEFAULT_MS);
+    s.send(&[Message::Guard(Guard { deadline_ms, safe })])?;
+    s.keepalive = deadline_ms > 0;
+    let lost = format!(
+        "the MCU heard nothing from this tool for over {deadline_ms} ms (--deadline) and brought the motion to rest, then to its safe state ({}); the stream ends here",
+        format!("{:?}", opts.on_stop).to_lowercase()
+    );
+    s.on_lost = Some(lost);
+    Ok((mirror, safe))
+}
+
+/// The MCU's clock from a few round trips.
+pub(super) fn start_clock(s: &mut Session, hz: f64) -> Result<Clock> {
+    let mut clock = Clock {
+        samples: VecDeque::new(),
+        hz,
+    };
+    for _ in 0..40 {
+        if clock.samples.len() >= 4 {
+            break;
+        }
+        if !sync(s, &mut clock, Duration::from_secs(5))? {
+            return Err(anyhow!("no answer from the MCU within 5.0 s"));
+        }
+    }
+    if clock.samples.is_empty() {
+        return Err(anyhow!(
+            "no clock round trip of the MCU came back within 50 ms"
+        ));
+    }
+    Ok(clock)
+}
+
+/// One clock round trip: whether an answer came within `within`. A
+/// sample from a slow round trip (a stalled line, or an answer to an
+/// earlier copy of the query) says little about when the MCU read its
+/// clock: kept only within 50 ms.
+pub(super) fn sync(s: &mut Session, clock: &mut Clock, within: Duration) -> Result<bool> {
+    let Some((m, sent)) = s.ask(Message::GetClock, within, |m| {
+        matches!(m, Message::Clock(_))
+    })?
+    else {
+        return Ok(false);
+    };
+    let back = s.t0.elapsed().as_secs_f64();
+    if let Message::Clock(t) = m
+        && back - sent < 0.05
+    {
+        clock.add((sent + back) / 2.0, t);
+    }
+    Ok(true)
+}
+
 /// Sends `m` in a block of its own, remembered as in flight until the MCU
 /// is heard to have taken it.
-fn send_taken(s: &mut Session, in_flight: &mut VecDeque<(u64, Message)>, m: Message) -> Result<()> {
+pub(super) fn send_taken(
+    s: &mut Session,
+    in_flight: &mut VecDeque<(u64, Message)>,
+    m: Message,
+) -> Result<()> {
     let seq = s.send_seq;
     s.send(std::slice::from_ref(&m))?;
     in_flight.push_back((seq, m));
@@ -424,7 +451,7 @@ fn send_taken(s: &mut Session, in_flight: &mut VecDeque<(u64, Message)>, m: Mess
 /// says no late take went untold; more untold than the records hold, or a
 /// record the mirror is already past, cannot be followed
 /// (`report.unfollowed`).
-fn take_acked<E: Engine + Clone>(
+pub(super) fn take_acked<E: Engine + Clone>(
     mirror: &mut Mirror<E>,
     in_flight: &mut VecDeque<(u64, Message)>,
     (ack, late): (u64, [Option<LateTake>; 2]),
@@ -496,7 +523,7 @@ fn take_acked<E: Engine + Clone>(
 /// What [`take_acked`] knows of late takes: faults not yet matched to
 /// what was sent (segment, wall tick), the last few it settled, and how
 /// many it has heard of.
-type Told<'a> = (
+pub(super) type Told<'a> = (
     &'a mut Vec<(u16, u32)>,
     &'a mut VecDeque<(u16, u32)>,
     &'a mut u16,
@@ -517,6 +544,7 @@ fn sent_id(m: &Message) -> Option<u16> {
         Message::Segment(g) if !g.more => Some(g.id),
         Message::Segment(_) => None,
         Message::Pace(_) => Some(0),
+        Message::Track(t) => Some(t.id),
         _ => None,
     }
 }
