@@ -279,6 +279,39 @@ impl FixedEase {
         Ok(FixedEase::SCurve(j))
     }
 
+    /// The ease of a link [`Shape`](crate::proto::link::Shape) whose words
+    /// are `I16F16` bits ([`LinkShape`](crate::proto::link::LinkShape)
+    /// gives the shape of one): a dwell moves as [`FixedEase::Linear`]
+    /// between equal ends.
+    ///
+    /// ```
+    /// use servoease::fixed::{FixedEase, I16F16};
+    /// use servoease::proto::link::{LinkShape, Numeric, Shape};
+    /// let e = FixedEase::sine_accel(I16F16::from_num(0.25), I16F16::from_num(0.5))?;
+    /// let shape = e.link_shape(Numeric::I16F16)?;
+    /// assert_eq!(shape, Shape::SineAccel { t1: 1 << 14, t2: 1 << 15 });
+    /// assert_eq!(FixedEase::from_shape(&shape), Ok(e));
+    /// # Ok::<(), servoease::Error>(())
+    /// ```
+    ///
+    /// # Errors
+    /// As the constructors; [`Error::NoFixedForm`] for a Hermite piece
+    /// (no ease: its velocities are its own).
+    pub fn from_shape(shape: &crate::proto::link::Shape) -> Result<Self, Error> {
+        use crate::proto::link::Shape;
+        let q = |x: u32| I16F16::from_bits(x as i32);
+        match *shape {
+            Shape::Dwell | Shape::Linear => Ok(FixedEase::Linear),
+            Shape::Sine => Ok(FixedEase::Sine),
+            Shape::Cubic => Ok(FixedEase::Cubic),
+            Shape::PiecewiseSine { k1, k2 } => FixedEase::piecewise_sine(q(k1), q(k2)),
+            Shape::ConstAccel { t1, t2 } => FixedEase::const_accel(q(t1), q(t2)),
+            Shape::SineAccel { t1, t2 } => FixedEase::sine_accel(q(t1), q(t2)),
+            Shape::SCurve { ramp, hold } => FixedEase::s_curve(q(ramp), q(hold)),
+            Shape::Hermite { .. } => Err(Error::NoFixedForm),
+        }
+    }
+
     /// The shape of a rest-to-rest time-optimal move, its switching
     /// fractions `t1` (end of the speed-up) and `t2` (start of the
     /// slow-down) rounded to `I16F16`: [`FixedEase::ConstAccel`] or

@@ -181,6 +181,53 @@ impl<const A: usize, E: FixedShape> FixedMove<A, E> {
 }
 
 impl<const A: usize> FixedMove<A> {
+    /// The move as integers: each axis's start and end and the duration
+    /// (raw `I16F16` bits), and the ease as the link carries it (its own
+    /// `I16F16` parameters): what a build script writes into a firmware
+    /// for [`FixedMove::from_raw`], or a host sends to an MCU.
+    ///
+    /// ```
+    /// use servoease::fixed::{FixedEase, FixedMove, I16F16};
+    /// let q = I16F16::from_num::<f64>;
+    /// let e = FixedEase::const_accel(q(0.25), q(0.75))?;
+    /// let mv = FixedMove::new([q(0.0), q(10.0)], [q(90.0), q(-45.0)], q(2.0), e)?;
+    /// let (from, to, duration, shape) = mv.to_raw()?;
+    /// assert_eq!((from, duration), ([0, 10 << 16], 2 << 16));
+    /// assert_eq!(FixedMove::from_raw(from, to, duration, &shape), Ok(mv));
+    /// # Ok::<(), servoease::Error>(())
+    /// ```
+    ///
+    /// # Errors
+    /// Never for a move built by the constructors (the type allows no
+    /// other).
+    pub fn to_raw(&self) -> Result<([i32; A], [i32; A], i32, crate::proto::link::Shape), Error> {
+        use crate::proto::link::{LinkShape, Numeric};
+        let bits = |x: [I16F16; A]| x.map(I16F16::to_bits);
+        let shape = self.ease.link_shape(Numeric::I16F16)?;
+        Ok((
+            bits(self.start()),
+            bits(self.end()),
+            self.duration.to_bits(),
+            shape,
+        ))
+    }
+
+    /// The move of [`FixedMove::to_raw`]'s integers, its constants worked
+    /// out again as [`FixedMove::new`] does.
+    ///
+    /// # Errors
+    /// As [`FixedMove::new`] and [`FixedEase::from_shape`].
+    pub fn from_raw(
+        from: [i32; A],
+        to: [i32; A],
+        duration: i32,
+        shape: &crate::proto::link::Shape,
+    ) -> Result<Self, Error> {
+        let q = |x: [i32; A]| x.map(I16F16::from_bits);
+        let ease = FixedEase::from_shape(shape)?;
+        FixedMove::new(q(from), q(to), I16F16::from_bits(duration), ease)
+    }
+
     /// A synchronized move planned in float ([`SyncMove`]), its endpoints,
     /// duration and switching fractions rounded to `I16F16`: every axis
     /// along the slowest axis's time-optimal shape, as in float.

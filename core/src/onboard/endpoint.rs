@@ -140,18 +140,21 @@ impl Endpoint {
 
     /// Runs the executor's ticks from `done` up to `counted` (a tick
     /// counter that wraps, as a SysTick handler keeps it), every one in
-    /// order, and sends a status when they cross a fiftieth of a second:
-    /// the firmware's main loop after it has read the link. One status
+    /// order, and sends a status when they cross a multiple of
+    /// [`Executor::report_every`] (a fiftieth of a second unless the host
+    /// sends [`Message::Report`]; never for 0): the firmware's main loop
+    /// after it has read the link. One status
     /// however many ticks it caught up (a main loop held up for a while):
     /// its count and fold cover every tick before it, and a burst of stale
     /// ones would only delay the acks behind them.
     ///
-    /// The status traffic: a block of `24 + 2·O` bytes 50 times a second
-    /// (`O` outputs; 8 more for each of the up to two late takes it
-    /// repeats), so `1200 + 100·O` bytes a second: for two outputs 1 400
-    /// (12 % of a 115 200-baud line's 11 520 bytes a second), for eight
-    /// 2 000 (17 %). The host's blocks are acked by the same blocks, or by
-    /// an empty one of 5 bytes.
+    /// The status traffic: a block of `24 + 2·O` bytes a status (`O`
+    /// outputs; 8 more for each of the up to two late takes it repeats),
+    /// so at 50 a second `1200 + 100·O` bytes a second: for two outputs
+    /// 1 400 (12 % of a 115 200-baud line's 11 520 bytes a second), for
+    /// eight 2 000 (17 %); at 10 a second (`Message::Report(100)`) a fifth
+    /// of that. The host's blocks are acked by the same blocks, or by an
+    /// empty one of 5 bytes.
     ///
     /// ```
     /// use servoease::PwmServo;
@@ -169,6 +172,17 @@ impl Endpoint {
     ///     assert_eq!(sent, Ok(()));
     /// }
     /// assert_eq!(bytes, 1200 + 100 * 2);
+    /// // The host asks for ten a second: a fifth of the traffic.
+    /// ex.handle(&servoease::proto::link::Message::Report(100), &mut |_| {});
+    /// bytes = 0;
+    /// for counted in (1010..=2000).step_by(10) {
+    ///     let sent = ep.catch_up(&mut ex, &mut servos, &mut done, counted, &mut |blk: &[u8]| {
+    ///         bytes += blk.len();
+    ///         Ok::<(), core::convert::Infallible>(())
+    ///     });
+    ///     assert_eq!(sent, Ok(()));
+    /// }
+    /// assert_eq!(bytes, (1200 + 100 * 2) / 5);
     /// # Ok::<(), servoease::Error>(())
     /// ```
     ///
@@ -185,14 +199,14 @@ impl Endpoint {
         counted: u32,
         send: &mut impl FnMut(&[u8]) -> Result<(), W>,
     ) -> Result<(), W> {
-        let every = (ex.tick_hz / 50).max(1);
+        let every = ex.report_every();
         let mut due = false;
         while *done != counted {
             if ex.tick(servos).is_err() {
                 self.tick_errors = self.tick_errors.saturating_add(1);
             }
             *done = done.wrapping_add(1);
-            due |= done.is_multiple_of(every);
+            due |= every > 0 && done.is_multiple_of(every);
         }
         if due {
             self.send(&[Message::Status(ex.status())], send)

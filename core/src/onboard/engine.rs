@@ -689,25 +689,13 @@ impl Engine for FixedEngine {
     }
 
     fn plan(t: &Target, _c: &FixedClock) -> Result<FixedPlan, FaultCode> {
-        use crate::fixed::{FixedEase, I16F16};
-        let bad = |_| FaultCode::BadSegment;
-        let q = |x: u32| I16F16::from_bits(x as i32);
-        let ease = match t.shape {
-            Shape::Dwell | Shape::Linear => FixedEase::Linear,
-            Shape::Sine => FixedEase::Sine,
-            Shape::Cubic => FixedEase::Cubic,
-            Shape::PiecewiseSine { k1, k2 } => {
-                FixedEase::piecewise_sine(q(k1), q(k2)).map_err(bad)?
-            }
-            Shape::ConstAccel { t1, t2 } => FixedEase::const_accel(q(t1), q(t2)).map_err(bad)?,
-            Shape::SineAccel { t1, t2 } => FixedEase::sine_accel(q(t1), q(t2)).map_err(bad)?,
-            Shape::SCurve { ramp, hold } => FixedEase::s_curve(q(ramp), q(hold)).map_err(bad)?,
-            Shape::Hermite { start, end } => {
-                let w = |x: u32| i64::from(x as i32);
-                let coeffs = hermite(w(t.from), w(t.to), w(start), w(end));
-                return Ok(FixedPlan::Hermite { coeffs });
-            }
-        };
+        if let Shape::Hermite { start, end } = t.shape {
+            let w = |x: u32| i64::from(x as i32);
+            let coeffs = hermite(w(t.from), w(t.to), w(start), w(end));
+            return Ok(FixedPlan::Hermite { coeffs });
+        }
+        let ease =
+            crate::fixed::FixedEase::from_shape(&t.shape).map_err(|_| FaultCode::BadSegment)?;
         let (from, travel) = travel(t)?;
         Ok(FixedPlan::Eased { ease, from, travel })
     }

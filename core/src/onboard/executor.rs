@@ -348,7 +348,7 @@ const HOME_SECONDS: u32 = 1;
 /// | engine | 16 segments × 2 outputs | 16 × 8 |
 /// |---|---|---|
 /// | [`F32Engine`](super::F32Engine) | 2 840 B | 8 528 B |
-/// | `FixedEngine` | 1 808 B | 5 768 B |
+/// | `FixedEngine` | 1 816 B | 5 768 B |
 ///
 /// [`Executor::new`] is `const`: place it in a `static` rather than on a
 /// small MCU's stack.
@@ -427,6 +427,9 @@ pub struct Executor<E: Engine, const Q: usize, const O: usize> {
     /// The queue's length it decides by: `Q`, or fewer
     /// ([`Executor::limit_queue`]).
     pub(super) capacity: usize,
+    /// Ticks between the statuses an endpoint sends by itself
+    /// ([`Message::Report`]; 0: none).
+    pub(super) report_every: u32,
 }
 
 impl<E: Engine, const Q: usize, const O: usize> Executor<E, Q, O> {
@@ -512,7 +515,15 @@ impl<E: Engine, const Q: usize, const O: usize> Executor<E, Q, O> {
             brake,
             zone: zone(brake),
             capacity: Q,
+            report_every: if tick_hz / 50 == 0 { 1 } else { tick_hz / 50 },
         }
+    }
+
+    /// Ticks between the statuses an [`Endpoint`](super::Endpoint) sends
+    /// by itself ([`Message::Report`]: a fiftieth of a second unless the
+    /// host says; 0: only when asked).
+    pub fn report_every(&self) -> u32 {
+        self.report_every
     }
 
     /// Decides as an executor of `n` segments (at most `Q`) does: the
@@ -821,6 +832,11 @@ impl<E: Engine, const Q: usize, const O: usize> Executor<E, Q, O> {
             Message::Guard(g) => {
                 self.deadline = u32::from(g.deadline_ms).saturating_mul(self.tick_hz) / 1000;
                 self.safe = g.safe;
+            }
+            Message::Report(ms) => {
+                let ticks = u32::from(*ms).saturating_mul(self.tick_hz) / 1000;
+                // At most one a tick; none for 0.
+                self.report_every = if *ms == 0 { 0 } else { ticks.max(1) };
             }
             // The MCU's own messages mean nothing to it.
             Message::Identity(_) | Message::Clock(_) | Message::Status(_) | Message::Fault(_) => {
@@ -1552,6 +1568,6 @@ const _: () = {
 const _: () = {
     use super::FixedEngine;
     use core::mem::size_of;
-    as_documented(size_of::<Executor<FixedEngine, 16, 2>>(), 1808);
+    as_documented(size_of::<Executor<FixedEngine, 16, 2>>(), 1816);
     as_documented(size_of::<Executor<FixedEngine, 16, 8>>(), 5768);
 };

@@ -1293,3 +1293,118 @@ fn the_fixed_point_mcu_refuses_targets() {
     );
     assert_eq!(ex.status().flags & Status::TRACKING, 0);
 }
+
+/// A plan made on the MCU's side, in its own words: a time-synchronized
+/// move with an S-curve axis through `Segment::of_time_sync`, executed:
+/// every tick each output at the f64 plan's position (f32 within 10⁻³°,
+/// fixed point within 10⁻²°).
+fn planned_in_core<E: Engine>(numeric: link::Numeric, tol: f64) -> Result<(), crate::Error> {
+    use crate::{AccelShape, Limits, Profile, TimeSync};
+    let lim = [
+        Limits::new(120.0, 480.0)?,
+        Limits::new(90.0, 360.0)?,
+        Limits::new(180.0, 900.0)?,
+    ];
+    let (a, b) = ([0.0, 0.0, 0.0], [70.0, -40.0, 30.0]);
+    let want = TimeSync::with_jerk(
+        a,
+        b,
+        lim,
+        AccelShape::Constant,
+        [Some(4800.0), Some(2400.0), None],
+    )?;
+    let lim32 = [
+        Limits::new(120.0f32, 480.0)?,
+        Limits::new(90.0, 360.0)?,
+        Limits::new(180.0, 900.0)?,
+    ];
+    let ts = TimeSync::with_jerk(
+        [0.0f32; 3],
+        [70.0, -40.0, 30.0],
+        lim32,
+        AccelShape::Constant,
+        [Some(4800.0), Some(2400.0), None],
+    )?;
+    let seg = Segment::of_time_sync(1, 0, 1000, &ts, [0, 1, 2], numeric)?;
+    assert!(matches!(seg.targets[0].shape, Shape::SCurve { .. }));
+    assert!(matches!(seg.targets[2].shape, Shape::ConstAccel { .. }));
+    let mut ex = Executor::<E, 4, 3>::new(1000);
+    let mut got = StdVec::new();
+    for o in 0..3 {
+        let c = OutputConfig {
+            output: o,
+            user_min: numeric.word(-90.0)?,
+            user_max: numeric.word(90.0)?,
+            out_min: 1000,
+            out_max: 2000,
+            offset: 0,
+            home: 0,
+            max_velocity: 0,
+            max_acceleration: 0,
+            max_jerk: 0,
+        };
+        ex.handle(&Message::Configure(c), &mut |m| got.push(m));
+    }
+    for part in seg.parts(0) {
+        ex.handle(&Message::Segment(part), &mut |m| got.push(m));
+    }
+    assert!(got.is_empty(), "{got:?}");
+    let mut s = servos::<3>();
+    let mut worst = 0.0f64;
+    for k in 0..=seg.duration {
+        let Ok(_) = ex.tick(&mut s);
+        let p =
+            want.eval(f64::from(k) / 1000.0 * want.duration() / (f64::from(seg.duration) / 1000.0));
+        for (o, w) in p.iter().enumerate() {
+            let x = ex.position(o).map_or(f64::NAN, |w| numeric.value(w));
+            worst = worst.max((x - w.pos).abs());
+        }
+    }
+    assert!(worst <= tol, "{numeric:?}: {worst}°");
+    Ok(())
+}
+
+#[test]
+fn f32_a_core_plan_goes_as_a_segment_in_the_mcus_words() -> Result<(), crate::Error> {
+    planned_in_core::<F32Engine>(link::Numeric::F32, 1e-3)
+}
+
+#[cfg(feature = "fixed")]
+#[test]
+fn fixed_a_core_plan_goes_as_a_segment_in_the_mcus_words() -> Result<(), crate::Error> {
+    planned_in_core::<FixedEngine>(link::Numeric::I16F16, 1e-2)
+}
+
+/// Every fixed ease to its link shape and back, and a move to its
+/// integers and back: the same ease and move.
+#[cfg(feature = "fixed")]
+#[test]
+fn fixed_eases_and_moves_round_trip_through_their_integers() -> Result<(), crate::Error> {
+    use crate::fixed::{FixedEase, FixedMove, I16F16};
+    use crate::proto::link::LinkShape;
+    let q = I16F16::from_num::<f64>;
+    let eases = [
+        FixedEase::Linear,
+        FixedEase::Sine,
+        FixedEase::Cubic,
+        FixedEase::piecewise_sine(q(0.2), q(0.7))?,
+        FixedEase::const_accel(q(0.1), q(0.6))?,
+        FixedEase::sine_accel(q(0.3), q(0.9))?,
+        FixedEase::s_curve(q(0.1), q(0.15))?,
+    ];
+    let mut n = 0;
+    for e in eases {
+        let shape = e.link_shape(link::Numeric::I16F16)?;
+        assert_eq!(FixedEase::from_shape(&shape), Ok(e));
+        assert_eq!(
+            e.link_shape(link::Numeric::F32),
+            Err(crate::Error::NoFixedForm)
+        );
+        let mv = FixedMove::new([q(-10.0), q(3.5)], [q(80.0), q(-40.25)], q(1.75), e)?;
+        let (a, b, d, s) = mv.to_raw()?;
+        assert_eq!(FixedMove::from_raw(a, b, d, &s), Ok(mv));
+        n += 1;
+    }
+    assert_eq!(n, 7);
+    Ok(())
+}

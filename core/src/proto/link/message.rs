@@ -584,6 +584,11 @@ pub enum Message {
     Guard(Guard),
     /// Host: a target for the MCU's tracker ([`Track`]).
     Track(Track),
+    /// Host: how often the MCU sends its [`Message::Status`] by itself,
+    /// in ms (0: only when asked; [`Message::Report`]'s default is 20, 50 a
+    /// second). The status traffic is `24 + 2·O` bytes a status (`O`
+    /// outputs; 8 more for each of the up to two late takes it repeats).
+    Report(u16),
     /// MCU: itself.
     Identity(Identity),
     /// MCU: its time, ticks: every tick counted, held or slowed or not
@@ -683,6 +688,10 @@ fn put_message(w: &mut Writer<'_>, m: &Message) -> Result<(), CodecError> {
             w.byte(0x0A)?;
             u16s(w, g.deadline_ms)?;
             w.byte(g.safe.code())
+        }
+        Message::Report(ms) => {
+            w.byte(0x0C)?;
+            u16s(w, *ms)
         }
         Message::Track(t) => {
             w.byte(0x0B)?;
@@ -811,6 +820,7 @@ fn read_message(r: &mut Reader<'_>) -> Result<Message, CodecError> {
             deadline_ms: r.u16()?,
             safe: OnStop::from_code(r.u8()?)?,
         }),
+        0x0C => Message::Report(r.u16()?),
         0x0B => {
             let (id, at, n) = (r.u16()?, r.u32()?, r.u8()?);
             if usize::from(n) > MAX_OUTPUTS {

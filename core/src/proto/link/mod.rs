@@ -46,9 +46,11 @@
 //! ```
 
 mod block;
+mod convert;
 mod message;
 
 pub use block::*;
+pub use convert::LinkShape;
 pub use message::*;
 
 #[cfg(test)]

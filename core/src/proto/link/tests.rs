@@ -177,6 +177,7 @@ fn every_message() -> StdVec<Message> {
             segment: 9,
             detail: 255,
         }),
+        Message::Report(100),
     ]
 }
 
@@ -228,6 +229,7 @@ fn every_message_round_trips_and_has_its_documented_length() {
         8 + 9 * MAX_OUTPUTS,
         8,
         8,
+        3,
     ];
     assert_eq!(every_message().len(), lens.len());
     for (m, len) in every_message().iter().zip(lens) {
