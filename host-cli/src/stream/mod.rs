@@ -108,8 +108,8 @@ pub fn run_live(
 }
 
 /// Tracks live targets on the MCU (`follow` on a file with `protocol =
-/// "link"`): the MCU's tracker moves the outputs; see
-/// [`onboard::follow`].
+/// "link"`): the MCU's tracker moves the outputs, each target sent a
+/// moment ahead of its clock and every tick's duties checked.
 ///
 /// # Errors
 /// As [`run`]; an MCU without a tracker, before anything moves.
