@@ -36,7 +36,7 @@ const REDUCED: f32 = 6433.0;
 const W1: f32 = 1.5625;
 const W2: f32 = 0.008_300_781;
 const W3: f32 = -4.410_743_7e-6;
-const W4: f32 = -4.371_138_8e-8;
+const W4: f32 = -4.371_139e-8;
 /// Largest `|x|` the wide reduction handles exactly (`(2¹⁸ − ½)·π/2`).
 const WIDE: f32 = 411_774.0;
 
