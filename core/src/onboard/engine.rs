@@ -576,6 +576,71 @@ impl Engine for F32Engine {
     type Tracker<const O: usize> = F32Tracker<O>;
 }
 
+/// The `f32` path without the online tracker: [`F32Engine`]'s segments,
+/// bit for bit, without the tracker it holds for
+/// [`Message::Track`](crate::proto::link::Message::Track) (2 700 bytes
+/// for six outputs): for an MCU short of RAM that only runs planned
+/// motion. It refuses targets, as the fixed-point path does.
+///
+/// ```
+/// use servoease::onboard::{Executor, F32Engine, F32Untracked};
+/// let small = core::mem::size_of::<Executor<F32Untracked, 4, 6>>();
+/// let full = core::mem::size_of::<Executor<F32Engine, 4, 6>>();
+/// assert!(small + 2000 < full);
+/// ```
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
+#[derive(Debug, Clone, Copy)]
+pub struct F32Untracked;
+
+impl Engine for F32Untracked {
+    const NUMERIC: Numeric = Numeric::F32;
+    type Plan = F32Plan;
+    type Clock = F32Clock;
+    type Time = f32;
+    type Cal = Calibration<f32>;
+    type Progress = f32;
+
+    fn calibration(c: &OutputConfig) -> Result<Calibration<f32>, FaultCode> {
+        <F32Engine as Engine>::calibration(c)
+    }
+    fn clock(duration: u32, tick_hz: u32) -> Result<F32Clock, FaultCode> {
+        <F32Engine as Engine>::clock(duration, tick_hz)
+    }
+    fn plan(t: &Target, c: &F32Clock) -> Result<F32Plan, FaultCode> {
+        <F32Engine as Engine>::plan(t, c)
+    }
+    fn reuse(like: &F32Plan, t: &Target, c: &F32Clock) -> Result<F32Plan, FaultCode> {
+        <F32Engine as Engine>::reuse(like, t, c)
+    }
+    fn time(c: &F32Clock, elapsed: u32, frac: u16) -> f32 {
+        <F32Engine as Engine>::time(c, elapsed, frac)
+    }
+    fn progress(p: &F32Plan, t: f32) -> f32 {
+        <F32Engine as Engine>::progress(p, t)
+    }
+    fn place(p: &F32Plan, s: f32) -> u32 {
+        <F32Engine as Engine>::place(p, s)
+    }
+    fn pulse(cal: &Calibration<f32>, pos: u32) -> u32 {
+        <F32Engine as Engine>::pulse(cal, pos)
+    }
+    fn q16(w: u32) -> Option<u64> {
+        <F32Engine as Engine>::q16(w)
+    }
+    fn q16_position(w: u32) -> i64 {
+        <F32Engine as Engine>::q16_position(w)
+    }
+
+    const TRACKS: bool = false;
+    type Limits = ();
+
+    fn limits(_: &OutputConfig) -> Option<()> {
+        None
+    }
+
+    type Tracker<const O: usize> = Untracked;
+}
+
 /// The fixed-point path (a Cortex-M0, feature `fixed`): position words
 /// are `I16F16` bits, time is `elapsed / tick_hz` seconds in `I16F16`.
 #[cfg(feature = "fixed")]

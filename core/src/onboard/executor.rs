@@ -1115,17 +1115,8 @@ impl<E: Engine, const Q: usize, const O: usize> Executor<E, Q, O> {
             self.active = q.id;
             self.started = true;
         }
-        if let Some(tr) = self.tracking.as_mut() {
-            // Targets whose tick has come, then one step of the tracker.
-            tr.due(self.wall);
-            let pos = tr.step();
-            for (out, &p) in self.outputs.iter_mut().zip(&pos) {
-                if out.cal.is_some() && out.limits.is_some() {
-                    out.pos = Some(p);
-                }
-            }
-            self.active = tr.applied();
-            self.started |= self.active != Status::IDLE;
+        if self.tracking.is_some() {
+            self.track_tick();
         }
         let mut duties = [0u16; O];
         for ((d, out), servo) in duties.iter_mut().zip(&self.outputs).zip(servos.iter_mut()) {
@@ -1148,6 +1139,25 @@ impl<E: Engine, const Q: usize, const O: usize> Executor<E, Q, O> {
             self.advance();
         }
         Ok(duties)
+    }
+
+    /// A tick of tracking: the targets whose tick has come, then one step
+    /// of the tracker. Not inlined: a replan's temporaries (some KiB) stay
+    /// out of every tick's frame.
+    #[inline(never)]
+    fn track_tick(&mut self) {
+        let Some(tr) = self.tracking.as_mut() else {
+            return;
+        };
+        tr.due(self.wall);
+        let pos = tr.step();
+        for (out, &p) in self.outputs.iter_mut().zip(&pos) {
+            if out.cal.is_some() && out.limits.is_some() {
+                out.pos = Some(p);
+            }
+        }
+        self.active = tr.applied();
+        self.started |= self.active != Status::IDLE;
     }
 
     /// Whether the front segment is a linear one under way (its outputs

@@ -163,53 +163,83 @@ fn bench() -> Result<(), servoease::Error> {
         }
         black_box(sum);
     });
-    // 11. One onboard executor tick, six outputs moving (the link's MCU).
-    let mut ex = outputs::busy::<servoease::onboard::F32Engine, 4>(
-        1000,
-        |d| (d as f32).to_bits(),
-        |k| (k as f32 / 1000.0).to_bits(),
-    );
+    // 11 to 14: the onboard executor, each in its own frame (an f32
+    // executor of six outputs holds its tracker: 4 KiB or so, and three at
+    // once overflow the micro:bit's stack).
+    onboard_tick()?;
+    for moving in [true, false] {
+        onboard_coast(moving)?;
+    }
+    onboard_segment()?;
+    #[cfg(target_abi = "eabihf")]
+    tracker()?;
+    Ok(())
+}
+
+/// The f32 executor: with its tracker on the Cortex-M4F; on the
+/// Cortex-M0 (f32 in soft float, 16 KiB of RAM) without, as a firmware
+/// there would be (the same segments, bit for bit).
+#[cfg(target_abi = "eabihf")]
+type F32 = servoease::onboard::F32Engine;
+#[cfg(not(target_abi = "eabihf"))]
+type F32 = servoease::onboard::F32Untracked;
+
+/// The f32 executor's `Engine` words: whole degrees, thousandths.
+fn deg(d: i32) -> u32 {
+    (d as f32).to_bits()
+}
+
+fn milli(k: i32) -> u32 {
+    (k as f32 / 1000.0).to_bits()
+}
+
+/// 11. One onboard executor tick, six outputs moving (the link's MCU),
+/// past its first tick (which builds the segment's evaluators: region 14
+/// counts that).
+#[inline(never)]
+fn onboard_tick() -> Result<(), servoease::Error> {
+    let mut ex = outputs::busy::<F32, 4>(1000, deg, milli);
     let mut servos = outputs::servos().ok_or(servoease::Error::OutOfRange)?;
-    // Past its first tick, which builds the segment's evaluators (region
-    // 15 counts that).
     black_box(ex.tick(&mut servos).ok());
     region(|_| {
         black_box(ex.tick(&mut servos).ok());
     });
-    // 12, 13. A linear segment ending moving (the underrun check in full)
-    // and one standing still (its first test alone).
-    for moving in [true, false] {
-        let mut ex = outputs::coasting::<servoease::onboard::F32Engine, 4>(
-            1000,
-            |d| (d as f32).to_bits(),
-            moving,
-        );
-        black_box(ex.tick(&mut servos).ok());
-        region(|_| {
-            black_box(ex.tick(&mut servos).ok());
-        });
-    }
-    // A new six-output segment taken (checked) and started (its
-    // evaluators built): the latency of a segment's first tick.
-    let (deg, milli) = (|d| (d as f32).to_bits(), |k| (k as f32 / 1000.0).to_bits());
+    Ok(())
+}
+
+/// 12, 13. A linear segment ending moving (the underrun check in full)
+/// and one standing still (its first test alone).
+#[inline(never)]
+fn onboard_coast(moving: bool) -> Result<(), servoease::Error> {
+    let mut ex = outputs::coasting::<F32, 4>(1000, deg, moving);
+    let mut servos = outputs::servos().ok_or(servoease::Error::OutOfRange)?;
+    black_box(ex.tick(&mut servos).ok());
     region(|_| {
-        let mut ignore = |_m: servoease::proto::link::Message| {};
-        ex.handle(
-            &servoease::proto::link::Message::Stop(servoease::proto::link::OnStop::Hold),
-            &mut ignore,
-        );
+        black_box(ex.tick(&mut servos).ok());
+    });
+    Ok(())
+}
+
+/// 14. A new six-output segment taken (checked) and started (its
+/// evaluators built): the latency of a segment's first tick.
+#[inline(never)]
+fn onboard_segment() -> Result<(), servoease::Error> {
+    use servoease::proto::link::{Message, OnStop};
+    let mut ex = outputs::busy::<F32, 4>(1000, deg, milli);
+    let mut servos = outputs::servos().ok_or(servoease::Error::OutOfRange)?;
+    region(|_| {
+        let mut ignore = |_m: Message| {};
+        ex.handle(&Message::Stop(OnStop::Hold), &mut ignore);
         ex.handle(
             &outputs::busy_segment(1000, ex.now(), &deg, &milli),
             &mut ignore,
         );
         black_box(ex.tick(&mut servos).ok());
     });
-    #[cfg(target_abi = "eabihf")]
-    tracker()?;
     Ok(())
 }
 
-/// The six-axis online tracker in f32: regions 14 and 15, in their own
+/// The six-axis online tracker in f32: regions 15 and 16, in their own
 /// frame, on the Cortex-M4F only: a six-axis replan's temporaries (some
 /// 10 KiB of stack) do not fit in the micro:bit's 16 KiB of RAM beside
 /// the rest of this firmware.

@@ -137,7 +137,7 @@ fn bench() -> Result<(), servoease::Error> {
     );
     let mut servos = outputs::servos().ok_or(servoease::Error::OutOfRange)?;
     // Past its first tick, which builds the segment's evaluators (region
-    // 15 counts that).
+    // 15 counts that: the 15th, after the two below).
     black_box(ex.tick(&mut servos).ok());
     region(|_| {
         black_box(ex.tick(&mut servos).ok());
