@@ -193,9 +193,9 @@ fn milli(k: i32) -> u32 {
     (k as f32 / 1000.0).to_bits()
 }
 
-/// 11. One onboard executor tick, six outputs moving (the link's MCU),
-/// past its first tick (which builds the segment's evaluators: region 14
-/// counts that).
+/// Region 11: one onboard executor tick, six outputs moving (the link's
+/// MCU), past its first tick (which builds the segment's evaluators:
+/// region 14 counts that).
 #[inline(never)]
 fn onboard_tick() -> Result<(), servoease::Error> {
     let mut ex = outputs::busy::<F32, 4>(1000, deg, milli);
@@ -207,8 +207,8 @@ fn onboard_tick() -> Result<(), servoease::Error> {
     Ok(())
 }
 
-/// 12, 13. A linear segment ending moving (the underrun check in full)
-/// and one standing still (its first test alone).
+/// Regions 12 and 13: a linear segment ending moving (the underrun
+/// check in full) and one standing still (its first test alone).
 #[inline(never)]
 fn onboard_coast(moving: bool) -> Result<(), servoease::Error> {
     let mut ex = outputs::coasting::<F32, 4>(1000, deg, moving);
@@ -220,7 +220,7 @@ fn onboard_coast(moving: bool) -> Result<(), servoease::Error> {
     Ok(())
 }
 
-/// 14. A new six-output segment taken (checked) and started (its
+/// Region 14: a new six-output segment taken (checked) and started (its
 /// evaluators built): the latency of a segment's first tick.
 #[inline(never)]
 fn onboard_segment() -> Result<(), servoease::Error> {
