@@ -9,10 +9,10 @@
 
 use servoease::PwmServo;
 use servoease::onboard::{Engine, Executor, F32Engine, FixedEngine, RecordingPwm};
-use servoease::proto::link::{Message, OutputConfig, Segment, Shape, Target};
+use servoease::proto::link::{Message, OutputConfig, Segment, Shape, Target, Word};
 use std::hint::black_box;
 
-fn busy<E: Engine>(deg: impl Fn(i32) -> u32, milli: impl Fn(i32) -> u32, ticks: u32) -> u32 {
+fn busy<E: Engine>(deg: impl Fn(i32) -> Word, milli: impl Fn(i32) -> Word, ticks: u32) -> u32 {
     let mut ex = Executor::<E, 4, 6>::new(1000);
     let mut ignore = |_m: Message| {};
     let mut targets = servoease::heapless::Vec::new();
@@ -26,9 +26,9 @@ fn busy<E: Engine>(deg: impl Fn(i32) -> u32, milli: impl Fn(i32) -> u32, ticks: 
                 out_max: 2000,
                 offset: 0,
                 home: deg(0),
-                max_velocity: 0,
-                max_acceleration: 0,
-                max_jerk: 0,
+                max_velocity: Word::ZERO,
+                max_acceleration: Word::ZERO,
+                max_jerk: Word::ZERO,
             }),
             &mut ignore,
         );
@@ -69,12 +69,16 @@ fn main() {
     let ticks = args.next().and_then(|t| t.parse().ok()).unwrap_or(100_000);
     let sum = if engine == "f32" {
         busy::<F32Engine>(
-            |d| (d as f32).to_bits(),
-            |k| (k as f32 / 1000.0).to_bits(),
+            |d| Word::of_f32(d as f32),
+            |k| Word::of_f32(k as f32 / 1000.0),
             ticks,
         )
     } else {
-        busy::<FixedEngine>(|d| (d << 16) as u32, |k| ((k << 16) / 1000) as u32, ticks)
+        busy::<FixedEngine>(
+            |d| Word::from_bits((d << 16) as u32),
+            |k| Word::from_bits(((k << 16) / 1000) as u32),
+            ticks,
+        )
     };
     println!("{sum}");
 }

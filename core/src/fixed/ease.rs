@@ -286,10 +286,11 @@ impl FixedEase {
     ///
     /// ```
     /// use servoease::fixed::{FixedEase, I16F16};
-    /// use servoease::proto::link::{LinkShape, Numeric, Shape};
+    /// use servoease::proto::link::{LinkShape, Numeric, Shape, Word};
     /// let e = FixedEase::sine_accel(I16F16::from_num(0.25), I16F16::from_num(0.5))?;
     /// let shape = e.link_shape(Numeric::I16F16)?;
-    /// assert_eq!(shape, Shape::SineAccel { t1: 1 << 14, t2: 1 << 15 });
+    /// let (t1, t2) = (Word::from_bits(1 << 14), Word::from_bits(1 << 15));
+    /// assert_eq!(shape, Shape::SineAccel { t1, t2 });
     /// assert_eq!(FixedEase::from_shape(&shape), Ok(e));
     /// # Ok::<(), servoease::Error>(())
     /// ```
@@ -298,8 +299,8 @@ impl FixedEase {
     /// As the constructors; [`Error::NoFixedForm`] for a Hermite piece
     /// (no ease: its velocities are its own).
     pub fn from_shape(shape: &crate::proto::link::Shape) -> Result<Self, Error> {
-        use crate::proto::link::Shape;
-        let q = |x: u32| I16F16::from_bits(x as i32);
+        use crate::proto::link::{Shape, Word};
+        let q = Word::to_fixed;
         match *shape {
             Shape::Dwell | Shape::Linear => Ok(FixedEase::Linear),
             Shape::Sine => Ok(FixedEase::Sine),

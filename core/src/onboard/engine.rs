@@ -5,7 +5,7 @@
 
 use crate::ease::{ConstAccel, Cubic, Ease, Linear, PiecewiseSine, Sine, SineAccel};
 use crate::profile::{Move, SCurveEase};
-use crate::proto::link::{FaultCode, Numeric, OutputConfig, Shape, Target, Track};
+use crate::proto::link::{FaultCode, Numeric, OutputConfig, Shape, Target, Track, Word};
 use crate::servo::Calibration;
 use crate::track::{AxisLimits, Sync, Tracker};
 use crate::{Float, Sample};
@@ -92,23 +92,23 @@ pub trait Engine {
     fn progress(p: &Self::Plan, t: Self::Time) -> Self::Progress;
 
     /// The position word of plan `p` at progress `s`.
-    fn place(p: &Self::Plan, s: Self::Progress) -> u32;
+    fn place(p: &Self::Plan, s: Self::Progress) -> Word;
 
     /// The position word of plan `p` at `t`.
-    fn position(p: &Self::Plan, t: Self::Time) -> u32 {
+    fn position(p: &Self::Plan, t: Self::Time) -> Word {
         Self::place(p, Self::progress(p, t))
     }
 
     /// The pulse for a position word, µs.
-    fn pulse(cal: &Self::Cal, pos: u32) -> u32;
+    fn pulse(cal: &Self::Cal, pos: Word) -> u32;
 
     /// A positive word (a limit) in 1/65536ths, at most 32767 whole;
     /// `None` for zero, a negative number or, in `f32`, not a number.
-    fn q16(w: u32) -> Option<u64>;
+    fn q16(w: Word) -> Option<u64>;
 
     /// A position word in 1/65536ths, signed (the executor's speed
     /// bounds and distances: integers, the same on the MCU and the host).
-    fn q16_position(w: u32) -> i64;
+    fn q16_position(w: Word) -> i64;
 
     /// Whether the MCU runs the online tracker on this path
     /// ([`Message::Track`](crate::proto::link::Message::Track)).
@@ -136,7 +136,7 @@ pub trait OnboardTracker<L, const O: usize>: Clone + core::fmt::Debug + Sized {
     /// # Errors
     /// The output that cannot be tracked (255: none in particular, the
     /// path has no tracker).
-    fn start(outputs: &[Option<Option<L>>; O], tick_hz: u32, at: &[u32; O]) -> Result<Self, u8>;
+    fn start(outputs: &[Option<Option<L>>; O], tick_hz: u32, at: &[Word; O]) -> Result<Self, u8>;
 
     /// Takes target `t` at wall tick `wall`: to wait for its tick, or at
     /// once if that has passed (`Ok(true)`).
@@ -160,7 +160,7 @@ pub trait OnboardTracker<L, const O: usize>: Clone + core::fmt::Debug + Sized {
     fn halt(&mut self);
 
     /// One tick: every output's position word.
-    fn step(&mut self) -> [u32; O];
+    fn step(&mut self) -> [Word; O];
 
     /// Whether every output is at rest at its target, none waiting.
     fn settled(&self) -> bool;
@@ -196,8 +196,8 @@ impl<const O: usize> F32Tracker<O> {
             let o = usize::from(x.output);
             match (target.position.get_mut(o), target.velocity.get_mut(o)) {
                 (Some(p), Some(v)) => {
-                    *p = f32::from_bits(x.position);
-                    *v = f32::from_bits(x.velocity);
+                    *p = x.position.to_f32();
+                    *v = x.velocity.to_f32();
                 }
                 _ => return Err(x.output),
             }
@@ -210,7 +210,7 @@ impl<const O: usize> OnboardTracker<AxisLimits<f32>, O> for F32Tracker<O> {
     fn start(
         outputs: &[Option<Option<AxisLimits<f32>>>; O],
         tick_hz: u32,
-        at: &[u32; O],
+        at: &[Word; O],
     ) -> Result<Self, u8> {
         let idle = AxisLimits::new(0.0, 0.0, 1.0, 1.0, None).map_err(|_| 255u8)?;
         let mut limits = [idle; O];
@@ -221,7 +221,7 @@ impl<const O: usize> OnboardTracker<AxisLimits<f32>, O> for F32Tracker<O> {
             match outputs.get(o) {
                 Some(Some(Some(x))) => {
                     *l = *x;
-                    let p = at.get(o).map_or(0.0, |&w| f32::from_bits(w));
+                    let p = at.get(o).map_or(0.0, |w| w.to_f32());
                     // Where it is, within its bounds (NaN: its low end).
                     *s = if p.is_nan() {
                         x.min()
@@ -294,8 +294,8 @@ impl<const O: usize> OnboardTracker<AxisLimits<f32>, O> for F32Tracker<O> {
         self.tr.halt();
     }
 
-    fn step(&mut self) -> [u32; O] {
-        self.tr.step().map(|s| s.pos.to_bits())
+    fn step(&mut self) -> [Word; O] {
+        self.tr.step().map(|s| Word::of_f32(s.pos))
     }
 
     fn settled(&self) -> bool {
@@ -304,7 +304,7 @@ impl<const O: usize> OnboardTracker<AxisLimits<f32>, O> for F32Tracker<O> {
 }
 
 impl<L, const O: usize> OnboardTracker<L, O> for Untracked {
-    fn start(_: &[Option<Option<L>>; O], _: u32, _: &[u32; O]) -> Result<Self, u8> {
+    fn start(_: &[Option<Option<L>>; O], _: u32, _: &[Word; O]) -> Result<Self, u8> {
         Err(255)
     }
     fn take(&mut self, _: &Track, _: u32) -> Result<bool, (FaultCode, u32)> {
@@ -322,7 +322,7 @@ impl<L, const O: usize> OnboardTracker<L, O> for Untracked {
     fn halt(&mut self) {
         match *self {}
     }
-    fn step(&mut self) -> [u32; O] {
+    fn step(&mut self) -> [Word; O] {
         match *self {}
     }
     fn settled(&self) -> bool {
@@ -366,7 +366,7 @@ impl<F: Float> Ease<F> for LinkEase<F> {
 
 /// A target's ends in the engine's type (`word` reads a link word); a
 /// dwell starts where it ends.
-fn ends<T: Copy>(t: &Target, word: impl Fn(u32) -> T) -> (T, T) {
+fn ends<T: Copy>(t: &Target, word: impl Fn(Word) -> T) -> (T, T) {
     let to = word(t.to);
     let from = if t.shape == Shape::Dwell {
         to
@@ -380,7 +380,7 @@ fn ends<T: Copy>(t: &Target, word: impl Fn(u32) -> T) -> (T, T) {
 /// its end), the travel within `i32`.
 #[cfg(feature = "fixed")]
 fn travel(t: &Target) -> Result<(i32, i32), FaultCode> {
-    let (from, to) = ends(t, |x| x as i32);
+    let (from, to) = ends(t, Word::raw);
     i32::try_from(i64::from(to) - i64::from(from))
         .ok()
         .filter(|&d| d != i32::MIN)
@@ -439,8 +439,8 @@ impl Engine for F32Engine {
 
     fn calibration(c: &OutputConfig) -> Result<Calibration<f32>, FaultCode> {
         Calibration::new(
-            f32::from_bits(c.user_min),
-            f32::from_bits(c.user_max),
+            c.user_min.to_f32(),
+            c.user_max.to_f32(),
             i32::from(c.out_min),
             i32::from(c.out_max),
         )
@@ -460,7 +460,7 @@ impl Engine for F32Engine {
 
     fn plan(t: &Target, c: &F32Clock) -> Result<F32Plan, FaultCode> {
         let bad = |_| FaultCode::BadSegment;
-        let f = f32::from_bits;
+        let f = Word::to_f32;
         let seconds = c.duration as f32 / c.hz;
         let ease = match t.shape {
             Shape::Dwell | Shape::Linear => LinkEase::Linear,
@@ -498,7 +498,7 @@ impl Engine for F32Engine {
     fn reuse(like: &F32Plan, t: &Target, c: &F32Clock) -> Result<F32Plan, FaultCode> {
         match like {
             F32Plan::Eased(mv) => {
-                let (from, to) = ends(t, f32::from_bits);
+                let (from, to) = ends(t, Word::to_f32);
                 Move::new([from], [to], mv.duration, mv.ease)
                     .map(F32Plan::Eased)
                     .map_err(|_| FaultCode::BadSegment)
@@ -533,38 +533,38 @@ impl Engine for F32Engine {
         }
     }
 
-    fn place(p: &F32Plan, s: f32) -> u32 {
+    fn place(p: &F32Plan, s: f32) -> Word {
         match p {
             F32Plan::Eased(mv) => {
                 let (p0, p1) = (mv.start[0], mv.end[0]);
                 // Exactly the end at the ease's end, as `Move::eval`.
-                if s == 1.0 { p1 } else { p0 + (p1 - p0) * s }.to_bits()
+                Word::of_f32(if s == 1.0 { p1 } else { p0 + (p1 - p0) * s })
             }
-            F32Plan::Hermite { .. } => s.to_bits(),
+            F32Plan::Hermite { .. } => Word::of_f32(s),
         }
     }
 
-    fn pulse(cal: &Calibration<f32>, pos: u32) -> u32 {
-        u32::try_from(cal.map(f32::from_bits(pos)).value).unwrap_or(0)
+    fn pulse(cal: &Calibration<f32>, pos: Word) -> u32 {
+        u32::try_from(cal.map(pos.to_f32()).value).unwrap_or(0)
     }
 
-    fn q16(w: u32) -> Option<u64> {
-        let x = f32::from_bits(w);
+    fn q16(w: Word) -> Option<u64> {
+        let x = w.to_f32();
         // NaN casts to 0; ∞ is clamped like any large limit.
         let q = (x.clamp(0.0, 32767.0) * 65536.0) as u64;
         (q > 0).then_some(q)
     }
 
-    fn q16_position(w: u32) -> i64 {
+    fn q16_position(w: Word) -> i64 {
         // NaN casts to 0, and a huge value saturates.
-        (f32::from_bits(w) * 65536.0) as i64
+        (w.to_f32() * 65536.0) as i64
     }
 
     const TRACKS: bool = true;
     type Limits = AxisLimits<f32>;
 
     fn limits(c: &OutputConfig) -> Option<AxisLimits<f32>> {
-        let f = f32::from_bits;
+        let f = Word::to_f32;
         let (v, a, j) = (f(c.max_velocity), f(c.max_acceleration), f(c.max_jerk));
         if !(v > 0.0 && a > 0.0) {
             return None;
@@ -618,16 +618,16 @@ impl Engine for F32Untracked {
     fn progress(p: &F32Plan, t: f32) -> f32 {
         <F32Engine as Engine>::progress(p, t)
     }
-    fn place(p: &F32Plan, s: f32) -> u32 {
+    fn place(p: &F32Plan, s: f32) -> Word {
         <F32Engine as Engine>::place(p, s)
     }
-    fn pulse(cal: &Calibration<f32>, pos: u32) -> u32 {
+    fn pulse(cal: &Calibration<f32>, pos: Word) -> u32 {
         <F32Engine as Engine>::pulse(cal, pos)
     }
-    fn q16(w: u32) -> Option<u64> {
+    fn q16(w: Word) -> Option<u64> {
         <F32Engine as Engine>::q16(w)
     }
-    fn q16_position(w: u32) -> i64 {
+    fn q16_position(w: Word) -> i64 {
         <F32Engine as Engine>::q16_position(w)
     }
 
@@ -695,8 +695,8 @@ impl Engine for FixedEngine {
     type Cal = crate::fixed::FixedCalibration;
 
     fn calibration(c: &OutputConfig) -> Result<Self::Cal, FaultCode> {
-        use crate::fixed::{FixedCalibration, I16F16};
-        let q = |x: u32| I16F16::from_bits(x as i32);
+        use crate::fixed::FixedCalibration;
+        let q = Word::to_fixed;
         FixedCalibration::new(
             q(c.user_min),
             q(c.user_max),
@@ -755,7 +755,7 @@ impl Engine for FixedEngine {
 
     fn plan(t: &Target, _c: &FixedClock) -> Result<FixedPlan, FaultCode> {
         if let Shape::Hermite { start, end } = t.shape {
-            let w = |x: u32| i64::from(x as i32);
+            let w = |x: Word| i64::from(x.raw());
             let coeffs = hermite(w(t.from), w(t.to), w(start), w(end));
             return Ok(FixedPlan::Hermite { coeffs });
         }
@@ -797,27 +797,27 @@ impl Engine for FixedEngine {
         }
     }
 
-    fn place(p: &FixedPlan, s: i32) -> u32 {
-        match p {
+    fn place(p: &FixedPlan, s: i32) -> Word {
+        let raw = match p {
             FixedPlan::Eased { from, travel, .. } => {
-                from.wrapping_add(crate::fixed::mul_shr(*travel, s, 30)) as u32
+                from.wrapping_add(crate::fixed::mul_shr(*travel, s, 30))
             }
-            FixedPlan::Hermite { .. } => s as u32,
-        }
+            FixedPlan::Hermite { .. } => s,
+        };
+        Word::from_bits(raw as u32)
     }
 
-    fn pulse(cal: &Self::Cal, pos: u32) -> u32 {
-        let v = cal.value(crate::fixed::I16F16::from_bits(pos as i32));
-        u32::try_from(v).unwrap_or(0)
+    fn pulse(cal: &Self::Cal, pos: Word) -> u32 {
+        u32::try_from(cal.value(pos.to_fixed())).unwrap_or(0)
     }
 
-    fn q16(w: u32) -> Option<u64> {
-        let bits = w as i32;
+    fn q16(w: Word) -> Option<u64> {
+        let bits = w.raw();
         (bits > 0).then_some(bits as u64)
     }
 
-    fn q16_position(w: u32) -> i64 {
-        i64::from(w as i32)
+    fn q16_position(w: Word) -> i64 {
+        i64::from(w.raw())
     }
 
     /// No tracker in fixed point: the core's is `f32` (on a Cortex-M0 a

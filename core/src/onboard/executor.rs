@@ -7,7 +7,7 @@ use heapless::{Deque, Vec};
 use super::engine::{Engine, OnboardTracker};
 use crate::proto::link::{
     Fault, FaultCode, Identity, LateTake, MAX_OUTPUTS, Message, OnStop, OutputConfig, Pace,
-    Segment, Shape, Status, Target, Track, VERSION, fold_tick,
+    Segment, Shape, Status, Target, Track, VERSION, Word, fold_tick,
 };
 use crate::servo::PwmServo;
 
@@ -52,9 +52,9 @@ pub(super) struct Front<E: Engine, const O: usize> {
 #[derive(Debug, Clone)]
 pub(super) struct Output<E: Engine> {
     pub(super) cal: Option<E::Cal>,
-    pub(super) home: u32,
+    pub(super) home: Word,
     /// The last position word set; `None` while not driven (duty 0).
-    pub(super) pos: Option<u32>,
+    pub(super) pos: Option<Word>,
     /// Ticks a change of pace from full speed to rest takes within its
     /// limits ([`ramp_ticks`]; 0: none given).
     pub(super) ramp: u32,
@@ -436,7 +436,7 @@ impl<E: Engine, const Q: usize, const O: usize> Executor<E, Q, O> {
     /// An output not driven yet.
     const UNDRIVEN: Output<E> = Output {
         cal: None,
-        home: 0,
+        home: Word::ZERO,
         pos: None,
         ramp: 0,
         vmax: FREE,
@@ -607,7 +607,7 @@ impl<E: Engine, const Q: usize, const O: usize> Executor<E, Q, O> {
 
     /// The position word output `output` was last set to (`None` while
     /// not driven).
-    pub fn position(&self, output: usize) -> Option<u32> {
+    pub fn position(&self, output: usize) -> Option<Word> {
         self.outputs.get(output).and_then(|o| o.pos)
     }
 
@@ -859,8 +859,10 @@ impl<E: Engine, const Q: usize, const O: usize> Executor<E, Q, O> {
                     let x = self.outputs.get(o)?;
                     x.cal.as_ref().map(|_| x.limits)
                 });
-                let at: [u32; O] = core::array::from_fn(|o| {
-                    self.outputs.get(o).map_or(0, |x| x.pos.unwrap_or(x.home))
+                let at: [Word; O] = core::array::from_fn(|o| {
+                    self.outputs
+                        .get(o)
+                        .map_or(Word::ZERO, |x| x.pos.unwrap_or(x.home))
                 });
                 let tr = E::Tracker::<O>::start(&outputs, self.tick_hz, &at)
                     .map_err(|o| (FaultCode::BadTarget, u32::from(o)))?;

@@ -11,7 +11,9 @@
 //! itself stays `no_std` and panic-free.
 
 use super::*;
-use crate::proto::link::{Guard, Message, OnStop, OutputConfig, Segment, Shape, Status, Target};
+use crate::proto::link::{
+    Guard, Message, OnStop, OutputConfig, Segment, Shape, Status, Target, Word,
+};
 use crate::servo::PwmServo;
 use std::vec::Vec as StdVec;
 
@@ -21,8 +23,8 @@ const J_MAX: f64 = 7200.0;
 
 /// A numeric path's words, and how closely the test reads them.
 struct Num {
-    word: fn(f64) -> u32,
-    value: fn(u32) -> f64,
+    word: fn(f64) -> Word,
+    value: fn(Word) -> f64,
     /// Position against the closed form, degrees.
     pos_tol: f64,
     /// Tick-to-tick noise of a position, degrees (what differences read
@@ -30,11 +32,11 @@ struct Num {
     noise: f64,
 }
 
-fn f32_word(x: f64) -> u32 {
-    (x as f32).to_bits()
+fn f32_word(x: f64) -> Word {
+    Word::of_f32(x as f32)
 }
-fn f32_value(w: u32) -> f64 {
-    f64::from(f32::from_bits(w))
+fn f32_value(w: Word) -> f64 {
+    f64::from(w.to_f32())
 }
 const F32: Num = Num {
     word: f32_word,
@@ -44,12 +46,12 @@ const F32: Num = Num {
 };
 
 #[cfg(feature = "fixed")]
-fn q16_word(x: f64) -> u32 {
-    ((x * 65536.0).round() as i32) as u32
+fn q16_word(x: f64) -> Word {
+    Word::from_bits(((x * 65536.0).round() as i32) as u32)
 }
 #[cfg(feature = "fixed")]
-fn q16_value(w: u32) -> f64 {
-    f64::from(w as i32) / 65536.0
+fn q16_value(w: Word) -> f64 {
+    f64::from(w.raw()) / 65536.0
 }
 /// The fixed path's positions wobble by some 0.004° tick to tick.
 #[cfg(feature = "fixed")]
@@ -427,7 +429,7 @@ fn the_ramp_follows_the_limits() {
             out_min: 1000,
             out_max: 2000,
             offset: 0,
-            home: 0,
+            home: Word::ZERO,
             max_velocity: f32_word(v),
             max_acceleration: f32_word(a),
             max_jerk: f32_word(j),

@@ -62,7 +62,7 @@
 //!
 //! ```
 //! use servoease::onboard::{Executor, F32Engine};
-//! use servoease::proto::link::{Message, OutputConfig, Segment, Shape};
+//! use servoease::proto::link::{Message, OutputConfig, Segment, Shape, Word};
 //! # use embedded_hal::pwm::{ErrorType, SetDutyCycle};
 //! # struct Pwm(u16);
 //! # impl ErrorType for Pwm { type Error = core::convert::Infallible; }
@@ -72,16 +72,16 @@
 //! # }
 //! let mut ex = Executor::<F32Engine, 8, 1>::new(1000);
 //! let mut servos = [servoease::PwmServo::new(Pwm(0), 500, 2500)?];
-//! let f = |x: f32| x.to_bits();
+//! let f = Word::of_f32;
 //! let mut replies = |_m: Message| {};
 //! ex.handle(&Message::Configure(OutputConfig {
 //!     output: 0, user_min: f(-90.0), user_max: f(90.0), out_min: 1000, out_max: 2000, offset: 0, home: f(0.0),
-//!     max_velocity: f(180.0), max_acceleration: f(720.0), max_jerk: 0,
+//!     max_velocity: f(180.0), max_acceleration: f(720.0), max_jerk: Word::ZERO,
 //! }), &mut replies);
 //! let seg = Segment::uniform(1, 10, 500, Shape::Sine, &[(0, f(0.0), f(90.0))]);
 //! ex.handle(&Message::Segment(seg), &mut replies);
 //! for _ in 0..600 {
-//!     ex.tick(&mut servos).unwrap();
+//!     let Ok(_) = ex.tick(&mut servos);
 //! }
 //! // 90° is 2000 µs of a 20 000 µs period: duty 2000 of 20 000.
 //! assert_eq!(servos[0].pwm().0, 2000);

@@ -9,7 +9,7 @@ use super::*;
 use crate::proto::Decoder as _;
 use crate::proto::link::{
     self, BlockDecoder, Fault, FaultCode, Message, OnStop, OutputConfig, Pace, Segment, Shape,
-    Status, Target, fold_tick,
+    Status, Target, Word, fold_tick,
 };
 use crate::servo::PwmServo;
 use core::convert::Infallible;
@@ -40,8 +40,8 @@ fn servos<const O: usize>() -> [PwmServo<Pwm>; O] {
     core::array::from_fn(|_| PwmServo::new(Pwm(0), 500, 2500).unwrap())
 }
 
-fn f(x: f32) -> u32 {
-    x.to_bits()
+fn f(x: f32) -> Word {
+    Word::of_f32(x)
 }
 
 fn config(output: u8) -> Message {
@@ -53,9 +53,9 @@ fn config(output: u8) -> Message {
         out_max: 2000,
         offset: 0,
         home: f(0.0),
-        max_velocity: 0,
-        max_acceleration: 0,
-        max_jerk: 0,
+        max_velocity: Word::ZERO,
+        max_acceleration: Word::ZERO,
+        max_jerk: Word::ZERO,
     })
 }
 
@@ -208,7 +208,7 @@ fn a_pace_change_slows_the_motion_smoothly_to_rest_and_back() {
             );
         }
         ex.tick(&mut servo).unwrap();
-        pos.push(f64::from(f32::from_bits(ex.outputs[0].pos.unwrap())));
+        pos.push(f64::from(ex.outputs[0].pos.unwrap().to_f32()));
         clock.push(f64::from(ex.now()) + f64::from(ex.frac) / 65536.0);
         flags.push(ex.status().flags);
     }
@@ -314,7 +314,7 @@ fn a_bad_pace_is_refused_and_stop_runs_at_full_pace() {
 #[test]
 fn the_fixed_engine_paces_the_same_way() {
     let mut ex = Executor::<FixedEngine, 8, 1>::new(500);
-    let q = |x: f64| ((x * 65536.0).round() as i32) as u32;
+    let q = |x: f64| Word::from_bits(((x * 65536.0).round() as i32) as u32);
     ex.handle(
         &Message::Configure(OutputConfig {
             output: 0,
@@ -324,9 +324,9 @@ fn the_fixed_engine_paces_the_same_way() {
             out_max: 2000,
             offset: 0,
             home: q(0.0),
-            max_velocity: 0,
-            max_acceleration: 0,
-            max_jerk: 0,
+            max_velocity: Word::ZERO,
+            max_acceleration: Word::ZERO,
+            max_jerk: Word::ZERO,
         }),
         &mut |_| {},
     );
@@ -391,7 +391,7 @@ fn the_fixed_engine_paces_the_same_way() {
             );
         }
         ex.tick(&mut servo).unwrap();
-        pos.push(f64::from(ex.outputs[0].pos.unwrap() as i32) / 65536.0);
+        pos.push(f64::from(ex.outputs[0].pos.unwrap().raw()) / 65536.0);
     }
     let step = 180.0 / 1000.0;
     // (A linear segment stops dead at its end: windows before it.)
@@ -627,8 +627,8 @@ fn the_endpoint_acks_in_order_and_naks_the_rest() {
 #[cfg(feature = "fixed")]
 #[test]
 fn the_fixed_engine_sets_the_duties_of_the_f32_one_within_a_microsecond() {
-    let q = |x: f32| crate::fixed::I16F16::from_num(x).to_bits() as u32;
-    let msgs = |w: &dyn Fn(f32) -> u32| {
+    let q = |x: f32| Word::of_fixed(crate::fixed::I16F16::from_num(x));
+    let msgs = |w: &dyn Fn(f32) -> Word| {
         let cfg = Message::Configure(OutputConfig {
             output: 0,
             user_min: w(-90.0),
@@ -637,9 +637,9 @@ fn the_fixed_engine_sets_the_duties_of_the_f32_one_within_a_microsecond() {
             out_max: 2000,
             offset: 5,
             home: w(0.0),
-            max_velocity: 0,
-            max_acceleration: 0,
-            max_jerk: 0,
+            max_velocity: Word::ZERO,
+            max_acceleration: Word::ZERO,
+            max_jerk: Word::ZERO,
         });
         let targets = [Target {
             output: 0,
@@ -665,7 +665,7 @@ fn the_fixed_engine_sets_the_duties_of_the_f32_one_within_a_microsecond() {
     let mut a = Executor::<F32Engine, 4, 1>::new(500);
     let mut b = Executor::<FixedEngine, 4, 1>::new(500);
     let mut r = |_| {};
-    for m in msgs(&|x| x.to_bits()) {
+    for m in msgs(&Word::of_f32) {
         a.handle(&m, &mut r);
     }
     for m in msgs(&q) {
@@ -756,8 +756,8 @@ fn configure_drives_an_output_home_unless_it_is_already_driven() {
 /// parts. Every tick each output is its f64 ease's position (f32 within
 /// 10⁻³°, fixed point within 10⁻²°), on both engines.
 fn own_shapes<E: Engine>(
-    word: &dyn Fn(f64) -> u32,
-    back: &dyn Fn(u32) -> f64,
+    word: &dyn Fn(f64) -> Word,
+    back: &dyn Fn(Word) -> f64,
     tol: f64,
 ) -> Result<(), crate::Error> {
     use crate::{ConstAccel, Ease, PiecewiseSine, SCurveEase, Sine, SineAccel};
@@ -815,9 +815,9 @@ fn own_shapes<E: Engine>(
                 out_max: 2000,
                 offset: 0,
                 home: word(0.0),
-                max_velocity: 0,
-                max_acceleration: 0,
-                max_jerk: 0,
+                max_velocity: Word::ZERO,
+                max_acceleration: Word::ZERO,
+                max_jerk: Word::ZERO,
             }),
             &mut r,
         );
@@ -886,15 +886,15 @@ fn own_shapes<E: Engine>(
 
 /// A number's `I16F16` word (0 for one out of its range: no test's).
 #[cfg(feature = "fixed")]
-fn q16_word(x: f64) -> u32 {
-    crate::fixed::to_fixed(x).map_or(0, |q| q.to_bits() as u32)
+fn q16_word(x: f64) -> Word {
+    crate::fixed::to_fixed(x).map_or(Word::ZERO, Word::of_fixed)
 }
 
 #[test]
 fn f32_every_output_moves_along_its_own_shape() -> Result<(), crate::Error> {
     own_shapes::<F32Engine>(
-        &|x| (x as f32).to_bits(),
-        &|w| f64::from(f32::from_bits(w)),
+        &|x| Word::of_f32(x as f32),
+        &|w| f64::from(w.to_f32()),
         1e-3,
     )
 }
@@ -902,7 +902,7 @@ fn f32_every_output_moves_along_its_own_shape() -> Result<(), crate::Error> {
 #[cfg(feature = "fixed")]
 #[test]
 fn fixed_every_output_moves_along_its_own_shape() -> Result<(), crate::Error> {
-    own_shapes::<FixedEngine>(&q16_word, &|w| f64::from(w as i32) / 65536.0, 1e-2)
+    own_shapes::<FixedEngine>(&q16_word, &|w| f64::from(w.raw()) / 65536.0, 1e-2)
 }
 
 #[test]
@@ -996,7 +996,7 @@ fn a_part_out_of_turn_is_refused_with_the_segment_it_interrupts() {
 /// each piece the cubic of its ends, and the motion C1 (its velocity
 /// from one tick to the next changes by less than a tick's worth of the
 /// sine's acceleration across every cut).
-fn hermite_pieces<E: Engine>(word: &dyn Fn(f64) -> u32, back: &dyn Fn(u32) -> f64, tol: f64) {
+fn hermite_pieces<E: Engine>(word: &dyn Fn(f64) -> Word, back: &dyn Fn(Word) -> f64, tol: f64) {
     let (ulp, hermite) = curve_pieces::<E>(word, back, tol, true);
     let (_, linear) = curve_pieces::<E>(word, back, f64::INFINITY, false);
     // The sine ease's own second difference is amp·(π/T)²/2/hz² at most,
@@ -1013,8 +1013,8 @@ fn hermite_pieces<E: Engine>(word: &dyn Fn(f64) -> u32, back: &dyn Fn(u32) -> f6
 /// [`hermite_pieces`]' run, of Hermite pieces or linear ones: the
 /// position's resolution and the greatest second difference.
 fn curve_pieces<E: Engine>(
-    word: &dyn Fn(f64) -> u32,
-    back: &dyn Fn(u32) -> f64,
+    word: &dyn Fn(f64) -> Word,
+    back: &dyn Fn(Word) -> f64,
     tol: f64,
     hermite: bool,
 ) -> (f64, f64) {
@@ -1036,9 +1036,9 @@ fn curve_pieces<E: Engine>(
             out_max: 2000,
             offset: 0,
             home: word(0.0),
-            max_velocity: 0,
-            max_acceleration: 0,
-            max_jerk: 0,
+            max_velocity: Word::ZERO,
+            max_acceleration: Word::ZERO,
+            max_jerk: Word::ZERO,
         }),
         &mut r,
     );
@@ -1093,7 +1093,7 @@ fn curve_pieces<E: Engine>(
     }
     // Hermite pieces end at the ease's rest; linear ones end moving.
     assert_eq!(ex.shifts().underruns, u32::from(!hermite));
-    let ulp = back(word(amp)) - back(word(amp) - 1);
+    let ulp = back(word(amp)) - back(Word::from_bits(word(amp).bits() - 1));
     let worst = xs
         .windows(3)
         .map(|w| (w[2] - 2.0 * w[1] + w[0]).abs())
@@ -1104,8 +1104,8 @@ fn curve_pieces<E: Engine>(
 #[test]
 fn f32_hermite_pieces_follow_the_curve_without_corners() {
     hermite_pieces::<F32Engine>(
-        &|x| (x as f32).to_bits(),
-        &|w| f64::from(f32::from_bits(w)),
+        &|x| Word::of_f32(x as f32),
+        &|w| f64::from(w.to_f32()),
         1e-3,
     );
 }
@@ -1113,7 +1113,7 @@ fn f32_hermite_pieces_follow_the_curve_without_corners() {
 #[cfg(feature = "fixed")]
 #[test]
 fn fixed_hermite_pieces_follow_the_curve_without_corners() {
-    hermite_pieces::<FixedEngine>(&q16_word, &|w| f64::from(w as i32) / 65536.0, 1e-2);
+    hermite_pieces::<FixedEngine>(&q16_word, &|w| f64::from(w.raw()) / 65536.0, 1e-2);
 }
 
 /// `config` with the tracker's limits: 180°/s, 720°/s², 7200°/s³.
@@ -1138,7 +1138,7 @@ fn track(id: u16, at: u32, targets: &[(u8, f32)]) -> Message {
             .map(|&(output, p)| link::TrackTarget {
                 output,
                 position: f(p),
-                velocity: 0,
+                velocity: Word::ZERO,
             })
             .collect(),
     })
@@ -1190,9 +1190,7 @@ fn targets_at_30_hz_are_tracked_on_the_mcu_as_the_core_s_tracker_tracks_them() {
         let Ok(_) = ex.tick(&mut s);
         let want = reference.step();
         for o in 0..2 {
-            let x = ex
-                .position(o)
-                .map_or(f64::NAN, |w| f64::from(f32::from_bits(w)));
+            let x = ex.position(o).map_or(f64::NAN, |w| f64::from(w.to_f32()));
             worst = worst.max((x - want[o].pos).abs());
             fastest = fastest.max((x - prev[o]).abs() * 1000.0);
             prev[o] = x;
@@ -1259,7 +1257,7 @@ fn a_host_lost_while_tracking_brings_the_outputs_to_rest_then_the_safe_state() {
         }
         match ex.position(0) {
             Some(w) => {
-                let x = f64::from(f32::from_bits(w));
+                let x = f64::from(w.to_f32());
                 fastest = fastest.max((x - prev).abs() * 1000.0);
                 prev = x;
             }
@@ -1338,10 +1336,10 @@ fn planned_in_core<E: Engine>(numeric: link::Numeric, tol: f64) -> Result<(), cr
             out_min: 1000,
             out_max: 2000,
             offset: 0,
-            home: 0,
-            max_velocity: 0,
-            max_acceleration: 0,
-            max_jerk: 0,
+            home: Word::ZERO,
+            max_velocity: Word::ZERO,
+            max_acceleration: Word::ZERO,
+            max_jerk: Word::ZERO,
         };
         ex.handle(&Message::Configure(c), &mut |m| got.push(m));
     }

@@ -184,13 +184,15 @@ type F32 = servoease::onboard::F32Engine;
 #[cfg(not(target_abi = "eabihf"))]
 type F32 = servoease::onboard::F32Untracked;
 
-/// The f32 executor's `Engine` words: whole degrees, thousandths.
-fn deg(d: i32) -> u32 {
-    (d as f32).to_bits()
+/// The f32 executor's words: whole degrees, thousandths.
+use servoease::proto::link::Word;
+
+fn deg(d: i32) -> Word {
+    Word::of_f32(d as f32)
 }
 
-fn milli(k: i32) -> u32 {
-    (k as f32 / 1000.0).to_bits()
+fn milli(k: i32) -> Word {
+    Word::of_f32(k as f32 / 1000.0)
 }
 
 /// Region 11: one onboard executor tick, six outputs moving (the link's

@@ -3,7 +3,7 @@
 //! ([`LinkShape`]), a move as a [`Segment`] ([`Segment::of_move`],
 //! [`Segment::of_time_sync`]).
 
-use super::message::{MAX_OUTPUTS, Numeric, Segment, Shape, Target};
+use super::message::{MAX_OUTPUTS, Numeric, Segment, Shape, Target, Word};
 use crate::ease::{ConstAccel, Cubic, Linear, PiecewiseSine, Sine, SineAccel};
 use crate::profile::{
     AccelShape, AnyEase, Move, Profile, ProfileEase, SCurveEase, SyncEase, TimeSync,
@@ -16,8 +16,8 @@ impl Numeric {
     ///
     /// ```
     /// use servoease::proto::link::Numeric;
-    /// assert_eq!(Numeric::F32.word(1.5f64), Ok(1.5f32.to_bits()));
-    /// assert_eq!(Numeric::I16F16.word(1.5f64), Ok(3 << 15));
+    /// assert_eq!(Numeric::F32.word(1.5f64)?.bits(), 1.5f32.to_bits());
+    /// assert_eq!(Numeric::I16F16.word(1.5f64)?.bits(), 3 << 15);
     /// assert_eq!(Numeric::I16F16.value(Numeric::I16F16.word(-0.25f64)?), -0.25);
     /// assert!(Numeric::I16F16.word(40_000.0f64).is_err());
     /// # Ok::<(), servoease::Error>(())
@@ -25,14 +25,14 @@ impl Numeric {
     ///
     /// # Errors
     /// [`Error::NotFinite`]; [`Error::OutOfRange`] outside `I16F16` (±32768).
-    pub fn word<F: Float>(self, x: F) -> Result<u32, Error> {
+    pub fn word<F: Float>(self, x: F) -> Result<Word, Error> {
         let x = crate::error::finite(x)?;
         match self {
-            Numeric::F32 => Ok((x.to_f64() as f32).to_bits()),
+            Numeric::F32 => Ok(Word::of_f32(x.to_f64() as f32)),
             Numeric::I16F16 => {
                 let r = libm::round(x.to_f64() * 65536.0);
                 if r >= f64::from(i32::MIN) && r <= f64::from(i32::MAX) {
-                    Ok(r as i32 as u32)
+                    Ok(Word::from_bits(r as i32 as u32))
                 } else {
                     Err(Error::OutOfRange)
                 }
@@ -42,10 +42,10 @@ impl Numeric {
 
     /// The number a word of this type stands for ([`Numeric::word`]'s
     /// inverse).
-    pub fn value(self, w: u32) -> f64 {
+    pub fn value(self, w: Word) -> f64 {
         match self {
-            Numeric::F32 => f64::from(f32::from_bits(w)),
-            Numeric::I16F16 => f64::from(w as i32) / 65536.0,
+            Numeric::F32 => f64::from(w.to_f32()),
+            Numeric::I16F16 => f64::from(w.raw()) / 65536.0,
         }
     }
 }
@@ -158,8 +158,10 @@ impl LinkShape for crate::fixed::FixedEase {
         if n != Numeric::I16F16 {
             return Err(Error::NoFixedForm);
         }
-        let w = |x: crate::fixed::I16F16| x.to_bits() as u32;
-        let (a, b) = self.split().map_or((0, 0), |(a, b)| (w(a), w(b)));
+        let w = Word::of_fixed;
+        let (a, b) = self
+            .split()
+            .map_or((Word::ZERO, Word::ZERO), |(a, b)| (w(a), w(b)));
         Ok(match self {
             FixedEase::Linear => Shape::Linear,
             FixedEase::Sine => Shape::Sine,
@@ -194,7 +196,7 @@ impl Segment {
     /// let s = Segment::of_move(1, 100, 1000, &mv, [0, 3], Numeric::F32)?;
     /// assert_eq!((s.start, s.duration), (100, 1500));
     /// assert_eq!(s.targets[1].output, 3);
-    /// assert_eq!(s.targets[1].to, (-45.0f32).to_bits());
+    /// assert_eq!(s.targets[1].to.to_f32(), -45.0);
     /// assert!(s.targets.iter().all(|t| t.shape == Shape::Sine));
     /// # Ok::<(), servoease::Error>(())
     /// ```

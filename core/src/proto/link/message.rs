@@ -37,6 +37,69 @@ impl Numeric {
     }
 }
 
+/// A number as the link carries it: 32 bits in the MCU's numeric type
+/// ([`Numeric`]), `f32` bits or `I16F16` bits. Positions, limits and shape
+/// parameters are words; what one means depends on the MCU, so a word is
+/// made from a number of its type ([`Word::of_f32`], [`Word::of_fixed`],
+/// [`Numeric::word`]) and read as one ([`Word::to_f32`],
+/// [`Word::to_fixed`], [`Numeric::value`]); a plain integer does not pass
+/// for one, and bits off the line are `Word(bits)` ([`Word::from_bits`]).
+///
+/// ```
+/// use servoease::proto::link::{Numeric, Word};
+/// assert_eq!(Word::of_f32(1.5).to_f32(), 1.5);
+/// assert_eq!(Numeric::F32.word(1.5f64), Ok(Word::of_f32(1.5)));
+/// assert_eq!(Numeric::I16F16.word(1.5f64)?.bits(), 3 << 15);
+/// # Ok::<(), servoease::Error>(())
+/// ```
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Hash)]
+#[repr(transparent)]
+pub struct Word(pub u32);
+
+impl Word {
+    /// Zero in either type (`0.0f32` and `I16F16` 0 are both all zero
+    /// bits).
+    pub const ZERO: Word = Word(0);
+
+    /// The word of these bits, as they came off the line.
+    pub const fn from_bits(bits: u32) -> Self {
+        Word(bits)
+    }
+
+    /// Its bits, as they go on the line.
+    pub const fn bits(self) -> u32 {
+        self.0
+    }
+
+    /// An `f32` MCU's word for `x`.
+    pub const fn of_f32(x: f32) -> Self {
+        Word(x.to_bits())
+    }
+
+    /// The `f32` an `f32` MCU reads from it.
+    pub const fn to_f32(self) -> f32 {
+        f32::from_bits(self.0)
+    }
+
+    /// A fixed-point MCU's word for `x`.
+    #[cfg(feature = "fixed")]
+    pub const fn of_fixed(x: crate::fixed::I16F16) -> Self {
+        Word(x.to_bits() as u32)
+    }
+
+    /// The `I16F16` a fixed-point MCU reads from it.
+    #[cfg(feature = "fixed")]
+    pub const fn to_fixed(self) -> crate::fixed::I16F16 {
+        crate::fixed::I16F16::from_bits(self.0 as i32)
+    }
+
+    /// Its bits as a fixed-point MCU reads them: raw `I16F16`.
+    pub const fn raw(self) -> i32 {
+        self.0 as i32
+    }
+}
+
 /// What the MCU says of itself.
 #[cfg_attr(feature = "defmt", derive(defmt::Format))]
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -71,9 +134,9 @@ pub struct OutputConfig {
     /// The output's index.
     pub output: u8,
     /// The user range's low end, in the MCU's numeric type.
-    pub user_min: u32,
+    pub user_min: Word,
     /// The user range's high end.
-    pub user_max: u32,
+    pub user_max: Word,
     /// The pulse at `user_min`, µs (`out_min > out_max` reverses).
     pub out_min: u16,
     /// The pulse at `user_max`, µs.
@@ -83,16 +146,16 @@ pub struct OutputConfig {
     /// Where "home" is, in user units (numeric type). An output not yet
     /// driven is driven there from the `Configure` on (one already driven
     /// stays where it is); `Stop` with [`OnStop::Home`] returns there.
-    pub home: u32,
+    pub home: Word,
     /// The axis's top speed, user units per second, in the numeric type
     /// (0: none given). With the acceleration and jerk below, it sets how
     /// long the MCU's own changes of pace take (an underrun, the host's
     /// loss: see [`crate::onboard`]).
-    pub max_velocity: u32,
+    pub max_velocity: Word,
     /// Its top acceleration, user units/s² (0: none given).
-    pub max_acceleration: u32,
+    pub max_acceleration: Word,
     /// Its top jerk, user units/s³ (0: none given).
-    pub max_jerk: u32,
+    pub max_jerk: Word,
 }
 
 /// What the MCU does when the host goes quiet ([`Message::Guard`]).
@@ -128,31 +191,31 @@ pub enum Shape {
     /// [`crate::PiecewiseSine`].
     PiecewiseSine {
         /// End of the ease-in.
-        k1: u32,
+        k1: Word,
         /// Start of the ease-out.
-        k2: u32,
+        k2: Word,
     },
     /// [`crate::ConstAccel`]: also a time-optimal trapezoid's shape.
     ConstAccel {
         /// End of the speed-up.
-        t1: u32,
+        t1: Word,
         /// Start of the slow-down.
-        t2: u32,
+        t2: Word,
     },
     /// [`crate::SineAccel`]: a time-optimal move's shape with half-sine
     /// acceleration.
     SineAccel {
         /// End of the speed-up.
-        t1: u32,
+        t1: Word,
         /// Start of the slow-down.
-        t2: u32,
+        t2: Word,
     },
     /// [`crate::SCurveEase`]: a jerk-limited move's seven phases.
     SCurve {
         /// Each jerk ramp, a fraction of the segment.
-        ramp: u32,
+        ramp: Word,
         /// Each acceleration hold, a fraction of the segment.
-        hold: u32,
+        hold: Word,
     },
     /// A cubic Hermite piece: the output leaves `from` at velocity
     /// `start / T` and reaches `to` at `end / T` (`T` the segment's
@@ -161,14 +224,14 @@ pub enum Shape {
     /// the velocity its neighbour ends with, moves without a corner.
     Hermite {
         /// Velocity at `from` times the duration.
-        start: u32,
+        start: Word,
         /// Velocity at `to` times the duration.
-        end: u32,
+        end: Word,
     },
 }
 
 impl Shape {
-    fn code_and_params(self) -> (u8, Option<(u32, u32)>) {
+    fn code_and_params(self) -> (u8, Option<(Word, Word)>) {
         match self {
             Shape::Dwell => (0, None),
             Shape::Linear => (1, None),
@@ -187,7 +250,7 @@ impl Shape {
         (4..=8).contains(&code)
     }
 
-    fn from_parts(code: u8, (a, b): (u32, u32)) -> Result<Self, CodecError> {
+    fn from_parts(code: u8, (a, b): (Word, Word)) -> Result<Self, CodecError> {
         Ok(match code {
             0 => Shape::Dwell,
             1 => Shape::Linear,
@@ -220,9 +283,9 @@ pub struct Target {
     /// How it moves.
     pub shape: Shape,
     /// Where it starts, user units in the numeric type.
-    pub from: u32,
+    pub from: Word,
     /// Where it ends.
-    pub to: u32,
+    pub to: Word,
 }
 
 /// The bytes of a segment message before its targets: the id byte, `id`,
@@ -263,7 +326,9 @@ impl Segment {
     ///
     /// ```
     /// use servoease::proto::link::{Segment, Shape};
-    /// let s = Segment::uniform(1, 100, 500, Shape::Sine, &[(0, 0, 90), (1, 0, 45)]);
+    /// use servoease::proto::link::Word;
+    /// let w = Word::of_f32;
+    /// let s = Segment::uniform(1, 100, 500, Shape::Sine, &[(0, w(0.0), w(90.0)), (1, w(0.0), w(45.0))]);
     /// assert_eq!(s.targets.len(), 2);
     /// assert!(s.targets.iter().all(|t| t.shape == Shape::Sine));
     /// ```
@@ -274,7 +339,7 @@ impl Segment {
         start: u32,
         duration: u32,
         shape: Shape,
-        targets: &[(u8, u32, u32)],
+        targets: &[(u8, Word, Word)],
     ) -> Self {
         Segment {
             id,
@@ -313,7 +378,9 @@ impl Segment {
     ///
     /// ```
     /// use servoease::proto::link::{MAX_PAYLOAD, Segment, Shape, Target};
-    /// let t = |o| Target { output: o, shape: Shape::SCurve { ramp: 1, hold: 2 }, from: 0, to: 9 };
+    /// use servoease::proto::link::Word;
+    /// let (ramp, hold) = (Word::of_f32(0.1), Word::of_f32(0.2));
+    /// let t = |o| Target { output: o, shape: Shape::SCurve { ramp, hold }, from: Word::ZERO, to: Word::of_f32(9.0) };
     /// let targets = (0..8).map(t).collect();
     /// let s = Segment { id: 7, start: 0, duration: 10, targets, more: false, continued: false };
     /// assert!(s.encoded_len() > MAX_PAYLOAD);
@@ -364,10 +431,10 @@ pub struct TrackTarget {
     /// The output's index.
     pub output: u8,
     /// Where it goes, user units in the numeric type.
-    pub position: u32,
+    pub position: Word,
     /// The velocity to pass it with, units/s in the numeric type (0:
     /// arrive at rest).
-    pub velocity: u32,
+    pub velocity: Word,
 }
 
 /// A target for the MCU's online tracker ([`crate::track::Tracker`]),
@@ -628,26 +695,30 @@ impl<'a> Reader<'a> {
     fn u32(&mut self) -> Result<u32, CodecError> {
         self.take().map(u32::from_le_bytes)
     }
+    fn word(&mut self) -> Result<Word, CodecError> {
+        self.u32().map(Word)
+    }
 }
 
 fn put_message(w: &mut Writer<'_>, m: &Message) -> Result<(), CodecError> {
     let u16s = |w: &mut Writer<'_>, x: u16| w.bytes(&x.to_le_bytes());
     let u32s = |w: &mut Writer<'_>, x: u32| w.bytes(&x.to_le_bytes());
+    let words = |w: &mut Writer<'_>, x: Word| w.bytes(&x.bits().to_le_bytes());
     match m {
         Message::Identify => w.byte(0x01),
         Message::GetClock => w.byte(0x02),
         Message::Configure(c) => {
             w.byte(0x03)?;
             w.byte(c.output)?;
-            u32s(w, c.user_min)?;
-            u32s(w, c.user_max)?;
+            words(w, c.user_min)?;
+            words(w, c.user_max)?;
             u16s(w, c.out_min)?;
             u16s(w, c.out_max)?;
             w.bytes(&c.offset.to_le_bytes())?;
-            u32s(w, c.home)?;
-            u32s(w, c.max_velocity)?;
-            u32s(w, c.max_acceleration)?;
-            u32s(w, c.max_jerk)
+            words(w, c.home)?;
+            words(w, c.max_velocity)?;
+            words(w, c.max_acceleration)?;
+            words(w, c.max_jerk)
         }
         Message::Segment(s) => {
             w.byte(0x04)?;
@@ -662,11 +733,11 @@ fn put_message(w: &mut Writer<'_>, m: &Message) -> Result<(), CodecError> {
                 let (code, params) = t.shape.code_and_params();
                 w.byte(t.output)?;
                 w.byte(code)?;
-                u32s(w, t.from)?;
-                u32s(w, t.to)?;
+                words(w, t.from)?;
+                words(w, t.to)?;
                 if let Some((a, b)) = params {
-                    u32s(w, a)?;
-                    u32s(w, b)?;
+                    words(w, a)?;
+                    words(w, b)?;
                 }
             }
             Ok(())
@@ -700,8 +771,8 @@ fn put_message(w: &mut Writer<'_>, m: &Message) -> Result<(), CodecError> {
             w.byte(t.targets.len() as u8)?;
             for x in &t.targets {
                 w.byte(x.output)?;
-                u32s(w, x.position)?;
-                u32s(w, x.velocity)?;
+                words(w, x.position)?;
+                words(w, x.velocity)?;
             }
             Ok(())
         }
@@ -764,15 +835,15 @@ fn read_message(r: &mut Reader<'_>) -> Result<Message, CodecError> {
         0x02 => Message::GetClock,
         0x03 => Message::Configure(OutputConfig {
             output: r.u8()?,
-            user_min: r.u32()?,
-            user_max: r.u32()?,
+            user_min: r.word()?,
+            user_max: r.word()?,
             out_min: r.u16()?,
             out_max: r.u16()?,
             offset: i16::from_le_bytes(r.take()?),
-            home: r.u32()?,
-            max_velocity: r.u32()?,
-            max_acceleration: r.u32()?,
-            max_jerk: r.u32()?,
+            home: r.word()?,
+            max_velocity: r.word()?,
+            max_acceleration: r.word()?,
+            max_jerk: r.word()?,
         }),
         0x04 => {
             let (id, start, duration) = (r.u16()?, r.u32()?, r.u32()?);
@@ -784,11 +855,11 @@ fn read_message(r: &mut Reader<'_>) -> Result<Message, CodecError> {
             let mut targets = Vec::new();
             for _ in 0..n {
                 let (output, code) = (r.u8()?, r.u8()?);
-                let (from, to) = (r.u32()?, r.u32()?);
+                let (from, to) = (r.word()?, r.word()?);
                 let params = if Shape::has_params(code) {
-                    (r.u32()?, r.u32()?)
+                    (r.word()?, r.word()?)
                 } else {
-                    (0, 0)
+                    (Word::ZERO, Word::ZERO)
                 };
                 let t = Target {
                     output,
@@ -830,8 +901,8 @@ fn read_message(r: &mut Reader<'_>) -> Result<Message, CodecError> {
             for _ in 0..n {
                 let x = TrackTarget {
                     output: r.u8()?,
-                    position: r.u32()?,
-                    velocity: r.u32()?,
+                    position: r.word()?,
+                    velocity: r.word()?,
                 };
                 targets.push(x).map_err(|_| CodecError::OutOfRange)?;
             }

@@ -21,6 +21,8 @@ fn block(seq: u8, msgs: &[Message]) -> StdVec<u8> {
 }
 
 fn every_message() -> StdVec<Message> {
+    #[allow(non_snake_case)]
+    let W = Word::from_bits;
     // Every shape: one segment of every output (two with parameters),
     // and a part of one with the other four and more to come.
     let plain = [
@@ -29,24 +31,27 @@ fn every_message() -> StdVec<Message> {
         Shape::Sine,
         Shape::Cubic,
         Shape::SineAccel {
-            t1: 0x4000,
-            t2: 0xC000,
+            t1: W(0x4000),
+            t2: W(0xC000),
         },
         Shape::Linear,
         Shape::SCurve {
-            ramp: 0x1000,
-            hold: 0x2000,
+            ramp: W(0x1000),
+            hold: W(0x2000),
         },
         Shape::Dwell,
     ];
     let params = [
-        Shape::PiecewiseSine { k1: 1, k2: 2 },
-        Shape::ConstAccel { t1: 3, t2: 4 },
-        Shape::SineAccel { t1: 5, t2: 6 },
-        Shape::SCurve { ramp: 7, hold: 8 },
+        Shape::PiecewiseSine { k1: W(1), k2: W(2) },
+        Shape::ConstAccel { t1: W(3), t2: W(4) },
+        Shape::SineAccel { t1: W(5), t2: W(6) },
+        Shape::SCurve {
+            ramp: W(7),
+            hold: W(8),
+        },
         Shape::Hermite {
-            start: u32::MAX,
-            end: 0x8000_0000,
+            start: W(u32::MAX),
+            end: W(0x8000_0000),
         },
     ];
     let seg = |id, shapes: &[Shape], more| Segment {
@@ -59,8 +64,8 @@ fn every_message() -> StdVec<Message> {
             .map(|(&shape, o)| Target {
                 output: o,
                 shape,
-                from: u32::from(o) * 7,
-                to: u32::MAX - u32::from(o),
+                from: W(u32::from(o) * 7),
+                to: W(u32::MAX - u32::from(o)),
             })
             .collect(),
         more,
@@ -72,15 +77,15 @@ fn every_message() -> StdVec<Message> {
         Message::GetClock,
         Message::Configure(OutputConfig {
             output: 2,
-            user_min: (-90i32 << 16) as u32,
-            user_max: 90 << 16,
+            user_min: W((-90i32 << 16) as u32),
+            user_max: W(90 << 16),
             out_min: 2000,
             out_max: 1000,
             offset: -12,
-            home: 0,
-            max_velocity: 180 << 16,
-            max_acceleration: 720 << 16,
-            max_jerk: 0,
+            home: Word::ZERO,
+            max_velocity: W(180 << 16),
+            max_acceleration: W(720 << 16),
+            max_jerk: Word::ZERO,
         }),
         Message::Segment(seg),
         Message::Segment(part),
@@ -162,8 +167,8 @@ fn every_message() -> StdVec<Message> {
             targets: (0..MAX_OUTPUTS as u8)
                 .map(|o| TrackTarget {
                     output: o,
-                    position: u32::from(o) << 20,
-                    velocity: u32::MAX - u32::from(o),
+                    position: W(u32::from(o) << 20),
+                    velocity: W(u32::MAX - u32::from(o)),
                 })
                 .collect(),
         }),

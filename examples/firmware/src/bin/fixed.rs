@@ -132,8 +132,8 @@ fn bench() -> Result<(), servoease::Error> {
     // 12. One onboard executor tick, six outputs moving (the link's MCU).
     let mut ex = outputs::busy::<servoease::onboard::FixedEngine, 4>(
         1000,
-        |d| (d << 16) as u32,
-        |k| ((k << 16) / 1000) as u32,
+        |d| servoease::proto::link::Word::from_bits((d << 16) as u32),
+        |k| servoease::proto::link::Word::from_bits(((k << 16) / 1000) as u32),
     );
     let mut servos = outputs::servos().ok_or(servoease::Error::OutOfRange)?;
     // Past its first tick, which builds the segment's evaluators (region
@@ -147,7 +147,7 @@ fn bench() -> Result<(), servoease::Error> {
     for moving in [true, false] {
         let mut ex = outputs::coasting::<servoease::onboard::FixedEngine, 4>(
             1000,
-            |d| (d << 16) as u32,
+            |d| servoease::proto::link::Word::from_bits((d << 16) as u32),
             moving,
         );
         black_box(ex.tick(&mut servos).ok());
@@ -157,7 +157,10 @@ fn bench() -> Result<(), servoease::Error> {
     }
     // A new six-output segment taken (checked) and started (its
     // evaluators built): the latency of a segment's first tick.
-    let (deg, milli) = (|d| (d << 16) as u32, |k| ((k << 16) / 1000) as u32);
+    let (deg, milli) = (
+        |d| servoease::proto::link::Word::from_bits((d << 16) as u32),
+        |k| servoease::proto::link::Word::from_bits(((k << 16) / 1000) as u32),
+    );
     region(|_| {
         let mut ignore = |_m: servoease::proto::link::Message| {};
         ex.handle(

@@ -4,7 +4,7 @@
 
 use servoease::PwmServo;
 use servoease::onboard::{Engine, Executor, RecordingPwm};
-use servoease::proto::link::{Message, OutputConfig, Segment, Shape, Target};
+use servoease::proto::link::{Message, OutputConfig, Segment, Shape, Target, Word};
 
 /// Outputs driven.
 pub const OUTPUTS: usize = 6;
@@ -17,7 +17,7 @@ pub fn servos() -> Option<[PwmServo<RecordingPwm>; OUTPUTS]> {
 
 /// Output `o` calibrated −90..90 onto 1000..2000 µs, home 0, with
 /// `[max_velocity, max_acceleration, max_jerk]` words (0: none).
-fn configure(o: u8, deg: &impl Fn(i32) -> u32, [v, a, j]: [u32; 3]) -> Message {
+fn configure(o: u8, deg: &impl Fn(i32) -> Word, [v, a, j]: [Word; 3]) -> Message {
     Message::Configure(OutputConfig {
         output: o,
         user_min: deg(-90),
@@ -37,8 +37,8 @@ fn configure(o: u8, deg: &impl Fn(i32) -> u32, [v, a, j]: [u32; 3]) -> Message {
 pub fn busy_segment(
     hz: u32,
     start: u32,
-    deg: &impl Fn(i32) -> u32,
-    milli: &impl Fn(i32) -> u32,
+    deg: &impl Fn(i32) -> Word,
+    milli: &impl Fn(i32) -> Word,
 ) -> Message {
     let mut targets = servoease::heapless::Vec::new();
     for o in 0..OUTPUTS as u8 {
@@ -70,13 +70,13 @@ pub fn busy_segment(
 #[allow(dead_code)] // The onboard firmware runs the host's queue instead.
 pub fn busy<E: Engine, const Q: usize>(
     hz: u32,
-    deg: impl Fn(i32) -> u32,
-    milli: impl Fn(i32) -> u32,
+    deg: impl Fn(i32) -> Word,
+    milli: impl Fn(i32) -> Word,
 ) -> Executor<E, Q, OUTPUTS> {
     let mut ex = Executor::<E, Q, OUTPUTS>::new(hz);
     let mut ignore = |_m: Message| {};
     for o in 0..OUTPUTS as u8 {
-        ex.handle(&configure(o, &deg, [0; 3]), &mut ignore);
+        ex.handle(&configure(o, &deg, [Word::ZERO; 3]), &mut ignore);
     }
     ex.handle(&busy_segment(hz, 0, &deg, &milli), &mut ignore);
     ex
@@ -90,7 +90,7 @@ pub fn busy<E: Engine, const Q: usize>(
 #[allow(dead_code)] // The onboard firmware runs the host's queue instead.
 pub fn coasting<E: Engine, const Q: usize>(
     hz: u32,
-    deg: impl Fn(i32) -> u32,
+    deg: impl Fn(i32) -> Word,
     moving: bool,
 ) -> Executor<E, Q, OUTPUTS> {
     let mut ex = Executor::<E, Q, OUTPUTS>::new(hz);

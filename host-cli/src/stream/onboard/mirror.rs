@@ -235,6 +235,7 @@ mod tests {
     use crate::protocol::link::outputs;
     use crate::stream::onboard::segments::{MAX_PIECE_S, segments};
     use servoease::onboard::F32Engine;
+    use servoease::proto::link::Word;
     use servoease::proto::link::{Numeric, OutputConfig};
     use std::path::Path;
 
@@ -272,15 +273,15 @@ mod tests {
         for ch in 0..2u8 {
             let c = Message::Configure(OutputConfig {
                 output: ch,
-                user_min: (-90.0f32).to_bits(),
-                user_max: 90.0f32.to_bits(),
+                user_min: Word::of_f32(-90.0),
+                user_max: Word::of_f32(90.0),
                 out_min: 1000,
                 out_max: 2000,
                 offset: 0,
-                home: 0.0f32.to_bits(),
-                max_velocity: 0,
-                max_acceleration: 0,
-                max_jerk: 0,
+                home: Word::ZERO,
+                max_velocity: Word::ZERO,
+                max_acceleration: Word::ZERO,
+                max_jerk: Word::ZERO,
             });
             mirror.ex.handle(&c, &mut ignore);
         }
@@ -316,7 +317,7 @@ mod tests {
             let mut pos: Vec<[f64; 2]> = Vec::new();
             while ex.wall() < at + u32::from(ticks) + 200 {
                 let _ = ex.tick(&mut servos);
-                let p = |o: usize| f64::from(f32::from_bits(ex.position(o).unwrap_or(0)));
+                let p = |o: usize| f64::from(ex.position(o).unwrap_or(Word::ZERO).to_f32());
                 pos.push([p(0), p(1)]);
             }
             // At rest at the end, and on the way there within the limits

@@ -3,28 +3,23 @@
 
 use crate::plan::{LinkEase, LinkPiece};
 use anyhow::{Result, anyhow};
-use servoease::proto::link::{self, Numeric, Segment, Shape, Status, Target as LinkTarget};
+use servoease::proto::link::{self, Numeric, Segment, Shape, Status, Target as LinkTarget, Word};
 
 /// Longest Hermite piece a path or orientation move is cut into.
 pub(super) const MAX_PIECE_S: f64 = 0.05;
 
-/// The 32-bit word of a number in the MCU's type.
-pub(super) fn word(numeric: Numeric, x: f64) -> Result<u32> {
-    match numeric {
-        Numeric::F32 => Ok((x as f32).to_bits()),
-        Numeric::I16F16 => servoease::fixed::to_fixed(x)
-            .map(|q| q.to_bits() as u32)
-            .map_err(|_| anyhow!("{x} does not fit the MCU's fixed point (±32768)")),
-    }
+/// The word of a number in the MCU's type ([`Numeric::word`], its error
+/// in words).
+pub(super) fn word(numeric: Numeric, x: f64) -> Result<Word> {
+    numeric.word(x).map_err(|_| match numeric {
+        Numeric::F32 => anyhow!("{x} is not a number the MCU's f32 holds"),
+        Numeric::I16F16 => anyhow!("{x} does not fit the MCU's fixed point (±32768)"),
+    })
 }
 
-/// The number a 32-bit word in the MCU's type stands for ([`word`]'s
-/// inverse).
-pub(super) fn value(numeric: Numeric, w: u32) -> f64 {
-    match numeric {
-        Numeric::F32 => f64::from(f32::from_bits(w)),
-        Numeric::I16F16 => f64::from(w as i32) / 65536.0,
-    }
+/// The number a word in the MCU's type stands for ([`word`]'s inverse).
+pub(super) fn value(numeric: Numeric, w: Word) -> f64 {
+    numeric.value(w)
 }
 
 /// The link's shape of an axis's ease (`None`: it holds), its words in

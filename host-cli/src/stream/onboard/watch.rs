@@ -16,7 +16,7 @@ use crate::stream::summary::Summary;
 use anyhow::{Context, Result, anyhow};
 use servoease::onboard::{Engine, Executor};
 use servoease::proto::link::{
-    self, FaultCode, Guard, Identity, LateTake, Message, OutputConfig, Pace, Status,
+    self, FaultCode, Guard, Identity, LateTake, Message, OutputConfig, Pace, Status, Word,
 };
 use std::collections::VecDeque;
 use std::sync::atomic::{AtomicU32, Ordering};
@@ -344,7 +344,7 @@ pub(super) fn prepare<E: Engine + Clone>(
         let (lo, hi) = a.calibration.user_range();
         let (o0, o1) = a.calibration.out_range();
         // An axis's limits, 0 where the file gives none.
-        let limit = |x: Option<f64>| x.map_or(Ok(0), |x| word(id.numeric, x.min(32767.0)));
+        let limit = |x: Option<f64>| x.map_or(Ok(Word::ZERO), |x| word(id.numeric, x.min(32767.0)));
         let fit16 = |v: i32| {
             u16::try_from(v).map_err(|_| {
                 anyhow!(
