@@ -57,8 +57,13 @@
 //!   guard's [`OnStop`](crate::proto::link::OnStop): hold, off, or a
 //!   smooth move home. An executor with nothing queued stays as it is.
 //!
-//! Two numeric paths ([`Engine`]): [`F32Engine`] for a Cortex-M4F and,
-//! with the `fixed` feature, `FixedEngine` for a Cortex-M0.
+//! Three numeric paths ([`Engine`]): [`F32Engine`] for a Cortex-M4F,
+//! which also runs the online tracker for [`Message::Track`](crate::proto::link::Message::Track)
+//! (targets taking effect at a tick: the MCU moves every output the
+//! fastest way its limits allow, no host clock in the loop);
+//! [`F32Untracked`], the same without the tracker's RAM; and, with the
+//! `fixed` feature, `FixedEngine` for a Cortex-M0 (no tracker: it
+//! refuses targets with [`FaultCode::BadTarget`](crate::proto::link::FaultCode::BadTarget)).
 //!
 //! ```
 //! use servoease::onboard::{Executor, F32Engine};

@@ -29,9 +29,13 @@
 //! # Messages
 //!
 //! A payload holds whole messages back to back, each an id byte and
-//! fixed little-endian fields ([`Message`]). Positions and shape
-//! parameters travel as 32-bit words in the MCU's numeric type
+//! little-endian fields ([`Message`]). Positions, limits and shape
+//! parameters travel as [`Word`]s, 32 bits in the MCU's numeric type
 //! ([`Numeric`]): `f32` bits or `I16F16` bits, as its [`Identity`] says.
+//! A segment gives each output its own [`Shape`] (parameters only where
+//! the shape has them), and one too long for a block goes as parts
+//! ([`Segment::parts`]); a core plan becomes one with
+//! [`Segment::of_move`] or [`Segment::of_time_sync`].
 //!
 //! ```
 //! use servoease::proto::link::{self, Message};
