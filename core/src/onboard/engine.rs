@@ -179,7 +179,7 @@ pub struct F32Tracker<const O: usize> {
     /// The outputs configured (the others stay at rest at 0 and take no
     /// part).
     live: [bool; O],
-    waiting: Deque<Track, 4>,
+    waiting: Deque<Track, 8>,
     applied: u16,
 }
 
@@ -578,7 +578,7 @@ impl Engine for F32Engine {
 
 /// The `f32` path without the online tracker: [`F32Engine`]'s segments,
 /// bit for bit, without the tracker it holds for
-/// [`Message::Track`](crate::proto::link::Message::Track) (2 700 bytes
+/// [`Message::Track`](crate::proto::link::Message::Track) (3 132 bytes
 /// for six outputs): for an MCU short of RAM that only runs planned
 /// motion. It refuses targets, as the fixed-point path does.
 ///

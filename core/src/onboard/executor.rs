@@ -341,13 +341,14 @@ const HOME_SECONDS: u32 = 1;
 /// (24 bytes an output: its shape, parameters and ends), sized by `O`;
 /// only the segment under way has its outputs' evaluators built (a
 /// fixed-point ease's constants are some 100 bytes). The `f32` path also
-/// holds the online tracker ([`Message::Track`]: 760 B for two outputs,
-/// 2 248 B for six) and four targets waiting for their tick; the fixed
-/// point path has none:
+/// holds the online tracker ([`Message::Track`]) and eight targets
+/// waiting for their tick (1 640 B for two outputs, 3 132 B for six);
+/// [`F32Untracked`](super::F32Untracked) and the fixed-point path have
+/// none:
 ///
 /// | engine | 16 segments × 2 outputs | 16 × 8 |
 /// |---|---|---|
-/// | [`F32Engine`](super::F32Engine) | 2 840 B | 8 528 B |
+/// | [`F32Engine`](super::F32Engine) | 3 272 B | 8 960 B |
 /// | `FixedEngine` | 1 816 B | 5 768 B |
 ///
 /// [`Executor::new`] is `const`: place it in a `static` rather than on a
@@ -1573,8 +1574,8 @@ const fn as_documented(size: usize, table: usize) {
 const _: () = {
     use super::F32Engine;
     use core::mem::size_of;
-    as_documented(size_of::<Executor<F32Engine, 16, 2>>(), 2840);
-    as_documented(size_of::<Executor<F32Engine, 16, 8>>(), 8528);
+    as_documented(size_of::<Executor<F32Engine, 16, 2>>(), 3272);
+    as_documented(size_of::<Executor<F32Engine, 16, 8>>(), 8960);
 };
 #[cfg(all(target_arch = "arm", target_os = "none", feature = "fixed"))]
 const _: () = {

@@ -25,6 +25,9 @@ use std::time::{Duration, Instant};
 /// trip and a block sent again fit in it, so that the MCU takes each at
 /// its tick (later, at once, and says when).
 pub(super) const TRACK_LEAD_S: f64 = 0.05;
+/// Targets sent whose tick the MCU may not have reached, at most: fewer
+/// than the eight it keeps waiting.
+const WAITING: usize = 6;
 
 /// The live targets for the MCU's tracker, and what became of them.
 pub struct Targets<'a> {
@@ -179,19 +182,16 @@ pub(super) fn follow<E: Engine + Clone>(
                 Err(TryRecvError::Empty) => break,
             }
         }
-        // Up to the MCU, each within its lead of its tick and no more than
-        // three waiting there (of its four): however the host's run of the
-        // MCU's queue lags, the MCU never finds it full.
+        // Up to the MCU, each within its lead of its tick, and no more
+        // than WAITING whose tick is past the last the MCU reported (more
+        // than can be waiting there: a slow MCU's clock lags the host's
+        // estimate of it): however the host's run of the MCU's queue
+        // lags, the MCU never finds it full.
+        let known = last_status.as_ref().map_or(0, |st| st.ticks);
         while let Some(&(at, _)) = state.outbox.front() {
             let due_soon = f64::from(at) <= now_ticks + (TRACK_LEAD_S + 0.02) * hz;
-            // Due by now, but for the clock's error.
-            let margin = 0.005 * hz;
-            let waiting = state
-                .sent_at
-                .iter()
-                .filter(|&&a| f64::from(a) > now_ticks - margin)
-                .count();
-            if !due_soon || waiting >= 3 || s.pending.len() >= WINDOW {
+            let waiting = state.sent_at.iter().filter(|&&a| a > known).count();
+            if !due_soon || waiting >= WAITING || s.pending.len() >= WINDOW {
                 break;
             }
             if let Some((at, targets)) = state.outbox.pop_front() {
@@ -357,7 +357,7 @@ impl Follow {
     fn send(&mut self, s: &mut Session, at: u32, targets: Vec<TrackTarget>) -> Result<()> {
         self.id = next_id(self.id);
         self.sent += 1;
-        if self.sent_at.len() == 8 {
+        if self.sent_at.len() == 16 {
             self.sent_at.pop_front();
         }
         self.sent_at.push_back(at);
