@@ -45,6 +45,9 @@ pub(super) struct Front<E: Engine, const O: usize> {
     /// shape (not a Hermite piece's, which is its own): its progress is
     /// this one's.
     pub(super) same: [bool; O],
+    /// The segment's outputs are 0, 1, 2, … in order: each is driven as
+    /// its position is worked out.
+    pub(super) in_order: bool,
 }
 
 /// One output's state.
@@ -303,6 +306,11 @@ fn build<E: Engine, const O: usize>(front: &mut Front<E, O>, q: &Queued<O>, tick
     front.clock = E::clock(q.duration, tick_hz).ok();
     front.plans.clear();
     front.same = [false; O];
+    front.in_order = q
+        .targets
+        .iter()
+        .enumerate()
+        .all(|(k, t)| usize::from(t.output) == k);
     for ((same, t), before) in front
         .same
         .iter_mut()
@@ -348,7 +356,7 @@ const HOME_SECONDS: u32 = 1;
 ///
 /// | engine | 16 segments × 2 outputs | 16 × 8 |
 /// |---|---|---|
-/// | [`F32Engine`](super::F32Engine) | 3 272 B | 8 960 B |
+/// | [`F32Engine`](super::F32Engine) | 3 272 B | 8 968 B |
 /// | `FixedEngine` | 1 816 B | 5 768 B |
 ///
 /// [`Executor::new`] is `const`: place it in a `static` rather than on a
@@ -1084,6 +1092,9 @@ impl<E: Engine, const Q: usize, const O: usize> Executor<E, Q, O> {
             self.speeds_known = false;
         }
         self.active = Status::IDLE;
+        let mut duties = [0u16; O];
+        // Outputs 0 to `done` driven already (a front in output order).
+        let mut done = 0;
         if let Some(q) = self.queue.front()
             && now >= q.start
         {
@@ -1094,6 +1105,7 @@ impl<E: Engine, const Q: usize, const O: usize> Executor<E, Q, O> {
                         clock: None,
                         plans: Vec::new(),
                         same: [false; O],
+                        in_order: false,
                     });
                     build(f, q, self.tick_hz);
                     f
@@ -1104,14 +1116,36 @@ impl<E: Engine, const Q: usize, const O: usize> Executor<E, Q, O> {
                 // Each shape evaluated once: an output along the same
                 // shape as the one before it takes its progress.
                 let mut last = None;
-                for ((tg, plan), &same) in q.targets.iter().zip(&front.plans).zip(&front.same) {
-                    let s = match last {
-                        Some(s) if same => s,
-                        _ => E::progress(plan, t),
-                    };
-                    last = Some(s);
-                    if let Some(out) = self.outputs.get_mut(usize::from(tg.output)) {
-                        out.pos = Some(E::place(plan, s));
+                if front.in_order {
+                    // Output k is the front's k-th: each driven as its
+                    // position is worked out, in one pass.
+                    let each = front.plans.iter().zip(&front.same);
+                    let outs = self.outputs.iter_mut().zip(servos.iter_mut());
+                    for (((plan, &same), (out, servo)), d) in each.zip(outs).zip(&mut duties) {
+                        let s = match last {
+                            Some(s) if same => s,
+                            _ => E::progress(plan, t),
+                        };
+                        last = Some(s);
+                        let p = E::place(plan, s);
+                        out.pos = Some(p);
+                        match &out.cal {
+                            Some(cal) => *d = servo.drive_us(E::pulse(cal, p))?,
+                            None => servo.off()?,
+                        }
+                        done += 1;
+                    }
+                } else {
+                    let each = q.targets.iter().zip(&front.plans).zip(&front.same);
+                    for ((tg, plan), &same) in each {
+                        let s = match last {
+                            Some(s) if same => s,
+                            _ => E::progress(plan, t),
+                        };
+                        last = Some(s);
+                        if let Some(out) = self.outputs.get_mut(usize::from(tg.output)) {
+                            out.pos = Some(E::place(plan, s));
+                        }
                     }
                 }
             }
@@ -1121,8 +1155,12 @@ impl<E: Engine, const Q: usize, const O: usize> Executor<E, Q, O> {
         if self.tracking.is_some() {
             self.track_tick();
         }
-        let mut duties = [0u16; O];
-        for ((d, out), servo) in duties.iter_mut().zip(&self.outputs).zip(servos.iter_mut()) {
+        let (d_rest, o_rest, s_rest) = (
+            duties.get_mut(done..).unwrap_or_default(),
+            self.outputs.get(done..).unwrap_or_default(),
+            servos.get_mut(done..).unwrap_or_default(),
+        );
+        for ((d, out), servo) in d_rest.iter_mut().zip(o_rest).zip(s_rest) {
             match (&out.cal, out.pos) {
                 (Some(cal), Some(p)) => *d = servo.drive_us(E::pulse(cal, p))?,
                 _ => servo.off()?,
@@ -1575,7 +1613,7 @@ const _: () = {
     use super::F32Engine;
     use core::mem::size_of;
     as_documented(size_of::<Executor<F32Engine, 16, 2>>(), 3272);
-    as_documented(size_of::<Executor<F32Engine, 16, 8>>(), 8960);
+    as_documented(size_of::<Executor<F32Engine, 16, 8>>(), 8968);
 };
 #[cfg(all(target_arch = "arm", target_os = "none", feature = "fixed"))]
 const _: () = {

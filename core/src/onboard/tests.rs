@@ -1406,3 +1406,32 @@ fn fixed_eases_and_moves_round_trip_through_their_integers() -> Result<(), crate
     assert_eq!(n, 7);
     Ok(())
 }
+
+#[test]
+fn a_segment_s_outputs_in_any_order_set_the_same_duties() {
+    // Outputs 0, 1, 2 in order take the one-pass way (driven as each
+    // position is worked out); the same segment listed 2, 0, 1 takes the
+    // other: every tick's duties the same.
+    let run_with = |order: &[u8]| {
+        let mut ex = Executor::<F32Engine, 4, 3>::new(1000);
+        for o in 0..3 {
+            ex.handle(&config(o), &mut |_| {});
+        }
+        let moves: StdVec<(u8, f32, f32)> = order
+            .iter()
+            .map(|&o| (o, -10.0 * f32::from(o), 20.0 + 15.0 * f32::from(o)))
+            .collect();
+        ex.handle(&seg(1, 5, 300, Shape::Cubic, &moves), &mut |_| {});
+        run(&mut ex, 320)
+    };
+    let (a, b) = (run_with(&[0, 1, 2]), run_with(&[2, 0, 1]));
+    assert_eq!(a.len(), 320);
+    assert_eq!(a, b);
+    // And they move: the first and last tick differ on every output.
+    assert!(
+        (0..3).all(|o| a[0][o] != a[319][o]),
+        "{:?} {:?}",
+        a[0],
+        a[319]
+    );
+}
