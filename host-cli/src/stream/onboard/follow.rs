@@ -119,9 +119,7 @@ pub(super) fn follow<E: Engine + Clone>(
             state.outbox.clear();
             state.send(s, lead, Vec::new())?;
         }
-        let at_rest = last_status.as_ref().is_some_and(|st| {
-            st.flags & Status::SETTLED != 0 && st.depth == 0 && state.in_flight.is_empty()
-        });
+        let at_rest = state.at_rest(last_status.as_ref());
         if stops > 1 || (state.halting && at_rest && s.pending.is_empty()) {
             s.send(&[Message::Stop(safe)])?;
             let until = Instant::now() + Duration::from_secs(2);
@@ -268,12 +266,13 @@ pub(super) fn follow<E: Engine + Clone>(
         s.report.measured_per_s = clock.measured();
         summary.frames = state.sent;
         s.report.targets = Some(state.sent);
+        // (At rest by the last status, which came after every target sent.)
         if ended
             && !state.halting
             && !state.held
-            && at_rest
-            && s.pending.is_empty()
             && state.outbox.is_empty()
+            && s.pending.is_empty()
+            && state.at_rest(last_status.as_ref())
         {
             finish(s, &mut mirror, opts, input)?;
             return Ok(false);
@@ -335,6 +334,15 @@ struct Follow {
 }
 
 impl Follow {
+    /// At rest at the last target by `status`, every target sent taken
+    /// before it (or none sent: nothing moved).
+    fn at_rest(&self, status: Option<&Status>) -> bool {
+        self.sent == 0
+            || status.is_some_and(|st| {
+                st.flags & Status::SETTLED != 0 && st.depth == 0 && self.in_flight.is_empty()
+            })
+    }
+
     /// Queues `targets` to take effect at wall tick `at`: with the last
     /// queued, if that is not sent yet and due no later (a newer target
     /// of an output replaces its older one, which then never moves it).
