@@ -255,6 +255,36 @@ fn follow_tracks_30_hz_targets_on_the_mcu_and_every_tick_matches_within_the_limi
 }
 
 #[test]
+fn follow_on_the_link_from_stdin_reports_a_bad_line_skips_it_and_goes_on() {
+    // A live source: the lines come on stdin (all at once, then its end);
+    // the bad one is said and skipped, the others tracked on the MCU to
+    // rest at the last, every tick's telemetry equal.
+    let _one = one_qemu();
+    let mut child = std::process::Command::new(bin())
+        .args(["follow", DEMO, "--sim", "--quiet"])
+        .stdin(std::process::Stdio::piped())
+        .stdout(std::process::Stdio::null())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    child
+        .stdin
+        .take()
+        .unwrap()
+        .write_all(b"{\"to\": {\"pan\": 30}}\nnot json\n{\"to\": {\"tilt\": -20}}\n")
+        .unwrap();
+    let out = child.wait_with_output().unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "{err}");
+    assert!(err.contains("input line 2: is not JSON"), "{err}");
+    assert!(err.contains("targets: 2 received, 1 skipped"), "{err}");
+    let (matched, reported) = telemetry(&err);
+    assert_eq!(matched, reported, "{err}");
+    // 30° at 180°/s, 720°/s²: some 0.42 s of motion at 1 kHz.
+    assert!(reported > 400, "{reported}: {err}");
+}
+
+#[test]
 fn follow_on_the_fixed_point_mcu_is_refused_with_why() {
     if no_qemu() {
         return;
