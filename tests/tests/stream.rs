@@ -402,6 +402,59 @@ fn the_simulator_ends_on_sigterm_and_sighup_with_its_counts() {
 }
 
 #[test]
+fn the_simulator_stopped_right_after_its_path_still_says_its_counts() {
+    // A fixture that starts a simulator, reads its path and stops it at
+    // once: the handlers are in before the path is printed (156 of 200
+    // such stops once killed it without a word).
+    let dir = scratch("sim-race");
+    for k in 0..40 {
+        let mut sim = Sim::start("maestro", &dir);
+        signal(sim.child.id(), "TERM");
+        let status = sim.child.wait().unwrap();
+        let mut err = String::new();
+        std::io::Read::read_to_string(sim.child.stderr.as_mut().unwrap(), &mut err).unwrap();
+        assert_eq!(status.code(), Some(0), "try {k}: {err}");
+        assert!(
+            err.contains("0 commands decoded, 0 frames rejected"),
+            "try {k}: {err}"
+        );
+    }
+}
+
+#[test]
+fn the_simulator_counts_a_rejected_frame_apart_from_the_commands() {
+    // One Set Target and one frame with a data byte past 0x7F: one command
+    // decoded, the rest rejected (and in the record as rejected).
+    let dir = scratch("sim-rejected");
+    let mut sim = Sim::start("maestro", &dir);
+    let mut port = std::fs::OpenOptions::new()
+        .write(true)
+        .open(&sim.path)
+        .unwrap();
+    std::io::Write::write_all(&mut port, &[0x84, 0x00, 0x70, 0x2E, 0x84, 0x80, 0x70, 0x2E])
+        .unwrap();
+    std::thread::sleep(Duration::from_millis(300));
+    signal(sim.child.id(), "TERM");
+    let status = sim.child.wait().unwrap();
+    let mut err = String::new();
+    std::io::Read::read_to_string(sim.child.stderr.as_mut().unwrap(), &mut err).unwrap();
+    assert_eq!(status.code(), Some(0), "{err}");
+    let counts = err
+        .lines()
+        .find(|l| l.contains("commands decoded"))
+        .unwrap_or_default()
+        .to_string();
+    let n: Vec<u64> = counts
+        .split_whitespace()
+        .filter_map(|w| w.parse().ok())
+        .collect();
+    assert_eq!(n.len(), 2, "{err}");
+    assert_eq!(n[0], 1, "{err}");
+    assert!(n[1] >= 1, "{err}");
+    drop(port);
+}
+
+#[test]
 fn a_missing_port_lists_the_ports_there_are() {
     let dir = scratch("noport");
     let file = long_motion(&dir);

@@ -264,6 +264,10 @@ fn serve_sim(
     use std::io::Write as _;
     use std::sync::Arc;
     use std::sync::atomic::{AtomicBool, Ordering};
+    // The handlers first: a SIGTERM right after the path is read (a
+    // test's fixture that starts and stops a simulator) must stop it
+    // with its summary, not kill it.
+    let stops = Stops::install()?;
     let (mut master, path) = sim::pty()?;
     let mut s = sim::SimulatedLine::new(protocol, baud, setup, record)?;
     s.bus.tell_rejections = true;
@@ -272,7 +276,6 @@ fn serve_sim(
         writeln!(out, "{path}")?;
         out.flush()?;
     }
-    let stops = Stops::install()?;
     let stop = Arc::new(AtomicBool::new(false));
     let flag = Arc::clone(&stop);
     std::thread::spawn(move || {

@@ -374,6 +374,18 @@ impl Bus {
         arg: impl ToString,
     ) {
         self.commands += 1;
+        self.row(t, cmd, id, value, arg);
+    }
+
+    /// A row of the record (a command, or a frame rejected).
+    fn row(
+        &mut self,
+        t: f64,
+        cmd: &str,
+        id: impl ToString,
+        value: impl ToString,
+        arg: impl ToString,
+    ) {
         if let Some(w) = self.record.as_mut() {
             let _ = w.write_record([
                 format!("{t:.6}"),
@@ -400,7 +412,8 @@ impl Bus {
                 _ => {}
             }
         }
-        self.rec(t, "rejected", "", "", e);
+        // In the record, not among the commands decoded.
+        self.row(t, "rejected", "", "", e);
     }
 
     /// The servo at `id`, standing at `start` when first addressed.
