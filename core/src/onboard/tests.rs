@@ -45,14 +45,20 @@ fn f(x: f32) -> Word {
 }
 
 fn config(output: u8) -> Message {
+    config_in(output, &|x| f(x as f32))
+}
+
+/// `output` calibrated −90..90 onto 1000..2000 µs, home 0, no limits, in
+/// an engine's words (`word`).
+fn config_in(output: u8, word: &dyn Fn(f64) -> Word) -> Message {
     Message::Configure(OutputConfig {
         output,
-        user_min: f(-90.0),
-        user_max: f(90.0),
+        user_min: word(-90.0),
+        user_max: word(90.0),
         out_min: 1000,
         out_max: 2000,
         offset: 0,
-        home: f(0.0),
+        home: word(0.0),
         max_velocity: Word::ZERO,
         max_acceleration: Word::ZERO,
         max_jerk: Word::ZERO,
@@ -806,21 +812,7 @@ fn own_shapes<E: Engine>(
     let mut got = StdVec::new();
     let mut r = |m| got.push(m);
     for o in 0..8 {
-        ex.handle(
-            &Message::Configure(OutputConfig {
-                output: o,
-                user_min: word(-90.0),
-                user_max: word(90.0),
-                out_min: 1000,
-                out_max: 2000,
-                offset: 0,
-                home: word(0.0),
-                max_velocity: Word::ZERO,
-                max_acceleration: Word::ZERO,
-                max_jerk: Word::ZERO,
-            }),
-            &mut r,
-        );
+        ex.handle(&config_in(o, word), &mut r);
     }
     let (start, duration) = (10u32, 1500u32);
     let seg = Segment {
@@ -1027,21 +1019,7 @@ fn curve_pieces<E: Engine>(
     let mut ex = Executor::<E, 64, 1>::new(hz);
     let mut got = StdVec::new();
     let mut r = |m| got.push(m);
-    ex.handle(
-        &Message::Configure(OutputConfig {
-            output: 0,
-            user_min: word(-90.0),
-            user_max: word(90.0),
-            out_min: 1000,
-            out_max: 2000,
-            offset: 0,
-            home: word(0.0),
-            max_velocity: Word::ZERO,
-            max_acceleration: Word::ZERO,
-            max_jerk: Word::ZERO,
-        }),
-        &mut r,
-    );
+    ex.handle(&config_in(0, word), &mut r);
     let piece_s = f64::from(len) / f64::from(hz);
     for k in 0..n {
         let (a, b) = (f64::from(k) * piece_s, f64::from(k + 1) * piece_s);
@@ -1328,20 +1306,9 @@ fn planned_in_core<E: Engine>(numeric: link::Numeric, tol: f64) -> Result<(), cr
     assert!(matches!(seg.targets[2].shape, Shape::ConstAccel { .. }));
     let mut ex = Executor::<E, 4, 3>::new(1000);
     let mut got = StdVec::new();
+    let word = |x: f64| numeric.word(x).unwrap_or(Word::ZERO);
     for o in 0..3 {
-        let c = OutputConfig {
-            output: o,
-            user_min: numeric.word(-90.0)?,
-            user_max: numeric.word(90.0)?,
-            out_min: 1000,
-            out_max: 2000,
-            offset: 0,
-            home: Word::ZERO,
-            max_velocity: Word::ZERO,
-            max_acceleration: Word::ZERO,
-            max_jerk: Word::ZERO,
-        };
-        ex.handle(&Message::Configure(c), &mut |m| got.push(m));
+        ex.handle(&config_in(o, &word), &mut |m| got.push(m));
     }
     for part in seg.parts(0) {
         ex.handle(&Message::Segment(part), &mut |m| got.push(m));

@@ -107,6 +107,24 @@ impl std::fmt::Display for Report {
     }
 }
 
+/// Input line `n`, bad for `what`: said and counted as skipped; with
+/// `strict`, the run's end (`fatal`; the caller stops).
+pub(crate) fn bad_line(
+    n: u64,
+    what: &str,
+    strict: bool,
+    report: &mut Report,
+    fatal: &mut Option<String>,
+) {
+    report.skipped += 1;
+    if strict {
+        crate::say!("servoease: input line {n}: {what}");
+        *fatal = Some(format!("input line {n}: {what} (--strict)"));
+    } else {
+        crate::say!("servoease: input line {n}: {what}; skipped");
+    }
+}
+
 /// The tracker's limits from the file's axes.
 ///
 /// # Errors
@@ -234,13 +252,9 @@ impl<'a> Live<'a> {
     }
 
     fn bad(&mut self, n: u64, what: &str) {
-        self.report.skipped += 1;
-        if self.strict {
-            crate::say!("servoease: input line {n}: {what}");
-            self.fatal = Some(format!("input line {n}: {what} (--strict)"));
+        bad_line(n, what, self.strict, &mut self.report, &mut self.fatal);
+        if self.fatal.is_some() {
             self.interrupts.fetch_add(1, Ordering::Relaxed);
-        } else {
-            crate::say!("servoease: input line {n}: {what}; skipped");
         }
     }
 

@@ -7,7 +7,7 @@
 use super::mirror::{Mirror, Peaks};
 use super::segments::word;
 use super::session::{Session, WINDOW};
-use super::watch::{Told, prepare, send_taken, start_clock, sync, take_acked};
+use super::watch::{Takes, prepare, start_clock, tend};
 use crate::follow::Report;
 use crate::follow::input::{Event, Line};
 use crate::motion::Motion;
@@ -46,13 +46,9 @@ pub struct Targets<'a> {
 impl Targets<'_> {
     /// A bad line: reported and skipped (with `--strict`, the end).
     fn bad(&mut self, n: u64, what: &str) {
-        self.report.skipped += 1;
-        if self.strict {
-            crate::say!("servoease: input line {n}: {what}");
-            self.fatal = Some(format!("input line {n}: {what} (--strict)"));
+        crate::follow::bad_line(n, what, self.strict, &mut self.report, &mut self.fatal);
+        if self.fatal.is_some() {
             self.interrupts.fetch_add(1, Ordering::Relaxed);
-        } else {
-            crate::say!("servoease: input line {n}: {what}; skipped");
         }
     }
 }
@@ -95,10 +91,7 @@ pub(super) fn follow<E: Engine + Clone>(
     let mut state = Follow {
         outbox: VecDeque::new(),
         sent_at: VecDeque::new(),
-        in_flight: VecDeque::new(),
-        told: Vec::new(),
-        settled: VecDeque::new(),
-        late_seen: 0,
+        takes: Takes::default(),
         id: 0,
         sent: 0,
         held: false,
@@ -196,37 +189,15 @@ pub(super) fn follow<E: Engine + Clone>(
                 state.send(s, at, targets)?;
             }
         }
-        if last_sync.elapsed() > Duration::from_millis(500) && s.pending.len() < WINDOW {
-            sync(s, &mut clock, Duration::from_millis(250))?;
-            last_sync = Instant::now();
-        } else {
-            if last_report.elapsed() > Duration::from_millis(60) && s.pending.len() < WINDOW {
-                s.send(&[Message::GetStatus])?;
-                last_report = Instant::now();
-            }
-            s.poll(Duration::from_millis(5))?;
-        }
+        tend(
+            s,
+            &mut clock,
+            (&mut last_sync, &mut last_report),
+            Duration::from_millis(5),
+        )?;
         while let Some((ack, m)) = s.inbox.pop_front() {
-            if let Message::Fault(f) = &m
-                && f.code == FaultCode::LateSegment
-            {
-                state.told.push((f.segment, f.detail));
-                state.late_seen = state.late_seen.wrapping_add(1);
-            }
-            if let Message::Status(st) = &m
-                && state.in_flight.front().is_some_and(|(seq, _)| *seq < ack)
-            {
-                let told: Told<'_> = (&mut state.told, &mut state.settled, &mut state.late_seen);
-                take_acked(
-                    &mut mirror,
-                    &mut state.in_flight,
-                    (ack, [st.before, st.late]),
-                    told,
-                    &mut s.report,
-                );
-                if s.report.unfollowed {
-                    good = false;
-                }
+            if state.takes.heard(&mut mirror, ack, &m, &mut s.report) && s.report.unfollowed {
+                good = false;
             }
             match m {
                 Message::Status(st) => {
@@ -313,18 +284,16 @@ fn finish<E: Engine + Clone>(
     Ok(())
 }
 
-/// What the follow loop keeps: targets sent and not known taken, late
-/// takes told of, the last id, a feed hold or stop under way, and the
-/// input's target for every axis it named (for a resume).
+/// What the follow loop keeps: targets to send and the ticks of those
+/// sent, what the MCU is to take ([`Takes`]), the last id, a feed hold or
+/// stop under way, and the input's target for every axis it named (for a
+/// resume).
 struct Follow {
     /// Targets to send, each at its tick.
     outbox: VecDeque<(u32, Vec<TrackTarget>)>,
     /// The ticks of the last few sent.
     sent_at: VecDeque<u32>,
-    in_flight: VecDeque<(u64, Message)>,
-    told: Vec<(u16, u32)>,
-    settled: VecDeque<(u16, u32)>,
-    late_seen: u16,
+    takes: Takes,
     id: u16,
     /// Targets sent.
     sent: u64,
@@ -339,7 +308,7 @@ impl Follow {
     fn at_rest(&self, status: Option<&Status>) -> bool {
         self.sent == 0
             || status.is_some_and(|st| {
-                st.flags & Status::SETTLED != 0 && st.depth == 0 && self.in_flight.is_empty()
+                st.flags & Status::SETTLED != 0 && st.depth == 0 && self.takes.in_flight.is_empty()
             })
     }
 
@@ -375,7 +344,7 @@ impl Follow {
             at,
             targets,
         });
-        send_taken(s, &mut self.in_flight, m)
+        self.takes.send(s, m)
     }
 
     /// Remembers the input's latest target of each output.

@@ -2,7 +2,6 @@
 //! MCU sends: what every tick's duties must be, and the shortest change
 //! of pace that keeps the MCU's motion within the limits.
 
-use super::segments::value;
 use crate::motion::Motion;
 use servoease::PwmServo;
 use servoease::onboard::{Engine, Executor};
@@ -48,7 +47,7 @@ impl Peaks {
         let (hz, h) = (self.hz, self.step);
         let dt = h as f64 / hz;
         for ((&ch, last), peak) in self.channels.iter().zip(&mut self.last).zip(&mut self.peak) {
-            let Some(x) = ex.position(usize::from(ch)).map(|w| value(self.numeric, w)) else {
+            let Some(x) = ex.position(usize::from(ch)).map(|w| self.numeric.value(w)) else {
                 continue;
             };
             last.push_back(x);
@@ -95,7 +94,7 @@ impl Trace {
         for &ch in &self.channels {
             rec.push(
                 ex.position(usize::from(ch))
-                    .map_or(String::new(), |w| value(self.numeric, w).to_string()),
+                    .map_or(String::new(), |w| self.numeric.value(w).to_string()),
             );
         }
         if let Err(e) = self.w.write_record(&rec) {

@@ -17,11 +17,6 @@ pub(super) fn word(numeric: Numeric, x: f64) -> Result<Word> {
     })
 }
 
-/// The number a word in the MCU's type stands for ([`word`]'s inverse).
-pub(super) fn value(numeric: Numeric, w: Word) -> f64 {
-    numeric.value(w)
-}
-
 /// The link's shape of an axis's ease (`None`: it holds), its words in
 /// the MCU's type.
 fn shape(numeric: Numeric, ease: Option<LinkEase>) -> Result<Shape> {
@@ -59,7 +54,7 @@ fn shape(numeric: Numeric, ease: Option<LinkEase>) -> Result<Shape> {
 pub(super) fn coasts(g: &Segment, numeric: Numeric) -> bool {
     g.targets.iter().any(|t| match t.shape {
         Shape::Linear => t.from != t.to,
-        Shape::Hermite { end, .. } => value(numeric, end) != 0.0,
+        Shape::Hermite { end, .. } => numeric.value(end) != 0.0,
         _ => false,
     })
 }

@@ -92,18 +92,8 @@ pub(super) fn watch<E: Engine + Clone>(
     let (mut want_held, mut pace_to, mut pace_until) = (false, Pace::FULL, 0u32);
     let mut feed = FeedReport::default();
     let mut pace_retry = Instant::now();
-    // Segments and changes of pace sent, with their blocks' numbers, that
-    // the MCU is not known to have taken: the mirror takes each when it
-    // hears that the MCU has, as the MCU did (on time, or late at the
-    // tick the MCU names).
-    let mut in_flight: VecDeque<(u64, Message)> = VecDeque::new();
+    let mut takes = Takes::default();
     (s.report.nominal_hz, s.report.bounds) = (hz, super::clock::BOUND);
-    // Messages the MCU took late that the host has heard of.
-    let mut late_seen = 0u16;
-    // Late takes told of by a fault, not yet matched to what was sent,
-    // and the last few settled.
-    let mut told: Vec<(u16, u32)> = Vec::new();
-    let mut settled: VecDeque<(u16, u32)> = VecDeque::new();
     loop {
         let req = opts.feed_hold.load(Ordering::Relaxed);
         while feed_seen != req {
@@ -125,14 +115,14 @@ pub(super) fn watch<E: Engine + Clone>(
             // No ramp fits from here (an axis at a limit): look again a
             // little later rather than every pass.
             pace_retry = Instant::now() + Duration::from_millis(50);
-            let sent = in_flight.iter().map(|(_, m)| m);
+            let sent = takes.in_flight.iter().map(|(_, m)| m);
             if let Some(ticks) = mirror.pace_ramp(motion, base, (at, target), sent) {
                 let m = Message::Pace(Pace {
                     at,
                     ticks,
                     to: target,
                 });
-                send_taken(s, &mut in_flight, m)?;
+                takes.send(s, m)?;
                 if pace_to == 0 {
                     // At rest from the end of the hold's change to this one.
                     feed.held_s += f64::from(at.saturating_sub(pace_until)) / hz;
@@ -165,54 +155,25 @@ pub(super) fn watch<E: Engine + Clone>(
             // A segment longer than a block goes as parts, the MCU
             // queueing it as its last arrives.
             for part in g.parts(0) {
-                send_taken(s, &mut in_flight, Message::Segment(part))?;
+                takes.send(s, Message::Segment(part))?;
             }
             next += 1;
             s.report.sent = next;
         }
-        if last_sync.elapsed() > Duration::from_millis(500) && s.pending.len() < WINDOW {
-            // Under way, a round trip that does not come back soon costs
-            // only its sample: the fit keeps the others.
-            sync(s, &mut clock, Duration::from_millis(250))?;
-            last_sync = Instant::now();
-        } else {
-            // The firmware reports at 50 Hz by itself; a quiet MCU (the
-            // simulated one answers only what it is sent) is asked. (The
-            // session keeps every MCU hearing from the tool besides.)
-            if last_report.elapsed() > Duration::from_millis(60) && s.pending.len() < WINDOW {
-                s.send(&[Message::GetStatus])?;
-                last_report = Instant::now();
-            }
-            s.poll(Duration::from_millis(10))?;
-        }
+        tend(
+            s,
+            &mut clock,
+            (&mut last_sync, &mut last_report),
+            Duration::from_millis(10),
+        )?;
         while let Some((ack, m)) = s.inbox.pop_front() {
-            if let Message::Fault(f) = &m
-                && f.code == FaultCode::LateSegment
-            {
-                told.push((f.segment, f.detail));
-                late_seen = late_seen.wrapping_add(1);
-            }
-            // The MCU had taken every block below `ack` when it sent this
-            // status, and its record of the last late take says whether
-            // one went untold: only a status settles when they were taken.
-            if let Message::Status(st) = &m
-                && in_flight.front().is_some_and(|(seq, _)| *seq < ack)
-            {
-                take_acked(
-                    &mut mirror,
-                    &mut in_flight,
-                    (ack, [st.before, st.late]),
-                    (&mut told, &mut settled, &mut late_seen),
-                    &mut s.report,
-                );
-                if s.report.unfollowed {
-                    good = false;
-                    if opts.verify {
-                        return Err(anyhow!(
-                            "--verify: the MCU took segments late whose reports were all lost on the line; the host cannot follow its clock from there (telemetry equal for {} ticks)",
-                            s.report.matched
-                        ));
-                    }
+            if takes.heard(&mut mirror, ack, &m, &mut s.report) && s.report.unfollowed {
+                good = false;
+                if opts.verify {
+                    return Err(anyhow!(
+                        "--verify: the MCU took segments late whose reports were all lost on the line; the host cannot follow its clock from there (telemetry equal for {} ticks)",
+                        s.report.matched
+                    ));
                 }
             }
             match m {
@@ -430,104 +391,164 @@ pub(super) fn sync(s: &mut Session, clock: &mut Clock, within: Duration) -> Resu
     Ok(true)
 }
 
-/// Sends `m` in a block of its own, remembered as in flight until the MCU
-/// is heard to have taken it.
-pub(super) fn send_taken(
-    s: &mut Session,
-    in_flight: &mut VecDeque<(u64, Message)>,
-    m: Message,
-) -> Result<()> {
-    let seq = s.send_seq;
-    s.send(std::slice::from_ref(&m))?;
-    in_flight.push_back((seq, m));
-    Ok(())
+/// What the host knows of the messages it sent for the MCU to take
+/// (segments, changes of pace, targets): those not known taken, with their
+/// blocks' numbers (the mirror takes each when it hears that the MCU has,
+/// as the MCU did: on time, or late at the tick the MCU names), the late
+/// takes faults told of (not yet matched to what was sent, and the last
+/// few settled), and how many late takes it has heard of.
+#[derive(Default)]
+pub(super) struct Takes {
+    pub(super) in_flight: VecDeque<(u64, Message)>,
+    told: Vec<(u16, u32)>,
+    settled: VecDeque<(u16, u32)>,
+    late_seen: u16,
 }
 
-/// The mirror takes what the MCU had taken when it sent a status acking
-/// `ack`, each as the MCU did: on time, or late at the wall tick a fault
-/// named (`told`, by segment) or, where that fault was lost on the line,
-/// the status's records of the last two late takes (`late`: the one
-/// before, the last). A take is on time only once a status sent after it
-/// says no late take went untold; more untold than the records hold, or a
-/// record the mirror is already past, cannot be followed
-/// (`report.unfollowed`).
-pub(super) fn take_acked<E: Engine + Clone>(
-    mirror: &mut Mirror<E>,
-    in_flight: &mut VecDeque<(u64, Message)>,
-    (ack, late): (u64, [Option<LateTake>; 2]),
-    (told, settled, late_seen): Told<'_>,
-    report: &mut OnboardReport,
-) {
-    // How many late takes no fault told of, and those the records hold:
-    // neither told nor settled before.
-    let missing = late[1].map_or(0, |l| l.count.wrapping_sub(*late_seen));
-    let mut untold: Vec<LateTake> = late
-        .iter()
-        .flatten()
-        .filter(|l| !told.contains(&(l.segment, l.wall)) && !settled.contains(&(l.segment, l.wall)))
-        .copied()
-        .collect();
-    if usize::from(missing) != untold.len() {
-        report.unfollowed = true;
+impl Takes {
+    /// Sends `m` in a block of its own, in flight until the MCU is heard
+    /// to have taken it.
+    pub(super) fn send(&mut self, s: &mut Session, m: Message) -> Result<()> {
+        let seq = s.send_seq;
+        s.send(std::slice::from_ref(&m))?;
+        self.in_flight.push_back((seq, m));
+        Ok(())
     }
-    while let Some((_, sent)) = in_flight.front().filter(|(seq, _)| *seq < ack) {
-        let id = sent_id(sent);
-        let from_fault = told
-            .iter()
-            .position(|&(segment, _)| Some(segment) == id)
-            .map(|i| {
-                let t = told.remove(i);
-                remember(settled, t);
-                t.1
-            });
-        let from_record = match from_fault {
-            Some(_) => None,
-            None => untold
-                .iter()
-                .position(|l| Some(l.segment) == id)
-                .map(|i| untold.remove(i))
-                .map(|l| {
-                    remember(settled, (l.segment, l.wall));
-                    l.wall
-                }),
-        };
-        if let Some(wall) = from_record {
-            *late_seen = late_seen.wrapping_add(1);
-            if wall < mirror.ex.wall() {
-                report.unfollowed = true;
+
+    /// `m` heard from the MCU with `ack`: a late take a fault tells of is
+    /// remembered; a status that acks what is in flight has the mirror
+    /// take it ([`Takes::take_acked`]). Whether a status did (then
+    /// `report.unfollowed` says whether the mirror can still follow).
+    pub(super) fn heard<E: Engine + Clone>(
+        &mut self,
+        mirror: &mut Mirror<E>,
+        ack: u64,
+        m: &Message,
+        report: &mut OnboardReport,
+    ) -> bool {
+        if let Message::Fault(f) = m
+            && f.code == FaultCode::LateSegment
+        {
+            self.told.push((f.segment, f.detail));
+            self.late_seen = self.late_seen.wrapping_add(1);
+        }
+        // The MCU had taken every block below `ack` when it sent this
+        // status, and its record of the last late take says whether one
+        // went untold: only a status settles when they were taken.
+        match m {
+            Message::Status(st) if self.in_flight.front().is_some_and(|(seq, _)| *seq < ack) => {
+                self.take_acked(mirror, (ack, [st.before, st.late]), report);
+                true
             }
+            _ => false,
         }
-        let at = from_fault.or(from_record);
-        let late = mirror.take(sent, at);
-        if id == Some(LEAD_ID) {
-            // The lead is meant to be late: it starts on arrival.
-            report.lead_set_back = late;
-        } else if at.is_some() && late > 0 {
-            // (Told of, and not late: taken in an underrun.)
-            report.late += 1;
-            report.late_ticks = report.late_ticks.max(late);
-        }
-        in_flight.pop_front();
     }
-    // A record's take, or a fault's, not among what this status acked:
-    // the mirror took it already, as on time.
-    if !untold.is_empty()
-        || told
+
+    /// The mirror takes what the MCU had taken when it sent a status
+    /// acking `ack`, each as the MCU did: on time, or late at the wall tick
+    /// a fault named (by segment) or, where that fault was lost on the
+    /// line, the status's records of the last two late takes (`late`: the
+    /// one before, the last). A take is on time only once a status sent
+    /// after it says no late take went untold; more untold than the records
+    /// hold, or a record the mirror is already past, cannot be followed
+    /// (`report.unfollowed`).
+    fn take_acked<E: Engine + Clone>(
+        &mut self,
+        mirror: &mut Mirror<E>,
+        (ack, late): (u64, [Option<LateTake>; 2]),
+        report: &mut OnboardReport,
+    ) {
+        // How many late takes no fault told of, and those the records hold:
+        // neither told nor settled before.
+        let missing = late[1].map_or(0, |l| l.count.wrapping_sub(self.late_seen));
+        let mut untold: Vec<LateTake> = late
             .iter()
-            .any(|&(g, _)| !in_flight.iter().any(|(_, m)| sent_id(m) == Some(g)))
-    {
-        report.unfollowed = true;
+            .flatten()
+            .filter(|l| {
+                !self.told.contains(&(l.segment, l.wall))
+                    && !self.settled.contains(&(l.segment, l.wall))
+            })
+            .copied()
+            .collect();
+        if usize::from(missing) != untold.len() {
+            report.unfollowed = true;
+        }
+        while let Some((_, sent)) = self.in_flight.front().filter(|(seq, _)| *seq < ack) {
+            let id = sent_id(sent);
+            let from_fault = self
+                .told
+                .iter()
+                .position(|&(segment, _)| Some(segment) == id)
+                .map(|i| {
+                    let t = self.told.remove(i);
+                    remember(&mut self.settled, t);
+                    t.1
+                });
+            let from_record = match from_fault {
+                Some(_) => None,
+                None => untold
+                    .iter()
+                    .position(|l| Some(l.segment) == id)
+                    .map(|i| untold.remove(i))
+                    .map(|l| {
+                        remember(&mut self.settled, (l.segment, l.wall));
+                        l.wall
+                    }),
+            };
+            if let Some(wall) = from_record {
+                self.late_seen = self.late_seen.wrapping_add(1);
+                if wall < mirror.ex.wall() {
+                    report.unfollowed = true;
+                }
+            }
+            let at = from_fault.or(from_record);
+            let late = mirror.take(sent, at);
+            if id == Some(LEAD_ID) {
+                // The lead is meant to be late: it starts on arrival.
+                report.lead_set_back = late;
+            } else if at.is_some() && late > 0 {
+                // (Told of, and not late: taken in an underrun.)
+                report.late += 1;
+                report.late_ticks = report.late_ticks.max(late);
+            }
+            self.in_flight.pop_front();
+        }
+        // A record's take, or a fault's, not among what this status acked:
+        // the mirror took it already, as on time.
+        if !untold.is_empty()
+            || self
+                .told
+                .iter()
+                .any(|&(g, _)| !self.in_flight.iter().any(|(_, m)| sent_id(m) == Some(g)))
+        {
+            report.unfollowed = true;
+        }
     }
 }
 
-/// What [`take_acked`] knows of late takes: faults not yet matched to
-/// what was sent (segment, wall tick), the last few it settled, and how
-/// many it has heard of.
-pub(super) type Told<'a> = (
-    &'a mut Vec<(u16, u32)>,
-    &'a mut VecDeque<(u16, u32)>,
-    &'a mut u16,
-);
+/// Between a loop's sends: a clock round trip twice a second (under way,
+/// one that does not come back soon costs only its sample: the fit keeps
+/// the others); else a status asked for where none came for 60 ms (the
+/// firmware reports by itself; a quiet MCU, the simulated one, answers
+/// only what it is sent; the session keeps every MCU hearing from the
+/// tool besides), and what came in within `poll`.
+pub(super) fn tend(
+    s: &mut Session,
+    clock: &mut Clock,
+    (last_sync, last_report): (&mut Instant, &mut Instant),
+    poll: Duration,
+) -> Result<()> {
+    if last_sync.elapsed() > Duration::from_millis(500) && s.pending.len() < WINDOW {
+        sync(s, clock, Duration::from_millis(250))?;
+        *last_sync = Instant::now();
+        return Ok(());
+    }
+    if last_report.elapsed() > Duration::from_millis(60) && s.pending.len() < WINDOW {
+        s.send(&[Message::GetStatus])?;
+        *last_report = Instant::now();
+    }
+    s.poll(poll)
+}
 
 /// Keeps the last 8 settled late takes (the statuses repeat two).
 fn remember(settled: &mut VecDeque<(u16, u32)>, take: (u16, u32)) {
