@@ -74,7 +74,7 @@ fn the_simulator_takes_bytes_at_the_baud_rate_and_answers_after_its_reply_delay(
     let dir = scratch("sim-baud");
     let sim_at = |baud: &str| {
         let mut child = Command::new(bin())
-            .args(["sim", "--protocol", "dynamixel", "--ids", "1,7"])
+            .args(["sim", "--once", "--protocol", "dynamixel", "--ids", "1,7"])
             .args(["--baud", baud, "--record"])
             .arg(dir.join(format!("rec-{baud}.csv")))
             .stdout(Stdio::piped())

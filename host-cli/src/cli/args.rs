@@ -51,7 +51,9 @@ pub enum Command {
     /// then save them into the motion file (comments kept, FILE.bak the old
     /// one). Every move is smooth and within the axis's limits.
     Jog(JogArgs),
-    /// Run a simulated controller on a pseudo-terminal; prints its path first.
+    /// Run a simulated controller on a pseudo-terminal; prints its path
+    /// first, then serves any number of opens of it until SIGINT or
+    /// SIGTERM (`--once`: until the first client closes).
     Sim(SimArgs),
     /// List serial ports.
     Ports,
@@ -280,8 +282,10 @@ pub struct SimArgs {
     /// Feetech: the servo series (byte order of 16-bit values).
     #[arg(long, value_enum, default_value = "sts")]
     pub series: Series,
-    /// The line's baud rate (default: the protocol's); bytes are
-    /// delivered and answered at this speed.
+    /// The servos' baud rate (default: the product's factory rate:
+    /// Dynamixel 57 600, Feetech 1 000 000, LX-16A 115 200). A bus servo
+    /// answers only when the client's port is at its rate, as on a real
+    /// bus; bytes cross the line at the client's rate.
     #[arg(long)]
     pub baud: Option<i64>,
     /// Bus servos: the IDs on the bus, e.g. `1,2,5` or `1-6` (default
@@ -293,6 +297,11 @@ pub struct SimArgs {
     /// tests of what is sent rather than of motion).
     #[arg(long)]
     pub instant: bool,
+    /// Exit when the first client closes the port (by default the
+    /// simulator serves any number of opens and closes, the servos
+    /// keeping their state, until SIGINT or SIGTERM).
+    #[arg(long)]
+    pub once: bool,
 }
 
 /// The IDs of `--ids`.

@@ -249,8 +249,10 @@ pub fn sim(a: SimArgs) -> Result<u8, Failure> {
     let setup = crate::device::Setup {
         ids,
         instant: a.instant,
+        baud: a.baud.map(|_| baud),
+        ..Default::default()
     };
-    serve_sim(proto.as_ref(), baud, &setup, a.record.as_deref())
+    serve_sim(proto.as_ref(), baud, &setup, a.record.as_deref(), a.once)
 }
 
 #[cfg(unix)]
@@ -259,6 +261,7 @@ fn serve_sim(
     baud: u32,
     setup: &crate::device::Setup,
     record: Option<&Path>,
+    once: bool,
 ) -> Result<u8, Failure> {
     use crate::sim;
     use std::io::Write as _;
@@ -284,11 +287,13 @@ fn serve_sim(
         }
         flag.store(true, Ordering::Relaxed);
     });
-    sim::serve(&mut s, &mut master, &stop)?;
+    sim::serve(&mut s, &mut master, &stop, once)?;
     say!(
-        "servoease sim: {} commands decoded, {} frames rejected",
+        "servoease sim: {} commands decoded, {} frames rejected, {} {} of the port",
         s.bus.commands,
-        s.bus.rejected
+        s.bus.rejected,
+        s.sessions,
+        if s.sessions == 1 { "open" } else { "opens" }
     );
     Ok(0)
 }
@@ -300,6 +305,7 @@ fn serve_sim(
     _baud: u32,
     _setup: &crate::device::Setup,
     _record: Option<&Path>,
+    _once: bool,
 ) -> Result<u8, Failure> {
     Err(Failure::usage(
         "`sim` serves a pseudo-terminal, which this platform does not have. \

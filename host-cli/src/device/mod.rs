@@ -18,9 +18,9 @@ pub trait Device: Send {
     /// started).
     fn receive(&mut self, t: f64, byte: u8, bus: &mut Bus, reply: &mut Reply);
 
-    /// The line runs at `baud`: servos whose Baud Rate item can say so
-    /// start at that setting, and one set to another rate no longer hears
-    /// the line.
+    /// The line now runs at `baud` (the client set its port to it): a bus
+    /// servo whose Baud Rate item holds another rate hears noise and
+    /// answers nothing, as on a real bus.
     fn line(&mut self, _baud: u32) {}
 }
 
@@ -36,7 +36,7 @@ pub fn rekey<S>(servos: &mut BTreeMap<u8, S>, id: u8, new: u8) {
 }
 
 /// What a simulated device holds, beyond its protocol's options.
-#[derive(Debug, Clone, PartialEq, Eq)]
+#[derive(Debug, Clone, PartialEq)]
 pub struct Setup {
     /// The IDs on a bus of servos (a controller has its own channels; a
     /// Maestro takes a channel past 11 to mean a Mini Maestro 24).
@@ -44,6 +44,12 @@ pub struct Setup {
     /// Servos reach each goal at once, as if they had no mass: for tests
     /// of what is sent rather than of motion.
     pub instant: bool,
+    /// The rate bus servos' Baud Rate items hold at start (`None`: the
+    /// product's factory rate). A servo answers only a line at its rate.
+    pub baud: Option<u32>,
+    /// Where servos stand at start, by ID, in the device's position units
+    /// (the others: where the product's model starts, e.g. 2048).
+    pub start: BTreeMap<u8, f64>,
 }
 
 impl Default for Setup {
@@ -53,6 +59,8 @@ impl Default for Setup {
         Setup {
             ids: vec![1],
             instant: false,
+            baud: None,
+            start: BTreeMap::new(),
         }
     }
 }

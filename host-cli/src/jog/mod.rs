@@ -159,6 +159,9 @@ pub fn run(
             let setup = crate::device::Setup {
                 ids: channels.clone(),
                 instant: false,
+                // Servos at the rate the file streams at.
+                baud: Some(baud),
+                ..Default::default()
             };
             let s = crate::sim::Started::start(p, baud, &setup, record.as_deref())?;
             let place = format!("simulated {} {}", ctl.info().name, s.place());

@@ -172,6 +172,7 @@ mod tests {
         let mut dev = d.device(&crate::device::Setup {
             ids: vec![1, 2],
             instant: false,
+            ..Default::default()
         });
         let mut bus = Bus::new(None).unwrap();
         let mut reply = Reply::default();

@@ -174,6 +174,7 @@ mod tests {
         let mut dev = scs.device(&crate::device::Setup {
             ids: vec![1, 2],
             instant: false,
+            ..Default::default()
         });
         let mut bus = Bus::new(None).unwrap();
         let mut q = Vec::new();

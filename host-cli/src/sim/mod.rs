@@ -1,7 +1,7 @@
 //! Simulated controllers on pseudo-terminals: each protocol's device (in
-//! its protocol module) behind a serial line of a given baud rate, served
-//! until the client closes the port. [`Simulator`] starts one for your own
-//! tests.
+//! its protocol module) behind a serial line at the rate the client sets,
+//! served across any number of opens until stopped. [`Simulator`] starts
+//! one for your own tests.
 
 use crate::device::{Bus, Device, Reply, Setup};
 use crate::protocol::Protocol;
@@ -27,6 +27,9 @@ pub struct SimulatedLine {
     reply_delay: Duration,
     half_duplex: bool,
     t0: Instant,
+    /// Clients that opened the line and sent something (on a
+    /// pseudo-terminal: each open of the port).
+    pub sessions: u64,
 }
 
 impl SimulatedLine {
@@ -53,6 +56,7 @@ impl SimulatedLine {
             reply_delay: info.reply_delay,
             half_duplex: info.half_duplex,
             t0: Instant::now(),
+            sessions: 0,
         })
     }
 
@@ -95,6 +99,16 @@ impl Line {
             tx_free: now,
             inbox: VecDeque::new(),
             outbox: VecDeque::new(),
+        }
+    }
+
+    /// The client set its port to `baud`: bytes from now on take their
+    /// time at it, and the device hears the line at it.
+    fn set_baud(&mut self, sim: &mut SimulatedLine, baud: u32) {
+        if baud != sim.baud {
+            sim.baud = baud;
+            self.byte = Duration::from_secs_f64(10.0 / f64::from(baud.max(1)));
+            sim.device.line(baud);
         }
     }
 
@@ -221,8 +235,9 @@ impl Started {
             #[cfg(unix)]
             Started::Pty(r) => crate::ports::open(&r.path, baud),
             Started::InProcess(p) => {
-                let _ = baud;
-                Ok(p.port())
+                let mut port = p.port();
+                port.set_baud_rate(baud)?;
+                Ok(port)
             }
         }
     }
@@ -319,7 +334,8 @@ impl Simulator {
         self
     }
 
-    /// The line's baud rate.
+    /// The servos' baud rate (default: the product's factory rate). A
+    /// bus servo answers only a client whose port is at its rate.
     pub fn baud(mut self, baud: u32) -> Self {
         self.baud = Some(baud);
         self
@@ -351,7 +367,7 @@ impl Simulator {
     /// An unknown protocol, an option or baud rate it does not take, an ID
     /// past its highest, or no pseudo-terminal.
     #[cfg(unix)]
-    pub fn start(self) -> Result<OnPty> {
+    pub fn start(mut self) -> Result<OnPty> {
         let (protocol, baud) = self.check()?;
         OnPty::start(protocol.as_ref(), baud, &self.setup, self.record.as_deref())
     }
@@ -361,14 +377,14 @@ impl Simulator {
     ///
     /// # Errors
     /// As [`Simulator::start`], or a record file that cannot be created.
-    pub fn in_process(self) -> Result<InProcess> {
+    pub fn in_process(mut self) -> Result<InProcess> {
         let (protocol, baud) = self.check()?;
         let sim = SimulatedLine::new(protocol.as_ref(), baud, &self.setup, self.record.as_deref())?;
         Ok(InProcess::new(sim))
     }
 
     /// The protocol configured, and the baud rate, if all is in order.
-    fn check(&self) -> Result<(Box<dyn Protocol>, u32)> {
+    fn check(&mut self) -> Result<(Box<dyn Protocol>, u32)> {
         let (info, protocol) = crate::protocol::configure(&self.protocol, self.options.clone())
             .map_err(|e| anyhow::anyhow!("{}: {}", e.key, e.message))?;
         let baud = match self.baud {
@@ -377,6 +393,7 @@ impl Simulator {
                 .check_baud(i64::from(b))
                 .map_err(|why| anyhow::anyhow!("baud: {why}"))?,
         };
+        self.setup.baud = self.baud.map(|_| baud);
         if let Some(id) = self.setup.ids.iter().find(|&&id| id > info.max_channel) {
             anyhow::bail!(
                 "ids: {id} is not a {} ID (0 to {})",

@@ -165,9 +165,14 @@ impl SerialPort for SimPort {
     fn timeout(&self) -> Duration {
         self.timeout
     }
-    /// The line keeps the rate the simulator was started at (as a device
-    /// on a real line would stop understanding a host that changed it).
-    fn set_baud_rate(&mut self, _baud: u32) -> serialport::Result<()> {
+    /// The line runs at the new rate: bus servos at another rate than
+    /// this stop hearing it, as on a real bus.
+    fn set_baud_rate(&mut self, baud: u32) -> serialport::Result<()> {
+        let mut s = lock(&self.shared);
+        s.run(Instant::now());
+        let Shared { sim, line, .. } = &mut *s;
+        line.set_baud(sim, baud);
+        self.baud = baud;
         Ok(())
     }
     fn set_data_bits(&mut self, _: DataBits) -> serialport::Result<()> {

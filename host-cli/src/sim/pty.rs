@@ -12,9 +12,13 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant};
 
 /// Serves a simulator on `port` (the master side of a pseudo-terminal)
-/// until `stop` is set or, once a client has connected and sent something,
-/// the client closes its end. Bytes reach the device and replies reach the
-/// client at the device's baud rate, after its reply delay.
+/// until `stop` is set: across any number of client opens and closes (a
+/// program run, a baud-rate change by reopening), the servos keeping their
+/// state, or with `once` until the first client that sent something
+/// closes its end. Bytes reach the device and replies reach the client at
+/// the rate the client set its port to (the master sees the client's
+/// termios), after the device's reply delay; a bus servo at another rate
+/// hears nothing.
 ///
 /// # Errors
 /// I/O errors other than the client going away.
@@ -22,13 +26,28 @@ pub fn serve(
     sim: &mut SimulatedLine,
     port: &mut serialport::TTYPort,
     stop: &AtomicBool,
+    once: bool,
 ) -> Result<()> {
-    let mut line = Line::new(sim);
-    let res = serve_line(sim, port, stop, &mut line);
-    // Bytes still on their way when the client closed, or when told to
-    // stop: the device takes them all (nobody is left to answer).
-    let _ = line.run(sim, Instant::now() + Duration::from_secs(3600));
-    res
+    loop {
+        let mut line = Line::new(sim);
+        let res = serve_line(sim, port, stop, &mut line);
+        // Bytes still on their way when the client closed, or when told to
+        // stop: the device takes them all (nobody is left to answer).
+        let _ = line.run(sim, Instant::now() + Duration::from_secs(3600));
+        match res {
+            Ok(Ended::HungUp) if !once => {}
+            Ok(_) => return Ok(()),
+            Err(e) => return Err(e),
+        }
+    }
+}
+
+/// Why serving a client ended.
+enum Ended {
+    /// The client closed the port.
+    HungUp,
+    /// Told to stop.
+    Stopped,
 }
 
 fn serve_line(
@@ -36,7 +55,7 @@ fn serve_line(
     port: &mut serialport::TTYPort,
     stop: &AtomicBool,
     line: &mut Line,
-) -> Result<()> {
+) -> Result<Ended> {
     let mut buf = [0u8; 4096];
     let mut connected = false;
     const IDLE: Duration = Duration::from_millis(20);
@@ -46,14 +65,22 @@ fn serve_line(
             .next_event()
             .map_or(IDLE, |due| due.saturating_duration_since(now).min(IDLE));
         port.set_timeout(wait)?;
+        // The rate the client's port is at (its termios, which the master
+        // reads): set before it writes, so before its bytes are read here.
+        if let Ok(baud) = port.baud_rate() {
+            line.set_baud(sim, baud);
+        }
         match port.read(&mut buf) {
             Ok(0) => {
                 if connected {
-                    return Ok(());
+                    return Ok(Ended::HungUp);
                 }
                 std::thread::sleep(Duration::from_millis(5));
             }
             Ok(n) => {
+                if !connected {
+                    sim.sessions += 1;
+                }
                 connected = true;
                 line.arrive(Instant::now(), buf.get(..n).unwrap_or(&[]));
             }
@@ -64,7 +91,7 @@ fn serve_line(
             // reading it, so read it directly.
             Err(_) => {
                 drain(port, line, true);
-                return Ok(());
+                return Ok(Ended::HungUp);
             }
         }
         let out = line.run(sim, Instant::now());
@@ -75,7 +102,7 @@ fn serve_line(
     }
     // Told to stop: what the client wrote before that is still taken.
     drain(port, line, false);
-    Ok(())
+    Ok(Ended::Stopped)
 }
 
 /// Reads what is still queued on the master: after the client `hung_up`,
@@ -115,7 +142,8 @@ pub fn pty() -> Result<(serialport::TTYPort, String)> {
 }
 
 /// A simulator on a fresh pseudo-terminal: the path a client opens, and a
-/// thread serving it.
+/// thread serving it, across any number of opens and closes, until
+/// [`OnPty::stop`].
 pub struct OnPty {
     /// The device path (the pseudo-terminal's slave side).
     pub path: String,
@@ -140,7 +168,7 @@ impl OnPty {
         let stop = Arc::new(AtomicBool::new(false));
         let flag = Arc::clone(&stop);
         let handle = std::thread::spawn(move || {
-            serve(&mut sim, &mut master, &flag)?;
+            serve(&mut sim, &mut master, &flag, false)?;
             Ok((sim.bus.commands, sim.bus.rejected))
         });
         Ok(OnPty {

@@ -238,6 +238,9 @@ fn run_with(
                 &crate::device::Setup {
                     ids: link.channels.clone(),
                     instant: false,
+                    // Servos at the rate the file streams at.
+                    baud: Some(link.baud),
+                    ..Default::default()
                 },
                 record.as_deref(),
             )?;

@@ -119,14 +119,23 @@ impl Sim {
         }
     }
 
-    /// With more `servoease sim` arguments.
+    /// With more `servoease sim` arguments; `--once`: it exits when the
+    /// client closes the port ([`Sim::wait`] waits for that).
     pub fn start_with(protocol: &str, dir: &Path, extra: &[&str]) -> Sim {
+        let mut args = vec!["--once"];
+        args.extend_from_slice(extra);
+        Sim::serving(protocol, dir, &args)
+    }
+
+    /// `servoease sim --protocol P --record … ARGS`, serving until stopped
+    /// (unless ARGS has `--once`).
+    pub fn serving(protocol: &str, dir: &Path, extra: &[&str]) -> Sim {
         let record = dir.join(format!("record-{protocol}.csv"));
         let mut child = Command::new(bin())
             .args(["sim", "--protocol", protocol, "--record"])
             .arg(&record)
             .args(extra)
-            .stdin(Stdio::null())
+            .stdin(Stdio::piped())
             .stdout(Stdio::piped())
             .stderr(Stdio::piped())
             .spawn()
@@ -168,6 +177,13 @@ impl Sim {
         let mut text = String::new();
         std::io::Read::read_to_string(&mut err, &mut text).unwrap();
         (rows, text)
+    }
+
+    /// Stops a serving simulator with SIGTERM; its record and what it said
+    /// on stderr (the summary).
+    pub fn terminate(mut self) -> (Vec<Row>, String) {
+        signal(self.child.id(), "TERM");
+        self.wait_output(Duration::from_secs(10))
     }
 
     pub fn kill(&mut self) {
@@ -318,6 +334,14 @@ impl FaultyLine {
                                     *b ^= 1 << (lcg(&mut state) % 8);
                                     flipped[dir].fetch_add(1, Ordering::Relaxed);
                                 }
+                            }
+                            // Toward the device: at the rate the tool set
+                            // its end to (a bus servo hears only its own).
+                            if dir == 0
+                                && let Ok(b) = from.baud_rate()
+                                && to.baud_rate().is_ok_and(|d| d != b)
+                            {
+                                let _ = to.set_baud_rate(b);
                             }
                             if dir == 1 && mute.load(Ordering::Relaxed) {
                                 continue;

@@ -376,6 +376,11 @@ const BAUDS: [u32; 8] = [
     9600, 57_600, 115_200, 1_000_000, 2_000_000, 3_000_000, 4_000_000, 4_500_000,
 ];
 
+/// The Baud Rate item's setting for `baud`, if the servo can run at it.
+fn baud_setting(baud: u32) -> Option<i32> {
+    BAUDS.iter().position(|&b| b == baud).map(|k| k as i32)
+}
+
 /// A bus of simulated XL430-W250s.
 pub struct Xl430Bus {
     /// The line's Baud Rate setting (`None`: a rate the servo cannot take).
@@ -391,13 +396,19 @@ pub struct Xl430Bus {
 impl Xl430Bus {
     /// One servo at each of `setup.ids`, at factory settings.
     pub fn new(setup: &Setup) -> Self {
+        // Factory: 57 600 baud (setting 1).
+        let rate = setup.baud.and_then(baud_setting).unwrap_or(1);
         let servo = |id| {
             let mut s = Xl430::new(id);
             s.servo.instant = setup.instant;
+            s.table.set(at::BAUD, rate);
+            if let Some(&p) = setup.start.get(&id) {
+                s.servo.track = crate::device::Track::At(p);
+            }
             (id, s)
         };
         Xl430Bus {
-            line: Some(1),
+            line: Some(rate),
             dec: dynamixel::Decoder::new(),
             servos: setup.ids.iter().map(|&id| servo(id)).collect(),
             raw: Vec::new(),
@@ -407,10 +418,7 @@ impl Xl430Bus {
 
 impl Device for Xl430Bus {
     fn line(&mut self, baud: u32) {
-        self.line = BAUDS.iter().position(|&b| b == baud).map(|k| k as i32);
-        for s in self.servos.values_mut() {
-            s.table.set(at::BAUD, self.line.unwrap_or(1));
-        }
+        self.line = baud_setting(baud);
     }
 
     fn receive(&mut self, t: f64, byte: u8, bus: &mut Bus, reply: &mut Reply) {

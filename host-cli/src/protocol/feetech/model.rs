@@ -300,6 +300,11 @@ const BAUDS: [u32; 8] = [
     1_000_000, 500_000, 250_000, 128_000, 115_200, 76_800, 57_600, 38_400,
 ];
 
+/// The Baud Rate item's setting for `baud`, if the servo can run at it.
+fn baud_setting(baud: u32) -> Option<i32> {
+    BAUDS.iter().position(|&b| b == baud).map(|k| k as i32)
+}
+
 /// A bus of simulated Feetech servos of one series.
 pub struct FeetechBus {
     /// The line's Baud Rate setting (`None`: a rate the servo cannot take).
@@ -313,13 +318,19 @@ pub struct FeetechBus {
 impl FeetechBus {
     /// One servo of `series` at each of `setup.ids`.
     pub fn new(series: Series, setup: &Setup) -> Self {
+        // Factory: 1 000 000 baud (setting 0).
+        let rate = setup.baud.and_then(baud_setting).unwrap_or(0);
         let servo = |id| {
             let mut s = FeetechServo::new(series, id);
             s.servo.instant = setup.instant;
+            s.table.set(at::BAUD, rate);
+            if let Some(&p) = setup.start.get(&id) {
+                s.servo.track = crate::device::Track::At(p);
+            }
             (id, s)
         };
         FeetechBus {
-            line: Some(0),
+            line: Some(rate),
             dec: feetech::Decoder::new(),
             series,
             servos: setup.ids.iter().map(|&id| servo(id)).collect(),
@@ -329,10 +340,7 @@ impl FeetechBus {
 
 impl Device for FeetechBus {
     fn line(&mut self, baud: u32) {
-        self.line = BAUDS.iter().position(|&b| b == baud).map(|k| k as i32);
-        for s in self.servos.values_mut() {
-            s.table.set(at::BAUD, self.line.unwrap_or(0));
-        }
+        self.line = baud_setting(baud);
     }
 
     fn receive(&mut self, t: f64, byte: u8, bus: &mut Bus, reply: &mut Reply) {
@@ -378,9 +386,15 @@ impl FeetechBus {
         };
         let two = |i: usize| params.get(i).map(|&b| u16::from(b));
         match p.instruction {
-            feetech::PING if !broadcast => {
+            feetech::PING => {
                 bus.rec(t, "ping", id, "", "");
-                self.answer(id, true, Some(Vec::new()), reply);
+                // To the broadcast ID every servo at the line's rate
+                // answers, in ID order, each its Return Delay Time after
+                // the one before ends (LeRobot's and the SDK's scans read
+                // them one after another).
+                for id in ids {
+                    self.answer(id, true, Some(Vec::new()), reply);
+                }
             }
             feetech::READ if !broadcast => {
                 let (Some(addr), Some(len), 2) = (two(0), two(1), params.len()) else {
@@ -552,8 +566,32 @@ mod tests {
             &Setup {
                 ids: ids.to_vec(),
                 instant: false,
+                ..Default::default()
             },
         )
+    }
+
+    #[test]
+    fn a_broadcast_ping_is_answered_by_each_servo_at_the_lines_rate_in_id_order() {
+        let mut sts = bus(Series::Sts, &[3, 1, 6]);
+        // FF FF FE 02 01 ~(FE+02+01): every servo, lowest ID first.
+        assert_eq!(
+            feed(&mut sts, 0.0, &frame(0xFE, 1, &[])),
+            [frame(1, 0, &[]), frame(3, 0, &[]), frame(6, 0, &[])]
+        );
+        // Factory rate 1 000 000: at 115 200 nobody hears.
+        sts.line(115_200);
+        assert!(feed(&mut sts, 0.0, &frame(0xFE, 1, &[])).is_empty());
+        assert!(feed(&mut sts, 0.0, &frame(1, 1, &[])).is_empty());
+        // Servo 3 set to 115 200 (Baud Rate 4) at 1 000 000: then only it
+        // answers at 115 200.
+        sts.line(1_000_000);
+        let _ = feed(&mut sts, 0.0, &frame(3, 3, &[6, 4]));
+        sts.line(115_200);
+        assert_eq!(
+            feed(&mut sts, 0.0, &frame(0xFE, 1, &[])),
+            [frame(3, 0, &[])]
+        );
     }
 
     #[test]

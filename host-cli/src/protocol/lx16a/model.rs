@@ -132,6 +132,8 @@ impl Lx16aServo {
 
 /// A bus of simulated LX-16As.
 pub struct Lx16aBus {
+    /// Whether the line runs at the servos' one rate, 115 200 baud.
+    hears: bool,
     dec: lx16a::Decoder,
     /// Its servos by ID.
     pub servos: BTreeMap<u8, Lx16aServo>,
@@ -143,9 +145,13 @@ impl Lx16aBus {
         let servo = |id| {
             let mut s = Lx16aServo::default();
             s.servo.instant = setup.instant;
+            if let Some(&p) = setup.start.get(&id) {
+                s.servo.track = crate::device::Track::At(p);
+            }
             (id, s)
         };
         Lx16aBus {
+            hears: true,
             dec: lx16a::Decoder::new(),
             servos: setup.ids.iter().map(|&id| servo(id)).collect(),
         }
@@ -153,7 +159,15 @@ impl Lx16aBus {
 }
 
 impl Device for Lx16aBus {
+    fn line(&mut self, baud: u32) {
+        self.hears = baud == 115_200;
+    }
+
     fn receive(&mut self, t: f64, byte: u8, bus: &mut Bus, reply: &mut Reply) {
+        if !self.hears {
+            // At another rate the servos hear noise: nothing decodes.
+            return;
+        }
         match self.dec.push_frame(byte) {
             Some(Ok(f)) => self.frame(t, &f, bus, reply),
             Some(Err(e)) => bus.reject(t, e),
@@ -416,6 +430,7 @@ mod tests {
         let mut dev = Lx16aBus::new(&Setup {
             ids: vec![1],
             instant: false,
+            ..Default::default()
         });
         // SERVO_TEMP_READ: 55 55 01 04 1A 1C ~(01+04+1A+1C)=0xC4.
         assert_eq!(

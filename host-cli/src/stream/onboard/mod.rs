@@ -119,6 +119,9 @@ fn on_the_link(
                 &crate::device::Setup {
                     ids: channels.clone(),
                     instant: false,
+                    // Servos at the rate the file streams at.
+                    baud: Some(baud),
+                    ..Default::default()
                 },
                 None,
             )?;

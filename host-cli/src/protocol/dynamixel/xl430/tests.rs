@@ -37,6 +37,7 @@ fn bus(ids: &[u8]) -> Xl430Bus {
     Xl430Bus::new(&Setup {
         ids: ids.to_vec(),
         instant: false,
+        ..Default::default()
     })
 }
 
@@ -121,18 +122,26 @@ fn a_move_follows_the_profile_in_closed_form() {
 }
 
 #[test]
-fn baud_rate_says_the_lines_and_a_new_one_leaves_the_line() {
+fn servos_start_at_the_factory_rate_and_answer_only_a_line_at_their_own() {
     let mut dev = bus(&[1, 2]);
+    // Factory: Baud Rate 1, 57 600; a line at 1 Mbps hears nothing.
     dev.line(1_000_000);
+    assert!(feed(&mut dev, 0.0, &packet(0xFE, 0x01, &[])).is_empty());
+    dev.line(57_600);
     let r = feed(&mut dev, 0.0, &packet(1, 0x02, &[8, 0, 1, 0]));
-    assert_eq!(r[0].1, status_of(1, 0, &[3])); // 3: 1 Mbps
-    // Set to 57600: answered at the old rate, then deaf to this line.
-    let r = feed(&mut dev, 0.0, &packet(1, 0x03, &[8, 0, 1]));
+    assert_eq!(r[0].1, status_of(1, 0, &[1]));
+    // Set to 1 Mbps (3): answered at the old rate, then deaf to it …
+    let r = feed(&mut dev, 0.0, &packet(1, 0x03, &[8, 0, 3]));
     assert_eq!(r[0].1, status_of(1, 0, &[]));
     assert!(feed(&mut dev, 0.0, &packet(1, 0x01, &[])).is_empty());
     let r = feed(&mut dev, 0.0, &packet(0xFE, 0x01, &[]));
     assert_eq!(r.len(), 1);
     assert_eq!(r[0].1[4], 2);
+    // … and heard at the new one, alone.
+    dev.line(1_000_000);
+    let r = feed(&mut dev, 0.0, &packet(0xFE, 0x01, &[]));
+    assert_eq!(r.len(), 1);
+    assert_eq!(r[0].1[4], 1);
 }
 
 #[test]
