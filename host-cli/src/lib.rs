@@ -10,6 +10,7 @@
 #![cfg_attr(test, allow(clippy::unwrap_used, clippy::expect_used, clippy::panic))]
 
 pub mod axis;
+pub mod bus;
 pub mod cli;
 pub mod device;
 pub mod error;

@@ -29,6 +29,9 @@ fn run(command: Command) -> Result<u8, Failure> {
         Command::Follow(a) => commands::follow(a),
         Command::Sim(a) => commands::sim(a),
         Command::Jog(a) => commands::jog(a),
+        Command::Scan(a) => servoease_cli::cli::bus::scan(a),
+        Command::Setup(a) => servoease_cli::cli::bus::setup(a),
+        Command::Info(a) => servoease_cli::cli::bus::info(a),
         Command::Ports => {
             servoease_cli::ports::list(&mut std::io::stdout().lock())?;
             Ok(0)

@@ -448,11 +448,9 @@ fn the_simulator_counts_a_rejected_frame_apart_from_the_commands() {
         .split_whitespace()
         .filter_map(|w| w.parse().ok())
         .collect();
-    // Decoded, rejected, opens of the port.
-    assert_eq!(n.len(), 3, "{err}");
+    assert_eq!(n.len(), 2, "{err}");
     assert_eq!(n[0], 1, "{err}");
     assert!(n[1] >= 1, "{err}");
-    assert_eq!(n[2], 1, "{err}");
     drop(port);
 }
 

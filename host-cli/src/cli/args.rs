@@ -55,6 +55,20 @@ pub enum Command {
     /// first, then serves any number of opens of it until SIGINT or
     /// SIGTERM (`--once`: until the first client closes).
     Sim(SimArgs),
+    /// Find the servos on a bus: every port `ports` lists (or --port),
+    /// each bus protocol at each of its baud rates (or --protocol,
+    /// --baud); one row per servo. With a motion file: which of its axes'
+    /// IDs answer, at the file's baud, with the model it expects. Exit 0
+    /// with servos found (every axis answering), 1 with none, 2 for bad
+    /// arguments.
+    Scan(ScanArgs),
+    /// Give the one servo on a bus its ID (and baud rate): found at any
+    /// rate, written, checked at the new ones. Refuses, changing nothing,
+    /// when it finds none or more than one.
+    Setup(SetupArgs),
+    /// A servo's position, load, voltage, temperature, torque and faults,
+    /// in the manual's words; live with --watch.
+    Info(InfoArgs),
     /// List serial ports.
     Ports,
     /// Print a completion script for a shell (e.g. `servoease completions
@@ -302,6 +316,88 @@ pub struct SimArgs {
     /// keeping their state, until SIGINT or SIGTERM).
     #[arg(long)]
     pub once: bool,
+}
+
+/// `servoease scan`'s options.
+#[derive(Debug, clap::Args)]
+pub struct ScanArgs {
+    /// A motion file: check its axes' IDs on the bus instead.
+    pub file: Option<PathBuf>,
+    /// Only this port (default: every port `servoease ports` lists).
+    #[arg(long)]
+    pub port: Option<String>,
+    /// Only this protocol.
+    #[arg(long, value_parser = bus_name)]
+    pub protocol: Option<String>,
+    /// Only this baud rate.
+    #[arg(long)]
+    pub baud: Option<u32>,
+    /// Only these IDs, e.g. `1-6` (default: all; fewer make a scan by
+    /// ID, LX-16A's, quicker).
+    #[arg(long, value_parser = id_list)]
+    pub ids: Option<Ids>,
+    /// One JSON array of the servos found, for scripts.
+    #[arg(long)]
+    pub json: bool,
+}
+
+/// `servoease setup`'s options.
+#[derive(Debug, clap::Args)]
+pub struct SetupArgs {
+    /// The port the one servo is on.
+    #[arg(long)]
+    pub port: String,
+    /// Its protocol.
+    #[arg(long, value_parser = bus_name)]
+    pub protocol: String,
+    /// The ID to give it.
+    #[arg(long)]
+    pub id: u8,
+    /// The baud rate to give it (default: keep its own).
+    #[arg(long)]
+    pub baud: Option<u32>,
+}
+
+/// `servoease info`'s options.
+#[derive(Debug, clap::Args)]
+pub struct InfoArgs {
+    /// The port.
+    #[arg(long)]
+    pub port: String,
+    /// The servo's protocol.
+    #[arg(long, value_parser = bus_name)]
+    pub protocol: String,
+    /// The servo's ID.
+    #[arg(long)]
+    pub id: u8,
+    /// Its baud rate (default: found, trying each).
+    #[arg(long)]
+    pub baud: Option<u32>,
+    /// Read again every 200 ms until Ctrl-C.
+    #[arg(long)]
+    pub watch: bool,
+    /// Reboot it first (Dynamixel: clears a hardware error, torque off).
+    #[arg(long)]
+    pub reboot: bool,
+    /// Clear it first (Dynamixel Clear: the multi-turn position).
+    #[arg(long)]
+    pub clear: bool,
+    /// JSON, for scripts.
+    #[arg(long)]
+    pub json: bool,
+}
+
+/// `--protocol` of the bus commands: a bus of servos with IDs.
+pub fn bus_name(s: &str) -> Result<String, String> {
+    let name = protocol_name(s)?;
+    if crate::bus::BUSES.contains(&name.as_str()) {
+        Ok(name)
+    } else {
+        Err(format!(
+            "{name} is not a bus of servos with IDs (one of {})",
+            crate::bus::BUSES.join(", ")
+        ))
+    }
 }
 
 /// The IDs of `--ids`.

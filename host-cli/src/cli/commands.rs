@@ -289,11 +289,9 @@ fn serve_sim(
     });
     sim::serve(&mut s, &mut master, &stop, once)?;
     say!(
-        "servoease sim: {} commands decoded, {} frames rejected, {} {} of the port",
+        "servoease sim: {} commands decoded, {} frames rejected",
         s.bus.commands,
-        s.bus.rejected,
-        s.sessions,
-        if s.sessions == 1 { "open" } else { "opens" }
+        s.bus.rejected
     );
     Ok(0)
 }

@@ -5,6 +5,7 @@
 //! maps the two to the process's exit in one place.
 
 pub mod args;
+pub mod bus;
 pub mod checked;
 pub mod commands;
 

@@ -56,6 +56,10 @@ fn torque(channels: &[u8], on: bool, out: &mut Vec<u8>) -> Result<()> {
 }
 
 impl Protocol for Dynamixel {
+    fn expects_model(&self) -> Option<String> {
+        self.model.clone()
+    }
+
     fn info(&self) -> &'static Info {
         &INFO
     }

@@ -82,6 +82,13 @@ fn torque(channels: &[u8], on: bool, out: &mut Vec<u8>) -> Result<()> {
 }
 
 impl Protocol for Feetech {
+    fn expects_model(&self) -> Option<String> {
+        Some(match self.series {
+            Series::Sts => "STS".into(),
+            Series::Scs => "SCS".into(),
+        })
+    }
+
     fn info(&self) -> &'static Info {
         &INFO
     }

@@ -217,6 +217,12 @@ pub trait Protocol: Send + Sync + fmt::Debug {
     fn onboard(&self) -> bool {
         false
     }
+
+    /// The model (or the start of its name: a series) the file's servos
+    /// are expected to be, for `servoease scan FILE`; `None`: any.
+    fn expects_model(&self) -> Option<String> {
+        None
+    }
 }
 
 /// A `[controller]` table as a protocol reads its own keys from it: each

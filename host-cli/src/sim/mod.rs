@@ -27,9 +27,6 @@ pub struct SimulatedLine {
     reply_delay: Duration,
     half_duplex: bool,
     t0: Instant,
-    /// Clients that opened the line and sent something (on a
-    /// pseudo-terminal: each open of the port).
-    pub sessions: u64,
 }
 
 impl SimulatedLine {
@@ -56,7 +53,6 @@ impl SimulatedLine {
             reply_delay: info.reply_delay,
             half_duplex: info.half_duplex,
             t0: Instant::now(),
-            sessions: 0,
         })
     }
 

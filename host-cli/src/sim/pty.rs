@@ -78,9 +78,6 @@ fn serve_line(
                 std::thread::sleep(Duration::from_millis(5));
             }
             Ok(n) => {
-                if !connected {
-                    sim.sessions += 1;
-                }
                 connected = true;
                 line.arrive(Instant::now(), buf.get(..n).unwrap_or(&[]));
             }
