@@ -51,10 +51,26 @@ static ONE_AT_A_TIME: Mutex<()> = Mutex::new(());
 /// SIM_ARGS`; returns the simulator's record, `None` where the SDKs are
 /// not installed (the test is skipped).
 fn drive(protocol: &str, sim_args: &[&str], script: &str, args: &[&str]) -> Option<Vec<Row>> {
+    drive_sim(protocol, sim_args, script, args, true)
+}
+
+/// As [`drive`], the simulator serving every open until it is stopped
+/// (`once`: until the script closes the port).
+fn drive_sim(
+    protocol: &str,
+    sim_args: &[&str],
+    script: &str,
+    args: &[&str],
+    once: bool,
+) -> Option<Vec<Row>> {
     let py = python()?;
     let _one = ONE_AT_A_TIME.lock().unwrap_or_else(|e| e.into_inner());
-    let dir = scratch(&format!("sdk-{protocol}-{}", sim_args.join("")));
-    let sim = Sim::start_with(protocol, &dir, sim_args);
+    let dir = scratch(&format!("sdk-{protocol}-{script}-{}", sim_args.join("")));
+    let sim = if once {
+        Sim::start_with(protocol, &dir, sim_args)
+    } else {
+        Sim::serving(protocol, &dir, sim_args)
+    };
     let out = Command::new(py)
         .arg(root().join("tests/sdk").join(script))
         .arg(&sim.path)
@@ -67,7 +83,11 @@ fn drive(protocol: &str, sim_args: &[&str], script: &str, args: &[&str]) -> Opti
         "{script} failed:\n{said}\n{}",
         String::from_utf8_lossy(&out.stderr)
     );
-    Some(sim.wait(Duration::from_secs(5)))
+    Some(if once {
+        sim.wait(Duration::from_secs(5))
+    } else {
+        sim.terminate().0
+    })
 }
 
 fn ids_of(rec: &[Row], command: &str) -> Vec<String> {
@@ -220,4 +240,66 @@ fn the_readmes_python_example_runs() {
         String::from_utf8_lossy(&out.stdout),
         String::from_utf8_lossy(&out.stderr)
     );
+}
+
+#[test]
+fn feetech_sdk_sets_up_a_factory_servo_across_reopens_and_a_baud_change() {
+    // LeRobot's setup_motor flow: every step its own open of the port.
+    let Some(rec) = drive_sim("feetech", &[], "feetech_setup.py", &[], false) else {
+        return;
+    };
+    // The ID write was decoded; the ping at the wrong rate reached no
+    // servo at all (noise, not a command).
+    assert_eq!(
+        rec.iter()
+            .filter(|r| r.command == "id")
+            .map(|r| r.value.as_str())
+            .collect::<Vec<_>>(),
+        ["5"]
+    );
+}
+
+#[test]
+fn dynamixel_sdk_meets_an_overload_a_silent_servo_and_a_late_one() {
+    let Some(rec) = drive_sim(
+        "dynamixel",
+        &[
+            "--ids",
+            "1,2,3",
+            "--fault",
+            "2=overload",
+            "--silent",
+            "3",
+            "--reply-delay",
+            "1=40",
+        ],
+        "dynamixel_faults.py",
+        &["servo"],
+        true,
+    ) else {
+        return;
+    };
+    assert_eq!(ids_of(&rec, "fault"), ["2"]);
+    assert_eq!(ids_of(&rec, "reply_silent"), ["3"]);
+}
+
+#[test]
+fn dynamixel_sdk_times_out_on_dropped_replies_and_sees_corrupt_ones() {
+    for (opt, mode) in [("--drop-replies", "drop"), ("--corrupt-replies", "corrupt")] {
+        let Some(rec) = drive_sim(
+            "dynamixel",
+            &["--ids", "1,2,3", opt, "1"],
+            "dynamixel_faults.py",
+            &[mode],
+            true,
+        ) else {
+            return;
+        };
+        let what = if mode == "drop" {
+            "reply_dropped"
+        } else {
+            "reply_corrupted"
+        };
+        assert_eq!(ids_of(&rec, what), ["1", "2", "3"], "{mode}");
+    }
 }

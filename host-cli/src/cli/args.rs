@@ -311,6 +311,35 @@ pub struct SimArgs {
     /// tests of what is sent rather than of motion).
     #[arg(long)]
     pub instant: bool,
+    /// Drop each reply with probability P (from T seconds), e.g. `0.1`
+    /// or `1@5`.
+    #[arg(long, value_name = "P[@T]")]
+    pub drop_replies: Option<String>,
+    /// Flip one bit of each reply with probability P (from T seconds).
+    #[arg(long, value_name = "P[@T]")]
+    pub corrupt_replies: Option<String>,
+    /// Servo ID's replies come MS milliseconds late (from T seconds);
+    /// once per servo.
+    #[arg(long, value_name = "ID=MS[@T]")]
+    pub reply_delay: Vec<String>,
+    /// Servo ID answers nothing from T seconds (it still hears and
+    /// moves); once per servo.
+    #[arg(long, value_name = "ID[@T]")]
+    pub silent: Vec<String>,
+    /// Set a fault on servo ID at T seconds, as the product reports it
+    /// (Dynamixel Hardware Error Status and the Alert bit, Feetech's
+    /// status byte, LX-16A's readings) and behaves then (torque off on
+    /// overload). Standard input takes the same options while it runs,
+    /// one a line (`fault 2=overheat`, `drop-replies 0`, `clear`).
+    #[arg(long, value_name = "ID=overload|voltage|overheat[@T]")]
+    pub fault: Vec<String>,
+    /// Where servo ID stands at start, in its units (default: the
+    /// model's middle); once per servo.
+    #[arg(long, value_name = "ID=POSITION")]
+    pub start: Vec<String>,
+    /// The seed of the random faults (a run repeats with the same one).
+    #[arg(long, default_value_t = 0x5EED)]
+    pub seed: u64,
     /// Exit when the first client closes the port (by default the
     /// simulator serves any number of opens and closes, the servos
     /// keeping their state, until SIGINT or SIGTERM).

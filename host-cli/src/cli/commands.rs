@@ -246,13 +246,57 @@ pub fn sim(a: SimArgs) -> Result<u8, Failure> {
             .map_err(|why| Failure::usage(format_args!("--baud {why}")))?,
     };
     let ids = checked::ids(a.ids.map(|Ids(v)| v), info)?;
+    let mut faults = crate::sim::faults::Faults::default();
+    let options = [
+        ("drop-replies", a.drop_replies.iter().collect::<Vec<_>>()),
+        ("corrupt-replies", a.corrupt_replies.iter().collect()),
+        ("reply-delay", a.reply_delay.iter().collect()),
+        ("silent", a.silent.iter().collect()),
+        ("fault", a.fault.iter().collect()),
+    ];
+    for (name, values) in options {
+        for v in values {
+            faults
+                .set(name, v)
+                .map_err(|why| Failure::usage(format_args!("--{name} {v}: {why}")))?;
+        }
+    }
+    let mut start = std::collections::BTreeMap::new();
+    for v in &a.start {
+        let parsed = v.split_once('=').and_then(|(id, pos)| {
+            Some((
+                id.trim().parse::<u8>().ok()?,
+                pos.trim().parse::<f64>().ok()?,
+            ))
+        });
+        let Some((id, pos)) = parsed.filter(|(_, p)| p.is_finite()) else {
+            return Err(Failure::usage(format_args!(
+                "--start {v}: not ID=POSITION (e.g. 1=1024)"
+            )));
+        };
+        start.insert(id, pos);
+    }
     let setup = crate::device::Setup {
         ids,
         instant: a.instant,
         baud: a.baud.map(|_| baud),
-        ..Default::default()
+        start,
     };
-    serve_sim(proto.as_ref(), baud, &setup, a.record.as_deref(), a.once)
+    let how = Serve {
+        record: a.record.as_deref(),
+        once: a.once,
+        faults: &faults,
+        seed: a.seed,
+    };
+    serve_sim(proto.as_ref(), baud, &setup, &how)
+}
+
+/// How `servoease sim` serves, beyond the device.
+struct Serve<'a> {
+    record: Option<&'a Path>,
+    once: bool,
+    faults: &'a crate::sim::faults::Faults,
+    seed: u64,
 }
 
 #[cfg(unix)]
@@ -260,8 +304,7 @@ fn serve_sim(
     protocol: &dyn protocol::Protocol,
     baud: u32,
     setup: &crate::device::Setup,
-    record: Option<&Path>,
-    once: bool,
+    how: &Serve<'_>,
 ) -> Result<u8, Failure> {
     use crate::sim;
     use std::io::Write as _;
@@ -272,8 +315,24 @@ fn serve_sim(
     // with its summary, not kill it.
     let stops = Stops::install()?;
     let (mut master, path) = sim::pty()?;
-    let mut s = sim::SimulatedLine::new(protocol, baud, setup, record)?;
+    let mut s =
+        sim::SimulatedLine::with_faults(protocol, baud, setup, how.record, how.faults, how.seed)?;
     s.bus.tell_rejections = true;
+    s.tell_faults = true;
+    // Fault options on standard input, one a line, while it runs.
+    let faults = sim::FaultsHandle::of(&s);
+    std::thread::spawn(move || {
+        for line in std::io::stdin().lines() {
+            let Ok(line) = line else { break };
+            if line.trim().is_empty() {
+                continue;
+            }
+            match faults.set(&line) {
+                Ok(()) => say!("servoease sim: {}", line.trim()),
+                Err(e) => say!("servoease sim: {}: {e}", line.trim()),
+            }
+        }
+    });
     {
         let mut out = std::io::stdout().lock();
         writeln!(out, "{path}")?;
@@ -287,7 +346,7 @@ fn serve_sim(
         }
         flag.store(true, Ordering::Relaxed);
     });
-    sim::serve(&mut s, &mut master, &stop, once)?;
+    sim::serve(&mut s, &mut master, &stop, how.once)?;
     say!(
         "servoease sim: {} commands decoded, {} frames rejected",
         s.bus.commands,
@@ -302,8 +361,7 @@ fn serve_sim(
     _protocol: &dyn protocol::Protocol,
     _baud: u32,
     _setup: &crate::device::Setup,
-    _record: Option<&Path>,
-    _once: bool,
+    _how: &Serve<'_>,
 ) -> Result<u8, Failure> {
     Err(Failure::usage(
         "`sim` serves a pseudo-terminal, which this platform does not have. \

@@ -22,7 +22,59 @@ pub trait Device: Send {
     /// servo whose Baud Rate item holds another rate hears noise and
     /// answers nothing, as on a real bus.
     fn line(&mut self, _baud: u32) {}
+
+    /// Sets `fault` on servo `id` at `t`: reported as the product reports
+    /// it, the servo then behaving as its manual says.
+    ///
+    /// # Errors
+    /// No servo `id` on the bus, or a controller without servo faults.
+    fn fault(&mut self, _t: f64, _id: u8, _fault: Fault) -> Result<(), String> {
+        Err("this controller has no servo faults to simulate".into())
+    }
+
+    /// The ID a reply comes from (`None`: a controller's, or not told).
+    fn reply_id(&self, _reply: &[u8]) -> Option<u8> {
+        None
+    }
 }
+
+/// A fault of a servo the simulator can set.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Fault {
+    /// Overload (stall): the manuals' protection turns torque off.
+    Overload,
+    /// Input voltage out of its range: the reading is half the nominal.
+    Voltage,
+    /// Overheating: the reading is 90 °C, past every model's limit.
+    Overheat,
+}
+
+impl std::str::FromStr for Fault {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        match s {
+            "overload" => Ok(Fault::Overload),
+            "voltage" => Ok(Fault::Voltage),
+            "overheat" => Ok(Fault::Overheat),
+            other => Err(format!(
+                "\"{other}\" is not a fault (overload, voltage, overheat)"
+            )),
+        }
+    }
+}
+
+impl std::fmt::Display for Fault {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(match self {
+            Fault::Overload => "overload",
+            Fault::Voltage => "voltage",
+            Fault::Overheat => "overheat",
+        })
+    }
+}
+
+/// The temperature an overheat fault reads, °C.
+pub const OVERHEAT_C: f64 = 90.0;
 
 /// Moves the servo at `id` in `servos` to `new` (a write of its ID),
 /// unless another is there.
@@ -208,6 +260,10 @@ pub struct Servo {
     busy: f64,
     /// Reaches each target at once ([`Setup::instant`]).
     pub instant: bool,
+    /// A voltage fault's reading, volts.
+    pub fault_volts: Option<f64>,
+    /// An overheat fault's reading, °C.
+    pub fault_temp: Option<f64>,
 }
 
 /// How a model of servo behaves physically: the figures its datasheet
@@ -227,7 +283,9 @@ pub struct Physics {
 impl Physics {
     /// Supply voltage at `t`: it sags by 2 % while the motor drives.
     pub fn volts(&self, s: &Servo, t: f64) -> f64 {
-        if s.torque && s.track.moving(t) {
+        if let Some(v) = s.fault_volts {
+            v
+        } else if s.torque && s.track.moving(t) {
             self.volts * 0.98
         } else {
             self.volts
@@ -237,6 +295,9 @@ impl Physics {
     /// Temperature at `t`: ambient, rising toward ambient + 20 °C with a
     /// ten-minute time constant of motion.
     pub fn temperature(&self, s: &Servo, t: f64) -> f64 {
+        if let Some(c) = s.fault_temp {
+            return c;
+        }
         let busy = s.busy + s.track.moved(t);
         self.ambient + 20.0 * (1.0 - (-busy / 600.0).exp())
     }
@@ -266,12 +327,30 @@ impl Servo {
             torque: false,
             busy: 0.0,
             instant: false,
+            fault_volts: None,
+            fault_temp: None,
         }
     }
 
     /// Velocity at `t`.
     pub fn vel(&self, t: f64) -> f64 {
         self.track.sample(t).1
+    }
+
+    /// Takes `fault`'s readings (voltage, temperature); `physics` is its
+    /// model's.
+    pub fn set_fault(&mut self, fault: Fault, physics: &Physics) {
+        match fault {
+            Fault::Voltage => self.fault_volts = Some(physics.volts * 0.5),
+            Fault::Overheat => self.fault_temp = Some(OVERHEAT_C),
+            Fault::Overload => {}
+        }
+    }
+
+    /// Clears the faults' readings (a reboot).
+    pub fn clear_faults(&mut self) {
+        self.fault_volts = None;
+        self.fault_temp = None;
     }
 
     /// Stands where it is at `t` (a stop, or torque off).
@@ -404,6 +483,12 @@ impl Bus {
             ]);
             let _ = w.flush();
         }
+    }
+
+    /// Notes something in the record that is not a command decoded (a
+    /// fault injected, a reply dropped).
+    pub fn note(&mut self, t: f64, what: &str, id: impl ToString, arg: impl ToString) {
+        self.row(t, what, id, "", arg);
     }
 
     /// Records (and with [`Bus::tell_rejections`] says) a rejected frame.

@@ -6,10 +6,19 @@
 use crate::device::{Bus, Device, Reply, Setup};
 use crate::protocol::Protocol;
 use anyhow::Result;
+use faults::{Fate, Faults};
 use std::collections::VecDeque;
 use std::path::Path;
+use std::sync::{Arc, Mutex, MutexGuard};
 use std::time::{Duration, Instant};
 
+/// Locks `m`, a poisoned lock's data being good still (a panic elsewhere
+/// leaves the faults as they were).
+fn lock<T>(m: &Mutex<T>) -> MutexGuard<'_, T> {
+    m.lock().unwrap_or_else(std::sync::PoisonError::into_inner)
+}
+
+pub mod faults;
 mod port;
 #[cfg(unix)]
 mod pty;
@@ -27,6 +36,12 @@ pub struct SimulatedLine {
     reply_delay: Duration,
     half_duplex: bool,
     t0: Instant,
+    /// What it does wrong on purpose; shared with whoever changes it
+    /// while it runs.
+    pub faults: Arc<Mutex<Faults>>,
+    rng: faults::Rng,
+    /// Say each fault as it is set (the CLI's simulator).
+    pub tell_faults: bool,
 }
 
 impl SimulatedLine {
@@ -41,6 +56,22 @@ impl SimulatedLine {
         setup: &Setup,
         record: Option<&Path>,
     ) -> Result<Self> {
+        Self::with_faults(protocol, baud, setup, record, &Faults::default(), 0x5EED)
+    }
+
+    /// As [`SimulatedLine::new`], injecting `faults` (its random ones
+    /// drawn from `seed`: a run repeats).
+    ///
+    /// # Errors
+    /// If the record file cannot be created.
+    pub fn with_faults(
+        protocol: &dyn Protocol,
+        baud: u32,
+        setup: &Setup,
+        record: Option<&Path>,
+        setup_faults: &Faults,
+        seed: u64,
+    ) -> Result<Self> {
         let info = protocol.info();
         let mut bus = Bus::new(record)?;
         bus.instant = setup.instant;
@@ -53,7 +84,51 @@ impl SimulatedLine {
             reply_delay: info.reply_delay,
             half_duplex: info.half_duplex,
             t0: Instant::now(),
+            faults: Arc::new(Mutex::new(setup_faults.clone())),
+            rng: faults::Rng::new(seed),
+            tell_faults: false,
         })
+    }
+
+    /// Sets the servo faults due by `t`.
+    fn set_due_faults(&mut self, t: f64) {
+        let due = lock(&self.faults).due(t);
+        for (id, fault) in due {
+            let r = self.device.fault(t, id, fault);
+            match &r {
+                Ok(()) => self.bus.note(t, "fault", id, fault),
+                Err(why) => self.bus.note(t, "fault_refused", id, why),
+            }
+            if self.tell_faults {
+                match r {
+                    Ok(()) => eprintln!("servoease sim: at {t:.3} s: fault {id}={fault} set"),
+                    Err(why) => eprintln!("servoease sim: fault {id}={fault}: {why}"),
+                }
+            }
+        }
+    }
+
+    /// What happens to `reply` at `t`: `None` if it is not sent, else
+    /// the extra delay (the reply changed if corrupted).
+    fn fate(&mut self, t: f64, reply: &mut [u8]) -> Option<Duration> {
+        let id = self.device.reply_id(reply);
+        let fate = lock(&self.faults).fate(t, id, reply.len(), &mut self.rng);
+        let who = id.map_or(String::new(), |i| i.to_string());
+        match fate {
+            Fate::Sent(late) => Some(late),
+            Fate::Corrupted(k) => {
+                let bit = (self.rng.next() % 8) as u8;
+                if let Some(b) = reply.get_mut(k) {
+                    *b ^= 1 << bit;
+                }
+                self.bus.note(t, "reply_corrupted", who, k);
+                Some(Duration::ZERO)
+            }
+            Fate::Dropped(why) => {
+                self.bus.note(t, &format!("reply_{why}"), who, "");
+                None
+            }
+        }
     }
 
     /// Seconds from the simulator's start to `at`.
@@ -146,11 +221,17 @@ impl Line {
                 break;
             }
             self.inbox.pop_front();
-            sim.receive_at(sim.since(due), b, &mut reply);
+            let t = sim.since(due);
+            sim.set_due_faults(t);
+            sim.receive_at(t, b, &mut reply);
             // Each reply starts its delay after the one before it ends.
             let mut from = due;
-            for (delay, bytes) in reply.take() {
-                let start = (from + delay.unwrap_or(self.delay)).max(self.tx_free);
+            for (delay, mut bytes) in reply.take() {
+                let Some(late) = sim.fate(t, &mut bytes) else {
+                    continue;
+                };
+                let delay = delay.unwrap_or(self.delay) + late;
+                let start = (from + delay).max(self.tx_free);
                 let end = start + self.byte * bytes.len() as u32;
                 self.tx_free = end;
                 from = end;
@@ -160,6 +241,7 @@ impl Line {
                 self.outbox.push_back((end, bytes));
             }
         }
+        sim.set_due_faults(sim.since(now));
         let mut out = Vec::new();
         while self.outbox.front().is_some_and(|x| x.0 <= now) {
             if let Some((_, r)) = self.outbox.pop_front() {
@@ -167,6 +249,55 @@ impl Line {
             }
         }
         out
+    }
+}
+
+/// A running simulator's faults, changed while it runs: each change holds
+/// from the next byte the simulator handles.
+///
+/// ```
+/// # fn main() -> anyhow::Result<()> {
+/// use servoease_cli::device::Fault;
+/// use servoease_cli::sim::Simulator;
+///
+/// let sim = Simulator::new("feetech").ids(&[1, 2]).in_process()?;
+/// // From now: servo 2 overloaded (torque off), half the replies lost.
+/// sim.faults().change(|f| {
+///     f.servo.push((2, Fault::Overload, 0.0));
+///     f.drop_replies.p = 0.5;
+/// });
+/// // Or as `servoease sim` reads them on its standard input.
+/// sim.faults().set("reply-delay 1=20")?;
+/// # Ok(())
+/// # }
+/// ```
+#[derive(Debug, Clone)]
+pub struct FaultsHandle(Arc<Mutex<Faults>>);
+
+impl FaultsHandle {
+    /// The faults of `sim`.
+    pub fn of(sim: &SimulatedLine) -> Self {
+        FaultsHandle(Arc::clone(&sim.faults))
+    }
+
+    /// Changes the faults.
+    pub fn change(&self, f: impl FnOnce(&mut Faults)) {
+        f(&mut lock(&self.0));
+    }
+
+    /// Takes one option as `servoease sim` does (`fault 3=overload@2`,
+    /// `drop-replies 0.1`, `clear`, …).
+    ///
+    /// # Errors
+    /// An option it cannot take, saying why.
+    pub fn set(&self, line: &str) -> Result<()> {
+        lock(&self.0).line(line).map_err(|e| anyhow::anyhow!("{e}"))
+    }
+
+    /// The faults as they are now (servo faults already set are gone
+    /// from the list).
+    pub fn get(&self) -> Faults {
+        lock(&self.0).clone()
     }
 }
 
@@ -307,6 +438,8 @@ pub struct Simulator {
     baud: Option<u32>,
     setup: Setup,
     record: Option<std::path::PathBuf>,
+    faults: Faults,
+    seed: u64,
 }
 
 impl Simulator {
@@ -320,7 +453,65 @@ impl Simulator {
             baud: None,
             setup: Setup::default(),
             record: None,
+            faults: Faults::default(),
+            seed: 0x5EED,
         }
+    }
+
+    /// Where servo `id` stands at start, in its position units (default:
+    /// the model's middle, e.g. 2048).
+    pub fn start_at(mut self, id: u8, position: f64) -> Self {
+        self.setup.start.insert(id, position);
+        self
+    }
+
+    /// Sets `fault` on servo `id` at `at` seconds (its product's report
+    /// and behaviour: see [`Fault`](crate::device::Fault)).
+    pub fn fault(mut self, id: u8, fault: crate::device::Fault, at: f64) -> Self {
+        self.faults.servo.push((id, fault, at));
+        self
+    }
+
+    /// Drops each reply with probability `p` from `from` seconds.
+    pub fn drop_replies(mut self, p: f64, from: f64) -> Self {
+        self.faults.drop_replies = faults::Chance { p, from };
+        self
+    }
+
+    /// Flips one bit of each reply with probability `p` from `from`
+    /// seconds.
+    pub fn corrupt_replies(mut self, p: f64, from: f64) -> Self {
+        self.faults.corrupt_replies = faults::Chance { p, from };
+        self
+    }
+
+    /// Servo `id`'s replies come `delay` late from `from` seconds.
+    pub fn reply_delay(mut self, id: u8, delay: Duration, from: f64) -> Self {
+        self.faults.reply_delay.insert(id, (delay, from));
+        self
+    }
+
+    /// Servo `id` answers nothing from `from` seconds.
+    pub fn silent(mut self, id: u8, from: f64) -> Self {
+        self.faults.silent.insert(id, from);
+        self
+    }
+
+    /// The seed of the random faults (a run repeats with the same one).
+    pub fn seed(mut self, seed: u64) -> Self {
+        self.seed = seed;
+        self
+    }
+
+    fn line(&self, protocol: &dyn Protocol, baud: u32) -> Result<SimulatedLine> {
+        SimulatedLine::with_faults(
+            protocol,
+            baud,
+            &self.setup,
+            self.record.as_deref(),
+            &self.faults,
+            self.seed,
+        )
     }
 
     /// A `[controller]` option, as a motion file gives it: `series`
@@ -365,7 +556,7 @@ impl Simulator {
     #[cfg(unix)]
     pub fn start(mut self) -> Result<OnPty> {
         let (protocol, baud) = self.check()?;
-        OnPty::start(protocol.as_ref(), baud, &self.setup, self.record.as_deref())
+        OnPty::serving(self.line(protocol.as_ref(), baud)?)
     }
 
     /// Runs it in this process, on any platform: [`InProcess::port`] is a
@@ -375,8 +566,7 @@ impl Simulator {
     /// As [`Simulator::start`], or a record file that cannot be created.
     pub fn in_process(mut self) -> Result<InProcess> {
         let (protocol, baud) = self.check()?;
-        let sim = SimulatedLine::new(protocol.as_ref(), baud, &self.setup, self.record.as_deref())?;
-        Ok(InProcess::new(sim))
+        Ok(InProcess::new(self.line(protocol.as_ref(), baud)?))
     }
 
     /// The protocol configured, and the baud rate, if all is in order.

@@ -55,6 +55,11 @@ impl InProcess {
         }
     }
 
+    /// Its faults, to change while it runs.
+    pub fn faults(&self) -> super::FaultsHandle {
+        super::FaultsHandle(Arc::clone(&lock(&self.shared).sim.faults))
+    }
+
     /// The port a client reads and writes, with a read timeout of 100 ms.
     pub fn port(&self) -> Box<dyn SerialPort> {
         Box::new(SimPort {

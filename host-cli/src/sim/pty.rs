@@ -146,6 +146,7 @@ pub struct OnPty {
     pub path: String,
     stop: Arc<AtomicBool>,
     handle: Option<std::thread::JoinHandle<Result<(u64, u64)>>>,
+    faults: super::FaultsHandle,
 }
 
 impl OnPty {
@@ -160,8 +161,16 @@ impl OnPty {
         setup: &Setup,
         record: Option<&Path>,
     ) -> Result<Self> {
+        OnPty::serving(SimulatedLine::new(protocol, baud, setup, record)?)
+    }
+
+    /// Serves `sim` on a new pseudo-terminal.
+    ///
+    /// # Errors
+    /// If no pseudo-terminal can be opened.
+    pub fn serving(mut sim: SimulatedLine) -> Result<Self> {
         let (mut master, path) = pty()?;
-        let mut sim = SimulatedLine::new(protocol, baud, setup, record)?;
+        let faults = super::FaultsHandle(Arc::clone(&sim.faults));
         let stop = Arc::new(AtomicBool::new(false));
         let flag = Arc::clone(&stop);
         let handle = std::thread::spawn(move || {
@@ -172,7 +181,13 @@ impl OnPty {
             path,
             stop,
             handle: Some(handle),
+            faults,
         })
+    }
+
+    /// Its faults, to change while it runs.
+    pub fn faults(&self) -> &super::FaultsHandle {
+        &self.faults
     }
 
     /// Stops the simulator; returns (commands decoded, frames rejected).

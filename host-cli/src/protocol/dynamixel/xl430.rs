@@ -19,7 +19,7 @@
 //!   load, PWM, voltage, temperature, Moving and Moving Status follow it.
 
 use crate::device::table::{Area, Bound, Item, Order, Refused, Sign, Table};
-use crate::device::{Bus, Device, Physics, Reply, Servo, Setup};
+use crate::device::{Bus, Device, Fault, Physics, Reply, Servo, Setup};
 use servoease::proto::Decoder as _;
 use servoease::proto::dynamixel::{self, Packet, inst};
 use std::collections::BTreeMap;
@@ -67,7 +67,9 @@ mod at {
     pub(super) const VELOCITY_LIMIT: u16 = 44;
     pub(super) const MAX_POSITION: u16 = 48;
     pub(super) const MIN_POSITION: u16 = 52;
+    pub(super) const SHUTDOWN: u16 = 63;
     pub(super) const TORQUE_ENABLE: u16 = 64;
+    pub(super) const HARDWARE_ERROR: u16 = 70;
     pub(super) const STATUS_RETURN_LEVEL: u16 = 68;
     pub(super) const REGISTERED: u16 = 69;
     pub(super) const GOAL_VELOCITY: u16 = 104;
@@ -366,6 +368,16 @@ impl Xl430 {
         self.servo.accel = accel;
     }
 
+    /// The status packet's Alert bit (0x80): set while Hardware Error
+    /// Status is.
+    fn alert(&self) -> u8 {
+        if self.table.get(at::HARDWARE_ERROR) != 0 {
+            0x80
+        } else {
+            0
+        }
+    }
+
     fn answers(&self, level: u8) -> bool {
         self.table.get(at::STATUS_RETURN_LEVEL) >= i32::from(level)
     }
@@ -419,6 +431,36 @@ impl Xl430Bus {
 impl Device for Xl430Bus {
     fn line(&mut self, baud: u32) {
         self.line = baud_setting(baud);
+    }
+
+    /// Hardware Error Status (70) gets the fault's bit (0 input voltage,
+    /// 2 overheating, 5 overload), every status packet the Alert bit;
+    /// where Shutdown (63, factory 0x34: overheating, electrical shock,
+    /// overload) has the bit, torque goes off until a Reboot.
+    fn fault(&mut self, t: f64, id: u8, fault: Fault) -> Result<(), String> {
+        let s = self
+            .servos
+            .get_mut(&id)
+            .ok_or_else(|| format!("no servo at ID {id}"))?;
+        let bit = match fault {
+            Fault::Voltage => 0x01,
+            Fault::Overheat => 0x04,
+            Fault::Overload => 0x20,
+        };
+        let hw = s.table.get(at::HARDWARE_ERROR);
+        s.table.set(at::HARDWARE_ERROR, hw | bit);
+        s.servo.set_fault(fault, &PHYSICS);
+        if s.table.get(at::SHUTDOWN) & bit != 0 {
+            s.table.set(at::TORQUE_ENABLE, 0);
+            s.servo.torque = false;
+            s.servo.halt(t);
+        }
+        Ok(())
+    }
+
+    /// A status packet's ID, its fifth byte.
+    fn reply_id(&self, reply: &[u8]) -> Option<u8> {
+        reply.get(4).copied()
     }
 
     fn receive(&mut self, t: f64, byte: u8, bus: &mut Bus, reply: &mut Reply) {
@@ -497,7 +539,7 @@ impl Xl430Bus {
                     if let Some(s) = self.servos.get(&id) {
                         let [lo, hi] = MODEL.to_le_bytes();
                         reply.after(s.delay());
-                        status(id, 0, &[lo, hi, FIRMWARE], reply);
+                        status(id, s.alert(), &[lo, hi, FIRMWARE], reply);
                     }
                 }
             }
@@ -587,6 +629,8 @@ impl Xl430Bus {
                         for (a, v) in eeprom {
                             s.table.set(a, v);
                         }
+                        // Hardware Error Status is RAM: cleared.
+                        s.servo.clear_faults();
                         s.servo.torque = false;
                         s.servo.halt(t);
                     }
@@ -712,8 +756,8 @@ impl Xl430Bus {
         }
         reply.after(s.delay());
         match r {
-            Ok(data) => status(id, 0, &data, reply),
-            Err(e) => status(id, e, &[], reply),
+            Ok(data) => status(id, s.alert(), &data, reply),
+            Err(e) => status(id, e | s.alert(), &[], reply),
         }
     }
 

@@ -21,7 +21,7 @@
 //!   current and Moving follow it.
 
 use crate::device::table::{Area, Item, Order, Sign, Table};
-use crate::device::{Bus, Device, Physics, Reply, Servo, Setup};
+use crate::device::{Bus, Device, Fault, Physics, Reply, Servo, Setup};
 use servoease::proto::Decoder as _;
 use servoease::proto::feetech::{self, Packet, Series};
 use std::collections::BTreeMap;
@@ -62,6 +62,7 @@ mod at {
     pub(super) const PRESENT_VOLTAGE: u16 = 62;
     pub(super) const PRESENT_TEMPERATURE: u16 = 63;
     pub(super) const STATUS: u16 = 65;
+    pub(super) const UNLOADING: u16 = 19;
     pub(super) const MOVING: u16 = 66;
     pub(super) const PRESENT_CURRENT: u16 = 69; // STS only
 }
@@ -341,6 +342,36 @@ impl FeetechBus {
 impl Device for FeetechBus {
     fn line(&mut self, baud: u32) {
         self.line = baud_setting(baud);
+    }
+
+    /// Status (65), and so every reply's status byte, gets the fault's
+    /// bit (0 voltage, 2 overheat, 5 overload); where Unloading
+    /// Condition (19, factory 44: overheat, current, overload) has it,
+    /// torque goes off.
+    fn fault(&mut self, t: f64, id: u8, fault: Fault) -> Result<(), String> {
+        let s = self
+            .servos
+            .get_mut(&id)
+            .ok_or_else(|| format!("no servo at ID {id}"))?;
+        let bit = match fault {
+            Fault::Voltage => 0x01,
+            Fault::Overheat => 0x04,
+            Fault::Overload => 0x20,
+        };
+        let status = s.table.get(at::STATUS);
+        s.table.set(at::STATUS, status | bit);
+        s.servo.set_fault(fault, &s.physics);
+        if s.table.get(at::UNLOADING) & bit != 0 {
+            s.table.set(at::TORQUE_ENABLE, 0);
+            s.servo.torque = false;
+            s.servo.halt(t);
+        }
+        Ok(())
+    }
+
+    /// A reply's ID, its third byte.
+    fn reply_id(&self, reply: &[u8]) -> Option<u8> {
+        reply.get(2).copied()
     }
 
     fn receive(&mut self, t: f64, byte: u8, bus: &mut Bus, reply: &mut Reply) {

@@ -19,7 +19,7 @@
 //!   a lone servo answers with its ID, gets no answer when several share
 //!   the bus (they would all answer at once).
 
-use crate::device::{Bus, Device, Physics, Reply, Servo, Setup};
+use crate::device::{Bus, Device, Fault, Physics, Reply, Servo, Setup};
 use servoease::proto::lx16a::{self, Frame};
 use std::collections::BTreeMap;
 
@@ -161,6 +161,28 @@ impl Lx16aBus {
 impl Device for Lx16aBus {
     fn line(&mut self, baud: u32) {
         self.hears = baud == 115_200;
+    }
+
+    /// The LX-16A has no fault register: an overload (locked rotor) or
+    /// an overheat unloads the motor (LOAD_OR_UNLOAD_READ 0), an overheat
+    /// reads 90 °C and a voltage fault half its nominal 7.4 V, past the
+    /// limits SERVO_TEMP_MAX_LIMIT and SERVO_VIN_LIMIT read.
+    fn fault(&mut self, t: f64, id: u8, fault: Fault) -> Result<(), String> {
+        let s = self
+            .servos
+            .get_mut(&id)
+            .ok_or_else(|| format!("no servo at ID {id}"))?;
+        s.servo.set_fault(fault, &PHYSICS);
+        if fault != Fault::Voltage {
+            s.servo.torque = false;
+            s.servo.halt(t);
+        }
+        Ok(())
+    }
+
+    /// A reply's ID, its third byte.
+    fn reply_id(&self, reply: &[u8]) -> Option<u8> {
+        reply.get(2).copied()
     }
 
     fn receive(&mut self, t: f64, byte: u8, bus: &mut Bus, reply: &mut Reply) {
