@@ -165,11 +165,11 @@ impl Rng {
 
     /// The next number in [0, 1).
     pub fn unit(&mut self) -> f64 {
-        (self.next() >> 11) as f64 / (1u64 << 53) as f64
+        (self.bits() >> 11) as f64 / (1u64 << 53) as f64
     }
 
     /// The next 64 bits.
-    pub fn next(&mut self) -> u64 {
+    pub fn bits(&mut self) -> u64 {
         self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
         let mut z = self.0;
         z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
@@ -193,7 +193,7 @@ impl Faults {
         }
         let c = self.corrupt_replies;
         if c.p > 0.0 && t >= c.from && len > 0 && rng.unit() < c.p {
-            return Fate::Corrupted((rng.next() % len as u64) as usize);
+            return Fate::Corrupted((rng.bits() % len as u64) as usize);
         }
         let late = id
             .and_then(|i| self.reply_delay.get(&i))

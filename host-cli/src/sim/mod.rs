@@ -117,7 +117,7 @@ impl SimulatedLine {
         match fate {
             Fate::Sent(late) => Some(late),
             Fate::Corrupted(k) => {
-                let bit = (self.rng.next() % 8) as u8;
+                let bit = (self.rng.bits() % 8) as u8;
                 if let Some(b) = reply.get_mut(k) {
                     *b ^= 1 << bit;
                 }

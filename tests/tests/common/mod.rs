@@ -181,7 +181,7 @@ impl Sim {
 
     /// Stops a serving simulator with SIGTERM; its record and what it said
     /// on stderr (the summary).
-    pub fn terminate(mut self) -> (Vec<Row>, String) {
+    pub fn terminate(self) -> (Vec<Row>, String) {
         signal(self.child.id(), "TERM");
         self.wait_output(Duration::from_secs(10))
     }
