@@ -1,0 +1,276 @@
+//! `servoease scan`, `setup` and `info` end to end against `servoease
+//! sim`: what each finds is checked against what the simulator was given
+//! (its `--ids`, `--baud`, `--fault`), and what setup changed is checked
+//! by a scan of its own.
+#![allow(
+    clippy::unwrap_used,
+    clippy::expect_used,
+    clippy::panic,
+    clippy::indexing_slicing,
+    missing_docs
+)]
+
+mod common;
+
+use common::*;
+use std::io::Write as _;
+use std::path::{Path, PathBuf};
+use std::time::Duration;
+
+fn example(name: &str) -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("../examples/motions")
+        .join(name)
+}
+
+/// `servoease scan ARGS --json`: the servos found as (id, baud, model).
+fn scan_json(args: &[&str]) -> (Option<i32>, Vec<(u64, u64, String)>, String) {
+    let mut all = vec!["scan", "--json"];
+    all.extend_from_slice(args);
+    let out = run(&all);
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap_or_default();
+    let rows = v
+        .as_array()
+        .map(|a| {
+            a.iter()
+                .map(|r| {
+                    (
+                        r["id"].as_u64().unwrap(),
+                        r["baud"].as_u64().unwrap(),
+                        r["model"].as_str().unwrap().to_string(),
+                    )
+                })
+                .collect()
+        })
+        .unwrap_or_default();
+    (
+        out.status.code(),
+        rows,
+        String::from_utf8_lossy(&out.stderr).into_owned(),
+    )
+}
+
+#[test]
+fn scan_finds_exactly_the_ids_on_the_bus_at_its_rate_only() {
+    let dir = scratch("scan-ids");
+    let sim = Sim::serving("feetech", &dir, &["--ids", "2,4,6", "--baud", "500000"]);
+    // Every rate the STS3215 has: the servos answer at 500 000 only.
+    let (code, rows, err) = scan_json(&["--port", &sim.path, "--protocol", "feetech"]);
+    assert_eq!(code, Some(0), "{err}");
+    let want: Vec<(u64, u64, String)> = [2, 4, 6]
+        .iter()
+        .map(|&id| (id, 500_000, "STS3215".to_string()))
+        .collect();
+    assert_eq!(rows, want);
+    // At another rate: nothing, exit 1.
+    let (code, rows, err) = scan_json(&[
+        "--port",
+        &sim.path,
+        "--protocol",
+        "feetech",
+        "--baud",
+        "1000000",
+    ]);
+    assert_eq!((code, rows.len()), (Some(1), 0), "{err}");
+    assert!(err.contains("no servos answered"), "{err}");
+    // Bad arguments: exit 2, nothing scanned.
+    let (code, _, err) = scan_json(&["--port", &sim.path, "--protocol", "maestro"]);
+    assert_eq!(code, Some(2), "{err}");
+    let (code, _, err) = scan_json(&[
+        "--port",
+        &sim.path,
+        "--protocol",
+        "feetech",
+        "--baud",
+        "12345",
+    ]);
+    assert_eq!(code, Some(2), "{err}");
+    assert!(err.contains("1000000, 500000"), "{err}");
+    let (rec, summary) = sim.terminate();
+    assert!(summary.contains("commands decoded"), "{summary}");
+    assert!(rec.iter().any(|r| r.command == "ping"));
+}
+
+#[test]
+fn setup_gives_a_factory_servo_its_id_and_rate_and_a_scan_finds_it_there() {
+    let dir = scratch("setup-one");
+    // A factory XL430: ID 1 at 57 600.
+    let sim = Sim::serving("dynamixel", &dir, &[]);
+    let out = run(&[
+        "setup",
+        "--port",
+        &sim.path,
+        "--protocol",
+        "dynamixel",
+        "--id",
+        "5",
+        "--baud",
+        "1000000",
+    ]);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(0), "{err}");
+    assert!(
+        err.contains("ID 1 at 57600 baud → ID 5 at 1000000 baud"),
+        "{err}"
+    );
+    let (code, rows, err) = scan_json(&["--port", &sim.path, "--protocol", "dynamixel"]);
+    assert_eq!(code, Some(0), "{err}");
+    assert_eq!(rows, [(5, 1_000_000, "XL430-W250".to_string())]);
+    let (rec, _) = sim.terminate();
+    // Written as the e-Manual asks: torque off, then ID, then Baud Rate 3.
+    let writes: Vec<(String, String)> = rec
+        .iter()
+        .filter(|r| ["torque_enable", "id", "baud_rate"].contains(&r.command.as_str()))
+        .map(|r| (r.command.clone(), r.value.clone()))
+        .collect();
+    assert_eq!(
+        writes,
+        [
+            ("torque_enable".into(), "0".into()),
+            ("id".into(), "5".into()),
+            ("torque_enable".into(), "0".into()),
+            ("baud_rate".into(), "3".into()),
+        ]
+    );
+}
+
+#[test]
+fn setup_refuses_two_servos_and_changes_nothing() {
+    let dir = scratch("setup-two");
+    let sim = Sim::serving("feetech", &dir, &["--ids", "1,2"]);
+    let out = run(&[
+        "setup",
+        "--port",
+        &sim.path,
+        "--protocol",
+        "feetech",
+        "--id",
+        "5",
+    ]);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(1), "{err}");
+    assert!(err.contains("2 servos answer"), "{err}");
+    assert!(err.contains("nothing was changed"), "{err}");
+    let (rec, _) = sim.terminate();
+    let writes = rec
+        .iter()
+        .filter(|r| !["ping", "read", "no_servo"].contains(&r.command.as_str()))
+        .count();
+    assert_eq!(writes, 0, "{rec:?}");
+}
+
+#[test]
+fn info_decodes_a_fault_set_in_the_simulator_and_reboot_clears_it() {
+    let dir = scratch("info-fault");
+    let mut sim = Sim::serving("dynamixel", &dir, &["--ids", "1,2"]);
+    // Set while it runs, on its standard input.
+    writeln!(sim.child.stdin.as_mut().unwrap(), "fault 2=overload").unwrap();
+    std::thread::sleep(Duration::from_millis(200));
+    let info = |extra: &[&str]| {
+        let mut args = vec![
+            "info",
+            "--port",
+            &sim.path,
+            "--protocol",
+            "dynamixel",
+            "--id",
+            "2",
+            "--json",
+        ];
+        args.extend_from_slice(extra);
+        let out = run(&args);
+        assert_eq!(
+            out.status.code(),
+            Some(0),
+            "{}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        serde_json::from_slice::<serde_json::Value>(&out.stdout).unwrap()
+    };
+    let v = info(&[]);
+    assert_eq!(v["errors"], serde_json::json!(["Overload Error"]));
+    assert_eq!(v["torque"], serde_json::json!(false));
+    assert_eq!(v["baud"], serde_json::json!(57600));
+    let v = info(&["--reboot"]);
+    assert_eq!(v["errors"], serde_json::json!([]));
+    // The same on a Feetech bus, set from the command line: its status
+    // byte's overload bit.
+    let fee = Sim::serving("feetech", &dir, &["--ids", "3", "--fault", "3=overheat"]);
+    let out = run(&[
+        "info",
+        "--port",
+        &fee.path,
+        "--protocol",
+        "feetech",
+        "--id",
+        "3",
+    ]);
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert!(text.contains("Overheat Error"), "{text}");
+    assert!(text.contains("90 °C"), "{text}");
+    // No such servo: exit 1 with the reason.
+    let out = run(&[
+        "info",
+        "--port",
+        &fee.path,
+        "--protocol",
+        "feetech",
+        "--id",
+        "9",
+        "--baud",
+        "1000000",
+    ]);
+    assert_eq!(out.status.code(), Some(1));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("no answer from ID 9"));
+}
+
+#[test]
+fn scan_of_a_motion_file_names_the_axis_whose_id_does_not_answer() {
+    let dir = scratch("scan-file");
+    // dynamixel-arm.toml: XL430-W250s at IDs 1, 2 and 3; 3 is missing.
+    let sim = Sim::serving("dynamixel", &dir, &["--ids", "1,2"]);
+    let file = example("dynamixel-arm.toml");
+    let out = run(&["scan", file.to_str().unwrap(), "--port", &sim.path]);
+    let text = String::from_utf8_lossy(&out.stdout);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(1), "{text}{err}");
+    let lines: Vec<&str> = text.lines().collect();
+    assert_eq!(lines.len(), 3, "{text}");
+    assert!(lines[0].contains("ID 1") && lines[0].contains("answers: XL430-W250"));
+    assert!(lines[1].contains("ID 2") && lines[1].contains("answers: XL430-W250"));
+    assert!(lines[2].contains("ID 3") && lines[2].contains("no answer at 57600 baud"));
+    assert!(err.contains("2 of 3 axes"), "{err}");
+}
+
+#[test]
+fn a_bus_gone_silent_ends_a_verified_stream_as_a_vanished_port_does() {
+    let dir = scratch("silent-stream");
+    // The whole bus gone silent at 1 s, as a bus whose power failed.
+    let sim = Sim::serving(
+        "dynamixel",
+        &dir,
+        &[
+            "--ids", "1,2,3", "--silent", "1@1", "--silent", "2@1", "--silent", "3@1",
+        ],
+    );
+    let file = example("dynamixel-arm.toml");
+    let out = run(&[
+        "stream",
+        file.to_str().unwrap(),
+        "--port",
+        &sim.path,
+        "--verify",
+        "--rate",
+        "50",
+    ]);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(1), "{err}");
+    assert!(err.contains("no position reply"), "{err}");
+    let (rec, _) = sim.terminate();
+    let silent: Vec<f64> = rec
+        .iter()
+        .filter(|r| r.command == "reply_silent")
+        .map(|r| r.t)
+        .collect();
+    assert!(!silent.is_empty() && silent[0] >= 1.0, "{silent:?}");
+}
