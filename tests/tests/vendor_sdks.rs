@@ -214,7 +214,7 @@ fn the_readmes_python_example_runs() {
     let _one = ONE_AT_A_TIME.lock().unwrap_or_else(|e| e.into_inner());
     let readme = std::fs::read_to_string(root().join("README.md")).unwrap();
     let section = readme
-        .split("## Use the simulator in your own tests")
+        .split("## Testing your robot code")
         .nth(1)
         .expect("the README's section");
     let code = section
