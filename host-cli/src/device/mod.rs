@@ -32,6 +32,29 @@ pub trait Device: Send {
         Err("this controller has no servo faults to simulate".into())
     }
 
+    /// Reads `len` bytes of servo `id`'s control table at `addr`, as a
+    /// Read instruction would (present values brought up to `t`).
+    ///
+    /// # Errors
+    /// No servo `id`, an address it lacks, or a device without a table.
+    fn read_item(&mut self, _t: f64, _id: u8, _addr: u16, _len: u16) -> Result<Vec<u8>, String> {
+        Err("this device has no control table".into())
+    }
+
+    /// Writes `data` at `addr` of servo `id`'s control table, as a Write
+    /// instruction would (checked the same way, acted on the same way).
+    ///
+    /// # Errors
+    /// No servo `id`, or the write refused (saying why).
+    fn write_item(&mut self, _t: f64, _id: u8, _addr: u16, _data: &[u8]) -> Result<(), String> {
+        Err("this device has no control table".into())
+    }
+
+    /// Where servo (or channel) `id` is at `t`, in its units.
+    fn position(&self, _t: f64, _id: u8) -> Option<f64> {
+        None
+    }
+
     /// The ID a reply comes from (`None`: a controller's, or not told).
     fn reply_id(&self, _reply: &[u8]) -> Option<u8> {
         None
@@ -406,8 +429,38 @@ impl Servo {
     }
 }
 
+/// One row of a simulator's record, as the CSV file has it: a command
+/// decoded (named as its item or command, snake case), a frame rejected,
+/// a fault set, a reply dropped.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Record {
+    /// When, s on the simulator's clock.
+    pub t: f64,
+    /// What (`goal_position`, `ping`, `rejected`, `fault`, `reply_dropped`, …).
+    pub command: String,
+    /// The servo or channel, where there is one.
+    pub id: Option<u8>,
+    /// The value written or read, where there is one.
+    pub value: String,
+    /// More: a read's length, a refusal's error, a fault's name.
+    pub arg: String,
+}
+
+impl Record {
+    /// The value as a whole number, if it is one.
+    pub fn number(&self) -> Option<i64> {
+        self.value.parse().ok()
+    }
+}
+
+/// A record kept in memory, shared with whoever reads it while the
+/// simulator runs.
+pub type Memory = std::sync::Arc<std::sync::Mutex<Vec<Record>>>;
+
 /// The servos of a simulated device and the record of what it decoded.
 pub struct Bus {
+    /// The record in memory, where one is kept.
+    pub memory: Option<Memory>,
     /// Servos by channel or ID, created when first addressed.
     pub servos: BTreeMap<u8, Servo>,
     record: Option<csv::Writer<std::fs::File>>,
@@ -442,6 +495,7 @@ impl Bus {
             None => None,
         };
         Ok(Bus {
+            memory: None,
             servos: BTreeMap::new(),
             record,
             commands: 0,
@@ -464,7 +518,8 @@ impl Bus {
         self.row(t, cmd, id, value, arg);
     }
 
-    /// A row of the record (a command, or a frame rejected).
+    /// A row of the record (a command, or a frame rejected): in the CSV
+    /// file and in memory, where each is kept.
     fn row(
         &mut self,
         t: f64,
@@ -473,15 +528,27 @@ impl Bus {
         value: impl ToString,
         arg: impl ToString,
     ) {
+        let (id, value, arg) = (id.to_string(), value.to_string(), arg.to_string());
         if let Some(w) = self.record.as_mut() {
             let _ = w.write_record([
                 format!("{t:.6}"),
                 cmd.to_string(),
-                id.to_string(),
-                value.to_string(),
-                arg.to_string(),
+                id.clone(),
+                value.clone(),
+                arg.clone(),
             ]);
             let _ = w.flush();
+        }
+        if let Some(m) = &self.memory {
+            m.lock()
+                .unwrap_or_else(std::sync::PoisonError::into_inner)
+                .push(Record {
+                    t,
+                    command: cmd.to_string(),
+                    id: id.parse().ok(),
+                    value,
+                    arg,
+                });
         }
     }
 

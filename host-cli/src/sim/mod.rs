@@ -90,6 +90,40 @@ impl SimulatedLine {
         })
     }
 
+    /// The record in memory so far (empty unless one is kept:
+    /// [`Simulator::keep_record`]).
+    pub fn record(&self) -> Vec<crate::device::Record> {
+        self.bus
+            .memory
+            .as_ref()
+            .map_or_else(Vec::new, |m| lock(m).clone())
+    }
+
+    /// Reads servo `id`'s control table at `t` (as a Read would).
+    ///
+    /// # Errors
+    /// No such servo or items, or a device without a table.
+    pub fn read_item(&mut self, t: f64, id: u8, addr: u16, len: u16) -> Result<Vec<u8>> {
+        self.device
+            .read_item(t, id, addr, len)
+            .map_err(|e| anyhow::anyhow!("{e}"))
+    }
+
+    /// Writes servo `id`'s control table at `t` (as a Write would).
+    ///
+    /// # Errors
+    /// No such servo, the write refused, or a device without a table.
+    pub fn write_item(&mut self, t: f64, id: u8, addr: u16, data: &[u8]) -> Result<()> {
+        self.device
+            .write_item(t, id, addr, data)
+            .map_err(|e| anyhow::anyhow!("{e}"))
+    }
+
+    /// Where servo `id` is at `t`, in its units.
+    pub fn position(&self, t: f64, id: u8) -> Option<f64> {
+        self.device.position(t, id)
+    }
+
     /// Sets the servo faults due by `t`.
     fn set_due_faults(&mut self, t: f64) {
         let due = lock(&self.faults).due(t);
@@ -161,7 +195,11 @@ struct Line {
 
 impl Line {
     fn new(sim: &SimulatedLine) -> Self {
-        let now = Instant::now();
+        Line::at(sim, Instant::now())
+    }
+
+    /// A line free from `now`.
+    fn at(sim: &SimulatedLine, now: Instant) -> Self {
         Line {
             byte: Duration::from_secs_f64(10.0 / f64::from(sim.baud.max(1))),
             delay: sim.reply_delay,
@@ -440,6 +478,7 @@ pub struct Simulator {
     record: Option<std::path::PathBuf>,
     faults: Faults,
     seed: u64,
+    keep: bool,
 }
 
 impl Simulator {
@@ -455,6 +494,7 @@ impl Simulator {
             record: None,
             faults: Faults::default(),
             seed: 0x5EED,
+            keep: false,
         }
     }
 
@@ -503,15 +543,70 @@ impl Simulator {
         self
     }
 
+    /// Keeps the record in memory too, typed ([`OnPty::record`],
+    /// [`InProcess::record`]).
+    pub fn keep_record(mut self) -> Self {
+        self.keep = true;
+        self
+    }
+
+    /// Runs it in this process on a manual clock: time moves only by
+    /// [`InProcess::advance`] and while a client waits (see
+    /// [`InProcess::on_clock`]), so a 13 s move is checked in no time.
+    ///
+    /// ```
+    /// # fn main() -> anyhow::Result<()> {
+    /// use servoease::proto::dynamixel::{self, Packet};
+    /// use servoease_cli::sim::Simulator;
+    /// use std::time::Duration;
+    ///
+    /// let sim = Simulator::new("dynamixel").manual_clock()?;
+    /// let mut port = sim.port();
+    /// let mut send = |p: &Packet| -> anyhow::Result<()> {
+    ///     let mut buf = [0u8; 64];
+    ///     let n = dynamixel::encode(p, &mut buf)?;
+    ///     port.write_all(&buf[..n])?;
+    ///     Ok(port.flush()?)
+    /// };
+    /// // Torque on; Profile Velocity 10 (2.29 rpm); Goal Position 3072.
+    /// send(&Packet::write(1, 64, &[1])?)?;
+    /// send(&Packet::write(1, 112, &10u32.to_le_bytes())?)?;
+    /// send(&Packet::write(1, 116, &3072u32.to_le_bytes())?)?;
+    /// // 1024 steps (90°) at 2.29 rpm: 6.55 s. Halfway, then past it.
+    /// sim.advance(Duration::from_secs_f64(3.0));
+    /// let mid = sim.with(|s, t| s.position(t, 1)).unwrap_or(0.0);
+    /// sim.advance(Duration::from_secs(4));
+    /// let end = sim.with(|s, t| s.position(t, 1)).unwrap_or(0.0);
+    /// assert!((mid - (2048.0 + 3.0 / 6.55 * 1024.0)).abs() < 40.0, "{mid}");
+    /// assert_eq!(end, 3072.0);
+    /// assert!(sim.now() < 7.1); // the clock's own time, not the wall's
+    /// # Ok(())
+    /// # }
+    /// ```
+    ///
+    /// # Errors
+    /// As [`Simulator::in_process`].
+    pub fn manual_clock(mut self) -> Result<InProcess> {
+        let (protocol, baud) = self.check()?;
+        Ok(InProcess::on_clock(
+            self.line(protocol.as_ref(), baud)?,
+            true,
+        ))
+    }
+
     fn line(&self, protocol: &dyn Protocol, baud: u32) -> Result<SimulatedLine> {
-        SimulatedLine::with_faults(
+        let mut sim = SimulatedLine::with_faults(
             protocol,
             baud,
             &self.setup,
             self.record.as_deref(),
             &self.faults,
             self.seed,
-        )
+        )?;
+        if self.keep {
+            sim.bus.memory = Some(crate::device::Memory::default());
+        }
+        Ok(sim)
     }
 
     /// A `[controller]` option, as a motion file gives it: `series`

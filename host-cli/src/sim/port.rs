@@ -20,12 +20,19 @@ struct Shared {
     line: Line,
     /// Reply bytes that have arrived and not been read.
     ready: Vec<u8>,
+    /// The manual clock's time, where it has one (else real time).
+    manual: Option<Instant>,
 }
 
 impl Shared {
     fn run(&mut self, now: Instant) {
         let out = self.line.run(&mut self.sim, now);
         self.ready.extend_from_slice(&out);
+    }
+
+    /// Now, on its clock.
+    fn now(&self) -> Instant {
+        self.manual.unwrap_or_else(Instant::now)
     }
 }
 
@@ -41,18 +48,68 @@ fn lock(m: &Mutex<Shared>) -> MutexGuard<'_, Shared> {
 }
 
 impl InProcess {
-    /// `sim` on a line of its baud rate.
+    /// `sim` on a line of its baud rate, in real time.
     pub fn new(sim: SimulatedLine) -> Self {
+        Self::on_clock(sim, false)
+    }
+
+    /// `sim` on a line of its baud rate; with `manual`, on a clock of its
+    /// own that moves only when [`InProcess::advance`] moves it, or when a
+    /// client waits: a read that finds nothing takes the clock to the next
+    /// thing on the line (a reply arriving) or to its timeout, a flush to
+    /// when the bytes have left. Code under test runs as it would in real
+    /// time, in no time.
+    pub fn on_clock(sim: SimulatedLine, manual: bool) -> Self {
         let baud = sim.baud;
-        let line = Line::new(&sim);
+        let manual = manual.then_some(sim.t0);
+        let line = Line::at(&sim, manual.unwrap_or_else(Instant::now));
         InProcess {
             shared: Arc::new(Mutex::new(Shared {
                 sim,
                 line,
                 ready: Vec::new(),
+                manual,
             })),
             baud,
         }
+    }
+
+    /// Moves a manual clock on by `dt` (servos move, faults due are set);
+    /// on a real one, waits `dt`.
+    pub fn advance(&self, dt: Duration) {
+        let mut s = lock(&self.shared);
+        match s.manual {
+            Some(t) => {
+                s.manual = Some(t + dt);
+                let now = s.now();
+                s.run(now);
+            }
+            None => {
+                drop(s);
+                std::thread::sleep(dt);
+            }
+        }
+    }
+
+    /// The simulator's time, s from its start.
+    pub fn now(&self) -> f64 {
+        let s = lock(&self.shared);
+        s.sim.since(s.now())
+    }
+
+    /// Runs `f` on the simulator (its servos, their tables, the record)
+    /// at its time now.
+    pub fn with<R>(&self, f: impl FnOnce(&mut SimulatedLine, f64) -> R) -> R {
+        let mut s = lock(&self.shared);
+        let now = s.now();
+        s.run(now);
+        let t = s.sim.since(now);
+        f(&mut s.sim, t)
+    }
+
+    /// The record so far, where one is kept ([`super::Simulator::keep_record`]).
+    pub fn record(&self) -> Vec<crate::device::Record> {
+        self.with(|sim, _| sim.record())
     }
 
     /// Its faults, to change while it runs.
@@ -76,7 +133,8 @@ impl InProcess {
     /// None so far; the signature is [`super::OnPty::stop`]'s.
     pub fn stop(self) -> Result<(u64, u64)> {
         let mut s = lock(&self.shared);
-        s.run(Instant::now() + Duration::from_secs(3600));
+        let end = s.now() + Duration::from_secs(3600);
+        s.run(end);
         Ok((s.sim.bus.commands, s.sim.bus.rejected))
     }
 }
@@ -93,11 +151,11 @@ impl Read for SimPort {
         if buf.is_empty() {
             return Ok(0);
         }
-        let deadline = Instant::now() + self.timeout;
+        let deadline = lock(&self.shared).now() + self.timeout;
         loop {
-            let now = Instant::now();
-            let next = {
+            let (now, next) = {
                 let mut s = lock(&self.shared);
+                let now = s.now();
                 s.run(now);
                 if !s.ready.is_empty() {
                     let n = buf.len().min(s.ready.len());
@@ -105,7 +163,20 @@ impl Read for SimPort {
                     s.ready.drain(..n);
                     return Ok(n);
                 }
-                s.line.next_event()
+                let next = s.line.next_event();
+                if s.manual.is_some() {
+                    // Waiting moves a manual clock: to the next event, or
+                    // to the timeout.
+                    if now >= deadline {
+                        return Err(io::Error::new(io::ErrorKind::TimedOut, "no reply"));
+                    }
+                    s.manual = Some(
+                        next.filter(|&t| t > now)
+                            .map_or(deadline, |t| t.min(deadline)),
+                    );
+                    continue;
+                }
+                (now, next)
             };
             if now >= deadline {
                 return Err(io::Error::new(io::ErrorKind::TimedOut, "no reply"));
@@ -122,8 +193,8 @@ impl Read for SimPort {
 
 impl Write for SimPort {
     fn write(&mut self, buf: &[u8]) -> io::Result<usize> {
-        let now = Instant::now();
         let mut s = lock(&self.shared);
+        let now = s.now();
         s.run(now);
         s.line.arrive(now, buf);
         Ok(buf.len())
@@ -131,12 +202,21 @@ impl Write for SimPort {
 
     /// Waits until every byte written has crossed the line (tcdrain).
     fn flush(&mut self) -> io::Result<()> {
-        let until = lock(&self.shared).line.sent_by();
-        let now = Instant::now();
+        let mut s = lock(&self.shared);
+        let until = s.line.sent_by();
+        let now = s.now();
         if until > now {
-            std::thread::sleep(until - now);
+            match s.manual {
+                Some(_) => s.manual = Some(until),
+                None => {
+                    drop(s);
+                    std::thread::sleep(until - now);
+                    s = lock(&self.shared);
+                }
+            }
         }
-        lock(&self.shared).run(Instant::now());
+        let now = s.now();
+        s.run(now);
         Ok(())
     }
 }
@@ -174,7 +254,8 @@ impl SerialPort for SimPort {
     /// this stop hearing it, as on a real bus.
     fn set_baud_rate(&mut self, baud: u32) -> serialport::Result<()> {
         let mut s = lock(&self.shared);
-        s.run(Instant::now());
+        let now = s.now();
+        s.run(now);
         let Shared { sim, line, .. } = &mut *s;
         line.set_baud(sim, baud);
         self.baud = baud;
@@ -216,7 +297,8 @@ impl SerialPort for SimPort {
     }
     fn bytes_to_read(&self) -> serialport::Result<u32> {
         let mut s = lock(&self.shared);
-        s.run(Instant::now());
+        let now = s.now();
+        s.run(now);
         Ok(s.ready.len() as u32)
     }
     fn bytes_to_write(&self) -> serialport::Result<u32> {
@@ -224,7 +306,8 @@ impl SerialPort for SimPort {
     }
     fn clear(&self, which: ClearBuffer) -> serialport::Result<()> {
         let mut s = lock(&self.shared);
-        s.run(Instant::now());
+        let now = s.now();
+        s.run(now);
         if matches!(which, ClearBuffer::Input | ClearBuffer::All) {
             s.ready.clear();
         }

@@ -9,6 +9,7 @@ use std::io::{ErrorKind, Read, Write};
 use std::path::Path;
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::mpsc::Receiver;
 use std::time::{Duration, Instant};
 
 /// Serves a simulator on `port` (the master side of a pseudo-terminal)
@@ -28,9 +29,23 @@ pub fn serve(
     stop: &AtomicBool,
     once: bool,
 ) -> Result<()> {
+    serve_jobs(sim, port, stop, once, None)
+}
+
+/// Work a test hands the serving thread: run on the simulator between
+/// two bytes, at its time.
+pub(super) type Job = Box<dyn FnOnce(&mut SimulatedLine, f64) + Send>;
+
+fn serve_jobs(
+    sim: &mut SimulatedLine,
+    port: &mut serialport::TTYPort,
+    stop: &AtomicBool,
+    once: bool,
+    jobs: Option<&Receiver<Job>>,
+) -> Result<()> {
     loop {
         let mut line = Line::new(sim);
-        let res = serve_line(sim, port, stop, &mut line);
+        let res = serve_line(sim, port, stop, &mut line, jobs);
         // Bytes still on their way when the client closed, or when told to
         // stop: the device takes them all (nobody is left to answer).
         let _ = line.run(sim, Instant::now() + Duration::from_secs(3600));
@@ -55,11 +70,20 @@ fn serve_line(
     port: &mut serialport::TTYPort,
     stop: &AtomicBool,
     line: &mut Line,
+    jobs: Option<&Receiver<Job>>,
 ) -> Result<Ended> {
     let mut buf = [0u8; 4096];
     let mut connected = false;
     const IDLE: Duration = Duration::from_millis(20);
     while !stop.load(Ordering::Relaxed) {
+        while let Some(job) = jobs.and_then(|j| j.try_recv().ok()) {
+            let now = Instant::now();
+            let out = line.run(sim, now);
+            if !out.is_empty() {
+                port.write_all(&out)?;
+            }
+            job(sim, sim.since(now));
+        }
         let now = Instant::now();
         let wait = line
             .next_event()
@@ -147,6 +171,8 @@ pub struct OnPty {
     stop: Arc<AtomicBool>,
     handle: Option<std::thread::JoinHandle<Result<(u64, u64)>>>,
     faults: super::FaultsHandle,
+    memory: Option<crate::device::Memory>,
+    jobs: std::sync::mpsc::Sender<Job>,
 }
 
 impl OnPty {
@@ -171,10 +197,12 @@ impl OnPty {
     pub fn serving(mut sim: SimulatedLine) -> Result<Self> {
         let (mut master, path) = pty()?;
         let faults = super::FaultsHandle(Arc::clone(&sim.faults));
+        let memory = sim.bus.memory.clone();
         let stop = Arc::new(AtomicBool::new(false));
         let flag = Arc::clone(&stop);
+        let (jobs, inbox) = std::sync::mpsc::channel::<Job>();
         let handle = std::thread::spawn(move || {
-            serve(&mut sim, &mut master, &flag, false)?;
+            serve_jobs(&mut sim, &mut master, &flag, false, Some(&inbox))?;
             Ok((sim.bus.commands, sim.bus.rejected))
         });
         Ok(OnPty {
@@ -182,12 +210,58 @@ impl OnPty {
             stop,
             handle: Some(handle),
             faults,
+            memory,
+            jobs,
         })
     }
 
     /// Its faults, to change while it runs.
     pub fn faults(&self) -> &super::FaultsHandle {
         &self.faults
+    }
+
+    /// The record so far, typed, where one is kept
+    /// ([`super::Simulator::keep_record`]; empty otherwise).
+    pub fn record(&self) -> Vec<crate::device::Record> {
+        self.memory
+            .as_ref()
+            .map_or_else(Vec::new, |m| super::lock(m).clone())
+    }
+
+    /// Runs `f` on the simulator (its servos and their tables, at its time
+    /// now) in its serving thread, between two bytes, and returns what it
+    /// returns.
+    ///
+    /// ```
+    /// # fn main() -> anyhow::Result<()> {
+    /// use servoease_cli::sim::Simulator;
+    ///
+    /// let sim = Simulator::new("feetech").ids(&[1, 2]).start_at(2, 1000.0).start()?;
+    /// // Servo 2 stands at 1000; Present Position (56) says so, low byte first.
+    /// assert_eq!(sim.with(|s, t| s.position(t, 2))?, Some(1000.0));
+    /// let word = sim.with(|s, t| s.read_item(t, 2, 56, 2))??;
+    /// assert_eq!(word, 1000u16.to_le_bytes());
+    /// // A write as the bus would make it: Max Angle Limit (11) 3000.
+    /// sim.with(|s, t| s.write_item(t, 1, 11, &3000u16.to_le_bytes()))??;
+    /// # Ok(())
+    /// # }
+    /// ```
+    ///
+    /// # Errors
+    /// If the simulator has stopped.
+    pub fn with<R: Send + 'static>(
+        &self,
+        f: impl FnOnce(&mut SimulatedLine, f64) -> R + Send + 'static,
+    ) -> Result<R> {
+        let (tx, rx) = std::sync::mpsc::channel();
+        let job: Job = Box::new(move |sim, t| {
+            let _ = tx.send(f(sim, t));
+        });
+        self.jobs
+            .send(job)
+            .map_err(|_| anyhow::anyhow!("the simulator has stopped"))?;
+        rx.recv()
+            .map_err(|_| anyhow::anyhow!("the simulator has stopped"))
     }
 
     /// Stops the simulator; returns (commands decoded, frames rejected).

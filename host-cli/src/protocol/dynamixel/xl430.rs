@@ -458,6 +458,30 @@ impl Device for Xl430Bus {
         Ok(())
     }
 
+    fn read_item(&mut self, t: f64, id: u8, addr: u16, len: u16) -> Result<Vec<u8>, String> {
+        let s = self
+            .servos
+            .get_mut(&id)
+            .ok_or_else(|| format!("no servo at ID {id}"))?;
+        s.read(t, addr, len)
+            .map_err(|e| format!("read of {len} at {addr} refused: error {e:#04x}"))
+    }
+
+    fn write_item(&mut self, t: f64, id: u8, addr: u16, data: &[u8]) -> Result<(), String> {
+        let s = self
+            .servos
+            .get_mut(&id)
+            .ok_or_else(|| format!("no servo at ID {id}"))?;
+        s.write(t, addr, data)
+            .map_err(|e| format!("write at {addr} refused: error {e:#04x}"))?;
+        self.rekey(id);
+        Ok(())
+    }
+
+    fn position(&self, t: f64, id: u8) -> Option<f64> {
+        self.servos.get(&id).map(|s| s.servo.pos(t))
+    }
+
     /// A status packet's ID, its fifth byte.
     fn reply_id(&self, reply: &[u8]) -> Option<u8> {
         reply.get(4).copied()

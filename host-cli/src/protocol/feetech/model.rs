@@ -369,6 +369,33 @@ impl Device for FeetechBus {
         Ok(())
     }
 
+    fn read_item(&mut self, t: f64, id: u8, addr: u16, len: u16) -> Result<Vec<u8>, String> {
+        let s = self
+            .servos
+            .get_mut(&id)
+            .ok_or_else(|| format!("no servo at ID {id}"))?;
+        s.read(t, addr, len)
+            .ok_or_else(|| format!("no items at {addr}, {len} bytes"))
+    }
+
+    fn write_item(&mut self, t: f64, id: u8, addr: u16, data: &[u8]) -> Result<(), String> {
+        let s = self
+            .servos
+            .get_mut(&id)
+            .ok_or_else(|| format!("no servo at ID {id}"))?;
+        s.write(t, addr, data)
+            .map_err(|()| format!("write at {addr} not carried out (range or size)"))?;
+        let new = s.table.get(at::ID);
+        if let Ok(new) = u8::try_from(new) {
+            crate::device::rekey(&mut self.servos, id, new);
+        }
+        Ok(())
+    }
+
+    fn position(&self, t: f64, id: u8) -> Option<f64> {
+        self.servos.get(&id).map(|s| s.servo.pos(t))
+    }
+
     /// A reply's ID, its third byte.
     fn reply_id(&self, reply: &[u8]) -> Option<u8> {
         reply.get(2).copied()

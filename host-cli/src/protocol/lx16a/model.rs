@@ -180,6 +180,10 @@ impl Device for Lx16aBus {
         Ok(())
     }
 
+    fn position(&self, t: f64, id: u8) -> Option<f64> {
+        self.servos.get(&id).map(|s| s.servo.pos(t))
+    }
+
     /// A reply's ID, its third byte.
     fn reply_id(&self, reply: &[u8]) -> Option<u8> {
         reply.get(2).copied()
