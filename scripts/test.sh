@@ -70,12 +70,14 @@ done
 # the tests with nothing beside them, so that no build takes the CPU from
 # the clocks they measure.
 host_builds() {
-  step "cargo clippy -D warnings: the workspace with every feature, the core with none"
+  step "cargo clippy -D warnings: the workspace with every feature, the core with none, the simulator alone"
   # The host tool already turns the core's `fixed` on, so the workspace
   # with and without features differs only in `defmt`; the core alone,
   # without `fixed`, is the build a float-only firmware gets.
   cargo clippy --workspace --all-targets --all-features -- -D warnings
   cargo clippy -p servoease --all-targets -- -D warnings
+  # servoease-cli without `cli`: the simulator a robot project depends on.
+  cargo clippy -p servoease-cli --no-default-features --all-targets -- -D warnings
   step "test binaries, and the servoease binary the end-to-end tests run"
   cargo nextest run --workspace --no-run
   cargo build -p servoease-cli --bin servoease
@@ -116,6 +118,9 @@ log=$logs/tests.log
 SERVOEASE_BIN="$PWD/target/debug/servoease" SERVOEASE_SKIPPED="$skipped" \
   cargo nextest run --workspace --no-fail-fast 2>&1 | tee "$log"
 cargo test --workspace --doc 2>&1 | tee -a "$log"
+# The simulator's examples again without the tool (`default-features =
+# false`, as a robot project's dev-dependency has it).
+cargo test -p servoease-cli --no-default-features --doc 2>&1 | tee -a "$log"
 if [ -s "$skipped" ]; then
   echo "scripts/test.sh runs every test; these were skipped:" >&2
   cat "$skipped" >&2

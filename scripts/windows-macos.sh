@@ -22,6 +22,8 @@ if [ "$what" = build ] || [ "$what" = all ]; then
   rustup target add x86_64-pc-windows-gnu x86_64-apple-darwin
   cargo clippy -q -p servoease-cli --target x86_64-apple-darwin --target x86_64-pc-windows-gnu \
     -- -D warnings
+  cargo clippy -q -p servoease-cli --no-default-features \
+    --target x86_64-apple-darwin --target x86_64-pc-windows-gnu -- -D warnings
   cargo build -q -p servoease-cli --bin servoease --target x86_64-pc-windows-gnu
   # Wine 8.0 (Debian 12) has no bcryptprimitives.dll, whose ProcessPrng the
   # Rust standard library imports; a stand-in beside the .exe, for wine only.

@@ -242,6 +242,64 @@ fn scan_of_a_motion_file_names_the_axis_whose_id_does_not_answer() {
     assert!(err.contains("2 of 3 axes"), "{err}");
 }
 
+/// `stream dynamixel-arm.toml --verify --rate 50` against a simulator
+/// given `sim_args`: its exit code, stderr, and the simulator's record.
+fn verified_stream(name: &str, sim_args: &[&str]) -> (Option<i32>, String, Vec<Row>) {
+    let dir = scratch(name);
+    let mut args = vec!["--ids", "1,2,3"];
+    args.extend_from_slice(sim_args);
+    let sim = Sim::serving("dynamixel", &dir, &args);
+    let file = example("dynamixel-arm.toml");
+    let out = run(&[
+        "stream",
+        file.to_str().unwrap(),
+        "--port",
+        &sim.path,
+        "--verify",
+        "--rate",
+        "50",
+    ]);
+    let (rec, _) = sim.terminate();
+    (
+        out.status.code(),
+        String::from_utf8_lossy(&out.stderr).into_owned(),
+        rec,
+    )
+}
+
+#[test]
+fn every_reply_dropped_from_a_time_ends_a_verified_stream() {
+    let (code, err, rec) = verified_stream("drop-stream", &["--drop-replies", "1@1"]);
+    assert_eq!(code, Some(1), "{err}");
+    assert!(err.contains("no position reply"), "{err}");
+    let first = rec.iter().find(|r| r.command == "reply_dropped").unwrap();
+    assert!(first.t >= 1.0, "{first:?}");
+}
+
+#[test]
+fn corrupt_replies_are_counted_by_a_verified_stream_and_it_completes() {
+    let (code, err, rec) = verified_stream("corrupt-stream", &["--corrupt-replies", "0.2"]);
+    assert_eq!(code, Some(0), "{err}");
+    let corrupted = rec
+        .iter()
+        .filter(|r| r.command == "reply_corrupted")
+        .count() as u64;
+    // "replies: A asked, L lost, B with a bad checksum, R asked again"
+    let line = err.lines().find(|l| l.starts_with("replies:")).unwrap();
+    let n: Vec<u64> = line
+        .split([' ', ','])
+        .filter_map(|w| w.parse().ok())
+        .collect();
+    let bad = n[2];
+    // A reply fails its CRC only if the simulator corrupted it (one lost
+    // in its header is counted lost instead).
+    assert!(corrupted > 0, "{line}");
+    assert!(
+        bad >= 1 && bad <= corrupted,
+        "{line}: {corrupted} corrupted"
+    );
+}
+
 #[test]
 fn a_bus_gone_silent_ends_a_verified_stream_as_a_vanished_port_does() {
     let dir = scratch("silent-stream");

@@ -292,6 +292,7 @@ pub fn sim(a: SimArgs) -> Result<u8, Failure> {
 }
 
 /// How `servoease sim` serves, beyond the device.
+#[cfg_attr(not(unix), allow(dead_code))]
 struct Serve<'a> {
     record: Option<&'a Path>,
     once: bool,

@@ -194,10 +194,6 @@ struct Line {
 }
 
 impl Line {
-    fn new(sim: &SimulatedLine) -> Self {
-        Line::at(sim, Instant::now())
-    }
-
     /// A line free from `now`.
     fn at(sim: &SimulatedLine, now: Instant) -> Self {
         Line {

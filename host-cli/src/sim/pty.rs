@@ -44,7 +44,7 @@ fn serve_jobs(
     jobs: Option<&Receiver<Job>>,
 ) -> Result<()> {
     loop {
-        let mut line = Line::new(sim);
+        let mut line = Line::at(sim, Instant::now());
         let res = serve_line(sim, port, stop, &mut line, jobs);
         // Bytes still on their way when the client closed, or when told to
         // stop: the device takes them all (nobody is left to answer).
