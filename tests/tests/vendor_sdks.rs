@@ -260,18 +260,22 @@ fn feetech_sdk_sets_up_a_factory_servo_across_reopens_and_a_baud_change() {
 }
 
 #[test]
-fn dynamixel_sdk_meets_an_overload_a_silent_servo_and_a_late_one() {
+fn dynamixel_sdk_meets_each_fault_as_the_product_reports_it() {
     let Some(rec) = drive_sim(
         "dynamixel",
         &[
             "--ids",
-            "1,2,3",
+            "1-5",
             "--fault",
             "2=overload",
             "--silent",
             "3",
             "--reply-delay",
             "1=40",
+            "--fault",
+            "4=voltage",
+            "--fault",
+            "5=overheat",
         ],
         "dynamixel_faults.py",
         &["servo"],
@@ -279,7 +283,7 @@ fn dynamixel_sdk_meets_an_overload_a_silent_servo_and_a_late_one() {
     ) else {
         return;
     };
-    assert_eq!(ids_of(&rec, "fault"), ["2"]);
+    assert_eq!(ids_of(&rec, "fault"), ["2", "4", "5"]);
     assert_eq!(ids_of(&rec, "reply_silent"), ["3"]);
 }
 
@@ -302,4 +306,18 @@ fn dynamixel_sdk_times_out_on_dropped_replies_and_sees_corrupt_ones() {
         };
         assert_eq!(ids_of(&rec, what), ["1", "2", "3"], "{mode}");
     }
+}
+
+#[test]
+fn feetech_sdk_meets_an_overload_in_the_status_byte() {
+    let Some(rec) = drive_sim(
+        "feetech",
+        &["--ids", "1,2", "--fault", "2=overload"],
+        "feetech_faults.py",
+        &[],
+        true,
+    ) else {
+        return;
+    };
+    assert_eq!(ids_of(&rec, "fault"), ["2"]);
 }
