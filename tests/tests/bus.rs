@@ -332,3 +332,54 @@ fn a_bus_gone_silent_ends_a_verified_stream_as_a_vanished_port_does() {
         .collect();
     assert!(!silent.is_empty() && silent[0] >= 1.0, "{silent:?}");
 }
+
+#[test]
+fn info_watch_reads_again_until_ctrl_c() {
+    let dir = scratch("info-watch");
+    let sim = Sim::serving("feetech", &dir, &["--ids", "3", "--start", "3=1000"]);
+    let child = std::process::Command::new(bin())
+        .args([
+            "info",
+            "--port",
+            &sim.path,
+            "--protocol",
+            "feetech",
+            "--id",
+            "3",
+            "--baud",
+            "1000000",
+            "--watch",
+            "--json",
+        ])
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    std::thread::sleep(Duration::from_millis(1500));
+    signal(child.id(), "INT");
+    let out = child.wait_with_output().unwrap();
+    assert_eq!(
+        out.status.code(),
+        Some(0),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let readings: Vec<serde_json::Value> = String::from_utf8_lossy(&out.stdout)
+        .lines()
+        .map(|l| serde_json::from_str(l).unwrap())
+        .collect();
+    // Every 200 ms for 1.5 s: several, each the servo where --start put it.
+    assert!(readings.len() >= 3, "{readings:?}");
+    for r in &readings {
+        let pos = r["readings"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .find(|row| row[0] == "Present Position")
+            .unwrap()[1]
+            .as_str()
+            .unwrap()
+            .to_string();
+        assert!(pos.starts_with("1000 "), "{pos}");
+    }
+}
