@@ -383,3 +383,25 @@ fn info_watch_reads_again_until_ctrl_c() {
         assert!(pos.starts_with("1000 "), "{pos}");
     }
 }
+
+#[test]
+fn bad_fault_options_are_refused_naming_the_option_and_why() {
+    for (args, why) in [
+        (
+            &["--ids", "1,2", "--fault", "3=overload"][..],
+            "--fault: no servo at ID 3",
+        ),
+        (&["--fault", "1=fire"][..], "\"fire\" is not a fault"),
+        (&["--drop-replies", "2"][..], "not a probability"),
+        (&["--silent", "1@-1"][..], "not a time from the start"),
+        (&["--start", "1=up"][..], "not ID=POSITION"),
+    ] {
+        let mut all = vec!["sim", "--protocol", "dynamixel"];
+        all.extend_from_slice(args);
+        let out = run(&all);
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(2), "{args:?}: {err}");
+        assert!(err.contains(why), "{args:?}: {err}");
+        assert!(out.stdout.is_empty(), "{args:?}: no path printed");
+    }
+}

@@ -261,6 +261,21 @@ pub fn sim(a: SimArgs) -> Result<u8, Failure> {
                 .map_err(|why| Failure::usage(format_args!("--{name} {v}: {why}")))?;
         }
     }
+    // A fault on a servo the bus does not hold would never show.
+    let named = faults
+        .servo
+        .iter()
+        .map(|f| ("--fault", f.0))
+        .chain(faults.silent.keys().map(|&id| ("--silent", id)))
+        .chain(faults.reply_delay.keys().map(|&id| ("--reply-delay", id)));
+    for (flag, id) in named {
+        if info.bus && !ids.contains(&id) {
+            return Err(Failure::usage(format_args!(
+                "{flag}: no servo at ID {id} on the bus (--ids gives {})",
+                ids.iter().map(u8::to_string).collect::<Vec<_>>().join(", ")
+            )));
+        }
+    }
     let mut start = std::collections::BTreeMap::new();
     for v in &a.start {
         let parsed = v.split_once('=').and_then(|(id, pos)| {
