@@ -25,7 +25,8 @@ fn example(name: &str) -> PathBuf {
 
 /// `servoease scan ARGS --json`: the servos found as (id, baud, model).
 fn scan_json(args: &[&str]) -> (Option<i32>, Vec<(u64, u64, String)>, String) {
-    let mut all = vec!["scan", "--json"];
+    // A busy two-core machine can keep the simulator waiting.
+    let mut all = vec!["scan", "--json", "--timeout", "500"];
     all.extend_from_slice(args);
     let out = run(&all);
     let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap_or_default();
@@ -98,6 +99,8 @@ fn setup_gives_a_factory_servo_its_id_and_rate_and_a_scan_finds_it_there() {
     let sim = Sim::serving("dynamixel", &dir, &[]);
     let out = run(&[
         "setup",
+        "--timeout",
+        "500",
         "--port",
         &sim.path,
         "--protocol",
@@ -140,6 +143,8 @@ fn setup_refuses_two_servos_and_changes_nothing() {
     let sim = Sim::serving("feetech", &dir, &["--ids", "1,2"]);
     let out = run(&[
         "setup",
+        "--timeout",
+        "500",
         "--port",
         &sim.path,
         "--protocol",
@@ -169,6 +174,8 @@ fn info_decodes_a_fault_set_in_the_simulator_and_reboot_clears_it() {
     let info = |extra: &[&str]| {
         let mut args = vec![
             "info",
+            "--timeout",
+            "500",
             "--port",
             &sim.path,
             "--protocol",
@@ -198,6 +205,8 @@ fn info_decodes_a_fault_set_in_the_simulator_and_reboot_clears_it() {
     let fee = Sim::serving("feetech", &dir, &["--ids", "3", "--fault", "3=overheat"]);
     let out = run(&[
         "info",
+        "--timeout",
+        "500",
         "--port",
         &fee.path,
         "--protocol",
@@ -211,6 +220,8 @@ fn info_decodes_a_fault_set_in_the_simulator_and_reboot_clears_it() {
     // No such servo: exit 1 with the reason.
     let out = run(&[
         "info",
+        "--timeout",
+        "500",
         "--port",
         &fee.path,
         "--protocol",
@@ -230,7 +241,14 @@ fn scan_of_a_motion_file_names_the_axis_whose_id_does_not_answer() {
     // dynamixel-arm.toml: XL430-W250s at IDs 1, 2 and 3; 3 is missing.
     let sim = Sim::serving("dynamixel", &dir, &["--ids", "1,2"]);
     let file = example("dynamixel-arm.toml");
-    let out = run(&["scan", file.to_str().unwrap(), "--port", &sim.path]);
+    let out = run(&[
+        "scan",
+        file.to_str().unwrap(),
+        "--port",
+        &sim.path,
+        "--timeout",
+        "500",
+    ]);
     let text = String::from_utf8_lossy(&out.stdout);
     let err = String::from_utf8_lossy(&out.stderr);
     assert_eq!(out.status.code(), Some(1), "{text}{err}");
@@ -340,6 +358,8 @@ fn info_watch_reads_again_until_ctrl_c() {
     let child = std::process::Command::new(bin())
         .args([
             "info",
+            "--timeout",
+            "500",
             "--port",
             &sim.path,
             "--protocol",

@@ -70,9 +70,10 @@ impl Dynamixel {
         &self,
         port: &mut Port,
         p: &Packet,
-        window: Duration,
+        window: Option<Duration>,
         many: bool,
     ) -> Result<Vec<Packet>> {
+        let window = window.unwrap_or(port.answer);
         let mut buf = [0u8; 300];
         let n = codec::encode(p, &mut buf).map_err(|e| anyhow!("encoding: {e}"))?;
         let mut dec = codec::Decoder::new();
@@ -96,7 +97,7 @@ impl Dynamixel {
     /// Reads `len` bytes at `addr` of servo `id`: the data, and the status
     /// packet's error byte.
     fn read(&self, port: &mut Port, id: u8, addr: u16, len: u16) -> Result<(Vec<u8>, u8)> {
-        let got = self.ask(port, &Packet::read(id, addr, len), super::ANSWER, false)?;
+        let got = self.ask(port, &Packet::read(id, addr, len), None, false)?;
         let s = got
             .first()
             .and_then(Packet::as_status)
@@ -116,7 +117,7 @@ impl Dynamixel {
     /// Writes `data` at `addr` of servo `id` and waits for its status.
     fn write(&self, port: &mut Port, id: u8, addr: u16, data: &[u8]) -> Result<()> {
         let p = Packet::write(id, addr, data).map_err(|e| anyhow!("encoding: {e}"))?;
-        let got = self.ask(port, &p, super::ANSWER, false)?;
+        let got = self.ask(port, &p, None, false)?;
         let s = got
             .first()
             .and_then(Packet::as_status)
@@ -140,7 +141,7 @@ impl Dynamixel {
         what: &str,
     ) -> Result<()> {
         let p = Packet::new(id, inst, params).map_err(|e| anyhow!("encoding: {e}"))?;
-        let got = self.ask(port, &p, super::ANSWER, false)?;
+        let got = self.ask(port, &p, None, false)?;
         let s = got
             .first()
             .and_then(Packet::as_status)
@@ -190,7 +191,7 @@ impl Client for Dynamixel {
         // broadcastPing's: 14-byte statuses from 252 IDs, 3 ms each, and
         // 16 ms.
         let window = port.bytes_time(14 * 252) + Duration::from_millis(3 * 252 + 16);
-        let got = self.ask(port, &Packet::ping(BROADCAST), window, true)?;
+        let got = self.ask(port, &Packet::ping(BROADCAST), Some(window), true)?;
         let mut v: Vec<Found> = got
             .iter()
             .filter_map(found)
@@ -202,7 +203,7 @@ impl Client for Dynamixel {
     }
 
     fn ping(&mut self, port: &mut Port, id: u8) -> Result<Option<Found>> {
-        let got = self.ask(port, &Packet::ping(id), super::ANSWER, false)?;
+        let got = self.ask(port, &Packet::ping(id), None, false)?;
         Ok(got.first().and_then(found))
     }
 
@@ -215,7 +216,7 @@ impl Client for Dynamixel {
         // The status of an ID write may come from either ID: any will do,
         // the caller's ping at the new ID is the check.
         let p = Packet::write(id, at::ID, &[new]).map_err(|e| anyhow!("encoding: {e}"))?;
-        self.ask(port, &p, super::ANSWER, true)?;
+        self.ask(port, &p, None, true)?;
         Ok(())
     }
 

@@ -67,9 +67,10 @@ impl Feetech {
         &self,
         port: &mut Port,
         p: &Packet,
-        window: Duration,
+        window: Option<Duration>,
         many: bool,
     ) -> Result<Vec<Packet>> {
+        let window = window.unwrap_or(port.answer);
         let mut buf = [0u8; 300];
         let n = codec::encode(p, &mut buf).map_err(|e| anyhow!("encoding: {e}"))?;
         let mut dec = codec::Decoder::new();
@@ -90,7 +91,7 @@ impl Feetech {
 
     /// `len` bytes at `addr` of servo `id`, and its status byte.
     fn read(&self, port: &mut Port, id: u8, addr: u8, len: u8) -> Result<(Vec<u8>, u8)> {
-        let got = self.ask(port, &Packet::read(id, addr, len), super::ANSWER, false)?;
+        let got = self.ask(port, &Packet::read(id, addr, len), None, false)?;
         let s = got.first().ok_or_else(|| no_answer(port, id))?;
         if s.params.len() != usize::from(len) {
             bail!(
@@ -113,7 +114,7 @@ impl Feetech {
             instruction: codec::WRITE,
             params,
         };
-        let got = self.ask(port, &p, super::ANSWER, false)?;
+        let got = self.ask(port, &p, None, false)?;
         got.first().map(|_| ()).ok_or_else(|| no_answer(port, id))
     }
 
@@ -173,7 +174,7 @@ impl Client for Feetech {
             params: heapless::Vec::new(),
         };
         let window = port.bytes_time(6 * 253) + Duration::from_millis(3 * 253 + 16);
-        let got = self.ask(port, &ping, window, true)?;
+        let got = self.ask(port, &ping, Some(window), true)?;
         let mut answered: Vec<u8> = got
             .iter()
             .map(|p| p.id)
@@ -196,7 +197,7 @@ impl Client for Feetech {
             instruction: codec::PING,
             params: heapless::Vec::new(),
         };
-        if self.ask(port, &ping, super::ANSWER, false)?.is_empty() {
+        if self.ask(port, &ping, None, false)?.is_empty() {
             return Ok(None);
         }
         let (raw, _) = self.read(port, id, at::MODEL, 2)?;
@@ -236,7 +237,7 @@ impl Client for Feetech {
             instruction: codec::WRITE,
             params,
         };
-        self.ask(port, &p, super::ANSWER, true)?;
+        self.ask(port, &p, None, true)?;
         self.write(port, new, lock, &[1])
     }
 

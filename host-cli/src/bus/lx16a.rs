@@ -36,7 +36,8 @@ impl Lx16a {
         let n = f.encode(&mut buf).map_err(|e| anyhow!("encoding: {e}"))?;
         let mut dec = Decoder::new();
         let mut got = None;
-        port.ask(buf.get(..n).unwrap_or(&[]), super::ANSWER, |b| {
+        let wait = port.answer;
+        port.ask(buf.get(..n).unwrap_or(&[]), wait, |b| {
             if let Some(Ok(r)) = dec.push_frame(b)
                 && r.command == command
                 && r.params().len() == len

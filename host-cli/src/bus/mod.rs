@@ -114,12 +114,16 @@ pub struct Port {
     pub path: String,
     /// The rate it is at.
     pub baud: u32,
+    /// How long a servo asked alone is waited for ([`ANSWER`] unless
+    /// set).
+    pub answer: Duration,
 }
 
-/// How long a servo is waited for after a request to it alone: its
-/// reply delay (at most 0.5 ms on these buses) and a USB adapter's latency
-/// (16 ms on an FTDI chip at its default), with room.
-pub const ANSWER: Duration = Duration::from_millis(40);
+/// How long a servo is waited for after a request to it alone, unless
+/// told (`--timeout`): its reply delay (at most 0.5 ms on these buses) and
+/// a USB adapter's latency (16 ms on an FTDI chip at its default), with
+/// room.
+pub const ANSWER: Duration = Duration::from_millis(50);
 
 impl Port {
     /// Opens `path` at `baud`.
@@ -132,7 +136,14 @@ impl Port {
             port,
             path: path.to_string(),
             baud,
+            answer: ANSWER,
         })
+    }
+
+    /// Waits `answer` for a servo asked alone.
+    pub fn answer_within(mut self, answer: Duration) -> Self {
+        self.answer = answer;
+        self
     }
 
     /// Sets the port's rate.

@@ -368,6 +368,10 @@ pub struct ScanArgs {
     /// One JSON array of the servos found, for scripts.
     #[arg(long)]
     pub json: bool,
+    /// How long a servo asked alone is waited for, ms (raise it for a
+    /// slow USB adapter or a busy machine).
+    #[arg(long, value_name = "MS", default_value_t = 50, value_parser = clap::value_parser!(u64).range(1..=10_000))]
+    pub timeout: u64,
 }
 
 /// `servoease setup`'s options.
@@ -385,6 +389,10 @@ pub struct SetupArgs {
     /// The baud rate to give it (default: keep its own).
     #[arg(long)]
     pub baud: Option<u32>,
+    /// How long a servo asked alone is waited for, ms (raise it for a
+    /// slow USB adapter or a busy machine).
+    #[arg(long, value_name = "MS", default_value_t = 50, value_parser = clap::value_parser!(u64).range(1..=10_000))]
+    pub timeout: u64,
 }
 
 /// `servoease info`'s options.
@@ -414,6 +422,10 @@ pub struct InfoArgs {
     /// JSON, for scripts.
     #[arg(long)]
     pub json: bool,
+    /// How long a servo asked alone is waited for, ms (raise it for a
+    /// slow USB adapter or a busy machine).
+    #[arg(long, value_name = "MS", default_value_t = 50, value_parser = clap::value_parser!(u64).range(1..=10_000))]
+    pub timeout: u64,
 }
 
 /// `--protocol` of the bus commands: a bus of servos with IDs.

@@ -26,6 +26,11 @@ fn all_ids(protocol: &str) -> Vec<u8> {
     (0..=top).collect()
 }
 
+/// `path` at `baud`, a servo asked alone waited for `timeout` ms.
+fn open(path: &str, baud: u32, timeout: u64) -> anyhow::Result<Port> {
+    Ok(Port::open(path, baud)?.answer_within(Duration::from_millis(timeout)))
+}
+
 /// The ports a scan tries: `--port`, or every port listed.
 fn ports(port: Option<&str>) -> Result<Vec<String>, Failure> {
     if let Some(p) = port {
@@ -78,7 +83,7 @@ fn progress(len: u64) -> indicatif::ProgressBar {
 /// Bad arguments (exit 2); no port to scan, or a failed port (1).
 pub fn scan(a: ScanArgs) -> Result<u8, Failure> {
     if let Some(file) = a.file.as_deref() {
-        return scan_file(file, a.port.as_deref(), a.json);
+        return scan_file(file, a.port.as_deref(), a.json, a.timeout);
     }
     let protocols: Vec<&str> = match a.protocol.as_deref() {
         Some(p) => vec![p],
@@ -115,7 +120,7 @@ pub fn scan(a: ScanArgs) -> Result<u8, Failure> {
             for &baud in rates.iter() {
                 pb.set_message(format!("{path} {} {baud}", client.protocol()));
                 let found =
-                    Port::open(path, baud).and_then(|mut port| client.find(&mut port, &ids));
+                    open(path, baud, a.timeout).and_then(|mut port| client.find(&mut port, &ids));
                 pb.inc(1);
                 match found {
                     Ok(v) => rows.extend(v.into_iter().map(|servo| Row {
@@ -201,7 +206,12 @@ struct AxisCheck {
 
 /// `servoease scan FILE`: exit 0 when every axis's ID answers with the
 /// model the file expects, 1 otherwise.
-fn scan_file(file: &std::path::Path, port: Option<&str>, json: bool) -> Result<u8, Failure> {
+fn scan_file(
+    file: &std::path::Path,
+    port: Option<&str>,
+    json: bool,
+    timeout: u64,
+) -> Result<u8, Failure> {
     let m = crate::motion::load_axes(file).map_err(|e| Failure::Usage(e.into()))?;
     let ports = ports(port)?;
     let mut checks = Vec::new();
@@ -218,7 +228,7 @@ fn scan_file(file: &std::path::Path, port: Option<&str>, json: bool) -> Result<u
         // The first port where any of its IDs answers (or the only one).
         let mut best: Option<Vec<AxisCheck>> = None;
         for path in &ports {
-            let mut port = Port::open(path, ctl.baud)?;
+            let mut port = open(path, ctl.baud, timeout)?;
             let mut v = Vec::new();
             for (_, axis) in m.axes_of(c) {
                 let f = client.ping(&mut port, axis.channel)?;
@@ -284,14 +294,18 @@ fn scan_file(file: &std::path::Path, port: Option<&str>, json: bool) -> Result<u
 }
 
 /// Every servo on the bus at any of `client`'s rates: (rate, servo).
-fn everyone(client: &mut dyn Client, path: &str) -> Result<Vec<(u32, Found)>, Failure> {
+fn everyone(
+    client: &mut dyn Client,
+    path: &str,
+    timeout: u64,
+) -> Result<Vec<(u32, Found)>, Failure> {
     let ids = all_ids(client.protocol());
     let rates = client.bauds().to_vec();
     let pb = progress(rates.len() as u64);
     let mut all = Vec::new();
     for baud in rates {
         pb.set_message(format!("{} {baud}", client.protocol()));
-        let mut port = Port::open(path, baud)?;
+        let mut port = open(path, baud, timeout)?;
         all.extend(client.find(&mut port, &ids)?.into_iter().map(|f| (baud, f)));
         pb.inc(1);
     }
@@ -318,7 +332,7 @@ pub fn setup(a: SetupArgs) -> Result<u8, Failure> {
             all_ids(client.protocol()).last().copied().unwrap_or(0)
         )));
     }
-    let all = everyone(client.as_mut(), &a.port)?;
+    let all = everyone(client.as_mut(), &a.port, a.timeout)?;
     let (baud, servo) = match all.as_slice() {
         [] => {
             return Err(Failure::from(anyhow::anyhow!(
@@ -342,7 +356,7 @@ pub fn setup(a: SetupArgs) -> Result<u8, Failure> {
         }
     };
     let target = a.baud.unwrap_or(baud);
-    let mut port = Port::open(&a.port, baud)?;
+    let mut port = open(&a.port, baud, a.timeout)?;
     if servo.id != a.id {
         client.set_id(&mut port, servo.id, a.id)?;
     }
@@ -391,7 +405,7 @@ pub fn info(a: InfoArgs) -> Result<u8, Failure> {
         None => {
             let mut at = None;
             for &b in client.bauds() {
-                let mut port = Port::open(&a.port, b)?;
+                let mut port = open(&a.port, b, a.timeout)?;
                 if client.ping(&mut port, a.id)?.is_some() {
                     at = Some(b);
                     break;
@@ -407,7 +421,7 @@ pub fn info(a: InfoArgs) -> Result<u8, Failure> {
             })?
         }
     };
-    let mut port = Port::open(&a.port, baud)?;
+    let mut port = open(&a.port, baud, a.timeout)?;
     if a.reboot {
         client.reboot(&mut port, a.id)?;
         say!("servoease info: ID {} rebooted", a.id);

@@ -43,35 +43,26 @@ fn serve_jobs(
     once: bool,
     jobs: Option<&Receiver<Job>>,
 ) -> Result<()> {
-    loop {
-        let mut line = Line::at(sim, Instant::now());
-        let res = serve_line(sim, port, stop, &mut line, jobs);
-        // Bytes still on their way when the client closed, or when told to
-        // stop: the device takes them all (nobody is left to answer).
-        let _ = line.run(sim, Instant::now() + Duration::from_secs(3600));
-        match res {
-            Ok(Ended::HungUp) if !once => {}
-            Ok(_) => return Ok(()),
-            Err(e) => return Err(e),
-        }
-    }
+    let mut line = Line::at(sim, Instant::now());
+    let res = serve_line(sim, port, stop, &mut line, jobs, once);
+    // Bytes still on their way when the client closed, or when told to
+    // stop: the device takes them all (nobody is left to answer).
+    let _ = line.run(sim, Instant::now() + Duration::from_secs(3600));
+    res
 }
 
-/// Why serving a client ended.
-enum Ended {
-    /// The client closed the port.
-    HungUp,
-    /// Told to stop.
-    Stopped,
-}
-
+/// Serves until told to stop, or with `once` until the client that sent
+/// something closes. One line for every client: a client that closes and
+/// opens again at once (a baud change) may have written before the close
+/// was seen, and its bytes and their replies are its own.
 fn serve_line(
     sim: &mut SimulatedLine,
     port: &mut serialport::TTYPort,
     stop: &AtomicBool,
     line: &mut Line,
     jobs: Option<&Receiver<Job>>,
-) -> Result<Ended> {
+    once: bool,
+) -> Result<()> {
     let mut buf = [0u8; 4096];
     let mut connected = false;
     const IDLE: Duration = Duration::from_millis(20);
@@ -79,9 +70,8 @@ fn serve_line(
         while let Some(job) = jobs.and_then(|j| j.try_recv().ok()) {
             let now = Instant::now();
             let out = line.run(sim, now);
-            if !out.is_empty() {
-                port.write_all(&out)?;
-            }
+            // Nobody may be there to read it (a client between opens).
+            let _ = port.write_all(&out);
             job(sim, sim.since(now));
         }
         let now = Instant::now();
@@ -89,21 +79,17 @@ fn serve_line(
             .next_event()
             .map_or(IDLE, |due| due.saturating_duration_since(now).min(IDLE));
         port.set_timeout(wait)?;
-        // The rate the client's port is at (its termios, which the master
-        // reads): set before it writes, so before its bytes are read here.
-        if let Ok(baud) = port.baud_rate() {
-            line.set_baud(sim, baud);
-        }
         match port.read(&mut buf) {
             Ok(0) => {
-                if connected {
-                    return Ok(Ended::HungUp);
+                if connected && once {
+                    return Ok(());
                 }
+                connected = false;
                 std::thread::sleep(Duration::from_millis(5));
             }
             Ok(n) => {
                 connected = true;
-                line.arrive(Instant::now(), buf.get(..n).unwrap_or(&[]));
+                arrive(sim, port, line, buf.get(..n).unwrap_or(&[]));
             }
             Err(e) if e.kind() == ErrorKind::TimedOut || e.kind() == ErrorKind::Interrupted => {}
             Err(_) if !connected => std::thread::sleep(Duration::from_millis(5)),
@@ -111,27 +97,47 @@ fn serve_line(
             // may still be queued; serialport reports the hang-up before
             // reading it, so read it directly.
             Err(_) => {
-                drain(port, line, true);
-                return Ok(Ended::HungUp);
+                drain(sim, port, line, true);
+                if once {
+                    return Ok(());
+                }
+                connected = false;
             }
         }
         let out = line.run(sim, Instant::now());
         if !out.is_empty() {
-            port.write_all(&out)?;
-            port.flush()?;
+            // A reply to a client that has just closed is lost, as on a
+            // real line; an error then is no failure of the simulator.
+            match port.write_all(&out).and_then(|()| port.flush()) {
+                Err(e) if connected => return Err(e.into()),
+                _ => {}
+            }
         }
     }
     // Told to stop: what the client wrote before that is still taken.
-    drain(port, line, false);
-    Ok(Ended::Stopped)
+    drain(sim, port, line, false);
+    Ok(())
+}
+
+/// Bytes the client wrote, at the rate its port is at (its termios,
+/// which the master reads): set before it wrote them, so read once they
+/// are here, not before the read waited for them.
+fn arrive(sim: &mut SimulatedLine, port: &serialport::TTYPort, line: &mut Line, bytes: &[u8]) {
+    if let Ok(baud) = port.baud_rate() {
+        line.set_baud(sim, baud);
+    }
+    line.arrive(Instant::now(), bytes);
 }
 
 /// Reads what is still queued on the master: after the client `hung_up`,
 /// until the kernel says there is nothing more (its last bytes may still be
 /// in the pseudo-terminal's buffer, not yet counted as readable; a read
-/// then waits for them and fails only once all are read); otherwise only
+/// while the other end is closed waits for them and fails only once all
+/// are read), but no further once a client has opened it again and
+/// nothing is there (a read would wait for that client); otherwise only
 /// what is counted as readable, so that the read cannot block.
-fn drain(port: &mut serialport::TTYPort, line: &mut Line, hung_up: bool) {
+fn drain(sim: &mut SimulatedLine, port: &mut serialport::TTYPort, line: &mut Line, hung_up: bool) {
+    use nix::poll::{PollFd, PollFlags, poll};
     use std::os::fd::AsRawFd;
     let fd = port.as_raw_fd();
     let mut buf = [0u8; 4096];
@@ -140,8 +146,18 @@ fn drain(port: &mut serialport::TTYPort, line: &mut Line, hung_up: bool) {
         if !hung_up && !port.bytes_to_read().is_ok_and(|n| n > 0) {
             break;
         }
+        if hung_up {
+            let mut fds = [PollFd::new(fd, PollFlags::POLLIN)];
+            let ready = poll(&mut fds, 10).unwrap_or(0);
+            let flags = fds[0].revents().unwrap_or(PollFlags::empty());
+            // Neither data nor a hang-up: a client is there again, with
+            // nothing written yet.
+            if ready <= 0 || !flags.intersects(PollFlags::POLLIN | PollFlags::POLLHUP) {
+                break;
+            }
+        }
         match nix::unistd::read(fd, &mut buf) {
-            Ok(n) if n > 0 => line.arrive(Instant::now(), buf.get(..n).unwrap_or(&[])),
+            Ok(n) if n > 0 => arrive(sim, port, line, buf.get(..n).unwrap_or(&[])),
             _ => break,
         }
     }
