@@ -263,6 +263,15 @@ fn scan_of_a_motion_file_names_the_axis_whose_id_does_not_answer() {
 /// `stream dynamixel-arm.toml --verify --rate 50` against a simulator
 /// given `sim_args`: its exit code, stderr, and the simulator's record.
 fn verified_stream(name: &str, sim_args: &[&str]) -> (Option<i32>, String, Vec<Row>) {
+    verified_stream_with(name, sim_args, &[])
+}
+
+/// As [`verified_stream`], with more `stream` arguments.
+fn verified_stream_with(
+    name: &str,
+    sim_args: &[&str],
+    stream_args: &[&str],
+) -> (Option<i32>, String, Vec<Row>) {
     let dir = scratch(name);
     let mut args = vec!["--ids", "1,2,3"];
     args.extend_from_slice(sim_args);
@@ -276,7 +285,10 @@ fn verified_stream(name: &str, sim_args: &[&str]) -> (Option<i32>, String, Vec<R
         "--verify",
         "--rate",
         "50",
-    ]);
+    ]
+    .into_iter()
+    .chain(stream_args.iter().copied())
+    .collect::<Vec<_>>());
     let (rec, _) = sim.terminate();
     (
         out.status.code(),
@@ -424,4 +436,60 @@ fn bad_fault_options_are_refused_naming_the_option_and_why() {
         assert!(err.contains(why), "{args:?}: {err}");
         assert!(out.stdout.is_empty(), "{args:?}: no path printed");
     }
+}
+
+#[test]
+fn one_servo_gone_silent_ends_a_verified_stream_with_the_on_stop_action() {
+    // Servo 2 of three drops out at 1 s; the others answer on.
+    let (code, err, rec) =
+        verified_stream_with("one-silent", &["--silent", "2@1"], &["--on-stop", "home"]);
+    assert_eq!(code, Some(1), "{err}");
+    assert!(
+        err.contains("axis shoulder (ID 2, controller dynamixel) has not answered 10 frames"),
+        "{err}"
+    );
+    // The on-stop action went to the bus: frames after the stop.
+    assert!(err.contains("on stop: "), "{err}");
+    let silent_from = rec
+        .iter()
+        .find(|r| r.command == "reply_silent")
+        .map(|r| r.t)
+        .unwrap();
+    assert!(silent_from >= 1.0);
+    // Goals written after the silence began: the motion's last ones, then
+    // home's (the servos that answer took them).
+    let later = rec
+        .iter()
+        .filter(|r| r.command == "goal_position" && r.t > silent_from)
+        .count();
+    assert!(later > 0, "{err}");
+}
+
+#[test]
+fn a_verified_stream_refuses_to_start_while_a_servo_does_not_answer() {
+    let dir = scratch("preflight");
+    // dynamixel-arm.toml has IDs 1, 2 and 3; 3 is not on the bus.
+    let sim = Sim::serving("dynamixel", &dir, &["--ids", "1,2"]);
+    let file = example("dynamixel-arm.toml");
+    let out = run(&[
+        "stream",
+        file.to_str().unwrap(),
+        "--port",
+        &sim.path,
+        "--verify",
+        "--rate",
+        "50",
+    ]);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(1), "{err}");
+    assert!(
+        err.contains("elbow (ID 3, controller dynamixel)") && err.contains("nothing was sent"),
+        "{err}"
+    );
+    let (rec, _) = sim.terminate();
+    let writes = rec
+        .iter()
+        .filter(|r| !r.command.starts_with("read") && r.command != "no_servo")
+        .count();
+    assert_eq!(writes, 0, "{rec:?}");
 }

@@ -173,6 +173,7 @@ fn run_with(
             path: paths.get(k).cloned().unwrap_or_default(),
             baud,
             misses: 0,
+            silent: Vec::new(),
             failed: false,
             frame: Vec::with_capacity(256),
         });
@@ -356,14 +357,17 @@ fn stream_all(
     mut live: Option<&mut dyn Live>,
     interrupts: &AtomicU32,
 ) -> Result<bool, PortFailed> {
+    // Every servo must answer before anything is sent; a live source
+    // starts where `--verify` finds the axes (read before the clock
+    // starts, so that the first frame is not late).
+    let found = if opts.verify && tk.links.iter().any(|l| matches!(l.sink, Sink::Port(_))) {
+        Some(tk.check_all_answer()?)
+    } else {
+        None
+    };
     tk.preamble()?;
-    // A live source starts where `--verify` finds the axes: read before
-    // the clock starts, so that the first frame is not late.
-    if let Some(l) = live.as_mut()
-        && opts.verify
-    {
-        let found = tk.read_start()?;
-        l.start_at(&found);
+    if let (Some(l), Some(found)) = (live.as_mut(), &found) {
+        l.start_at(found);
     }
     let t0 = Instant::now();
     tk.t0 = t0;
@@ -396,8 +400,9 @@ fn stream_all(
     let stopped = match played {
         Ok(false) => return Ok(false),
         Ok(true) => true,
-        // A port failed: the others still get the on-stop action.
-        Err(f) if tk.links.iter().any(|l| !l.failed) && tk.links.len() > 1 => {
+        // A port failed, or a servo went silent: the controllers still
+        // there get the on-stop action.
+        Err(f) if tk.links.iter().any(|l| !l.failed) => {
             let _ = stop::on_stop(tk, opts, interrupts);
             return Err(f);
         }

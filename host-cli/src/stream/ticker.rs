@@ -16,7 +16,9 @@ use std::sync::atomic::{AtomicU32, Ordering};
 use std::time::{Duration, Instant};
 
 /// After this many frames in a row with no position reply at all,
-/// `--verify` takes the device for gone and ends the stream.
+/// `--verify` takes the device for gone and ends the stream; after this
+/// many without a reply from one servo of a bus whose others answer, it
+/// ends the stream with the on-stop action.
 pub const MAX_MISSES: u32 = 10;
 
 /// Where one controller's frames go: a port, or stdout for `--dry-run`.
@@ -36,6 +38,8 @@ pub(super) struct Link<'a> {
     pub(super) path: String,
     pub(super) baud: u32,
     pub(super) misses: u32,
+    /// Frames in a row each of its channels has not answered.
+    pub(super) silent: Vec<u32>,
     /// Failed: nothing more is sent to it.
     pub(super) failed: bool,
     /// Its last frame, for the log.
@@ -241,10 +245,76 @@ impl Ticker<'_> {
                     )));
                 }
             }
-            Some(Ok(_)) => link.misses = 0,
+            Some(Ok(rb)) => {
+                link.misses = 0;
+                link.silent.resize(rb.values.len(), 0);
+                for (n, v) in link.silent.iter_mut().zip(&rb.values) {
+                    *n = if v.is_some() { 0 } else { *n + 1 };
+                }
+                // One servo of a bus gone quiet while the others answer:
+                // the bus is there (it gets the on-stop action), the servo
+                // is not.
+                if let Some(k) = link.silent.iter().position(|&n| n >= MAX_MISSES) {
+                    let id = link.channels.get(k).copied().unwrap_or(0);
+                    let axis = link
+                        .axes
+                        .get(k)
+                        .and_then(|&i| self.motion.axes.get(i))
+                        .map_or("?", |a| a.name.as_str());
+                    return Err(failed(anyhow!(
+                        "--verify: axis {axis} (ID {id}, controller {}) has not answered {MAX_MISSES} frames in a row while the others did; is it connected and powered?",
+                        link.ctl.name
+                    )));
+                }
+            }
             None => {}
         }
         Ok(())
+    }
+
+    /// `--verify` before anything is sent: where every axis is, in its
+    /// units; refuses (naming each axis, ID and controller) when a servo
+    /// does not answer, so that a motion never starts with one missing.
+    pub(super) fn check_all_answer(&mut self) -> Result<Vec<Option<f64>>, PortFailed> {
+        // A noisy line loses a reply now and then (each read asks twice):
+        // three reads, each axis found in any of them.
+        let mut found = self.read_start()?;
+        for _ in 0..2 {
+            if found.iter().all(Option::is_some) {
+                break;
+            }
+            let again = self.read_start()?;
+            for (f, a) in found.iter_mut().zip(again) {
+                if f.is_none() {
+                    *f = a;
+                }
+            }
+        }
+        let mut silent = Vec::new();
+        for link in self
+            .links
+            .iter()
+            .filter(|l| matches!(l.sink, Sink::Port(_)))
+        {
+            for (&i, &id) in link.axes.iter().zip(&link.channels) {
+                if found.get(i).is_some_and(Option::is_none) {
+                    let axis = self.motion.axes.get(i).map_or("?", |a| a.name.as_str());
+                    silent.push(format!("{axis} (ID {id}, controller {})", link.ctl.name));
+                }
+            }
+        }
+        if silent.is_empty() {
+            return Ok(found);
+        }
+        Err(failed(anyhow!(
+            "--verify: {} not answer before the start: {}; nothing was sent",
+            if silent.len() == 1 {
+                "this axis does"
+            } else {
+                "these axes do"
+            },
+            silent.join(", ")
+        )))
     }
 }
 
