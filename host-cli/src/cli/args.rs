@@ -414,7 +414,7 @@ pub struct InfoArgs {
     /// Its baud rate (default: found, trying each).
     #[arg(long)]
     pub baud: Option<u32>,
-    /// Read again every 200 ms until Ctrl-C.
+    /// Read again every 200 ms until Ctrl-C (then exit 0).
     #[arg(long)]
     pub watch: bool,
     /// Reboot it first (Dynamixel: clears a hardware error, torque off).
