@@ -292,6 +292,83 @@ ease = "sine"
 }
 
 #[test]
+fn a_bus_killed_under_verify_ends_with_exit_1_and_a_message_every_time() {
+    // Issue 30's first bug: the killed simulator's pseudo-terminal broke
+    // the port's pipe, taken for a closed standard output: exit 0 with
+    // nothing said in 5 runs of 12. Four XL430s at 1 Mbaud, -q, a log.
+    let dir = scratch("kill-verify");
+    let axis = |name: &str, id: u8| {
+        format!(
+            "[[axis]]\nname = \"{name}\"\nchannel = {id}\nmin = -90.0\nmax = 90.0\nhome = 0.0\n\
+             max_velocity = 90.0\nmax_acceleration = 300.0\n"
+        )
+    };
+    let mut text =
+        String::from("rate_hz = 100\n[controller]\nprotocol = \"dynamixel\"\nbaud = 1000000\n");
+    for (k, name) in ["a", "b", "c", "d"].iter().enumerate() {
+        text.push_str(&axis(name, k as u8 + 1));
+    }
+    text.push_str(
+        "[[move]]\nto = { a = 60.0, b = -60.0, c = 30.0, d = -30.0 }\nduration = 2.5\n\
+         [[move]]\nto = { a = -60.0, b = 60.0, c = -30.0, d = 30.0 }\nduration = 2.5\n",
+    );
+    let file = dir.join("arm.toml");
+    std::fs::write(&file, text).unwrap();
+    let log = dir.join("log.csv");
+    for run in 0..12u64 {
+        // As the issue ran it: no record (its writes change the timing).
+        let mut sim = std::process::Command::new(bin())
+            .args([
+                "sim",
+                "--protocol",
+                "dynamixel",
+                "--ids",
+                "1-4",
+                "--baud",
+                "1000000",
+            ])
+            .stdout(std::process::Stdio::piped())
+            .stderr(std::process::Stdio::null())
+            .spawn()
+            .unwrap();
+        let mut path = String::new();
+        std::io::BufRead::read_line(
+            &mut std::io::BufReader::new(sim.stdout.take().unwrap()),
+            &mut path,
+        )
+        .unwrap();
+        let path = path.trim().to_string();
+        let child = std::process::Command::new(bin())
+            .args([
+                "stream",
+                file.to_str().unwrap(),
+                "--port",
+                &path,
+                "-q",
+                "--verify",
+            ])
+            .arg("--log")
+            .arg(&log)
+            .stdout(std::process::Stdio::piped())
+            .stderr(std::process::Stdio::piped())
+            .spawn()
+            .unwrap();
+        // At a different point of the 10 ms tick each run: during a
+        // frame's write, a query's, or the wait for its replies.
+        std::thread::sleep(Duration::from_millis(1200 + 3 * run));
+        sim.kill().unwrap();
+        let _ = sim.wait();
+        let out = child.wait_with_output().unwrap();
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(1), "run {run}: {err}");
+        assert!(
+            err.contains("servoease: ") && err.contains("sent "),
+            "run {run}: {err}"
+        );
+    }
+}
+
+#[test]
 fn simulator_killed_mid_stream_ends_it_within_a_second_with_a_complete_log() {
     let dir = scratch("kill");
     let file = long_motion(&dir);

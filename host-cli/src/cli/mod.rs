@@ -55,13 +55,34 @@ impl Failure {
     }
 
     /// Whether it is only a closed pipe (`servoease … | head`), which is
-    /// no error: exit 0, quietly.
+    /// no error: exit 0, quietly. A broken pipe of a port (a
+    /// pseudo-terminal whose simulator was killed) is no such thing: on
+    /// Unix the error counts only while standard output is itself a pipe
+    /// with nobody reading.
     pub fn is_broken_pipe(&self) -> bool {
-        self.error().chain().any(|c| {
+        let broken = self.error().chain().any(|c| {
             c.downcast_ref::<std::io::Error>()
                 .is_some_and(|io| io.kind() == std::io::ErrorKind::BrokenPipe)
-        })
+        });
+        broken && stdout_closed()
     }
+}
+
+/// Whether standard output is a pipe whose reader has gone.
+#[cfg(unix)]
+fn stdout_closed() -> bool {
+    use nix::poll::{PollFd, PollFlags, poll};
+    let mut fds = [PollFd::new(1, PollFlags::POLLOUT)];
+    poll(&mut fds, 0).is_ok_and(|n| n > 0)
+        && fds[0]
+            .revents()
+            .is_some_and(|r| r.intersects(PollFlags::POLLERR | PollFlags::POLLHUP))
+}
+
+/// Elsewhere: taken as closed (the error said a pipe broke).
+#[cfg(not(unix))]
+fn stdout_closed() -> bool {
+    true
 }
 
 impl From<anyhow::Error> for Failure {
