@@ -203,7 +203,12 @@ impl Faults {
     }
 
     /// Takes the servo faults due by `t`.
+    /// Called for every byte on the line: nothing is allocated unless a
+    /// fault is due.
     pub fn due(&mut self, t: f64) -> Vec<(u8, Fault)> {
+        if self.servo.iter().all(|f| f.2 > t) {
+            return Vec::new();
+        }
         let (due, later): (Vec<_>, Vec<_>) = self.servo.drain(..).partition(|f| f.2 <= t);
         self.servo = later;
         due.into_iter().map(|(id, f, _)| (id, f)).collect()
