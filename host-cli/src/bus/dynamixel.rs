@@ -73,62 +73,34 @@ impl Dynamixel {
         window: Option<Duration>,
         many: bool,
     ) -> Result<Vec<Packet>> {
-        let window = window.unwrap_or(port.answer);
         let mut buf = [0u8; 300];
         let n = codec::encode(p, &mut buf).map_err(|e| anyhow!("encoding: {e}"))?;
-        let mut dec = codec::Decoder::new();
-        let mut got = Vec::new();
-        let want = p.id;
-        port.ask(buf.get(..n).unwrap_or(&[]), window, |b| {
-            if let Some(Ok(s)) = dec.push(b)
-                && s.as_status().is_some()
-            {
-                let done = !many && s.id == want;
-                if many || s.id == want {
-                    got.push(s);
-                }
-                return done;
-            }
-            false
-        })?;
-        Ok(got)
+        let request = buf.get(..n).unwrap_or(&[]);
+        port.ask_replies(
+            request,
+            (window, many),
+            codec::Decoder::new(),
+            p.id,
+            |s: &Packet| s.as_status().map(|_| s.id),
+        )
     }
 
     /// Reads `len` bytes at `addr` of servo `id`: the data, and the status
     /// packet's error byte.
     fn read(&self, port: &mut Port, id: u8, addr: u16, len: u16) -> Result<(Vec<u8>, u8)> {
-        let got = self.ask(port, &Packet::read(id, addr, len), None, false)?;
-        let s = got
-            .first()
-            .and_then(Packet::as_status)
-            .ok_or_else(|| no_answer(port, id))?;
-        if s.0 & 0x7F != 0 {
-            bail!(
-                "ID {id} refused a read of address {addr}: {}",
-                status_error(s.0)
-            );
+        let what = format!("a read of address {addr}");
+        let (error, data) = self.status(port, &Packet::read(id, addr, len), &what)?;
+        if data.len() != usize::from(len) {
+            bail!("ID {id} answered {} bytes to a read of {len}", data.len());
         }
-        if s.1.len() != usize::from(len) {
-            bail!("ID {id} answered {} bytes to a read of {len}", s.1.len());
-        }
-        Ok((s.1.to_vec(), s.0))
+        Ok((data, error))
     }
 
     /// Writes `data` at `addr` of servo `id` and waits for its status.
     fn write(&self, port: &mut Port, id: u8, addr: u16, data: &[u8]) -> Result<()> {
         let p = Packet::write(id, addr, data).map_err(|e| anyhow!("encoding: {e}"))?;
-        let got = self.ask(port, &p, None, false)?;
-        let s = got
-            .first()
-            .and_then(Packet::as_status)
-            .ok_or_else(|| no_answer(port, id))?;
-        if s.0 & 0x7F != 0 {
-            bail!(
-                "ID {id} refused a write of address {addr}: {}",
-                status_error(s.0)
-            );
-        }
-        Ok(())
+        self.status(port, &p, &format!("a write of address {addr}"))
+            .map(|_| ())
     }
 
     /// An instruction without parameters to read back (Reboot, Clear).
@@ -141,24 +113,22 @@ impl Dynamixel {
         what: &str,
     ) -> Result<()> {
         let p = Packet::new(id, inst, params).map_err(|e| anyhow!("encoding: {e}"))?;
-        let got = self.ask(port, &p, None, false)?;
-        let s = got
+        self.status(port, &p, what).map(|_| ())
+    }
+
+    /// Sends `p` to its servo alone and takes its status: the error byte
+    /// and the parameters, or an error naming `what` was refused.
+    fn status(&self, port: &mut Port, p: &Packet, what: &str) -> Result<(u8, Vec<u8>)> {
+        let got = self.ask(port, p, None, false)?;
+        let (error, data) = got
             .first()
             .and_then(Packet::as_status)
-            .ok_or_else(|| no_answer(port, id))?;
-        if s.0 & 0x7F != 0 {
-            bail!("ID {id} refused {what}: {}", status_error(s.0));
+            .ok_or_else(|| port.no_answer(p.id))?;
+        if error & 0x7F != 0 {
+            bail!("ID {} refused {what}: {}", p.id, status_error(error));
         }
-        Ok(())
+        Ok((error, data.to_vec()))
     }
-}
-
-fn no_answer(port: &Port, id: u8) -> anyhow::Error {
-    anyhow!(
-        "no answer from ID {id} on {} at {} baud",
-        port.path,
-        port.baud
-    )
 }
 
 /// A ping's status parameters: model number (2 bytes) and firmware.

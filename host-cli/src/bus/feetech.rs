@@ -70,29 +70,22 @@ impl Feetech {
         window: Option<Duration>,
         many: bool,
     ) -> Result<Vec<Packet>> {
-        let window = window.unwrap_or(port.answer);
         let mut buf = [0u8; 300];
         let n = codec::encode(p, &mut buf).map_err(|e| anyhow!("encoding: {e}"))?;
-        let mut dec = codec::Decoder::new();
-        let mut got = Vec::new();
-        let want = p.id;
-        port.ask(buf.get(..n).unwrap_or(&[]), window, |b| {
-            if let Some(Ok(s)) = dec.push(b) {
-                let done = !many && s.id == want;
-                if many || s.id == want {
-                    got.push(s);
-                }
-                return done;
-            }
-            false
-        })?;
-        Ok(got)
+        let request = buf.get(..n).unwrap_or(&[]);
+        port.ask_replies(
+            request,
+            (window, many),
+            codec::Decoder::new(),
+            p.id,
+            |s: &Packet| Some(s.id),
+        )
     }
 
     /// `len` bytes at `addr` of servo `id`, and its status byte.
     fn read(&self, port: &mut Port, id: u8, addr: u8, len: u8) -> Result<(Vec<u8>, u8)> {
         let got = self.ask(port, &Packet::read(id, addr, len), None, false)?;
-        let s = got.first().ok_or_else(|| no_answer(port, id))?;
+        let s = got.first().ok_or_else(|| port.no_answer(id))?;
         if s.params.len() != usize::from(len) {
             bail!(
                 "ID {id} answered {} bytes to a read of {len}",
@@ -115,7 +108,7 @@ impl Feetech {
             params,
         };
         let got = self.ask(port, &p, None, false)?;
-        got.first().map(|_| ()).ok_or_else(|| no_answer(port, id))
+        got.first().map(|_| ()).ok_or_else(|| port.no_answer(id))
     }
 
     /// Lock's address for servo `id` (by its series).
@@ -142,14 +135,6 @@ impl Feetech {
         self.write(port, id, addr, &[value])?;
         Ok(lock)
     }
-}
-
-fn no_answer(port: &Port, id: u8) -> anyhow::Error {
-    anyhow!(
-        "no answer from ID {id} on {} at {} baud",
-        port.path,
-        port.baud
-    )
 }
 
 impl Client for Feetech {

@@ -208,6 +208,46 @@ impl Port {
         }
     }
 
+    /// Sends `request` and decodes what comes back with `dec`: the
+    /// replies (the frames `reply_id` gives an ID) from servo `want`, up to
+    /// the first; with `many`, every reply within the window (a broadcast).
+    /// The window is the port's [`Port::answer`] unless given.
+    ///
+    /// # Errors
+    /// I/O errors of the port.
+    pub fn ask_replies<D: servoease::proto::Decoder>(
+        &mut self,
+        request: &[u8],
+        (window, many): (Option<Duration>, bool),
+        mut dec: D,
+        want: u8,
+        reply_id: impl Fn(&D::Frame) -> Option<u8>,
+    ) -> Result<Vec<D::Frame>> {
+        let window = window.unwrap_or(self.answer);
+        let mut got = Vec::new();
+        self.ask(request, window, |b| {
+            if let Some(Ok(frame)) = dec.push(b)
+                && let Some(id) = reply_id(&frame)
+            {
+                if many || id == want {
+                    got.push(frame);
+                }
+                return !many && id == want;
+            }
+            false
+        })?;
+        Ok(got)
+    }
+
+    /// The error for servo `id` not answering on this port.
+    pub fn no_answer(&self, id: u8) -> anyhow::Error {
+        anyhow!(
+            "no answer from ID {id} on {} at {} baud",
+            self.path,
+            self.baud
+        )
+    }
+
     /// Sends `request` and waits for nothing (a command without an
     /// answer), but for it to leave.
     ///
