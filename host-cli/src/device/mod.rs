@@ -72,6 +72,19 @@ pub enum Fault {
     Overheat,
 }
 
+impl Fault {
+    /// Its bit in Dynamixel's Hardware Error Status and in Feetech's
+    /// Status, the same in both manuals: 0 input voltage, 2 overheating,
+    /// 5 overload.
+    pub fn status_bit(self) -> u8 {
+        match self {
+            Fault::Voltage => 0x01,
+            Fault::Overheat => 0x04,
+            Fault::Overload => 0x20,
+        }
+    }
+}
+
 impl std::str::FromStr for Fault {
     type Err = String;
     fn from_str(s: &str) -> Result<Self, String> {
@@ -374,6 +387,12 @@ impl Servo {
     pub fn clear_faults(&mut self) {
         self.fault_volts = None;
         self.fault_temp = None;
+    }
+
+    /// Torque off at `t`: it stands where it is.
+    pub fn torque_off(&mut self, t: f64) {
+        self.torque = false;
+        self.halt(t);
     }
 
     /// Stands where it is at `t` (a stop, or torque off).

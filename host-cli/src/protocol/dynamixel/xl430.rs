@@ -442,18 +442,13 @@ impl Device for Xl430Bus {
             .servos
             .get_mut(&id)
             .ok_or_else(|| format!("no servo at ID {id}"))?;
-        let bit = match fault {
-            Fault::Voltage => 0x01,
-            Fault::Overheat => 0x04,
-            Fault::Overload => 0x20,
-        };
+        let bit = i32::from(fault.status_bit());
         let hw = s.table.get(at::HARDWARE_ERROR);
         s.table.set(at::HARDWARE_ERROR, hw | bit);
         s.servo.set_fault(fault, &PHYSICS);
         if s.table.get(at::SHUTDOWN) & bit != 0 {
             s.table.set(at::TORQUE_ENABLE, 0);
-            s.servo.torque = false;
-            s.servo.halt(t);
+            s.servo.torque_off(t);
         }
         Ok(())
     }
@@ -637,8 +632,7 @@ impl Xl430Bus {
                         if keep == 0x02 {
                             s.table.set(at::BAUD, baud);
                         }
-                        s.servo.torque = false;
-                        s.servo.halt(t);
+                        s.servo.torque_off(t);
                         self.rekey(id);
                     }
                     more::REBOOT => {
@@ -655,8 +649,7 @@ impl Xl430Bus {
                         }
                         // Hardware Error Status is RAM: cleared.
                         s.servo.clear_faults();
-                        s.servo.torque = false;
-                        s.servo.halt(t);
+                        s.servo.torque_off(t);
                     }
                     _ => {}
                 }

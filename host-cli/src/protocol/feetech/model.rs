@@ -353,18 +353,13 @@ impl Device for FeetechBus {
             .servos
             .get_mut(&id)
             .ok_or_else(|| format!("no servo at ID {id}"))?;
-        let bit = match fault {
-            Fault::Voltage => 0x01,
-            Fault::Overheat => 0x04,
-            Fault::Overload => 0x20,
-        };
+        let bit = i32::from(fault.status_bit());
         let status = s.table.get(at::STATUS);
         s.table.set(at::STATUS, status | bit);
         s.servo.set_fault(fault, &s.physics);
         if s.table.get(at::UNLOADING) & bit != 0 {
             s.table.set(at::TORQUE_ENABLE, 0);
-            s.servo.torque = false;
-            s.servo.halt(t);
+            s.servo.torque_off(t);
         }
         Ok(())
     }
@@ -385,10 +380,7 @@ impl Device for FeetechBus {
             .ok_or_else(|| format!("no servo at ID {id}"))?;
         s.write(t, addr, data)
             .map_err(|()| format!("write at {addr} not carried out (range or size)"))?;
-        let new = s.table.get(at::ID);
-        if let Ok(new) = u8::try_from(new) {
-            crate::device::rekey(&mut self.servos, id, new);
-        }
+        self.rekey(id);
         Ok(())
     }
 
@@ -425,6 +417,15 @@ fn status(id: u8, error: u8, data: &[u8], reply: &mut Reply) {
 }
 
 impl FeetechBus {
+    /// The servo at `id` moves to the ID its table now gives (a write of
+    /// its ID item).
+    fn rekey(&mut self, id: u8) {
+        let new = self.servos.get(&id).map(|s| s.table.get(at::ID));
+        if let Some(Ok(new)) = new.map(u8::try_from) {
+            crate::device::rekey(&mut self.servos, id, new);
+        }
+    }
+
     fn packet(&mut self, t: f64, p: &Packet, bus: &mut Bus, reply: &mut Reply) {
         let id = p.id;
         let broadcast = id == feetech::BROADCAST;
@@ -499,8 +500,7 @@ impl FeetechBus {
                 if let Some(s) = self.servos.get_mut(&id) {
                     s.table.reset();
                     s.table.set(at::ID, i32::from(id));
-                    s.servo.torque = false;
-                    s.servo.halt(t);
+                    s.servo.torque_off(t);
                 }
             }
             inst::SYNC_READ if broadcast && self.series == Series::Sts => {
@@ -547,11 +547,7 @@ impl FeetechBus {
                 for item in items {
                     bus.rec(t, &item.record_name(), id, s.table.get(item.addr), "");
                 }
-                // A new ID moves the servo.
-                let new = s.table.get(at::ID);
-                if let Ok(new) = u8::try_from(new) {
-                    crate::device::rekey(&mut self.servos, id, new);
-                }
+                self.rekey(id);
             }
             Err(()) => bus.rec(t, "write_refused", id, addr, data.len()),
         }

@@ -174,8 +174,7 @@ impl Device for Lx16aBus {
             .ok_or_else(|| format!("no servo at ID {id}"))?;
         s.servo.set_fault(fault, &PHYSICS);
         if fault != Fault::Voltage {
-            s.servo.torque = false;
-            s.servo.halt(t);
+            s.servo.torque_off(t);
         }
         Ok(())
     }
@@ -332,8 +331,7 @@ impl Lx16aBus {
                     match on {
                         Some(1) => s.servo.torque = true,
                         Some(0) => {
-                            s.servo.torque = false;
-                            s.servo.halt(t);
+                            s.servo.torque_off(t);
                         }
                         _ => {}
                     }
