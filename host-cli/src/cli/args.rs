@@ -372,10 +372,9 @@ pub struct ScanArgs {
     /// One JSON array of the servos found, for scripts.
     #[arg(long)]
     pub json: bool,
-    /// How long a servo asked alone is waited for, ms (raise it for a
-    /// slow USB adapter or a busy machine).
-    #[arg(long, value_name = "MS", default_value_t = 50, value_parser = clap::value_parser!(u64).range(1..=10_000))]
-    pub timeout: u64,
+    /// `--timeout`.
+    #[command(flatten)]
+    pub answer: AnswerArgs,
 }
 
 /// `servoease setup`'s options.
@@ -393,10 +392,9 @@ pub struct SetupArgs {
     /// The baud rate to give it (default: keep its own).
     #[arg(long)]
     pub baud: Option<u32>,
-    /// How long a servo asked alone is waited for, ms (raise it for a
-    /// slow USB adapter or a busy machine).
-    #[arg(long, value_name = "MS", default_value_t = 50, value_parser = clap::value_parser!(u64).range(1..=10_000))]
-    pub timeout: u64,
+    /// `--timeout`.
+    #[command(flatten)]
+    pub answer: AnswerArgs,
 }
 
 /// `servoease info`'s options.
@@ -426,6 +424,14 @@ pub struct InfoArgs {
     /// JSON, for scripts.
     #[arg(long)]
     pub json: bool,
+    /// `--timeout`.
+    #[command(flatten)]
+    pub answer: AnswerArgs,
+}
+
+/// How long the bus commands wait for a servo's answer.
+#[derive(Debug, clap::Args)]
+pub struct AnswerArgs {
     /// How long a servo asked alone is waited for, ms (raise it for a
     /// slow USB adapter or a busy machine).
     #[arg(long, value_name = "MS", default_value_t = 50, value_parser = clap::value_parser!(u64).range(1..=10_000))]

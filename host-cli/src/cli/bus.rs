@@ -83,7 +83,7 @@ fn progress(len: u64) -> indicatif::ProgressBar {
 /// Bad arguments (exit 2); no port to scan, or a failed port (1).
 pub fn scan(a: ScanArgs) -> Result<u8, Failure> {
     if let Some(file) = a.file.as_deref() {
-        return scan_file(file, a.port.as_deref(), a.json, a.timeout);
+        return scan_file(file, a.port.as_deref(), a.json, a.answer.timeout);
     }
     let protocols: Vec<&str> = match a.protocol.as_deref() {
         Some(p) => vec![p],
@@ -119,8 +119,8 @@ pub fn scan(a: ScanArgs) -> Result<u8, Failure> {
             };
             for &baud in rates.iter() {
                 pb.set_message(format!("{path} {} {baud}", client.protocol()));
-                let found =
-                    open(path, baud, a.timeout).and_then(|mut port| client.find(&mut port, &ids));
+                let found = open(path, baud, a.answer.timeout)
+                    .and_then(|mut port| client.find(&mut port, &ids));
                 pb.inc(1);
                 match found {
                     Ok(v) => rows.extend(v.into_iter().map(|servo| Row {
@@ -332,7 +332,7 @@ pub fn setup(a: SetupArgs) -> Result<u8, Failure> {
             all_ids(client.protocol()).last().copied().unwrap_or(0)
         )));
     }
-    let all = everyone(client.as_mut(), &a.port, a.timeout)?;
+    let all = everyone(client.as_mut(), &a.port, a.answer.timeout)?;
     let (baud, servo) = match all.as_slice() {
         [] => {
             return Err(Failure::from(anyhow::anyhow!(
@@ -356,7 +356,7 @@ pub fn setup(a: SetupArgs) -> Result<u8, Failure> {
         }
     };
     let target = a.baud.unwrap_or(baud);
-    let mut port = open(&a.port, baud, a.timeout)?;
+    let mut port = open(&a.port, baud, a.answer.timeout)?;
     if servo.id != a.id {
         client.set_id(&mut port, servo.id, a.id)?;
     }
@@ -405,7 +405,7 @@ pub fn info(a: InfoArgs) -> Result<u8, Failure> {
         None => {
             let mut at = None;
             for &b in client.bauds() {
-                let mut port = open(&a.port, b, a.timeout)?;
+                let mut port = open(&a.port, b, a.answer.timeout)?;
                 if client.ping(&mut port, a.id)?.is_some() {
                     at = Some(b);
                     break;
@@ -421,7 +421,7 @@ pub fn info(a: InfoArgs) -> Result<u8, Failure> {
             })?
         }
     };
-    let mut port = open(&a.port, baud, a.timeout)?;
+    let mut port = open(&a.port, baud, a.answer.timeout)?;
     if a.reboot {
         client.reboot(&mut port, a.id)?;
         say!("servoease info: ID {} rebooted", a.id);
@@ -485,11 +485,13 @@ pub fn info(a: InfoArgs) -> Result<u8, Failure> {
         }
         out.flush()?;
         drop(out);
-        match &stops {
-            Some(s) if !s.asked() => std::thread::sleep(Duration::from_millis(200)),
-            _ => break,
+        // Once without --watch; with it, until Ctrl-C, which may come
+        // during the pause too (then no reading after it).
+        let Some(s) = &stops else { break };
+        if !s.asked() {
+            std::thread::sleep(Duration::from_millis(200));
         }
-        if stops.as_ref().is_some_and(Stops::asked) {
+        if s.asked() {
             break;
         }
     }
