@@ -170,7 +170,7 @@ step "the link under faults: 10 seeds on each MCU, idle and beside two busy loop
 faults() {
   SERVOEASE_BIN="$PWD/target/debug/servoease" SERVOEASE_FAULTS="0.01,0.01,0.01,300,10,$1" \
     cargo test -q -p servoease-e2e --test onboard measure_the_link_under_byte_faults -- --ignored --nocapture 2>&1 \
-    | grep -E '^(seed|0\.01)|panicked'
+    | grep -E '^(seed|proxy|0\.01)|panicked'
 }
 for mcu in m4f m0 sim; do faults "$mcu"; done
 busy=()

@@ -370,10 +370,25 @@ impl ByteProxy {
                 let mut buf = [0u8; 256];
                 let mut first: Option<Instant> = None;
                 let mut stalled = false;
+                // Towards the MCU, the longest time nothing went (besides
+                // the stall): said when it nears the MCU's 500 ms deadline,
+                // for a run that fails to say whether the tool stopped
+                // sending or the line lost what it sent.
+                let mut last_out: Option<Instant> = None;
                 while !stop.load(Ordering::Relaxed) {
                     match from.read(&mut buf) {
                         Ok(n) if n > 0 => {
                             let t0 = *first.get_or_insert_with(Instant::now);
+                            if dir == 0
+                                && let Some(gap) = last_out.map(|l| l.elapsed())
+                                && gap > Duration::from_millis(150)
+                            {
+                                eprintln!(
+                                    "proxy: nothing from the tool for {:.0} ms, to {:.3} s after its first byte",
+                                    gap.as_secs_f64() * 1e3,
+                                    t0.elapsed().as_secs_f64()
+                                );
+                            }
                             if dir == 0 && !stalled && t0.elapsed() > Duration::from_secs(1) {
                                 stalled = true;
                                 std::thread::sleep(Duration::from_millis(f.stall_ms));
@@ -404,7 +419,16 @@ impl ByteProxy {
                             }
                             // Before the tool opens its end, the MCU's
                             // reports go nowhere.
-                            let _ = to.write_all(&out);
+                            if let Err(e) = to.write_all(&out)
+                                && dir == 0
+                            {
+                                eprintln!(
+                                    "proxy: {} bytes towards the MCU not written at {:.3} s ({e})",
+                                    out.len(),
+                                    t0.elapsed().as_secs_f64()
+                                );
+                            }
+                            last_out = Some(Instant::now());
                         }
                         Ok(_) => {}
                         Err(_) => std::thread::sleep(Duration::from_millis(2)),
@@ -660,6 +684,12 @@ fn measure_the_link_under_byte_faults() {
             })
             .collect();
         eprintln!("seed {seed}: exit {code:?}, {counts:?} flipped/dropped/doubled; {brief:?}");
+        if !ok {
+            // All the tool said, for the run that failed.
+            for line in err.lines() {
+                eprintln!("seed {seed} said: {line}");
+            }
+        }
     }
     eprintln!("{spec}: {clean} clean");
     assert_eq!(f64::from(clean), num(4), "{spec}");
