@@ -40,9 +40,13 @@ impl Machine {
     }
 }
 
-/// A running QEMU; killed when dropped.
+/// A running QEMU; killed when dropped, and by its watchdog when this
+/// tool ends any other way.
 pub struct Qemu {
     child: Child,
+    /// `sh` waiting on a pipe only this process holds: when the tool ends
+    /// however it ends (`kill -9` too), the pipe closes and it ends QEMU.
+    watchdog: Option<Child>,
     /// The UART's pseudo-terminal.
     pub path: String,
     /// The board, as the summary names it.
@@ -123,8 +127,20 @@ impl Qemu {
             .stdin(Stdio::null())
             .stdout(Stdio::piped())
             .stderr(Stdio::piped())
+            // Its own process group: a Ctrl-C at the terminal is the
+            // tool's to handle (the on-stop action goes to the MCU), not
+            // QEMU's to die of.
+            .own_group()
             .spawn()
             .context("starting qemu-system-arm (Debian: apt-get install qemu-system-arm)")?;
+        let watchdog = match watchdog(child.id()) {
+            Ok(w) => w,
+            Err(e) => {
+                let _ = child.kill();
+                let _ = child.wait();
+                return Err(e);
+            }
+        };
         let out = child
             .stdout
             .take()
@@ -156,6 +172,7 @@ impl Qemu {
         std::thread::spawn(move || lines.for_each(drop));
         Ok(Qemu {
             child,
+            watchdog,
             path,
             machine: machine.name(),
         })
@@ -163,8 +180,53 @@ impl Qemu {
 
     /// Kills QEMU now (the MCU vanishing, for tests and Ctrl-C).
     pub fn kill(&mut self) {
+        // The watchdog first: once QEMU is reaped its PID may be another
+        // process's.
+        if let Some(mut w) = self.watchdog.take() {
+            let _ = w.kill();
+            let _ = w.wait();
+        }
         let _ = self.child.kill();
         let _ = self.child.wait();
+    }
+}
+
+/// Starts the watchdog of QEMU's process `pid`: a POSIX `sh` (Linux and
+/// macOS alike) that reads its standard input, a pipe whose writing end
+/// only this process holds, and ends QEMU when that read ends: at this
+/// process's exit, whether it returned, panicked or was killed (`kill
+/// -9`, which no handler sees). In its own process group, so that a
+/// Ctrl-C at the terminal does not end it first. (Elsewhere, none:
+/// `--qemu` needs a Unix pseudo-terminal.)
+fn watchdog(pid: u32) -> Result<Option<Child>> {
+    if cfg!(not(unix)) {
+        return Ok(None);
+    }
+    Command::new("sh")
+        .arg("-c")
+        .arg(format!("read -r _; kill {pid} 2>/dev/null"))
+        .stdin(Stdio::piped())
+        .stdout(Stdio::null())
+        .stderr(Stdio::null())
+        .own_group()
+        .spawn()
+        .map(Some)
+        .context("starting sh, QEMU's watchdog")
+}
+
+/// A child in a process group of its own (Unix).
+trait OwnGroup {
+    fn own_group(&mut self) -> &mut Self;
+}
+
+impl OwnGroup for Command {
+    #[cfg(unix)]
+    fn own_group(&mut self) -> &mut Self {
+        std::os::unix::process::CommandExt::process_group(self, 0)
+    }
+    #[cfg(not(unix))]
+    fn own_group(&mut self) -> &mut Self {
+        self
     }
 }
 

@@ -720,6 +720,63 @@ fn qemu_killed_mid_move_ends_the_stream_within_a_second() {
 }
 
 #[test]
+fn kill_9_of_stream_qemu_leaves_no_qemu_behind() {
+    // Issue 30, bug 4: `kill -9` of `stream --qemu` left qemu-system-arm
+    // running, adopted by init at full CPU. Its watchdog ends it when the
+    // tool is gone, however the tool ended.
+    if no_qemu() {
+        return;
+    }
+    let _one = one_qemu();
+    let log = scratch("onboard-kill-9").join("link.csv");
+    let mut child = spawn(&[
+        "stream",
+        DEMO,
+        "--qemu",
+        "m4f",
+        "--quiet",
+        "--log",
+        log.to_str().unwrap(),
+    ]);
+    wait_moving(&log);
+    let qemus = children_named(child.id(), "qemu-system-arm");
+    assert_eq!(qemus.len(), 1, "{qemus:?}");
+    child.kill().unwrap(); // SIGKILL: no handler, no Drop.
+    child.wait().unwrap();
+    let until = Instant::now() + Duration::from_secs(3);
+    while Instant::now() < until && running(qemus[0]) {
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    assert!(
+        !running(qemus[0]),
+        "QEMU (PID {}) still runs after the tool was killed",
+        qemus[0]
+    );
+}
+
+/// The PIDs of `pid`'s children whose command is `name` (Linux's
+/// `/proc`).
+fn children_named(pid: u32, name: &str) -> Vec<u32> {
+    let list = std::fs::read_to_string(format!("/proc/{pid}/task/{pid}/children")).unwrap();
+    list.split_whitespace()
+        .map(|c| c.parse().unwrap())
+        .filter(|c: &u32| {
+            std::fs::read_to_string(format!("/proc/{c}/comm")).is_ok_and(|comm| comm.trim() == name)
+        })
+        .collect()
+}
+
+/// Whether process `pid` exists and is not a zombie (a container's init
+/// may not reap the orphans it adopts).
+fn running(pid: u32) -> bool {
+    std::fs::read_to_string(format!("/proc/{pid}/stat")).is_ok_and(|stat| {
+        // "PID (comm) STATE …": the state follows the last ')'.
+        stat.rsplit_once(')')
+            .is_some_and(|(_, rest)| !rest.trim_start().starts_with(['Z', 'X']))
+    })
+}
+
+#[test]
 fn the_host_killed_mid_move_brings_the_mcu_to_rest_then_home_within_the_deadline() {
     // Klipper's max_duration for the whole motion: the tool killed 0.3 s
     // into the demo (a second of it queued), the MCU hears nothing for the
