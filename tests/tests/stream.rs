@@ -292,6 +292,72 @@ ease = "sine"
 }
 
 #[test]
+fn the_lateness_figures_are_the_quantiles_of_the_logged_frames() {
+    // Issue 30, bug 3: past a second late, p50 and p99 printed as the max
+    // (45 631 ms for a log whose median was 23 s). The tool is stopped
+    // (SIGSTOP) 1.6 s in the middle of a 5 s motion: the frames due then go
+    // out late by up to 1.6 s when it goes on. The summary's figures must
+    // be the nearest-rank quantiles of the log's `sent_s - scheduled_s`,
+    // within the histogram's bins (10 µs below a second, 0.01 % above),
+    // the log's microseconds and the summary's printed ones.
+    let dir = scratch("lateness-log");
+    let file = long_motion(&dir);
+    let sim = Sim::start("maestro", &dir);
+    let log = dir.join("log.csv");
+    let child = spawn(&[
+        "stream",
+        file.to_str().unwrap(),
+        "--port",
+        &sim.path,
+        "-q",
+        "--log",
+        log.to_str().unwrap(),
+    ]);
+    std::thread::sleep(Duration::from_millis(1500));
+    signal(child.id(), "STOP");
+    std::thread::sleep(Duration::from_millis(1600));
+    signal(child.id(), "CONT");
+    let out = child.wait_with_output().unwrap();
+    let err = stderr(&out);
+    assert!(out.status.success(), "{err}");
+    let text = std::fs::read_to_string(&log).unwrap();
+    let mut late: Vec<f64> = text
+        .lines()
+        .skip(1)
+        .filter(|l| l.contains(",setpoint,"))
+        .map(|l| {
+            let f: Vec<&str> = l.split(',').collect();
+            let (due, sent): (f64, f64) = (f[0].parse().unwrap(), f[1].parse().unwrap());
+            (sent - due).max(0.0)
+        })
+        .collect();
+    late.sort_by(f64::total_cmp);
+    assert_eq!(late.len(), 501, "5 s at 100 Hz, both ends");
+    let rank = |q: f64| late[((late.len() as f64 * q).ceil() as usize).max(1) - 1];
+    let (p50, p99, max) = (rank(0.5), rank(0.99), *late.last().unwrap());
+    assert!(p99 > 1.0 && max > p99 + 0.01, "the stop: {p99} {max}");
+    let line = err.lines().find(|l| l.starts_with("lateness:")).unwrap();
+    let said = |key: &str| -> f64 {
+        let rest = &line[line.find(key).unwrap() + key.len()..];
+        rest.trim_start()
+            .split(' ')
+            .next()
+            .unwrap()
+            .parse::<f64>()
+            .unwrap()
+            / 1e3
+    };
+    for (key, want) in [("p50", p50), ("p99", p99), ("max", max)] {
+        let got = said(key);
+        let tol = 12e-6 + want * 1e-4;
+        assert!(
+            (got - want).abs() <= tol,
+            "{key}: the summary says {got} s, the log {want} s ({line})"
+        );
+    }
+}
+
+#[test]
 fn a_bus_killed_under_verify_ends_with_exit_1_and_a_message_every_time() {
     // Issue 30's first bug: the killed simulator's pseudo-terminal broke
     // the port's pipe, taken for a closed standard output: exit 0 with

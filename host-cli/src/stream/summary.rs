@@ -84,11 +84,16 @@ impl std::fmt::Display for PacingReport {
     }
 }
 
-/// Lateness of frames against their deadlines, in a fixed-size histogram
-/// (10 µs bins up to 1 s), so memory does not grow with the stream.
+/// Lateness of frames against their deadlines, in a histogram of bounded
+/// size, so memory does not grow with the stream: 10 µs bins up to 1 s,
+/// then bins 0.01 % wide up to a day (allocated only once a frame is over
+/// a second late). A quantile is its bin's upper edge, never above the
+/// largest value seen: within 10 µs below a second, within 0.01 % above.
 #[derive(Debug, Clone)]
 pub struct Lateness {
     bins: Vec<u32>,
+    /// Past [`Lateness::LINEAR`]: bin `j` ends at `LINEAR · RATIO^(j+1)`.
+    over: Vec<u32>,
     count: u64,
     max: f64,
     sum: f64,
@@ -97,7 +102,8 @@ pub struct Lateness {
 impl Default for Lateness {
     fn default() -> Self {
         Lateness {
-            bins: vec![0; 100_001],
+            bins: vec![0; Self::BINS],
+            over: Vec::new(),
             count: 0,
             max: 0.0,
             sum: 0.0,
@@ -107,13 +113,30 @@ impl Default for Lateness {
 
 impl Lateness {
     const BIN: f64 = 10e-6;
+    /// Where the 10 µs bins end.
+    const LINEAR: f64 = 1.0;
+    const BINS: usize = 100_000;
+    /// Each bin past a second 0.01 % wider than the last.
+    const RATIO: f64 = 1.0001;
+    /// Bins past a second: to a day (ln 86 400 / ln 1.0001, about 113 700).
+    const OVER: usize = 113_700;
 
     /// Adds one frame's lateness (seconds; early counts as 0).
     pub fn add(&mut self, late: f64) {
-        let late = late.max(0.0);
-        let i = ((late / Self::BIN) as usize).min(self.bins.len() - 1);
-        if let Some(b) = self.bins.get_mut(i) {
-            *b += 1;
+        let late = if late.is_finite() { late.max(0.0) } else { 0.0 };
+        if late < Self::LINEAR {
+            let i = ((late / Self::BIN) as usize).min(Self::BINS - 1);
+            if let Some(b) = self.bins.get_mut(i) {
+                *b += 1;
+            }
+        } else {
+            if self.over.is_empty() {
+                self.over = vec![0; Self::OVER];
+            }
+            let j = ((late / Self::LINEAR).ln() / Self::RATIO.ln()) as usize;
+            if let Some(b) = self.over.get_mut(j.min(Self::OVER - 1)) {
+                *b += 1;
+            }
         }
         self.count += 1;
         self.max = self.max.max(late);
@@ -122,7 +145,7 @@ impl Lateness {
 
     /// The `q` quantile (0–1) by nearest rank: the upper edge of the bin
     /// that holds the `⌈q·n⌉`-th smallest value, never above the largest
-    /// value seen (which the top bin's edge can be).
+    /// value seen.
     pub fn quantile(&self, q: f64) -> f64 {
         if self.count == 0 {
             return 0.0;
@@ -132,12 +155,19 @@ impl Lateness {
         for (i, &b) in self.bins.iter().enumerate() {
             seen += u64::from(b);
             if seen >= want {
-                // The last bin holds everything past the histogram: its
-                // values are known only by the max.
-                if i + 1 == self.bins.len() {
+                return ((i as f64 + 1.0) * Self::BIN).min(self.max);
+            }
+        }
+        for (j, &b) in self.over.iter().enumerate() {
+            seen += u64::from(b);
+            if seen >= want {
+                // The last bin holds everything past a day: known only by
+                // the max.
+                if j + 1 == Self::OVER {
                     return self.max;
                 }
-                return ((i as f64 + 1.0) * Self::BIN).min(self.max);
+                let edge = Self::LINEAR * Self::RATIO.powi(j as i32 + 1);
+                return edge.min(self.max);
             }
         }
         self.max
@@ -313,9 +343,35 @@ mod tests {
         assert!((l.quantile(0.99) - 100e-6).abs() < 1e-12);
         assert_eq!(l.max(), 100.0 * 1e-6);
         assert!(l.quantile(0.5) <= l.quantile(0.99) && l.quantile(0.99) <= l.max());
-        // Past the histogram (over 1 s): the max itself.
+        // Past a second: one value is the max itself.
         let mut l = Lateness::default();
         l.add(2.5);
         assert_eq!(l.quantile(0.99), 2.5);
+    }
+
+    #[test]
+    fn frames_late_by_seconds_have_their_own_median_not_the_max() {
+        // Issue 30, bug 3: past 1 s every quantile was the max (a median
+        // of 45.6 s printed for a log whose median was 23 s). Frames k =
+        // 1..=1000 late by k·0.05 s (0.05 s to 50 s): by nearest rank the
+        // median is the 500th, 25 s, p99 the 990th, 49.5 s; each within
+        // its bin's 0.01 % above a second, 10 µs below.
+        let mut l = Lateness::default();
+        for k in 1..=1000 {
+            l.add(f64::from(k) * 0.05);
+        }
+        for (q, want) in [(0.5, 25.0), (0.99, 49.5), (0.01, 0.5), (0.02, 1.0)] {
+            let got = l.quantile(q);
+            assert!(
+                got >= want - 1e-9 && got <= want * 1.0001 + 10e-6,
+                "q {q}: {got}, want {want}"
+            );
+        }
+        assert_eq!(l.max(), 50.0);
+        // A day and more: the top bin, and the max.
+        l.add(1e6);
+        assert_eq!(l.quantile(1.0), 1e6);
+        l.add(f64::NAN);
+        assert_eq!(l.count(), 1002);
     }
 }
