@@ -328,6 +328,40 @@ fn corrupt_replies_are_counted_by_a_verified_stream_and_it_completes() {
         bad >= 1 && bad <= corrupted,
         "{line}: {corrupted} corrupted"
     );
+    // Issue 30, bug 2: the replies awaited and asked again held up the
+    // clock (a 4 s motion took 26 s).
+    assert_not_held_up(&err);
+}
+
+/// Read-back held up no frame: p99 lateness under 100 ms (a busy
+/// two-core machine stalls tens of ms at times; a reply awaited in the
+/// tick costs 250 ms), and the motion took its own time.
+fn assert_not_held_up(err: &str) {
+    let line = err.lines().find(|l| l.starts_with("lateness:")).unwrap();
+    let p99: f64 = line
+        .split("p99 ")
+        .nth(1)
+        .and_then(|r| r.split(' ').next())
+        .unwrap()
+        .parse()
+        .unwrap();
+    assert!(p99 < 100.0, "{line}");
+    // "sent N of M frames (…) to PORT in T s": N frames at 50 Hz.
+    let sent = err.lines().find(|l| l.starts_with("sent ")).unwrap();
+    let n: f64 = sent.split(' ').nth(1).unwrap().parse().unwrap();
+    let t: f64 = sent
+        .rsplit(" in ")
+        .next()
+        .and_then(|r| r.split(' ').next())
+        .unwrap()
+        .parse()
+        .unwrap();
+    // The on-stop action's frames are on the same clock.
+    let more: f64 = err
+        .split("on stop: ")
+        .nth(1)
+        .map_or(0.0, |r| r.split(' ').next().unwrap().parse().unwrap());
+    assert!(t < (n + more - 1.0) / 50.0 + 0.5, "{sent}");
 }
 
 #[test]
@@ -445,9 +479,21 @@ fn one_servo_gone_silent_ends_a_verified_stream_with_the_on_stop_action() {
         verified_stream_with("one-silent", &["--silent", "2@1"], &["--on-stop", "home"]);
     assert_eq!(code, Some(1), "{err}");
     assert!(
-        err.contains("axis shoulder (ID 2, controller dynamixel) has not answered 10 frames"),
+        err.contains("axis shoulder (ID 2, controller dynamixel) has not answered for"),
         "{err}"
     );
+    // Within a bounded silence (MAX_MISSES queries over at least SILENCE;
+    // a silent servo's query takes about half a second) ...
+    let quiet: f64 = err
+        .split("has not answered for ")
+        .nth(1)
+        .and_then(|r| r.split(' ').next())
+        .unwrap()
+        .parse()
+        .unwrap();
+    assert!((1.0..2.5).contains(&quiet), "{err}");
+    // ... and the frames kept their clock while it was awaited.
+    assert_not_held_up(&err);
     // The on-stop action went to the bus: frames after the stop.
     assert!(err.contains("on stop: "), "{err}");
     let silent_from = rec

@@ -205,7 +205,26 @@ fn a_noisy_line_is_a_normal_line() {
         let lost = number_after(&err, " asked, ");
         let bad = number_after(&err, " lost, ");
         let again = number_after(&err, " bad checksum, ");
-        assert_eq!(asked, 2 * 101, "{protocol}: {err}");
+        // A round of queries whose reply is lost waits for it while the
+        // next frames go: those frames' rows have no read of their own.
+        let mut r = csv::Reader::from_reader(log.as_bytes());
+        let rows: Vec<csv::StringRecord> = r.records().map(Result::unwrap).collect();
+        let read: Vec<&csv::StringRecord> = rows
+            .iter()
+            .filter(|r| &r[5] == "setpoint" && !r[6].is_empty())
+            .collect();
+        assert_eq!(asked, 2 * read.len() as u64, "{protocol}: {err}");
+        // Each lost reply is waited for about 0.3 s (then asked again),
+        // while the frames go on: reads all through, the clock kept.
+        assert!(read.len() >= 4, "{protocol}: {} reads", read.len());
+        let took: f64 = err
+            .split(" in ")
+            .nth(1)
+            .and_then(|r| r.split(' ').next())
+            .unwrap()
+            .parse()
+            .unwrap();
+        assert!(took < 2.5, "{protocol}: held up: {err}");
         // A Maestro's replies carry no checksum: without CRC on its
         // commands a corrupted one cannot be told from a good one.
         if protocol != "maestro" || crc {
@@ -214,11 +233,8 @@ fn a_noisy_line_is_a_normal_line() {
                 "{protocol}: nothing went wrong? {err}"
             );
         }
-        let mut r = csv::Reader::from_reader(log.as_bytes());
-        let rows: Vec<csv::StringRecord> = r.records().map(Result::unwrap).collect();
-        let empty_reads = rows
+        let empty_reads = read
             .iter()
-            .filter(|r| &r[5] == "setpoint")
             .map(|r| (7..9).filter(|&k| r[k].is_empty()).count() as u64)
             .sum::<u64>();
         assert_eq!(empty_reads, lost, "{protocol}: the log's missing reads");
@@ -346,15 +362,33 @@ fn a_device_that_stops_answering_ends_the_stream_after_the_documented_misses() {
     let err = stderr(&out);
     assert_eq!(out.status.code(), Some(1), "{err}");
     assert!(err.contains("no position reply from"), "{err}");
-    assert!(err.contains("to 10 frames in a row"), "{err}");
-    // The log ends with those ten frames, every read empty.
+    // After MAX_MISSES (3) queries unanswered over at least SILENCE (1 s),
+    // each about half a second: the bound --help and the README give.
+    assert!(err.contains(" (3 queries in a row)"), "{err}");
+    let quiet: f64 = err
+        .split(" for ")
+        .nth(1)
+        .and_then(|r| r.split(' ').next())
+        .unwrap()
+        .parse()
+        .unwrap();
+    assert!((1.0..2.5).contains(&quiet), "{err}");
+    // The log's last three reads are those queries', every one lost (the
+    // rows between them, frames sent while a reply was awaited, have no
+    // read).
     let rows: Vec<csv::StringRecord> = csv::Reader::from_path(&log)
         .unwrap()
         .records()
         .map(Result::unwrap)
         .collect();
-    let tail: Vec<&str> = rows.iter().rev().take(10).map(|r| &r[6]).collect();
-    assert_eq!(tail, ["lost"; 10]);
+    let tail: Vec<&str> = rows
+        .iter()
+        .rev()
+        .map(|r| &r[6])
+        .filter(|s| !s.is_empty())
+        .take(3)
+        .collect();
+    assert_eq!(tail, ["lost"; 3]);
     assert_eq!(
         number_after(&err, "sent "),
         rows.iter().filter(|r| &r[5] == "setpoint").count() as u64

@@ -141,11 +141,13 @@ pub struct StreamArgs {
     /// Log every frame (scheduled and sent time, values, bytes) as CSV.
     #[arg(long)]
     pub log: Option<PathBuf>,
-    /// Read positions back and report the tracking error. Every servo
+    /// Read positions back and report the tracking error, never holding
+    /// up the frames (a reply is awaited while they go on). Every servo
     /// must answer before anything is sent (exit 1 naming those that do
-    /// not); one that stops answering for 10 frames in a row while the
-    /// others answer ends the stream with the --on-stop action (exit 1),
-    /// a controller that answers nothing for 10 frames ends it at once.
+    /// not); one silent for 3 queries in a row and at least a second
+    /// while the others answer ends the stream with the --on-stop action
+    /// (exit 1), a controller that answers nothing so long ends it at
+    /// once.
     #[arg(long)]
     pub verify: bool,
     /// On the onboard link: every MCU tick of the motion as CSV

@@ -145,7 +145,9 @@ impl ReadBack {
 /// Reads the positions of `channels` back through `p` on `port`: the
 /// query, then its replies within a timeout fitted to `baud` and the
 /// device's reply delay; what is missing is asked for once more. Lost and
-/// corrupted replies are counted, not fatal.
+/// corrupted replies are counted, not fatal. Waits for all of it, and for
+/// the line to go quiet after a lost reply ([`Reader`] does the same a
+/// tick's time at a time).
 ///
 /// # Errors
 /// Only I/O errors other than a timeout (the port failed or vanished), or a
@@ -156,62 +158,269 @@ pub fn read_back(
     baud: u32,
     port: &mut dyn serialport::SerialPort,
 ) -> Result<ReadBack> {
-    let mut rb = ReadBack {
-        values: vec![None; channels.len()],
-        bad_checksums: 0,
-        retried: 0,
-        lost: 0,
-    };
-    // A reply that came too late to the last query must not be taken for
-    // this one.
-    let _ = port.clear(serialport::ClearBuffer::Input);
-    // The line time of the last query and its replies.
-    let mut line = Duration::ZERO;
-    for attempt in 0..2 {
-        let missing: Vec<usize> = (0..channels.len())
-            .filter(|&k| rb.values.get(k).is_some_and(Option::is_none))
-            .collect();
-        if missing.is_empty() {
-            break;
+    let mut r = Reader::default();
+    let until = Instant::now() + Duration::from_secs(3600);
+    loop {
+        if let Some((rb, _)) = r.poll(p, channels, baud, port, until, &[])? {
+            r.settle_now(port)?;
+            return Ok(rb);
         }
-        if attempt > 0 {
-            rb.retried = missing.len() as u32;
-            // The first replies may still be on their way (a stalled host
-            // or USB adapter delivers late, not never): asking again before
-            // they land would take them for the answer to the new query.
-            settle(line, port)?;
+    }
+}
+
+/// Positions read back across ticks, so that a reply never holds up the
+/// stream's clock: [`Reader::poll`] works on the read-back until the time
+/// it is given (the next frame's) and goes on at the next call where it
+/// left off. A round asks every channel (each alone where the protocol
+/// wants that), waits for each reply up to twice what the line and the
+/// reply delays take plus [`LATE`], asks once more for what is missing
+/// (after the line has gone quiet, so that a late reply is not taken for
+/// the new query's) and ends with the line quiet again if a reply was
+/// lost.
+#[derive(Default)]
+pub struct Reader {
+    round: Option<Round>,
+    state: State,
+}
+
+/// One round of queries.
+struct Round {
+    values: Vec<Option<i32>>,
+    bad_checksums: u32,
+    retried: u32,
+    /// 0 for the first queries, 1 for the ones asked again.
+    attempt: u8,
+    /// Queries of this attempt still to send (indices into the channels).
+    groups: std::collections::VecDeque<Vec<usize>>,
+    /// The line time of the last query and its replies.
+    line: Duration,
+    /// What was sent in the frame before the first query.
+    sent: Vec<i32>,
+}
+
+#[derive(Default)]
+enum State {
+    /// Nothing on the line: the next query may go.
+    #[default]
+    Idle,
+    /// A query's replies awaited until `deadline`.
+    Asking {
+        replies: Box<dyn Replies>,
+        group: Vec<usize>,
+        deadline: Instant,
+    },
+    /// Dropping what arrives until the line has been quiet for `quiet`
+    /// (since `since`), or until `give_up`.
+    Settling {
+        quiet: Duration,
+        since: Instant,
+        give_up: Instant,
+    },
+}
+
+/// The queries of one attempt at `which` channels: one, or one a servo.
+fn groups(p: &dyn Protocol, which: Vec<usize>) -> std::collections::VecDeque<Vec<usize>> {
+    if p.one_query_per_servo() {
+        which.into_iter().map(|k| vec![k]).collect()
+    } else {
+        std::iter::once(which).collect()
+    }
+}
+
+impl State {
+    /// Quiet for twice `line` plus 20 ms, giving up after half a second.
+    fn settling(line: Duration) -> State {
+        let now = Instant::now();
+        State::Settling {
+            quiet: 2 * line + Duration::from_millis(20),
+            since: now,
+            give_up: now + Duration::from_millis(500),
         }
-        let groups: Vec<Vec<usize>> = if p.one_query_per_servo() {
-            missing.iter().map(|&k| vec![k]).collect()
-        } else {
-            vec![missing]
-        };
-        for group in groups {
-            let chs: Vec<u8> = group
-                .iter()
-                .filter_map(|&k| channels.get(k).copied())
-                .collect();
-            let (answer, took) = ask(p, &chs, baud, port)?;
-            line = took;
-            rb.bad_checksums += answer.bad_checksums;
-            for (ch, v) in answer.positions {
-                if let Some(k) = group
-                    .iter()
-                    .copied()
-                    .find(|&k| channels.get(k) == Some(&ch))
-                    && let Some(slot) = rb.values.get_mut(k)
-                {
-                    *slot = Some(v);
+    }
+}
+
+impl Reader {
+    /// Works on reading `channels` back until `until`: `Some` once a
+    /// round has ended (what it read, and `sent`, the values of the frame
+    /// it began after), `None` while one is under way. A round begins at
+    /// the first call after the last ended.
+    ///
+    /// # Errors
+    /// As [`read_back`].
+    pub fn poll(
+        &mut self,
+        p: &dyn Protocol,
+        channels: &[u8],
+        baud: u32,
+        port: &mut dyn serialport::SerialPort,
+        until: Instant,
+        sent: &[i32],
+    ) -> Result<Option<(ReadBack, Vec<i32>)>> {
+        let mut buf = [0u8; 256];
+        loop {
+            let now = Instant::now();
+            match &mut self.state {
+                State::Settling {
+                    quiet,
+                    since,
+                    give_up,
+                } => {
+                    let quiet_until = *since + *quiet;
+                    if now >= quiet_until || now >= *give_up {
+                        let _ = port.clear(serialport::ClearBuffer::Input);
+                        self.state = State::Idle;
+                        continue;
+                    }
+                    if now >= until {
+                        return Ok(None);
+                    }
+                    let wait = quiet_until.min(*give_up).min(until) - now;
+                    if read_some(port, wait, &mut buf)?.is_some() {
+                        *since = Instant::now();
+                    }
+                }
+                State::Asking {
+                    replies,
+                    deadline,
+                    group,
+                } => {
+                    let done = if now >= *deadline {
+                        true
+                    } else if now >= until {
+                        return Ok(None);
+                    } else {
+                        let wait = (*deadline).min(until) - now;
+                        match read_some(port, wait, &mut buf)? {
+                            Some(bytes) => bytes.iter().any(|&b| replies.push(b)),
+                            None => Instant::now() >= *deadline,
+                        }
+                    };
+                    if done {
+                        let group = std::mem::take(group);
+                        let State::Asking { replies, .. } =
+                            std::mem::replace(&mut self.state, State::Idle)
+                        else {
+                            continue;
+                        };
+                        if let Some(round) = self.round.as_mut() {
+                            round.take(replies.finish(), &group, channels);
+                        }
+                    }
+                }
+                State::Idle => {
+                    let round = match self.round.as_mut() {
+                        Some(r) => r,
+                        None => {
+                            // A reply that came too late to the last
+                            // round must not be taken for this one's.
+                            let _ = port.clear(serialport::ClearBuffer::Input);
+                            self.round.insert(Round {
+                                values: vec![None; channels.len()],
+                                bad_checksums: 0,
+                                retried: 0,
+                                attempt: 0,
+                                groups: groups(p, (0..channels.len()).collect()),
+                                line: Duration::ZERO,
+                                sent: sent.to_vec(),
+                            })
+                        }
+                    };
+                    if let Some(group) = round.groups.pop_front() {
+                        let chs: Vec<u8> = group
+                            .iter()
+                            .filter_map(|&k| channels.get(k).copied())
+                            .collect();
+                        let mut q = Vec::new();
+                        let replies = p.query(&chs, &mut q).ok_or_else(|| {
+                            anyhow!("{} positions cannot be read back", p.info().name)
+                        })??;
+                        port.write_all(&q)?;
+                        // Twice what the line and the reply delays take,
+                        // plus LATE: a reply is late rather than lost when
+                        // the host was not scheduled or a USB adapter held
+                        // it. Only a reply that never comes costs the wait
+                        // (a corrupted one ends it), and the stream's frames
+                        // go on meanwhile.
+                        let line = reply_time(p, q.len(), replies.expected(), chs.len(), baud);
+                        round.line = line;
+                        self.state = State::Asking {
+                            replies,
+                            group,
+                            deadline: Instant::now() + 2 * line + LATE,
+                        };
+                        continue;
+                    }
+                    let missing: Vec<usize> = (0..channels.len())
+                        .filter(|&k| round.values.get(k).is_some_and(Option::is_none))
+                        .collect();
+                    if !missing.is_empty() && round.attempt == 0 {
+                        // Asked once more, once the first replies can no
+                        // longer be on their way.
+                        round.attempt = 1;
+                        round.retried = missing.len() as u32;
+                        round.groups = groups(p, missing);
+                        self.state = State::settling(round.line);
+                        continue;
+                    }
+                    let Some(round) = self.round.take() else {
+                        continue;
+                    };
+                    let lost = round.values.iter().filter(|v| v.is_none()).count() as u32;
+                    if lost > 0 {
+                        // Likewise before the next round's query.
+                        self.state = State::settling(round.line);
+                    }
+                    let rb = ReadBack {
+                        values: round.values,
+                        bad_checksums: round.bad_checksums,
+                        retried: round.retried,
+                        lost,
+                    };
+                    return Ok(Some((rb, round.sent)));
                 }
             }
         }
     }
-    rb.lost = rb.values.iter().filter(|v| v.is_none()).count() as u32;
-    if rb.lost > 0 {
-        // Likewise before the next tick's query.
-        settle(line, port)?;
+
+    /// Waits for the line to go quiet if the last round lost a reply.
+    fn settle_now(&mut self, port: &mut dyn serialport::SerialPort) -> Result<()> {
+        let mut buf = [0u8; 256];
+        while let State::Settling {
+            quiet,
+            since,
+            give_up,
+        } = &mut self.state
+        {
+            let now = Instant::now();
+            let quiet_until = *since + *quiet;
+            if now >= quiet_until || now >= *give_up {
+                let _ = port.clear(serialport::ClearBuffer::Input);
+                self.state = State::Idle;
+                break;
+            }
+            if read_some(port, quiet_until.min(*give_up) - now, &mut buf)?.is_some() {
+                *since = Instant::now();
+            }
+        }
+        Ok(())
     }
-    Ok(rb)
+}
+
+impl Round {
+    /// The answer to the query for `group`.
+    fn take(&mut self, answer: Answer, group: &[usize], channels: &[u8]) {
+        self.bad_checksums += answer.bad_checksums;
+        for (ch, v) in answer.positions {
+            if let Some(k) = group
+                .iter()
+                .copied()
+                .find(|&k| channels.get(k) == Some(&ch))
+                && let Some(slot) = self.values.get_mut(k)
+            {
+                *slot = Some(v);
+            }
+        }
+    }
 }
 
 /// How much later than the line's own time a reply may come before it is
@@ -224,55 +433,6 @@ fn reply_time(p: &dyn Protocol, query: usize, expected: usize, n: usize, baud: u
     let line = (query + expected) as f64 * 10.0 / f64::from(baud.max(1));
     let delay = p.info().reply_delay.as_secs_f64() * n as f64;
     Duration::from_secs_f64(line + delay)
-}
-
-/// Reads and drops what arrives until the line has been quiet for twice
-/// `line` (a query's line time) plus 20 ms, at most half a second, so that
-/// a late reply is not taken for the answer to the next query.
-fn settle(line: Duration, port: &mut dyn serialport::SerialPort) -> Result<()> {
-    let quiet = 2 * line + Duration::from_millis(20);
-    let give_up = Instant::now() + Duration::from_millis(500);
-    let mut buf = [0u8; 256];
-    while let Some(left) = give_up.checked_duration_since(Instant::now()) {
-        if read_some(port, quiet.min(left), &mut buf)?.is_none() {
-            break;
-        }
-    }
-    let _ = port.clear(serialport::ClearBuffer::Input);
-    Ok(())
-}
-
-/// One query and its replies, and the line time they take.
-fn ask(
-    p: &dyn Protocol,
-    channels: &[u8],
-    baud: u32,
-    port: &mut dyn serialport::SerialPort,
-) -> Result<(Answer, Duration)> {
-    let mut q = Vec::new();
-    let mut replies = p
-        .query(channels, &mut q)
-        .ok_or_else(|| anyhow!("{} positions cannot be read back", p.info().name))??;
-    port.write_all(&q)?;
-    // Twice what the line and the reply delays take, plus a quarter of a
-    // second: a reply is late rather than lost when the host was not
-    // scheduled or a USB adapter held it, and a late reply waited for is
-    // one that cannot be taken for the answer to the next query. Only a
-    // reply that never comes costs the wait (a corrupted one ends it).
-    let line = reply_time(p, q.len(), replies.expected(), channels.len(), baud);
-    let deadline = Instant::now() + 2 * line + LATE;
-    let mut buf = [0u8; 256];
-    'read: while let Some(left) = deadline.checked_duration_since(Instant::now()) {
-        let Some(bytes) = read_some(port, left, &mut buf)? else {
-            break;
-        };
-        for &b in bytes {
-            if replies.push(b) {
-                break 'read;
-            }
-        }
-    }
-    Ok((replies.finish(), line))
 }
 
 /// The bytes that arrive within `timeout` (`None` if none do), reading

@@ -20,7 +20,7 @@ pub use options::{OnStop, Options, Target};
 pub use pacer::Pacing;
 pub use requests::FeedHoldRequests;
 pub use summary::{Lateness, Outcome, PacingReport, Replies, StreamError, Summary};
-pub use ticker::MAX_MISSES;
+pub use ticker::{MAX_MISSES, SILENCE};
 
 use crate::motion::Motion;
 use crate::sim;
@@ -174,6 +174,8 @@ fn run_with(
             baud,
             misses: 0,
             silent: Vec::new(),
+            heard: Vec::new(),
+            reader: crate::protocol::Reader::default(),
             failed: false,
             frame: Vec::with_capacity(256),
         });
@@ -196,7 +198,7 @@ fn run_with(
         summary.replies = links
             .iter()
             .map(|l| {
-                let tracking = l
+                let tracking: Vec<(String, i64, f64)> = l
                     .axes
                     .iter()
                     .filter_map(|&i| motion.axes.get(i))
@@ -205,6 +207,7 @@ fn run_with(
                 (
                     l.ctl.name.clone(),
                     Replies {
+                        received: vec![0; tracking.len()],
                         tracking,
                         ..Replies::default()
                     },
@@ -297,6 +300,7 @@ fn run_with(
         pacer: Pacer::new(opts.pacing, opts.rate_hz),
         verify: opts.verify,
         tick_ms,
+        period: std::time::Duration::from_secs_f64(1.0 / opts.rate_hz),
         bar,
         t0: Instant::now(),
         out,

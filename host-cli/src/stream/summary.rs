@@ -57,6 +57,8 @@ pub struct Replies {
     /// Per axis: name, largest |sent − read back| in controller units, and
     /// in axis units.
     pub tracking: Vec<(String, i64, f64)>,
+    /// Per axis (as `tracking`): good replies received.
+    pub received: Vec<u64>,
 }
 
 /// How a stream waited for its deadlines.
@@ -270,17 +272,27 @@ impl std::fmt::Display for Summary {
                 "replies{of}: {} asked, {} lost, {} with a bad checksum, {} asked again",
                 r.asked, r.lost, r.bad_checksums, r.retried
             )?;
+            // An axis that never answered has no error to show: it says so
+            // rather than 0.
             let parts: Vec<String> = r
                 .tracking
                 .iter()
-                .map(|(n, u, e)| format!("{n} {e:.3} ({u})"))
+                .enumerate()
+                .map(|(i, (n, u, e))| match r.received.get(i) {
+                    Some(0) => format!("{n} no replies"),
+                    _ => format!("{n} {e:.3} ({u})"),
+                })
                 .collect();
-            writeln!(
-                f,
-                "tracking error{of} (max |sent − read back|, axis units (controller units), on the {} replies received): {}",
-                r.asked - r.lost,
-                parts.join(", ")
-            )?;
+            if r.asked == r.lost {
+                writeln!(f, "tracking error{of}: no replies received")?;
+            } else {
+                writeln!(
+                    f,
+                    "tracking error{of} (max |sent − read back|, axis units (controller units), on the {} replies received): {}",
+                    r.asked - r.lost,
+                    parts.join(", ")
+                )?;
+            }
         }
         for (name, cmds, rejected) in &self.simulator {
             let of = if several {
@@ -347,6 +359,38 @@ mod tests {
         let mut l = Lateness::default();
         l.add(2.5);
         assert_eq!(l.quantile(0.99), 2.5);
+    }
+
+    #[test]
+    fn an_axis_without_replies_says_so_not_a_zero_error() {
+        // Issue 30: `on the 0 replies received: pan 0.000 (0)`.
+        let replies = |asked, lost, received: Vec<u64>| {
+            Summary {
+                replies: vec![(
+                    "bus".into(),
+                    Replies {
+                        asked,
+                        lost,
+                        tracking: vec![("pan".into(), 3, 0.27), ("tilt".into(), 0, 0.0)],
+                        received,
+                        ..Replies::default()
+                    },
+                )],
+                ..Summary::default()
+            }
+            .to_string()
+        };
+        let none = replies(20, 20, vec![0, 0]);
+        assert!(
+            none.contains("tracking error: no replies received"),
+            "{none}"
+        );
+        assert!(!none.contains("0.000 (0)"), "{none}");
+        let one = replies(20, 10, vec![10, 0]);
+        assert!(
+            one.contains("on the 10 replies received): pan 0.270 (3), tilt no replies"),
+            "{one}"
+        );
     }
 
     #[test]

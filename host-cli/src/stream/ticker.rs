@@ -15,11 +15,18 @@ use std::io::Write;
 use std::sync::atomic::{AtomicU32, Ordering};
 use std::time::{Duration, Instant};
 
-/// After this many frames in a row with no position reply at all,
-/// `--verify` takes the device for gone and ends the stream; after this
-/// many without a reply from one servo of a bus whose others answer, it
-/// ends the stream with the on-stop action.
-pub const MAX_MISSES: u32 = 10;
+/// `--verify` takes a device that answers no query (a controller's
+/// every servo, or one servo of a bus whose others answer) for gone once
+/// this many rounds of queries in a row went unanswered and at least
+/// [`SILENCE`] has passed since its last good reply (or the start): a
+/// reply awaited while the frames go on holds up nothing, and a silent
+/// servo's round takes about half a second (its wait, asked once more,
+/// the line let go quiet), so under 2 s. A noisy line's corrupted replies
+/// end their waits at once, and its lost ones are rarely lost three
+/// rounds in a row.
+pub const MAX_MISSES: u32 = 3;
+/// See [`MAX_MISSES`].
+pub const SILENCE: Duration = Duration::from_secs(1);
 
 /// Where one controller's frames go: a port, or stdout for `--dry-run`.
 pub(super) enum Sink {
@@ -37,9 +44,14 @@ pub(super) struct Link<'a> {
     /// The port's path (or how the summary names it).
     pub(super) path: String,
     pub(super) baud: u32,
+    /// Rounds of queries in a row none of its channels answered.
     pub(super) misses: u32,
-    /// Frames in a row each of its channels has not answered.
+    /// Rounds in a row each of its channels has not answered.
     pub(super) silent: Vec<u32>,
+    /// When each channel last answered (the first round's start before).
+    pub(super) heard: Vec<Instant>,
+    /// `--verify`'s read-back, a tick's time at a time.
+    pub(super) reader: protocol::Reader,
     /// Failed: nothing more is sent to it.
     pub(super) failed: bool,
     /// Its last frame, for the log.
@@ -56,6 +68,9 @@ pub(super) struct Ticker<'a> {
     pub(super) pacer: Pacer,
     pub(super) verify: bool,
     pub(super) tick_ms: u16,
+    /// The time between two frames: what `--verify` may spend on replies
+    /// after a frame.
+    pub(super) period: Duration,
     pub(super) bar: Option<indicatif::ProgressBar>,
     /// When the motion started (the first frame's deadline).
     pub(super) t0: Instant,
@@ -154,7 +169,14 @@ impl Ticker<'_> {
                 }
                 _ => self.summary.on_stop_frames += 1,
             }
-            for (k, mine) in &sent_to {
+            // --verify's replies may take until shortly before the next
+            // frame, shared among the controllers; what does not come by
+            // then is waited for after the next.
+            let next = start + Duration::from_secs_f64(t) + self.period.mul_f64(0.9);
+            let n = sent_to.len();
+            for (j, (k, mine)) in sent_to.iter().enumerate() {
+                let left = next.saturating_duration_since(Instant::now());
+                let until = Instant::now() + left / (n - j).max(1) as u32;
                 if failure.is_some() {
                     // Still logged: the frame was sent.
                     let frame = self
@@ -165,7 +187,7 @@ impl Ticker<'_> {
                     let _ = self.log_row(*k, kind, planned, Some(&values), &frame, None);
                     continue;
                 }
-                if let Err(e) = self.after(*k, kind, planned, &values, mine) {
+                if let Err(e) = self.after(*k, kind, (planned, until), &values, mine) {
                     failure = Some(e);
                 }
             }
@@ -212,62 +234,88 @@ impl Ticker<'_> {
         &mut self,
         k: usize,
         kind: Kind,
-        planned: f64,
+        (planned, until): (f64, Instant),
         values: &[Option<i32>],
         mine: &[i32],
     ) -> Result<(), PortFailed> {
-        let read = (self.verify && kind == Kind::Setpoint).then(|| self.read_back(k, mine));
-        let nothing = ReadBack::nothing(mine.len());
-        let logged = read.as_ref().map(|r| r.as_ref().unwrap_or(&nothing));
+        // A port that fails while read: the frame is logged all the same.
+        let (read, gone) =
+            match (self.verify && kind == Kind::Setpoint).then(|| self.read_back(k, mine, until)) {
+                Some(Ok(read)) => (read, None),
+                Some(Err(e)) => (None, Some(e)),
+                None => (None, None),
+            };
         let frame = self
             .links
             .get_mut(k)
             .map(|l| std::mem::take(&mut l.frame))
             .unwrap_or_default();
-        let row = self.log_row(k, kind, planned, Some(values), &frame, logged);
+        let row = self.log_row(k, kind, planned, Some(values), &frame, read.as_ref());
         if let Some(link) = self.links.get_mut(k) {
             link.frame = frame;
         }
         row?;
+        if let Some(e) = gone {
+            return Err(e);
+        }
         let Some(link) = self.links.get_mut(k) else {
             return Ok(());
         };
-        match read {
-            Some(Err(e)) => return Err(e),
-            Some(Ok(rb)) if rb.lost as usize == rb.values.len() => {
-                link.misses += 1;
-                if link.misses >= MAX_MISSES {
-                    link.failed = true;
-                    return Err(failed(anyhow!(
-                        "--verify: no position reply from {} to {MAX_MISSES} frames in a row; is the controller powered, connected and at {} baud?",
-                        link.path,
-                        link.baud
-                    )));
-                }
+        // A round under way: nothing to count yet.
+        let Some(rb) = read else {
+            return Ok(());
+        };
+        let now = Instant::now();
+        let start = link.heard.first().copied().unwrap_or(now);
+        link.heard.resize(rb.values.len(), start);
+        link.silent.resize(rb.values.len(), 0);
+        for ((n, heard), v) in link.silent.iter_mut().zip(&mut link.heard).zip(&rb.values) {
+            if v.is_some() {
+                (*n, *heard) = (0, now);
+            } else {
+                *n += 1;
             }
-            Some(Ok(rb)) => {
-                link.misses = 0;
-                link.silent.resize(rb.values.len(), 0);
-                for (n, v) in link.silent.iter_mut().zip(&rb.values) {
-                    *n = if v.is_some() { 0 } else { *n + 1 };
-                }
-                // One servo of a bus gone quiet while the others answer:
-                // the bus is there (it gets the on-stop action), the servo
-                // is not.
-                if let Some(k) = link.silent.iter().position(|&n| n >= MAX_MISSES) {
-                    let id = link.channels.get(k).copied().unwrap_or(0);
-                    let axis = link
-                        .axes
-                        .get(k)
-                        .and_then(|&i| self.motion.axes.get(i))
-                        .map_or("?", |a| a.name.as_str());
-                    return Err(failed(anyhow!(
-                        "--verify: axis {axis} (ID {id}, controller {}) has not answered {MAX_MISSES} frames in a row while the others did; is it connected and powered?",
-                        link.ctl.name
-                    )));
-                }
+        }
+        let gone = |n: u32, heard: Instant| n >= MAX_MISSES && now.duration_since(heard) >= SILENCE;
+        if rb.lost as usize == rb.values.len() {
+            link.misses += 1;
+            let last = link.heard.iter().max().copied().unwrap_or(now);
+            if gone(link.misses, last) {
+                link.failed = true;
+                return Err(failed(anyhow!(
+                    "--verify: no position reply from {} for {:.1} s ({} queries in a row); is the controller powered, connected and at {} baud?",
+                    link.path,
+                    now.duration_since(last).as_secs_f64(),
+                    link.misses,
+                    link.baud
+                )));
             }
-            None => {}
+            return Ok(());
+        }
+        link.misses = 0;
+        // One servo of a bus gone quiet while the others answer: the bus
+        // is there (it gets the on-stop action), the servo is not.
+        if let Some(c) = (0..link.silent.len()).find(|&c| {
+            gone(
+                link.silent.get(c).copied().unwrap_or(0),
+                link.heard.get(c).copied().unwrap_or(now),
+            )
+        }) {
+            let id = link.channels.get(c).copied().unwrap_or(0);
+            let axis = link
+                .axes
+                .get(c)
+                .and_then(|&i| self.motion.axes.get(i))
+                .map_or("?", |a| a.name.as_str());
+            let quiet = link
+                .heard
+                .get(c)
+                .map_or(0.0, |h| now.duration_since(*h).as_secs_f64());
+            return Err(failed(anyhow!(
+                "--verify: axis {axis} (ID {id}, controller {}) has not answered for {quiet:.1} s ({} queries in a row) while the others did; is it connected and powered?",
+                link.ctl.name,
+                link.silent.get(c).copied().unwrap_or(0)
+            )));
         }
         Ok(())
     }
@@ -427,6 +475,35 @@ impl Ticker<'_> {
 impl Link<'_> {
     /// Reads its channels' positions back (`--verify`); a port that fails
     /// marks the link failed, the error saying `doing` and where.
+    /// [`protocol::Reader::poll`] on its port.
+    fn poll_positions(
+        &mut self,
+        sent: &[i32],
+        until: Instant,
+    ) -> Result<Option<(ReadBack, Vec<i32>)>, PortFailed> {
+        let Sink::Port(port) = &mut self.sink else {
+            return Err(failed(anyhow!("--verify needs a port")));
+        };
+        self.reader
+            .poll(
+                self.ctl.protocol.as_ref(),
+                &self.channels,
+                self.baud,
+                port.as_mut(),
+                until,
+                sent,
+            )
+            .map_err(|e| {
+                self.failed = true;
+                PortFailed {
+                    error: e.context(format!(
+                        "--verify: reading positions back from {}",
+                        self.path
+                    )),
+                }
+            })
+    }
+
     fn read_positions(&mut self, doing: &str) -> Result<ReadBack, PortFailed> {
         let Sink::Port(port) = &mut self.sink else {
             return Err(failed(anyhow!("--verify needs a port")));
@@ -468,22 +545,41 @@ impl Ticker<'_> {
         Ok(found)
     }
 
-    /// `--verify` after one frame of link `k`: reads positions back, counts
-    /// what was lost, keeps the largest |sent − read| per axis.
-    pub(super) fn read_back(&mut self, k: usize, sent: &[i32]) -> Result<ReadBack, PortFailed> {
+    /// `--verify` after one frame of link `k` (`sent`, its values): works
+    /// on reading its positions back until `until`; once a round has
+    /// ended, counts what was lost and keeps the largest |sent − read|
+    /// per axis, against the frame the round began after.
+    pub(super) fn read_back(
+        &mut self,
+        k: usize,
+        sent: &[i32],
+        until: Instant,
+    ) -> Result<Option<ReadBack>, PortFailed> {
         let Some(link) = self.links.get_mut(k) else {
             return Err(failed(anyhow!("no such controller")));
         };
-        let rb = link.read_positions("reading positions back")?;
+        if link.heard.is_empty() {
+            link.heard = vec![Instant::now(); link.channels.len()];
+        }
+        let Some((rb, asked)) = link.poll_positions(sent, until)? else {
+            return Ok(None);
+        };
         let axes = &self.motion.axes;
         let Some((_, r)) = self.summary.replies.get_mut(k) else {
-            return Ok(rb);
+            return Ok(Some(rb));
         };
         r.asked += rb.values.len() as u64;
         r.retried += u64::from(rb.retried);
         r.lost += u64::from(rb.lost);
         r.bad_checksums += u64::from(rb.bad_checksums);
-        for ((tr, &s), v) in r.tracking.iter_mut().zip(sent).zip(&rb.values) {
+        for (((tr, got), &s), v) in r
+            .tracking
+            .iter_mut()
+            .zip(r.received.iter_mut())
+            .zip(&asked)
+            .zip(&rb.values)
+        {
+            *got += u64::from(v.is_some());
             if let (Some(v), Some(a)) = (v, axes.iter().find(|a| a.name == tr.0)) {
                 let units = (i64::from(*v) - i64::from(s)).abs();
                 if units > tr.1 {
@@ -492,6 +588,6 @@ impl Ticker<'_> {
                 }
             }
         }
-        Ok(rb)
+        Ok(Some(rb))
     }
 }
