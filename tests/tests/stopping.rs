@@ -149,7 +149,9 @@ fn home_frames_are_counted_and_a_second_ctrl_c_stops_the_move_home() {
     ]);
     std::thread::sleep(Duration::from_millis(700));
     signal(child.id(), "INT");
-    std::thread::sleep(Duration::from_millis(300));
+    // After the brake to rest (a quarter second without axis limits),
+    // into the move home.
+    std::thread::sleep(Duration::from_millis(600));
     signal(child.id(), "INT");
     let second = Instant::now();
     let out = child.wait_with_output().unwrap();
@@ -163,4 +165,126 @@ fn home_frames_are_counted_and_a_second_ctrl_c_stops_the_move_home() {
     assert!(err.contains("cut short by a second Ctrl-C"), "{err}");
     let home = number_after(&err, "on stop: ");
     assert!(home > 5 && home < 101, "{home} home frames: {err}");
+}
+
+#[test]
+fn ctrl_c_brakes_every_axis_to_rest_within_its_limits_before_the_on_stop_action() {
+    // Issue 30, bug 5: with --on-stop home every joint went from about
+    // 53 °/s to 0 within one frame, then home. Now the first Ctrl-C
+    // brakes along the path within max_acceleration (the feed hold's
+    // ramp), then the move home; the summary's drift is the motion's, not
+    // the move home's length. Checked on the frames as sent (the log's
+    // controller values, a quarter-µs = 0.075°): velocities over 50 ms
+    // windows, their changes within the limit plus the rounding's share.
+    let dir = scratch("brake");
+    let file = motion(
+        &dir,
+        "brake.toml",
+        r#"
+rate_hz = 100
+[controller]
+protocol = "maestro"
+[[axis]]
+name = "pan"
+channel = 0
+min = -90.0
+max = 90.0
+out_min = 1200
+out_max = 1800
+max_velocity = 90.0
+max_acceleration = 300.0
+[[axis]]
+name = "tilt"
+channel = 1
+min = -90.0
+max = 90.0
+out_min = 1200
+out_max = 1800
+max_velocity = 60.0
+max_acceleration = 200.0
+[[move]]
+to = { pan = 80.0, tilt = 50.0 }
+[[move]]
+to = { pan = -80.0, tilt = -50.0 }
+"#,
+    );
+    let log = dir.join("log.csv");
+    let out = interrupted(
+        &[
+            "stream",
+            file.to_str().unwrap(),
+            "--sim",
+            "-q",
+            "--on-stop",
+            "home",
+            "--log",
+            log.to_str().unwrap(),
+        ],
+        Duration::from_millis(700),
+    );
+    let err = stderr(&out);
+    assert_eq!(out.status.code(), Some(130), "{err}");
+    let rows: Vec<csv::StringRecord> = csv::Reader::from_path(&log)
+        .unwrap()
+        .records()
+        .map(Result::unwrap)
+        .collect();
+    assert!(rows.iter().any(|r| &r[5] == "home"), "{err}");
+    let deg = |q: &str| (q.parse::<f64>().unwrap() / 4.0 - 1500.0) * 0.3;
+    let frames: Vec<[f64; 2]> = rows
+        .iter()
+        .filter(|r| &r[5] == "setpoint" || &r[5] == "home")
+        .map(|r| [deg(&r[2]), deg(&r[3])])
+        .collect();
+    let (dt, w) = (0.01, 5usize);
+    let mut fastest = 0.0f64;
+    for (axis, a_max) in [(0, 300.0), (1, 200.0)] {
+        let v: Vec<f64> = frames
+            .windows(w + 1)
+            .map(|f| (f[w][axis] - f[0][axis]) / (w as f64 * dt))
+            .collect();
+        fastest = fastest.max(v.iter().fold(0.0f64, |m, x| m.max(x.abs())));
+        // Each end rounded by half a unit: 0.075° over 50 ms each way.
+        let slack = 2.0 * (0.075 / (w as f64 * dt)) / (w as f64 * dt);
+        for (k, pair) in v.windows(w + 1).enumerate() {
+            let a = (pair[w] - pair[0]) / (w as f64 * dt);
+            assert!(
+                a.abs() <= a_max + slack,
+                "axis {axis}: {a:.0} °/s² over frames {k}..{} (limit {a_max}): {err}",
+                k + 2 * w
+            );
+        }
+    }
+    // It was moving fast when stopped.
+    assert!(fastest > 50.0, "{fastest} °/s");
+    let line = err.lines().find(|l| l.starts_with("lateness:")).unwrap();
+    let drift: f64 = line
+        .split("drift at the end ")
+        .nth(1)
+        .and_then(|r| r.split(' ').next())
+        .unwrap()
+        .parse()
+        .unwrap();
+    assert!(drift.abs() < 50.0, "{line}");
+
+    // A second Ctrl-C during the brake skips it (and the move home): the
+    // tool ends at once, holding.
+    let child = spawn(&[
+        "stream",
+        file.to_str().unwrap(),
+        "--sim",
+        "-q",
+        "--on-stop",
+        "home",
+    ]);
+    std::thread::sleep(Duration::from_millis(700));
+    signal(child.id(), "INT");
+    std::thread::sleep(Duration::from_millis(30));
+    signal(child.id(), "INT");
+    let second = Instant::now();
+    let out = child.wait_with_output().unwrap();
+    let err = stderr(&out);
+    assert_eq!(out.status.code(), Some(130), "{err}");
+    assert!(second.elapsed() < Duration::from_millis(250), "{err}");
+    assert!(err.contains("cut short by a second Ctrl-C"), "{err}");
 }

@@ -161,7 +161,8 @@ pub struct StreamArgs {
     /// by itself. 0: never. [default: 500]
     #[arg(long, value_name = "MS")]
     pub deadline: Option<u16>,
-    /// What Ctrl-C does before exiting (code 130).
+    /// What Ctrl-C does once the axes have braked to rest within their
+    /// limits, before exiting (code 130); a second Ctrl-C stops at once.
     #[arg(long, value_enum, default_value = "hold")]
     pub on_stop: OnStop,
     /// Plan and encode, print the frames, send nothing.

@@ -102,6 +102,10 @@ pub(crate) struct FeedHold<'a> {
     /// Ticks of the checked way to stop the present change of pace (0:
     /// none under way).
     stop: u32,
+    /// Once this counts a stop (Ctrl-C, a signal), the motion is brought
+    /// to rest as a hold does and the frames end there.
+    interrupts: Option<&'a AtomicU32>,
+    stopping: bool,
 }
 
 /// Where the pace is: motion time, pace, and its rate of change.
@@ -180,7 +184,22 @@ impl<'a> FeedHold<'a> {
             planned,
             recent: VecDeque::with_capacity(4),
             stop: 0,
+            interrupts: None,
+            stopping: false,
         }
+    }
+
+    /// Ends the frames at rest once `interrupts` counts one: the motion
+    /// slows along its path within every axis's limits, as a hold does,
+    /// and the last frame is the first at rest.
+    pub(crate) fn stop_on(mut self, interrupts: &'a AtomicU32) -> Self {
+        self.interrupts = Some(interrupts);
+        self
+    }
+
+    /// Whether the frames were ended at rest by a stop.
+    pub(crate) fn stopped(&self) -> bool {
+        self.stopping
     }
 
     /// What the holds did so far.
@@ -330,9 +349,26 @@ impl Iterator for FeedHold<'_> {
         }
         let wall = self.k as f64 / self.rate;
         let mut mark = None;
+        if !self.stopping
+            && self
+                .interrupts
+                .is_some_and(|i| i.load(Ordering::Relaxed) > 0)
+        {
+            self.stopping = true;
+            self.holding = true;
+        }
+        // At rest after a stop (or stopped before the first frame, where
+        // the motion starts at rest): the frames end.
+        if self.stopping && (self.k == 0 || (self.pace.r == 0.0 && self.pace.rdot == 0.0)) {
+            self.done = true;
+            return None;
+        }
         let now = self.requests.load(Ordering::Relaxed);
         while self.seen != now {
             self.seen = self.seen.wrapping_add(1);
+            if self.stopping {
+                continue;
+            }
             self.holding = !self.holding;
             if self.holding {
                 self.report.holds += 1;

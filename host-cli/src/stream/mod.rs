@@ -387,19 +387,26 @@ fn stream_all(
         }
     } else {
         let planned = samples.len() as u64;
+        // The first stop brings the motion to rest within the axes'
+        // limits (the feed hold's ramp), then the on-stop action; a second
+        // one stops at the next frame.
         let mut ticks = hold::FeedHold::new(
             &tk.motion.plan,
             &tk.motion.axes,
             opts.rate_hz,
             Arc::clone(&opts.feed_hold),
             planned,
-        );
-        let played = tk.play(Kind::Setpoint, &mut ticks, t0, 0.0, interrupts, 1);
+        )
+        .stop_on(interrupts);
+        let played = tk.play(Kind::Setpoint, &mut ticks, t0, 0.0, interrupts, 2);
         let report = ticks.report();
         if report.holds > 0 {
             tk.summary.feed = Some(report);
         }
-        played
+        match played {
+            Ok(false) if ticks.stopped() => Ok(true),
+            other => other,
+        }
     };
     let stopped = match played {
         Ok(false) => return Ok(false),

@@ -24,6 +24,10 @@ pub struct Summary {
     pub elapsed: f64,
     /// Planned time of the last frame sent.
     pub planned_elapsed: f64,
+    /// How late the motion's last frame went (sent − due, seconds): the
+    /// drift at the end, which frames after it (the on-stop action's)
+    /// do not change. `None`: `elapsed − planned_elapsed`.
+    pub drift: Option<f64>,
     /// With `--verify`: what came back, per controller (by name).
     pub replies: Vec<(String, Replies)>,
     /// Per controller: its name, the port (as shown), bytes sent to it.
@@ -242,7 +246,7 @@ impl std::fmt::Display for Summary {
             self.lateness.quantile(0.5) * 1e3,
             self.lateness.quantile(0.99) * 1e3,
             self.lateness.max() * 1e3,
-            (self.elapsed - self.planned_elapsed) * 1e3
+            self.drift.unwrap_or(self.elapsed - self.planned_elapsed) * 1e3
         )?;
         if let Some(p) = self.pacing {
             writeln!(f, "pacing: {p}")?;

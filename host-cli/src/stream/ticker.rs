@@ -159,6 +159,9 @@ impl Ticker<'_> {
                     }
                     self.summary.frames += 1;
                     self.summary.planned_elapsed = planned;
+                    if self.out.is_none() {
+                        self.summary.drift = Some(sent - planned);
+                    }
                     if let Some(b) = &self.bar {
                         if self.summary.frames > self.summary.planned {
                             b.set_length(self.summary.frames);
