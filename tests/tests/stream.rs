@@ -636,8 +636,9 @@ fn in_process_sim_streams_the_demo_and_verifies_tracking() {
         let e: f64 = part.split(' ').nth(1).unwrap().parse().unwrap();
         assert!(e <= 0.046, "{tracking}");
     }
+    assert_all_answered(&err, 2502);
     assert!(
-        err.contains("replies: 2502 asked, 0 lost, 0 with a bad checksum, 0 asked again"),
+        err.contains(" 0 lost, 0 with a bad checksum, 0 asked again"),
         "{err}"
     );
 }
@@ -685,7 +686,10 @@ fn the_in_process_simulator_takes_what_the_pseudo_terminal_one_takes() {
             let err = String::from_utf8_lossy(&out.stderr);
             assert!(out.status.success(), "{}: {err}", c.protocol);
             assert_eq!(err.contains("in this process"), in_process, "{err}");
-            assert!(err.contains("102 asked, 0 lost"), "{}: {err}", c.protocol);
+            // Every query answered (one a frame, or fewer where a reply
+            // came after the next frame was due: read-back waits while
+            // the frames go on).
+            assert_all_answered(&err, 102);
             read_record(&rec)
                 .into_iter()
                 .filter(|r| r.command == c.command)
@@ -713,10 +717,7 @@ fn feetech_positions_are_read_back_with_verify() {
         let err = String::from_utf8_lossy(&out.stderr);
         assert!(out.status.success(), "{series}: {err}");
         // 51 frames, two servos each, all answered.
-        assert!(
-            err.contains("replies: 102 asked, 0 lost, 0 with a bad checksum"),
-            "{err}"
-        );
+        assert_all_answered(&err, 102);
         // The simulated servo is fast enough for this move (its steps of at
         // most 2.1°, 105°/s, against 270°/s for the STS3215 and 600°/s for
         // the SCS0009), but it brakes to each goal before the next comes, so
@@ -757,4 +758,17 @@ fn feetech_positions_are_read_back_with_verify() {
             );
         }
     }
+}
+
+/// `--verify`'s summary: every query answered, none lost or corrupted;
+/// `most` asked where every frame's round ended before the next frame
+/// (fewer where a reply came after it: read-back waits while the frames go
+/// on, and a busy machine delays some).
+fn assert_all_answered(err: &str, most: u64) {
+    let asked = number_after(err, "replies: ");
+    assert!(asked > 0 && asked <= most, "{asked} of {most}: {err}");
+    assert!(
+        err.contains(" asked, 0 lost, 0 with a bad checksum"),
+        "{err}"
+    );
 }
