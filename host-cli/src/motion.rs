@@ -223,7 +223,7 @@ fn parse_with(file: &Path, text: &str, need_moves: bool) -> Result<Motion, Motio
     let specs = moves
         .enumerate()
         .map(|(i, m)| m.and_then(|m| moves::spec(&loc, i, &m, &axes)));
-    let plan = plan::build(&loc, &axes, specs, need_moves)?;
+    let plan = plan::build(&loc, &axes, specs, need_moves, rate_hz)?;
     Ok(Motion {
         file: file.to_path_buf(),
         rate_hz,
@@ -443,7 +443,7 @@ mod tests {
                     .iter()
                     .enumerate()
                     .map(|(i, m)| crate::moves::spec(&loc, i, m, &axes));
-                plan::build(&loc, &axes, specs, true).unwrap()
+                plan::build(&loc, &axes, specs, true, 100.0).unwrap()
             };
             if chunked.plan.duration() < 60.0 {
                 let a = rows(&chunked);

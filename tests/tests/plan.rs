@@ -30,7 +30,8 @@ channel = 2
 min = -100.0
 max = 100.0
 home = 0.0
-# The path below needs 119/s of y, and 702/s² of x, in its 2.5 s.
+# The path below, a piecewise sine over 3 s, is within these limits (over
+# 2.5 s it would need 961/s² of x).
 max_velocity = 160.0
 max_acceleration = 800.0
 
@@ -45,8 +46,10 @@ wait = 0.25
 path = "catmull-rom"
 axes = ["x", "y"]
 points = [[80.0, 30.0], [40.0, 70.0], [-20.0, 50.0], [-60.0, -40.0], [0.0, -80.0]]
-duration = 2.5
-ease = "linear"
+duration = 3.0
+ease = "piecewise-sine"
+k1 = 0.2
+k2 = 0.8
 "#;
 
 fn csv_rows(text: &[u8]) -> (Vec<String>, Vec<Vec<f64>>) {
@@ -72,7 +75,7 @@ fn csv_has_every_setpoint_to_the_exact_end_with_consistent_derivatives() {
     let (header, rows) = csv_rows(&out.stdout);
     assert_eq!(header, ["t", "x", "y", "x_vel", "y_vel", "x_acc", "y_acc"]);
     // First move: x's trapezoid, d/vmax + vmax/amax = 0.4 + 0.25 = 0.65 s.
-    let total = 0.65 + 0.25 + 2.5;
+    let total = 0.65 + 0.25 + 3.0;
     assert_eq!(rows[0], [0.0, 0.0, 0.0, 0.0, 0.0, rows[0][5], rows[0][6]]);
     let last = rows.last().unwrap();
     assert!((last[0] - total).abs() < 1e-12, "ends at {}", last[0]);
@@ -109,10 +112,12 @@ fn csv_has_every_setpoint_to_the_exact_end_with_consistent_derivatives() {
             }
         }
     }
-    // The path at constant speed: |v| is the path length over 2.5 s, within 0.5 %.
+    // The path at constant speed between its ease's ramps (a fifth of its
+    // 3 s at each end, from and to rest): |v| constant within 0.5 %.
+    let cruise = |t: f64| t > 0.9 + 0.6 + 0.01 && t < total - 0.6 - 0.01;
     let speeds: Vec<f64> = rows
         .iter()
-        .filter(|r| r[0] > 0.9 + 0.01 && r[0] < total - 0.01)
+        .filter(|r| cruise(r[0]))
         .map(|r| r[3].hypot(r[4]))
         .collect();
     let mean = speeds.iter().sum::<f64>() / speeds.len() as f64;
@@ -120,7 +125,7 @@ fn csv_has_every_setpoint_to_the_exact_end_with_consistent_derivatives() {
         assert!((s / mean - 1.0).abs() < 0.005, "speed {s} vs mean {mean}");
     }
     // And the positions agree: chord lengths between rows are constant too.
-    let path: Vec<&Vec<f64>> = rows.iter().filter(|r| r[0] >= 0.9 - 1e-9).collect();
+    let path: Vec<&Vec<f64>> = rows.iter().filter(|r| cruise(r[0])).collect();
     let chords: Vec<f64> = path
         .windows(2)
         .map(|w| (w[1][1] - w[0][1]).hypot(w[1][2] - w[0][2]))
@@ -226,4 +231,85 @@ fn every_example_motion_file_plans() {
         n += 1;
     }
     assert!(n >= 4, "found {n} example files");
+}
+
+#[test]
+fn a_velocity_step_at_a_move_end_larger_than_one_tick_allows_is_refused() {
+    // Issue 30, bug 6: a linear move from rest jumped to 31 °/s in one
+    // tick, a keyed ease to 160 °/s, on an axis with max_acceleration =
+    // 300, and both were accepted. At 100 Hz one tick allows a step of
+    // 300 / 100 = 3 °/s (the closed form): a linear move of 2.9 °/s
+    // passes, one of 3.1 °/s does not, at its start (from rest) and, the
+    // start allowed, at its end (to rest).
+    let dir = scratch("velocity-steps");
+    let file = |name: &str, moves: &str| {
+        motion(
+            &dir,
+            name,
+            &format!(
+                "rate_hz = 100\n[controller]\nprotocol = \"maestro\"\n[[axis]]\nname = \"pan\"\nchannel = 0\nmin = -90.0\nmax = 90.0\nhome = 0.0\nmax_velocity = 90.0\nmax_acceleration = 300.0\n{moves}"
+            ),
+        )
+    };
+    let plan = |f: &std::path::Path| run(&["plan", f.to_str().unwrap()]);
+    // 29 ° in 10 s: 2.9 °/s.
+    let slow = file(
+        "slow.toml",
+        "[[move]]\nto = { pan = 29.0 }\nduration = 10.0\nease = \"linear\"\n",
+    );
+    let out = plan(&slow);
+    assert!(out.status.success(), "{}", stderr(&out));
+    // 31 ° in 10 s: 3.1 °/s, from rest.
+    let fast = file(
+        "fast.toml",
+        "[[move]]\nto = { pan = 31.0 }\nduration = 10.0\nease = \"linear\"\n",
+    );
+    let out = plan(&fast);
+    let err = stderr(&out);
+    assert_eq!(out.status.code(), Some(2), "{err}");
+    assert!(out.stdout.is_empty());
+    for want in [
+        "fast.toml:",
+        "moves[0]: starts with a velocity step on axis \"pan\": from 0/s to 3.1/s",
+        "at 100 Hz",
+        "allows a step of 3/s",
+        "\"sine\"",
+        "leave out its duration",
+    ] {
+        assert!(err.contains(want), "{want:?} in {err}");
+    }
+    // A keyed ease whose first piece is not flat: it starts moving.
+    let keyed = file(
+        "keyed.toml",
+        "[[move]]\nto = { pan = 60.0 }\nduration = 4.0\nease = \"keyed\"\nkeys = [[0.0, 0.0], [0.2, 0.5], [1.0, 1.0]]\n",
+    );
+    let err = stderr(&plan(&keyed));
+    assert!(
+        err.contains("moves[0]: starts with a velocity step"),
+        "{err}"
+    );
+    // Its ends flat (a key of the same value beside each): accepted.
+    let flat = file(
+        "flat.toml",
+        "[[move]]\nto = { pan = 60.0 }\nduration = 4.0\nease = \"keyed\"\nkeys = [[0.0, 0.0], [0.1, 0.0], [0.4, 0.6], [0.9, 1.0], [1.0, 1.0]]\n",
+    );
+    assert!(plan(&flat).status.success(), "{}", stderr(&plan(&flat)));
+    // From rest to moving: a velocity ease rising linearly covers 10 ° in
+    // 4 s and ends at 2·10/4 = 5 °/s, a step to rest after it.
+    let end = file(
+        "end.toml",
+        "[[move]]\nto = { pan = 10.0 }\nduration = 4.0\nease = \"velocity\"\nkeys = [[0.0, 0.0], [1.0, 1.0]]\n[[move]]\nwait = 1.0\n",
+    );
+    let err = stderr(&plan(&end));
+    assert!(
+        err.contains("moves[0]: ends with a velocity step on axis \"pan\": from 5/s to 0/s"),
+        "{err}"
+    );
+    let cruise = file(
+        "cruise.toml",
+        "[[move]]\nto = { pan = 1.25 }\nduration = 0.5\nease = \"linear\"\n[[move]]\nto = { pan = 11.25 }\nduration = 4.0\nease = \"linear\"\n",
+    );
+    // 2.5 °/s from rest, then on at 2.5: allowed; the check is on steps,
+    // not on linear moves.
+    assert!(plan(&cruise).status.success(), "{}", stderr(&plan(&cruise)));
 }

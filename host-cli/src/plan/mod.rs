@@ -357,11 +357,16 @@ impl Profile<f64> for Plan {
 
 /// Builds the plan of a file's validated moves over its axes, one at a
 /// time (the caller may parse and validate each just before it is needed).
+///
+/// `rate_hz` is the file's setpoint rate: a move may not change an axis's
+/// velocity at its start or end (from the last move's end, or from rest)
+/// by more than its `max_acceleration` allows in one tick.
 pub(crate) fn build(
     loc: &Locator<'_>,
     axes: &[Axis],
     specs: impl Iterator<Item = Result<MoveSpec, MotionError>>,
     need_moves: bool,
+    rate_hz: f64,
 ) -> Result<Plan, MotionError> {
     let start: Vec<f64> = axes.iter().map(|a| a.home).collect();
     let mut plan = Plan {
@@ -373,6 +378,11 @@ pub(crate) fn build(
     let mut any = false;
     let mut curves = 0usize;
     let mut end = vec![Sample::default(); axes.len()];
+    // Each axis's velocity where the last move ended (at rest before the
+    // first), and where that move was, for the step into rest after it.
+    let mut vel = vec![0.0; axes.len()];
+    let mut last: Option<(usize, std::ops::Range<usize>)> = None;
+    let mut first = vec![Sample::default(); axes.len()];
     for spec in specs {
         let spec = spec?;
         any = true;
@@ -411,6 +421,19 @@ pub(crate) fn build(
         if let (Some(d), Kind::Drive(p)) = (&spec.duration, &kind) {
             within_limits(loc, i, d, axes, p.as_ref(), duration)?;
         }
+        match &kind {
+            Kind::Drive(p) => {
+                p.eval(0.0, &mut first);
+                let into: Vec<f64> = first.iter().map(|s| s.vel).collect();
+                velocity_steps(loc, (i, &spec.span), axes, rate_hz, &vel, &into, "starts")?;
+            }
+            Kind::Dwell => {
+                if let Some((j, span)) = &last {
+                    let rest = vec![0.0; axes.len()];
+                    velocity_steps(loc, (*j, span), axes, rate_hz, &vel, &rest, "ends")?;
+                }
+            }
+        }
         let piece = Piece {
             t0: plan.duration,
             duration,
@@ -418,9 +441,11 @@ pub(crate) fn build(
             kind,
         };
         piece.eval(duration, &mut end);
-        for (h, s) in here.iter_mut().zip(&end) {
+        for ((h, v), s) in here.iter_mut().zip(&mut vel).zip(&end) {
             *h = s.pos;
+            *v = s.vel;
         }
+        last = Some((i, spec.span.clone()));
         plan.duration = total;
         plan.pieces.push(piece);
     }
@@ -433,8 +458,60 @@ pub(crate) fn build(
     if plan.pieces.is_empty() {
         return Err(loc.nowhere("moves", "every move is empty: the axes never move"));
     }
+    // The motion ends at rest.
+    if let Some((j, span)) = &last {
+        let rest = vec![0.0; axes.len()];
+        velocity_steps(loc, (*j, span), axes, rate_hz, &vel, &rest, "ends")?;
+    }
     plan.pieces.shrink_to_fit();
     Ok(plan)
+}
+
+/// Refuses a step of an axis's velocity from `from` to `to` between two
+/// ticks at `rate_hz` larger than its `max_acceleration` allows in one
+/// (`amax / rate`), at the start of move `i` (`what` = "starts") or at its
+/// end: a servo asked for it jumps. The message names the move, the axis
+/// and the step, and the shapes that do not step.
+fn velocity_steps(
+    loc: &Locator<'_>,
+    (i, span): (usize, &std::ops::Range<usize>),
+    axes: &[Axis],
+    rate_hz: f64,
+    from: &[f64],
+    to: &[f64],
+    what: &str,
+) -> Result<(), MotionError> {
+    for ((a, &v0), &v1) in axes.iter().zip(from).zip(to) {
+        let Some(amax) = a.max_acceleration else {
+            continue;
+        };
+        let allowed = amax / rate_hz;
+        let step = (v1 - v0).abs();
+        if step > allowed * (1.0 + 1e-6) + 1e-9 {
+            let num = crate::error::rounded_number;
+            let edge = if what == "starts" {
+                "its start"
+            } else {
+                "its end"
+            };
+            return Err(loc.at(
+                span.clone(),
+                format!("moves[{i}]"),
+                format!(
+                    "{what} with a velocity step on axis \"{}\": from {}/s to {}/s in one tick at {} Hz, which needs {}/s² (its max_acceleration = {} allows a step of {}/s); give the move an ease that is at rest at {edge} (\"sine\", \"cubic\", \"piecewise-sine\", \"const-accel\") or leave out its duration for a time-optimal move within the limits",
+                    a.name,
+                    // (+ 0.0: no "-0".)
+                    num(v0 + 0.0),
+                    num(v1 + 0.0),
+                    crate::error::plain_number(rate_hz),
+                    num(step * rate_hz),
+                    crate::error::plain_number(amax),
+                    num(allowed),
+                ),
+            ));
+        }
+    }
+    Ok(())
 }
 
 /// A duration in the largest unit that keeps it readable.
@@ -523,6 +600,14 @@ mod tests {
 
     fn plan(moves: &str) -> Motion {
         parse(Path::new("t.toml"), &format!("{HEAD}{moves}")).unwrap()
+    }
+
+    /// As [`plan`], axis `a` without its limits: for moves that leave or
+    /// reach rest with a velocity step (linear, keyed), which its
+    /// `max_acceleration` refuses.
+    fn plan_unlimited(moves: &str) -> Motion {
+        let head = HEAD.replace("max_velocity = 100.0\nmax_acceleration = 400.0\n", "");
+        parse(Path::new("t.toml"), &format!("{head}{moves}")).unwrap()
     }
 
     #[test]
@@ -631,7 +716,7 @@ mod tests {
                 4,
             ),
         ] {
-            let m = plan(&format!(
+            let m = plan_unlimited(&format!(
                 "[[move]]\nto = {{ a = 90.0 }}\nduration = 4.0\n{ease}\n"
             ));
             assert_eq!(m.plan.curves_on_the_link(), 0, "{ease}");
@@ -689,7 +774,7 @@ mod tests {
 
     #[test]
     fn moves_and_dwells_follow_each_other() {
-        let m = plan(
+        let m = plan_unlimited(
             "[[move]]\nto = { a = 30.0, b = 20.0 }\nduration = 1.0\nease = \"linear\"\n[[move]]\nwait = 0.5\n[[move]]\nto = { a = 0.0 }\nduration = 1.5\nease = \"cubic\"\n",
         );
         assert_eq!(m.plan.duration(), 3.0);
