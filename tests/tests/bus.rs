@@ -539,3 +539,76 @@ fn a_verified_stream_refuses_to_start_while_a_servo_does_not_answer() {
         .count();
     assert_eq!(writes, 0, "{rec:?}");
 }
+
+#[test]
+fn the_motion_starts_from_where_the_bus_servos_are_with_a_limited_move() {
+    // Issue 30, bug 7: the first frame sent every servo to its home at
+    // once. A Dynamixel found at -60° (position 1365: 2048 − 60·2048/180)
+    // with its home at 0: a move within max_velocity and max_acceleration
+    // from there first (a sine of at least a second), with --verify and
+    // without, then the motion's own frames from its home.
+    for verify in [false, true] {
+        let dir = scratch(&format!("approach-{verify}"));
+        let file = motion(
+            &dir,
+            "a.toml",
+            r#"
+rate_hz = 50
+[controller]
+protocol = "dynamixel"
+baud = 1000000
+[[axis]]
+name = "shoulder"
+channel = 1
+min = -90.0
+max = 90.0
+out_min = 1024
+out_max = 3072
+home = 0.0
+max_velocity = 90.0
+max_acceleration = 300.0
+[[move]]
+to = { shoulder = 30.0 }
+"#,
+        );
+        let sim = Sim::serving(
+            "dynamixel",
+            &dir,
+            &["--ids", "1", "--baud", "1000000", "--start", "1=1365"],
+        );
+        let mut args = vec!["stream", file.to_str().unwrap(), "--port", &sim.path, "-q"];
+        if verify {
+            args.push("--verify");
+        }
+        let out = run(&args);
+        let err = stderr(&out);
+        assert!(out.status.success(), "{err}");
+        let (rec, _) = sim.terminate();
+        let deg = |v: &str| (v.parse::<f64>().unwrap() - 2048.0) * 180.0 / 2048.0;
+        let goals: Vec<f64> = rec
+            .iter()
+            .filter(|r| r.command == "goal_position")
+            .map(|r| deg(&r.value))
+            .collect();
+        let before = approach_frames(&err);
+        assert!(before >= 51, "a second at 50 Hz at least: {err}");
+        assert!(
+            err.contains("approach: ") && err.contains("shoulder the farthest, 60"),
+            "{err}"
+        );
+        // From where it stood (within a unit), smoothly, to its home.
+        assert!((goals[0] - -60.0).abs() < 0.1, "{:?}", &goals[..3]);
+        assert!(goals[before - 1].abs() < 0.1);
+        let dt = 0.02;
+        for w in goals.windows(3) {
+            let v = (w[2] - w[1]) / dt;
+            let a = (w[2] - 2.0 * w[1] + w[0]) / (dt * dt);
+            // One controller unit (0.088°) of rounding each way.
+            assert!(v.abs() <= 90.0 + 0.09 / dt, "{v} °/s: {w:?}");
+            assert!(
+                a.abs() <= 300.0 + 4.0 * 0.045 / (dt * dt),
+                "{a} °/s²: {w:?}"
+            );
+        }
+    }
+}

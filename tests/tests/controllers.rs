@@ -81,14 +81,17 @@ fn each_controller_gets_its_own_axes_on_one_clock() {
     let head = read_record(&dir.join("head-rec.csv"));
     // The arm bus saw only its IDs, as Dynamixel goal positions; the head
     // only its channels, as Maestro targets: one per axis per frame.
+    // Both after the move from where the arm's servos were to the start
+    // (the head's held at home meanwhile).
     let goals: Vec<&Row> = arm
         .iter()
         .filter(|r| r.command == "goal_position")
         .collect();
-    assert_eq!(goals.len(), 2 * n);
+    let before = approach_frames(&err);
+    assert_eq!(goals.len(), 2 * (n + before));
     assert!(goals.iter().all(|r| r.id == "1" || r.id == "2"));
     let targets: Vec<&Row> = head.iter().filter(|r| r.command == "set_target").collect();
-    assert_eq!(targets.len(), 2 * n);
+    assert_eq!(targets.len(), 2 * (n + before));
     assert!(targets.iter().all(|r| r.id == "0" || r.id == "1"));
     // The last of each equals the plan's end, mapped by the file's numbers.
     let end = rows.last().unwrap();
@@ -246,7 +249,7 @@ fn a_port_that_fails_ends_all_and_the_others_get_the_on_stop_action() {
         .take(2)
         .map(|r| (r.command.as_str(), r.value.as_str()))
         .collect();
-    assert_eq!(last, [("torque_enable", "0"); 2], "{rec:?}");
+    assert_eq!(last, [("torque_enable", "0"); 2], "{err} {rec:?}");
 }
 
 #[test]

@@ -138,16 +138,14 @@ fn every_protocol_receives_the_planned_setpoints_mapped_and_in_order() {
         let ids = format!("{},{}", c.ids[0], c.ids[1]);
         let sim = Sim::bus(c.protocol, &dir, &ids);
         let out = run(&["stream", file.to_str().unwrap(), "--port", &sim.path, "-q"]);
-        assert!(
-            out.status.success(),
-            "{}: {}",
-            c.protocol,
-            String::from_utf8_lossy(&out.stderr)
-        );
+        let err = stderr(&out);
+        assert!(out.status.success(), "{}: {err}", c.protocol);
         let rec = sim.wait(Duration::from_secs(5));
+        // After the move from where bus servos stood to the start.
         let got: Vec<(u8, i64)> = rec
             .iter()
             .filter(|r| r.command == c.command)
+            .skip(2 * approach_frames(&err))
             .map(|r| (r.id.parse().unwrap(), r.value.parse().unwrap()))
             .collect();
         let ranges = [(-90.0, 90.0), (0.0, 180.0)];
@@ -690,14 +688,15 @@ fn the_in_process_simulator_takes_what_the_pseudo_terminal_one_takes() {
             // came after the next frame was due: read-back waits while
             // the frames go on).
             assert_all_answered(&err, 102);
-            read_record(&rec)
+            let records = read_record(&rec)
                 .into_iter()
                 .filter(|r| r.command == c.command)
                 .map(|r| (r.id, r.value))
-                .collect::<Vec<_>>()
+                .collect::<Vec<_>>();
+            (records, approach_frames(&err))
         };
         let (pty, here) = (setpoints(false), setpoints(true));
-        assert_eq!(pty.len(), 102, "{}", c.protocol);
+        assert_eq!(pty.0.len(), 102 + 2 * pty.1, "{}", c.protocol);
         assert_eq!(pty, here, "{} {}", c.protocol, c.extra);
     }
 }

@@ -25,6 +25,9 @@ pub(crate) enum Kind {
     Off,
     /// A frame of the on-stop move home.
     Home,
+    /// A frame of the move from where the servos were found to the
+    /// motion's start, before it.
+    Approach,
     /// A feed hold was asked for (a mark, no frame).
     Hold,
     /// A resume was asked for (a mark, no frame).
@@ -38,6 +41,7 @@ impl Kind {
             Kind::Setpoint => "setpoint",
             Kind::Off => "off",
             Kind::Home => "home",
+            Kind::Approach => "approach",
             Kind::Hold => "hold",
             Kind::Resume => "resume",
         }

@@ -364,14 +364,32 @@ fn stream_all(
     // Every servo must answer before anything is sent; a live source
     // starts where `--verify` finds the axes (read before the clock
     // starts, so that the first frame is not late).
-    let found = if opts.verify && tk.links.iter().any(|l| matches!(l.sink, Sink::Port(_))) {
+    let on_port = tk.links.iter().any(|l| matches!(l.sink, Sink::Port(_)));
+    let found = if opts.verify && on_port {
         Some(tk.check_all_answer()?)
+    } else if on_port
+        && tk
+            .links
+            .iter()
+            .any(|l| l.ctl.info().bus && l.ctl.protocol.query(&[0], &mut Vec::new()).is_some())
+    {
+        // Bus servos say where they are: the motion starts from there.
+        Some(tk.read_start(true)?)
     } else {
         None
     };
     tk.preamble()?;
     if let (Some(l), Some(found)) = (live.as_mut(), &found) {
         l.start_at(found);
+    } else if let (None, Some(found)) = (&live, &found)
+        && let Err(f) = stop::approach(tk, opts, found, interrupts)
+    {
+        // As a failure during the motion: the controllers still there
+        // get the on-stop action.
+        if tk.links.iter().any(|l| !l.failed) {
+            let _ = stop::on_stop(tk, opts, interrupts);
+        }
+        return Err(f);
     }
     let t0 = Instant::now();
     tk.t0 = t0;

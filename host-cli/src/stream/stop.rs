@@ -60,7 +60,7 @@ pub(super) fn on_stop(
 
 /// A sine move from `from` to every axis's home over one second, longer if
 /// the axes' limits ask for it.
-fn home_move(
+pub(super) fn home_move(
     motion: &Motion,
     from: &[f64],
 ) -> Result<servoease::Move<f64, AnyEase<f64>, { crate::plan::MAX_AXES }>> {
@@ -81,4 +81,55 @@ fn home_move(
     };
     servoease::Move::new(pad(from), pad(&home), dur, AnyEase::<f64>::Sine)
         .map_err(|e| anyhow!("planning the move home: {e}"))
+}
+
+/// Before the motion: where `found` (the positions read back, axis units)
+/// says a bus servo stands away from the motion's start (its home), a
+/// limited move there (as the move home), so that the first frame does
+/// not jump. Axes not found, or whose controller reports only the target
+/// it was sent (Maestro, SSC-32), start at their home as before. A Ctrl-C
+/// during it lets it end (at rest at the start), then the motion's own
+/// stop takes over; a second stops at once.
+pub(super) fn approach(
+    tk: &mut Ticker<'_>,
+    opts: &Options,
+    found: &[Option<f64>],
+    interrupts: &AtomicU32,
+) -> Result<(), PortFailed> {
+    let motion = tk.motion;
+    let mut from: Vec<f64> = motion.axes.iter().map(|a| a.home).collect();
+    let mut farthest: Option<(String, f64)> = None;
+    for link in tk.links.iter().filter(|l| l.ctl.info().bus && !l.failed) {
+        for &i in &link.axes {
+            let (Some(a), Some(Some(p)), Some(f)) =
+                (motion.axes.get(i), found.get(i), from.get_mut(i))
+            else {
+                continue;
+            };
+            let p = p.clamp(a.min.min(a.max), a.max.max(a.min));
+            let d = (p - a.home).abs();
+            // Within one controller unit: already there.
+            if d > a.units_per_step() {
+                *f = p;
+                if farthest.as_ref().is_none_or(|(_, m)| d > *m) {
+                    farthest = Some((a.name.clone(), d));
+                }
+            }
+        }
+    }
+    if farthest.is_none() {
+        return Ok(());
+    }
+    tk.summary.approach_from = farthest;
+    let mv = home_move(motion, &from).map_err(failed)?;
+    let n = motion.axes.len();
+    let ticks = mv
+        .samples(opts.rate_hz)
+        .map_err(|e| failed(anyhow!("planning the move to the start: {e}")))?
+        .map(|(t, s)| {
+            let pos = s.iter().take(n).map(|x| x.pos).collect::<Vec<f64>>();
+            (t, pos, None)
+        });
+    tk.play(Kind::Approach, ticks, Instant::now(), 0.0, interrupts, 2)?;
+    Ok(())
 }

@@ -12,6 +12,12 @@ pub struct Summary {
     pub planned: u64,
     /// Frames of the on-stop action sent (the move home, or the off frame).
     pub on_stop_frames: u64,
+    /// Frames of the move from where the servos were found to the
+    /// motion's start, and the axis that had the farthest to go (its name
+    /// and distance, axis units).
+    pub approach_frames: u64,
+    /// See [`Summary::approach_frames`].
+    pub approach_from: Option<(String, f64)>,
     /// Bytes written, everything included.
     pub bytes: u64,
     /// Setpoints outside their axis limits, clamped to them.
@@ -232,6 +238,14 @@ impl std::fmt::Display for Summary {
             for (name, port, bytes) in &self.ports {
                 writeln!(f, "  {name}: {bytes} bytes to {port}")?;
             }
+        }
+        if let (true, Some((axis, d))) = (self.approach_frames > 0, &self.approach_from) {
+            writeln!(
+                f,
+                "approach: {} frames from where the servos were to the start ({axis} the farthest, {})",
+                self.approach_frames,
+                crate::error::rounded_number(*d)
+            )?;
         }
         if self.on_stop_frames > 0 {
             writeln!(

@@ -170,6 +170,7 @@ impl Ticker<'_> {
                     }
                     self.last = Some(pos.clone());
                 }
+                Kind::Approach => self.summary.approach_frames += 1,
                 _ => self.summary.on_stop_frames += 1,
             }
             // --verify's replies may take until shortly before the next
@@ -329,12 +330,12 @@ impl Ticker<'_> {
     pub(super) fn check_all_answer(&mut self) -> Result<Vec<Option<f64>>, PortFailed> {
         // A noisy line loses a reply now and then (each read asks twice):
         // three reads, each axis found in any of them.
-        let mut found = self.read_start()?;
+        let mut found = self.read_start(false)?;
         for _ in 0..2 {
             if found.iter().all(Option::is_some) {
                 break;
             }
-            let again = self.read_start()?;
+            let again = self.read_start(false)?;
             for (f, a) in found.iter_mut().zip(again) {
                 if f.is_none() {
                     *f = a;
@@ -527,13 +528,16 @@ impl Link<'_> {
 }
 
 impl Ticker<'_> {
-    /// `--verify` before the first frame of a live source: where every
-    /// axis is, in its units (`None` where its controller did not answer,
-    /// or its protocol cannot say).
-    pub(super) fn read_start(&mut self) -> Result<Vec<Option<f64>>, PortFailed> {
+    /// Before the first frame: where every axis is, in its units (`None`
+    /// where its controller did not answer, or its protocol cannot say).
+    /// With `bus_only`, only the bus servos' controllers are asked (the
+    /// others report the target they were sent, not where they are).
+    pub(super) fn read_start(&mut self, bus_only: bool) -> Result<Vec<Option<f64>>, PortFailed> {
         let mut found = vec![None; self.motion.axes.len()];
         for link in self.links.iter_mut().filter(|l| !l.failed) {
-            if !matches!(link.sink, Sink::Port(_)) {
+            let asked = link.ctl.protocol.query(&[0], &mut Vec::new()).is_some()
+                && (link.ctl.info().bus || !bus_only);
+            if !matches!(link.sink, Sink::Port(_)) || !asked {
                 continue;
             }
             let rb = link.read_positions("reading the start positions")?;

@@ -578,3 +578,13 @@ pub fn font() -> (bool, Needs) {
         },
     )
 }
+
+/// The frames of the move from where bus servos were found to the
+/// motion's start that the summary counts (`approach: N frames …`), 0 if
+/// none: they come before the motion's own.
+pub fn approach_frames(err: &str) -> usize {
+    err.split("approach: ")
+        .nth(1)
+        .and_then(|r| r.split(' ').next())
+        .map_or(0, |n| n.parse().unwrap())
+}
