@@ -42,11 +42,13 @@ fn run(command: Command) -> Result<u8, Failure> {
             std::io::stdout().lock().write_all(&buf)?;
             Ok(0)
         }
-        Command::Man { dir: Some(d) } if !d.is_dir() => Err(Failure::usage(format_args!(
-            "--dir {}: not a folder",
-            d.display()
-        ))),
+        Command::Man { dir: Some(d) } if d.exists() && !d.is_dir() => Err(Failure::usage(
+            format_args!("--dir {}: a file, not a folder", d.display()),
+        )),
         Command::Man { dir: Some(d) } => {
+            // A fresh home has no man1 folder yet: made, as `mkdir -p`.
+            std::fs::create_dir_all(&d)
+                .map_err(|e| anyhow::anyhow!("--dir {}: cannot create it: {e}", d.display()))?;
             clap_mangen::generate_to(Cli::command(), &d)?;
             Ok(0)
         }

@@ -105,7 +105,56 @@ fn man_pages_cover_every_command_and_option() {
         assert!(p.contains(&format!(".TH servoease-{c} 1")), "{c}: {p}");
         assert!(p.contains(flag), "{c} lacks {flag}: {p}");
     }
-    let out = run(&["man", "--dir", dir.join("nope").to_str().unwrap()]);
+    // A folder that does not exist yet is made (a fresh home has no
+    // man1); a file is refused.
+    let fresh = dir.join("share/man/man1");
+    let out = run(&["man", "--dir", fresh.to_str().unwrap()]);
+    assert!(out.status.success(), "{}", stderr(&out));
+    assert!(fresh.join("servoease-stream.1").is_file());
+    let file = dir.join("servoease.1");
+    let out = run(&["man", "--dir", file.to_str().unwrap()]);
     assert_eq!(out.status.code(), Some(2));
-    assert!(stderr(&out).contains("not a folder"));
+    assert!(
+        stderr(&out).contains("a file, not a folder"),
+        "{}",
+        stderr(&out)
+    );
+}
+
+#[test]
+fn the_readmes_completion_and_man_commands_work_on_a_fresh_home() {
+    // Issue 30: they failed there (the folders did not exist). The
+    // README's install block after `cargo install`, run by sh with HOME a
+    // new folder and the binary on PATH.
+    let readme =
+        std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/../README.md")).unwrap();
+    let block = readme
+        .split("```sh\ncargo install --path host-cli")
+        .nth(1)
+        .and_then(|r| r.split("```").next())
+        .unwrap();
+    let script: String = block.lines().skip(1).collect::<Vec<_>>().join("\n");
+    assert!(script.contains("servoease man --dir"), "{script}");
+    let home = scratch("fresh-home");
+    let bin_dir = std::path::Path::new(&bin()).parent().unwrap().to_path_buf();
+    let path = format!(
+        "{}:{}",
+        bin_dir.display(),
+        std::env::var("PATH").unwrap_or_default()
+    );
+    let out = std::process::Command::new("sh")
+        .args(["-ec", &script])
+        .env("HOME", &home)
+        .env("PATH", path)
+        .output()
+        .unwrap();
+    assert!(out.status.success(), "{script}: {}", stderr(&out));
+    for f in [
+        ".local/share/bash-completion/completions/servoease",
+        ".zfunc/_servoease",
+        ".local/share/man/man1/servoease.1",
+    ] {
+        let p = home.join(f);
+        assert!(p.metadata().is_ok_and(|m| m.len() > 100), "{f}");
+    }
 }
