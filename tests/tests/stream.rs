@@ -611,6 +611,27 @@ fn a_missing_port_lists_the_ports_there_are() {
         err.contains("no such port /dev/servoease-no-such-port (available: "),
         "{err}"
     );
+    // Issue 30: nothing was sent, so no summary of zeros after it.
+    assert!(
+        !err.contains("sent 0 of") && !err.contains("lateness"),
+        "{err}"
+    );
+    assert_eq!(err.lines().count(), 1, "{err}");
+}
+
+#[test]
+fn no_target_names_every_way_to_choose_one() {
+    // Issue 30: without --port or --sim the error named only --port.
+    let dir = scratch("notarget");
+    let file = long_motion(&dir);
+    for command in ["stream", "follow"] {
+        let out = run(&[command, file.to_str().unwrap()]);
+        let err = stderr(&out);
+        assert_eq!(out.status.code(), Some(2), "{command}: {err}");
+        for way in ["--port PATH", "NAME=PATH", "--sim", "--qemu", "--dry-run"] {
+            assert!(err.contains(way), "{command}: {way} in {err}");
+        }
+    }
 }
 
 #[test]

@@ -116,7 +116,7 @@ pub struct StreamArgs {
     pub file: PathBuf,
     /// Serial port, e.g. /dev/ttyACM0; with several controllers one
     /// `--port NAME=PATH` each.
-    #[arg(long, conflicts_with_all = ["sim", "qemu"], required_unless_present_any = ["sim", "dry_run", "qemu"])]
+    #[arg(long, conflicts_with_all = ["sim", "qemu"])]
     pub port: Vec<String>,
     /// Stream to in-process simulated controllers (one per controller)
     /// on pseudo-terminals.
@@ -189,7 +189,7 @@ pub struct FollowArgs {
     pub file: PathBuf,
     /// Serial port, e.g. /dev/ttyACM0; with several controllers one
     /// `--port NAME=PATH` each.
-    #[arg(long, conflicts_with_all = ["sim", "qemu"], required_unless_present_any = ["sim", "dry_run", "qemu"])]
+    #[arg(long, conflicts_with_all = ["sim", "qemu"])]
     pub port: Vec<String>,
     /// Stream to in-process simulated controllers on pseudo-terminals.
     #[arg(long, conflicts_with = "qemu")]

@@ -81,6 +81,25 @@ pub fn outputs(paths: &[(Option<&Path>, &str)]) -> Result<(), Failure> {
     Ok(())
 }
 
+/// Refuses a stream or follow with nowhere to send to, naming every way
+/// to choose one.
+///
+/// # Errors
+/// No `--port`, `--sim`, `--qemu` or `--dry-run`.
+pub fn some_target(
+    ports: &[String],
+    sim: bool,
+    qemu: Option<crate::qemu::Machine>,
+    dry_run: bool,
+) -> Result<(), Failure> {
+    if ports.is_empty() && !sim && qemu.is_none() && !dry_run {
+        return Err(Failure::usage(
+            "no target: give --port PATH (one --port NAME=PATH per controller with several), --sim for simulated controllers, --qemu [m4f|m0] for the firmware under QEMU (protocol = \"link\"), or --dry-run to print the frames",
+        ));
+    }
+    Ok(())
+}
+
 /// The stream's target from `--qemu`, `--sim` or the `--port`s, each
 /// `PATH` or `NAME=PATH` (a name has no slash).
 pub fn target(qemu: Option<crate::qemu::Machine>, sim: bool, ports: &[String]) -> Target {

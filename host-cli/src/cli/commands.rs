@@ -48,6 +48,7 @@ pub fn plan(a: PlanArgs) -> Result<u8, Failure> {
 /// Usage errors before anything opens; a port that failed, with the
 /// summary of what was sent.
 pub fn stream(a: StreamArgs) -> Result<u8, Failure> {
+    checked::some_target(&a.port, a.sim, a.qemu, a.dry_run)?;
     if a.verify && a.dry_run {
         return Err(Failure::usage(
             "--verify needs a port to read positions back from; --dry-run opens none (drop one of them)",
@@ -93,7 +94,7 @@ pub fn stream(a: StreamArgs) -> Result<u8, Failure> {
         }
         Err(se) => Err(Failure::Failed {
             error: se.error,
-            then: se.summary.to_string(),
+            then: se.summary.after_failure(),
         }),
     }
 }
@@ -118,6 +119,7 @@ fn feed_hold_requests(keys: bool, quiet: bool) -> Result<stream::FeedHoldRequest
 /// summary.
 pub fn follow(a: FollowArgs) -> Result<u8, Failure> {
     use crate::follow;
+    checked::some_target(&a.port, a.sim, a.qemu, a.dry_run)?;
     if a.verify && a.dry_run {
         return Err(Failure::usage(
             "--verify needs a port to read positions back from; --dry-run opens none (drop one of them)",
@@ -201,7 +203,7 @@ pub fn follow(a: FollowArgs) -> Result<u8, Failure> {
             }
             return Err(Failure::Failed {
                 error: se.error,
-                then: se.summary.to_string(),
+                then: se.summary.after_failure(),
             });
         }
     };

@@ -196,6 +196,19 @@ impl Lateness {
     }
 }
 
+impl Summary {
+    /// The summary to print after a failure: nothing when nothing was
+    /// sent (a port that could not be opened: the error says it all).
+    pub fn after_failure(&self) -> String {
+        let sent = self.bytes > 0 || self.frames > 0 || self.on_stop_frames > 0;
+        if sent || self.onboard.is_some() {
+            self.to_string()
+        } else {
+            String::new()
+        }
+    }
+}
+
 impl std::fmt::Display for Summary {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         if let Some(o) = &self.onboard {
