@@ -313,3 +313,79 @@ fn a_velocity_step_at_a_move_end_larger_than_one_tick_allows_is_refused() {
     // not on linear moves.
     assert!(plan(&cruise).status.success(), "{}", stderr(&plan(&cruise)));
 }
+
+#[test]
+fn every_command_an_example_suggests_works_as_written() {
+    // Issue 30: dynamixel-arm.toml suggested `--verify` at 100 Hz on
+    // 57 600 baud, which the tool refuses. Each `servoease …` (or `cargo
+    // run … -- …`) line in an example's comments is run from the
+    // checkout's root, its ports swapped for a target that needs no
+    // hardware: `--sim` with `--verify` or on the link (`--qemu`, which
+    // the onboard tests boot), `--dry-run` otherwise; a `--plot` goes to a
+    // scratch folder. Each must exit 0.
+    let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("..");
+    let out_dir = scratch("example-commands");
+    let mut ran = 0;
+    for entry in std::fs::read_dir(root.join("examples/motions")).unwrap() {
+        let path = entry.unwrap().path();
+        if path.extension().and_then(|e| e.to_str()) != Some("toml") {
+            continue;
+        }
+        let text = std::fs::read_to_string(&path).unwrap();
+        for line in text.lines() {
+            let Some(cmd) = line.strip_prefix('#').map(str::trim) else {
+                continue;
+            };
+            let args = if let Some(rest) = cmd.strip_prefix("servoease ") {
+                rest
+            } else if let Some((_, rest)) = cmd.split_once("-p servoease-cli -- ") {
+                rest
+            } else {
+                continue;
+            };
+            let words: Vec<&str> = args.split_whitespace().collect();
+            let mut run_args: Vec<String> = Vec::new();
+            let mut i = 0;
+            let mut needs_sim = words.contains(&"--verify");
+            while i < words.len() {
+                match words[i] {
+                    "--port" => i += 1,
+                    "--qemu" => {
+                        needs_sim = true;
+                        if words.get(i + 1).is_some_and(|w| ["m4f", "m0"].contains(w)) {
+                            i += 1;
+                        }
+                    }
+                    "--plot" => {
+                        i += 1;
+                        run_args.push("--plot".into());
+                        run_args.push(out_dir.join(words[i]).display().to_string());
+                    }
+                    w => run_args.push(w.to_string()),
+                }
+                i += 1;
+            }
+            if run_args.first().map(String::as_str) == Some("stream")
+                && !run_args.iter().any(|a| a == "--sim")
+            {
+                run_args.push(if needs_sim { "--sim" } else { "--dry-run" }.into());
+                run_args.push("-q".into());
+            }
+            let out = std::process::Command::new(bin())
+                .args(&run_args)
+                .current_dir(&root)
+                .stdout(std::process::Stdio::null())
+                .output()
+                .unwrap();
+            assert!(
+                out.status.success(),
+                "{}: `{cmd}` as `servoease {}`: {}",
+                path.display(),
+                run_args.join(" "),
+                stderr(&out)
+            );
+            ran += 1;
+        }
+    }
+    assert!(ran >= 9, "{ran} commands");
+}
