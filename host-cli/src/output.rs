@@ -16,10 +16,75 @@ pub enum Format {
     Json,
 }
 
+/// Setpoints of one axis outside its `min`..`max` (a path that overshoots
+/// its points): how many, and the farthest.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct Outside {
+    /// Setpoints past a limit.
+    pub count: u64,
+    /// The farthest of them, and the limit it passed.
+    pub worst: Option<(f64, f64)>,
+}
+
+/// What [`write`] wrote: rows, and per axis the setpoints outside its
+/// limits (which `stream` clamps).
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct Written {
+    /// Rows written.
+    pub rows: u64,
+    /// Per axis, in the file's order.
+    pub outside: Vec<Outside>,
+}
+
+impl Written {
+    /// The warning `plan` prints, as `stream` counts them (`clamped: N
+    /// setpoints`): `None` when every setpoint is within its axis's limits.
+    pub fn warning(&self, motion: &Motion) -> Option<String> {
+        let total: u64 = self.outside.iter().map(|o| o.count).sum();
+        if total == 0 {
+            return None;
+        }
+        let num = crate::error::rounded_number;
+        let axes: Vec<String> = motion
+            .axes
+            .iter()
+            .zip(&self.outside)
+            .filter_map(|(a, o)| {
+                let (v, lim) = o.worst?;
+                let which = if v > lim { "max" } else { "min" };
+                Some(format!(
+                    "{} {} of them (to {}, {which} {})",
+                    a.name,
+                    o.count,
+                    num(v),
+                    num(lim)
+                ))
+            })
+            .collect();
+        Some(format!(
+            "servoease: warning: {total} setpoints outside their axis's limits, which stream clamps: {}",
+            axes.join("; ")
+        ))
+    }
+}
+
+/// The time of row `k` at `rate_hz`: `k / rate_hz` where the sample is on
+/// the grid (printed as the shortest decimal that reads back, `0.036`,
+/// not the sum `0.036000000000000004`), else the sample's own (the exact
+/// end).
+fn row_time(k: usize, rate_hz: f64, t: f64) -> f64 {
+    let on_grid = k as f64 / rate_hz;
+    if (on_grid - t).abs() <= 1e-9 * t.abs().max(1.0) {
+        on_grid
+    } else {
+        t
+    }
+}
+
 /// Writes every setpoint of `motion` at `rate_hz` to `out`, row by row (memory
 /// does not grow with the motion's length). With `derivatives`, adds
 /// `<axis>_vel` and `<axis>_acc` after the positions. Returns the rows
-/// written.
+/// written and the setpoints outside their axes' limits.
 ///
 /// # Errors
 /// I/O errors (a closed pipe among them, which the caller may treat as the
@@ -30,7 +95,28 @@ pub fn write(
     format: Format,
     derivatives: bool,
     out: &mut dyn Write,
-) -> Result<u64> {
+) -> Result<Written> {
+    let mut outside = vec![Outside::default(); motion.axes.len()];
+    let mut check = |s: &[servoease::Sample<f64>]| {
+        for ((o, a), x) in outside.iter_mut().zip(&motion.axes).zip(s) {
+            let (lo, hi) = (a.min.min(a.max), a.max.max(a.min));
+            let past = if x.pos > hi + 1e-9 {
+                Some(hi)
+            } else if x.pos < lo - 1e-9 {
+                Some(lo)
+            } else {
+                None
+            };
+            if let Some(lim) = past {
+                o.count += 1;
+                if o.worst
+                    .is_none_or(|(w, l)| (x.pos - lim).abs() > (w - l).abs())
+                {
+                    o.worst = Some((x.pos, lim));
+                }
+            }
+        }
+    };
     let names: Vec<&str> = motion.axes.iter().map(|a| a.name.as_str()).collect();
     let samples = motion
         .plan
@@ -54,9 +140,10 @@ pub fn write(
             }
             writeln!(out, "{header}")?;
             let mut line = String::new();
-            for (t, s) in samples {
+            for (k, (t, s)) in samples.enumerate() {
+                check(&s);
                 line.clear();
-                line.push_str(&t.to_string());
+                line.push_str(&row_time(k, rate_hz, t).to_string());
                 for x in &s {
                     line.push(',');
                     line.push_str(&x.pos.to_string());
@@ -89,6 +176,8 @@ pub fn write(
             let mut line = String::new();
             let mut values = Vec::with_capacity(keys.len());
             for (k, (t, s)) in samples.enumerate() {
+                check(&s);
+                let t = row_time(k, rate_hz, t);
                 values.clear();
                 values.extend(s.iter().map(|x| x.pos));
                 if derivatives {
@@ -112,7 +201,7 @@ pub fn write(
         }
     }
     out.flush()?;
-    Ok(rows)
+    Ok(Written { rows, outside })
 }
 
 /// Checks, before any work, that `path` can be written as `what` (e.g.

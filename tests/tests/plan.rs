@@ -389,3 +389,126 @@ fn every_command_an_example_suggests_works_as_written() {
     }
     assert!(ran >= 9, "{ran} commands");
 }
+
+/// Two axes, `y` with its max at 60, on a Catmull-Rom path through (40,
+/// 60) that overshoots it between the points.
+const OVERSHOOT: &str = r#"
+rate_hz = 100
+[controller]
+protocol = "maestro"
+[[axis]]
+name = "x"
+channel = 0
+min = -90.0
+max = 90.0
+home = 0.0
+[[axis]]
+name = "y"
+channel = 1
+min = -90.0
+max = 60.0
+home = 0.0
+[[move]]
+path = "catmull-rom"
+axes = ["x", "y"]
+points = [[0.0, 0.0], [20.0, 55.0], [40.0, 60.0], [60.0, 0.0]]
+duration = 3.0
+ease = "sine"
+"#;
+
+#[test]
+fn plan_warns_of_the_setpoints_stream_would_clamp() {
+    // Issue 30: plan printed 61.4 on an axis whose max is 60 and said
+    // nothing; only stream reported `clamped: 24 setpoints`. The warning's
+    // count and farthest value against the CSV's own rows.
+    let dir = scratch("plan-overshoot");
+    let file = motion(&dir, "o.toml", OVERSHOOT);
+    let out = run(&["plan", file.to_str().unwrap()]);
+    assert!(out.status.success());
+    let (_, rows) = csv_rows(&out.stdout);
+    let over: Vec<f64> = rows.iter().map(|r| r[2]).filter(|&y| y > 60.0).collect();
+    assert!(!over.is_empty(), "the path overshoots");
+    let worst = over.iter().fold(0.0f64, |m, &y| m.max(y));
+    let err = stderr(&out);
+    let want = format!(
+        "warning: {} setpoints outside their axis's limits, which stream clamps: y {} of them (to {:.2}, max 60)",
+        over.len(),
+        over.len(),
+        worst
+    );
+    assert!(err.contains(&want), "{want} in {err}");
+    // And stream counts the same.
+    let out = run(&["stream", file.to_str().unwrap(), "--sim", "-q"]);
+    assert!(
+        stderr(&out).contains(&format!("clamped: {} setpoints", over.len())),
+        "{}",
+        stderr(&out)
+    );
+    // Within the limits: no warning.
+    let inside = motion(
+        &dir,
+        "in.toml",
+        &OVERSHOOT.replace("max = 60.0", "max = 90.0"),
+    );
+    let out = run(&["plan", inside.to_str().unwrap()]);
+    assert!(
+        out.status.success() && stderr(&out).is_empty(),
+        "{}",
+        stderr(&out)
+    );
+}
+
+#[test]
+fn csv_times_are_the_shortest_decimals_of_the_tick() {
+    // Issue 30: `0.036000000000000004`. Row k's time is k / rate, printed
+    // as Rust prints that f64 (the shortest decimal that reads back), the
+    // last row the exact end.
+    let dir = scratch("plan-times");
+    let file = motion(&dir, "o.toml", OVERSHOOT);
+    for hz in ["1000", "30", "100"] {
+        let out = run(&["plan", file.to_str().unwrap(), "--rate", hz]);
+        let text = String::from_utf8(out.stdout).unwrap();
+        let times: Vec<&str> = text
+            .lines()
+            .skip(1)
+            .map(|l| l.split(',').next().unwrap())
+            .collect();
+        let rate: f64 = hz.parse().unwrap();
+        let n = times.len();
+        for (k, t) in times.iter().enumerate().take(n - 1) {
+            assert_eq!(*t, format!("{}", k as f64 / rate), "{hz} Hz, row {k}");
+        }
+        assert_eq!(times[n - 1], "3", "{hz} Hz: the end");
+    }
+}
+
+#[test]
+fn a_closed_stdout_ends_the_rows_not_the_plot() {
+    // Issue 30: `plan … --plot x.svg | head` exited 0 and wrote no plot.
+    // 60 s at 1 kHz (some 3 MB of CSV): far more than a pipe holds, read
+    // one line of, then closed.
+    use std::io::BufRead;
+    let dir = scratch("plan-head");
+    let file = motion(
+        &dir,
+        "long.toml",
+        &OVERSHOOT.replace("duration = 3.0", "duration = 60.0"),
+    );
+    let plot = dir.join("x.svg");
+    let mut child = std::process::Command::new(bin())
+        .args(["plan", file.to_str().unwrap(), "--rate", "1000", "--plot"])
+        .arg(&plot)
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    let mut first = String::new();
+    std::io::BufReader::new(child.stdout.take().unwrap())
+        .read_line(&mut first)
+        .unwrap();
+    assert_eq!(first, "t,x,y\n");
+    let out = child.wait_with_output().unwrap();
+    assert!(out.status.success(), "{}", stderr(&out));
+    let svg = std::fs::read_to_string(&plot).unwrap();
+    assert!(svg.starts_with("<svg") && svg.len() > 1000, "{}", svg.len());
+}

@@ -23,22 +23,39 @@ pub fn plan(a: PlanArgs) -> Result<u8, Failure> {
     let m = checked::load(&a.file, None)?;
     let hz = checked::rate(a.rate, &m)?;
     let (format, derivatives) = (a.format, a.derivatives);
-    match output {
+    let written = match output {
         Some(p) => {
             let f =
                 std::fs::File::create(p).with_context(|| format!("creating {}", p.display()))?;
             let mut w = std::io::BufWriter::new(f);
-            output::write(&m, hz, format, derivatives, &mut w)?;
+            output::write(&m, hz, format, derivatives, &mut w)
         }
         None => {
             let mut w = std::io::BufWriter::new(std::io::stdout().lock());
-            output::write(&m, hz, format, derivatives, &mut w)?;
+            output::write(&m, hz, format, derivatives, &mut w)
         }
-    }
+    };
+    // A reader that closed standard output (`| head`) ends the rows, not
+    // the plot.
+    let closed = match written {
+        Ok(w) => {
+            if let Some(warning) = w.warning(&m) {
+                say!("{warning}");
+            }
+            None
+        }
+        Err(e) => {
+            let f = Failure::from(e);
+            if !f.is_broken_pipe() {
+                return Err(f);
+            }
+            Some(f)
+        }
+    };
     if let Some(p) = plot {
         output::plot(&m, p)?;
     }
-    Ok(0)
+    closed.map_or(Ok(0), Err)
 }
 
 /// `servoease stream`: exit 0 when every frame was sent, 128 + the signal
