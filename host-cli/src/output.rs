@@ -283,6 +283,9 @@ pub fn plot(motion: &Motion, path: &Path) -> Result<()> {
     }
 }
 
+/// The legend's column, pixels.
+const LEGEND: i32 = 110;
+
 fn draw<B: plotters::prelude::DrawingBackend>(motion: &Motion, backend: B) -> Result<()>
 where
     B::ErrorType: 'static,
@@ -313,9 +316,14 @@ where
                 (lo.min(v[q]), hi.max(v[q]))
             });
         let pad = ((hi - lo) * 0.05).max(1e-9);
+        // The legend goes in a column of its own on the right, outside the
+        // data (inside, it covered the end of every trace).
+        let (w, _) = area.dim_in_pixel();
+        let legend_x = i32::try_from(w).unwrap_or(1000) - LEGEND;
         let mut chart = ChartBuilder::on(area)
             .caption(title, ("sans-serif", 18))
             .margin(8)
+            .margin_right(LEGEND + 8)
             .x_label_area_size(28)
             .y_label_area_size(56)
             .build_cartesian_2d(0.0..dur.max(1e-9), (lo - pad)..(hi + pad))
@@ -332,16 +340,20 @@ where
                     times.iter().zip(d).map(|(&t, v)| (t, v[q])),
                     color.stroke_width(2),
                 ))
-                .map_err(|e| anyhow!("{e}"))?
-                .label(a.name.clone())
-                .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 16, y)], color));
-        }
-        chart
-            .configure_series_labels()
-            .background_style(WHITE.mix(0.8))
-            .border_style(BLACK)
-            .draw()
+                .map_err(|e| anyhow!("{e}"))?;
+            let y = 40 + 20 * i32::try_from(i).unwrap_or(0);
+            area.draw(&PathElement::new(
+                vec![(legend_x, y), (legend_x + 16, y)],
+                color.stroke_width(2),
+            ))
             .map_err(|e| anyhow!("{e}"))?;
+            area.draw(&Text::new(
+                a.name.clone(),
+                (legend_x + 22, y - 7),
+                ("sans-serif", 14),
+            ))
+            .map_err(|e| anyhow!("{e}"))?;
+        }
     }
     root.present().map_err(|e| anyhow!("{e}"))?;
     Ok(())

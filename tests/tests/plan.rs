@@ -512,3 +512,53 @@ fn a_closed_stdout_ends_the_rows_not_the_plot() {
     let svg = std::fs::read_to_string(&plot).unwrap();
     assert!(svg.starts_with("<svg") && svg.len() > 1000, "{}", svg.len());
 }
+
+#[test]
+fn the_plot_legend_stands_beside_the_data_not_on_it() {
+    // Issue 30: the legend covered the last 0.3 s of every trace. In the
+    // SVG, every axis name of the legend is to the right of every point of
+    // every trace (the series are the 2-pixel polylines).
+    let dir = scratch("plot-legend");
+    let file = motion(&dir, "o.toml", OVERSHOOT);
+    let svg_path = dir.join("o.svg");
+    let out = run(&[
+        "plan",
+        file.to_str().unwrap(),
+        "--plot",
+        svg_path.to_str().unwrap(),
+    ]);
+    assert!(out.status.success(), "{}", stderr(&out));
+    let svg = std::fs::read_to_string(&svg_path).unwrap();
+    let attr = |tag: &str, name: &str| -> Option<String> {
+        let i = tag.find(&format!(" {name}=\""))? + name.len() + 3;
+        Some(tag[i..].split('"').next()?.to_string())
+    };
+    let mut trace_right = 0.0f64;
+    let mut legend_left = f64::INFINITY;
+    let mut traces = 0;
+    for tag in svg.split('<').skip(1) {
+        // A trace has a point a sample (a legend's line two).
+        let points = attr(tag, "points").unwrap_or_default();
+        if tag.starts_with("polyline")
+            && attr(tag, "stroke-width").as_deref() == Some("2")
+            && points.split_whitespace().count() > 2
+        {
+            traces += 1;
+            for p in points.split_whitespace() {
+                trace_right = trace_right.max(p.split(',').next().unwrap().parse().unwrap());
+            }
+        }
+        if tag.starts_with("text") {
+            let body = tag.split('>').nth(1).unwrap_or("").trim();
+            if body == "x" || body == "y" {
+                legend_left = legend_left.min(attr(tag, "x").unwrap().parse().unwrap());
+            }
+        }
+    }
+    assert_eq!(traces, 6, "two axes in three panels");
+    assert!(legend_left.is_finite(), "no legend");
+    assert!(
+        legend_left > trace_right,
+        "legend at x {legend_left}, traces to {trace_right}"
+    );
+}
