@@ -209,3 +209,52 @@ fn the_space_bar_holds_and_resumes_when_stdin_is_a_terminal() {
     assert_eq!(text.matches(",hold,").count(), 1);
     assert_eq!(text.matches(",resume,").count(), 1);
 }
+
+#[test]
+fn frames_while_held_are_counted_apart_from_the_motion_s() {
+    // Issue 30: stopped during a hold, the summary said `sent 906 of
+    // 1251`, counting the held frames as the motion's (and the progress
+    // bar moved while held). Held 1.5 s after 0.3 s of motion, then
+    // Ctrl-C: the plan's frames reached are those of about half a second
+    // (0.3 s and the brake), the hold's most of the rest.
+    let dir = scratch("feed-hold-counts");
+    let file = motion(&dir, "hold.toml", FILE);
+    let log = dir.join("log.csv");
+    let child = spawn(&[
+        "stream",
+        file.to_str().unwrap(),
+        "--sim",
+        "--log",
+        log.to_str().unwrap(),
+    ]);
+    let start = Instant::now();
+    while std::fs::read_to_string(&log).map_or(0, |t| t.matches(",setpoint,").count()) < 30 {
+        assert!(start.elapsed() < Duration::from_secs(30), "never started");
+        std::thread::sleep(Duration::from_millis(5));
+    }
+    signal(child.id(), "USR1");
+    std::thread::sleep(Duration::from_millis(1500));
+    signal(child.id(), "INT");
+    let out = child.wait_with_output().unwrap();
+    let err = stderr(&out);
+    assert_eq!(out.status.code(), Some(130), "{err}");
+    // "sent N frames, M of the plan's P and H more for feed hold"
+    let line = err.lines().find(|l| l.starts_with("sent ")).unwrap();
+    let n: Vec<u64> = line
+        .split([' ', ','])
+        .filter_map(|w| w.parse().ok())
+        .collect();
+    let (sent, motion, planned, held) = (n[0], n[1], n[2], n[3]);
+    assert!(
+        line.contains("of the plan's") && line.contains("more for feed hold"),
+        "{line}"
+    );
+    assert_eq!(motion + held, sent, "{line}");
+    let rows = std::fs::read_to_string(&log)
+        .unwrap()
+        .matches(",setpoint,")
+        .count() as u64;
+    assert_eq!(rows, sent, "{line}");
+    assert!(motion < 100 && planned > 300, "{line}");
+    assert!(held >= 60, "{line}");
+}

@@ -27,7 +27,7 @@ use crate::axis::Axis;
 use crate::plan::Plan;
 use std::collections::VecDeque;
 use std::sync::Arc;
-use std::sync::atomic::{AtomicU32, Ordering};
+use std::sync::atomic::{AtomicU32, AtomicU64, Ordering};
 
 /// The fastest change of pace, 1/s: from full speed to held in no less
 /// than a quarter second even where the axes have no limits.
@@ -106,7 +106,13 @@ pub(crate) struct FeedHold<'a> {
     /// to rest as a hold does and the frames end there.
     interrupts: Option<&'a AtomicU32>,
     stopping: bool,
+    /// Where the motion is, for a progress bar: the plan's frames reached
+    /// (by its own time), bit 63 set while held.
+    progress: Option<Arc<AtomicU64>>,
 }
+
+/// Bit 63 of [`FeedHold::progress_into`]'s value: held.
+pub(crate) const HELD: u64 = 1 << 63;
 
 /// Where the pace is: motion time, pace, and its rate of change.
 #[derive(Debug, Clone, Copy)]
@@ -186,7 +192,16 @@ impl<'a> FeedHold<'a> {
             stop: 0,
             interrupts: None,
             stopping: false,
+            progress: None,
         }
+    }
+
+    /// Keeps `progress` at the plan's frames the motion has reached, by
+    /// its own time (frames sent while held or slowed reach less than one
+    /// each), with [`HELD`] set while held.
+    pub(crate) fn progress_into(mut self, progress: Arc<AtomicU64>) -> Self {
+        self.progress = Some(progress);
+        self
     }
 
     /// Ends the frames at rest once `interrupts` counts one: the motion
@@ -399,7 +414,22 @@ impl Iterator for FeedHold<'_> {
             self.done = true;
         }
         self.k += 1;
-        self.report.extra_frames = self.k.saturating_sub(self.planned);
+        // The plan's frames reached by its own time: the rest of those sent
+        // were for the hold (mid-motion too, when it is stopped there).
+        let reached = if self.done {
+            self.planned
+        } else {
+            ((self.pace.tau * self.rate + 1e-6).floor() as u64 + 1).min(self.planned)
+        };
+        self.report.extra_frames = self.k.saturating_sub(reached);
+        if let Some(p) = &self.progress {
+            let held = if self.holding && self.pace.r == 0.0 {
+                HELD
+            } else {
+                0
+            };
+            p.store(reached | held, Ordering::Relaxed);
+        }
         let pos = self.plan.at(self.pace.tau);
         if self.recent.len() == 3 {
             self.recent.pop_front();

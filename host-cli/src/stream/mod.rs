@@ -286,7 +286,7 @@ fn run_with(
         let pb = indicatif::ProgressBar::new(summary.planned);
         pb.set_style(
             indicatif::ProgressStyle::with_template(
-                "{bar:40} {pos}/{len} frames  {elapsed_precise} elapsed, {eta_precise} left",
+                "{bar:40} {pos}/{len} frames  {elapsed_precise} elapsed, {eta_precise} left{msg}",
             )
             .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
         );
@@ -305,6 +305,7 @@ fn run_with(
         t0: Instant::now(),
         out,
         last: None,
+        progress: None,
     };
     let outcome = stream_all(&mut tk, opts, samples, live, interrupts);
     if let Some(b) = &tk.bar {
@@ -408,7 +409,7 @@ fn stream_all(
         // The first stop brings the motion to rest within the axes'
         // limits (the feed hold's ramp), then the on-stop action; a second
         // one stops at the next frame.
-        let mut ticks = hold::FeedHold::new(
+        let ticks = hold::FeedHold::new(
             &tk.motion.plan,
             &tk.motion.axes,
             opts.rate_hz,
@@ -416,6 +417,9 @@ fn stream_all(
             planned,
         )
         .stop_on(interrupts);
+        let progress = Arc::new(std::sync::atomic::AtomicU64::new(0));
+        let mut ticks = ticks.progress_into(Arc::clone(&progress));
+        tk.progress = Some(progress);
         let played = tk.play(Kind::Setpoint, &mut ticks, t0, 0.0, interrupts, 2);
         let report = ticks.report();
         if report.holds > 0 {

@@ -233,10 +233,17 @@ impl std::fmt::Display for Summary {
             p => format!("{} controllers", p.len()),
         };
         match &self.feed {
-            Some(h) if self.frames > self.planned => writeln!(
+            // Frames of the motion and frames of the hold apart, finished
+            // or not.
+            Some(h) => writeln!(
                 f,
-                "sent {} frames, the plan's {} and {} more for feed hold ({} bytes), to {to} in {:.3} s",
-                self.frames, self.planned, h.extra_frames, self.bytes, self.elapsed
+                "sent {} frames, {} of the plan's {} and {} more for feed hold ({} bytes), to {to} in {:.3} s",
+                self.frames,
+                self.frames.saturating_sub(h.extra_frames),
+                self.planned,
+                h.extra_frames,
+                self.bytes,
+                self.elapsed
             )?,
             _ => writeln!(
                 f,

@@ -78,6 +78,9 @@ pub(super) struct Ticker<'a> {
     /// Every axis's last setpoint sent (the on-stop move home starts
     /// there).
     pub(super) last: Option<Vec<f64>>,
+    /// Where a feed hold's motion is ([`super::hold::FeedHold::progress_into`]):
+    /// the progress bar shows that, not the frames sent.
+    pub(super) progress: Option<std::sync::Arc<std::sync::atomic::AtomicU64>>,
 }
 
 /// A failure that ends the stream (exit 1): a port failed or vanished, or a
@@ -163,10 +166,24 @@ impl Ticker<'_> {
                         self.summary.drift = Some(sent - planned);
                     }
                     if let Some(b) = &self.bar {
-                        if self.summary.frames > self.summary.planned {
-                            b.set_length(self.summary.frames);
+                        match &self.progress {
+                            // The plan's frames reached; held, it says so.
+                            Some(p) => {
+                                let v = p.load(Ordering::Relaxed);
+                                b.set_position(v & !super::hold::HELD);
+                                b.set_message(if v & super::hold::HELD != 0 {
+                                    "  held"
+                                } else {
+                                    ""
+                                });
+                            }
+                            None => {
+                                if self.summary.frames > self.summary.planned {
+                                    b.set_length(self.summary.frames);
+                                }
+                                b.inc(1);
+                            }
                         }
-                        b.inc(1);
                     }
                     self.last = Some(pos.clone());
                 }
