@@ -61,6 +61,14 @@ impl Tmux {
     /// The same, the shell around it first running `prelude` (e.g. a trap
     /// that keeps it alive to write the exit code when its terminal goes).
     fn start_in(dir: &Path, args: &[&str], prelude: &str) -> Tmux {
+        let t = Tmux::launch(dir, args, prelude);
+        t.wait_for("servoease jog");
+        t
+    }
+
+    /// As [`Tmux::start_in`], without waiting for jog's screen (for a jog
+    /// that ends before it opens one).
+    fn launch(dir: &Path, args: &[&str], prelude: &str) -> Tmux {
         let socket = format!("servoease-jog-{}-{}", std::process::id(), dir.display())
             .replace(['/', '.'], "-");
         let cmd = format!(
@@ -88,12 +96,10 @@ impl Tmux {
             .status()
             .unwrap();
         assert!(ok.success());
-        let t = Tmux {
+        Tmux {
             socket,
             dir: dir.to_path_buf(),
-        };
-        t.wait_for("servoease jog");
-        t
+        }
     }
 
     /// The jog process's ID.
@@ -417,6 +423,27 @@ fn ctrl_c_does_the_on_stop_action_and_a_vanished_port_ends_it_like_stream() {
     assert!(
         err.contains(&format!("{} failed after", sim.path))
             && err.contains("the port is gone or the controller stopped answering"),
+        "{err}"
+    );
+
+    // A port that is not there: exit 1, as stream (it was 2, a usage
+    // error, in jog: issue 30).
+    let dir = scratch("jog-noport");
+    let file = motion(&dir, "head.toml", FILE);
+    let t = Tmux::launch(
+        &dir,
+        &[
+            "jog",
+            file.to_str().unwrap(),
+            "--port",
+            "/dev/servoease-no-such-port",
+        ],
+        "",
+    );
+    let (code, err) = t.exit();
+    assert_eq!(code, 1, "{err}");
+    assert!(
+        err.contains("no such port /dev/servoease-no-such-port"),
         "{err}"
     );
 }

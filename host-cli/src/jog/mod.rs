@@ -170,7 +170,10 @@ pub fn run(
     };
     let mut port = match &sim {
         Some(s) => s.open(baud)?,
-        None => crate::ports::open(&path, baud)?,
+        // A port that cannot be opened is a port's failure (exit 1), as
+        // for stream, not a usage error.
+        None => crate::ports::open(&path, baud)
+            .map_err(|e| anyhow::Error::new(PortGone(format!("{e:#}"))))?,
     };
     let limits = p.out_limits();
     let axes: Vec<JogAxis> = motion

@@ -135,6 +135,8 @@ pub struct Jog {
     pub dirty: bool,
     /// The last thing said to the user.
     pub message: String,
+    /// `q` was pressed with changes not saved: a second `q` quits.
+    pub quit_asked: bool,
 }
 
 impl Jog {
@@ -147,8 +149,9 @@ impl Jog {
             torque: true,
             can_switch_torque,
             dirty: false,
+            quit_asked: false,
             message:
-                "←/→ nudge (Shift: ×10), = type a value, [ ] h set min/max/home, s save, q quit"
+                "←/→ nudge (Shift: ×10), = type a target (controller units), [ ] h set min/max/home, s save, q quit"
                     .into(),
         }
     }
@@ -201,6 +204,17 @@ impl Jog {
             return Action::None;
         }
         let n = self.axes.len();
+        // Unsaved changes: the first `q` asks, a second one quits.
+        let quit = matches!(k, Key::Char('q') | Key::Esc);
+        if quit && self.dirty && !self.quit_asked {
+            self.quit_asked = true;
+            self.message =
+                "the calibration has changed and is not saved: s saves it, q again quits without saving".into();
+            return Action::None;
+        }
+        if !quit {
+            self.quit_asked = false;
+        }
         match k {
             Key::Up => self.selected = (self.selected + n - 1) % n.max(1),
             Key::Down | Key::Char('\t') => self.selected = (self.selected + 1) % n.max(1),
@@ -409,6 +423,27 @@ mod tests {
         assert_eq!(j.key(Key::Char('q')), Action::None);
         j.key(Key::Esc);
         assert_eq!(j.typing, None);
+        assert_eq!(j.key(Key::Char('q')), Action::Quit);
+    }
+
+    #[test]
+    fn q_with_unsaved_changes_asks_first_and_a_second_q_quits() {
+        // Issue 30: `q` quit at once and warned after.
+        let mut j = jog();
+        j.key(Key::Char('h'));
+        assert!(j.dirty);
+        assert_eq!(j.key(Key::Char('q')), Action::None);
+        assert!(
+            j.message.contains("not saved: s saves it, q again quits"),
+            "{}",
+            j.message
+        );
+        // Another key in between: asked again.
+        j.key(Key::Down);
+        assert_eq!(j.key(Key::Char('q')), Action::None);
+        assert_eq!(j.key(Key::Char('q')), Action::Quit);
+        // Nothing changed: `q` quits at once.
+        let mut j = jog();
         assert_eq!(j.key(Key::Char('q')), Action::Quit);
     }
 

@@ -101,15 +101,19 @@ pub fn draw(f: &mut Frame<'_>, j: &Jog, title: &str) {
         body,
     );
     let line = match &j.typing {
+        // In controller units, as the target column shows them.
         Some(t) => format!(
-            "target for {}: {t}_",
-            j.axes.get(j.selected).map_or("", |a| &a.name)
+            "target for {} in controller units ({}): {t}_",
+            j.axes.get(j.selected).map_or("", |a| &a.name),
+            j.axes
+                .get(j.selected)
+                .map_or_else(String::new, |a| format!("{}..{}", a.limits.0, a.limits.1))
         ),
         None => j.message.clone(),
     };
     f.render_widget(Paragraph::new(Line::from(line)), said);
     f.render_widget(
-        Paragraph::new("↑↓ axis  ←→ nudge (Shift ×10)  = value  [ ] h min/max/home  r reverse  t torque  s save  q quit"),
+        Paragraph::new("↑↓ axis  ←→ nudge (Shift ×10)  = target (controller units)  [ ] h min/max/home  r reverse  t torque  s save  q quit"),
         keys,
     );
 }
