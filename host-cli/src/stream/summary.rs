@@ -80,17 +80,28 @@ pub struct PacingReport {
     pub switched: bool,
     /// The latest a sleep woke up.
     pub worst_wake: Duration,
+    /// Sleeps, and those that woke up later than the bound (1 ms, or half
+    /// a period).
+    pub sleeps: u64,
+    /// See [`PacingReport::sleeps`].
+    pub late_wakes: u64,
 }
 
 impl std::fmt::Display for PacingReport {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        let worst = self.worst_wake.as_secs_f64() * 1e3;
         match (self.spun, self.switched) {
+            (false, _) if self.late_wakes > 0 => write!(
+                f,
+                "slept ({} of {} sleeps woke up over the bound, the latest {worst:.1} ms late)",
+                self.late_wakes, self.sleeps
+            ),
             (false, _) => write!(f, "slept"),
             (true, false) => write!(f, "spun"),
             (true, true) => write!(
                 f,
-                "spun after a sleep woke up {:.1} ms late",
-                self.worst_wake.as_secs_f64() * 1e3
+                "spun after {} of {} sleeps woke up over the bound (the latest {worst:.1} ms late)",
+                self.late_wakes, self.sleeps
             ),
         }
     }
