@@ -26,7 +26,7 @@ pub struct Outside {
     pub worst: Option<(f64, f64)>,
 }
 
-/// What [`write`] wrote: rows, and per axis the setpoints outside its
+/// What [`write()`] wrote: rows, and per axis the setpoints outside its
 /// limits (which `stream` clamps).
 #[derive(Debug, Clone, Default, PartialEq)]
 pub struct Written {

@@ -173,7 +173,7 @@ pub fn read_back(
 /// it is given (the next frame's) and goes on at the next call where it
 /// left off. A round asks every channel (each alone where the protocol
 /// wants that), waits for each reply up to twice what the line and the
-/// reply delays take plus [`LATE`], asks once more for what is missing
+/// reply delays take plus 250 ms, asks once more for what is missing
 /// (after the line has gone quiet, so that a late reply is not taken for
 /// the new query's) and ends with the line quiet again if a reply was
 /// lost.
