@@ -258,3 +258,83 @@ fn frames_while_held_are_counted_apart_from_the_motion_s() {
     assert!(motion < 100 && planned > 300, "{line}");
     assert!(held >= 60, "{line}");
 }
+
+#[test]
+fn on_a_terminal_the_progress_bar_stands_still_and_says_held_while_held() {
+    // Issue 30: the bar counted held frames as progress (296/1251 to
+    // 901/1251 while held). The tool's stdin and stderr on one
+    // pseudo-terminal: space holds; what the bar drew while the hold was
+    // at rest shows one position, with `held` after it.
+    use std::io::{Read, Write};
+    use std::process::{Command, Stdio};
+    let dir = scratch("feed-hold-bar");
+    let file = motion(&dir, "hold.toml", FILE);
+    let log = dir.join("log.csv");
+    let (mut term, tty) = servoease_cli::sim::pty().unwrap();
+    let open = || {
+        std::fs::OpenOptions::new()
+            .read(true)
+            .write(true)
+            .open(&tty)
+            .unwrap()
+    };
+    let mut child = Command::new(bin())
+        .args([
+            "stream",
+            file.to_str().unwrap(),
+            "--sim",
+            "--log",
+            log.to_str().unwrap(),
+        ])
+        .stdin(Stdio::from(open()))
+        .stdout(Stdio::null())
+        .stderr(Stdio::from(open()))
+        .spawn()
+        .unwrap();
+    // What the terminal shows, read all along (a full pty blocks the tool).
+    serialport::SerialPort::set_timeout(&mut term, Duration::from_millis(20)).unwrap();
+    let mut shown = Vec::new();
+    fn read_for(term: &mut serialport::TTYPort, d: Duration, shown: &mut Vec<u8>) {
+        let until = Instant::now() + d;
+        let mut buf = [0u8; 4096];
+        while Instant::now() < until {
+            if let Ok(n) = term.read(&mut buf) {
+                shown.extend_from_slice(&buf[..n]);
+            }
+        }
+    }
+    let start = Instant::now();
+    while std::fs::read_to_string(&log).map_or(0, |t| t.matches(",setpoint,").count()) < 30 {
+        assert!(start.elapsed() < Duration::from_secs(30), "never started");
+        read_for(&mut term, Duration::from_millis(5), &mut shown);
+    }
+    term.write_all(b" ").unwrap();
+    // The brake to rest (under a second), then a second at rest.
+    read_for(&mut term, Duration::from_millis(2000), &mut shown);
+    term.write_all(b" ").unwrap();
+    read_for(&mut term, Duration::from_millis(500), &mut shown);
+    signal(child.id(), "INT");
+    read_for(&mut term, Duration::from_millis(500), &mut shown);
+    let _ = child.wait();
+    let text = String::from_utf8_lossy(&shown);
+    // Each drawing: "… N/M frames … left[  held]", up to the next redraw.
+    let draws: Vec<(u64, bool)> = text
+        .split(" frames  ")
+        .collect::<Vec<_>>()
+        .windows(2)
+        .filter_map(|w| {
+            let pos = w[0].rsplit(' ').next()?.split('/').next()?.parse().ok()?;
+            let rest = w[1].split(['\r', '\x1b']).next().unwrap_or("");
+            Some((pos, rest.contains("held")))
+        })
+        .collect();
+    let held: Vec<u64> = draws.iter().filter(|d| d.1).map(|d| d.0).collect();
+    assert!(held.len() >= 2, "no bar said held: {draws:?}");
+    assert!(
+        held.iter().all(|&p| p == held[0]),
+        "the bar moved while held: {held:?}"
+    );
+    // It moved before and after.
+    let moving: Vec<u64> = draws.iter().filter(|d| !d.1).map(|d| d.0).collect();
+    assert!(moving.iter().any(|&p| p < held[0]), "{draws:?}");
+}
