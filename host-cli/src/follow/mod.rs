@@ -374,7 +374,7 @@ impl stream::Live for Live<'_> {
             if at != p {
                 let name = self.report.peaks.get(k).map_or("?", |x| x.0.as_str());
                 crate::say!(
-                    "servoease: --verify: {name} reads {p:.3}, outside [{}, {}]: it starts from {at}",
+                    "servoease: {name} reads {p:.3}, outside [{}, {}]: it starts from {at}",
                     l.min(),
                     l.max()
                 );

@@ -162,7 +162,8 @@ pub fn read_back(
     let until = Instant::now() + Duration::from_secs(3600);
     loop {
         if let Some((rb, _)) = r.poll(p, channels, baud, port, until, &[])? {
-            r.settle_now(port)?;
+            // After a lost reply, the line quiet before the next query.
+            r.settle(port, until)?;
             return Ok(rb);
         }
     }
@@ -260,23 +261,9 @@ impl Reader {
         loop {
             let now = Instant::now();
             match &mut self.state {
-                State::Settling {
-                    quiet,
-                    since,
-                    give_up,
-                } => {
-                    let quiet_until = *since + *quiet;
-                    if now >= quiet_until || now >= *give_up {
-                        let _ = port.clear(serialport::ClearBuffer::Input);
-                        self.state = State::Idle;
-                        continue;
-                    }
-                    if now >= until {
+                State::Settling { .. } => {
+                    if !self.settle(port, until)? {
                         return Ok(None);
-                    }
-                    let wait = quiet_until.min(*give_up).min(until) - now;
-                    if read_some(port, wait, &mut buf)?.is_some() {
-                        *since = Instant::now();
                     }
                 }
                 State::Asking {
@@ -382,8 +369,9 @@ impl Reader {
         }
     }
 
-    /// Waits for the line to go quiet if the last round lost a reply.
-    fn settle_now(&mut self, port: &mut dyn serialport::SerialPort) -> Result<()> {
+    /// Lets the line go quiet (dropping what arrives) until `until`, if
+    /// the state says to: whether it has (the state is then `Idle`).
+    fn settle(&mut self, port: &mut dyn serialport::SerialPort, until: Instant) -> Result<bool> {
         let mut buf = [0u8; 256];
         while let State::Settling {
             quiet,
@@ -398,11 +386,15 @@ impl Reader {
                 self.state = State::Idle;
                 break;
             }
-            if read_some(port, quiet_until.min(*give_up) - now, &mut buf)?.is_some() {
+            if now >= until {
+                return Ok(false);
+            }
+            let wait = quiet_until.min(*give_up).min(until) - now;
+            if read_some(port, wait, &mut buf)?.is_some() {
                 *since = Instant::now();
             }
         }
-        Ok(())
+        Ok(true)
     }
 }
 

@@ -368,13 +368,9 @@ fn stream_all(
     let on_port = tk.links.iter().any(|l| matches!(l.sink, Sink::Port(_)));
     let found = if opts.verify && on_port {
         Some(tk.check_all_answer()?)
-    } else if on_port
-        && tk
-            .links
-            .iter()
-            .any(|l| l.ctl.info().bus && l.ctl.protocol.query(&[0], &mut Vec::new()).is_some())
-    {
-        // Bus servos say where they are: the motion starts from there.
+    } else if on_port {
+        // Bus servos say where they are: the motion starts from there
+        // (nothing is asked of other controllers).
         Some(tk.read_start(true)?)
     } else {
         None
