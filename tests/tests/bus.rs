@@ -338,13 +338,7 @@ fn corrupt_replies_are_counted_by_a_verified_stream_and_it_completes() {
 /// tick costs 250 ms), and the motion took its own time.
 fn assert_not_held_up(err: &str) {
     let line = err.lines().find(|l| l.starts_with("lateness:")).unwrap();
-    let p99: f64 = line
-        .split("p99 ")
-        .nth(1)
-        .and_then(|r| r.split(' ').next())
-        .unwrap()
-        .parse()
-        .unwrap();
+    let p99 = decimal_after(line, "p99 ");
     assert!(p99 < 100.0, "{line}");
     // "sent N of M frames (…) to PORT in T s": N frames at 50 Hz.
     let sent = err.lines().find(|l| l.starts_with("sent ")).unwrap();
@@ -484,13 +478,7 @@ fn one_servo_gone_silent_ends_a_verified_stream_with_the_on_stop_action() {
     );
     // Within a bounded silence (MAX_MISSES queries over at least SILENCE;
     // a silent servo's query takes about half a second) ...
-    let quiet: f64 = err
-        .split("has not answered for ")
-        .nth(1)
-        .and_then(|r| r.split(' ').next())
-        .unwrap()
-        .parse()
-        .unwrap();
+    let quiet = decimal_after(&err, "has not answered for ");
     assert!((1.0..2.5).contains(&quiet), "{err}");
     // ... and the frames kept their clock while it was awaited.
     assert_not_held_up(&err);

@@ -50,6 +50,19 @@ to = { a = 0.0, b = 0.0 }
 sync = "phase"
 "#;
 
+/// Waits (up to 30 s) until the stream's `--log` has 30 setpoint rows:
+/// the motion 0.3 s under way.
+fn under_way(log: &std::path::Path) {
+    let start = Instant::now();
+    while std::fs::read_to_string(log).map_or(0, |t| t.matches(",setpoint,").count()) < 30 {
+        assert!(
+            start.elapsed() < Duration::from_secs(30),
+            "the stream never started"
+        );
+        std::thread::sleep(Duration::from_millis(5));
+    }
+}
+
 /// The log's setpoint rows as (kind, [a, b] in degrees).
 fn rows(log: &str) -> Vec<(String, Option<[f64; 2]>)> {
     let mut lines = log.lines();
@@ -84,18 +97,7 @@ fn sigusr1_holds_and_resumes_within_the_limits_and_the_motion_completes() {
     ]);
     // Hold once the motion is well under way (0.3 s of setpoints logged),
     // resume 2 s later (rest comes within about a second).
-    let start = Instant::now();
-    loop {
-        let n = std::fs::read_to_string(&log).map_or(0, |t| t.matches(",setpoint,").count());
-        if n >= 30 {
-            break;
-        }
-        assert!(
-            start.elapsed() < Duration::from_secs(30),
-            "the stream never started"
-        );
-        std::thread::sleep(Duration::from_millis(5));
-    }
+    under_way(&log);
     signal(child.id(), "USR1");
     std::thread::sleep(Duration::from_millis(2000));
     signal(child.id(), "USR1");
@@ -185,14 +187,7 @@ fn the_space_bar_holds_and_resumes_when_stdin_is_a_terminal() {
         .stderr(Stdio::piped())
         .spawn()
         .unwrap();
-    let start = Instant::now();
-    while std::fs::read_to_string(&log).map_or(0, |t| t.matches(",setpoint,").count()) < 30 {
-        assert!(
-            start.elapsed() < Duration::from_secs(30),
-            "the stream never started"
-        );
-        std::thread::sleep(Duration::from_millis(5));
-    }
+    under_way(&log);
     keyboard.write_all(b" ").unwrap();
     std::thread::sleep(Duration::from_millis(800));
     // Other keys do nothing; the second space resumes.
@@ -227,11 +222,7 @@ fn frames_while_held_are_counted_apart_from_the_motion_s() {
         "--log",
         log.to_str().unwrap(),
     ]);
-    let start = Instant::now();
-    while std::fs::read_to_string(&log).map_or(0, |t| t.matches(",setpoint,").count()) < 30 {
-        assert!(start.elapsed() < Duration::from_secs(30), "never started");
-        std::thread::sleep(Duration::from_millis(5));
-    }
+    under_way(&log);
     signal(child.id(), "USR1");
     std::thread::sleep(Duration::from_millis(1500));
     signal(child.id(), "INT");

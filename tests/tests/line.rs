@@ -217,13 +217,7 @@ fn a_noisy_line_is_a_normal_line() {
         // Each lost reply is waited for about 0.3 s (then asked again),
         // while the frames go on: reads all through, the clock kept.
         assert!(read.len() >= 4, "{protocol}: {} reads", read.len());
-        let took: f64 = err
-            .split(" in ")
-            .nth(1)
-            .and_then(|r| r.split(' ').next())
-            .unwrap()
-            .parse()
-            .unwrap();
+        let took = decimal_after(&err, " in ");
         assert!(took < 2.5, "{protocol}: held up: {err}");
         // A Maestro's replies carry no checksum: without CRC on its
         // commands a corrupted one cannot be told from a good one.
@@ -365,13 +359,7 @@ fn a_device_that_stops_answering_ends_the_stream_after_the_documented_misses() {
     // After MAX_MISSES (3) queries unanswered over at least SILENCE (1 s),
     // each about half a second: the bound --help and the README give.
     assert!(err.contains(" (3 queries in a row)"), "{err}");
-    let quiet: f64 = err
-        .split(" for ")
-        .nth(1)
-        .and_then(|r| r.split(' ').next())
-        .unwrap()
-        .parse()
-        .unwrap();
+    let quiet = decimal_after(&err, " for ");
     assert!((1.0..2.5).contains(&quiet), "{err}");
     // The log's last three reads are those queries', every one lost (the
     // rows between them, frames sent while a reply was awaited, have no

@@ -258,13 +258,7 @@ to = { pan = -80.0, tilt = -50.0 }
     // It was moving fast when stopped.
     assert!(fastest > 50.0, "{fastest} °/s");
     let line = err.lines().find(|l| l.starts_with("lateness:")).unwrap();
-    let drift: f64 = line
-        .split("drift at the end ")
-        .nth(1)
-        .and_then(|r| r.split(' ').next())
-        .unwrap()
-        .parse()
-        .unwrap();
+    let drift = decimal_after(line, "drift at the end ");
     assert!(drift.abs() < 50.0, "{line}");
 
     // A second Ctrl-C during the brake skips it (and the move home): the

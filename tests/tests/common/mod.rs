@@ -459,6 +459,19 @@ pub fn number_after(text: &str, prefix: &str) -> u64 {
         .unwrap_or_else(|| panic!("no number after {prefix:?} in {text}"))
 }
 
+/// The decimal number (sign, digits, point) that follows the first
+/// `prefix` in `text`, as [`number_after`] for whole numbers.
+pub fn decimal_after(text: &str, prefix: &str) -> f64 {
+    text.split(prefix)
+        .nth(1)
+        .and_then(|s| {
+            s.split(|c: char| !(c.is_ascii_digit() || c == '.' || c == '-' || c == '+'))
+                .next()
+        })
+        .and_then(|n| n.parse().ok())
+        .unwrap_or_else(|| panic!("no number after {prefix:?} in {text}"))
+}
+
 /// Dynamixel Protocol 2.0 CRC-16 (polynomial 0x8005, MSB first, initial 0),
 /// bit by bit as the ROBOTIS e-Manual gives it.
 pub fn crc16_dynamixel(data: &[u8]) -> u16 {
