@@ -117,6 +117,14 @@ pub fn parse(file: &Path, text: &str) -> Result<Motion, MotionError> {
     parse_with(file, text, true)
 }
 
+/// As [`parse`], for a file whose moves are not played ([`load_axes`]).
+///
+/// # Errors
+/// A [`MotionError`].
+pub fn parse_axes(file: &Path, text: &str) -> Result<Motion, MotionError> {
+    parse_with(file, text, false)
+}
+
 fn parse_with(file: &Path, text: &str, need_moves: bool) -> Result<Motion, MotionError> {
     let loc = Locator::new(file, text);
     let chunks = move_chunks(text);

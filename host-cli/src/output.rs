@@ -72,7 +72,7 @@ impl Written {
 /// the grid (printed as the shortest decimal that reads back, `0.036`,
 /// not the sum `0.036000000000000004`), else the sample's own (the exact
 /// end).
-fn row_time(k: usize, rate_hz: f64, t: f64) -> f64 {
+pub fn row_time(k: usize, rate_hz: f64, t: f64) -> f64 {
     let on_grid = k as f64 / rate_hz;
     if (on_grid - t).abs() <= 1e-9 * t.abs().max(1.0) {
         on_grid

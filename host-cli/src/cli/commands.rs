@@ -95,6 +95,7 @@ pub fn stream(a: StreamArgs) -> Result<u8, Failure> {
         sim_record: a.sim_record,
         pacing: a.pacing,
         feed_hold: requests.counter(),
+        read_back: None,
     };
     let outcome = stream::run(&m, &opts, stops.counter()).map_err(Failure::Usage)?;
     match outcome {
@@ -188,6 +189,7 @@ pub fn follow(a: FollowArgs) -> Result<u8, Failure> {
             sim_record: a.sim_record,
             pacing: a.pacing,
             feed_hold: requests.counter(),
+            read_back: None,
         },
     };
     if a.dry_run {

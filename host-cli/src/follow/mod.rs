@@ -187,6 +187,8 @@ pub struct Live<'a> {
     /// A stop (Ctrl-C, a fatal line, a failed input): the axes are being
     /// brought to rest, then the iteration ends.
     stopping: bool,
+    /// Kept up to date for a watcher ([`run_from`]).
+    sent: Option<Arc<std::sync::Mutex<Sent>>>,
 }
 
 impl<'a> Live<'a> {
@@ -243,7 +245,23 @@ impl<'a> Live<'a> {
             },
             targets: Vec::new(),
             replay,
+            sent: None,
         })
+    }
+
+    /// Tells the watcher, if any, what tick `self.k` sent.
+    fn publish(&self, t: f64, state: &[servoease::Sample<f64>]) {
+        let Some(sent) = &self.sent else { return };
+        let mut w = sent
+            .lock()
+            .unwrap_or_else(std::sync::PoisonError::into_inner);
+        w.t = t;
+        w.ticks = self.k;
+        w.position.clear();
+        w.position.extend(state.iter().take(self.n).map(|s| s.pos));
+        w.velocity.clear();
+        w.velocity.extend(state.iter().take(self.n).map(|s| s.vel));
+        w.settled = self.tracker.is_settled();
     }
 
     /// The report so far.
@@ -399,6 +417,8 @@ impl Iterator for Live<'_> {
         let t = self.k as f64 / self.rate;
         if self.k == 0 {
             self.k = 1;
+            let state = *self.tracker.state();
+            self.publish(0.0, &state);
             return Some((0.0, self.prev.iter().map(|s| s.pos).collect()));
         }
         if !self.replay {
@@ -444,6 +464,7 @@ impl Iterator for Live<'_> {
             *prev = *s;
         }
         self.k += 1;
+        self.publish(t, &state);
         Some((t, state.iter().take(self.n).map(|s| s.pos).collect()))
     }
 }
@@ -566,6 +587,12 @@ pub fn run(
 ) -> Result<(Result<Outcome, StreamError>, Report, Option<String>)> {
     let names = names(m);
     let (tx, rx) = channel();
+    // Checked whole first: a file with an error streams nothing.
+    let file = match &opts.input {
+        Source::File(path) => Some(input::file(path, &names).map_err(|e| anyhow!(e))?),
+        _ => None,
+    };
+    check_target(m, opts)?;
     match &opts.input {
         Source::Stdin => {
             std::thread::spawn(move || input::stdin(names, tx));
@@ -575,9 +602,8 @@ pub fn run(
                 .map_err(|e| anyhow!("--input udp:{addr}: cannot listen: {e}"))?;
             std::thread::spawn(move || input::udp(sock, names, tx));
         }
-        Source::File(path) => {
-            // Checked whole first: a file with an error streams nothing.
-            let lines = input::file(path, &names).map_err(|e| anyhow!(e))?;
+        Source::File(_) => {
+            let lines = file.unwrap_or_default();
             std::thread::spawn(move || {
                 let start = Instant::now();
                 for (n, line) in lines {
@@ -594,14 +620,70 @@ pub fn run(
             });
         }
     }
+    run_from(m, opts, rx, interrupts, None)
+}
+
+/// The options a stream of `m`'s targets cannot take, before any input
+/// is read: another sync than time on the link, and the link's own
+/// options elsewhere.
+fn check_target(m: &Motion, opts: &Options) -> Result<()> {
     if m.controllers.iter().any(|c| c.protocol.onboard()) {
-        // The MCU tracks: the targets go up as they come.
         if opts.sync != Sync::Time {
             return Err(anyhow!(
                 "--sync {}: on the link the MCU's tracker synchronizes the axes in time (--sync time)",
                 format!("{:?}", opts.sync).to_lowercase()
             ));
         }
+        return Ok(());
+    }
+    if let Some(t) = &opts.stream.trace {
+        return Err(anyhow!(
+            "--trace {}: only the onboard link (protocol = \"link\") has MCU ticks to trace (--log records every frame sent)",
+            t.display()
+        ));
+    }
+    if let Some(ms) = opts.stream.deadline_ms {
+        return Err(anyhow!(
+            "--deadline {ms}: only the onboard link (protocol = \"link\") has an MCU that acts on the host's silence"
+        ));
+    }
+    Ok(())
+}
+
+/// What the tick loop has sent so far, for a program that watches it
+/// (the Python streamer): the last setpoint's time (s from the first)
+/// and every axis's position and velocity.
+#[derive(Debug, Clone, Default)]
+pub struct Sent {
+    /// Seconds from the first tick.
+    pub t: f64,
+    /// Ticks sent.
+    pub ticks: u64,
+    /// Position per axis, file order.
+    pub position: Vec<f64>,
+    /// Velocity per axis.
+    pub velocity: Vec<f64>,
+    /// The tracker is at rest at its target.
+    pub settled: bool,
+}
+
+/// Streams the targets that come on `rx` as [`run`] streams those of its
+/// input (the caller's own source: the Python streamer's). `sent`, if
+/// given, is kept up to date tick by tick (not on the link, whose MCU
+/// tracks).
+///
+/// # Errors
+/// As [`run`].
+pub fn run_from(
+    m: &Motion,
+    opts: &Options,
+    rx: Receiver<Event>,
+    interrupts: &AtomicU32,
+    sent: Option<Arc<std::sync::Mutex<Sent>>>,
+) -> Result<(Result<Outcome, StreamError>, Report, Option<String>)> {
+    check_target(m, opts)?;
+    if m.controllers.iter().any(|c| c.protocol.onboard()) {
+        // The MCU tracks: the targets go up as they come.
         let mut input = stream::Targets {
             rx,
             strict: opts.strict,
@@ -615,18 +697,8 @@ pub fn run(
         let outcome = stream::run_targets(m, &opts.stream, interrupts, &mut input)?;
         return Ok((outcome, input.report, input.fatal));
     }
-    if let Some(t) = &opts.stream.trace {
-        return Err(anyhow!(
-            "--trace {}: only the onboard link (protocol = \"link\") has MCU ticks to trace (--log records every frame sent)",
-            t.display()
-        ));
-    }
-    if let Some(ms) = opts.stream.deadline_ms {
-        return Err(anyhow!(
-            "--deadline {ms}: only the onboard link (protocol = \"link\") has an MCU that acts on the host's silence"
-        ));
-    }
     let mut live = Live::new(m, opts, rx, interrupts, false)?;
+    live.sent = sent;
     let outcome = stream::run_live(m, &opts.stream, interrupts, &mut live)?;
     let fatal = live.fatal.take();
     Ok((outcome, std::mem::take(&mut live.report), fatal))

@@ -16,7 +16,7 @@ mod summary;
 mod ticker;
 
 pub use hold::{FeedReport, RATE_MAX};
-pub use options::{OnStop, Options, Target};
+pub use options::{OnStop, Options, ReadBack, Target};
 pub use pacer::Pacing;
 pub use requests::FeedHoldRequests;
 pub use summary::{Lateness, Outcome, PacingReport, Replies, StreamError, Summary};
@@ -306,6 +306,7 @@ fn run_with(
         out,
         last: None,
         progress: None,
+        read_back: opts.read_back.clone(),
     };
     let outcome = stream_all(&mut tk, opts, samples, live, interrupts);
     if let Some(b) = &tk.bar {
@@ -469,6 +470,7 @@ mod tests {
             sim_record: None,
             pacing: Pacing::Spin,
             feed_hold: Arc::default(),
+            read_back: None,
         }
     }
 

@@ -65,4 +65,12 @@ pub struct Options {
     /// Feed hold: each increment asks for a hold, or a resume if held
     /// (SIGUSR1, the space bar).
     pub feed_hold: Arc<AtomicU32>,
+    /// With `verify`: where the read-back last found each axis (axis
+    /// units, the file's order; `None` until a servo answered), kept up
+    /// to date for a program that watches the stream (the Python
+    /// streamer's observations).
+    pub read_back: Option<ReadBack>,
 }
+
+/// See [`Options::read_back`].
+pub type ReadBack = Arc<std::sync::Mutex<Vec<Option<f64>>>>;

@@ -63,6 +63,8 @@ pub(super) struct Link<'a> {
 pub(super) struct Ticker<'a> {
     pub(super) motion: &'a Motion,
     pub(super) links: Vec<Link<'a>>,
+    /// See [`super::Options::read_back`].
+    pub(super) read_back: Option<super::options::ReadBack>,
     pub(super) log: Option<Log>,
     pub(super) summary: Summary,
     pub(super) pacer: Pacer,
@@ -589,6 +591,17 @@ impl Ticker<'_> {
             return Ok(None);
         };
         let axes = &self.motion.axes;
+        if let Some(shared) = &self.read_back {
+            let mut w = shared
+                .lock()
+                .unwrap_or_else(std::sync::PoisonError::into_inner);
+            w.resize(axes.len(), None);
+            for (&i, v) in link.axes.iter().zip(&rb.values) {
+                if let (Some(slot), Some(a), Some(v)) = (w.get_mut(i), axes.get(i), v) {
+                    *slot = Some(a.calibration.unmap(*v));
+                }
+            }
+        }
         let Some((_, r)) = self.summary.replies.get_mut(k) else {
             return Ok(Some(rb));
         };
