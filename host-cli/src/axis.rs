@@ -32,6 +32,10 @@ pub struct Axis {
     pub max_acceleration: Option<f64>,
     /// Jerk limit, units/s³: moves without a duration are S-curves.
     pub max_jerk: Option<f64>,
+    /// Torque limit, percent of the servo's maximum, set before the first
+    /// setpoint (`max_torque`: a gripper that must not crush or burn
+    /// out); `None`: the servo's own.
+    pub max_torque: Option<f64>,
     /// The map to controller units.
     pub calibration: Calibration<f64>,
     /// Which of the file's controllers drives it (index).
@@ -191,6 +195,33 @@ pub(crate) fn axis(
             "needs max_acceleration too: an S-curve ramps the acceleration up to its limit",
         ));
     }
+    let max_torque = match &a.max_torque {
+        Some(s) => {
+            let x = *s.get_ref();
+            if !(x.is_finite() && x > 0.0 && x <= 100.0) {
+                return Err(loc.at(
+                    s.span(),
+                    key("max_torque"),
+                    format!(
+                        "= {} must be a percentage of the servo's maximum torque, above 0 and at most 100",
+                        plain_number(x)
+                    ),
+                ));
+            }
+            if c.torque_limit(&[(channel, x)], &mut Vec::new()).is_none() {
+                return Err(loc.at(
+                    s.span(),
+                    key("max_torque"),
+                    format!(
+                        "{} has no torque limit to set (Feetech STS servos and Dynamixel X series do)",
+                        info.name
+                    ),
+                ));
+            }
+            Some(x)
+        }
+        None => None,
+    };
     // Calibrate to the protocol's own unit (Maestro: quarter-µs), so that
     // rounding is to it.
     let scale = c.scale();
@@ -209,6 +240,7 @@ pub(crate) fn axis(
         max_velocity,
         max_acceleration,
         max_jerk,
+        max_torque,
         calibration,
         controller: ci,
     })

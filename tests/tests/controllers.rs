@@ -293,3 +293,79 @@ fn ctrl_c_performs_the_on_stop_action_on_every_controller() {
         vec![("set_target".to_string(), "0".to_string()); 2]
     );
 }
+
+/// A file of two bus servos, the second a gripper with `max_torque`.
+fn gripper_file(dir: &Path, protocol: &str, torque: &str) -> PathBuf {
+    let f = dir.join(format!("{protocol}.toml"));
+    // Within every bus's position range (the LX-16A's is 0..1000).
+    let (lo, hi) = if protocol == "lx16a" {
+        (200, 800)
+    } else {
+        (1024, 3072)
+    };
+    std::fs::write(
+        &f,
+        format!(
+            "rate_hz = 50\n[controller]\nprotocol = \"{protocol}\"\n\
+             [[axis]]\nname = \"wrist\"\nchannel = 1\nmin = -90.0\nmax = 90.0\nout_min = {lo}\nout_max = {hi}\n\
+             [[axis]]\nname = \"gripper\"\nchannel = 6\nmin = 0.0\nmax = 100.0\nout_min = {lo}\nout_max = {hi}\nmax_torque = {torque}\n\
+             [[move]]\nto = {{ wrist = 10.0, gripper = 80.0 }}\nduration = 0.2\n"
+        ),
+    )
+    .unwrap();
+    f
+}
+
+#[test]
+fn max_torque_limits_the_gripper_before_its_first_goal() {
+    let dir = scratch("max-torque");
+    // The manuals' scales: Feetech STS Torque Limit (48) 0–1000 is 0–100 %
+    // of the maximum; Dynamixel X Goal PWM (100) 885 is 100 %.
+    for (protocol, item, want) in [
+        ("feetech", "torque_limit", 500),
+        ("dynamixel", "goal_pwm", (885.0f64 * 0.5).round() as i64),
+    ] {
+        let file = gripper_file(&dir, protocol, "50");
+        let rec = dir.join(format!("{protocol}-rec.csv"));
+        let out = run(&[
+            "stream",
+            file.to_str().unwrap(),
+            "--sim",
+            "-q",
+            "--sim-record",
+            rec.to_str().unwrap(),
+        ]);
+        assert!(
+            out.status.success(),
+            "{}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        let rows = read_record(&rec);
+        let limits: Vec<&Row> = rows.iter().filter(|r| r.command == item).collect();
+        assert_eq!(limits.len(), 1, "{protocol}: {limits:?}");
+        assert_eq!(limits[0].id, "6", "{protocol}: only the gripper");
+        assert_eq!(limits[0].value.parse::<i64>().unwrap(), want, "{protocol}");
+        let first_goal = rows
+            .iter()
+            .position(|r| r.command == "goal_position" && r.id == "6")
+            .expect("a goal for the gripper");
+        let at = rows.iter().position(|r| r.command == item).unwrap();
+        assert!(at < first_goal, "{protocol}: the limit comes first");
+    }
+    // Out of range, and on a controller without a torque limit: refused,
+    // naming the key.
+    let bad = gripper_file(&dir, "feetech", "150");
+    let out = run(&["plan", bad.to_str().unwrap()]);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        !out.status.success() && err.contains("axis[1].max_torque") && err.contains("at most 100"),
+        "{err}"
+    );
+    let lx = gripper_file(&dir, "lx16a", "50");
+    let out = run(&["plan", lx.to_str().unwrap()]);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        !out.status.success() && err.contains("max_torque") && err.contains("no torque limit"),
+        "{err}"
+    );
+}

@@ -55,7 +55,29 @@ fn torque(channels: &[u8], on: bool, out: &mut Vec<u8>) -> Result<()> {
     append::<600>(out, |buf| dynamixel::encode(&p, buf))
 }
 
+/// X series Goal PWM (RAM, 2 bytes): the output's duty, at most PWM
+/// Limit (factory 885 = 100 %); it bounds the torque in every mode.
+const GOAL_PWM: u16 = 100;
+/// The factory PWM Limit.
+const PWM_MAX: f64 = 885.0;
+
 impl Protocol for Dynamixel {
+    fn torque_limit(&self, limits: &[(u8, f64)], out: &mut Vec<u8>) -> Option<Result<()>> {
+        let values: Vec<(u8, [u8; 2])> = limits
+            .iter()
+            .map(|&(c, p)| {
+                let v = (PWM_MAX * p / 100.0).round().clamp(1.0, PWM_MAX) as u16;
+                (c, v.to_le_bytes())
+            })
+            .collect();
+        let blocks: Vec<(u8, &[u8])> = values.iter().map(|(c, v)| (*c, &v[..])).collect();
+        Some(
+            Packet::sync_write(GOAL_PWM, 2, &blocks)
+                .map_err(anyhow::Error::from)
+                .and_then(|p| append::<600>(out, |buf| dynamixel::encode(&p, buf))),
+        )
+    }
+
     fn expects_model(&self) -> Option<String> {
         self.model.clone()
     }

@@ -81,7 +81,43 @@ fn torque(channels: &[u8], on: bool, out: &mut Vec<u8>) -> Result<()> {
     )
 }
 
+/// STS Torque Limit (RAM, 2 bytes, 0–1000 = 0–100 % of the maximum).
+const TORQUE_LIMIT: u8 = 48;
+
 impl Protocol for Feetech {
+    fn torque_limit(&self, limits: &[(u8, f64)], out: &mut Vec<u8>) -> Option<Result<()>> {
+        // The SCS series keeps its limit in EEPROM only (Max Torque, 16):
+        // not rewritten at every stream.
+        if self.series == Series::Scs {
+            return None;
+        }
+        let mut params: servoease::heapless::Vec<u8, { feetech::MAX_PARAMS }> =
+            servoease::heapless::Vec::new();
+        let mut fill = || -> Result<()> {
+            params
+                .extend_from_slice(&[TORQUE_LIMIT, 2])
+                .map_err(|_| anyhow!("too many axes"))?;
+            for &(c, percent) in limits {
+                let v = (percent * 10.0).round().clamp(1.0, 1000.0) as u16;
+                params
+                    .push(c)
+                    .and_then(|()| params.extend_from_slice(&v.to_le_bytes()).map_err(|_| 0))
+                    .map_err(|_| anyhow!("too many axes"))?;
+            }
+            Ok(())
+        };
+        Some(fill().and_then(|()| {
+            put(
+                &Packet {
+                    id: feetech::BROADCAST,
+                    instruction: feetech::SYNC_WRITE,
+                    params,
+                },
+                out,
+            )
+        }))
+    }
+
     fn expects_model(&self) -> Option<String> {
         Some(match self.series {
             Series::Sts => "STS".into(),

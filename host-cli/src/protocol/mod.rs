@@ -223,6 +223,13 @@ pub trait Protocol: Send + Sync + fmt::Debug {
     fn expects_model(&self) -> Option<String> {
         None
     }
+
+    /// The frame that limits each servo's torque to a percentage of its
+    /// maximum, `(channel, percent)` (an axis's `max_torque`), sent with
+    /// the preamble; `None` if the protocol has no torque limit.
+    fn torque_limit(&self, _limits: &[(u8, f64)], _out: &mut Vec<u8>) -> Option<Result<()>> {
+        None
+    }
 }
 
 /// A `[controller]` table as a protocol reads its own keys from it: each

@@ -481,6 +481,18 @@ impl Ticker<'_> {
                     .protocol
                     .preamble(&link.channels, &mut pre)
                     .map_err(failed)?;
+                // The axes' torque limits (a gripper's), before any motion.
+                let limits: Vec<(u8, f64)> = link
+                    .axes
+                    .iter()
+                    .filter_map(|&i| self.motion.axes.get(i))
+                    .filter_map(|a| a.max_torque.map(|p| (a.channel, p)))
+                    .collect();
+                if !limits.is_empty()
+                    && let Some(r) = link.ctl.protocol.torque_limit(&limits, &mut pre)
+                {
+                    r.map_err(failed)?;
+                }
             }
             if pre.is_empty() {
                 continue;
