@@ -84,17 +84,27 @@ impl Motion {
     #[new]
     fn new(py: Python<'_>, path: PathBuf) -> PyResult<Self> {
         let text = read(py, &path)?;
-        Self::from_toml(py, &text, Some(path))
+        Self::from_toml(py, &text, Some(path), false)
     }
 
     /// A motion file's TOML text, validated (`path` names it in
-    /// messages; relative paths in it are taken from the current
-    /// folder).
+    /// messages). `axes_only`: a file for a `Streamer`, whose moves are
+    /// not played (it may have none).
     #[staticmethod]
-    #[pyo3(signature = (text, path=None))]
-    fn from_toml(py: Python<'_>, text: &str, path: Option<PathBuf>) -> PyResult<Self> {
+    #[pyo3(signature = (text, path=None, *, axes_only=false))]
+    fn from_toml(
+        py: Python<'_>,
+        text: &str,
+        path: Option<PathBuf>,
+        axes_only: bool,
+    ) -> PyResult<Self> {
         let path = path.unwrap_or_else(|| PathBuf::from("<string>"));
-        let inner = motion::parse(&path, text).map_err(|e| motion_error(py, &e))?;
+        let parsed = if axes_only {
+            motion::parse_axes(&path, text)
+        } else {
+            motion::parse(&path, text)
+        };
+        let inner = parsed.map_err(|e| motion_error(py, &e))?;
         Ok(Motion {
             inner,
             path,
