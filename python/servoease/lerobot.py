@@ -24,9 +24,9 @@ import os
 from dataclasses import asdict, dataclass
 from enum import Enum
 from pathlib import Path
-from typing import Any, Dict, Mapping, Optional, Union
+from typing import Any, Dict, Mapping, Optional, Tuple, Union
 
-from ._servoease import LinkError, Motion, PlanError, Streamer
+from ._servoease import LinkError, Motion, PlanError, Streamer, Summary
 
 __all__ = [
     "ROBOTS",
@@ -319,7 +319,7 @@ class Arm:
         self._motion = Motion.from_toml(self.motion_toml, f"<{robot} arm>", axes_only=True)
         self._stream: Optional[Streamer] = None
 
-    def _range(self, joint: str):
+    def _range(self, joint: str) -> Tuple[float, float, int, int]:
         """The joint's normalized range and the servo positions at its ends."""
         c = self.calibration[joint]
         mode = self.norm_modes[joint]
@@ -428,9 +428,10 @@ class Arm:
         stream = self._connected()
         read = stream.read_back or []
         sent = stream.position
-        out = {}
+        out: Dict[str, float] = {}
         for k, j in enumerate(self.robot.motors):
-            v = read[k] if k < len(read) and read[k] is not None else float(sent[k])
+            got = read[k] if k < len(read) else None
+            v = float(sent[k]) if got is None else got
             if self.norm_modes[j] is not MotorNormMode.DEGREES:
                 # LeRobot bounds a position to the calibrated range first.
                 lo, hi, _, _ = self._range(j)
@@ -438,7 +439,7 @@ class Arm:
             out[f"{j}.pos"] = float(v)
         return out
 
-    def disconnect(self):
+    def disconnect(self) -> Summary:
         """Brings the joints to rest within their limits, then switches the
         torque off (with ``disable_torque_on_disconnect``) and closes the
         port. Returns the stream's ``Summary``."""

@@ -663,11 +663,12 @@ impl Streamer {
     fn __exit__(
         &mut self,
         py: Python<'_>,
-        ty: Option<&Bound<'_, PyAny>>,
-        _value: Option<&Bound<'_, PyAny>>,
-        _tb: Option<&Bound<'_, PyAny>>,
+        exc_type: Option<&Bound<'_, PyAny>>,
+        exc_value: Option<&Bound<'_, PyAny>>,
+        traceback: Option<&Bound<'_, PyAny>>,
     ) -> PyResult<bool> {
-        let failing = ty.is_some_and(|t| !t.is_none());
+        let _ = (exc_value, traceback);
+        let failing = exc_type.is_some_and(|t| !t.is_none());
         match self.end(py, failing) {
             // The block's own exception goes on.
             Err(_) if failing => Ok(false),
