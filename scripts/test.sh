@@ -61,7 +61,7 @@ fi
 
 step "cargo fmt --check (the workspace, both firmwares, the fuzz targets, the ruckig benchmark)"
 cargo fmt --all --check
-for ws in examples/firmware examples/firmware-rp2040 core/fuzz benches/ruckig-compare; do
+for ws in examples/firmware examples/firmware-rp2040 core/fuzz benches/ruckig-compare python; do
   (cd "$ws" && cargo fmt --check)
 done
 
@@ -132,6 +132,15 @@ summary=$(awk '
   /^test result:/ { p += $4; f += $6 }
   END { printf "%d passed, %d failed", p, f }' "$log")
 
+step "python: pip install ./python into target/py-venv (scripts/py-venv.sh), clippy, pytest"
+scripts/py-venv.sh
+PYO3_PYTHON="$PWD/target/py-venv/bin/python" \
+  cargo clippy -q --manifest-path python/Cargo.toml --all-targets --target-dir target -- -D warnings
+# From the root, not python/: the source folder would shadow the
+# installed package.
+SERVOEASE_BIN="$PWD/target/debug/servoease" target/py-venv/bin/pytest -q -p no:cacheprovider python/tests 2>&1 | tee -a "$log"
+pysummary=$(tail -n 1 "$log")
+
 step "Windows: the binary under wine (scripts/windows-macos.sh run)"
 scripts/windows-macos.sh run
 
@@ -201,4 +210,4 @@ cargo install -q --locked --debug --path host-cli --root "$root" --target-dir ta
 rm -rf "$root"
 
 step "all checks passed"
-echo "tests: $summary"
+echo "tests: $summary; python: $pysummary"

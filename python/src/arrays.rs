@@ -76,3 +76,20 @@ pub(crate) fn one<'py>(
         _ => columns(py, 1, samples.len(), samples, true),
     }
 }
+
+/// One sample per axis as one `(3, axes)` array: rows position, velocity,
+/// acceleration (`pos, vel, acc = a` unpacks it). One allocation, for a
+/// call made every tick.
+pub(crate) fn rows<'py>(
+    py: Python<'py>,
+    samples: &[Sample<f64>],
+) -> PyResult<Bound<'py, numpy::PyArray2<f64>>> {
+    let n = samples.len();
+    let mut v = Vec::with_capacity(3 * n);
+    v.extend(samples.iter().map(|s| s.pos));
+    v.extend(samples.iter().map(|s| s.vel));
+    v.extend(samples.iter().map(|s| s.acc));
+    Ok(Array2::from_shape_vec((3, n), v)
+        .map_err(|e| crate::plan_error(e.to_string()))?
+        .into_pyarray(py))
+}

@@ -42,6 +42,28 @@ pub(crate) struct Where {
 impl Where {
     /// The stream's options for `m`, every argument checked.
     pub(crate) fn options(self, m: &Motion) -> PyResult<stream::Options> {
+        let names: Vec<&str> = m.controllers.iter().map(|c| c.name.as_str()).collect();
+        if self.port.is_some() && names.len() > 1 {
+            return Err(plan_error(format!(
+                "port=: the file has {} controllers ({}); give ports={{NAME: PATH, ...}}",
+                names.len(),
+                names.join(", ")
+            )));
+        }
+        if let Some(ps) = &self.ports {
+            if let Some(extra) = ps.keys().find(|k| !names.contains(&k.as_str())) {
+                return Err(plan_error(format!(
+                    "ports: \"{extra}\" is not a controller of the file (its controllers: {})",
+                    names.join(", ")
+                )));
+            }
+            if let Some(missing) = names.iter().find(|n| !ps.contains_key(**n)) {
+                return Err(plan_error(format!(
+                    "ports: no port for controller \"{missing}\" (its controllers: {})",
+                    names.join(", ")
+                )));
+            }
+        }
         let target = match (self.port, self.ports, self.sim) {
             (Some(p), None, false) => Target::Ports(vec![(None, p)]),
             (None, Some(ps), false) => {

@@ -3,6 +3,7 @@
 
 use crate::arrays;
 use crate::plan_error;
+use numpy::PyArray2;
 use pyo3::prelude::*;
 use pyo3::types::PyTuple;
 use servoease::Sample;
@@ -105,7 +106,7 @@ pub(crate) fn sync(name: &str) -> PyResult<Sync> {
 /// ```python
 /// tr = Tracker([Axis(-90, 90, 180, 720, 5000)], rate=100)
 /// tr.set_target([45.0])
-/// pos, vel, acc = tr.step()
+/// pos, vel, acc = tr.step()           # rows of one (3, axes) array
 /// ```
 #[pyclass(module = "servoease")]
 pub(crate) struct Tracker {
@@ -127,8 +128,8 @@ impl Tracker {
         Ok(out)
     }
 
-    fn state_tuple<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyTuple>> {
-        arrays::columns(py, 1, self.n, &self.inner.state()[..self.n], true)
+    fn state_rows<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray2<f64>>> {
+        arrays::rows(py, &self.inner.state()[..self.n])
     }
 }
 
@@ -195,11 +196,12 @@ impl Tracker {
             .map_err(|e| plan_error(format!("set_target: {e}")))
     }
 
-    /// Advances one tick; returns `(position, velocity, acceleration)`,
-    /// arrays of one value per axis.
-    fn step<'py>(&mut self, py: Python<'py>) -> PyResult<Bound<'py, PyTuple>> {
+    /// Advances one tick; returns the new state as one array of shape
+    /// `(3, axes)`: rows position, velocity, acceleration (`pos, vel, acc
+    /// = tracker.step()`).
+    fn step<'py>(&mut self, py: Python<'py>) -> PyResult<Bound<'py, PyArray2<f64>>> {
         self.inner.step();
-        self.state_tuple(py)
+        self.state_rows(py)
     }
 
     /// Advances `ticks` ticks; returns `(position, velocity,
@@ -244,11 +246,11 @@ impl Tracker {
         })
     }
 
-    /// The state after the last step: `(position, velocity,
-    /// acceleration)`.
+    /// The state after the last step, as `step()` returns it: rows
+    /// position, velocity, acceleration.
     #[getter]
-    fn state<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyTuple>> {
-        self.state_tuple(py)
+    fn state<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray2<f64>>> {
+        self.state_rows(py)
     }
 
     /// `True` once every axis rests at the target.

@@ -147,3 +147,28 @@ def test_bad_targets_are_refused_at_once(tmp_path, no_leaks):
         f = tmp_path / "slow.toml"
         f.write_text('rate_hz = 50\n[controller]\nprotocol = "feetech"\n[[axis]]\nname = "a"\nchannel = 1\nmin = 0.0\nmax = 1.0\n')
         se.Streamer(f, port="/dev/null")
+
+
+def test_several_buses_at_once_by_controller_name(no_leaks):
+    """The example's Dynamixel arm and Maestro head, each on its own
+    simulated port, from one Streamer."""
+    from conftest import EXAMPLES
+
+    with se.Simulator("dynamixel", ids=[1, 2], baud=1_000_000) as arm, se.Simulator("maestro") as head:
+        ports = {"arm": arm.port, "head": head.port}
+        with se.Streamer(EXAMPLES / "arm-and-head.toml", ports=ports) as s:
+            s.set_target({"shoulder": 45.0, "elbow": 90.0, "pan": -30.0, "tilt": 20.0})
+            assert s.wait_settled(10.0)
+        assert "arm" in str(s.summary) and "head" in str(s.summary)
+        quiet(arm)
+        quiet(head)
+        # The file's calibrations: shoulder -90..90 on 1024..3072 ticks; pan
+        # -90..90 on the Maestro's default 1000..2000 µs (quarter-µs units).
+        assert arm.goal_positions(1)[1][-1] == round(1024 + (45 + 90) / 180 * 2048)
+        assert head.goal_positions(0, "set_target")[1][-1] == round(4 * (1000 + (-30 + 90) / 180 * 1000))  # to the nearest quarter-µs
+        with pytest.raises(se.PlanError, match="no port for controller \"head\" .*arm, head"):
+            se.Streamer(EXAMPLES / "arm-and-head.toml", ports={"arm": arm.port})
+        with pytest.raises(se.PlanError, match="\"legs\" is not a controller"):
+            se.Streamer(EXAMPLES / "arm-and-head.toml", ports={**ports, "legs": arm.port})
+        with pytest.raises(se.PlanError, match="port=: the file has 2 controllers"):
+            se.Motion(EXAMPLES / "arm-and-head.toml").stream(port=arm.port)
