@@ -18,8 +18,8 @@ if ! { [ -x "$venv/bin/python" ] && cat python/requirements-test.txt tests/sdk/r
   "$venv/bin/pip" install -q --disable-pip-version-check -r tests/sdk/requirements.txt --no-deps
   cat python/requirements-test.txt tests/sdk/requirements.txt >"$stamp"
 fi
-# `pip install ./python`, as the README says, with the maturin just
-# installed (no fresh build environment per run) and the workspace's
-# target folder.
-PATH="$PWD/$venv/bin:$PATH" CARGO_TARGET_DIR="$PWD/target" MATURIN_PEP517_ARGS="--profile ${PY_PROFILE:-dev}" \
-  "$venv/bin/pip" install -q --disable-pip-version-check --no-build-isolation --force-reinstall --no-deps ./python
+# `pip install ./python`, as the README says (maturin comes into a
+# build environment of its own, from pyproject.toml), into the
+# workspace's target folder.
+CARGO_TARGET_DIR="$PWD/target" MATURIN_PEP517_ARGS="--profile ${PY_PROFILE:-dev}" \
+  "$venv/bin/pip" install -q --disable-pip-version-check --force-reinstall --no-deps ./python
