@@ -79,7 +79,7 @@ host_builds() {
   # servoease-cli without `cli`: the simulator a robot project depends on.
   cargo clippy -p servoease-cli --no-default-features --all-targets -- -D warnings
   step "test binaries, and the servoease binary the end-to-end tests run"
-  cargo nextest run --workspace --no-run
+  cargo nextest run --workspace --features servoease-cli/ros2 --no-run
   cargo build -p servoease-cli --bin servoease
   step "core for the thumb targets, with and without its features (cargo check: it compiles for no_std)"
   # Without `fixed` on both (the firmware builds compile it with `fixed`).
@@ -116,7 +116,7 @@ skipped=$logs/skipped
 log=$logs/tests.log
 # The binary the end-to-end tests run, built once for all their processes.
 SERVOEASE_BIN="$PWD/target/debug/servoease" SERVOEASE_SKIPPED="$skipped" \
-  cargo nextest run --workspace --no-fail-fast 2>&1 | tee "$log"
+  cargo nextest run --workspace --features servoease-cli/ros2 --no-fail-fast 2>&1 | tee "$log"
 cargo test --workspace --doc 2>&1 | tee -a "$log"
 # The simulator's examples again without the tool (`default-features =
 # false`, as a robot project's dev-dependency has it).
@@ -140,6 +140,10 @@ PYO3_PYTHON="$PWD/target/py-venv/bin/python" \
 # installed package.
 SERVOEASE_BIN="$PWD/target/debug/servoease" target/py-venv/bin/pytest -q -p no:cacheprovider python/tests 2>&1 | tee -a "$log"
 pysummary=$(tail -n 1 "$log")
+
+step "ROS 2: servoease ros on loopback, a ROS peer played by eclipse-zenoh and rosbags (tests/ros)"
+SERVOEASE_BIN="$PWD/target/debug/servoease" target/py-venv/bin/pytest -q -p no:cacheprovider tests/ros 2>&1 | tee -a "$log"
+rossummary=$(tail -n 1 "$log")
 
 step "Windows: the binary under wine (scripts/windows-macos.sh run)"
 scripts/windows-macos.sh run
@@ -210,4 +214,4 @@ cargo install -q --locked --debug --path host-cli --root "$root" --target-dir ta
 rm -rf "$root"
 
 step "all checks passed"
-echo "tests: $summary; python: $pysummary"
+echo "tests: $summary; python: $pysummary; ros: $rossummary"

@@ -36,6 +36,9 @@ pub struct Axis {
     /// setpoint (`max_torque`: a gripper that must not crush or burn
     /// out); `None`: the servo's own.
     pub max_torque: Option<f64>,
+    /// What the axis's numbers are in (`unit`): for ROS 2, which speaks
+    /// radians and meters.
+    pub unit: Unit,
     /// The map to controller units.
     pub calibration: Calibration<f64>,
     /// Which of the file's controllers drives it (index).
@@ -58,6 +61,49 @@ fn finite(loc: &Locator<'_>, v: &Spanned<f64>, key: &str) -> Result<f64, MotionE
         Ok(x)
     } else {
         Err(loc.at(v.span(), key, format!("= {x} must be a finite number")))
+    }
+}
+
+/// An axis's unit (`unit = "deg"`): what ROS 2's radians and meters are
+/// converted from and to.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum Unit {
+    /// Degrees (the default).
+    #[default]
+    Deg,
+    /// Radians.
+    Rad,
+    /// Millimeters.
+    Mm,
+    /// Meters.
+    M,
+}
+
+impl Unit {
+    /// `deg`, `rad`, `mm` or `m`.
+    pub fn parse(s: &str) -> Option<Unit> {
+        match s {
+            "deg" => Some(Unit::Deg),
+            "rad" => Some(Unit::Rad),
+            "mm" => Some(Unit::Mm),
+            "m" => Some(Unit::M),
+            _ => None,
+        }
+    }
+
+    /// Axis units per SI unit (radian or meter): 180/π for degrees, 1000
+    /// for millimeters.
+    pub fn per_si(self) -> f64 {
+        match self {
+            Unit::Deg => 180.0 / std::f64::consts::PI,
+            Unit::Mm => 1000.0,
+            Unit::Rad | Unit::M => 1.0,
+        }
+    }
+
+    /// Whether the axis is linear (a prismatic joint), not angular.
+    pub fn linear(self) -> bool {
+        matches!(self, Unit::Mm | Unit::M)
     }
 }
 
@@ -222,6 +268,19 @@ pub(crate) fn axis(
         }
         None => None,
     };
+    let unit = match &a.unit {
+        Some(u) => Unit::parse(u.get_ref()).ok_or_else(|| {
+            loc.at(
+                u.span(),
+                key("unit"),
+                format!(
+                    "\"{}\" is not a unit: give \"deg\" (the default), \"rad\", \"mm\" or \"m\"",
+                    u.get_ref()
+                ),
+            )
+        })?,
+        None => Unit::Deg,
+    };
     // Calibrate to the protocol's own unit (Maestro: quarter-µs), so that
     // rounding is to it.
     let scale = c.scale();
@@ -241,6 +300,7 @@ pub(crate) fn axis(
         max_acceleration,
         max_jerk,
         max_torque,
+        unit,
         calibration,
         controller: ci,
     })

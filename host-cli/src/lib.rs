@@ -48,6 +48,8 @@ pub mod plan;
 pub mod plot;
 #[cfg(feature = "cli")]
 pub mod qemu;
+#[cfg(feature = "ros2")]
+pub mod ros;
 #[cfg(feature = "cli")]
 pub mod schema;
 #[cfg(feature = "cli")]

@@ -27,6 +27,7 @@ fn run(command: Command) -> Result<u8, Failure> {
         Command::Plan(a) => commands::plan(a),
         Command::Stream(a) => commands::stream(a),
         Command::Follow(a) => commands::follow(a),
+        Command::Ros(a) => commands::ros(a),
         Command::Sim(a) => commands::sim(a),
         Command::Jog(a) => commands::jog(a),
         Command::Scan(a) => servoease_cli::cli::bus::scan(a),

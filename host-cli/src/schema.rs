@@ -55,6 +55,7 @@ pub(crate) struct RawAxis {
     pub(crate) max_acceleration: Option<Spanned<f64>>,
     pub(crate) max_jerk: Option<Spanned<f64>>,
     pub(crate) max_torque: Option<Spanned<f64>>,
+    pub(crate) unit: Option<Spanned<String>>,
 }
 
 /// One `[[move]]`: every key any kind of move takes; which kind it is

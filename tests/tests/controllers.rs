@@ -369,3 +369,31 @@ fn max_torque_limits_the_gripper_before_its_first_goal() {
         "{err}"
     );
 }
+
+#[test]
+fn an_axis_unit_is_one_ros_converts() {
+    let dir = scratch("unit");
+    let f = dir.join("unit.toml");
+    std::fs::write(
+        &f,
+        "rate_hz = 50\n[controller]\nprotocol = \"feetech\"\n[[axis]]\nname = \"a\"\nchannel = 1\nmin = -1.0\nmax = 1.0\nunit = \"furlong\"\n[[move]]\nto = { a = 0.5 }\nduration = 1.0\n",
+    )
+    .unwrap();
+    let out = run(&["plan", f.to_str().unwrap()]);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "{err}");
+    assert!(
+        err.contains("axis[0].unit")
+            && err.contains("\"furlong\" is not a unit")
+            && err.contains("\"rad\""),
+        "{err}"
+    );
+    std::fs::write(
+        &f,
+        std::fs::read_to_string(&f)
+            .unwrap()
+            .replace("furlong", "rad"),
+    )
+    .unwrap();
+    assert!(run(&["plan", f.to_str().unwrap()]).status.success());
+}

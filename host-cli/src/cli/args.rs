@@ -47,6 +47,16 @@ pub enum Command {
     /// A line: {"to": {"pan": 30.0}, "velocity": {"pan": 5.0}, "t": 1.25}
     /// (velocity and t optional; an axis left out keeps its target).
     Follow(FollowArgs),
+    /// Be a ROS 2 node on rmw_zenoh (no ROS install needed): publish
+    /// /joint_states, follow trajectories on ~/joint_trajectory, each
+    /// axis within its limits. Needs the build's `ros2` feature
+    /// (`cargo install --path host-cli --features ros2`).
+    ///
+    /// Peer mode, connecting to a Zenoh router at tcp/localhost:7447 as
+    /// rmw_zenoh does (`ros2 run rmw_zenoh_cpp rmw_zenohd`); it listens
+    /// on no port unless --listen says so. Ctrl-C: brake to rest, then
+    /// the on-stop action.
+    Ros(RosArgs),
     /// Move each axis by hand in a terminal UI: find its ends and home,
     /// then save them into the motion file (comments kept, FILE.bak the old
     /// one). Every move is smooth and within the axis's limits.
@@ -250,6 +260,63 @@ pub struct FollowArgs {
     /// Summary only.
     #[arg(short, long)]
     pub quiet: bool,
+    /// How to wait for each frame's deadline (as for stream).
+    #[arg(long, value_enum, default_value = "auto")]
+    pub pacing: Pacing,
+}
+
+/// `servoease ros`.
+#[derive(Debug, clap::Args)]
+pub struct RosArgs {
+    /// The motion file (TOML): its axes (the joints; `unit` converts
+    /// ROS's radians and meters), limits and controllers.
+    pub file: PathBuf,
+    /// Serial port; with several controllers one `--port NAME=PATH` each.
+    #[arg(long, conflicts_with = "sim")]
+    pub port: Vec<String>,
+    /// Stream to in-process simulated controllers.
+    #[arg(long)]
+    pub sim: bool,
+    /// With --sim: record what the simulator decoded (CSV).
+    #[arg(long, requires = "sim")]
+    pub sim_record: Option<PathBuf>,
+    /// The node's name.
+    #[arg(long, default_value = "servoease")]
+    pub name: String,
+    /// The node's namespace.
+    #[arg(long, default_value = "/")]
+    pub namespace: String,
+    /// The ROS domain [default: $ROS_DOMAIN_ID, else 0].
+    #[arg(long)]
+    pub domain: Option<u32>,
+    /// A Zenoh endpoint to connect to, e.g. tcp/192.168.1.5:7447 (again
+    /// for more) [default: tcp/localhost:7447].
+    #[arg(long, value_name = "ENDPOINT")]
+    pub connect: Vec<String>,
+    /// A Zenoh endpoint to listen on, e.g. tcp/127.0.0.1:7448 [default:
+    /// none].
+    #[arg(long, value_name = "ENDPOINT")]
+    pub listen: Vec<String>,
+    /// The Zenoh session config (JSON5) rmw_zenoh reads from
+    /// ZENOH_SESSION_CONFIG_URI: TLS, access control [default:
+    /// $ZENOH_SESSION_CONFIG_URI, else rmw_zenoh's defaults].
+    #[arg(long, value_name = "FILE")]
+    pub zenoh_config: Option<PathBuf>,
+    /// /joint_states per second.
+    #[arg(long, default_value_t = 50.0)]
+    pub rate: f64,
+    /// Start where the servos are, and publish the positions read back.
+    #[arg(long)]
+    pub verify: bool,
+    /// Override the file's baud rate.
+    #[arg(long)]
+    pub baud: Option<i64>,
+    /// Log every frame as CSV.
+    #[arg(long)]
+    pub log: Option<PathBuf>,
+    /// What Ctrl-C does once the axes have braked to rest.
+    #[arg(long, value_enum, default_value = "hold")]
+    pub on_stop: OnStop,
     /// How to wait for each frame's deadline (as for stream).
     #[arg(long, value_enum, default_value = "auto")]
     pub pacing: Pacing,

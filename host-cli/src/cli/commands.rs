@@ -3,7 +3,9 @@
 //! returns its exit code (0, or 128 + the signal that stopped it) or a
 //! [`Failure`].
 
-use super::args::{FollowArgs, Ids, JogArgs, PlanArgs, Series, SimArgs, StreamArgs, SyncArg};
+use super::args::{
+    FollowArgs, Ids, JogArgs, PlanArgs, RosArgs, Series, SimArgs, StreamArgs, SyncArg,
+};
 use super::{Failure, checked};
 use crate::output;
 use crate::signals::Stops;
@@ -232,6 +234,109 @@ pub fn follow(a: FollowArgs) -> Result<u8, Failure> {
         return Ok(2);
     }
     Ok(code)
+}
+
+/// `servoease ros`: a ROS 2 node until Ctrl-C (exit 130 after the on-stop
+/// action).
+///
+/// # Errors
+/// Usage errors before anything moves (a build without the `ros2`
+/// feature among them); a port that failed, with the summary.
+#[cfg(not(feature = "ros2"))]
+pub fn ros(a: RosArgs) -> Result<u8, Failure> {
+    let _ = a;
+    Err(Failure::usage(
+        "this servoease was built without ROS 2 support: build it with the ros2 feature (cargo install --path host-cli --features ros2)",
+    ))
+}
+
+/// `servoease ros`: a ROS 2 node until Ctrl-C (exit 130 after the on-stop
+/// action).
+///
+/// # Errors
+/// Usage errors before anything moves; a port that failed, with the
+/// summary.
+#[cfg(feature = "ros2")]
+pub fn ros(a: RosArgs) -> Result<u8, Failure> {
+    use crate::{follow, ros};
+    checked::some_target(&a.port, a.sim, None, false)?;
+    checked::outputs(&[
+        (a.log.as_deref(), "--log"),
+        (a.sim_record.as_deref(), "--sim-record"),
+    ])?;
+    if !(a.rate.is_finite() && a.rate > 0.0 && a.rate <= 1000.0) {
+        return Err(Failure::usage(format_args!(
+            "--rate {}: /joint_states per second, above 0 and at most 1000",
+            a.rate
+        )));
+    }
+    let domain = match (a.domain, std::env::var("ROS_DOMAIN_ID")) {
+        (Some(d), _) => d,
+        (None, Ok(v)) if !v.trim().is_empty() => v
+            .trim()
+            .parse()
+            .map_err(|_| Failure::usage(format_args!("ROS_DOMAIN_ID={v}: not a domain number")))?,
+        _ => 0,
+    };
+    let zenoh_config = a.zenoh_config.clone().or_else(|| {
+        std::env::var_os("ZENOH_SESSION_CONFIG_URI")
+            .filter(|v| !v.is_empty())
+            .map(std::path::PathBuf::from)
+    });
+    let m = crate::motion::load_axes(&a.file).map_err(|e| Failure::Usage(anyhow::Error::new(e)))?;
+    let rate_hz = m.rate_hz;
+    let baud = checked::baud(a.baud, &m)?;
+    follow::limits(&m).map_err(Failure::Usage)?;
+    let stops = Stops::install()?;
+    let requests = feed_hold_requests(false, true)?;
+    let opts = ros::Options {
+        name: a.name,
+        namespace: a.namespace,
+        domain,
+        connect: a.connect,
+        listen: a.listen,
+        zenoh_config,
+        state_rate: a.rate,
+        follow: follow::Options {
+            input: follow::input::Source::Stdin,
+            strict: false,
+            sync: servoease::track::Sync::Time,
+            plot: None,
+            stream: stream::Options {
+                target: checked::target(None, a.sim, &a.port),
+                baud,
+                rate_hz,
+                log: a.log,
+                trace: None,
+                deadline_ms: None,
+                verify: a.verify,
+                on_stop: a.on_stop,
+                dry_run: false,
+                progress: false,
+                sim_record: a.sim_record,
+                pacing: a.pacing,
+                feed_hold: requests.counter(),
+                read_back: None,
+            },
+        },
+    };
+    let (outcome, counts) = ros::run(&m, &opts, stops.counter()).map_err(Failure::Usage)?;
+    say!("{counts}");
+    match outcome {
+        Ok(Outcome::Done(s)) => {
+            say!("{s}");
+            Ok(0)
+        }
+        Ok(Outcome::Interrupted(s)) => {
+            say!("{s}");
+            say!("servoease: interrupted; on-stop action: {}", s.on_stop_done);
+            Ok(stops.exit_code())
+        }
+        Err(se) => Err(Failure::Failed {
+            error: se.error,
+            then: se.summary.after_failure(),
+        }),
+    }
 }
 
 /// `servoease sim`: the simulator on a fresh pseudo-terminal until
