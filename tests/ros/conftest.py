@@ -37,12 +37,14 @@ class Node:
     """`servoease ros FILE --sim --listen tcp/127.0.0.1:PORT …`, and a
     Zenoh session connected to it."""
 
-    def __init__(self, tmp_path, motion, *extra):
-        self.port = free_port()
+    def __init__(self, tmp_path, motion, *extra, port=None):
+        """`port`: the node's endpoint comes from its own config (`extra`),
+        on this port; else it is told to listen on a free one."""
+        self.port = port or free_port()
         self.record = tmp_path / "record.csv"
         self.stderr_path = tmp_path / "node.err"
-        args = [str(servoease_bin()), "ros", str(motion), "--sim", "--sim-record", str(self.record),
-                "--listen", f"tcp/127.0.0.1:{self.port}", "--connect", f"tcp/127.0.0.1:{self.port}", *extra]
+        endpoint = [] if port else ["--listen", f"tcp/127.0.0.1:{self.port}", "--connect", f"tcp/127.0.0.1:{self.port}"]
+        args = [str(servoease_bin()), "ros", str(motion), "--sim", "--sim-record", str(self.record), *endpoint, *extra]
         self.err = open(self.stderr_path, "w")
         self.proc = subprocess.Popen(args, stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL, stderr=self.err)
         conf = zenoh.Config()
@@ -100,8 +102,8 @@ class Node:
 def node_factory(tmp_path):
     made = []
 
-    def make(motion, *extra):
-        n = Node(tmp_path, motion, *extra)
+    def make(motion, *extra, port=None):
+        n = Node(tmp_path, motion, *extra, port=port)
         made.append(n)
         return n
 

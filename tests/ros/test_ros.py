@@ -195,3 +195,146 @@ def test_a_trajectory_too_fast_for_the_limits_is_slowed_to_them(node_factory):
     assert np.max(np.abs(v)) <= 3.0 + q * 100 + 1e-9
     assert np.max(np.abs(np.diff(v)) * 100) <= 12.0 + 2 * q * 1e4 + 1e-9
     assert rad[-1] == pytest.approx(2.0, abs=q)
+
+
+FJT = "control_msgs/action/FollowJointTrajectory"
+
+
+def service_key(name, ty):
+    return f"0/servoease/follow_joint_trajectory/_action/{name}/{rostypes.dds_name(ty)}/{TYPES.hash_rihs01(ty)}"
+
+
+def call(node, name, ty, request_ty, msg, timeout=10.0, seq=[0]):
+    """A service call as rmw_zenoh's client makes it: a get on the
+    service's key with the request's CDR and an attachment."""
+    seq[0] += 1
+    att = struct.pack("<qq", seq[0], time.time_ns()) + bytes([16]) + bytes(range(16, 32))
+    payload = bytes(TYPES.serialize_cdr(msg, request_ty))
+    replies = list(node.session.get(service_key(name, ty), payload=payload, attachment=att, timeout=timeout))
+    ok = [r.ok for r in replies if r.ok is not None]
+    assert len(ok) == 1, replies
+    rseq, _, rgid = attachment(bytes(ok[0].attachment.to_bytes()))
+    assert (rseq, rgid) == (seq[0], bytes(range(16, 32))), "the reply carries the request's sequence and GID"
+    return TYPES.deserialize_cdr(bytes(ok[0].payload.to_bytes()), ty + "_Response" if not ty.endswith("CancelGoal") else ty + "_Response")
+
+
+def goal(joints, points, goal_tolerance=(), path_tolerance=()):
+    T = TYPES.types
+    traj = TYPES.deserialize_cdr(trajectory(joints, points), "trajectory_msgs/msg/JointTrajectory")
+    multi = T["trajectory_msgs/msg/MultiDOFJointTrajectory"](header=traj.header, joint_names=[], points=[])
+    tol = [T["control_msgs/msg/JointTolerance"](name=n, position=p, velocity=0.0, acceleration=0.0) for n, p in goal_tolerance]
+    path = [T["control_msgs/msg/JointTolerance"](name=n, position=p, velocity=0.0, acceleration=0.0) for n, p in path_tolerance]
+    dur = T["builtin_interfaces/msg/Duration"](sec=0, nanosec=0)
+    return T[FJT + "_Goal"](trajectory=traj, multi_dof_trajectory=multi, path_tolerance=path, component_path_tolerance=[],
+                            goal_tolerance=tol, component_goal_tolerance=[], goal_time_tolerance=dur)
+
+
+def uuid(k):
+    return TYPES.types["unique_identifier_msgs/msg/UUID"](uuid=np.array([k] * 16, dtype=np.uint8))
+
+
+def send_goal(node, gid_byte, g):
+    req = TYPES.types[FJT + "_SendGoal_Request"](goal_id=uuid(gid_byte), goal=g)
+    return call(node, "send_goal", FJT + "_SendGoal", FJT + "_SendGoal_Request", req)
+
+
+def get_result(node, gid_byte):
+    req = TYPES.types[FJT + "_GetResult_Request"](goal_id=uuid(gid_byte))
+    return call(node, "get_result", FJT + "_GetResult", FJT + "_GetResult_Request", req, timeout=15.0)
+
+
+def test_the_action_is_in_the_graph(node_factory):
+    node = node_factory(ARM)
+    tokens = [parse(t) for t in node.tokens()]
+    base = "%servoease%follow_joint_trajectory%_action%"
+    services = {t["topic"]: t for t in tokens if t["kind"] == "SS"}
+    for name, ty in (("send_goal", FJT + "_SendGoal"), ("cancel_goal", "action_msgs/srv/CancelGoal"), ("get_result", FJT + "_GetResult")):
+        t = services[base + name]
+        assert (t["type"], t["hash"]) == (rostypes.dds_name(ty), TYPES.hash_rihs01(ty))
+    pubs = {t["topic"]: t for t in tokens if t["kind"] == "MP"}
+    assert pubs[base + "feedback"]["hash"] == TYPES.hash_rihs01(FJT + "_FeedbackMessage")
+    assert pubs[base + "status"]["hash"] == TYPES.hash_rihs01("action_msgs/msg/GoalStatusArray")
+    assert pubs[base + "status"]["qos"] == ":1:,1:,:,:,,", "transient local, depth 1"
+
+
+def test_a_goal_is_followed_with_feedback_and_succeeds(node_factory):
+    node = node_factory(ARM)
+    time.sleep(0.3)
+    fb = []
+    fkey = f"0/servoease/follow_joint_trajectory/_action/feedback/{rostypes.dds_name(FJT + '_FeedbackMessage')}/{TYPES.hash_rihs01(FJT + '_FeedbackMessage')}"
+    sub = node.session.declare_subscriber(fkey, lambda s: fb.append(TYPES.deserialize_cdr(bytes(s.payload.to_bytes()), FJT + "_FeedbackMessage")))
+    g = goal(["shoulder_pan", "shoulder_lift"], [(0.8, [0.4, -0.2], [0.0, 0.0])], goal_tolerance=[("shoulder_pan", 0.01)])
+    assert send_goal(node, 1, g).accepted
+    res = get_result(node, 1)
+    sub.undeclare()
+    assert (res.status, res.result.error_code) == (4, 0), res
+    assert len(fb) >= 10
+    assert all(list(f.feedback.joint_names) == ["shoulder_pan", "shoulder_lift"] for f in fb)
+    last = fb[-1].feedback
+    assert abs(last.actual.positions[0] - 0.4) < 0.05
+    assert np.allclose(np.array(last.desired.positions) - np.array(last.actual.positions), last.error.positions)
+    # The servo got there, in its own units.
+    rows = [r for r in node.rows() if r["command"] == "goal_position" and r["id"] == "1"]
+    deg = -120 + (float(rows[-1]["value"]) - 683) * 240 / (3413 - 683)
+    assert deg == pytest.approx(math.degrees(0.4), abs=0.2)
+
+
+def test_a_cancel_brings_the_joints_to_rest_and_the_result_says_canceled(node_factory):
+    node = node_factory(ARM)
+    time.sleep(0.3)
+    assert send_goal(node, 2, goal(["wrist_roll"], [(3.0, [3.0], [0.0])])).accepted
+    time.sleep(0.6)
+    info = TYPES.types["action_msgs/msg/GoalInfo"](goal_id=uuid(2), stamp=TYPES.types["builtin_interfaces/msg/Time"](sec=0, nanosec=0))
+    req = TYPES.types["action_msgs/srv/CancelGoal_Request"](goal_info=info)
+    resp = call(node, "cancel_goal", "action_msgs/srv/CancelGoal", "action_msgs/srv/CancelGoal_Request", req)
+    assert resp.return_code == 0 and len(resp.goals_canceling) == 1
+    res = get_result(node, 2)
+    assert res.status == 5, res
+    time.sleep(0.3)
+    states = collect(node, states_key(), 0.3)
+    m = TYPES.deserialize_cdr(states[-1][1], "sensor_msgs/msg/JointState")
+    assert abs(m.velocity[2]) < 1e-9, "at rest"
+    assert 0.05 < m.position[2] < 2.9, "stopped on the way"
+    rows = [r for r in node.rows() if r["command"] == "goal_position" and r["id"] == "3"]
+    rad = -3.14159 + np.array([float(r["value"]) for r in rows]) * 2 * 3.14159 / 4095
+    q = 2 * 3.14159 / 4095
+    assert np.max(np.abs(np.diff(rad))) * 100 <= 3.0 + 100 * q + 1e-9
+
+
+def test_a_goal_naming_unknown_joints_ends_with_the_results_error(node_factory):
+    node = node_factory(ARM)
+    time.sleep(0.3)
+    assert send_goal(node, 3, goal(["elbow"], [(1.0, [0.1])])).accepted
+    res = get_result(node, 3)
+    assert (res.status, res.result.error_code) == (6, -2)
+    assert 'unknown joint "elbow"' in res.result.error_string
+    assert send_goal(node, 4, goal(["shoulder_pan"], [(1.0, [float("nan")])])).accepted
+    res = get_result(node, 4)
+    assert (res.status, res.result.error_code) == (6, -1) and "finite" in res.result.error_string
+
+
+def test_a_path_tolerance_left_aborts_with_its_code_and_the_joint_rests(node_factory):
+    node = node_factory(ARM)
+    time.sleep(0.3)
+    # 1 rad of wrist_roll in 0.2 s, linear: 5 rad/s asked of a 3 rad/s
+    # axis, which falls behind at once; a path tolerance of 0.05 rad.
+    g = goal(["wrist_roll"], [(0.2, [1.0])], path_tolerance=[("wrist_roll", 0.05)])
+    assert send_goal(node, 5, g).accepted
+    res = get_result(node, 5)
+    assert (res.status, res.result.error_code) == (6, -4), res
+    assert '"wrist_roll"' in res.result.error_string and "path tolerance" in res.result.error_string
+    time.sleep(0.5)
+    m = TYPES.deserialize_cdr(collect(node, states_key(), 0.2)[-1][1], "sensor_msgs/msg/JointState")
+    assert abs(m.velocity[2]) < 1e-9 and m.position[2] < 0.9, "stopped short, at rest"
+
+
+def test_a_zenoh_config_file_is_the_sessions(tmp_path, node_factory):
+    # rmw_zenoh's ZENOH_SESSION_CONFIG_URI form: a JSON5 session config;
+    # here it says where to listen, and the node opens nothing else.
+    from conftest import free_port
+    port = free_port()
+    cfg = tmp_path / "session.json5"
+    cfg.write_text('{ mode: "peer", listen: { endpoints: ["tcp/127.0.0.1:%d"] }, scouting: { multicast: { enabled: false } } }' % port)
+    # (The factory connects to the node on that port, and fails without.)
+    node = node_factory(ARM, "--zenoh-config", str(cfg), port=port)
+    assert any("/NN/" in n for n in node.tokens())

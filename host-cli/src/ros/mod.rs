@@ -254,14 +254,14 @@ pub fn run(
         types::JOINT_TRAJECTORY,
         &keys::qos(false, 10),
     )?;
-    let (traj_tx, traj_rx) = std::sync::mpsc::channel::<msgs::JointTrajectory>();
+    let (cmd_tx, cmd_rx) = std::sync::mpsc::channel::<Cmd>();
     let key = keys::data_key(
         opts.domain,
         &traj_topic,
         types::JOINT_TRAJECTORY.0,
         types::JOINT_TRAJECTORY.1,
     );
-    let c = Arc::clone(&counts);
+    let (c, tx_topic) = (Arc::clone(&counts), cmd_tx.clone());
     let _trajectories = node
         .session
         .declare_subscriber(key.clone())
@@ -269,7 +269,7 @@ pub fn run(
             let bytes = sample.payload().to_bytes();
             match decode::<msgs::JointTrajectory>(&bytes) {
                 Ok(t) => {
-                    let _ = traj_tx.send(t);
+                    let _ = tx_topic.send(Cmd::Topic(t));
                 }
                 Err(e) => {
                     c.dropped.fetch_add(1, Ordering::Relaxed);
@@ -283,22 +283,99 @@ pub fn run(
         .wait()
         .map_err(|e| anyhow!("subscribing to {key}: {e}"))?;
 
+    // The action: three services and two topics under `<name>/_action/`.
+    let action = node.name.resolve("~/follow_joint_trajectory");
+    let board = Arc::new(Mutex::new(Board::default()));
+    let mut services = Vec::new();
+    for (what, ty) in [
+        ("send_goal", types::SEND_GOAL),
+        ("cancel_goal", types::CANCEL_GOAL),
+        ("get_result", types::GET_RESULT),
+    ] {
+        let name = format!("{action}/_action/{what}");
+        node.entity(Kind::Service, &name, ty, &keys::qos(false, 10))?;
+        let key = keys::data_key(opts.domain, &name, ty.0, ty.1);
+        let (board, tx, c, what) = (
+            Arc::clone(&board),
+            cmd_tx.clone(),
+            Arc::clone(&counts),
+            what.to_string(),
+        );
+        let q = node
+            .session
+            .declare_queryable(key.clone())
+            .callback(move |query| serve(&what, query, &board, &tx, &c))
+            .wait()
+            .map_err(|e| anyhow!("declaring the service {key}: {e}"))?;
+        services.push(q);
+    }
+    drop(cmd_tx);
+    let mut feedback = node.publisher(&format!("{action}/_action/feedback"), types::FEEDBACK)?;
+    let mut status = {
+        let topic = format!("{action}/_action/status");
+        let token = node.entity(
+            Kind::Publisher,
+            &topic,
+            types::GOAL_STATUS_ARRAY,
+            &keys::qos(true, 1),
+        )?;
+        let key = keys::data_key(
+            opts.domain,
+            &topic,
+            types::GOAL_STATUS_ARRAY.0,
+            types::GOAL_STATUS_ARRAY.1,
+        );
+        Pub {
+            publisher: node
+                .session
+                .declare_publisher(key.clone())
+                .wait()
+                .map_err(|e| anyhow!("declaring the publisher {key}: {e}"))?,
+            gid: keys::gid(&token),
+            seq: 0,
+        }
+    };
+
     let mut states = node.publisher("/joint_states", types::JOINT_STATE)?;
     let done = Arc::new(AtomicBool::new(false));
     let (tx, rx) = std::sync::mpsc::channel::<Event>();
 
     let player = {
-        let (sent, counts, done, names, scale) = (
+        let (sent, counts, done, names, scale, read_back, board) = (
             Arc::clone(&sent),
             Arc::clone(&counts),
             Arc::clone(&done),
             names.clone(),
             scale.clone(),
+            read_back.clone(),
+            Arc::clone(&board),
         );
+        let feed = Arc::clone(&fopts.stream.feed_hold);
         let rate = fopts.stream.rate_hz;
+        let every = ((rate / opts.state_rate).round() as u64).max(1);
         std::thread::Builder::new()
             .name("servoease-ros-player".into())
-            .spawn(move || play(&traj_rx, &tx, &sent, &counts, &done, &names, &scale, rate))
+            .spawn(move || {
+                let mut p = Player {
+                    board: &board,
+                    status: &mut status,
+                    feedback: &mut feedback,
+                    counts: &counts,
+                };
+                play(
+                    &cmd_rx,
+                    &tx,
+                    &sent,
+                    read_back.as_ref(),
+                    &feed,
+                    &mut p,
+                    &done,
+                    &names,
+                    &scale,
+                    rate,
+                    every,
+                );
+            })
             .context("starting the trajectory player")?
     };
     let publisher = {
@@ -370,53 +447,530 @@ fn joint_state(
     }
 }
 
-/// The player: takes trajectories as they come (a new one replaces the
-/// one being played) and sends each tick's point of the one playing as
-/// the tracker's target.
+/// What the player is told: a trajectory on the topic, a goal of the
+/// action, a cancel.
+enum Cmd {
+    Topic(msgs::JointTrajectory),
+    Goal(msgs::Uuid, Box<msgs::FjtGoal>),
+    Cancel(Option<msgs::Uuid>),
+}
+
+/// A query of get_result waiting for its goal's end, with the
+/// attachment's sequence and the client's GID.
+type Waiting = (msgs::Uuid, zenoh::query::Query, i64, [u8; 16]);
+
+/// The action's goals, shared by its services and the player.
+#[derive(Default)]
+struct Board {
+    results: std::collections::HashMap<msgs::Uuid, msgs::GetResultResponse>,
+    waiting: Vec<Waiting>,
+    statuses: Vec<msgs::GoalStatus>,
+    current: Option<msgs::Uuid>,
+}
+
+fn reply<T: serde::Serialize>(query: &zenoh::query::Query, msg: &T, seq: i64, gid: &[u8; 16]) {
+    let Ok(payload) = msgs::encode(msg) else {
+        return;
+    };
+    let now = msgs::Time::now().as_nanos();
+    if let Err(e) = query
+        .reply(query.key_expr().clone(), payload)
+        .attachment(keys::attachment(seq, now, gid))
+        .wait()
+    {
+        crate::say!("servoease: ros: replying on {}: {e}", query.key_expr());
+    }
+}
+
+/// A request's payload and attachment, or why not.
+fn request<T: serde::de::DeserializeOwned>(
+    query: &zenoh::query::Query,
+) -> Result<(T, i64, [u8; 16]), String> {
+    let payload = query
+        .payload()
+        .map(|p| p.to_bytes().to_vec())
+        .unwrap_or_default();
+    let msg = decode::<T>(&payload)?;
+    let (seq, _, gid) = query
+        .attachment()
+        .and_then(|a| keys::parse_attachment(&a.to_bytes()))
+        .unwrap_or((0, 0, [0; 16]));
+    Ok((msg, seq, gid))
+}
+
+/// One request to one of the action's services.
+fn serve(
+    what: &str,
+    query: zenoh::query::Query,
+    board: &Mutex<Board>,
+    tx: &Sender<Cmd>,
+    counts: &Counts,
+) {
+    let bad = |e: String| {
+        counts.dropped.fetch_add(1, Ordering::Relaxed);
+        crate::say!(
+            "servoease: ros: a {what} request on {} that is not one ({e}); dropped",
+            query.key_expr()
+        );
+    };
+    let lock = || {
+        board
+            .lock()
+            .unwrap_or_else(std::sync::PoisonError::into_inner)
+    };
+    match what {
+        "send_goal" => match request::<msgs::SendGoalRequest>(&query) {
+            Ok((req, seq, gid)) => {
+                lock().current = Some(req.goal_id);
+                reply(
+                    &query,
+                    &msgs::SendGoalResponse {
+                        accepted: true,
+                        stamp: msgs::Time::now(),
+                    },
+                    seq,
+                    &gid,
+                );
+                let _ = tx.send(Cmd::Goal(req.goal_id, Box::new(req.goal)));
+            }
+            Err(e) => bad(e),
+        },
+        "cancel_goal" => match request::<msgs::CancelGoalRequest>(&query) {
+            Ok((req, seq, gid)) => {
+                let id = req.goal_info.goal_id;
+                let b = lock();
+                let all = id == [0; 16];
+                let (code, canceling) = match b.current {
+                    Some(c) if all || c == id => (
+                        0,
+                        vec![msgs::GoalInfo {
+                            goal_id: c,
+                            stamp: msgs::Time::now(),
+                        }],
+                    ),
+                    _ if b.results.contains_key(&id) => (3, Vec::new()),
+                    _ if all => (0, Vec::new()),
+                    _ => (2, Vec::new()),
+                };
+                drop(b);
+                if !canceling.is_empty() {
+                    let _ = tx.send(Cmd::Cancel((!all).then_some(id)));
+                }
+                reply(
+                    &query,
+                    &msgs::CancelGoalResponse {
+                        return_code: code,
+                        goals_canceling: canceling,
+                    },
+                    seq,
+                    &gid,
+                );
+            }
+            Err(e) => bad(e),
+        },
+        _ => match request::<msgs::GetResultRequest>(&query) {
+            Ok((req, seq, gid)) => {
+                let mut b = lock();
+                if let Some(r) = b.results.get(&req.goal_id).cloned() {
+                    drop(b);
+                    reply(&query, &r, seq, &gid);
+                } else if b.current == Some(req.goal_id) {
+                    b.waiting.push((req.goal_id, query, seq, gid));
+                } else {
+                    drop(b);
+                    // Unknown: STATUS_UNKNOWN, as rclcpp's action server.
+                    reply(&query, &msgs::GetResultResponse::default(), seq, &gid);
+                }
+            }
+            Err(e) => bad(e),
+        },
+    }
+}
+
+/// The goal being executed.
+struct Running {
+    id: msgs::Uuid,
+    plan: trajectory::Plan,
+    t0: Instant,
+    names: Vec<String>,
+    /// Per joint of the plan: path and goal tolerances, axis units.
+    path: Vec<Option<f64>>,
+    goal: Vec<Option<f64>>,
+    goal_time: f64,
+    canceling: bool,
+}
+
+/// Where the player's goals end.
+struct Player<'a> {
+    board: &'a Mutex<Board>,
+    status: &'a mut Pub,
+    feedback: &'a mut Pub,
+    counts: &'a Counts,
+}
+
+impl Player<'_> {
+    fn set_status(&mut self, id: msgs::Uuid, status: i8) {
+        let msg = {
+            let mut b = self
+                .board
+                .lock()
+                .unwrap_or_else(std::sync::PoisonError::into_inner);
+            match b.statuses.iter_mut().find(|s| s.goal_info.goal_id == id) {
+                Some(s) => s.status = status,
+                None => b.statuses.push(msgs::GoalStatus {
+                    goal_info: msgs::GoalInfo {
+                        goal_id: id,
+                        stamp: msgs::Time::now(),
+                    },
+                    status,
+                }),
+            }
+            // The last 50 goals, as a status topic keeps a bounded list.
+            let n = b.statuses.len();
+            if n > 50 {
+                b.statuses.drain(..n - 50);
+            }
+            msgs::GoalStatusArray {
+                status_list: b.statuses.clone(),
+            }
+        };
+        if let Err(e) = msgs::encode(&msg)
+            .map_err(|e| anyhow!(e))
+            .and_then(|p| self.status.put(p))
+        {
+            crate::say!("servoease: ros: status: {e}");
+        }
+    }
+
+    fn finish(&mut self, id: msgs::Uuid, status: i8, code: i32, message: String) {
+        if code != trajectory::code::SUCCESSFUL {
+            crate::say!("servoease: ros: goal {}: {message}", hex(&id));
+        }
+        self.set_status(id, status);
+        let result = msgs::GetResultResponse {
+            status,
+            result: msgs::FjtResult {
+                error_code: code,
+                error_string: message,
+            },
+        };
+        let mut b = self
+            .board
+            .lock()
+            .unwrap_or_else(std::sync::PoisonError::into_inner);
+        if b.current == Some(id) {
+            b.current = None;
+        }
+        let (now, later): (Vec<_>, Vec<_>) = std::mem::take(&mut b.waiting)
+            .into_iter()
+            .partition(|w| w.0 == id);
+        b.waiting = later;
+        for (_, q, seq, gid) in now {
+            reply(&q, &result, seq, &gid);
+        }
+        b.results.insert(id, result);
+    }
+}
+
+fn hex(id: &msgs::Uuid) -> String {
+    id.iter().map(|b| format!("{b:02x}")).collect()
+}
+
+/// Per joint of `names`, its tolerance in `tols` (ROS units) in axis
+/// units: `None` where unspecified (0), none (-1) or not given.
+fn tolerances(
+    tols: &[msgs::JointTolerance],
+    names: &[String],
+    axes: &[usize],
+    scale: &[f64],
+) -> Vec<Option<f64>> {
+    names
+        .iter()
+        .zip(axes)
+        .map(|(n, &k)| {
+            tols.iter()
+                .find(|t| &t.name == n)
+                .filter(|t| t.position.is_finite() && t.position > 0.0)
+                .map(|t| t.position * scale.get(k).copied().unwrap_or(1.0))
+        })
+        .collect()
+}
+
+/// The player: takes trajectories and goals as they come (a new one
+/// replaces the one being played, a replaced goal aborts) and sends each
+/// tick's point of the one playing as the tracker's target; checks a
+/// goal's tolerances, publishes its feedback and ends it.
 #[allow(clippy::too_many_arguments)]
 fn play(
-    trajectories: &Receiver<msgs::JointTrajectory>,
+    cmds: &Receiver<Cmd>,
     tx: &Sender<Event>,
     sent: &Mutex<Sent>,
-    counts: &Counts,
+    read_back: Option<&crate::stream::ReadBack>,
+    feed: &AtomicU32,
+    player: &mut Player<'_>,
     done: &AtomicBool,
     names: &[String],
     scale: &[f64],
     rate: f64,
+    feedback_every: u64,
 ) {
     let period = Duration::from_secs_f64(1.0 / rate);
     let mut playing: Option<(trajectory::Plan, Instant)> = None;
+    let mut goal: Option<Running> = None;
     let mut line = 0u64;
+    let mut tick = 0u64;
     let mut next = Instant::now();
-    while !done.load(Ordering::Relaxed) {
-        while let Ok(msg) = trajectories.try_recv() {
-            let now = sent
-                .lock()
-                .map(|s| (s.position.clone(), s.velocity.clone()))
-                .unwrap_or_default();
-            let start = |k: usize| {
-                (
-                    now.0.get(k).copied().unwrap_or(0.0),
-                    now.1.get(k).copied().unwrap_or(0.0),
-                )
-            };
-            match trajectory::Plan::new(&msg, names, scale, &start) {
-                Ok(plan) => {
-                    counts.trajectories.fetch_add(1, Ordering::Relaxed);
-                    playing = Some((plan, Instant::now()));
-                }
-                Err(r) => {
-                    counts.dropped.fetch_add(1, Ordering::Relaxed);
-                    crate::say!("servoease: ros: a trajectory refused: {}", r.message);
+    let now_state = || {
+        let (mut p, v, settled) = sent
+            .lock()
+            .map(|s| (s.position.clone(), s.velocity.clone(), s.settled))
+            .unwrap_or_default();
+        if let Some(rb) = read_back.and_then(|r| r.lock().ok().map(|v| v.clone())) {
+            for (p, r) in p.iter_mut().zip(rb) {
+                if let Some(r) = r {
+                    *p = r;
                 }
             }
         }
+        (p, v, settled)
+    };
+    while !done.load(Ordering::Relaxed) {
+        tick += 1;
+        while let Ok(cmd) = cmds.try_recv() {
+            let (pos, vel, _) = now_state();
+            let start = |k: usize| {
+                (
+                    pos.get(k).copied().unwrap_or(0.0),
+                    vel.get(k).copied().unwrap_or(0.0),
+                )
+            };
+            match cmd {
+                Cmd::Topic(msg) => match trajectory::Plan::new(&msg, names, scale, &start) {
+                    Ok(plan) => {
+                        player.counts.trajectories.fetch_add(1, Ordering::Relaxed);
+                        if let Some(g) = goal.take() {
+                            player.finish(
+                                g.id,
+                                msgs::status::ABORTED,
+                                trajectory::code::INVALID_GOAL,
+                                "replaced by a trajectory on ~/joint_trajectory".into(),
+                            );
+                        }
+                        playing = Some((plan, Instant::now()));
+                    }
+                    Err(r) => {
+                        player.counts.dropped.fetch_add(1, Ordering::Relaxed);
+                        crate::say!("servoease: ros: a trajectory refused: {}", r.message);
+                    }
+                },
+                Cmd::Goal(id, g) => {
+                    if let Some(old) = goal.take() {
+                        player.finish(
+                            old.id,
+                            msgs::status::ABORTED,
+                            trajectory::code::INVALID_GOAL,
+                            "replaced by a new goal".into(),
+                        );
+                    }
+                    playing = None;
+                    player.set_status(id, msgs::status::ACCEPTED);
+                    let plan = if g.multi_dof_trajectory.joint_names.is_empty() {
+                        trajectory::Plan::new(&g.trajectory, names, scale, &start)
+                    } else {
+                        Err(trajectory::Refused {
+                            code: trajectory::code::INVALID_JOINTS,
+                            message: format!(
+                                "multi-DOF joints ({}): this node has single-DOF joints only",
+                                g.multi_dof_trajectory.joint_names.join(", ")
+                            ),
+                        })
+                    };
+                    let tol = |t: &trajectory::Plan| {
+                        (
+                            tolerances(
+                                &g.path_tolerance,
+                                &g.trajectory.joint_names,
+                                &t.axes,
+                                scale,
+                            ),
+                            tolerances(
+                                &g.goal_tolerance,
+                                &g.trajectory.joint_names,
+                                &t.axes,
+                                scale,
+                            ),
+                        )
+                    };
+                    match plan {
+                        Ok(plan) => {
+                            player.counts.trajectories.fetch_add(1, Ordering::Relaxed);
+                            let (path, gtol) = tol(&plan);
+                            player.set_status(id, msgs::status::EXECUTING);
+                            goal = Some(Running {
+                                id,
+                                names: g.trajectory.joint_names.clone(),
+                                path,
+                                goal: gtol,
+                                goal_time: msgs::seconds(&g.goal_time_tolerance).max(0.0),
+                                plan,
+                                t0: Instant::now(),
+                                canceling: false,
+                            });
+                        }
+                        Err(r) => {
+                            player.counts.dropped.fetch_add(1, Ordering::Relaxed);
+                            player.finish(id, msgs::status::ABORTED, r.code, r.message);
+                        }
+                    }
+                }
+                Cmd::Cancel(which) => {
+                    if let Some(g) = goal
+                        .as_mut()
+                        .filter(|g| which.is_none_or(|w| w == g.id) && !g.canceling)
+                    {
+                        g.canceling = true;
+                        player.set_status(g.id, msgs::status::CANCELING);
+                        // The feed hold's ramp: to rest within the limits.
+                        if feed.load(Ordering::Relaxed).is_multiple_of(2) {
+                            feed.fetch_add(1, Ordering::Relaxed);
+                        }
+                    }
+                }
+            }
+        }
+        let mut target: Option<(&trajectory::Plan, f64)> = None;
         if let Some((plan, t0)) = &playing {
+            target = Some((plan, t0.elapsed().as_secs_f64()));
+        }
+        let mut ended: Option<(i8, i32, String)> = None;
+        if let Some(g) = &goal {
+            let t = g.t0.elapsed().as_secs_f64();
+            let (pos, _, settled) = now_state();
+            if g.canceling {
+                if settled {
+                    // At rest: it stays where it stopped.
+                    line += 1;
+                    let here = Line {
+                        to: g
+                            .plan
+                            .axes
+                            .iter()
+                            .map(|&k| (k, pos.get(k).copied().unwrap_or(0.0)))
+                            .collect(),
+                        velocity: Vec::new(),
+                        t: None,
+                    };
+                    let _ = tx.send(Event::Line(line, Instant::now(), Ok(here)));
+                    if !feed.load(Ordering::Relaxed).is_multiple_of(2) {
+                        feed.fetch_add(1, Ordering::Relaxed);
+                    }
+                    ended = Some((
+                        msgs::status::CANCELED,
+                        trajectory::code::SUCCESSFUL,
+                        "canceled: the joints were brought to rest".into(),
+                    ));
+                }
+            } else {
+                target = Some((&g.plan, t));
+                let desired = g.plan.sample(t);
+                let actual: Vec<f64> = g
+                    .plan
+                    .axes
+                    .iter()
+                    .map(|&k| pos.get(k).copied().unwrap_or(0.0))
+                    .collect();
+                let off = |tols: &[Option<f64>], want: &dyn Fn(usize) -> f64| {
+                    tols.iter().enumerate().find_map(|(j, tol)| {
+                        let tol = (*tol)?;
+                        let e = (want(j) - actual.get(j).copied().unwrap_or(0.0)).abs();
+                        (e > tol).then_some((j, e, tol))
+                    })
+                };
+                let name = |j: usize| g.names.get(j).cloned().unwrap_or_default();
+                let k = |j: usize| g.plan.axes.get(j).copied().unwrap_or(0);
+                let ros = |j: usize, x: f64| x / scale.get(k(j)).copied().unwrap_or(1.0);
+                if t <= g.plan.duration() {
+                    if let Some((j, e, tol)) =
+                        off(&g.path, &|j| desired.get(j).map_or(0.0, |d| d.0))
+                    {
+                        ended = Some((
+                            msgs::status::ABORTED,
+                            trajectory::code::PATH_TOLERANCE_VIOLATED,
+                            format!(
+                                "\"{}\" is {:.4} from the trajectory at {t:.3} s, past its path tolerance {:.4}",
+                                name(j),
+                                ros(j, e),
+                                ros(j, tol)
+                            ),
+                        ));
+                    }
+                } else {
+                    let end = g.plan.end();
+                    let within = off(&g.goal, &|j| end.get(j).copied().unwrap_or(0.0));
+                    let late = g.goal_time > 0.0 && t > g.plan.duration() + g.goal_time;
+                    match within {
+                        None if settled || g.goal.iter().all(Option::is_some) => {
+                            ended = Some((
+                                msgs::status::SUCCEEDED,
+                                trajectory::code::SUCCESSFUL,
+                                String::new(),
+                            ));
+                        }
+                        Some((j, e, tol)) if late || (settled && g.goal_time == 0.0) => {
+                            ended = Some((
+                                msgs::status::ABORTED,
+                                trajectory::code::GOAL_TOLERANCE_VIOLATED,
+                                format!(
+                                    "\"{}\" ended {:.4} from its goal, past its goal tolerance {:.4}",
+                                    name(j),
+                                    ros(j, e),
+                                    ros(j, tol)
+                                ),
+                            ));
+                        }
+                        _ => {}
+                    }
+                }
+                if tick.is_multiple_of(feedback_every) {
+                    let point = |v: Vec<f64>| msgs::JointTrajectoryPoint {
+                        positions: v,
+                        time_from_start: msgs::Duration {
+                            sec: t.trunc() as i32,
+                            nanosec: (t.fract() * 1e9) as u32,
+                        },
+                        ..msgs::JointTrajectoryPoint::default()
+                    };
+                    let d: Vec<f64> = (0..desired.len()).map(|j| ros(j, desired[j].0)).collect();
+                    let a: Vec<f64> = (0..actual.len()).map(|j| ros(j, actual[j])).collect();
+                    let fb = msgs::FeedbackMessage {
+                        goal_id: g.id,
+                        feedback: msgs::FjtFeedback {
+                            header: msgs::Header {
+                                stamp: msgs::Time::now(),
+                                frame_id: String::new(),
+                            },
+                            joint_names: g.names.clone(),
+                            error: point(d.iter().zip(&a).map(|(d, a)| d - a).collect()),
+                            desired: point(d),
+                            actual: point(a),
+                            index: i32::try_from(g.plan.index(t)).unwrap_or(i32::MAX),
+                            ..msgs::FjtFeedback::default()
+                        },
+                    };
+                    if let Err(e) = msgs::encode(&fb)
+                        .map_err(|e| anyhow!(e))
+                        .and_then(|p| player.feedback.put(p))
+                    {
+                        crate::say!("servoease: ros: feedback: {e}");
+                    }
+                }
+            }
+        }
+        if let Some((plan, t)) = target {
             // The point the setpoint should be at when this target takes
             // effect: the tick loop takes it at its next tick, whose
             // setpoint is the first to move towards it.
-            let t = t0.elapsed().as_secs_f64() + 2.0 / rate;
-            let points = plan.sample(t);
+            let points = plan.sample(t + 2.0 / rate);
             line += 1;
             let l = Line {
                 to: plan
@@ -436,8 +990,32 @@ fn play(
             if tx.send(Event::Line(line, Instant::now(), Ok(l))).is_err() {
                 return;
             }
-            if t > plan.duration() {
+            if playing.as_ref().is_some_and(|(p, _)| t > p.duration()) {
                 playing = None;
+            }
+        }
+        if let Some((status, code, message)) = ended {
+            if status == msgs::status::ABORTED && code == trajectory::code::PATH_TOLERANCE_VIOLATED
+            {
+                // Off its path: to rest where it is, within the limits.
+                let (pos, _, _) = now_state();
+                if let Some(g) = &goal {
+                    line += 1;
+                    let here = Line {
+                        to: g
+                            .plan
+                            .axes
+                            .iter()
+                            .map(|&k| (k, pos.get(k).copied().unwrap_or(0.0)))
+                            .collect(),
+                        velocity: Vec::new(),
+                        t: None,
+                    };
+                    let _ = tx.send(Event::Line(line, Instant::now(), Ok(here)));
+                }
+            }
+            if let Some(g) = goal.take() {
+                player.finish(g.id, status, code, message);
             }
         }
         next += period;
