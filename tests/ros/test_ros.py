@@ -338,3 +338,56 @@ def test_a_zenoh_config_file_is_the_sessions(tmp_path, node_factory):
     # (The factory connects to the node on that port, and fails without.)
     node = node_factory(ARM, "--zenoh-config", str(cfg), port=port)
     assert any("/NN/" in n for n in node.tokens())
+
+
+def listening_ports(pid):
+    """TCP ports process `pid` listens on: its sockets' inodes against
+    /proc/net/tcp{,6} rows in state LISTEN (0A)."""
+    import os
+    inodes = set()
+    for fd in os.listdir(f"/proc/{pid}/fd"):
+        try:
+            link = os.readlink(f"/proc/{pid}/fd/{fd}")
+        except OSError:
+            continue
+        if link.startswith("socket:["):
+            inodes.add(link[8:-1])
+    ports = set()
+    for table in ("/proc/net/tcp", "/proc/net/tcp6"):
+        with open(table) as f:
+            for row in list(f)[1:]:
+                cols = row.split()
+                if cols[3] == "0A" and cols[9] in inodes:
+                    ports.add(int(cols[1].rsplit(":", 1)[1], 16))
+    return ports
+
+
+def test_the_node_listens_on_no_port_unless_told(tmp_path):
+    # The test listens; the node only connects to it.
+    from conftest import free_port, servoease_bin
+    import subprocess
+    port = free_port()
+    conf = zenoh.Config()
+    conf.insert_json5("mode", '"peer"')
+    conf.insert_json5("listen/endpoints", f'["tcp/127.0.0.1:{port}"]')
+    conf.insert_json5("connect/endpoints", "[]")
+    conf.insert_json5("scouting/multicast/enabled", "false")
+    s = zenoh.open(conf)
+    proc = subprocess.Popen([str(servoease_bin()), "ros", str(ARM), "--sim", "--connect", f"tcp/127.0.0.1:{port}"],
+                            stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    try:
+        deadline, names = time.monotonic() + 15, []
+        while time.monotonic() < deadline and not names:
+            names = [str(r.ok.key_expr) for r in s.liveliness().get("@ros2_lv/**", timeout=1.0) if r.ok]
+        assert any("/NN/" in n for n in names), "the node connected"
+        assert listening_ports(proc.pid) == set()
+    finally:
+        proc.send_signal(2)
+        proc.wait(20)
+        s.close()
+
+
+def test_listen_opens_the_port_it_names(node_factory):
+    # The other side of the test above: the check sees a listening node.
+    node = node_factory(ARM)
+    assert listening_ports(node.proc.pid) == {node.port}
