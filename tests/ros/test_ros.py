@@ -218,13 +218,13 @@ def call(node, name, ty, request_ty, msg, timeout=10.0, seq=[0]):
     return TYPES.deserialize_cdr(bytes(ok[0].payload.to_bytes()), ty + "_Response" if not ty.endswith("CancelGoal") else ty + "_Response")
 
 
-def goal(joints, points, goal_tolerance=(), path_tolerance=()):
+def goal(joints, points, goal_tolerance=(), path_tolerance=(), goal_time=0.0):
     T = TYPES.types
     traj = TYPES.deserialize_cdr(trajectory(joints, points), "trajectory_msgs/msg/JointTrajectory")
     multi = T["trajectory_msgs/msg/MultiDOFJointTrajectory"](header=traj.header, joint_names=[], points=[])
     tol = [T["control_msgs/msg/JointTolerance"](name=n, position=p, velocity=0.0, acceleration=0.0) for n, p in goal_tolerance]
     path = [T["control_msgs/msg/JointTolerance"](name=n, position=p, velocity=0.0, acceleration=0.0) for n, p in path_tolerance]
-    dur = T["builtin_interfaces/msg/Duration"](sec=0, nanosec=0)
+    dur = T["builtin_interfaces/msg/Duration"](sec=int(goal_time), nanosec=int(round((goal_time % 1) * 1e9)))
     return T[FJT + "_Goal"](trajectory=traj, multi_dof_trajectory=multi, path_tolerance=path, component_path_tolerance=[],
                             goal_tolerance=tol, component_goal_tolerance=[], goal_time_tolerance=dur)
 
@@ -391,3 +391,28 @@ def test_listen_opens_the_port_it_names(node_factory):
     # The other side of the test above: the check sees a listening node.
     node = node_factory(ARM)
     assert listening_ports(node.proc.pid) == {node.port}
+
+
+def test_a_goal_tolerance_not_met_in_time_aborts_with_its_code(node_factory):
+    node = node_factory(ARM)
+    time.sleep(0.3)
+    # 2 rad in 0.3 s asks 6.7 rad/s of a 3 rad/s axis: at the end it is
+    # far off, and 0.05 s of goal_time_tolerance cannot make up for it.
+    g = goal(["wrist_roll"], [(0.3, [2.0])], goal_tolerance=[("wrist_roll", 0.01)], goal_time=0.05)
+    assert send_goal(node, 6, g).accepted
+    res = get_result(node, 6)
+    assert (res.status, res.result.error_code) == (6, -5), res
+    assert "goal tolerance" in res.result.error_string
+
+
+def test_a_new_goal_replaces_the_one_playing(node_factory):
+    node = node_factory(ARM)
+    time.sleep(0.3)
+    assert send_goal(node, 7, goal(["shoulder_pan"], [(3.0, [1.0], [0.0])])).accepted
+    time.sleep(0.3)
+    assert send_goal(node, 8, goal(["shoulder_pan"], [(0.8, [-0.2], [0.0])])).accepted
+    old, new = get_result(node, 7), get_result(node, 8)
+    assert old.status == 6 and "replaced by a new goal" in old.result.error_string
+    assert (new.status, new.result.error_code) == (4, 0)
+    m = TYPES.deserialize_cdr(collect(node, states_key(), 0.2)[-1][1], "sensor_msgs/msg/JointState")
+    assert m.position[0] == pytest.approx(-0.2, abs=0.01)
