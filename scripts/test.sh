@@ -142,6 +142,9 @@ SERVOEASE_BIN="$PWD/target/debug/servoease" target/py-venv/bin/pytest -q -p no:c
 pysummary=$(tail -n 1 "$log")
 
 step "ROS 2: servoease ros on loopback, a ROS peer played by eclipse-zenoh and rosbags (tests/ros)"
+# The binary with the ros2 feature again: the doc tests' builds above
+# leave the workspace's servoease without it.
+cargo build -q -p servoease-cli --features ros2
 SERVOEASE_BIN="$PWD/target/debug/servoease" target/py-venv/bin/pytest -q -p no:cacheprovider tests/ros 2>&1 | tee -a "$log"
 rossummary=$(tail -n 1 "$log")
 

@@ -465,7 +465,11 @@ struct Board {
     results: std::collections::HashMap<msgs::Uuid, msgs::GetResultResponse>,
     waiting: Vec<Waiting>,
     statuses: Vec<msgs::GoalStatus>,
+    /// The goal accepted last, while it has not ended.
     current: Option<msgs::Uuid>,
+    /// Every goal accepted that has not ended (a replaced one ends a
+    /// moment after its successor is accepted).
+    open: std::collections::HashSet<msgs::Uuid>,
 }
 
 fn reply<T: serde::Serialize>(query: &zenoh::query::Query, msg: &T, seq: i64, gid: &[u8; 16]) {
@@ -521,7 +525,10 @@ fn serve(
     match what {
         "send_goal" => match request::<msgs::SendGoalRequest>(&query) {
             Ok((req, seq, gid)) => {
-                lock().current = Some(req.goal_id);
+                let mut b = lock();
+                b.current = Some(req.goal_id);
+                b.open.insert(req.goal_id);
+                drop(b);
                 reply(
                     &query,
                     &msgs::SendGoalResponse {
@@ -574,7 +581,7 @@ fn serve(
                 if let Some(r) = b.results.get(&req.goal_id).cloned() {
                     drop(b);
                     reply(&query, &r, seq, &gid);
-                } else if b.current == Some(req.goal_id) {
+                } else if b.open.contains(&req.goal_id) {
                     b.waiting.push((req.goal_id, query, seq, gid));
                 } else {
                     drop(b);
@@ -661,6 +668,7 @@ impl Player<'_> {
         if b.current == Some(id) {
             b.current = None;
         }
+        b.open.remove(&id);
         let (now, later): (Vec<_>, Vec<_>) = std::mem::take(&mut b.waiting)
             .into_iter()
             .partition(|w| w.0 == id);
