@@ -27,6 +27,13 @@ const MAX_RTO: f64 = 1.0;
 /// both lost cost a run in 60 (measured); eight 5-byte blocks cannot all
 /// be lost but one in millions. 200 bytes a second each way.
 const KEEPALIVE: Duration = Duration::from_millis(25);
+/// The longest block that counts as a keepalive: an empty one (5 bytes)
+/// and little more. After a stall the copies of long blocks go out
+/// back to back, and a 53-byte copy gets through whole one time in five
+/// at 3 % of the bytes damaged: those copies, counted as keepalives, kept
+/// the short block from going out until the MCU's deadline passed (the
+/// M0's seed 4 of the fault matrix, once in CI and once here).
+const KEEPALIVE_BYTES: usize = 8;
 /// Silence after which the MCU is taken for gone.
 pub(super) const GONE_S: f64 = 1.0;
 /// Time without an ack that advances, blocks waiting, after which the
@@ -76,6 +83,9 @@ pub(super) struct Session {
     /// When a block was last written (the MCU's deadline for the tool's
     /// silence counts from its arrival).
     pub(super) last_sent: Instant,
+    /// When a short block ([`KEEPALIVE_BYTES`]) was last written: the
+    /// keepalive's clock.
+    last_short: Instant,
     /// Keep the MCU hearing from the tool ([`KEEPALIVE`]): set once its
     /// `Guard` is sent.
     pub(super) keepalive: bool,
@@ -114,6 +124,7 @@ impl Session {
             line_free: now,
             byte_time: Duration::from_secs_f64(10.0 / f64::from(baud)),
             last_sent: now,
+            last_short: now,
             keepalive: false,
             on_lost: None,
             lost_seen: false,
@@ -208,6 +219,9 @@ impl Session {
     fn on_the_line(&mut self, n: usize) -> Instant {
         let start = self.line_free.max(Instant::now());
         self.last_sent = Instant::now();
+        if n <= KEEPALIVE_BYTES {
+            self.last_short = self.last_sent;
+        }
         self.line_free = start + self.byte_time * u32::try_from(n).unwrap_or(u32::MAX);
         self.line_free
     }
@@ -290,13 +304,15 @@ impl Session {
             // empty one, the shortest there is, taken and acked like any
             // (in order, it is heard; out of order, a block before it
             // lost, its nak brings the copies sooner).
-            if self.keepalive && self.last_sent.elapsed() > KEEPALIVE {
+            if self.keepalive && self.last_short.elapsed() > KEEPALIVE {
                 if self.send_seq - self.acked < u64::from(SEQ_MASK) {
                     self.send_now(&[])?;
                 } else {
                     // No sequence number left: the shortest block in
-                    // flight once more (a repeat is heard too).
+                    // flight once more (a repeat is heard too), long or
+                    // not: the keepalive's clock starts again either way.
                     self.resend_shortest()?;
+                    self.last_short = Instant::now();
                 }
             }
             // The MCU gave up on this tool: nothing sent now is taken
