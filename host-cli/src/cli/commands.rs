@@ -100,9 +100,20 @@ pub fn stream(a: StreamArgs) -> Result<u8, Failure> {
         read_back: None,
     };
     let outcome = stream::run(&m, &opts, stops.counter()).map_err(Failure::Usage)?;
+    ended(outcome, &stops, !a.dry_run)
+}
+
+/// A stream's end as the exit code: 0 when every frame was sent (its
+/// summary said, with `say_done`), 128 + the signal after a stop and its
+/// on-stop action, a failure with what was sent.
+fn ended(
+    outcome: Result<Outcome, stream::StreamError>,
+    stops: &Stops,
+    say_done: bool,
+) -> Result<u8, Failure> {
     match outcome {
         Ok(Outcome::Done(s)) => {
-            if !a.dry_run {
+            if say_done {
                 say!("{s}");
             }
             Ok(0)
@@ -322,21 +333,7 @@ pub fn ros(a: RosArgs) -> Result<u8, Failure> {
     };
     let (outcome, counts) = ros::run(&m, &opts, stops.counter()).map_err(Failure::Usage)?;
     say!("{counts}");
-    match outcome {
-        Ok(Outcome::Done(s)) => {
-            say!("{s}");
-            Ok(0)
-        }
-        Ok(Outcome::Interrupted(s)) => {
-            say!("{s}");
-            say!("servoease: interrupted; on-stop action: {}", s.on_stop_done);
-            Ok(stops.exit_code())
-        }
-        Err(se) => Err(Failure::Failed {
-            error: se.error,
-            then: se.summary.after_failure(),
-        }),
-    }
+    ended(outcome, &stops, true)
 }
 
 /// `servoease sim`: the simulator on a fresh pseudo-terminal until

@@ -704,6 +704,27 @@ fn tolerances(
         .collect()
 }
 
+/// A target for the tick loop, numbered as input lines are; `false` once
+/// the loop has gone.
+fn send(tx: &Sender<Event>, line: &mut u64, l: Line) -> bool {
+    *line += 1;
+    tx.send(Event::Line(*line, Instant::now(), Ok(l))).is_ok()
+}
+
+/// A target that keeps `plan`'s joints where they are now (`pos`, every
+/// axis), at rest.
+fn rest_at(plan: &trajectory::Plan, pos: &[f64]) -> Line {
+    Line {
+        to: plan
+            .axes
+            .iter()
+            .map(|&k| (k, pos.get(k).copied().unwrap_or(0.0)))
+            .collect(),
+        velocity: Vec::new(),
+        t: None,
+    }
+}
+
 /// The player: takes trajectories and goals as they come (a new one
 /// replaces the one being played, a replaced goal aborts) and sends each
 /// tick's point of the one playing as the tracker's target; checks a
@@ -857,18 +878,7 @@ fn play(
             if g.canceling {
                 if settled {
                     // At rest: it stays where it stopped.
-                    line += 1;
-                    let here = Line {
-                        to: g
-                            .plan
-                            .axes
-                            .iter()
-                            .map(|&k| (k, pos.get(k).copied().unwrap_or(0.0)))
-                            .collect(),
-                        velocity: Vec::new(),
-                        t: None,
-                    };
-                    let _ = tx.send(Event::Line(line, Instant::now(), Ok(here)));
+                    let _ = send(tx, &mut line, rest_at(&g.plan, &pos));
                     if !feed.load(Ordering::Relaxed).is_multiple_of(2) {
                         feed.fetch_add(1, Ordering::Relaxed);
                     }
@@ -979,7 +989,6 @@ fn play(
             // effect: the tick loop takes it at its next tick, whose
             // setpoint is the first to move towards it.
             let points = plan.sample(t + 2.0 / rate);
-            line += 1;
             let l = Line {
                 to: plan
                     .axes
@@ -995,7 +1004,7 @@ fn play(
                     .collect(),
                 t: None,
             };
-            if tx.send(Event::Line(line, Instant::now(), Ok(l))).is_err() {
+            if !send(tx, &mut line, l) {
                 return;
             }
             if playing.as_ref().is_some_and(|(p, _)| t > p.duration()) {
@@ -1008,18 +1017,7 @@ fn play(
                 // Off its path: to rest where it is, within the limits.
                 let (pos, _, _) = now_state();
                 if let Some(g) = &goal {
-                    line += 1;
-                    let here = Line {
-                        to: g
-                            .plan
-                            .axes
-                            .iter()
-                            .map(|&k| (k, pos.get(k).copied().unwrap_or(0.0)))
-                            .collect(),
-                        velocity: Vec::new(),
-                        t: None,
-                    };
-                    let _ = tx.send(Event::Line(line, Instant::now(), Ok(here)));
+                    let _ = send(tx, &mut line, rest_at(&g.plan, &pos));
                 }
             }
             if let Some(g) = goal.take() {
